@@ -45,7 +45,7 @@ from functools import cached_property
 
 import numpy as np
 
-__all__ = ["Contacts"]
+__all__ = ["Contacts", "LazyContacts"]
 
 
 @dataclass
@@ -224,3 +224,41 @@ class Contacts:
                    mass_j=mass_j, axi=axi, ayi=ayi, axj=axj, ayj=ayj, vn=vn, vt=vt,
                    omega_i=omega_i, omega_j=omega_j, material_i=material_i,
                    material_j=material_j, history=history)
+
+
+class LazyContacts(Contacts):
+    """A :class:`Contacts` batch whose less used fields are computed on first access.
+
+    The engine builds one batch per force evaluation. A law that reads only
+    ``overlap``, ``vn``, ``vt``, ``effective_mass`` and ``history`` (the linear
+    spring-dashpot) should not pay for gathering radii, materials or branch
+    vectors it never reads, so those are given as zero-argument callables in
+    ``lazy`` and evaluated (once) when a law first asks for them. To a law it
+    is an ordinary :class:`Contacts`.
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> calls = []
+    >>> c = LazyContacts({"radius_i": lambda: calls.append(1) or np.ones(2)}, overlap=np.zeros(2))
+    >>> len(calls)                       # nothing computed yet
+    0
+    >>> float(c.radius_i[0]), float(c.radius_i[1]), len(calls)   # computed once, on first access
+    (1.0, 1.0, 1)
+    """
+
+    def __init__(self, lazy: dict, **given):   # noqa: D107 (no dataclass __init__: fields may be lazy)
+        self.__dict__.update(given)
+        self.__dict__["_lazy"] = dict(lazy)
+
+    def __getattr__(self, name):
+        lazy = self.__dict__.get("_lazy")
+        if lazy is not None and name in lazy:
+            value = lazy.pop(name)()
+            self.__dict__[name] = value
+            return value
+        raise AttributeError(f"{type(self).__name__} has no field {name!r}")
+
+    def copy(self) -> Contacts:
+        """A deep copy as a plain :class:`Contacts` (every field evaluated)."""
+        return Contacts(**{f.name: np.array(getattr(self, f.name), copy=True) for f in fields(self)})

@@ -46,7 +46,7 @@ import numpy as np
 
 from .contact_laws import ContactLaw, get_contact_law
 from .contact_laws.base import ContactForces
-from .contacts import Contacts
+from .contacts import Contacts, LazyContacts
 import warnings
 
 from .errors import GranularError, GranularWarning, SimulationDiverged, check_array, check_positive
@@ -76,6 +76,8 @@ class _WallLink:
 
     __slots__ = ("wall", "site", "elem", "keys", "hist", "pending")
 
+    # ``hist`` is the committed contact memory of this wall's candidate pairs, aligned with ``keys``
+
     def __init__(self, wall: Wall, k: int):
         self.wall = wall
         self.site = np.zeros(0, np.int64)
@@ -83,6 +85,18 @@ class _WallLink:
         self.keys = np.zeros(0, np.int64)
         self.hist = np.zeros((k, 0))
         self.pending = None
+
+
+class _Rows:
+    """The candidate contact rows of the last neighbour search and their per-row constants.
+
+    Rows are site-site pairs, then sites against rough-wall spheres, then sites
+    against flat walls. Per row: ``I`` (site), ``Jz`` (partner point in ``zext``),
+    ``BI``/``BJ`` (bodies; walls are pseudo-bodies ``n_bodies + k``), ``rsum``,
+    ``rsum2``, ``ri``, ``rj`` (``inf`` for flat walls), ``meff``, ``mi``, ``mj``,
+    ``inv_rmin``, ``mat_i``, ``mat_j``, ``kind`` (group index), ``H`` (memory,
+    ``(k, n_rows)``) and, for flat rows, the segment ``fA + s fE`` with ``finvL2``.
+    """
 
 
 class Simulation:
@@ -141,9 +155,10 @@ class Simulation:
         self.dt_fraction = check_positive("Simulation", "dt_fraction", dt_fraction)
         self._skin = None if skin is None else check_positive("Simulation", "skin", skin)
         self.overlap_tolerance = check_positive("Simulation", "overlap_tolerance", overlap_tolerance)
-        if not isinstance(check_every, int) or check_every < 1:
-            raise GranularError(f"Simulation: check_every must be a positive int, got {check_every!r}")
-        self.check_every = check_every
+        if isinstance(check_every, bool) or not isinstance(check_every, (int, np.integer)) or check_every < 1:
+            raise GranularError(f"Simulation: check_every must be a positive int, got {check_every!r}; "
+                                "pass e.g. check_every=10")
+        self.check_every = int(check_every)
         self.max_overlap = check_positive("Simulation", "max_overlap", max_overlap)
         self._max_rel_overlap = 0.0
         #: largest overlap / smaller radius seen at any divergence check so far (a diagnostic)
@@ -152,10 +167,18 @@ class Simulation:
         self.n_evaluations = 0
         self._nl: NeighborList | None = None
         self._pair_hist = np.zeros((self.law.history_size, 0))
-        self._pending_pair_hist = None
-        self._wall_t0 = 0.0
+        self._pending = None                   # forces and memory of the last evaluation, until commit
+        self._wall_t0 = -math.inf
         self._checked = False
-        self._pair_const = None
+        self._rows = None                      # candidate rows and their constants (see _rebuild)
+        self._z0 = None                        # site positions at the last rebuild
+        self._site_is_body = False
+        self._fast_links: list[_WallLink] = []
+        self._generic_links: list[_WallLink] = []
+        self._moving_walls = False
+        if isinstance(walls, (Wall, str, bytes)) or not hasattr(walls, "__iter__"):
+            raise GranularError(f"Simulation: walls must be a sequence of Wall objects, got {walls!r}; "
+                                "pass e.g. walls=[floor] (a list, also for one wall)")
         for w in walls:
             self.add_wall(w)
 
@@ -175,13 +198,47 @@ class Simulation:
         """
         from .grains.base import Grain
 
-        pos = check_array("Simulation.add_grains", "positions", positions, (None, 2))
+        o = "Simulation.add_grains"
+        pos = check_array(o, "positions", positions, (None, 2),
+                          fix="pass an (n, 2) array of finite centre-of-mass positions")
         n = pos.shape[0]
-        glist = [grains] * n if isinstance(grains, Grain) else list(grains)
+        if isinstance(grains, Grain):
+            glist = [grains] * n
+        elif isinstance(grains, (str, bytes)) or not hasattr(grains, "__iter__"):
+            raise GranularError(f"{o}: grains must be one Grain or a sequence of {n} Grains (one per "
+                                f"position), got {grains!r}; pass e.g. Disk() or [Disk()] * {n}")
+        else:
+            glist = list(grains)
         if len(glist) != n or not all(isinstance(g, Grain) for g in glist):
             raise GranularError(
                 f"Simulation.add_grains: grains must be one Grain or a sequence of {n} Grains "
                 f"(one per position), got {type(grains).__name__} of length {len(glist)}")
+
+        # every per-body array is checked before anything is added, so a bad call leaves the simulation as it was
+        def per_body(name, value, shape):
+            if value is None:
+                return None
+            arr = check_array(o, name, value, fix=f"pass finite {name}, one value or one per grain")
+            try:
+                return np.broadcast_to(arr, shape)
+            except ValueError:
+                want = "(n,)" if len(shape) == 1 else "(n, 2)"
+                raise GranularError(f"{o}: {name} must be one value or an array of shape {want} with "
+                                    f"n = {n}, got shape {arr.shape}; pass one entry per position") from None
+
+        angles = per_body("angles", angles, (n,))
+        velocities = per_body("velocities", velocities, (n, 2))
+        omegas = per_body("omegas", omegas, (n,))
+        try:
+            fx = np.asarray(fixed)
+        except (TypeError, ValueError):
+            fx = np.asarray(None)
+        if fx.dtype.kind != "b" or fx.ndim > 1 or (fx.ndim == 1 and fx.shape[0] != n):
+            raise GranularError(f"{o}: fixed must be True/False or {n} of them (one per position), got "
+                                f"{fixed!r}; pass e.g. fixed=False")
+        fixed = np.broadcast_to(fx, (n,))
+        if n == 0:
+            return np.zeros(0, np.int64)
         ids: dict[int, int] = {id(g): k for k, g in enumerate(self.grains)}
         tmpl = np.empty(n, np.int64)
         for k, g in enumerate(glist):  # setup only: one dict lookup per grain
@@ -276,6 +333,8 @@ class Simulation:
         """Forget neighbour lists and integrator history after an outside change."""
         if self._nl is not None:
             self._nl._x0 = None
+        self._z0 = None
+        self._rows = None
         self._wall_t0 = -math.inf
         self.integrator.reset()
         self._disks_only = None
@@ -371,164 +430,451 @@ class Simulation:
         ox, oy = st.site_offset
         return q[0][b] + c * ox - s * oy, q[1][b] + s * ox + c * oy
 
+    def _site_z(self, q: np.ndarray) -> np.ndarray:
+        """World site centres as complex numbers :math:`z = x + iy`, shape ``(n_sites,)``.
+
+        Complex numbers are the engine's 2-D vectors: one gather ``z[i]`` fetches
+        both coordinates, :math:`\\hat n = \\Delta z/|\\Delta z|`, the tangent is
+        :math:`i\\hat n`, and a rotation by :math:`\\theta` is a product with
+        :math:`e^{i\\theta}`.
+        """
+        st = self.state
+        z = np.empty(st.n_sites, np.complex128)
+        if self._site_is_body:
+            z.real = q[0]
+            z.imag = q[1]
+            return z
+        b = st.site_body
+        x, y = self._site_positions(q)
+        z.real = x
+        z.imag = y
+        return z
+
     def acceleration(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """Accelerations ``(3, n_bodies)`` at ``(q, v, t)``: forces/masses + gravity, torques/inertias."""
         self.n_evaluations += 1
         st = self.state
         nb = st.n_bodies
-        fx = np.zeros(nb)
-        fy = np.zeros(nb)
-        tq = np.zeros(nb)
-        x, y = self._site_positions(q)
-        sets = self._evaluate(q, v, t, x, y)
-        for kind, c, f in sets:
-            Fx = -f.normal * c.nx - f.tangential * c.ny
-            Fy = -f.normal * c.ny + f.tangential * c.nx
-            Ti = c.axi * Fy - c.ayi * Fx
-            if f.torque is not None:
-                Ti = Ti + f.torque
-            if kind == "site":
-                Tj = -(c.axj * Fy - c.ayj * Fx)
-                if f.torque is not None:
-                    Tj = Tj - f.torque
-                idx = np.concatenate([c.body_i, c.body_j])
-                fx += np.bincount(idx, np.concatenate([Fx, -Fx]), nb)
-                fy += np.bincount(idx, np.concatenate([Fy, -Fy]), nb)
-                tq += np.bincount(idx, np.concatenate([Ti, Tj]), nb)
-            else:
-                fx += np.bincount(c.body_i, Fx, nb)
-                fy += np.bincount(c.body_i, Fy, nb)
-                tq += np.bincount(c.body_i, Ti, nb)
+        F = self._evaluate(q, v, t, self._site_z(q))
+        fx, fy, tq = F[0, :nb], F[1, :nb], F[2, :nb]
         a = np.empty((3, nb))
-        a[0] = fx / st.mass + self.gravity[0]
-        a[1] = fy / st.mass + self.gravity[1]
-        a[2] = tq / st.inertia
+        np.divide(fx, st.mass, out=a[0])
+        a[0] += self.gravity[0]
+        np.divide(fy, st.mass, out=a[1])
+        a[1] += self.gravity[1]
+        np.divide(tq, st.inertia, out=a[2])
         if self._any_fixed:
             a[:, st.fixed] = 0.0
         return a
 
     # ================================================================ contacts
-    def _rebuild(self, x, y, t) -> None:
+    def _prepare(self) -> None:
+        """Work out once which shortcuts the scene allows (redone after every outside change)."""
+        st = self.state
+        if self._disks_only is None:
+            self._disks_only = st.all_offsets_zero
+            self._any_fixed = bool(st.fixed.any())
+            self._site_is_body = bool(self._disks_only and st.n_sites == st.n_bodies
+                                      and np.array_equal(st.site_body, np.arange(st.n_bodies)))
+
+    def _maybe_rebuild(self, z: np.ndarray, t: float) -> None:
+        """Rebuild the contact rows if a site (or a wall) may have crossed the skin since the last build."""
+        if (self._rows is None or self._z0 is None or self._z0.shape != z.shape
+                or not math.isfinite(self._wall_t0)):
+            self._rebuild(z, t)
+            return
+        dz = z - self._z0
+        d2 = dz.real * dz.real + dz.imag * dz.imag
+        dsite = math.sqrt(float(d2.max())) if d2.size else 0.0
+        dwall = 0.0
+        if self._moving_walls:
+            dwall = max((l.wall.displacement_bound(self._wall_t0, t) for l in self._links if l.wall.active),
+                        default=0.0) if math.isfinite(self._wall_t0) else math.inf
+        if 2.0 * dsite > self.skin or dsite + dwall > self.skin:
+            self._rebuild(z, t)
+
+    def _rebuild(self, z, t) -> None:
+        """Neighbour search: the candidate rows (site-site, then sphere walls, then flat walls) and their constants.
+
+        Everything that does not change between rebuilds is computed here once per
+        row: sum of radii, reduced mass, owning bodies, the smaller radius, the
+        wall's segment. Contact memory is carried over from the old rows by pair key.
+        """
+        from .walls.flat import FlatWall
+        from .walls.rough import SphereWall
+
         st = self.state
         skin = self.skin
+        ns, nb = st.n_sites, st.n_bodies
+        x, y = np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag)
+        k = self.law.history_size
         if self._nl is None:
             self._nl = NeighborList(skin)
         old_keys, old_hist = self._nl.keys, self._pair_hist
         self._nl.skin = skin
         self._nl.build(x, y, st.site_radius, st.site_body, st.fixed if self._any_fixed else None)
         self._pair_hist = remap_history(old_keys, old_hist, self._nl.keys)
-        i, j = self._nl.i, self._nl.j
-        self._pair_const = (st.site_radius[i] + st.site_radius[j], st.site_body[i], st.site_body[j])
+        r, sb, mat = st.site_radius, st.site_body, st.site_material
+        # ---- wall candidates
+        sphere, flat, generic = [], [], []
         for link in self._links:
             w = link.wall
             if not w.active:
                 link.site = link.elem = link.keys = np.zeros(0, np.int64)
-                link.hist = np.zeros((self.law.history_size, 0))
+                link.hist = np.zeros((k, 0))
                 continue
-            s, e = w.candidates(x, y, st.site_radius, skin, t)
+            s, e = w.candidates(x, y, r, skin, t)
             keys = s * np.int64(w.n_elements) + e
             link.hist = remap_history(link.keys, link.hist, keys)
             link.site, link.elem, link.keys = s, e, keys
+            if type(w).geometry is SphereWall.geometry and isinstance(w, SphereWall):
+                sphere.append(link)
+            elif type(w).geometry is FlatWall.geometry and isinstance(w, FlatWall):
+                flat.append(link)
+            else:
+                generic.append(link)
+        fast = sphere + flat
+        self._fast_links, self._generic_links = fast, generic
+        self._moving_walls = any(not l.wall.motion.is_static for l in self._links if l.wall.active)
+        # ---- rows
+        i, j = self._nl.i, self._nl.j
+        nel = [l.wall.n_elements for l in sphere]
+        el_off = np.concatenate([[0], np.cumsum(nel)]).astype(np.int64) if sphere else np.zeros(1, np.int64)
+        I = [i] + [l.site for l in fast]
+        Jz = [j] + [ns + el_off[a] + l.elem for a, l in enumerate(sphere)]
+        BJ = [sb[j]] + [np.full(l.site.shape[0], nb + a, np.int64) for a, l in enumerate(fast)]
+        RJ = [r[j]] + [l.wall.radii[l.elem] for l in sphere] + [np.zeros(l.site.shape[0]) for l in flat]
+        RJphys = RJ[:1 + len(sphere)] + [np.full(l.site.shape[0], np.inf) for l in flat]
+        MATJ = [mat[j]] + [np.full(l.site.shape[0], l.wall.material, np.int64) for l in fast]
+        rows = _Rows()
+        rows.I = np.concatenate(I).astype(np.int64)
+        rows.Jz = np.concatenate(Jz).astype(np.int64)
+        rows.n_gather = rows.Jz.shape[0]                      # rows whose partner is a point in Zext
+        rows.BI = sb[rows.I]
+        rows.BJ = np.concatenate(BJ).astype(np.int64)
+        ri = r[rows.I]
+        rj = np.concatenate(RJ)
+        rows.ri, rows.rj = ri, np.concatenate(RJphys)
+        rows.rsum = ri + rj
+        rows.rsum2 = rows.rsum * rows.rsum
+        rows.inv_rmin = 1.0 / np.minimum(ri, rows.rj)
+        mi = st.mass[rows.BI]
+        n_ss = i.shape[0]
+        mj = np.concatenate([st.mass[sb[j]], np.full(rows.I.shape[0] - n_ss, np.inf)])
+        rows.mi, rows.mj = mi, mj
+        with np.errstate(invalid="ignore"):
+            rows.meff = np.where(np.isinf(mj), mi, mi * mj / (mi + mj))
+        rows.mat_i, rows.mat_j = mat[rows.I], np.concatenate(MATJ).astype(np.int64)
+        # element table of the sphere walls (world positions, refreshed per step if they move)
+        n_el = int(el_off[-1])
+        rows.zext = np.empty(ns + n_el, np.complex128)
+        for a, l in enumerate(sphere):
+            ex, ey = l.wall.motion.to_world(l.wall.centers[:, 0], l.wall.centers[:, 1], t)
+            rows.zext[ns + el_off[a]: ns + el_off[a + 1]] = ex + 1j * ey
+        rows.el_off = el_off
+        # groups: (link or None, start, stop) in row order; flat rows come last
+        starts = np.concatenate([[0], np.cumsum([n_ss] + [l.site.shape[0] for l in fast])]).astype(np.int64)
+        rows.groups = [(None, int(starts[0]), int(starts[1]))] + [
+            (l, int(starts[a + 1]), int(starts[a + 2])) for a, l in enumerate(fast)]
+        nflat0 = int(starts[1 + len(sphere)])
+        rows.n_gather = nflat0
+        rows.flat = [(l, int(starts[1 + len(sphere) + a]) - nflat0, int(starts[2 + len(sphere) + a]) - nflat0)
+                     for a, l in enumerate(flat)]
+        nf = rows.I.shape[0] - nflat0
+        rows.fA = np.empty(nf, np.complex128)
+        rows.fE = np.empty(nf, np.complex128)
+        rows.finvL2 = np.empty(nf)
+        self._set_flat_segments(rows, t)
+        rows.kind = np.concatenate([np.full(b - a, g, np.int64) for g, (_, a, b) in enumerate(rows.groups)]) \
+            if rows.I.shape[0] else np.zeros(0, np.int64)
+        rows.H = np.concatenate([self._pair_hist] + [l.hist for l in fast], axis=1) if k else \
+            np.zeros((0, rows.I.shape[0]))
+        self._rows = rows
+        self._z0 = z.copy()
         self._wall_t0 = t
+        self._point_views(rows.H)
 
-    def _prepare(self) -> None:
-        """Rebuild neighbour lists if needed (called before each step)."""
-        st = self.state
-        if self._disks_only is None:
-            self._disks_only = st.all_offsets_zero
-            self._any_fixed = bool(st.fixed.any())
-        x, y = self._site_positions(st.q)
-        dsite = self._nl.max_displacement(x, y) if self._nl is not None else math.inf
-        dwall = max((l.wall.displacement_bound(self._wall_t0, st.t) for l in self._links if l.wall.active),
-                    default=0.0) if math.isfinite(self._wall_t0) else math.inf
-        if 2.0 * dsite > self.skin or dsite + dwall > self.skin:
-            self._rebuild(x, y, st.t)
+    def _set_flat_segments(self, rows, t) -> None:
+        for l, a, b in rows.flat:
+            w = l.wall
+            sx, sy = w.motion.to_world(np.array([w.start[0]]), np.array([w.start[1]]), t)
+            ex, ey = w.motion.direction(w.end[0] - w.start[0], w.end[1] - w.start[1], t)
+            rows.fA[a:b] = complex(sx[0], sy[0])
+            rows.fE[a:b] = complex(ex, ey)
+            rows.finvL2[a:b] = 1.0 / (ex * ex + ey * ey)
 
-    def _evaluate(self, q, v, t, x, y) -> list[tuple[str, Contacts, ContactForces]]:
+    def _point_views(self, H) -> None:
+        """Let ``_pair_hist`` and each wall's ``hist`` view their rows of the committed memory ``H``."""
+        rows = self._rows
+        for link, a, b in rows.groups:
+            if link is None:
+                self._pair_hist = H[:, a:b]
+            else:
+                link.hist = H[:, a:b]
+
+    def _wall_motion_arrays(self, t):
+        """Centre, velocity and angular velocity of each fast wall as a pseudo-body (complex, complex, real)."""
+        fast = self._fast_links
+        C = np.zeros(len(fast), np.complex128)
+        U = np.zeros(len(fast), np.complex128)
+        W = np.zeros(len(fast))
+        for a, l in enumerate(fast):
+            m = l.wall.motion
+            if m.is_static:
+                continue
+            P = m.pivot + m.shift(t)
+            ud = m.shift_velocity(t)
+            C[a], U[a], W[a] = complex(P[0], P[1]), complex(ud[0], ud[1]), m.omega(t)
+        return C, U, W
+
+    def _evaluate(self, q, v, t, z) -> np.ndarray:
+        """All contact forces at ``(q, v, t)``: returns ``(3, n_bodies + n_fast_walls)`` (fx, fy, torque).
+
+        One batch holds every candidate row: site-site pairs, sites against the
+        spheres of rough walls, and sites against flat walls (whose partner point is
+        the closest point of the segment). The rows that overlap become one
+        :class:`~granular.contacts.Contacts` batch and one call of the law; the
+        forces on both sides are scattered with ``np.bincount``. Walls are
+        pseudo-bodies ``n_bodies + k`` of infinite mass, so the forces on them (and
+        the power they deliver when they move) come out of the same scatter.
+        """
+        self._maybe_rebuild(z, t)
         st = self.state
+        rows = self._rows
         law = self.law
         dt = self.dt
-        out = []
-        # ---- site-site
-        i, j = self._nl.i, self._nl.j
-        rsum, bi_all, bj_all = self._pair_const
-        dx = x[j] - x[i]
-        dy = y[j] - y[i]
-        d2 = dx * dx + dy * dy
-        touch = np.flatnonzero(d2 < rsum * rsum)
-        new_hist = np.zeros_like(self._pair_hist)
-        if touch.size:
-            ii, jj = i[touch], j[touch]
+        nb = st.n_bodies
+        nw = len(self._fast_links)
+        NB = nb + nw
+        moving = self._moving_walls
+        if moving:
+            self._set_flat_segments(rows, t)
+            for a, l in enumerate(self._fast_links[:len(rows.el_off) - 1]):
+                w = l.wall
+                if not w.motion.is_static:
+                    ex, ey = w.motion.to_world(w.centers[:, 0], w.centers[:, 1], t)
+                    rows.zext[st.n_sites + rows.el_off[a]: st.n_sites + rows.el_off[a + 1]] = ex + 1j * ey
+        # ---- candidate pass: who overlaps?
+        zext = rows.zext
+        zext[:st.n_sites] = z
+        zI = z[rows.I]
+        zJ = np.empty_like(zI)
+        ng = rows.n_gather
+        np.take(zext, rows.Jz, out=zJ[:ng])
+        if ng < zI.shape[0]:
+            p = zI[ng:]
+            A, E = rows.fA, rows.fE
+            rel = p - A
+            s = np.clip((rel * E.conj()).real * rows.finvL2, 0.0, 1.0)
+            zJ[ng:] = A + s * E
+        dz = zJ - zI
+        d2 = dz.real * dz.real + dz.imag * dz.imag
+        touch = np.flatnonzero(d2 < rows.rsum2)
+        m = touch.shape[0]
+        k = law.history_size
+        new_H = np.zeros((k, zI.shape[0]))
+        F = np.zeros((3, NB))
+        out = {"touch": touch, "contacts": None, "forces": None, "generic": []}
+        if m:
+            dzt = dz[touch]
             d = np.sqrt(d2[touch])
-            nx = dx[touch] / d
-            ny = dy[touch] / d
-            ri = st.site_radius[ii]
-            overlap = rsum[touch] - d
-            px = x[ii] + nx * (ri - 0.5 * overlap)
-            py = y[ii] + ny * (ri - 0.5 * overlap)
-            bi, bj = bi_all[touch], bj_all[touch]
-            c = Contacts.assemble(
-                i=ii, j=jj, body_i=bi, body_j=bj, nx=nx, ny=ny, distance=d, overlap=overlap,
-                radius_i=ri, radius_j=st.site_radius[jj], mass_i=st.mass[bi], mass_j=st.mass[bj],
-                px=px, py=py, ci=(q[0][bi], q[1][bi]), cj=(q[0][bj], q[1][bj]),
-                vi=(v[0][bi], v[1][bi]), vj=(v[0][bj], v[1][bj]), omega_i=v[2][bi], omega_j=v[2][bj],
-                material_i=st.site_material[ii], material_j=st.site_material[jj],
-                history=self._pair_hist[:, touch])
+            with np.errstate(invalid="ignore", divide="ignore"):
+                n = dzt / d
+            if not (d > 0).all():                       # coincident centres: pick a normal
+                bad = np.flatnonzero(~(d > 0))
+                fallback = np.ones(bad.shape[0], np.complex128)
+                isflat = touch[bad] >= ng
+                if isflat.any():
+                    E = rows.fE[touch[bad][isflat] - ng]
+                    fallback[isflat] = -1j * E / np.abs(E)
+                n[bad] = fallback
+            overlap = rows.rsum[touch] - d
+            bI, bJ = rows.BI[touch], rows.BJ[touch]
+            li = rows.ri[touch] - 0.5 * overlap           # centre of i to the contact point
+            u = np.empty(NB, np.complex128)
+            u.real[:nb] = v[0]
+            u.imag[:nb] = v[1]
+            om = np.empty(NB)
+            om[:nb] = v[2]
+            if nw:
+                if moving:
+                    C, U, W = self._wall_motion_arrays(t)
+                    u[nb:], om[nb:] = U, W
+                else:
+                    C = 0.0
+                    u[nb:], om[nb:] = 0.0, 0.0
+            oi, oj = om[bI], om[bJ]
+            if self._disks_only and not moving:
+                # a_i = l_i n, a_j = -l_j n: the rotation terms are along the tangent i*n
+                lj = (rows.rsum[touch] - rows.ri[touch]) - 0.5 * overlap
+                w_rel = (u[bI] - u[bJ]) * n.conj()
+                vn = w_rel.real
+                vt = w_rel.imag + (oi * li + oj * lj)
+                ai = aj = None
+            else:
+                zc = np.empty(NB, np.complex128)
+                zc.real[:nb] = q[0]
+                zc.imag[:nb] = q[1]
+                if nw:
+                    zc[nb:] = C
+                pc = zI[touch] + li * n                    # contact point
+                ai = pc - zc[bI]
+                aj = pc - zc[bJ]
+                vrel = (u[bI] + 1j * oi * ai) - (u[bJ] + 1j * oj * aj)
+                w_rel = vrel * n.conj()
+                vn, vt = w_rel.real, w_rel.imag
+            c = self._batch(touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt)
             f = law.evaluate(c, dt)
-            new_hist[:, touch] = f.history
-            out.append(("site", c, f))
-            self._max_rel_overlap = max(self._max_rel_overlap, float(np.max(
-                overlap / np.minimum(ri, c.radius_j))))
-        self._pending_pair_hist = new_hist
-        # ---- walls
-        for link in self._links:
+            if k:
+                new_H[:, touch] = f.history
+            Fc = (1j * f.tangential - f.normal) * n          # force on i: -f_n n + f_t (i n)
+            if ai is None:
+                Ti = li * f.tangential
+                Tj = lj * f.tangential
+            else:
+                Ti = (ai.conj() * Fc).imag
+                Tj = -(aj.conj() * Fc).imag
+            if f.torque is not None:
+                Ti = Ti + f.torque
+                Tj = Tj - f.torque
+            Fx, Fy = np.ascontiguousarray(Fc.real), np.ascontiguousarray(Fc.imag)
+            F[0] = np.bincount(bI, Fx, NB) - np.bincount(bJ, Fx, NB)
+            F[1] = np.bincount(bI, Fy, NB) - np.bincount(bJ, Fy, NB)
+            F[2] = np.bincount(bI, Ti, NB) + np.bincount(bJ, Tj, NB)
+            self._max_rel_overlap = max(self._max_rel_overlap, float(np.max(overlap * rows.inv_rmin[touch])))
+            out["contacts"], out["forces"] = c, f
+        out["new_H"] = new_H
+        # ---- walls of other kinds: their own geometry, one batch each
+        x = y = None
+        for link in self._generic_links:
             w = link.wall
             link.pending = np.zeros_like(link.hist)
-            if not w.active or link.site.size == 0:
+            if link.site.size == 0:
                 continue
+            if x is None:
+                x, y = np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag)
             g = w.geometry(link.site, link.elem, x, y, st.site_radius, t)
-            touch = np.flatnonzero(g.overlap > 0)
-            if not touch.size:
+            hit = np.flatnonzero(g.overlap > 0)
+            if not hit.size:
                 continue
-            g = g.subset(touch)
-            s = link.site[touch]
+            g = g.subset(hit)
+            s = link.site[hit]
             b = st.site_body[s]
             vjx, vjy = w.velocity_at(g.px, g.py, t)
-            n = touch.size
+            nh = hit.size
             c = Contacts.assemble(
-                i=s, j=link.elem[touch], body_i=b, body_j=np.full(n, -1, np.int64), nx=g.nx, ny=g.ny,
+                i=s, j=link.elem[hit], body_i=b, body_j=np.full(nh, -1, np.int64), nx=g.nx, ny=g.ny,
                 distance=g.distance, overlap=g.overlap, radius_i=st.site_radius[s], radius_j=g.radius_j,
-                mass_i=st.mass[b], mass_j=np.full(n, np.inf), px=g.px, py=g.py,
+                mass_i=st.mass[b], mass_j=np.full(nh, np.inf), px=g.px, py=g.py,
                 ci=(q[0][b], q[1][b]), cj=(g.px, g.py), vi=(v[0][b], v[1][b]), vj=(vjx, vjy),
-                omega_i=v[2][b], omega_j=np.full(n, w.omega(t)), material_i=st.site_material[s],
-                material_j=np.full(n, w.material, np.int64), history=link.hist[:, touch])
+                omega_i=v[2][b], omega_j=np.full(nh, w.omega(t)), material_i=st.site_material[s],
+                material_j=np.full(nh, w.material, np.int64), history=link.hist[:, hit])
             f = law.evaluate(c, dt)
-            link.pending[:, touch] = f.history
-            out.append((w.name, c, f))
+            link.pending[:, hit] = f.history
+            Fx = -f.normal * c.nx - f.tangential * c.ny
+            Fy = -f.normal * c.ny + f.tangential * c.nx
+            Ti = c.axi * Fy - c.ayi * Fx
+            if f.torque is not None:
+                Ti = Ti + f.torque
+            F[0, :nb] += np.bincount(b, Fx, nb)
+            F[1, :nb] += np.bincount(b, Fy, nb)
+            F[2, :nb] += np.bincount(b, Ti, nb)
+            out["generic"].append((w.name, c, f))
             self._max_rel_overlap = max(self._max_rel_overlap, float(np.max(
                 g.overlap / np.minimum(c.radius_i, g.radius_j))))
-        return out
+        out["F"] = F
+        self._pending = out
+        return F
+
+    def _batch(self, touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt) -> LazyContacts:
+        """The touching rows as a :class:`~granular.contacts.LazyContacts` batch (rare fields on demand)."""
+        rows = self._rows
+        st = self.state
+        nb = st.n_bodies
+        ng = rows.n_gather
+
+        def branch(side):
+            if side == "i":
+                a = ai if ai is not None else li * n
+            else:
+                a = aj if aj is not None else (-(rows.rsum[touch] - rows.ri[touch] - 0.5 * overlap)) * n
+            return a
+
+        def jindex():
+            kind = rows.kind[touch]
+            j = rows.Jz[np.minimum(touch, ng - 1)] if ng else np.zeros(touch.shape[0], np.int64)
+            out = j.copy()
+            for g, (link, a, b) in enumerate(rows.groups):
+                if link is None:
+                    continue
+                sel = kind == g
+                out[sel] = link.elem[touch[sel] - a]
+            return out
+
+        lazy = {
+            "i": lambda: rows.I[touch],
+            "j": jindex,
+            "body_i": lambda: bI,
+            "body_j": lambda: np.where(bJ >= nb, -1, bJ),
+            "radius_i": lambda: rows.ri[touch],
+            "radius_j": lambda: rows.rj[touch],
+            "mass_i": lambda: rows.mi[touch],
+            "mass_j": lambda: rows.mj[touch],
+            "axi": lambda: np.ascontiguousarray(branch("i").real),
+            "ayi": lambda: np.ascontiguousarray(branch("i").imag),
+            "axj": lambda: np.ascontiguousarray(branch("j").real),
+            "ayj": lambda: np.ascontiguousarray(branch("j").imag),
+            "omega_i": lambda: oi,
+            "omega_j": lambda: oj,
+            "material_i": lambda: rows.mat_i[touch],
+            "material_j": lambda: rows.mat_j[touch],
+            "effective_radius": lambda: np.where(np.isinf(rows.rj[touch]), rows.ri[touch],
+                                                 rows.ri[touch] * rows.rj[touch] / (rows.ri[touch] + rows.rj[touch])),
+        }
+        return LazyContacts(lazy, nx=n.real, ny=n.imag, distance=d, overlap=overlap, vn=vn, vt=vt,
+                            effective_mass=rows.meff[touch], history=rows.H[:, touch])
 
     def _commit(self) -> None:
-        if self._pending_pair_hist is not None:
-            self._pair_hist = self._pending_pair_hist
-            self._pending_pair_hist = None
-        for link in self._links:
+        out = self._pending
+        if out is None:
+            return
+        self._pending = None
+        rows = self._rows
+        rows.H = out["new_H"]
+        self._point_views(rows.H)
+        for link in self._generic_links:
             if link.pending is not None:
                 link.hist = link.pending
                 link.pending = None
+
+    def _sets(self, out) -> list[tuple[str, Contacts, ContactForces]]:
+        """Split one evaluation's batch into per-kind sets (``"site"`` or a wall's name)."""
+        sets = []
+        c, f = out["contacts"], out["forces"]
+        rows = self._rows
+        if c is not None:
+            kind = rows.kind[out["touch"]]
+            for g, (link, a, b) in enumerate(rows.groups):
+                sel = np.flatnonzero(kind == g)
+                if not sel.size:
+                    continue
+                cs = c.subset(sel)
+                fs = ContactForces(f.normal[sel], f.tangential[sel], None if f.torque is None else f.torque[sel],
+                                   f.history[:, sel])
+                sets.append(("site" if link is None else link.wall.name, cs, fs))
+        return sets + out["generic"]
 
     def contacts(self) -> list[ContactSet]:
         """The touching contacts at the current state, with their forces (history not advanced)."""
         self._ensure_ready()
         st = self.state
-        x, y = self._site_positions(st.q)
-        saved = (self._pending_pair_hist, [l.pending for l in self._links])
-        sets = self._evaluate(st.q, st.v, st.t, x, y)
-        self._pending_pair_hist = saved[0]
+        saved = (self._pending, [l.pending for l in self._links])
+        self._evaluate(st.q, st.v, st.t, self._site_z(st.q))
+        out = self._pending
+        self._pending = saved[0]
         for l, p in zip(self._links, saved[1]):
             l.pending = p
-        return [ContactSet(k, c, f) for k, c, f in sets]
+        return [ContactSet(k, c, f) for k, c, f in self._sets(out)]
 
     # ================================================================ running
     def _ensure_ready(self) -> None:
@@ -542,16 +888,17 @@ class Simulation:
     def _check_initial(self) -> None:
         """Refuse a start with grains overlapping beyond ``overlap_tolerance``."""
         st = self.state
-        x, y = self._site_positions(st.q)
+        self._evaluate(st.q, st.v, st.t, self._site_z(st.q))
         worst, where = 0.0, None
-        for kind, c, _ in self._evaluate(st.q, st.v, st.t, x, y):
+        for kind, c, _ in self._sets(self._pending):
             if len(c) == 0:
                 continue
             rel = c.overlap / np.minimum(c.radius_i, c.radius_j)
             k = int(np.argmax(rel))
             if rel[k] > worst:
                 worst, where = float(rel[k]), (kind, int(c.i[k]), int(c.j[k]), float(c.overlap[k]))
-        self._pending_pair_hist = None
+        self._pending = None
+        self._max_rel_overlap = 0.0
         for l in self._links:
             l.pending = None
         if worst > self.overlap_tolerance:
@@ -566,7 +913,8 @@ class Simulation:
         """Advance ``n`` time steps."""
         self.run(steps=n)
 
-    def run(self, steps: int | None = None, until: float | None = None, progress: bool = False) -> None:
+    def run(self, steps: int | None = None, until: float | None = None, progress: bool = False,
+            checkpoint_every: int | None = None, checkpoint_path=None) -> None:
         """Advance by ``steps`` time steps, or until time ``until``.
 
         Parameters
@@ -576,11 +924,34 @@ class Simulation:
             Stop at the first step end with ``t >= until`` (within rounding).
         progress : bool, default False
             Show a tqdm progress bar.
+        checkpoint_every : int, optional
+            Write a checkpoint to ``checkpoint_path`` after every step whose number
+            (``state.step``, counted from the start of the simulation) is a multiple
+            of this, before the observers of that step run. Each write is atomic and the
+            checkpoint it replaces is kept as ``NAME.prev.npz`` until the new one is
+            complete; the file records where this call would stop, so
+            :func:`granular.checkpoint.continue_run` finishes an interrupted run
+            bit-identically. Checkpointing does not change the trajectory.
+        checkpoint_path : path, optional
+            Required with ``checkpoint_every``.
 
         Raises
         ------
         SimulationDiverged
             If positions or velocities become NaN/inf; the message gives the step and a fix.
+
+        Example
+        -------
+        >>> import tempfile, pathlib
+        >>> from granular import Simulation, Disk, LinearSpringDashpot
+        >>> sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=5.0), gravity=(0.0, -1.0))
+        >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.0]])
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "fall.npz"
+        >>> sim.run(steps=25, checkpoint_every=10, checkpoint_path=path)
+        >>> from granular.checkpoint import load_checkpoint
+        >>> saved = load_checkpoint(path)
+        >>> saved.state.step, saved.checkpoint_extra["run"]
+        (20, {'end_step': 25, 'checkpoint_every': 10})
         """
         if (steps is None) == (until is None):
             raise GranularError("Simulation.run: give exactly one of steps= or until=")
@@ -594,6 +965,16 @@ class Simulation:
             steps = max(0, int(math.ceil((until - self.state.t) / dt - 1e-9)))
         elif isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
             raise GranularError(f"Simulation.run: steps must be an int >= 0, got {steps!r}")
+        if checkpoint_every is not None:
+            if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, (int, np.integer)) \
+                    or checkpoint_every < 1:
+                raise GranularError(f"Simulation.run: checkpoint_every must be a positive int (steps), got "
+                                    f"{checkpoint_every!r}")
+            if checkpoint_path is None:
+                raise GranularError("Simulation.run: checkpoint_every needs checkpoint_path= (where to write)")
+            from .checkpoint import periodic_save
+            checkpoint_every = int(checkpoint_every)
+            end_step = self.state.step + int(steps)
         self._ensure_ready()
         self._check_dt(dt)
         bar = None
@@ -609,6 +990,10 @@ class Simulation:
                 st.step += 1
                 if st.step % self.check_every == 0 or k == steps - 1:
                     self._check_finite()
+                if checkpoint_every is not None and st.step % checkpoint_every == 0:
+                    self._check_finite()          # never save a diverged state
+                    st.update_sites()
+                    periodic_save(self, checkpoint_path, end_step, checkpoint_every)
                 due = [obs for obs, every in self.observers if st.step % every == 0]
                 if due:
                     st.update_sites()
