@@ -46,6 +46,7 @@ import numpy as np
 
 from .contact_laws import ContactLaw, get_contact_law
 from .contact_laws.base import ContactForces
+from ._malloc import tune_allocator
 from .contacts import Contacts, LazyContacts
 import warnings
 
@@ -161,6 +162,7 @@ class Simulation:
         self.check_every = int(check_every)
         self.max_overlap = check_positive("Simulation", "max_overlap", max_overlap)
         self._max_rel_overlap = 0.0
+        self._watch_overlap = True            # measure the largest overlap in this evaluation?
         #: largest overlap / smaller radius seen at any divergence check so far (a diagnostic)
         self.peak_overlap = 0.0
         self.observers: list[tuple[Callable, int]] = []
@@ -171,6 +173,7 @@ class Simulation:
         self._wall_t0 = -math.inf
         self._checked = False
         self._rows = None                      # candidate rows and their constants (see _rebuild)
+        self._inv_cache = None
         self._z0 = None                        # site positions at the last rebuild
         self._site_is_body = False
         self._fast_links: list[_WallLink] = []
@@ -335,6 +338,7 @@ class Simulation:
             self._nl._x0 = None
         self._z0 = None
         self._rows = None
+        self._inv_cache = None
         self._wall_t0 = -math.inf
         self.integrator.reset()
         self._disks_only = None
@@ -456,16 +460,21 @@ class Simulation:
         st = self.state
         nb = st.n_bodies
         F = self._evaluate(q, v, t, self._site_z(q))
-        fx, fy, tq = F[0, :nb], F[1, :nb], F[2, :nb]
-        a = np.empty((3, nb))
-        np.divide(fx, st.mass, out=a[0])
-        a[0] += self.gravity[0]
-        np.divide(fy, st.mass, out=a[1])
-        a[1] += self.gravity[1]
-        np.divide(tq, st.inertia, out=a[2])
-        if self._any_fixed:
-            a[:, st.fixed] = 0.0
+        inv, g = self._inverse_mass()
+        a = F[:, :nb] * inv          # 1/m, 1/m, 1/I per body (0 for fixed bodies)
+        a += g                       # gravity on the free bodies
         return a
+
+    def _inverse_mass(self):
+        """``(3, n)`` arrays ``(1/m, 1/m, 1/I)`` and gravity, zero on fixed bodies (cached)."""
+        st = self.state
+        key = (st.n_bodies, float(self.gravity[0]), float(self.gravity[1]), self._any_fixed)
+        if self._inv_cache is None or self._inv_cache[0] != key:
+            free = (~st.fixed).astype(float)
+            inv = np.vstack([free / st.mass, free / st.mass, free / st.inertia])
+            g = np.vstack([free * self.gravity[0], free * self.gravity[1], np.zeros(st.n_bodies)])
+            self._inv_cache = (key, inv, g)
+        return self._inv_cache[1], self._inv_cache[2]
 
     # ================================================================ contacts
     def _prepare(self) -> None:
@@ -484,8 +493,7 @@ class Simulation:
             self._rebuild(z, t)
             return
         dz = z - self._z0
-        d2 = dz.real * dz.real + dz.imag * dz.imag
-        dsite = math.sqrt(float(d2.max())) if d2.size else 0.0
+        dsite = float(np.abs(dz).max()) if dz.size else 0.0
         dwall = 0.0
         if self._moving_walls:
             dwall = max((l.wall.displacement_bound(self._wall_t0, t) for l in self._links if l.wall.active),
@@ -665,7 +673,9 @@ class Simulation:
             p = zI[ng:]
             A, E = rows.fA, rows.fE
             rel = p - A
-            s = np.clip((rel * E.conj()).real * rows.finvL2, 0.0, 1.0)
+            s = (rel * E.conj()).real * rows.finvL2         # projection on the segment, clipped to [0, 1]
+            np.maximum(s, 0.0, out=s)
+            np.minimum(s, 1.0, out=s)
             zJ[ng:] = A + s * E
         dz = zJ - zI
         d2 = dz.real * dz.real + dz.imag * dz.imag
@@ -678,10 +688,12 @@ class Simulation:
         if m:
             dzt = dz[touch]
             d = np.sqrt(d2[touch])
-            with np.errstate(invalid="ignore", divide="ignore"):
+            if d.all():
                 n = dzt / d
-            if not (d > 0).all():                       # coincident centres: pick a normal
-                bad = np.flatnonzero(~(d > 0))
+            else:                                         # coincident centres: pick a normal
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    n = dzt / d
+                bad = np.flatnonzero(d == 0)
                 fallback = np.ones(bad.shape[0], np.complex128)
                 isflat = touch[bad] >= ng
                 if isflat.any():
@@ -706,8 +718,10 @@ class Simulation:
             oi, oj = om[bI], om[bJ]
             if self._disks_only and not moving:
                 # a_i = l_i n, a_j = -l_j n: the rotation terms are along the tangent i*n
-                lj = (rows.rsum[touch] - rows.ri[touch]) - 0.5 * overlap
-                w_rel = (u[bI] - u[bJ]) * n.conj()
+                lj = d - li                                   # l_i + l_j = d
+                w_rel = u[bI]
+                w_rel -= u[bJ]
+                w_rel *= n.conj()                             # (v_n, v_t) = v_ij conj(n)
                 vn = w_rel.real
                 vt = w_rel.imag + (oi * li + oj * lj)
                 ai = aj = None
@@ -738,10 +752,11 @@ class Simulation:
                 Ti = Ti + f.torque
                 Tj = Tj - f.torque
             Fx, Fy = np.ascontiguousarray(Fc.real), np.ascontiguousarray(Fc.imag)
-            F[0] = np.bincount(bI, Fx, NB) - np.bincount(bJ, Fx, NB)
-            F[1] = np.bincount(bI, Fy, NB) - np.bincount(bJ, Fy, NB)
-            F[2] = np.bincount(bI, Ti, NB) + np.bincount(bJ, Tj, NB)
-            self._max_rel_overlap = max(self._max_rel_overlap, float(np.max(overlap * rows.inv_rmin[touch])))
+            np.subtract(np.bincount(bI, Fx, NB), np.bincount(bJ, Fx, NB), out=F[0])
+            np.subtract(np.bincount(bI, Fy, NB), np.bincount(bJ, Fy, NB), out=F[1])
+            np.add(np.bincount(bI, Ti, NB), np.bincount(bJ, Tj, NB), out=F[2])
+            if self._watch_overlap:
+                self._max_rel_overlap = max(self._max_rel_overlap, float(np.max(overlap * rows.inv_rmin[touch])))
             out["contacts"], out["forces"] = c, f
         out["new_H"] = new_H
         # ---- walls of other kinds: their own geometry, one batch each
@@ -977,15 +992,23 @@ class Simulation:
             end_step = self.state.step + int(steps)
         self._ensure_ready()
         self._check_dt(dt)
+        tune_allocator()
         bar = None
         if progress:
             from tqdm.auto import tqdm
             bar = tqdm(total=int(steps), unit="step", desc="granular")
         st = self.state
+        integ = self.integrator
+        trust = hasattr(integ, "remember")    # skip the integrator's change detection inside this run
         try:
+            every = self.check_every
             for k in range(int(steps)):
                 self._prepare()
-                self.integrator.step(self, dt)
+                # overlaps are measured on the steps that are checked for divergence (and the last)
+                self._watch_overlap = (st.step + 1) % every == 0 or k == steps - 1
+                integ.step(self, dt)
+                if trust:
+                    integ._trusted = True
                 self._commit()
                 st.step += 1
                 if st.step % self.check_every == 0 or k == steps - 1:
@@ -1002,6 +1025,9 @@ class Simulation:
                 if bar is not None:
                     bar.update(1)
         finally:
+            self._watch_overlap = True
+            if trust:
+                integ.remember(self)
             st.update_sites()
             if bar is not None:
                 bar.close()

@@ -138,6 +138,25 @@ class VelocityVerlet(Integrator):
         self._v_seen: np.ndarray | None = None
         self._t_seen: float | None = None
         self._owner: Dynamics | None = None
+        self._trusted = False                    # set by a driver that guarantees nobody else moved q, v
+        self._in_step = False
+
+    def remember(self, dynamics: Dynamics) -> None:
+        """Record ``q, v`` as seen (a driver that set ``_trusted`` during a run calls this at its end).
+
+        Comparing ``q`` and ``v`` with the copies left by the last step costs two
+        array comparisons per step; :class:`~granular.Simulation` skips them
+        inside one ``run`` (no one else moves the bodies there) and calls this at
+        the end so that the next ``run`` can still tell whether the user changed
+        the state in between. A step that was interrupted forgets the cache.
+        """
+        self._trusted = False
+        if self._in_step:
+            self.reset()
+            return
+        if self.detect_changes and self._q_seen is not None and self._q_seen.shape == dynamics.q.shape:
+            np.copyto(self._q_seen, dynamics.q)
+            np.copyto(self._v_seen, dynamics.v)
 
     def _cache_is_valid(self, dynamics: Dynamics) -> bool:
         # Cheap O(n) comparisons, negligible next to one force evaluation.
@@ -146,13 +165,14 @@ class VelocityVerlet(Integrator):
                 and dynamics.t == self._t_seen
                 and dynamics.q.shape == self._a.shape
                 and dynamics.v.shape == self._a.shape
-                and (not self.detect_changes
+                and (not self.detect_changes or self._trusted
                      or (np.array_equal(dynamics.q, self._q_seen, equal_nan=True)
                          and np.array_equal(dynamics.v, self._v_seen, equal_nan=True))))
 
     def step(self, dynamics: Dynamics, dt: float) -> None:
         """Advance ``dynamics`` by ``dt`` (half kick, drift, one evaluation, half kick)."""
         q, v = dynamics.q, dynamics.v
+        self._in_step = True
         if not self._cache_is_valid(dynamics):
             a0 = dynamics.acceleration(q, v, dynamics.t)
             self._a = np.array(a0, dtype=q.dtype, order="C", copy=True)
@@ -172,10 +192,11 @@ class VelocityVerlet(Integrator):
         np.multiply(a, half_dt, out=tmp)                        # returned array may be reused
         v += tmp                                   # v_{n+1}
 
-        if self.detect_changes:
+        if self.detect_changes and not self._trusted:
             np.copyto(self._q_seen, q)
             np.copyto(self._v_seen, v)
         self._t_seen = dynamics.t
+        self._in_step = False
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({'' if self.detect_changes else 'detect_changes=False'})"
