@@ -48,6 +48,7 @@ from .contact_laws import ContactLaw, get_contact_law
 from .contact_laws.base import ContactForces
 from ._malloc import tune_allocator
 from .contacts import Contacts, LazyContacts
+from .ledger import EnergyLedger
 import warnings
 
 from .errors import GranularError, GranularWarning, SimulationDiverged, check_array, check_positive
@@ -131,6 +132,12 @@ class Simulation:
         declared diverged (soft-contact DEM assumes overlaps of a few per cent at most; a grain
         half inside another means the time step is too large or the contacts too soft).
 
+    energy_ledger : bool, default True
+        Keep the energy ledger (:mod:`granular.ledger`): the work of gravity and moving walls and
+        the energy dissipated by damping and friction, integrated over every step, so that
+        :meth:`energy_balance` can check :math:`E(t) + D - W = E(0)`. Costs about a tenth of a
+        step; switch it off for the fastest runs.
+
     Attributes
     ----------
     state : State
@@ -142,7 +149,8 @@ class Simulation:
     def __init__(self, law: ContactLaw | str = "gallas-sokolowski", *, integrator: Integrator | str = "velocity-verlet",
                  walls: Sequence[Wall] = (), gravity=(0.0, -9.81), dt: float | None = None,
                  skin: float | None = None, overlap_tolerance: float = 0.05, check_every: int = 10,
-                 max_overlap: float = 0.5, dt_fraction: float = 0.02 * math.sqrt(2.0)):
+                 max_overlap: float = 0.5, dt_fraction: float = 0.02 * math.sqrt(2.0),
+                 energy_ledger: bool = True):
         self.law = get_contact_law(law)
         self.integrator = get_integrator(integrator)
         self.gravity = check_array("Simulation", "gravity", gravity, (2,))
@@ -176,6 +184,12 @@ class Simulation:
         self._inv_cache = None
         self._z0 = None                        # site positions at the last rebuild
         self._site_is_body = False
+        self._last_eval = None
+        if not isinstance(energy_ledger, (bool, np.bool_)):
+            raise GranularError(f"Simulation: energy_ledger must be True or False, got {energy_ledger!r}")
+        self.energy_ledger = bool(energy_ledger)
+        #: the energy ledger of this simulation (see :mod:`granular.ledger`)
+        self.ledger = EnergyLedger()
         self._fast_links: list[_WallLink] = []
         self._generic_links: list[_WallLink] = []
         self._moving_walls = False
@@ -196,8 +210,18 @@ class Simulation:
         positions : (n, 2) array_like
             Centres of mass.
         angles, omegas : (n,) array_like, optional
+            One value for all, or one per position [rad, rad/time].
         velocities : (n, 2) array_like, optional
+            One velocity for all, or one per position [length/time].
         fixed : bool or (n,) array_like of bool
+            ``True``/``False`` only (``0``/``1`` and strings are refused).
+
+        Raises
+        ------
+        GranularError
+            For a wrong shape, a non-finite value, a bool or string where a number is wanted, or
+            anything but grains; every argument is checked before anything is added, so a refused
+            call leaves the simulation as it was. ``n = 0`` adds nothing and returns an empty array.
         """
         from .grains.base import Grain
 
@@ -270,6 +294,11 @@ class Simulation:
         self.state.add_sites(sb[order], np.concatenate(site_off)[order], np.concatenate(site_r)[order],
                              np.concatenate(site_mat)[order])
         self.body_grain = np.concatenate([self.body_grain, tmpl])
+        if self.ledger.started:   # the new grains bring their kinetic energy into the books
+            st = self.state
+            b = bodies[~st.fixed[bodies]]
+            self.ledger.added += 0.5 * float(np.sum(st.mass[b] * (st.v[0][b] ** 2 + st.v[1][b] ** 2))
+                                             + np.sum(st.inertia[b] * st.v[2][b] ** 2))
         self._checked = False   # new grains: check initial overlaps again
         self._invalidate()
         return bodies
@@ -300,6 +329,9 @@ class Simulation:
     def remove_wall(self, wall: Wall | str) -> None:
         """Remove a wall during a run (it stays in :attr:`walls`, inactive)."""
         w = self.wall(wall) if isinstance(wall, str) else wall
+        if self.ledger.started and w.active and self.state.n_bodies:
+            lost = [cs for cs in self.contacts() if cs.kind == w.name]   # their stored energy leaves the books
+            self.ledger.removed += sum(float(np.sum(self.law.elastic_energy(cs.contacts))) for cs in lost)
         w.remove()
         self._invalidate()
 
@@ -319,6 +351,12 @@ class Simulation:
     def freeze(self, bodies) -> None:
         """Make bodies fixed and at rest (e.g. grains that fell off the floor); they then feel no force."""
         st = self.state
+        if self.ledger.started:
+            sel = np.zeros(st.n_bodies, bool)
+            sel[bodies] = True
+            sel &= ~st.fixed
+            self.ledger.removed += 0.5 * float(np.sum(st.mass[sel] * (st.v[0][sel] ** 2 + st.v[1][sel] ** 2))
+                                               + np.sum(st.inertia[sel] * st.v[2][sel] ** 2))
         st.fixed[bodies] = True
         st.v[:, bodies] = 0.0
         self._any_fixed = bool(st.fixed.any())
@@ -340,6 +378,8 @@ class Simulation:
         self._rows = None
         self._inv_cache = None
         self._wall_t0 = -math.inf
+        self._last_eval = None
+        self.ledger._prev = None          # the powers change with the scene: restart the trapezoid
         self.integrator.reset()
         self._disks_only = None
 
@@ -566,6 +606,8 @@ class Simulation:
         rows.rsum = ri + rj
         rows.rsum2 = rows.rsum * rows.rsum
         rows.inv_rmin = 1.0 / np.minimum(ri, rows.rj)
+        rows.inv_rmin_max = float(rows.inv_rmin.max()) if rows.inv_rmin.size else 0.0
+        rows.uniform_rmin = bool(rows.inv_rmin.size == 0 or rows.inv_rmin.min() == rows.inv_rmin_max)
         mi = st.mass[rows.BI]
         n_ss = i.shape[0]
         mj = np.concatenate([st.mass[sb[j]], np.full(rows.I.shape[0] - n_ss, np.inf)])
@@ -684,7 +726,7 @@ class Simulation:
         k = law.history_size
         new_H = np.zeros((k, zI.shape[0]))
         F = np.zeros((3, NB))
-        out = {"touch": touch, "contacts": None, "forces": None, "generic": []}
+        out = {"touch": touch, "contacts": None, "forces": None, "generic": [], "geom": None, "t": t, "NB": NB}
         if m:
             dzt = dz[touch]
             d = np.sqrt(d2[touch])
@@ -739,6 +781,7 @@ class Simulation:
                 vn, vt = w_rel.real, w_rel.imag
             c = self._batch(touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt)
             f = law.evaluate(c, dt)
+            out["geom"] = (bI, bJ, n, li, lj if ai is None else None, ai, aj)
             if k:
                 new_H[:, touch] = f.history
             Fc = (1j * f.tangential - f.normal) * n          # force on i: -f_n n + f_t (i n)
@@ -755,8 +798,12 @@ class Simulation:
             np.subtract(np.bincount(bI, Fx, NB), np.bincount(bJ, Fx, NB), out=F[0])
             np.subtract(np.bincount(bI, Fy, NB), np.bincount(bJ, Fy, NB), out=F[1])
             np.add(np.bincount(bI, Ti, NB), np.bincount(bJ, Tj, NB), out=F[2])
-            if self._watch_overlap:
-                self._max_rel_overlap = max(self._max_rel_overlap, float(np.max(overlap * rows.inv_rmin[touch])))
+            # largest overlap / smaller radius: a one-pass upper bound, the exact value only when it matters
+            bound = float(overlap.max()) * rows.inv_rmin_max
+            if self._watch_overlap or bound > self.max_overlap:
+                if not rows.uniform_rmin:
+                    bound = float(np.max(overlap * rows.inv_rmin[touch]))
+                self._max_rel_overlap = max(self._max_rel_overlap, bound)
             out["contacts"], out["forces"] = c, f
         out["new_H"] = new_H
         # ---- walls of other kinds: their own geometry, one batch each
@@ -798,7 +845,7 @@ class Simulation:
             self._max_rel_overlap = max(self._max_rel_overlap, float(np.max(
                 g.overlap / np.minimum(c.radius_i, g.radius_j))))
         out["F"] = F
-        self._pending = out
+        self._pending = self._last_eval = out
         return F
 
     def _batch(self, touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt) -> LazyContacts:
@@ -883,10 +930,10 @@ class Simulation:
         """The touching contacts at the current state, with their forces (history not advanced)."""
         self._ensure_ready()
         st = self.state
-        saved = (self._pending, [l.pending for l in self._links])
+        saved = (self._pending, [l.pending for l in self._links], self._last_eval)
         self._evaluate(st.q, st.v, st.t, self._site_z(st.q))
         out = self._pending
-        self._pending = saved[0]
+        self._pending, self._last_eval = saved[0], saved[2]
         for l, p in zip(self._links, saved[1]):
             l.pending = p
         return [ContactSet(k, c, f) for k, c, f in self._sets(out)]
@@ -993,6 +1040,9 @@ class Simulation:
         self._ensure_ready()
         self._check_dt(dt)
         tune_allocator()
+        ledger = self.energy_ledger
+        if ledger and not self.ledger.started:
+            self._start_ledger()
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -1010,6 +1060,8 @@ class Simulation:
                 if trust:
                     integ._trusted = True
                 self._commit()
+                if ledger:
+                    self.ledger.accumulate(dt, self._ledger_powers())
                 st.step += 1
                 if st.step % self.check_every == 0 or k == steps - 1:
                     self._check_finite()
@@ -1073,6 +1125,119 @@ class Simulation:
                 f"Simulation diverged by step {st.step} (t={st.t:.6g}): {why}. dt={self.dt:.3g} while the "
                 f"recommended dt is {self.recommended_dt():.3g} (contact time {math.pi / w:.3g}, "
                 f"integrator {self.integrator.name}); reduce dt or use a stable integrator")
+
+    # ================================================================ energy ledger
+    def _elastic_parts(self, out) -> tuple[float, float]:
+        """Normal and tangential elastic energy of one evaluation's contacts."""
+        en = et = 0.0
+        batches = ([(out["contacts"], out["forces"])] if out["contacts"] is not None else []) + \
+            [(c, f) for _, c, f in out["generic"]]
+        for c, _ in batches:
+            en += float(np.sum(self.law.normal_energy(c)))
+            et += float(np.sum(self.law.tangential_energy(c)))
+        return en, et
+
+    def _ledger_powers(self) -> dict:
+        """Powers of every ledger channel at the end of the step just taken (full-step velocities).
+
+        The contact forces are those of the step's last force evaluation; the relative
+        velocities at the contacts are recomputed from the bodies' velocities at the end of
+        the step, so the trapezoidal rule in :meth:`EnergyLedger.accumulate` integrates
+        :math:`\\mathbf F\\cdot\\mathbf v` at matching times.
+        """
+        st = self.state
+        out = self._last_eval
+        v = st.v
+        nb = st.n_bodies
+        free = ~st.fixed if self._any_fixed else slice(None)
+        pw = {"work_gravity": float(self.gravity[0] * np.dot(st.mass[free], v[0][free])
+                                    + self.gravity[1] * np.dot(st.mass[free], v[1][free])),
+              "work_walls": 0.0, "normal_dissipation": 0.0, "tangential_power": 0.0, "rolling_power": 0.0}
+        if out is None:
+            return pw
+        NB = out["NB"]
+        f = out["forces"]
+        if out["geom"] is not None:
+            bI, bJ, n, li, lj, ai, aj = out["geom"]
+            u = np.zeros(NB, np.complex128)
+            u.real[:nb] = v[0]
+            u.imag[:nb] = v[1]
+            om = np.zeros(NB)
+            om[:nb] = v[2]
+            if self._moving_walls and NB > nb:
+                C, U, W = self._wall_motion_arrays(out["t"])
+                u[nb:], om[nb:] = U, W
+                Fw = out["F"][:, nb:]
+                pw["work_walls"] = -float(np.dot(Fw[0], U.real) + np.dot(Fw[1], U.imag) + np.dot(Fw[2], W))
+            oi, oj = om[bI], om[bJ]
+            if ai is None:
+                w = (u[bI] - u[bJ]) * n.conj()
+                vn, vt = w.real, w.imag + (oi * li + oj * lj)
+            else:
+                w = ((u[bI] + 1j * oi * ai) - (u[bJ] + 1j * oj * aj)) * n.conj()
+                vn, vt = w.real, w.imag
+            pw["normal_dissipation"] = float(np.dot(self.law.normal_dissipative_force(out["contacts"], f.normal), vn))
+            pw["tangential_power"] = float(np.dot(f.tangential, vt))
+            if f.torque is not None:
+                pw["rolling_power"] = float(np.dot(f.torque, oi - oj))
+        for name, c, fg in out["generic"]:
+            b = c.body_i
+            wall = self.wall(name)
+            px, py = st.q[0][b] + c.axi, st.q[1][b] + c.ayi
+            wx, wy = wall.velocity_at(px, py, out["t"])
+            om_w = wall.omega(out["t"])
+            rvx = (v[0][b] - v[2][b] * c.ayi) - wx
+            rvy = (v[1][b] + v[2][b] * c.axi) - wy
+            vn = rvx * c.nx + rvy * c.ny
+            vt = -rvx * c.ny + rvy * c.nx
+            pw["normal_dissipation"] += float(np.dot(self.law.normal_dissipative_force(c, fg.normal), vn))
+            pw["tangential_power"] += float(np.dot(fg.tangential, vt))
+            Fx = -fg.normal * c.nx - fg.tangential * c.ny
+            Fy = -fg.normal * c.ny + fg.tangential * c.nx
+            pw["work_walls"] += float(np.dot(Fx, wx) + np.dot(Fy, wy))
+            if fg.torque is not None:
+                pw["rolling_power"] += float(np.dot(fg.torque, v[2][b] - om_w))
+        return pw
+
+    def _start_ledger(self) -> None:
+        """Open the energy ledger at the current state."""
+        self._ensure_ready()
+        st = self.state
+        saved = (self._pending, [l.pending for l in self._links])
+        self._evaluate(st.q, st.v, st.t, self._site_z(st.q))
+        en, et = self._elastic_parts(self._last_eval)
+        self.ledger.start(self.kinetic_energy(), en, et, self._ledger_powers())
+        self._pending = saved[0]
+        for l, p in zip(self._links, saved[1]):
+            l.pending = p
+
+    def energy_balance(self) -> dict[str, float]:
+        r"""The energy ledger now: work in, energy dissipated, and how well the books balance.
+
+        Returns a dict with ``kinetic``, ``elastic``, ``initial_energy``, ``work_gravity``,
+        ``work_walls``, ``dissipated_normal``, ``dissipated_friction``, ``dissipated_rolling``,
+        ``added``, ``removed``, the ``residual`` of
+        :math:`K + E_{el} + D - W - E_{added} + E_{removed} - E(0)` and its ``relative_error``
+        (the run's accuracy figure); see :mod:`granular.ledger`.
+
+        Raises
+        ------
+        GranularError
+            If the ledger is switched off (``energy_ledger=False``) or no step has run.
+        """
+        if not self.energy_ledger:
+            raise GranularError("Simulation.energy_balance: this simulation was made with energy_ledger=False; "
+                                "make it with energy_ledger=True to keep the books")
+        if not self.ledger.started:
+            raise GranularError("Simulation.energy_balance: no step has run yet; call run() first")
+        st = self.state
+        saved = (self._pending, [l.pending for l in self._links], self._last_eval)
+        self._evaluate(st.q, st.v, st.t, self._site_z(st.q))
+        en, et = self._elastic_parts(self._last_eval)
+        self._pending, self._last_eval = saved[0], saved[2]
+        for l, p in zip(self._links, saved[1]):
+            l.pending = p
+        return self.ledger.balance(self.kinetic_energy(), en, et)
 
     # ================================================================ energies
     def energies(self) -> dict[str, float]:

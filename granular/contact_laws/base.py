@@ -43,6 +43,8 @@ A frictionless linear spring in four lines:
 
 from __future__ import annotations
 
+import copy
+
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -111,6 +113,20 @@ class ContactLaw(ABC):
     def tangential_energy(self, c: Contacts) -> np.ndarray:
         """Elastic energy stored in the tangential spring, shape ``(n,)`` (default 0)."""
         return np.zeros(len(c))
+
+    def normal_dissipative_force(self, c: Contacts, fn: np.ndarray) -> np.ndarray:
+        """The dissipative part of :math:`f_n`: the force minus its value at :math:`v_n = 0`, shape ``(n,)``.
+
+        The energy ledger (:mod:`granular.ledger`) integrates :math:`f^{diss}_n v_n` as the energy
+        lost to the normal dashpot; the rest of :math:`f_n v_n` must then be the rate of change of
+        :meth:`normal_energy`, which is what the ledger's balance checks. This default evaluates
+        :meth:`normal_force` a second time with :math:`v_n = 0`; laws with a closed form override it.
+        """
+        c0 = copy.copy(c)
+        if "_lazy" in c0.__dict__:                     # LazyContacts: do not share its pending fields
+            c0.__dict__["_lazy"] = dict(c.__dict__["_lazy"])
+        c0.vn = np.zeros_like(c.vn)
+        return fn - self.normal_force(c0)
 
     def rolling_torque(self, c: Contacts, fn: np.ndarray) -> np.ndarray | None:
         """Rolling-resistance torque on *i* (``None`` for none)."""

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ..contacts import Contacts
-from ..errors import check_nonnegative, check_positive
+from ..errors import check_flag, check_nonnegative, check_positive
 from .base import ContactLaw
 
 __all__ = ["LinearSpringDashpot", "coulomb_spring"]
@@ -45,14 +45,16 @@ def coulomb_spring(xi, vt, dt, fn, kt, damping_t, m_eff, mu):
     (-5.0, 0.05)
     """
     xi_new = xi + vt * dt
-    ft = -kt * xi_new - damping_t * m_eff * vt
+    drag = damping_t * m_eff * vt
+    ft = -kt * xi_new
+    ft -= drag
     cap = mu * np.maximum(fn, 0.0)
-    slide = np.abs(ft) > cap
-    if slide.any():
-        with np.errstate(invalid="ignore", divide="ignore"):
-            scale = np.where(slide, cap / np.abs(ft), 1.0)
-        ft = ft * scale
-        xi_new = np.where(slide, -(ft + damping_t * m_eff * vt) / kt, xi_new)
+    slide = np.flatnonzero(np.abs(ft) > cap)       # usually a few: work on those only
+    if slide.size:
+        fs = ft[slide]
+        fs = np.copysign(cap[slide], fs)
+        ft[slide] = fs
+        xi_new[slide] = -(fs + drag[slide]) / kt
     return ft, xi_new
 
 
@@ -117,7 +119,7 @@ class LinearSpringDashpot(ContactLaw):
             o, "tangential_damping", 0.5 * self.damping if tangential_damping is None else tangential_damping,
             "pass gamma_t >= 0 [1/time]")
         self.friction = check_nonnegative(o, "friction", friction, "pass a Coulomb coefficient mu >= 0")
-        self.limit_damping = bool(limit_damping)
+        self.limit_damping = check_flag(o, "limit_damping", limit_damping)
         self.has_tangential = self.friction > 0
         self.history_size = 1 if self.has_tangential else 0
 
@@ -127,6 +129,12 @@ class LinearSpringDashpot(ContactLaw):
 
     def normal_energy(self, c: Contacts) -> np.ndarray:
         return 0.5 * self.stiffness * np.maximum(c.overlap, 0.0) ** 2
+
+    def normal_dissipative_force(self, c: Contacts, fn: np.ndarray) -> np.ndarray:
+        """:math:`f_n - k_n\\delta` (the dashpot :math:`\\gamma_n m^* v_n`, or what is left of it after clipping)."""
+        if type(self).normal_force is not LinearSpringDashpot.normal_force:   # a subclass changed the force
+            return super().normal_dissipative_force(c, fn)
+        return fn - self.stiffness * c.overlap
 
     def tangential_force(self, c, fn, dt):
         ft, xi = coulomb_spring(c.history[0], c.vt, dt, fn, self.tangential_stiffness,

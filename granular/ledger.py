@@ -1,0 +1,142 @@
+r"""The energy ledger: where every joule of a run went, and how well the books balance.
+
+Over a run, the kinetic energy :math:`K` and the elastic energy stored in the contacts
+:math:`E_{el} = E_n + E_t` change because gravity and moving walls do work on the grains and
+because damping and friction dissipate. The ledger integrates, over every time step, the power
+of each channel,
+
+.. math::
+    W_g = \int \sum_b m_b\,\mathbf g\cdot\mathbf v_b\,dt, \qquad
+    W_w = \int \sum_{\text{walls}} \mathbf F_{\to grains}\cdot\mathbf v_{wall}\,dt,
+
+.. math::
+    D_n = \int \sum_c f^{diss}_n v_n\,dt, \qquad
+    D_t = -\int \sum_c f_t v_t\,dt - \Delta E_t, \qquad
+    D_r = -\int \sum_c \tau\,(\omega_i - \omega_j)\,dt,
+
+(:math:`v_n = \dot\delta` and :math:`v_t` are the relative velocities at the contact point;
+:math:`f^{diss}_n` is the dashpot part of the normal force, from
+:meth:`~granular.contact_laws.ContactLaw.normal_dissipative_force`; the tangential spring's
+stored energy :math:`E_t` is booked from the law's memory), and checks the balance
+
+.. math:: K(t) + E_{el}(t) + D_n + D_t + D_r - W_g - W_w - E_{added} + E_{removed} = K(0) + E_{el}(0).
+
+Its residual, divided by the energy that flowed (:math:`K(0) + E_{el}(0) + |W_g| + |W_w| + E_{added}`),
+is the run's **accuracy figure** (:attr:`EnergyLedger.relative_error`). It is not zero: the
+powers are integrated with the trapezoidal rule from the full-step velocities at the end of
+each step, while the integrator moved the grains its own way (velocity Verlet evaluates the
+damping with the half-step velocity), so the residual measures the discrete trajectory's
+departure from the continuous energy balance. Because the normal dissipation is computed from
+the dashpot force alone, the balance also checks that the elastic rest of :math:`f_n` is the
+derivative of the law's :meth:`~granular.contact_laws.ContactLaw.normal_energy`. It shrinks
+with the time step (measured in ``tests/test_ledger.py``) and jumps when something is wrong: a
+law whose force is not the derivative of its energy, a time step near the stability limit.
+
+Grains added during a run (a pour) bring their kinetic energy into ``added``; grains frozen
+(retired off the floor) and contacts lost when a wall is removed take theirs into ``removed``.
+
+Example
+-------
+>>> import numpy as np
+>>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+>>> sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=20.0, friction=0.5),
+...                  walls=[FlatWall((-5.0, 0.0), (5.0, 0.0))])
+>>> _ = sim.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[0.0, 1.0]], velocities=[[0.5, 0.0]])
+>>> sim.run(until=1.5)
+>>> b = sim.energy_balance()
+>>> b["work_gravity"] > 0 and b["dissipated_normal"] > 0        # it fell and bounced
+True
+>>> b["relative_error"] < 1e-2
+True
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["EnergyLedger"]
+
+_CHANNELS = ("work_gravity", "work_walls", "normal_dissipation", "tangential_power", "rolling_power")
+
+
+class EnergyLedger:
+    """Accumulates the work and dissipation of a :class:`~granular.Simulation` step by step.
+
+    The simulation calls :meth:`start` before its first step, :meth:`accumulate` after
+    every step with the powers at the step's end, and :meth:`balance` when asked. All
+    energies are in the simulation's units (mass length² / time²).
+
+    Attributes
+    ----------
+    integrals : dict
+        Time integrals of the powers: ``work_gravity``, ``work_walls``, ``normal_dissipation``
+        (:math:`\\int\\sum f^{diss}_n v_n`), ``tangential_power`` (:math:`\\int\\sum f_t v_t`) and
+        ``rolling_power`` (:math:`\\int\\sum \\tau\\Delta\\omega`).
+    added, removed : float
+        Energy brought in by grains added during the run, taken out by frozen grains and
+        removed walls.
+    """
+
+    def __init__(self):
+        self.started = False
+        self.integrals = {k: 0.0 for k in _CHANNELS}
+        self.added = 0.0
+        self.removed = 0.0
+        self.initial = {"kinetic": 0.0, "normal": 0.0, "tangential": 0.0}
+        self._prev: dict | None = None
+
+    def start(self, kinetic: float, normal: float, tangential: float, powers: dict) -> None:
+        """Open the books at the current state (energies and the powers at this instant)."""
+        self.started = True
+        self.integrals = {k: 0.0 for k in _CHANNELS}
+        self.added = self.removed = 0.0
+        self.initial = {"kinetic": float(kinetic), "normal": float(normal), "tangential": float(tangential)}
+        self._prev = dict(powers)
+
+    def accumulate(self, dt: float, powers: dict) -> None:
+        """Add one step of length ``dt``: trapezoidal rule between the previous and these powers."""
+        prev = self._prev if self._prev is not None else powers
+        h = 0.5 * dt
+        for k in _CHANNELS:
+            self.integrals[k] += h * (prev[k] + powers[k])
+        self._prev = dict(powers)
+
+    def balance(self, kinetic: float, normal: float, tangential: float) -> dict:
+        """The ledger at the current state: every channel, the residual and the relative error."""
+        I = self.integrals
+        e0 = self.initial
+        d_n = I["normal_dissipation"]
+        d_t = -I["tangential_power"] - (tangential - e0["tangential"])
+        d_r = -I["rolling_power"]
+        start = e0["kinetic"] + e0["normal"] + e0["tangential"]
+        now = kinetic + normal + tangential
+        residual = now + d_n + d_t + d_r - I["work_gravity"] - I["work_walls"] - self.added + self.removed - start
+        scale = start + abs(I["work_gravity"]) + abs(I["work_walls"]) + self.added
+        rel = abs(residual) / scale if scale > 0 else (0.0 if residual == 0 else math.inf)
+        return {"kinetic": kinetic, "elastic": normal + tangential, "initial_energy": start,
+                "work_gravity": I["work_gravity"], "work_walls": I["work_walls"],
+                "dissipated_normal": d_n, "dissipated_friction": d_t, "dissipated_rolling": d_r,
+                "added": self.added, "removed": self.removed, "residual": residual, "relative_error": rel}
+
+    # ------------------------------------------------------------ checkpoints
+    def to_dict(self) -> dict:
+        """JSON-ready state (for checkpoints)."""
+        return {"started": self.started, "integrals": dict(self.integrals), "added": self.added,
+                "removed": self.removed, "initial": dict(self.initial), "prev": self._prev}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "EnergyLedger":
+        """Inverse of :meth:`to_dict`."""
+        led = cls()
+        led.started = bool(d.get("started", False))
+        led.integrals.update({k: float(v) for k, v in d.get("integrals", {}).items()})
+        led.added, led.removed = float(d.get("added", 0.0)), float(d.get("removed", 0.0))
+        led.initial.update({k: float(v) for k, v in d.get("initial", {}).items()})
+        led._prev = None if d.get("prev") is None else {k: float(v) for k, v in d["prev"].items()}
+        return led
+
+    def __repr__(self) -> str:
+        return f"EnergyLedger(started={self.started}, " + ", ".join(
+            f"{k}={v:.4g}" for k, v in self.integrals.items()) + ")"
