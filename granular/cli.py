@@ -9,13 +9,28 @@ Examples
 ``granular tilt --elongation 0.6 --seed 1 --out out/``
     the repose run, then tilt the floor until an avalanche.
 ``granular sweep --elongation 0:1:0.1 --seeds 5 --out sweep/``
-    many independent runs in parallel (processes), one JSON per run, summary figures.
+    many independent runs in parallel (processes), one JSON per run, summary figures; run it
+    again after a crash and it does only the runs that have no result yet.
+``granular repose --checkpoint run.npz --checkpoint-every 20000``
+    a long run that can be killed: the same command resumes it from its last checkpoint.
+``granular sweep ... --scheduler tcp://HOST:8786``
+    the runs on a Dask cluster (``pip install 'granular[distributed]'``).
+``granular repose --config scene.toml`` / ``granular sweep --config sweep.toml``
+    the scene (and the run or sweep options) from a TOML file (:mod:`granular.config`).
+``granular check-config FILE``
+    check a configuration file and print it resolved (every value explicit); nothing runs.
+
+Precedence: built-in defaults < the ``--config`` file < ``--quick`` < the other flags. A flag that
+is not given leaves the file's value; ``--dry-run`` prints the resolved configuration and stops. A run
+writes its resolved configuration next to its results (``config.toml``; ``sweep.toml`` for a sweep),
+so ``--config out/config.toml`` repeats it. Bad input (a flag, a file) is a one-line error message and
+exit status 2.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
+import dataclasses
 import os
 import sys
 import time
@@ -37,34 +52,77 @@ def parse_range(text: str) -> list[float]:
     >>> parse_range("0:1:0.25")
     [0.0, 0.25, 0.5, 0.75, 1.0]
     """
-    try:
-        if ":" in text:
-            a, b, s = (float(v) for v in text.split(":"))
-            if s <= 0 or b < a:
-                raise ValueError
-            n = int(math.floor((b - a) / s + 1e-9))
-            return [round(a + k * s, 10) for k in range(n + 1)]
-        return [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise GranularError(f"granular: --elongation must be START:STOP:STEP (STEP > 0, STOP >= START) or a "
-                            f"comma list, got {text!r}; e.g. 0:1:0.1") from None
+    from .config import expand_range
+
+    return expand_range(text, "granular", "--elongation")
 
 
 # ------------------------------------------------------------------------------------------- scenes
-def _scene(args, elongation=None):
+#: scene flags: (argparse dest, PaperScene field)
+_SCENE_FLAGS = (("elongation", "elongation"), ("grain_class", "grain_class"), ("integrator", "integrator"),
+                ("diameter2", "diameter2"), ("grains", "n_grains"), ("box_width", "box_width"),
+                ("floor_length", "floor_length"), ("rest_threshold", "rest_threshold"), ("max_time", "max_time"),
+                ("observe", "observe_time"))
+
+
+def _scene(args, elongation=None, base=None):
+    """The scene: ``base`` (a file's, default the preset) < ``--quick`` < the scene flags given (not None)."""
+    from .presets import PaperScene, validate_scene
+
+    return PaperScene(**validate_scene(_scene_values(args, elongation, base), f"granular {args.command}"))
+
+
+def _scene_values(args, elongation=None, base=None) -> dict:
+    """The fields of :func:`_scene`, not yet validated."""
     from .presets import PaperScene
 
-    kw = dict(elongation=args.elongation if elongation is None else elongation, grain_class=args.grain_class,
-              integrator=args.integrator)
-    for option, field in (("diameter2", "diameter2"), ("grains", "n_grains"), ("box_width", "box_width"),
-                          ("floor_length", "floor_length"), ("rest_threshold", "rest_threshold"),
-                          ("max_time", "max_time"), ("observe", "observe_time")):
-        if getattr(args, option) is not None:       # only what the user set overrides the preset
-            kw[field] = getattr(args, option)
-    base = PaperScene()
-    if args.quick:
-        base = base.quick()
-    return base.with_(**kw)
+    values = dataclasses.asdict(base if base is not None else PaperScene())
+    if args.quick:   # the fields quick() changes, applied to the values so far
+        ref, small = PaperScene(), PaperScene().quick()
+        values.update({f: getattr(small, f) for f in values if getattr(small, f) != getattr(ref, f)})
+    for option, name in _SCENE_FLAGS:
+        if getattr(args, option, None) is not None:       # only what the user set overrides the file or preset
+            values[name] = getattr(args, option)
+    if elongation is not None:
+        values["elongation"] = elongation
+    if getattr(args, "grain_class", None) not in (None, "B") and getattr(args, "diameter2", None) is None:
+        values["diameter2"] = None                        # --class A/C/D replaces a file's class B entirely
+    return values
+
+
+def _note(text: str) -> None:
+    print(f"granular: note: {text}", file=sys.stderr)
+
+
+def _run_options(args, kind: str, scene, file_run: dict | None) -> dict:
+    """The run options: defaults < the file's [run] < the flags; the command decides the experiment."""
+    from .config import RUN_OPTIONS, validate_run
+
+    run = {k: v[1] for k, v in RUN_OPTIONS.items()}
+    if file_run:
+        run.update(file_run)
+        if run["experiment"] not in (None, kind):
+            _note(f"{args.config} sets run.experiment = {run['experiment']!r}; running {kind} (the command wins)")
+        unused = ["both_walls"] if kind == "tilt" else ["rate", "mode", "avalanche_threshold"]
+        for k in unused:
+            if run[k] != RUN_OPTIONS[k][1]:
+                _note(f"{args.config} sets run.{k}, which granular {kind} does not use")
+                run[k] = RUN_OPTIONS[k][1]
+    run["experiment"] = kind
+    for k in ("seed", "both_walls", "rate", "mode", "avalanche_threshold", "out"):
+        if getattr(args, k, None) is not None:
+            run[k] = getattr(args, k)
+    return validate_run(run, scene, f"granular {kind}", {k: "--" + k.replace("_", "-") for k in RUN_OPTIONS})
+
+
+def _out_dir(path) -> Path:
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise GranularError(f"granular: cannot create the output directory {str(out)!r} ({err.strerror or err}); "
+                            "pass another --out") from None
+    return out
 
 
 class _Progress:
@@ -120,23 +178,41 @@ def _summary_line(res) -> str:
             f"{a['right']['stderr']:.2f} deg"
     b = res["box"]
     s += f"; settled packing fraction {b['packing_fraction']:.3f} (porosity {b['porosity']:.3f})"
+    led = res.get("energy_ledger")
+    if led:
+        s += f"; energy ledger closes to {led['relative_error']:.1e} (accuracy figure)"
     return s
 
 
+def _checkpointing(args, out: Path) -> dict:
+    """``run_repose``'s checkpoint arguments from ``--checkpoint`` / ``--checkpoint-every`` ({} if neither)."""
+    if args.checkpoint is None and args.checkpoint_every is None:
+        return {}
+    return {"checkpoint": Path(args.checkpoint) if args.checkpoint is not None else out / "checkpoint.npz",
+            "checkpoint_every": args.checkpoint_every if args.checkpoint_every is not None else 10_000}
+
+
 def _cmd_single(args, kind: str) -> int:
+    from .config import dump, load_scene, to_toml
     from .experiments import run_repose, run_tilt
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    scene = _scene(args)
+    base, file_run = load_scene(args.config) if args.config else (None, None)
+    scene = _scene(args, base=base)
+    run = _run_options(args, kind, scene, file_run)
+    if args.dry_run:
+        print(to_toml(scene, run), end="")
+        return 0
+    out = _out_dir(run["out"])
+    dump(scene, out / "config.toml", run)
     prog = _Progress(not args.no_progress)
+    ck = _checkpointing(args, out)
     t0 = time.perf_counter()
     try:
         if kind == "repose":
-            res = run_repose(scene, args.seed, both_walls=args.both_walls, progress=prog)
+            res = run_repose(scene, run["seed"], both_walls=run["both_walls"], progress=prog, **ck)
         else:
-            res = run_tilt(scene, args.seed, rate=args.rate, mode=args.mode,
-                           avalanche_threshold=args.avalanche_threshold, progress=prog)
+            res = run_tilt(scene, run["seed"], rate=run["rate"], mode=run["mode"],
+                           avalanche_threshold=run["avalanche_threshold"], progress=prog, **ck)
     finally:
         prog.close()
     res.pop("_sim", None)
@@ -144,6 +220,11 @@ def _cmd_single(args, kind: str) -> int:
     res["run_time"] = time.perf_counter() - t0
     res["figures"] = _figures(res, out)
     write_json_atomic(out / "result.json", res)
+    if ck:   # the result supersedes the checkpoint
+        from .checkpoint import remove_checkpoint
+        remove_checkpoint(ck["checkpoint"])
+        if res["checkpoint"]["resumed_at_step"] is not None:
+            _note(f"resumed from the checkpoint at step {res['checkpoint']['resumed_at_step']}")
     print(_summary_line(res))
     if kind == "tilt":
         ta = res.get("tilt_angle")
@@ -156,31 +237,76 @@ def _cmd_single(args, kind: str) -> int:
 
 
 # ------------------------------------------------------------------------------------------- sweep
+def _sweep_config(args):
+    """The sweep: defaults < the ``--config`` file's [scene] and [sweep] < the flags."""
+    from .config import SWEEP_OPTIONS, load_sweep, validate_sweep
+
+    opts = {k: v[1] for k, v in SWEEP_OPTIONS.items()}
+    base = None
+    if args.config:
+        cfg = load_sweep(args.config)
+        base = cfg.scene
+        opts.update(elongations=list(cfg.elongations), seeds=list(cfg.seeds), kind=cfg.kind, rate=cfg.rate,
+                    workers=cfg.workers, out=cfg.out, retry_failed=cfg.retry_failed, scheduler=cfg.scheduler)
+    if args.elongation_range is not None:
+        opts["elongations"] = args.elongation_range
+    if args.seeds is not None:
+        opts["seeds"] = args.seeds
+    elif args.first_seed is not None and isinstance(opts["seeds"], list):
+        opts["seeds"] = len(opts["seeds"])          # --first-seed re-bases the file's seeds, keeping their number
+    if args.first_seed is not None:
+        opts["first_seed"] = args.first_seed
+    if args.tilt:
+        opts["kind"] = "tilt"
+    if args.scheduler is not None:
+        opts["scheduler"], opts["workers"] = args.scheduler, args.workers
+    elif args.workers is not None:
+        opts["workers"], opts["scheduler"] = args.workers, None
+    for k in ("rate", "retry_failed", "out"):
+        if getattr(args, k) is not None:
+            opts[k] = getattr(args, k)
+    flags = {"elongations": "--elongation", "seeds": "--seeds", "first_seed": "--first-seed", "kind": "--tilt",
+             "rate": "--rate", "workers": "--workers", "out": "--out", "retry_failed": "--retry-failed",
+             "scheduler": "--scheduler"}
+    return validate_sweep(opts, _scene_values(args, base=base), "granular sweep", flags)
+
+
 def _cmd_sweep(args) -> int:
+    from .config import dump
     from .sweep import run_sweep
 
-    out = Path(args.out)
-    es = parse_range(args.elongation_range)
-    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
-    scene = _scene(args, elongation=es[0])
-    executor = None
-    if args.scheduler:
+    cfg = _sweep_config(args)
+    if args.dry_run:
+        print(cfg.to_toml(), end="")
+        return 0
+    out = _out_dir(cfg.out)
+    es, seeds, scene = list(cfg.elongations), list(cfg.seeds), cfg.scene
+    workers = cfg.workers or os.cpu_count() or 1
+    executor = client = None
+    if cfg.scheduler:
         try:
             from dask.distributed import Client
         except ImportError:
             raise GranularError("granular sweep: --scheduler needs Dask; install it with "
                                 "pip install 'granular[distributed]'") from None
-        executor = Client(args.scheduler).get_executor()
-    print(f"granular sweep: {len(es)} elongations x {len(seeds)} seeds, {args.workers} workers", file=sys.stderr)
+        client = Client(cfg.scheduler)
+        executor = client.get_executor(pure=False)   # a retried run must run again, not come from a cache
+    dump(cfg, out / "sweep.toml")
+    print(f"granular sweep: {len(es)} elongations x {len(seeds)} seeds, "
+          f"{'Dask cluster ' + cfg.scheduler if cfg.scheduler else str(workers) + ' workers'}", file=sys.stderr)
 
     def report(r):
         if r["status"] != "ok":
             print(f"run failed: {r['path']}: {r['error']}", file=sys.stderr)
 
     t0 = time.perf_counter()
-    summary = run_sweep(scene, es, seeds, out, kind="tilt" if args.tilt else "repose", rate=args.rate,
-                        executor=executor, workers=args.workers, retry_failed=args.retry_failed,
-                        progress=not args.no_progress, on_result=report)
+    try:
+        summary = run_sweep(scene, es, seeds, out, kind=cfg.kind, rate=cfg.rate,
+                            executor=executor, workers=workers, retry_failed=cfg.retry_failed,
+                            progress=not args.no_progress, on_result=report, checkpoint_every=args.checkpoint_every)
+    finally:
+        if client is not None:
+            client.close()
     for row in summary["table"]:
         line = f"e = {row['elongation']:.2f}: angle {row['angle_mean']:.2f} ± {row['angle_sem']:.2f} deg (n = {row['n']})"
         if row.get("tilt_mean") is not None:
@@ -188,17 +314,35 @@ def _cmd_sweep(args) -> int:
         print(line)
     print(f"wrote {out / 'summary.json'} and {', '.join(summary['figures'])}; {summary['to_do']} runs in "
           f"{time.perf_counter() - t0:.1f} s, {summary['already_done']} already done, {summary['failed']} failed")
+    if summary["lost_now"]:
+        _note(f"{len(summary['lost_now'])} runs were lost by the executor (a worker died?) and have no result; "
+              "run the same command again to do them")
+        return 1
     return 1 if summary["failed"] and not summary["runs"] else 0
 
 
 # ------------------------------------------------------------------------------------------- parser
+def _cmd_check_config(args) -> int:
+    from .config import load_config, to_toml
+
+    kind, cfg = load_config(args.file)
+    print(to_toml(*cfg) if kind == "scene" else to_toml(cfg), end="")
+    what = f"{len(cfg)} runs" if kind == "sweep" else "one run"
+    print(f"granular: {args.file}: a valid {kind} configuration ({what})", file=sys.stderr)
+    return 0
+
+
 def _common(p, elongation=True):
+    p.add_argument("--config", metavar="FILE", default=None,
+                   help="read the scene (and run or sweep options) from a TOML file; flags override it")
+    p.add_argument("--dry-run", action="store_true",
+                   help="check everything, print the resolved configuration (TOML) and stop")
     if elongation:
-        p.add_argument("--elongation", type=float, default=0.6, help="e in units of sigma (default 0.6)")
+        p.add_argument("--elongation", type=float, default=None, help="e in units of sigma (default 0.6)")
     p.add_argument("--grains", type=int, default=None, help="number of grains (default 300; 60 with --quick)")
-    p.add_argument("--class", dest="grain_class", default="A", choices=list("ABCD"),
+    p.add_argument("--class", dest="grain_class", default=None, choices=list("ABCD"),
                    help="grain class of the paper (A: equal fixed diameters; B: unequal; C: random diameters; "
-                        "D: random diameters and elongation)")
+                        "D: random diameters and elongation; default A)")
     p.add_argument("--diameter2", type=float, default=None, help="second diameter / sigma (class B)")
     p.add_argument("--box-width", type=float, default=None, help="box width / sigma (default 20)")
     p.add_argument("--floor-length", type=float, default=None, help="floor length / sigma (default 100)")
@@ -207,10 +351,18 @@ def _common(p, elongation=True):
     p.add_argument("--max-time", type=float, default=None, help="max simulated seconds per stage (default 10)")
     p.add_argument("--observe", type=float, default=None,
                    help="keep measuring the angle this long after rest, in sqrt(sigma/g) (creep study; default 0)")
-    p.add_argument("--integrator", default="velocity-verlet", help="integrator name (default velocity-verlet)")
+    p.add_argument("--integrator", default=None, help="integrator name (default velocity-verlet)")
     p.add_argument("--quick", action="store_true", help="a small scene (60 grains) for smoke tests")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--out", default="out", help="output directory (default ./out)")
+    p.add_argument("--out", default=None, help="output directory (default ./out)")
+
+
+def _checkpoint_flags(p):
+    p.add_argument("--checkpoint", metavar="PATH", default=None,
+                   help="save the run to PATH (.npz) every --checkpoint-every steps; if PATH holds a checkpoint of "
+                        "this run, resume from it (the result is the same); deleted once result.json is written")
+    p.add_argument("--checkpoint-every", type=int, default=None, metavar="STEPS",
+                   help="steps between checkpoints (default 10000; alone: PATH = OUT/checkpoint.npz)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -220,27 +372,36 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
     r = sub.add_parser("repose", help="pour, remove the right wall, measure the angle of repose")
     _common(r)
-    r.add_argument("--seed", type=int, default=1)
-    r.add_argument("--both-walls", action="store_true", help="remove both walls; report left and right angles")
+    r.add_argument("--seed", type=int, default=None, help="random seed (default 1)")
+    r.add_argument("--both-walls", action="store_true", default=None,
+                   help="remove both walls; report left and right angles")
+    _checkpoint_flags(r)
     t = sub.add_parser("tilt", help="the repose run, then tilt the floor until an avalanche")
     _common(t)
-    t.add_argument("--seed", type=int, default=1)
-    t.add_argument("--rate", type=float, default=0.05, help="tilt rate, degrees per sqrt(sigma/g) (default 0.05)")
-    t.add_argument("--mode", choices=["gravity", "walls"], default="gravity",
+    t.add_argument("--seed", type=int, default=None, help="random seed (default 1)")
+    t.add_argument("--rate", type=float, default=None, help="tilt rate, degrees per sqrt(sigma/g) (default 0.05)")
+    t.add_argument("--mode", choices=["gravity", "walls"], default=None,
                    help="turn gravity (the adiabatic limit, default) or turn the floor and left wall")
-    t.add_argument("--avalanche-threshold", type=float, default=1e-2,
+    t.add_argument("--avalanche-threshold", type=float, default=None,
                    help="kinetic energy per grain / (m g sigma) that counts as an avalanche (default 1e-2)")
+    _checkpoint_flags(t)
     s = sub.add_parser("sweep", help="many runs in parallel over elongations and seeds")
     _common(s, elongation=False)
-    s.add_argument("--elongation", dest="elongation_range", default="0:1:0.1",
+    s.add_argument("--elongation", dest="elongation_range", default=None,
                    help="START:STOP:STEP or a comma list (default 0:1:0.1)")
-    s.add_argument("--seeds", type=int, default=5, help="seeds per elongation (default 5)")
-    s.add_argument("--first-seed", type=int, default=1)
-    s.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    s.add_argument("--seeds", type=int, default=None, help="seeds per elongation (default 5)")
+    s.add_argument("--first-seed", type=int, default=None, help="first seed (default 1)")
+    s.add_argument("--workers", type=int, default=None, help="processes (default: the number of CPUs)")
     s.add_argument("--tilt", action="store_true", help="also run the tilting test in every run")
-    s.add_argument("--rate", type=float, default=0.05, help="tilt rate with --tilt, degrees per sqrt(sigma/g)")
-    s.add_argument("--retry-failed", action="store_true", help="re-run runs recorded as failed")
+    s.add_argument("--rate", type=float, default=None,
+                   help="tilt rate with --tilt, degrees per sqrt(sigma/g) (default 0.05)")
+    s.add_argument("--retry-failed", action="store_true", default=None, help="re-run runs recorded as failed")
     s.add_argument("--scheduler", default=None, help="Dask scheduler address (runs on a Dask cluster)")
+    s.add_argument("--checkpoint-every", type=int, default=None, metavar="STEPS",
+                   help="each run checkpoints itself every STEPS steps under OUT/checkpoints/, so a killed sweep "
+                        "resumes its unfinished runs half-way instead of from the start")
+    c = sub.add_parser("check-config", help="check a scene or sweep TOML file and print it resolved; runs nothing")
+    c.add_argument("file", metavar="FILE", help="the configuration file (a [sweep] table makes it a sweep)")
     return ap
 
 
@@ -249,6 +410,8 @@ def main(argv=None) -> int:
     try:
         if args.command == "sweep":
             return _cmd_sweep(args)
+        if args.command == "check-config":
+            return _cmd_check_config(args)
         return _cmd_single(args, args.command)
     except GranularError as err:
         print(f"granular: error: {err}", file=sys.stderr)

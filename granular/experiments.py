@@ -5,6 +5,14 @@ and a seed and return a JSON-ready ``dict`` (parameters, seed, version,
 measurements, reports, run time). They are what ``granular repose``,
 ``granular tilt`` and ``granular sweep`` call.
 
+Both can checkpoint themselves: with ``checkpoint=PATH, checkpoint_every=N``
+the simulation and the experiment's progress (the stage, each protocol's
+:meth:`~granular.protocols.Protocol.state_dict`, what was measured so far) are
+saved every ``N`` steps, and a later call with the same arguments resumes from
+the newest checkpoint instead of starting over; the result is the same, bit for
+bit, as the uninterrupted run's (wall-clock times aside). A checkpoint of
+another experiment, seed or scene is refused.
+
 Example
 -------
 >>> from granular.presets import PaperScene
@@ -25,9 +33,10 @@ from . import __version__
 from .analysis import (coordination_number, fill_height, fit_angle, geometric_angle, packing_fraction,
                        pile_angles, surface_profile)
 from .errors import GranularError
-from .io import git_commit
+from .io import environment, git_commit, to_jsonable
 from .presets import PaperScene
 from .protocols import Pour, RemoveWall, RestCriterion, Tilt, kinetic_energy_per_grain
+from .protocols.base import run_chunk
 
 __all__ = ["run_repose", "run_tilt", "snapshot", "measure_pile", "measure_box"]
 
@@ -98,8 +107,85 @@ def _angle_now(sim, scene, both_walls):
         return float("nan")
 
 
+class _Run:
+    """One experiment's progress record ``P`` (JSON-able) and its checkpoints.
+
+    ``P`` holds the identity of the run (experiment, seed, scene, options), the
+    results of the stages already done, and (in the checkpoint) the progress of
+    the protocol running. With a checkpoint path, an existing checkpoint of the
+    same run is loaded (``self.sim``) and ``P`` continues from it.
+    """
+
+    def __init__(self, identity: dict, path=None, every: int | None = None):
+        from .checkpoint import latest_checkpoint, load_checkpoint
+
+        if every is not None and (isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1):
+            raise GranularError(f"checkpoint_every must be a positive int (steps), got {every!r}")
+        if (path is None) != (every is None):
+            raise GranularError("give both checkpoint= (a path) and checkpoint_every= (steps), or neither")
+        self.identity = to_jsonable(identity)
+        self.path, self.every = path, every
+        self.P: dict = {"identity": self.identity}
+        self.tracked: dict = {}
+        self.sim = None
+        self.resumed_at = None
+        self.autosave = None
+        found = latest_checkpoint(path) if path is not None else None
+        if found is not None:
+            sim = load_checkpoint(found)
+            saved = sim.checkpoint_extra.get("experiment")
+            if not isinstance(saved, dict) or saved.get("identity") != self.identity:
+                theirs = saved.get("identity") if isinstance(saved, dict) else None
+                raise GranularError(f"checkpoint {str(found)!r} is of another run ({theirs}), not of this one "
+                                    f"({self.identity}); use another checkpoint path or delete it")
+            self.P, self.sim, self.resumed_at = saved, sim, sim.state.step
+            # JSON has no NaN: angles that could not be measured come back as None
+            self.P["history"] = [[t, k, math.nan if a is None else a] for t, k, a in self.P.get("history", [])]
+
+    def start(self, sim) -> None:
+        """Attach the autosave observer to ``sim`` (checkpointing only)."""
+        from .checkpoint import Autosave
+
+        if self.path is not None:
+            self.autosave = Autosave(self.path, extra=self.extra)
+            sim.attach(self.autosave, every=int(self.every))
+
+    def stop(self, sim) -> None:
+        """Detach the autosave observer (the returned simulation must not overwrite the checkpoint)."""
+        sim.observers[:] = [(o, e) for o, e in sim.observers if o is not self.autosave]
+
+    def track(self, key: str, protocol):
+        """Register the protocol of a stage; resuming, it continues from its saved progress."""
+        saved = self.P.get("protocols", {}).get(key)
+        if saved:
+            protocol.load_state_dict(saved)
+        self.tracked[key] = protocol
+        return protocol
+
+    def extra(self) -> dict:
+        return {"experiment": {**self.P, "protocols": {k: p.state_dict() for k, p in self.tracked.items()}}}
+
+    def info(self) -> dict:
+        return {"path": None if self.path is None else str(self.path), "every": self.every,
+                "resumed_at_step": self.resumed_at}
+
+
+def _report(d: dict) -> dict:
+    d = dict(d)
+    d.pop("kinetic_history", None)
+    return d
+
+
+def _ledger(sim) -> dict | None:
+    """The run's energy ledger (:meth:`Simulation.energy_balance`); its ``relative_error`` is the accuracy figure."""
+    if not sim.energy_ledger or not sim.ledger.started:
+        return None
+    return {k: float(v) for k, v in sim.energy_balance().items()}
+
+
 def run_repose(scene: PaperScene, seed: int, *, both_walls: bool = False,
-               progress: Callable | None = None, keep_snapshots: bool = True) -> dict:
+               progress: Callable | None = None, keep_snapshots: bool = True,
+               checkpoint=None, checkpoint_every: int | None = None) -> dict:
     """Pour ``scene.n_grains`` grains, settle, remove the right (or both) walls, relax, measure.
 
     The angle is also measured at every rest check during the relaxation, so
@@ -107,36 +193,100 @@ def run_repose(scene: PaperScene, seed: int, *, both_walls: bool = False,
     (``angle_history``, ``angle_at_threshold``): with the paper's law, which
     has no static friction, a pile keeps creeping.
 
-    Returns a JSON-ready dict.
+    Parameters
+    ----------
+    scene : PaperScene
+    seed : int
+        Seeds the grain population (classes C, D) and the placement.
+    both_walls : bool
+        Remove both walls and report the left and right angles.
+    progress : callable, optional
+        ``progress(stage, sim, kappa)`` after every rest check.
+    keep_snapshots : bool
+        Store the settled and final grain positions in the result.
+    checkpoint : path, optional
+        Save the run here every ``checkpoint_every`` steps (the previous file is
+        kept as ``NAME.prev.npz``); if a checkpoint of this same run exists there,
+        resume from it. The files are left in place: delete them
+        (:func:`~granular.checkpoint.remove_checkpoint`) once the result is saved.
+    checkpoint_every : int, optional
+        Steps between checkpoints (required with ``checkpoint``).
+
+    Returns
+    -------
+    dict
+        JSON-ready (the simulation itself is under ``"_sim"``); ``"checkpoint"`` says
+        where the run checkpointed and at which step it resumed (None: from the start).
+
+    Example
+    -------
+    A run "killed" during the relaxation (the progress callback raises once a
+    checkpoint has been written) and resumed gives the same angle:
+
+    >>> import pathlib, tempfile
+    >>> scene = PaperScene(n_grains=4, box_width=4.0, floor_length=10.0, max_time=0.02, rest_threshold=1e-2)
+    >>> ck = pathlib.Path(tempfile.mkdtemp()) / "run.npz"
+    >>> def kill(stage, sim, kappa):
+    ...     if stage == "remove-wall" and ck.exists():
+    ...         raise KeyboardInterrupt
+    >>> try:
+    ...     run_repose(scene, 1, progress=kill, checkpoint=ck, checkpoint_every=1000)
+    ... except KeyboardInterrupt:
+    ...     pass
+    >>> resumed = run_repose(scene, 1, checkpoint=ck, checkpoint_every=1000)
+    >>> resumed["checkpoint"]["resumed_at_step"] > 0
+    True
+    >>> resumed["angle"]["lsq"]["angle"] == run_repose(scene, 1)["angle"]["lsq"]["angle"]
+    True
     """
+    identity = {"experiment": "repose", "seed": int(seed), "parameters": scene.to_dict(), "both_walls": both_walls,
+                "keep_snapshots": keep_snapshots}
+    run = _Run(identity, checkpoint, checkpoint_every)
+    res = _repose(scene, seed, both_walls, progress, keep_snapshots, run)
+    run.stop(res["_sim"])
+    return res
+
+
+def _repose(scene: PaperScene, seed: int, both_walls: bool, progress, keep_snapshots: bool, run: _Run) -> dict:
+    """The repose experiment, stage by stage; each stage's outcome goes into ``run.P`` as it completes."""
     t_wall = time.perf_counter()
+    P = run.P
     rng = np.random.default_rng(seed)
-    grains = scene.grains(rng)
-    sim = scene.simulation(grains, both_sides=both_walls)
+    grains = scene.grains(rng)            # (resuming too: the placement generator continues from here)
+    sim = run.sim if run.sim is not None else scene.simulation(grains, both_sides=both_walls)
+    run.start(sim)
+    if "repose" in P:                     # resumed after the repose part (during a tilt)
+        return {**P["repose"], "_sim": sim}
     tu = math.sqrt(scene.sigma / scene.gravity)
     rest = RestCriterion(threshold=scene.rest_threshold, max_time=scene.max_time)
-    pour = Pour(grains, scene.pour_region(grains), rng=rng, rest=rest).execute(sim, progress=progress)
-    box = measure_box(sim, scene)
-    settled_snapshot = snapshot(sim) if keep_snapshots else None
-    history = []
+    if "pour" not in P:
+        pour = run.track("pour", Pour(grains, scene.pour_region(grains), rng=rng, rest=rest))
+        P["pour"] = _report(pour.execute(sim, progress=progress).to_dict())
+        P["box"] = measure_box(sim, scene)
+        P["settled_snapshot"] = snapshot(sim) if keep_snapshots else None
+        P["t_removed"] = sim.t
+        P["history"] = []
+    history = P["history"]
 
     def watch(name, s, kappa):
         if progress is not None:
             progress(name, s, kappa)
         if name in ("remove-wall", "observe"):
-            history.append((s.t, kappa, _angle_now(s, scene, both_walls)))
+            history.append([s.t, kappa, _angle_now(s, scene, both_walls)])
 
     walls = ("left", "right") if both_walls else ("right",)
-    t_removed = sim.t
-    removal = RemoveWall(walls, rest=rest).execute(sim, progress=watch)
-    angle_at_rest = _angle_now(sim, scene, both_walls)
+    if "removal" not in P:
+        removal = run.track("removal", RemoveWall(walls, rest=rest))
+        P["removal"] = _report(removal.execute(sim, progress=watch).to_dict())
+        P["angle_at_rest"] = _angle_now(sim, scene, both_walls)
+        P["observe"] = {"t_end": sim.t + scene.observe_time * tu, "chunk_end": None}
+    observe = P["observe"]
     if scene.observe_time > 0:   # keep watching the pile creep after it was called static
-        t_end = sim.t + scene.observe_time * tu
-        while sim.t < t_end - 1e-12:
-            sim.run(until=min(t_end, sim.t + rest.interval(sim)))
+        while observe["chunk_end"] is not None or sim.t < observe["t_end"] - 1e-12:
+            run_chunk(sim, observe, min(observe["t_end"], sim.t + rest.interval(sim)))
             watch("observe", sim, kinetic_energy_per_grain(sim))
     pile = measure_pile(sim, scene, both_walls)
-    hist = np.array(history) if history else np.zeros((0, 3))
+    hist = np.array(history, dtype=float) if history else np.zeros((0, 3))
     at_threshold = {}
     for thr in (1e-2, 1e-3, 1e-4):
         k = np.flatnonzero(hist[:, 1] < thr) if hist.size else np.array([], int)
@@ -145,55 +295,67 @@ def run_repose(scene: PaperScene, seed: int, *, both_walls: bool = False,
         "experiment": "repose",
         "granular_version": __version__,
         "git_commit": git_commit(),
+        "environment": environment(),
         "seed": int(seed),
         "parameters": scene.to_dict(),
         "both_walls": both_walls,
         "dt": sim.dt,
         "time_unit": tu,
         "angle": {k: pile[k] for k in pile if k != "profile"},
-        "box": box,
+        "box": P["box"],
         "pile_profile": pile["profile"],
-        "pour": pour.to_dict(),
-        "removal": removal.to_dict(),
-        "angle_history": {"t": ((hist[:, 0] - t_removed) / tu).tolist(), "kinetic_per_grain": hist[:, 1].tolist(),
+        "pour": P["pour"],
+        "removal": P["removal"],
+        "angle_history": {"t": ((hist[:, 0] - P["t_removed"]) / tu).tolist(), "kinetic_per_grain": hist[:, 1].tolist(),
                           "angle": hist[:, 2].tolist()},
         "angle_at_threshold": at_threshold,
-        "angle_at_rest": angle_at_rest,
+        "angle_at_rest": P["angle_at_rest"],
         "observed_after_rest": scene.observe_time,
-        "escaped": removal.data.get("escaped", 0),
+        "escaped": P["removal"].get("escaped", 0),
         "steps": sim.state.step,
         "peak_overlap": sim.peak_overlap,
+        "energy_ledger": _ledger(sim),
         "wall_time": time.perf_counter() - t_wall,
+        "checkpoint": run.info(),
     }
-    for rep in ("pour", "removal"):
-        result[rep].pop("kinetic_history", None)
     if keep_snapshots:
-        result["snapshots"] = {"settled": settled_snapshot, "pile": snapshot(sim)}
+        result["snapshots"] = {"settled": P["settled_snapshot"], "pile": snapshot(sim)}
     result["_sim"] = sim
     return result
 
 
 def run_tilt(scene: PaperScene, seed: int, *, rate: float = 0.05, mode: str = "gravity",
              avalanche_threshold: float = 1e-2, progress: Callable | None = None,
-             keep_snapshots: bool = True) -> dict:
+             keep_snapshots: bool = True, checkpoint=None, checkpoint_every: int | None = None) -> dict:
     """The repose experiment, then the tilting test on the resulting pile (see :class:`~granular.protocols.Tilt`).
 
     The surface angle at the avalanche is the pile's angle of repose plus the tilt.
+    ``checkpoint`` and ``checkpoint_every`` work as in :func:`run_repose`, across
+    both parts.
     """
-    res = run_repose(scene, seed, progress=progress, keep_snapshots=keep_snapshots)
+    identity = {"experiment": "tilt", "seed": int(seed), "parameters": scene.to_dict(), "rate": rate, "mode": mode,
+                "avalanche_threshold": avalanche_threshold, "keep_snapshots": keep_snapshots}
+    run = _Run(identity, checkpoint, checkpoint_every)
+    res = _repose(scene, seed, False, progress, keep_snapshots, run)
     sim = res.pop("_sim")
+    if "repose" not in run.P:       # the repose part is done: from here on a resume starts at the tilt
+        run.P["repose"] = res
     t_wall = time.perf_counter()
-    tilt = Tilt(("floor", "left"), rate=rate, mode=mode,
-                avalanche_threshold=avalanche_threshold).execute(sim, progress=progress)
+    tilt = run.track("tilt", Tilt(("floor", "left"), rate=rate, mode=mode, avalanche_threshold=avalanche_threshold))
+    report = tilt.execute(sim, progress=progress)
+    run.stop(sim)
+    res = dict(res)
     res["experiment"] = "tilt"
-    h = np.array(tilt.data.pop("history"))
-    res["tilt"] = {**tilt.to_dict(), "history": {"t": (h[:, 0] / res["time_unit"]).tolist(),
-                                                 "angle": h[:, 1].tolist(), "kinetic_per_grain": h[:, 2].tolist()}}
-    res["tilt_angle"] = tilt.data["tilt_angle"] if tilt.completed else None
+    h = np.array(report.data.pop("history"), dtype=float).reshape(-1, 3)
+    res["tilt"] = {**report.to_dict(), "history": {"t": (h[:, 0] / res["time_unit"]).tolist(),
+                                                   "angle": h[:, 1].tolist(), "kinetic_per_grain": h[:, 2].tolist()}}
+    res["tilt_angle"] = report.data["tilt_angle"] if report.completed else None
     res["surface_angle_at_avalanche"] = (res["angle"]["lsq"]["angle"] + res["tilt_angle"]
-                                         if tilt.completed else None)
+                                         if report.completed else None)
     res["wall_time"] += time.perf_counter() - t_wall
+    res["energy_ledger"] = _ledger(sim)
+    res["checkpoint"] = run.info()
     if keep_snapshots:
-        res["snapshots"]["tilted"] = snapshot(sim)
+        res["snapshots"] = {**res["snapshots"], "tilted": snapshot(sim)}
     res["_sim"] = sim
     return res

@@ -120,6 +120,12 @@ class EnergyLedger:
                 "dissipated_normal": d_n, "dissipated_friction": d_t, "dissipated_rolling": d_r,
                 "added": self.added, "removed": self.removed, "residual": residual, "relative_error": rel}
 
+    def inflow(self) -> float:
+        """All the energy that entered so far: initial kinetic + elastic, work of gravity and walls, added grains."""
+        e0 = self.initial
+        return (e0["kinetic"] + e0["normal"] + e0["tangential"] + max(self.integrals["work_gravity"], 0.0)
+                + max(self.integrals["work_walls"], 0.0) + max(self.added, 0.0))
+
     # ------------------------------------------------------------ checkpoints
     def to_dict(self) -> dict:
         """JSON-ready state (for checkpoints)."""

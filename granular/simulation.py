@@ -54,6 +54,7 @@ import warnings
 from .errors import GranularError, GranularWarning, SimulationDiverged, check_array, check_positive
 from .integrators import get_integrator
 from .integrators.base import Integrator
+from .integrators.stability import stability_limit_at
 from .neighbors import NeighborList, remap_history
 from .state import State
 from .walls import Wall
@@ -169,6 +170,8 @@ class Simulation:
                                 "pass e.g. check_every=10")
         self.check_every = int(check_every)
         self.max_overlap = check_positive("Simulation", "max_overlap", max_overlap)
+        #: a run whose kinetic energy exceeds this many times the energy that entered it has diverged
+        self.runaway_factor = 2.0
         self._max_rel_overlap = 0.0
         self._watch_overlap = True            # measure the largest overlap in this evaluation?
         #: largest overlap / smaller radius seen at any divergence check so far (a diagnostic)
@@ -185,6 +188,7 @@ class Simulation:
         self._z0 = None                        # site positions at the last rebuild
         self._site_is_body = False
         self._last_eval = None
+        self._ledger_ke_end = None
         if not isinstance(energy_ledger, (bool, np.bool_)):
             raise GranularError(f"Simulation: energy_ledger must be True or False, got {energy_ledger!r}")
         self.energy_ledger = bool(energy_ledger)
@@ -299,6 +303,8 @@ class Simulation:
             b = bodies[~st.fixed[bodies]]
             self.ledger.added += 0.5 * float(np.sum(st.mass[b] * (st.v[0][b] ** 2 + st.v[1][b] ** 2))
                                              + np.sum(st.inertia[b] * st.v[2][b] ** 2))
+            if self._ledger_ke_end is not None:
+                self._ledger_ke_end = self.kinetic_energy()
         self._checked = False   # new grains: check initial overlaps again
         self._invalidate()
         return bodies
@@ -359,6 +365,8 @@ class Simulation:
                                                + np.sum(st.inertia[sel] * st.v[2][sel] ** 2))
         st.fixed[bodies] = True
         st.v[:, bodies] = 0.0
+        if self._ledger_ke_end is not None:        # booked above, not an outside change
+            self._ledger_ke_end = self.kinetic_energy()
         self._any_fixed = bool(st.fixed.any())
         self._invalidate()
 
@@ -412,9 +420,13 @@ class Simulation:
         contact is between two such grains (reduced mass :math:`m_c/2`); against a
         wall the frequency is :math:`\sqrt2` lower.
         """
+        return self._stiffest_contact()[0]
+
+    def _stiffest_contact(self) -> tuple[float, float, float, float]:
+        """``(omega0, mass, radius, contact_mass)`` of the stiffest grain-grain contact over the templates."""
         if not self.grains:
             raise GranularError("Simulation: add grains before asking for a time step")
-        w = 0.0
+        best = (0.0, 1.0, 1.0, 1.0)
         for g in self.grains:
             r = float(np.min(g.radii))
             if g.n_sites == 1:
@@ -422,8 +434,15 @@ class Simulation:
             else:
                 a = float(g.bounding_radius)
                 mc = 1.0 / (1.0 / g.mass + a * a / g.inertia)
-            w = max(w, self.law.critical_frequency(g.mass, r, 0.5 * mc))   # two such grains meet
-        return w
+            w = self.law.critical_frequency(g.mass, r, 0.5 * mc)   # two such grains meet
+            if w > best[0]:
+                best = (w, g.mass, r, 0.5 * mc)
+        return best
+
+    def damping_ratio(self) -> float:
+        r"""Damping ratio :math:`\\zeta = c/(2 m_c\\omega_0)` of the stiffest contact (see :meth:`contact_frequency`)."""
+        w, mass, r, mc = self._stiffest_contact()
+        return self.law.damping_ratio(mass, r, mc)
 
     def recommended_dt(self, fraction: float | None = None) -> float:
         r"""``fraction`` of the contact time :math:`\pi/\omega_0` of the stiffest contact (default ``dt_fraction``)."""
@@ -1043,6 +1062,11 @@ class Simulation:
         ledger = self.energy_ledger
         if ledger and not self.ledger.started:
             self._start_ledger()
+        elif ledger and self._ledger_ke_end is not None:
+            ke = self.kinetic_energy()        # the user changed velocities between runs: book it
+            if ke != self._ledger_ke_end:
+                self.ledger.added += ke - self._ledger_ke_end
+                self.ledger._prev = None
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -1078,6 +1102,7 @@ class Simulation:
                     bar.update(1)
         finally:
             self._watch_overlap = True
+            self._ledger_ke_end = self.kinetic_energy() if ledger and self.ledger.started else None
             if trust:
                 integ.remember(self)
             st.update_sites()
@@ -1089,23 +1114,26 @@ class Simulation:
         if getattr(self, "_dt_checked", None) == (dt, id(self.integrator)):
             return
         self._dt_checked = (dt, id(self.integrator))
-        limit = getattr(self.integrator, "stability_limit", None)
-        if limit is None:
+        if getattr(self.integrator, "stability_limit", None) is None:
             return
         w = self.contact_frequency()
-        if not math.isfinite(w):
+        if not math.isfinite(w) or w <= 0:
             return
+        zeta = self.damping_ratio()
+        zeta = zeta if math.isfinite(zeta) and zeta >= 0 else 0.0
+        limit = stability_limit_at(self.integrator, zeta)     # measured at this damping (cached)
         name = self.integrator.name
         if limit <= 0:
-            warnings.warn(f"Simulation: {name} is unstable for undamped contacts at any time step (its energy "
-                          f"grows by 1 + (omega0 dt)^2 = {1 + (w * dt) ** 2:.4g} per step in a contact); use "
-                          "velocity-verlet or symplectic-euler unless you are studying this failure",
-                          GranularWarning, stacklevel=3)
+            warnings.warn(f"Simulation: {name} is unstable at any time step for these contacts (damping ratio "
+                          f"zeta={zeta:.3g}; its energy grows by about 1 + (omega0 dt)^2 = {1 + (w * dt) ** 2:.4g} "
+                          "per step in a contact); use velocity-verlet or symplectic-euler unless you are studying "
+                          "this failure", GranularWarning, stacklevel=3)
         elif w * dt > limit:
             warnings.warn(f"Simulation: dt={dt:.3g} gives omega0*dt={w * dt:.3g} for the stiffest contact "
-                          f"(omega0={w:.4g}, two equal grains meeting), beyond the undamped stability limit {limit:.4g} "
-                          f"of {name}: the run is likely to blow up. Use dt <= {limit / w:.3g} "
-                          f"(recommended {self.recommended_dt():.3g})",
+                          f"(omega0={w:.4g}, two equal grains meeting, damping ratio zeta={zeta:.3g}), beyond "
+                          f"{name}'s stability limit {limit:.4g} at that damping (undamped: "
+                          f"{self.integrator.stability_limit:.4g}): the run is likely to blow up. Use dt <= "
+                          f"{limit / w:.3g} (recommended {self.recommended_dt():.3g})",
                           GranularWarning, stacklevel=3)
 
     def _check_finite(self) -> None:
@@ -1117,6 +1145,14 @@ class Simulation:
         elif self._max_rel_overlap > self.max_overlap:
             why = (f"an overlap reached {self._max_rel_overlap:.0%} of the smaller radius "
                    f"(max_overlap={self.max_overlap:.0%})")
+        elif self.energy_ledger and self.ledger.started:
+            # runaway energy: more kinetic energy than ever entered the books (dissipation only takes out)
+            ke = self.kinetic_energy()
+            inflow = self.ledger.inflow()
+            if ke > self.runaway_factor * inflow + 1e-300:
+                why = (f"the kinetic energy {ke:.4g} exceeds {self.runaway_factor:g} times all the energy that "
+                       f"entered the run ({inflow:.4g}: initial energy, work of gravity and walls, added grains): "
+                       "the integrator is creating energy")
         self.peak_overlap = max(self.peak_overlap, self._max_rel_overlap)
         self._max_rel_overlap = 0.0
         if why is not None:

@@ -239,12 +239,34 @@ def test_time_step_beyond_the_stability_limit_warns_with_numbers():
     w = sim.contact_frequency()
     assert w == pytest.approx(math.sqrt(1e4 / 0.5))        # two unit masses: reduced mass 1/2
     sim.dt = 2.5 / w
-    with pytest.warns(GranularWarning, match=r"omega0\*dt=2.5 .*undamped stability limit 2 of velocity-verlet.*Use dt <="):
+    with pytest.warns(GranularWarning, match=r"omega0\*dt=2.5 .*zeta=0\b.*velocity-verlet's stability limit 1.99.*Use dt <="):
         sim.run(steps=1)
     sim2 = Simulation(law=law, gravity=(0.0, 0.0), integrator="explicit-euler")
     sim2.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[0.0, 0.0]])
-    with pytest.warns(GranularWarning, match="unstable for undamped contacts at any time step"):
+    with pytest.warns(GranularWarning, match="unstable at any time step"):
         sim2.run(steps=1)
+
+
+def test_the_advisor_counts_damping():
+    """zeta = gamma / (2 omega0) = 0.3 lowers Verlet's limit to about 1.49 and lifts explicit Euler's to 0.6."""
+    import warnings
+    w = math.sqrt(1e4 / 0.5)
+    law = LinearSpringDashpot(stiffness=1e4, damping=0.6 * w, friction=0.0)
+
+    def run(integrator, h):
+        sim = Simulation(law=law, gravity=(0.0, 0.0), integrator=integrator, dt=h / w)
+        sim.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[0.0, 0.0], [1.5, 0.0]])
+        assert sim.damping_ratio() == pytest.approx(0.3)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            sim.run(steps=1)
+        return [str(c.message) for c in caught if issubclass(c.category, GranularWarning)]
+
+    assert run("velocity-verlet", 1.4) == []                 # below the damped limit: quiet
+    msg = run("velocity-verlet", 1.7)                        # below the undamped 2, above the damped 1.49
+    assert msg and "zeta=0.3" in msg[0] and "stability limit 1.49" in msg[0]
+    assert run("explicit-euler", 0.5) == []                  # damping holds explicit Euler up to ~0.6
+    assert run("explicit-euler", 0.7)
 
 
 def test_divergence_is_detected_with_step_and_fix():

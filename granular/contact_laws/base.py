@@ -44,6 +44,7 @@ A frictionless linear spring in four lines:
 from __future__ import annotations
 
 import copy
+import math
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -158,6 +159,32 @@ class ContactLaw(ABC):
     def init_history(self, n: int) -> np.ndarray:
         """Fresh memory for ``n`` new contacts, shape ``(history_size, n)``."""
         return np.zeros((self.history_size, n))
+
+    def damping_ratio(self, mass: float, radius: float, contact_mass: float | None = None) -> float:
+        """Damping ratio :math:`\\zeta = c/(2 m_c \\omega_0)` of a contact, for the time-step advisor.
+
+        :math:`c = \\partial f_n/\\partial v_n` is measured numerically at an overlap of 1 % of the
+        radius (exact for a linear dashpot), :math:`\\omega_0` is :meth:`critical_frequency` and
+        :math:`m_c` the contact mass (default ``mass``). Returns 0 for an undamped law.
+
+        Example
+        -------
+        >>> from granular import LinearSpringDashpot
+        >>> law = LinearSpringDashpot(stiffness=1e4, damping=20.0)
+        >>> round(law.damping_ratio(mass=1.0, radius=0.5, contact_mass=0.5), 4)   # gamma / (2 omega0)
+        0.0707
+        """
+        m = mass if contact_mass is None else contact_mass
+        w = self.critical_frequency(mass, radius, contact_mass)
+        if not (w > 0 and math.isfinite(w)):
+            return float("nan")
+        d = 0.01 * radius
+        eps = 1e-3 * w * radius
+        c = Contacts.from_arrays(xi=[0.0, 0.0], yi=[0.0, 0.0], ri=[radius, radius], xj=[2.0 * radius - d] * 2,
+                                 yj=[0.0, 0.0], rj=[radius, radius], mass_i=[mass, mass], mass_j=[mass, mass],
+                                 vi=[[0.0, eps], [0.0, 0.0]], history=self.init_history(2))
+        fn = self.normal_force(c)
+        return max(0.0, float((fn[1] - fn[0]) / eps / (2.0 * m * w)))
 
     def critical_frequency(self, mass: float, radius: float, contact_mass: float | None = None) -> float:
         """Angular frequency :math:`\\omega_0 = \\sqrt{k/m_c}` of a contact, for the time-step advisor.
