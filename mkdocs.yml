@@ -46,6 +46,15 @@ extra_javascript:
 plugins:
   - search
   - autorefs
+  # The tutorials (tutorials/NN_*.py, jupytext percent scripts) are added to the docs as tutorials/NN_*.py
+  # by docs/_ext/hooks.py and rendered here as notebooks: code and text, not executed (tests/test_tutorials.py
+  # runs them; GRANULAR_DOCS_EXECUTE=1 mkdocs build executes them in fast mode to show their output).
+  - mkdocs-jupyter:
+      include: ["tutorials/[0-9][0-9]_*.py"]
+      ignore: ["*.md"]
+      execute: false
+      include_source: true
+      cache: false
   - mkdocstrings:
       default_handler: python
       handlers:
@@ -79,8 +88,28 @@ nav:
       - Walls: concepts/walls.md
       - Integrators: concepts/integrators.md
       - Protocols: concepts/protocols.md
+  - Tutorials:
+      - tutorials/index.md
+      - 1. Two disks collide: tutorials/01_two_disks_collide.py
+      - 2. Integrators: tutorials/02_integrators.py
+      - 3. Building grains: tutorials/03_building_grains.py
+      - 4. Pouring and packing: tutorials/04_pouring_and_packing.py
+      - 5. The angle of repose: tutorials/05_angle_of_repose.py
+      - 6. Reproducing Fig. 5: tutorials/06_reproduce_fig5.py
+      - 7. Tilting and avalanches: tutorials/07_tilting_and_avalanches.py
+      - 8. Writing a contact law: tutorials/08_custom_contact_law.py
+      - 9. Writing a grain shape: tutorials/09_custom_grain_shape.py
+  - How-to guides:
+      - how-to/index.md
+      - Write a grain shape: how-to/write-a-grain-shape.md
+      - Write a contact law: how-to/write-a-contact-law.md
+      - Write an integrator: how-to/write-an-integrator.md
+      - Write a protocol: how-to/write-a-protocol.md
   - The paper: paper.md
   - Running the experiment: experiment.md
+  - Running a sweep on a cluster: cluster.md
+  - The granular command: cli.md
+  - Configuration files: configuration.md
   - Speed and accuracy: speed-and-accuracy.md
   - API reference:
       - Simulation and state: api/simulation.md
@@ -91,6 +120,7 @@ nav:
       - Protocols: api/protocols.md
       - Analysis: api/analysis.md
       - Experiments and sweeps: api/experiments.md
+      - Configuration files: api/config.md
       - Testing: api/testing.md
       - Errors: api/errors.md
   - Development:

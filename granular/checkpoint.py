@@ -12,7 +12,20 @@ corrupt files, with a :class:`~granular.errors.GranularError`.
 
 Writes are atomic: the file is written under a temporary name and moved into
 place, so a crash during a save never leaves a corrupt checkpoint under the
-final name.
+final name. With ``keep_previous=True`` the checkpoint it replaces is kept as
+``NAME.prev.npz`` (:func:`previous_path`), and :func:`latest_checkpoint` falls
+back to it if the newest file cannot be read.
+
+Long runs
+---------
+``sim.run(steps=..., checkpoint_every=N, checkpoint_path=PATH)`` writes a
+checkpoint every ``N`` steps (rotating the previous one); after a crash,
+:func:`continue_run` loads the newest one and finishes the interrupted ``run``
+call, bit-identically. Protocols (pour, remove a wall, tilt, sequences) keep
+their progress in a JSON-able :meth:`~granular.protocols.Protocol.state_dict`;
+an :class:`Autosave` observer stores it in the checkpoint's ``extra`` so that
+:func:`~granular.experiments.run_repose` ``(checkpoint=PATH, checkpoint_every=N)``
+resumes a killed experiment where it stopped and gives the same result.
 
 Example
 -------
@@ -31,6 +44,25 @@ Example
 >>> c.run(steps=100)
 >>> bool(np.array_equal(a.state.q, c.state.q) and np.array_equal(a.state.v, c.state.v))
 True
+
+A long run that saves itself every 50 steps, "killed" after step 120 (an
+observer raises), is finished from its newest checkpoint (step 100):
+
+>>> def kill(sim):
+...     if sim.state.step == 120:
+...         raise KeyboardInterrupt
+>>> d = make()
+>>> d.attach(kill)
+>>> ck = path.parent / "long.npz"
+>>> try:
+...     d.run(steps=200, checkpoint_every=50, checkpoint_path=ck)
+... except KeyboardInterrupt:
+...     pass
+>>> sorted(p.name for p in path.parent.iterdir())
+['long.npz', 'long.prev.npz', 'run.npz']
+>>> e = continue_run(ck)                     # resumes at step 100 and runs to 200
+>>> e.state.step, bool(np.array_equal(a.state.q, e.state.q) and np.array_equal(a.state.v, e.state.v))
+(200, True)
 """
 
 from __future__ import annotations
@@ -38,16 +70,19 @@ from __future__ import annotations
 import inspect
 import json
 import os
+import shutil
 import tempfile
+import warnings
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
-from .errors import GranularError
+from .errors import GranularError, GranularWarning
 
-__all__ = ["save_checkpoint", "load_checkpoint", "FORMAT_VERSION"]
+__all__ = ["save_checkpoint", "load_checkpoint", "read_checkpoint", "latest_checkpoint", "previous_path",
+           "remove_checkpoint", "continue_run", "run_resumable", "periodic_save", "Autosave", "FORMAT_VERSION"]
 
 #: bumped whenever the layout of a checkpoint changes incompatibly
 FORMAT_VERSION = 1
@@ -124,8 +159,40 @@ def _build(spec, classes):
 
 
 # ------------------------------------------------------------------------------------------ save
-def save_checkpoint(sim, path, *, extra: dict | None = None) -> Path:
-    """Write ``sim`` to ``path`` (``.npz``) atomically. ``extra`` is stored in the header (JSON-able)."""
+def previous_path(path) -> Path:
+    """Where ``save_checkpoint(..., keep_previous=True)`` keeps the checkpoint it replaced.
+
+    Example
+    -------
+    >>> previous_path("out/run.npz").as_posix()
+    'out/run.prev.npz'
+    """
+    path = Path(path)
+    return path.with_name(f"{path.stem}.prev{path.suffix}")
+
+
+def _fsync_dir(folder: Path) -> None:
+    """Make the renames in ``folder`` durable (best effort: not every platform can open a directory)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def save_checkpoint(sim, path, *, extra: dict | None = None, keep_previous: bool = False) -> Path:
+    """Write ``sim`` to ``path`` (``.npz``) atomically. ``extra`` is stored in the header (JSON-able).
+
+    With ``keep_previous`` an existing checkpoint at ``path`` is first kept as
+    :func:`previous_path` (by a hard link, moved into place atomically), so that at
+    every moment ``path`` holds a complete checkpoint (the old one until the new
+    one is complete) and the one before survives as a fallback.
+    """
     from .io import to_jsonable
 
     sim._ensure_ready()            # neighbour lists exist, so the memory has its keys
@@ -155,7 +222,12 @@ def save_checkpoint(sim, path, *, extra: dict | None = None) -> Path:
         "gravity": sim.gravity.tolist(), "dt": sim.dt, "skin": sim.skin, "dt_fraction": sim.dt_fraction,
         "overlap_tolerance": sim.overlap_tolerance, "check_every": sim.check_every,
         "max_overlap": sim.max_overlap, "grains": grains, "extra": to_jsonable(extra or {}),
+        # divergence diagnostics (a checkpoint taken between two divergence checks carries the partial maximum)
+        "peak_overlap": float(sim.peak_overlap), "pending_overlap": float(sim._max_rel_overlap),
     }
+    if hasattr(sim, "ledger"):      # the energy books (granular.ledger), so that they balance across a restart
+        header["energy_ledger"] = bool(sim.energy_ledger)
+        header["ledger"] = sim.ledger.to_dict()
     arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -165,10 +237,19 @@ def save_checkpoint(sim, path, *, extra: dict | None = None) -> Path:
         np.savez(tmp, **arrays)
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
+        if keep_previous and path.exists():
+            link = tmp + ".prev"
+            try:
+                os.link(path, link)
+            except OSError:          # no hard links on this file system: copy
+                shutil.copy2(path, link)
+            os.replace(link, previous_path(path))
         os.replace(tmp, path)
+        _fsync_dir(path.parent)
     finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        for leftover in (tmp, tmp + ".prev"):
+            if os.path.exists(leftover):
+                os.unlink(leftover)
     return path
 
 
@@ -209,9 +290,10 @@ def load_checkpoint(path, *, classes: dict | None = None):
     known = {**_classes(), **(classes or {})}
     law = _build(header["law"], known)
     integ = _build(header["integrator"], known)
+    optional = {"energy_ledger": header["energy_ledger"]} if "energy_ledger" in header else {}
     sim = Simulation(law=law, integrator=integ, gravity=header["gravity"], dt=header["dt"], skin=header["skin"],
                      overlap_tolerance=header["overlap_tolerance"], check_every=header["check_every"],
-                     max_overlap=header["max_overlap"], dt_fraction=header["dt_fraction"])
+                     max_overlap=header["max_overlap"], dt_fraction=header["dt_fraction"], **optional)
     for k, w in enumerate(header["walls"]):
         wall = _build(w["wall"], known)
         wall.active = bool(w["active"])
@@ -227,6 +309,11 @@ def load_checkpoint(path, *, classes: dict | None = None):
                           material=g["material"]) for g in header["grains"]]
     sim.body_grain = arrays["body_grain"].astype(np.int64)
     sim.n_evaluations = int(header["n_evaluations"])
+    sim.peak_overlap = float(header.get("peak_overlap", 0.0))      # absent in files written before 0.1.0's end
+    sim._max_rel_overlap = float(header.get("pending_overlap", 0.0))
+    if "ledger" in header:
+        from .ledger import EnergyLedger
+        sim.ledger = EnergyLedger.from_dict(header["ledger"])
     sim._nl = NeighborList(sim.skin)
     sim._nl.keys = arrays["pairs.keys"].astype(np.int64)
     sim._pair_hist = arrays["pairs.history"]
@@ -245,3 +332,187 @@ def load_checkpoint(path, *, classes: dict | None = None):
             setattr(integ, key.split(".", 1)[1], val.copy())
     sim.checkpoint_extra = header.get("extra", {})
     return sim
+
+
+# ------------------------------------------------------------------------------------------ resuming
+def latest_checkpoint(path) -> Path | None:
+    """The newest readable checkpoint at ``path`` or its :func:`previous_path`; None if neither exists.
+
+    If ``path`` exists but cannot be read (truncated, corrupt, another format) and
+    the previous checkpoint can, the previous one is returned with a
+    :class:`~granular.errors.GranularWarning`. If checkpoints exist and none can be
+    read, the :class:`~granular.errors.GranularError` of the newest is raised:
+    starting over silently would hide the damage.
+
+    Example
+    -------
+    >>> import tempfile, pathlib
+    >>> latest_checkpoint(pathlib.Path(tempfile.mkdtemp()) / "none.npz") is None
+    True
+    """
+    path = Path(path)
+    candidates = [p for p in (path, previous_path(path)) if p.exists()]
+    first_error = None
+    for p in candidates:
+        try:
+            read_checkpoint(p)
+        except GranularError as err:
+            first_error = first_error or err
+            continue
+        if first_error is not None:
+            warnings.warn(f"latest_checkpoint: {first_error}; using the previous checkpoint {str(p)!r}",
+                          GranularWarning, stacklevel=2)
+        return p
+    if first_error is not None:
+        raise first_error
+    return None
+
+
+def remove_checkpoint(path) -> None:
+    """Delete the checkpoint at ``path``, its previous one and temporaries a killed save left (``.NAME.*``).
+
+    Example
+    -------
+    >>> import tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> for name in ("run.npz", "run.prev.npz", ".run.npz.k2j4.npz", "other.npz"):
+    ...     _ = (folder / name).write_bytes(b"")
+    >>> remove_checkpoint(folder / "run.npz")
+    >>> sorted(p.name for p in folder.iterdir())
+    ['other.npz']
+    """
+    path = Path(path)
+    stale = list(path.parent.glob(f".{path.name}.*")) if path.parent.is_dir() else []
+    for p in [*stale, previous_path(path), path]:    # the newest last: a kill in between leaves a usable file
+        try:
+            p.unlink()
+        except FileNotFoundError:
+            pass
+
+
+class Autosave:
+    """An observer that checkpoints the simulation it observes, with a progress record in ``extra``.
+
+    ``sim.attach(Autosave(path, extra=fn), every=N)`` writes ``path`` every ``N``
+    steps (rotating the previous file, see :func:`save_checkpoint`);
+    ``fn()`` returns the JSON-able progress of whatever drives the run (e.g. a
+    protocol's :meth:`~granular.protocols.Protocol.state_dict`), read back as
+    ``load_checkpoint(path).checkpoint_extra``. The step is the global step count,
+    so a resumed run saves at the same steps as the run it continues.
+
+    Attributes
+    ----------
+    saved : int
+        Checkpoints written so far.
+    last_step : int or None
+        The step of the newest one.
+    """
+
+    def __init__(self, path, extra=None, keep_previous: bool = True):
+        if extra is not None and not callable(extra):
+            raise GranularError(f"Autosave: extra must be a callable returning a dict, got {extra!r}")
+        self.path = Path(path)
+        self.extra = extra
+        self.keep_previous = keep_previous
+        self.saved = 0
+        self.last_step = None
+
+    def __call__(self, sim) -> None:
+        save_checkpoint(sim, self.path, extra=self.extra() if self.extra is not None else None,
+                        keep_previous=self.keep_previous)
+        self.saved += 1
+        self.last_step = sim.state.step
+
+    def __repr__(self) -> str:
+        return f"Autosave({str(self.path)!r}, saved={self.saved})"
+
+
+def periodic_save(sim, path, end_step: int, every: int) -> None:
+    """The checkpoint ``Simulation.run(checkpoint_every=...)`` writes: it records the run's last step."""
+    save_checkpoint(sim, path, keep_previous=True,
+                    extra={"run": {"end_step": int(end_step), "checkpoint_every": int(every)}})
+
+
+def continue_run(path, *, classes: dict | None = None, progress: bool = False):
+    """Finish a ``sim.run(..., checkpoint_every=N, checkpoint_path=path)`` that was interrupted.
+
+    Loads the newest readable checkpoint (:func:`latest_checkpoint`), runs the
+    steps the interrupted call had left (saving every ``N`` steps as before) and
+    returns the simulation, bit-identical to the uninterrupted run's at its end.
+    See the module example.
+    """
+    found = latest_checkpoint(path)
+    if found is None:
+        raise GranularError(f"continue_run: no checkpoint at {str(path)!r} (nor {str(previous_path(path))!r})")
+    sim = load_checkpoint(found, classes=classes)
+    run = sim.checkpoint_extra.get("run")
+    if not isinstance(run, dict) or "end_step" not in run:
+        raise GranularError(f"continue_run: {str(found)!r} was not written by Simulation.run(checkpoint_every=...) "
+                            "(its extra has no 'run' record); load it with load_checkpoint and call run yourself")
+    left = int(run["end_step"]) - sim.state.step
+    if left > 0:
+        sim.run(steps=left, progress=progress, checkpoint_every=int(run["checkpoint_every"]), checkpoint_path=path)
+    return sim
+
+
+def run_resumable(protocol, sim, path, *, every: int, progress=None, classes: dict | None = None):
+    """Execute ``protocol`` on ``sim`` with a checkpoint every ``every`` steps; resume if one exists.
+
+    If ``path`` (or its previous file) holds a checkpoint written by this
+    function, the simulation is loaded from it (``sim`` is then not used), the
+    protocol continues from the progress saved with it
+    (:meth:`~granular.protocols.Protocol.load_state_dict`) and the report and
+    final state are those of the run that was never interrupted.
+
+    Returns
+    -------
+    (ProtocolReport, Simulation)
+        The simulation is the one that ran (the loaded one when resuming).
+
+    Example
+    -------
+    Pour six disks and remove a wall; the first attempt is "killed" during the
+    relaxation (its progress callback raises once a checkpoint exists):
+
+    >>> import pathlib, tempfile
+    >>> from granular import Disk, FlatWall, LinearSpringDashpot, Simulation
+    >>> from granular.protocols import Pour, RemoveWall, RestCriterion, Sequence
+    >>> def setup():
+    ...     sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=30.0), gravity=(0, -9.81),
+    ...                      walls=[FlatWall((0, 0), (12, 0)), FlatWall((0, 0), (0, 9), name="l"),
+    ...                             FlatWall((6, 0), (6, 9), name="r")])
+    ...     rest = RestCriterion(threshold=1e-3, max_time=1.0)
+    ...     return sim, Sequence([Pour(Disk(1.0), n=6, region=(0.1, 5.9, 0.5, 8.9), rng=1, rest=rest),
+    ...                           RemoveWall("r", rest=rest)])
+    >>> ck = pathlib.Path(tempfile.mkdtemp()) / "seq.npz"
+    >>> def kill(stage, sim, kappa):
+    ...     if stage == "remove-wall" and ck.exists():
+    ...         raise KeyboardInterrupt
+    >>> try:
+    ...     run_resumable(*setup()[::-1], ck, every=300, progress=kill)
+    ... except KeyboardInterrupt:
+    ...     pass
+    >>> sim, seq = setup()
+    >>> report, resumed = run_resumable(seq, sim, ck, every=300)
+    >>> resumed is sim                             # loaded from the checkpoint
+    False
+    >>> sim, seq = setup()
+    >>> ref = seq.execute(sim)
+    >>> bool(np.array_equal(resumed.state.q, sim.state.q)), report.steps == ref.steps
+    (True, True)
+    """
+    found = latest_checkpoint(path)
+    if found is not None:
+        sim = load_checkpoint(found, classes=classes)
+        saved = sim.checkpoint_extra.get("protocol")
+        if not isinstance(saved, dict):
+            raise GranularError(f"run_resumable: {str(found)!r} holds no protocol progress (it was not written by "
+                                "run_resumable); use another path or load it with load_checkpoint")
+        protocol.load_state_dict(saved)
+    saver = Autosave(path, extra=lambda: {"protocol": protocol.state_dict()})
+    sim.attach(saver, every=every)
+    try:
+        report = protocol.execute(sim, progress=progress)
+    finally:
+        sim.observers[:] = [(o, e) for o, e in sim.observers if o is not saver]
+    return report, sim

@@ -34,6 +34,7 @@ __all__ = [
     "check_finite",
     "check_array",
     "check_choice",
+    "check_flag",
 ]
 
 
@@ -49,8 +50,19 @@ class SimulationDiverged(RuntimeError):
     """Raised when a run produces NaN/inf or runaway energy; says at which step and what to change."""
 
 
+#: longest ``repr`` of a bad value quoted in a message (a huge int or list is cut in the middle)
+_MAX_REPR = 120
+
+
+def _short_repr(value) -> str:
+    text = repr(value)
+    if len(text) > _MAX_REPR:
+        text = text[:_MAX_REPR // 2 - 3] + " ... " + text[-(_MAX_REPR // 2 - 3):]
+    return text
+
+
 def _fmt(owner: str, name: str, rule: str, value, fix: str | None) -> str:
-    msg = f"{owner}: {name} must be {rule}, got {value!r}"
+    msg = f"{owner}: {name} must be {rule}, got {_short_repr(value)}"
     if fix:
         msg += f"; {fix}"
     return msg
@@ -59,7 +71,28 @@ def _fmt(owner: str, name: str, rule: str, value, fix: str | None) -> str:
 def _as_real(owner: str, name: str, value, rule: str, fix: str | None) -> float:
     if isinstance(value, bool) or not isinstance(value, (Real, np.floating, np.integer)):
         raise GranularError(_fmt(owner, name, rule + " (a real number)", value, fix))
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:   # an int beyond the float64 range, e.g. 10**400
+        raise GranularError(_fmt(owner, name, rule + " (within the float64 range, |x| < 1.8e308)", value,
+                                 fix)) from None
+
+
+def _holds_non_real(value) -> bool:
+    """True if ``value`` (a scalar, a nested list/tuple or an array) holds a bool, str, bytes or complex.
+
+    NumPy would silently turn ``True`` into 1.0 and ``"2"`` into 2.0, and drop the imaginary part of a
+    complex number; for input checks these are mistakes, not numbers.
+    """
+    if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)):
+        return True
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind in "bUSVc":
+            return True
+        return value.dtype.kind == "O" and any(_holds_non_real(v) for v in value.flat)
+    if isinstance(value, (list, tuple)):
+        return any(_holds_non_real(v) for v in value)
+    return False
 
 
 def check_finite(owner: str, name: str, value, fix: str | None = None) -> float:
@@ -94,9 +127,17 @@ def check_array(owner: str, name: str, value, shape: tuple | None = None, *, pos
 
     ``shape`` may contain ``None`` for a free dimension, e.g. ``(None, 2)``.
     """
+    bad = "an array of real numbers (not bool, str or complex)"
     try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+        raw = np.asarray(value)                     # the inferred dtype tells bools and strings apart
+    except (TypeError, ValueError, OverflowError):  # ragged nesting, ...
+        raise GranularError(_fmt(owner, name, "an array of real numbers", value, fix)) from None
+    if raw.dtype.kind in "bUSVc" or ((raw.dtype.kind == "O" or isinstance(value, (list, tuple)))
+                                     and _holds_non_real(value)):
+        raise GranularError(_fmt(owner, name, bad, value, fix))
+    try:
+        arr = raw.astype(np.float64, copy=False)
+    except (TypeError, ValueError, OverflowError):  # None inside a list, a dict, an int beyond float64, ...
         raise GranularError(_fmt(owner, name, "an array of real numbers", value, fix)) from None
     if shape is not None:
         ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
@@ -112,10 +153,28 @@ def check_array(owner: str, name: str, value, shape: tuple | None = None, *, pos
     return arr
 
 
+def check_flag(owner: str, name: str, value) -> bool:
+    """Return ``bool(value)`` for ``True``/``False`` (or a NumPy bool), else raise :class:`GranularError`.
+
+    ``bool("no")`` is True in Python; a flag given as a string or a number is a mistake.
+
+    >>> check_flag("Law", "limit_damping", False)
+    False
+    """
+    if not isinstance(value, (bool, np.bool_)):
+        raise GranularError(f"{owner}: {name} must be True or False, got {_short_repr(value)}; "
+                            f"pass {name}=True or {name}=False")
+    return bool(value)
+
+
 def check_choice(owner: str, name: str, value, choices) -> str:
     """Return ``value`` if it is one of ``choices``, else raise with the list of valid names."""
-    if value not in choices:
+    try:
+        known = value in choices
+    except TypeError:   # an unhashable value (a list, a dict) is no valid name either
+        known = False
+    if not known:
         raise GranularError(
-            f"{owner}: unknown {name} {value!r}; choose one of {sorted(choices)}"
+            f"{owner}: unknown {name} {_short_repr(value)}; choose one of {sorted(choices)}"
         )
     return value

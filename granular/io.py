@@ -10,7 +10,25 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_json_atomic", "read_json", "to_jsonable", "git_commit"]
+__all__ = ["write_json_atomic", "read_json", "to_jsonable", "git_commit", "environment"]
+
+
+def environment() -> dict:
+    """Where a result was computed: host name, Python, NumPy and SciPy versions, platform (for provenance).
+
+    Example
+    -------
+    >>> sorted(environment())
+    ['hostname', 'numpy', 'platform', 'python', 'scipy']
+    """
+    import platform
+    import socket
+    import sys
+
+    import scipy
+
+    return {"hostname": socket.gethostname(), "python": sys.version.split()[0], "numpy": np.__version__,
+            "scipy": scipy.__version__, "platform": platform.platform()}
 
 
 def git_commit(path=None) -> str | None:

@@ -22,11 +22,12 @@ import numpy as np
 
 from .contact_laws import GallasSokolowski
 from .errors import GranularError, check_choice, check_nonnegative, check_positive
-from .grains import dimer_population
+from .grains import Dimer, dimer_population
+from .integrators import INTEGRATORS
 from .simulation import Simulation
 from .walls import RoughWall
 
-__all__ = ["PaperScene", "PROVENANCE"]
+__all__ = ["PaperScene", "PROVENANCE", "validate_scene", "MAX_GRAINS", "MAX_BINS", "MAX_FLOOR_SPHERES"]
 
 PROVENANCE = {
     "sigma": "paper p.4: sphere diameter sigma = 0.001 m",
@@ -64,6 +65,158 @@ PROVENANCE = {
 }
 
 
+#: the largest scene :class:`PaperScene` accepts (the engine's practical limit on 2 cores is ~1e4 grains)
+MAX_GRAINS = 1_000_000
+#: the most surface-profile bins :class:`PaperScene` accepts
+MAX_BINS = 100_000
+#: the most spheres in the floor, ``floor_length / wall_spacing``
+MAX_FLOOR_SPHERES = 1_000_000
+
+_POSITIVE = ("sigma", "mass", "gravity", "young", "wall_diameter", "wall_spacing", "box_width", "floor_length",
+             "rest_threshold", "max_time", "dt_fraction", "max_overlap")
+_NONNEGATIVE = ("friction", "dissipation", "shear_dissipation", "elongation", "observe_time")
+_FIXES = {
+    "sigma": "pass the sphere diameter in metres, e.g. 1e-3",
+    "mass": "pass the grain mass in kg, e.g. 1e-3",
+    "gravity": "pass the magnitude |g| in m/s^2, e.g. 10 (the direction is always -y)",
+    "young": "pass Y > 0 in s^-2 (elastic force per mass per overlap), e.g. 1e7",
+    "wall_diameter": "pass the wall-sphere diameter in units of sigma, e.g. 0.5",
+    "wall_spacing": "pass the wall-sphere spacing in units of sigma, e.g. 0.5 (touching spheres)",
+    "box_width": "pass the box width in units of sigma, e.g. 20",
+    "floor_length": "pass the floor length in units of sigma, e.g. 100",
+    "rest_threshold": "pass the rest criterion in m g sigma per grain, e.g. 1e-4",
+    "max_time": "pass the longest simulated time per stage in seconds, e.g. 10",
+    "dt_fraction": "pass the time step as a fraction of the contact time, e.g. 0.028",
+    "max_overlap": "pass the largest overlap / smaller radius before a run is declared diverged, e.g. 0.9",
+    "friction": "pass a Coulomb coefficient mu >= 0, e.g. 0.2",
+    "dissipation": "pass gamma >= 0 in s^-1, e.g. 1e3",
+    "shear_dissipation": "pass gamma_s >= 0 in s^-1, e.g. 1e3",
+    "elongation": "pass the centre-to-centre distance e >= 0 in units of sigma (0 = disks), e.g. 0.6",
+    "observe_time": "pass a time >= 0 in sqrt(sigma/g) (0 = stop at rest)",
+}
+
+
+def _count(owner: str, key: str, value, low: int, high: int, fix: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
+        shown = repr(value) if len(repr(value)) < 60 else repr(value)[:57] + "..."
+        raise GranularError(f"{owner}: {key} must be a positive int in [{low}, {high:_}], got {shown}; {fix}")
+    return int(value)
+
+
+def validate_scene(values: dict, owner: str = "PaperScene", names: dict | None = None) -> dict:
+    """Check the fields of a :class:`PaperScene`, one by one and together; return them normalised.
+
+    This is what ``PaperScene.__post_init__`` runs, and what :mod:`granular.config` runs on a file
+    (with ``owner`` the file name and ``names`` the dotted keys, e.g. ``scene.elongation``, so a message
+    says where the bad value came from). Each field: its type (a bool is no number), its range, and
+    then the combinations:
+
+    * ``floor_length > box_width`` (the pile needs a floor beyond the removed wall);
+    * the box holds at least one grain per row of the pour grid:
+      ``box_width - wall_diameter - 0.1 >= 2.1 r_b`` with ``r_b`` the grain's bounding radius in sigma
+      (``(e + 1) / 2`` for class A);
+    * the gap between wall spheres, ``wall_spacing - wall_diameter``, is smaller than the smallest grain
+      diameter (1 sigma; ``min(1, diameter2)`` for class B; 0.8 for C and D), or grains fall through;
+    * ``diameter2`` is given (and differs from 1) for class B, and only for class B;
+    * the grain built from ``sigma``, ``elongation``, ``mass`` is a valid :class:`~granular.grains.Dimer`;
+    * at most :data:`MAX_GRAINS` grains, :data:`MAX_BINS` bins, :data:`MAX_FLOOR_SPHERES` floor spheres.
+
+    Parameters
+    ----------
+    values : dict
+        Every field of :class:`PaperScene` (e.g. ``dataclasses.asdict(scene)``).
+    owner : str
+        Who is complaining (the start of each message).
+    names : dict, optional
+        Field -> name to show in messages (default the field name).
+
+    Returns
+    -------
+    dict
+        The same fields with floats as ``float`` and counts as ``int``.
+
+    Raises
+    ------
+    GranularError
+        Naming the field, the value, the rule and a fix.
+
+    Example
+    -------
+    >>> from dataclasses import asdict
+    >>> v = validate_scene(asdict(PaperScene()))
+    >>> v["n_grains"], v["elongation"]
+    (300, 0.6)
+    >>> validate_scene({**v, "box_width": 1.0, "floor_length": 50.0})
+    Traceback (most recent call last):
+    ...
+    granular.errors.GranularError: PaperScene: box_width = 1.0 sigma is too narrow for the grains: ...
+    """
+    names = dict(names or {})
+    key = {f: names.get(f, f) for f in values}
+    out = dict(values)
+    for f in _POSITIVE:
+        out[f] = check_positive(owner, key[f], values[f], fix=_FIXES[f])
+    for f in _NONNEGATIVE:
+        out[f] = check_nonnegative(owner, key[f], values[f], fix=_FIXES[f])
+    out["n_grains"] = _count(owner, key["n_grains"], values["n_grains"], 1, MAX_GRAINS,
+                             "pass the number of grains, e.g. 300")
+    out["bins"] = _count(owner, key["bins"], values["bins"], 3, MAX_BINS,
+                         "pass the number of surface-profile bins, e.g. 100")
+    cls = values["grain_class"]
+    if not isinstance(cls, str) or cls not in ("A", "B", "C", "D"):
+        raise GranularError(f"{owner}: {key['grain_class']} must be one of 'A', 'B', 'C', 'D' (the paper's "
+                            f"classes; upper case), got {cls!r}; e.g. grain_class = 'A'")
+    integ = values["integrator"]
+    if not isinstance(integ, str) or integ not in INTEGRATORS:
+        raise GranularError(f"{owner}: {key['integrator']} must be an integrator name, one of "
+                            f"{sorted(INTEGRATORS)}, got {integ!r}; e.g. integrator = 'velocity-verlet'")
+    d2 = values["diameter2"]
+    if cls == "B":
+        if d2 is None:
+            raise GranularError(f"{owner}: class B needs {key['diameter2']} (the second diameter / sigma), "
+                                "got none; pass e.g. diameter2 = 0.7")
+        d2 = out["diameter2"] = check_positive(owner, key["diameter2"], d2,
+                                               fix="pass the second diameter in units of sigma, e.g. 0.7")
+        if d2 == 1.0:
+            raise GranularError(f"{owner}: class B needs {key['diameter2']} != 1 (the first diameter is sigma), "
+                                "got 1.0; pass a different diameter2 or use grain_class = 'A'")
+    elif d2 is not None:
+        raise GranularError(f"{owner}: {key['diameter2']} is used only by class B, got {d2!r} with "
+                            f"{key['grain_class']} = {cls!r}; drop diameter2 or use grain_class = 'B'")
+    W, L = out["box_width"], out["floor_length"]
+    if L <= W:
+        raise GranularError(f"{owner}: {key['floor_length']} ({L}) must exceed {key['box_width']} ({W}) so "
+                            f"that the pile has somewhere to spread; e.g. floor_length = {max(5 * W, W + 10):g}")
+    wd, sp = out["wall_diameter"], out["wall_spacing"]
+    if L / sp > MAX_FLOOR_SPHERES:
+        raise GranularError(f"{owner}: {key['floor_length']} / {key['wall_spacing']} = {L / sp:.3g} floor "
+                            f"spheres, must be <= {MAX_FLOOR_SPHERES:_}; use a shorter floor or a wider spacing")
+    # the reference grain, in SI units (this also checks that sigma, elongation and mass fit float64)
+    s, e = out["sigma"], out["elongation"]
+    try:
+        ref = Dimer(e * s, s, None if d2 is None else d2 * s, mass=out["mass"])
+    except GranularError as err:
+        raise GranularError(f"{owner}: the grain built from {key['sigma']} = {s!r}, {key['elongation']} = {e!r}"
+                            f" and {key['mass']} = {out['mass']!r} is invalid ({err}); use the paper's scale "
+                            "(sigma = 1e-3 m, mass = 1e-3 kg)") from None
+    smallest = {"A": 1.0, "B": min(1.0, d2 or 1.0), "C": 0.8, "D": 0.8}[cls]
+    if sp - wd >= smallest:
+        raise GranularError(f"{owner}: the gap between wall spheres, {key['wall_spacing']} - "
+                            f"{key['wall_diameter']} = {sp - wd:g} sigma, must be smaller than the smallest grain "
+                            f"diameter ({smallest:g} sigma) or grains fall through the walls; use wall_spacing <= "
+                            "wall_diameter (touching spheres, the paper's choice)")
+    # a pour-grid cell is 2.1 bounding radii (see pour_region); C and D: the smallest grain their draws allow
+    rb = ref.bounding_radius / s if cls in ("A", "B") else (0.5 * e + 0.4 if cls == "C" else 0.4)
+    inner = W - wd - 0.1
+    if inner < 2.1 * rb:
+        raise GranularError(f"{owner}: {key['box_width']} = {W!r} sigma is too narrow for the grains: inside the "
+                            f"wall spheres it leaves {inner:.4g} sigma, and a class-{cls} grain of "
+                            f"{key['elongation']} = {e:g} needs a pour cell of 2.1 x its bounding radius = "
+                            f"{2.1 * rb:.4g} sigma; make box_width >= {2.1 * rb + wd + 0.1:.4g} or the "
+                            "elongation smaller")
+    return out
+
+
 @dataclass(frozen=True)
 class PaperScene:
     """Parameters of the paper's experiment (SI units), with our choices where it is silent.
@@ -71,6 +224,20 @@ class PaperScene:
     Lengths ``elongation``, ``diameter2``, ``box_width``, ``floor_length``,
     ``wall_diameter`` and ``wall_spacing`` are in units of ``sigma``.
     See :data:`PROVENANCE` for where each number comes from.
+
+    Construction checks every field and their combinations (:func:`validate_scene`: a box too
+    narrow for the grains, a floor shorter than the box, gaps in the walls wider than a grain,
+    ``diameter2`` only and always for class B, ...) and stores floats as ``float`` and counts as
+    ``int``; a scene file (:mod:`granular.config`) is checked the same way.
+
+    Example
+    -------
+    >>> PaperScene(elongation=1).elongation
+    1.0
+    >>> PaperScene(box_width=2.0, floor_length=10.0)
+    Traceback (most recent call last):
+    ...
+    granular.errors.GranularError: PaperScene: box_width = 2.0 sigma is too narrow for the grains: ...
     """
 
     sigma: float = 1e-3
@@ -97,20 +264,8 @@ class PaperScene:
     max_overlap: float = 0.9
 
     def __post_init__(self):
-        o = "PaperScene"
-        for name in ("sigma", "mass", "gravity", "young", "wall_diameter", "wall_spacing", "box_width",
-                     "floor_length", "rest_threshold", "max_time", "dt_fraction", "max_overlap"):
-            check_positive(o, name, getattr(self, name))
-        for name in ("friction", "dissipation", "shear_dissipation", "elongation", "observe_time"):
-            check_nonnegative(o, name, getattr(self, name))
-        if not isinstance(self.n_grains, (int, np.integer)) or self.n_grains < 1:
-            raise GranularError(f"PaperScene: n_grains must be a positive int, got {self.n_grains!r}")
-        check_choice(o, "grain_class", self.grain_class, {"A", "B", "C", "D"})
-        if self.floor_length <= self.box_width:
-            raise GranularError(f"PaperScene: floor_length ({self.floor_length}) must exceed box_width "
-                                f"({self.box_width}) so that the pile has somewhere to spread")
-        if not isinstance(self.bins, (int, np.integer)) or self.bins < 3:
-            raise GranularError(f"PaperScene: bins must be an int >= 3, got {self.bins!r}")
+        for name, value in validate_scene(self.__dict__).items():   # normalised: floats, ints, None
+            object.__setattr__(self, name, value)
 
     # ------------------------------------------------------------ variants
     def quick(self) -> "PaperScene":

@@ -4,9 +4,24 @@ Every run writes its own result file atomically the moment it finishes
 (``runs/e<elongation>_seed<seed>.json``); a failed run writes its error and
 traceback instead and the others go on. Calling the sweep again skips the
 finished runs (and the failed ones unless ``retry_failed``), so a killed sweep
-resumes where it stopped. The executor is pluggable: processes by default, a
-thread pool, or any object with ``submit`` (e.g. a Dask ``Client``'s
-``get_executor()``).
+resumes where it stopped: a kill can leave only complete result files and
+hidden temporary ones (``.e0.600_seed1.json.XXXX``), which are ignored. With
+``checkpoint_every`` each run also checkpoints itself
+(``checkpoints/e<elongation>_seed<seed>.npz``, see :mod:`granular.checkpoint`),
+so a run killed half-way resumes from its last checkpoint instead of from the
+start; the checkpoint is deleted once the run's result is written.
+
+A result directory belongs to one scene: a run file whose parameters differ
+from the sweep's is refused with a :class:`~granular.errors.GranularError`
+rather than mixed into the summary. Results are the same, bit for bit, whatever
+the executor (serial, processes, Dask), since every run depends only on its
+scene and seed.
+
+The executor is pluggable: processes by default, a thread pool, or any object
+with ``submit`` returning :class:`concurrent.futures.Future` (e.g. a Dask
+``Client``'s ``get_executor()``; see the documentation page "Running a sweep
+on a cluster"). Paths are made absolute, so workers on other machines find
+them on a shared file system.
 
 Example
 -------
@@ -23,61 +38,142 @@ import concurrent.futures as cf
 import math
 import time
 import traceback
+import warnings
 from pathlib import Path
 from typing import Callable, Iterable
 
 import numpy as np
 
 from . import __version__
-from .io import read_json, write_json_atomic
+from .errors import GranularError, GranularWarning
+from .io import environment, git_commit, read_json, to_jsonable, write_json_atomic
 
-__all__ = ["run_sweep", "sweep_jobs", "run_one", "summarize"]
+__all__ = ["run_sweep", "sweep_jobs", "run_one", "summarize", "checkpoint_path"]
 
 
-def run_one(scene_dict: dict, seed: int, kind: str, rate: float, path: str, keep_snapshots: bool = False) -> dict:
-    """One run, in whatever worker the executor chose; the result (or the error) is written atomically."""
+def checkpoint_path(result_path) -> Path:
+    """Where the run whose result goes to ``result_path`` keeps its checkpoint: ``<out>/checkpoints/<name>.npz``.
+
+    Example
+    -------
+    >>> checkpoint_path("sweep/runs/e0.600_seed1.json").as_posix()
+    'sweep/checkpoints/e0.600_seed1.npz'
+    """
+    p = Path(result_path)
+    return p.parent.parent / "checkpoints" / f"{p.stem}.npz"
+
+
+def run_one(scene_dict: dict, seed: int, kind: str, rate: float, path: str, keep_snapshots: bool = False,
+            checkpoint_every: int | None = None) -> dict:
+    """One run, in whatever worker the executor chose; the result (or the error) is written atomically.
+
+    With ``checkpoint_every`` the run checkpoints itself to :func:`checkpoint_path`
+    (resuming from it if it is there); the checkpoint is removed once the result
+    (or the error) is written.
+    """
+    from .checkpoint import remove_checkpoint
     from .experiments import run_repose, run_tilt
     from .presets import PaperScene
 
-    scene = PaperScene(**scene_dict)
     t0 = time.perf_counter()
+    ck = dict(checkpoint=checkpoint_path(path), checkpoint_every=checkpoint_every) if checkpoint_every else {}
     try:
-        res = (run_tilt(scene, seed, rate=rate, keep_snapshots=keep_snapshots) if kind == "tilt"
-               else run_repose(scene, seed, keep_snapshots=keep_snapshots))
+        scene = PaperScene(**scene_dict)
+        res = (run_tilt(scene, seed, rate=rate, keep_snapshots=keep_snapshots, **ck) if kind == "tilt"
+               else run_repose(scene, seed, keep_snapshots=keep_snapshots, **ck))
         res.pop("_sim", None)
         res["status"] = "ok"
     except Exception as err:  # recorded; the sweep goes on
         res = {"status": "failed", "error": f"{type(err).__name__}: {err}", "traceback": traceback.format_exc(),
-               "seed": seed, "parameters": scene_dict, "experiment": kind, "granular_version": __version__}
+               "seed": seed, "parameters": scene_dict, "experiment": kind, "granular_version": __version__,
+               "git_commit": git_commit(), "environment": environment()}
     res["run_time"] = time.perf_counter() - t0
     write_json_atomic(path, res)
+    _remove_temporaries(path)
+    if ck:
+        remove_checkpoint(ck["checkpoint"])
     return {"path": path, "status": res["status"], "error": res.get("error")}
 
 
+def _remove_temporaries(path) -> None:
+    """Delete the temporary files (``.NAME.*``) that a write of ``path`` killed half-way left behind."""
+    path = Path(path)
+    for q in path.parent.glob(f".{path.name}.*"):
+        try:
+            q.unlink()
+        except FileNotFoundError:
+            pass
+
+
+def _read_result(p: Path):
+    """A run file's content, or None (with a warning) if it is not readable JSON: the run is then done again."""
+    try:
+        r = read_json(p)
+        if not isinstance(r, dict):
+            raise ValueError("not a JSON object")
+        return r
+    except (OSError, ValueError) as err:
+        warnings.warn(f"sweep: {str(p)!r} is not a readable result ({type(err).__name__}: {err}); the run is done "
+                      "again", GranularWarning, stacklevel=3)
+        return None
+
+
+def _check_same_run(p: Path, prev: dict, params: dict, kind: str) -> None:
+    """Refuse a result file of another scene or experiment in the sweep's directory."""
+    theirs = prev.get("parameters") or {}
+    diff = {k: (theirs[k], params[k]) for k in params if k in theirs and theirs[k] != params[k]}
+    if diff or prev.get("experiment") not in (None, kind):
+        what = ", ".join(f"{k} = {a!r} there, {b!r} now" for k, (a, b) in diff.items()) or \
+            f"experiment {prev.get('experiment')!r} there, {kind!r} now"
+        raise GranularError(f"sweep: {str(p)!r} is a result of another sweep ({what}); a result directory holds "
+                            "one scene: pass another --out (out=) or delete the old results")
+
+
 def sweep_jobs(scene, elongations: Iterable[float], seeds: Iterable[int], out, *, kind: str = "repose",
-               rate: float = 0.05, retry_failed: bool = False, snapshot_elongations=(0.0, 0.6)) -> tuple[list, int]:
-    """The runs still to do, and how many are already done."""
-    runs = Path(out) / "runs"
+               rate: float = 0.05, retry_failed: bool = False, snapshot_elongations=(0.0, 0.6),
+               checkpoint_every: int | None = None) -> tuple[list, int]:
+    """The runs still to do (arguments of :func:`run_one`), and how many are already done.
+
+    A run is done if its file records success, or a failure (unless
+    ``retry_failed``). An unreadable file is done again (with a warning); a file
+    of another scene raises :class:`~granular.errors.GranularError`.
+
+    Example
+    -------
+    >>> import tempfile
+    >>> from granular.presets import PaperScene
+    >>> jobs, done = sweep_jobs(PaperScene().quick(), [0.0, 0.6], [1, 2], tempfile.mkdtemp())
+    >>> [(j[0]["elongation"], j[1]) for j in jobs], done      # seed-major order
+    ([(0.0, 1), (0.6, 1), (0.0, 2), (0.6, 2)], 0)
+    """
+    from .checkpoint import remove_checkpoint
+
+    runs = Path(out).absolute() / "runs"
     runs.mkdir(parents=True, exist_ok=True)
+    seeds = list(seeds)
     jobs, done = [], 0
     # seed-major order: a sweep stopped early still covers every elongation with the first seeds
     for s in seeds:
         for e in elongations:
             sc = scene.with_(elongation=float(e))
             p = runs / f"e{e:.3f}_seed{s}.json"
-            if p.exists():
-                prev = read_json(p)
+            params = to_jsonable(sc.to_dict())
+            prev = _read_result(p) if p.exists() else None
+            if prev is not None:
+                _check_same_run(p, prev, params, kind)
                 if prev.get("status") == "ok" or (prev.get("status") == "failed" and not retry_failed):
                     done += 1
+                    _remove_temporaries(p)                  # what a kill just after the write can leave behind
+                    remove_checkpoint(checkpoint_path(p))
                     continue
             keep = any(abs(e - k) < 1e-9 for k in snapshot_elongations) and s == min(seeds)
-            jobs.append((sc.to_dict(), int(s), kind, rate, str(p), keep))
+            jobs.append((sc.to_dict(), int(s), kind, rate, str(p), keep, checkpoint_every))
     return jobs, done
 
 
 def run_sweep(scene, elongations, seeds, out, *, kind: str = "repose", rate: float = 0.05, executor=None,
               workers: int | None = None, retry_failed: bool = False, progress: bool = True,
-              on_result: Callable[[dict], None] | None = None) -> dict:
+              on_result: Callable[[dict], None] | None = None, checkpoint_every: int | None = None) -> dict:
     """Run ``scene`` for every elongation and seed; write per-run JSON, summary.json and figures into ``out``.
 
     Parameters
@@ -93,35 +189,61 @@ def run_sweep(scene, elongations, seeds, out, *, kind: str = "repose", rate: flo
         Default: a ProcessPoolExecutor with ``workers`` processes (threads if ``workers == 1``).
     retry_failed : bool
         Re-run runs recorded as failed.
+    on_result : callable, optional
+        Called with ``{"path", "status", "error"}`` as each run finishes.
+    checkpoint_every : int, optional
+        Each run checkpoints itself every this many steps (see :func:`run_one`).
 
     Returns
     -------
     dict
-        The summary (also written to ``out/summary.json``).
+        The summary (also written to ``out/summary.json``): the table, the
+        failures, ``to_do`` / ``already_done`` counts, ``failed_now`` (runs that
+        failed in this call) and ``lost_now`` (runs the executor lost, e.g. a
+        worker that died: they have no result file and are done at the next call).
+
+    Example
+    -------
+    >>> import concurrent.futures as cf, tempfile
+    >>> from granular.presets import PaperScene
+    >>> scene = PaperScene(n_grains=4, box_width=4.0, floor_length=10.0, max_time=0.01, rest_threshold=1e-2)
+    >>> out = tempfile.mkdtemp()
+    >>> with cf.ThreadPoolExecutor(1) as ex:
+    ...     summary = run_sweep(scene, [0.0, 0.5], [1], out, executor=ex, progress=False)
+    >>> summary["runs"], summary["to_do"], summary["failed"]
+    (2, 2, 0)
+    >>> run_sweep(scene, [0.0, 0.5], [1], out, workers=1, progress=False)["to_do"]     # resumed: nothing to do
+    0
     """
     from tqdm.auto import tqdm
 
     out = Path(out)
     seeds = list(seeds)
-    jobs, done = sweep_jobs(scene, elongations, seeds, out, kind=kind, rate=rate, retry_failed=retry_failed)
+    jobs, done = sweep_jobs(scene, elongations, seeds, out, kind=kind, rate=rate, retry_failed=retry_failed,
+                            checkpoint_every=checkpoint_every)
     own = executor is None
     if own:
         workers = workers or 1
         executor = cf.ProcessPoolExecutor(max_workers=workers) if workers > 1 else cf.ThreadPoolExecutor(1)
-    failed = []
+    failed, lost = [], []
     try:
-        futs = [executor.submit(run_one, *j) for j in jobs]
+        futs = {executor.submit(run_one, *j): j[4] for j in jobs}
         for f in tqdm(cf.as_completed(futs), total=len(futs), desc="runs", disable=not progress):
-            r = f.result()
+            try:
+                r = f.result()
+            except Exception as err:   # the executor lost the run (a worker died): no result file, redone next time
+                r = {"path": futs[f], "status": "lost", "error": f"{type(err).__name__}: {err}"}
+                lost.append(r)
             if on_result is not None:
                 on_result(r)
-            if r["status"] != "ok":
+            if r["status"] == "failed":
                 failed.append(r)
     finally:
         if own:
             executor.shutdown()
     summary = summarize(out)
-    summary.update({"to_do": len(jobs), "already_done": done, "failed_now": [f["path"] for f in failed]})
+    summary.update({"to_do": len(jobs), "already_done": done, "failed_now": [f["path"] for f in failed],
+                    "lost_now": [r["path"] for r in lost]})
     write_json_atomic(out / "summary.json", summary)
     return summary
 
@@ -133,16 +255,21 @@ def summarize(out) -> dict:
     out = Path(out)
     results, failed = [], []
     for p in sorted((out / "runs").glob("e*_seed*.json")):
-        r = read_json(p)
-        (results if r.get("status") == "ok" else failed).append(r)
-    figures = []
+        r = _read_result(p)
+        if r is not None:
+            (results if r.get("status") == "ok" else failed).append(r)
+    figures, figure_errors = [], {}
     if results:
         tilts = [r for r in results if r.get("experiment") == "tilt"]
-        plotting.figure_sweep(results, out / "fig5_angle_vs_elongation.png", tilt_results=tilts)
-        plotting.figure_profiles(results, out / "fig4_profiles.png")
-        figures = ["fig5_angle_vs_elongation.png", "fig4_profiles.png"]
-        if plotting.figure_packings(results, out / "fig2_packings.png"):
-            figures.append("fig2_packings.png")
+        for name, draw in (("fig5_angle_vs_elongation.png",
+                            lambda p: plotting.figure_sweep(results, p, tilt_results=tilts) or True),
+                           ("fig4_profiles.png", lambda p: plotting.figure_profiles(results, p) or True),
+                           ("fig2_packings.png", lambda p: plotting.figure_packings(results, p))):
+            try:                          # a figure must never cost the summary
+                if draw(out / name):
+                    figures.append(name)
+            except Exception as err:
+                figure_errors[name] = f"{type(err).__name__}: {err}"
     by = {}
     for r in results:
         by.setdefault(round(r["parameters"]["elongation"], 6), []).append(r)
@@ -158,9 +285,15 @@ def summarize(out) -> dict:
                      "tilt_mean": float(np.mean(t)) if t else None, "tilt_sem": sem(t) if t else None,
                      "surface_at_avalanche_mean": float(np.mean(sa)) if sa else None,
                      "surface_at_avalanche_sem": sem(sa) if sa else None,
-                     "porosity_mean": float(np.mean([r["box"]["porosity"] for r in by[e]])),
+                     "porosity_mean": _mean([r["box"].get("porosity") for r in by[e]]),
                      "wall_time_mean": float(np.mean([r["wall_time"] for r in by[e]]))})
     return {"granular_version": __version__, "runs": len(results), "failed": len(failed),
             "failures": [{"seed": f.get("seed"), "elongation": f.get("parameters", {}).get("elongation"),
                           "error": f.get("error")} for f in failed],
-            "table": rows, "figures": figures}
+            "table": rows, "figures": figures, **({"figure_errors": figure_errors} if figure_errors else {})}
+
+
+def _mean(values):
+    """Mean of the values that were measured (None in JSON marks a measurement that was not possible)."""
+    v = [x for x in values if x is not None]
+    return float(np.mean(v)) if v else None

@@ -9,3 +9,30 @@ settings.register_profile("default", max_examples=25, deadline=None,
 settings.register_profile("thorough", max_examples=300, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+
+
+# ------------------------------------------------------------------ fuzzing counts (tests/test_fuzz.py)
+#: inputs tried per fuzz target, filled by tests/test_fuzz.py; reported at the end of the session
+FUZZ_COUNTS: dict[str, int] = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Write the fuzz counts of this process to tests/.fuzz_counts.json (one file per xdist worker)."""
+    if not FUZZ_COUNTS:
+        return
+    import json
+    from pathlib import Path
+
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    path = Path(__file__).with_name(f".fuzz_counts{'.' + worker if worker else ''}.json")
+    path.write_text(json.dumps({"total": sum(FUZZ_COUNTS.values()), "per_target": dict(sorted(FUZZ_COUNTS.items()))},
+                               indent=1) + "\n")
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    """Print how many inputs the fuzz tests tried (see tests/test_fuzz.py)."""
+    if not FUZZ_COUNTS:
+        return
+    total = sum(FUZZ_COUNTS.values())
+    terminalreporter.write_sep("-", f"fuzzing: {total} inputs tried (tests/.fuzz_counts.json)")
+    terminalreporter.write_line(", ".join(f"{k} {v}" for k, v in sorted(FUZZ_COUNTS.items())))

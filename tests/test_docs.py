@@ -6,7 +6,13 @@
   build) check that every name in ``granular.__all__`` is documented on an API page.
 * ``test_every_subpackage_has_an_api_page`` keeps the API reference in step with the package layout.
 * ``test_docs_examples_run`` executes the ```python blocks of every page, in order, one namespace per
-  page (a block preceded by ``<!-- docs-test: skip -->`` is not run, e.g. one importing a user's module).
+  page (a block preceded by ``<!-- docs-test: skip -->`` is not run, e.g. one importing a user's module);
+  the how-to guides (``docs/how-to/``) are among them, and ``test_how_to_guides_end_with_their_check``
+  makes sure each one runs the conformance check it promises.
+* ``test_every_tutorial_is_in_the_nav``, ``test_tutorials_are_rendered`` and
+  ``test_cli_reference_is_complete`` keep the Tutorials section and the generated CLI page in step with
+  ``tutorials/`` and ``granular.cli.build_parser``; ``test_nav_leaves_out_missing_tutorials`` checks the
+  hook that lets the nav name a tutorial before it is written.
 """
 
 from __future__ import annotations
@@ -170,3 +176,91 @@ def test_docs_examples_run(page, tmp_path, monkeypatch):
         except Exception as err:  # noqa: BLE001 - report which block failed
             raise AssertionError(f"the example at {page.relative_to(ROOT)}:{line} failed: "
                                  f"{type(err).__name__}: {err}") from err
+
+
+# ---------------------------------------------------------------------------------------- how-to guides
+HOW_TO = sorted((DOCS / "how-to").glob("write-*.md"))
+_CHECK_OF = {"write-a-grain-shape": "check_grain", "write-a-contact-law": "check_contact_law",
+             "write-an-integrator": "check_integrator", "write-a-protocol": "check_protocol"}
+
+
+def test_how_to_guides_end_with_their_check():
+    """Each guide has runnable code (executed by test_docs_examples_run) that calls its conformance check."""
+    assert {p.stem for p in HOW_TO} == set(_CHECK_OF), "a how-to guide was added or removed: update _CHECK_OF"
+    for page in HOW_TO:
+        code = "\n".join(block for _, block in _examples(page))
+        check = _CHECK_OF[page.stem]
+        assert re.search(rf"\b{check}\(", code), f"{page.name}: no runnable example calls {check}(...)"
+
+
+# ---------------------------------------------------------------------------------------- tutorials, CLI
+TUTORIALS = sorted((ROOT / "tutorials").glob("[0-9][0-9]_*.py"))
+
+
+def _nav_files(items) -> list[str]:
+    out = []
+    for item in items:
+        values = item.values() if isinstance(item, dict) else [item]
+        for value in values:
+            out += _nav_files(value) if isinstance(value, list) else [value]
+    return out
+
+
+def test_every_tutorial_is_in_the_nav():
+    yaml = pytest.importorskip("yaml")
+    config = yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))
+    listed = set(_nav_files(config["nav"]))
+    missing = [p.name for p in TUTORIALS if f"tutorials/{p.name}" not in listed]
+    assert not missing, f"tutorials not in the Tutorials section of mkdocs.yml's nav: {missing}"
+
+
+def _hooks():
+    spec = importlib.util.spec_from_file_location("granular_docs_hooks", DOCS / "_ext" / "hooks.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_nav_leaves_out_missing_tutorials():
+    pytest.importorskip("mkdocs")
+    hooks = _hooks()
+    nav = [{"Home": "index.md"}, {"Tutorials": ["tutorials/index.md", {"1. A": "tutorials/01_a.py"},
+                                                {"2. B": "tutorials/02_b.py"}]}]
+    kept = hooks._prune_nav(nav, lambda uri: uri != "tutorials/02_b.py")
+    assert kept == [{"Home": "index.md"}, {"Tutorials": ["tutorials/index.md", {"1. A": "tutorials/01_a.py"}]}]
+
+
+def test_tutorials_are_rendered(site):
+    out, proc = site
+    if proc.returncode != 0:
+        pytest.skip("the build failed (reported by test_mkdocs_build_strict)")
+    for path in TUTORIALS:
+        page = out / "tutorials" / path.stem / "index.html"
+        assert page.is_file(), f"{path.name} has no page in the site"
+        html = page.read_text(encoding="utf-8")
+        assert "jp-Notebook" in html and "jp-CodeCell" in html, f"{path.name} was not rendered as a notebook"
+    index = (out / "tutorials" / "index.html").read_text(encoding="utf-8")
+    assert all(f'href="{p.stem}/"' in index for p in TUTORIALS), "the tutorial list misses a tutorial"
+
+
+def test_cli_reference_is_complete(site):
+    """The generated CLI page names every subcommand and every option of ``granular``."""
+    import argparse
+
+    from granular.cli import build_parser
+
+    out, proc = site
+    if proc.returncode != 0:
+        pytest.skip("the build failed (reported by test_mkdocs_build_strict)")
+    html = (out / "cli" / "index.html").read_text(encoding="utf-8")
+    assert "cli-reference" not in html, "the <!-- cli-reference --> marker was not replaced"
+    parser = build_parser()
+    expected = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                expected.append(f'id="granular-{name}"')
+                expected += [f"<code>{o}</code>" for a in sub._actions for o in a.option_strings
+                             if not isinstance(a, argparse._HelpAction)]
+    missing = sorted({e for e in expected if e not in html})
+    assert not missing, f"the CLI page misses: {missing}"

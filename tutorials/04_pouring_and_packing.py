@@ -117,6 +117,12 @@ for seed in seeds:
         assert report.completed, report.message
 
 # %% [markdown]
+# What a pour looks like (80 dimers of $e = 0.6\,\sigma$ in a box 12 σ wide, from the drop until
+# they are at rest; recorded with `granular.animation.Recorder`, made by
+# `python docs/figures/make_animations.py`):
+#
+# ![80 dimers poured into a box with rough walls](../docs/figures/pour.gif)
+#
 # The kinetic energy per grain during the pours: the fall, the impact, and then a roughly exponential
 # decay as the dashpots drain the energy, down through the threshold.
 

@@ -122,6 +122,13 @@ assert result["pour"]["completed"] and result["removal"]["completed"]
 assert 3.0 < lsq["angle"] < 45.0 and lsq["stderr"] > 0
 
 # %% [markdown]
+# The removal of the wall, seen on a taller column (100 dimers in a box 6 σ wide, made by
+# `python docs/figures/make_animations.py`): the grains pour out of the open side and spread along the
+# floor until a heap leaning on the left wall is left.
+#
+# ![A column of dimers collapses when the right wall is removed](../docs/figures/column_collapse.gif)
+
+# %% [markdown]
 # ## The measurement, by hand
 #
 # What `run_repose` measured, redone with the analysis functions on the final state, so that every

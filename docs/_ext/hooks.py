@@ -3,14 +3,41 @@
 ``<!-- paper-parameters -->`` in a page is replaced by a table of the paper preset's parameters, built
 from :class:`granular.presets.PaperScene` (the default values) and :data:`granular.presets.PROVENANCE`
 (where each value comes from). The table is generated at build time so it cannot drift from the code.
+
+``<!-- cli-reference -->`` is replaced by the reference of the ``granular`` command: every subcommand and
+every option, generated from the argparse parser (:func:`granular.cli.build_parser`), so a new option
+appears on the page as soon as it is in the code.
+
+``<!-- tutorial-list -->`` is replaced by the list of the tutorials found in ``tutorials/``, with their
+titles (the first heading of each).
+
+The tutorials themselves (``tutorials/NN_*.py``, jupytext percent scripts) are added to the site as
+``tutorials/NN_*.py`` pages at build time (:func:`on_files`), where the mkdocs-jupyter plugin renders
+them as notebooks: code and text, **not executed** (the test suite runs them, ``tests/test_tutorials.py``).
+``GRANULAR_DOCS_EXECUTE=1 mkdocs build`` executes them in fast mode (``GRANULAR_FAST=1``) and shows their
+output and figures; it takes a few minutes. Entries of the ``nav`` that point to a tutorial that does not
+exist (yet) are dropped with an INFO message rather than failing the strict build (:func:`on_config`).
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import html
+import logging
+import os
+import re
+from pathlib import Path
+
+from mkdocs.plugins import event_priority
+from mkdocs.structure.files import File
 
 MARKER = "<!-- paper-parameters -->"
+CLI_MARKER = "<!-- cli-reference -->"
+TUTORIALS_MARKER = "<!-- tutorial-list -->"
+TUTORIAL_GLOB = "[0-9][0-9]_*.py"
+
+log = logging.getLogger("mkdocs.hooks.granular")
 
 # units of the PaperScene fields, for the table (lengths marked "sigma" are in units of sigma)
 _UNITS = {
@@ -42,7 +69,195 @@ def parameter_table() -> str:
     return "\n".join(rows)
 
 
+# ------------------------------------------------------------------------------------ the CLI page
+def _text(text: str) -> str:
+    """Help text for a Markdown table cell: escaped, and ``[...]`` kept literal (not a link)."""
+    return _cell(text).replace("[", "\\[").replace("]", "\\]")
+
+
+# defaults that depend on the machine the site is built on, shown as what they mean
+_MACHINE_DEFAULTS = {"workers": "number of CPUs"}
+
+
+def _option_row(action: argparse.Action) -> str:
+    if action.option_strings:
+        flags = ", ".join(f"`{o}`" for o in action.option_strings)
+    else:
+        flags = f"`{action.metavar or action.dest}`"
+    if not action.option_strings:
+        value = "(argument)"
+    elif action.choices is not None and not isinstance(action, argparse._SubParsersAction):
+        value = " \\| ".join(f"`{c}`" for c in action.choices)
+    elif action.nargs == 0:
+        value = "(flag)"
+    else:
+        value = f"`{action.metavar or action.dest.upper()}`"
+    if action.dest in _MACHINE_DEFAULTS:
+        default = _MACHINE_DEFAULTS[action.dest]
+    elif action.default is None or action.default is argparse.SUPPRESS or action.nargs == 0:
+        default = ""
+    else:
+        default = f"`{action.default!r}`" if not isinstance(action.default, str) else f"`{action.default}`"
+    required = " (required)" if action.required and action.option_strings else ""
+    help_text = (action.help or "") % {"default": action.default, "prog": "granular"} if action.help else ""
+    return f"| {flags}{required} | {value} | {default} | {_text(help_text)} |"
+
+
+def _options_table(parser: argparse.ArgumentParser) -> list[str]:
+    rows = [a for a in parser._actions
+            if not isinstance(a, (argparse._HelpAction, argparse._SubParsersAction))]
+    if not rows:
+        return ["(no options)"]
+    return ["| option | value | default | meaning |", "|---|---|---|---|"] + [_option_row(a) for a in rows]
+
+
+def _subcommands(parser: argparse.ArgumentParser):
+    """``[(name, help, subparser)]`` of a parser's subcommands, in the order they were added."""
+    out = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            helps = {a.dest: a.help for a in action._choices_actions}
+            seen = set()
+            for name, sub in action.choices.items():
+                if id(sub) in seen:          # an alias of a subcommand already listed
+                    continue
+                seen.add(id(sub))
+                out.append((name, helps.get(name, ""), sub))
+    return out
+
+
+def _usage(parser: argparse.ArgumentParser) -> str:
+    """The usage line without its ``usage: `` prefix (continuation lines shifted to match)."""
+    formatter = parser.formatter_class(prog=parser.prog, width=100)   # not the terminal's width
+    formatter.add_usage(parser.usage, parser._actions, parser._mutually_exclusive_groups)
+    first, *rest = formatter.format_help().rstrip().splitlines()
+    prefix = "usage: "
+    return "\n".join([first[len(prefix):] if first.startswith(prefix) else first]
+                     + [line[len(prefix):] if line.startswith(" " * len(prefix)) else line for line in rest])
+
+
+def cli_reference(parser: argparse.ArgumentParser | None = None, level: int = 3) -> str:
+    """The Markdown reference of the ``granular`` command, from its argparse parser."""
+    if parser is None:
+        from granular.cli import build_parser
+
+        parser = build_parser()
+    lines = ["```text", _usage(parser), "```", ""]
+    if parser.description:
+        lines += [_text(parser.description), ""]
+    lines += ["Options of `granular` itself:", ""] + _options_table(parser) + [""]
+    subs = _subcommands(parser)
+    if subs:
+        lines += ["| subcommand | does |", "|---|---|"]
+        lines += [f"| [`{name}`](#{parser.prog.replace(' ', '-')}-{name}) | {_text(help or '')} |"
+                  for name, help, _ in subs]
+        lines.append("")
+    for name, help, sub in subs:
+        lines += [f"{'#' * level} `{sub.prog}` {{ #{sub.prog.replace(' ', '-')} }}", ""]
+        if help:
+            lines += [_text(help[0].upper() + help[1:]) + ".", ""]
+        lines += ["```text", _usage(sub), "```", ""]
+        if sub.description:
+            lines += [_text(sub.description), ""]
+        lines += _options_table(sub) + [""]
+        nested = _subcommands(sub)
+        if nested:
+            lines.append(cli_reference(sub, level + 1))
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------------ the tutorials
+def _root(config) -> Path:
+    return Path(config.config_file_path).resolve().parent
+
+
+def _tutorials(config) -> list[Path]:
+    return sorted((_root(config) / "tutorials").glob(TUTORIAL_GLOB))
+
+
+def _title(path: Path) -> str:
+    """The first Markdown heading of a jupytext percent script (``# # 1. Two disks collide``)."""
+    for line in path.read_text(encoding="utf-8").splitlines():
+        m = re.match(r"^#\s+#\s+(.+?)\s*$", line)
+        if m:
+            return m.group(1)
+    return path.stem
+
+
+def _prune_nav(items, exists) -> list:
+    out = []
+    for item in items:
+        if isinstance(item, dict):
+            kept = {}
+            for title, value in item.items():
+                if isinstance(value, list):
+                    sub = _prune_nav(value, exists)
+                    if sub:                      # a section left empty is dropped with its title
+                        kept[title] = sub
+                elif isinstance(value, str) and not exists(value):
+                    log.info(f"nav: leaving out '{title}' ({value}): the tutorial does not exist yet")
+                else:
+                    kept[title] = value
+            if kept:
+                out.append(kept)
+        elif isinstance(item, str) and not exists(item):
+            log.info(f"nav: leaving out {item}: the tutorial does not exist yet")
+        else:
+            out.append(item)
+    return out
+
+
+def on_config(config):
+    root = _root(config)
+
+    def exists(uri: str) -> bool:
+        if not (uri.startswith("tutorials/") and uri.endswith(".py")):
+            return True                          # not a tutorial: MkDocs validates it as usual
+        return (root / uri).is_file()
+
+    if config.nav:
+        config.nav = _prune_nav(config.nav, exists)
+    if os.environ.get("GRANULAR_DOCS_EXECUTE") == "1" and "mkdocs-jupyter" in config.plugins:
+        os.environ["GRANULAR_FAST"] = "1"         # inherited by the kernels that run the tutorials
+        config.plugins["mkdocs-jupyter"].config["execute"] = True
+        log.info("tutorials are executed in fast mode (GRANULAR_DOCS_EXECUTE=1)")
+    return config
+
+
+@event_priority(50)   # before mkdocs-jupyter's on_files, which turns these files into notebook pages
+def on_files(files, config):
+    root = str(_root(config))
+    for path in _tutorials(config):
+        uri = f"tutorials/{path.name}"
+        if files.get_file_from_path(uri) is None:
+            # a file of the repository (src_dir = its root), not File.generated: mkdocs-jupyter's wrapper
+            # recomputes the source path from src_dir
+            files.append(File(uri, src_dir=root, dest_dir=config.site_dir,
+                              use_directory_urls=config.use_directory_urls))
+    return files
+
+
+def on_serve(server, config, builder):
+    server.watch(str(_root(config) / "tutorials"))
+    return server
+
+
+def tutorial_list(config) -> str:
+    """A Markdown list of the tutorials, linked, with the titles of their first headings."""
+    return "\n".join(f"* [{_title(p)}]({p.name}) (`tutorials/{p.name}`)" for p in _tutorials(config))
+
+
+def _replace_marker(markdown: str, marker: str, make) -> str:
+    """Replace ``marker`` where it stands alone on a line (so a page can still quote it in code)."""
+    pattern = re.compile(rf"^[ \t]*{re.escape(marker)}[ \t]*$", re.MULTILINE)
+    if pattern.search(markdown):
+        text = make()
+        markdown = pattern.sub(lambda _: text, markdown)
+    return markdown
+
+
 def on_page_markdown(markdown: str, page, config, files) -> str:  # noqa: ARG001 - MkDocs hook signature
-    if MARKER in markdown:
-        markdown = markdown.replace(MARKER, parameter_table())
+    markdown = _replace_marker(markdown, MARKER, parameter_table)
+    markdown = _replace_marker(markdown, CLI_MARKER, cli_reference)
+    markdown = _replace_marker(markdown, TUTORIALS_MARKER, lambda: tutorial_list(config))
     return markdown

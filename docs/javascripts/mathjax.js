@@ -1,14 +1,16 @@
-// MathJax 3 configuration for pymdownx.arithmatex (generic mode), as recommended by mkdocs-material.
+// MathJax 3 configuration for pymdownx.arithmatex (generic mode), as recommended by mkdocs-material,
+// and for the tutorials rendered by mkdocs-jupyter, whose Markdown cells keep $...$ and $$...$$
+// (only inside those cells, class jp-RenderedMarkdown, are dollars read as math).
 window.MathJax = {
   tex: {
-    inlineMath: [["\\(", "\\)"]],
-    displayMath: [["\\[", "\\]"]],
+    inlineMath: [["\\(", "\\)"], ["$", "$"]],
+    displayMath: [["\\[", "\\]"], ["$$", "$$"]],
     processEscapes: true,
     processEnvironments: true
   },
   options: {
     ignoreHtmlClass: ".*|",
-    processHtmlClass: "arithmatex"
+    processHtmlClass: "arithmatex|jp-RenderedMarkdown"
   }
 };
 

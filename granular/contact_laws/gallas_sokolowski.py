@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ..contacts import Contacts
-from ..errors import check_nonnegative, check_positive
+from ..errors import check_flag, check_nonnegative, check_positive
 from .base import ContactLaw
 
 __all__ = ["GallasSokolowski", "pair_mass"]
@@ -113,7 +113,7 @@ class GallasSokolowski(ContactLaw):
         self.shear_dissipation = check_nonnegative(o, "shear_dissipation", shear_dissipation,
                                                    "pass gamma_s >= 0 [1/time]")
         self.friction = check_nonnegative(o, "friction", friction, "pass mu >= 0")
-        self.limit_damping = bool(limit_damping)
+        self.limit_damping = check_flag(o, "limit_damping", limit_damping)
         self.has_tangential = self.friction > 0 and self.shear_dissipation > 0
 
     def normal_force(self, c: Contacts) -> np.ndarray:

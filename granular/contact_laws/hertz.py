@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ..contacts import Contacts
-from ..errors import check_nonnegative, check_positive
+from ..errors import check_flag, check_nonnegative, check_positive
 from .base import ContactLaw
 
 __all__ = ["HertzMindlin"]
@@ -75,7 +75,7 @@ class HertzMindlin(ContactLaw):
             o, "tangential_damping", 0.5 * self.damping if tangential_damping is None else tangential_damping,
             "pass gamma_t >= 0")
         self.friction = check_nonnegative(o, "friction", friction, "pass a Coulomb coefficient mu >= 0")
-        self.limit_damping = bool(limit_damping)
+        self.limit_damping = check_flag(o, "limit_damping", limit_damping)
         self.has_tangential = self.friction > 0
         self.history_size = 2 if self.has_tangential else 0
 

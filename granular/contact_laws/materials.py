@@ -37,11 +37,17 @@ class MaterialTable(ContactLaw):
                                 f"got {laws!r}")
         self.laws = {}
         for key, law in laws.items():
-            if not (isinstance(key, tuple) and len(key) == 2 and all(isinstance(k, (int, np.integer)) for k in key)):
-                raise GranularError(f"MaterialTable: keys must be pairs of int material labels, got {key!r}")
+            if not (isinstance(key, tuple) and len(key) == 2
+                    and all(isinstance(k, (int, np.integer)) and not isinstance(k, bool) and 0 <= k < 2**31
+                            for k in key)):
+                raise GranularError(f"MaterialTable: keys must be pairs of int material labels in [0, 2**31), "
+                                    f"got {key!r}; pass e.g. {{(0, 1): law}}")
             if not isinstance(law, ContactLaw):
                 raise GranularError(f"MaterialTable: value for {key} must be a ContactLaw, got {law!r}")
             self.laws[tuple(sorted(int(k) for k in key))] = law
+        if default is not None and not isinstance(default, ContactLaw):
+            raise GranularError(f"MaterialTable: default must be a ContactLaw or None, got {default!r}; "
+                                "pass e.g. default=LinearSpringDashpot()")
         self.default = default
         all_laws = list(self.laws.values()) + ([default] if default is not None else [])
         self.history_size = max(law.history_size for law in all_laws)

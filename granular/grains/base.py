@@ -70,7 +70,7 @@ import numpy as np
 from granular.errors import GranularError, check_array, check_choice, check_positive
 from granular.grains.geometry import UnionProperties, _covered_mask, sum_properties, union_properties
 
-__all__ = ["Grain", "MASS_MODELS"]
+__all__ = ["Grain", "MASS_MODELS", "MAX_SITES", "LENGTH_RANGE"]
 
 #: the mass models a grain can use, and what they mean
 MASS_MODELS = {
@@ -81,6 +81,12 @@ MASS_MODELS = {
 
 #: offsets within this fraction of the grain size of zero are set to exactly 0 (rounding noise)
 _SNAP = 1e-14
+
+#: the most disks one grain may have (the mass properties and the covered-disk test cost O(M^2))
+MAX_SITES = 1000
+#: site radii and centre coordinates must lie within this range [length]: the second moment of area grows
+#: as r^4, which must stay a normal float64 (1e-50^4 = 1e-200, 1e50^4 = 1e200)
+LENGTH_RANGE = (1e-50, 1e50)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -134,6 +140,11 @@ class Grain(ABC):
     Grains are immutable: attributes cannot be set after construction and the
     arrays are read-only, so one grain object can safely serve as the template of
     many bodies.
+
+    Limits: at most :data:`MAX_SITES` sites; radii and centre coordinates within
+    :data:`LENGTH_RANGE` (the second moment grows as :math:`r^4` and must stay a
+    float64); density, mass and inertia must come out finite and positive.
+    Anything else raises :class:`~granular.errors.GranularError`.
     """
 
     # ------------------------------------------------------------------ building
@@ -152,7 +163,8 @@ class Grain(ABC):
         if mass is not None:
             mass = check_positive(owner, "mass", mass, fix="pass a positive grain mass")
 
-        centers, radii = self._sites()
+        with np.errstate(all="ignore"):      # an overflowing layout (inf, NaN) is refused just below
+            centers, radii = self._sites()
         centers = check_array(owner, "site centers", centers, (None, 2),
                               fix="_sites() must return finite (M, 2) centres")
         m = centers.shape[0]
@@ -161,10 +173,21 @@ class Grain(ABC):
                                 "_sites() must return M >= 1 disks")
         radii = check_array(owner, "site radii", radii, (m,), positive=True,
                             fix="_sites() must return M positive, finite radii")
+        if m > MAX_SITES:
+            raise GranularError(f"{owner}: a grain may have at most {MAX_SITES} sites, got {m}; "
+                                "build a coarser grain (its mass properties cost O(M^2))")
+        lo, hi = LENGTH_RANGE
+        r_min, extent = float(np.min(radii)), float(max(np.max(np.abs(centers)), np.max(radii)))
+        if r_min < lo or extent > hi:
+            raise GranularError(f"{owner}: site radii and centre coordinates must lie within [{lo:g}, {hi:g}] "
+                                f"length units, got radii from {r_min!r} and coordinates up to {extent!r}; "
+                                "choose a length unit near the grain size (the second moment ~ r^4 must fit "
+                                "in float64)")
 
         compute = union_properties if mass_model == "exact" else sum_properties
-        props = compute(centers, radii)
-        shape_area = props.area if mass_model == "exact" else union_properties(centers, radii).area
+        with np.errstate(all="ignore"):       # extreme densities are caught by the checks below
+            props = compute(centers, radii)
+            shape_area = props.area if mass_model == "exact" else union_properties(centers, radii).area
         offsets = centers - props.centroid
         size = float(np.max(np.abs(offsets)) + np.max(radii))
         offsets[np.abs(offsets) <= _SNAP * size] = 0.0   # rounding noise: a disk sits exactly at 0
@@ -190,8 +213,12 @@ class Grain(ABC):
         self._mass_model = mass_model
         self._material = int(material)
         self._bounding_radius = float(np.max(np.hypot(offsets[:, 0], offsets[:, 1]) + radii))
-        check_positive(owner, "inertia", self._inertia,
-                       fix="the grain shape has no extent; check the site radii")
+        for what, value in (("area", props.area), ("second moment of area", props.second_moment),
+                            ("density", self._density), ("mass", self._mass), ("inertia", self._inertia)):
+            check_positive(owner, what, value,
+                           fix=f"the grain's {what} left the float64 range (density x area or mass x size^2 "
+                               "over- or underflows); choose units in which density, mass and size are "
+                               "nearer 1")
         self._frozen = True
 
     @abstractmethod
@@ -349,9 +376,16 @@ class Grain(ABC):
         return f"{type(self).__name__}({body})"
 
 
+def _round12(v):
+    """``v`` rounded to 12 decimals for display; values so large that ``v * 1e12`` overflows stay as they are."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        r = np.round(v, 12)
+    return np.where(np.isfinite(r), r, v)
+
+
 def _fmt_param(v) -> str:
     if isinstance(v, np.ndarray):
-        return repr(np.round(v, 12).tolist())
+        return repr(_round12(v).tolist())
     if isinstance(v, float):
-        return repr(float(np.round(v, 12)))
+        return repr(float(_round12(v)))
     return repr(v)

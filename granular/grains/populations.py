@@ -75,6 +75,8 @@ GRAIN_CLASSES = {
 }
 
 _OWNER = "dimer_population"
+#: the largest population :func:`dimer_population` builds (far beyond what the engine simulates)
+MAX_POPULATION = 10_000_000
 #: the keywords forwarded to every Dimer
 _GRAIN_KEYWORDS = frozenset({"density", "mass", "mass_model", "material"})
 
@@ -171,8 +173,9 @@ def dimer_population(n, grain_class="A", *, diameter=1.0, diameter2=None, elonga
     >>> bool(d.min() >= 0.8 and d.max() <= 1.2), {g.elongation for g in c}
     (True, {0.5})
     """
-    if isinstance(n, bool) or not isinstance(n, Integral) or n < 0:
-        raise GranularError(f"{_OWNER}: n must be an integer >= 0, got {n!r}; pass the number of grains")
+    if isinstance(n, bool) or not isinstance(n, Integral) or not 0 <= n <= MAX_POPULATION:
+        raise GranularError(f"{_OWNER}: n must be an integer in [0, {MAX_POPULATION:_}], got {n!r}; "
+                            "pass the number of grains")
     n = int(n)
     if not isinstance(grain_class, str) or grain_class.upper() not in GRAIN_CLASSES:
         raise GranularError(f"{_OWNER}: unknown grain_class {grain_class!r}; choose one of "

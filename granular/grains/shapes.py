@@ -28,7 +28,7 @@ from numbers import Integral
 import numpy as np
 
 from granular.errors import GranularError, check_array, check_nonnegative, check_positive
-from granular.grains.base import Grain
+from granular.grains.base import MAX_SITES, Grain
 
 __all__ = ["Disk", "RigidChain", "Dimer", "Cluster"]
 
@@ -67,9 +67,18 @@ class Disk(Grain):
         return {"diameter": self.diameter}
 
 
+def _ndim(owner: str, name: str, value) -> int:
+    """``np.ndim(value)``, or a GranularError for what NumPy cannot read as an array (ragged lists)."""
+    try:
+        return np.ndim(value)
+    except (TypeError, ValueError):
+        raise GranularError(f"{owner}: {name} must be a number or a flat list of numbers, got a ragged "
+                            f"or unreadable {type(value).__name__}; pass e.g. {name}=[1.0, 1.0]") from None
+
+
 def _check_count(owner: str, name: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, Integral) or value < 1:
-        raise GranularError(f"{owner}: {name} must be an integer >= 1, got {value!r}; "
+    if isinstance(value, bool) or not isinstance(value, Integral) or not 1 <= value <= MAX_SITES:
+        raise GranularError(f"{owner}: {name} must be an integer in [1, {MAX_SITES}], got {value!r}; "
                             f"pass e.g. {name}=2")
     return int(value)
 
@@ -113,8 +122,8 @@ class RigidChain(Grain):
     def __init__(self, diameters, spacing, *, n_sites=None, density=None, mass=None,
                  mass_model="exact", material=0):
         owner = type(self).__name__
-        if np.ndim(diameters) == 0:
-            if n_sites is None and np.ndim(spacing) == 1:
+        if _ndim(owner, "diameters", diameters) == 0:
+            if n_sites is None and _ndim(owner, "spacing", spacing) == 1:
                 n_sites = len(spacing) + 1                  # one more site than gaps
             if n_sites is None:
                 raise GranularError(f"{owner}: n_sites must be given when diameters and spacing are single "
@@ -133,7 +142,7 @@ class RigidChain(Grain):
             if n_sites is not None and _check_count(owner, "n_sites", n_sites) != m:
                 raise GranularError(f"{owner}: n_sites must equal len(diameters) = {m}, got {n_sites!r}; "
                                     "drop n_sites or make them agree")
-        if np.ndim(spacing) == 0:
+        if _ndim(owner, "spacing", spacing) == 0:
             s = np.full(m - 1, check_nonnegative(owner, "spacing", spacing,
                                                  fix="pass a finite centre-to-centre distance >= 0"))
         else:
@@ -255,7 +264,7 @@ class Cluster(Grain):
         if m == 0:
             raise GranularError(f"{owner}: centers must hold at least one site, got shape {c.shape}; "
                                 "pass an (M, 2) array with M >= 1")
-        if np.ndim(diameters) == 0:
+        if _ndim(owner, "diameters", diameters) == 0:
             d = np.full(m, check_positive(owner, "diameters", diameters,
                                           fix="pass a positive, finite diameter [length]"))
         else:

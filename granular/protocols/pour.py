@@ -127,15 +127,28 @@ class Pour(Protocol):
         self.gap = gap
 
     def execute(self, sim, progress=None) -> ProtocolReport:
-        w0, t0, s0 = time.perf_counter(), sim.t, sim.state.step
-        pos, ang = random_placement(self.grains, self.region, self.rng, self.gap)
-        vel = None if self.velocity is None else np.broadcast_to(self.velocity, pos.shape)
-        bodies = sim.add_grains(self.grains, pos, angles=ang, velocities=vel)
-        settled, hist = self.run_until_rest(sim, self.rest, progress)
+        """Place the grains (unless resuming after the placement), then run until at rest.
+
+        The progress (:meth:`state_dict`) records the bodies poured and the
+        generator's state after the placement, so a resumed pour neither places
+        the grains twice nor changes what a later user of the same generator draws.
+        """
+        w0 = time.perf_counter()
+        ps = self.resume_state()
+        if "bodies" not in ps:
+            t0, s0 = sim.t, sim.state.step
+            pos, ang = random_placement(self.grains, self.region, self.rng, self.gap)
+            vel = None if self.velocity is None else np.broadcast_to(self.velocity, pos.shape)
+            bodies = sim.add_grains(self.grains, pos, angles=ang, velocities=vel)
+            ps.update(t0=t0, s0=s0, bodies=[int(bodies[0]), int(bodies[-1]) + 1],
+                      rng=self.rng.bit_generator.state, rest={})
+        else:                             # resumed: the grains are in the loaded simulation already
+            self.rng.bit_generator.state = ps["rng"]
+        settled, hist = self.run_until_rest(sim, self.rest, progress, state=ps["rest"])
         kappa = kinetic_energy_per_grain(sim)
         msg = "" if settled else (
             f"pour did not settle within {self.rest.limit(sim):.3g} time units: kinetic energy per grain "
             f"{kappa:.3g} m g d > threshold {self.rest.threshold:.3g}; raise max_time or the threshold")
-        return ProtocolReport(self.name, settled, sim.t - t0, time.perf_counter() - w0, sim.state.step - s0, msg,
-                              {"bodies": [int(bodies[0]), int(bodies[-1]) + 1], "kinetic_history": hist,
-                               "kinetic_per_grain": kappa})
+        return ProtocolReport(self.name, settled, sim.t - ps["t0"], time.perf_counter() - w0,
+                              sim.state.step - ps["s0"], msg,
+                              {"bodies": list(ps["bodies"]), "kinetic_history": hist, "kinetic_per_grain": kappa})

@@ -59,19 +59,25 @@ class RemoveWall(Protocol):
         self.floor = floor
 
     def execute(self, sim, progress=None) -> ProtocolReport:
-        w0, t0, s0 = time.perf_counter(), sim.t, sim.state.step
-        for n in self.names:
-            sim.remove_wall(n)
-        depth = self.escape_depth if self.escape_depth is not None else 4.0 * float(np.mean(sim.state.site_radius))
-        try:
-            level = float(sim.wall(self.floor).element_positions(sim.t)[1].min()) - depth
-        except GranularError:
-            level = -np.inf
-        retired: list[np.ndarray] = []
-        settled, hist = self.run_until_rest(sim, self.rest, progress,
-                                            on_check=lambda s: retired.append(retire_escaped(s, level)))
-        retired.append(retire_escaped(sim, level))
-        escaped = np.concatenate(retired).astype(int)
+        """Remove the walls (unless resuming), run until at rest, retiring grains that fall off the floor."""
+        w0 = time.perf_counter()
+        rs = self.resume_state()
+        if "level" not in rs:
+            rs.update(t0=sim.t, s0=sim.state.step)
+            for n in self.names:
+                sim.remove_wall(n)
+            depth = self.escape_depth if self.escape_depth is not None else 4.0 * float(np.mean(sim.state.site_radius))
+            try:
+                level = float(sim.wall(self.floor).element_positions(sim.t)[1].min()) - depth
+            except GranularError:
+                level = -np.inf
+            rs.update(level=level, retired=[], rest={})
+        level = -np.inf if rs["level"] is None else rs["level"]      # JSON keeps no infinities
+        retired = rs["retired"]
+        settled, hist = self.run_until_rest(sim, self.rest, progress, state=rs["rest"],
+                                            on_check=lambda s: retired.append(retire_escaped(s, level).tolist()))
+        retired.append(retire_escaped(sim, level).tolist())
+        escaped = np.array([b for batch in retired for b in batch], dtype=int)
         lost = int(escaped.size)
         kappa = kinetic_energy_per_grain(sim)
         msg = "" if settled else (
@@ -79,6 +85,6 @@ class RemoveWall(Protocol):
             f"kinetic energy per grain {kappa:.3g} m g d > {self.rest.threshold:.3g}")
         if lost:
             msg = (msg + "; " if msg else "") + f"{lost} grains fell off the floor and were retired"
-        return ProtocolReport(self.name, settled, sim.t - t0, time.perf_counter() - w0, sim.state.step - s0, msg,
+        return ProtocolReport(self.name, settled, sim.t - rs["t0"], time.perf_counter() - w0, sim.state.step - rs["s0"], msg,
                               {"removed": list(self.names), "escaped": lost, "escaped_bodies": escaped.tolist(), "kinetic_history": hist,
                                "kinetic_per_grain": kappa})

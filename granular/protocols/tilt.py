@@ -9,7 +9,8 @@ import numpy as np
 
 from ..errors import GranularError, check_positive
 from ..walls import Rotation
-from .base import Protocol, ProtocolReport, RestCriterion, energy_scale, kinetic_energy_per_grain
+from .base import (Protocol, ProtocolReport, RestCriterion, energy_scale, kinetic_energy_per_grain, run_chunk,
+                   steps_until)
 
 __all__ = ["Tilt", "relative_kinetic_energy_per_grain"]
 
@@ -109,46 +110,59 @@ class Tilt(Protocol):
         self.floor = floor
 
     def execute(self, sim, progress=None) -> ProtocolReport:
-        w0, t0, s0 = time.perf_counter(), sim.t, sim.state.step
+        """Tilt until an avalanche or ``max_angle``; resumable (the progress holds the start, the angle, the chunk)."""
+        w0 = time.perf_counter()
+        ts = self.resume_state()
         tu = RestCriterion.time_unit(sim)
         omega = math.radians(self.rate) / tu   # tilt rate [rad/time]
-        g0 = sim.gravity.copy()
+        if "t0" not in ts:
+            ts.update(t0=sim.t, s0=sim.state.step, g0=sim.gravity.tolist(), pivot=None, angle=0.0, history=[],
+                      t_end=None, chunk_end=None)
+            if self.mode == "walls":
+                floor = sim.wall(self.floor)
+                pts = floor.element_positions(sim.t)
+                pivot = pts[:, int(np.argmax(pts[0]))].copy() if self.pivot is None else np.asarray(self.pivot, float)
+                ts["pivot"] = pivot.tolist()
+                motion = Rotation(pivot=pivot, rate=-omega, start=sim.t)   # clockwise: raises the left end
+                for name in self.walls:
+                    sim.set_motion(name, motion)
+        t0 = ts["t0"]
+        g0 = np.asarray(ts["g0"], dtype=float)
+        pivot = None if ts["pivot"] is None else np.asarray(ts["pivot"], dtype=float)
         gmag = float(np.hypot(*g0))
         base = math.atan2(g0[0], -g0[1])       # 0 for gravity straight down
-        motion, pivot = None, None
-        if self.mode == "walls":
-            floor = sim.wall(self.floor)
-            pts = floor.element_positions(sim.t)
-            pivot = pts[:, int(np.argmax(pts[0]))].copy() if self.pivot is None else np.asarray(self.pivot, float)
-            motion = Rotation(pivot=pivot, rate=-omega, start=sim.t)   # clockwise: raises the left end
-            for name in self.walls:
-                sim.set_motion(name, motion)
         dt_check = (self.check_interval or 2.0) * tu
         # gravity is turned in small steps between short runs (observers only read)
         n_sub = max(1, int(round(dt_check / sim.dt / 10)))
 
         def advance(t_end):
             if self.mode == "walls":
-                sim.run(until=t_end)
+                run_chunk(sim, ts, t_end)
                 return
-            while sim.t < t_end - 1e-12 * max(1.0, abs(t_end)):
-                th = base + omega * (sim.t - t0)
-                sim.set_gravity((gmag * math.sin(th), -gmag * math.cos(th)))
-                sim.run(steps=min(n_sub, max(1, int(math.ceil((t_end - sim.t) / sim.dt - 1e-9)))))
+            while ts["chunk_end"] is not None or sim.t < t_end - 1e-12 * max(1.0, abs(t_end)):
+                if ts["chunk_end"] is None:   # (a resumed chunk runs under the gravity saved with it)
+                    th = base + omega * (sim.t - t0)
+                    sim.set_gravity((gmag * math.sin(th), -gmag * math.cos(th)))
+                    ts["chunk_end"] = sim.state.step + min(n_sub, max(1, steps_until(sim, t_end)))
+                run_chunk(sim, ts, t_end)
 
-        history = []
+        history = ts["history"]
         avalanche = False
+        angle = ts["angle"]
         try:
             while True:
-                advance(sim.t + dt_check)
-                angle = math.degrees(omega * (sim.t - t0))
+                if ts["t_end"] is None:
+                    ts["t_end"] = sim.t + dt_check
+                advance(ts["t_end"])
+                ts["t_end"] = None
+                angle = ts["angle"] = math.degrees(omega * (sim.t - t0))
                 if self.mode == "walls":
                     kappa = relative_kinetic_energy_per_grain(sim, pivot, -omega)
                     armed = sim.t - t0 >= self.warmup * tu
                 else:
                     kappa = kinetic_energy_per_grain(sim)
                     armed = True
-                history.append((sim.t, angle, kappa))
+                history.append([sim.t, angle, kappa])
                 if progress is not None:
                     progress(self.name, sim, kappa)
                 if armed and kappa > self.avalanche_threshold:
@@ -157,10 +171,11 @@ class Tilt(Protocol):
                 if angle >= self.max_angle:
                     break
         finally:
-            if motion is not None:
-                motion.stop = sim.t          # the floor stays where it is
+            if self.mode == "walls":
+                for name in self.walls:      # the floor stays where it is
+                    sim.wall(name).motion.stop = sim.t
         msg = "" if avalanche else f"no avalanche up to {self.max_angle} degrees"
-        return ProtocolReport(self.name, avalanche, sim.t - t0, time.perf_counter() - w0, sim.state.step - s0,
+        return ProtocolReport(self.name, avalanche, sim.t - t0, time.perf_counter() - w0, sim.state.step - ts["s0"],
                               msg, {"tilt_angle": angle, "mode": self.mode, "rate_deg_per_time_unit": self.rate,
                                     "pivot": None if pivot is None else pivot.tolist(),
                                     "gravity_after": sim.gravity.tolist(), "history": history})

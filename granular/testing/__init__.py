@@ -1,12 +1,14 @@
-"""Public conformance suites: run them on your own grains, contact laws and integrators.
+"""Public conformance suites: run them on your own grains, contact laws, integrators and protocols.
 
 >>> from granular.testing import check_contact_law, check_integrator, check_grain, check_neighbor_search
+>>> from granular.testing import check_protocol
 """
 
 from .contact_laws import CONTACT_LAW_CHECKS, check_contact_law, random_contact_scene
 from .grains import check_grain
 from .integrators import Oscillator, check_integrator, measure_order
 from .neighbors import check_neighbor_search
+from .protocols import PROTOCOL_CHECKS, check_protocol
 
-__all__ = ["check_contact_law", "check_integrator", "check_grain", "check_neighbor_search",
-           "random_contact_scene", "CONTACT_LAW_CHECKS", "Oscillator", "measure_order"]
+__all__ = ["check_contact_law", "check_integrator", "check_grain", "check_neighbor_search", "check_protocol",
+           "random_contact_scene", "CONTACT_LAW_CHECKS", "PROTOCOL_CHECKS", "Oscillator", "measure_order"]

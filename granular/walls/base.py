@@ -16,13 +16,32 @@ Writing a wall: subclass :class:`Wall`, implement :meth:`candidates`,
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from numbers import Integral
 
 import numpy as np
 
 from ..errors import GranularError
 from .motion import Motion, Static
 
-__all__ = ["Wall", "WallGeometry"]
+__all__ = ["Wall", "WallGeometry", "COORDINATE_LIMIT", "check_coordinates"]
+
+#: the largest |coordinate| and size of a wall element [length]: squared distances must stay finite
+COORDINATE_LIMIT = 1e150
+
+
+def check_coordinates(owner: str, name: str, values: np.ndarray) -> np.ndarray:
+    """Return ``values`` if every entry is within :data:`COORDINATE_LIMIT` in magnitude, else raise.
+
+    The contact geometry squares distances; beyond ~1e154 they overflow float64.
+
+    >>> check_coordinates("FlatWall", "end", np.array([10.0, 0.0])).tolist()
+    [10.0, 0.0]
+    """
+    if np.any(np.abs(values) > COORDINATE_LIMIT):
+        raise GranularError(f"{owner}: {name} must lie within +-{COORDINATE_LIMIT:g} length units, got "
+                            f"{np.asarray(values).tolist()!r:.80}; the contact geometry squares distances, which "
+                            "would overflow float64; rescale your length unit")
+    return values
 
 
 class WallGeometry:
@@ -62,9 +81,16 @@ class Wall(ABC):
         if not isinstance(motion, Motion):
             raise GranularError(f"{type(self).__name__}: motion must be a Motion (Static, Rotation, "
                                 f"Translation), got {motion!r}")
+        owner = type(self).__name__
+        if isinstance(material, bool) or not isinstance(material, Integral) or material < 0:
+            raise GranularError(f"{owner}: material must be an integer label >= 0, got {material!r}; "
+                                "pass e.g. material=0")
+        if name is not None and (not isinstance(name, str) or not name.strip()):
+            raise GranularError(f"{owner}: name must be a non-empty str (or None for the class name), got "
+                                f"{name!r}; pass e.g. name='floor'")
         self.motion = motion
         self.material = int(material)
-        self.name = name or type(self).__name__
+        self.name = name or owner
         self.active = True
 
     # ------------------------------------------------------------ to implement

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import GranularError, check_array
-from .base import Wall, WallGeometry
+from .base import Wall, WallGeometry, check_coordinates
 
 __all__ = ["FlatWall"]
 
@@ -43,11 +43,13 @@ class FlatWall(Wall):
 
     def __init__(self, start, end, motion=None, material: int = 0, name: str | None = None):
         super().__init__(motion, material, name)
-        self.start = check_array("FlatWall", "start", start, (2,))
-        self.end = check_array("FlatWall", "end", end, (2,))
-        if np.hypot(*(self.end - self.start)) <= 0:
-            raise GranularError(f"FlatWall: start and end must differ, got {self.start.tolist()} twice; "
-                                "give the segment a positive length")
+        self.start = check_coordinates("FlatWall", "start", check_array("FlatWall", "start", start, (2,)))
+        self.end = check_coordinates("FlatWall", "end", check_array("FlatWall", "end", end, (2,)))
+        d = self.end - self.start
+        if float(d[0] * d[0] + d[1] * d[1]) <= 0:   # the contact geometry divides by |end - start|^2
+            raise GranularError(f"FlatWall: start and end must differ (|end - start|^2 > 0), got "
+                                f"start={self.start.tolist()}, end={self.end.tolist()}; give the segment a "
+                                "positive length")
 
     def _closest(self, x, y, t):
         wx, wy = self.motion.to_wall(x, y, t)

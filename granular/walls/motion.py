@@ -22,12 +22,13 @@ Example
 from __future__ import annotations
 
 import math
+from numbers import Real
 
 import numpy as np
 
 from ..errors import GranularError, check_array, check_finite
 
-__all__ = ["Motion", "Static", "Translation", "Rotation"]
+__all__ = ["Motion", "Static", "Translation", "Rotation", "MOTION_LIMIT"]
 
 
 class Motion:
@@ -100,6 +101,35 @@ class Static(Motion):
         return "Static()"
 
 
+#: the largest |velocity|, |rate|, |start| and finite |stop| a motion accepts: beyond, the displacement
+#: velocity * (t - start) of an ordinary time t overflows float64
+MOTION_LIMIT = 1e100
+
+
+def _check_size(owner: str, name: str, value, what: str):
+    if np.any(np.abs(value) > MOTION_LIMIT):
+        raise GranularError(f"{owner}: {name} must be within +-{MOTION_LIMIT:g}, got {value!r}; beyond it the "
+                            f"motion's {what} overflows float64; rescale your units")
+    return value
+
+
+def _check_stop(owner: str, start: float, stop) -> float:
+    """``stop`` as a float: a real number (``math.inf`` allowed, NaN not) greater than ``start``."""
+    if isinstance(stop, bool) or not isinstance(stop, (Real, np.floating, np.integer)):
+        raise GranularError(f"{owner}: stop must be a real number (math.inf for never), got {stop!r}; "
+                            "pass e.g. stop=math.inf")
+    try:
+        value = float(stop)
+    except OverflowError:
+        value = math.inf if stop > 0 else -math.inf
+    if not value > start:      # NaN fails this too
+        raise GranularError(f"{owner}: stop must be > start, got start={start}, stop={stop!r}; "
+                            "pass a later stop, or math.inf for a motion that never ends")
+    if value != math.inf:
+        _check_size(owner, "stop", value, "time window")
+    return value
+
+
 def _ramp(t, start, stop):
     return min(max(t, start), stop) - start
 
@@ -111,15 +141,17 @@ class Translation(Motion):
     ----------
     velocity : (2,) array_like [length/time]
     start, stop : float
-        Time window of the motion (``stop`` may be ``inf``).
+        Time window of the motion (``stop`` may be ``inf``); ``stop > start``.
+
+    Velocity, start and a finite stop must lie within :data:`MOTION_LIMIT` in magnitude (else the
+    displacement overflows float64), or :class:`~granular.errors.GranularError` is raised.
     """
 
     def __init__(self, velocity, start: float = 0.0, stop: float = math.inf):
-        self.velocity = check_array("Translation", "velocity", velocity, (2,))
-        self.start = check_finite("Translation", "start", start)
-        self.stop = float(stop)
-        if not self.stop > self.start:
-            raise GranularError(f"Translation: stop must be > start, got start={start}, stop={stop}")
+        self.velocity = _check_size("Translation", "velocity", check_array("Translation", "velocity", velocity, (2,)),
+                                    "displacement")
+        self.start = _check_size("Translation", "start", check_finite("Translation", "start", start), "time window")
+        self.stop = _check_stop("Translation", self.start, stop)
 
     def shift(self, t):
         return self.velocity * _ramp(t, self.start, self.stop)
@@ -141,11 +173,9 @@ class Rotation(Motion):
 
     def __init__(self, pivot, rate: float, start: float = 0.0, stop: float = math.inf):
         self.pivot = check_array("Rotation", "pivot", pivot, (2,))
-        self.rate = check_finite("Rotation", "rate", rate)
-        self.start = check_finite("Rotation", "start", start)
-        self.stop = float(stop)
-        if not self.stop > self.start:
-            raise GranularError(f"Rotation: stop must be > start, got start={start}, stop={stop}")
+        self.rate = _check_size("Rotation", "rate", check_finite("Rotation", "rate", rate), "angle")
+        self.start = _check_size("Rotation", "start", check_finite("Rotation", "start", start), "time window")
+        self.stop = _check_stop("Rotation", self.start, stop)
 
     def angle(self, t):
         return self.rate * _ramp(t, self.start, self.stop)

@@ -8,9 +8,12 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import GranularError, check_array, check_positive
-from .base import Wall, WallGeometry
+from .base import Wall, WallGeometry, check_coordinates
 
-__all__ = ["SphereWall", "RoughWall"]
+__all__ = ["SphereWall", "RoughWall", "MAX_ELEMENTS"]
+
+#: the most spheres one wall may have
+MAX_ELEMENTS = 10_000_000
 
 
 class SphereWall(Wall):
@@ -41,8 +44,18 @@ class SphereWall(Wall):
         c = check_array(type(self).__name__, "centers", centers, (None, 2))
         if c.shape[0] == 0:
             raise GranularError(f"{type(self).__name__}: centers must hold at least one sphere")
-        d = check_array(type(self).__name__, "diameters", np.broadcast_to(diameters, (c.shape[0],)),
-                        (c.shape[0],), positive=True)
+        if c.shape[0] > MAX_ELEMENTS:
+            raise GranularError(f"{type(self).__name__}: a wall may have at most {MAX_ELEMENTS:_} spheres, got "
+                                f"{c.shape[0]:_}; use fewer, larger spheres")
+        d = check_array(type(self).__name__, "diameters", diameters,
+                        fix=f"pass one positive diameter, or {c.shape[0]} (one per centre)")
+        if d.ndim > 1 or (d.ndim == 1 and d.shape[0] != c.shape[0]):
+            raise GranularError(f"{type(self).__name__}: diameters must be one number or {c.shape[0]} numbers "
+                                f"(one per centre), got shape {d.shape}; pass e.g. diameters=0.5")
+        d = check_array(type(self).__name__, "diameters", np.broadcast_to(d, (c.shape[0],)),
+                        (c.shape[0],), positive=True, fix="pass positive, finite sphere diameters")
+        check_coordinates(type(self).__name__, "centers", c)
+        check_coordinates(type(self).__name__, "diameters", d)
         self.centers = c
         self.radii = 0.5 * d
         self._tree = cKDTree(c)
@@ -107,14 +120,18 @@ class RoughWall(SphereWall):
     def __init__(self, start, end, diameter: float, spacing: float | None = None, motion=None,
                  material: int = 0, name: str | None = None):
         o = type(self).__name__
-        a = check_array(o, "start", start, (2,))
-        b = check_array(o, "end", end, (2,))
+        a = check_coordinates(o, "start", check_array(o, "start", start, (2,)))
+        b = check_coordinates(o, "end", check_array(o, "end", end, (2,)))
         diameter = check_positive(o, "diameter", diameter)
         spacing = diameter if spacing is None else check_positive(o, "spacing", spacing)
         L = float(np.hypot(*(b - a)))
         if L <= 0:
             raise GranularError(f"{o}: start and end must differ, got {a.tolist()} twice")
-        n = int(math.floor(L / spacing + 1e-9)) + 1
+        count = L / spacing
+        if not count < MAX_ELEMENTS:    # also catches an infinite length or count
+            raise GranularError(f"{o}: length / spacing = {count:.3g} spheres, must be < {MAX_ELEMENTS:_}; "
+                                "use a shorter wall or a larger spacing")
+        n = int(math.floor(count + 1e-9)) + 1
         u = (b - a) / L
         k = np.arange(n)[:, None]
         super().__init__(a + k * spacing * u, diameter, motion, material, name)
