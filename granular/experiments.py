@@ -315,6 +315,7 @@ def _repose(scene: PaperScene, seed: int, both_walls: bool, progress, keep_snaps
         "steps": sim.state.step,
         "peak_overlap": sim.peak_overlap,
         "energy_ledger": _ledger(sim),
+        "engine": sim.engine_report(),
         "wall_time": time.perf_counter() - t_wall,
         "checkpoint": run.info(),
     }

@@ -439,6 +439,53 @@ class Simulation:
                 best = (w, g.mass, r, 0.5 * mc)
         return best
 
+    def engine_report(self) -> dict:
+        """Which pieces of the engine this scene uses: the cheapest correct path, and why.
+
+        Returns a JSON-ready dict: ``geometry`` (``"disks"``: site = body, no offset rotation, branch
+        vectors along the normal; or ``"rigid clusters"``), ``tangential`` (False: the law is
+        frictionless, so no tangential velocity, force or torque is computed), ``fused_walls`` (walls
+        whose contacts join the one batch), ``generic_walls`` (walls with their own geometry, one
+        batch each), ``walls_out_of_reach`` (active walls with no site within the skin at the last
+        neighbour search: they cost nothing per step), ``moving_walls``, ``candidate_rows``,
+        ``neighbour_builds``, ``integrator``, ``energy_ledger`` and ``allocator_tuned``.
+
+        Example
+        -------
+        >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+        >>> sim = Simulation(law=LinearSpringDashpot(friction=0.0), walls=[FlatWall((-9, 0), (9, 0)),
+        ...                  FlatWall((50, 0), (50, 9), name="far")])
+        >>> _ = sim.add_grains(Disk(diameter=1.0, mass=1.0), [[0.0, 0.6], [1.2, 0.6]])
+        >>> sim.run(steps=1)
+        >>> r = sim.engine_report()
+        >>> r["geometry"], r["tangential"], r["walls_out_of_reach"]
+        ('disks', False, ['far'])
+        """
+        self._ensure_ready()
+        rows = self._rows
+        if rows is None:
+            self._evaluate(self.state.q, self.state.v, self.state.t, self._site_z(self.state.q))
+            self._pending = None
+            rows = self._rows
+        active = [l for l in self._links if l.wall.active]
+        from ._malloc import _DONE
+        return {
+            "geometry": "disks" if self._disks_only else "rigid clusters",
+            "site_is_body": bool(self._site_is_body),
+            "tangential": bool(self.law.has_tangential),
+            "law": self.law.name,
+            "fused_walls": [l.wall.name for l in self._fast_links],
+            "generic_walls": [l.wall.name for l in self._generic_links],
+            "walls_out_of_reach": [l.wall.name for l in active if l.site.size == 0],
+            "removed_walls": [l.wall.name for l in self._links if not l.wall.active],
+            "moving_walls": bool(self._moving_walls),
+            "candidate_rows": int(rows.I.shape[0]),
+            "neighbour_builds": int(self._nl.builds) if self._nl is not None else 0,
+            "integrator": self.integrator.name,
+            "energy_ledger": self.energy_ledger,
+            "allocator_tuned": bool(_DONE),
+        }
+
     def damping_ratio(self) -> float:
         r"""Damping ratio :math:`\\zeta = c/(2 m_c\\omega_0)` of the stiffest contact (see :meth:`contact_frequency`)."""
         w, mass, r, mc = self._stiffest_contact()
@@ -784,7 +831,10 @@ class Simulation:
                 w_rel -= u[bJ]
                 w_rel *= n.conj()                             # (v_n, v_t) = v_ij conj(n)
                 vn = w_rel.real
-                vt = w_rel.imag + (oi * li + oj * lj)
+                if law.has_tangential:
+                    vt = w_rel.imag + (oi * li + oj * lj)
+                else:                                         # frictionless: v_t only if someone asks
+                    vt = lambda: w_rel.imag + (oi * li + oj * lj)
                 ai = aj = None
             else:
                 zc = np.empty(NB, np.complex128)
@@ -804,19 +854,22 @@ class Simulation:
             if k:
                 new_H[:, touch] = f.history
             Fc = (1j * f.tangential - f.normal) * n          # force on i: -f_n n + f_t (i n)
-            if ai is None:
+            if ai is None and not law.has_tangential and f.torque is None:
+                Ti = Tj = None                                # frictionless disks: no torques at all
+            elif ai is None:
                 Ti = li * f.tangential
                 Tj = lj * f.tangential
             else:
                 Ti = (ai.conj() * Fc).imag
                 Tj = -(aj.conj() * Fc).imag
-            if f.torque is not None:
+            if f.torque is not None and Ti is not None:
                 Ti = Ti + f.torque
                 Tj = Tj - f.torque
             Fx, Fy = np.ascontiguousarray(Fc.real), np.ascontiguousarray(Fc.imag)
             np.subtract(np.bincount(bI, Fx, NB), np.bincount(bJ, Fx, NB), out=F[0])
             np.subtract(np.bincount(bI, Fy, NB), np.bincount(bJ, Fy, NB), out=F[1])
-            np.add(np.bincount(bI, Ti, NB), np.bincount(bJ, Tj, NB), out=F[2])
+            if Ti is not None:
+                np.add(np.bincount(bI, Ti, NB), np.bincount(bJ, Tj, NB), out=F[2])
             # largest overlap / smaller radius: a one-pass upper bound, the exact value only when it matters
             bound = float(overlap.max()) * rows.inv_rmin_max
             if self._watch_overlap or bound > self.max_overlap:
@@ -912,8 +965,13 @@ class Simulation:
             "effective_radius": lambda: np.where(np.isinf(rows.rj[touch]), rows.ri[touch],
                                                  rows.ri[touch] * rows.rj[touch] / (rows.ri[touch] + rows.rj[touch])),
         }
-        return LazyContacts(lazy, nx=n.real, ny=n.imag, distance=d, overlap=overlap, vn=vn, vt=vt,
-                            effective_mass=rows.meff[touch], history=rows.H[:, touch])
+        given = dict(nx=n.real, ny=n.imag, distance=d, overlap=overlap, vn=vn,
+                     effective_mass=rows.meff[touch], history=rows.H[:, touch])
+        if callable(vt):
+            lazy["vt"] = vt
+        else:
+            given["vt"] = vt
+        return LazyContacts(lazy, **given)
 
     def _commit(self) -> None:
         out = self._pending

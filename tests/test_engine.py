@@ -59,6 +59,7 @@ LAWS = {
     "paper": lambda: GallasSokolowski(young=2e4, dissipation=10.0, shear_dissipation=10.0, friction=0.4),
     "hertz": lambda: HertzMindlin(stiffness=1e5, damping=5.0, friction=0.4),
     "rolling": lambda: RollingResistance(LinearSpringDashpot(stiffness=2e4, damping=10.0, friction=0.4), 0.1),
+    "frictionless": lambda: LinearSpringDashpot(stiffness=2e4, damping=10.0, friction=0.0),
 }
 
 
@@ -117,7 +118,7 @@ def reference_site_forces(sim):
 
 
 @pytest.mark.parametrize("grain", ["disk", "dimer", "trimer"])
-@pytest.mark.parametrize("law", ["linear", "paper", "hertz"])
+@pytest.mark.parametrize("law", ["linear", "paper", "hertz", "frictionless"])
 def test_site_forces_equal_a_brute_force_reference(grain, law):
     """No walls, fresh contacts (no history yet): the engine's forces are the brute-force ones."""
     from granular import Cluster
@@ -138,3 +139,20 @@ def test_site_forces_equal_a_brute_force_reference(grain, law):
     a = sim.acceleration(st.q, st.v, st.t)
     got = np.vstack([a[0] * st.mass, a[1] * st.mass, a[2] * st.inertia])
     np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-9 * np.abs(ref).max())
+
+
+def test_engine_report_names_the_pieces_used():
+    """Disks + frictionless law: the cheap path; dimers + friction: the general one; far walls cost nothing."""
+    from granular import Cluster
+    cheap = scene(law=LAWS["frictionless"](), grain=Disk(diameter=1.0, mass=1.0))
+    cheap.add_wall(SlowFlat((100.0, 0.0), (100.0, 5.0), name="far"))
+    cheap.dt = 2e-4
+    cheap.run(steps=2500)
+    r = cheap.engine_report()
+    assert r["geometry"] == "disks" and r["site_is_body"] and r["tangential"] is False
+    assert r["fused_walls"] == ["floor", "left", "right"] and r["generic_walls"] == ["far"]
+    assert "far" in r["walls_out_of_reach"] and "floor" not in r["walls_out_of_reach"]
+    full = scene(law=LAWS["linear"]())
+    full.run(steps=5)
+    r = full.engine_report()
+    assert r["geometry"] == "rigid clusters" and r["tangential"] is True and r["candidate_rows"] > 0
