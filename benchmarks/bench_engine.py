@@ -1,6 +1,8 @@
 """Engine throughput: a 300-dimer box settling under gravity and 10 000 disks in a box.
 
-Writes ``benchmarks/results/engine.json`` with steps per second and site-steps per second.
+Writes ``benchmarks/results/engine.json`` with steps per second and site-steps per second, the
+cost of the energy ledger (segments with it on and off, alternating, CPU time) and the engine
+report (which pieces each scene used).
 Run: ``python benchmarks/bench_engine.py [--quick]``.
 Numbers are wall-clock on a shared machine: compare ratios measured in the same run.
 """
@@ -68,6 +70,24 @@ def measure(sim, settle_steps, steps):
             "contacts": n_contacts, "dt": sim.dt, "neighbour_builds": sim._nl.builds}
 
 
+def ledger_cost(sim, steps, repeats=3):
+    """Side-by-side cost of the energy ledger: alternate segments with ``energy_ledger`` on and off.
+
+    Returns the median ratio of seconds per step (on / off) over ``repeats`` pairs, CPU time.
+    (Switching the ledger off mid-run leaves its books incomplete; this is a timing only.)
+    """
+    on, off = [], []
+    for _ in range(repeats):
+        for flag, acc in ((True, on), (False, off)):
+            sim.energy_ledger = flag
+            t0 = time.process_time()
+            sim.run(steps=steps)
+            acc.append((time.process_time() - t0) / steps)
+    sim.energy_ledger = True
+    return {"seconds_per_step_on": on, "seconds_per_step_off": off,
+            "median_ratio_on_over_off": float(np.median(np.array(on) / np.array(off)))}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--quick", action="store_true", help="short runs (smoke test)")
@@ -77,15 +97,21 @@ def main(argv=None):
     res = {"granular_version": granular.__version__, "python": platform.python_version(),
            "numpy": np.__version__, "machine": platform.machine(), "time": time.strftime("%Y-%m-%dT%H:%M:%S")}
     # settle first so that the measured steps have a realistic number of contacts
-    res["dimer_box_300"] = measure(dimer_box(), int(20000 * f), int(5000 * f))
-    res["disk_box_10000"] = measure(disk_box(), int(5000 * f), int(1000 * f))
+    sim = dimer_box()
+    res["dimer_box_300"] = measure(sim, int(20000 * f), int(5000 * f))
+    res["dimer_box_300"]["ledger_cost"] = ledger_cost(sim, int(2000 * f))
+    res["dimer_box_300"]["engine"] = sim.engine_report()
+    sim = disk_box()
+    res["disk_box_10000"] = measure(sim, int(5000 * f), int(1000 * f))
+    res["disk_box_10000"]["ledger_cost"] = ledger_cost(sim, int(300 * f) or 30)
+    res["disk_box_10000"]["engine"] = sim.engine_report()
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(res, indent=2))
     for k in ("dimer_box_300", "disk_box_10000"):
         r = res[k]
         print(f"{k}: {r['steps_per_second']:.0f} steps/s, {r['site_steps_per_second']:.3g} site-steps/s, "
-              f"{r['contacts']} contacts")
+              f"{r['contacts']} contacts; ledger on/off cost {r['ledger_cost']['median_ratio_on_over_off']:.3f}")
     print(f"wrote {out}")
 
 

@@ -212,7 +212,7 @@ class GranularRunner:
     def info(self) -> dict:
         sim = self.sim
         return {"neighbour_builds": sim._nl.builds if sim._nl is not None else 0, "time": sim.state.t,
-                "steps": int(sim.state.step)}
+                "steps": int(sim.state.step), "engine": sim.engine_report()}
 
 
 # ============================================================================ LAMMPS

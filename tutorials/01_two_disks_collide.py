@@ -77,9 +77,12 @@ assert abs(tc_measured / law.contact_time(1.0, 1.0) - 1) < 2e-2
 # clips it at zero (and then the closed form for $e$ no longer holds exactly).
 
 # %%
+import sys
+
 import matplotlib
 
-matplotlib.use("Agg")
+if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a notebook, show the figures
+    matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 fig, ax = plt.subplots(figsize=(5, 3))

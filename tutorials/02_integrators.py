@@ -190,9 +190,12 @@ for order in (3, 4, 5):
 # vertically.
 
 # %%
+import sys
+
 import matplotlib
 
-matplotlib.use("Agg")
+if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a notebook, show the figures
+    matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4), sharey=True)

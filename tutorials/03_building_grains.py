@@ -62,9 +62,12 @@ assert all(g.inertia > gallery["Disk"].inertia for name, g in gallery.items() if
 # $\mathbf r_s = \mathbf X_b + R(\theta_b)\,\mathbf a_s$, which is what `grain.rotated(theta)` computes.
 
 # %%
+import sys
+
 import matplotlib
 
-matplotlib.use("Agg")
+if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a notebook, show the figures
+    matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from granular.plotting import draw_grains

@@ -127,9 +127,12 @@ for seed in seeds:
 # decay as the dashpots drain the energy, down through the threshold.
 
 # %%
+import sys
+
 import matplotlib
 
-matplotlib.use("Agg")
+if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a notebook, show the figures
+    matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 fig, ax = plt.subplots(figsize=(6, 3.5))

@@ -160,9 +160,12 @@ assert abs(fit.angle - lsq["angle"]) < 1e-9 and abs(alpha_geo - result["angle"][
 # bin down to the end of the base.
 
 # %%
+import sys
+
 import matplotlib
 
-matplotlib.use("Agg")
+if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a notebook, show the figures
+    matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from granular.plotting import draw_grains, draw_profile

@@ -153,9 +153,12 @@ assert full["failed"] == 0 and np.allclose(full_e, np.round(np.arange(0, 1.01, 0
 assert np.all((full_a > 9.0) & (full_a < 15.0))           # what the paper page reports: 9-14 deg
 
 # %%
+import sys
+
 import matplotlib
 
-matplotlib.use("Agg")
+if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a notebook, show the figures
+    matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 red_e = np.array([row["elongation"] for row in summary["table"]])

@@ -129,9 +129,12 @@ print(f"surface angle at the avalanche      {surface:6.2f} deg  (alpha + theta =
 assert surface > alpha                                       # not critical: it needed the extra tilt
 
 # %%
+import sys
+
 import matplotlib
 
-matplotlib.use("Agg")
+if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a notebook, show the figures
+    matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
