@@ -184,8 +184,11 @@ class GranularRunner:
         w, h = scene.width, scene.height
         walls = [FlatWall((0.0, 0.0), (w, 0.0), name="floor"), FlatWall((0.0, 0.0), (0.0, h), name="left"),
                  FlatWall((w, 0.0), (w, h), name="right")]
+        # the energy ledger is a diagnostic LAMMPS does not compute in this scene: off, so that both codes
+        # do the same work (its own cost is measured side by side by bench_engine.py: ledger_cost)
         self.sim = sim = Simulation(law=law, integrator="velocity-verlet", walls=walls,
-                                    gravity=(0.0, -p.gravity), dt=scene.dt, skin=p.skin)
+                                    gravity=(0.0, -p.gravity), dt=scene.dt, skin=p.skin,
+                                    energy_ledger=os.environ.get("GRANULAR_BENCH_LEDGER", "0") == "1")
         sim._skin = p.skin   # the same neighbour skin as LAMMPS (constructor sets it too)
         if scene.name == "disks":
             grain = Disk(diameter=p.diameter, mass=p.site_mass)

@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from .contact_laws import GallasSokolowski
-from .errors import GranularError, check_choice, check_nonnegative, check_positive
+from .errors import GranularError, check_nonnegative, check_positive
 from .grains import Dimer, dimer_population
 from .integrators import INTEGRATORS
 from .simulation import Simulation

@@ -90,6 +90,11 @@ class _WallLink:
         self.pending = None
 
 
+def _dot(a, b) -> float:
+    """Sum of ``a * b`` without BLAS (``np.dot`` may wake BLAS threads: milliseconds on a busy machine)."""
+    return float(np.multiply(a, b).sum())
+
+
 class _Rows:
     """The candidate contact rows of the last neighbour search and their per-row constants.
 
@@ -1244,8 +1249,8 @@ class Simulation:
         v = st.v
         nb = st.n_bodies
         free = ~st.fixed if self._any_fixed else slice(None)
-        pw = {"work_gravity": float(self.gravity[0] * np.dot(st.mass[free], v[0][free])
-                                    + self.gravity[1] * np.dot(st.mass[free], v[1][free])),
+        pw = {"work_gravity": float(self.gravity[0] * _dot(st.mass[free], v[0][free])
+                                    + self.gravity[1] * _dot(st.mass[free], v[1][free])),
               "work_walls": 0.0, "normal_dissipation": 0.0, "tangential_power": 0.0, "rolling_power": 0.0}
         if out is None:
             return pw
@@ -1262,7 +1267,7 @@ class Simulation:
                 C, U, W = self._wall_motion_arrays(out["t"])
                 u[nb:], om[nb:] = U, W
                 Fw = out["F"][:, nb:]
-                pw["work_walls"] = -float(np.dot(Fw[0], U.real) + np.dot(Fw[1], U.imag) + np.dot(Fw[2], W))
+                pw["work_walls"] = -float(_dot(Fw[0], U.real) + _dot(Fw[1], U.imag) + _dot(Fw[2], W))
             oi, oj = om[bI], om[bJ]
             if ai is None:
                 w = (u[bI] - u[bJ]) * n.conj()
@@ -1270,10 +1275,10 @@ class Simulation:
             else:
                 w = ((u[bI] + 1j * oi * ai) - (u[bJ] + 1j * oj * aj)) * n.conj()
                 vn, vt = w.real, w.imag
-            pw["normal_dissipation"] = float(np.dot(self.law.normal_dissipative_force(out["contacts"], f.normal), vn))
-            pw["tangential_power"] = float(np.dot(f.tangential, vt))
+            pw["normal_dissipation"] = float(_dot(self.law.normal_dissipative_force(out["contacts"], f.normal), vn))
+            pw["tangential_power"] = float(_dot(f.tangential, vt))
             if f.torque is not None:
-                pw["rolling_power"] = float(np.dot(f.torque, oi - oj))
+                pw["rolling_power"] = float(_dot(f.torque, oi - oj))
         for name, c, fg in out["generic"]:
             b = c.body_i
             wall = self.wall(name)
@@ -1284,13 +1289,13 @@ class Simulation:
             rvy = (v[1][b] + v[2][b] * c.axi) - wy
             vn = rvx * c.nx + rvy * c.ny
             vt = -rvx * c.ny + rvy * c.nx
-            pw["normal_dissipation"] += float(np.dot(self.law.normal_dissipative_force(c, fg.normal), vn))
-            pw["tangential_power"] += float(np.dot(fg.tangential, vt))
+            pw["normal_dissipation"] += float(_dot(self.law.normal_dissipative_force(c, fg.normal), vn))
+            pw["tangential_power"] += float(_dot(fg.tangential, vt))
             Fx = -fg.normal * c.nx - fg.tangential * c.ny
             Fy = -fg.normal * c.ny + fg.tangential * c.nx
-            pw["work_walls"] += float(np.dot(Fx, wx) + np.dot(Fy, wy))
+            pw["work_walls"] += float(_dot(Fx, wx) + _dot(Fy, wy))
             if fg.torque is not None:
-                pw["rolling_power"] += float(np.dot(fg.torque, v[2][b] - om_w))
+                pw["rolling_power"] += float(_dot(fg.torque, v[2][b] - om_w))
         return pw
 
     def _start_ledger(self) -> None:

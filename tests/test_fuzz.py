@@ -147,20 +147,20 @@ def _grain_case(name, fn, *args, **kwargs):
         check_grain(g)
 
 
-@fuzz(400)
+@fuzz(600)
 @given(diameter=number, kw=common)
 def test_fuzz_disk(diameter, kw):
     _grain_case("Disk", Disk, diameter, **kw)
 
 
-@fuzz(400)
+@fuzz(600)
 @given(elongation=number, diameter=st.one_of(plausible, number), diameter2=st.one_of(st.none(), plausible, number),
        kw=common)
 def test_fuzz_dimer(elongation, diameter, diameter2, kw):
     _grain_case("Dimer", Dimer, elongation, diameter, diameter2, **kw)
 
 
-@fuzz(300)
+@fuzz(500)
 @given(diameters=st.one_of(plausible, array_like((3,)), array_like((2,))),
        spacing=st.one_of(plausible, array_like((2,)), array_like((1,)), number),
        n_sites=st.one_of(st.none(), st.integers(min_value=-2, max_value=2**70), junk), kw=common)
@@ -168,21 +168,21 @@ def test_fuzz_rigid_chain(diameters, spacing, n_sites, kw):
     _grain_case("RigidChain", RigidChain, diameters, spacing, n_sites=n_sites, **kw)
 
 
-@fuzz(300)
+@fuzz(500)
 @given(centers=st.one_of(array_like((3, 2)), array_like((1, 2)), array_like((0, 2))),
        diameters=st.one_of(plausible, array_like((3,)), number), kw=common)
 def test_fuzz_cluster(centers, diameters, kw):
     _grain_case("Cluster", Cluster, centers, diameters, **kw)
 
 
-@fuzz(200)
+@fuzz(300)
 @given(spacing=number, diameter=st.one_of(plausible, number), bond_angle=st.one_of(
     st.floats(min_value=0.01, max_value=3.2), number), kw=common)
 def test_fuzz_trimer(spacing, diameter, bond_angle, kw):
     _grain_case("Cluster.trimer", Cluster.trimer, spacing, diameter, bond_angle=bond_angle, **kw)
 
 
-@fuzz(300)
+@fuzz(400)
 @given(n=st.one_of(st.integers(min_value=-2, max_value=30), st.integers(min_value=10**7 + 1, max_value=10**30), junk),
        cls=st.one_of(st.sampled_from(["A", "B", "C", "D", "b", "E", ""]), junk),
        diameter=st.one_of(plausible, number), diameter2=st.one_of(st.none(), plausible, number),
@@ -220,7 +220,7 @@ flag = st.one_of(st.booleans(), st.just(np.bool_(False)), junk)
 optional_number = st.one_of(st.none(), number)
 
 
-@fuzz(300)
+@fuzz(400)
 @given(cls=st.sampled_from([LinearSpringDashpot, HertzMindlin]), stiffness=number, damping=number,
        kt=optional_number, gt=optional_number, friction=number, limit=flag)
 def test_fuzz_spring_laws(cls, stiffness, damping, kt, gt, friction, limit):
@@ -262,7 +262,7 @@ hashable = st.one_of(st.integers(min_value=-2, max_value=2**33), st.none(), st.b
                      st.floats(), st.just(np.int64(1)), st.just(np.bool_(False)))
 
 
-@fuzz(200)
+@fuzz(300)
 @given(table=st.one_of(st.dictionaries(st.one_of(st.tuples(label, label), st.tuples(hashable, hashable), hashable,
                                                  st.tuples(hashable)),
                                        st.one_of(laws, laws, junk), min_size=1, max_size=3), junk),
@@ -298,7 +298,7 @@ wall_common = st.fixed_dictionaries({}, optional={"material": material, "name": 
     max_size=5), junk), "motion": motions})
 
 
-@fuzz(300)
+@fuzz(400)
 @given(start=point, end=point, kw=wall_common)
 def test_fuzz_flat_wall(start, end, kw):
     count("FlatWall")
@@ -308,7 +308,7 @@ def test_fuzz_flat_wall(start, end, kw):
         assert math.isfinite(float(np.sum((w.end - w.start) ** 2))) and np.any(w.end != w.start)
 
 
-@fuzz(300)
+@fuzz(400)
 @given(start=point, end=point, diameter=st.one_of(plausible, number), spacing=st.one_of(st.none(), plausible,
                                                                                          number), kw=wall_common)
 def test_fuzz_rough_wall(start, end, diameter, spacing, kw):
@@ -319,7 +319,7 @@ def test_fuzz_rough_wall(start, end, diameter, spacing, kw):
         assert np.all(w.radii > 0)
 
 
-@fuzz(300)
+@fuzz(400)
 @given(centers=st.one_of(array_like((3, 2)), array_like((0, 2))), diameters=st.one_of(
     plausible, array_like((3,)), number), kw=wall_common)
 def test_fuzz_sphere_wall(centers, diameters, kw):
@@ -333,7 +333,7 @@ def test_fuzz_sphere_wall(centers, diameters, kw):
 times = st.one_of(st.floats(-10, 10), number)
 
 
-@fuzz(300)
+@fuzz(400)
 @given(kind=st.sampled_from(["rotation", "translation"]), vector=point, rate=number, start=times, stop=times)
 def test_fuzz_motions(kind, vector, rate, start, stop):
     count("Rotation/Translation")
@@ -377,7 +377,7 @@ def _floor():
     return FlatWall((0.0, 0.0), (10.0, 0.0), name="floor")
 
 
-@fuzz(300)
+@fuzz(400)
 @given(law=st.one_of(laws, st.sampled_from(["gallas-sokolowski", "linear-spring-dashpot", "nope"]), junk),
        integrator=st.one_of(st.sampled_from(sorted(INTEGRATORS)), st.builds(VelocityVerlet), junk),
        walls=st.one_of(st.just(()), st.builds(lambda: [_floor()]), st.builds(_floor), st.builds(
@@ -399,7 +399,7 @@ grain_specs = st.one_of(st.builds(Disk), st.builds(Dimer, st.floats(0.0, 2.0)), 
                         st.lists(st.sampled_from([Disk(), Dimer(0.3)]), max_size=3), junk)
 
 
-@fuzz(500)
+@fuzz(800)
 @given(grains=grain_specs, positions=st.one_of(array_like((2, 2)), array_like((0, 2)), array_like((1, 2)),
                                                array_like((3,))),
        angles=st.one_of(st.none(), array_like((2,)), number), velocities=st.one_of(st.none(), array_like((2, 2)),
@@ -460,7 +460,7 @@ def check_scene(scene) -> None:
     assert loads_scene(to_toml(scene)) == (scene, {k: o[1] for k, o in RUN_OPTIONS.items()})
 
 
-@fuzz(400)
+@fuzz(600)
 @given(kw=scene_kwargs)
 def test_fuzz_paper_scene(kw):
     """PaperScene(**kwargs): valid scenes are finite, write to TOML and read back; the rest is refused."""
@@ -551,7 +551,7 @@ def _fuzz_text(text, source="fuzz.toml"):
         check_loaded(*result, source)
 
 
-@fuzz(500)
+@fuzz(800)
 @given(doc=toml_doc)
 def test_fuzz_toml_documents(doc):
     """Random tables, keys (valid, misspelt, arbitrary) and values (wrong types, NaN, inf, huge ints, nesting)."""
@@ -562,7 +562,7 @@ def test_fuzz_toml_documents(doc):
 _valid_scene = {"elongation": 0.3, "n_grains": 60, "box_width": 10.0, "floor_length": 50.0}
 
 
-@fuzz(400)
+@fuzz(600)
 @given(key=st.sampled_from(SCENE_KEYS + tuple(f"run.{k}" for k in RUN_OPTIONS)), value=toml_value,
        sweep=st.booleans(), sweep_key=st.sampled_from(tuple(SWEEP_OPTIONS)), sweep_value=toml_value)
 def test_fuzz_one_bad_value_in_a_valid_file(key, value, sweep, sweep_key, sweep_value):
@@ -585,7 +585,7 @@ def test_fuzz_one_bad_value_in_a_valid_file(key, value, sweep, sweep_key, sweep_
     _fuzz_text(render_doc(doc))
 
 
-@fuzz(300)
+@fuzz(400)
 @given(text=st.one_of(st.text(max_size=60), st.text(alphabet="[]=\"'#.,{}\n abc1-e_", max_size=60)))
 def test_fuzz_toml_text(text):
     """Arbitrary text, mostly not TOML at all."""
