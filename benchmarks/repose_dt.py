@@ -115,6 +115,7 @@ def plot(data: dict, path: Path) -> None:
     ax1.axvline(0.02 * math.sqrt(2), color="0.6", ls=":", label="default dt")
     ax1.legend(fontsize=8)
     ax2.set_xscale("log")
+    ax2.set_ylim(bottom=0.0)
     ax2.set_xlabel("force evaluations per run")
     ax2.set_ylabel("|mean angle - reference| (deg)")
     ax2.set_title(f"reference: {data['settings']['reference'][0]} at dt = {data['settings']['reference'][1]:g} t_c",

@@ -584,8 +584,13 @@ class Simulation:
             free = (~st.fixed).astype(float)
             inv = np.vstack([free / st.mass, free / st.mass, free / st.inertia])
             g = np.vstack([free * self.gravity[0], free * self.gravity[1], np.zeros(st.n_bodies)])
-            self._inv_cache = (key, inv, g)
+            self._inv_cache = (key, inv, g, g[:2] * st.mass)          # last: m g of the free bodies
         return self._inv_cache[1], self._inv_cache[2]
+
+    def _weight(self) -> np.ndarray:
+        """``(2, n)`` gravity force ``m g`` on each free body (0 on fixed ones), cached."""
+        self._inverse_mass()
+        return self._inv_cache[3]
 
     # ================================================================ contacts
     def _prepare(self) -> None:
@@ -1248,9 +1253,7 @@ class Simulation:
         out = self._last_eval
         v = st.v
         nb = st.n_bodies
-        free = ~st.fixed if self._any_fixed else slice(None)
-        pw = {"work_gravity": float(self.gravity[0] * _dot(st.mass[free], v[0][free])
-                                    + self.gravity[1] * _dot(st.mass[free], v[1][free])),
+        pw = {"work_gravity": _dot(self._weight(), v[:2]),
               "work_walls": 0.0, "normal_dissipation": 0.0, "tangential_power": 0.0, "rolling_power": 0.0}
         if out is None:
             return pw
