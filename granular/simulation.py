@@ -192,6 +192,7 @@ class Simulation:
         self._inv_cache = None
         self._z0 = None                        # site positions at the last rebuild
         self._site_is_body = False
+        self._offset_c = None                  # body-frame site offsets as complex numbers
         self._last_eval = None
         self._ledger_ke_end = None
         if not isinstance(energy_ledger, (bool, np.bool_)):
@@ -390,6 +391,7 @@ class Simulation:
         self._z0 = None
         self._rows = None
         self._inv_cache = None
+        self._offset_c = None
         self._wall_t0 = -math.inf
         self._last_eval = None
         self.ledger._prev = None          # the powers change with the scene: restart the trapezoid
@@ -560,9 +562,14 @@ class Simulation:
             z.imag = q[1]
             return z
         b = st.site_body
-        x, y = self._site_positions(q)
-        z.real = x
-        z.imag = y
+        zb = np.empty(st.n_bodies, np.complex128)
+        zb.real = q[0]
+        zb.imag = q[1]
+        rot = np.exp(1j * q[2])                      # e^{i theta} per body
+        if self._offset_c is None or self._offset_c.shape[0] != st.n_sites:
+            self._offset_c = st.site_offset[0] + 1j * st.site_offset[1]
+        np.multiply(rot[b], self._offset_c, out=z)   # r_s = X_b + e^{i theta_b} a_s
+        z += zb[b]
         return z
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
@@ -709,6 +716,9 @@ class Simulation:
         nf = rows.I.shape[0] - nflat0
         rows.fA = np.empty(nf, np.complex128)
         rows.fE = np.empty(nf, np.complex128)
+        rows.fEc = np.empty(nf, np.complex128)
+        rows.u = np.zeros(nb + len(fast), np.complex128)   # per-step buffers of the body (+ wall) velocities
+        rows.om = np.zeros(nb + len(fast))
         rows.finvL2 = np.empty(nf)
         self._set_flat_segments(rows, t)
         rows.kind = np.concatenate([np.full(b - a, g, np.int64) for g, (_, a, b) in enumerate(rows.groups)]) \
@@ -727,6 +737,7 @@ class Simulation:
             ex, ey = w.motion.direction(w.end[0] - w.start[0], w.end[1] - w.start[1], t)
             rows.fA[a:b] = complex(sx[0], sy[0])
             rows.fE[a:b] = complex(ex, ey)
+            rows.fEc[a:b] = complex(ex, -ey)
             rows.finvL2[a:b] = 1.0 / (ex * ex + ey * ey)
 
     def _point_views(self, H) -> None:
@@ -781,8 +792,11 @@ class Simulation:
                     ex, ey = w.motion.to_world(w.centers[:, 0], w.centers[:, 1], t)
                     rows.zext[st.n_sites + rows.el_off[a]: st.n_sites + rows.el_off[a + 1]] = ex + 1j * ey
         # ---- candidate pass: who overlaps?
-        zext = rows.zext
-        zext[:st.n_sites] = z
+        if rows.zext.shape[0] > st.n_sites:          # rough-wall spheres follow the sites in zext
+            zext = rows.zext
+            zext[:st.n_sites] = z
+        else:
+            zext = z
         zI = z[rows.I]
         zJ = np.empty_like(zI)
         ng = rows.n_gather
@@ -791,7 +805,7 @@ class Simulation:
             p = zI[ng:]
             A, E = rows.fA, rows.fE
             rel = p - A
-            s = (rel * E.conj()).real * rows.finvL2         # projection on the segment, clipped to [0, 1]
+            s = (rel * rows.fEc).real * rows.finvL2         # projection on the segment, clipped to [0, 1]
             np.maximum(s, 0.0, out=s)
             np.minimum(s, 1.0, out=s)
             zJ[ng:] = A + s * E
@@ -821,18 +835,14 @@ class Simulation:
             overlap = rows.rsum[touch] - d
             bI, bJ = rows.BI[touch], rows.BJ[touch]
             li = rows.ri[touch] - 0.5 * overlap           # centre of i to the contact point
-            u = np.empty(NB, np.complex128)
+            u, om = rows.u, rows.om                       # body velocities; walls (zero unless moving) after them
             u.real[:nb] = v[0]
             u.imag[:nb] = v[1]
-            om = np.empty(NB)
             om[:nb] = v[2]
-            if nw:
-                if moving:
-                    C, U, W = self._wall_motion_arrays(t)
-                    u[nb:], om[nb:] = U, W
-                else:
-                    C = 0.0
-                    u[nb:], om[nb:] = 0.0, 0.0
+            C = 0.0
+            if nw and moving:
+                C, U, W = self._wall_motion_arrays(t)
+                u[nb:], om[nb:] = U, W
             oi, oj = om[bI], om[bJ]
             if self._disks_only and not moving:
                 # a_i = l_i n, a_j = -l_j n: the rotation terms are along the tangent i*n
@@ -855,8 +865,10 @@ class Simulation:
                 pc = zI[touch] + li * n                    # contact point
                 ai = pc - zc[bI]
                 aj = pc - zc[bJ]
-                vrel = (u[bI] + 1j * oi * ai) - (u[bJ] + 1j * oj * aj)
-                w_rel = vrel * n.conj()
+                w_rel = u[bI]
+                w_rel -= u[bJ]
+                w_rel += 1j * (oi * ai - oj * aj)             # + omega x a on both sides
+                w_rel *= n.conj()
                 vn, vt = w_rel.real, w_rel.imag
             c = self._batch(touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt)
             f = law.evaluate(c, dt)
@@ -975,7 +987,7 @@ class Simulation:
             "effective_radius": lambda: np.where(np.isinf(rows.rj[touch]), rows.ri[touch],
                                                  rows.ri[touch] * rows.rj[touch] / (rows.ri[touch] + rows.rj[touch])),
         }
-        given = dict(nx=n.real, ny=n.imag, distance=d, overlap=overlap, vn=vn,
+        given = dict(all_touching=True, nx=n.real, ny=n.imag, distance=d, overlap=overlap, vn=vn,
                      effective_mass=rows.meff[touch], history=rows.H[:, touch])
         if callable(vt):
             lazy["vt"] = vt
@@ -1276,7 +1288,10 @@ class Simulation:
                 w = (u[bI] - u[bJ]) * n.conj()
                 vn, vt = w.real, w.imag + (oi * li + oj * lj)
             else:
-                w = ((u[bI] + 1j * oi * ai) - (u[bJ] + 1j * oj * aj)) * n.conj()
+                w = u[bI]
+                w -= u[bJ]
+                w += 1j * (oi * ai - oj * aj)
+                w *= n.conj()
                 vn, vt = w.real, w.imag
             pw["normal_dissipation"] = float(_dot(self.law.normal_dissipative_force(out["contacts"], f.normal), vn))
             pw["tangential_power"] = float(_dot(f.tangential, vt))

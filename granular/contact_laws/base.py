@@ -136,14 +136,15 @@ class ContactLaw(ABC):
     # -------------------------------------------------------------- the engine side
     def evaluate(self, c: Contacts, dt: float) -> ContactForces:
         """Forces for a batch; pairs with ``overlap <= 0`` get zero force and zero history."""
-        touching = c.overlap > 0
+        # the engine's batches hold touching contacts only (it says so with ``all_touching``)
+        touching = None if c.__dict__.get("all_touching") else c.overlap > 0
         fn = self.normal_force(c)
         if self.has_tangential:
             ft, hist = self.tangential_force(c, fn, dt)
         else:
             ft, hist = np.zeros_like(fn), c.history
         tau = self.rolling_torque(c, fn)
-        if not touching.all():
+        if touching is not None and not touching.all():
             fn = np.where(touching, fn, 0.0)
             ft = np.where(touching, ft, 0.0)
             hist = np.where(touching, hist, 0.0)

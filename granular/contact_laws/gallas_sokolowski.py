@@ -33,9 +33,11 @@ def pair_mass(mass_i: np.ndarray, mass_j: np.ndarray) -> np.ndarray:
     >>> pair_mass(np.array([1.0, 1.0]), np.array([1.0, np.inf])).tolist()
     [1.0, 1.0]
     """
-    with np.errstate(invalid="ignore"):
-        hm = 2.0 * mass_i * mass_j / (mass_i + mass_j)
-    return np.where(np.isinf(mass_j), mass_i, np.where(np.isinf(mass_i), mass_j, hm))
+    inv_i = 1.0 / np.asarray(mass_i, dtype=float)        # 0 for a wall (infinite mass)
+    inv_j = 1.0 / np.asarray(mass_j, dtype=float)
+    inv_j = np.where(inv_j == 0.0, inv_i, inv_j)          # a wall: m_ij = m_i
+    inv_i = np.where(inv_i == 0.0, inv_j, inv_i)
+    return 2.0 / (inv_i + inv_j)
 
 
 class GallasSokolowski(ContactLaw):
@@ -116,17 +118,31 @@ class GallasSokolowski(ContactLaw):
         self.limit_damping = check_flag(o, "limit_damping", limit_damping)
         self.has_tangential = self.friction > 0 and self.shear_dissipation > 0
 
+    @staticmethod
+    def _m(c: Contacts) -> np.ndarray:
+        """:func:`pair_mass` of the batch, computed once per batch (kept on the batch)."""
+        m = c.__dict__.get("_pair_mass")
+        if m is None:
+            m = c.__dict__["_pair_mass"] = pair_mass(c.mass_i, c.mass_j)
+        return m
+
     def normal_force(self, c: Contacts) -> np.ndarray:
-        m = pair_mass(c.mass_i, c.mass_j)
+        m = self._m(c)
         fn = m * (self.young * c.overlap + self.dissipation * c.vn)
         return np.maximum(fn, 0.0) if self.limit_damping else fn
 
     def normal_energy(self, c: Contacts) -> np.ndarray:
-        m = pair_mass(c.mass_i, c.mass_j)
+        m = self._m(c)
         return 0.5 * self.young * m * np.maximum(c.overlap, 0.0) ** 2
 
+    def normal_dissipative_force(self, c: Contacts, fn: np.ndarray) -> np.ndarray:
+        """:math:`f_n - Y m_{ij}\\delta`: the dashpot :math:`\\gamma m_{ij} v_n` (or what clipping left of it)."""
+        if type(self).normal_force is not GallasSokolowski.normal_force:   # a subclass changed the force
+            return super().normal_dissipative_force(c, fn)
+        return fn - self._m(c) * self.young * c.overlap
+
     def tangential_force(self, c, fn, dt):
-        m = pair_mass(c.mass_i, c.mass_j)
+        m = self._m(c)
         viscous = self.shear_dissipation * m * np.abs(c.vt)
         return -np.sign(c.vt) * np.minimum(viscous, self.friction * np.abs(fn)), c.history
 
