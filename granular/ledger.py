@@ -121,10 +121,15 @@ class EnergyLedger:
                 "added": self.added, "removed": self.removed, "residual": residual, "relative_error": rel}
 
     def inflow(self) -> float:
-        """All the energy that entered so far: initial kinetic + elastic, work of gravity and walls, added grains."""
+        """The energy scale of the run so far, >= 0: |initial kinetic + elastic| plus the work of gravity and walls and added grains."""
         e0 = self.initial
-        return (e0["kinetic"] + e0["normal"] + e0["tangential"] + max(self.integrals["work_gravity"], 0.0)
+        return (abs(e0["kinetic"] + e0["normal"] + e0["tangential"]) + max(self.integrals["work_gravity"], 0.0)
                 + max(self.integrals["work_walls"], 0.0) + max(self.added, 0.0))
+
+    def start_energy(self) -> float:
+        """Kinetic plus elastic energy when the books were opened."""
+        e0 = self.initial
+        return e0["kinetic"] + e0["normal"] + e0["tangential"]
 
     # ------------------------------------------------------------ checkpoints
     def to_dict(self) -> dict:

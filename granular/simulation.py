@@ -1229,10 +1229,15 @@ class Simulation:
             # runaway energy: more kinetic energy than ever entered the books (dissipation only takes out)
             ke = self.kinetic_energy()
             inflow = self.ledger.inflow()
-            if ke > self.runaway_factor * inflow + 1e-300:
-                why = (f"the kinetic energy {ke:.4g} exceeds {self.runaway_factor:g} times all the energy that "
-                       f"entered the run ({inflow:.4g}: initial energy, work of gravity and walls, added grains): "
-                       "the integrator is creating energy")
+            e0 = self.ledger.start_energy()
+            if ke - e0 > self.runaway_factor * inflow + 1e-300:
+                # a cohesive law's (negative) elastic energy can legitimately turn into kinetic energy: count it
+                b = self.energy_balance()
+                gain = b["kinetic"] + b["elastic"] - e0
+                if gain > self.runaway_factor * inflow + 1e-300:
+                    why = (f"the kinetic plus elastic energy grew by {gain:.4g}, more than {self.runaway_factor:g} "
+                           f"times all the energy that entered the run ({inflow:.4g}: initial energy, work of "
+                           "gravity and walls, added grains): the integrator is creating energy")
         self.peak_overlap = max(self.peak_overlap, self._max_rel_overlap)
         self._max_rel_overlap = 0.0
         if why is not None:

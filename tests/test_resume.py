@@ -42,7 +42,8 @@ def valid(r) -> bool:
 
 
 #: what legitimately differs between two computations of the same run
-VOLATILE = {"run_time", "wall_time", "environment", "checkpoint", "command"}
+# neighbour_builds (engine report): a resumed run rebuilds its lists once more after loading
+VOLATILE = {"run_time", "wall_time", "environment", "checkpoint", "command", "neighbour_builds"}
 
 
 def comparable(obj):
