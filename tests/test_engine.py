@@ -156,3 +156,4 @@ def test_engine_report_names_the_pieces_used():
     full.run(steps=5)
     r = full.engine_report()
     assert r["geometry"] == "rigid clusters" and r["tangential"] is True and r["candidate_rows"] > 0
+
