@@ -37,6 +37,11 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
+def _git_commit():
+    from granular.io import git_commit
+    return git_commit()
+
+
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
 
 PHYSICS_DIFFERENCES = [
@@ -354,6 +359,7 @@ def main(argv=None):
                           "steps / wall-clock seconds of the timed segment",
            "command": " ".join([Path(sys.argv[0]).name] + (argv if argv is not None else sys.argv[1:])),
            "time": time.strftime("%Y-%m-%dT%H:%M:%S"), "versions": _versions(), "machine": _machine(),
+           "git_commit": _git_commit(),
            "threads": {v: env[v] for v in THREAD_VARS},
            "openblas_env": {k: os.environ.get(k) for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE")},
            "settings": {"quick": a.quick, "sizes": sizes, "scenes": scenes, "settle_time": settle_time,

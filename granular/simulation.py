@@ -810,8 +810,8 @@ class Simulation:
             np.minimum(s, 1.0, out=s)
             zJ[ng:] = A + s * E
         dz = zJ - zI
-        d2 = dz.real * dz.real + dz.imag * dz.imag
-        touch = np.flatnonzero(d2 < rows.rsum2)
+        dist = np.abs(dz)                              # |z_j - z_i| (one pass; faster than re^2 + im^2 on views)
+        touch = np.flatnonzero(dist < rows.rsum)
         m = touch.shape[0]
         k = law.history_size
         new_H = np.zeros((k, zI.shape[0]))
@@ -819,7 +819,7 @@ class Simulation:
         out = {"touch": touch, "contacts": None, "forces": None, "generic": [], "geom": None, "t": t, "NB": NB}
         if m:
             dzt = dz[touch]
-            d = np.sqrt(d2[touch])
+            d = dist[touch]
             if d.all():
                 n = dzt / d
             else:                                         # coincident centres: pick a normal
