@@ -32,14 +32,23 @@ def environment() -> dict:
 
 
 def git_commit(path=None) -> str | None:
-    """Short hash of the git commit of the checkout holding ``path`` (default: this package), or None."""
+    """Short hash of the git commit of the checkout holding ``path`` (default: this package), or None.
+
+    The hash gets a ``+dirty`` suffix when tracked files differ from that commit, so a result made
+    with uncommitted code says so (untracked files, such as result directories, do not count).
+    """
     import subprocess
 
     where = Path(path) if path is not None else Path(__file__).resolve().parent
     try:
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=where, capture_output=True, text=True,
                              timeout=10)
-        return out.stdout.strip() or None
+        head = out.stdout.strip() or None
+        if head is None:
+            return None
+        st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=where,
+                            capture_output=True, text=True, timeout=10)
+        return head + "+dirty" if st.returncode == 0 and st.stdout.strip() else head
     except (OSError, subprocess.SubprocessError):
         return None
 
