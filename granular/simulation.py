@@ -565,7 +565,9 @@ class Simulation:
         zb = np.empty(st.n_bodies, np.complex128)
         zb.real = q[0]
         zb.imag = q[1]
-        rot = np.exp(1j * q[2])                      # e^{i theta} per body
+        rot = np.empty(st.n_bodies, np.complex128)   # e^{i theta} per body (cos, sin: faster than complex exp)
+        np.cos(q[2], out=rot.real)
+        np.sin(q[2], out=rot.imag)
         if self._offset_c is None or self._offset_c.shape[0] != st.n_sites:
             self._offset_c = st.site_offset[0] + 1j * st.site_offset[1]
         np.multiply(rot[b], self._offset_c, out=z)   # r_s = X_b + e^{i theta_b} a_s
