@@ -77,17 +77,17 @@ import granular  # noqa: E402
 from granular import (Disk, FlatWall, GranularWarning, LinearSpringDashpot, Simulation,  # noqa: E402
                       SimulationDiverged)
 from granular.integrators import INTEGRATORS  # noqa: E402
+# the advisor's probe and its criterion: BLOWUP (energy beyond this many times its start), WINDOW (first /
+# last fifth of a run), SEED_COEFFS (Gear starts)
+from granular.integrators.stability import BLOWUP, SEED_COEFFS, WINDOW, probe  # noqa: E402
 from granular.testing.integrators import Oscillator  # noqa: E402
 
 HORIZON = 50.0          # run length in contact times t_c = pi / omega0
 GROWTH_X = 0.10         # unstable if the late energy maximum exceeds the early one by more than this
-BLOWUP = 1e3            # ... or the energy exceeds this many times its initial value
-WINDOW = 0.2            # early / late windows: first / last fifth of the run
 MIN_RUN = 3             # oscillator scan: stability is lost at the first run of >= 3 unstable grid points
 H_MAX = 4.0
 STIFFNESS = 1e4
 OMEGA0 = math.sqrt(STIFFNESS / 0.5)   # pair of unit disks
-SEED_COEFFS = (0.7, -1.3, 0.9, 1.1, -0.8)   # d^k x/dt^k = c_k omega^k, k = 3, 4, ... for Gear starts
 STYLE = {
     "explicit-euler": ("tab:red", "v"),
     "symplectic-euler": ("tab:orange", "s"),
@@ -106,49 +106,11 @@ def _gear_order(integ) -> int | None:
 def oscillator_probe(name: str, h, zeta, horizon: float = HORIZON, growth: float = GROWTH_X) -> dict:
     """Run one damped oscillator per entry of ``h``, ``zeta`` (1-D, same length); classify each.
 
-    Returns arrays ``unstable`` (bool), ``ratio`` (late / early energy maximum) and ``nonfinite``.
+    This is :func:`granular.integrators.stability.probe` (the time-step advisor's own test) with
+    this script's horizon and growth criterion. Returns arrays ``unstable`` (bool), ``ratio``
+    (late / early energy maximum) and ``nonfinite``.
     """
-    h = np.asarray(h, float).ravel()
-    zeta = np.asarray(zeta, float).ravel()
-    m = h.size
-    ncol = max(1, math.ceil(m / 3))
-    pad = 3 * ncol - m
-    hh = np.concatenate([h, np.ones(pad)]).reshape(3, ncol)
-    zz = np.concatenate([zeta, np.full(pad, 0.5)]).reshape(3, ncol)
-    osc = Oscillator(n_bodies=ncol, frequency=hh, damping=2.0 * zz * hh, q0=1.0, v0=0.6 * hh)
-    # Entries that blow up turn NaN; with detect_changes=True a NaN anywhere in q makes Gear's
-    # "was the state changed from outside?" test (np.array_equal, NaN != NaN) fail on every step,
-    # restarting the history of *all* entries. Nothing here changes q or v from outside, so the
-    # test is switched off where the integrator has it.
-    try:
-        integ = INTEGRATORS[name](detect_changes=False)
-    except TypeError:
-        integ = INTEGRATORS[name]()
-    order = _gear_order(integ)
-    if order is not None and order >= 3:
-        seed = np.array([SEED_COEFFS[k - 3] * hh ** k for k in range(3, order + 1)])
-        integ.initialize(osc, 1.0, derivatives=seed)
-    n_steps = np.ceil(horizon * math.pi / hh).astype(np.int64)
-    n_a = np.ceil(WINDOW * n_steps).astype(np.int64)
-    n_b = np.floor((1.0 - WINDOW) * n_steps).astype(np.int64)
-    w2 = hh * hh
-    e0 = 0.5 * (osc.v ** 2 + w2 * osc.q ** 2)
-    max_a, max_b, max_all = e0.copy(), np.zeros_like(e0), e0.copy()
-    nonfinite = np.zeros(e0.shape, bool)
-    with np.errstate(all="ignore"):
-        for n in range(1, int(n_steps.max()) + 1):
-            integ.step(osc, 1.0)
-            e = 0.5 * (osc.v ** 2 + w2 * osc.q ** 2)
-            live = n <= n_steps
-            bad = ~np.isfinite(e)
-            nonfinite |= bad & live
-            e = np.where(bad, np.inf, e)
-            np.maximum(max_a, np.where(n <= n_a, e, 0.0), out=max_a)
-            np.maximum(max_b, np.where((n >= n_b) & live, e, 0.0), out=max_b)
-            np.maximum(max_all, np.where(live, e, 0.0), out=max_all)
-        ratio = max_b / max_a
-    unstable = nonfinite | (ratio > 1.0 + growth) | (max_all > BLOWUP * e0)
-    return {"unstable": unstable.ravel()[:m], "ratio": ratio.ravel()[:m], "nonfinite": nonfinite.ravel()[:m]}
+    return probe(INTEGRATORS[name], h, zeta, horizon=horizon, growth=growth)
 
 
 def _blocks(h: np.ndarray) -> list[np.ndarray]:

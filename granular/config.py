@@ -56,9 +56,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-import os
 import re
-import tempfile
 import tomllib
 from dataclasses import dataclass, field
 from numbers import Real
@@ -66,6 +64,7 @@ from pathlib import Path
 
 from . import __version__
 from .errors import GranularError
+from .io import write_text_atomic
 from .presets import PaperScene, validate_scene
 
 __all__ = ["load_scene", "loads_scene", "load_sweep", "loads_sweep", "load_config", "SweepConfig",
@@ -684,16 +683,4 @@ def dump(config, path, run: dict | None = None) -> Path:
     >>> load_scene(p)[0].elongation
     0.2
     """
-    text = to_toml(config, run)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return write_text_atomic(path, to_toml(config, run))

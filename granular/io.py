@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_json_atomic", "read_json", "to_jsonable", "git_commit", "environment"]
+__all__ = ["write_text_atomic", "write_json_atomic", "read_json", "to_jsonable", "git_commit", "environment"]
 
 
 def environment() -> dict:
@@ -71,8 +71,35 @@ def to_jsonable(obj):
     return obj
 
 
+def write_text_atomic(path, text: str) -> Path:
+    """Write ``text`` to ``path`` via a temporary file in the same directory, flushed to disk, then
+    :func:`os.replace` (atomic on POSIX): a crash leaves the old file or the new one, never half of one.
+
+    Example
+    -------
+    >>> import tempfile, pathlib
+    >>> p = write_text_atomic(pathlib.Path(tempfile.mkdtemp()) / "a" / "note.txt", "done\\n")
+    >>> p.read_text()
+    'done\\n'
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
 def write_json_atomic(path, obj) -> Path:
-    """Write ``obj`` as JSON to ``path`` via a temporary file and :func:`os.replace` (atomic on POSIX).
+    """Write ``obj`` as JSON to ``path`` atomically (:func:`write_text_atomic`); NaN and inf become null.
 
     Example
     -------
@@ -82,20 +109,7 @@ def write_json_atomic(path, obj) -> Path:
     >>> read_json(p)
     {'angle': 21.5, 'bad': None}
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(to_jsonable(obj), fh, indent=1)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return write_text_atomic(path, json.dumps(to_jsonable(obj), indent=1))
 
 
 def read_json(path):

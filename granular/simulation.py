@@ -95,13 +95,33 @@ def _dot(a, b) -> float:
     return float(np.multiply(a, b).sum())
 
 
+def _contact_velocities(u, om, bI, bJ, n, li, lj, ai, aj):
+    r"""Normal velocity, a callable for the tangential one, and both bodies' spins at the contacts.
+
+    :math:`v_n + i v_t = \bar n\,[(u_i + i\omega_i a_i) - (u_j + i\omega_j a_j)]` with complex
+    velocities ``u`` and branch vectors ``ai``, ``aj``; for disks (``ai is None``) the branch vectors lie
+    along the normal, :math:`a_i = l_i\hat n`, :math:`a_j = -l_j\hat n`, so the spins only add
+    :math:`\omega_i l_i + \omega_j l_j` to :math:`v_t`. ``v_t`` is returned as a callable so that a
+    frictionless law never pays for it.
+    """
+    oi, oj = om[bI], om[bJ]
+    w = u[bI]
+    w -= u[bJ]
+    if ai is None:
+        w *= n.conj()
+        return w.real, (lambda: w.imag + (oi * li + oj * lj)), oi, oj
+    w += 1j * (oi * ai - oj * aj)             # + omega x a on both sides
+    w *= n.conj()
+    return w.real, (lambda: w.imag), oi, oj
+
+
 class _Rows:
     """The candidate contact rows of the last neighbour search and their per-row constants.
 
     Rows are site-site pairs, then sites against rough-wall spheres, then sites
     against flat walls. Per row: ``I`` (site), ``Jz`` (partner point in ``zext``),
     ``BI``/``BJ`` (bodies; walls are pseudo-bodies ``n_bodies + k``), ``rsum``,
-    ``rsum2``, ``ri``, ``rj`` (``inf`` for flat walls), ``meff``, ``mi``, ``mj``,
+    ``ri``, ``rj`` (``inf`` for flat walls), ``meff``, ``mi``, ``mj``,
     ``inv_rmin``, ``mat_i``, ``mat_j``, ``kind`` (group index), ``H`` (memory,
     ``(k, n_rows)``) and, for flat rows, the segment ``fA + s fE`` with ``finvL2``.
     """
@@ -538,14 +558,10 @@ class Simulation:
         self.state.t = value
 
     def _site_positions(self, q: np.ndarray):
-        st = self.state
-        b = st.site_body
-        if self._disks_only:
-            return q[0][b], q[1][b]
-        th = q[2][b]
-        c, s = np.cos(th), np.sin(th)
-        ox, oy = st.site_offset
-        return q[0][b] + c * ox - s * oy, q[1][b] + s * ox + c * oy
+        """World site centres ``(x, y)``, two ``(n_sites,)`` arrays (from :meth:`_site_z`)."""
+        self._prepare()
+        z = self._site_z(q)
+        return np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag)
 
     def _site_z(self, q: np.ndarray) -> np.ndarray:
         """World site centres as complex numbers :math:`z = x + iy`, shape ``(n_sites,)``.
@@ -682,14 +698,12 @@ class Simulation:
         rows = _Rows()
         rows.I = np.concatenate(I).astype(np.int64)
         rows.Jz = np.concatenate(Jz).astype(np.int64)
-        rows.n_gather = rows.Jz.shape[0]                      # rows whose partner is a point in Zext
         rows.BI = sb[rows.I]
         rows.BJ = np.concatenate(BJ).astype(np.int64)
         ri = r[rows.I]
         rj = np.concatenate(RJ)
         rows.ri, rows.rj = ri, np.concatenate(RJphys)
         rows.rsum = ri + rj
-        rows.rsum2 = rows.rsum * rows.rsum
         rows.inv_rmin = 1.0 / np.minimum(ri, rows.rj)
         rows.inv_rmin_max = float(rows.inv_rmin.max()) if rows.inv_rmin.size else 0.0
         rows.uniform_rmin = bool(rows.inv_rmin.size == 0 or rows.inv_rmin.min() == rows.inv_rmin_max)
@@ -750,6 +764,22 @@ class Simulation:
                 self._pair_hist = H[:, a:b]
             else:
                 link.hist = H[:, a:b]
+
+    def _body_velocities(self, v, t, u, om):
+        """Fill ``u`` (complex ``vx + i vy``) and ``om`` for the bodies, then the walls after them.
+
+        Static walls keep the zeros the buffers hold; moving ones get their motion at ``t``, whose
+        ``(C, U, W)`` (:meth:`_wall_motion_arrays`) is returned, else ``None``.
+        """
+        nb = self.state.n_bodies
+        u.real[:nb] = v[0]
+        u.imag[:nb] = v[1]
+        om[:nb] = v[2]
+        if not (self._moving_walls and u.shape[0] > nb):
+            return None
+        C, U, W = self._wall_motion_arrays(t)
+        u[nb:], om[nb:] = U, W
+        return C, U, W
 
     def _wall_motion_arrays(self, t):
         """Centre, velocity and angular velocity of each fast wall as a pseudo-body (complex, complex, real)."""
@@ -838,40 +868,22 @@ class Simulation:
             bI, bJ = rows.BI[touch], rows.BJ[touch]
             li = rows.ri[touch] - 0.5 * overlap           # centre of i to the contact point
             u, om = rows.u, rows.om                       # body velocities; walls (zero unless moving) after them
-            u.real[:nb] = v[0]
-            u.imag[:nb] = v[1]
-            om[:nb] = v[2]
-            C = 0.0
-            if nw and moving:
-                C, U, W = self._wall_motion_arrays(t)
-                u[nb:], om[nb:] = U, W
-            oi, oj = om[bI], om[bJ]
+            motion = self._body_velocities(v, t, u, om)
             if self._disks_only and not moving:
-                # a_i = l_i n, a_j = -l_j n: the rotation terms are along the tangent i*n
                 lj = d - li                                   # l_i + l_j = d
-                w_rel = u[bI]
-                w_rel -= u[bJ]
-                w_rel *= n.conj()                             # (v_n, v_t) = v_ij conj(n)
-                vn = w_rel.real
-                if law.has_tangential:
-                    vt = w_rel.imag + (oi * li + oj * lj)
-                else:                                         # frictionless: v_t only if someone asks
-                    vt = lambda: w_rel.imag + (oi * li + oj * lj)
                 ai = aj = None
             else:
                 zc = np.empty(NB, np.complex128)
                 zc.real[:nb] = q[0]
                 zc.imag[:nb] = q[1]
-                if nw:
-                    zc[nb:] = C
+                zc[nb:] = 0.0 if motion is None else motion[0]   # wall centres (static: any point)
                 pc = zI[touch] + li * n                    # contact point
                 ai = pc - zc[bI]
                 aj = pc - zc[bJ]
-                w_rel = u[bI]
-                w_rel -= u[bJ]
-                w_rel += 1j * (oi * ai - oj * aj)             # + omega x a on both sides
-                w_rel *= n.conj()
-                vn, vt = w_rel.real, w_rel.imag
+                lj = None
+            vn, vt, oi, oj = _contact_velocities(u, om, bI, bJ, n, li, lj, ai, aj)
+            if law.has_tangential:
+                vt = vt()                                     # frictionless: v_t only if someone asks
             c = self._batch(touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt)
             f = law.evaluate(c, dt)
             out["geom"] = (bI, bJ, n, li, lj if ai is None else None, ai, aj)
@@ -1280,26 +1292,14 @@ class Simulation:
         f = out["forces"]
         if out["geom"] is not None:
             bI, bJ, n, li, lj, ai, aj = out["geom"]
-            u = np.zeros(NB, np.complex128)
-            u.real[:nb] = v[0]
-            u.imag[:nb] = v[1]
-            om = np.zeros(NB)
-            om[:nb] = v[2]
-            if self._moving_walls and NB > nb:
-                C, U, W = self._wall_motion_arrays(out["t"])
-                u[nb:], om[nb:] = U, W
+            u, om = np.zeros(NB, np.complex128), np.zeros(NB)
+            motion = self._body_velocities(v, out["t"], u, om)
+            if motion is not None:
+                _, U, W = motion
                 Fw = out["F"][:, nb:]
                 pw["work_walls"] = -float(_dot(Fw[0], U.real) + _dot(Fw[1], U.imag) + _dot(Fw[2], W))
-            oi, oj = om[bI], om[bJ]
-            if ai is None:
-                w = (u[bI] - u[bJ]) * n.conj()
-                vn, vt = w.real, w.imag + (oi * li + oj * lj)
-            else:
-                w = u[bI]
-                w -= u[bJ]
-                w += 1j * (oi * ai - oj * aj)
-                w *= n.conj()
-                vn, vt = w.real, w.imag
+            vn, vt, oi, oj = _contact_velocities(u, om, bI, bJ, n, li, lj, ai, aj)
+            vt = vt()
             pw["normal_dissipation"] = float(_dot(self.law.normal_dissipative_force(out["contacts"], f.normal), vn))
             pw["tangential_power"] = float(_dot(f.tangential, vt))
             if f.torque is not None:

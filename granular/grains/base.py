@@ -70,7 +70,7 @@ import numpy as np
 from granular.errors import GranularError, check_array, check_choice, check_positive
 from granular.grains.geometry import UnionProperties, _covered_mask, sum_properties, union_properties
 
-__all__ = ["Grain", "MASS_MODELS", "MAX_SITES", "LENGTH_RANGE"]
+__all__ = ["Grain", "MASS_MODELS", "MAX_SITES", "LENGTH_RANGE", "MAX_SPAN"]
 
 #: the mass models a grain can use, and what they mean
 MASS_MODELS = {
@@ -87,6 +87,9 @@ MAX_SITES = 1000
 #: site radii and centre coordinates must lie within this range [length]: the second moment of area grows
 #: as r^4, which must stay a normal float64 (1e-50^4 = 1e-200, 1e50^4 = 1e200)
 LENGTH_RANGE = (1e-50, 1e50)
+#: largest spread of a grain's site centres, in units of its smallest radius: beyond it the coordinates'
+#: rounding (their ulp) is no longer small against the radii and the union geometry loses its digits
+MAX_SPAN = 1e6
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -183,6 +186,11 @@ class Grain(ABC):
                                 f"length units, got radii from {r_min!r} and coordinates up to {extent!r}; "
                                 "choose a length unit near the grain size (the second moment ~ r^4 must fit "
                                 "in float64)")
+        span = float(np.max(np.ptp(centers, axis=0))) if m > 1 else 0.0
+        if span > MAX_SPAN * r_min:
+            raise GranularError(f"{owner}: the sites spread over {span:.4g} length units, more than {MAX_SPAN:g} "
+                                f"times the smallest radius {r_min:.4g}: the disk geometry (lens areas) would be "
+                                "lost in rounding; a grain is a compact cluster of disks, bring the centres closer")
 
         compute = union_properties if mass_model == "exact" else sum_properties
         with np.errstate(all="ignore"):       # extreme densities are caught by the checks below

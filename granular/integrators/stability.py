@@ -48,66 +48,60 @@ H_GRID = np.geomspace(0.02, 4.0, 80)
 _CACHE: dict = {}
 
 
-class _Oscillators:
-    """``n`` damped oscillators x'' = -x - 2 zeta x' in the first row of a (3, n) state (Dynamics)."""
-
-    def __init__(self, n, zeta):
-        self.q = np.zeros((3, n))
-        self.v = np.zeros((3, n))
-        self.q[0] = 1.0
-        self.v[0] = 0.6
-        self.t = 0.0
-        self.zeta = zeta
-        self.scale = np.ones(n)
-
-    def acceleration(self, q, v, t):
-        a = np.zeros_like(q)
-        a[0] = -(self.scale ** 2) * q[0] - 2.0 * self.zeta * self.scale * v[0]
-        return a
+SEED_COEFFS = (0.7, -1.3, 0.9, 1.1, -0.8)   # Gear starts: d^k x/dt^k = c_k omega^k, k = 3, 4, ...
+WINDOW = 0.2                                  # early / late windows: first / last fifth of the run
 
 
-def probe(integrator_cls, h: np.ndarray, zeta: float) -> np.ndarray:
-    """Unstable flags for step sizes ``h = omega0 dt`` (1-D) of a damped oscillator of ratio ``zeta``.
+def probe(integrator_cls, h, zeta, horizon: float = HORIZON, growth: float = GROWTH) -> dict:
+    """Run one damped oscillator per entry of ``h = omega0 dt`` and ``zeta`` (1-D, broadcast); classify each.
 
-    The oscillators are scaled so that each entry runs with ``dt = 1`` and frequency ``h``: one
-    integrator advances all of them together.
+    The oscillators are scaled so that every entry runs with ``dt = 1`` and frequency ``h``, three
+    entries per body of one :class:`~granular.testing.integrators.Oscillator`, so one integrator
+    advances all of them together. Returns arrays ``unstable`` (bool), ``ratio`` (late / early
+    energy maximum) and ``nonfinite``.
     """
-    h = np.asarray(h, float)
-    osc = _Oscillators(h.size, zeta)
-    osc.scale = h
-    osc.v[0] = 0.6 * h
+    from ..testing.integrators import Oscillator
+
+    h, zeta = np.broadcast_arrays(np.asarray(h, float).ravel(), np.asarray(zeta, float).ravel())
+    m = h.size
+    ncol = max(1, math.ceil(m / 3))
+    pad = 3 * ncol - m
+    hh = np.concatenate([h, np.ones(pad)]).reshape(3, ncol)
+    zz = np.concatenate([zeta, np.full(pad, 0.5)]).reshape(3, ncol)
+    osc = Oscillator(n_bodies=ncol, frequency=hh, damping=2.0 * zz * hh, q0=1.0, v0=0.6 * hh)
+    # Entries that blow up turn NaN; with detect_changes=True a NaN anywhere in q makes Gear's
+    # "was the state changed from outside?" test (np.array_equal, NaN != NaN) fail on every step,
+    # restarting the history of *all* entries. Nothing here changes q or v from outside, so the
+    # test is switched off where the integrator has it.
     try:
         integ = integrator_cls(detect_changes=False)
     except TypeError:
         integ = integrator_cls()
-    order = getattr(integ, "order", None)
-    if order is not None and order >= 3 and hasattr(integ, "initialize"):
-        coeffs = (0.7, -1.3, 0.9, 1.1, -0.8)
-        seed = np.zeros((order - 2, 3, h.size))
-        for k in range(3, order + 1):
-            seed[k - 3, 0] = coeffs[k - 3] * h ** k
+    order = getattr(integ, "order", None) if hasattr(integ, "initialize") else None
+    if order is not None and order >= 3:
+        seed = np.array([SEED_COEFFS[k - 3] * hh ** k for k in range(3, order + 1)])
         integ.initialize(osc, 1.0, derivatives=seed)
-    n_steps = np.ceil(HORIZON * math.pi / h).astype(np.int64)
-    n_a = np.ceil(0.2 * n_steps)
-    n_b = np.floor(0.8 * n_steps)
-    e0 = 0.5 * (osc.v[0] ** 2 + h * h * osc.q[0] ** 2)
+    n_steps = np.ceil(horizon * math.pi / hh).astype(np.int64)
+    n_a = np.ceil(WINDOW * n_steps).astype(np.int64)
+    n_b = np.floor((1.0 - WINDOW) * n_steps).astype(np.int64)
+    w2 = hh * hh
+    e0 = 0.5 * (osc.v ** 2 + w2 * osc.q ** 2)
     max_a, max_b, max_all = e0.copy(), np.zeros_like(e0), e0.copy()
-    bad = np.zeros(h.size, bool)
+    nonfinite = np.zeros(e0.shape, bool)
     with np.errstate(all="ignore"):
         for n in range(1, int(n_steps.max()) + 1):
             integ.step(osc, 1.0)
-            e = 0.5 * (osc.v[0] ** 2 + h * h * osc.q[0] ** 2)
+            e = 0.5 * (osc.v ** 2 + w2 * osc.q ** 2)
             live = n <= n_steps
-            nonfinite = ~np.isfinite(e)
-            bad |= nonfinite & live
-            e = np.where(nonfinite, np.inf, e)
+            bad = ~np.isfinite(e)
+            nonfinite |= bad & live
+            e = np.where(bad, np.inf, e)
             np.maximum(max_a, np.where(n <= n_a, e, 0.0), out=max_a)
             np.maximum(max_b, np.where((n >= n_b) & live, e, 0.0), out=max_b)
             np.maximum(max_all, np.where(live, e, 0.0), out=max_all)
-            osc.q[0] = np.where(np.isfinite(osc.q[0]), osc.q[0], 0.0)   # keep blown-up entries quiet
-            osc.v[0] = np.where(np.isfinite(osc.v[0]), osc.v[0], 0.0)
         ratio = max_b / max_a
-    return bad | (ratio > 1.0 + GROWTH) | (max_all > BLOWUP * e0)
+    unstable = nonfinite | (ratio > 1.0 + growth) | (max_all > BLOWUP * e0)
+    return {"unstable": unstable.ravel()[:m], "ratio": ratio.ravel()[:m], "nonfinite": nonfinite.ravel()[:m]}
 
 
 def stability_limit_at(integrator, zeta: float, bisections: int = 10) -> float:
@@ -139,7 +133,7 @@ def stability_limit_at(integrator, zeta: float, bisections: int = 10) -> float:
             fresh = cls(order=order, **kw)
         return fresh
 
-    unstable = probe(make, H_GRID, zeta)
+    unstable = probe(make, H_GRID, zeta)["unstable"]
     k = None
     for j in range(H_GRID.size):
         if unstable[j:j + 3].all():
@@ -154,6 +148,6 @@ def stability_limit_at(integrator, zeta: float, bisections: int = 10) -> float:
     lo, hi = H_GRID[k - 1], H_GRID[k]
     for _ in range(bisections):
         mid = math.sqrt(lo * hi)
-        lo, hi = (lo, mid) if probe(make, np.array([mid]), zeta)[0] else (mid, hi)
+        lo, hi = (lo, mid) if probe(make, np.array([mid]), zeta)["unstable"][0] else (mid, hi)
     _CACHE[key] = float(lo)
     return _CACHE[key]

@@ -8,6 +8,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..errors import GranularError, check_array, check_positive
+from ..grains.base import LENGTH_RANGE
 from .base import Wall, WallGeometry, check_coordinates
 
 __all__ = ["SphereWall", "RoughWall", "MAX_ELEMENTS"]
@@ -56,6 +57,11 @@ class SphereWall(Wall):
                         (c.shape[0],), positive=True, fix="pass positive, finite sphere diameters")
         check_coordinates(type(self).__name__, "centers", c)
         check_coordinates(type(self).__name__, "diameters", d)
+        lo, hi = LENGTH_RANGE
+        if not np.all((d >= lo) & (d <= hi)):
+            bad = float(d[~((d >= lo) & (d <= hi))][0])
+            raise GranularError(f"{type(self).__name__}: diameters must lie in [{lo:g}, {hi:g}] (the lengths a grain "
+                                f"may have), got {bad!r}; pass sphere diameters in the scene's length unit")
         self.centers = c
         self.radii = 0.5 * d
         self._tree = cKDTree(c)
