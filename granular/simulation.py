@@ -127,6 +127,98 @@ class _Rows:
     """
 
 
+class _RowBatch(LazyContacts):
+    """The engine's batch of touching rows: a :class:`~granular.contacts.LazyContacts` whose rare
+    fields (radii, masses, materials, branch vectors, indices) are computed from the rows on first
+    access, by the ``_f_<field>`` methods below (cheaper to set up than a dict of closures)."""
+
+    def __init__(self, rows, nb, touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt):  # noqa: D107
+        s = self.__dict__
+        s["_src"] = (rows, nb, touch, n, overlap, bI, bJ, ai, aj, li)
+        s["all_touching"] = True
+        s["distance"], s["overlap"], s["vn"] = d, overlap, vn
+        s["omega_i"], s["omega_j"] = oi, oj
+        s["effective_mass"] = rows.meff[touch]
+        s["history"] = rows.H[:, touch]
+        if callable(vt):
+            s["_vt"] = vt
+        else:
+            s["vt"] = vt
+
+    def __getattr__(self, name):
+        f = getattr(type(self), "_f_" + name, None)
+        if f is None:
+            raise AttributeError(f"{type(self).__name__} has no field {name!r}")
+        value = self.__dict__[name] = f(self)
+        return value
+
+    def _f_vt(self):
+        return self.__dict__.pop("_vt")()
+
+    def _f_nx(self):
+        return self._src[3].real
+
+    def _f_ny(self):
+        return self._src[3].imag
+
+    def _f_i(self):
+        return self._src[0].I[self._src[2]]
+
+    def _f_j(self):
+        rows, touch = self._src[0], self._src[2]
+        ng = rows.n_gather
+        kind = rows.kind[touch]
+        out = rows.Jz[np.minimum(touch, ng - 1)] if ng else np.zeros(touch.shape[0], np.int64)
+        for g, (link, a, b) in enumerate(rows.groups):
+            if link is not None:
+                sel = kind == g
+                out[sel] = link.elem[touch[sel] - a]
+        return out
+
+    def _f_body_i(self):
+        return self._src[5]
+
+    def _f_body_j(self):
+        bJ = self._src[6]
+        return np.where(bJ >= self._src[1], -1, bJ)
+
+    def _f_radius_i(self):
+        return self._src[0].ri[self._src[2]]
+
+    def _f_radius_j(self):
+        return self._src[0].rj[self._src[2]]
+
+    def _f_mass_i(self):
+        return self._src[0].mi[self._src[2]]
+
+    def _f_mass_j(self):
+        return self._src[0].mj[self._src[2]]
+
+    def _f_material_i(self):
+        return self._src[0].mat_i[self._src[2]]
+
+    def _f_material_j(self):
+        return self._src[0].mat_j[self._src[2]]
+
+    def _branch(self, side):
+        rows, nb, touch, n, overlap, bI, bJ, ai, aj, li = self._src
+        if side == "i":
+            return ai if ai is not None else li * n
+        return aj if aj is not None else (-(rows.rsum[touch] - rows.ri[touch] - 0.5 * overlap)) * n
+
+    def _f_axi(self):
+        return np.ascontiguousarray(self._branch("i").real)
+
+    def _f_ayi(self):
+        return np.ascontiguousarray(self._branch("i").imag)
+
+    def _f_axj(self):
+        return np.ascontiguousarray(self._branch("j").real)
+
+    def _f_ayj(self):
+        return np.ascontiguousarray(self._branch("j").imag)
+
+
 class Simulation:
     r"""A 2-D soft-contact granular dynamics simulation.
 
@@ -832,7 +924,7 @@ class Simulation:
         zI = z[rows.I]
         zJ = np.empty_like(zI)
         ng = rows.n_gather
-        np.take(zext, rows.Jz, out=zJ[:ng])
+        np.take(zext, rows.Jz, out=zJ[:ng], mode="clip")   # valid indices; mode="raise" would buffer the output
         if ng < zI.shape[0]:
             p = zI[ng:]
             A, E = rows.fA, rows.fE
@@ -843,7 +935,7 @@ class Simulation:
             zJ[ng:] = A + s * E
         dz = zJ - zI
         dist = np.abs(dz)                              # |z_j - z_i| (one pass; faster than re^2 + im^2 on views)
-        touch = np.flatnonzero(dist < rows.rsum)
+        touch = (dist < rows.rsum).nonzero()[0]
         m = touch.shape[0]
         k = law.history_size
         new_H = np.zeros((k, zI.shape[0]))
@@ -853,7 +945,7 @@ class Simulation:
             dzt = dz[touch]
             d = dist[touch]
             if d.all():
-                n = dzt / d
+                n = dzt * (1.0 / d)                          # (complex * real is cheaper than complex / real)
             else:                                         # coincident centres: pick a normal
                 with np.errstate(invalid="ignore", divide="ignore"):
                     n = dzt / d
@@ -889,7 +981,10 @@ class Simulation:
             out["geom"] = (bI, bJ, n, li, lj if ai is None else None, ai, aj)
             if k:
                 new_H[:, touch] = f.history
-            Fc = (1j * f.tangential - f.normal) * n          # force on i: -f_n n + f_t (i n)
+            Fc = np.empty(m, np.complex128)                  # force on i: (-f_n + i f_t) n = -f_n n + f_t (i n)
+            np.negative(f.normal, out=Fc.real)
+            Fc.imag = f.tangential
+            Fc *= n
             if ai is None and not law.has_tangential and f.torque is None:
                 Ti = Tj = None                                # frictionless disks: no torques at all
             elif ai is None:
@@ -957,57 +1052,8 @@ class Simulation:
         return F
 
     def _batch(self, touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt) -> LazyContacts:
-        """The touching rows as a :class:`~granular.contacts.LazyContacts` batch (rare fields on demand)."""
-        rows = self._rows
-        st = self.state
-        nb = st.n_bodies
-        ng = rows.n_gather
-
-        def branch(side):
-            if side == "i":
-                a = ai if ai is not None else li * n
-            else:
-                a = aj if aj is not None else (-(rows.rsum[touch] - rows.ri[touch] - 0.5 * overlap)) * n
-            return a
-
-        def jindex():
-            kind = rows.kind[touch]
-            j = rows.Jz[np.minimum(touch, ng - 1)] if ng else np.zeros(touch.shape[0], np.int64)
-            out = j.copy()
-            for g, (link, a, b) in enumerate(rows.groups):
-                if link is None:
-                    continue
-                sel = kind == g
-                out[sel] = link.elem[touch[sel] - a]
-            return out
-
-        lazy = {
-            "i": lambda: rows.I[touch],
-            "j": jindex,
-            "body_i": lambda: bI,
-            "body_j": lambda: np.where(bJ >= nb, -1, bJ),
-            "radius_i": lambda: rows.ri[touch],
-            "radius_j": lambda: rows.rj[touch],
-            "mass_i": lambda: rows.mi[touch],
-            "mass_j": lambda: rows.mj[touch],
-            "axi": lambda: np.ascontiguousarray(branch("i").real),
-            "ayi": lambda: np.ascontiguousarray(branch("i").imag),
-            "axj": lambda: np.ascontiguousarray(branch("j").real),
-            "ayj": lambda: np.ascontiguousarray(branch("j").imag),
-            "omega_i": lambda: oi,
-            "omega_j": lambda: oj,
-            "material_i": lambda: rows.mat_i[touch],
-            "material_j": lambda: rows.mat_j[touch],
-            "effective_radius": lambda: np.where(np.isinf(rows.rj[touch]), rows.ri[touch],
-                                                 rows.ri[touch] * rows.rj[touch] / (rows.ri[touch] + rows.rj[touch])),
-        }
-        given = dict(all_touching=True, nx=n.real, ny=n.imag, distance=d, overlap=overlap, vn=vn,
-                     effective_mass=rows.meff[touch], history=rows.H[:, touch])
-        if callable(vt):
-            lazy["vt"] = vt
-        else:
-            given["vt"] = vt
-        return LazyContacts(lazy, **given)
+        """The touching rows as a :class:`_RowBatch` (rare fields computed on demand)."""
+        return _RowBatch(self._rows, self.state.n_bodies, touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt)
 
     def _commit(self) -> None:
         out = self._pending

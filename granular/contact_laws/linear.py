@@ -44,12 +44,15 @@ def coulomb_spring(xi, vt, dt, fn, kt, damping_t, m_eff, mu):
     >>> float(ft[0]), float(xi[0])   # trial -10 exceeds mu*fn = 5: slides at -5
     (-5.0, 0.05)
     """
-    xi_new = xi + vt * dt
-    drag = damping_t * m_eff * vt
-    ft = -kt * xi_new
+    xi_new = vt * dt
+    xi_new += xi
+    drag = m_eff * vt
+    drag *= damping_t
+    ft = xi_new * -kt
     ft -= drag
-    cap = mu * np.maximum(fn, 0.0)
-    slide = np.flatnonzero(np.abs(ft) > cap)       # usually a few: work on those only
+    cap = np.maximum(fn, 0.0)
+    cap *= mu
+    slide = (np.abs(ft) > cap).nonzero()[0]        # usually a few: work on those only
     if slide.size:
         fs = ft[slide]
         fs = np.copysign(cap[slide], fs)
@@ -124,8 +127,10 @@ class LinearSpringDashpot(ContactLaw):
         self.history_size = 1 if self.has_tangential else 0
 
     def normal_force(self, c: Contacts) -> np.ndarray:
-        fn = self.stiffness * c.overlap + self.damping * c.effective_mass * c.vn
-        return np.maximum(fn, 0.0) if self.limit_damping else fn
+        fn = c.effective_mass * c.vn
+        fn *= self.damping
+        fn += self.stiffness * c.overlap
+        return np.maximum(fn, 0.0, out=fn) if self.limit_damping else fn
 
     def normal_energy(self, c: Contacts) -> np.ndarray:
         return 0.5 * self.stiffness * np.maximum(c.overlap, 0.0) ** 2
