@@ -199,6 +199,7 @@ def save_checkpoint(sim, path, *, extra: dict | None = None, keep_previous: bool
     arrays = {f"state.{k}": getattr(sim.state, k) for k in _STATE_FIELDS}
     arrays["body_grain"] = sim.body_grain
     arrays["pairs.keys"] = sim._nl.keys
+    sim._sync_history()
     arrays["pairs.history"] = sim._pair_hist
     for k, link in enumerate(sim._links):
         arrays[f"wall{k}.keys"] = link.keys

@@ -77,17 +77,27 @@ class ContactSet:
 class _WallLink:
     """Per-wall candidate lists and contact memory kept by the simulation."""
 
-    __slots__ = ("wall", "site", "elem", "keys", "hist", "pending")
+    __slots__ = ("wall", "site", "elem", "keys", "_hist", "pending", "owner")
 
-    # ``hist`` is the committed contact memory of this wall's candidate pairs, aligned with ``keys``
-
-    def __init__(self, wall: Wall, k: int):
+    def __init__(self, wall: Wall, k: int, owner: "Simulation | None" = None):
         self.wall = wall
+        self.owner = owner
         self.site = np.zeros(0, np.int64)
         self.elem = np.zeros(0, np.int64)
         self.keys = np.zeros(0, np.int64)
-        self.hist = np.zeros((k, 0))
+        self._hist = np.zeros((k, 0))
         self.pending = None
+
+    @property
+    def hist(self) -> np.ndarray:
+        """The committed contact memory of this wall's candidate pairs, ``(k, len(keys))``, aligned with ``keys``."""
+        if self.owner is not None:
+            self.owner._sync_history()
+        return self._hist
+
+    @hist.setter
+    def hist(self, value) -> None:
+        self._hist = value
 
 
 def _dot(a, b) -> float:
@@ -139,7 +149,7 @@ class _RowBatch(LazyContacts):
         s["distance"], s["overlap"], s["vn"] = d, overlap, vn
         s["omega_i"], s["omega_j"] = oi, oj
         s["effective_mass"] = rows.meff[touch]
-        s["history"] = rows.H[:, touch]
+        s["history"] = rows.H.take(touch, axis=1)      # (take: 2-D fancy indexing is 2-3x slower)
         if callable(vt):
             s["_vt"] = vt
         else:
@@ -301,6 +311,7 @@ class Simulation:
         self._wall_t0 = -math.inf
         self._checked = False
         self._rows = None                      # candidate rows and their constants (see _rebuild)
+        self._hist_stale = False               # rows.H newer than the _pair_hist / link.hist views
         self._inv_cache = None
         self._z0 = None                        # site positions at the last rebuild
         self._site_is_body = False
@@ -434,7 +445,7 @@ class Simulation:
         if any(link.wall.name == wall.name for link in self._links):
             raise GranularError(f"Simulation.add_wall: a wall named {wall.name!r} exists already; "
                                 "give each wall a unique name=")
-        self._links.append(_WallLink(wall, self.law.history_size))
+        self._links.append(_WallLink(wall, self.law.history_size, self))
         self._invalidate()
         return wall
 
@@ -498,6 +509,7 @@ class Simulation:
 
     def _invalidate(self) -> None:
         """Forget neighbour lists and integrator history after an outside change."""
+        self._sync_history()
         if self._nl is not None:
             self._nl._x0 = None
         self._z0 = None
@@ -751,6 +763,7 @@ class Simulation:
         k = self.law.history_size
         if self._nl is None:
             self._nl = NeighborList(skin)
+        self._sync_history()
         old_keys, old_hist = self._nl.keys, self._pair_hist
         self._nl.skin = skin
         self._nl.build(x, y, st.site_radius, st.site_body, st.fixed if self._any_fixed else None)
@@ -847,6 +860,27 @@ class Simulation:
             rows.fE[a:b] = complex(ex, ey)
             rows.fEc[a:b] = complex(ex, -ey)
             rows.finvL2[a:b] = 1.0 / (ex * ex + ey * ey)
+
+    @property
+    def _pair_hist(self) -> np.ndarray:
+        """Committed contact memory of the site-site candidate pairs, ``(k, len(_nl.keys))``."""
+        self._sync_history()
+        return self._pair_hist_v
+
+    @_pair_hist.setter
+    def _pair_hist(self, value) -> None:
+        self._pair_hist_v = value
+
+    def _sync_history(self) -> None:
+        """Point ``_pair_hist`` and the walls' ``hist`` at the committed memory, if a step changed it.
+
+        :meth:`_commit` only swaps ``rows.H`` (one assignment per step); whoever reads the
+        per-group memory (the neighbour rebuild, a checkpoint, an invalidation) calls this first.
+        """
+        if self.__dict__.get("_hist_stale"):
+            self._hist_stale = False
+            if self._rows is not None:
+                self._point_views(self._rows.H)
 
     def _point_views(self, H) -> None:
         """Let ``_pair_hist`` and each wall's ``hist`` view their rows of the committed memory ``H``."""
@@ -980,7 +1014,8 @@ class Simulation:
             f = law.evaluate(c, dt)
             out["geom"] = (bI, bJ, n, li, lj if ai is None else None, ai, aj)
             if k:
-                new_H[:, touch] = f.history
+                for r in range(k):                            # row by row: 1-D scatters are faster than 2-D
+                    new_H[r][touch] = f.history[r]
             Fc = np.empty(m, np.complex128)                  # force on i: (-f_n + i f_t) n = -f_n n + f_t (i n)
             np.negative(f.normal, out=Fc.real)
             Fc.imag = f.tangential
@@ -1062,7 +1097,7 @@ class Simulation:
         self._pending = None
         rows = self._rows
         rows.H = out["new_H"]
-        self._point_views(rows.H)
+        self._hist_stale = True                 # _pair_hist / link.hist re-pointed on demand (_sync_history)
         for link in self._generic_links:
             if link.pending is not None:
                 link.hist = link.pending
