@@ -39,7 +39,7 @@ array([0, 1])
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Callable, Sequence
 
 import numpy as np
@@ -105,18 +105,20 @@ def _dot(a, b) -> float:
     return float(np.multiply(a, b).sum())
 
 
-def _contact_velocities(u, om, bI, bJ, n, li, lj, ai, aj):
+def _contact_velocities(ui, omi, uj, omj, bI, bJ, n, li, lj, ai, aj):
     r"""Normal velocity, a callable for the tangential one, and both bodies' spins at the contacts.
 
     :math:`v_n + i v_t = \bar n\,[(u_i + i\omega_i a_i) - (u_j + i\omega_j a_j)]` with complex
     velocities ``u`` and branch vectors ``ai``, ``aj``; for disks (``ai is None``) the branch vectors lie
     along the normal, :math:`a_i = l_i\hat n`, :math:`a_j = -l_j\hat n`, so the spins only add
     :math:`\omega_i l_i + \omega_j l_j` to :math:`v_t`. ``v_t`` is returned as a callable so that a
-    frictionless law never pays for it.
+    frictionless law never pays for it. ``ui, omi`` and ``uj, omj`` are the windows of the body
+    velocities that the side-*i* and side-*j* indices ``bI``, ``bJ`` point into (the whole arrays
+    when the rows are evaluated in one block).
     """
-    oi, oj = om[bI], om[bJ]
-    w = u[bI]
-    w -= u[bJ]
+    oi, oj = omi[bI], omj[bJ]
+    w = ui[bI]
+    w -= uj[bJ]
     if ai is None:
         w *= n.conj()
         return w.real, (lambda: w.imag + (oi * li + oj * lj)), oi, oj
@@ -142,9 +144,9 @@ class _RowBatch(LazyContacts):
     fields (radii, masses, materials, branch vectors, indices) are computed from the rows on first
     access, by the ``_f_<field>`` methods below (cheaper to set up than a dict of closures)."""
 
-    def __init__(self, rows, nb, touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt):  # noqa: D107
+    def __init__(self, rows, nb, touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt, lo_i=0, lo_j=0):  # noqa: D107
         s = self.__dict__
-        s["_src"] = (rows, nb, touch, n, overlap, bI, bJ, ai, aj, li)
+        s["_src"] = (rows, nb, touch, n, overlap, bI, bJ, ai, aj, li, lo_i, lo_j)
         s["all_touching"] = True
         s["distance"], s["overlap"], s["vn"] = d, overlap, vn
         s["omega_i"], s["omega_j"] = oi, oj
@@ -186,10 +188,10 @@ class _RowBatch(LazyContacts):
         return out
 
     def _f_body_i(self):
-        return self._src[5]
+        return self._src[5] + self._src[10] if self._src[10] else self._src[5]
 
     def _f_body_j(self):
-        bJ = self._src[6]
+        bJ = self._src[6] + self._src[11] if self._src[11] else self._src[6]
         return np.where(bJ >= self._src[1], -1, bJ)
 
     def _f_radius_i(self):
@@ -211,7 +213,7 @@ class _RowBatch(LazyContacts):
         return self._src[0].mat_j[self._src[2]]
 
     def _branch(self, side):
-        rows, nb, touch, n, overlap, bI, bJ, ai, aj, li = self._src
+        rows, nb, touch, n, overlap, bI, bJ, ai, aj, li = self._src[:10]
         if side == "i":
             return ai if ai is not None else li * n
         return aj if aj is not None else (-(rows.rsum[touch] - rows.ri[touch] - 0.5 * overlap)) * n
@@ -272,7 +274,16 @@ class Simulation:
         The bodies and sites.
     n_evaluations : int
         Force evaluations so far.
+    block_rows : int, default 32768
+        Above this many candidate site-site rows the force evaluation works in blocks of this
+        many rows, so that each block's temporaries (about 20 arrays of 8-16 bytes per row) stay
+        in the processor's L2 cache. It changes no result beyond rounding (forces summed in
+        another order); it takes effect at the next neighbour rebuild. Measured on 64 000 disks
+        (``benchmarks/bench_engine.py``, ``blocking``): see :doc:`/speed-and-accuracy`.
     """
+
+    #: rows per block of the force evaluation (see the class docstring)
+    block_rows: int = 32768
 
     def __init__(self, law: ContactLaw | str = "gallas-sokolowski", *, integrator: Integrator | str = "velocity-verlet",
                  walls: Sequence[Wall] = (), gravity=(0.0, -9.81), dt: float | None = None,
@@ -579,6 +590,7 @@ class Simulation:
         whose contacts join the one batch), ``generic_walls`` (walls with their own geometry, one
         batch each), ``walls_out_of_reach`` (active walls with no site within the skin at the last
         neighbour search: they cost nothing per step), ``moving_walls``, ``candidate_rows``,
+        ``blocks`` (how many blocks the rows are evaluated in, see ``block_rows``),
         ``neighbour_builds``, ``integrator``, ``energy_ledger`` and ``allocator_tuned``.
 
         Example
@@ -611,6 +623,7 @@ class Simulation:
             "removed_walls": [l.wall.name for l in self._links if not l.wall.active],
             "moving_walls": bool(self._moving_walls),
             "candidate_rows": int(rows.I.shape[0]),
+            "blocks": len(rows.blocks),
             "neighbour_builds": int(self._nl.builds) if self._nl is not None else 0,
             "integrator": self.integrator.name,
             "energy_ledger": self.energy_ledger,
@@ -846,10 +859,38 @@ class Simulation:
             if rows.I.shape[0] else np.zeros(0, np.int64)
         rows.H = np.concatenate([self._pair_hist] + [l.hist for l in fast], axis=1) if k else \
             np.zeros((0, rows.I.shape[0]))
+        self._set_blocks(rows, n_ss, nb + len(fast))
         self._rows = rows
         self._z0 = z.copy()
         self._wall_t0 = t
         self._point_views(rows.H)
+
+    def _set_blocks(self, rows, n_ss: int, NB: int) -> None:
+        """Cut the rows into blocks of at most :attr:`block_rows` site-site rows (wall rows: one block).
+
+        Each block records the window of body indices each of its sides touches; since the
+        site-site rows are sorted by site, and sites by body, a block's bodies lie in a narrow
+        window, so its gathers and ``np.bincount`` scatters work on a slice of the body arrays
+        that stays in cache. With few rows there is one block and the windows are everything.
+        """
+        R = rows.I.shape[0]
+        size = self.block_rows
+        if R <= size or n_ss <= size:
+            rows.blocks = [(0, R, 0, NB, 0, NB)]
+            rows.BIl, rows.BJl = rows.BI, rows.BJ
+            return
+        blocks = []
+        BIl, BJl = rows.BI.copy(), rows.BJ.copy()
+        edges = list(range(0, n_ss, size)) + [n_ss]
+        for a, b in zip(edges[:-1], edges[1:]):
+            lo_i, hi_i = int(rows.BI[a:b].min()), int(rows.BI[a:b].max()) + 1
+            lo_j, hi_j = int(rows.BJ[a:b].min()), int(rows.BJ[a:b].max()) + 1
+            BIl[a:b] -= lo_i
+            BJl[a:b] -= lo_j
+            blocks.append((a, b, lo_i, hi_i - lo_i, lo_j, hi_j - lo_j))
+        if n_ss < R:
+            blocks.append((n_ss, R, 0, NB, 0, NB))     # sites against walls: few rows, whole windows
+        rows.blocks, rows.BIl, rows.BJl = blocks, BIl, BJl
 
     def _set_flat_segments(self, rows, t) -> None:
         for l, a, b in rows.flat:
@@ -949,101 +990,31 @@ class Simulation:
                 if not w.motion.is_static:
                     ex, ey = w.motion.to_world(w.centers[:, 0], w.centers[:, 1], t)
                     rows.zext[st.n_sites + rows.el_off[a]: st.n_sites + rows.el_off[a + 1]] = ex + 1j * ey
-        # ---- candidate pass: who overlaps?
         if rows.zext.shape[0] > st.n_sites:          # rough-wall spheres follow the sites in zext
             zext = rows.zext
             zext[:st.n_sites] = z
         else:
             zext = z
-        zI = z[rows.I]
-        zJ = np.empty_like(zI)
-        ng = rows.n_gather
-        np.take(zext, rows.Jz, out=zJ[:ng], mode="clip")   # valid indices; mode="raise" would buffer the output
-        if ng < zI.shape[0]:
-            p = zI[ng:]
-            A, E = rows.fA, rows.fE
-            rel = p - A
-            s = (rel * rows.fEc).real * rows.finvL2         # projection on the segment, clipped to [0, 1]
-            np.maximum(s, 0.0, out=s)
-            np.minimum(s, 1.0, out=s)
-            zJ[ng:] = A + s * E
-        dz = zJ - zI
-        dist = np.abs(dz)                              # |z_j - z_i| (one pass; faster than re^2 + im^2 on views)
-        touch = (dist < rows.rsum).nonzero()[0]
-        m = touch.shape[0]
+        # ---- the candidate rows, block by block (one block unless there are many rows: see block_rows)
         k = law.history_size
-        new_H = np.zeros((k, zI.shape[0]))
+        R = rows.I.shape[0]
+        new_H = np.zeros((k, R))
         F = np.zeros((3, NB))
-        out = {"touch": touch, "contacts": None, "forces": None, "generic": [], "geom": None, "t": t, "NB": NB}
-        if m:
-            dzt = dz[touch]
-            d = dist[touch]
-            if d.all():
-                n = dzt * (1.0 / d)                          # (complex * real is cheaper than complex / real)
-            else:                                         # coincident centres: pick a normal
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    n = dzt / d
-                bad = np.flatnonzero(d == 0)
-                fallback = np.ones(bad.shape[0], np.complex128)
-                isflat = touch[bad] >= ng
-                if isflat.any():
-                    E = rows.fE[touch[bad][isflat] - ng]
-                    fallback[isflat] = -1j * E / np.abs(E)
-                n[bad] = fallback
-            overlap = rows.rsum[touch] - d
-            bI, bJ = rows.BI[touch], rows.BJ[touch]
-            li = rows.ri[touch] - 0.5 * overlap           # centre of i to the contact point
-            u, om = rows.u, rows.om                       # body velocities; walls (zero unless moving) after them
+        out = {"blocks": [], "generic": [], "t": t, "NB": NB, "new_H": new_H}
+        if R:
+            u, om = rows.u, rows.om                   # body velocities; walls (zero unless moving) after them
             motion = self._body_velocities(v, t, u, om)
-            if self._disks_only and not moving:
-                lj = d - li                                   # l_i + l_j = d
-                ai = aj = None
-            else:
+            zc = None                                 # body centres, when branch vectors are needed
+            if not (self._disks_only and not moving):
                 zc = np.empty(NB, np.complex128)
                 zc.real[:nb] = q[0]
                 zc.imag[:nb] = q[1]
                 zc[nb:] = 0.0 if motion is None else motion[0]   # wall centres (static: any point)
-                pc = zI[touch] + li * n                    # contact point
-                ai = pc - zc[bI]
-                aj = pc - zc[bJ]
-                lj = None
-            vn, vt, oi, oj = _contact_velocities(u, om, bI, bJ, n, li, lj, ai, aj)
-            if law.has_tangential:
-                vt = vt()                                     # frictionless: v_t only if someone asks
-            c = self._batch(touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt)
-            f = law.evaluate(c, dt)
-            out["geom"] = (bI, bJ, n, li, lj if ai is None else None, ai, aj)
-            if k:
-                for r in range(k):                            # row by row: 1-D scatters are faster than 2-D
-                    new_H[r][touch] = f.history[r]
-            Fc = np.empty(m, np.complex128)                  # force on i: (-f_n + i f_t) n = -f_n n + f_t (i n)
-            np.negative(f.normal, out=Fc.real)
-            Fc.imag = f.tangential
-            Fc *= n
-            if ai is None and not law.has_tangential and f.torque is None:
-                Ti = Tj = None                                # frictionless disks: no torques at all
-            elif ai is None:
-                Ti = li * f.tangential
-                Tj = lj * f.tangential
-            else:
-                Ti = (ai.conj() * Fc).imag
-                Tj = -(aj.conj() * Fc).imag
-            if f.torque is not None and Ti is not None:
-                Ti = Ti + f.torque
-                Tj = Tj - f.torque
-            Fx, Fy = np.ascontiguousarray(Fc.real), np.ascontiguousarray(Fc.imag)
-            np.subtract(np.bincount(bI, Fx, NB), np.bincount(bJ, Fx, NB), out=F[0])
-            np.subtract(np.bincount(bI, Fy, NB), np.bincount(bJ, Fy, NB), out=F[1])
-            if Ti is not None:
-                np.add(np.bincount(bI, Ti, NB), np.bincount(bJ, Tj, NB), out=F[2])
-            # largest overlap / smaller radius: a one-pass upper bound, the exact value only when it matters
-            bound = float(overlap.max()) * rows.inv_rmin_max
-            if self._watch_overlap or bound > self.max_overlap:
-                if not rows.uniform_rmin:
-                    bound = float(np.max(overlap * rows.inv_rmin[touch]))
-                self._max_rel_overlap = max(self._max_rel_overlap, bound)
-            out["contacts"], out["forces"] = c, f
-        out["new_H"] = new_H
+            single = len(rows.blocks) == 1
+            for blk in rows.blocks:
+                rec = self._evaluate_block(blk, single, z, zext, u, om, zc, F, new_H, dt)
+                if rec is not None:
+                    out["blocks"].append(rec)
         # ---- walls of other kinds: their own geometry, one batch each
         x = y = None
         for link in self._generic_links:
@@ -1086,9 +1057,119 @@ class Simulation:
         self._pending = self._last_eval = out
         return F
 
-    def _batch(self, touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt) -> LazyContacts:
-        """The touching rows as a :class:`_RowBatch` (rare fields computed on demand)."""
-        return _RowBatch(self._rows, self.state.n_bodies, touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt)
+    def _evaluate_block(self, blk, single, z, zext, u, om, zc, F, new_H, dt):
+        """Forces of the candidate rows ``[a, b)`` of one block, scattered into ``F``; its record or None.
+
+        ``blk = (a, b, lo_i, n_i, lo_j, n_j)``: the rows, and the windows of body indices
+        ``[lo, lo + n)`` their two sides touch (``rows.BIl``/``rows.BJl`` hold the row's body
+        relative to its block's window). Gathers and scatters then work on a window of the body
+        arrays; with blocks of ``block_rows`` rows every temporary of the block stays in the
+        processor's cache, which is what keeps the cost per contact flat as N grows.
+        """
+        a, b, lo_i, n_i, lo_j, n_j = blk
+        rows = self._rows
+        law = self.law
+        ng = rows.n_gather
+        whole = a == 0 and b == rows.I.shape[0]
+        I = rows.I if whole else rows.I[a:b]
+        zI = z[I]
+        if b <= ng:
+            zJ = zext.take(rows.Jz if whole else rows.Jz[a:b], mode="clip")
+        else:
+            zJ = np.empty_like(zI)
+            g = max(ng - a, 0)                        # rows of this block that gather their partner
+            if g:
+                np.take(zext, rows.Jz[a:ng], out=zJ[:g], mode="clip")   # mode="raise" would buffer the output
+            f0 = max(a, ng) - ng
+            f1 = b - ng
+            p = zI[g:]
+            A, E = rows.fA[f0:f1], rows.fE[f0:f1]
+            rel = p - A
+            sp = (rel * rows.fEc[f0:f1]).real * rows.finvL2[f0:f1]   # projection on the segment, clipped to [0, 1]
+            np.maximum(sp, 0.0, out=sp)
+            np.minimum(sp, 1.0, out=sp)
+            zJ[g:] = A + sp * E
+        dz = zJ - zI
+        dist = np.abs(dz)                              # |z_j - z_i| (one pass; faster than re^2 + im^2 on views)
+        loc = (dist < (rows.rsum if whole else rows.rsum[a:b])).nonzero()[0]
+        m = loc.shape[0]
+        if not m:
+            return None
+        touch = loc + a if a else loc
+        dzt = dz[loc]
+        d = dist[loc]
+        if d.all():
+            n = dzt * (1.0 / d)                          # (complex * real is cheaper than complex / real)
+        else:                                         # coincident centres: pick a normal
+            with np.errstate(invalid="ignore", divide="ignore"):
+                n = dzt / d
+            bad = np.flatnonzero(d == 0)
+            fallback = np.ones(bad.shape[0], np.complex128)
+            isflat = touch[bad] >= ng
+            if isflat.any():
+                E = rows.fE[touch[bad][isflat] - ng]
+                fallback[isflat] = -1j * E / np.abs(E)
+            n[bad] = fallback
+        overlap = rows.rsum[touch] - d
+        bI, bJ = rows.BIl[touch], rows.BJl[touch]     # bodies, relative to the block's windows
+        li = rows.ri[touch] - 0.5 * overlap           # centre of i to the contact point
+        ui, omi = (u, om) if single else (u[lo_i:lo_i + n_i], om[lo_i:lo_i + n_i])
+        uj, omj = (u, om) if single else (u[lo_j:lo_j + n_j], om[lo_j:lo_j + n_j])
+        if zc is None:
+            lj = d - li                                   # l_i + l_j = d
+            ai = aj = None
+        else:
+            pc = zI[loc] + li * n                         # contact point
+            ai = pc - (zc if single else zc[lo_i:lo_i + n_i])[bI]
+            aj = pc - (zc if single else zc[lo_j:lo_j + n_j])[bJ]
+            lj = None
+        vn, vt, oi, oj = _contact_velocities(ui, omi, uj, omj, bI, bJ, n, li, lj, ai, aj)
+        if law.has_tangential:
+            vt = vt()                                     # frictionless: v_t only if someone asks
+        c = _RowBatch(rows, self.state.n_bodies, touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt,
+                      lo_i, lo_j)
+        f = law.evaluate(c, dt)
+        for r in range(new_H.shape[0]):                   # row by row: 1-D scatters are faster than 2-D
+            new_H[r][touch] = f.history[r]
+        Fc = np.empty(m, np.complex128)                  # force on i: (-f_n + i f_t) n = -f_n n + f_t (i n)
+        np.negative(f.normal, out=Fc.real)
+        Fc.imag = f.tangential
+        Fc *= n
+        if ai is None and not law.has_tangential and f.torque is None:
+            Ti = Tj = None                                # frictionless disks: no torques at all
+        elif ai is None:
+            Ti = li * f.tangential
+            Tj = lj * f.tangential
+        else:
+            Ti = (ai.conj() * Fc).imag
+            Tj = -(aj.conj() * Fc).imag
+        if f.torque is not None and Ti is not None:
+            Ti = Ti + f.torque
+            Tj = Tj - f.torque
+        Fx, Fy = np.ascontiguousarray(Fc.real), np.ascontiguousarray(Fc.imag)
+        if single:                                        # F is zero: write it
+            NB = F.shape[1]
+            np.subtract(np.bincount(bI, Fx, NB), np.bincount(bJ, Fx, NB), out=F[0])
+            np.subtract(np.bincount(bI, Fy, NB), np.bincount(bJ, Fy, NB), out=F[1])
+            if Ti is not None:
+                np.add(np.bincount(bI, Ti, NB), np.bincount(bJ, Tj, NB), out=F[2])
+        else:                                             # add into the windows
+            Fi, Fj = F[:, lo_i:lo_i + n_i], F[:, lo_j:lo_j + n_j]
+            Fi[0] += np.bincount(bI, Fx, n_i)
+            Fi[1] += np.bincount(bI, Fy, n_i)
+            Fj[0] -= np.bincount(bJ, Fx, n_j)
+            Fj[1] -= np.bincount(bJ, Fy, n_j)
+            if Ti is not None:
+                Fi[2] += np.bincount(bI, Ti, n_i)
+                Fj[2] += np.bincount(bJ, Tj, n_j)
+        # largest overlap / smaller radius: a one-pass upper bound, the exact value only when it matters
+        bound = float(overlap.max()) * rows.inv_rmin_max
+        if self._watch_overlap or bound > self.max_overlap:
+            if not rows.uniform_rmin:
+                bound = float(np.max(overlap * rows.inv_rmin[touch]))
+            self._max_rel_overlap = max(self._max_rel_overlap, bound)
+        return {"touch": touch, "contacts": c, "forces": f,
+                "geom": (bI, bJ, n, li, lj if ai is None else None, ai, aj, lo_i, n_i, lo_j, n_j)}
 
     def _commit(self) -> None:
         out = self._pending
@@ -1104,20 +1185,31 @@ class Simulation:
                 link.pending = None
 
     def _sets(self, out) -> list[tuple[str, Contacts, ContactForces]]:
-        """Split one evaluation's batch into per-kind sets (``"site"`` or a wall's name)."""
-        sets = []
-        c, f = out["contacts"], out["forces"]
+        """Split one evaluation's batches into per-kind sets (``"site"`` or a wall's name)."""
         rows = self._rows
-        if c is not None:
-            kind = rows.kind[out["touch"]]
-            for g, (link, a, b) in enumerate(rows.groups):
+        parts: dict[int, list] = {}
+        for rec in out["blocks"]:
+            c, f = rec["contacts"], rec["forces"]
+            kind = rows.kind[rec["touch"]]
+            for g in range(len(rows.groups)):
                 sel = np.flatnonzero(kind == g)
-                if not sel.size:
-                    continue
-                cs = c.subset(sel)
-                fs = ContactForces(f.normal[sel], f.tangential[sel], None if f.torque is None else f.torque[sel],
-                                   f.history[:, sel])
-                sets.append(("site" if link is None else link.wall.name, cs, fs))
+                if sel.size:
+                    parts.setdefault(g, []).append((c.subset(sel), ContactForces(
+                        f.normal[sel], f.tangential[sel], None if f.torque is None else f.torque[sel],
+                        f.history[:, sel])))
+        sets = []
+        for g in sorted(parts):
+            link = rows.groups[g][0]
+            cs, fs = zip(*parts[g])
+            if len(cs) == 1:
+                c, f = cs[0], fs[0]
+            else:                                   # several blocks: one set, in row order
+                c = Contacts(**{fl.name: np.concatenate([getattr(x, fl.name) for x in cs], axis=-1)
+                                for fl in fields(Contacts)})
+                f = ContactForces(np.concatenate([x.normal for x in fs]), np.concatenate([x.tangential for x in fs]),
+                                  None if fs[0].torque is None else np.concatenate([x.torque for x in fs]),
+                                  np.concatenate([x.history for x in fs], axis=1))
+            sets.append(("site" if link is None else link.wall.name, c, f))
         return sets + out["generic"]
 
     def contacts(self) -> list[ContactSet]:
@@ -1346,7 +1438,7 @@ class Simulation:
     def _elastic_parts(self, out) -> tuple[float, float]:
         """Normal and tangential elastic energy of one evaluation's contacts."""
         en = et = 0.0
-        batches = ([(out["contacts"], out["forces"])] if out["contacts"] is not None else []) + \
+        batches = [(rec["contacts"], rec["forces"]) for rec in out["blocks"]] + \
             [(c, f) for _, c, f in out["generic"]]
         for c, _ in batches:
             en += float(np.sum(self.law.normal_energy(c)))
@@ -1370,21 +1462,23 @@ class Simulation:
         if out is None:
             return pw
         NB = out["NB"]
-        f = out["forces"]
-        if out["geom"] is not None:
-            bI, bJ, n, li, lj, ai, aj = out["geom"]
+        if out["blocks"]:
             u, om = np.zeros(NB, np.complex128), np.zeros(NB)
             motion = self._body_velocities(v, out["t"], u, om)
             if motion is not None:
                 _, U, W = motion
                 Fw = out["F"][:, nb:]
                 pw["work_walls"] = -float(_dot(Fw[0], U.real) + _dot(Fw[1], U.imag) + _dot(Fw[2], W))
-            vn, vt, oi, oj = _contact_velocities(u, om, bI, bJ, n, li, lj, ai, aj)
+        for rec in out["blocks"]:
+            f = rec["forces"]
+            bI, bJ, n, li, lj, ai, aj, lo_i, n_i, lo_j, n_j = rec["geom"]
+            vn, vt, oi, oj = _contact_velocities(u[lo_i:lo_i + n_i], om[lo_i:lo_i + n_i], u[lo_j:lo_j + n_j],
+                                                 om[lo_j:lo_j + n_j], bI, bJ, n, li, lj, ai, aj)
             vt = vt()
-            pw["normal_dissipation"] = float(_dot(self.law.normal_dissipative_force(out["contacts"], f.normal), vn))
-            pw["tangential_power"] = float(_dot(f.tangential, vt))
+            pw["normal_dissipation"] += float(_dot(self.law.normal_dissipative_force(rec["contacts"], f.normal), vn))
+            pw["tangential_power"] += float(_dot(f.tangential, vt))
             if f.torque is not None:
-                pw["rolling_power"] = float(_dot(f.torque, oi - oj))
+                pw["rolling_power"] += float(_dot(f.torque, oi - oj))
         for name, c, fg in out["generic"]:
             b = c.body_i
             wall = self.wall(name)

@@ -117,14 +117,17 @@ def reference_site_forces(sim):
     return out, i.size
 
 
+@pytest.mark.parametrize("block_rows", [32768, 7])
 @pytest.mark.parametrize("grain", ["disk", "dimer", "trimer"])
 @pytest.mark.parametrize("law", ["linear", "paper", "hertz", "frictionless"])
-def test_site_forces_equal_a_brute_force_reference(grain, law):
-    """No walls, fresh contacts (no history yet): the engine's forces are the brute-force ones."""
+def test_site_forces_equal_a_brute_force_reference(grain, law, block_rows):
+    """No walls, fresh contacts (no history yet): the engine's forces are the brute-force ones,
+    evaluated in one block or in blocks of 7 rows."""
     from granular import Cluster
     g = {"disk": Disk(diameter=1.0, mass=1.0), "dimer": Dimer(elongation=0.7, diameter=1.0, mass=1.0),
          "trimer": Cluster.trimer(diameter=1.0, spacing=0.6, mass=1.0)}[grain]
     sim = Simulation(law=LAWS[law](), gravity=(0.0, 0.0))
+    sim.block_rows = block_rows
     rng = np.random.default_rng(3)
     n = 40
     k = np.arange(n)
@@ -139,6 +142,40 @@ def test_site_forces_equal_a_brute_force_reference(grain, law):
     a = sim.acceleration(st.q, st.v, st.t)
     got = np.vstack([a[0] * st.mass, a[1] * st.mass, a[2] * st.inertia])
     np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-9 * np.abs(ref).max())
+    assert (len(sim._rows.blocks) > 5) == (block_rows == 7)
+
+
+@pytest.mark.parametrize("law", ["linear", "rolling"])
+@pytest.mark.parametrize("moving", [False, True])
+def test_blocks_change_nothing_but_rounding(law, moving):
+    """The same walled scene evaluated in one block and in blocks of 4 rows: the same trajectory
+    (contact memory and moving walls included), the same contact sets, the same energy ledger."""
+    one = scene(law=LAWS[law](), moving=moving)
+    many = scene(law=LAWS[law](), moving=moving)
+    many.block_rows = 4
+    seen = 0
+    for sim in (one, many):
+        sim.dt = 2e-4
+    for chunk in range(12):                    # 1.2 time units: the dimers land and pile up
+        for sim in (one, many):
+            sim.run(steps=500)
+        sa, sb = one.contacts(), many.contacts()
+        assert [s.kind for s in sa] == [s.kind for s in sb]
+        for a, b in zip(sa, sb):
+            np.testing.assert_array_equal(a.contacts.i, b.contacts.i)
+            np.testing.assert_array_equal(a.contacts.body_j, b.contacts.body_j)
+            np.testing.assert_allclose(b.forces.normal, a.forces.normal, rtol=1e-6, atol=1e-9)
+            np.testing.assert_allclose(b.forces.history, a.forces.history, rtol=1e-6, atol=1e-12)
+            seen += len(a.contacts)
+    assert seen > 50, seen
+    assert one.engine_report()["blocks"] == 1 and many.engine_report()["blocks"] > 3
+    scale = np.abs(one.state.v).max()
+    np.testing.assert_allclose(many.state.q, one.state.q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(many.state.v, one.state.v, rtol=0, atol=1e-7 * scale)
+    ea, eb = one.energy_balance(), many.energy_balance()
+    assert abs(ea["relative_error"]) < 2e-3
+    for key in ("work_gravity", "work_walls", "dissipated_normal", "dissipated_friction", "dissipated_rolling"):
+        assert eb[key] == pytest.approx(ea[key], rel=1e-6, abs=1e-9), key
 
 
 def test_engine_report_names_the_pieces_used():
