@@ -33,6 +33,8 @@ import time
 import traceback
 from pathlib import Path
 
+import numpy as np
+
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
@@ -336,6 +338,9 @@ def main(argv=None):
     p.add_argument("--no-lammps", action="store_true", help="granular only")
     p.add_argument("--out", default=None,
                    help="JSON output (default benchmarks/results/lammps_compare.json; --quick: lammps_compare_quick.json)")
+    p.add_argument("--figure", type=Path, default=None,
+                   help="figure (default benchmarks/figures/lammps_speed.png; --quick: lammps_speed_quick.png)")
+    p.add_argument("--replot", action="store_true", help="only redraw the figure from the existing JSON")
     # internal: worker mode
     p.add_argument("--worker", choices=["granular", "lammps"], help=argparse.SUPPRESS)
     p.add_argument("--scene", help=argparse.SUPPRESS)
@@ -344,6 +349,12 @@ def main(argv=None):
     if a.worker:
         return worker_main(a)
 
+    out = Path(a.out or HERE / "results" / ("lammps_compare_quick.json" if a.quick else "lammps_compare.json"))
+    fig_path = a.figure or HERE / "figures" / ("lammps_speed_quick.png" if a.quick else "lammps_speed.png")
+    if a.replot:
+        plot(json.loads(out.read_text()), fig_path)
+        print(f"wrote {fig_path}")
+        return None
     from lammps_scenes import DT, SETTLE_TIME
     sizes = [int(s) for s in (a.sizes or ("400,1000" if a.quick else "1000,4000,16000,64000")).split(",")]
     scenes = [s.strip() for s in a.scenes.split(",") if s.strip()]
@@ -387,7 +398,6 @@ def main(argv=None):
             res["lammps_error"] = f"{type(e).__name__}: {e}"
             print(f"LAMMPS unavailable ({res['lammps_error']}); running granular only", file=sys.stderr)
             a.no_lammps = True
-    out = Path(a.out or HERE / "results" / ("lammps_compare_quick.json" if a.quick else "lammps_compare.json"))
     out.parent.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     for scene in scenes:
@@ -417,7 +427,52 @@ def main(argv=None):
             res["total_seconds"] = time.perf_counter() - t_start
             out.write_text(json.dumps(res, indent=2))   # after every case: a partial run leaves its results
     print_table(res)
-    print(f"wrote {out} ({res['total_seconds']:.0f} s)")
+    plot(res, fig_path)
+    print(f"wrote {out} ({res['total_seconds']:.0f} s) and {fig_path}")
+
+
+def plot(res: dict, path: Path) -> None:
+    """Throughput of both codes, their ratio, and granular's cost per site-step against N (one figure)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a0, a1, a2) = plt.subplots(1, 3, figsize=(16, 4.8))
+    colours = {"disks": "tab:blue", "dimers": "tab:orange"}
+    for scene, block in res["scenes"].items():
+        runs = [r for r in block["runs"] if "error" not in r]
+        if not runs:
+            continue
+        c = colours.get(scene, "k")
+        n = np.array([r["n_sites"] for r in runs])
+        g = np.array([r["granular"]["best_site_steps_per_second"] for r in runs])
+        a0.loglog(n, g, "o-", color=c, label=f"granular, {scene}")
+        if all(r.get("lammps") for r in runs):
+            l_ = np.array([r["lammps"]["best_site_steps_per_second"] for r in runs])
+            a0.loglog(n, l_, "s--", color=c, mfc="none", label=f"LAMMPS, {scene}")
+            a1.semilogx(n, g / l_, "o-", color=c, label=scene)
+        ref = n == 4000
+        if ref.any():
+            a2.semilogx(n, g[ref][0] / g, "o-", color=c, label=f"granular, {scene}")
+            if all(r.get("lammps") for r in runs):
+                a2.semilogx(n, l_[ref][0] / l_, "s--", color=c, mfc="none", label=f"LAMMPS, {scene}")
+    a0.set(xlabel="N (sites)", ylabel="site-steps per second (best segment)", title="throughput, one core")
+    a1.axhline(1.0, color="k", lw=0.8)
+    a1.axhline(0.5, color="k", lw=0.8, ls=":")
+    a1.set(xlabel="N (sites)", ylabel="granular / LAMMPS", title="ratio (targets: disks >= 0.5, >= 1 from 16 000;"
+           "\n dimers >= 1)", ylim=(0, None))
+    a2.axhline(1.25, color="k", lw=0.8, ls=":")
+    a2.set(xlabel="N (sites)", ylabel="cost per site-step / cost at N = 4 000", title="scaling (target <= 1.25)")
+    for ax in (a0, a1, a2):
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"granular {res['versions'].get('granular')} ({res.get('git_commit')}) vs LAMMPS "
+                 f"{res['versions'].get('lammps')}: dense 2-D pile, gran/hooke/history, same dt "
+                 f"({res['time'][:10]}, {res['machine'].get('cpu')})", fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def print_table(res: dict) -> None:

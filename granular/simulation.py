@@ -135,7 +135,7 @@ class _Rows:
     ``BI``/``BJ`` (bodies; walls are pseudo-bodies ``n_bodies + k``), ``rsum``,
     ``ri``, ``rj`` (``inf`` for flat walls), ``meff``, ``mi``, ``mj``,
     ``inv_rmin``, ``mat_i``, ``mat_j``, ``kind`` (group index), ``H`` (memory,
-    ``(k, n_rows)``) and, for flat rows, the segment ``fA + s fE`` with ``finvL2``.
+    ``(k, n_rows)``) and, for flat rows, the segment ``fA + s fE`` with ``fEc`` = conj(fE)/|fE|^2.
     """
 
 
@@ -278,12 +278,9 @@ class Simulation:
         Above this many candidate site-site rows the force evaluation works in blocks of this
         many rows, so that each block's temporaries (about 20 arrays of 8-16 bytes per row) stay
         in the processor's L2 cache. It changes no result beyond rounding (forces summed in
-        another order); it takes effect at the next neighbour rebuild. Measured on 64 000 disks
-        (``benchmarks/bench_engine.py``, ``blocking``): see :doc:`/speed-and-accuracy`.
+        another order). Measured side by side on 64 000 disks by ``benchmarks/bench_engine.py``
+        (``blocking`` in ``results/engine.json``).
     """
-
-    #: rows per block of the force evaluation (see the class docstring)
-    block_rows: int = 32768
 
     def __init__(self, law: ContactLaw | str = "gallas-sokolowski", *, integrator: Integrator | str = "velocity-verlet",
                  walls: Sequence[Wall] = (), gravity=(0.0, -9.81), dt: float | None = None,
@@ -298,6 +295,7 @@ class Simulation:
         self.body_grain = np.zeros(0, np.int64)  # template index of each body
         self._links: list[_WallLink] = []
         self._disks_only = None
+        self._default_skin = None              # half the smallest site radius (cached by _prepare)
         self._any_fixed = False
         self._dt = None if dt is None else check_positive("Simulation", "dt", dt, "pass a positive time step")
         self.dt_fraction = check_positive("Simulation", "dt_fraction", dt_fraction)
@@ -323,6 +321,7 @@ class Simulation:
         self._checked = False
         self._rows = None                      # candidate rows and their constants (see _rebuild)
         self._hist_stale = False               # rows.H newer than the _pair_hist / link.hist views
+        self._block_rows = 32768
         self._inv_cache = None
         self._z0 = None                        # site positions at the last rebuild
         self._site_is_body = False
@@ -537,9 +536,11 @@ class Simulation:
     @property
     def skin(self) -> float:
         """Neighbour-list skin [length]."""
-        if self._skin is None:
+        if self._skin is not None:
+            return self._skin
+        if self._disks_only is None or self._default_skin is None:   # (cached by _prepare)
             return 0.5 * float(self.state.site_radius.min()) if self.state.n_sites else 0.0
-        return self._skin
+        return self._default_skin
 
     @property
     def dt(self) -> float:
@@ -715,7 +716,7 @@ class Simulation:
         F = self._evaluate(q, v, t, self._site_z(q))
         inv, g = self._inverse_mass()
         a = F[:, :nb] * inv          # 1/m, 1/m, 1/I per body (0 for fixed bodies)
-        a += g                       # gravity on the free bodies
+        a[:2] += g[:2]               # gravity on the free bodies (it exerts no torque)
         return a
 
     def _inverse_mass(self):
@@ -743,6 +744,7 @@ class Simulation:
             self._any_fixed = bool(st.fixed.any())
             self._site_is_body = bool(self._disks_only and st.n_sites == st.n_bodies
                                       and np.array_equal(st.site_body, np.arange(st.n_bodies)))
+            self._default_skin = 0.5 * float(st.site_radius.min()) if st.n_sites else 0.0
 
     def _maybe_rebuild(self, z: np.ndarray, t: float) -> None:
         """Rebuild the contact rows if a site (or a wall) may have crossed the skin since the last build."""
@@ -853,7 +855,6 @@ class Simulation:
         rows.fEc = np.empty(nf, np.complex128)
         rows.u = np.zeros(nb + len(fast), np.complex128)   # per-step buffers of the body (+ wall) velocities
         rows.om = np.zeros(nb + len(fast))
-        rows.finvL2 = np.empty(nf)
         self._set_flat_segments(rows, t)
         rows.kind = np.concatenate([np.full(b - a, g, np.int64) for g, (_, a, b) in enumerate(rows.groups)]) \
             if rows.I.shape[0] else np.zeros(0, np.int64)
@@ -899,8 +900,21 @@ class Simulation:
             ex, ey = w.motion.direction(w.end[0] - w.start[0], w.end[1] - w.start[1], t)
             rows.fA[a:b] = complex(sx[0], sy[0])
             rows.fE[a:b] = complex(ex, ey)
-            rows.fEc[a:b] = complex(ex, -ey)
-            rows.finvL2[a:b] = 1.0 / (ex * ex + ey * ey)
+            rows.fEc[a:b] = complex(ex, -ey) / (ex * ex + ey * ey)    # conj(E) / |E|^2
+
+    @property
+    def block_rows(self) -> int:
+        """Candidate site-site rows per block of the force evaluation (default 32768; see the class docstring)."""
+        return self._block_rows
+
+    @block_rows.setter
+    def block_rows(self, value: int) -> None:
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise GranularError(f"Simulation: block_rows must be a positive int, got {value!r}; "
+                                "pass e.g. block_rows=32768 (the default)")
+        self._sync_history()
+        self._block_rows = int(value)
+        self._rows = None                      # cut anew at the next evaluation (contact memory is kept)
 
     @property
     def _pair_hist(self) -> np.ndarray:
@@ -1085,10 +1099,12 @@ class Simulation:
             p = zI[g:]
             A, E = rows.fA[f0:f1], rows.fE[f0:f1]
             rel = p - A
-            sp = (rel * rows.fEc[f0:f1]).real * rows.finvL2[f0:f1]   # projection on the segment, clipped to [0, 1]
-            np.maximum(sp, 0.0, out=sp)
+            rel *= rows.fEc[f0:f1]
+            sp = rel.real                                 # projection Re((p - A) conj(E)) / |E|^2 on the segment,
+            np.maximum(sp, 0.0, out=sp)                   # clipped to [0, 1]
             np.minimum(sp, 1.0, out=sp)
-            zJ[g:] = A + sp * E
+            np.multiply(sp, E, out=zJ[g:])
+            zJ[g:] += A
         dz = zJ - zI
         dist = np.abs(dz)                              # |z_j - z_i| (one pass; faster than re^2 + im^2 on views)
         loc = (dist < (rows.rsum if whole else rows.rsum[a:b])).nonzero()[0]
@@ -1344,7 +1360,8 @@ class Simulation:
         try:
             every = self.check_every
             for k in range(int(steps)):
-                self._prepare()
+                if self._disks_only is None:          # (an observer may have changed the scene)
+                    self._prepare()
                 # overlaps are measured on the steps that are checked for divergence (and the last)
                 self._watch_overlap = (st.step + 1) % every == 0 or k == steps - 1
                 integ.step(self, dt)
@@ -1360,7 +1377,7 @@ class Simulation:
                     self._check_finite()          # never save a diverged state
                     st.update_sites()
                     periodic_save(self, checkpoint_path, end_step, checkpoint_every)
-                due = [obs for obs, every in self.observers if st.step % every == 0]
+                due = [obs for obs, every in self.observers if st.step % every == 0] if self.observers else None
                 if due:
                     st.update_sites()
                     for obs in due:

@@ -194,3 +194,11 @@ def test_engine_report_names_the_pieces_used():
     r = full.engine_report()
     assert r["geometry"] == "rigid clusters" and r["tangential"] is True and r["candidate_rows"] > 0
 
+
+
+@pytest.mark.parametrize("bad", [0, -3, 1.5, True, "many"])
+def test_block_rows_must_be_a_positive_int(bad):
+    from granular.errors import GranularError
+    sim = Simulation()
+    with pytest.raises(GranularError, match="block_rows must be a positive int"):
+        sim.block_rows = bad

@@ -63,7 +63,9 @@ class VelocityVerlet(Integrator):
 
     **Cache and history.** :math:`a_{n+1}` is copied into a private array
     and reused as :math:`a_n` by the next step, so each step costs exactly
-    one evaluation. The first step, and the first step after :meth:`reset`,
+    one evaluation; so is the half kick :math:`a_{n+1}\Delta t/2`, which the
+    next step adds again without recomputing it when :math:`\Delta t` has not
+    changed (the same numbers, one pass over the state fewer). The first step, and the first step after :meth:`reset`,
     evaluates :math:`a(q, v, t)` first (two evaluations). The cache is also
     discarded automatically when ``dynamics.q``, ``dynamics.v`` or
     ``dynamics.t`` differ from what this integrator left there (someone moved
@@ -134,6 +136,8 @@ class VelocityVerlet(Integrator):
     def reset(self) -> None:
         """Forget the cached acceleration; the next step evaluates ``a(q, v, t)`` afresh."""
         self._a: np.ndarray | None = None        # cached acceleration, (3, n)
+        self._kick: np.ndarray | None = None     # a * dt/2 of the last half kick, reused by the next step
+        self._kick_dt: float | None = None       # the dt that _kick was made with (None: not valid)
         self._q_seen: np.ndarray | None = None   # q, v, t as left by the last step
         self._v_seen: np.ndarray | None = None
         self._t_seen: float | None = None
@@ -179,18 +183,24 @@ class VelocityVerlet(Integrator):
             self._q_seen = np.array(q, order="C")
             self._v_seen = np.array(v, order="C")
             self._owner = dynamics
+            self._kick_dt = None
         a = self._a
         self._tmp = tmp = _workspace(self._tmp, q)
         half_dt = 0.5 * dt
+        if self._kick_dt != dt or self._kick is None or self._kick.shape != a.shape:
+            self._kick = kick = _workspace(self._kick, q)
+            np.multiply(a, half_dt, out=kick)      # (else: a_n dt/2 is still there from the last step)
+        kick = self._kick
 
-        np.multiply(a, half_dt, out=tmp)
-        v += tmp                                   # v_{n+1/2}
+        v += kick                                  # v_{n+1/2}
         np.multiply(v, dt, out=tmp)
         q += tmp                                   # q_{n+1}
         dynamics.t += dt
+        self._kick_dt = None                       # (if acceleration raises, the kick is stale)
         np.copyto(a, dynamics.acceleration(q, v, dynamics.t))   # a_{n+1}, copied: the
-        np.multiply(a, half_dt, out=tmp)                        # returned array may be reused
-        v += tmp                                   # v_{n+1}
+        np.multiply(a, half_dt, out=kick)                       # returned array may be reused
+        v += kick                                  # v_{n+1}
+        self._kick_dt = dt
 
         if self.detect_changes and not self._trusted:
             np.copyto(self._q_seen, q)
