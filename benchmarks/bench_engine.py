@@ -1,8 +1,9 @@
-"""Engine throughput: a 300-dimer box settling under gravity, and 10 000 and 64 000 disks in a box.
+"""Engine throughput: a 300-dimer box settling under gravity, 10 000 disks in a box, blocks on 64 000.
 
 Writes ``benchmarks/results/engine.json`` with steps per second and site-steps per second, the
 cost of the energy ledger (segments with it on and off, alternating, CPU time), the cost of the
-force evaluation in one block against blocks of ``block_rows`` rows (64 000 disks, alternating)
+force evaluation in one block against blocks of ``block_rows`` rows (64 000 disks: a loose
+falling box, and the pile of ``lammps_compare.py`` landing and settled; alternating)
 and the engine report (which pieces each scene used).
 Run: ``python benchmarks/bench_engine.py [--quick]``.
 Numbers are wall-clock on a shared machine: compare ratios measured in the same run.
@@ -102,12 +103,13 @@ def blocking_cost(sim, steps, sizes=(10**9, 32768, 16384), repeats=3):
             sim.block_rows = int(b)
             sim.run(steps=2)                      # the rebuild that cuts the blocks, not timed
             blocks[int(b)] = len(sim._rows.blocks)
+            n_rows = int(sim._rows.I.shape[0])
             t0 = time.process_time()
             sim.run(steps=steps)
             per[int(b)].append((time.process_time() - t0) / steps)
     sim.block_rows = 32768
     one = np.array(per[int(sizes[0])])
-    return {"rows": int(sim._rows.I.shape[0]), "seconds_per_step": {str(b): v for b, v in per.items()},
+    return {"rows": n_rows, "seconds_per_step": {str(b): v for b, v in per.items()},
             "blocks": {str(b): n for b, n in blocks.items()},
             "median_ratio_to_one_block": {str(b): float(np.median(np.array(v) / one)) for b, v in per.items()}}
 
@@ -129,11 +131,25 @@ def main(argv=None):
     res["disk_box_10000"] = measure(sim, int(5000 * f), int(1000 * f))
     res["disk_box_10000"]["ledger_cost"] = ledger_cost(sim, int(300 * f) or 30)
     res["disk_box_10000"]["engine"] = sim.engine_report()
+    # blocks on 64 000 disks: a loose box early in its fall (one candidate row in four touching),
+    # then the pile of lammps_compare.py as it lands and once it has settled (dense)
     sim = disk_box(n=64_000)
     sim.energy_ledger = False
-    res["disk_box_64000"] = measure(sim, int(5000 * f), int(100 * f) or 10)
-    res["disk_box_64000"]["blocking"] = blocking_cost(sim, int(60 * f) or 6)
-    res["disk_box_64000"]["engine"] = sim.engine_report()
+    sim.run(steps=int(5000 * f))
+    rec = blocking_cost(sim, int(40 * f) or 4)
+    rec["time"], rec["contacts"] = sim.t, sum(len(cs.contacts) for cs in sim.contacts())
+    res["disk_pile_64000"] = {"loose": rec}
+    from lammps_scenes import DT, SETTLE_TIME, GranularRunner, make_scene
+    runner = GranularRunner(make_scene("disks", 64_000))
+    sim = runner.sim
+    for label, settle in (("landing", int(0.3 / DT["disks"] * f)),
+                          ("settled", int((SETTLE_TIME["disks"] - 0.3) / DT["disks"] * f))):
+        sim.run(steps=settle)
+        rec = blocking_cost(sim, int(40 * f) or 4)
+        rec["time"] = sim.t
+        rec["contacts"] = sum(len(cs.contacts) for cs in sim.contacts())
+        res["disk_pile_64000"][label] = rec
+    res["disk_pile_64000"]["engine"] = sim.engine_report()
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(res, indent=2))
@@ -141,9 +157,11 @@ def main(argv=None):
         r = res[k]
         print(f"{k}: {r['steps_per_second']:.0f} steps/s, {r['site_steps_per_second']:.3g} site-steps/s, "
               f"{r['contacts']} contacts; ledger on/off cost {r['ledger_cost']['median_ratio_on_over_off']:.3f}")
-    b = res["disk_box_64000"]["blocking"]
-    print(f"disk_box_64000 ({b['rows']} rows): cost relative to one block, median of 3 alternating rounds: "
-          + ", ".join(f"{k} rows/block ({b['blocks'][k]} blocks) {v:.3f}" for k, v in b["median_ratio_to_one_block"].items()))
+    for label in ("loose", "landing", "settled"):
+        b = res["disk_pile_64000"][label]
+        print(f"disk_pile_64000 {label} ({b['rows']} rows, {b['contacts']} contacts): cost relative to one block, "
+              "median of 3 alternating rounds: " + ", ".join(
+                  f"{k} rows/block ({b['blocks'][k]} blocks) {v:.3f}" for k, v in b["median_ratio_to_one_block"].items()))
     print(f"wrote {out}")
 
 
