@@ -1,0 +1,213 @@
+"""How fast can a NumPy step of the LAMMPS-comparison disk pile be? The bare pipeline, timed.
+
+``lammps_compare.py`` measures granular's whole step against LAMMPS. This script asks a
+different question: how long do the *array operations the contact model needs* take by
+themselves, with nothing of the engine around them (no contact objects, no law dispatch, no
+ledger, no checks, no neighbour search: the candidate rows are taken from a settled engine
+and frozen)? If that bare pipeline is already slower than LAMMPS' whole step, no arrangement
+of the same NumPy operations can reach parity, and only compiled per-contact code could.
+
+The bare step, for disks with a linear spring-dashpot, tangential spring and Coulomb cap, is
+(R candidate rows, C touching, N bodies):
+
+* candidates: gather both partners (complex positions; flat-wall rows project on the segment),
+  difference, distance, select the touching rows                                    (R-sized);
+* touching rows: normal, overlap, lever arms, relative velocity from four gathers, normal force,
+  tangential spring update and Coulomb cap, force vector, torques, new contact memory  (C-sized);
+* six ``np.bincount`` scatters (x, y, torque on both sides)                         (C-sized);
+* velocity Verlet: two half kicks, one drift, accelerations from forces             (N-sized).
+
+Its forces are checked against the engine's on the same state (they agree to rounding), so the
+pipeline does the same work. Writes ``benchmarks/results/numpy_floor.json``: per N the bare
+step, the engine's step on the same state (same process, alternating, CPU time) and, if
+``results/lammps_compare.json`` has the same N, LAMMPS' step from there.
+
+Run: ``python benchmarks/numpy_floor.py [--sizes 1000,16000,64000] [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent))
+
+
+def bare_pipeline(sim):
+    """A closure doing one bare step on copies of ``sim``'s state, rows and constants; and its forces."""
+    st = sim.state
+    rows = sim._rows
+    law = sim.law
+    kn, gn, kt, gt, mu, dt = law.stiffness, law.damping, law.tangential_stiffness, law.tangential_damping, \
+        law.friction, sim.dt
+    nb = st.n_bodies
+    NB = nb + len(sim._fast_links)
+    I, Jz, BI, BJ = rows.I, rows.Jz, rows.BI, rows.BJ
+    rsum, ri, meff = rows.rsum, rows.ri, rows.meff
+    ng = rows.n_gather
+    fA, fE, fEc = rows.fA, rows.fE, rows.fEc
+    H = [rows.H.copy()]
+    q, v = st.q.copy(), st.v.copy()
+    inv, g = sim._inverse_mass()
+    a = [None]
+    u = np.zeros(NB, np.complex128)
+    om = np.zeros(NB)
+
+    def forces():
+        z = np.empty(nb, np.complex128)
+        z.real = q[0]
+        z.imag = q[1]
+        zI = z[I]
+        zJ = np.empty_like(zI)
+        np.take(z, Jz, out=zJ[:ng], mode="clip")
+        rel = zI[ng:] - fA
+        rel *= fEc
+        s = rel.real
+        np.maximum(s, 0.0, out=s)
+        np.minimum(s, 1.0, out=s)
+        np.multiply(s, fE, out=zJ[ng:])
+        zJ[ng:] += fA
+        dz = zJ - zI
+        dist = np.abs(dz)
+        touch = (dist < rsum).nonzero()[0]
+        d = dist[touch]
+        n = dz[touch] * (1.0 / d)
+        overlap = rsum[touch] - d
+        bI, bJ = BI[touch], BJ[touch]
+        li = ri[touch] - 0.5 * overlap
+        lj = d - li
+        u.real[:nb] = v[0]
+        u.imag[:nb] = v[1]
+        om[:nb] = v[2]
+        oi, oj = om[bI], om[bJ]
+        w = u[bI]
+        w -= u[bJ]
+        w *= n.conj()
+        vn = w.real
+        vt = w.imag + (oi * li + oj * lj)
+        me = meff[touch]
+        fn = me * vn
+        fn *= gn
+        fn += kn * overlap
+        xi = vt * dt
+        xi += H[0][0][touch]
+        drag = me * vt
+        drag *= gt
+        ft = xi * -kt
+        ft -= drag
+        cap = np.maximum(fn, 0.0)
+        cap *= mu
+        slide = (np.abs(ft) > cap).nonzero()[0]
+        if slide.size:
+            fs = np.copysign(cap[slide], ft[slide])
+            ft[slide] = fs
+            xi[slide] = -(fs + drag[slide]) / kt
+        newH = np.zeros_like(H[0])
+        newH[0][touch] = xi
+        H[0] = newH
+        Fc = np.empty(touch.shape[0], np.complex128)
+        np.negative(fn, out=Fc.real)
+        Fc.imag = ft
+        Fc *= n
+        Ti = li * ft
+        Tj = lj * ft
+        Fx, Fy = np.ascontiguousarray(Fc.real), np.ascontiguousarray(Fc.imag)
+        F = np.empty((3, NB))
+        np.subtract(np.bincount(bI, Fx, NB), np.bincount(bJ, Fx, NB), out=F[0])
+        np.subtract(np.bincount(bI, Fy, NB), np.bincount(bJ, Fy, NB), out=F[1])
+        np.add(np.bincount(bI, Ti, NB), np.bincount(bJ, Tj, NB), out=F[2])
+        acc = F[:, :nb] * inv
+        acc[:2] += g[:2]
+        return acc, F
+
+    def step():
+        h = 0.5 * dt
+        if a[0] is None:
+            a[0] = forces()[0]
+        v[...] += a[0] * h
+        q[...] += v * dt
+        a[0] = forces()[0]
+        v[...] += a[0] * h
+
+    return step, forces
+
+
+def measure(n: int, settle_steps: int, steps: int, rounds: int) -> dict:
+    from lammps_scenes import GranularRunner, make_scene
+    runner = GranularRunner(make_scene("disks", n))
+    sim = runner.sim
+    sim.block_rows = 10**9            # the bare pipeline is one block: compare like with like
+    runner.run(settle_steps)
+    step, forces = bare_pipeline(sim)
+    # the bare forces are the engine's (same state, same memory)
+    st = sim.state
+    F_engine = sim._evaluate(st.q, st.v, st.t, sim._site_z(st.q))
+    sim._pending = None
+    F_bare = forces()[1]
+    err = float(np.abs(F_bare - F_engine).max() / np.abs(F_engine).max())
+    step, _ = bare_pipeline(sim)       # fresh copies: the check above advanced the bare memory
+    bare, engine = [], []
+    step()
+    runner.run(2)
+    for _ in range(rounds):
+        t0 = time.process_time()
+        for _ in range(steps):
+            step()
+        bare.append((time.process_time() - t0) / steps)
+        t0 = time.process_time()
+        runner.run(steps)
+        engine.append((time.process_time() - t0) / steps)
+    rows = sim._rows
+    return {"n_sites": n, "candidate_rows": int(rows.I.shape[0]),
+            "touching": int(sum(len(cs.contacts) for cs in sim.contacts())),
+            "force_relative_difference_bare_vs_engine": err, "steps": steps, "rounds": rounds,
+            "bare_seconds_per_step": bare, "engine_seconds_per_step": engine,
+            "bare_best": min(bare), "engine_best": min(engine), "engine_over_bare": min(engine) / min(bare)}
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--sizes", default="1000,16000,64000")
+    p.add_argument("--quick", action="store_true", help="short settling and timing (smoke test)")
+    p.add_argument("--out", default=str(HERE / "results" / "numpy_floor.json"))
+    a = p.parse_args(argv)
+    from lammps_scenes import DT, SETTLE_TIME
+    settle = int(SETTLE_TIME["disks"] / DT["disks"] * (0.1 if a.quick else 1.0))
+    lammps = {}
+    ref = HERE / "results" / "lammps_compare.json"
+    if ref.exists():
+        for r in json.loads(ref.read_text())["scenes"].get("disks", {}).get("runs", []):
+            if r.get("lammps"):
+                lammps[r["n_sites"]] = 1.0 / r["lammps"]["steps_per_second_best"]
+    import granular
+    from lammps_compare import _git_commit
+    res = {"description": __doc__.split("\n")[0], "granular_version": granular.__version__,
+           "git_commit": _git_commit(), "numpy": np.__version__, "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+           "timing": "CPU time (process_time), best of alternating rounds, one process",
+           "lammps_reference": str(ref.relative_to(HERE.parent)) if lammps else None, "runs": []}
+    for n in (int(s) for s in a.sizes.split(",")):
+        steps = max(20, int((2e5 if a.quick else 2e6) / n))
+        rec = measure(n, settle, steps, 3 if a.quick else 5)
+        if n in lammps:
+            rec["lammps_seconds_per_step"] = lammps[n]
+            rec["bare_over_lammps"] = rec["bare_best"] / lammps[n]
+            rec["best_ratio_any_numpy_arrangement"] = lammps[n] / rec["bare_best"]
+        res["runs"].append(rec)
+        print(f"N = {n}: bare {rec['bare_best'] * 1e6:.0f} us/step, engine {rec['engine_best'] * 1e6:.0f} us/step"
+              + (f", LAMMPS {lammps[n] * 1e6:.0f} us/step: the bare pipeline alone reaches "
+                 f"{rec['best_ratio_any_numpy_arrangement']:.2f} of LAMMPS" if n in lammps else "")
+              + f" (forces agree to {rec['force_relative_difference_bare_vs_engine']:.1e})", flush=True)
+        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.out).write_text(json.dumps(res, indent=2))
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
