@@ -1,4 +1,4 @@
-"""How fast can a NumPy step of the LAMMPS-comparison disk pile be? The bare pipeline, timed.
+"""How fast can a NumPy step of the LAMMPS-comparison piles be? The bare pipeline, timed.
 
 ``lammps_compare.py`` measures granular's whole step against LAMMPS. This script asks a
 different question: how long do the *array operations the contact model needs* take by
@@ -8,7 +8,8 @@ and frozen)? If that bare pipeline is already slower than LAMMPS' whole step, no
 of the same NumPy operations can reach parity, and only compiled per-contact code could.
 
 The bare step, for disks with a linear spring-dashpot, tangential spring and Coulomb cap, is
-(R candidate rows, C touching, N bodies):
+(R candidate rows, C touching, N bodies; dimers add the site rotation, the branch vectors and
+the torques as cross products):
 
 * candidates: gather both partners (complex positions; flat-wall rows project on the segment),
   difference, distance, select the touching rows                                    (R-sized);
@@ -22,7 +23,7 @@ pipeline does the same work. Writes ``benchmarks/results/numpy_floor.json``: per
 step, the engine's step on the same state (same process, alternating, CPU time) and, if
 ``results/lammps_compare.json`` has the same N, LAMMPS' step from there.
 
-Run: ``python benchmarks/numpy_floor.py [--sizes 1000,16000,64000] [--quick]``.
+Run: ``python benchmarks/numpy_floor.py [--scenes disks,dimers] [--sizes 1000,16000,64000] [--quick]``.
 """
 
 from __future__ import annotations
@@ -60,10 +61,25 @@ def bare_pipeline(sim):
     u = np.zeros(NB, np.complex128)
     om = np.zeros(NB)
 
+    disks = sim._site_is_body
+    sb = st.site_body
+    off = st.site_offset[0] + 1j * st.site_offset[1]
+
     def forces():
-        z = np.empty(nb, np.complex128)
-        z.real = q[0]
-        z.imag = q[1]
+        if disks:
+            z = np.empty(nb, np.complex128)
+            z.real = q[0]
+            z.imag = q[1]
+        else:                                          # sites of rigid bodies: X_b + e^{i theta_b} a_s
+            zb = np.empty(nb, np.complex128)
+            zb.real = q[0]
+            zb.imag = q[1]
+            rot = np.empty(nb, np.complex128)
+            np.cos(q[2], out=rot.real)
+            np.sin(q[2], out=rot.imag)
+            z = rot[sb]
+            z *= off
+            z += zb[sb]
         zI = z[I]
         zJ = np.empty_like(zI)
         np.take(z, Jz, out=zJ[:ng], mode="clip")
@@ -82,16 +98,27 @@ def bare_pipeline(sim):
         overlap = rsum[touch] - d
         bI, bJ = BI[touch], BJ[touch]
         li = ri[touch] - 0.5 * overlap
-        lj = d - li
         u.real[:nb] = v[0]
         u.imag[:nb] = v[1]
         om[:nb] = v[2]
         oi, oj = om[bI], om[bJ]
         w = u[bI]
         w -= u[bJ]
-        w *= n.conj()
-        vn = w.real
-        vt = w.imag + (oi * li + oj * lj)
+        if disks:
+            lj = d - li
+            w *= n.conj()
+            vn = w.real
+            vt = w.imag + (oi * li + oj * lj)
+        else:                                          # branch vectors from the body centres (static walls)
+            zc = np.zeros(NB, np.complex128)
+            zc[:nb] = zb
+            pc = zI[touch] + li * n
+            ai = pc - zc[bI]
+            aj = pc - zc[bJ]
+            w += 1j * (oi * ai - oj * aj)
+            w *= n.conj()
+            vn = w.real
+            vt = w.imag
         me = meff[touch]
         fn = me * vn
         fn *= gn
@@ -116,8 +143,12 @@ def bare_pipeline(sim):
         np.negative(fn, out=Fc.real)
         Fc.imag = ft
         Fc *= n
-        Ti = li * ft
-        Tj = lj * ft
+        if disks:
+            Ti = li * ft
+            Tj = lj * ft
+        else:
+            Ti = (ai.conj() * Fc).imag
+            Tj = -(aj.conj() * Fc).imag
         Fx, Fy = np.ascontiguousarray(Fc.real), np.ascontiguousarray(Fc.imag)
         F = np.empty((3, NB))
         np.subtract(np.bincount(bI, Fx, NB), np.bincount(bJ, Fx, NB), out=F[0])
@@ -139,9 +170,9 @@ def bare_pipeline(sim):
     return step, forces
 
 
-def measure(n: int, settle_steps: int, steps: int, rounds: int) -> dict:
+def measure(scene: str, n: int, settle_steps: int, steps: int, rounds: int) -> dict:
     from lammps_scenes import GranularRunner, make_scene
-    runner = GranularRunner(make_scene("disks", n))
+    runner = GranularRunner(make_scene(scene, n))
     sim = runner.sim
     sim.block_rows = 10**9            # the bare pipeline is one block: compare like with like
     runner.run(settle_steps)
@@ -165,7 +196,7 @@ def measure(n: int, settle_steps: int, steps: int, rounds: int) -> dict:
         runner.run(steps)
         engine.append((time.process_time() - t0) / steps)
     rows = sim._rows
-    return {"n_sites": n, "candidate_rows": int(rows.I.shape[0]),
+    return {"scene": scene, "n_sites": n, "candidate_rows": int(rows.I.shape[0]),
             "touching": int(sum(len(cs.contacts) for cs in sim.contacts())),
             "force_relative_difference_bare_vs_engine": err, "steps": steps, "rounds": rounds,
             "bare_seconds_per_step": bare, "engine_seconds_per_step": engine,
@@ -175,34 +206,37 @@ def measure(n: int, settle_steps: int, steps: int, rounds: int) -> dict:
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--sizes", default="1000,16000,64000")
+    p.add_argument("--scenes", default="disks,dimers")
     p.add_argument("--quick", action="store_true", help="short settling and timing (smoke test)")
     p.add_argument("--out", default=str(HERE / "results" / "numpy_floor.json"))
     a = p.parse_args(argv)
     from lammps_scenes import DT, SETTLE_TIME
-    settle = int(SETTLE_TIME["disks"] / DT["disks"] * (0.1 if a.quick else 1.0))
     lammps = {}
     ref = HERE / "results" / "lammps_compare.json"
     if ref.exists():
-        for r in json.loads(ref.read_text())["scenes"].get("disks", {}).get("runs", []):
-            if r.get("lammps"):
-                lammps[r["n_sites"]] = 1.0 / r["lammps"]["steps_per_second_best"]
+        for sc, block in json.loads(ref.read_text())["scenes"].items():
+            for r in block.get("runs", []):
+                if r.get("lammps"):
+                    lammps[sc, r["n_sites"]] = 1.0 / r["lammps"]["steps_per_second_best"]
     import granular
     from lammps_compare import _git_commit
     res = {"description": __doc__.split("\n")[0], "granular_version": granular.__version__,
            "git_commit": _git_commit(), "numpy": np.__version__, "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
            "timing": "CPU time (process_time), best of alternating rounds, one process",
            "lammps_reference": str(ref.relative_to(HERE.parent)) if lammps else None, "runs": []}
-    for n in (int(s) for s in a.sizes.split(",")):
+    for sc, n in ((sc, int(s)) for sc in a.scenes.split(",") for s in a.sizes.split(",")):
+        settle = int(SETTLE_TIME[sc] / DT[sc] * (0.1 if a.quick else 1.0))
         steps = max(20, int((2e5 if a.quick else 2e6) / n))
-        rec = measure(n, settle, steps, 3 if a.quick else 5)
-        if n in lammps:
-            rec["lammps_seconds_per_step"] = lammps[n]
-            rec["bare_over_lammps"] = rec["bare_best"] / lammps[n]
-            rec["best_ratio_any_numpy_arrangement"] = lammps[n] / rec["bare_best"]
+        rec = measure(sc, n, settle, steps, 3 if a.quick else 5)
+        key = (sc, n)
+        if key in lammps:
+            rec["lammps_seconds_per_step"] = lammps[key]
+            rec["bare_over_lammps"] = rec["bare_best"] / lammps[key]
+            rec["best_ratio_any_numpy_arrangement"] = lammps[key] / rec["bare_best"]
         res["runs"].append(rec)
-        print(f"N = {n}: bare {rec['bare_best'] * 1e6:.0f} us/step, engine {rec['engine_best'] * 1e6:.0f} us/step"
-              + (f", LAMMPS {lammps[n] * 1e6:.0f} us/step: the bare pipeline alone reaches "
-                 f"{rec['best_ratio_any_numpy_arrangement']:.2f} of LAMMPS" if n in lammps else "")
+        print(f"{sc} N = {n}: bare {rec['bare_best'] * 1e6:.0f} us/step, engine {rec['engine_best'] * 1e6:.0f} us/step"
+              + (f", LAMMPS {lammps[key] * 1e6:.0f} us/step: the bare pipeline alone reaches "
+                 f"{rec['best_ratio_any_numpy_arrangement']:.2f} of LAMMPS" if key in lammps else "")
               + f" (forces agree to {rec['force_relative_difference_bare_vs_engine']:.1e})", flush=True)
         Path(a.out).parent.mkdir(parents=True, exist_ok=True)
         Path(a.out).write_text(json.dumps(res, indent=2))

@@ -265,7 +265,7 @@ class Simulation:
     energy_ledger : bool, default True
         Keep the energy ledger (:mod:`granular.ledger`): the work of gravity and moving walls and
         the energy dissipated by damping and friction, integrated over every step, so that
-        :meth:`energy_balance` can check :math:`E(t) + D - W = E(0)`. Costs 12-24 % of a step
+        :meth:`energy_balance` can check :math:`E(t) + D - W = E(0)`. Costs 12-30 % of a step
         (``benchmarks/bench_engine.py``); switch it off for the fastest runs.
 
     Attributes
