@@ -714,25 +714,34 @@ class Simulation:
         st = self.state
         nb = st.n_bodies
         F = self._evaluate(q, v, t, self._site_z(q))
-        inv, g = self._inverse_mass()
-        a = F[:, :nb] * inv          # 1/m, 1/m, 1/I per body (0 for fixed bodies)
+        inv, g = self._inverse_mass(F.shape[1])
+        a = F * inv                  # 1/m, 1/m, 1/I per body (0 for fixed bodies and the walls after them)
         a[:2] += g[:2]               # gravity on the free bodies (it exerts no torque)
-        return a
+        return a[:, :nb]             # (whole rows multiply faster than the (3, n_bodies) slice)
 
-    def _inverse_mass(self):
-        """``(3, n)`` arrays ``(1/m, 1/m, 1/I)`` and gravity, zero on fixed bodies (cached)."""
+    def _inverse_mass(self, width: int | None = None):
+        """``(3, width)`` arrays ``(1/m, 1/m, 1/I)`` and gravity, zero on fixed bodies and on the
+        columns past the bodies (the walls' pseudo-bodies); ``width`` defaults to ``n_bodies`` (cached)."""
         st = self.state
-        key = (st.n_bodies, float(self.gravity[0]), float(self.gravity[1]), self._any_fixed)
-        if self._inv_cache is None or self._inv_cache[0] != key:
-            free = (~st.fixed).astype(float)
-            inv = np.vstack([free / st.mass, free / st.mass, free / st.inertia])
-            g = np.vstack([free * self.gravity[0], free * self.gravity[1], np.zeros(st.n_bodies)])
-            self._inv_cache = (key, inv, g, g[:2] * st.mass)          # last: m g of the free bodies
+        nb = st.n_bodies
+        width = nb if width is None else int(width)
+        key = (nb, float(self.gravity[0]), float(self.gravity[1]), self._any_fixed)
+        if self._inv_cache is None or self._inv_cache[0] != key or self._inv_cache[1].shape[1] != width:
+            free = np.zeros(width)
+            free[:nb] = ~st.fixed
+            mass, inertia = np.ones(width), np.ones(width)
+            mass[:nb], inertia[:nb] = st.mass, st.inertia
+            inv = np.vstack([free / mass, free / mass, free / inertia])
+            g = np.vstack([free * self.gravity[0], free * self.gravity[1], np.zeros(width)])
+            self._inv_cache = (key, inv, g, g[:2, :nb] * st.mass)     # last: m g of the free bodies
         return self._inv_cache[1], self._inv_cache[2]
 
     def _weight(self) -> np.ndarray:
         """``(2, n)`` gravity force ``m g`` on each free body (0 on fixed ones), cached."""
-        self._inverse_mass()
+        st = self.state
+        key = (st.n_bodies, float(self.gravity[0]), float(self.gravity[1]), self._any_fixed)
+        if self._inv_cache is None or self._inv_cache[0] != key:
+            self._inverse_mass()
         return self._inv_cache[3]
 
     # ================================================================ contacts
@@ -752,14 +761,19 @@ class Simulation:
                 or not math.isfinite(self._wall_t0)):
             self._rebuild(z, t)
             return
-        dz = z - self._z0
-        dsite = float(np.abs(dz).max()) if dz.size else 0.0
         dwall = 0.0
         if self._moving_walls:
             dwall = max((l.wall.displacement_bound(self._wall_t0, t) for l in self._links if l.wall.active),
                         default=0.0) if math.isfinite(self._wall_t0) else math.inf
-        if 2.0 * dsite > self.skin or dsite + dwall > self.skin:
-            self._rebuild(z, t)
+        dz = z - self._z0
+        skin = self.skin
+        # |dz| <= sqrt(2) max(|dx|, |dy|): the largest coordinate change (a cheap pass over reals)
+        # settles most steps; the exact largest |dz| is computed only when that bound is not enough
+        dsite = math.sqrt(2.0) * float(np.abs(dz.view(np.float64)).max()) if dz.size else 0.0
+        if 2.0 * dsite > skin or dsite + dwall > skin:
+            dsite = float(np.abs(dz).max())
+            if 2.0 * dsite > skin or dsite + dwall > skin:
+                self._rebuild(z, t)
 
     def _rebuild(self, z, t) -> None:
         """Neighbour search: the candidate rows (site-site, then sphere walls, then flat walls) and their constants.
