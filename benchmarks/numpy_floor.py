@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from granular.contact_laws.linear import coulomb_spring
+
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
@@ -56,7 +58,7 @@ def bare_pipeline(sim):
     fA, fE, fEc = rows.fA, rows.fE, rows.fEc
     H = [rows.H.copy()]
     q, v = st.q.copy(), st.v.copy()
-    inv, g = sim._inverse_mass()
+    inv, g = (x[:, :nb] for x in sim._inverse_mass())   # bodies only (the cache may include wall columns)
     a = [None]
     u = np.zeros(NB, np.complex128)
     om = np.zeros(NB)
@@ -123,19 +125,7 @@ def bare_pipeline(sim):
         fn = me * vn
         fn *= gn
         fn += kn * overlap
-        xi = vt * dt
-        xi += H[0][0][touch]
-        drag = me * vt
-        drag *= gt
-        ft = xi * -kt
-        ft -= drag
-        cap = np.maximum(fn, 0.0)
-        cap *= mu
-        slide = (np.abs(ft) > cap).nonzero()[0]
-        if slide.size:
-            fs = np.copysign(cap[slide], ft[slide])
-            ft[slide] = fs
-            xi[slide] = -(fs + drag[slide]) / kt
+        ft, xi = coulomb_spring(H[0][0][touch], vt, dt, fn, kt, gt, me, mu)   # the law's own kernel
         newH = np.zeros_like(H[0])
         newH[0][touch] = xi
         H[0] = newH

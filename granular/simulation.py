@@ -142,11 +142,18 @@ class _Rows:
 class _RowBatch(LazyContacts):
     """The engine's batch of touching rows: a :class:`~granular.contacts.LazyContacts` whose rare
     fields (radii, masses, materials, branch vectors, indices) are computed from the rows on first
-    access, by the ``_f_<field>`` methods below (cheaper to set up than a dict of closures)."""
+    access (cheaper to set up than a dict of closures): per-row constants through ``_ROW_FIELDS``,
+    the others by the ``_f_<field>`` methods below."""
+
+    #: field -> the per-row constant of :class:`_Rows` it gathers
+    _ROW_FIELDS = {"radius_i": "ri", "radius_j": "rj", "mass_i": "mi", "mass_j": "mj",
+                   "material_i": "mat_i", "material_j": "mat_j"}
 
     def __init__(self, rows, nb, touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt, lo_i=0, lo_j=0):  # noqa: D107
         s = self.__dict__
-        s["_src"] = (rows, nb, touch, n, overlap, bI, bJ, ai, aj, li, lo_i, lo_j)
+        # the sources of the lazy fields (underscored: never a Contacts field)
+        s.update(_rows=rows, _nb=nb, _touch=touch, _n=n, _bI=bI, _bJ=bJ, _ai=ai, _aj=aj, _li=li,
+                 _lo_i=lo_i, _lo_j=lo_j)
         s["all_touching"] = True
         s["distance"], s["overlap"], s["vn"] = d, overlap, vn
         s["omega_i"], s["omega_j"] = oi, oj
@@ -158,26 +165,31 @@ class _RowBatch(LazyContacts):
             s["vt"] = vt
 
     def __getattr__(self, name):
-        f = getattr(type(self), "_f_" + name, None)
-        if f is None:
-            raise AttributeError(f"{type(self).__name__} has no field {name!r}")
-        value = self.__dict__[name] = f(self)
+        s = self.__dict__
+        if name in _RowBatch._ROW_FIELDS:
+            value = getattr(s["_rows"], _RowBatch._ROW_FIELDS[name])[s["_touch"]]
+        else:
+            f = getattr(type(self), "_f_" + name, None)
+            if f is None:
+                raise AttributeError(f"{type(self).__name__} has no field {name!r}")
+            value = f(self)
+        s[name] = value
         return value
 
     def _f_vt(self):
         return self.__dict__.pop("_vt")()
 
     def _f_nx(self):
-        return self._src[3].real
+        return self._n.real
 
     def _f_ny(self):
-        return self._src[3].imag
+        return self._n.imag
 
     def _f_i(self):
-        return self._src[0].I[self._src[2]]
+        return self._rows.I[self._touch]
 
     def _f_j(self):
-        rows, touch = self._src[0], self._src[2]
+        rows, touch = self._rows, self._touch
         ng = rows.n_gather
         kind = rows.kind[touch]
         out = rows.Jz[np.minimum(touch, ng - 1)] if ng else np.zeros(touch.shape[0], np.int64)
@@ -188,35 +200,19 @@ class _RowBatch(LazyContacts):
         return out
 
     def _f_body_i(self):
-        return self._src[5] + self._src[10] if self._src[10] else self._src[5]
+        return self._bI + self._lo_i if self._lo_i else self._bI
 
     def _f_body_j(self):
-        bJ = self._src[6] + self._src[11] if self._src[11] else self._src[6]
-        return np.where(bJ >= self._src[1], -1, bJ)
-
-    def _f_radius_i(self):
-        return self._src[0].ri[self._src[2]]
-
-    def _f_radius_j(self):
-        return self._src[0].rj[self._src[2]]
-
-    def _f_mass_i(self):
-        return self._src[0].mi[self._src[2]]
-
-    def _f_mass_j(self):
-        return self._src[0].mj[self._src[2]]
-
-    def _f_material_i(self):
-        return self._src[0].mat_i[self._src[2]]
-
-    def _f_material_j(self):
-        return self._src[0].mat_j[self._src[2]]
+        bJ = self._bJ + self._lo_j if self._lo_j else self._bJ
+        return np.where(bJ >= self._nb, -1, bJ)
 
     def _branch(self, side):
-        rows, nb, touch, n, overlap, bI, bJ, ai, aj, li = self._src[:10]
         if side == "i":
-            return ai if ai is not None else li * n
-        return aj if aj is not None else (-(rows.rsum[touch] - rows.ri[touch] - 0.5 * overlap)) * n
+            return self._ai if self._ai is not None else self._li * self._n
+        if self._aj is not None:
+            return self._aj
+        rows, touch = self._rows, self._touch
+        return (-(rows.rsum[touch] - rows.ri[touch] - 0.5 * self.overlap)) * self._n
 
     def _f_axi(self):
         return np.ascontiguousarray(self._branch("i").real)
@@ -721,12 +717,15 @@ class Simulation:
 
     def _inverse_mass(self, width: int | None = None):
         """``(3, width)`` arrays ``(1/m, 1/m, 1/I)`` and gravity, zero on fixed bodies and on the
-        columns past the bodies (the walls' pseudo-bodies); ``width`` defaults to ``n_bodies`` (cached)."""
+        columns past the bodies (the walls' pseudo-bodies); ``width`` defaults to the cached one,
+        else ``n_bodies`` (cached)."""
         st = self.state
         nb = st.n_bodies
-        width = nb if width is None else int(width)
+        cache = self._inv_cache
+        if width is None:
+            width = cache[1].shape[1] if cache is not None else nb
         key = (nb, float(self.gravity[0]), float(self.gravity[1]), self._any_fixed)
-        if self._inv_cache is None or self._inv_cache[0] != key or self._inv_cache[1].shape[1] != width:
+        if cache is None or cache[0] != key or cache[1].shape[1] != width:
             free = np.zeros(width)
             free[:nb] = ~st.fixed
             mass, inertia = np.ones(width), np.ones(width)
@@ -738,10 +737,7 @@ class Simulation:
 
     def _weight(self) -> np.ndarray:
         """``(2, n)`` gravity force ``m g`` on each free body (0 on fixed ones), cached."""
-        st = self.state
-        key = (st.n_bodies, float(self.gravity[0]), float(self.gravity[1]), self._any_fixed)
-        if self._inv_cache is None or self._inv_cache[0] != key:
-            self._inverse_mass()
+        self._inverse_mass()
         return self._inv_cache[3]
 
     # ================================================================ contacts
