@@ -131,6 +131,19 @@ class EnergyLedger:
         e0 = self.initial
         return e0["kinetic"] + e0["normal"] + e0["tangential"]
 
+    @property
+    def last_powers(self) -> dict | None:
+        """The powers of the last :meth:`accumulate` (the trapezoid's left end), or None after a restart of the books.
+
+        An engine that integrates the powers itself (the compiled engine) reads and writes it
+        together with :attr:`integrals`, so that the books run on across engines.
+        """
+        return None if self._prev is None else dict(self._prev)
+
+    @last_powers.setter
+    def last_powers(self, value: dict | None) -> None:
+        self._prev = None if value is None else {k: float(value[k]) for k in _CHANNELS}
+
     # ------------------------------------------------------------ checkpoints
     def to_dict(self) -> dict:
         """JSON-ready state (for checkpoints)."""

@@ -258,6 +258,13 @@ class Simulation:
         declared diverged (soft-contact DEM assumes overlaps of a few per cent at most; a grain
         half inside another means the time step is too large or the contacts too soft).
 
+    engine : str, optional
+        How the steps are computed (:mod:`granular.engine`): ``"compiled"`` (Numba kernels for the
+        built-in pieces, many steps per call; ``pip install "granular[fast]"``), ``"numpy"`` (the
+        vectorised engine, any Python plug-in), ``"reference"`` (the textbook step, used as the
+        oracle of :func:`granular.testing.check_engine`) or ``"auto"``: compiled when Numba imports
+        and every piece of the scene has a kernel, else numpy. Default ``$GRANULAR_ENGINE`` or
+        ``"auto"``. :meth:`engine_report` says which engine ran and why.
     energy_ledger : bool, default True
         Keep the energy ledger (:mod:`granular.ledger`): the work of gravity and moving walls and
         the energy dissipated by damping and friction, integrated over every step, so that
@@ -282,7 +289,13 @@ class Simulation:
                  walls: Sequence[Wall] = (), gravity=(0.0, -9.81), dt: float | None = None,
                  skin: float | None = None, overlap_tolerance: float = 0.05, check_every: int = 10,
                  max_overlap: float = 0.5, dt_fraction: float = 0.02 * math.sqrt(2.0),
-                 energy_ledger: bool = True):
+                 energy_ledger: bool = True, engine: str | None = None):
+        from .engine.base import resolve_engine_name
+        #: the engine asked for (``"auto"``, ``"compiled"``, ``"numpy"``, ``"reference"``; see :mod:`granular.engine`)
+        self.engine = resolve_engine_name(engine)
+        self._compiled = None                  # the compiled engine, once a run has used it
+        self._engine_why = ""                  # why the last run used the engine it did
+        self._engine_used = None
         self.law = get_contact_law(law)
         self.integrator = get_integrator(integrator)
         self.gravity = check_array("Simulation", "gravity", gravity, (2,))
@@ -513,8 +526,44 @@ class Simulation:
             raise GranularError(f"Simulation.attach: every must be a positive int, got {every!r}")
         self.observers.append((observer, every))
 
+    @property
+    def scene_version(self) -> int:
+        """A counter that grows with every outside change of the scene (grains, walls, motions, frozen bodies).
+
+        Engines compare it with the value they prepared for, to know when to start afresh.
+        """
+        return self.__dict__.get("_scene_version", 0)
+
+    def load_contact_memory(self, memory: dict) -> None:
+        """Make ``memory`` (a :data:`~granular.engine.ContactMemory`) the committed contact memory.
+
+        The inverse of :meth:`contact_memory`: entries are matched by key at the next
+        neighbour search, so any superset or subset of the current pairs is fine; pairs not in
+        ``memory`` start with zero memory. Engines hand their memory over with it; nothing
+        else about the state changes.
+        """
+        k = self.law.history_size
+        empty = (np.zeros(0, np.int64), np.zeros((k, 0)))
+        self._sync_history()
+        if self._nl is None:
+            self._nl = NeighborList(self.skin)
+        def table(name):
+            keys, hist = memory.get(name, empty)
+            keys = np.asarray(keys, np.int64)
+            return keys, np.asarray(hist, float).reshape(k, keys.shape[0])
+
+        self._nl.keys, self._pair_hist = table("site")
+        for link in self._links:
+            link.keys, link.hist = table(link.wall.name)
+        self._rows = None                      # rebuilt (memory remapped by key) at the next evaluation
+        self._z0 = None
+        self._wall_t0 = -math.inf
+        self._pending = None
+        self._last_eval = None
+
     def _invalidate(self) -> None:
         """Forget neighbour lists and integrator history after an outside change."""
+        self._scene_version = self.scene_version + 1
         self._sync_history()
         if self._nl is not None:
             self._nl._x0 = None
@@ -609,7 +658,16 @@ class Simulation:
             rows = self._rows
         active = [l for l in self._links if l.wall.active]
         from ._malloc import _DONE
+        if self._engine_used is None:
+            try:
+                self._choose_engine()
+            except GranularError as err:
+                self._engine_used, self._engine_why = self.engine, str(err)
+        comp = self._compiled
         return {
+            "engine": self._engine_used,
+            "engine_reason": self._engine_why,
+            "compile_seconds": float(comp.compile_seconds) if comp is not None else 0.0,
             "geometry": "disks" if self._disks_only else "rigid clusters",
             "site_is_body": bool(self._site_is_body),
             "tangential": bool(self.law.has_tangential),
@@ -1238,6 +1296,48 @@ class Simulation:
             sets.append(("site" if link is None else link.wall.name, c, f))
         return sets + out["generic"]
 
+    def forces(self) -> np.ndarray:
+        """Contact forces and torques on every body at the current state, ``(3, n_bodies)``.
+
+        Rows are ``fx, fy`` [force] and the torque [force length] about each body's centre of mass,
+        summed over its contacts with grains and walls (gravity not included), with the committed
+        contact memory; nothing is advanced. This is what :func:`granular.testing.check_engine`
+        compares between engines.
+
+        Example
+        -------
+        >>> from granular import Simulation, Disk, LinearSpringDashpot
+        >>> sim = Simulation(law=LinearSpringDashpot(stiffness=100.0, friction=0.0), gravity=(0.0, 0.0))
+        >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.0], [0.99, 0.0]])
+        >>> sim.forces()[0].round(6).tolist()          # k delta = 100 * 0.01, pushing them apart
+        [-1.0, 1.0]
+        """
+        self._ensure_ready()
+        st = self.state
+        saved = (self._pending, [l.pending for l in self._links], self._last_eval)
+        F = self._evaluate(st.q, st.v, st.t, self._site_z(st.q))[:, :st.n_bodies].copy()
+        self._pending, self._last_eval = saved[0], saved[2]
+        for l, p in zip(self._links, saved[1]):
+            l.pending = p
+        return F
+
+    def contact_memory(self) -> dict:
+        """The committed contact memory as a :data:`~granular.engine.ContactMemory`.
+
+        ``{"site": (keys, history)}`` for grain-grain pairs (keys ``i * n_sites + j``) and one entry
+        per wall, by name (keys ``site * n_elements + element``); ``history`` is ``(k, m)`` with
+        ``k = law.history_size``. Pairs without memory may be absent or hold zeros.
+        """
+        self._ensure_ready()
+        if self._nl is None:
+            self._evaluate(self.state.q, self.state.v, self.state.t, self._site_z(self.state.q))
+            self._pending = None
+        self._sync_history()
+        mem = {"site": (self._nl.keys.copy(), np.array(self._pair_hist, copy=True))}
+        for link in self._links:
+            mem[link.wall.name] = (link.keys.copy(), np.array(link.hist, copy=True))
+        return mem
+
     def contacts(self) -> list[ContactSet]:
         """The touching contacts at the current state, with their forces (history not advanced)."""
         self._ensure_ready()
@@ -1366,6 +1466,17 @@ class Simulation:
             bar = tqdm(total=int(steps), unit="step", desc="granular")
         st = self.state
         integ = self.integrator
+        if self._choose_engine() == "compiled":
+            try:
+                self._compiled.run(self, int(steps), checkpoint_every=checkpoint_every,
+                                   checkpoint_path=checkpoint_path,
+                                   end_step=end_step if checkpoint_every is not None else None, bar=bar)
+            finally:
+                self._ledger_ke_end = self.kinetic_energy() if ledger and self.ledger.started else None
+                st.update_sites()
+                if bar is not None:
+                    bar.close()
+            return
         trust = hasattr(integ, "remember")    # skip the integrator's change detection inside this run
         try:
             every = self.check_every
@@ -1402,6 +1513,31 @@ class Simulation:
             st.update_sites()
             if bar is not None:
                 bar.close()
+
+    def _choose_engine(self) -> str:
+        """The engine this run uses (``"compiled"`` or ``"numpy"``), and why (kept for :meth:`engine_report`)."""
+        want = self.engine
+        if want == "numpy":
+            self._engine_used, self._engine_why = "numpy", "engine='numpy' was asked for"
+            return "numpy"
+        if want == "reference":
+            raise GranularError("Simulation: engine='reference' evaluates forces only in this version "
+                                "(granular.engine.reference.ReferenceEngine().evaluate(sim), the oracle of "
+                                "granular.testing.check_engine); run with engine='numpy' or 'compiled'")
+        from .engine.compiled import CompiledEngine
+        if self._compiled is None:
+            self._compiled = CompiledEngine()
+        why = self._compiled.unsupported(self)
+        if not why:
+            self._engine_used = "compiled"
+            self._engine_why = ("engine='compiled' was asked for" if want == "compiled" else
+                                "engine='auto': numba imports and every piece of the scene has a kernel")
+            return "compiled"
+        if want == "compiled":
+            raise GranularError("Simulation: engine='compiled' cannot run this scene: " + "; ".join(why)
+                                + ". Use engine='auto' (compiled where it can, numpy otherwise) or engine='numpy'")
+        self._engine_used, self._engine_why = "numpy", "engine='auto' chose numpy: " + "; ".join(why)
+        return "numpy"
 
     def _check_dt(self, dt: float) -> None:
         """Warn once per time step value if ``omega_0 dt`` exceeds the integrator's stability limit."""

@@ -162,6 +162,31 @@ class VelocityVerlet(Integrator):
             np.copyto(self._q_seen, dynamics.q)
             np.copyto(self._v_seen, dynamics.v)
 
+    def cached_acceleration(self, dynamics: Dynamics) -> np.ndarray | None:
+        """The acceleration :math:`a_n` this integrator would reuse for the next step of ``dynamics``, or None.
+
+        None when the cache is not valid for ``dynamics`` as it is now (see :meth:`step`). An
+        engine that runs this method's steps in compiled code (:mod:`granular.engine.compiled`)
+        starts from it, so that switching engines or restarting from a checkpoint changes nothing.
+        """
+        return self._a.copy() if self._cache_is_valid(dynamics) else None
+
+    def adopt_acceleration(self, dynamics: Dynamics, a: np.ndarray) -> None:
+        """Take ``a`` (3, n) as the cached acceleration of ``dynamics`` at its current ``q, v, t``.
+
+        The inverse of :meth:`cached_acceleration`: after an engine has advanced ``dynamics``
+        with velocity Verlet steps of its own, the next step of this object continues exactly
+        where it stopped (and a checkpoint stores the cache).
+        """
+        self._a = np.array(a, dtype=float, order="C", copy=True)
+        self._q_seen = np.array(dynamics.q, order="C", copy=True)
+        self._v_seen = np.array(dynamics.v, order="C", copy=True)
+        self._t_seen = dynamics.t
+        self._owner = dynamics
+        self._kick_dt = None
+        self._trusted = False
+        self._in_step = False
+
     def _cache_is_valid(self, dynamics: Dynamics) -> bool:
         # Cheap O(n) comparisons, negligible next to one force evaluation.
         return (self._a is not None

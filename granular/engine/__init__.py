@@ -1,0 +1,13 @@
+r"""Engines: how a :class:`~granular.Simulation`'s time steps are computed (see :mod:`granular.engine.base`).
+
+* :mod:`granular.engine.base` -- the :class:`Engine` contract, the contact-memory table, the choice of engine;
+* :mod:`granular.engine.reference` -- the textbook step, the oracle every engine is checked against;
+* :mod:`granular.engine.compiled` -- Numba kernels for the built-in grains, laws, walls and integrators.
+
+The ``numpy`` engine is, for now, the vectorised path inside :class:`~granular.Simulation` itself.
+"""
+
+from .base import ENGINE_NAMES, ContactMemory, Engine, default_engine_name, numba_available, resolve_engine_name
+
+__all__ = ["Engine", "ContactMemory", "ENGINE_NAMES", "resolve_engine_name", "default_engine_name",
+           "numba_available"]

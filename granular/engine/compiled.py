@@ -1,0 +1,333 @@
+r"""The compiled engine: Numba kernels for the built-in pieces, many time steps per call.
+
+``Simulation(engine="compiled")`` (or ``"auto"``, the default, when every piece of the scene
+has a kernel and Numba imports: ``pip install "granular[fast]"``) runs whole chunks of steps in
+one compiled call (:func:`granular.engine.kernels.run_steps`): the neighbour list (a cell grid
+with a skin), the fused contact loop (geometry, law, contact memory and the scatter of forces
+and torques in one pass per contact), velocity Verlet, the energy ledger and the divergence
+checks. Python is touched only between chunks: when an observer or a checkpoint is due, when
+a progress bar is updated, and at the end of ``run``. The physics is the reference engine's
+(:mod:`granular.engine.reference`); :func:`granular.testing.check_engine` checks it to rounding.
+
+What has a kernel
+-----------------
+* grains: every grain (:class:`~granular.Disk`, :class:`~granular.Dimer`,
+  :class:`~granular.RigidChain`, :class:`~granular.Cluster`, populations A-D): the engine sees sites
+  with body-frame offsets;
+* laws: :class:`~granular.GallasSokolowski` and :class:`~granular.LinearSpringDashpot` (exactly
+  these classes: a subclass may change the physics, so it runs on the numpy engine);
+* walls: static :class:`~granular.FlatWall`, :class:`~granular.SphereWall` /
+  :class:`~granular.RoughWall`, removed walls;
+* integrator: :class:`~granular.VelocityVerlet`.
+
+Anything else (moving walls, Hertz-Mindlin, rolling resistance, material tables, Gear, a
+user's law or wall) runs on the numpy engine under ``engine="auto"``; ``engine="compiled"``
+refuses it and names the piece. :meth:`granular.Simulation.engine_report` says which engine
+ran and why.
+
+Between chunks the engine hands its state back to the simulation through public methods:
+the contact memory as a :data:`~granular.engine.ContactMemory`
+(:meth:`~granular.Simulation.load_contact_memory`) and the cached acceleration to the
+integrator (:meth:`~granular.VelocityVerlet.adopt_acceleration`), so contacts, energies,
+checkpoints and the numpy engine all see what the kernels computed, and a checkpoint resumes
+bit-identically in either engine.
+
+Example
+-------
+>>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+>>> sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=20.0), walls=[FlatWall((-5, 0), (5, 0))],
+...                  engine="compiled")
+>>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.6], [0.3, 2.0]])
+>>> sim.run(steps=2000)
+>>> sim.engine_report()["engine"]
+'compiled'
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..errors import GranularError
+from ..neighbors import remap_history
+from .base import Engine, numba_available
+
+__all__ = ["CompiledEngine", "compile_kernels"]
+
+_CHANNELS = ("work_gravity", "work_walls", "normal_dissipation", "tangential_power", "rolling_power")
+
+#: seconds the first compilation (or cache load) of the kernels took in this process (None: not yet)
+COMPILE_SECONDS: float | None = None
+
+
+def compile_kernels() -> float:
+    """Compile (or load from Numba's cache) every kernel now; returns the seconds it took.
+
+    The first ``run`` of a compiled simulation does this anyway; benchmarks call it first so
+    that no timed segment includes compilation.
+    """
+    global COMPILE_SECONDS
+    if COMPILE_SECONDS is not None:
+        return 0.0
+    t0 = time.perf_counter()
+    from granular import Disk, FlatWall, LinearSpringDashpot, RoughWall, Simulation
+    sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=5.0), engine="compiled",
+                     walls=[FlatWall((-3, 0), (3, 0)), RoughWall((-3, 0), (-3, 3), diameter=0.5)])
+    sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
+    sim._compiled_warmup = True
+    sim.run(steps=2)
+    COMPILE_SECONDS = time.perf_counter() - t0
+    return COMPILE_SECONDS
+
+
+def _law_code(law):
+    """``(code, params)`` of a law with a kernel, else ``None``."""
+    from ..contact_laws import GallasSokolowski, LinearSpringDashpot
+    from . import kernels as K
+    if type(law) is GallasSokolowski:
+        return K.LAW_GALLAS_SOKOLOWSKI, np.array([law.young, law.dissipation, law.shear_dissipation, law.friction,
+                                                  float(law.limit_damping), float(law.has_tangential)])
+    if type(law) is LinearSpringDashpot:
+        return K.LAW_LINEAR, np.array([law.stiffness, law.damping, law.tangential_stiffness, law.tangential_damping,
+                                       law.friction, float(law.limit_damping), float(law.has_tangential)])
+    return None
+
+
+class CompiledEngine(Engine):
+    """The Numba engine of one :class:`~granular.Simulation` (made by it on the first compiled run)."""
+
+    name = "compiled"
+
+    def __init__(self):
+        self._seen = None            # (scene version, step, t, q copy, v copy) left by the last chunk
+        self._scene = None           # scene version the static arrays were made for
+        self.compile_seconds = 0.0
+
+    # ------------------------------------------------------------------ what it can run
+    def unsupported(self, sim) -> list[str]:
+        """Why this engine cannot run ``sim`` (empty list: it can)."""
+        from ..integrators import VelocityVerlet
+        from ..walls import FlatWall, SphereWall
+        why = []
+        ok, version = numba_available()
+        if not ok:
+            why.append(version)
+        if _law_code(sim.law) is None:
+            why.append(f"law {type(sim.law).__name__} has no compiled kernel (kernels: GallasSokolowski, "
+                       "LinearSpringDashpot)")
+        if type(sim.integrator) is not VelocityVerlet:
+            why.append(f"integrator {sim.integrator.name} has no compiled kernel (kernel: velocity-verlet)")
+        for w in sim.walls:
+            if not w.active:
+                continue
+            if type(w).geometry not in (FlatWall.geometry, SphereWall.geometry) or not isinstance(
+                    w, (FlatWall, SphereWall)):
+                why.append(f"wall {w.name!r} ({type(w).__name__}) has no compiled kernel")
+            elif not w.motion.is_static:
+                why.append(f"wall {w.name!r} moves ({type(w.motion).__name__}); compiled walls are static")
+        return why
+
+    # ------------------------------------------------------------------ the static arrays
+    def _prepare(self, sim) -> None:
+        from ..walls import FlatWall
+        st = sim.state
+        t = st.t
+        self.sb = np.ascontiguousarray(st.site_body, dtype=np.int64)
+        self.off = np.ascontiguousarray(st.site_offset, dtype=np.float64)
+        self.rad = np.ascontiguousarray(st.site_radius, dtype=np.float64)
+        self.rigid = not bool(st.all_offsets_zero)
+        spheres, flats = [], []
+        for w in sim.walls:
+            if w.active:
+                (flats if isinstance(w, FlatWall) else spheres).append(w)
+        self.spheres, self.flats = spheres, flats
+        ex, ey, er, self.el_off = [], [], [], [0]
+        for w in spheres:
+            x, y = w.motion.to_world(w.centers[:, 0], w.centers[:, 1], t)
+            ex.append(np.asarray(x, float))
+            ey.append(np.asarray(y, float))
+            er.append(w.radii)
+            self.el_off.append(self.el_off[-1] + w.n_elements)
+        cat = lambda parts: np.ascontiguousarray(np.concatenate(parts)) if parts else np.zeros(0)
+        self.ex, self.ey, self.er = cat(ex), cat(ey), cat(er)
+        fA = np.zeros((len(flats), 2))
+        fE = np.zeros((len(flats), 2))
+        for a, w in enumerate(flats):
+            sx, sy = w.motion.to_world(np.array([w.start[0]]), np.array([w.start[1]]), t)
+            dx, dy = w.motion.direction(w.end[0] - w.start[0], w.end[1] - w.start[1], t)
+            fA[a] = (float(sx[0]), float(sy[0]))
+            fE[a] = (float(dx), float(dy))
+        self.fA, self.fE = fA, fE
+        self.x = np.zeros((2, st.n_sites))
+        self._scene = sim.scene_version
+
+    def _body_arrays(self, sim) -> None:
+        """Per-run body constants (gravity, masses and fixed bodies may change between runs)."""
+        st = sim.state
+        free = (~st.fixed).astype(float)
+        self.inv = np.ascontiguousarray(np.vstack([free / st.mass, free / st.mass, free / st.inertia]))
+        self.grav = np.ascontiguousarray(np.vstack([free * sim.gravity[0], free * sim.gravity[1]]))
+        self.weight = np.ascontiguousarray(self.grav * st.mass)
+        self.kin = np.ascontiguousarray(np.vstack([free * st.mass, free * st.inertia]))
+        self.mass = np.ascontiguousarray(st.mass, dtype=np.float64)
+        self.fixed = np.ascontiguousarray(st.fixed, dtype=np.bool_)
+        self.any_fixed = bool(st.fixed.any())
+        self.law, self.lp = _law_code(sim.law)
+
+    # ------------------------------------------------------------------ state in and out
+    def _lists_empty(self, ns, k):
+        z = np.zeros(ns + 1, np.int64)
+        e = np.zeros(0, np.int64)
+        h = np.zeros((k, 0))
+        return [z, e, h, z.copy(), e.copy(), h.copy(), z.copy(), e.copy(), h.copy()]
+
+    def _row_keys(self, lists, ns):
+        """The :data:`ContactMemory` keys of every row: site pairs, then per sphere wall, per flat wall."""
+        ss_start, ss_j, _, sw_start, sw_e, _, fw_start, fw_w, _ = lists
+        i_ss = np.repeat(np.arange(ns, dtype=np.int64), np.diff(ss_start))
+        i_sw = np.repeat(np.arange(ns, dtype=np.int64), np.diff(sw_start))
+        i_fw = np.repeat(np.arange(ns, dtype=np.int64), np.diff(fw_start))
+        return i_ss * ns + ss_j[:ss_start[-1]], i_sw, i_fw
+
+    def _import(self, sim) -> None:
+        """Build the lists at the current positions and take the memory and acceleration from ``sim``."""
+        from . import kernels as K
+        st = sim.state
+        ns, k = st.n_sites, sim.law.history_size
+        K.site_positions(st.q, self.sb, self.off, self.rigid, self.x)
+        lists = list(K.build_lists(self.x, self.rad, self.sb, self.fixed, self.any_fixed, float(sim.skin),
+                                   self.ex, self.ey, self.er, self.fA, self.fE, *self._lists_empty(ns, k)))
+        self.z0 = self.x.copy()
+        if k:
+            memory = sim.contact_memory()
+            keys_ss, i_sw, i_fw = self._row_keys(lists, ns)
+            old_k, old_h = memory.get("site", (np.zeros(0, np.int64), np.zeros((k, 0))))
+            hist = np.zeros((k, lists[1].shape[0]))
+            hist[:, :keys_ss.shape[0]] = remap_history(old_k, old_h, keys_ss)
+            lists[2] = hist
+            sw_e = lists[4][:lists[3][-1]]
+            hist = np.zeros((k, lists[4].shape[0]))
+            for a, w in enumerate(self.spheres):
+                sel = np.flatnonzero((sw_e >= self.el_off[a]) & (sw_e < self.el_off[a + 1]))
+                ok, oh = memory.get(w.name, (np.zeros(0, np.int64), np.zeros((k, 0))))
+                hist[:, sel] = remap_history(ok, oh, i_sw[sel] * w.n_elements + (sw_e[sel] - self.el_off[a]))
+            lists[5] = hist
+            fw_w = lists[7][:lists[6][-1]]
+            hist = np.zeros((k, lists[7].shape[0]))
+            for a, w in enumerate(self.flats):
+                sel = np.flatnonzero(fw_w == a)
+                ok, oh = memory.get(w.name, (np.zeros(0, np.int64), np.zeros((k, 0))))
+                hist[:, sel] = remap_history(ok, oh, i_fw[sel])
+            lists[8] = hist
+        self.lists = [np.ascontiguousarray(a) for a in lists]
+        cached = getattr(sim.integrator, "cached_acceleration", lambda dyn: None)(sim)
+        self.a = np.zeros((3, st.n_bodies)) if cached is None else np.array(cached, dtype=float, order="C")
+        self.a_valid = cached is not None
+
+    def _export(self, sim) -> None:
+        """Hand the contact memory, the acceleration and the counters back to ``sim``."""
+        st = sim.state
+        ns, k = st.n_sites, sim.law.history_size
+        keys_ss, i_sw, i_fw = self._row_keys(self.lists, ns)
+        ss_h, sw_e, sw_h, fw_w, fw_h = self.lists[2], self.lists[4], self.lists[5], self.lists[7], self.lists[8]
+        memory = {"site": (keys_ss, ss_h[:, :keys_ss.shape[0]].copy())}
+        for a, w in enumerate(self.spheres):
+            n = i_sw.shape[0]
+            sel = np.flatnonzero((sw_e[:n] >= self.el_off[a]) & (sw_e[:n] < self.el_off[a + 1]))
+            memory[w.name] = (i_sw[sel] * w.n_elements + (sw_e[sel] - self.el_off[a]), sw_h[:, sel].copy())
+        for a, w in enumerate(self.flats):
+            n = i_fw.shape[0]
+            sel = np.flatnonzero(fw_w[:n] == a)
+            memory[w.name] = (i_fw[sel], fw_h[:, sel].copy())
+        sim.load_contact_memory(memory)
+        if self.a_valid and hasattr(sim.integrator, "adopt_acceleration"):
+            sim.integrator.adopt_acceleration(sim, self.a)
+        self._seen = (sim.scene_version, st.step, st.t, st.q.copy(), st.v.copy())
+
+    def _current(self, sim) -> bool:
+        """Whether the engine's lists and acceleration still describe ``sim`` (nothing changed since the last chunk)."""
+        s = self._seen
+        st = sim.state
+        return (s is not None and s[0] == sim.scene_version and s[1] == st.step and s[2] == st.t
+                and s[3].shape == st.q.shape and np.array_equal(s[3], st.q) and np.array_equal(s[4], st.v))
+
+    # ------------------------------------------------------------------ running
+    def run(self, sim, steps: int, *, checkpoint_every=None, checkpoint_path=None, end_step=None, bar=None) -> None:
+        """Advance ``sim`` by ``steps`` steps: chunks of compiled steps between the Python events."""
+        global COMPILE_SECONDS
+        from . import kernels as K
+        st = sim.state
+        if COMPILE_SECONDS is None and not getattr(sim, "_compiled_warmup", False):
+            t0 = time.perf_counter()
+            compile_kernels()
+            self.compile_seconds = time.perf_counter() - t0
+        if self._scene != sim.scene_version or self.x.shape[1] != st.n_sites:
+            self._prepare(sim)
+            self._seen = None
+        self._body_arrays(sim)
+        if not self._current(sim):
+            self._import(sim)
+        if not (st.q.flags.c_contiguous and st.v.flags.c_contiguous):
+            st.q, st.v = np.ascontiguousarray(st.q), np.ascontiguousarray(st.v)
+        dt = float(sim.dt)
+        led = sim.ledger if sim.energy_ledger and sim.ledger.started else None
+        left = int(steps)
+        progress_chunk = max(1, left // 100) if bar is not None else left
+        counters = np.zeros(2, np.int64)
+        while left > 0:
+            n = min(left, progress_chunk)
+            for _, every in sim.observers:
+                n = min(n, every - st.step % every)
+            if checkpoint_every is not None:
+                n = min(n, checkpoint_every - st.step % checkpoint_every)
+            if led is not None:
+                integ = np.array([led.integrals[c] for c in _CHANNELS])
+                prev = led.last_powers
+                prev = np.full(5, np.nan) if prev is None else np.array([prev[c] for c in _CHANNELS])
+                runaway = np.array([led.start_energy(), led.added, sim.runaway_factor])
+            else:
+                integ, prev, runaway = np.zeros(5), np.full(5, np.nan), np.zeros(3)
+            acc = np.array([sim._max_rel_overlap, sim.peak_overlap])
+            counters[:] = 0
+            out = K.run_steps(n, dt, float(st.t), int(st.step), int(sim.check_every), n == left, st.q, st.v, self.a,
+                              self.a_valid, self.inv, self.grav, self.weight, self.kin, self.sb, self.off, self.rigid,
+                              self.rad, self.fixed, self.any_fixed, float(sim.skin), self.x, self.z0, self.mass,
+                              *self.lists, self.ex, self.ey, self.er, self.fA, self.fE, self.law, self.lp,
+                              led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters)
+            status, done, t = int(out[0]), int(out[1]), float(out[2])
+            self.lists = list(out[3:])
+            self.a_valid = True
+            st.t = t
+            st.step += done
+            left -= done
+            sim.n_evaluations += int(counters[1])
+            self.builds = getattr(self, "builds", 0) + int(counters[0])
+            sim._max_rel_overlap, sim.peak_overlap = float(acc[0]), float(acc[1])
+            if led is not None:
+                led.integrals.update({c: float(integ[a]) for a, c in enumerate(_CHANNELS)})
+                led.last_powers = {c: float(prev[a]) for a, c in enumerate(_CHANNELS)}
+            if bar is not None:
+                bar.update(done)
+            due_ck = checkpoint_every is not None and st.step % checkpoint_every == 0
+            due_obs = [obs for obs, every in sim.observers if st.step % every == 0]
+            if status != K.DONE or due_ck or due_obs:
+                self._export(sim)
+            if status != K.DONE:
+                sim._check_finite()           # raises SimulationDiverged (a runaway candidate may pass)
+            if due_ck:
+                from ..checkpoint import periodic_save
+                sim._check_finite()
+                st.update_sites()
+                periodic_save(sim, checkpoint_path, end_step, checkpoint_every)
+            if due_obs:
+                st.update_sites()
+                for obs in due_obs:
+                    obs(sim)
+                if not self._current(sim):     # an observer changed the scene or the state
+                    if self._scene != sim.scene_version or self.x.shape[1] != st.n_sites:
+                        self._prepare(sim)
+                    self._body_arrays(sim)
+                    self._import(sim)
+        self._export(sim)

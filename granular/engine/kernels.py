@@ -1,0 +1,559 @@
+r"""Numba kernels of the compiled engine: neighbour build, the fused contact loop, velocity Verlet.
+
+Every function here is plain scalar code over the documented arrays of
+:mod:`granular.engine.compiled`, compiled once by Numba (``cache=True``: the machine code is
+kept in ``__pycache__`` and reused by later processes). The physics is the same as the
+reference engine's, line by line:
+
+* site centres :math:`\mathbf r_s = \mathbf X_b + R(\theta_b)\,\mathbf a_s`;
+* a contact between site *i* and a partner *j* (another site, a sphere of a rough wall, or
+  the closest point of a flat wall) when :math:`d = |\mathbf r_j - \mathbf r_i| < r_i + r_j`;
+  normal :math:`\hat n = (\mathbf r_j - \mathbf r_i)/d`, overlap :math:`\delta = r_i + r_j - d`,
+  contact point :math:`\mathbf p = \mathbf r_i + (r_i - \delta/2)\,\hat n`, branch vectors
+  :math:`\mathbf a = \mathbf p - \mathbf X`, relative velocity at the contact point
+  :math:`\mathbf v_{ij} = (\mathbf v_i + \omega_i\times\mathbf a_i) - (\mathbf v_j + \omega_j\times\mathbf a_j)`,
+  :math:`v_n = \mathbf v_{ij}\cdot\hat n`, :math:`v_t = \mathbf v_{ij}\cdot\hat t`, :math:`\hat t = (-n_y, n_x)`;
+* the law gives :math:`f_n, f_t`; the force on *i* is :math:`-f_n\hat n + f_t\hat t`, on *j* its
+  negative, both at :math:`\mathbf p` (torques :math:`\mathbf a\times\mathbf F`).
+
+Law codes (``law``) and their parameter vectors ``lp``:
+
+* ``LAW_GALLAS_SOKOLOWSKI = 0``: ``lp = [Y, gamma, gamma_s, mu, limit_damping, has_tangential]``;
+* ``LAW_LINEAR = 1``: ``lp = [k_n, gamma_n, k_t, gamma_t, mu, limit_damping, has_tangential]``.
+
+Neighbour lists are three CSR tables by site (``start`` of length ``n_sites + 1``): site-site
+pairs ``(i, j > i)`` sorted by ``j``, sites against rough-wall spheres sorted by element, sites
+against flat walls sorted by wall. Each has its contact memory ``(k, capacity)`` beside it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+LAW_GALLAS_SOKOLOWSKI = 0
+LAW_LINEAR = 1
+
+#: status codes returned by :func:`run_steps`
+DONE, NON_FINITE, OVERLAP, RUNAWAY = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def site_positions(q, sb, off, rigid, x):
+    """World site centres into ``x`` (2, n_sites) from body coordinates ``q`` (3, n_bodies)."""
+    ns = sb.shape[0]
+    if not rigid:
+        for s in range(ns):
+            b = sb[s]
+            x[0, s] = q[0, b]
+            x[1, s] = q[1, b]
+        return
+    for s in range(ns):
+        b = sb[s]
+        c = math.cos(q[2, b])
+        sn = math.sin(q[2, b])
+        ox = off[0, s]
+        oy = off[1, s]
+        x[0, s] = q[0, b] + (c * ox - sn * oy)
+        x[1, s] = q[1, b] + (sn * ox + c * oy)
+
+
+@njit(cache=True)
+def _grid(px, py, n, cell, max_cells):
+    """A counting-sort cell grid of ``n`` points: (x0, y0, cell, nx, ny, cell_start, items)."""
+    x0 = np.inf
+    y0 = np.inf
+    x1 = -np.inf
+    y1 = -np.inf
+    for a in range(n):
+        x0 = min(x0, px[a])
+        y0 = min(y0, py[a])
+        x1 = max(x1, px[a])
+        y1 = max(y1, py[a])
+    if n == 0:
+        x0 = y0 = 0.0
+        x1 = y1 = 0.0
+    while True:
+        nx = int((x1 - x0) / cell) + 1
+        ny = int((y1 - y0) / cell) + 1
+        if nx * ny <= max_cells:
+            break
+        cell *= 2.0
+    counts = np.zeros(nx * ny + 1, np.int64)
+    cid = np.empty(n, np.int64)
+    for a in range(n):
+        cx = int((px[a] - x0) / cell)
+        cy = int((py[a] - y0) / cell)
+        cx = min(max(cx, 0), nx - 1)
+        cy = min(max(cy, 0), ny - 1)
+        c = cy * nx + cx
+        cid[a] = c
+        counts[c + 1] += 1
+    for c in range(nx * ny):
+        counts[c + 1] += counts[c]
+    fill = counts[:-1].copy()
+    items = np.empty(n, np.int64)
+    for a in range(n):                     # ascending point order within each cell
+        c = cid[a]
+        items[fill[c]] = a
+        fill[c] += 1
+    return x0, y0, cell, nx, ny, counts, items
+
+
+@njit(cache=True)
+def _isort(buf, m):
+    """Insertion sort of ``buf[:m]`` (the few candidates of one site)."""
+    for a in range(1, m):
+        val = buf[a]
+        b = a - 1
+        while b >= 0 and buf[b] > val:
+            buf[b + 1] = buf[b]
+            b -= 1
+        buf[b + 1] = val
+
+
+@njit(cache=True)
+def _append(out_j, out_h, old_start, old_j, old_h, i, buf, m, pos):
+    """Append the sorted candidates ``buf[:m]`` of site ``i`` at ``pos``, carrying memory from the old list."""
+    k = out_h.shape[0]
+    if pos + m > out_j.shape[0]:               # grow (doubling)
+        cap = max(2 * out_j.shape[0], pos + m + 16)
+        nj = np.empty(cap, np.int64)
+        nj[:pos] = out_j[:pos]
+        nh = np.zeros((k, cap))
+        nh[:, :pos] = out_h[:, :pos]
+        out_j, out_h = nj, nh
+    o = old_start[i] if i < old_start.shape[0] - 1 else 0
+    oe = old_start[i + 1] if i < old_start.shape[0] - 1 else 0
+    for a in range(m):
+        j = buf[a]
+        out_j[pos + a] = j
+        while o < oe and old_j[o] < j:         # both sorted: a merge walk
+            o += 1
+        found = o < oe and old_j[o] == j
+        for r in range(k):
+            out_h[r, pos + a] = old_h[r, o] if found else 0.0
+    return out_j, out_h
+
+
+@njit(cache=True)
+def build_lists(x, rad, sb, fixed, any_fixed, skin, ex, ey, er, fA, fE,
+                ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h):
+    """Rebuild the three candidate lists (gap below ``skin``), memory carried over by pair.
+
+    Site pairs of one body and pairs of two fixed bodies are left out. Returns the nine new
+    arrays ``(ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h)``.
+    """
+    ns = x.shape[1]
+    k = ss_h.shape[0]
+    px = x[0]
+    py = x[1]
+    rmax = 0.0
+    for s in range(ns):
+        rmax = max(rmax, rad[s])
+    buf = np.empty(max(ns, ex.shape[0], fA.shape[0], 1), np.int64)
+    # ---- site-site: a cell grid of side 2 r_max + skin
+    x0, y0, cell, nx, ny, cstart, items = _grid(px, py, ns, 2.0 * rmax + skin, 4 * ns + 64)
+    n_ss = np.zeros(ns + 1, np.int64)
+    out_j = np.empty(max(8 * ns, 16), np.int64)
+    out_h = np.zeros((k, out_j.shape[0]))
+    pos = 0
+    for i in range(ns):
+        xi = px[i]
+        yi = py[i]
+        ri = rad[i]
+        bi = sb[i]
+        cx = min(max(int((xi - x0) / cell), 0), nx - 1)
+        cy = min(max(int((yi - y0) / cell), 0), ny - 1)
+        m = 0
+        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                c = gy * nx + gx
+                for a in range(cstart[c], cstart[c + 1]):
+                    j = items[a]
+                    if j <= i:
+                        continue
+                    bj = sb[j]
+                    if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
+                        continue
+                    dx = px[j] - xi
+                    dy = py[j] - yi
+                    lim = ri + rad[j] + skin
+                    if dx * dx + dy * dy < lim * lim:
+                        buf[m] = j
+                        m += 1
+        _isort(buf, m)
+        out_j, out_h = _append(out_j, out_h, ss_start, ss_j, ss_h, i, buf, m, pos)
+        pos += m
+        n_ss[i + 1] = pos
+    new_ss = (n_ss, out_j, out_h)
+    # ---- sites against rough-wall spheres: a grid of the spheres
+    ne = ex.shape[0]
+    n_sw = np.zeros(ns + 1, np.int64)
+    wj = np.empty(max(ns, 16), np.int64)
+    wh = np.zeros((k, wj.shape[0]))
+    pos = 0
+    if ne > 0:
+        ermax = 0.0
+        for e in range(ne):
+            ermax = max(ermax, er[e])
+        ex0, ey0, ecell, enx, eny, estart, eitems = _grid(ex, ey, ne, rmax + ermax + skin, 4 * ne + 64)
+        for i in range(ns):
+            xi = px[i]
+            yi = py[i]
+            ri = rad[i]
+            cx = int(math.floor((xi - ex0) / ecell))
+            cy = int(math.floor((yi - ey0) / ecell))
+            m = 0
+            for gy in range(max(cy - 1, 0), min(cy + 2, eny)):
+                for gx in range(max(cx - 1, 0), min(cx + 2, enx)):
+                    c = gy * enx + gx
+                    for a in range(estart[c], estart[c + 1]):
+                        e = eitems[a]
+                        dx = ex[e] - xi
+                        dy = ey[e] - yi
+                        lim = ri + er[e] + skin
+                        if dx * dx + dy * dy < lim * lim:
+                            buf[m] = e
+                            m += 1
+            _isort(buf, m)
+            wj, wh = _append(wj, wh, sw_start, sw_e, sw_h, i, buf, m, pos)
+            pos += m
+            n_sw[i + 1] = pos
+    new_sw = (n_sw, wj, wh)
+    # ---- sites against flat walls
+    nf = fA.shape[0]
+    n_fw = np.zeros(ns + 1, np.int64)
+    fj = np.empty(max(ns, 16), np.int64)
+    fh = np.zeros((k, fj.shape[0]))
+    pos = 0
+    if nf > 0:
+        for i in range(ns):
+            m = 0
+            for w in range(nf):
+                qx, qy = _closest(px[i], py[i], fA[w, 0], fA[w, 1], fE[w, 0], fE[w, 1])
+                dx = qx - px[i]
+                dy = qy - py[i]
+                if math.sqrt(dx * dx + dy * dy) < rad[i] + skin:
+                    buf[m] = w
+                    m += 1
+            fj, fh = _append(fj, fh, fw_start, fw_w, fw_h, i, buf, m, pos)
+            pos += m
+            n_fw[i + 1] = pos
+    return new_ss[0], new_ss[1], new_ss[2], new_sw[0], new_sw[1], new_sw[2], n_fw, fj, fh
+
+
+@njit(cache=True)
+def _closest(px, py, ax, ay, exx, eyy):
+    """Closest point of the segment ``A + s E`` (``s`` in [0, 1]) to ``(px, py)``."""
+    s = ((px - ax) * exx + (py - ay) * eyy) / (exx * exx + eyy * eyy)
+    s = min(max(s, 0.0), 1.0)
+    return ax + s * exx, ay + s * eyy
+
+
+@njit(cache=True)
+def _law(law, lp, overlap, vn, vt, mi, mj, wall, h0, dt):
+    """One contact's ``(f_n, f_n^diss, f_t, new memory)`` for the built-in laws (see the module docstring)."""
+    if law == LAW_GALLAS_SOKOLOWSKI:
+        m = mi if wall else 2.0 / (1.0 / mi + 1.0 / mj)        # pair_mass: harmonic mean, m_i at a wall
+        fn = m * (lp[0] * overlap + lp[1] * vn)
+        if lp[4] != 0.0:
+            fn = max(fn, 0.0)
+        fd = fn - m * lp[0] * overlap
+        ft = 0.0
+        if lp[5] != 0.0:
+            visc = lp[2] * m * abs(vt)
+            cap = lp[3] * abs(fn)
+            ft = -np.sign(vt) * min(visc, cap)
+        return fn, fd, ft, 0.0
+    # linear spring-dashpot with a Coulomb-limited tangential spring (Cundall-Strack)
+    meff = mi if wall else mi * mj / (mi + mj)
+    fn = meff * vn * lp[1] + lp[0] * overlap
+    if lp[5] != 0.0:
+        fn = max(fn, 0.0)
+    fd = fn - lp[0] * overlap
+    ft = 0.0
+    xi = 0.0
+    if lp[6] != 0.0:
+        xi = h0 + vt * dt
+        drag = meff * vt * lp[3]
+        ft = xi * -lp[2] - drag
+        cap = max(fn, 0.0) * lp[4]
+        if abs(ft) > cap:
+            ft = math.copysign(cap, ft)
+            xi = -(ft + drag) / lp[2]
+    return fn, fd, ft, xi
+
+
+@njit(cache=True)
+def _contact(i, bi, bj, wall, pjx, pjy, rsum, rphys, nfx, nfy, q, v, x, rad, mass, law, lp, h, hn, row, dt,
+             F, cb, cbi, cbj, nc):
+    """Evaluate one candidate row; scatter its force; record it in the contact buffer. Returns (nc, rel overlap)."""
+    xi = x[0, i]
+    yi = x[1, i]
+    dx = pjx - xi
+    dy = pjy - yi
+    d = math.sqrt(dx * dx + dy * dy)
+    k = h.shape[0]
+    if not d < rsum:
+        for r in range(k):
+            hn[r, row] = 0.0
+        return nc, 0.0
+    overlap = rsum - d
+    if d > 0.0:
+        inv = 1.0 / d
+        nx = dx * inv
+        ny = dy * inv
+    else:
+        nx = nfx
+        ny = nfy
+    ri = rad[i]
+    li = ri - 0.5 * overlap
+    pcx = xi + li * nx
+    pcy = yi + li * ny
+    aix = pcx - q[0, bi]
+    aiy = pcy - q[1, bi]
+    oi = v[2, bi]
+    wx = v[0, bi] - oi * aiy
+    wy = v[1, bi] + oi * aix
+    mi = mass[bi]
+    if wall:
+        ajx = pcx
+        ajy = pcy
+        mj = np.inf
+    else:
+        ajx = pcx - q[0, bj]
+        ajy = pcy - q[1, bj]
+        oj = v[2, bj]
+        wx -= v[0, bj] - oj * ajy
+        wy -= v[1, bj] + oj * ajx
+        mj = mass[bj]
+    vn = wx * nx + wy * ny
+    vt = -wx * ny + wy * nx
+    fn, fd, ft, xi_new = _law(law, lp, overlap, vn, vt, mi, mj, wall, h[0, row] if k > 0 else 0.0, dt)
+    if k > 0:
+        hn[0, row] = xi_new
+    fx = -fn * nx - ft * ny
+    fy = -fn * ny + ft * nx
+    F[0, bi] += fx
+    F[1, bi] += fy
+    F[2, bi] += aix * fy - aiy * fx
+    if not wall:
+        F[0, bj] -= fx
+        F[1, bj] -= fy
+        F[2, bj] -= ajx * fy - ajy * fx
+    cbi[nc] = bi
+    cbj[nc] = -1 if wall else bj
+    cb[0, nc] = nx
+    cb[1, nc] = ny
+    cb[2, nc] = aix
+    cb[3, nc] = aiy
+    cb[4, nc] = ajx
+    cb[5, nc] = ajy
+    cb[6, nc] = fd
+    cb[7, nc] = ft
+    return nc + 1, overlap / min(ri, rphys)
+
+
+@njit(cache=True)
+def forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_hn, sw_start, ex, ey, er,
+           fw_start, fw_w, fw_h, fw_hn, fA, fE, law, lp, dt, F, cb, cbi, cbj):
+    """All contact forces into ``F`` (3, n_bodies), new memory into the ``*_hn`` arrays.
+
+    Rows are visited site by site (its site pairs, its wall spheres, its flat walls), so the
+    sums are in a fixed order whatever the candidate lists hold: results do not depend on when
+    the lists were rebuilt. Returns ``(n_contacts, largest overlap / smaller radius)``.
+    """
+    F[:] = 0.0
+    ns = sb.shape[0]
+    nc = 0
+    worst = 0.0
+    for i in range(ns):
+        bi = sb[i]
+        ri = rad[i]
+        for row in range(ss_start[i], ss_start[i + 1]):
+            j = ss_j[row]
+            nc, rel = _contact(i, bi, sb[j], False, x[0, j], x[1, j], ri + rad[j], rad[j], 1.0, 0.0, q, v, x, rad,
+                               mass, law, lp, ss_h, ss_hn, row, dt, F, cb, cbi, cbj, nc)
+            worst = max(worst, rel)
+        for row in range(sw_start[i], sw_start[i + 1]):
+            e = sw_e[row]
+            nc, rel = _contact(i, bi, -1, True, ex[e], ey[e], ri + er[e], er[e], 1.0, 0.0, q, v, x, rad, mass,
+                               law, lp, sw_h, sw_hn, row, dt, F, cb, cbi, cbj, nc)
+            worst = max(worst, rel)
+        for row in range(fw_start[i], fw_start[i + 1]):
+            w = fw_w[row]
+            exx = fE[w, 0]
+            eyy = fE[w, 1]
+            qx, qy = _closest(x[0, i], x[1, i], fA[w, 0], fA[w, 1], exx, eyy)
+            L = math.sqrt(exx * exx + eyy * eyy)
+            nc, rel = _contact(i, bi, -1, True, qx, qy, ri, np.inf, eyy / L, -exx / L, q, v, x, rad, mass, law,
+                               lp, fw_h, fw_hn, row, dt, F, cb, cbi, cbj, nc)
+            worst = max(worst, rel)
+    return nc, worst
+
+
+@njit(cache=True)
+def powers(v, weight, cb, cbi, cbj, nc, out):
+    """Ledger powers at the end of a step into ``out`` (5,): gravity, walls, normal dashpot, friction, rolling.
+
+    The contact geometry and forces are the step's last evaluation (``cb``); the relative
+    velocities at the contact points are taken with the full-step velocities ``v``.
+    """
+    nb = v.shape[1]
+    wg = 0.0
+    for b in range(nb):
+        wg += weight[0, b] * v[0, b] + weight[1, b] * v[1, b]
+    pn = 0.0
+    pt = 0.0
+    for c in range(nc):
+        bi = cbi[c]
+        bj = cbj[c]
+        nx = cb[0, c]
+        ny = cb[1, c]
+        oi = v[2, bi]
+        wx = v[0, bi] - oi * cb[3, c]
+        wy = v[1, bi] + oi * cb[2, c]
+        if bj >= 0:
+            oj = v[2, bj]
+            wx -= v[0, bj] - oj * cb[5, c]
+            wy -= v[1, bj] + oj * cb[4, c]
+        pn += cb[6, c] * (wx * nx + wy * ny)
+        pt += cb[7, c] * (-wx * ny + wy * nx)
+    out[0] = wg
+    out[1] = 0.0
+    out[2] = pn
+    out[3] = pt
+    out[4] = 0.0
+
+
+@njit(cache=True)
+def _accelerate(F, inv, grav, a):
+    nb = F.shape[1]
+    for r in range(3):
+        for b in range(nb):
+            a[r, b] = F[r, b] * inv[r, b]
+    for r in range(2):
+        for b in range(nb):
+            a[r, b] += grav[r, b]
+
+
+@njit(cache=True)
+def run_steps(n_steps, dt, t, step, check_every, end_is_last, q, v, a, a_valid, inv, grav, weight, kin,
+              sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
+              ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h,
+              ex, ey, er, fA, fE, law, lp, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
+    """Advance ``n_steps`` velocity-Verlet steps in place; stop early at a failed divergence check.
+
+    ``q, v, a`` (3, n_bodies) are the body coordinates, velocities and the cached acceleration
+    (valid if ``a_valid``); ``inv`` (3, n_bodies) holds 1/m, 1/m, 1/I (0 for fixed bodies);
+    ``grav`` the gravity acceleration and ``weight`` the weight m g of free bodies (2, n_bodies);
+    ``kin`` (2, n_bodies) the masses and inertias of the free bodies (for the kinetic energy).
+    ``integ`` and ``prev`` (5,) are the ledger's integrals and last powers (trapezoidal rule),
+    ``runaway = [start energy, energy added, factor]``; ``overlap_acc = [pending, peak]``;
+    ``counters = [neighbour builds, force evaluations]``.
+
+    Returns ``(status, steps_done, t, the nine list arrays)``; ``status`` is :data:`DONE`, or
+    :data:`NON_FINITE`, :data:`OVERLAP` or :data:`RUNAWAY` (a candidate: Python checks the
+    elastic energy too) at the step where a check failed, with that step complete.
+    """
+    nb = q.shape[1]
+    k = ss_h.shape[0]
+    F = np.zeros((3, nb))
+    cap = ss_j.shape[0] + sw_e.shape[0] + fw_w.shape[0]
+    cb = np.empty((8, cap))
+    cbi = np.empty(cap, np.int64)
+    cbj = np.empty(cap, np.int64)
+    ss_hn = np.zeros((k, ss_j.shape[0]))
+    sw_hn = np.zeros((k, sw_e.shape[0]))
+    fw_hn = np.zeros((k, fw_w.shape[0]))
+    pw = np.zeros(5)
+    half = 0.5 * dt
+    status = DONE
+    done = 0
+    ns = sb.shape[0]
+    for kstep in range(n_steps):
+        last = end_is_last and kstep == n_steps - 1
+        watch = (step + 1) % check_every == 0 or last
+        if not a_valid:                            # first step: a(q, v, t) (its memory is not kept)
+            site_positions(q, sb, off, rigid, x)
+            nc, worst = forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_hn, sw_start,
+                               ex, ey, er, fw_start, fw_w, fw_h, fw_hn, fA, fE, law, lp, dt, F, cb, cbi, cbj)
+            if watch:
+                overlap_acc[0] = max(overlap_acc[0], worst)
+            counters[1] += 1
+            _accelerate(F, inv, grav, a)
+            a_valid = True
+        for r in range(3):                          # half kick, drift
+            for b in range(nb):
+                v[r, b] += a[r, b] * half
+        for r in range(3):
+            for b in range(nb):
+                q[r, b] += v[r, b] * dt
+        t += dt
+        site_positions(q, sb, off, rigid, x)
+        dmax2 = 0.0                                 # rebuild when a site may have crossed half the skin
+        for s in range(ns):
+            ddx = x[0, s] - z0[0, s]
+            ddy = x[1, s] - z0[1, s]
+            dmax2 = max(dmax2, ddx * ddx + ddy * ddy)
+        if not (2.0 * math.sqrt(dmax2) <= skin):
+            (ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h) = build_lists(
+                x, rad, sb, fixed, any_fixed, skin, ex, ey, er, fA, fE,
+                ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h)
+            z0[:, :] = x
+            counters[0] += 1
+            cap = ss_j.shape[0] + sw_e.shape[0] + fw_w.shape[0]
+            if cb.shape[1] < cap:
+                cb = np.empty((8, cap))
+                cbi = np.empty(cap, np.int64)
+                cbj = np.empty(cap, np.int64)
+            ss_hn = np.zeros((k, ss_j.shape[0]))
+            sw_hn = np.zeros((k, sw_e.shape[0]))
+            fw_hn = np.zeros((k, fw_w.shape[0]))
+        nc, worst = forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_hn, sw_start,
+                           ex, ey, er, fw_start, fw_w, fw_h, fw_hn, fA, fE, law, lp, dt, F, cb, cbi, cbj)
+        counters[1] += 1
+        _accelerate(F, inv, grav, a)
+        for r in range(3):                          # second half kick
+            for b in range(nb):
+                v[r, b] += a[r, b] * half
+        ss_h, ss_hn = ss_hn, ss_h                   # commit the contact memory
+        sw_h, sw_hn = sw_hn, sw_h
+        fw_h, fw_hn = fw_hn, fw_h
+        if ledger:
+            powers(v, weight, cb, cbi, cbj, nc, pw)
+            if math.isnan(prev[0]):                 # the books were (re)opened: no earlier powers
+                prev[:] = pw
+            for c in range(5):
+                integ[c] += half * (prev[c] + pw[c])
+                prev[c] = pw[c]
+        step += 1
+        done += 1
+        if watch:
+            overlap_acc[0] = max(overlap_acc[0], worst)
+        if step % check_every == 0 or last:
+            ok = True
+            for r in range(3):
+                for b in range(nb):
+                    if not (math.isfinite(q[r, b]) and math.isfinite(v[r, b])):
+                        ok = False
+            if not ok:
+                status = NON_FINITE
+                break
+            if overlap_acc[0] > max_overlap:
+                status = OVERLAP
+                break
+            if ledger:
+                ke = 0.0
+                for b in range(nb):
+                    ke += 0.5 * (kin[0, b] * (v[0, b] * v[0, b] + v[1, b] * v[1, b]) + kin[1, b] * v[2, b] * v[2, b])
+                inflow = abs(runaway[0]) + max(integ[0], 0.0) + max(integ[1], 0.0) + max(runaway[1], 0.0)
+                if ke - runaway[0] > runaway[2] * inflow + 1e-300:
+                    status = RUNAWAY
+                    break
+            overlap_acc[1] = max(overlap_acc[1], overlap_acc[0])
+            overlap_acc[0] = 0.0
+    return status, done, t, ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h

@@ -1,0 +1,429 @@
+r"""The reference engine: the textbook force evaluation, and the oracle of :func:`~granular.testing.check_engine`.
+
+This module is the whole contact step of soft-contact DEM written as plainly as NumPy allows:
+no blocks, no complex numbers, no per-row constants, no caches, and every plug-in reached only
+through its public contract (:meth:`State.site_offset <granular.state.State>`,
+:func:`~granular.neighbors.candidate_pairs`, :meth:`Wall.candidates <granular.walls.Wall.candidates>`,
+:meth:`Wall.geometry <granular.walls.Wall.geometry>`, :meth:`Wall.velocity_at
+<granular.walls.Wall.velocity_at>`, :meth:`Wall.omega <granular.walls.Wall.omega>`,
+:meth:`Contacts.assemble <granular.contacts.Contacts.assemble>` and
+:meth:`ContactLaw.evaluate <granular.contact_laws.ContactLaw.evaluate>`). It is slow on purpose:
+read it to learn what one force evaluation *is*, and trust it to say what the fast engines must
+compute. :func:`granular.testing.check_engine` compares every engine with it.
+
+One evaluation, step by step
+----------------------------
+1. :func:`site_positions`: every site's world centre :math:`\mathbf r_s = \mathbf X_b + R(\theta_b)\,\mathbf a_s`.
+2. :func:`touching_site_pairs`: the site pairs of different bodies that overlap,
+   :math:`\delta = r_i + r_j - |\mathbf r_j - \mathbf r_i| > 0`.
+3. :func:`site_contacts`: their :class:`~granular.contacts.Contacts` batch (normal, contact point,
+   branch vectors, relative velocity, masses, materials, the law's memory looked up by pair key).
+4. :func:`wall_contacts`: the same for every active wall, through the wall's own geometry.
+5. ``law.evaluate(contacts, dt)``: the contact law turns each batch into :math:`f_n, f_t` (and a
+   rolling torque, and new memory).
+6. :func:`scatter_forces`: :math:`\mathbf F_i = -f_n\hat n + f_t\hat t` on body *i* at the contact
+   point, :math:`-\mathbf F_i` on body *j*, and the torques :math:`\mathbf a\times\mathbf F`,
+   summed per body with ``np.bincount``.
+
+Example
+-------
+Two unit disks pressed 0.01 into each other by a linear spring of stiffness 100 repel with
+:math:`k\delta = 1`; the reference and the simulation's own engine agree:
+
+>>> import numpy as np
+>>> from granular import Simulation, Disk, LinearSpringDashpot
+>>> from granular.engine.reference import ReferenceEngine
+>>> sim = Simulation(law=LinearSpringDashpot(stiffness=100.0, friction=0.0), gravity=(0.0, 0.0))
+>>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.0], [0.99, 0.0]])
+>>> step = ReferenceEngine().evaluate(sim)
+>>> step.forces[0].round(6).tolist()                  # fx on each disk: -k delta, +k delta
+[-1.0, 1.0]
+>>> bool(np.allclose(step.forces, sim.forces(), rtol=0.0, atol=1e-12))
+True
+>>> kind, c, f = step.sets[0]
+>>> kind, c.i.tolist(), c.j.tolist(), round(float(c.overlap[0]), 12), round(float(f.normal[0]), 9)
+('site', [0], [1], 0.01, 1.0)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..contact_laws.base import ContactForces
+from ..contacts import Contacts
+from ..neighbors import candidate_pairs, remap_history
+from .base import Engine, empty_memory
+
+__all__ = ["ReferenceEngine", "ReferenceStep", "site_positions", "touching_site_pairs", "site_contacts",
+           "wall_contacts", "scatter_forces"]
+
+
+@dataclass(frozen=True)
+class ReferenceStep:
+    """What one reference force evaluation found.
+
+    Attributes
+    ----------
+    forces : (3, n_bodies) float64
+        Rows ``fx, fy`` [force] and the torque [force length] about each body's centre of mass,
+        summed over all its contacts with grains and walls. Gravity is not included; fixed bodies
+        get the forces their contacts exert on them (the integrator ignores them).
+    sets : list of (kind, Contacts, ContactForces)
+        One entry per kind of contact: ``"site"`` (grain-grain), then each active wall by name,
+        holding the touching contacts only (possibly none) and the law's answer for them.
+    memory : dict
+        The new :data:`~granular.engine.ContactMemory` the law returned: ``kind -> (keys, history)``
+        with sorted ``int64`` keys ``(m,)`` of the touching contacts and ``history`` ``(k, m)``;
+        a removed wall has an empty entry.
+    """
+
+    forces: np.ndarray
+    sets: list
+    memory: dict
+
+
+# ---------------------------------------------------------------------------------------- step 1
+def site_positions(state, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""World centres of all sites from the body coordinates ``q``.
+
+    .. math:: \mathbf r_s = \mathbf X_{b(s)} + R(\theta_{b(s)})\,\mathbf a_s, \qquad
+              R(\theta) = \begin{pmatrix}\cos\theta & -\sin\theta\\ \sin\theta & \cos\theta\end{pmatrix}
+
+    with :math:`b(s)` = ``state.site_body[s]`` the owning body and :math:`\mathbf a_s` =
+    ``state.site_offset[:, s]`` the site's offset in the body frame (zero for a disk).
+
+    Parameters
+    ----------
+    state : State
+        Supplies ``site_body`` ``(n_sites,)`` and ``site_offset`` ``(2, n_sites)`` [length].
+    q : (3, n_bodies) float64
+        Centre-of-mass positions ``x, y`` [length] and angles ``theta`` [rad].
+
+    Returns
+    -------
+    x, y : (n_sites,) float64
+        Site centres [length].
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> from granular.state import State
+    >>> s = State.empty()
+    >>> _ = s.add_bodies(position=[[1.0, 2.0]], mass=[1.0], inertia=[1.0])
+    >>> _ = s.add_sites(body=[0, 0], offset=[[0.5, 0.0], [-0.5, 0.0]], radius=[0.5, 0.5])
+    >>> x, y = site_positions(s, np.array([[1.0], [2.0], [np.pi / 2]]))   # turned a quarter
+    >>> x.round(12).tolist(), y.round(12).tolist()
+    ([1.0, 1.0], [2.5, 1.5])
+    """
+    b = state.site_body
+    ax, ay = state.site_offset
+    c, s = np.cos(q[2][b]), np.sin(q[2][b])
+    return q[0][b] + (c * ax - s * ay), q[1][b] + (s * ax + c * ay)
+
+
+# ---------------------------------------------------------------------------------------- step 2
+def touching_site_pairs(x, y, radius, site_body, fixed) -> tuple[np.ndarray, np.ndarray]:
+    r"""The overlapping site pairs ``(i, j)``, ``i < j``, of different (not both fixed) bodies.
+
+    A pair touches when its overlap is positive,
+
+    .. math:: \delta_{ij} = r_i + r_j - |\mathbf r_j - \mathbf r_i| > 0 .
+
+    Candidates come from :func:`~granular.neighbors.candidate_pairs` with no skin (a k-d tree
+    search; it drops pairs within one body and pairs of two fixed bodies), then the test above is
+    applied with :func:`numpy.hypot`. Pairs are sorted by ``i`` then ``j``, so their keys
+    ``i * n_sites + j`` are sorted too.
+
+    Parameters
+    ----------
+    x, y, radius : (n_sites,) float64
+        Site centres and radii [length].
+    site_body : (n_sites,) int64
+        Owning body of each site.
+    fixed : (n_bodies,) bool
+        Which bodies are fixed.
+
+    Returns
+    -------
+    i, j : (m,) int64
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> x, y, r = np.array([0.0, 0.9, 2.5]), np.zeros(3), np.full(3, 0.5)
+    >>> i, j = touching_site_pairs(x, y, r, np.arange(3), np.zeros(3, bool))
+    >>> i.tolist(), j.tolist()
+    ([0], [1])
+    """
+    i, j = candidate_pairs(x, y, radius, site_body, skin=0.0, fixed_body=fixed)
+    overlap = radius[i] + radius[j] - np.hypot(x[j] - x[i], y[j] - y[i])
+    keep = overlap > 0
+    return i[keep], j[keep]
+
+
+# ---------------------------------------------------------------------------------------- step 3
+def _memory_for(memory, kind: str, keys: np.ndarray, k: int) -> np.ndarray:
+    """The law's memory ``(k, m)`` of the contacts with these ``keys``: zeros where ``memory`` has none."""
+    entry = (memory or {}).get(kind)
+    if entry is None or k == 0:
+        return np.zeros((k, keys.shape[0]))
+    old_keys, old_history = entry
+    old_history = np.asarray(old_history, dtype=np.float64).reshape(k, -1)
+    return remap_history(np.asarray(old_keys, dtype=np.int64), old_history, keys)
+
+
+def site_contacts(state, q, v, x, y, i, j, memory, k: int) -> Contacts:
+    r"""The :class:`~granular.contacts.Contacts` batch of the touching site pairs ``(i, j)``.
+
+    Geometry (see :mod:`granular.contacts` for the sign conventions):
+
+    .. math::
+        d = |\mathbf r_j - \mathbf r_i|,\quad \hat n = (\mathbf r_j - \mathbf r_i)/d
+        \ (\hat n = (1, 0)\ \text{if}\ d = 0),\quad \delta = r_i + r_j - d,\quad
+        \mathbf p = \mathbf r_i + (r_i - \delta/2)\,\hat n ,
+
+    the contact point :math:`\mathbf p` halfway through the overlap; the branch vectors
+    :math:`\mathbf a_i = \mathbf p - \mathbf X_{b_i}`, :math:`\mathbf a_j = \mathbf p - \mathbf X_{b_j}`
+    and the relative velocity :math:`v_n, v_t` are computed by
+    :meth:`~granular.contacts.Contacts.assemble` from the body velocities and spins. Masses are the
+    bodies' own (``state.mass``, real masses also for fixed bodies), radii and materials the
+    sites'. The memory of each pair is looked up in ``memory["site"]`` by its key
+    ``i * n_sites + j`` (:func:`~granular.neighbors.remap_history`; zeros for a new pair).
+
+    Parameters
+    ----------
+    state : State
+    q, v : (3, n_bodies) float64
+        Coordinates ``(x, y, theta)`` and velocities ``(vx, vy, omega)``.
+    x, y : (n_sites,) float64
+        Site centres from :func:`site_positions`.
+    i, j : (m,) int64
+        Touching pairs from :func:`touching_site_pairs`.
+    memory : ContactMemory or None
+        The committed memory, ``kind -> (keys, history)``.
+    k : int
+        ``law.history_size``.
+
+    Returns
+    -------
+    Contacts
+        ``m`` contacts, ``history`` of shape ``(k, m)``.
+    """
+    r = state.site_radius
+    bi, bj = state.site_body[i], state.site_body[j]
+    dx, dy = x[j] - x[i], y[j] - y[i]
+    d = np.hypot(dx, dy)
+    safe = np.where(d > 0, d, 1.0)
+    nx = np.where(d > 0, dx / safe, 1.0)        # coincident centres: any unit vector; (1, 0) by convention
+    ny = np.where(d > 0, dy / safe, 0.0)
+    overlap = r[i] + r[j] - d
+    px = x[i] + nx * (r[i] - 0.5 * overlap)     # the contact point, halfway through the overlap
+    py = y[i] + ny * (r[i] - 0.5 * overlap)
+    keys = i * np.int64(state.n_sites) + j
+    return Contacts.assemble(
+        i=i, j=j, body_i=bi, body_j=bj, nx=nx, ny=ny, distance=d, overlap=overlap,
+        radius_i=r[i], radius_j=r[j], mass_i=state.mass[bi], mass_j=state.mass[bj], px=px, py=py,
+        ci=(q[0][bi], q[1][bi]), cj=(q[0][bj], q[1][bj]), vi=(v[0][bi], v[1][bi]), vj=(v[0][bj], v[1][bj]),
+        omega_i=v[2][bi], omega_j=v[2][bj], material_i=state.site_material[i], material_j=state.site_material[j],
+        history=_memory_for(memory, "site", keys, k))
+
+
+# ---------------------------------------------------------------------------------------- step 4
+def wall_contacts(state, q, v, x, y, wall, t: float, memory, k: int) -> tuple[Contacts, np.ndarray]:
+    r"""The :class:`~granular.contacts.Contacts` batch of the sites touching ``wall`` at time ``t``, and their keys.
+
+    The wall answers every geometric question itself: :meth:`~granular.walls.Wall.candidates`
+    (with no skin) proposes ``(site, element)`` pairs, :meth:`~granular.walls.Wall.geometry` gives
+    their normal, overlap, partner radius ``radius_j`` (``inf`` for a flat element) and contact
+    point :math:`\mathbf p`; the pairs with :math:`\delta > 0` are kept. The wall is a partner of
+    infinite mass (``mass_j = inf``, ``body_j = -1``) whose material at the contact point moves
+    with :meth:`~granular.walls.Wall.velocity_at` and spins at :meth:`~granular.walls.Wall.omega`;
+    its branch vector is taken from the contact point itself (``cj = p``, so
+    :math:`\mathbf a_j = 0` and the wall velocity enters exactly as given). The memory is looked up
+    in ``memory[wall.name]`` by the key ``site * wall.n_elements + element``.
+
+    Parameters
+    ----------
+    state, q, v, x, y, memory, k :
+        As for :func:`site_contacts`.
+    wall : Wall
+        An active wall.
+    t : float
+        Time [time] (the wall's position and velocity depend on it).
+
+    Returns
+    -------
+    contacts : Contacts
+        ``m`` contacts, sorted by key.
+    keys : (m,) int64
+        Sorted keys ``site * n_elements + element``.
+    """
+    r = state.site_radius
+    site, elem = wall.candidates(x, y, r, 0.0, t)
+    site, elem = np.asarray(site, np.int64), np.asarray(elem, np.int64)
+    g = wall.geometry(site, elem, x, y, r, t)
+    keys = site * np.int64(wall.n_elements) + elem
+    hit = np.flatnonzero(g.overlap > 0)
+    hit = hit[np.argsort(keys[hit], kind="stable")]      # walls promise sorted pairs; do not rely on it
+    g, s, e, keys = g.subset(hit), site[hit], elem[hit], keys[hit]
+    b = state.site_body[s]
+    m = s.shape[0]
+    vjx, vjy = wall.velocity_at(g.px, g.py, t)
+    c = Contacts.assemble(
+        i=s, j=e, body_i=b, body_j=np.full(m, -1, np.int64), nx=g.nx, ny=g.ny, distance=g.distance,
+        overlap=g.overlap, radius_i=r[s], radius_j=np.broadcast_to(np.asarray(g.radius_j, np.float64), (m,)),
+        mass_i=state.mass[b], mass_j=np.full(m, np.inf), px=g.px, py=g.py,
+        ci=(q[0][b], q[1][b]), cj=(g.px, g.py), vi=(v[0][b], v[1][b]),
+        vj=(np.broadcast_to(vjx, (m,)), np.broadcast_to(vjy, (m,))), omega_i=v[2][b], omega_j=np.full(m, float(wall.omega(t))),
+        material_i=state.site_material[s], material_j=np.full(m, wall.material, np.int64),
+        history=_memory_for(memory, wall.name, keys, k))
+    return c, keys
+
+
+# ---------------------------------------------------------------------------------------- step 5
+def evaluate_law(law, c: Contacts, dt: float) -> ContactForces:
+    """``law.evaluate(c, dt)``; an empty batch gets an empty answer without asking the law."""
+    if len(c) == 0:
+        z = np.zeros(0)
+        return ContactForces(z, z.copy(), None, np.zeros((law.history_size, 0)))
+    return law.evaluate(c, dt)
+
+
+# ---------------------------------------------------------------------------------------- step 6
+def scatter_forces(F: np.ndarray, c: Contacts, f: ContactForces) -> None:
+    r"""Add the forces and torques of one batch to the per-body totals ``F`` (in place).
+
+    With :math:`\hat t = (-n_y, n_x)`, each contact pushes body :math:`b_i` with
+
+    .. math:: \mathbf F_i = -f_n\,\hat n + f_t\,\hat t, \qquad
+              \tau_i = \mathbf a_i\times\mathbf F_i + \tau^{roll}
+                     = a_{x,i} F_{y,i} - a_{y,i} F_{x,i} + \tau^{roll},
+
+    and, unless the partner is a wall (``body_j = -1``), body :math:`b_j` with
+    :math:`-\mathbf F_i` and :math:`\tau_j = \mathbf a_j\times(-\mathbf F_i) - \tau^{roll}`: equal and
+    opposite forces at the same point, so momentum and angular momentum are conserved. Sums per
+    body use ``np.bincount``.
+
+    Parameters
+    ----------
+    F : (3, n_bodies) float64
+        Totals ``fx, fy, torque``, updated in place.
+    c : Contacts
+        The batch (``m`` contacts).
+    f : ContactForces
+        The law's answer: ``normal``, ``tangential`` ``(m,)`` [force], ``torque`` ``(m,)`` or None.
+
+    Example
+    -------
+    Disks 0 and 1 (radius 0.5) 0.9 apart along x: contact point (0.45, 0), so
+    :math:`\mathbf a_0 = (0.45, 0)`, :math:`\mathbf a_1 = (-0.45, 0)`; with :math:`f_n = 2`,
+    :math:`f_t = 1`, :math:`\mathbf F_0 = (-2, 1)` and both disks are spun the same way by
+    :math:`0.45 \cdot 1`:
+
+    >>> import numpy as np
+    >>> from granular.contacts import Contacts
+    >>> from granular.contact_laws.base import ContactForces
+    >>> c = Contacts.from_arrays(xi=[0.0], yi=[0.0], ri=[0.5], xj=[0.9], yj=[0.0], rj=[0.5])
+    >>> c.body_j = np.array([1])
+    >>> F = np.zeros((3, 2))
+    >>> scatter_forces(F, c, ContactForces(np.array([2.0]), np.array([1.0]), None, np.zeros((0, 1))))
+    >>> F.round(12).tolist()
+    [[-2.0, 2.0], [1.0, -1.0], [0.45, 0.45]]
+    """
+    nb = F.shape[1]
+    fx = -f.normal * c.nx - f.tangential * c.ny
+    fy = -f.normal * c.ny + f.tangential * c.nx
+    ti = c.axi * fy - c.ayi * fx
+    tj = -(c.axj * fy - c.ayj * fx)
+    if f.torque is not None:
+        ti = ti + f.torque
+        tj = tj - f.torque
+    F[0] += np.bincount(c.body_i, fx, nb)
+    F[1] += np.bincount(c.body_i, fy, nb)
+    F[2] += np.bincount(c.body_i, ti, nb)
+    on_body = c.body_j >= 0                     # walls (body_j = -1) take their reaction elsewhere
+    if on_body.any():
+        bj = c.body_j[on_body]
+        F[0] -= np.bincount(bj, fx[on_body], nb)
+        F[1] -= np.bincount(bj, fy[on_body], nb)
+        F[2] += np.bincount(bj, tj[on_body], nb)
+
+
+# ---------------------------------------------------------------------------------------- the engine
+class ReferenceEngine(Engine):
+    r"""The textbook engine: steps 1-6 of :mod:`granular.engine.reference` in plain NumPy.
+
+    It supports every scene (any grain, law, wall, fixed bodies, removed walls), since it uses only
+    the plug-ins' public contracts; it is the oracle of :func:`granular.testing.check_engine`.
+
+    Example
+    -------
+    A disk resting 0.01 deep on a flat floor under a linear spring of stiffness 100 is pushed up by
+    :math:`k\delta = 1`:
+
+    >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+    >>> sim = Simulation(law=LinearSpringDashpot(stiffness=100.0, friction=0.0),
+    ...                  walls=[FlatWall((-5.0, 0.0), (5.0, 0.0), name="floor")])
+    >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.49]])
+    >>> step = ReferenceEngine().evaluate(sim)
+    >>> step.forces.round(9).tolist()
+    [[0.0], [1.0], [0.0]]
+    >>> [(kind, len(c)) for kind, c, f in step.sets]
+    [('site', 0), ('floor', 1)]
+    """
+
+    name = "reference"
+
+    def unsupported(self, sim) -> list[str]:
+        """Nothing: the reference engine runs every scene (an empty list)."""
+        return []
+
+    def evaluate(self, sim, q=None, v=None, t=None, memory=None) -> ReferenceStep:
+        """All contact forces of ``sim`` at ``(q, v, t)`` with the law's ``memory``, computed from scratch.
+
+        Parameters
+        ----------
+        sim : Simulation
+            Read only: ``sim.state``, ``sim.law``, ``sim.walls``, ``sim.dt``.
+        q, v : (3, n_bodies) float64, optional
+            Coordinates and velocities (default ``sim.state.q``, ``sim.state.v``).
+        t : float, optional
+            Time (default ``sim.state.t``).
+        memory : ContactMemory, optional
+            The law's per-contact memory before the evaluation (default ``sim.contact_memory()``,
+            the committed memory of the simulation).
+
+        Returns
+        -------
+        ReferenceStep
+            Forces ``(3, n_bodies)``, the touching contacts per kind, and the new memory.
+        """
+        st = sim.state
+        q = st.q if q is None else np.asarray(q, np.float64)
+        v = st.v if v is None else np.asarray(v, np.float64)
+        t = st.t if t is None else float(t)
+        memory = sim.contact_memory() if memory is None else memory
+        law, dt, k = sim.law, sim.dt, sim.law.history_size
+
+        x, y = site_positions(st, q)                                              # 1
+        i, j = touching_site_pairs(x, y, st.site_radius, st.site_body, st.fixed)  # 2
+        batches = [("site", site_contacts(st, q, v, x, y, i, j, memory, k),       # 3
+                    i * np.int64(st.n_sites) + j)]
+        for wall in sim.walls:                                                    # 4
+            if wall.active:
+                c, keys = wall_contacts(st, q, v, x, y, wall, t, memory, k)
+                batches.append((wall.name, c, keys))
+
+        F = np.zeros((3, st.n_bodies))
+        sets, new_memory = [], {}
+        for kind, c, keys in batches:
+            f = evaluate_law(law, c, dt)                                          # 5
+            scatter_forces(F, c, f)                                               # 6
+            sets.append((kind, c, f))
+            new_memory[kind] = (keys, np.asarray(f.history, np.float64).reshape(k, len(c)))
+        for wall in sim.walls:
+            if not wall.active:
+                new_memory[wall.name] = empty_memory(k)
+        return ReferenceStep(forces=F, sets=sets, memory=new_memory)
