@@ -113,6 +113,7 @@ nav:
   - Speed and accuracy: speed-and-accuracy.md
   - API reference:
       - Simulation and state: api/simulation.md
+      - Engines: api/engine.md
       - Grains: api/grains.md
       - Contact laws: api/contact-laws.md
       - Walls: api/walls.md

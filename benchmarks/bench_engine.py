@@ -6,7 +6,8 @@ force evaluation in one block against blocks of ``block_rows`` rows (64 000 disk
 falling box, and the pile of ``lammps_compare.py`` landing and settled; alternating)
 and the engine report (which pieces each scene used).
 Run: ``python benchmarks/bench_engine.py [--quick]``.
-Numbers are wall-clock on a shared machine: compare ratios measured in the same run.
+Numbers are wall-clock on a shared machine: compare ratios measured in the same run. This script
+measures the numpy engine (``engine="numpy"``); ``bench_engines.py`` sets it against the compiled one.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import granular
 from granular import Dimer, Disk, FlatWall, GallasSokolowski, LinearSpringDashpot, RoughWall, Simulation
 
 
-def dimer_box(n=300, elongation=0.6, seed=1):
+def dimer_box(n=300, elongation=0.6, seed=1, engine="numpy"):
     """The paper's scene: dimers (sigma = 1 mm, m = 1 g) in a rough box, paper's law."""
     sigma = 1e-3
     law = GallasSokolowski(young=1e7, dissipation=1e3, shear_dissipation=1e3, friction=0.2)
@@ -31,7 +32,7 @@ def dimer_box(n=300, elongation=0.6, seed=1):
     walls = [RoughWall((0, 0), (width, 0), diameter=sigma / 2, spacing=sigma / 2, name="floor"),
              RoughWall((0, 0), (0, height), diameter=sigma / 2, spacing=sigma / 2, name="left"),
              RoughWall((width, 0), (width, height), diameter=sigma / 2, spacing=sigma / 2, name="right")]
-    sim = Simulation(law=law, walls=walls, gravity=(0.0, -10.0))
+    sim = Simulation(law=law, walls=walls, gravity=(0.0, -10.0), engine=engine)
     rng = np.random.default_rng(seed)
     cols = 10
     k = np.arange(n)
@@ -41,7 +42,7 @@ def dimer_box(n=300, elongation=0.6, seed=1):
     return sim
 
 
-def disk_box(n=10_000, seed=2, rows=32):
+def disk_box(n=10_000, seed=2, rows=32, engine="numpy"):
     """Monodisperse disks (d = 1, m = 1) in a layer ``rows`` deep settling in a flat-walled box.
 
     Linear spring-dashpot with friction (k = 1e5, gamma = 20, mu = 0.5). The layer has the same depth
@@ -53,7 +54,7 @@ def disk_box(n=10_000, seed=2, rows=32):
     law = LinearSpringDashpot(stiffness=1e5, damping=20.0, friction=0.5)
     walls = [FlatWall((0, 0), (width, 0), name="floor"), FlatWall((0, 0), (0, height), name="left"),
              FlatWall((width, 0), (width, height), name="right")]
-    sim = Simulation(law=law, walls=walls, gravity=(0.0, -9.81))
+    sim = Simulation(law=law, walls=walls, gravity=(0.0, -9.81), engine=engine)
     rng = np.random.default_rng(seed)
     k = np.arange(n)
     pos = np.column_stack([1.0 + 1.02 * (k % cols), 0.52 + 1.02 * (k // cols)]) + rng.uniform(-0.005, 0.005, (n, 2))
@@ -69,7 +70,7 @@ def measure(sim, settle_steps, steps):
     n_contacts = sum(len(cs.contacts) for cs in sim.contacts())
     return {"bodies": sim.state.n_bodies, "sites": sim.state.n_sites, "steps": steps, "seconds": el,
             "steps_per_second": steps / el, "site_steps_per_second": steps * sim.state.n_sites / el,
-            "contacts": n_contacts, "dt": sim.dt, "neighbour_builds": sim._nl.builds}
+            "contacts": n_contacts, "dt": sim.dt, "neighbour_builds": sim.engine_report()["neighbour_builds"]}
 
 
 def ledger_cost(sim, steps, repeats=3):

@@ -188,7 +188,8 @@ class GranularRunner:
         # do the same work (its own cost is measured side by side by bench_engine.py: ledger_cost)
         self.sim = sim = Simulation(law=law, integrator="velocity-verlet", walls=walls,
                                     gravity=(0.0, -p.gravity), dt=scene.dt, skin=p.skin,
-                                    energy_ledger=os.environ.get("GRANULAR_BENCH_LEDGER", "0") == "1")
+                                    energy_ledger=os.environ.get("GRANULAR_BENCH_LEDGER", "0") == "1",
+                                    engine=os.environ.get("GRANULAR_ENGINE", "auto"))
         sim._skin = p.skin   # the same neighbour skin as LAMMPS (constructor sets it too)
         if scene.name == "disks":
             grain = Disk(diameter=p.diameter, mass=p.site_mass)
@@ -197,7 +198,8 @@ class GranularRunner:
         if abs(grain.mass - scene.body_mass) > 1e-12 or abs(grain.inertia - scene.body_inertia) > 1e-12:
             raise RuntimeError("granular grain and scene disagree on mass/inertia")
         sim.add_grains(grain, scene.body_xy, angles=scene.angle)
-        x, y = sim._site_positions(sim.state.q)
+        sim.state.update_sites()
+        x, y = sim.state.site_pos
         if not np.allclose(np.column_stack([x, y]), scene.site_xy, atol=1e-12):
             raise RuntimeError("granular places the sites elsewhere than the scene")
 
@@ -206,7 +208,8 @@ class GranularRunner:
 
     def observe(self) -> dict:
         st = self.sim.state
-        x, y = self.sim._site_positions(st.q)
+        st.update_sites()
+        x, y = st.site_pos
         o = observables(self.scene, st.q[:2].T.copy(), st.v[:2].T.copy(), st.v[2].copy(), np.column_stack([x, y]))
         if self.scene.name == "dimers":
             o["mean_angle_abs"] = float(np.mean(np.abs(np.angle(np.exp(1j * st.q[2])))))
@@ -214,7 +217,7 @@ class GranularRunner:
 
     def info(self) -> dict:
         sim = self.sim
-        return {"neighbour_builds": sim._nl.builds if sim._nl is not None else 0, "time": sim.state.t,
+        return {"neighbour_builds": sim.engine_report()["neighbour_builds"], "engine": sim.engine_report()["engine"], "time": sim.state.t,
                 "steps": int(sim.state.step), "engine": sim.engine_report()}
 
 

@@ -164,6 +164,7 @@ def measure(scene: str, n: int, settle_steps: int, steps: int, rounds: int) -> d
     from lammps_scenes import GranularRunner, make_scene
     runner = GranularRunner(make_scene(scene, n))
     sim = runner.sim
+    sim.engine = "numpy"              # the bare pipeline restates the numpy engine's step
     sim.block_rows = 10**9            # the bare pipeline is one block: compare like with like
     runner.run(settle_steps)
     step, forces = bare_pipeline(sim)

@@ -291,8 +291,7 @@ class Simulation:
                  max_overlap: float = 0.5, dt_fraction: float = 0.02 * math.sqrt(2.0),
                  energy_ledger: bool = True, engine: str | None = None):
         from .engine.base import resolve_engine_name
-        #: the engine asked for (``"auto"``, ``"compiled"``, ``"numpy"``, ``"reference"``; see :mod:`granular.engine`)
-        self.engine = resolve_engine_name(engine)
+        self._engine = resolve_engine_name(engine)
         self._compiled = None                  # the compiled engine, once a run has used it
         self._engine_why = ""                  # why the last run used the engine it did
         self._engine_used = None
@@ -527,6 +526,21 @@ class Simulation:
         self.observers.append((observer, every))
 
     @property
+    def engine(self) -> str:
+        """The engine asked for: ``"auto"``, ``"compiled"``, ``"numpy"`` or ``"reference"`` (see :mod:`granular.engine`).
+
+        It may be changed between runs; the next run hands the state over (contact memory and
+        the integrator's cache go through public methods, so nothing is lost or recomputed).
+        """
+        return self._engine
+
+    @engine.setter
+    def engine(self, value) -> None:
+        from .engine.base import resolve_engine_name
+        self._engine = resolve_engine_name(value)
+        self._engine_used = None
+
+    @property
     def scene_version(self) -> int:
         """A counter that grows with every outside change of the scene (grains, walls, motions, frozen bodies).
 
@@ -679,7 +693,8 @@ class Simulation:
             "moving_walls": bool(self._moving_walls),
             "candidate_rows": int(rows.I.shape[0]),
             "blocks": len(rows.blocks),
-            "neighbour_builds": int(self._nl.builds) if self._nl is not None else 0,
+            "neighbour_builds": (int(getattr(comp, "builds", 0)) if self._engine_used == "compiled" else
+                                 int(self._nl.builds) if self._nl is not None else 0),
             "integrator": self.integrator.name,
             "energy_ledger": self.energy_ledger,
             "allocator_tuned": bool(_DONE),

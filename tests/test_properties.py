@@ -42,8 +42,12 @@ def cloud(seed, n, elongation, law, integrator="velocity-verlet", gravity=(0.0, 
         grains = [grains[p] for p in perm]
     sim = Simulation(law=law, integrator=integrator, gravity=gravity, walls=walls)
     sim.add_grains(grains, pos, angles=ang, omegas=om)
-    # converge on the centre (neighbours approach at ~2 pitch/s) so that they meet within a few hundred steps
-    sim.state.v[:2] = (vel + (pos.mean(0) - pos) * 2.0 * speed).T
+    # converge on the centre (neighbours approach at ~2 pitch/s) so that they meet within a few hundred steps;
+    # the random part is capped below the approach speed, so that two grains cannot fly past each other
+    rel = pos.mean(0) - pos
+    approach = 2.0 * speed * np.hypot(rel[:, 0], rel[:, 1])[:, None]
+    vel = vel * np.minimum(1.0, 0.3 * approach / np.maximum(np.hypot(vel[:, 0], vel[:, 1])[:, None], 1e-300))
+    sim.state.v[:2] = (vel + rel * 2.0 * speed).T
     sim.contact_count = 0
 
     def count(s):

@@ -43,7 +43,7 @@ def valid(r) -> bool:
 
 #: what legitimately differs between two computations of the same run
 # neighbour_builds (engine report): a resumed run rebuilds its lists once more after loading
-VOLATILE = {"run_time", "wall_time", "environment", "checkpoint", "command", "neighbour_builds"}
+VOLATILE = {"run_time", "wall_time", "environment", "checkpoint", "command", "neighbour_builds", "compile_seconds"}
 
 
 def comparable(obj):

@@ -133,20 +133,24 @@ def test_same_seed_bit_identical():
     assert np.array_equal(a.state.q, b.state.q) and np.array_equal(a.state.v, b.state.v)
 
 
-def test_history_survives_neighbour_list_rebuilds():
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+def test_history_survives_neighbour_list_rebuilds(engine):
     """The same run with a tiny skin (rebuilds all the time) and a large one agrees to rounding."""
     runs = []
     for skin in (1e-3, 0.5):
         sim = small_box(seed=4)
+        sim.engine = engine
         sim._skin = skin
         sim.run(steps=600)
+        assert sim.engine_report()["engine"] == engine
         runs.append(sim)
-    assert runs[0]._nl.builds > 5 * runs[1]._nl.builds
+    assert runs[0].engine_report()["neighbour_builds"] > 5 * runs[1].engine_report()["neighbour_builds"]
     np.testing.assert_allclose(runs[0].state.q, runs[1].state.q, rtol=0, atol=1e-9)
 
 
 def test_neighbour_list_equals_brute_force_during_a_run():
     sim = small_box(seed=5)
+    sim.engine = "numpy"                  # (the numpy engine's list; the compiled one is checked by check_engine)
     sim.run(steps=300)
     st = sim.state
     x, y = sim._site_positions(st.q)

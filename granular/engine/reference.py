@@ -231,6 +231,11 @@ def site_contacts(state, q, v, x, y, i, j, memory, k: int) -> Contacts:
 
 
 # ---------------------------------------------------------------------------------------- step 4
+def _per_contact(value, m: int) -> np.ndarray:
+    """``value`` (a number, or already one per contact) as a fresh ``(m,)`` float64 array."""
+    return np.array(np.broadcast_to(np.asarray(value, np.float64), (m,)))
+
+
 def wall_contacts(state, q, v, x, y, wall, t: float, memory, k: int) -> tuple[Contacts, np.ndarray]:
     r"""The :class:`~granular.contacts.Contacts` batch of the sites touching ``wall`` at time ``t``, and their keys.
 
@@ -273,10 +278,10 @@ def wall_contacts(state, q, v, x, y, wall, t: float, memory, k: int) -> tuple[Co
     vjx, vjy = wall.velocity_at(g.px, g.py, t)
     c = Contacts.assemble(
         i=s, j=e, body_i=b, body_j=np.full(m, -1, np.int64), nx=g.nx, ny=g.ny, distance=g.distance,
-        overlap=g.overlap, radius_i=r[s], radius_j=np.broadcast_to(np.asarray(g.radius_j, np.float64), (m,)),
+        overlap=g.overlap, radius_i=r[s], radius_j=_per_contact(g.radius_j, m),
         mass_i=state.mass[b], mass_j=np.full(m, np.inf), px=g.px, py=g.py,
         ci=(q[0][b], q[1][b]), cj=(g.px, g.py), vi=(v[0][b], v[1][b]),
-        vj=(np.broadcast_to(vjx, (m,)), np.broadcast_to(vjy, (m,))), omega_i=v[2][b], omega_j=np.full(m, float(wall.omega(t))),
+        vj=(_per_contact(vjx, m), _per_contact(vjy, m)), omega_i=v[2][b], omega_j=np.full(m, float(wall.omega(t))),
         material_i=state.site_material[s], material_j=np.full(m, wall.material, np.int64),
         history=_memory_for(memory, wall.name, keys, k))
     return c, keys

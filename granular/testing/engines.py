@@ -1,0 +1,723 @@
+r"""Public conformance checks for engines: :func:`check_engine` runs an engine against the textbook one.
+
+Every engine (:mod:`granular.engine`) must compute the physics of the reference engine
+(:mod:`granular.engine.reference`), which builds each contact from the plug-ins' public
+contracts and nothing else. :func:`check_engine` builds small random scenes that between them
+use every kind of piece (:func:`engine_scenes`: disks and rigid clusters, fixed bodies, flat,
+rough, moving, removed and user-written walls, laws with and without memory, rolling resistance,
+a material table), runs each for ``steps`` steps with the engine under test, so that contacts,
+motion and contact memory exist, and then checks the engine's state. Each check raises an
+``AssertionError`` naming the check, the scene and the numbers.
+
+The checks
+----------
+``forces_match_reference``
+    ``sim.forces()`` (fx, fy, torque on every body) equals
+    :meth:`ReferenceEngine().evaluate(sim) <granular.engine.reference.ReferenceEngine.evaluate>`
+    to ``rtol`` of the scene's force scale :math:`\max_b |F_b|`; torques to ``rtol`` of
+    :math:`\max(\max_b|\tau_b|,\ \max_b|F_b|\,\bar r)` (:math:`\bar r` the mean site radius, so
+    that scenes whose torques all vanish compare at the rounding level of a force times a lever).
+    See :func:`compare_forces`.
+``memory_matches_reference``
+    The touching contacts are the same: per kind (``"site"`` or a wall's name) the sorted keys
+    (``i * n_sites + j`` for site pairs, ``site * n_elements + element`` for walls) of
+    ``sim.contacts()`` equal those of the reference, and per contact the normal and tangential
+    force, the rolling torque, the memory the law was given and the new memory it returned agree
+    to ``rtol`` of their scales. See :func:`compare_contact_sets`.
+``newton_third_law``
+    Contact forces are internal: the forces on all bodies plus the reactions on the walls
+    (:math:`-\mathbf F_i` at each wall contact point) sum to zero, and so do their torques about
+    the origin, :math:`\sum_b (\tau_b + x_b F_{y,b} - y_b F_{x,b})` plus the walls' share, to
+    ``rtol`` of the sum of the magnitudes. In a scene without walls this is the plain statement
+    :math:`\sum_b \mathbf F_b = 0`, :math:`\sum_b \tau_b + \mathbf X_b\times\mathbf F_b = 0`.
+``dissipation``
+    With gravity off and every wall held still where it is, the total energy
+    (``sim.energies()["total"]``: kinetic + elastic) of a scene with a dissipative law never grows
+    from one sample to the next by more than :data:`ENERGY_TOLERANCE` of its initial value
+    (sampled every 10 steps over ``2 * steps`` steps); an engine with a sign error in a dashpot,
+    in the friction or in a branch vector creates energy and fails.
+``restart_bit_exact``
+    :func:`~granular.checkpoint.save_checkpoint` after ``steps // 2`` steps,
+    :func:`~granular.checkpoint.load_checkpoint`, and the rest of the run: positions and
+    velocities equal those of the uninterrupted run bit for bit.
+
+Example
+-------
+>>> from granular.testing import check_engine
+>>> report = check_engine("numpy", seeds=(0,), steps=20)          # silent when all pass
+>>> sorted(report["checks"]) == sorted(ENGINE_CHECKS)
+True
+>>> report["max_force_error"] < 1e-12
+True
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..walls.flat import FlatWall
+from ..walls.motion import Motion
+
+__all__ = ["check_engine", "engine_scenes", "ENGINE_CHECKS", "compare_forces", "compare_contact_sets",
+           "deposit", "UserFlatWall", "ENERGY_TOLERANCE"]
+
+#: largest rise of the total energy between two samples of the ``dissipation`` check, as a fraction
+#: of the initial energy. The shipped engines lose energy monotonically on the scenes of
+#: :func:`engine_scenes` (the largest "rise" measured is -4e-4); velocity Verlet's energy wobbles by
+#: about (omega0 dt)^2 / 8 ~ 1e-3 of one contact's energy at the default time step, so a rise beyond
+#: this means the engine creates energy.
+ENERGY_TOLERANCE = 1e-3
+
+
+# ============================================================================================ scenes
+class UserFlatWall(FlatWall):
+    """A flat wall as a user would write one: it overrides :meth:`geometry` (here only by calling
+    :class:`~granular.walls.FlatWall`'s), so no engine can recognise it as a built-in wall and
+    must reach it through the :class:`~granular.walls.Wall` contract."""
+
+    def geometry(self, site, element, x, y, radius, t):
+        """The :class:`FlatWall` geometry, reached through the subclass."""
+        return super().geometry(site, element, x, y, radius, t)
+
+
+class _Held(Motion):
+    """A wall motion frozen at its pose at time ``t``: same place, zero velocity (for ``dissipation``)."""
+
+    def __init__(self, motion: Motion, t: float):
+        self.pivot = np.array(motion.pivot, dtype=float)
+        self._angle = float(motion.angle(t))
+        self._shift = np.array(motion.shift(t), dtype=float)
+
+    def angle(self, t):
+        return self._angle
+
+    def shift(self, t):
+        return self._shift.copy()
+
+
+#: how deep [fraction of the smaller radius] grains are pressed into what they land on when a scene is built
+PRESS = 0.002
+
+
+def deposit(rng, grains, x_lo: float, x_hi: float, *, floor: float | None = 0.0, base=None,
+            press: float = PRESS) -> tuple[np.ndarray, np.ndarray, tuple]:
+    r"""Drop ``grains`` one by one, at random ``x`` and angle, until each lands on the floor or on what lies below.
+
+    A grain of sites at body-frame offsets :math:`\mathbf a_k` (radii :math:`r_k`), turned by a
+    random :math:`\theta` and placed at a random :math:`x \in [x_{lo} + R_b, x_{hi} - R_b]`
+    (:math:`R_b` its bounding radius), comes down from above and stops at the lowest height
+    :math:`y` at which no site is pressed deeper than ``press`` times the smaller radius into a
+    site placed before (or into ``base``, or below ``floor``): for a placed site at
+    :math:`(X_j, Y_j)`, radius :math:`R_j`, and a horizontal gap :math:`\Delta x` below the reach
+    :math:`L = r_k + R_j - \mathrm{press}\,\min(r_k, R_j)`,
+
+    .. math:: y \ge Y_j + \sqrt{L^2 - \Delta x^2} - a_{y,k}.
+
+    The largest of these bounds is where it comes to rest, touching (by exactly ``press``) at
+    least one neighbour; no pair overlaps by more. This random sequential deposition gives dense,
+    contact-rich piles of any shape of grain in :math:`O(n^2)` work, without running dynamics.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    grains : sequence of Grain
+        In order of deposition.
+    x_lo, x_hi : float
+        Horizontal extent of the pile [length].
+    floor : float or None
+        Height of a flat floor [length] (None: none; then ``base`` must catch the first grain).
+    base : (x, y, r) tuple of (m,) arrays, optional
+        Sites already in place (rough-wall spheres, fixed grains).
+    press : float
+
+    Returns
+    -------
+    positions : (n, 2) float64
+    angles : (n,) float64
+    sites : (x, y, r) tuple of arrays
+        Every site of the pile (without ``base``), for placing walls around it.
+
+    Example
+    -------
+    Two unit disks dropped at the same ``x`` stack up, each pressed ``press * r`` into what is below:
+
+    >>> import numpy as np
+    >>> from granular import Disk
+    >>> pos, ang, sites = deposit(np.random.default_rng(0), [Disk(1.0)] * 2, 0.0, 1.0, press=0.01)
+    >>> pos.round(6).tolist()
+    [[0.5, 0.495], [0.5, 1.49]]
+    """
+    bx, by, br = (np.zeros(0),) * 3 if base is None else (np.asarray(a, dtype=float) for a in base)
+    X, Y, Rr = [bx], [by], [br]
+    out_x, out_y, out_r = [], [], []
+    pos, ang = [], []
+    for g in grains:
+        th = float(rng.uniform(0.0, 2.0 * np.pi))
+        c, s = np.cos(th), np.sin(th)
+        ax, ay = np.asarray(g.offsets, dtype=float).T
+        ox, oy = c * ax - s * ay, s * ax + c * ay
+        r = np.asarray(g.radii, dtype=float)
+        x = float(rng.uniform(x_lo + g.bounding_radius, x_hi - g.bounding_radius))
+        y = -np.inf if floor is None else float(np.max(floor + r - press * r - oy))
+        px, py, pr = np.concatenate(X), np.concatenate(Y), np.concatenate(Rr)
+        for k in range(r.shape[0]):
+            reach = r[k] + pr - press * np.minimum(r[k], pr)
+            dx = x + ox[k] - px
+            near = np.abs(dx) < reach
+            if near.any():
+                y = max(y, float(np.max(py[near] + np.sqrt(reach[near] ** 2 - dx[near] ** 2) - oy[k])))
+        if not np.isfinite(y):
+            raise ValueError("deposit: a grain fell through: give a floor or a base under the whole extent")
+        X.append(x + ox), Y.append(y + oy), Rr.append(r)
+        out_x.append(x + ox), out_y.append(y + oy), out_r.append(r)
+        pos.append((x, y)), ang.append(th)
+    return np.array(pos), np.array(ang), (np.concatenate(out_x), np.concatenate(out_y), np.concatenate(out_r))
+
+
+def _sim(engine: str, law, walls=(), gravity=(0.0, -9.81)):
+    from ..simulation import Simulation
+    return Simulation(law=law, walls=list(walls), gravity=gravity, engine=engine)
+
+
+def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
+    r"""Small random scenes that together use every kind of piece an engine must handle.
+
+    Returns ``(name, factory)`` pairs; ``factory(engine)`` builds a fresh, ready
+    :class:`~granular.Simulation` with ``Simulation(..., engine=engine)``, the same one for the
+    same ``seed`` every time (for the restart check). Lengths are in grain diameters (1), masses in
+    grain masses (1), gravity 9.81. Grains are stacked, or dropped into a pile by :func:`deposit`,
+    each pressed 0.2 % of a radius (about what its weight gives) into what it lands on; walls are
+    placed to touch the pile, and every grain gets a random velocity (0.05) and spin (0.2), so that
+    contacts slide, roll, form and part during the run. Stiffnesses are
+    scaled so that a grain's weight compresses a contact by about :math:`10^{-3}` diameters (the
+    paper's :math:`Y = 1000\,g/\sigma`), with damping ratios of 0.1-0.3.
+
+    =====================  ==============================================================================
+    scene                  pieces
+    =====================  ==============================================================================
+    ``disks``              a 5 x 5 stack of disks with 11 smaller ones on top; ``FlatWall`` floor,
+                           ``RoughWall`` side walls touching every row;
+                           ``GallasSokolowski`` (no memory, viscous friction)
+    ``clusters-fixed``     dimers, trimers (``Cluster``) and ``RigidChain``\ s on a row of fixed disks
+                           (pairs of fixed bodies are skipped); a ``RoughWall``, and a ``FlatWall``
+                           removed after 10 steps while grains touch it (its contacts and memory go);
+                           ``LinearSpringDashpot`` with a tangential spring (contact memory)
+    ``moving-user``        disks and dimers on a turning ``RoughWall`` floor (``Rotation``), a
+                           ``FlatWall`` pushed in (``Translation``) and a :class:`UserFlatWall`;
+                           ``RollingResistance`` around ``HertzMindlin`` (two memory values)
+    ``materials-rolling``  two materials; a ``MaterialTable`` of ``RollingResistance`` (linear),
+                           ``HertzMindlin`` and ``GallasSokolowski``; a floor sliding along itself, a
+                           rotating rough wall
+    ``free-clusters``      no walls, no gravity: disks, dimers and trimers squeezed together;
+                           ``LinearSpringDashpot``
+    =====================  ==============================================================================
+
+    The built-in pieces of ``disks``, ``clusters-fixed`` and ``free-clusters`` all have compiled
+    kernels (:mod:`granular.engine.compiled`); the other two need the numpy engine.
+
+    Example
+    -------
+    >>> scenes = engine_scenes(0)
+    >>> [name for name, _ in scenes]
+    ['disks', 'clusters-fixed', 'moving-user', 'materials-rolling', 'free-clusters']
+    >>> sim = dict(scenes)["disks"]("numpy")
+    >>> sim.state.n_bodies, [w.name for w in sim.walls]
+    (36, ['floor', 'left', 'right'])
+    """
+    from ..contact_laws import GallasSokolowski, HertzMindlin, LinearSpringDashpot, MaterialTable, RollingResistance
+    from ..grains import Cluster, Dimer, Disk, RigidChain
+    from ..walls import FlatWall as Flat, RoughWall, Rotation, Translation
+
+    def rng(k):
+        return np.random.default_rng([seed, k])
+
+    def paper():                    # Y = 1000 g / sigma; damping ratio gamma / sqrt(2 Y) ~ 0.2
+        return GallasSokolowski(young=1e4, dissipation=30.0, shear_dissipation=30.0, friction=0.3)
+
+    def linear(friction=0.4):       # k = 1000 m g / sigma; damping ratio gamma / (2 omega0) ~ 0.15
+        return LinearSpringDashpot(stiffness=1e4, damping=40.0, friction=friction)
+
+    def hertz(friction=0.4):        # k sqrt(R*) delta^1.5 = m g at delta ~ 1e-3
+        return HertzMindlin(stiffness=1e6, damping=300.0, friction=friction)
+
+    def rough(x0, y0, x1, y1, **kw):
+        return RoughWall((x0, y0), (x1, y1), diameter=0.5, spacing=0.5, **kw)
+
+    def spheres(w):                 # a rough wall's spheres as base sites for deposit
+        return w.centers[:, 0], w.centers[:, 1], w.radii
+
+    def kick(r, sim, bodies):       # random velocities and spins for the free grains
+        sim.state.v[:2, bodies] = r.normal(0.0, 0.05, (2, bodies.shape[0]))
+        sim.state.v[2, bodies] = r.normal(0.0, 0.2, bodies.shape[0])
+
+    def add(r, sim, grains, pos, ang):
+        b = sim.add_grains(grains, pos, angles=ang)
+        kick(r, sim, b)
+        return b
+
+    def side_walls(sites, make_left, make_right):   # touching the pile's extreme sites
+        x, _, rad = sites
+        lo, hi = int(np.argmin(x - rad)), int(np.argmax(x + rad))
+        return make_left(float(x[lo] - rad[lo] + PRESS * rad[lo])), make_right(float(x[hi] + rad[hi] - PRESS * rad[hi]))
+
+    def disks(engine):
+        r = rng(1)
+        big, small = Disk(1.0, mass=1.0), Disk(0.8, mass=0.64)
+        press = PRESS * 0.5                                  # 1e-3: about what a grain's weight gives
+        k = np.arange(25)                                    # a 5 x 5 stack of big disks, pressed together
+        stack = np.column_stack([0.5 + (1.0 - press) * (k % 5), 0.5 - press + (1.0 - press) * (k // 5)])
+        base = (stack[:, 0], stack[:, 1], np.full(25, 0.5))
+        pos, ang, _ = deposit(r, [small] * 11, 0.0, 5.0, floor=None, base=base)   # small ones on top
+        left = stack[0, 0] - 0.75 + press                    # rough spheres (radius 0.25) touch each row
+        right = stack[4, 0] + 0.75 - press
+        walls = [Flat((-1.0, 0.0), (6.0, 0.0), name="floor"),
+                 rough(left, 0.0, left, 12.0, name="left"), rough(right, 0.0, right, 12.0, name="right")]
+        sim = _sim(engine, paper(), walls)
+        add(r, sim, [big] * 25 + [small] * 11, np.vstack([stack, pos]), np.concatenate([np.zeros(25), ang]))
+        return sim
+
+    def clusters_fixed(engine):
+        r = rng(2)
+        shapes = [Dimer(0.5, mass=1.0), Cluster.trimer(spacing=0.5, mass=1.0),
+                  RigidChain(1.0, 0.25, n_sites=3, mass=1.0)]
+        grains = [shapes[k] for k in r.integers(0, 3, 24)]
+        fx = 0.5 + 0.99 * np.arange(7)                       # a row of fixed disks, pressed into each other
+        base = (fx, np.full(7, 0.5), np.full(7, 0.5))
+        pos, ang, sites = deposit(r, grains, 0.0, 7.0, floor=None, base=base)
+        everything = tuple(np.concatenate(a) for a in zip(sites, base))    # the walls touch the fixed row too
+        left, gate = side_walls(everything, lambda x: rough(x - 0.25, -0.5, x - 0.25, 15.0, name="left"),
+                                lambda x: Flat((x, 0.0), (x, 15.0), name="gate"))
+        sim = _sim(engine, linear(), [left, gate])
+        sim.add_grains(Disk(1.0, mass=1.0), np.column_stack([fx, np.full(7, 0.5)]), fixed=True)
+        add(r, sim, grains, pos, ang)
+        sim.run(steps=10)
+        sim.remove_wall("gate")           # removed while grains touch it: its contacts and memory go
+        return sim
+
+    def moving_user(engine):
+        r = rng(3)
+        shapes = [Disk(1.0, mass=1.0), Dimer(0.4, mass=1.0)]
+        grains = [shapes[k] for k in r.integers(0, 2, 30)]
+        floor = rough(-1.0, 0.0, 8.0, 0.0, name="floor", motion=Rotation(pivot=(3.5, 0.0), rate=0.5))
+        pos, ang, sites = deposit(r, grains, 0.0, 7.0, floor=None, base=spheres(floor))
+        pusher, user = side_walls(
+            sites, lambda x: Flat((x, 0.0), (x, 15.0), name="pusher", motion=Translation(velocity=(0.5, 0.0))),
+            lambda x: UserFlatWall((x, 0.0), (x, 15.0), name="user-right"))
+        law = RollingResistance(hertz(), coefficient=0.1, viscosity=1e-2)
+        sim = _sim(engine, law, [floor, pusher, user])
+        add(r, sim, grains, pos, ang)
+        return sim
+
+    def materials_rolling(engine):
+        r = rng(4)
+        shapes = [Disk(1.0, mass=1.0, material=0), Disk(0.9, mass=0.81, material=1),
+                  Dimer(0.3, diameter=0.8, mass=0.8, material=1)]
+        grains = [shapes[k] for k in r.integers(0, 3, 30)]
+        law = MaterialTable({(0, 0): RollingResistance(linear(0.5), coefficient=0.2, viscosity=1e-2),
+                             (0, 1): hertz(0.3), (1, 1): paper()})
+        pos, ang, sites = deposit(r, grains, 0.0, 6.0)
+        left, right = side_walls(
+            sites, lambda x: rough(x - 0.25, -0.5, x - 0.25, 12.0, name="left", material=0,
+                                   motion=Rotation(pivot=(x - 0.25, 0.0), rate=-0.2)),
+            lambda x: Flat((x, 0.0), (x, 12.0), name="right", material=0))
+        floor = Flat((-3.0, 0.0), (9.0, 0.0), name="floor", material=1, motion=Translation(velocity=(0.2, 0.0)))
+        sim = _sim(engine, law, [floor, left, right])
+        add(r, sim, grains, pos, ang)
+        return sim
+
+    def free_clusters(engine):
+        r = rng(5)
+        shapes = [Disk(1.0, mass=1.0), Dimer(0.5, mass=1.0), Cluster.trimer(spacing=0.5, mass=1.0)]
+        grains = [shapes[k] for k in r.integers(0, 3, 30)]
+        pos, ang, _ = deposit(r, grains, 0.0, 6.0)
+        sim = _sim(engine, linear(0.5), gravity=(0.0, 0.0))
+        b = add(r, sim, grains, pos, ang)
+        sim.state.v[:2, b] -= 0.3 * (pos - pos.mean(axis=0)).T / 3.0     # squeezed towards the middle
+        return sim
+
+    return [("disks", disks), ("clusters-fixed", clusters_fixed), ("moving-user", moving_user),
+            ("materials-rolling", materials_rolling), ("free-clusters", free_clusters)]
+
+
+# ============================================================================================ comparisons
+def _max_abs(a) -> float:
+    a = np.asarray(a, dtype=np.float64)
+    return float(np.max(np.abs(a))) if a.size else 0.0
+
+
+def compare_forces(forces, reference, *, rtol: float = 1e-12, length: float = 1.0, scene: str = "") -> dict:
+    r"""Check an engine's per-body forces against the reference's; raise ``AssertionError`` if they differ.
+
+    With :math:`S_F = \max_b \max(|F^{ref}_{x,b}|, |F^{ref}_{y,b}|)` the scene's force scale and
+    :math:`S_\tau = \max(\max_b |\tau^{ref}_b|,\ S_F\,\ell)` its torque scale (``length``
+    :math:`\ell`, e.g. the mean site radius, keeps the torque scale meaningful when every torque
+    vanishes), the check is
+
+    .. math:: \max_b |\mathbf F_b - \mathbf F^{ref}_b| \le \mathrm{rtol}\,S_F, \qquad
+              \max_b |\tau_b - \tau^{ref}_b| \le \mathrm{rtol}\,S_\tau
+
+    (componentwise): an absolute floor of ``rtol`` times the scale, so bodies with almost no force
+    are not held to a relative error they cannot have.
+
+    Parameters
+    ----------
+    forces, reference : (3, n_bodies) array_like
+        ``fx, fy, torque`` per body [force, force length], from the engine and from
+        :class:`~granular.engine.reference.ReferenceEngine`.
+    rtol : float
+        Tolerance relative to the scales.
+    length : float
+        Lever arm [length] of the torque-scale floor.
+    scene : str
+        Named in the message.
+
+    Returns
+    -------
+    dict
+        ``force_error`` and ``torque_error`` (the largest deviations divided by their scales),
+        ``force_scale``, ``torque_scale``.
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> ref = np.array([[1.0, -1.0], [0.5, -0.5], [0.1, 0.1]])
+    >>> compare_forces(ref + 1e-14, ref)["force_error"] < 1e-12
+    True
+    >>> compare_forces(1.001 * ref, ref, scene="demo")
+    Traceback (most recent call last):
+    ...
+    AssertionError: forces_match_reference: demo: fx, fy differ from the reference by up to 1.000e-03 at body 0 ...
+    """
+    F = np.asarray(forces, dtype=np.float64)
+    R = np.asarray(reference, dtype=np.float64)
+    if not (F.shape == R.shape and F.ndim == 2 and F.shape[0] == 3):
+        raise AssertionError(f"forces_match_reference: {scene}: the engine's forces have shape {F.shape}, the "
+                             f"reference's {R.shape}; both must be (3, n_bodies)")
+    if not np.isfinite(F).all():
+        raise AssertionError(f"forces_match_reference: {scene}: the engine's forces are not all finite")
+    f_scale = max(_max_abs(R[:2]), 1e-300)
+    t_scale = max(_max_abs(R[2]), f_scale * float(length), 1e-300)
+    df = np.abs(F[:2] - R[:2]).max(axis=0) if F.shape[1] else np.zeros(0)
+    dt = np.abs(F[2] - R[2])
+    f_err = float(df.max()) / f_scale if df.size else 0.0
+    t_err = float(dt.max()) / t_scale if dt.size else 0.0
+    if not f_err <= rtol:
+        raise AssertionError(f"forces_match_reference: {scene}: fx, fy differ from the reference by up to "
+                             f"{float(df.max()):.3e} at body {int(np.argmax(df))} ({f_err:.3e} of the force scale "
+                             f"{f_scale:.3e} = max |F|; rtol {rtol:g})")
+    if not t_err <= rtol:
+        raise AssertionError(f"forces_match_reference: {scene}: torques differ from the reference by up to "
+                             f"{float(dt.max()):.3e} at body {int(np.argmax(dt))} ({t_err:.3e} of the torque scale "
+                             f"{t_scale:.3e}; rtol {rtol:g})")
+    return {"force_error": f_err, "torque_error": t_err, "force_scale": f_scale, "torque_scale": t_scale}
+
+
+def _by_key(kind, c, f, n_sites: int, n_elements: dict, k: int) -> dict:
+    """One contact set as arrays sorted by contact key."""
+    width = n_sites if kind == "site" else n_elements[kind]
+    keys = np.asarray(c.i, np.int64) * np.int64(width) + np.asarray(c.j, np.int64)
+    o = np.argsort(keys, kind="stable")
+    m = keys.shape[0]
+    tau = np.zeros(m) if f.torque is None else np.asarray(f.torque, np.float64)
+    return {"keys": keys[o], "normal": np.asarray(f.normal, np.float64)[o],
+            "tangential": np.asarray(f.tangential, np.float64)[o], "torque": tau[o],
+            "memory_in": np.asarray(c.history, np.float64).reshape(k, m)[:, o],
+            "memory_out": np.asarray(f.history, np.float64).reshape(k, m)[:, o]}
+
+
+def compare_contact_sets(engine_sets, reference_sets, *, n_sites: int, n_elements: dict, history_size: int,
+                         rtol: float = 1e-12, length: float = 1.0, scene: str = "") -> dict:
+    r"""Check that an engine found the reference's touching contacts, with the same forces and memory.
+
+    For every kind (``"site"`` or a wall's name) the contacts are identified by their keys,
+    ``i * n_sites + j`` (site pairs, ``i < j``) or ``site * n_elements + element`` (walls), and
+    the two sorted key lists must be equal. For matched contacts the normal and tangential forces
+    must agree to ``rtol`` times the largest :math:`|f_n|, |f_t|` of the scene, rolling torques to
+    ``rtol`` times that force times ``length``, and each row of memory (the memory the law was
+    given and the memory it returned) to ``rtol`` times the largest magnitude of that row.
+
+    Parameters
+    ----------
+    engine_sets : iterable of ContactSet or (kind, Contacts, ContactForces)
+        What the engine reports (``sim.contacts()``); kinds without contacts may be missing.
+    reference_sets : iterable of (kind, Contacts, ContactForces)
+        :attr:`ReferenceStep.sets <granular.engine.reference.ReferenceStep>`.
+    n_sites : int
+    n_elements : dict
+        ``wall name -> wall.n_elements``.
+    history_size : int
+        ``law.history_size``.
+    rtol, length, scene :
+        As for :func:`compare_forces`.
+
+    Returns
+    -------
+    dict
+        ``contacts`` (per kind, how many), ``contact_force_error`` and ``memory_error`` (the largest
+        deviations divided by their scales).
+    """
+    def table(sets):
+        out = {}
+        for s in sets:
+            kind, c, f = (s.kind, s.contacts, s.forces) if hasattr(s, "kind") else s
+            out[kind] = _by_key(kind, c, f, n_sites, n_elements, history_size)
+        return out
+
+    eng, ref = table(engine_sets), table(reference_sets)
+    empty = {"keys": np.zeros(0, np.int64)}
+    for kind in sorted(set(eng) | set(ref)):
+        a, b = eng.get(kind, empty)["keys"], ref.get(kind, empty)["keys"]
+        if not np.array_equal(a, b):
+            only_e = np.setdiff1d(a, b)[:5].tolist()
+            only_r = np.setdiff1d(b, a)[:5].tolist()
+            raise AssertionError(
+                f"memory_matches_reference: {scene}: the engine's touching {kind!r} contacts differ from the "
+                f"reference's: {a.shape[0]} vs {b.shape[0]}; keys only in the engine {only_e}, only in the "
+                f"reference {only_r}")
+    kinds = [kd for kd in ref if ref[kd]["keys"].size]
+    f_scale = max([_max_abs(ref[kd][q]) for kd in kinds for q in ("normal", "tangential")] + [1e-300])
+    scales = {"normal": f_scale, "tangential": f_scale, "torque": max(f_scale * float(length), 1e-300)}
+    f_err = m_err = 0.0
+    for q in ("normal", "tangential", "torque"):
+        for kd in kinds:
+            d = _max_abs(eng[kd][q] - ref[kd][q]) / scales[q]
+            if not d <= rtol:
+                raise AssertionError(f"memory_matches_reference: {scene}: {q} force of the {kd!r} contacts differs "
+                                     f"from the reference by {d:.3e} of the scale {scales[q]:.3e} (rtol {rtol:g})")
+            f_err = max(f_err, d)
+    for q in ("memory_in", "memory_out"):
+        for row in range(history_size):
+            scale = max([_max_abs(ref[kd][q][row]) for kd in kinds] + [1e-300])
+            for kd in kinds:
+                d = _max_abs(eng[kd][q][row] - ref[kd][q][row]) / scale
+                what = "the memory given to the law" if q == "memory_in" else "the new memory"
+                if not d <= rtol:
+                    raise AssertionError(f"memory_matches_reference: {scene}: {what} (row {row}) of the {kd!r} "
+                                         f"contacts differs from the reference by {d:.3e} of the scale {scale:.3e} "
+                                         f"(rtol {rtol:g})")
+                m_err = max(m_err, d)
+    return {"contacts": {kd: int(ref[kd]["keys"].size) for kd in ref}, "contact_force_error": f_err,
+            "memory_error": m_err}
+
+
+# ============================================================================================ the checks
+@dataclass
+class _Case:
+    """One scene of one seed, run once for ``steps`` steps with the engine under test."""
+
+    label: str
+    factory: Callable
+    engine: str
+    rtol: float
+    steps: int
+    _sim: object = field(default=None, repr=False)
+
+    @property
+    def sim(self):
+        if self._sim is None:
+            sim = self.factory(self.engine)
+            sim.run(steps=self.steps)
+            self.q, self.v = sim.state.q.copy(), sim.state.v.copy()
+            self._sim = sim
+        return self._sim
+
+
+def _length(sim) -> float:
+    return float(np.mean(sim.state.site_radius))
+
+
+def check_forces_match_reference(case: _Case) -> dict:
+    """``sim.forces()`` against :meth:`ReferenceEngine.evaluate` (see :func:`compare_forces`)."""
+    from ..engine.reference import ReferenceEngine
+    sim = case.sim
+    ref = ReferenceEngine().evaluate(sim)
+    return compare_forces(sim.forces(), ref.forces, rtol=case.rtol, length=_length(sim), scene=case.label)
+
+
+def check_memory_matches_reference(case: _Case) -> dict:
+    """``sim.contacts()`` against the reference's touching contacts (see :func:`compare_contact_sets`)."""
+    from ..engine.reference import ReferenceEngine
+    sim = case.sim
+    ref = ReferenceEngine().evaluate(sim)
+    return compare_contact_sets(sim.contacts(), ref.sets, n_sites=sim.state.n_sites,
+                                n_elements={w.name: w.n_elements for w in sim.walls},
+                                history_size=sim.law.history_size, rtol=case.rtol, length=_length(sim),
+                                scene=case.label)
+
+
+def check_newton_third_law(case: _Case) -> dict:
+    r"""Forces and torques about the origin on bodies plus walls sum to zero (the engine's own numbers)."""
+    sim = case.sim
+    F = sim.forces()
+    x, y = sim.state.q[0], sim.state.q[1]
+    total = np.array([F[0].sum(), F[1].sum()])
+    size = float(np.abs(F[:2]).sum())
+    moment = float(np.sum(F[2] + x * F[1] - y * F[0]))
+    msize = float(np.sum(np.abs(F[2]) + np.abs(x * F[1]) + np.abs(y * F[0])))
+    for cs in sim.contacts():
+        if cs.kind == "site":
+            continue
+        c, f = cs.contacts, cs.forces                     # the wall takes -F_i at the contact point
+        fx = -f.normal * c.nx - f.tangential * c.ny
+        fy = -f.normal * c.ny + f.tangential * c.nx
+        px, py = x[c.body_i] + c.axi, y[c.body_i] + c.ayi
+        tau = np.zeros(len(c)) if f.torque is None else f.torque
+        total -= (fx.sum(), fy.sum())
+        size += float(np.abs(fx).sum() + np.abs(fy).sum())
+        moment -= float(np.sum(px * fy - py * fx + tau))
+        msize += float(np.sum(np.abs(px * fy) + np.abs(py * fx) + np.abs(tau)))
+    f_err = float(np.abs(total).max()) / max(size, 1e-300)
+    m_err = abs(moment) / max(msize, 1e-300)
+    if not f_err <= case.rtol:
+        raise AssertionError(f"newton_third_law: {case.label}: the contact forces on bodies and walls sum to "
+                             f"{total.tolist()}, {f_err:.3e} of their total magnitude {size:.3e} (rtol {case.rtol:g})")
+    if not m_err <= case.rtol:
+        raise AssertionError(f"newton_third_law: {case.label}: the contact torques about the origin sum to "
+                             f"{moment:.3e}, {m_err:.3e} of their total magnitude {msize:.3e} (rtol {case.rtol:g})")
+    return {"force_sum": f_err, "torque_sum": m_err}
+
+
+def check_dissipation(case: _Case) -> dict:
+    """Gravity off, walls held still: the total energy never rises by more than :data:`ENERGY_TOLERANCE`."""
+    sim = case.factory(case.engine)
+    sim.set_gravity((0.0, 0.0))
+    for w in sim.walls:
+        if not w.motion.is_static:
+            sim.set_motion(w, _Held(w.motion, sim.state.t))
+    e = [sim.energies()["total"]]
+    every = 10
+    for _ in range(max(1, 2 * case.steps // every)):
+        sim.run(steps=every)
+        e.append(sim.energies()["total"])
+    e = np.array(e)
+    if not (np.isfinite(e).all() and e[0] > 0):
+        raise AssertionError(f"dissipation: {case.label}: the energies must be finite and start positive, got "
+                             f"{e.tolist()}")
+    rise = float(np.max(np.diff(e))) / e[0]
+    if not rise <= ENERGY_TOLERANCE:
+        raise AssertionError(f"dissipation: {case.label}: with gravity off and the walls still, the total energy rose "
+                             f"by {rise:.3e} of its initial value {e[0]:.4g} between two samples (allowed "
+                             f"{ENERGY_TOLERANCE:g}); energies every {every} steps: {np.round(e, 6).tolist()}")
+    return {"energy_rise": rise, "energy_lost": float(1.0 - e[-1] / e[0])}
+
+
+def check_restart_bit_exact(case: _Case) -> dict:
+    """Save after ``steps // 2`` steps, load, finish: positions and velocities equal the uninterrupted run's."""
+    from ..checkpoint import load_checkpoint, save_checkpoint
+    case.sim                                              # the uninterrupted run (its q, v were recorded)
+    half = case.steps // 2
+    first = case.factory(case.engine)
+    first.run(steps=half)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = save_checkpoint(first, Path(tmp) / "engine-check.npz")
+        resumed = load_checkpoint(path, classes={"UserFlatWall": UserFlatWall})
+    if getattr(resumed, "engine", case.engine) != case.engine:
+        resumed.engine = case.engine                      # continue with the engine under test
+    resumed.run(steps=case.steps - half)
+    dq = float(np.max(np.abs(resumed.state.q - case.q))) if case.q.size else 0.0
+    dv = float(np.max(np.abs(resumed.state.v - case.v))) if case.v.size else 0.0
+    if not (np.array_equal(resumed.state.q, case.q) and np.array_equal(resumed.state.v, case.v)):
+        raise AssertionError(f"restart_bit_exact: {case.label}: after a checkpoint at step {half} and "
+                             f"{case.steps - half} more steps the run differs from the uninterrupted one: "
+                             f"max |dq| = {dq:.3e}, max |dv| = {dv:.3e} (must be 0)")
+    return {"restart_steps": (half, case.steps - half)}
+
+
+def _cannot_run(engine: str, factory) -> list[str]:
+    """Why ``engine`` cannot run the scene ``factory`` builds (empty: it can), from the engine's own
+    :meth:`~granular.engine.Engine.unsupported`. ``"numpy"`` runs everything and ``"auto"`` falls back
+    to it; ``"compiled"`` has kernels for the built-in pieces only."""
+    if engine != "compiled":
+        return []
+    from ..engine.compiled import CompiledEngine
+    return list(CompiledEngine().unsupported(factory("numpy")))
+
+
+#: the checks of :func:`check_engine`, in the order they run
+ENGINE_CHECKS = {
+    "forces_match_reference": check_forces_match_reference,
+    "memory_matches_reference": check_memory_matches_reference,
+    "newton_third_law": check_newton_third_law,
+    "dissipation": check_dissipation,
+    "restart_bit_exact": check_restart_bit_exact,
+}
+
+
+def check_engine(engine: str = "numpy", *, seeds=(0, 1), rtol: float = 1e-12, steps: int = 60,
+                 skip: tuple[str, ...] = ()) -> dict:
+    r"""Run every engine check on every scene of :func:`engine_scenes` for each seed.
+
+    Parameters
+    ----------
+    engine : str
+        The engine under test, as ``Simulation(engine=...)`` takes it: ``"numpy"``,
+        ``"compiled"``, ``"reference"`` or ``"auto"``.
+    seeds : iterable of int
+        One set of random scenes per seed.
+    rtol : float
+        Tolerance of the comparisons with the reference and of Newton's third law, relative to
+        each quantity's scale (1e-12: agreement to rounding).
+    steps : int
+        Steps run before the checks (so that contacts, memory and motion exist); the
+        ``dissipation`` check runs ``2 * steps``, ``restart_bit_exact`` saves at ``steps // 2``.
+    skip : tuple of str
+        Names of checks to leave out (give the reason in your test).
+
+    Returns
+    -------
+    dict
+        ``engine``, ``seeds``, ``steps``, ``rtol``, ``checks`` (the names run), ``scenes``
+        (``"name[seed]"`` -> bodies, contacts per kind and every number the checks measured),
+        ``skipped`` (``"name[seed]"`` -> why the engine cannot run that scene: the compiled engine
+        has kernels for the built-in pieces only) and the largest ``max_force_error``,
+        ``max_torque_error``, ``max_memory_error`` (relative to the scales) and ``max_energy_rise``
+        over all scenes.
+
+    Raises
+    ------
+    AssertionError
+        At the first failing check, naming it, the scene and the numbers; or when the engine can
+        run none of the scenes.
+
+    Example
+    -------
+    >>> report = check_engine("numpy", seeds=(3,), steps=10, skip=("dissipation", "restart_bit_exact"))
+    >>> report["checks"]
+    ['forces_match_reference', 'memory_matches_reference', 'newton_third_law']
+    >>> len(report["scenes"]), report["max_force_error"] < 1e-12
+    (5, True)
+    """
+    unknown = set(skip) - set(ENGINE_CHECKS)
+    if unknown:
+        raise ValueError(f"check_engine: unknown checks to skip {sorted(unknown)}; known: {sorted(ENGINE_CHECKS)}")
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 2:
+        raise ValueError(f"check_engine: steps must be an int >= 2, got {steps!r}")
+    names = [n for n in ENGINE_CHECKS if n not in skip]
+    report = {"engine": engine, "seeds": [int(s) for s in seeds], "steps": int(steps), "rtol": rtol,
+              "checks": names, "scenes": {}, "skipped": {}}
+    for seed in report["seeds"]:
+        for scene, factory in engine_scenes(seed):
+            label = f"{scene}[{seed}]"
+            why = _cannot_run(engine, factory)
+            if why:
+                report["skipped"][label] = why
+                continue
+            case = _Case(label, factory, engine, rtol, int(steps))
+            rec = {"bodies": int(case.sim.state.n_bodies), "sites": int(case.sim.state.n_sites)}
+            for name in names:
+                rec.update(ENGINE_CHECKS[name](case))
+            report["scenes"][label] = rec
+    if not report["scenes"]:
+        raise AssertionError(f"check_engine: the {engine!r} engine can run none of the scenes, so nothing was "
+                             f"checked: {report['skipped']}")
+    for key, field_ in (("max_force_error", "force_error"), ("max_torque_error", "torque_error"),
+                        ("max_memory_error", "memory_error"), ("max_energy_rise", "energy_rise")):
+        vals = [r[field_] for r in report["scenes"].values() if field_ in r]
+        report[key] = max(vals) if vals else math.nan
+    return report
