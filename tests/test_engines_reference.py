@@ -19,7 +19,7 @@ from granular.contact_laws.base import ContactForces
 from granular.engine.base import Engine
 from granular.engine.reference import ReferenceEngine, ReferenceStep, site_positions
 from granular.testing import ENGINE_CHECKS, check_engine, engine_scenes
-from granular.testing.engines import UserFlatWall, compare_contact_sets, compare_forces
+from granular.testing.engines import UserFlatWall, compare_contact_sets, compare_forces, position_rounding
 
 SCENE_NAMES = [name for name, _ in engine_scenes(0)]
 
@@ -38,9 +38,12 @@ def test_reference_forces_equal_the_numpy_engine_on_every_scene(seed, name):
     step = ReferenceEngine().evaluate(sim)
     touching = sum(len(c) for _, c, _ in step.sets)
     assert touching > 5                                   # the scene has contacts to compare
+    x, y = site_positions(sim.state, sim.state.q)
+    floor = position_rounding(sim.law, step.sets, x, y, sim.dt)["force"]   # a few ulps of position, as a force
+    assert 0 < floor < 1e-9 * np.abs(step.forces[:2]).max()
     rec = compare_forces(sim.forces(), step.forces, rtol=1e-12, length=float(np.mean(sim.state.site_radius)),
-                         scene=f"{name}[{seed}]")
-    assert rec["force_error"] <= 1e-12 and rec["torque_error"] <= 1e-12
+                         floor=floor, scene=f"{name}[{seed}]")
+    assert rec["force_error"] <= 1e-11 and rec["torque_error"] <= 1e-11
 
 
 def test_reference_step_shapes_and_memory_format():

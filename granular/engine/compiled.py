@@ -135,7 +135,7 @@ class CompiledEngine(Engine):
         st = sim.state
         t = st.t
         self.sb = np.ascontiguousarray(st.site_body, dtype=np.int64)
-        self.off = np.ascontiguousarray(st.site_offset, dtype=np.float64)
+        self.off = np.ascontiguousarray(st.site_offset.T, dtype=np.float64)        # (n_sites, 2)
         self.rad = np.ascontiguousarray(st.site_radius, dtype=np.float64)
         self.rigid = not bool(st.all_offsets_zero)
         spheres, flats = [], []
@@ -151,7 +151,8 @@ class CompiledEngine(Engine):
             er.append(w.radii)
             self.el_off.append(self.el_off[-1] + w.n_elements)
         cat = lambda parts: np.ascontiguousarray(np.concatenate(parts)) if parts else np.zeros(0)
-        self.ex, self.ey, self.er = cat(ex), cat(ey), cat(er)
+        self.E = np.ascontiguousarray(np.column_stack([cat(ex), cat(ey)]))            # (n_elements, 2)
+        self.er = cat(er)
         fA = np.zeros((len(flats), 2))
         fE = np.zeros((len(flats), 2))
         for a, w in enumerate(flats):
@@ -160,17 +161,17 @@ class CompiledEngine(Engine):
             fA[a] = (float(sx[0]), float(sy[0]))
             fE[a] = (float(dx), float(dy))
         self.fA, self.fE = fA, fE
-        self.x = np.zeros((2, st.n_sites))
+        self.x = np.zeros((st.n_sites, 2))
         self._scene = sim.scene_version
 
     def _body_arrays(self, sim) -> None:
         """Per-run body constants (gravity, masses and fixed bodies may change between runs)."""
         st = sim.state
         free = (~st.fixed).astype(float)
-        self.inv = np.ascontiguousarray(np.vstack([free / st.mass, free / st.mass, free / st.inertia]))
-        self.grav = np.ascontiguousarray(np.vstack([free * sim.gravity[0], free * sim.gravity[1]]))
-        self.weight = np.ascontiguousarray(self.grav * st.mass)
-        self.kin = np.ascontiguousarray(np.vstack([free * st.mass, free * st.inertia]))
+        self.inv = np.ascontiguousarray(np.column_stack([free / st.mass, free / st.mass, free / st.inertia]))
+        self.grav = np.ascontiguousarray(np.column_stack([free * sim.gravity[0], free * sim.gravity[1]]))
+        self.weight = np.ascontiguousarray(self.grav * st.mass[:, None])
+        self.kin = np.ascontiguousarray(np.column_stack([free * st.mass, free * st.inertia]))
         self.mass = np.ascontiguousarray(st.mass, dtype=np.float64)
         self.fixed = np.ascontiguousarray(st.fixed, dtype=np.bool_)
         self.any_fixed = bool(st.fixed.any())
@@ -196,9 +197,9 @@ class CompiledEngine(Engine):
         from . import kernels as K
         st = sim.state
         ns, k = st.n_sites, sim.law.history_size
-        K.site_positions(st.q, self.sb, self.off, self.rigid, self.x)
+        K.site_positions(np.ascontiguousarray(st.q.T), self.sb, self.off, self.rigid, self.x)
         lists = list(K.build_lists(self.x, self.rad, self.sb, self.fixed, self.any_fixed, float(sim.skin),
-                                   self.ex, self.ey, self.er, self.fA, self.fE, *self._lists_empty(ns, k)))
+                                   self.E, self.er, self.fA, self.fE, *self._lists_empty(ns, k)))
         self.z0 = self.x.copy()
         if k:
             memory = sim.contact_memory()
@@ -263,7 +264,7 @@ class CompiledEngine(Engine):
             t0 = time.perf_counter()
             compile_kernels()
             self.compile_seconds = time.perf_counter() - t0
-        if self._scene != sim.scene_version or self.x.shape[1] != st.n_sites:
+        if self._scene != sim.scene_version or self.x.shape[0] != st.n_sites:
             self._prepare(sim)
             self._seen = None
         self._body_arrays(sim)
@@ -294,7 +295,7 @@ class CompiledEngine(Engine):
             out = K.run_steps(n, dt, float(st.t), int(st.step), int(sim.check_every), n == left, st.q, st.v, self.a,
                               self.a_valid, self.inv, self.grav, self.weight, self.kin, self.sb, self.off, self.rigid,
                               self.rad, self.fixed, self.any_fixed, float(sim.skin), self.x, self.z0, self.mass,
-                              *self.lists, self.ex, self.ey, self.er, self.fA, self.fE, self.law, self.lp,
+                              *self.lists, self.E, self.er, self.fA, self.fE, self.law, self.lp,
                               led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters)
             status, done, t = int(out[0]), int(out[1]), float(out[2])
             self.lists = list(out[3:])
@@ -326,7 +327,7 @@ class CompiledEngine(Engine):
                 for obs in due_obs:
                     obs(sim)
                 if not self._current(sim):     # an observer changed the scene or the state
-                    if self._scene != sim.scene_version or self.x.shape[1] != st.n_sites:
+                    if self._scene != sim.scene_version or self.x.shape[0] != st.n_sites:
                         self._prepare(sim)
                     self._body_arrays(sim)
                     self._import(sim)

@@ -42,36 +42,36 @@ DONE, NON_FINITE, OVERLAP, RUNAWAY = 0, 1, 2, 3
 
 @njit(cache=True)
 def site_positions(q, sb, off, rigid, x):
-    """World site centres into ``x`` (2, n_sites) from body coordinates ``q`` (3, n_bodies)."""
+    """World site centres into ``x`` (n_sites, 2) from body coordinates ``q`` (n_bodies, 3)."""
     ns = sb.shape[0]
     if not rigid:
         for s in range(ns):
             b = sb[s]
-            x[0, s] = q[0, b]
-            x[1, s] = q[1, b]
+            x[s, 0] = q[b, 0]
+            x[s, 1] = q[b, 1]
         return
     for s in range(ns):
         b = sb[s]
-        c = math.cos(q[2, b])
-        sn = math.sin(q[2, b])
-        ox = off[0, s]
-        oy = off[1, s]
-        x[0, s] = q[0, b] + (c * ox - sn * oy)
-        x[1, s] = q[1, b] + (sn * ox + c * oy)
+        c = math.cos(q[b, 2])
+        sn = math.sin(q[b, 2])
+        ox = off[s, 0]
+        oy = off[s, 1]
+        x[s, 0] = q[b, 0] + (c * ox - sn * oy)
+        x[s, 1] = q[b, 1] + (sn * ox + c * oy)
 
 
 @njit(cache=True)
-def _grid(px, py, n, cell, max_cells):
-    """A counting-sort cell grid of ``n`` points: (x0, y0, cell, nx, ny, cell_start, items)."""
+def _grid(p, n, cell, max_cells):
+    """A counting-sort cell grid of the ``n`` points ``p`` (n, 2): (x0, y0, cell, nx, ny, cell_start, items)."""
     x0 = np.inf
     y0 = np.inf
     x1 = -np.inf
     y1 = -np.inf
     for a in range(n):
-        x0 = min(x0, px[a])
-        y0 = min(y0, py[a])
-        x1 = max(x1, px[a])
-        y1 = max(y1, py[a])
+        x0 = min(x0, p[a, 0])
+        y0 = min(y0, p[a, 1])
+        x1 = max(x1, p[a, 0])
+        y1 = max(y1, p[a, 1])
     if n == 0:
         x0 = y0 = 0.0
         x1 = y1 = 0.0
@@ -84,8 +84,8 @@ def _grid(px, py, n, cell, max_cells):
     counts = np.zeros(nx * ny + 1, np.int64)
     cid = np.empty(n, np.int64)
     for a in range(n):
-        cx = int((px[a] - x0) / cell)
-        cy = int((py[a] - y0) / cell)
+        cx = int((p[a, 0] - x0) / cell)
+        cy = int((p[a, 1] - y0) / cell)
         cx = min(max(cx, 0), nx - 1)
         cy = min(max(cy, 0), ny - 1)
         c = cy * nx + cx
@@ -102,7 +102,7 @@ def _grid(px, py, n, cell, max_cells):
     return x0, y0, cell, nx, ny, counts, items
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _isort(buf, m):
     """Insertion sort of ``buf[:m]`` (the few candidates of one site)."""
     for a in range(1, m):
@@ -114,7 +114,7 @@ def _isort(buf, m):
         buf[b + 1] = val
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _append(out_j, out_h, old_start, old_j, old_h, i, buf, m, pos):
     """Append the sorted candidates ``buf[:m]`` of site ``i`` at ``pos``, carrying memory from the old list."""
     k = out_h.shape[0]
@@ -139,30 +139,28 @@ def _append(out_j, out_h, old_start, old_j, old_h, i, buf, m, pos):
 
 
 @njit(cache=True)
-def build_lists(x, rad, sb, fixed, any_fixed, skin, ex, ey, er, fA, fE,
+def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE,
                 ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h):
     """Rebuild the three candidate lists (gap below ``skin``), memory carried over by pair.
 
     Site pairs of one body and pairs of two fixed bodies are left out. Returns the nine new
     arrays ``(ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h)``.
     """
-    ns = x.shape[1]
+    ns = x.shape[0]
     k = ss_h.shape[0]
-    px = x[0]
-    py = x[1]
     rmax = 0.0
     for s in range(ns):
         rmax = max(rmax, rad[s])
-    buf = np.empty(max(ns, ex.shape[0], fA.shape[0], 1), np.int64)
+    buf = np.empty(max(ns, E.shape[0], fA.shape[0], 1), np.int64)
     # ---- site-site: a cell grid of side 2 r_max + skin
-    x0, y0, cell, nx, ny, cstart, items = _grid(px, py, ns, 2.0 * rmax + skin, 4 * ns + 64)
+    x0, y0, cell, nx, ny, cstart, items = _grid(x, ns, 2.0 * rmax + skin, 4 * ns + 64)
     n_ss = np.zeros(ns + 1, np.int64)
     out_j = np.empty(max(8 * ns, 16), np.int64)
     out_h = np.zeros((k, out_j.shape[0]))
     pos = 0
     for i in range(ns):
-        xi = px[i]
-        yi = py[i]
+        xi = x[i, 0]
+        yi = x[i, 1]
         ri = rad[i]
         bi = sb[i]
         cx = min(max(int((xi - x0) / cell), 0), nx - 1)
@@ -178,8 +176,8 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, ex, ey, er, fA, fE,
                     bj = sb[j]
                     if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
                         continue
-                    dx = px[j] - xi
-                    dy = py[j] - yi
+                    dx = x[j, 0] - xi
+                    dy = x[j, 1] - yi
                     lim = ri + rad[j] + skin
                     if dx * dx + dy * dy < lim * lim:
                         buf[m] = j
@@ -190,7 +188,7 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, ex, ey, er, fA, fE,
         n_ss[i + 1] = pos
     new_ss = (n_ss, out_j, out_h)
     # ---- sites against rough-wall spheres: a grid of the spheres
-    ne = ex.shape[0]
+    ne = E.shape[0]
     n_sw = np.zeros(ns + 1, np.int64)
     wj = np.empty(max(ns, 16), np.int64)
     wh = np.zeros((k, wj.shape[0]))
@@ -199,10 +197,10 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, ex, ey, er, fA, fE,
         ermax = 0.0
         for e in range(ne):
             ermax = max(ermax, er[e])
-        ex0, ey0, ecell, enx, eny, estart, eitems = _grid(ex, ey, ne, rmax + ermax + skin, 4 * ne + 64)
+        ex0, ey0, ecell, enx, eny, estart, eitems = _grid(E, ne, rmax + ermax + skin, 4 * ne + 64)
         for i in range(ns):
-            xi = px[i]
-            yi = py[i]
+            xi = x[i, 0]
+            yi = x[i, 1]
             ri = rad[i]
             cx = int(math.floor((xi - ex0) / ecell))
             cy = int(math.floor((yi - ey0) / ecell))
@@ -212,8 +210,8 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, ex, ey, er, fA, fE,
                     c = gy * enx + gx
                     for a in range(estart[c], estart[c + 1]):
                         e = eitems[a]
-                        dx = ex[e] - xi
-                        dy = ey[e] - yi
+                        dx = E[e, 0] - xi
+                        dy = E[e, 1] - yi
                         lim = ri + er[e] + skin
                         if dx * dx + dy * dy < lim * lim:
                             buf[m] = e
@@ -233,9 +231,9 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, ex, ey, er, fA, fE,
         for i in range(ns):
             m = 0
             for w in range(nf):
-                qx, qy = _closest(px[i], py[i], fA[w, 0], fA[w, 1], fE[w, 0], fE[w, 1])
-                dx = qx - px[i]
-                dy = qy - py[i]
+                qx, qy = _closest(x[i, 0], x[i, 1], fA[w, 0], fA[w, 1], fE[w, 0], fE[w, 1])
+                dx = qx - x[i, 0]
+                dy = qy - x[i, 1]
                 if math.sqrt(dx * dx + dy * dy) < rad[i] + skin:
                     buf[m] = w
                     m += 1
@@ -245,7 +243,7 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, ex, ey, er, fA, fE,
     return new_ss[0], new_ss[1], new_ss[2], new_sw[0], new_sw[1], new_sw[2], n_fw, fj, fh
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _closest(px, py, ax, ay, exx, eyy):
     """Closest point of the segment ``A + s E`` (``s`` in [0, 1]) to ``(px, py)``."""
     s = ((px - ax) * exx + (py - ay) * eyy) / (exx * exx + eyy * eyy)
@@ -253,145 +251,181 @@ def _closest(px, py, ax, ay, exx, eyy):
     return ax + s * exx, ay + s * eyy
 
 
-@njit(cache=True)
-def _law(law, lp, overlap, vn, vt, mi, mj, wall, h0, dt):
-    """One contact's ``(f_n, f_n^diss, f_t, new memory)`` for the built-in laws (see the module docstring)."""
+@njit(cache=True, inline="always")
+def _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, h0, dt):
+    """One contact's ``(f_n, f_n^diss, f_t, new memory)`` for the built-in laws; ``p0..p6`` is ``lp``.
+
+    Scalars only (no arrays), so that the call costs nothing once inlined.
+    """
     if law == LAW_GALLAS_SOKOLOWSKI:
         m = mi if wall else 2.0 / (1.0 / mi + 1.0 / mj)        # pair_mass: harmonic mean, m_i at a wall
-        fn = m * (lp[0] * overlap + lp[1] * vn)
-        if lp[4] != 0.0:
+        fn = m * (p0 * overlap + p1 * vn)
+        if p4 != 0.0:
             fn = max(fn, 0.0)
-        fd = fn - m * lp[0] * overlap
+        fd = fn - m * p0 * overlap
         ft = 0.0
-        if lp[5] != 0.0:
-            visc = lp[2] * m * abs(vt)
-            cap = lp[3] * abs(fn)
+        if p5 != 0.0:
+            visc = p2 * m * abs(vt)
+            cap = p3 * abs(fn)
             ft = -np.sign(vt) * min(visc, cap)
         return fn, fd, ft, 0.0
     # linear spring-dashpot with a Coulomb-limited tangential spring (Cundall-Strack)
     meff = mi if wall else mi * mj / (mi + mj)
-    fn = meff * vn * lp[1] + lp[0] * overlap
-    if lp[5] != 0.0:
+    fn = meff * vn * p1 + p0 * overlap
+    if p5 != 0.0:
         fn = max(fn, 0.0)
-    fd = fn - lp[0] * overlap
+    fd = fn - p0 * overlap
     ft = 0.0
     xi = 0.0
-    if lp[6] != 0.0:
+    if p6 != 0.0:
         xi = h0 + vt * dt
-        drag = meff * vt * lp[3]
-        ft = xi * -lp[2] - drag
-        cap = max(fn, 0.0) * lp[4]
+        drag = meff * vt * p3
+        ft = xi * -p2 - drag
+        cap = max(fn, 0.0) * p4
         if abs(ft) > cap:
             ft = math.copysign(cap, ft)
-            xi = -(ft + drag) / lp[2]
+            xi = -(ft + drag) / p2
     return fn, fd, ft, xi
 
 
 @njit(cache=True)
-def _contact(i, bi, bj, wall, pjx, pjy, rsum, rphys, nfx, nfy, q, v, x, rad, mass, law, lp, h, hn, row, dt,
-             F, cb, cbi, cbj, nc):
-    """Evaluate one candidate row; scatter its force; record it in the contact buffer. Returns (nc, rel overlap)."""
-    xi = x[0, i]
-    yi = x[1, i]
-    dx = pjx - xi
-    dy = pjy - yi
-    d = math.sqrt(dx * dx + dy * dy)
-    k = h.shape[0]
-    if not d < rsum:
-        for r in range(k):
-            hn[r, row] = 0.0
-        return nc, 0.0
-    overlap = rsum - d
-    if d > 0.0:
-        inv = 1.0 / d
-        nx = dx * inv
-        ny = dy * inv
-    else:
-        nx = nfx
-        ny = nfy
-    ri = rad[i]
-    li = ri - 0.5 * overlap
-    pcx = xi + li * nx
-    pcy = yi + li * ny
-    aix = pcx - q[0, bi]
-    aiy = pcy - q[1, bi]
-    oi = v[2, bi]
-    wx = v[0, bi] - oi * aiy
-    wy = v[1, bi] + oi * aix
-    mi = mass[bi]
-    if wall:
-        ajx = pcx
-        ajy = pcy
-        mj = np.inf
-    else:
-        ajx = pcx - q[0, bj]
-        ajy = pcy - q[1, bj]
-        oj = v[2, bj]
-        wx -= v[0, bj] - oj * ajy
-        wy -= v[1, bj] + oj * ajx
-        mj = mass[bj]
-    vn = wx * nx + wy * ny
-    vt = -wx * ny + wy * nx
-    fn, fd, ft, xi_new = _law(law, lp, overlap, vn, vt, mi, mj, wall, h[0, row] if k > 0 else 0.0, dt)
-    if k > 0:
-        hn[0, row] = xi_new
-    fx = -fn * nx - ft * ny
-    fy = -fn * ny + ft * nx
-    F[0, bi] += fx
-    F[1, bi] += fy
-    F[2, bi] += aix * fy - aiy * fx
-    if not wall:
-        F[0, bj] -= fx
-        F[1, bj] -= fy
-        F[2, bj] -= ajx * fy - ajy * fx
-    cbi[nc] = bi
-    cbj[nc] = -1 if wall else bj
-    cb[0, nc] = nx
-    cb[1, nc] = ny
-    cb[2, nc] = aix
-    cb[3, nc] = aiy
-    cb[4, nc] = ajx
-    cb[5, nc] = ajy
-    cb[6, nc] = fd
-    cb[7, nc] = ft
-    return nc + 1, overlap / min(ri, rphys)
-
-
-@njit(cache=True)
-def forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_hn, sw_start, ex, ey, er,
+def forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_hn, sw_start, E, er,
            fw_start, fw_w, fw_h, fw_hn, fA, fE, law, lp, dt, F, cb, cbi, cbj):
-    """All contact forces into ``F`` (3, n_bodies), new memory into the ``*_hn`` arrays.
+    """All contact forces into ``F`` (n_bodies, 3), new memory into the ``*_hn`` arrays.
 
     Rows are visited site by site (its site pairs, its wall spheres, its flat walls), so the
     sums are in a fixed order whatever the candidate lists hold: results do not depend on when
-    the lists were rebuilt. Returns ``(n_contacts, largest overlap / smaller radius)``.
+    the lists were rebuilt. Each touching contact is recorded in the contact buffer ``cb``
+    (n, 8): normal, both branch vectors, dashpot force and friction force (for the ledger).
+    Returns ``(n_contacts, largest overlap / smaller radius)``.
+
+    One loop body serves the three kinds of row (its partner point, radius and body differ);
+    it is written once, with scalars only, so that no array changes hands inside the loop.
     """
     F[:] = 0.0
     ns = sb.shape[0]
+    k = ss_h.shape[0]
+    p0, p1, p2, p3, p4, p5 = lp[0], lp[1], lp[2], lp[3], lp[4], lp[5]
+    p6 = lp[6] if lp.shape[0] > 6 else 0.0
     nc = 0
     worst = 0.0
     for i in range(ns):
         bi = sb[i]
         ri = rad[i]
-        for row in range(ss_start[i], ss_start[i + 1]):
-            j = ss_j[row]
-            nc, rel = _contact(i, bi, sb[j], False, x[0, j], x[1, j], ri + rad[j], rad[j], 1.0, 0.0, q, v, x, rad,
-                               mass, law, lp, ss_h, ss_hn, row, dt, F, cb, cbi, cbj, nc)
-            worst = max(worst, rel)
-        for row in range(sw_start[i], sw_start[i + 1]):
-            e = sw_e[row]
-            nc, rel = _contact(i, bi, -1, True, ex[e], ey[e], ri + er[e], er[e], 1.0, 0.0, q, v, x, rad, mass,
-                               law, lp, sw_h, sw_hn, row, dt, F, cb, cbi, cbj, nc)
-            worst = max(worst, rel)
-        for row in range(fw_start[i], fw_start[i + 1]):
-            w = fw_w[row]
-            exx = fE[w, 0]
-            eyy = fE[w, 1]
-            qx, qy = _closest(x[0, i], x[1, i], fA[w, 0], fA[w, 1], exx, eyy)
-            L = math.sqrt(exx * exx + eyy * eyy)
-            nc, rel = _contact(i, bi, -1, True, qx, qy, ri, np.inf, eyy / L, -exx / L, q, v, x, rad, mass, law,
-                               lp, fw_h, fw_hn, row, dt, F, cb, cbi, cbj, nc)
-            worst = max(worst, rel)
+        xi = x[i, 0]
+        yi = x[i, 1]
+        for kind in range(3):
+            if kind == 0:
+                lo, hi = ss_start[i], ss_start[i + 1]
+            elif kind == 1:
+                lo, hi = sw_start[i], sw_start[i + 1]
+            else:
+                lo, hi = fw_start[i], fw_start[i + 1]
+            for row in range(lo, hi):
+                # ---- the partner: another site, a wall sphere, or the closest point of a flat wall
+                nfx, nfy = 1.0, 0.0                  # normal for coincident centres
+                bj = -1
+                if kind == 0:
+                    j = ss_j[row]
+                    pjx, pjy, rj, rphys = x[j, 0], x[j, 1], rad[j], rad[j]
+                    bj = sb[j]
+                elif kind == 1:
+                    e = sw_e[row]
+                    pjx, pjy, rj, rphys = E[e, 0], E[e, 1], er[e], er[e]
+                else:
+                    w = fw_w[row]
+                    exx, eyy = fE[w, 0], fE[w, 1]
+                    pjx, pjy = _closest(xi, yi, fA[w, 0], fA[w, 1], exx, eyy)
+                    rj, rphys = 0.0, np.inf
+                    L = math.sqrt(exx * exx + eyy * eyy)
+                    nfx, nfy = eyy / L, -exx / L
+                dx = pjx - xi
+                dy = pjy - yi
+                rsum = ri + rj
+                d2 = dx * dx + dy * dy
+                if not d2 < rsum * rsum:              # not touching (most candidate rows): no memory
+                    for r in range(k):
+                        if kind == 0:
+                            ss_hn[r, row] = 0.0
+                        elif kind == 1:
+                            sw_hn[r, row] = 0.0
+                        else:
+                            fw_hn[r, row] = 0.0
+                    continue
+                d = math.sqrt(d2)
+                if not d < rsum:
+                    for r in range(k):
+                        if kind == 0:
+                            ss_hn[r, row] = 0.0
+                        elif kind == 1:
+                            sw_hn[r, row] = 0.0
+                        else:
+                            fw_hn[r, row] = 0.0
+                    continue
+                # ---- geometry and kinematics at the contact point
+                overlap = rsum - d
+                if d > 0.0:
+                    inv = 1.0 / d
+                    nx = dx * inv
+                    ny = dy * inv
+                else:
+                    nx = nfx
+                    ny = nfy
+                li = ri - 0.5 * overlap
+                pcx = xi + li * nx
+                pcy = yi + li * ny
+                aix = pcx - q[bi, 0]
+                aiy = pcy - q[bi, 1]
+                oi = v[bi, 2]
+                wx = v[bi, 0] - oi * aiy
+                wy = v[bi, 1] + oi * aix
+                mi = mass[bi]
+                wall = bj < 0
+                if wall:
+                    ajx, ajy, mj = pcx, pcy, np.inf
+                else:
+                    ajx = pcx - q[bj, 0]
+                    ajy = pcy - q[bj, 1]
+                    oj = v[bj, 2]
+                    wx -= v[bj, 0] - oj * ajy
+                    wy -= v[bj, 1] + oj * ajx
+                    mj = mass[bj]
+                vn = wx * nx + wy * ny
+                vt = -wx * ny + wy * nx
+                # ---- the law, and its memory
+                h0 = 0.0
+                if k > 0:
+                    h0 = ss_h[0, row] if kind == 0 else (sw_h[0, row] if kind == 1 else fw_h[0, row])
+                fn, fd, ft, xi_new = _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, h0, dt)
+                if k > 0:
+                    if kind == 0:
+                        ss_hn[0, row] = xi_new
+                    elif kind == 1:
+                        sw_hn[0, row] = xi_new
+                    else:
+                        fw_hn[0, row] = xi_new
+                # ---- force -f_n n + f_t t on i at the contact point, its negative on j
+                fx = -fn * nx - ft * ny
+                fy = -fn * ny + ft * nx
+                F[bi, 0] += fx
+                F[bi, 1] += fy
+                F[bi, 2] += aix * fy - aiy * fx
+                if not wall:
+                    F[bj, 0] -= fx
+                    F[bj, 1] -= fy
+                    F[bj, 2] -= ajx * fy - ajy * fx
+                cbi[nc] = bi
+                cbj[nc] = bj
+                cb[nc, 0] = nx
+                cb[nc, 1] = ny
+                cb[nc, 2] = aix
+                cb[nc, 3] = aiy
+                cb[nc, 4] = ajx
+                cb[nc, 5] = ajy
+                cb[nc, 6] = fd
+                cb[nc, 7] = ft
+                nc += 1
+                worst = max(worst, overlap / min(ri, rphys))
     return nc, worst
 
 
@@ -402,26 +436,26 @@ def powers(v, weight, cb, cbi, cbj, nc, out):
     The contact geometry and forces are the step's last evaluation (``cb``); the relative
     velocities at the contact points are taken with the full-step velocities ``v``.
     """
-    nb = v.shape[1]
+    nb = v.shape[0]
     wg = 0.0
     for b in range(nb):
-        wg += weight[0, b] * v[0, b] + weight[1, b] * v[1, b]
+        wg += weight[b, 0] * v[b, 0] + weight[b, 1] * v[b, 1]
     pn = 0.0
     pt = 0.0
     for c in range(nc):
         bi = cbi[c]
         bj = cbj[c]
-        nx = cb[0, c]
-        ny = cb[1, c]
-        oi = v[2, bi]
-        wx = v[0, bi] - oi * cb[3, c]
-        wy = v[1, bi] + oi * cb[2, c]
+        nx = cb[c, 0]
+        ny = cb[c, 1]
+        oi = v[bi, 2]
+        wx = v[bi, 0] - oi * cb[c, 3]
+        wy = v[bi, 1] + oi * cb[c, 2]
         if bj >= 0:
-            oj = v[2, bj]
-            wx -= v[0, bj] - oj * cb[5, c]
-            wy -= v[1, bj] + oj * cb[4, c]
-        pn += cb[6, c] * (wx * nx + wy * ny)
-        pt += cb[7, c] * (-wx * ny + wy * nx)
+            oj = v[bj, 2]
+            wx -= v[bj, 0] - oj * cb[c, 5]
+            wy -= v[bj, 1] + oj * cb[c, 4]
+        pn += cb[c, 6] * (wx * nx + wy * ny)
+        pt += cb[c, 7] * (-wx * ny + wy * nx)
     out[0] = wg
     out[1] = 0.0
     out[2] = pn
@@ -431,26 +465,28 @@ def powers(v, weight, cb, cbi, cbj, nc, out):
 
 @njit(cache=True)
 def _accelerate(F, inv, grav, a):
-    nb = F.shape[1]
-    for r in range(3):
-        for b in range(nb):
-            a[r, b] = F[r, b] * inv[r, b]
-    for r in range(2):
-        for b in range(nb):
-            a[r, b] += grav[r, b]
+    nb = F.shape[0]
+    for b in range(nb):
+        for r in range(3):
+            a[b, r] = F[b, r] * inv[b, r]
+        for r in range(2):
+            a[b, r] += grav[b, r]
 
 
 @njit(cache=True)
-def run_steps(n_steps, dt, t, step, check_every, end_is_last, q, v, a, a_valid, inv, grav, weight, kin,
+def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_valid, inv, grav, weight, kin,
               sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
               ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h,
-              ex, ey, er, fA, fE, law, lp, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
+              E, er, fA, fE, law, lp, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
     """Advance ``n_steps`` velocity-Verlet steps in place; stop early at a failed divergence check.
 
-    ``q, v, a`` (3, n_bodies) are the body coordinates, velocities and the cached acceleration
-    (valid if ``a_valid``); ``inv`` (3, n_bodies) holds 1/m, 1/m, 1/I (0 for fixed bodies);
-    ``grav`` the gravity acceleration and ``weight`` the weight m g of free bodies (2, n_bodies);
-    ``kin`` (2, n_bodies) the masses and inertias of the free bodies (for the kinetic energy).
+    ``q3, v3, a3`` (3, n_bodies) are the simulation's body coordinates, velocities and the cached
+    acceleration (valid if ``a_valid``); they are copied into body-major ``(n_bodies, 3)`` arrays
+    for the loop (one cache line holds a body's x, y, theta: the contact loop gathers bodies
+    in the order of its contacts) and copied back at the end. ``inv`` (n_bodies, 3) holds 1/m,
+    1/m, 1/I (0 for fixed bodies); ``grav`` the gravity acceleration and ``weight`` the weight m g
+    of free bodies (n_bodies, 2); ``kin`` (n_bodies, 2) the masses and inertias of the free bodies
+    (for the kinetic energy); ``x, z0`` (n_sites, 2) the site centres now and at the last build.
     ``integ`` and ``prev`` (5,) are the ledger's integrals and last powers (trapezoidal rule),
     ``runaway = [start energy, energy added, factor]``; ``overlap_acc = [pending, peak]``;
     ``counters = [neighbour builds, force evaluations]``.
@@ -459,11 +495,19 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q, v, a, a_valid, 
     :data:`NON_FINITE`, :data:`OVERLAP` or :data:`RUNAWAY` (a candidate: Python checks the
     elastic energy too) at the step where a check failed, with that step complete.
     """
-    nb = q.shape[1]
+    nb = q3.shape[1]
+    q = np.empty((nb, 3))
+    v = np.empty((nb, 3))
+    a = np.empty((nb, 3))
+    for b in range(nb):
+        for r in range(3):
+            q[b, r] = q3[r, b]
+            v[b, r] = v3[r, b]
+            a[b, r] = a3[r, b]
     k = ss_h.shape[0]
-    F = np.zeros((3, nb))
+    F = np.zeros((nb, 3))
     cap = ss_j.shape[0] + sw_e.shape[0] + fw_w.shape[0]
-    cb = np.empty((8, cap))
+    cb = np.empty((cap, 8))
     cbi = np.empty(cap, np.int64)
     cbj = np.empty(cap, np.int64)
     ss_hn = np.zeros((k, ss_j.shape[0]))
@@ -480,46 +524,44 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q, v, a, a_valid, 
         if not a_valid:                            # first step: a(q, v, t) (its memory is not kept)
             site_positions(q, sb, off, rigid, x)
             nc, worst = forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_hn, sw_start,
-                               ex, ey, er, fw_start, fw_w, fw_h, fw_hn, fA, fE, law, lp, dt, F, cb, cbi, cbj)
+                               E, er, fw_start, fw_w, fw_h, fw_hn, fA, fE, law, lp, dt, F, cb, cbi, cbj)
             if watch:
                 overlap_acc[0] = max(overlap_acc[0], worst)
             counters[1] += 1
             _accelerate(F, inv, grav, a)
             a_valid = True
-        for r in range(3):                          # half kick, drift
-            for b in range(nb):
-                v[r, b] += a[r, b] * half
-        for r in range(3):
-            for b in range(nb):
-                q[r, b] += v[r, b] * dt
+        for b in range(nb):                         # half kick, drift
+            for r in range(3):
+                v[b, r] += a[b, r] * half
+                q[b, r] += v[b, r] * dt
         t += dt
         site_positions(q, sb, off, rigid, x)
         dmax2 = 0.0                                 # rebuild when a site may have crossed half the skin
         for s in range(ns):
-            ddx = x[0, s] - z0[0, s]
-            ddy = x[1, s] - z0[1, s]
+            ddx = x[s, 0] - z0[s, 0]
+            ddy = x[s, 1] - z0[s, 1]
             dmax2 = max(dmax2, ddx * ddx + ddy * ddy)
         if not (2.0 * math.sqrt(dmax2) <= skin):
             (ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h) = build_lists(
-                x, rad, sb, fixed, any_fixed, skin, ex, ey, er, fA, fE,
+                x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE,
                 ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h)
             z0[:, :] = x
             counters[0] += 1
             cap = ss_j.shape[0] + sw_e.shape[0] + fw_w.shape[0]
-            if cb.shape[1] < cap:
-                cb = np.empty((8, cap))
+            if cb.shape[0] < cap:
+                cb = np.empty((cap, 8))
                 cbi = np.empty(cap, np.int64)
                 cbj = np.empty(cap, np.int64)
             ss_hn = np.zeros((k, ss_j.shape[0]))
             sw_hn = np.zeros((k, sw_e.shape[0]))
             fw_hn = np.zeros((k, fw_w.shape[0]))
         nc, worst = forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_hn, sw_start,
-                           ex, ey, er, fw_start, fw_w, fw_h, fw_hn, fA, fE, law, lp, dt, F, cb, cbi, cbj)
+                           E, er, fw_start, fw_w, fw_h, fw_hn, fA, fE, law, lp, dt, F, cb, cbi, cbj)
         counters[1] += 1
         _accelerate(F, inv, grav, a)
-        for r in range(3):                          # second half kick
-            for b in range(nb):
-                v[r, b] += a[r, b] * half
+        for b in range(nb):                         # second half kick
+            for r in range(3):
+                v[b, r] += a[b, r] * half
         ss_h, ss_hn = ss_hn, ss_h                   # commit the contact memory
         sw_h, sw_hn = sw_hn, sw_h
         fw_h, fw_hn = fw_hn, fw_h
@@ -536,9 +578,9 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q, v, a, a_valid, 
             overlap_acc[0] = max(overlap_acc[0], worst)
         if step % check_every == 0 or last:
             ok = True
-            for r in range(3):
-                for b in range(nb):
-                    if not (math.isfinite(q[r, b]) and math.isfinite(v[r, b])):
+            for b in range(nb):
+                for r in range(3):
+                    if not (math.isfinite(q[b, r]) and math.isfinite(v[b, r])):
                         ok = False
             if not ok:
                 status = NON_FINITE
@@ -549,11 +591,16 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q, v, a, a_valid, 
             if ledger:
                 ke = 0.0
                 for b in range(nb):
-                    ke += 0.5 * (kin[0, b] * (v[0, b] * v[0, b] + v[1, b] * v[1, b]) + kin[1, b] * v[2, b] * v[2, b])
+                    ke += 0.5 * (kin[b, 0] * (v[b, 0] * v[b, 0] + v[b, 1] * v[b, 1]) + kin[b, 1] * v[b, 2] * v[b, 2])
                 inflow = abs(runaway[0]) + max(integ[0], 0.0) + max(integ[1], 0.0) + max(runaway[1], 0.0)
                 if ke - runaway[0] > runaway[2] * inflow + 1e-300:
                     status = RUNAWAY
                     break
             overlap_acc[1] = max(overlap_acc[1], overlap_acc[0])
             overlap_acc[0] = 0.0
+    for b in range(nb):
+        for r in range(3):
+            q3[r, b] = q[b, r]
+            v3[r, b] = v[b, r]
+            a3[r, b] = a[b, r]
     return status, done, t, ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h

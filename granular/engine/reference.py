@@ -57,7 +57,7 @@ from ..neighbors import candidate_pairs, remap_history
 from .base import Engine, empty_memory
 
 __all__ = ["ReferenceEngine", "ReferenceStep", "site_positions", "touching_site_pairs", "site_contacts",
-           "wall_contacts", "scatter_forces"]
+           "wall_contacts", "evaluate_law", "scatter_forces"]
 
 
 @dataclass(frozen=True)
@@ -169,9 +169,9 @@ def _memory_for(memory, kind: str, keys: np.ndarray, k: int) -> np.ndarray:
     entry = (memory or {}).get(kind)
     if entry is None or k == 0:
         return np.zeros((k, keys.shape[0]))
-    old_keys, old_history = entry
-    old_history = np.asarray(old_history, dtype=np.float64).reshape(k, -1)
-    return remap_history(np.asarray(old_keys, dtype=np.int64), old_history, keys)
+    old_keys, old_history = np.asarray(entry[0], np.int64), np.asarray(entry[1], np.float64).reshape(k, -1)
+    order = np.argsort(old_keys, kind="stable")            # (a ContactMemory is sorted; do not rely on it)
+    return remap_history(old_keys[order], old_history[:, order], keys)
 
 
 def site_contacts(state, q, v, x, y, i, j, memory, k: int) -> Contacts:

@@ -17,13 +17,17 @@ The checks
     to ``rtol`` of the scene's force scale :math:`\max_b |F_b|`; torques to ``rtol`` of
     :math:`\max(\max_b|\tau_b|,\ \max_b|F_b|\,\bar r)` (:math:`\bar r` the mean site radius, so
     that scenes whose torques all vanish compare at the rounding level of a force times a lever).
-    See :func:`compare_forces`.
+    On top, both may differ by what rounding a site position differently in its last bits changes
+    (the force change when every overlap deepens by a few ulps of the largest coordinate,
+    :func:`position_rounding`): engines are free to form :math:`\mathbf X_b + R\,\mathbf a_s` their
+    own way. See :func:`compare_forces`.
 ``memory_matches_reference``
     The touching contacts are the same: per kind (``"site"`` or a wall's name) the sorted keys
     (``i * n_sites + j`` for site pairs, ``site * n_elements + element`` for walls) of
     ``sim.contacts()`` equal those of the reference, and per contact the normal and tangential
     force, the rolling torque, the memory the law was given and the new memory it returned agree
-    to ``rtol`` of their scales. See :func:`compare_contact_sets`.
+    to ``rtol`` of their scales (forces with the same rounding allowance). See
+    :func:`compare_contact_sets`.
 ``newton_third_law``
     Contact forces are internal: the forces on all bodies plus the reactions on the walls
     (:math:`-\mathbf F_i` at each wall contact point) sum to zero, and so do their torques about
@@ -65,13 +69,12 @@ from ..walls.flat import FlatWall
 from ..walls.motion import Motion
 
 __all__ = ["check_engine", "engine_scenes", "ENGINE_CHECKS", "compare_forces", "compare_contact_sets",
-           "deposit", "UserFlatWall", "ENERGY_TOLERANCE"]
+           "position_rounding", "deposit", "UserFlatWall", "ENERGY_TOLERANCE", "ROUNDING_ULPS"]
 
 #: largest rise of the total energy between two samples of the ``dissipation`` check, as a fraction
-#: of the initial energy. The shipped engines lose energy monotonically on the scenes of
-#: :func:`engine_scenes` (the largest "rise" measured is -4e-4); velocity Verlet's energy wobbles by
-#: about (omega0 dt)^2 / 8 ~ 1e-3 of one contact's energy at the default time step, so a rise beyond
-#: this means the engine creates energy.
+#: of the initial energy. The shipped engines lose energy between every two samples on the scenes
+#: of :func:`engine_scenes`; velocity Verlet's energy wobbles by about (omega0 dt)^2 / 8 ~ 1e-3 of one
+#: contact's energy at the default time step, so a rise beyond this means the engine creates energy.
 ENERGY_TOLERANCE = 1e-3
 
 
@@ -243,8 +246,8 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
     def linear(friction=0.4):       # k = 1000 m g / sigma; damping ratio gamma / (2 omega0) ~ 0.15
         return LinearSpringDashpot(stiffness=1e4, damping=40.0, friction=friction)
 
-    def hertz(friction=0.4):        # k sqrt(R*) delta^1.5 = m g at delta ~ 1e-3
-        return HertzMindlin(stiffness=1e6, damping=300.0, friction=friction)
+    def hertz(friction=0.4):        # k sqrt(R*) delta^1.5 = m g at delta ~ 1e-3; damping ratio ~ 0.14
+        return HertzMindlin(stiffness=1e6, damping=3000.0, friction=friction)
 
     def rough(x0, y0, x1, y1, **kw):
         return RoughWall((x0, y0), (x1, y1), diameter=0.5, spacing=0.5, **kw)
@@ -252,19 +255,16 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
     def spheres(w):                 # a rough wall's spheres as base sites for deposit
         return w.centers[:, 0], w.centers[:, 1], w.radii
 
-    def kick(r, sim, bodies):       # random velocities and spins for the free grains
-        sim.state.v[:2, bodies] = r.normal(0.0, 0.05, (2, bodies.shape[0]))
-        sim.state.v[2, bodies] = r.normal(0.0, 0.2, bodies.shape[0])
-
-    def add(r, sim, grains, pos, ang):
-        b = sim.add_grains(grains, pos, angles=ang)
-        kick(r, sim, b)
-        return b
+    def add(r, sim, grains, pos, ang, drift=0.0):   # with random velocities (0.05) and spins (0.2)
+        n = len(grains)
+        return sim.add_grains(grains, pos, angles=ang, velocities=drift + r.normal(0.0, 0.05, (n, 2)),
+                              omegas=r.normal(0.0, 0.2, n))
 
     def side_walls(sites, make_left, make_right):   # touching the pile's extreme sites
         x, _, rad = sites
         lo, hi = int(np.argmin(x - rad)), int(np.argmax(x + rad))
-        return make_left(float(x[lo] - rad[lo] + PRESS * rad[lo])), make_right(float(x[hi] + rad[hi] - PRESS * rad[hi]))
+        return (make_left(float(x[lo] - rad[lo] + PRESS * rad[lo])),
+                make_right(float(x[hi] + rad[hi] - PRESS * rad[hi])))
 
     def disks(engine):
         r = rng(1)
@@ -337,8 +337,7 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
         grains = [shapes[k] for k in r.integers(0, 3, 30)]
         pos, ang, _ = deposit(r, grains, 0.0, 6.0)
         sim = _sim(engine, linear(0.5), gravity=(0.0, 0.0))
-        b = add(r, sim, grains, pos, ang)
-        sim.state.v[:2, b] -= 0.3 * (pos - pos.mean(axis=0)).T / 3.0     # squeezed towards the middle
+        add(r, sim, grains, pos, ang, drift=-0.1 * (pos - pos.mean(axis=0)))   # squeezed towards the middle
         return sim
 
     return [("disks", disks), ("clusters-fixed", clusters_fixed), ("moving-user", moving_user),
@@ -346,24 +345,91 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
 
 
 # ============================================================================================ comparisons
+#: how many units in the last place (ulp) of the largest site coordinate two correct engines may place
+#: a site apart (measured on the scenes of :func:`engine_scenes`: the numpy engine's forces differ from
+#: the reference's by at most 0.5 ulp times the stiffness; see :func:`position_rounding`)
+ROUNDING_ULPS = 8
+
+
 def _max_abs(a) -> float:
     a = np.asarray(a, dtype=np.float64)
     return float(np.max(np.abs(a))) if a.size else 0.0
 
 
-def compare_forces(forces, reference, *, rtol: float = 1e-12, length: float = 1.0, scene: str = "") -> dict:
+def position_rounding(law, sets, x, y, dt: float) -> dict:
+    r"""How much two correct engines may differ because they round site positions differently.
+
+    A site centre :math:`\mathbf X_b + R(\theta_b)\mathbf a_s` is a sum of rounded numbers, and two
+    engines that form it in a different order (complex numbers, a fused multiply-add, another
+    summation order) may place a site one unit in the last place (ulp) apart: at coordinates of
+    size 6 that is :math:`9\times10^{-16}`, which changes an overlap of :math:`10^{-3}` by a part in
+    :math:`10^{12}`, and with it the force and the memory of the contact. So the reference's
+    contacts are evaluated again with every overlap deepened by
+
+    .. math:: \Delta\delta = N_{ulp}\;\operatorname{ulp}\!\left(\max_s \max(|x_s|, |y_s|)\right),
+              \qquad N_{ulp} = \texttt{ROUNDING\_ULPS},
+
+    and the largest changes of :math:`f_n, f_t` (``"force"``) and of each row of the new memory
+    (``"memory"``) are the allowances added to the relative tolerances of :func:`compare_forces`
+    and :func:`compare_contact_sets`. For a linear spring the force allowance is
+    :math:`k\,\Delta\delta`.
+
+    Parameters
+    ----------
+    law : ContactLaw
+    sets : iterable of (kind, Contacts, ContactForces)
+        The touching contacts (:attr:`ReferenceStep.sets <granular.engine.reference.ReferenceStep>`).
+    x, y : (n_sites,) float64
+        Site centres [length].
+    dt : float
+        Time step (for laws with memory).
+
+    Returns
+    -------
+    dict
+        ``shift`` :math:`\Delta\delta` [length], ``force`` [force] and ``memory`` (``(k,)``, the
+        memory's own units); zeros without contacts.
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> from granular.contacts import Contacts
+    >>> from granular.contact_laws import LinearSpringDashpot
+    >>> c = Contacts.from_arrays(xi=[0.0], yi=[0.0], ri=[0.5], xj=[0.99], yj=[0.0], rj=[0.5], history=[[0.0]])
+    >>> r = position_rounding(LinearSpringDashpot(stiffness=1e4), [("site", c, None)], np.array([6.0]),
+    ...                       np.zeros(1), dt=1e-3)
+    >>> bool(np.isclose(r["force"], 1e4 * r["shift"])), bool(r["shift"] == ROUNDING_ULPS * np.spacing(6.0))
+    (True, True)
+    """
+    shift = float(ROUNDING_ULPS * np.spacing(max(_max_abs(x), _max_abs(y))))
+    force, memory = 0.0, np.zeros(law.history_size)
+    for _, c, _ in sets:
+        if len(c) == 0:
+            continue
+        pressed = c.copy()
+        pressed.overlap = c.overlap + shift
+        a, b = law.evaluate(c, dt), law.evaluate(pressed, dt)
+        force = max(force, _max_abs(b.normal - a.normal), _max_abs(b.tangential - a.tangential))
+        if memory.size:
+            memory = np.maximum(memory, np.abs(np.asarray(b.history) - np.asarray(a.history)).max(axis=1))
+    return {"shift": shift, "force": float(force), "memory": memory}
+
+
+def compare_forces(forces, reference, *, rtol: float = 1e-12, length: float = 1.0, floor: float = 0.0,
+                   scene: str = "") -> dict:
     r"""Check an engine's per-body forces against the reference's; raise ``AssertionError`` if they differ.
 
-    With :math:`S_F = \max_b \max(|F^{ref}_{x,b}|, |F^{ref}_{y,b}|)` the scene's force scale and
+    With :math:`S_F = \max_b \max(|F^{ref}_{x,b}|, |F^{ref}_{y,b}|)` the scene's force scale,
     :math:`S_\tau = \max(\max_b |\tau^{ref}_b|,\ S_F\,\ell)` its torque scale (``length``
     :math:`\ell`, e.g. the mean site radius, keeps the torque scale meaningful when every torque
-    vanishes), the check is
+    vanishes) and :math:`\delta F` = ``floor`` the rounding allowance of
+    :func:`position_rounding`, the check is
 
-    .. math:: \max_b |\mathbf F_b - \mathbf F^{ref}_b| \le \mathrm{rtol}\,S_F, \qquad
-              \max_b |\tau_b - \tau^{ref}_b| \le \mathrm{rtol}\,S_\tau
+    .. math:: \max_b |\mathbf F_b - \mathbf F^{ref}_b| \le \mathrm{rtol}\,S_F + \delta F, \qquad
+              \max_b |\tau_b - \tau^{ref}_b| \le \mathrm{rtol}\,S_\tau + \delta F\,\ell
 
-    (componentwise): an absolute floor of ``rtol`` times the scale, so bodies with almost no force
-    are not held to a relative error they cannot have.
+    (componentwise): an absolute tolerance, so bodies with almost no force are not held to a
+    relative error they cannot have.
 
     Parameters
     ----------
@@ -373,7 +439,9 @@ def compare_forces(forces, reference, *, rtol: float = 1e-12, length: float = 1.
     rtol : float
         Tolerance relative to the scales.
     length : float
-        Lever arm [length] of the torque-scale floor.
+        Lever arm [length] of the torque scale and of the rounding allowance.
+    floor : float
+        Rounding allowance :math:`\delta F` [force] (default 0: rtol alone).
     scene : str
         Named in the message.
 
@@ -381,7 +449,7 @@ def compare_forces(forces, reference, *, rtol: float = 1e-12, length: float = 1.
     -------
     dict
         ``force_error`` and ``torque_error`` (the largest deviations divided by their scales),
-        ``force_scale``, ``torque_scale``.
+        ``force_scale``, ``torque_scale``, ``rounding_floor``.
 
     Example
     -------
@@ -405,17 +473,17 @@ def compare_forces(forces, reference, *, rtol: float = 1e-12, length: float = 1.
     t_scale = max(_max_abs(R[2]), f_scale * float(length), 1e-300)
     df = np.abs(F[:2] - R[:2]).max(axis=0) if F.shape[1] else np.zeros(0)
     dt = np.abs(F[2] - R[2])
-    f_err = float(df.max()) / f_scale if df.size else 0.0
-    t_err = float(dt.max()) / t_scale if dt.size else 0.0
-    if not f_err <= rtol:
+    worst_f, worst_t = (float(df.max()), float(dt.max())) if df.size else (0.0, 0.0)
+    if not worst_f <= rtol * f_scale + floor:
         raise AssertionError(f"forces_match_reference: {scene}: fx, fy differ from the reference by up to "
-                             f"{float(df.max()):.3e} at body {int(np.argmax(df))} ({f_err:.3e} of the force scale "
-                             f"{f_scale:.3e} = max |F|; rtol {rtol:g})")
-    if not t_err <= rtol:
+                             f"{worst_f:.3e} at body {int(np.argmax(df))} ({worst_f / f_scale:.3e} of the force scale "
+                             f"{f_scale:.3e} = max |F|; allowed rtol {rtol:g} of it + rounding {floor:.3e})")
+    if not worst_t <= rtol * t_scale + floor * float(length):
         raise AssertionError(f"forces_match_reference: {scene}: torques differ from the reference by up to "
-                             f"{float(dt.max()):.3e} at body {int(np.argmax(dt))} ({t_err:.3e} of the torque scale "
-                             f"{t_scale:.3e}; rtol {rtol:g})")
-    return {"force_error": f_err, "torque_error": t_err, "force_scale": f_scale, "torque_scale": t_scale}
+                             f"{worst_t:.3e} at body {int(np.argmax(dt))} ({worst_t / t_scale:.3e} of the torque "
+                             f"scale {t_scale:.3e}; allowed rtol {rtol:g} of it + rounding {floor * length:.3e})")
+    return {"force_error": worst_f / f_scale, "torque_error": worst_t / t_scale, "force_scale": f_scale,
+            "torque_scale": t_scale, "rounding_floor": float(floor)}
 
 
 def _by_key(kind, c, f, n_sites: int, n_elements: dict, k: int) -> dict:
@@ -432,15 +500,17 @@ def _by_key(kind, c, f, n_sites: int, n_elements: dict, k: int) -> dict:
 
 
 def compare_contact_sets(engine_sets, reference_sets, *, n_sites: int, n_elements: dict, history_size: int,
-                         rtol: float = 1e-12, length: float = 1.0, scene: str = "") -> dict:
+                         rtol: float = 1e-12, length: float = 1.0, floor: float = 0.0, memory_floor=None,
+                         scene: str = "") -> dict:
     r"""Check that an engine found the reference's touching contacts, with the same forces and memory.
 
     For every kind (``"site"`` or a wall's name) the contacts are identified by their keys,
     ``i * n_sites + j`` (site pairs, ``i < j``) or ``site * n_elements + element`` (walls), and
     the two sorted key lists must be equal. For matched contacts the normal and tangential forces
-    must agree to ``rtol`` times the largest :math:`|f_n|, |f_t|` of the scene, rolling torques to
-    ``rtol`` times that force times ``length``, and each row of memory (the memory the law was
-    given and the memory it returned) to ``rtol`` times the largest magnitude of that row.
+    must agree to ``rtol`` times the largest :math:`|f_n|, |f_t|` of the scene plus the rounding
+    allowance ``floor`` (:func:`position_rounding`), rolling torques to ``length`` times that, and
+    each row of memory (the memory the law was given and the memory it returned) to ``rtol``
+    times the largest magnitude of that row plus that row's ``memory_floor``.
 
     Parameters
     ----------
@@ -453,8 +523,10 @@ def compare_contact_sets(engine_sets, reference_sets, *, n_sites: int, n_element
         ``wall name -> wall.n_elements``.
     history_size : int
         ``law.history_size``.
-    rtol, length, scene :
+    rtol, length, floor, scene :
         As for :func:`compare_forces`.
+    memory_floor : (history_size,) array_like, optional
+        Rounding allowance of each memory row (default zeros).
 
     Returns
     -------
@@ -483,25 +555,29 @@ def compare_contact_sets(engine_sets, reference_sets, *, n_sites: int, n_element
     kinds = [kd for kd in ref if ref[kd]["keys"].size]
     f_scale = max([_max_abs(ref[kd][q]) for kd in kinds for q in ("normal", "tangential")] + [1e-300])
     scales = {"normal": f_scale, "tangential": f_scale, "torque": max(f_scale * float(length), 1e-300)}
+    allowed = {"normal": floor, "tangential": floor, "torque": floor * float(length)}
     f_err = m_err = 0.0
     for q in ("normal", "tangential", "torque"):
         for kd in kinds:
-            d = _max_abs(eng[kd][q] - ref[kd][q]) / scales[q]
-            if not d <= rtol:
+            d = _max_abs(eng[kd][q] - ref[kd][q])
+            if not d <= rtol * scales[q] + allowed[q]:
                 raise AssertionError(f"memory_matches_reference: {scene}: {q} force of the {kd!r} contacts differs "
-                                     f"from the reference by {d:.3e} of the scale {scales[q]:.3e} (rtol {rtol:g})")
-            f_err = max(f_err, d)
+                                     f"from the reference by {d:.3e}, {d / scales[q]:.3e} of the scale "
+                                     f"{scales[q]:.3e} (allowed rtol {rtol:g} of it + rounding {allowed[q]:.3e})")
+            f_err = max(f_err, d / scales[q])
+    mfloor = np.zeros(history_size) if memory_floor is None else np.asarray(memory_floor, np.float64)
     for q in ("memory_in", "memory_out"):
         for row in range(history_size):
             scale = max([_max_abs(ref[kd][q][row]) for kd in kinds] + [1e-300])
+            extra = float(mfloor[row]) if q == "memory_out" else 0.0     # the given memory is the same table
             for kd in kinds:
-                d = _max_abs(eng[kd][q][row] - ref[kd][q][row]) / scale
+                d = _max_abs(eng[kd][q][row] - ref[kd][q][row])
                 what = "the memory given to the law" if q == "memory_in" else "the new memory"
-                if not d <= rtol:
+                if not d <= rtol * scale + extra:
                     raise AssertionError(f"memory_matches_reference: {scene}: {what} (row {row}) of the {kd!r} "
-                                         f"contacts differs from the reference by {d:.3e} of the scale {scale:.3e} "
-                                         f"(rtol {rtol:g})")
-                m_err = max(m_err, d)
+                                         f"contacts differs from the reference by {d:.3e}, {d / scale:.3e} of the "
+                                         f"scale {scale:.3e} (allowed rtol {rtol:g} of it + rounding {extra:.3e})")
+                m_err = max(m_err, d / scale)
     return {"contacts": {kd: int(ref[kd]["keys"].size) for kd in ref}, "contact_force_error": f_err,
             "memory_error": m_err}
 
@@ -532,23 +608,31 @@ def _length(sim) -> float:
     return float(np.mean(sim.state.site_radius))
 
 
+def _reference(case: _Case):
+    """The reference step at the case's state, and the rounding allowances (:func:`position_rounding`)."""
+    from ..engine.reference import ReferenceEngine, site_positions
+    sim = case.sim
+    step = ReferenceEngine().evaluate(sim)
+    x, y = site_positions(sim.state, sim.state.q)
+    return step, position_rounding(sim.law, step.sets, x, y, sim.dt)
+
+
 def check_forces_match_reference(case: _Case) -> dict:
     """``sim.forces()`` against :meth:`ReferenceEngine.evaluate` (see :func:`compare_forces`)."""
-    from ..engine.reference import ReferenceEngine
     sim = case.sim
-    ref = ReferenceEngine().evaluate(sim)
-    return compare_forces(sim.forces(), ref.forces, rtol=case.rtol, length=_length(sim), scene=case.label)
+    step, rounding = _reference(case)
+    return compare_forces(sim.forces(), step.forces, rtol=case.rtol, length=_length(sim),
+                          floor=rounding["force"], scene=case.label)
 
 
 def check_memory_matches_reference(case: _Case) -> dict:
     """``sim.contacts()`` against the reference's touching contacts (see :func:`compare_contact_sets`)."""
-    from ..engine.reference import ReferenceEngine
     sim = case.sim
-    ref = ReferenceEngine().evaluate(sim)
-    return compare_contact_sets(sim.contacts(), ref.sets, n_sites=sim.state.n_sites,
+    step, rounding = _reference(case)
+    return compare_contact_sets(sim.contacts(), step.sets, n_sites=sim.state.n_sites,
                                 n_elements={w.name: w.n_elements for w in sim.walls},
                                 history_size=sim.law.history_size, rtol=case.rtol, length=_length(sim),
-                                scene=case.label)
+                                floor=rounding["force"], memory_floor=rounding["memory"], scene=case.label)
 
 
 def check_newton_third_law(case: _Case) -> dict:
