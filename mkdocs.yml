@@ -83,6 +83,7 @@ nav:
       - Units and conventions: concepts/units-and-conventions.md
       - State layout: concepts/state-layout.md
       - The time step: concepts/time-step.md
+      - Engines: concepts/engines.md
       - Contact laws: concepts/contact-laws.md
       - Grains: concepts/grains.md
       - Walls: concepts/walls.md
