@@ -7,6 +7,7 @@ import pytest
 
 from granular import (Dimer, Disk, FlatWall, GallasSokolowski, GranularError, GranularWarning, LinearSpringDashpot,
                       RoughWall, Rotation, Simulation, SimulationDiverged, Translation)
+from granular.engine import numba_available
 from granular.neighbors import brute_force_pairs
 
 
@@ -133,7 +134,8 @@ def test_same_seed_bit_identical():
     assert np.array_equal(a.state.q, b.state.q) and np.array_equal(a.state.v, b.state.v)
 
 
-@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+@pytest.mark.parametrize("engine", ["numpy", pytest.param("compiled", marks=pytest.mark.skipif(
+    not numba_available()[0], reason="numba is not available: the compiled engine cannot run"))])
 def test_history_survives_neighbour_list_rebuilds(engine):
     """The same run with a tiny skin (rebuilds all the time) and a large one agrees to rounding."""
     runs = []

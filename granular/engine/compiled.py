@@ -35,12 +35,13 @@ bit-identically in either engine.
 Example
 -------
 >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+>>> from granular.engine import numba_available
 >>> sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=20.0), walls=[FlatWall((-5, 0), (5, 0))],
-...                  engine="compiled")
+...                  engine="auto")
 >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.6], [0.3, 2.0]])
 >>> sim.run(steps=2000)
->>> sim.engine_report()["engine"]
-'compiled'
+>>> sim.engine_report()["engine"] == ("compiled" if numba_available()[0] else "numpy")
+True
 """
 
 from __future__ import annotations
