@@ -293,6 +293,7 @@ class Simulation:
         from .engine.base import resolve_engine_name
         self._engine = resolve_engine_name(engine)
         self._compiled = None                  # the compiled engine, once a run has used it
+        self._reference_run = None             # during a reference-engine run: its engine, memory, last step
         self._engine_why = ""                  # why the last run used the engine it did
         self._engine_used = None
         self.law = get_contact_law(law)
@@ -782,7 +783,10 @@ class Simulation:
         self.n_evaluations += 1
         st = self.state
         nb = st.n_bodies
-        F = self._evaluate(q, v, t, self._site_z(q))
+        if self._reference_run is not None:           # engine="reference": the textbook step
+            F = self._reference_forces(q, v, t)
+        else:
+            F = self._evaluate(q, v, t, self._site_z(q))
         inv, g = self._inverse_mass(F.shape[1])
         a = F * inv                  # 1/m, 1/m, 1/I per body (0 for fixed bodies and the walls after them)
         a[:2] += g[:2]               # gravity on the free bodies (it exerts no torque)
@@ -1270,7 +1274,26 @@ class Simulation:
         return {"touch": touch, "contacts": c, "forces": f,
                 "geom": (bI, bJ, n, li, lj if ai is None else None, ai, aj, lo_i, n_i, lo_j, n_j)}
 
+    def _reference_forces(self, q, v, t) -> np.ndarray:
+        """Forces of the reference engine at ``(q, v, t)`` with the committed memory; the step is kept until commit."""
+        run = self._reference_run
+        step = run["engine"].evaluate(self, q, v, t, memory=run["memory"])
+        run["pending"] = step
+        if self._watch_overlap:
+            for _, c, _ in step.sets:
+                if len(c):
+                    self._max_rel_overlap = max(self._max_rel_overlap,
+                                                float(np.max(c.overlap / np.minimum(c.radius_i, c.radius_j))))
+        return step.forces
+
     def _commit(self) -> None:
+        run = self._reference_run
+        if run is not None:                           # the reference step's memory becomes the state
+            step = run.pop("pending", None)
+            if step is not None:
+                run["memory"], run["last"] = step.memory, step
+                self.load_contact_memory(step.memory)  # (so contacts(), energies and checkpoints see it)
+            return
         out = self._pending
         if out is None:
             return
@@ -1316,8 +1339,9 @@ class Simulation:
 
         Rows are ``fx, fy`` [force] and the torque [force length] about each body's centre of mass,
         summed over its contacts with grains and walls (gravity not included), with the committed
-        contact memory; nothing is advanced. This is what :func:`granular.testing.check_engine`
-        compares between engines.
+        contact memory; nothing is advanced. They are computed by the engine the next run would use
+        (:attr:`engine`), which is what :func:`granular.testing.check_engine` compares with the
+        reference engine.
 
         Example
         -------
@@ -1329,6 +1353,15 @@ class Simulation:
         """
         self._ensure_ready()
         st = self.state
+        try:
+            engine = self._choose_engine()
+        except GranularError:                         # (engine="compiled" on a scene it cannot run)
+            engine = "numpy"
+        if engine == "reference":
+            from .engine.reference import ReferenceEngine
+            return ReferenceEngine().evaluate(self).forces
+        if engine == "compiled":
+            return self._compiled.forces(self)
         saved = (self._pending, [l.pending for l in self._links], self._last_eval)
         F = self._evaluate(st.q, st.v, st.t, self._site_z(st.q))[:, :st.n_bodies].copy()
         self._pending, self._last_eval = saved[0], saved[2]
@@ -1481,19 +1514,17 @@ class Simulation:
             bar = tqdm(total=int(steps), unit="step", desc="granular")
         st = self.state
         integ = self.integrator
-        if self._choose_engine() == "compiled":
-            try:
+        engine = self._choose_engine()
+        trust = engine != "compiled" and hasattr(integ, "remember")   # skip change detection inside this run
+        try:
+            if engine == "compiled":
                 self._compiled.run(self, int(steps), checkpoint_every=checkpoint_every,
                                    checkpoint_path=checkpoint_path,
                                    end_step=end_step if checkpoint_every is not None else None, bar=bar)
-            finally:
-                self._ledger_ke_end = self.kinetic_energy() if ledger and self.ledger.started else None
-                st.update_sites()
-                if bar is not None:
-                    bar.close()
-            return
-        trust = hasattr(integ, "remember")    # skip the integrator's change detection inside this run
-        try:
+                return
+            if engine == "reference":
+                from .engine.reference import ReferenceEngine
+                self._reference_run = {"engine": ReferenceEngine(), "memory": self.contact_memory()}
             every = self.check_every
             for k in range(int(steps)):
                 if self._disks_only is None:          # (an observer may have changed the scene)
@@ -1521,6 +1552,7 @@ class Simulation:
                 if bar is not None:
                     bar.update(1)
         finally:
+            self._reference_run = None
             self._watch_overlap = True
             self._ledger_ke_end = self.kinetic_energy() if ledger and self.ledger.started else None
             if trust:
@@ -1530,15 +1562,14 @@ class Simulation:
                 bar.close()
 
     def _choose_engine(self) -> str:
-        """The engine this run uses (``"compiled"`` or ``"numpy"``), and why (kept for :meth:`engine_report`)."""
+        """The engine this run uses (``"compiled"``, ``"numpy"`` or ``"reference"``), and why (kept for :meth:`engine_report`)."""
         want = self.engine
         if want == "numpy":
             self._engine_used, self._engine_why = "numpy", "engine='numpy' was asked for"
             return "numpy"
         if want == "reference":
-            raise GranularError("Simulation: engine='reference' evaluates forces only in this version "
-                                "(granular.engine.reference.ReferenceEngine().evaluate(sim), the oracle of "
-                                "granular.testing.check_engine); run with engine='numpy' or 'compiled'")
+            self._engine_used, self._engine_why = "reference", "engine='reference' was asked for (the textbook step)"
+            return "reference"
         from .engine.compiled import CompiledEngine
         if self._compiled is None:
             self._compiled = CompiledEngine()
@@ -1637,6 +1668,13 @@ class Simulation:
         nb = st.n_bodies
         pw = {"work_gravity": _dot(self._weight(), v[:2]),
               "work_walls": 0.0, "normal_dissipation": 0.0, "tangential_power": 0.0, "rolling_power": 0.0}
+        run = self._reference_run
+        if run is not None:                           # the reference step's contact sets
+            if "last" in run:
+                for kind, c, f in run["last"].sets:
+                    if len(c):
+                        self._add_set_powers(kind, c, f, st.t, pw)
+            return pw
         if out is None:
             return pw
         NB = out["NB"]
@@ -1658,23 +1696,42 @@ class Simulation:
             if f.torque is not None:
                 pw["rolling_power"] += float(_dot(f.torque, oi - oj))
         for name, c, fg in out["generic"]:
-            b = c.body_i
-            wall = self.wall(name)
-            px, py = st.q[0][b] + c.axi, st.q[1][b] + c.ayi
-            wx, wy = wall.velocity_at(px, py, out["t"])
-            om_w = wall.omega(out["t"])
-            rvx = (v[0][b] - v[2][b] * c.ayi) - wx
-            rvy = (v[1][b] + v[2][b] * c.axi) - wy
-            vn = rvx * c.nx + rvy * c.ny
-            vt = -rvx * c.ny + rvy * c.nx
-            pw["normal_dissipation"] += float(_dot(self.law.normal_dissipative_force(c, fg.normal), vn))
-            pw["tangential_power"] += float(_dot(fg.tangential, vt))
-            Fx = -fg.normal * c.nx - fg.tangential * c.ny
-            Fy = -fg.normal * c.ny + fg.tangential * c.nx
-            pw["work_walls"] += float(_dot(Fx, wx) + _dot(Fy, wy))
-            if fg.torque is not None:
-                pw["rolling_power"] += float(_dot(fg.torque, v[2][b] - om_w))
+            self._add_set_powers(name, c, fg, out["t"], pw)
         return pw
+
+    def _add_set_powers(self, kind: str, c: Contacts, f: ContactForces, t: float, pw: dict) -> None:
+        r"""Add one contact set's ledger powers to ``pw``, with the full-step velocities (any engine, any wall).
+
+        The velocity of each side at the contact point is :math:`\mathbf v + \omega\times\mathbf a`
+        (a wall's: ``wall.velocity_at`` the contact point); against a wall the force on the grains
+        also does the wall's work :math:`\mathbf F\cdot\mathbf v_{wall}`.
+        """
+        st = self.state
+        v = st.v
+        b = c.body_i
+        rvx = v[0][b] - v[2][b] * c.ayi
+        rvy = v[1][b] + v[2][b] * c.axi
+        if kind == "site":
+            bj = c.body_j
+            rvx = rvx - (v[0][bj] - v[2][bj] * c.ayj)
+            rvy = rvy - (v[1][bj] + v[2][bj] * c.axj)
+            om_j = v[2][bj]
+        else:
+            wall = self.wall(kind)
+            px, py = st.q[0][b] + c.axi, st.q[1][b] + c.ayi
+            wx, wy = wall.velocity_at(px, py, t)
+            om_j = wall.omega(t)
+            rvx = rvx - wx
+            rvy = rvy - wy
+            Fx = -f.normal * c.nx - f.tangential * c.ny
+            Fy = -f.normal * c.ny + f.tangential * c.nx
+            pw["work_walls"] += float(_dot(Fx, wx) + _dot(Fy, wy))
+        vn = rvx * c.nx + rvy * c.ny
+        vt = -rvx * c.ny + rvy * c.nx
+        pw["normal_dissipation"] += float(_dot(self.law.normal_dissipative_force(c, f.normal), vn))
+        pw["tangential_power"] += float(_dot(f.tangential, vt))
+        if f.torque is not None:
+            pw["rolling_power"] += float(_dot(f.torque, v[2][b] - om_j))
 
     def _start_ledger(self) -> None:
         """Open the energy ledger at the current state."""

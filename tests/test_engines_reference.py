@@ -16,7 +16,7 @@ import pytest
 from granular import (Dimer, Disk, FlatWall, GallasSokolowski, LinearSpringDashpot, RoughWall, Simulation,
                       Translation)
 from granular.contact_laws.base import ContactForces
-from granular.engine.base import Engine
+from granular.engine.base import Engine, numba_available
 from granular.engine.reference import ReferenceEngine, ReferenceStep, site_positions
 from granular.testing import ENGINE_CHECKS, check_engine, engine_scenes
 from granular.testing.engines import UserFlatWall, compare_contact_sets, compare_forces, position_rounding
@@ -181,10 +181,19 @@ def test_rough_wall_and_removed_wall():
 
 
 # ------------------------------------------------------------------ the conformance suite
-def test_check_engine_numpy_passes():
-    report = check_engine("numpy")
+@pytest.mark.parametrize("engine", ["numpy", "reference", pytest.param("compiled", marks=pytest.mark.skipif(
+    not numba_available()[0], reason="numba is not available: the compiled engine cannot run"))])
+def test_check_engine_passes(engine):
+    """Every engine passes the conformance suite; the compiled one on the scenes it has kernels for."""
+    report = check_engine(engine)
     assert report["checks"] == list(ENGINE_CHECKS)
-    assert len(report["scenes"]) == 2 * len(SCENE_NAMES)
+    if engine == "compiled":      # its kernels: built-in laws, static flat and rough walls, velocity Verlet
+        assert sorted(report["scenes"]) == [f"{n}[{s}]" for n in ("clusters-fixed", "disks", "free-clusters")
+                                            for s in (0, 1)]
+        assert all("no compiled kernel" in " ".join(w) or "moves" in " ".join(w)
+                   for w in report["skipped"].values())
+    else:
+        assert len(report["scenes"]) == 2 * len(SCENE_NAMES) and not report["skipped"]
     assert report["max_force_error"] <= 1e-12 and report["max_memory_error"] <= 1e-12
     assert report["max_energy_rise"] <= 0.0               # the shipped laws lose energy monotonically here
     for label, rec in report["scenes"].items():

@@ -73,11 +73,11 @@ def compile_kernels() -> float:
     if COMPILE_SECONDS is not None:
         return 0.0
     t0 = time.perf_counter()
+    COMPILE_SECONDS = 0.0                   # (the warm-up run below must not compile again)
     from granular import Disk, FlatWall, LinearSpringDashpot, RoughWall, Simulation
     sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=5.0), engine="compiled",
                      walls=[FlatWall((-3, 0), (3, 0)), RoughWall((-3, 0), (-3, 3), diameter=0.5)])
     sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
-    sim._compiled_warmup = True
     sim.run(steps=2)
     COMPILE_SECONDS = time.perf_counter() - t0
     return COMPILE_SECONDS
@@ -104,7 +104,11 @@ class CompiledEngine(Engine):
     def __init__(self):
         self._seen = None            # (scene version, step, t, q copy, v copy) left by the last chunk
         self._scene = None           # scene version the static arrays were made for
+        self.x = np.zeros((0, 2))    # site centres (n_sites, 2), the kernels' work array
+        #: seconds this engine's first run spent compiling (or loading) the kernels
         self.compile_seconds = 0.0
+        #: neighbour-list builds so far
+        self.builds = 0
 
     # ------------------------------------------------------------------ what it can run
     def unsupported(self, sim) -> list[str]:
@@ -255,16 +259,40 @@ class CompiledEngine(Engine):
         return (s is not None and s[0] == sim.scene_version and s[1] == st.step and s[2] == st.t
                 and s[3].shape == st.q.shape and np.array_equal(s[3], st.q) and np.array_equal(s[4], st.v))
 
+    def forces(self, sim) -> np.ndarray:
+        """The kernel's contact forces and torques at ``sim``'s current state, ``(3, n_bodies)``; nothing advances.
+
+        What :meth:`granular.Simulation.forces` returns on this engine, so that
+        :func:`granular.testing.check_engine` compares the kernel itself with the reference.
+        """
+        from . import kernels as K
+        st = sim.state
+        if self._scene != sim.scene_version or self.x.shape[0] != st.n_sites:
+            self._prepare(sim)
+            self._seen = None
+        self._body_arrays(sim)
+        if not self._current(sim):
+            self._import(sim)
+            self._seen = (sim.scene_version, st.step, st.t, st.q.copy(), st.v.copy())
+        q, v = np.ascontiguousarray(st.q.T), np.ascontiguousarray(st.v.T)
+        K.site_positions(q, self.sb, self.off, self.rigid, self.x)
+        L = self.lists
+        k = sim.law.history_size
+        cap = L[1].shape[0] + L[4].shape[0] + L[7].shape[0]
+        F = np.zeros((st.n_bodies, 3))
+        K.forces(q, v, self.x, self.sb, self.rad, self.mass, L[0], L[1], L[2], np.zeros((k, L[1].shape[0])),
+                 L[4], L[5], np.zeros((k, L[4].shape[0])), L[3], self.E, self.er, L[6], L[7], L[8],
+                 np.zeros((k, L[7].shape[0])), self.fA, self.fE, self.law, self.lp, float(sim.dt), F,
+                 np.empty((cap, 8)), np.empty(cap, np.int64), np.empty(cap, np.int64))
+        return np.ascontiguousarray(F.T)
+
     # ------------------------------------------------------------------ running
     def run(self, sim, steps: int, *, checkpoint_every=None, checkpoint_path=None, end_step=None, bar=None) -> None:
         """Advance ``sim`` by ``steps`` steps: chunks of compiled steps between the Python events."""
-        global COMPILE_SECONDS
         from . import kernels as K
         st = sim.state
-        if COMPILE_SECONDS is None and not getattr(sim, "_compiled_warmup", False):
-            t0 = time.perf_counter()
-            compile_kernels()
-            self.compile_seconds = time.perf_counter() - t0
+        if COMPILE_SECONDS is None:
+            self.compile_seconds = compile_kernels()
         if self._scene != sim.scene_version or self.x.shape[0] != st.n_sites:
             self._prepare(sim)
             self._seen = None
@@ -305,7 +333,7 @@ class CompiledEngine(Engine):
             st.step += done
             left -= done
             sim.n_evaluations += int(counters[1])
-            self.builds = getattr(self, "builds", 0) + int(counters[0])
+            self.builds += int(counters[0])
             sim._max_rel_overlap, sim.peak_overlap = float(acc[0]), float(acc[1])
             if led is not None:
                 led.integrals.update({c: float(integ[a]) for a, c in enumerate(_CHANNELS)})

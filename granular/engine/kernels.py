@@ -152,75 +152,57 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE,
     for s in range(ns):
         rmax = max(rmax, rad[s])
     buf = np.empty(max(ns, E.shape[0], fA.shape[0], 1), np.int64)
-    # ---- site-site: a cell grid of side 2 r_max + skin
-    x0, y0, cell, nx, ny, cstart, items = _grid(x, ns, 2.0 * rmax + skin, 4 * ns + 64)
-    n_ss = np.zeros(ns + 1, np.int64)
-    out_j = np.empty(max(8 * ns, 16), np.int64)
-    out_h = np.zeros((k, out_j.shape[0]))
-    pos = 0
-    for i in range(ns):
-        xi = x[i, 0]
-        yi = x[i, 1]
-        ri = rad[i]
-        bi = sb[i]
-        cx = min(max(int((xi - x0) / cell), 0), nx - 1)
-        cy = min(max(int((yi - y0) / cell), 0), ny - 1)
-        m = 0
-        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
-            for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                c = gy * nx + gx
-                for a in range(cstart[c], cstart[c + 1]):
-                    j = items[a]
-                    if j <= i:
-                        continue
-                    bj = sb[j]
-                    if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
-                        continue
-                    dx = x[j, 0] - xi
-                    dy = x[j, 1] - yi
-                    lim = ri + rad[j] + skin
-                    if dx * dx + dy * dy < lim * lim:
-                        buf[m] = j
-                        m += 1
-        _isort(buf, m)
-        out_j, out_h = _append(out_j, out_h, ss_start, ss_j, ss_h, i, buf, m, pos)
-        pos += m
-        n_ss[i + 1] = pos
-    new_ss = (n_ss, out_j, out_h)
-    # ---- sites against rough-wall spheres: a grid of the spheres
-    ne = E.shape[0]
-    n_sw = np.zeros(ns + 1, np.int64)
-    wj = np.empty(max(ns, 16), np.int64)
-    wh = np.zeros((k, wj.shape[0]))
-    pos = 0
-    if ne > 0:
-        ermax = 0.0
-        for e in range(ne):
-            ermax = max(ermax, er[e])
-        ex0, ey0, ecell, enx, eny, estart, eitems = _grid(E, ne, rmax + ermax + skin, 4 * ne + 64)
-        for i in range(ns):
-            xi = x[i, 0]
-            yi = x[i, 1]
-            ri = rad[i]
-            cx = int(math.floor((xi - ex0) / ecell))
-            cy = int(math.floor((yi - ey0) / ecell))
-            m = 0
-            for gy in range(max(cy - 1, 0), min(cy + 2, eny)):
-                for gx in range(max(cx - 1, 0), min(cx + 2, enx)):
-                    c = gy * enx + gx
-                    for a in range(estart[c], estart[c + 1]):
-                        e = eitems[a]
-                        dx = E[e, 0] - xi
-                        dy = E[e, 1] - yi
-                        lim = ri + er[e] + skin
-                        if dx * dx + dy * dy < lim * lim:
-                            buf[m] = e
-                            m += 1
-            _isort(buf, m)
-            wj, wh = _append(wj, wh, sw_start, sw_e, sw_h, i, buf, m, pos)
-            pos += m
-            n_sw[i + 1] = pos
-    new_sw = (n_sw, wj, wh)
+    ermax = 0.0
+    for e in range(E.shape[0]):
+        ermax = max(ermax, er[e])
+    # ---- kind 0: site-site, on a grid of the sites (side 2 r_max + skin);
+    #      kind 1: sites against rough-wall spheres, on a grid of the spheres (side r_max + er_max + skin)
+    new = []
+    for kind in range(2):
+        if kind == 0:
+            P, R, old_start, old_j, old_h = x, rad, ss_start, ss_j, ss_h
+            reach = 2.0 * rmax + skin
+        else:
+            P, R, old_start, old_j, old_h = E, er, sw_start, sw_e, sw_h
+            reach = rmax + ermax + skin
+        npts = P.shape[0]
+        start = np.zeros(ns + 1, np.int64)
+        out_j = np.empty(max(8 * ns if kind == 0 else ns, 16), np.int64)
+        out_h = np.zeros((k, out_j.shape[0]))
+        pos = 0
+        if npts > 0:
+            x0, y0, cell, nx, ny, cstart, items = _grid(P, npts, reach, 4 * npts + 64)
+            for i in range(ns):
+                xi = x[i, 0]
+                yi = x[i, 1]
+                ri = rad[i]
+                bi = sb[i]
+                cx = int(math.floor((xi - x0) / cell))
+                cy = int(math.floor((yi - y0) / cell))
+                m = 0
+                for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                    for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                        c = gy * nx + gx
+                        for a in range(cstart[c], cstart[c + 1]):
+                            j = items[a]
+                            if kind == 0:             # each pair once, not within a body, not two fixed bodies
+                                if j <= i:
+                                    continue
+                                bj = sb[j]
+                                if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
+                                    continue
+                            dx = P[j, 0] - xi
+                            dy = P[j, 1] - yi
+                            lim = ri + R[j] + skin
+                            if dx * dx + dy * dy < lim * lim:
+                                buf[m] = j
+                                m += 1
+                _isort(buf, m)
+                out_j, out_h = _append(out_j, out_h, old_start, old_j, old_h, i, buf, m, pos)
+                pos += m
+                start[i + 1] = pos
+        new.append((start, out_j, out_h))
+    new_ss, new_sw = new[0], new[1]
     # ---- sites against flat walls
     nf = fA.shape[0]
     n_fw = np.zeros(ns + 1, np.int64)
@@ -342,18 +324,8 @@ def forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_h
                 dx = pjx - xi
                 dy = pjy - yi
                 rsum = ri + rj
-                d2 = dx * dx + dy * dy
-                if not d2 < rsum * rsum:              # not touching (most candidate rows): no memory
-                    for r in range(k):
-                        if kind == 0:
-                            ss_hn[r, row] = 0.0
-                        elif kind == 1:
-                            sw_hn[r, row] = 0.0
-                        else:
-                            fw_hn[r, row] = 0.0
-                    continue
-                d = math.sqrt(d2)
-                if not d < rsum:
+                d = math.sqrt(dx * dx + dy * dy)
+                if not d < rsum:                      # not touching (most candidate rows): no memory
                     for r in range(k):
                         if kind == 0:
                             ss_hn[r, row] = 0.0
