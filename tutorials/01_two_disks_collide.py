@@ -93,3 +93,27 @@ ax.set_ylabel("normal force")
 ax.legend()
 fig.tight_layout()
 assert force.min() < 0 < force.max()   # the dashpot's pull at the end of the contact
+
+# %% [markdown]
+# ## The same collision on every engine
+#
+# `granular` computes a step with one of three **engines** ([Engines](../concepts/engines.md)):
+# `"reference"` is the textbook step, written to be read
+# ([`granular.engine.reference`](../api/engine.md)): site positions, touching pairs, a `Contacts`
+# batch, the law, `np.bincount`. `"numpy"` is the vectorised one and `"compiled"` runs Numba kernels
+# (where Numba is installed; `"auto"`, the default, picks it when it can). They must agree to
+# rounding: here the final velocities of the three runs of the collision above.
+
+# %%
+from granular.engine import numba_available
+
+final = {}
+for engine in ["reference", "numpy"] + (["compiled"] if numba_available()[0] else []):
+    run = Simulation(law=law, gravity=(0.0, 0.0), engine=engine, dt=sim.dt)
+    run.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[0.0, 0.0], [1.002, 0.0]],
+                   velocities=[[v0, 0.0], [-v0, 0.0]])
+    run.run(until=0.05)
+    final[engine] = run.state.v[0].copy()
+    print(f"{engine:>9}: v = {final[engine]}, ran on {run.engine_report()['engine']}")
+for engine, v in final.items():
+    assert np.allclose(v, final["reference"], rtol=1e-12, atol=1e-15), engine
