@@ -97,6 +97,8 @@ def test_dissipative_undriven_box_never_gains_energy(seed, elongation, law):
              RoughWall((14, 0), (14, 20), diameter=0.5, spacing=0.5, name="right")]
     sim = cloud(seed, 12, elongation, LAWS[law](), gravity=(0.0, -9.81), walls=walls)
     sim.dt = sim.recommended_dt(0.01)
+    while sim.contact_count == 0 and sim.state.step < 5000:     # from the first contacts on
+        sim.run(steps=40)
     e_prev = sim.energies()["total"]
     tol = 5e-3 * sim.energies()["kinetic"] + 1e-9 * abs(e_prev)
     worst = -math.inf
