@@ -90,6 +90,15 @@ def _rss_peak() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024   # Linux: kilobytes
 
 
+def _reset_peak() -> None:
+    """Reset this process's peak resident size (VmHWM) to the current one (Linux: ``clear_refs`` 5)."""
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+    except OSError:
+        pass
+
+
 def worker_main(a) -> None:
     proto = os.fdopen(os.dup(1), "w", buffering=1)
     os.dup2(2, 1)   # anything a library prints to stdout goes to stderr, not into the protocol
@@ -112,6 +121,12 @@ def worker_main(a) -> None:
         if a.worker == "lammps":
             lmp = load_lammps()(cmdargs=["-log", os.path.join(workdir, "log.lammps"), "-screen", "none",
                                          "-nocite"])
+        elif os.environ.get("GRANULAR_ENGINE", "auto") in ("auto", "compiled"):
+            from granular.engine import numba_available
+            if numba_available()[0]:           # load the compiled kernels first, as LAMMPS loads its library
+                from granular.engine.compiled import compile_kernels
+                compile_kernels()
+        _reset_peak()            # the peak of loading (LLVM, the kernel cache) is not the scene's
         baseline = _rss_now()   # libraries loaded, no scene yet
         peak_before = _rss_peak()
         t0 = time.perf_counter()

@@ -666,12 +666,6 @@ class Simulation:
         ('disks', False, ['far'])
         """
         self._ensure_ready()
-        rows = self._rows
-        if rows is None:
-            self._evaluate(self.state.q, self.state.v, self.state.t, self._site_z(self.state.q))
-            self._pending = None
-            rows = self._rows
-        active = [l for l in self._links if l.wall.active]
         from ._malloc import _DONE
         if self._engine_used is None:
             try:
@@ -679,7 +673,7 @@ class Simulation:
             except GranularError as err:
                 self._engine_used, self._engine_why = self.engine, str(err)
         comp = self._compiled
-        return {
+        report = {
             "engine": self._engine_used,
             "engine_reason": self._engine_why,
             "compile_seconds": float(comp.compile_seconds) if comp is not None else 0.0,
@@ -687,19 +681,30 @@ class Simulation:
             "site_is_body": bool(self._site_is_body),
             "tangential": bool(self.law.has_tangential),
             "law": self.law.name,
-            "fused_walls": [l.wall.name for l in self._fast_links],
-            "generic_walls": [l.wall.name for l in self._generic_links],
-            "walls_out_of_reach": [l.wall.name for l in active if l.site.size == 0],
             "removed_walls": [l.wall.name for l in self._links if not l.wall.active],
-            "moving_walls": bool(self._moving_walls),
-            "candidate_rows": int(rows.I.shape[0]),
-            "blocks": len(rows.blocks),
-            "neighbour_builds": (int(getattr(comp, "builds", 0)) if self._engine_used == "compiled" else
-                                 int(self._nl.builds) if self._nl is not None else 0),
+            "moving_walls": any(not l.wall.motion.is_static for l in self._links if l.wall.active),
             "integrator": self.integrator.name,
             "energy_ledger": self.energy_ledger,
             "allocator_tuned": bool(_DONE),
         }
+        if self._engine_used == "compiled" and comp is not None and comp.x.shape[0] == self.state.n_sites:
+            report.update(comp.report(self))        # its own lists (no numpy evaluation, no numpy memory)
+            return report
+        rows = self._rows
+        if rows is None:
+            self._evaluate(self.state.q, self.state.v, self.state.t, self._site_z(self.state.q))
+            self._pending = None
+            rows = self._rows
+        active = [l for l in self._links if l.wall.active]
+        report.update({
+            "fused_walls": [l.wall.name for l in self._fast_links],
+            "generic_walls": [l.wall.name for l in self._generic_links],
+            "walls_out_of_reach": [l.wall.name for l in active if l.site.size == 0],
+            "candidate_rows": int(rows.I.shape[0]),
+            "blocks": len(rows.blocks),
+            "neighbour_builds": int(self._nl.builds) if self._nl is not None else 0,
+        })
+        return report
 
     def damping_ratio(self) -> float:
         r"""Damping ratio :math:`\\zeta = c/(2 m_c\\omega_0)` of the stiffest contact (see :meth:`contact_frequency`)."""

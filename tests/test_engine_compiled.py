@@ -109,10 +109,13 @@ def test_auto_falls_back_and_compiled_refuses_with_the_reason():
     sim.run(steps=5)
     r = sim.engine_report()
     assert r["engine"] == "numpy" and "HertzMindlin has no compiled kernel" in r["engine_reason"]
+    class Wobble(Rotation):                       # a user's motion: its angle may be anything
+        def angle(self, t):
+            return 0.01 * np.sin(t)
     moving = box("auto", LAWS["paper"](), "disk", n=6)
-    moving.set_motion("floor", Rotation(pivot=(0.0, 0.0), rate=0.01))
+    moving.set_motion("floor", Wobble(pivot=(0.0, 0.0), rate=0.01))
     moving.run(steps=5)
-    assert "moves" in moving.engine_report()["engine_reason"]
+    assert "motion of type Wobble with no compiled kernel" in moving.engine_report()["engine_reason"]
     strict = box("compiled", HertzMindlin(stiffness=1e5, damping=5.0), "disk", n=6)
     with pytest.raises(GranularError, match="engine='compiled' cannot run this scene: law HertzMindlin"):
         strict.run(steps=1)
@@ -141,3 +144,32 @@ def test_granular_engine_environment_variable():
     env["GRANULAR_ENGINE"] = "warp"
     bad = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert bad.returncode != 0 and "GRANULAR_ENGINE must be one of" in bad.stderr
+
+
+@pytest.mark.parametrize("law", ["paper", "linear"])
+@pytest.mark.parametrize("grain", ["disk", "dimer"])
+def test_moving_walls_match_numpy_and_the_reference(law, grain):
+    """A tilting floor (the paper's test) and a translating rough wall: the three engines agree,
+    trajectories to rounding growth and the work done by the walls to 1e-9 relative."""
+    from granular import Translation
+    sims = {}
+    for engine in ("numpy", "compiled", "reference"):
+        sim = box(engine, LAWS[law](), grain, seed=2)
+        sim.run(steps=300)
+        t0 = sim.state.t
+        sim.set_motion("floor", Rotation(pivot=(4.0, 0.0), rate=-0.3, start=t0, stop=t0 + 0.1))
+        sim.set_motion("right", Translation(velocity=(-0.5, 0.0), start=t0))
+        sim.run(steps=700)
+        assert sim.engine_report()["engine"] == engine
+        sims[engine] = sim
+    a, b, r = sims["numpy"], sims["compiled"], sims["reference"]
+    assert np.abs(a.state.q - b.state.q).max() < 1e-9 and np.abs(r.state.q - b.state.q).max() < 1e-9
+    wa, wb = a.energy_balance()["work_walls"], b.energy_balance()["work_walls"]
+    assert wb > 0 and abs(wa - wb) <= 1e-9 * abs(wa)          # the walls pushed the grains: positive work
+    b.engine = "compiled"
+    r.state.q[...] = b.state.q                                # the same state and memory for both
+    r.state.v[...] = b.state.v
+    r.load_contact_memory(b.contact_memory())
+    Fb, Fr = b.forces(), r.forces()
+    scale = np.abs(Fr).max(axis=1, keepdims=True)
+    assert np.all(np.abs(Fb - Fr) <= 1e-12 * scale + 1e-300)

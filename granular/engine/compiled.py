@@ -16,11 +16,11 @@ What has a kernel
   with body-frame offsets;
 * laws: :class:`~granular.GallasSokolowski` and :class:`~granular.LinearSpringDashpot` (exactly
   these classes: a subclass may change the physics, so it runs on the numpy engine);
-* walls: static :class:`~granular.FlatWall`, :class:`~granular.SphereWall` /
-  :class:`~granular.RoughWall`, removed walls;
+* walls: :class:`~granular.FlatWall`, :class:`~granular.SphereWall` / :class:`~granular.RoughWall`,
+  static or moving (:class:`~granular.Rotation`, :class:`~granular.Translation`), removed walls;
 * integrator: :class:`~granular.VelocityVerlet`.
 
-Anything else (moving walls, Hertz-Mindlin, rolling resistance, material tables, Gear, a
+Anything else (Hertz-Mindlin, rolling resistance, material tables, Gear, a
 user's law or wall) runs on the numpy engine under ``engine="auto"``; ``engine="compiled"``
 refuses it and names the piece. :meth:`granular.Simulation.engine_report` says which engine
 ran and why.
@@ -96,6 +96,16 @@ def _law_code(law):
     return None
 
 
+def _motion_row(motion) -> np.ndarray:
+    """``[pivot_x, pivot_y, rate, v_x, v_y, start, stop]`` of a shipped motion (see ``kernels.place_walls``)."""
+    from ..walls import Rotation, Translation
+    if isinstance(motion, Rotation):
+        return np.array([motion.pivot[0], motion.pivot[1], motion.rate, 0.0, 0.0, motion.start, motion.stop])
+    if isinstance(motion, Translation):
+        return np.array([0.0, 0.0, 0.0, motion.velocity[0], motion.velocity[1], motion.start, motion.stop])
+    return np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, math.inf])       # static
+
+
 class CompiledEngine(Engine):
     """The Numba engine of one :class:`~granular.Simulation` (made by it on the first compiled run)."""
 
@@ -114,7 +124,7 @@ class CompiledEngine(Engine):
     def unsupported(self, sim) -> list[str]:
         """Why this engine cannot run ``sim`` (empty list: it can)."""
         from ..integrators import VelocityVerlet
-        from ..walls import FlatWall, SphereWall
+        from ..walls import FlatWall, Rotation, SphereWall, Static, Translation
         why = []
         ok, version = numba_available()
         if not ok:
@@ -130,8 +140,9 @@ class CompiledEngine(Engine):
             if type(w).geometry not in (FlatWall.geometry, SphereWall.geometry) or not isinstance(
                     w, (FlatWall, SphereWall)):
                 why.append(f"wall {w.name!r} ({type(w).__name__}) has no compiled kernel")
-            elif not w.motion.is_static:
-                why.append(f"wall {w.name!r} moves ({type(w.motion).__name__}); compiled walls are static")
+            elif type(w.motion) not in (Static, Rotation, Translation):
+                why.append(f"wall {w.name!r} has a motion of type {type(w.motion).__name__} with no compiled "
+                           "kernel (kernels: Static, Rotation, Translation)")
         return why
 
     # ------------------------------------------------------------------ the static arrays
@@ -148,26 +159,39 @@ class CompiledEngine(Engine):
             if w.active:
                 (flats if isinstance(w, FlatWall) else spheres).append(w)
         self.spheres, self.flats = spheres, flats
-        ex, ey, er, self.el_off = [], [], [], [0]
-        for w in spheres:
-            x, y = w.motion.to_world(w.centers[:, 0], w.centers[:, 1], t)
-            ex.append(np.asarray(x, float))
-            ey.append(np.asarray(y, float))
-            er.append(w.radii)
-            self.el_off.append(self.el_off[-1] + w.n_elements)
-        cat = lambda parts: np.ascontiguousarray(np.concatenate(parts)) if parts else np.zeros(0)
-        self.E = np.ascontiguousarray(np.column_stack([cat(ex), cat(ey)]))            # (n_elements, 2)
-        self.er = cat(er)
-        fA = np.zeros((len(flats), 2))
-        fE = np.zeros((len(flats), 2))
-        for a, w in enumerate(flats):
-            sx, sy = w.motion.to_world(np.array([w.start[0]]), np.array([w.start[1]]), t)
-            dx, dy = w.motion.direction(w.end[0] - w.start[0], w.end[1] - w.start[1], t)
-            fA[a] = (float(sx[0]), float(sy[0]))
-            fE[a] = (float(dx), float(dy))
-        self.fA, self.fE = fA, fE
+        walls = spheres + flats                  # wall slots: the motions M[w], kinematics WK[w]
+        M = np.zeros((len(walls), 7))
+        reach = np.zeros(len(walls))
+        for w, wall in enumerate(walls):
+            M[w] = _motion_row(wall.motion)
+            reach[w] = wall.reach()
+        self.M, self.reach = M, reach
+        self.moving = any(not wall.motion.is_static for wall in walls)
+        self.WK = np.zeros((len(walls), 5))
+        self.t_build = np.zeros(1)
+        c0, er, ew, self.el_off = [], [], [], [0]
+        for w, wall in enumerate(spheres):
+            c0.append(wall.centers)
+            er.append(wall.radii)
+            ew.append(np.full(wall.n_elements, w, np.int64))
+            self.el_off.append(self.el_off[-1] + wall.n_elements)
+        self.C0 = np.ascontiguousarray(np.concatenate(c0)) if c0 else np.zeros((0, 2))   # wall frame, (n_el, 2)
+        self.er = np.ascontiguousarray(np.concatenate(er)) if er else np.zeros(0)
+        self.e_wall = np.ascontiguousarray(np.concatenate(ew)) if ew else np.zeros(0, np.int64)
+        self.E = self.C0.copy()                 # world positions at the last placement
+        self.fS = np.ascontiguousarray([w.start for w in flats], dtype=float).reshape(-1, 2)
+        self.fD = np.ascontiguousarray([w.end - w.start for w in flats], dtype=float).reshape(-1, 2)
+        self.f_wall = np.arange(len(spheres), len(walls), dtype=np.int64)
+        self.fA, self.fE = self.fS.copy(), self.fD.copy()
+        self._place(t)
         self.x = np.zeros((st.n_sites, 2))
         self._scene = sim.scene_version
+
+    def _place(self, t: float) -> None:
+        """The walls' elements and kinematics at time ``t`` (:func:`~granular.engine.kernels.place_walls`)."""
+        from . import kernels as K
+        K.place_walls(float(t), self.M, self.C0, self.e_wall, self.E, self.fS, self.fD, self.f_wall, self.fA,
+                      self.fE, self.WK)
 
     def _body_arrays(self, sim) -> None:
         """Per-run body constants (gravity, masses and fixed bodies may change between runs)."""
@@ -202,6 +226,8 @@ class CompiledEngine(Engine):
         from . import kernels as K
         st = sim.state
         ns, k = st.n_sites, sim.law.history_size
+        self._place(st.t)
+        self.t_build[0] = st.t
         K.site_positions(np.ascontiguousarray(st.q.T), self.sb, self.off, self.rigid, self.x)
         lists = list(K.build_lists(self.x, self.rad, self.sb, self.fixed, self.any_fixed, float(sim.skin),
                                    self.E, self.er, self.fA, self.fE, *self._lists_empty(ns, k)))
@@ -259,6 +285,21 @@ class CompiledEngine(Engine):
         return (s is not None and s[0] == sim.scene_version and s[1] == st.step and s[2] == st.t
                 and s[3].shape == st.q.shape and np.array_equal(s[3], st.q) and np.array_equal(s[4], st.v))
 
+    def report(self, sim) -> dict:
+        """The engine's part of :meth:`granular.Simulation.engine_report`: its lists, walls and builds."""
+        ss_start, _, _, sw_start, sw_e, _, fw_start, fw_w, _ = self.lists
+        n_sw, n_fw = int(sw_start[-1]), int(fw_start[-1])
+        reached = set()
+        for a, w in enumerate(self.spheres):
+            if np.any((sw_e[:n_sw] >= self.el_off[a]) & (sw_e[:n_sw] < self.el_off[a + 1])):
+                reached.add(w.name)
+        for a, w in enumerate(self.flats):
+            if np.any(fw_w[:n_fw] == a):
+                reached.add(w.name)
+        walls = [w.name for w in self.spheres + self.flats]
+        return {"fused_walls": walls, "generic_walls": [], "walls_out_of_reach": [w for w in walls if w not in reached],
+                "candidate_rows": int(ss_start[-1]) + n_sw + n_fw, "blocks": 1, "neighbour_builds": int(self.builds)}
+
     def forces(self, sim) -> np.ndarray:
         """The kernel's contact forces and torques at ``sim``'s current state, ``(3, n_bodies)``; nothing advances.
 
@@ -275,15 +316,15 @@ class CompiledEngine(Engine):
             self._import(sim)
             self._seen = (sim.scene_version, st.step, st.t, st.q.copy(), st.v.copy())
         q, v = np.ascontiguousarray(st.q.T), np.ascontiguousarray(st.v.T)
+        self._place(st.t)
         K.site_positions(q, self.sb, self.off, self.rigid, self.x)
         L = self.lists
         k = sim.law.history_size
-        cap = L[1].shape[0] + L[4].shape[0] + L[7].shape[0]
         F = np.zeros((st.n_bodies, 3))
         K.forces(q, v, self.x, self.sb, self.rad, self.mass, L[0], L[1], L[2], np.zeros((k, L[1].shape[0])),
-                 L[4], L[5], np.zeros((k, L[4].shape[0])), L[3], self.E, self.er, L[6], L[7], L[8],
-                 np.zeros((k, L[7].shape[0])), self.fA, self.fE, self.law, self.lp, float(sim.dt), F,
-                 np.empty((cap, 8)), np.empty(cap, np.int64), np.empty(cap, np.int64))
+                 L[4], L[5], np.zeros((k, L[4].shape[0])), L[3], self.E, self.er, self.e_wall, L[6], L[7], L[8],
+                 np.zeros((k, L[7].shape[0])), self.fA, self.fE, self.f_wall, self.WK, self.law, self.lp,
+                 float(sim.dt), F, False, np.empty((0, 11)), np.empty(0, np.int64), np.empty(0, np.int64))
         return np.ascontiguousarray(F.T)
 
     # ------------------------------------------------------------------ running
@@ -324,7 +365,9 @@ class CompiledEngine(Engine):
             out = K.run_steps(n, dt, float(st.t), int(st.step), int(sim.check_every), n == left, st.q, st.v, self.a,
                               self.a_valid, self.inv, self.grav, self.weight, self.kin, self.sb, self.off, self.rigid,
                               self.rad, self.fixed, self.any_fixed, float(sim.skin), self.x, self.z0, self.mass,
-                              *self.lists, self.E, self.er, self.fA, self.fE, self.law, self.lp,
+                              *self.lists, self.C0, self.e_wall, self.E, self.er, self.fS, self.fD, self.f_wall,
+                              self.fA, self.fE, self.M, self.reach, self.moving, self.WK, self.t_build,
+                              self.law, self.lp,
                               led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters)
             status, done, t = int(out[0]), int(out[1]), float(out[2])
             self.lists = list(out[3:])

@@ -167,7 +167,7 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE,
             reach = rmax + ermax + skin
         npts = P.shape[0]
         start = np.zeros(ns + 1, np.int64)
-        out_j = np.empty(max(8 * ns if kind == 0 else ns, 16), np.int64)
+        out_j = np.empty(max(4 * ns if kind == 0 else ns, 16), np.int64)     # (grows by doubling)
         out_h = np.zeros((k, out_j.shape[0]))
         pos = 0
         if npts > 0:
@@ -233,6 +233,63 @@ def _closest(px, py, ax, ay, exx, eyy):
     return ax + s * exx, ay + s * eyy
 
 
+@njit(cache=True)
+def place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK):
+    """Wall elements at time ``t``: sphere centres ``E`` and flat segments ``fA + s fE``, from the wall frame.
+
+    Each wall ``w`` has a motion ``M[w] = [pivot_x, pivot_y, rate, v_x, v_y, start, stop]``
+    (a :class:`~granular.walls.Rotation` has ``v = 0``, a :class:`~granular.walls.Translation`
+    ``rate = 0``, a static wall both): with :math:`\tau = \mathrm{clip}(t, start, stop) - start`,
+    the angle is :math:`\phi = rate\,\tau`, the shift :math:`\mathbf u = \mathbf v\,\tau`, and a
+    wall-frame point :math:`\mathbf c` is at :math:`\mathbf P + R(\phi)(\mathbf c - \mathbf P) + \mathbf u`.
+    ``WK[w] = [P_x + u_x, P_y + u_y, omega, u'_x, u'_y]`` are the wall's kinematics at ``t``: the
+    velocity of the wall material at a point ``p`` is :math:`\mathbf u' + \omega\times(\mathbf p - \mathbf P - \mathbf u)`.
+    """
+    for w in range(M.shape[0]):
+        start = M[w, 5]
+        stop = M[w, 6]
+        tau = min(max(t, start), stop) - start
+        moving = start <= t < stop
+        WK[w, 0] = M[w, 0] + M[w, 3] * tau
+        WK[w, 1] = M[w, 1] + M[w, 4] * tau
+        WK[w, 2] = M[w, 2] if moving else 0.0
+        WK[w, 3] = M[w, 3] if moving else 0.0
+        WK[w, 4] = M[w, 4] if moving else 0.0
+    for e in range(C0.shape[0]):
+        w = e_wall[e]
+        phi = M[w, 2] * (min(max(t, M[w, 5]), M[w, 6]) - M[w, 5])
+        c = math.cos(phi)
+        sn = math.sin(phi)
+        dx = C0[e, 0] - M[w, 0]
+        dy = C0[e, 1] - M[w, 1]
+        E[e, 0] = WK[w, 0] + (c * dx - sn * dy)
+        E[e, 1] = WK[w, 1] + (sn * dx + c * dy)
+    for a in range(fS.shape[0]):
+        w = f_wall[a]
+        phi = M[w, 2] * (min(max(t, M[w, 5]), M[w, 6]) - M[w, 5])
+        c = math.cos(phi)
+        sn = math.sin(phi)
+        dx = fS[a, 0] - M[w, 0]
+        dy = fS[a, 1] - M[w, 1]
+        fA[a, 0] = WK[w, 0] + (c * dx - sn * dy)
+        fA[a, 1] = WK[w, 1] + (sn * dx + c * dy)
+        fE[a, 0] = c * fD[a, 0] - sn * fD[a, 1]
+        fE[a, 1] = sn * fD[a, 0] + c * fD[a, 1]
+
+
+@njit(cache=True)
+def wall_displacement(M, reach, t0, t1):
+    """An upper bound on how far any wall point moved between ``t0`` and ``t1`` (as ``Wall.displacement_bound``)."""
+    worst = 0.0
+    for w in range(M.shape[0]):
+        ta = min(max(t0, M[w, 5]), M[w, 6]) - M[w, 5]
+        tb = min(max(t1, M[w, 5]), M[w, 6]) - M[w, 5]
+        dx = M[w, 3] * (tb - ta)
+        dy = M[w, 4] * (tb - ta)
+        worst = max(worst, math.sqrt(dx * dx + dy * dy) + abs(M[w, 2] * (tb - ta)) * reach[w])
+    return worst
+
+
 @njit(cache=True, inline="always")
 def _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, h0, dt):
     """One contact's ``(f_n, f_n^diss, f_t, new memory)`` for the built-in laws; ``p0..p6`` is ``lp``.
@@ -271,14 +328,16 @@ def _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, h0, dt)
 
 
 @njit(cache=True)
-def forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_hn, sw_start, E, er,
-           fw_start, fw_w, fw_h, fw_hn, fA, fE, law, lp, dt, F, cb, cbi, cbj):
+def forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_hn, sw_start, E, er, e_wall,
+           fw_start, fw_w, fw_h, fw_hn, fA, fE, f_wall, WK, law, lp, dt, F, record, cb, cbi, cbj):
     """All contact forces into ``F`` (n_bodies, 3), new memory into the ``*_hn`` arrays.
 
     Rows are visited site by site (its site pairs, its wall spheres, its flat walls), so the
     sums are in a fixed order whatever the candidate lists hold: results do not depend on when
-    the lists were rebuilt. Each touching contact is recorded in the contact buffer ``cb``
-    (n, 8): normal, both branch vectors, dashpot force and friction force (for the ledger).
+    the lists were rebuilt. A wall moves with the kinematics ``WK`` of :func:`place_walls`. With
+    ``record`` (the energy ledger is on), each touching contact is recorded in the contact buffer ``cb`` (n, 11): normal, both branch
+    vectors, dashpot force, friction force, contact point and normal force (for the ledger);
+    ``cbj`` is the partner body, or ``-1 - w`` for wall ``w``.
     Returns ``(n_contacts, largest overlap / smaller radius)``.
 
     One loop body serves the three kinds of row (its partner point, radius and body differ);
@@ -307,6 +366,7 @@ def forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_h
                 # ---- the partner: another site, a wall sphere, or the closest point of a flat wall
                 nfx, nfy = 1.0, 0.0                  # normal for coincident centres
                 bj = -1
+                wall_id = 0
                 if kind == 0:
                     j = ss_j[row]
                     pjx, pjy, rj, rphys = x[j, 0], x[j, 1], rad[j], rad[j]
@@ -314,8 +374,10 @@ def forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_h
                 elif kind == 1:
                     e = sw_e[row]
                     pjx, pjy, rj, rphys = E[e, 0], E[e, 1], er[e], er[e]
+                    wall_id = e_wall[e]
                 else:
                     w = fw_w[row]
+                    wall_id = f_wall[w]
                     exx, eyy = fE[w, 0], fE[w, 1]
                     pjx, pjy = _closest(xi, yi, fA[w, 0], fA[w, 1], exx, eyy)
                     rj, rphys = 0.0, np.inf
@@ -324,8 +386,13 @@ def forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_h
                 dx = pjx - xi
                 dy = pjy - yi
                 rsum = ri + rj
-                d = math.sqrt(dx * dx + dy * dy)
-                if not d < rsum:                      # not touching (most candidate rows): no memory
+                d2 = dx * dx + dy * dy
+                touching = d2 < rsum * rsum           # (no square root for the rows that do not touch)
+                d = 0.0
+                if touching:
+                    d = math.sqrt(d2)
+                    touching = d < rsum
+                if not touching:                      # no memory for a row that does not touch
                     for r in range(k):
                         if kind == 0:
                             ss_hn[r, row] = 0.0
@@ -353,8 +420,13 @@ def forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_h
                 wy = v[bi, 1] + oi * aix
                 mi = mass[bi]
                 wall = bj < 0
-                if wall:
-                    ajx, ajy, mj = pcx, pcy, np.inf
+                if wall:                              # the wall's material velocity at the contact point
+                    ajx = pcx - WK[wall_id, 0]
+                    ajy = pcy - WK[wall_id, 1]
+                    om_w = WK[wall_id, 2]
+                    wx -= WK[wall_id, 3] - om_w * ajy
+                    wy -= WK[wall_id, 4] + om_w * ajx
+                    mj = np.inf
                 else:
                     ajx = pcx - q[bj, 0]
                     ajy = pcy - q[bj, 1]
@@ -386,27 +458,33 @@ def forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_h
                     F[bj, 0] -= fx
                     F[bj, 1] -= fy
                     F[bj, 2] -= ajx * fy - ajy * fx
-                cbi[nc] = bi
-                cbj[nc] = bj
-                cb[nc, 0] = nx
-                cb[nc, 1] = ny
-                cb[nc, 2] = aix
-                cb[nc, 3] = aiy
-                cb[nc, 4] = ajx
-                cb[nc, 5] = ajy
-                cb[nc, 6] = fd
-                cb[nc, 7] = ft
+                if record:
+                    cbi[nc] = bi
+                    cbj[nc] = -1 - wall_id if wall else bj
+                    cb[nc, 0] = nx
+                    cb[nc, 1] = ny
+                    cb[nc, 2] = aix
+                    cb[nc, 3] = aiy
+                    cb[nc, 4] = ajx
+                    cb[nc, 5] = ajy
+                    cb[nc, 6] = fd
+                    cb[nc, 7] = ft
+                    cb[nc, 8] = pcx
+                    cb[nc, 9] = pcy
+                    cb[nc, 10] = fn
                 nc += 1
                 worst = max(worst, overlap / min(ri, rphys))
     return nc, worst
 
 
 @njit(cache=True)
-def powers(v, weight, cb, cbi, cbj, nc, out):
+def powers(v, weight, cb, cbi, cbj, nc, WK, out):
     """Ledger powers at the end of a step into ``out`` (5,): gravity, walls, normal dashpot, friction, rolling.
 
     The contact geometry and forces are the step's last evaluation (``cb``); the relative
-    velocities at the contact points are taken with the full-step velocities ``v``.
+    velocities at the contact points are taken with the full-step velocities ``v`` (and the walls'
+    kinematics ``WK`` at the same time); a wall does the work :math:`\mathbf F\cdot\mathbf v_{wall}`
+    through the force :math:`\mathbf F` on the grain.
     """
     nb = v.shape[0]
     wg = 0.0
@@ -414,6 +492,7 @@ def powers(v, weight, cb, cbi, cbj, nc, out):
         wg += weight[b, 0] * v[b, 0] + weight[b, 1] * v[b, 1]
     pn = 0.0
     pt = 0.0
+    pw = 0.0
     for c in range(nc):
         bi = cbi[c]
         bj = cbj[c]
@@ -426,10 +505,20 @@ def powers(v, weight, cb, cbi, cbj, nc, out):
             oj = v[bj, 2]
             wx -= v[bj, 0] - oj * cb[c, 5]
             wy -= v[bj, 1] + oj * cb[c, 4]
+        else:
+            w = -1 - bj
+            om = WK[w, 2]
+            uwx = WK[w, 3] - om * (cb[c, 9] - WK[w, 1])
+            uwy = WK[w, 4] + om * (cb[c, 8] - WK[w, 0])
+            wx -= uwx
+            wy -= uwy
+            fn = cb[c, 10]
+            ft = cb[c, 7]
+            pw += (-fn * nx - ft * ny) * uwx + (-fn * ny + ft * nx) * uwy
         pn += cb[c, 6] * (wx * nx + wy * ny)
         pt += cb[c, 7] * (-wx * ny + wy * nx)
     out[0] = wg
-    out[1] = 0.0
+    out[1] = pw
     out[2] = pn
     out[3] = pt
     out[4] = 0.0
@@ -449,7 +538,8 @@ def _accelerate(F, inv, grav, a):
 def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_valid, inv, grav, weight, kin,
               sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
               ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h,
-              E, er, fA, fE, law, lp, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
+              C0, e_wall, E, er, fS, fD, f_wall, fA, fE, M, reach, moving, WK, t_build,
+              law, lp, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
     """Advance ``n_steps`` velocity-Verlet steps in place; stop early at a failed divergence check.
 
     ``q3, v3, a3`` (3, n_bodies) are the simulation's body coordinates, velocities and the cached
@@ -461,7 +551,9 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_vali
     (for the kinetic energy); ``x, z0`` (n_sites, 2) the site centres now and at the last build.
     ``integ`` and ``prev`` (5,) are the ledger's integrals and last powers (trapezoidal rule),
     ``runaway = [start energy, energy added, factor]``; ``overlap_acc = [pending, peak]``;
-    ``counters = [neighbour builds, force evaluations]``.
+    ``counters = [neighbour builds, force evaluations]``. The walls (sphere centres ``C0`` and flat
+    segments ``fS + s fD`` in their own frames, motions ``M``) are placed at every evaluation time by
+    :func:`place_walls` when ``moving``; ``t_build`` (1,) is the time of the last neighbour build.
 
     Returns ``(status, steps_done, t, the nine list arrays)``; ``status`` is :data:`DONE`, or
     :data:`NON_FINITE`, :data:`OVERLAP` or :data:`RUNAWAY` (a candidate: Python checks the
@@ -478,8 +570,8 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_vali
             a[b, r] = a3[r, b]
     k = ss_h.shape[0]
     F = np.zeros((nb, 3))
-    cap = ss_j.shape[0] + sw_e.shape[0] + fw_w.shape[0]
-    cb = np.empty((cap, 8))
+    cap = ss_j.shape[0] + sw_e.shape[0] + fw_w.shape[0] if ledger else 0   # the contact buffer: for the ledger
+    cb = np.empty((cap, 11))
     cbi = np.empty(cap, np.int64)
     cbj = np.empty(cap, np.int64)
     ss_hn = np.zeros((k, ss_j.shape[0]))
@@ -494,9 +586,12 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_vali
         last = end_is_last and kstep == n_steps - 1
         watch = (step + 1) % check_every == 0 or last
         if not a_valid:                            # first step: a(q, v, t) (its memory is not kept)
+            if moving:
+                place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
             site_positions(q, sb, off, rigid, x)
             nc, worst = forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_hn, sw_start,
-                               E, er, fw_start, fw_w, fw_h, fw_hn, fA, fE, law, lp, dt, F, cb, cbi, cbj)
+                               E, er, e_wall, fw_start, fw_w, fw_h, fw_hn, fA, fE, f_wall, WK, law, lp, dt, F, ledger,
+                               cb, cbi, cbj)
             if watch:
                 overlap_acc[0] = max(overlap_acc[0], worst)
             counters[1] += 1
@@ -508,27 +603,34 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_vali
                 q[b, r] += v[b, r] * dt
         t += dt
         site_positions(q, sb, off, rigid, x)
+        dwall = 0.0
+        if moving:
+            place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
+            dwall = wall_displacement(M, reach, t_build[0], t)
         dmax2 = 0.0                                 # rebuild when a site may have crossed half the skin
         for s in range(ns):
             ddx = x[s, 0] - z0[s, 0]
             ddy = x[s, 1] - z0[s, 1]
             dmax2 = max(dmax2, ddx * ddx + ddy * ddy)
-        if not (2.0 * math.sqrt(dmax2) <= skin):
+        dsite = math.sqrt(dmax2)
+        if not (2.0 * dsite <= skin and dsite + dwall <= skin):   # (or with a moving wall, skin in all)
             (ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h) = build_lists(
                 x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE,
                 ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h)
             z0[:, :] = x
+            t_build[0] = t
             counters[0] += 1
-            cap = ss_j.shape[0] + sw_e.shape[0] + fw_w.shape[0]
+            cap = ss_j.shape[0] + sw_e.shape[0] + fw_w.shape[0] if ledger else 0
             if cb.shape[0] < cap:
-                cb = np.empty((cap, 8))
+                cb = np.empty((cap, 11))
                 cbi = np.empty(cap, np.int64)
                 cbj = np.empty(cap, np.int64)
             ss_hn = np.zeros((k, ss_j.shape[0]))
             sw_hn = np.zeros((k, sw_e.shape[0]))
             fw_hn = np.zeros((k, fw_w.shape[0]))
         nc, worst = forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_hn, sw_start,
-                           E, er, fw_start, fw_w, fw_h, fw_hn, fA, fE, law, lp, dt, F, cb, cbi, cbj)
+                           E, er, e_wall, fw_start, fw_w, fw_h, fw_hn, fA, fE, f_wall, WK, law, lp, dt, F, ledger,
+                           cb, cbi, cbj)
         counters[1] += 1
         _accelerate(F, inv, grav, a)
         for b in range(nb):                         # second half kick
@@ -538,7 +640,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_vali
         sw_h, sw_hn = sw_hn, sw_h
         fw_h, fw_hn = fw_hn, fw_h
         if ledger:
-            powers(v, weight, cb, cbi, cbj, nc, pw)
+            powers(v, weight, cb, cbi, cbj, nc, WK, pw)
             if math.isnan(prev[0]):                 # the books were (re)opened: no earlier powers
                 prev[:] = pw
             for c in range(5):
