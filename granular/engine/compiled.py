@@ -207,53 +207,43 @@ class CompiledEngine(Engine):
         self.law, self.lp = _law_code(sim.law)
 
     # ------------------------------------------------------------------ state in and out
-    def _lists_empty(self, ns, k):
-        z = np.zeros(ns + 1, np.int64)
-        e = np.zeros(0, np.int64)
-        h = np.zeros((k, 0))
-        return [z, e, h, z.copy(), e.copy(), h.copy(), z.copy(), e.copy(), h.copy()]
-
-    def _row_keys(self, lists, ns):
-        """The :data:`ContactMemory` keys of every row: site pairs, then per sphere wall, per flat wall."""
-        ss_start, ss_j, _, sw_start, sw_e, _, fw_start, fw_w, _ = lists
-        i_ss = np.repeat(np.arange(ns, dtype=np.int64), np.diff(ss_start))
-        i_sw = np.repeat(np.arange(ns, dtype=np.int64), np.diff(sw_start))
-        i_fw = np.repeat(np.arange(ns, dtype=np.int64), np.diff(fw_start))
-        return i_ss * ns + ss_j[:ss_start[-1]], i_sw, i_fw
+    def _tables(self, ns):
+        """For ``"site"`` and each wall: ``(name, rows, keys)``, the rows of the candidate list that are
+        that kind's and their :data:`~granular.engine.ContactMemory` keys (sorted, as the rows are)."""
+        start, J = self.lists[0], self.lists[1]
+        n = int(start[-1])
+        i = np.repeat(np.arange(ns, dtype=np.int64), np.diff(start))
+        j = J[:n]
+        ne = self.E.shape[0]
+        rows = np.flatnonzero(j < ns)
+        out = [("site", rows, i[rows] * ns + j[rows])]
+        for a, w in enumerate(self.spheres):
+            lo, hi = ns + self.el_off[a], ns + self.el_off[a + 1]
+            rows = np.flatnonzero((j >= lo) & (j < hi))
+            out.append((w.name, rows, i[rows] * w.n_elements + (j[rows] - lo)))
+        for a, w in enumerate(self.flats):
+            rows = np.flatnonzero(j == ns + ne + a)
+            out.append((w.name, rows, i[rows]))
+        return out
 
     def _import(self, sim) -> None:
-        """Build the lists at the current positions and take the memory and acceleration from ``sim``."""
+        """Build the list at the current positions and take the memory and acceleration from ``sim``."""
         from . import kernels as K
         st = sim.state
         ns, k = st.n_sites, sim.law.history_size
         self._place(st.t)
         self.t_build[0] = st.t
         K.site_positions(np.ascontiguousarray(st.q.T), self.sb, self.off, self.rigid, self.x)
-        lists = list(K.build_lists(self.x, self.rad, self.sb, self.fixed, self.any_fixed, float(sim.skin),
-                                   self.E, self.er, self.fA, self.fE, *self._lists_empty(ns, k)))
+        empty = (np.zeros(ns + 1, np.int64), np.zeros(0, np.int64), np.zeros((k, 0)))
+        self.lists = list(K.build_lists(self.x, self.rad, self.sb, self.fixed, self.any_fixed, float(sim.skin),
+                                        self.E, self.er, self.fA, self.fE, *empty))
         self.z0 = self.x.copy()
         if k:
             memory = sim.contact_memory()
-            keys_ss, i_sw, i_fw = self._row_keys(lists, ns)
-            old_k, old_h = memory.get("site", (np.zeros(0, np.int64), np.zeros((k, 0))))
-            hist = np.zeros((k, lists[1].shape[0]))
-            hist[:, :keys_ss.shape[0]] = remap_history(old_k, old_h, keys_ss)
-            lists[2] = hist
-            sw_e = lists[4][:lists[3][-1]]
-            hist = np.zeros((k, lists[4].shape[0]))
-            for a, w in enumerate(self.spheres):
-                sel = np.flatnonzero((sw_e >= self.el_off[a]) & (sw_e < self.el_off[a + 1]))
-                ok, oh = memory.get(w.name, (np.zeros(0, np.int64), np.zeros((k, 0))))
-                hist[:, sel] = remap_history(ok, oh, i_sw[sel] * w.n_elements + (sw_e[sel] - self.el_off[a]))
-            lists[5] = hist
-            fw_w = lists[7][:lists[6][-1]]
-            hist = np.zeros((k, lists[7].shape[0]))
-            for a, w in enumerate(self.flats):
-                sel = np.flatnonzero(fw_w == a)
-                ok, oh = memory.get(w.name, (np.zeros(0, np.int64), np.zeros((k, 0))))
-                hist[:, sel] = remap_history(ok, oh, i_fw[sel])
-            lists[8] = hist
-        self.lists = [np.ascontiguousarray(a) for a in lists]
+            H = self.lists[2]
+            for name, rows, keys in self._tables(ns):
+                old_keys, old_hist = memory.get(name, (np.zeros(0, np.int64), np.zeros((k, 0))))
+                H[:, rows] = remap_history(old_keys, old_hist, keys)
         cached = getattr(sim.integrator, "cached_acceleration", lambda dyn: None)(sim)
         self.a = np.zeros((3, st.n_bodies)) if cached is None else np.array(cached, dtype=float, order="C")
         self.a_valid = cached is not None
@@ -261,19 +251,8 @@ class CompiledEngine(Engine):
     def _export(self, sim) -> None:
         """Hand the contact memory, the acceleration and the counters back to ``sim``."""
         st = sim.state
-        ns, k = st.n_sites, sim.law.history_size
-        keys_ss, i_sw, i_fw = self._row_keys(self.lists, ns)
-        ss_h, sw_e, sw_h, fw_w, fw_h = self.lists[2], self.lists[4], self.lists[5], self.lists[7], self.lists[8]
-        memory = {"site": (keys_ss, ss_h[:, :keys_ss.shape[0]].copy())}
-        for a, w in enumerate(self.spheres):
-            n = i_sw.shape[0]
-            sel = np.flatnonzero((sw_e[:n] >= self.el_off[a]) & (sw_e[:n] < self.el_off[a + 1]))
-            memory[w.name] = (i_sw[sel] * w.n_elements + (sw_e[sel] - self.el_off[a]), sw_h[:, sel].copy())
-        for a, w in enumerate(self.flats):
-            n = i_fw.shape[0]
-            sel = np.flatnonzero(fw_w[:n] == a)
-            memory[w.name] = (i_fw[sel], fw_h[:, sel].copy())
-        sim.load_contact_memory(memory)
+        H = self.lists[2]
+        sim.load_contact_memory({name: (keys, H[:, rows]) for name, rows, keys in self._tables(st.n_sites)})
         if self.a_valid and hasattr(sim.integrator, "adopt_acceleration"):
             sim.integrator.adopt_acceleration(sim, self.a)
         self._seen = (sim.scene_version, st.step, st.t, st.q.copy(), st.v.copy())
@@ -286,19 +265,12 @@ class CompiledEngine(Engine):
                 and s[3].shape == st.q.shape and np.array_equal(s[3], st.q) and np.array_equal(s[4], st.v))
 
     def report(self, sim) -> dict:
-        """The engine's part of :meth:`granular.Simulation.engine_report`: its lists, walls and builds."""
-        ss_start, _, _, sw_start, sw_e, _, fw_start, fw_w, _ = self.lists
-        n_sw, n_fw = int(sw_start[-1]), int(fw_start[-1])
-        reached = set()
-        for a, w in enumerate(self.spheres):
-            if np.any((sw_e[:n_sw] >= self.el_off[a]) & (sw_e[:n_sw] < self.el_off[a + 1])):
-                reached.add(w.name)
-        for a, w in enumerate(self.flats):
-            if np.any(fw_w[:n_fw] == a):
-                reached.add(w.name)
-        walls = [w.name for w in self.spheres + self.flats]
-        return {"fused_walls": walls, "generic_walls": [], "walls_out_of_reach": [w for w in walls if w not in reached],
-                "candidate_rows": int(ss_start[-1]) + n_sw + n_fw, "blocks": 1, "neighbour_builds": int(self.builds)}
+        """The engine's part of :meth:`granular.Simulation.engine_report`: its list, walls and builds."""
+        tables = self._tables(sim.state.n_sites)
+        walls = [name for name, _, _ in tables[1:]]
+        return {"fused_walls": walls, "generic_walls": [],
+                "walls_out_of_reach": [name for name, rows, _ in tables[1:] if rows.size == 0],
+                "candidate_rows": int(self.lists[0][-1]), "blocks": 1, "neighbour_builds": int(self.builds)}
 
     def forces(self, sim) -> np.ndarray:
         """The kernel's contact forces and torques at ``sim``'s current state, ``(3, n_bodies)``; nothing advances.
@@ -318,13 +290,11 @@ class CompiledEngine(Engine):
         q, v = np.ascontiguousarray(st.q.T), np.ascontiguousarray(st.v.T)
         self._place(st.t)
         K.site_positions(q, self.sb, self.off, self.rigid, self.x)
-        L = self.lists
-        k = sim.law.history_size
+        start, J, H = self.lists
         F = np.zeros((st.n_bodies, 3))
-        K.forces(q, v, self.x, self.sb, self.rad, self.mass, L[0], L[1], L[2], np.zeros((k, L[1].shape[0])),
-                 L[4], L[5], np.zeros((k, L[4].shape[0])), L[3], self.E, self.er, self.e_wall, L[6], L[7], L[8],
-                 np.zeros((k, L[7].shape[0])), self.fA, self.fE, self.f_wall, self.WK, self.law, self.lp,
-                 float(sim.dt), F, False, np.empty((0, 11)), np.empty(0, np.int64), np.empty(0, np.int64))
+        K.forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H), self.E, self.er,
+                 self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.law, self.lp, float(sim.dt), F, False,
+                 np.empty((0, 11)), np.empty(0, np.int64), np.empty(0, np.int64))
         return np.ascontiguousarray(F.T)
 
     # ------------------------------------------------------------------ running

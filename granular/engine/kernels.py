@@ -21,9 +21,10 @@ Law codes (``law``) and their parameter vectors ``lp``:
 * ``LAW_GALLAS_SOKOLOWSKI = 0``: ``lp = [Y, gamma, gamma_s, mu, limit_damping, has_tangential]``;
 * ``LAW_LINEAR = 1``: ``lp = [k_n, gamma_n, k_t, gamma_t, mu, limit_damping, has_tangential]``.
 
-Neighbour lists are three CSR tables by site (``start`` of length ``n_sites + 1``): site-site
-pairs ``(i, j > i)`` sorted by ``j``, sites against rough-wall spheres sorted by element, sites
-against flat walls sorted by wall. Each has its contact memory ``(k, capacity)`` beside it.
+The neighbour list is one CSR table by site (``start`` of length ``n_sites + 1``, partners ``J``,
+memory ``H`` of shape ``(k, capacity)``): a partner is another site ``j > i``, a rough-wall sphere
+(``n_sites + element``) or a flat wall (``n_sites + n_elements + wall``), sorted (see
+:func:`build_lists`).
 """
 
 from __future__ import annotations
@@ -35,6 +36,11 @@ from numba import njit
 
 LAW_GALLAS_SOKOLOWSKI = 0
 LAW_LINEAR = 1
+
+#: floating-point liberties of the contact loop: fused multiply-adds, reciprocals, signless zeros (results
+#: change in the last bits, stay within 1e-12 of the reference engine, and stay deterministic); no
+#: reassociation, and infinities (a wall's mass) keep their meaning
+_FAST = {"contract", "arcp", "nsz"}
 
 #: status codes returned by :func:`run_steps`
 DONE, NON_FINITE, OVERLAP, RUNAWAY = 0, 1, 2, 3
@@ -139,90 +145,78 @@ def _append(out_j, out_h, old_start, old_j, old_h, i, buf, m, pos):
 
 
 @njit(cache=True)
-def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE,
-                ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h):
-    """Rebuild the three candidate lists (gap below ``skin``), memory carried over by pair.
+def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, old_j, old_h):
+    """Rebuild the candidate list (gap below ``skin``), memory carried over by pair.
 
-    Site pairs of one body and pairs of two fixed bodies are left out. Returns the nine new
-    arrays ``(ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h)``.
+    One CSR table by site: ``start`` (n_sites + 1), partners ``J`` and memory ``H`` (k, capacity).
+    A partner index ``j`` is a site (``j < n_sites``, and then ``j > i``), a rough-wall sphere
+    (``n_sites + element``) or a flat wall (``n_sites + n_elements + wall``); each site's partners
+    are sorted, so sites come first, then spheres, then flat walls. Site pairs of one body and
+    pairs of two fixed bodies are left out. Returns ``(start, J, H)``.
     """
     ns = x.shape[0]
-    k = ss_h.shape[0]
+    ne = E.shape[0]
+    nf = fA.shape[0]
+    k = old_h.shape[0]
     rmax = 0.0
     for s in range(ns):
         rmax = max(rmax, rad[s])
-    buf = np.empty(max(ns, E.shape[0], fA.shape[0], 1), np.int64)
     ermax = 0.0
-    for e in range(E.shape[0]):
+    for e in range(ne):
         ermax = max(ermax, er[e])
-    # ---- kind 0: site-site, on a grid of the sites (side 2 r_max + skin);
-    #      kind 1: sites against rough-wall spheres, on a grid of the spheres (side r_max + er_max + skin)
-    new = []
-    for kind in range(2):
-        if kind == 0:
-            P, R, old_start, old_j, old_h = x, rad, ss_start, ss_j, ss_h
-            reach = 2.0 * rmax + skin
-        else:
-            P, R, old_start, old_j, old_h = E, er, sw_start, sw_e, sw_h
-            reach = rmax + ermax + skin
-        npts = P.shape[0]
-        start = np.zeros(ns + 1, np.int64)
-        out_j = np.empty(max(4 * ns if kind == 0 else ns, 16), np.int64)     # (grows by doubling)
-        out_h = np.zeros((k, out_j.shape[0]))
-        pos = 0
-        if npts > 0:
-            x0, y0, cell, nx, ny, cstart, items = _grid(P, npts, reach, 4 * npts + 64)
-            for i in range(ns):
-                xi = x[i, 0]
-                yi = x[i, 1]
-                ri = rad[i]
-                bi = sb[i]
-                cx = int(math.floor((xi - x0) / cell))
-                cy = int(math.floor((yi - y0) / cell))
-                m = 0
-                for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                    for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                        c = gy * nx + gx
-                        for a in range(cstart[c], cstart[c + 1]):
-                            j = items[a]
-                            if kind == 0:             # each pair once, not within a body, not two fixed bodies
-                                if j <= i:
-                                    continue
-                                bj = sb[j]
-                                if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
-                                    continue
-                            dx = P[j, 0] - xi
-                            dy = P[j, 1] - yi
-                            lim = ri + R[j] + skin
-                            if dx * dx + dy * dy < lim * lim:
-                                buf[m] = j
-                                m += 1
-                _isort(buf, m)
-                out_j, out_h = _append(out_j, out_h, old_start, old_j, old_h, i, buf, m, pos)
-                pos += m
-                start[i + 1] = pos
-        new.append((start, out_j, out_h))
-    new_ss, new_sw = new[0], new[1]
-    # ---- sites against flat walls
-    nf = fA.shape[0]
-    n_fw = np.zeros(ns + 1, np.int64)
-    fj = np.empty(max(ns, 16), np.int64)
-    fh = np.zeros((k, fj.shape[0]))
+    buf = np.empty(ns + ne + nf + 1, np.int64)
+    # a grid of the sites (side 2 r_max + skin) and one of the wall spheres (side r_max + er_max + skin)
+    x0, y0, cell, nx, ny, cstart, items = _grid(x, ns, 2.0 * rmax + skin, 4 * ns + 64)
+    ex0, ey0, ecell, enx, eny, estart, eitems = _grid(E, ne, rmax + ermax + skin, 4 * ne + 64)
+    start = np.zeros(ns + 1, np.int64)
+    out_j = np.empty(max(4 * ns, 16), np.int64)      # (grows by doubling)
+    out_h = np.zeros((k, out_j.shape[0]))
     pos = 0
-    if nf > 0:
-        for i in range(ns):
-            m = 0
-            for w in range(nf):
-                qx, qy = _closest(x[i, 0], x[i, 1], fA[w, 0], fA[w, 1], fE[w, 0], fE[w, 1])
-                dx = qx - x[i, 0]
-                dy = qy - x[i, 1]
-                if math.sqrt(dx * dx + dy * dy) < rad[i] + skin:
-                    buf[m] = w
-                    m += 1
-            fj, fh = _append(fj, fh, fw_start, fw_w, fw_h, i, buf, m, pos)
-            pos += m
-            n_fw[i + 1] = pos
-    return new_ss[0], new_ss[1], new_ss[2], new_sw[0], new_sw[1], new_sw[2], n_fw, fj, fh
+    for i in range(ns):
+        xi = x[i, 0]
+        yi = x[i, 1]
+        ri = rad[i]
+        bi = sb[i]
+        m = 0
+        for kind in range(2):                         # 0: the other sites; 1: the wall spheres
+            if kind == 0:
+                P, R, gx0, gy0, gc, gnx, gny, gstart, gitems, off = x, rad, x0, y0, cell, nx, ny, cstart, items, 0
+            else:
+                P, R, gx0, gy0, gc, gnx, gny, gstart, gitems, off = E, er, ex0, ey0, ecell, enx, eny, estart, eitems, ns
+            if P.shape[0] == 0:
+                continue
+            m0 = m
+            cx = int(math.floor((xi - gx0) / gc))
+            cy = int(math.floor((yi - gy0) / gc))
+            for gy in range(max(cy - 1, 0), min(cy + 2, gny)):
+                for gx in range(max(cx - 1, 0), min(cx + 2, gnx)):
+                    c = gy * gnx + gx
+                    for a in range(gstart[c], gstart[c + 1]):
+                        j = gitems[a]
+                        if kind == 0:                 # each pair once, not within a body, not two fixed bodies
+                            if j <= i:
+                                continue
+                            bj = sb[j]
+                            if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
+                                continue
+                        dx = P[j, 0] - xi
+                        dy = P[j, 1] - yi
+                        lim = ri + R[j] + skin
+                        if dx * dx + dy * dy < lim * lim:
+                            buf[m] = j + off
+                            m += 1
+            _isort(buf[m0:], m - m0)
+        for w in range(nf):                           # flat walls: the closest point of the segment
+            qx, qy = _closest(xi, yi, fA[w, 0], fA[w, 1], fE[w, 0], fE[w, 1])
+            dx = qx - xi
+            dy = qy - yi
+            if math.sqrt(dx * dx + dy * dy) < ri + skin:
+                buf[m] = ns + ne + w
+                m += 1
+        out_j, out_h = _append(out_j, out_h, old_start, old_j, old_h, i, buf, m, pos)
+        pos += m
+        start[i + 1] = pos
+    return start, out_j, out_h
 
 
 @njit(cache=True, inline="always")
@@ -290,7 +284,7 @@ def wall_displacement(M, reach, t0, t1):
     return worst
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_FAST)
 def _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, h0, dt):
     """One contact's ``(f_n, f_n^diss, f_t, new memory)`` for the built-in laws; ``p0..p6`` is ``lp``.
 
@@ -327,25 +321,27 @@ def _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, h0, dt)
     return fn, fd, ft, xi
 
 
-@njit(cache=True)
-def forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_hn, sw_start, E, er, e_wall,
-           fw_start, fw_w, fw_h, fw_hn, fA, fE, f_wall, WK, law, lp, dt, F, record, cb, cbi, cbj):
-    """All contact forces into ``F`` (n_bodies, 3), new memory into the ``*_hn`` arrays.
+@njit(cache=True, fastmath=_FAST)
+def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, law, lp, dt, F, record,
+           cb, cbi, cbj):
+    """All contact forces into ``F`` (n_bodies, 3), new memory into ``Hn``.
 
-    Rows are visited site by site (its site pairs, its wall spheres, its flat walls), so the
-    sums are in a fixed order whatever the candidate lists hold: results do not depend on when
-    the lists were rebuilt. A wall moves with the kinematics ``WK`` of :func:`place_walls`. With
-    ``record`` (the energy ledger is on), each touching contact is recorded in the contact buffer ``cb`` (n, 11): normal, both branch
-    vectors, dashpot force, friction force, contact point and normal force (for the ledger);
-    ``cbj`` is the partner body, or ``-1 - w`` for wall ``w``.
-    Returns ``(n_contacts, largest overlap / smaller radius)``.
+    Rows are visited site by site, each site's partners in the order of :func:`build_lists`
+    (sites, wall spheres, flat walls), so the sums are in a fixed order whatever the candidate
+    list holds: results do not depend on when it was rebuilt. A wall is a pseudo-body of infinite
+    mass moving with the kinematics ``WK`` of :func:`place_walls`. With ``record`` (the energy
+    ledger is on), each touching contact is recorded in the contact buffer ``cb`` (n, 11): normal,
+    both branch vectors, dashpot force, friction force, contact point and normal force; ``cbj`` is
+    the partner body, or ``-1 - w`` for wall ``w``. Returns ``(n_contacts, largest overlap /
+    smaller radius)``.
 
-    One loop body serves the three kinds of row (its partner point, radius and body differ);
-    it is written once, with scalars only, so that no array changes hands inside the loop.
+    One loop body serves every kind of partner (its point, radius and body differ); it is
+    written with scalars only, so that no array changes hands inside the loop.
     """
     F[:] = 0.0
     ns = sb.shape[0]
-    k = ss_h.shape[0]
+    ne = E.shape[0]
+    k = H.shape[0]
     p0, p1, p2, p3, p4, p5 = lp[0], lp[1], lp[2], lp[3], lp[4], lp[5]
     p6 = lp[6] if lp.shape[0] > 6 else 0.0
     nc = 0
@@ -355,125 +351,106 @@ def forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_h
         ri = rad[i]
         xi = x[i, 0]
         yi = x[i, 1]
-        for kind in range(3):
-            if kind == 0:
-                lo, hi = ss_start[i], ss_start[i + 1]
-            elif kind == 1:
-                lo, hi = sw_start[i], sw_start[i + 1]
+        for row in range(start[i], start[i + 1]):
+            # ---- the partner: another site, a wall sphere, or the closest point of a flat wall
+            j = J[row]
+            nfx, nfy = 1.0, 0.0                      # normal for coincident centres
+            bj = -1
+            wall_id = 0
+            if j < ns:
+                pjx, pjy, rj, rphys = x[j, 0], x[j, 1], rad[j], rad[j]
+                bj = sb[j]
+            elif j < ns + ne:
+                e = j - ns
+                pjx, pjy, rj, rphys = E[e, 0], E[e, 1], er[e], er[e]
+                wall_id = e_wall[e]
             else:
-                lo, hi = fw_start[i], fw_start[i + 1]
-            for row in range(lo, hi):
-                # ---- the partner: another site, a wall sphere, or the closest point of a flat wall
-                nfx, nfy = 1.0, 0.0                  # normal for coincident centres
-                bj = -1
-                wall_id = 0
-                if kind == 0:
-                    j = ss_j[row]
-                    pjx, pjy, rj, rphys = x[j, 0], x[j, 1], rad[j], rad[j]
-                    bj = sb[j]
-                elif kind == 1:
-                    e = sw_e[row]
-                    pjx, pjy, rj, rphys = E[e, 0], E[e, 1], er[e], er[e]
-                    wall_id = e_wall[e]
-                else:
-                    w = fw_w[row]
-                    wall_id = f_wall[w]
-                    exx, eyy = fE[w, 0], fE[w, 1]
-                    pjx, pjy = _closest(xi, yi, fA[w, 0], fA[w, 1], exx, eyy)
-                    rj, rphys = 0.0, np.inf
-                    L = math.sqrt(exx * exx + eyy * eyy)
-                    nfx, nfy = eyy / L, -exx / L
-                dx = pjx - xi
-                dy = pjy - yi
-                rsum = ri + rj
-                d2 = dx * dx + dy * dy
-                touching = d2 < rsum * rsum           # (no square root for the rows that do not touch)
-                d = 0.0
-                if touching:
-                    d = math.sqrt(d2)
-                    touching = d < rsum
-                if not touching:                      # no memory for a row that does not touch
-                    for r in range(k):
-                        if kind == 0:
-                            ss_hn[r, row] = 0.0
-                        elif kind == 1:
-                            sw_hn[r, row] = 0.0
-                        else:
-                            fw_hn[r, row] = 0.0
-                    continue
-                # ---- geometry and kinematics at the contact point
-                overlap = rsum - d
-                if d > 0.0:
-                    inv = 1.0 / d
-                    nx = dx * inv
-                    ny = dy * inv
-                else:
-                    nx = nfx
-                    ny = nfy
-                li = ri - 0.5 * overlap
-                pcx = xi + li * nx
-                pcy = yi + li * ny
-                aix = pcx - q[bi, 0]
-                aiy = pcy - q[bi, 1]
-                oi = v[bi, 2]
-                wx = v[bi, 0] - oi * aiy
-                wy = v[bi, 1] + oi * aix
-                mi = mass[bi]
-                wall = bj < 0
-                if wall:                              # the wall's material velocity at the contact point
-                    ajx = pcx - WK[wall_id, 0]
-                    ajy = pcy - WK[wall_id, 1]
-                    om_w = WK[wall_id, 2]
-                    wx -= WK[wall_id, 3] - om_w * ajy
-                    wy -= WK[wall_id, 4] + om_w * ajx
-                    mj = np.inf
-                else:
-                    ajx = pcx - q[bj, 0]
-                    ajy = pcy - q[bj, 1]
-                    oj = v[bj, 2]
-                    wx -= v[bj, 0] - oj * ajy
-                    wy -= v[bj, 1] + oj * ajx
-                    mj = mass[bj]
-                vn = wx * nx + wy * ny
-                vt = -wx * ny + wy * nx
-                # ---- the law, and its memory
-                h0 = 0.0
-                if k > 0:
-                    h0 = ss_h[0, row] if kind == 0 else (sw_h[0, row] if kind == 1 else fw_h[0, row])
-                fn, fd, ft, xi_new = _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, h0, dt)
-                if k > 0:
-                    if kind == 0:
-                        ss_hn[0, row] = xi_new
-                    elif kind == 1:
-                        sw_hn[0, row] = xi_new
-                    else:
-                        fw_hn[0, row] = xi_new
-                # ---- force -f_n n + f_t t on i at the contact point, its negative on j
-                fx = -fn * nx - ft * ny
-                fy = -fn * ny + ft * nx
-                F[bi, 0] += fx
-                F[bi, 1] += fy
-                F[bi, 2] += aix * fy - aiy * fx
-                if not wall:
-                    F[bj, 0] -= fx
-                    F[bj, 1] -= fy
-                    F[bj, 2] -= ajx * fy - ajy * fx
-                if record:
-                    cbi[nc] = bi
-                    cbj[nc] = -1 - wall_id if wall else bj
-                    cb[nc, 0] = nx
-                    cb[nc, 1] = ny
-                    cb[nc, 2] = aix
-                    cb[nc, 3] = aiy
-                    cb[nc, 4] = ajx
-                    cb[nc, 5] = ajy
-                    cb[nc, 6] = fd
-                    cb[nc, 7] = ft
-                    cb[nc, 8] = pcx
-                    cb[nc, 9] = pcy
-                    cb[nc, 10] = fn
-                nc += 1
-                worst = max(worst, overlap / min(ri, rphys))
+                w = j - ns - ne
+                exx, eyy = fE[w, 0], fE[w, 1]
+                pjx, pjy = _closest(xi, yi, fA[w, 0], fA[w, 1], exx, eyy)
+                rj, rphys = 0.0, np.inf
+                L = math.sqrt(exx * exx + eyy * eyy)
+                nfx, nfy = eyy / L, -exx / L
+                wall_id = f_wall[w]
+            dx = pjx - xi
+            dy = pjy - yi
+            rsum = ri + rj
+            d2 = dx * dx + dy * dy
+            touching = d2 < rsum * rsum               # (no square root for the rows that do not touch)
+            d = 0.0
+            if touching:
+                d = math.sqrt(d2)
+                touching = d < rsum
+            if not touching:                          # no memory for a row that does not touch
+                for r in range(k):
+                    Hn[r, row] = 0.0
+                continue
+            # ---- geometry and kinematics at the contact point
+            overlap = rsum - d
+            if d > 0.0:
+                inv = 1.0 / d
+                nx = dx * inv
+                ny = dy * inv
+            else:
+                nx = nfx
+                ny = nfy
+            li = ri - 0.5 * overlap
+            pcx = xi + li * nx
+            pcy = yi + li * ny
+            aix = pcx - q[bi, 0]
+            aiy = pcy - q[bi, 1]
+            oi = v[bi, 2]
+            wx = v[bi, 0] - oi * aiy
+            wy = v[bi, 1] + oi * aix
+            mi = mass[bi]
+            wall = bj < 0
+            if wall:                                  # the wall's material velocity at the contact point
+                ajx = pcx - WK[wall_id, 0]
+                ajy = pcy - WK[wall_id, 1]
+                om_w = WK[wall_id, 2]
+                wx -= WK[wall_id, 3] - om_w * ajy
+                wy -= WK[wall_id, 4] + om_w * ajx
+                mj = np.inf
+            else:
+                ajx = pcx - q[bj, 0]
+                ajy = pcy - q[bj, 1]
+                oj = v[bj, 2]
+                wx -= v[bj, 0] - oj * ajy
+                wy -= v[bj, 1] + oj * ajx
+                mj = mass[bj]
+            vn = wx * nx + wy * ny
+            vt = -wx * ny + wy * nx
+            # ---- the law, and its memory
+            h0 = H[0, row] if k > 0 else 0.0
+            fn, fd, ft, xi_new = _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, h0, dt)
+            if k > 0:
+                Hn[0, row] = xi_new
+            # ---- force -f_n n + f_t t on i at the contact point, its negative on j
+            fx = -fn * nx - ft * ny
+            fy = -fn * ny + ft * nx
+            F[bi, 0] += fx
+            F[bi, 1] += fy
+            F[bi, 2] += aix * fy - aiy * fx
+            if not wall:
+                F[bj, 0] -= fx
+                F[bj, 1] -= fy
+                F[bj, 2] -= ajx * fy - ajy * fx
+            if record:
+                cbi[nc] = bi
+                cbj[nc] = -1 - wall_id if wall else bj
+                cb[nc, 0] = nx
+                cb[nc, 1] = ny
+                cb[nc, 2] = aix
+                cb[nc, 3] = aiy
+                cb[nc, 4] = ajx
+                cb[nc, 5] = ajy
+                cb[nc, 6] = fd
+                cb[nc, 7] = ft
+                cb[nc, 8] = pcx
+                cb[nc, 9] = pcy
+                cb[nc, 10] = fn
+            nc += 1
+            worst = max(worst, overlap / min(ri, rphys))
     return nc, worst
 
 
@@ -537,7 +514,7 @@ def _accelerate(F, inv, grav, a):
 @njit(cache=True)
 def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_valid, inv, grav, weight, kin,
               sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
-              ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h,
+              start, J, H,
               C0, e_wall, E, er, fS, fD, f_wall, fA, fE, M, reach, moving, WK, t_build,
               law, lp, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
     """Advance ``n_steps`` velocity-Verlet steps in place; stop early at a failed divergence check.
@@ -555,7 +532,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_vali
     segments ``fS + s fD`` in their own frames, motions ``M``) are placed at every evaluation time by
     :func:`place_walls` when ``moving``; ``t_build`` (1,) is the time of the last neighbour build.
 
-    Returns ``(status, steps_done, t, the nine list arrays)``; ``status`` is :data:`DONE`, or
+    Returns ``(status, steps_done, t, start, J, H)`` (the candidate list of :func:`build_lists`); ``status`` is :data:`DONE`, or
     :data:`NON_FINITE`, :data:`OVERLAP` or :data:`RUNAWAY` (a candidate: Python checks the
     elastic energy too) at the step where a check failed, with that step complete.
     """
@@ -568,15 +545,13 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_vali
             q[b, r] = q3[r, b]
             v[b, r] = v3[r, b]
             a[b, r] = a3[r, b]
-    k = ss_h.shape[0]
+    k = H.shape[0]
     F = np.zeros((nb, 3))
-    cap = ss_j.shape[0] + sw_e.shape[0] + fw_w.shape[0] if ledger else 0   # the contact buffer: for the ledger
+    cap = J.shape[0] if ledger else 0             # the contact buffer: for the ledger
     cb = np.empty((cap, 11))
     cbi = np.empty(cap, np.int64)
     cbj = np.empty(cap, np.int64)
-    ss_hn = np.zeros((k, ss_j.shape[0]))
-    sw_hn = np.zeros((k, sw_e.shape[0]))
-    fw_hn = np.zeros((k, fw_w.shape[0]))
+    Hn = np.zeros((k, J.shape[0]))                # the memory being computed (committed by a swap)
     pw = np.zeros(5)
     half = 0.5 * dt
     status = DONE
@@ -589,9 +564,8 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_vali
             if moving:
                 place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
             site_positions(q, sb, off, rigid, x)
-            nc, worst = forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_hn, sw_start,
-                               E, er, e_wall, fw_start, fw_w, fw_h, fw_hn, fA, fE, f_wall, WK, law, lp, dt, F, ledger,
-                               cb, cbi, cbj)
+            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, law, lp,
+                               dt, F, ledger, cb, cbi, cbj)
             if watch:
                 overlap_acc[0] = max(overlap_acc[0], worst)
             counters[1] += 1
@@ -614,31 +588,24 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_vali
             dmax2 = max(dmax2, ddx * ddx + ddy * ddy)
         dsite = math.sqrt(dmax2)
         if not (2.0 * dsite <= skin and dsite + dwall <= skin):   # (or with a moving wall, skin in all)
-            (ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h) = build_lists(
-                x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE,
-                ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h)
+            start, J, H = build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H)
             z0[:, :] = x
             t_build[0] = t
             counters[0] += 1
-            cap = ss_j.shape[0] + sw_e.shape[0] + fw_w.shape[0] if ledger else 0
+            cap = J.shape[0] if ledger else 0
             if cb.shape[0] < cap:
                 cb = np.empty((cap, 11))
                 cbi = np.empty(cap, np.int64)
                 cbj = np.empty(cap, np.int64)
-            ss_hn = np.zeros((k, ss_j.shape[0]))
-            sw_hn = np.zeros((k, sw_e.shape[0]))
-            fw_hn = np.zeros((k, fw_w.shape[0]))
-        nc, worst = forces(q, v, x, sb, rad, mass, ss_start, ss_j, ss_h, ss_hn, sw_e, sw_h, sw_hn, sw_start,
-                           E, er, e_wall, fw_start, fw_w, fw_h, fw_hn, fA, fE, f_wall, WK, law, lp, dt, F, ledger,
-                           cb, cbi, cbj)
+            Hn = np.zeros((k, J.shape[0]))
+        nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, law, lp,
+                           dt, F, ledger, cb, cbi, cbj)
         counters[1] += 1
         _accelerate(F, inv, grav, a)
         for b in range(nb):                         # second half kick
             for r in range(3):
                 v[b, r] += a[b, r] * half
-        ss_h, ss_hn = ss_hn, ss_h                   # commit the contact memory
-        sw_h, sw_hn = sw_hn, sw_h
-        fw_h, fw_hn = fw_hn, fw_h
+        H, Hn = Hn, H                               # commit the contact memory
         if ledger:
             powers(v, weight, cb, cbi, cbj, nc, WK, pw)
             if math.isnan(prev[0]):                 # the books were (re)opened: no earlier powers
@@ -677,4 +644,4 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_vali
             q3[r, b] = q[b, r]
             v3[r, b] = v[b, r]
             a3[r, b] = a[b, r]
-    return status, done, t, ss_start, ss_j, ss_h, sw_start, sw_e, sw_h, fw_start, fw_w, fw_h
+    return status, done, t, start, J, H
