@@ -446,6 +446,18 @@ def main(argv=None):
     print(f"wrote {out} ({res['total_seconds']:.0f} s) and {fig_path}")
 
 
+def _engine_of(res: dict) -> str:
+    """The granular engine the runs used (results written before engines existed: ``"numpy"``)."""
+    for block in res["scenes"].values():
+        for r in block["runs"]:
+            e = (r.get("granular") or {}).get("info", {}).get("engine")
+            if isinstance(e, dict):
+                e = e.get("engine")
+            if e:
+                return str(e)
+    return "numpy"
+
+
 def plot(res: dict, path: Path) -> None:
     """Throughput of both codes, their ratio, and granular's cost per site-step against N (one figure)."""
     import matplotlib
@@ -471,13 +483,22 @@ def plot(res: dict, path: Path) -> None:
             a2.semilogx(n, g[ref][0] / g, "o-", color=c, label=f"granular, {scene}")
             if all(r.get("lammps") for r in runs):
                 a2.semilogx(n, l_[ref][0] / l_, "s--", color=c, mfc="none", label=f"LAMMPS, {scene}")
-    a0.set(xlabel="N (sites)", ylabel="site-steps per second (best segment)", title="throughput, one core")
+    engine = _engine_of(res)
+    a0.set(xlabel="N (sites)", ylabel="site-steps per second (best segment)",
+           title=f"throughput, one core (granular: {engine} engine)")
     a1.axhline(1.0, color="k", lw=0.8)
-    a1.axhline(0.5, color="k", lw=0.8, ls=":")
-    a1.set(xlabel="N (sites)", ylabel="granular / LAMMPS", title="ratio (targets: disks >= 0.5, >= 1 from 16 000;"
-           "\n dimers >= 1)", ylim=(0, None))
-    a2.axhline(1.25, color="k", lw=0.8, ls=":")
-    a2.set(xlabel="N (sites)", ylabel="cost per site-step / cost at N = 4 000", title="scaling (target <= 1.25)")
+    if engine == "compiled":
+        a1.axhline(2.0, color="k", lw=0.8, ls=":")
+        a1.set(xlabel="N (sites)", ylabel="granular / LAMMPS", title="ratio (target: >= 2 at every N)",
+               ylim=(0, None))
+        a2.axhline(1.2, color="k", lw=0.8, ls=":")
+        a2.set(xlabel="N (sites)", ylabel="cost per site-step / cost at N = 4 000", title="scaling (target <= 1.2)")
+    else:
+        a1.axhline(0.5, color="k", lw=0.8, ls=":")
+        a1.set(xlabel="N (sites)", ylabel="granular / LAMMPS", title="ratio (targets: disks >= 0.5, >= 1 from "
+               "16 000;\n dimers >= 1)", ylim=(0, None))
+        a2.axhline(1.25, color="k", lw=0.8, ls=":")
+        a2.set(xlabel="N (sites)", ylabel="cost per site-step / cost at N = 4 000", title="scaling (target <= 1.25)")
     for ax in (a0, a1, a2):
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
