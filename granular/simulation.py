@@ -292,6 +292,7 @@ class Simulation:
                  energy_ledger: bool = True, engine: str | None = None):
         from .engine.base import resolve_engine_name
         self._engine = resolve_engine_name(engine)
+        self._scene_version = 0                # grows with every outside change of the scene (see scene_version)
         self._compiled = None                  # the compiled engine, once a run has used it
         self._reference_run = None             # during a reference-engine run: its engine, memory, last step
         self._engine_why = ""                  # why the last run used the engine it did
@@ -547,7 +548,7 @@ class Simulation:
 
         Engines compare it with the value they prepared for, to know when to start afresh.
         """
-        return self.__dict__.get("_scene_version", 0)
+        return self._scene_version
 
     def load_contact_memory(self, memory: dict) -> None:
         """Make ``memory`` (a :data:`~granular.engine.ContactMemory`) the committed contact memory.
@@ -578,7 +579,7 @@ class Simulation:
 
     def _invalidate(self) -> None:
         """Forget neighbour lists and integrator history after an outside change."""
-        self._scene_version = self.scene_version + 1
+        self._scene_version += 1
         self._sync_history()
         if self._nl is not None:
             self._nl._x0 = None
@@ -687,7 +688,7 @@ class Simulation:
             "energy_ledger": self.energy_ledger,
             "allocator_tuned": bool(_DONE),
         }
-        if self._engine_used == "compiled" and comp is not None and comp.x.shape[0] == self.state.n_sites:
+        if self._engine_used == "compiled" and comp is not None and comp.prepared_for(self):
             report.update(comp.report(self))        # its own lists (no numpy evaluation, no numpy memory)
             return report
         rows = self._rows

@@ -152,6 +152,7 @@ def test_blocks_change_nothing_but_rounding(law, moving):
     (contact memory and moving walls included), the same contact sets, the same energy ledger."""
     one = scene(law=LAWS[law](), moving=moving)
     many = scene(law=LAWS[law](), moving=moving)
+    one.engine = many.engine = "numpy"          # (blocks are the numpy engine's)
     many.block_rows = 4
     seen = 0
     for sim in (one, many):

@@ -264,6 +264,10 @@ class CompiledEngine(Engine):
         return (s is not None and s[0] == sim.scene_version and s[1] == st.step and s[2] == st.t
                 and s[3].shape == st.q.shape and np.array_equal(s[3], st.q) and np.array_equal(s[4], st.v))
 
+    def prepared_for(self, sim) -> bool:
+        """Whether the engine's arrays were made for ``sim``'s scene as it is now."""
+        return self._scene == sim.scene_version and self.x.shape[0] == sim.state.n_sites
+
     def report(self, sim) -> dict:
         """The engine's part of :meth:`granular.Simulation.engine_report`: its list, walls and builds."""
         tables = self._tables(sim.state.n_sites)
@@ -280,7 +284,7 @@ class CompiledEngine(Engine):
         """
         from . import kernels as K
         st = sim.state
-        if self._scene != sim.scene_version or self.x.shape[0] != st.n_sites:
+        if not self.prepared_for(sim):
             self._prepare(sim)
             self._seen = None
         self._body_arrays(sim)
@@ -304,7 +308,7 @@ class CompiledEngine(Engine):
         st = sim.state
         if COMPILE_SECONDS is None:
             self.compile_seconds = compile_kernels()
-        if self._scene != sim.scene_version or self.x.shape[0] != st.n_sites:
+        if not self.prepared_for(sim):
             self._prepare(sim)
             self._seen = None
         self._body_arrays(sim)
@@ -369,7 +373,7 @@ class CompiledEngine(Engine):
                 for obs in due_obs:
                     obs(sim)
                 if not self._current(sim):     # an observer changed the scene or the state
-                    if self._scene != sim.scene_version or self.x.shape[0] != st.n_sites:
+                    if not self.prepared_for(sim):
                         self._prepare(sim)
                     self._body_arrays(sim)
                     self._import(sim)
