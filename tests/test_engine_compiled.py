@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from granular import (Dimer, Disk, FlatWall, GallasSokolowski, GranularError, HertzMindlin, LinearSpringDashpot,
-                      Rotation, RoughWall, Simulation)
+                      RollingResistance, Rotation, RoughWall, Simulation)
 from granular.checkpoint import load_checkpoint, save_checkpoint
 from granular.engine.base import numba_available
 
@@ -19,6 +19,7 @@ LAWS = {
     "paper": lambda: GallasSokolowski(young=1e4, dissipation=10.0, shear_dissipation=10.0, friction=0.2),
     "linear": lambda: LinearSpringDashpot(stiffness=1e4, damping=10.0, friction=0.5),
     "linear-clipped": lambda: LinearSpringDashpot(stiffness=1e4, damping=30.0, friction=0.3, limit_damping=True),
+    "hertz": lambda: HertzMindlin(stiffness=1e5, damping=5.0, friction=0.4),
 }
 
 
@@ -57,7 +58,7 @@ def test_compiled_trajectory_matches_numpy(law, grain):
         assert cs_a.kind == cs_b.kind and len(cs_a.contacts) == len(cs_b.contacts)
 
 
-@pytest.mark.parametrize("law", ["paper", "linear"])
+@pytest.mark.parametrize("law", ["paper", "linear", "hertz"])
 def test_one_compiled_step_equals_one_numpy_step(law):
     """From the same state and memory, one step of each engine gives the same state to 1e-12 (forces to rounding)."""
     a = box("numpy", LAWS[law](), "dimer", seed=3)
@@ -105,10 +106,11 @@ def test_ledger_balances_and_divergence_is_caught():
 
 
 def test_auto_falls_back_and_compiled_refuses_with_the_reason():
-    sim = box("auto", HertzMindlin(stiffness=1e5, damping=5.0), "disk", n=6)
+    rolling = lambda: RollingResistance(HertzMindlin(stiffness=1e5, damping=5.0), 0.1)
+    sim = box("auto", rolling(), "disk", n=6)
     sim.run(steps=5)
     r = sim.engine_report()
-    assert r["engine"] == "numpy" and "HertzMindlin has no compiled kernel" in r["engine_reason"]
+    assert r["engine"] == "numpy" and "RollingResistance has no compiled kernel" in r["engine_reason"]
     class Wobble(Rotation):                       # a user's motion: its angle may be anything
         def angle(self, t):
             return 0.01 * np.sin(t)
@@ -116,8 +118,8 @@ def test_auto_falls_back_and_compiled_refuses_with_the_reason():
     moving.set_motion("floor", Wobble(pivot=(0.0, 0.0), rate=0.01))
     moving.run(steps=5)
     assert "motion of type Wobble with no compiled kernel" in moving.engine_report()["engine_reason"]
-    strict = box("compiled", HertzMindlin(stiffness=1e5, damping=5.0), "disk", n=6)
-    with pytest.raises(GranularError, match="engine='compiled' cannot run this scene: law HertzMindlin"):
+    strict = box("compiled", rolling(), "disk", n=6)
+    with pytest.raises(GranularError, match="engine='compiled' cannot run this scene: law RollingResistance"):
         strict.run(steps=1)
     with pytest.raises(GranularError, match="engine must be one of"):
         Simulation(engine="cuda")
@@ -146,7 +148,7 @@ def test_granular_engine_environment_variable():
     assert bad.returncode != 0 and "GRANULAR_ENGINE must be one of" in bad.stderr
 
 
-@pytest.mark.parametrize("law", ["paper", "linear"])
+@pytest.mark.parametrize("law", ["paper", "linear", "hertz"])
 @pytest.mark.parametrize("grain", ["disk", "dimer"])
 def test_moving_walls_match_numpy_and_the_reference(law, grain):
     """A tilting floor (the paper's test) and a translating rough wall: the three engines agree,

@@ -14,13 +14,14 @@ What has a kernel
 * grains: every grain (:class:`~granular.Disk`, :class:`~granular.Dimer`,
   :class:`~granular.RigidChain`, :class:`~granular.Cluster`, populations A-D): the engine sees sites
   with body-frame offsets;
-* laws: :class:`~granular.GallasSokolowski` and :class:`~granular.LinearSpringDashpot` (exactly
-  these classes: a subclass may change the physics, so it runs on the numpy engine);
+* laws: :class:`~granular.GallasSokolowski`, :class:`~granular.LinearSpringDashpot` and
+  :class:`~granular.HertzMindlin` (exactly these classes: a subclass may change the physics, so it
+  runs on the numpy engine);
 * walls: :class:`~granular.FlatWall`, :class:`~granular.SphereWall` / :class:`~granular.RoughWall`,
   static or moving (:class:`~granular.Rotation`, :class:`~granular.Translation`), removed walls;
 * integrator: :class:`~granular.VelocityVerlet`.
 
-Anything else (Hertz-Mindlin, rolling resistance, material tables, Gear, a
+Anything else (rolling resistance, material tables, Gear, a
 user's law or wall) runs on the numpy engine under ``engine="auto"``; ``engine="compiled"``
 refuses it and names the piece. :meth:`granular.Simulation.engine_report` says which engine
 ran and why.
@@ -85,14 +86,15 @@ def compile_kernels() -> float:
 
 def _law_code(law):
     """``(code, params)`` of a law with a kernel, else ``None``."""
-    from ..contact_laws import GallasSokolowski, LinearSpringDashpot
+    from ..contact_laws import GallasSokolowski, HertzMindlin, LinearSpringDashpot
     from . import kernels as K
     if type(law) is GallasSokolowski:
         return K.LAW_GALLAS_SOKOLOWSKI, np.array([law.young, law.dissipation, law.shear_dissipation, law.friction,
                                                   float(law.limit_damping), float(law.has_tangential)])
-    if type(law) is LinearSpringDashpot:
-        return K.LAW_LINEAR, np.array([law.stiffness, law.damping, law.tangential_stiffness, law.tangential_damping,
-                                       law.friction, float(law.limit_damping), float(law.has_tangential)])
+    if type(law) in (LinearSpringDashpot, HertzMindlin):
+        code = K.LAW_LINEAR if type(law) is LinearSpringDashpot else K.LAW_HERTZ_MINDLIN
+        return code, np.array([law.stiffness, law.damping, law.tangential_stiffness, law.tangential_damping,
+                               law.friction, float(law.limit_damping), float(law.has_tangential)])
     return None
 
 
@@ -131,7 +133,7 @@ class CompiledEngine(Engine):
             why.append(version)
         if _law_code(sim.law) is None:
             why.append(f"law {type(sim.law).__name__} has no compiled kernel (kernels: GallasSokolowski, "
-                       "LinearSpringDashpot)")
+                       "LinearSpringDashpot, HertzMindlin)")
         if type(sim.integrator) is not VelocityVerlet:
             why.append(f"integrator {sim.integrator.name} has no compiled kernel (kernel: velocity-verlet)")
         for w in sim.walls:

@@ -19,7 +19,9 @@ reference engine's, line by line:
 Law codes (``law``) and their parameter vectors ``lp``:
 
 * ``LAW_GALLAS_SOKOLOWSKI = 0``: ``lp = [Y, gamma, gamma_s, mu, limit_damping, has_tangential]``;
-* ``LAW_LINEAR = 1``: ``lp = [k_n, gamma_n, k_t, gamma_t, mu, limit_damping, has_tangential]``.
+* ``LAW_LINEAR = 1``: ``lp = [k_n, gamma_n, k_t, gamma_t, mu, limit_damping, has_tangential]``;
+* ``LAW_HERTZ_MINDLIN = 2``: the same ``lp`` as the linear law, with the Hertz-Mindlin forces
+  (memory: the tangential spring force and the contact size at the last step).
 
 The neighbour list is one CSR table by site (``start`` of length ``n_sites + 1``, partners ``J``,
 memory ``H`` of shape ``(k, capacity)``): a partner is another site ``j > i``, a rough-wall sphere
@@ -36,6 +38,7 @@ from numba import njit
 
 LAW_GALLAS_SOKOLOWSKI = 0
 LAW_LINEAR = 1
+LAW_HERTZ_MINDLIN = 2
 
 #: floating-point liberties of the contact loop: fused multiply-adds, reciprocals, signless zeros (results
 #: change in the last bits, stay within 1e-12 of the reference engine, and stay deterministic); no
@@ -285,11 +288,32 @@ def wall_displacement(M, reach, t0, t1):
 
 
 @njit(cache=True, inline="always", fastmath=_FAST)
-def _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, h0, dt):
-    """One contact's ``(f_n, f_n^diss, f_t, new memory)`` for the built-in laws; ``p0..p6`` is ``lp``.
+def _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, rstar, h0, h1, dt):
+    """One contact's ``(f_n, f_n^diss, f_t, memory 0, memory 1)`` for the built-in laws; ``p0..p6`` is ``lp``.
 
-    Scalars only (no arrays), so that the call costs nothing once inlined.
+    ``rstar`` is the effective radius (Hertz), ``h0, h1`` the contact's memory. Scalars only (no
+    arrays), so that the call costs nothing once inlined.
     """
+    if law == LAW_HERTZ_MINDLIN:
+        meff = mi if wall else mi * mj / (mi + mj)
+        sz = math.sqrt(rstar * max(overlap, 0.0))            # contact size sqrt(R* delta)
+        fn = sz * (p0 * overlap + p1 * meff * vn)
+        if p5 != 0.0:
+            fn = max(fn, 0.0)
+        fd = fn - sz * p0 * overlap
+        if p6 == 0.0:
+            return fn, fd, 0.0, 0.0, 0.0
+        spring = h0
+        if h1 > 0.0 and sz < h1:                               # unloading: the spring shrinks with the contact
+            spring = spring * sz / h1
+        spring = spring - p2 * sz * vt * dt
+        damp = p3 * sz * meff * vt
+        ft = spring - damp
+        cap = p4 * max(fn, 0.0)
+        if abs(ft) > cap:
+            ft = np.sign(ft) * cap
+            spring = ft + damp
+        return fn, fd, ft, spring, sz
     if law == LAW_GALLAS_SOKOLOWSKI:
         m = mi if wall else 2.0 / (1.0 / mi + 1.0 / mj)        # pair_mass: harmonic mean, m_i at a wall
         fn = m * (p0 * overlap + p1 * vn)
@@ -301,7 +325,7 @@ def _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, h0, dt)
             visc = p2 * m * abs(vt)
             cap = p3 * abs(fn)
             ft = -np.sign(vt) * min(visc, cap)
-        return fn, fd, ft, 0.0
+        return fn, fd, ft, 0.0, 0.0
     # linear spring-dashpot with a Coulomb-limited tangential spring (Cundall-Strack)
     meff = mi if wall else mi * mj / (mi + mj)
     fn = meff * vn * p1 + p0 * overlap
@@ -318,7 +342,7 @@ def _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, h0, dt)
         if abs(ft) > cap:
             ft = math.copysign(cap, ft)
             xi = -(ft + drag) / p2
-    return fn, fd, ft, xi
+    return fn, fd, ft, xi, 0.0
 
 
 @njit(cache=True, fastmath=_FAST)
@@ -422,9 +446,14 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
             vt = -wx * ny + wy * nx
             # ---- the law, and its memory
             h0 = H[0, row] if k > 0 else 0.0
-            fn, fd, ft, xi_new = _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, h0, dt)
+            h1 = H[1, row] if k > 1 else 0.0
+            rstar = ri if rphys == np.inf else ri * rphys / (ri + rphys)
+            fn, fd, ft, m0, m1 = _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, rstar, h0,
+                                      h1, dt)
             if k > 0:
-                Hn[0, row] = xi_new
+                Hn[0, row] = m0
+            if k > 1:
+                Hn[1, row] = m1
             # ---- force -f_n n + f_t t on i at the contact point, its negative on j
             fx = -fn * nx - ft * ny
             fy = -fn * ny + ft * nx
