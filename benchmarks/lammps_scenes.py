@@ -217,7 +217,7 @@ class GranularRunner:
 
     def info(self) -> dict:
         sim = self.sim
-        return {"neighbour_builds": sim.engine_report()["neighbour_builds"], "engine": sim.engine_report()["engine"], "time": sim.state.t,
+        return {"neighbour_builds": sim.engine_report()["neighbour_builds"], "time": sim.state.t,
                 "steps": int(sim.state.step), "engine": sim.engine_report()}
 
 

@@ -198,12 +198,10 @@ def save_checkpoint(sim, path, *, extra: dict | None = None, keep_previous: bool
     sim._ensure_ready()            # neighbour lists exist, so the memory has its keys
     arrays = {f"state.{k}": getattr(sim.state, k) for k in _STATE_FIELDS}
     arrays["body_grain"] = sim.body_grain
-    arrays["pairs.keys"] = sim._nl.keys
-    sim._sync_history()
-    arrays["pairs.history"] = sim._pair_hist
-    for k, link in enumerate(sim._links):
-        arrays[f"wall{k}.keys"] = link.keys
-        arrays[f"wall{k}.history"] = link.hist
+    memory = sim.contact_memory()  # (the public table every engine reads and writes)
+    arrays["pairs.keys"], arrays["pairs.history"] = memory["site"]
+    for k, wall in enumerate(sim.walls):
+        arrays[f"wall{k}.keys"], arrays[f"wall{k}.history"] = memory[wall.name]
     integ_state = {}
     for name, val in vars(sim.integrator).items():
         if name == "_owner":
@@ -284,7 +282,6 @@ def load_checkpoint(path, *, classes: dict | None = None):
     ``classes`` maps class names to user-defined classes (laws, walls, integrators) used in the run.
     """
     from .grains import Cluster
-    from .neighbors import NeighborList
     from .simulation import Simulation
 
     header, arrays = read_checkpoint(path)
@@ -295,13 +292,12 @@ def load_checkpoint(path, *, classes: dict | None = None):
     sim = Simulation(law=law, integrator=integ, gravity=header["gravity"], dt=header["dt"], skin=header["skin"],
                      overlap_tolerance=header["overlap_tolerance"], check_every=header["check_every"],
                      max_overlap=header["max_overlap"], dt_fraction=header["dt_fraction"], **optional)
+    memory = {"site": (arrays["pairs.keys"].astype(np.int64), arrays["pairs.history"])}
     for k, w in enumerate(header["walls"]):
         wall = _build(w["wall"], known)
         wall.active = bool(w["active"])
         sim.add_wall(wall)
-        link = sim._links[k]
-        link.keys = arrays[f"wall{k}.keys"].astype(np.int64)
-        link.hist = arrays[f"wall{k}.history"]
+        memory[wall.name] = (arrays[f"wall{k}.keys"].astype(np.int64), arrays[f"wall{k}.history"])
     st = sim.state
     for name in _STATE_FIELDS:
         setattr(st, name, arrays[f"state.{name}"].copy())
@@ -315,9 +311,7 @@ def load_checkpoint(path, *, classes: dict | None = None):
     if "ledger" in header:
         from .ledger import EnergyLedger
         sim.ledger = EnergyLedger.from_dict(header["ledger"])
-    sim._nl = NeighborList(sim.skin)
-    sim._nl.keys = arrays["pairs.keys"].astype(np.int64)
-    sim._pair_hist = arrays["pairs.history"]
+    sim.load_contact_memory(memory)  # matched by key at the first neighbour search
     sim._checked = True            # the initial-overlap check belongs to the start of the run, not a restart
     sim._disks_only = None
     sim._any_fixed = bool(st.fixed.any())

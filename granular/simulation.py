@@ -1383,11 +1383,9 @@ class Simulation:
         ``k = law.history_size``. Pairs without memory may be absent or hold zeros.
         """
         self._ensure_ready()
-        if self._nl is None:
-            self._evaluate(self.state.q, self.state.v, self.state.t, self._site_z(self.state.q))
-            self._pending = None
         self._sync_history()
-        mem = {"site": (self._nl.keys.copy(), np.array(self._pair_hist, copy=True))}
+        keys = self._nl.keys.copy() if self._nl is not None else np.zeros(0, np.int64)   # (none yet: no memory)
+        mem = {"site": (keys, np.array(self._pair_hist, copy=True).reshape(self.law.history_size, keys.shape[0]))}
         for link in self._links:
             mem[link.wall.name] = (link.keys.copy(), np.array(link.hist, copy=True))
         return mem
@@ -1414,21 +1412,22 @@ class Simulation:
             self._checked = True
 
     def _check_initial(self) -> None:
-        """Refuse a start with grains overlapping beyond ``overlap_tolerance``."""
+        """Refuse a start with grains overlapping beyond ``overlap_tolerance``.
+
+        The touching contacts come from the reference engine (only the overlaps matter here), so
+        that no engine has to build its lists for a check.
+        """
+        from .engine.reference import ReferenceEngine
         st = self.state
-        self._evaluate(st.q, st.v, st.t, self._site_z(st.q))
         worst, where = 0.0, None
-        for kind, c, _ in self._sets(self._pending):
+        for kind, c, _ in ReferenceEngine().evaluate(self, memory={}).sets:
             if len(c) == 0:
                 continue
             rel = c.overlap / np.minimum(c.radius_i, c.radius_j)
             k = int(np.argmax(rel))
             if rel[k] > worst:
                 worst, where = float(rel[k]), (kind, int(c.i[k]), int(c.j[k]), float(c.overlap[k]))
-        self._pending = None
         self._max_rel_overlap = 0.0
-        for l in self._links:
-            l.pending = None
         if worst > self.overlap_tolerance:
             kind, i, j, ov = where
             other = f"site {j}" if kind == "site" else f"wall {kind!r}"
