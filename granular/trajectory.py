@@ -147,6 +147,14 @@ class TrajectoryWriter:
     append : bool, default False
         Continue an existing file (a resumed run): frames at or after the simulation's step are dropped
         when the writer starts, and new ones appended. ``False`` starts a new file.
+    flush_seconds : float, default 0
+        Flush the file (GSD's flush: write the buffered frames and ``fsync``, so that they survive a
+        kill and a power cut) after a frame if at least this many seconds of wall time passed since
+        the last flush. ``0`` flushes every frame: nothing written is ever lost, at the price of
+        the ``fsync`` (~12 ms per frame on an ext4 disk, about as much as 1 000 steps of the
+        paper's scene on the compiled engine). A larger value loses at most the frames of the last
+        ``flush_seconds`` to a kill; call :meth:`flush` before writing a checkpoint so that a resumed
+        run skips no frame (:func:`~granular.experiments.run_repose` does).
 
     Attributes
     ----------
@@ -155,7 +163,8 @@ class TrajectoryWriter:
     last_step : int or None
         The step of the newest frame in the file.
     seconds : float
-        Wall-clock time spent writing (building frames, contacts, the file), for cost measurements.
+        Wall-clock time spent writing (building frames, contacts, the file), for cost measurements;
+        ``seconds_flushing`` the part of it spent in :meth:`flush`.
 
     Example
     -------
@@ -170,7 +179,8 @@ class TrajectoryWriter:
     >>> w.close()
     """
 
-    def __init__(self, path, every: int, *, contacts: bool = True, precision: str = "single", append: bool = False):
+    def __init__(self, path, every: int, *, contacts: bool = True, precision: str = "single", append: bool = False,
+                 flush_seconds: float = 0.0):
         if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
             raise GranularError(f"TrajectoryWriter: every must be a positive int (steps between frames), got "
                                 f"{every!r}; pass e.g. every=1000")
@@ -180,7 +190,15 @@ class TrajectoryWriter:
         for name, value in (("contacts", contacts), ("append", append)):
             if not isinstance(value, (bool, np.bool_)):
                 raise GranularError(f"TrajectoryWriter: {name} must be True or False, got {value!r}")
+        if isinstance(flush_seconds, bool) or not isinstance(flush_seconds, (int, float, np.integer, np.floating)) \
+                or not 0.0 <= float(flush_seconds) < math.inf:
+            raise GranularError(f"TrajectoryWriter: flush_seconds must be a finite number >= 0 (wall-clock seconds "
+                                f"between flushes), got {flush_seconds!r}; pass 0 to flush every frame")
         _gsd_hoomd("TrajectoryWriter")              # fail now, not at the first frame
+        self.flush_seconds = float(flush_seconds)
+        self.seconds_flushing = 0.0
+        self._last_flush = -math.inf
+        self._dirty = False
         self.path = Path(path)
         self.every = int(every)
         self.contacts = bool(contacts)
@@ -223,9 +241,21 @@ class TrajectoryWriter:
             self._start(step)                        # (a rewound simulation: drop the frames from here on)
         self._write(sim)
 
+    def flush(self) -> None:
+        """Write the buffered frames to the file and ``fsync`` it: from here on a kill loses none of them."""
+        import time
+        if self._file is not None and self._dirty:
+            t0 = time.perf_counter()
+            self._file.flush()
+            self._dirty = False
+            self._last_flush = time.perf_counter()
+            self.seconds_flushing += self._last_flush - t0
+            self.seconds += self._last_flush - t0
+
     def close(self) -> None:
         """Flush and close the file (a later frame reopens it in append mode)."""
         if self._file is not None:
+            self.flush()
             self._file.close()
             self._file = None
             self.append = True                       # reopening continues this file
@@ -246,9 +276,19 @@ class TrajectoryWriter:
         if self._file is not None:
             self._file.close()
             self._file = None
-        self._box, self._first_log, self.last_step = None, {}, None
+        self._box, self._first_log, self.last_step, self._dirty = None, {}, None, False
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if self.append and self.path.exists() and self.path.stat().st_size > 0:
+            try:
+                with hoomd.open(str(self.path), "r") as f:
+                    fmt = _untext(f[0].log.get("granular/format", _text(""))) if len(f) else FORMAT
+            except (RuntimeError, OSError, ValueError) as err:
+                raise GranularError(f"TrajectoryWriter: cannot append to {str(self.path)!r}, it is not a readable "
+                                    f"GSD file ({err}); pass another path, or append=False to overwrite it") from None
+            if fmt != FORMAT:
+                raise GranularError(f"TrajectoryWriter: {str(self.path)!r} is not a granular trajectory of format "
+                                    f"{FORMAT!r} (its log/granular/format is {fmt or 'missing'!r}); pass another "
+                                    "path, or append=False to overwrite it")
             kept = _truncate(self.path, step)
             if kept:
                 with hoomd.open(str(self.path), "r") as f:
@@ -256,10 +296,6 @@ class TrajectoryWriter:
                     self.last_step = int(f[kept - 1].configuration.step)
                 self._first_log = {k[len("granular/"):]: np.array(v) for k, v in first.log.items()
                                    if k.startswith("granular/")}
-                if _untext(self._first_log.get("format", _text(""))) != FORMAT:
-                    raise GranularError(f"TrajectoryWriter: {str(self.path)!r} is not a granular trajectory of "
-                                        f"format {FORMAT!r} (log/granular/format is missing or different); pass "
-                                        "another path, or append=False to overwrite it")
                 self._box = (np.array(first.configuration.box[:2], dtype=float), self._first_log["box_origin"])
             mode = "a"
         else:
@@ -272,10 +308,12 @@ class TrajectoryWriter:
         t0 = time.perf_counter()
         frame = self._frame(sim)
         self._file.append(frame)
-        self._file.flush()                           # a kill from here on keeps this frame
+        self._dirty = True
         self.frames_written += 1
         self.last_step = int(sim.state.step)
         self.seconds += time.perf_counter() - t0
+        if time.perf_counter() - self._last_flush >= self.flush_seconds:
+            self.flush()                             # a kill from here on keeps this frame
 
     # ------------------------------------------------------------ one frame
     def _frame(self, sim):
