@@ -15,6 +15,8 @@ Examples
     a long run that can be killed: the same command resumes it from its last checkpoint.
 ``granular sweep ... --scheduler tcp://HOST:8786``
     the runs on a Dask cluster (``pip install 'granular[distributed]'``).
+``granular repose --trajectory 1000``
+    also write ``out/trajectory.gsd``, a frame every 1000 steps (OVITO opens it; ``pip install 'granular[io]'``).
 ``granular repose --config scene.toml`` / ``granular sweep --config sweep.toml``
     the scene (and the run or sweep options) from a TOML file (:mod:`granular.config`).
 ``granular check-config FILE``
@@ -154,11 +156,12 @@ class _Progress:
 
 
 def _figures(res, out: Path) -> list[str]:
-    from . import plotting
+    from . import plotting, plotting_forces
 
     files = []
     for name, fn in (("box.png", plotting.figure_box), ("pile.png", plotting.figure_pile),
-                     ("relaxation.png", plotting.figure_relaxation)):
+                     ("relaxation.png", plotting.figure_relaxation),
+                     ("forces.png", plotting_forces.figure_force_chains)):
         try:
             fn(res, out / name)
             files.append(name)
@@ -206,13 +209,14 @@ def _cmd_single(args, kind: str) -> int:
     dump(scene, out / "config.toml", run)
     prog = _Progress(not args.no_progress)
     ck = _checkpointing(args, out)
+    traj = _trajectory(args, out / "trajectory.gsd")
     t0 = time.perf_counter()
     try:
         if kind == "repose":
-            res = run_repose(scene, run["seed"], both_walls=run["both_walls"], progress=prog, **ck)
+            res = run_repose(scene, run["seed"], both_walls=run["both_walls"], progress=prog, **ck, **traj)
         else:
             res = run_tilt(scene, run["seed"], rate=run["rate"], mode=run["mode"],
-                           avalanche_threshold=run["avalanche_threshold"], progress=prog, **ck)
+                           avalanche_threshold=run["avalanche_threshold"], progress=prog, **ck, **traj)
     finally:
         prog.close()
     res.pop("_sim", None)
@@ -303,7 +307,8 @@ def _cmd_sweep(args) -> int:
     try:
         summary = run_sweep(scene, es, seeds, out, kind=cfg.kind, rate=cfg.rate,
                             executor=executor, workers=workers, retry_failed=cfg.retry_failed,
-                            progress=not args.no_progress, on_result=report, checkpoint_every=args.checkpoint_every)
+                            progress=not args.no_progress, on_result=report, checkpoint_every=args.checkpoint_every,
+                            **({"trajectory_every": args.trajectory} if args.trajectory else {}))
     finally:
         if client is not None:
             client.close()
@@ -365,6 +370,23 @@ def _checkpoint_flags(p):
                    help="steps between checkpoints (default 10000; alone: PATH = OUT/checkpoint.npz)")
 
 
+def _trajectory_flag(p, where: str) -> None:
+    p.add_argument("--trajectory", type=int, default=None, metavar="STEPS",
+                   help=f"write a GSD trajectory ({where}) with a frame every STEPS steps: sites, walls and the "
+                        "contact forces, for OVITO (pip install 'granular[io]'); a resumed run continues it")
+
+
+def _trajectory(args, path: Path) -> dict:
+    """``run_repose``'s trajectory arguments from ``--trajectory`` ({} without it)."""
+    n = getattr(args, "trajectory", None)
+    if n is None:
+        return {}
+    if n < 1:
+        raise GranularError(f"granular {args.command}: --trajectory must be a positive number of steps between "
+                            f"frames, got {n}; pass e.g. --trajectory 1000")
+    return {"trajectory": path, "trajectory_every": n}
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="granular", description="Granular dynamics in 2D: the experiments of "
                                  "Gallas & Sokolowski (1993).")
@@ -376,6 +398,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--both-walls", action="store_true", default=None,
                    help="remove both walls; report left and right angles")
     _checkpoint_flags(r)
+    _trajectory_flag(r, "OUT/trajectory.gsd")
     t = sub.add_parser("tilt", help="the repose run, then tilt the floor until an avalanche")
     _common(t)
     t.add_argument("--seed", type=int, default=None, help="random seed (default 1)")
@@ -385,6 +408,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--avalanche-threshold", type=float, default=None,
                    help="kinetic energy per grain / (m g sigma) that counts as an avalanche (default 1e-2)")
     _checkpoint_flags(t)
+    _trajectory_flag(t, "OUT/trajectory.gsd")
     s = sub.add_parser("sweep", help="many runs in parallel over elongations and seeds")
     _common(s, elongation=False)
     s.add_argument("--elongation", dest="elongation_range", default=None,
@@ -400,6 +424,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--checkpoint-every", type=int, default=None, metavar="STEPS",
                    help="each run checkpoints itself every STEPS steps under OUT/checkpoints/, so a killed sweep "
                         "resumes its unfinished runs half-way instead of from the start")
+    _trajectory_flag(s, "OUT/runs/<run>.gsd beside each run's JSON")
     c = sub.add_parser("check-config", help="check a scene or sweep TOML file and print it resolved; runs nothing")
     c.add_argument("file", metavar="FILE", help="the configuration file (a [sweep] table makes it a sweep)")
     return ap

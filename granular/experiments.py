@@ -30,6 +30,7 @@ from typing import Callable
 import numpy as np
 
 from . import __version__
+from .analysis.forces import force_network
 from .analysis import (coordination_number, fill_height, fit_angle, geometric_angle, packing_fraction,
                        pile_angles, surface_profile)
 from .errors import GranularError
@@ -116,8 +117,15 @@ class _Run:
     same run is loaded (``self.sim``) and ``P`` continues from it.
     """
 
-    def __init__(self, identity: dict, path=None, every: int | None = None):
+    def __init__(self, identity: dict, path=None, every: int | None = None, trajectory=None,
+                 trajectory_every: int | None = None):
         from .checkpoint import latest_checkpoint, load_checkpoint
+
+        if (trajectory is None) != (trajectory_every is None):
+            raise GranularError("give both trajectory= (a .gsd path) and trajectory_every= (steps between frames), "
+                                f"or neither; got trajectory={trajectory!r}, trajectory_every={trajectory_every!r}")
+        self.trajectory = None if trajectory is None else (trajectory, trajectory_every)
+        self.writer = None
 
         if every is not None and (isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1):
             raise GranularError(f"checkpoint_every must be a positive int (steps), got {every!r}")
@@ -143,16 +151,24 @@ class _Run:
             self.P["history"] = [[t, k, math.nan if a is None else a] for t, k, a in self.P.get("history", [])]
 
     def start(self, sim) -> None:
-        """Attach the autosave observer to ``sim`` (checkpointing only)."""
+        """Attach the autosave observer (checkpointing) and the trajectory writer (``trajectory=``) to ``sim``."""
         from .checkpoint import Autosave
 
         if self.path is not None:
             self.autosave = Autosave(self.path, extra=self.extra)
             sim.attach(self.autosave, every=int(self.every))
+        if self.trajectory is not None and self.writer is None:
+            from .trajectory import TrajectoryWriter
+            # resumed: continue the file (frames after the checkpoint's step are dropped); flushed before
+            # every checkpoint (extra), so that a resumed run skips no frame
+            self.writer = TrajectoryWriter(self.trajectory[0], every=self.trajectory[1], flush_seconds=5.0,
+                                           append=self.resumed_at is not None).attach(sim)
 
     def stop(self, sim) -> None:
-        """Detach the autosave observer (the returned simulation must not overwrite the checkpoint)."""
+        """Detach the autosave observer (the returned simulation must not overwrite the checkpoint) and the writer."""
         sim.observers[:] = [(o, e) for o, e in sim.observers if o is not self.autosave]
+        if self.writer is not None:
+            self.writer.detach(sim)
 
     def track(self, key: str, protocol):
         """Register the protocol of a stage; resuming, it continues from its saved progress."""
@@ -163,11 +179,21 @@ class _Run:
         return protocol
 
     def extra(self) -> dict:
+        if self.writer is not None:        # the frames so far reach the disk before the checkpoint does
+            self.writer.flush()
         return {"experiment": {**self.P, "protocols": {k: p.state_dict() for k, p in self.tracked.items()}}}
 
     def info(self) -> dict:
         return {"path": None if self.path is None else str(self.path), "every": self.every,
                 "resumed_at_step": self.resumed_at}
+
+    def trajectory_info(self) -> dict | None:
+        """Where the trajectory went: path, steps between frames, frames this call wrote, the newest frame's step."""
+        w = self.writer
+        if w is None:
+            return None
+        return {"path": str(w.path), "every": w.every, "frames_written": w.frames_written, "last_step": w.last_step,
+                "writer_seconds": w.seconds}
 
 
 def _report(d: dict) -> dict:
@@ -185,7 +211,8 @@ def _ledger(sim) -> dict | None:
 
 def run_repose(scene: PaperScene, seed: int, *, both_walls: bool = False,
                progress: Callable | None = None, keep_snapshots: bool = True,
-               checkpoint=None, checkpoint_every: int | None = None) -> dict:
+               checkpoint=None, checkpoint_every: int | None = None,
+               trajectory=None, trajectory_every: int | None = None) -> dict:
     """Pour ``scene.n_grains`` grains, settle, remove the right (or both) walls, relax, measure.
 
     The angle is also measured at every rest check during the relaxation, so
@@ -211,12 +238,21 @@ def run_repose(scene: PaperScene, seed: int, *, both_walls: bool = False,
         (:func:`~granular.checkpoint.remove_checkpoint`) once the result is saved.
     checkpoint_every : int, optional
         Steps between checkpoints (required with ``checkpoint``).
+    trajectory : path, optional
+        Write a GSD trajectory here (:class:`~granular.trajectory.TrajectoryWriter`: sites, walls,
+        contact forces) every ``trajectory_every`` steps; a resumed run continues the file, with no
+        frame twice or missing.
+    trajectory_every : int, optional
+        Steps between frames (required with ``trajectory``).
 
     Returns
     -------
     dict
         JSON-ready (the simulation itself is under ``"_sim"``); ``"checkpoint"`` says
-        where the run checkpointed and at which step it resumed (None: from the start).
+        where the run checkpointed and at which step it resumed (None: from the start);
+        ``"trajectory"`` where the frames went (None without ``trajectory``);
+        ``"force_networks"`` the contact forces of the settled box and of the pile
+        (:meth:`~granular.analysis.forces.ForceNetwork.to_dict`, with ``keep_snapshots``).
 
     Example
     -------
@@ -241,9 +277,10 @@ def run_repose(scene: PaperScene, seed: int, *, both_walls: bool = False,
     """
     identity = {"experiment": "repose", "seed": int(seed), "parameters": scene.to_dict(), "both_walls": both_walls,
                 "keep_snapshots": keep_snapshots}
-    run = _Run(identity, checkpoint, checkpoint_every)
+    run = _Run(identity, checkpoint, checkpoint_every, trajectory, trajectory_every)
     res = _repose(scene, seed, both_walls, progress, keep_snapshots, run)
     run.stop(res["_sim"])
+    res["trajectory"] = run.trajectory_info()
     return res
 
 
@@ -264,6 +301,7 @@ def _repose(scene: PaperScene, seed: int, both_walls: bool, progress, keep_snaps
         P["pour"] = _report(pour.execute(sim, progress=progress).to_dict())
         P["box"] = measure_box(sim, scene)
         P["settled_snapshot"] = snapshot(sim) if keep_snapshots else None
+        P["settled_forces"] = force_network(sim).to_dict() if keep_snapshots else None
         P["t_removed"] = sim.t
         P["history"] = []
     history = P["history"]
@@ -321,22 +359,24 @@ def _repose(scene: PaperScene, seed: int, both_walls: bool, progress, keep_snaps
     }
     if keep_snapshots:
         result["snapshots"] = {"settled": P["settled_snapshot"], "pile": snapshot(sim)}
+        result["force_networks"] = {"settled": P.get("settled_forces"), "pile": force_network(sim).to_dict()}
     result["_sim"] = sim
     return result
 
 
 def run_tilt(scene: PaperScene, seed: int, *, rate: float = 0.05, mode: str = "gravity",
              avalanche_threshold: float = 1e-2, progress: Callable | None = None,
-             keep_snapshots: bool = True, checkpoint=None, checkpoint_every: int | None = None) -> dict:
+             keep_snapshots: bool = True, checkpoint=None, checkpoint_every: int | None = None,
+             trajectory=None, trajectory_every: int | None = None) -> dict:
     """The repose experiment, then the tilting test on the resulting pile (see :class:`~granular.protocols.Tilt`).
 
     The surface angle at the avalanche is the pile's angle of repose plus the tilt.
-    ``checkpoint`` and ``checkpoint_every`` work as in :func:`run_repose`, across
-    both parts.
+    ``checkpoint``, ``checkpoint_every``, ``trajectory`` and ``trajectory_every`` work as in
+    :func:`run_repose`, across both parts (one trajectory file).
     """
     identity = {"experiment": "tilt", "seed": int(seed), "parameters": scene.to_dict(), "rate": rate, "mode": mode,
                 "avalanche_threshold": avalanche_threshold, "keep_snapshots": keep_snapshots}
-    run = _Run(identity, checkpoint, checkpoint_every)
+    run = _Run(identity, checkpoint, checkpoint_every, trajectory, trajectory_every)
     res = _repose(scene, seed, False, progress, keep_snapshots, run)
     sim = res.pop("_sim")
     if "repose" not in run.P:       # the repose part is done: from here on a resume starts at the tilt
@@ -356,6 +396,7 @@ def run_tilt(scene: PaperScene, seed: int, *, rate: float = 0.05, mode: str = "g
     res["wall_time"] += time.perf_counter() - t_wall
     res["energy_ledger"] = _ledger(sim)
     res["checkpoint"] = run.info()
+    res["trajectory"] = run.trajectory_info()
     if keep_snapshots:
         res["snapshots"] = {**res["snapshots"], "tilted": snapshot(sim)}
     res["_sim"] = sim

@@ -64,12 +64,13 @@ def checkpoint_path(result_path) -> Path:
 
 
 def run_one(scene_dict: dict, seed: int, kind: str, rate: float, path: str, keep_snapshots: bool = False,
-            checkpoint_every: int | None = None) -> dict:
+            checkpoint_every: int | None = None, trajectory_every: int | None = None) -> dict:
     """One run, in whatever worker the executor chose; the result (or the error) is written atomically.
 
     With ``checkpoint_every`` the run checkpoints itself to :func:`checkpoint_path`
     (resuming from it if it is there); the checkpoint is removed once the result
-    (or the error) is written.
+    (or the error) is written. With ``trajectory_every`` it writes a GSD trajectory beside its
+    result, ``runs/<name>.gsd`` (:mod:`granular.trajectory`), continued by a resumed run.
     """
     from .checkpoint import remove_checkpoint
     from .experiments import run_repose, run_tilt
@@ -77,6 +78,8 @@ def run_one(scene_dict: dict, seed: int, kind: str, rate: float, path: str, keep
 
     t0 = time.perf_counter()
     ck = dict(checkpoint=checkpoint_path(path), checkpoint_every=checkpoint_every) if checkpoint_every else {}
+    if trajectory_every:
+        ck.update(trajectory=Path(path).with_suffix(".gsd"), trajectory_every=trajectory_every)
     try:
         scene = PaperScene(**scene_dict)
         res = (run_tilt(scene, seed, rate=rate, keep_snapshots=keep_snapshots, **ck) if kind == "tilt"
@@ -90,7 +93,7 @@ def run_one(scene_dict: dict, seed: int, kind: str, rate: float, path: str, keep
     res["run_time"] = time.perf_counter() - t0
     write_json_atomic(path, res)
     _remove_temporaries(path)
-    if ck:
+    if "checkpoint" in ck:
         remove_checkpoint(ck["checkpoint"])
     return {"path": path, "status": res["status"], "error": res.get("error")}
 
@@ -131,7 +134,7 @@ def _check_same_run(p: Path, prev: dict, params: dict, kind: str) -> None:
 
 def sweep_jobs(scene, elongations: Iterable[float], seeds: Iterable[int], out, *, kind: str = "repose",
                rate: float = 0.05, retry_failed: bool = False, snapshot_elongations=(0.0, 0.6),
-               checkpoint_every: int | None = None) -> tuple[list, int]:
+               checkpoint_every: int | None = None, trajectory_every: int | None = None) -> tuple[list, int]:
     """The runs still to do (arguments of :func:`run_one`), and how many are already done.
 
     A run is done if its file records success, or a failure (unless
@@ -167,13 +170,14 @@ def sweep_jobs(scene, elongations: Iterable[float], seeds: Iterable[int], out, *
                     remove_checkpoint(checkpoint_path(p))
                     continue
             keep = any(abs(e - k) < 1e-9 for k in snapshot_elongations) and s == min(seeds)
-            jobs.append((sc.to_dict(), int(s), kind, rate, str(p), keep, checkpoint_every))
+            jobs.append((sc.to_dict(), int(s), kind, rate, str(p), keep, checkpoint_every, trajectory_every))
     return jobs, done
 
 
 def run_sweep(scene, elongations, seeds, out, *, kind: str = "repose", rate: float = 0.05, executor=None,
               workers: int | None = None, retry_failed: bool = False, progress: bool = True,
-              on_result: Callable[[dict], None] | None = None, checkpoint_every: int | None = None) -> dict:
+              on_result: Callable[[dict], None] | None = None, checkpoint_every: int | None = None,
+              trajectory_every: int | None = None) -> dict:
     """Run ``scene`` for every elongation and seed; write per-run JSON, summary.json and figures into ``out``.
 
     Parameters
@@ -193,6 +197,9 @@ def run_sweep(scene, elongations, seeds, out, *, kind: str = "repose", rate: flo
         Called with ``{"path", "status", "error"}`` as each run finishes.
     checkpoint_every : int, optional
         Each run checkpoints itself every this many steps (see :func:`run_one`).
+    trajectory_every : int, optional
+        Each run writes a GSD trajectory, a frame every this many steps, beside its JSON
+        (``runs/<name>.gsd``; see :func:`run_one`).
 
     Returns
     -------
@@ -219,8 +226,12 @@ def run_sweep(scene, elongations, seeds, out, *, kind: str = "repose", rate: flo
 
     out = Path(out)
     seeds = list(seeds)
+    if trajectory_every is not None and (isinstance(trajectory_every, bool) or
+                                         not isinstance(trajectory_every, int) or trajectory_every < 1):
+        raise GranularError(f"run_sweep: trajectory_every must be a positive int (steps between frames) or None, got "
+                            f"{trajectory_every!r}; pass e.g. trajectory_every=1000")
     jobs, done = sweep_jobs(scene, elongations, seeds, out, kind=kind, rate=rate, retry_failed=retry_failed,
-                            checkpoint_every=checkpoint_every)
+                            checkpoint_every=checkpoint_every, trajectory_every=trajectory_every)
     own = executor is None
     if own:
         workers = workers or 1

@@ -1,0 +1,159 @@
+r"""Force-chain figures: the contact network drawn as segments, width and colour by :math:`|f_n|`.
+
+:func:`draw_force_chains` draws a :class:`~granular.analysis.forces.ForceNetwork` on a matplotlib
+``Axes`` (optionally over the grains of a snapshot, drawn faintly); :func:`figure_force_chains` is the
+``forces.png`` figure of ``granular repose``: the settled box and the pile side by side, from the
+result's ``force_networks`` and ``snapshots``.
+
+Example
+-------
+>>> import matplotlib
+>>> matplotlib.use("Agg")
+>>> import matplotlib.pyplot as plt
+>>> import numpy as np
+>>> from granular.analysis.forces import ForceNetwork
+>>> net = ForceNetwork(np.zeros(2), np.zeros(2), np.ones(2), np.array([0.0, 1.0]),
+...                    np.array([1.0, 3.0]), np.zeros(2), np.array(["site", "floor"]))
+>>> fig, ax = plt.subplots()
+>>> lines = draw_force_chains(ax, net)
+>>> len(lines.get_segments()), np.round(lines.get_linewidths(), 2).tolist()   # the stronger one is wider
+(2, [1.0, 3.0])
+>>> plt.close(fig)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import GranularError
+
+__all__ = ["draw_force_chains", "figure_force_chains"]
+
+
+def draw_force_chains(ax, network, *, scale: float = 1.0, force_unit: float | None = None, grains: dict | None = None,
+                      cmap: str = "inferno_r", max_width: float = 4.0, vmax: float | None = None, walls: bool = True):
+    r"""Draw ``network`` on ``ax``: one segment per contact, width and colour proportional to :math:`f_n`.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    network : ForceNetwork
+        From :func:`~granular.analysis.forces.force_network` or :meth:`ForceNetwork.from_frame`.
+    scale : float, default 1
+        Divides every length (pass sigma to draw in grain diameters).
+    force_unit : float, optional
+        Divides every force (pass ``m g`` to read forces in grain weights); default the mean
+        :math:`f_n` of the grain-grain contacts, so that a width of 1 point is an average contact.
+    grains : dict, optional
+        A snapshot (:func:`granular.experiments.snapshot`) drawn underneath, in light grey.
+    cmap : str, default "inferno_r"
+        Colour map of :math:`f_n` (light = weak, dark = strong, as in photoelastic pictures).
+    max_width : float, default 4
+        Line width [points] of the strongest contact drawn (``vmax``); widths are
+        ``max_width * f_n / vmax``, at least 0.2.
+    vmax : float, optional
+        The force given ``max_width`` and the top colour (in ``force_unit``); default the
+        largest :math:`f_n` (with ``force_unit`` default: ``max_width`` = that maximum /
+        the mean, capped at 4).
+    walls : bool, default True
+        Draw the grain-wall contacts too.
+
+    Returns
+    -------
+    matplotlib.collections.LineCollection
+        The segments (``fig.colorbar(lines)`` adds the scale of :math:`f_n`).
+    """
+    from matplotlib.collections import EllipseCollection, LineCollection
+
+    if not (np.isfinite(scale) and scale > 0):
+        raise GranularError(f"draw_force_chains: scale must be a positive length, got {scale!r}; pass e.g. "
+                            "scale=sigma (lengths in grain diameters) or 1")
+    keep = np.ones(len(network), bool) if walls else network.grain_grain
+    fn = np.abs(np.asarray(network.normal, float))[keep]
+    gg = network.grain_grain[keep]
+    if force_unit is None:
+        ref = fn[gg] if np.any(gg) else fn
+        force_unit = float(ref.mean()) if ref.size and ref.mean() > 0 else 1.0
+    if not (np.isfinite(force_unit) and force_unit > 0):
+        raise GranularError(f"draw_force_chains: force_unit must be a positive force, got {force_unit!r}; pass e.g. "
+                            "m * g (a grain's weight) or leave it out (the mean contact force)")
+    f = fn / force_unit
+    top = float(vmax) if vmax is not None else (float(f.max()) if f.size else 1.0)
+    top = top if top > 0 else 1.0
+    width_top = max_width if vmax is not None else min(max_width, top)
+    seg = np.stack([np.column_stack([network.x0[keep], network.y0[keep]]),
+                    np.column_stack([network.x1[keep], network.y1[keep]])], axis=1) / scale
+    if grains is not None:
+        x, y = np.asarray(grains["x"]) / scale, np.asarray(grains["y"]) / scale
+        d = 2.0 * np.asarray(grains["r"]) / scale
+        ax.add_collection(EllipseCollection(d, d, np.zeros_like(d), units="xy", offsets=np.column_stack([x, y]),
+                                            offset_transform=ax.transData, facecolors="0.93", edgecolors="0.75",
+                                            linewidths=0.3))
+        for w in grains.get("walls", {}).values():
+            if not w.get("active", True):
+                continue
+            wx, wy = np.asarray(w["x"]) / scale, np.asarray(w["y"]) / scale
+            wr = np.broadcast_to(np.asarray(w["r"]) / scale, wx.shape)
+            if wx.size > 2 or np.all(wr > 0):
+                ax.add_collection(EllipseCollection(2 * wr, 2 * wr, np.zeros_like(wr), units="xy",
+                                                    offsets=np.column_stack([wx, wy]), offset_transform=ax.transData,
+                                                    facecolors="0.6", edgecolors="0.45", linewidths=0.2))
+    lines = LineCollection(seg, linewidths=np.maximum(0.2, width_top * f / top), cmap=cmap, capstyle="round")
+    lines.set_array(f)
+    lines.set_clim(0.0, top)
+    ax.add_collection(lines)
+    if seg.size:
+        lo, hi = seg.reshape(-1, 2).min(axis=0), seg.reshape(-1, 2).max(axis=0)
+        if grains is not None and len(grains["x"]):
+            lo = np.minimum(lo, [np.min(np.asarray(grains["x"])) / scale, np.min(np.asarray(grains["y"])) / scale])
+            hi = np.maximum(hi, [np.max(np.asarray(grains["x"])) / scale, np.max(np.asarray(grains["y"])) / scale])
+        pad = 0.03 * float(max(hi - lo)) + 1e-12
+        ax.set_xlim(lo[0] - pad, hi[0] + pad)
+        ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+    return lines
+
+
+def figure_force_chains(res: dict, path=None):
+    """The force chains of the settled box and of the pile (``forces.png`` of ``granular repose``).
+
+    ``res`` is a result of :func:`~granular.experiments.run_repose` with ``keep_snapshots`` (it has
+    ``force_networks`` and ``snapshots``). Forces are in grain weights ``m g``, lengths in sigma;
+    both panels share the colour scale. Returns the figure (saved to ``path`` if given).
+    """
+    from .analysis.forces import ForceNetwork
+    from .plotting import _plt
+
+    nets = res.get("force_networks") or {}
+    if not nets.get("pile"):
+        raise GranularError("figure_force_chains: res has no force_networks (run the experiment with "
+                            "keep_snapshots=True, the default)")
+    plt = _plt()
+    p = res["parameters"]
+    sigma, weight = p["sigma"], p["mass"] * p["gravity"]
+    panels = [(k, ForceNetwork.from_dict(nets[k])) for k in ("settled", "pile") if nets.get(k)]
+    vmax = max(float(np.abs(n.normal).max()) / weight for _, n in panels if len(n)) if panels else 1.0
+    widths, heights = [], []
+    for k, n in panels:
+        xs = np.concatenate([n.x0, n.x1]) / sigma if len(n) else np.zeros(1)
+        ys = np.concatenate([n.y0, n.y1]) / sigma if len(n) else np.zeros(1)
+        widths.append(max(1.0, float(xs.max() - xs.min())))
+        heights.append(max(1.0, float(ys.max() - ys.min())))
+    height = 11.0 * max(heights) / sum(widths) + 1.6        # the panels' aspect, plus titles and labels
+    fig, axes = plt.subplots(1, len(panels), figsize=(11, min(8.0, max(3.0, height))),
+                             gridspec_kw={"width_ratios": widths}, squeeze=False, layout="constrained")
+    snaps = res.get("snapshots") or {}
+    lines = None
+    for ax, (k, n) in zip(axes[0], panels):
+        lines = draw_force_chains(ax, n, scale=sigma, force_unit=weight, grains=snaps.get(k), vmax=vmax)
+        title = "settled box" if k == "settled" else "pile after the wall is removed"
+        ax.set_title(f"{title}: {int(np.sum(n.grain_grain))} grain contacts")
+        ax.set_xlabel("x / σ")
+    axes[0][0].set_ylabel("y / σ")
+    if lines is not None:
+        fig.colorbar(lines, ax=axes[0].tolist(), shrink=0.8, label=r"normal force $f_n$ / (m g)")
+    fig.suptitle(f"Force chains, e = {p['elongation']:.2f}σ, {p['n_grains']} grains (width and colour ∝ $f_n$)")
+    if path is not None:
+        fig.savefig(path, dpi=150)
+        plt.close(fig)
+    return fig
