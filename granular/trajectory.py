@@ -229,9 +229,16 @@ class TrajectoryWriter:
         sim.attach(self, every=self.every)
         return self
 
-    def detach(self, sim) -> None:
-        """Stop observing ``sim`` and close the file (frames written so far stay)."""
+    def detach(self, sim, *, final: bool = True) -> None:
+        """Stop observing ``sim`` and close the file; with ``final``, first write the current state as a last frame.
+
+        The last frame is the end of the run (e.g. the settled pile), whose step is in general not a
+        multiple of ``every``; it is not written twice if it is the newest frame already, nor when
+        the simulation has no grains.
+        """
         sim.observers[:] = [(o, e) for o, e in sim.observers if o is not self]
+        if final and sim.state.n_bodies and self.last_step != sim.state.step:
+            self(sim)
         self.close()
 
     def __call__(self, sim) -> None:

@@ -243,7 +243,8 @@ def test_experiment_kill_and_resume(tmp_path):
     res = run_repose(scene, 1, **kw)
     steps = read_trajectory(path).steps
     assert res["checkpoint"]["resumed_at_step"] > 0
-    assert np.all(np.diff(steps) == 200) and steps[-1] == res["steps"] // 200 * 200
+    assert np.all(np.diff(steps[:-1]) == 200) and steps[-2] == res["steps"] // 200 * 200
+    assert steps[-1] == res["steps"]                                 # the last frame: the final pile
     assert steps[0] == 200 and before[-1] >= res["checkpoint"]["resumed_at_step"]
     assert res["trajectory"]["path"] == str(path) and res["trajectory"]["every"] == 200
 
