@@ -1,4 +1,8 @@
-"""Small I/O helpers: atomic JSON writes (a crash never leaves a half-written result)."""
+"""Small I/O helpers: atomic JSON writes (a crash never leaves a half-written result); reading trajectories.
+
+GSD trajectories are written by :class:`granular.trajectory.TrajectoryWriter` and read by
+:func:`read_trajectory` (``pip install "granular[io]"``).
+"""
 
 from __future__ import annotations
 
@@ -10,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_text_atomic", "write_json_atomic", "read_json", "to_jsonable", "git_commit", "environment"]
+__all__ = ["write_text_atomic", "write_json_atomic", "read_json", "to_jsonable", "git_commit", "environment",
+           "read_trajectory"]
 
 
 def environment() -> dict:
@@ -116,3 +121,17 @@ def read_json(path):
     """Read a JSON file."""
     with open(path) as fh:
         return json.load(fh)
+
+
+def read_trajectory(path):
+    """Open a GSD trajectory written by :class:`~granular.trajectory.TrajectoryWriter`: frames as arrays.
+
+    The same function as :func:`granular.trajectory.read_trajectory` (see it for the example):
+    returns a :class:`~granular.trajectory.Trajectory`, whose ``traj[k]`` is a
+    :class:`~granular.trajectory.TrajectoryFrame` (``position`` ``(N, 2)`` [length], ``diameter``,
+    ``body``, ``bonds`` with ``normal_force``, exact ``body_q``; ``frame.seed(sim)`` starts a new
+    simulation from it, not bit-exactly). Needs ``gsd`` (``pip install "granular[io]"``).
+    """
+    from .trajectory import read_trajectory as _read
+
+    return _read(path)

@@ -98,18 +98,16 @@ def draw_force_chains(ax, network, *, scale: float = 1.0, force_unit: float | No
                 ax.add_collection(EllipseCollection(2 * wr, 2 * wr, np.zeros_like(wr), units="xy",
                                                     offsets=np.column_stack([wx, wy]), offset_transform=ax.transData,
                                                     facecolors="0.6", edgecolors="0.45", linewidths=0.2))
-    lines = LineCollection(seg, linewidths=np.maximum(0.2, width_top * f / top), cmap=cmap, capstyle="round")
+    lines = LineCollection(seg, linewidths=np.clip(width_top * f / top, 0.2, width_top), cmap=cmap, capstyle="round")
     lines.set_array(f)
     lines.set_clim(0.0, top)
     ax.add_collection(lines)
-    if seg.size:
-        lo, hi = seg.reshape(-1, 2).min(axis=0), seg.reshape(-1, 2).max(axis=0)
-        if grains is not None and len(grains["x"]):
-            lo = np.minimum(lo, [np.min(np.asarray(grains["x"])) / scale, np.min(np.asarray(grains["y"])) / scale])
-            hi = np.maximum(hi, [np.max(np.asarray(grains["x"])) / scale, np.max(np.asarray(grains["y"])) / scale])
-        pad = 0.03 * float(max(hi - lo)) + 1e-12
+    if seg.size:                       # frame the grain-grain network (stray grains on the floor fall outside)
+        core = seg[gg] if np.any(gg) else seg
+        lo, hi = core.reshape(-1, 2).min(axis=0), core.reshape(-1, 2).max(axis=0)
+        pad = 0.04 * float(max(hi - lo)) + 1e-12
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
-        ax.set_ylim(lo[1] - pad, hi[1] + pad)
+        ax.set_ylim(min(lo[1], seg[..., 1].min()) - pad, hi[1] + pad)
     ax.set_aspect("equal")
     return lines
 
@@ -132,10 +130,14 @@ def figure_force_chains(res: dict, path=None):
     p = res["parameters"]
     sigma, weight = p["sigma"], p["mass"] * p["gravity"]
     panels = [(k, ForceNetwork.from_dict(nets[k])) for k in ("settled", "pile") if nets.get(k)]
-    vmax = max(float(np.abs(n.normal).max()) / weight for _, n in panels if len(n)) if panels else 1.0
+    # one colour scale for both panels, to the 99th percentile: a few very strong contacts (a dimer wedged
+    # against the floor) would otherwise wash out every chain; stronger ones get the top colour and width
+    every = np.concatenate([np.abs(n.normal) for _, n in panels]) / weight if panels else np.ones(1)
+    vmax = float(np.percentile(every, 99)) if every.size else 1.0
     widths, heights = [], []
     for k, n in panels:
-        xs = np.concatenate([n.x0, n.x1]) / sigma if len(n) else np.zeros(1)
+        gg = n.grain_grain if np.any(n.grain_grain) else np.ones(len(n), bool)
+        xs = np.concatenate([n.x0[gg], n.x1[gg]]) / sigma if len(n) else np.zeros(1)
         ys = np.concatenate([n.y0, n.y1]) / sigma if len(n) else np.zeros(1)
         widths.append(max(1.0, float(xs.max() - xs.min())))
         heights.append(max(1.0, float(ys.max() - ys.min())))
@@ -146,12 +148,12 @@ def figure_force_chains(res: dict, path=None):
     lines = None
     for ax, (k, n) in zip(axes[0], panels):
         lines = draw_force_chains(ax, n, scale=sigma, force_unit=weight, grains=snaps.get(k), vmax=vmax)
-        title = "settled box" if k == "settled" else "pile after the wall is removed"
-        ax.set_title(f"{title}: {int(np.sum(n.grain_grain))} grain contacts")
+        title = "settled box" if k == "settled" else "pile, wall removed"
+        ax.set_title(f"{title} ({int(np.sum(n.grain_grain))} grain contacts)", fontsize=10)
         ax.set_xlabel("x / σ")
     axes[0][0].set_ylabel("y / σ")
     if lines is not None:
-        fig.colorbar(lines, ax=axes[0].tolist(), shrink=0.8, label=r"normal force $f_n$ / (m g)")
+        fig.colorbar(lines, ax=axes[0].tolist(), shrink=0.8, extend="max", label=r"normal force $f_n$ / (m g)")
     fig.suptitle(f"Force chains, e = {p['elongation']:.2f}σ, {p['n_grains']} grains (width and colour ∝ $f_n$)")
     if path is not None:
         fig.savefig(path, dpi=150)

@@ -245,7 +245,9 @@ def test_experiment_kill_and_resume(tmp_path):
     assert res["checkpoint"]["resumed_at_step"] > 0
     assert np.all(np.diff(steps[:-1]) == 200) and steps[-2] == res["steps"] // 200 * 200
     assert steps[-1] == res["steps"]                                 # the last frame: the final pile
-    assert steps[0] == 200 and before[-1] >= res["checkpoint"]["resumed_at_step"]
+    # every frame before the checkpoint reached the disk before the checkpoint did (the writer is flushed
+    # then); the checkpoint's own frame, written after it, is written again by the resumed run
+    assert steps[0] == 200 and before[-1] >= res["checkpoint"]["resumed_at_step"] - 200
     assert res["trajectory"]["path"] == str(path) and res["trajectory"]["every"] == 200
 
 

@@ -8,10 +8,14 @@ from pathlib import Path
 import pytest
 
 TUTORIALS = sorted((Path(__file__).parents[1] / "tutorials").glob("[0-9][0-9]_*.py"))
+#: tutorials that need optional packages (pip install -e ".[test]" installs them)
+NEEDS = {"10_force_chains_and_order": {"gsd": "gsd", "freud": "freud-analysis"}}
 
 
 @pytest.mark.parametrize("path", TUTORIALS, ids=lambda p: p.stem)
 def test_tutorial_runs(path, monkeypatch):
+    for module, package in NEEDS.get(path.stem, {}).items():
+        pytest.importorskip(module, reason=f"{path.name} needs {package}: pip install 'granular[io]'")
     monkeypatch.setenv("GRANULAR_FAST", "1")
     monkeypatch.setattr(sys, "argv", [str(path)])
     try:
