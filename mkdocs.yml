@@ -100,12 +100,14 @@ nav:
       - 7. Tilting and avalanches: tutorials/07_tilting_and_avalanches.py
       - 8. Writing a contact law: tutorials/08_custom_contact_law.py
       - 9. Writing a grain shape: tutorials/09_custom_grain_shape.py
+      - 10. Force chains and order: tutorials/10_force_chains_and_order.py
   - How-to guides:
       - how-to/index.md
       - Write a grain shape: how-to/write-a-grain-shape.md
       - Write a contact law: how-to/write-a-contact-law.md
       - Write an integrator: how-to/write-an-integrator.md
       - Write a protocol: how-to/write-a-protocol.md
+      - Look at a run in OVITO: how-to/look-at-a-run-in-ovito.md
   - The paper: paper.md
   - Running the experiment: experiment.md
   - Running a sweep on a cluster: cluster.md
@@ -121,6 +123,7 @@ nav:
       - Integrators: api/integrators.md
       - Protocols: api/protocols.md
       - Analysis: api/analysis.md
+      - Trajectories: api/trajectory.md
       - Experiments and sweeps: api/experiments.md
       - Configuration files: api/config.md
       - Testing: api/testing.md
