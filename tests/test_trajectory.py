@@ -11,10 +11,10 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -265,3 +265,41 @@ def test_ovito_reads_the_file(tmp_path):
     np.testing.assert_allclose(np.asarray(data.particles["Radius"]), 0.5 * f.diameter, rtol=1e-6)
     np.testing.assert_allclose(np.asarray(data.particles.positions)[:, :2], f.position - f.origin, atol=1e-6)
     assert data.cell.is2D
+
+
+# ---------------------------------------------------------------------------------------- the command line
+_TINY = ["--grains", "4", "--box-width", "4", "--floor-length", "10", "--max-time", "0.02", "--rest-threshold",
+         "1e-2", "--no-progress"]
+
+
+def test_cli_repose_and_tilt_write_trajectory_beside_result(tmp_path, capsys):
+    from granular.cli import main
+
+    for kind in ("repose", "tilt"):
+        out = tmp_path / kind
+        extra = ["--rate", "5"] if kind == "tilt" else []
+        assert main([kind, *_TINY, *extra, "--trajectory", "200", "--out", str(out)]) == 0
+        res = json.loads((out / "result.json").read_text())
+        assert res["trajectory"]["path"] == str(out / "trajectory.gsd") and "forces.png" in res["figures"]
+        with read_trajectory(out / "trajectory.gsd") as traj:
+            steps = traj.steps
+            assert np.all(np.diff(steps[:-1]) == 200) and steps[-1] == res["steps"]
+            assert traj[-1].n_sites == 8                      # 4 dimers
+    assert main(["repose", *_TINY, "--trajectory", "0", "--out", str(tmp_path / "bad")]) == 2
+    assert "--trajectory must be a positive number of steps" in capsys.readouterr().err
+
+
+def test_sweep_writes_one_trajectory_per_run(tmp_path):
+    from granular.presets import PaperScene
+    from granular.sweep import run_sweep
+
+    scene = PaperScene(n_grains=4, box_width=4.0, floor_length=10.0, max_time=0.01, rest_threshold=1e-2)
+    summary = run_sweep(scene, [0.0, 0.5], [1], tmp_path, workers=1, progress=False, trajectory_every=300)
+    assert summary["failed"] == 0
+    for name in ("e0.000_seed1", "e0.500_seed1"):
+        res = json.loads((tmp_path / "runs" / f"{name}.json").read_text())
+        with read_trajectory(tmp_path / "runs" / f"{name}.gsd") as traj:
+            assert traj.steps[-1] == res["steps"] and traj.steps[0] == 300
+            assert np.all(np.diff(traj.steps[:-1]) == 300)
+    with pytest.raises(GranularError, match="trajectory_every must be a positive int"):
+        run_sweep(scene, [0.0], [1], tmp_path, workers=1, progress=False, trajectory_every=0)
