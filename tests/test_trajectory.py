@@ -277,13 +277,14 @@ def test_cli_repose_and_tilt_write_trajectory_beside_result(tmp_path, capsys):
 
     for kind in ("repose", "tilt"):
         out = tmp_path / kind
-        extra = ["--rate", "5"] if kind == "tilt" else []
+        extra = ["--rate", "5", "--avalanche-threshold", "0.1"] if kind == "tilt" else []
         assert main([kind, *_TINY, *extra, "--trajectory", "200", "--out", str(out)]) == 0
         res = json.loads((out / "result.json").read_text())
         assert res["trajectory"]["path"] == str(out / "trajectory.gsd") and "forces.png" in res["figures"]
         with read_trajectory(out / "trajectory.gsd") as traj:
             steps = traj.steps
-            assert np.all(np.diff(steps[:-1]) == 200) and steps[-1] == res["steps"]
+            assert np.all(np.diff(steps[:-1]) == 200) and steps[-1] == res["trajectory"]["last_step"]
+            assert steps[-1] == res["steps"] if kind == "repose" else steps[-1] > res["steps"]   # (tilt: after)
             assert traj[-1].n_sites == 8                      # 4 dimers
     assert main(["repose", *_TINY, "--trajectory", "0", "--out", str(tmp_path / "bad")]) == 2
     assert "--trajectory must be a positive number of steps" in capsys.readouterr().err
