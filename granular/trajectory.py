@@ -19,8 +19,8 @@ step (if it is a multiple of ``every``), and, with ``append=True``, dropping the
 or after the current step. The frames are therefore the steps ``0, every, 2 every, ...`` whatever
 the interruptions.
 
-What a frame holds (units: the simulation's, e.g. SI for :class:`~granular.presets.PaperScene`)
--------------------------------------------------------------------------------------------------
+What a frame holds (in the simulation's units: SI for the paper's scene)
+------------------------------------------------------------------------
 ===============================  =========================================================================
 ``particles`` 0 .. n_sites-1     the sites (disks) of every grain, in :attr:`State.site_pos` order
 ``particles`` n_sites .. N-1     the spheres of the active sphere walls (:class:`~granular.walls.RoughWall`)
