@@ -55,7 +55,9 @@ Nothing is lost
 Every frame is flushed to the file when it is written: a run killed at any moment leaves a file
 that reads up to its last complete frame. A run resumed from a checkpoint appends
 (``append=True``: the frames at or after the checkpoint's step, written by the killed run, are
-dropped first, so no frame is duplicated or skipped). Writing reads the state only
+dropped first, so no frame is duplicated or skipped; to continue a ``sim.run(checkpoint_every=...)``
+with a trajectory, load the checkpoint, attach the writer, and run the steps left, instead of
+:func:`~granular.checkpoint.continue_run`, which attaches nothing). Writing reads the state only
 (:meth:`Simulation.contacts` advances nothing): a run with a writer is bit-identical to one without
 (``tests/test_trajectory.py``).
 

@@ -15,6 +15,10 @@ on arrays (positions and radii, e.g. ``sim.state.site_pos`` and
 :func:`contact_pairs`           distinct touching body pairs; :func:`partner_counts`
 ==============================  ===================================================
 
+Two submodules are imported on demand: :mod:`granular.analysis.order` (hexatic order, Voronoi local
+packing fraction and :math:`g(r)` with freud, ``pip install "granular[io]"``) and
+:mod:`granular.analysis.forces` (the contact force network, for force-chain pictures).
+
 Example
 -------
 >>> import numpy as np
