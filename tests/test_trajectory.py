@@ -304,3 +304,15 @@ def test_sweep_writes_one_trajectory_per_run(tmp_path):
             assert np.all(np.diff(traj.steps[:-1]) == 300)
     with pytest.raises(GranularError, match="trajectory_every must be a positive int"):
         run_sweep(scene, [0.0], [1], tmp_path, workers=1, progress=False, trajectory_every=0)
+
+
+def test_benchmark_runs_small(tmp_path, monkeypatch):
+    """benchmarks/bench_trajectory.py stays runnable (tiny blocks; the real numbers are in results/)."""
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
+    import bench_trajectory
+
+    out = bench_trajectory.main(["--warmup", "300", "--block", "100", "--rounds", "2", "--every", "50",
+                                 "--out", str(tmp_path / "t.json")])
+    assert len(out["variants"]) == 5 and json.loads((tmp_path / "t.json").read_text())["every"] == 50
+    for v in out["variants"].values():
+        assert v["frames"] == 4 and v["bytes_per_frame"] > 10_000 and v["writer_ms_per_frame"] > 0
