@@ -17,6 +17,9 @@ Examples
     the runs on a Dask cluster (``pip install 'granular[distributed]'``).
 ``granular repose --config scene.toml`` / ``granular sweep --config sweep.toml``
     the scene (and the run or sweep options) from a TOML file (:mod:`granular.config`).
+``granular study examples/fig5_sensitivity.toml --out study/``
+    a matrix of readings of the paper x elongations x seeds (:mod:`granular.study`): every run, a
+    summary with the flat-then-rise test per reading, and a tornado chart; resumable like a sweep.
 ``granular check-config FILE``
     check a configuration file and print it resolved (every value explicit); nothing runs.
 
@@ -321,6 +324,61 @@ def _cmd_sweep(args) -> int:
     return 1 if summary["failed"] and not summary["runs"] else 0
 
 
+# ------------------------------------------------------------------------------------------- study
+def _cmd_study(args) -> int:
+    import dataclasses as dc
+
+    from .study import load_study, run_study, summarize_study
+
+    study = load_study(args.file)
+    if args.quick:        # the same matrix on small scenes: a smoke test of a study file
+        study = dc.replace(study, base=study.base.quick())
+    if args.seeds is not None:
+        if args.seeds < 1:
+            raise GranularError(f"granular study: --seeds must be >= 1 (the first N seeds of every reading), got "
+                                f"{args.seeds}; e.g. --seeds 2")
+        study = dc.replace(study, readings=tuple(dc.replace(r, seeds=r.seeds[:args.seeds]) for r in study.readings))
+    if args.workers is not None and not 1 <= args.workers <= 1024:
+        raise GranularError(f"granular study: --workers must be in [1, 1024], got {args.workers}; e.g. --workers 2")
+    n = len(study.jobs_all())
+    if args.dry_run:
+        print(study.to_toml(), end="")
+        print(f"granular study: {args.file}: {len(study.readings)} readings, {n} runs", file=sys.stderr)
+        return 0
+    out = _out_dir(args.out)
+    if args.summarize:
+        summary = summarize_study(study, out)
+    else:
+        executor = client = None
+        if args.scheduler:
+            try:
+                from dask.distributed import Client
+            except ImportError:
+                raise GranularError("granular study: --scheduler needs Dask; install it with "
+                                    "pip install 'granular[distributed]'") from None
+            client = Client(args.scheduler)
+            executor = client.get_executor(pure=False)
+        workers = args.workers or os.cpu_count() or 1
+        print(f"granular study: {len(study.readings)} readings, {n} runs, "
+              f"{'Dask cluster ' + args.scheduler if args.scheduler else str(workers) + ' workers'}", file=sys.stderr)
+
+        def report(r):
+            if r["status"] != "ok":
+                print(f"run failed: {r['path']}: {r['error']}", file=sys.stderr)
+
+        try:
+            summary = run_study(study, out, executor=executor, workers=workers, retry_failed=args.retry_failed,
+                                progress=not args.no_progress, on_result=report)
+        finally:
+            if client is not None:
+                client.close()
+    for rd in summary["readings"]:
+        print(f"{rd['name']}: {rd['runs']} runs; {rd['models']['window']['verdict']}")
+    print(f"wrote {out / 'summary.json'} and {', '.join(summary['figures']) or 'no figures'}; "
+          f"{summary['runs']} runs, {summary['failed']} failed")
+    return 1 if summary["failed"] and not summary["runs"] else 0
+
+
 # ------------------------------------------------------------------------------------------- parser
 def _cmd_check_config(args) -> int:
     from .config import load_config, to_toml
@@ -400,6 +458,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--checkpoint-every", type=int, default=None, metavar="STEPS",
                    help="each run checkpoints itself every STEPS steps under OUT/checkpoints/, so a killed sweep "
                         "resumes its unfinished runs half-way instead of from the start")
+    st = sub.add_parser("study", help="a matrix of readings x elongations x seeds from a TOML file (Fig. 5's "
+                                      "sensitivity), with the threshold test and a tornado chart")
+    st.add_argument("file", metavar="FILE", help="the study file (see examples/fig5_sensitivity.toml)")
+    st.add_argument("--out", default="study", help="output directory (default ./study)")
+    st.add_argument("--workers", type=int, default=None, help="processes (default: the number of CPUs)")
+    st.add_argument("--seeds", type=int, default=None, metavar="N", help="only the first N seeds of every reading")
+    st.add_argument("--quick", action="store_true", help="the same matrix on small scenes (60 grains): a smoke test")
+    st.add_argument("--retry-failed", action="store_true", help="re-run runs recorded as failed")
+    st.add_argument("--summarize", action="store_true", help="run nothing: summarise the runs already in --out")
+    st.add_argument("--scheduler", default=None, help="Dask scheduler address (runs on a Dask cluster)")
+    st.add_argument("--dry-run", action="store_true", help="check the file, print it resolved, count the runs")
+    st.add_argument("--no-progress", action="store_true", help="no progress bar")
     c = sub.add_parser("check-config", help="check a scene or sweep TOML file and print it resolved; runs nothing")
     c.add_argument("file", metavar="FILE", help="the configuration file (a [sweep] table makes it a sweep)")
     return ap
@@ -412,6 +482,8 @@ def main(argv=None) -> int:
             return _cmd_sweep(args)
         if args.command == "check-config":
             return _cmd_check_config(args)
+        if args.command == "study":
+            return _cmd_study(args)
         return _cmd_single(args, args.command)
     except GranularError as err:
         print(f"granular: error: {err}", file=sys.stderr)

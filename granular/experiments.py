@@ -253,7 +253,7 @@ def _repose(scene: PaperScene, seed: int, both_walls: bool, progress, keep_snaps
     P = run.P
     rng = np.random.default_rng(seed)
     grains = scene.grains(rng)            # (resuming too: the placement generator continues from here)
-    sim = run.sim if run.sim is not None else scene.simulation(grains, both_sides=both_walls)
+    sim = run.sim if run.sim is not None else scene.simulation(grains, both_sides=both_walls, seed=seed)
     run.start(sim)
     if "repose" in P:                     # resumed after the repose part (during a tilt)
         return {**P["repose"], "_sim": sim}

@@ -20,14 +20,14 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from .contact_laws import GallasSokolowski
+from .contact_laws import GallasSokolowski, LinearSpringDashpot
 from .errors import GranularError, check_nonnegative, check_positive
 from .grains import Dimer, dimer_population
 from .integrators import INTEGRATORS
 from .simulation import Simulation
-from .walls import RoughWall
+from .walls import RoughWall, SphereWall
 
-__all__ = ["PaperScene", "PROVENANCE", "validate_scene", "MAX_GRAINS", "MAX_BINS", "MAX_FLOOR_SPHERES"]
+__all__ = ["PaperScene", "PROVENANCE", "SCENE_LAWS", "validate_scene", "MAX_GRAINS", "MAX_BINS", "MAX_FLOOR_SPHERES"]
 
 PROVENANCE = {
     "sigma": "paper p.4: sphere diameter sigma = 0.001 m",
@@ -59,6 +59,14 @@ PROVENANCE = {
                    "pile during the pour compress a contact by about half a radius (v/sqrt(2Y) = 0.45 r at "
                    "1 m/s); the engine's default divergence limit (50 %) stopped 7 of 55 paper-scene runs, so "
                    "the preset allows 90 %; at rest the overlaps are ~sigma/1000, and results report the peak",
+    "contact_law": "paper: its eqs. 1a-1f ('gallas-sokolowski', no tangential spring); 'linear-spring-dashpot' "
+           "(Cundall-Strack: a tangential spring gives true static friction) is a control that is not the "
+           "paper's law, with k_n = Y m, the same normal dashpot force, k_t = 2/7 k_n and mu = friction",
+    "limit_damping": "ours: False, the paper's eq. 1b as printed (the damped normal force may pull at the end "
+                     "of a contact); True clips the normal force at zero",
+    "floor_disorder": "ours: 0, the paper's regular floor of identical touching spheres; > 0 draws each floor "
+                      "sphere's diameter uniformly in d0 (1 +- floor_disorder), touching its neighbours, from "
+                      "the run's seed, to break the floor's commensurability with the grains",
     "observe_time": "ours: extra time after the pile is called at rest, in sqrt(sigma/g), during which the "
                     "angle keeps being measured (the paper's law has no static friction, so piles creep); "
                     "0 = stop at rest",
@@ -74,7 +82,9 @@ MAX_FLOOR_SPHERES = 1_000_000
 
 _POSITIVE = ("sigma", "mass", "gravity", "young", "wall_diameter", "wall_spacing", "box_width", "floor_length",
              "rest_threshold", "max_time", "dt_fraction", "max_overlap")
-_NONNEGATIVE = ("friction", "dissipation", "shear_dissipation", "elongation", "observe_time")
+_NONNEGATIVE = ("friction", "dissipation", "shear_dissipation", "elongation", "observe_time", "floor_disorder")
+#: the contact laws a :class:`PaperScene` can use (``law``)
+SCENE_LAWS = ("gallas-sokolowski", "linear-spring-dashpot")
 _FIXES = {
     "sigma": "pass the sphere diameter in metres, e.g. 1e-3",
     "mass": "pass the grain mass in kg, e.g. 1e-3",
@@ -93,6 +103,8 @@ _FIXES = {
     "shear_dissipation": "pass gamma_s >= 0 in s^-1, e.g. 1e3",
     "elongation": "pass the centre-to-centre distance e >= 0 in units of sigma (0 = disks), e.g. 0.6",
     "observe_time": "pass a time >= 0 in sqrt(sigma/g) (0 = stop at rest)",
+    "floor_disorder": "pass a relative spread of the floor-sphere diameters in [0, 0.9], e.g. 0.2 (0 = the "
+                      "paper's identical spheres)",
 }
 
 
@@ -170,6 +182,19 @@ def validate_scene(values: dict, owner: str = "PaperScene", names: dict | None =
     if not isinstance(integ, str) or integ not in INTEGRATORS:
         raise GranularError(f"{owner}: {key['integrator']} must be an integrator name, one of "
                             f"{sorted(INTEGRATORS)}, got {integ!r}; e.g. integrator = 'velocity-verlet'")
+    law = values.get("contact_law", "gallas-sokolowski")
+    if not isinstance(law, str) or law not in SCENE_LAWS:
+        raise GranularError(f"{owner}: {key.get('contact_law', 'contact_law')} must be one of {list(SCENE_LAWS)}, "
+                            f"got {law!r}; e.g. contact_law = 'gallas-sokolowski' (the paper's)")
+    flag = values.get("limit_damping", False)
+    if not isinstance(flag, (bool, np.bool_)):
+        raise GranularError(f"{owner}: {key.get('limit_damping', 'limit_damping')} must be true or false, got "
+                            f"{flag!r}; e.g. limit_damping = false (the paper's eq. 1b as printed)")
+    out["limit_damping"] = bool(flag)
+    if out["floor_disorder"] > 0.9:
+        raise GranularError(f"{owner}: {key['floor_disorder']} must be at most 0.9 (a floor sphere's diameter is "
+                            f"d0 (1 +- floor_disorder) and must stay positive), got {out['floor_disorder']!r}; "
+                            f"{_FIXES['floor_disorder']}")
     d2 = values["diameter2"]
     if cls == "B":
         if d2 is None:
@@ -262,6 +287,9 @@ class PaperScene:
     bins: int = 100
     observe_time: float = 0.0
     max_overlap: float = 0.9
+    contact_law: str = "gallas-sokolowski"
+    limit_damping: bool = False
+    floor_disorder: float = 0.0
 
     def __post_init__(self):
         for name, value in validate_scene(self.__dict__).items():   # normalised: floats, ints, None
@@ -280,10 +308,33 @@ class PaperScene:
         return asdict(self)
 
     # ------------------------------------------------------------ pieces
-    def law(self) -> GallasSokolowski:
-        """The paper's contact law with this scene's parameters."""
+    def law(self) -> GallasSokolowski | LinearSpringDashpot:
+        r"""The scene's contact law: the paper's (default), or the static-friction control.
+
+        ``contact_law = "gallas-sokolowski"``: :class:`~granular.contact_laws.GallasSokolowski` with
+        :math:`Y, \gamma, \gamma_s, \mu` and ``limit_damping``.
+
+        ``contact_law = "linear-spring-dashpot"`` (a control, *not* the paper's law):
+        :class:`~granular.contact_laws.LinearSpringDashpot` with the same normal force for two equal
+        grains: :math:`k_n = Y m` and :math:`\gamma_n = 2\gamma` (its dashpot multiplies the reduced
+        mass :math:`m^* = m/2`, the paper's law the pair mass :math:`m`), :math:`\gamma_t = 2\gamma_s`,
+        :math:`k_t = 2/7\,k_n` (its default) and the scene's :math:`\mu`.
+
+        Example
+        -------
+        >>> PaperScene().law().name
+        'gallas-sokolowski'
+        >>> law = PaperScene(contact_law="linear-spring-dashpot", friction=0.5).law()
+        >>> law.stiffness, law.damping, law.friction
+        (10000.0, 2000.0, 0.5)
+        """
+        if self.contact_law == "linear-spring-dashpot":
+            return LinearSpringDashpot(stiffness=self.young * self.mass, damping=2.0 * self.dissipation,
+                                       tangential_damping=2.0 * self.shear_dissipation, friction=self.friction,
+                                       limit_damping=self.limit_damping)
         return GallasSokolowski(young=self.young, dissipation=self.dissipation,
-                                shear_dissipation=self.shear_dissipation, friction=self.friction)
+                                shear_dissipation=self.shear_dissipation, friction=self.friction,
+                                limit_damping=self.limit_damping)
 
     def grains(self, rng) -> list:
         """``n_grains`` dimers of the scene's class (diameters and elongation in metres)."""
@@ -314,20 +365,46 @@ class PaperScene:
         y0 = 0.5 * self.wall_diameter * s + 0.1 * s
         return (x0, x1, y0, y0 + rows * cell)
 
-    def simulation(self, grains, both_sides: bool = False) -> Simulation:
-        """An empty box with the paper's rough walls (named floor, left, right) and law.
+    def floor(self, both_sides: bool = False, seed: int = 0):
+        r"""The floor: the paper's :class:`~granular.walls.RoughWall`, or a disordered one.
 
-        The floor runs from the left wall (x = 0) to ``floor_length``; with ``both_sides``
-        (both walls will be removed) it extends as far beyond the left wall as beyond the right one.
+        It runs from the left wall (x = 0) to ``floor_length``; with ``both_sides`` it extends as far
+        beyond the left wall as beyond the right one. With ``floor_disorder = w > 0`` it is a
+        :class:`~granular.walls.SphereWall` of spheres whose diameters are drawn uniformly in
+        :math:`d_0(1 \pm w)` from ``numpy.random.default_rng([seed, 1])`` (a stream of its own, so the
+        grains' placement does not change), each touching its neighbours, centres on y = 0.
+
+        Example
+        -------
+        >>> f = PaperScene(floor_disorder=0.3).floor(seed=4)
+        >>> bool(f.radii.min() >= 0.35 * 0.25e-3 and f.radii.max() <= 1.3 * 0.25e-3)
+        True
+        """
+        s = self.sigma
+        d0, sp = self.wall_diameter * s, self.wall_spacing * s
+        W, L = self.box_width * s, self.floor_length * s
+        x_start = -round((L - W) / sp) * sp if both_sides else 0.0
+        if self.floor_disorder == 0.0:
+            return RoughWall((x_start, 0.0), (L, 0.0), diameter=d0, spacing=sp, name="floor")
+        rng = np.random.default_rng([int(seed), 1])
+        n = int(math.ceil((L - x_start) / (d0 * (1.0 - self.floor_disorder)))) + 2
+        d = d0 * (1.0 + self.floor_disorder * rng.uniform(-1.0, 1.0, n))
+        x = x_start + np.concatenate([[0.0], np.cumsum(0.5 * (d[:-1] + d[1:]))])   # touching neighbours
+        keep = x <= L
+        return SphereWall(np.column_stack([x[keep], np.zeros(int(keep.sum()))]), d[keep], name="floor")
+
+    def simulation(self, grains, both_sides: bool = False, seed: int = 0) -> Simulation:
+        """An empty box with the paper's rough walls (named floor, left, right) and the scene's law.
+
+        The floor is :meth:`floor` (``seed`` draws a disordered floor; the paper's floor ignores it).
         """
         s = self.sigma
         d0, sp = self.wall_diameter * s, self.wall_spacing * s
         h = self.wall_height(grains)
-        W, L = self.box_width * s, self.floor_length * s
-        x_start = -round((L - W) / sp) * sp if both_sides else 0.0
-        walls = [RoughWall((x_start, 0.0), (L, 0.0), diameter=d0, spacing=sp, name="floor"),
+        W = self.box_width * s
+        walls = [self.floor(both_sides, seed),
                  RoughWall((0.0, sp), (0.0, h), diameter=d0, spacing=sp, name="left"),
                  RoughWall((W, sp), (W, h), diameter=d0, spacing=sp, name="right")]
-        sim = Simulation(law=self.law(), integrator=self.integrator, walls=walls, gravity=(0.0, -self.gravity),
-                         dt_fraction=self.dt_fraction, max_overlap=self.max_overlap)
+        sim = Simulation(law=self.law(), integrator=self.integrator, walls=walls,
+                         gravity=(0.0, -self.gravity), dt_fraction=self.dt_fraction, max_overlap=self.max_overlap)
         return sim

@@ -64,8 +64,10 @@ def checkpoint_path(result_path) -> Path:
 
 
 def run_one(scene_dict: dict, seed: int, kind: str, rate: float, path: str, keep_snapshots: bool = False,
-            checkpoint_every: int | None = None) -> dict:
+            checkpoint_every: int | None = None, both_walls: bool = False) -> dict:
     """One run, in whatever worker the executor chose; the result (or the error) is written atomically.
+
+    ``both_walls`` (repose only) removes both side walls, so the run gives a left and a right angle.
 
     With ``checkpoint_every`` the run checkpoints itself to :func:`checkpoint_path`
     (resuming from it if it is there); the checkpoint is removed once the result
@@ -80,7 +82,7 @@ def run_one(scene_dict: dict, seed: int, kind: str, rate: float, path: str, keep
     try:
         scene = PaperScene(**scene_dict)
         res = (run_tilt(scene, seed, rate=rate, keep_snapshots=keep_snapshots, **ck) if kind == "tilt"
-               else run_repose(scene, seed, keep_snapshots=keep_snapshots, **ck))
+               else run_repose(scene, seed, keep_snapshots=keep_snapshots, both_walls=both_walls, **ck))
         res.pop("_sim", None)
         res["status"] = "ok"
     except Exception as err:  # recorded; the sweep goes on

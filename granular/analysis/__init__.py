@@ -9,6 +9,7 @@ on arrays (positions and radii, e.g. ``sim.state.site_pos`` and
 :func:`fit_angle`               angle of repose by a least-squares line (with stderr)
 :func:`geometric_angle`         eq. (2): :math:`\tan\alpha = h/b`
 :func:`pile_angles`             left and right angles of a free heap
+:func:`heap_geometric_angles`   eq. (2) for each flank of a free heap
 :func:`packing_fraction`        area fraction covered by the disks; :func:`porosity`
 :func:`fill_height`             fill level :math:`z_0` of a settled box
 :func:`coordination_number`     mean number of contacting partners per body
@@ -27,9 +28,10 @@ Example
 
 from .packing import (contact_pairs, coordination_number, fill_height, packing_fraction, partner_counts,
                       porosity)
-from .profile import AngleFit, SurfaceProfile, fit_angle, geometric_angle, pile_angles, surface_profile
+from .profile import (AngleFit, SurfaceProfile, fit_angle, geometric_angle, heap_geometric_angles, pile_angles,
+                      surface_profile)
 
 __all__ = [
     "SurfaceProfile", "AngleFit", "surface_profile", "fit_angle", "geometric_angle", "pile_angles",
-    "packing_fraction", "porosity", "fill_height", "contact_pairs", "partner_counts", "coordination_number",
+    "heap_geometric_angles", "packing_fraction", "porosity", "fill_height", "contact_pairs", "partner_counts", "coordination_number",
 ]

@@ -53,7 +53,8 @@ from scipy.ndimage import uniform_filter1d
 
 from ..errors import GranularError, check_choice, check_finite
 
-__all__ = ["SurfaceProfile", "AngleFit", "surface_profile", "fit_angle", "geometric_angle", "pile_angles"]
+__all__ = ["SurfaceProfile", "AngleFit", "surface_profile", "fit_angle", "geometric_angle", "pile_angles",
+           "heap_geometric_angles"]
 
 #: Pairs (site, bin) evaluated at once in :func:`surface_profile` (bounds the memory to ~100 MB).
 _PAIR_BUDGET = 1 << 22
@@ -585,4 +586,46 @@ def pile_angles(profile: SurfaceProfile, *, lower: float = 0.1, upper: float = 0
         mask = _default_mask(profile, lower, upper, name, top)
         out[name] = _lsq(own, profile, mask, name,
                          f"{name} flank of the summit at x={profile.centers[top]:g}")
+    return out
+
+
+def heap_geometric_angles(profile: SurfaceProfile) -> dict:
+    r"""The paper's eq. (2) for a free heap (both walls removed): :math:`\tan\alpha = h/b` per flank [deg].
+
+    With no wall, :math:`h` is the summit height (the bin of the largest 5-bin running mean of
+    :math:`h`, as in :func:`pile_angles`) and :math:`b` the horizontal distance from the summit's bin
+    centre to the centre of the last bin of the flank's unbroken run of occupied bins (grains lying
+    detached beyond an empty bin are ignored, as in :func:`geometric_angle`), plus half a bin: the
+    foot lies somewhere in the next bin, on average half a bin past that centre, while the summit
+    height is sampled where it is (without the half bin, a straight flank's angle is overestimated by
+    about :math:`\sin 2\alpha\, w / 4b` rad for bins of width :math:`w`).
+
+    Returns
+    -------
+    dict
+        ``{"left": angle, "right": angle}`` in degrees.
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> xc = np.arange(0.5, 40.0)
+    >>> h = np.clip(15.5 - np.abs(xc - 20.5), 0.0, None)     # 45-degree flanks, feet at x = 5 and 36
+    >>> a = heap_geometric_angles(SurfaceProfile.from_heights(h, x_min=0.0, x_max=40.0))
+    >>> round(a["left"], 1), round(a["right"], 1)
+    (45.0, 45.0)
+    """
+    own = "heap_geometric_angles"
+    profile = _check_profile(own, profile)
+    top = _summit(profile)
+    occ, c, h = profile.occupied, profile.centers, profile.height
+    out = {}
+    for name, step in (("left", -1), ("right", 1)):
+        k = top
+        while 0 <= k + step < profile.bins and occ[k + step]:
+            k += step
+        b = abs(c[k] - c[top]) + 0.5 * profile.bin_width
+        if k == top:
+            raise GranularError(f"{own}: the {name} flank has no occupied bin beyond the summit at "
+                                f"x = {c[top]:g}; the profile does not show a heap (use more bins or check x_min/x_max)")
+        out[name] = math.degrees(math.atan2(h[top], b))
     return out
