@@ -109,6 +109,7 @@ nav:
   - The paper: paper.md
   - Running the experiment: experiment.md
   - Running a sweep on a cluster: cluster.md
+  - Which readings make the threshold (studies): study.md
   - The granular command: cli.md
   - Configuration files: configuration.md
   - Speed and accuracy: speed-and-accuracy.md

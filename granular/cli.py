@@ -384,6 +384,11 @@ def _cmd_check_config(args) -> int:
     from .config import load_config, to_toml
 
     kind, cfg = load_config(args.file)
+    if kind == "study":
+        print(cfg.to_toml(), end="")
+        print(f"granular: {args.file}: a valid study ({len(cfg.readings)} readings, {len(cfg.jobs_all())} runs)",
+              file=sys.stderr)
+        return 0
     print(to_toml(*cfg) if kind == "scene" else to_toml(cfg), end="")
     what = f"{len(cfg)} runs" if kind == "sweep" else "one run"
     print(f"granular: {args.file}: a valid {kind} configuration ({what})", file=sys.stderr)

@@ -575,12 +575,18 @@ def _read_text(path):
 
 
 def load_config(path):
-    """Read a scene or a sweep file, whichever it is (a ``[sweep]`` table makes it a sweep).
+    """Read a scene, sweep or study file, whichever it is (a ``[sweep]`` table makes it a sweep, a
+    ``[study]`` or ``[[reading]]`` table a study, :mod:`granular.study`).
 
-    Returns ``("scene", (scene, run))`` or ``("sweep", SweepConfig)``; ``granular check-config`` uses it.
+    Returns ``("scene", (scene, run))``, ``("sweep", SweepConfig)`` or ``("study", Study)``;
+    ``granular check-config`` uses it.
     """
     data, source = _read_text(path)
     doc = _parse(data, source)
+    if "study" in doc or "reading" in doc:
+        from .study import loads_study
+
+        return "study", loads_study(data, source)
     if "sweep" in doc:
         return "sweep", loads_sweep(data, source)
     return "scene", loads_scene(data, source)

@@ -39,7 +39,12 @@ def test_there_are_example_files():
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
 def test_example_files_load_and_round_trip(path):
     kind, cfg = load_config(path)
-    if kind == "sweep":
+    if kind == "study":
+        from granular.study import loads_study
+
+        assert len(cfg.readings) >= 1 and len(cfg.jobs_all()) >= 1
+        assert loads_study(cfg.to_toml()) == cfg
+    elif kind == "sweep":
         assert isinstance(cfg, SweepConfig) and len(cfg) >= 1
         assert loads_sweep(cfg.to_toml()) == cfg
     else:
