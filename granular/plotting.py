@@ -9,7 +9,73 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["draw_grains", "draw_profile", "figure_box", "figure_pile", "figure_sweep", "figure_relaxation"]
+__all__ = ["draw_grains", "draw_profile", "figure_box", "figure_pile", "figure_sweep", "figure_relaxation",
+           "save_figure", "FIGURES_ENV"]
+
+#: The environment variable that moves :func:`save_figure`'s default folder (``figures/`` in the working
+#: directory), e.g. ``GRANULAR_FIGURES=/tmp/figs python tutorials/01_two_disks_collide.py``.
+FIGURES_ENV = "GRANULAR_FIGURES"
+
+
+def save_figure(fig, name: str, folder=None, *, dpi: int = 120, quiet: bool = False):
+    """Save a matplotlib figure as ``<folder>/<name>.png``, print where it went and return that path.
+
+    This is how the tutorials keep their plots when run as scripts (``python tutorials/NN_*.py`` draws
+    off-screen, so a figure that is not saved is lost); in a notebook the figure is still shown inline
+    below the cell, because it is saved, not closed.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure to save.
+    name : str
+        File name; ``.png`` is added when it has no suffix (``"01_collision_force"`` gives
+        ``01_collision_force.png``).
+    folder : str or path-like, optional
+        Where to write. Default: ``$GRANULAR_FIGURES`` if set, else ``figures/`` in the current working
+        directory (next to the run). Created if missing.
+    dpi : int
+        Resolution in dots per inch (a 6 x 4 inch figure at 120 dpi is 720 x 480 pixels).
+    quiet : bool
+        Do not print the path.
+
+    Returns
+    -------
+    pathlib.Path
+        The absolute path of the written file.
+
+    Examples
+    --------
+    >>> import os, tempfile, matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> fig, ax = plt.subplots()
+    >>> _ = ax.plot([0, 1], [0, 1])
+    >>> path = save_figure(fig, "line", folder=tempfile.mkdtemp())   # doctest: +ELLIPSIS
+    figure saved: .../line.png
+    >>> path.is_file()
+    True
+    >>> plt.close(fig)
+    """
+    import os
+    from pathlib import Path
+
+    if folder is None:
+        folder = os.environ.get(FIGURES_ENV) or "figures"
+    folder = Path(folder).expanduser()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OSError(f"save_figure: cannot create the folder {str(folder)!r} for figure {name!r} ({err}); "
+                      f"pass folder=... or set {FIGURES_ENV} to a writable directory") from err
+    path = folder / name
+    if not path.suffix:
+        path = path.with_suffix(".png")
+    fig.savefig(path, dpi=dpi)
+    path = path.resolve()
+    if not quiet:
+        print(f"figure saved: {path}")
+    return path
 
 
 def _plt():

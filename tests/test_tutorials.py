@@ -1,4 +1,4 @@
-"""Every tutorial runs top to bottom in fast mode and asserts what it teaches."""
+"""Every tutorial runs top to bottom in fast mode, asserts what it teaches and saves its figures."""
 
 import os
 import runpy
@@ -11,14 +11,22 @@ TUTORIALS = sorted((Path(__file__).parents[1] / "tutorials").glob("[0-9][0-9]_*.
 
 
 @pytest.mark.parametrize("path", TUTORIALS, ids=lambda p: p.stem)
-def test_tutorial_runs(path, monkeypatch):
+def test_tutorial_runs(path, monkeypatch, tmp_path, capsys):
     monkeypatch.setenv("GRANULAR_FAST", "1")
+    monkeypatch.delenv("GRANULAR_FIGURES", raising=False)
+    monkeypatch.chdir(tmp_path)                 # figures go to figures/ next to the run: here
     monkeypatch.setattr(sys, "argv", [str(path)])
     try:
         runpy.run_path(str(path), run_name="__main__")
     finally:
         import matplotlib.pyplot as plt
         plt.close("all")              # tutorials run in one process: do not keep their figures
+    saved = sorted((tmp_path / "figures").glob("*.png"))
+    assert saved, f"{path.name} saved no figure in figures/ of the working directory"
+    assert all(p.name.startswith(path.name[:3]) for p in saved), [p.name for p in saved]
+    printed = capsys.readouterr().out
+    for p in saved:
+        assert f"figure saved: {p.resolve()}" in printed, f"{path.name} did not print where {p.name} went"
 
 
 def test_there_are_tutorials():

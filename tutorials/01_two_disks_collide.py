@@ -22,7 +22,9 @@
 # $$ t_c = \frac{\pi}{\sqrt{k_n/m^* - \gamma_n^2/4}}, \qquad e = \exp(-\gamma_n t_c/2). $$
 #
 # Run this file as a script (`python tutorials/01_two_disks_collide.py`) or open it as a notebook with
-# jupytext. `GRANULAR_FAST=1` shortens it for CI.
+# jupytext. `GRANULAR_FAST=1` shortens it for CI. Every tutorial saves its figures as PNG files in
+# `figures/` under the directory you run it from (`GRANULAR_FIGURES=DIR` puts them elsewhere) and prints
+# each path; in a notebook they are also shown below their cells.
 
 # %%
 import os
@@ -85,6 +87,8 @@ if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a n
     matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from granular.plotting import save_figure   # writes figures/NN_*.png next to the run and says where
+
 fig, ax = plt.subplots(figsize=(5, 3))
 ax.plot((t - t[0]) / law.contact_time(1.0, 1.0), force, label="f_n")
 ax.axhline(0, color="k", lw=0.5)
@@ -92,6 +96,7 @@ ax.set_xlabel("t / t_c")
 ax.set_ylabel("normal force")
 ax.legend()
 fig.tight_layout()
+save_figure(fig, "01_collision_force")
 assert force.min() < 0 < force.max()   # the dashpot's pull at the end of the contact
 
 # %% [markdown]

@@ -198,6 +198,8 @@ if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a n
     matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from granular.plotting import save_figure   # writes figures/NN_*.png next to the run and says where
+
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
 for name in methods:
     style = "--" if name == RK4.name else "o-"
@@ -211,6 +213,7 @@ ax1.set_ylabel(f"error at T = {T:g}")
 ax2.set_xlabel("force evaluations to reach T")
 ax1.legend(fontsize=7)
 fig.tight_layout()
+save_figure(fig, "02_error_vs_step")
 
 # %% [markdown]
 # ## Explicit Euler gains energy at every step
@@ -259,6 +262,7 @@ ax.set_ylabel("E / E0")
 ax.set_title(f"energy at ω Δt = {h}")
 ax.legend()
 fig.tight_layout()
+save_figure(fig, "02_energy")
 
 # %% [markdown]
 # ## Too large a time step: velocity Verlet at $\omega\Delta t = 2$
@@ -334,6 +338,7 @@ ax.set_xlabel("ω Δt")
 ax.set_ylabel(f"max |x| within {scan_steps} steps")
 ax.legend(fontsize=7)
 fig.tight_layout()
+save_figure(fig, "02_stability_scan")
 
 # %% [markdown]
 # ## The same failure in a granular simulation
@@ -412,6 +417,7 @@ ax.set_xlabel("step")
 ax.set_ylabel("overlap / (mg/k) while touching")
 ax.legend(fontsize=7)
 fig.tight_layout()
+save_figure(fig, "02_contact_overlap")
 
 # %% [markdown]
 # In practice stay far from the limit: $\omega\Delta t = 2$ means a contact lasts only $\pi/2 \approx 1.6$

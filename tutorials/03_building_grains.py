@@ -70,6 +70,8 @@ if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a n
     matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from granular.plotting import save_figure   # writes figures/NN_*.png next to the run and says where
+
 from granular.plotting import draw_grains
 
 
@@ -97,6 +99,7 @@ ax.set_ylim(-2.4, 1.8)
 ax.legend(loc="upper right", fontsize=7)
 ax.set_axis_off()
 fig.tight_layout()
+save_figure(fig, "03_grain_classes")
 
 # %% [markdown]
 # ## The exact area of two overlapping disks
@@ -197,6 +200,7 @@ ax.set_ylabel("sum of disks: relative error [%]")
 ax.set_title("dimer of two unit-diameter disks")
 ax.legend(fontsize=8)
 fig.tight_layout()
+save_figure(fig, "03_sum_of_disks_error")
 
 # %% [markdown]
 # ## Populations: the paper's classes A-D
@@ -254,6 +258,7 @@ axes[1, 0].set_ylabel("elongation e")
 for ax in axes[1]:
     ax.set_xlabel("σ units")
 fig.tight_layout()
+save_figure(fig, "03_populations")
 
 # %% [markdown]
 # A few grains of class D, drawn at random angles: same mass, different shapes.
@@ -266,6 +271,7 @@ fig, ax = plt.subplots(figsize=(8, 3.2))
 draw_grains(ax, snapshot_of(few, centers, draw_rng.uniform(0, 2 * np.pi, 12)))
 ax.set_axis_off()
 fig.tight_layout()
+save_figure(fig, "03_chains")
 
 # %% [markdown]
 # ## Your own grain, checked
@@ -319,3 +325,4 @@ ax.plot(0.0, 0.0, "r+", ms=12, label="centre of mass")
 ax.plot(*ell.offsets.mean(axis=0), "kx", ms=8, label="mean of the centres")
 ax.legend(fontsize=7, loc="upper right")
 fig.tight_layout()
+save_figure(fig, "03_cluster")

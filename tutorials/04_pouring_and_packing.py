@@ -135,6 +135,8 @@ if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a n
     matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from granular.plotting import save_figure   # writes figures/NN_*.png next to the run and says where
+
 fig, ax = plt.subplots(figsize=(6, 3.5))
 for (seed, e), run in runs.items():
     t, kappa = np.array(run["report"].data["kinetic_history"]).T
@@ -146,6 +148,7 @@ ax.set_xlabel("time / sqrt(σ/g)")
 ax.set_ylabel("κ = kinetic energy per grain / (m g σ)")
 ax.legend(fontsize=8)
 fig.tight_layout()
+save_figure(fig, "04_pour_energy")
 
 # %% [markdown]
 # ## Measuring the packing
@@ -208,6 +211,7 @@ for ax, e in zip(axes, (0.0, 0.6)):
     ax.set_ylim(-1, top + 2)
 axes[0].set_ylabel("y / σ")
 fig.tight_layout()
+save_figure(fig, "04_packings")
 
 # %% [markdown]
 # ## Do the dimers pack less densely?

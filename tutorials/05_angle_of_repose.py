@@ -168,6 +168,8 @@ if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a n
     matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from granular.plotting import save_figure   # writes figures/NN_*.png next to the run and says where
+
 from granular.plotting import draw_grains, draw_profile
 
 fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, gridspec_kw={"height_ratios": [1.2, 1]})
@@ -182,6 +184,7 @@ x_end = float(np.max(x + r)) / s + 2
 a1.set_xlim(-1, x_end)
 a1.set_ylim(-1, max(result["snapshots"]["pile"]["y"]) / s + 2)
 fig.tight_layout()
+save_figure(fig, "05_pile_and_profile")
 
 # %% [markdown]
 # ## The creep: angle against time since the wall was removed
@@ -220,6 +223,7 @@ ax2.semilogy(t_hist, k_hist, "s-", ms=2, color="C1")
 ax2.axhline(scene.rest_threshold, color="C1", ls=":", lw=1)
 ax2.set_ylabel("κ = kinetic energy per grain / (m g σ)", color="C1")
 fig.tight_layout()
+save_figure(fig, "05_relaxation")
 
 # %% [markdown]
 # ## Reading the number

@@ -161,6 +161,8 @@ if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a n
     matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from granular.plotting import save_figure   # writes figures/NN_*.png next to the run and says where
+
 red_e = np.array([row["elongation"] for row in summary["table"]])
 red_a = np.array([row["angle_mean"] for row in summary["table"]])
 red_sem = np.array([row["angle_sem"] for row in summary["table"]])
@@ -180,6 +182,7 @@ ax.set_xlabel("elongation e / σ")
 ax.set_ylabel("angle of repose (LSQ) / deg")
 ax.legend(fontsize=8, loc="best")
 fig.tight_layout()
+save_figure(fig, "06_fig5_reduced_sweep")
 
 # %% [markdown]
 # The sweep also drew the paper's Fig. 4 for its runs: the surface profiles $h(x)$, one seed per

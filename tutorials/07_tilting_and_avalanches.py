@@ -137,6 +137,8 @@ if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a n
     matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from granular.plotting import save_figure   # writes figures/NN_*.png next to the run and says where
+
 fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
 a1.plot(t_h, angle_h, "o-", ms=3)
 a1.axhline(theta, color="k", ls=":", lw=1)
@@ -149,6 +151,7 @@ a2.set_ylabel("κ = kinetic energy per grain / (m g σ)")
 a2.set_xlabel("time since the tilt started / sqrt(σ/g)")
 a2.legend(fontsize=8)
 fig.tight_layout()
+save_figure(fig, "07_tilt_run")
 
 # %% [markdown]
 # Read the lower panel from the left: $\kappa$ stays above the rest threshold almost from the start
@@ -298,6 +301,7 @@ b2.set_ylabel("angle / deg")
 b2.set_title(f"this pile: {scene.n_grains} grains, e = {scene.elongation} σ, seed 1", fontsize=9)
 b2.legend(fontsize=8)
 fig.tight_layout()
+save_figure(fig, "07_tilt_angles")
 
 # %% [markdown]
 # **What this shows.** None of the piles is critical: every one needs a further tilt before it

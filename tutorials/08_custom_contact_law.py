@@ -298,6 +298,8 @@ if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a n
     matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from granular.plotting import save_figure   # writes figures/NN_*.png next to the run and says where
+
 r_plot = np.linspace(0.0, ratios.max() * 1.05, 400)
 fig, ax = plt.subplots(figsize=(6, 3.6))
 ax.plot(r_plot, [law.restitution(max(r, 1e-9) * u_c, m_eff) for r in r_plot], "C0-", label="cohesive: formula")
@@ -311,6 +313,7 @@ ax.set_xlabel("approach speed u0 / u_c")
 ax.set_ylabel("effective restitution")
 ax.legend(fontsize=8, loc="lower right")
 fig.tight_layout()
+save_figure(fig, "08_cohesive_restitution")
 
 # %% [markdown]
 # ## Cohesion holds a heap together
@@ -370,6 +373,7 @@ for ax, (label, sim) in zip(axes, heaps.items()):
     ax.set_title(f"{label}, t = {sim.t:.0f}", fontsize=9)
     ax.set_ylim(-0.5, y0.max() + 1.5)
 fig.tight_layout()
+save_figure(fig, "08_cohesive_heap")
 
 # %% [markdown]
 # ## What the suite does not tell you

@@ -213,6 +213,8 @@ if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a n
     matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from granular.plotting import save_figure   # writes figures/NN_*.png next to the run and says where
+
 from granular.plotting import draw_grains
 
 
@@ -238,6 +240,7 @@ for (cx, _), name, g in zip(centers, names, shapes):
 ax.set_ylim(-2.0, 1.6)
 ax.set_axis_off()
 fig.tight_layout()
+save_figure(fig, "09_shapes")
 
 # %% [markdown]
 # ## The angle of repose: disks, dimers and L-trominoes
@@ -313,6 +316,7 @@ for ax, (name, sim) in zip(axes, piles.items()):
     ax.set_xlim(-1, 30)
     ax.set_ylim(-1, 12)
 fig.tight_layout()
+save_figure(fig, "09_piles")
 
 # %% [markdown]
 # ## Reading the numbers
