@@ -41,18 +41,22 @@ markdown_extensions:
 
 extra_javascript:
   - javascripts/mathjax.js
-  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+  # MathJax 3 served with the site (offline), copied in by docs/_ext/hooks.py from the docs extra
+  # sphinx-mathjax-offline; no CDN
+  - javascripts/mathjax/tex-mml-chtml.js
 
 plugins:
   - search
   - autorefs
   # The tutorials (tutorials/NN_*.py, jupytext percent scripts) are added to the docs as tutorials/NN_*.py
-  # by docs/_ext/hooks.py and rendered here as notebooks: code and text, not executed (tests/test_tutorials.py
-  # runs them; GRANULAR_DOCS_EXECUTE=1 mkdocs build executes them in fast mode to show their output).
+  # by docs/_ext/hooks.py and rendered here as notebooks, executed in fast mode (GRANULAR_FAST=1, set by
+  # the hook) so that their output and figures are on the page; a tutorial that fails fails the build.
+  # GRANULAR_DOCS_EXECUTE=0 mkdocs build skips the execution.
   - mkdocs-jupyter:
       include: ["tutorials/[0-9][0-9]_*.py"]
       ignore: ["*.md"]
-      execute: false
+      execute: true
+      allow_errors: false
       include_source: true
       cache: false
   - mkdocstrings:

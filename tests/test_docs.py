@@ -264,3 +264,47 @@ def test_cli_reference_is_complete(site):
                              if not isinstance(a, argparse._HelpAction)]
     missing = sorted({e for e in expected if e not in html})
     assert not missing, f"the CLI page misses: {missing}"
+
+
+# ---------------------------------------------------------------------------------------- math, executed tutorials
+def test_mathjax_config_processes_tutorial_cells():
+    """``ignoreHtmlClass`` must not match the empty class of the <p> inside a notebook's Markdown cell
+    (MathJax builds ``(^| )(pattern)(?=[ ]|$)`` from it), but must match the theme's containers."""
+    js = (DOCS / "javascripts" / "mathjax.js").read_text(encoding="utf-8")
+    ignore = re.search(r'ignoreHtmlClass:\s*"([^"]*)"', js).group(1)
+    process = re.search(r'processHtmlClass:\s*"([^"]*)"', js).group(1)
+    ignored = re.compile(rf"(^| )({ignore})(?=[ ]|$)")
+    assert not ignored.search(""), f"ignoreHtmlClass {ignore!r} skips classless elements (tutorial text)"
+    assert ignored.search("md-container") and ignored.search("md-content__inner md-typeset")
+    assert {"arithmatex", "jp-RenderedMarkdown"} <= set(process.split("|"))
+
+
+def test_mathjax_is_served_with_the_site(site):
+    """No page loads MathJax from a CDN; the site has its own copy, with the fonts it loads."""
+    out, proc = site
+    if proc.returncode != 0:
+        pytest.skip("the build failed (reported by test_mkdocs_build_strict)")
+    mathjax = out / "javascripts" / "mathjax"
+    assert (mathjax / "tex-mml-chtml.js").is_file(), "MathJax is not in the built site"
+    assert (mathjax / "output" / "chtml" / "fonts" / "woff-v2" / "MathJax_Main-Regular.woff").is_file()
+    for page in [out / "index.html", out / "paper" / "index.html",
+                 out / "tutorials" / "01_two_disks_collide" / "index.html"]:
+        html = page.read_text(encoding="utf-8")
+        assert "javascripts/mathjax/tex-mml-chtml.js" in html, f"{page} does not load the site's MathJax"
+        assert "cdn.jsdelivr.net/npm/mathjax" not in html, f"{page} loads MathJax from a CDN"
+
+
+def test_tutorial_pages_show_outputs_and_figures(site):
+    """The tutorials are executed at build time: each page has output cells, every page but the ones
+    without plots has an inline PNG, and the animations they link resolve inside the site."""
+    out, proc = site
+    if proc.returncode != 0:
+        pytest.skip("the build failed (reported by test_mkdocs_build_strict)")
+    for path in TUTORIALS:
+        html = (out / "tutorials" / path.stem / "index.html").read_text(encoding="utf-8")
+        assert "In&nbsp;[&nbsp;]" not in html and "In [ ]" not in html, f"{path.name}: unexecuted cells"
+        assert "jp-OutputArea-output" in html, f"{path.name}: no output on the page"
+        assert "data:image/png;base64" in html, f"{path.name}: no figure on the page"
+        for src in re.findall(r'<img[^>]+src="([^"]+\.gif)"', html):
+            target = (out / "tutorials" / path.stem / src).resolve()
+            assert target.is_file(), f"{path.name}: the image {src} is not in the site"

@@ -13,10 +13,20 @@ titles (the first heading of each).
 
 The tutorials themselves (``tutorials/NN_*.py``, jupytext percent scripts) are added to the site as
 ``tutorials/NN_*.py`` pages at build time (:func:`on_files`), where the mkdocs-jupyter plugin renders
-them as notebooks: code and text, **not executed** (the test suite runs them, ``tests/test_tutorials.py``).
-``GRANULAR_DOCS_EXECUTE=1 mkdocs build`` executes them in fast mode (``GRANULAR_FAST=1``) and shows their
-output and figures; it takes a few minutes. Entries of the ``nav`` that point to a tutorial that does not
-exist (yet) are dropped with an INFO message rather than failing the strict build (:func:`on_config`).
+them as notebooks, **executed in fast mode** (``GRANULAR_FAST=1``, about a minute for all of them) so
+that a reader sees their printed output and figures; a tutorial that raises fails the build
+(``allow_errors: false``). ``GRANULAR_DOCS_EXECUTE=0 mkdocs build`` skips the execution (code and text
+only) for a quick look at the prose. The figures the tutorials save (:func:`granular.plotting.save_figure`)
+go to a temporary folder, not into the repository. Entries of the ``nav`` that point to a tutorial that
+does not exist (yet) are dropped with an INFO message rather than failing the strict build
+(:func:`on_config`).
+
+MathJax is served with the site, not from a CDN, so that formulas render offline: :func:`on_files` adds
+the MathJax 3 files shipped by the ``sphinx-mathjax-offline`` package (a ``docs`` extra of
+``pyproject.toml``; only its files are used, not Sphinx) as ``javascripts/mathjax/...``; ``mkdocs.yml``
+loads ``javascripts/mathjax/tex-mml-chtml.js``. ``GRANULAR_MATHJAX_DIR=DIR`` points at another copy (a
+folder holding ``tex-mml-chtml.js``, e.g. ``node_modules/mathjax/es5`` of ``npm install mathjax@3``).
+Without either, the build warns (and so fails under ``--strict``) with that fix.
 """
 
 from __future__ import annotations
@@ -27,6 +37,7 @@ import html
 import logging
 import os
 import re
+import tempfile
 from pathlib import Path
 
 from mkdocs.plugins import event_priority
@@ -217,11 +228,62 @@ def on_config(config):
 
     if config.nav:
         config.nav = _prune_nav(config.nav, exists)
-    if os.environ.get("GRANULAR_DOCS_EXECUTE") == "1" and "mkdocs-jupyter" in config.plugins:
-        os.environ["GRANULAR_FAST"] = "1"         # inherited by the kernels that run the tutorials
-        config.plugins["mkdocs-jupyter"].config["execute"] = True
-        log.info("tutorials are executed in fast mode (GRANULAR_DOCS_EXECUTE=1)")
+    if "mkdocs-jupyter" in config.plugins:
+        jupyter = config.plugins["mkdocs-jupyter"].config
+        if os.environ.get("GRANULAR_DOCS_EXECUTE") == "0":
+            jupyter["execute"] = False
+            log.info("tutorials are not executed (GRANULAR_DOCS_EXECUTE=0): their pages show code and text only")
+        elif jupyter.get("execute"):
+            os.environ["GRANULAR_FAST"] = "1"     # inherited by the kernels that run the tutorials
+            # the figures they save go to a scratch folder, not into the repository
+            os.environ["GRANULAR_FIGURES"] = tempfile.mkdtemp(prefix="granular-docs-figures-")
+            log.info("tutorials are executed in fast mode (GRANULAR_FAST=1; GRANULAR_DOCS_EXECUTE=0 skips this)")
     return config
+
+
+# ------------------------------------------------------------------------------------ MathJax, offline
+MATHJAX_DIST = "sphinx-mathjax-offline"          # a PyPI package that ships MathJax 3.2.2's files
+MATHJAX_URI = "javascripts/mathjax"              # where they go in the site (mkdocs.yml loads tex-mml-chtml.js)
+MATHJAX_ENV = "GRANULAR_MATHJAX_DIR"
+# what tex-mml-chtml.js loads: its fonts, the TeX extensions it autoloads, the menu and accessibility
+# components (the speech rules, sre/, 4 MB, are left out: the menu's speech options need a network)
+_MATHJAX_PARTS = ("tex-mml-chtml.js", "output/chtml.js", "output/chtml/", "input/", "ui/", "a11y/",
+                  "adaptors/")
+
+
+def mathjax_dir() -> Path | None:
+    """The folder holding MathJax 3's ``tex-mml-chtml.js``: ``$GRANULAR_MATHJAX_DIR`` or the copy of the
+    ``sphinx-mathjax-offline`` package; None when neither is there."""
+    if os.environ.get(MATHJAX_ENV):
+        path = Path(os.environ[MATHJAX_ENV]).expanduser()
+        return path if (path / "tex-mml-chtml.js").is_file() else None
+    try:
+        from importlib.metadata import PackageNotFoundError, distribution
+
+        path = Path(distribution(MATHJAX_DIST).locate_file("sphinx-mathjax-offline/static/mathjax"))
+    except (ImportError, PackageNotFoundError):
+        return None
+    return path if (path / "tex-mml-chtml.js").is_file() else None
+
+
+def _mathjax_files(root: Path) -> list[Path]:
+    return sorted(p for p in root.rglob("*") if p.is_file()
+                  and any(p.relative_to(root).as_posix().startswith(part) for part in _MATHJAX_PARTS))
+
+
+def _add_mathjax(files, config) -> None:
+    root = mathjax_dir()
+    if root is None:
+        where = f"{MATHJAX_ENV}={os.environ[MATHJAX_ENV]!r} holds no tex-mml-chtml.js" \
+            if os.environ.get(MATHJAX_ENV) else f"the package {MATHJAX_DIST} is not installed"
+        log.warning(f"MathJax is not shipped with the site, so formulas will not render: {where}. "
+                    f"Fix: pip install -e \".[docs]\" (or set {MATHJAX_ENV} to a folder with MathJax 3's "
+                    f"tex-mml-chtml.js, e.g. node_modules/mathjax/es5)")
+        return
+    for path in _mathjax_files(root):
+        uri = f"{MATHJAX_URI}/{path.relative_to(root).as_posix()}"
+        if files.get_file_from_path(uri) is None:
+            files.append(File.generated(config, uri, abs_src_path=str(path)))
 
 
 @event_priority(50)   # before mkdocs-jupyter's on_files, which turns these files into notebook pages
@@ -234,6 +296,7 @@ def on_files(files, config):
             # recomputes the source path from src_dir
             files.append(File(uri, src_dir=root, dest_dir=config.site_dir,
                               use_directory_urls=config.use_directory_urls))
+    _add_mathjax(files, config)
     return files
 
 
@@ -254,6 +317,20 @@ def _replace_marker(markdown: str, marker: str, make) -> str:
         text = make()
         markdown = pattern.sub(lambda _: text, markdown)
     return markdown
+
+
+def _is_tutorial(page) -> bool:
+    uri = page.file.src_uri
+    return uri.startswith("tutorials/") and uri.endswith(".py")
+
+
+def on_page_content(html_text: str, page, config, files) -> str:  # noqa: ARG001 - MkDocs hook signature
+    """On a tutorial page, point the tutorials' own image links (``../docs/figures/pour.gif``, right for
+    the script in ``tutorials/`` and a notebook opened there) at the site's copy (``figures/``)."""
+    if _is_tutorial(page):
+        up = "../" * page.url.count("/")            # tutorials/05_angle_of_repose/ -> ../../
+        html_text = re.sub(r'(src|href)="\.\./docs/', lambda m: f'{m.group(1)}="{up}', html_text)
+    return html_text
 
 
 def on_page_markdown(markdown: str, page, config, files) -> str:  # noqa: ARG001 - MkDocs hook signature

@@ -1,6 +1,16 @@
 // MathJax 3 configuration for pymdownx.arithmatex (generic mode), as recommended by mkdocs-material,
-// and for the tutorials rendered by mkdocs-jupyter, whose Markdown cells keep $...$ and $$...$$
-// (only inside those cells, class jp-RenderedMarkdown, are dollars read as math).
+// and for the tutorials rendered by mkdocs-jupyter, whose Markdown cells keep $...$ and $$...$$.
+//
+// Which text is read as math: MathJax walks the page and, for each element, decides from its class:
+// an element whose class matches processHtmlClass is processed, one whose class matches ignoreHtmlClass
+// is skipped *with its descendants* (until a processHtmlClass element inside). ignoreHtmlClass ".+"
+// matches every non-empty class, so the theme's containers (md-container, md-content, ...) are skipped,
+// and math is found only inside .arithmatex spans and .jp-RenderedMarkdown cells. It must not match the
+// empty class: the <p> and <li> inside a notebook's Markdown cell have none, and the former pattern
+// ".*|" matched "" and so skipped them (the tutorials rendered no formula at all).
+//
+// MathJax itself (javascripts/mathjax/tex-mml-chtml.js, listed after this file in mkdocs.yml) is served
+// with the site, so formulas render offline; docs/_ext/hooks.py copies it in.
 window.MathJax = {
   tex: {
     inlineMath: [["\\(", "\\)"], ["$", "$"]],
@@ -9,7 +19,7 @@ window.MathJax = {
     processEnvironments: true
   },
   options: {
-    ignoreHtmlClass: ".*|",
+    ignoreHtmlClass: ".+",
     processHtmlClass: "arithmatex|jp-RenderedMarkdown"
   }
 };
