@@ -308,3 +308,18 @@ def test_tutorial_pages_show_outputs_and_figures(site):
         for src in re.findall(r'<img[^>]+src="([^"]+\.gif)"', html):
             target = (out / "tutorials" / path.stem / src).resolve()
             assert target.is_file(), f"{path.name}: the image {src} is not in the site"
+
+
+def test_pages_agree_with_the_default_time_step():
+    """The default step is dt_fraction = 0.02 sqrt 2 of pi/omega_0 for two equal grains meeting: 1/35 of
+    the stiffest (grain-grain) contact time, 1/50 of a grain-wall one. No page may call it 1/50 of the
+    stiffest contact (the home and paper pages once did)."""
+    from granular import Disk, LinearSpringDashpot, Simulation
+
+    law = LinearSpringDashpot(stiffness=1e4)
+    sim = Simulation(law=law, gravity=(0.0, 0.0))
+    sim.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[0.0, 0.0]])
+    assert round(law.contact_time(1.0, 1.0) / sim.recommended_dt()) == 35
+    wrong = re.compile(r"(1/50|fiftieth) of the (contact time of the )?stiffest", re.IGNORECASE)
+    bad = [str(p.relative_to(ROOT)) for p in PAGES + TUTORIALS if wrong.search(p.read_text(encoding="utf-8"))]
+    assert not bad, f"pages that call the default step 1/50 of the stiffest contact (it is 1/35): {bad}"

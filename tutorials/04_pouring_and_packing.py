@@ -62,8 +62,9 @@ print(f"this run: n_grains={base.n_grains}, box_width={base.box_width} sigma, re
 # ## Disks, not dimers with $e = 0$
 #
 # `PaperScene(elongation=0).grains(rng)` builds dimers of elongation 0: two sites at the same place.
-# Geometrically that is a disk, but the simulation evaluates the contact law for every pair of
-# *sites*, so each contact of such a grain is counted once per site pair. Two touching $e = 0$ dimers:
+# Geometrically that is a disk. A naive engine would evaluate the contact law for every pair of
+# *sites*, four times per contact; `granular` merges the coincident sites of a grain, so each contact
+# is counted once. Two touching $e = 0$ dimers:
 
 # %%
 from granular import Simulation
@@ -73,13 +74,15 @@ probe = Simulation(law=base.law(), gravity=(0.0, 0.0))
 probe.add_grains(Dimer(0.0, diameter=s, mass=base.mass), positions=[[0.0, 0.0], [0.999 * s, 0.0]])
 pairs = [len(cs.contacts) for cs in probe.contacts() if cs.kind == "site"]
 print(f"Dimer(e=0): {Dimer(0.0).n_sites} sites; site contacts between two touching grains: {sum(pairs)}")
+assert sum(pairs) == 1          # coincident sites are merged: one contact, as for two disks
 
 # %% [markdown]
-# Two touching disks make one contact. Every site contact carries the full law, so an $e = 0$ dimer
-# touches like a disk whose contact forces are multiplied by the number printed above: the same shape,
-# a stiffer and more dissipative contact. So for the spherical limit we pour true `Disk`s, with the
-# scene's diameter and mass, into the same box with the same law; the dimers are the scene's own
-# class-A grains.
+# One site contact, as for two touching disks: the two coincident sites of each grain were merged, so
+# an $e = 0$ dimer touches exactly like a disk of the same diameter and mass (same law, same stiffness
+# and dissipation; its exact inertia is that of the disk, too). Had the sites not been merged, the
+# contact would carry the law four times over: four times stiffer and more dissipative. We still pour
+# true `Disk`s for the spherical limit, one site per grain, the cleanest statement of "disks"; the
+# dimers are the scene's own class-A grains.
 #
 # ## The pour
 #
