@@ -41,7 +41,7 @@ from . import __version__
 from .errors import GranularError
 from .io import write_json_atomic
 
-__all__ = ["main", "parse_range"]
+__all__ = ["main", "parse_range", "build_parser", "check_out_dir"]
 
 
 def parse_range(text: str) -> list[float]:
@@ -65,11 +65,53 @@ _SCENE_FLAGS = (("elongation", "elongation"), ("grain_class", "grain_class"), ("
                 ("observe", "observe_time"))
 
 
+#: PaperScene field -> the flag that sets it, so that a message about a scene field names the flag
+_FLAG_OF = {"elongation": "--elongation", "grain_class": "--class", "integrator": "--integrator",
+            "diameter2": "--diameter2", "n_grains": "--grains", "box_width": "--box-width",
+            "floor_length": "--floor-length", "rest_threshold": "--rest-threshold", "max_time": "--max-time",
+            "observe_time": "--observe"}
+
+
+def _scene_names(args) -> dict:
+    """How messages name the scene fields: by their flag (``--box-width``), except a field that a
+    ``--config`` file set and no flag overrides, which is named as in the file (``scene.box_width``)."""
+    names = dict(_FLAG_OF)
+    if getattr(args, "config", None):
+        given = {field for dest, field in _SCENE_FLAGS if getattr(args, dest, None) is not None}
+        if getattr(args, "elongation_range", None) is not None:
+            given.add("elongation")
+        try:
+            from .config import _parse, _read_text
+
+            in_file = set(_parse(_read_text(args.config), str(args.config)).get("scene", {}))
+        except Exception:           # an unreadable file is reported by the loader, not here
+            in_file = set()
+        for field in in_file - given:
+            names[field] = f"scene.{field}"
+    return names
+
+
 def _scene(args, elongation=None, base=None):
     """The scene: ``base`` (a file's, default the preset) < ``--quick`` < the scene flags given (not None)."""
     from .presets import PaperScene, validate_scene
 
-    return PaperScene(**validate_scene(_scene_values(args, elongation, base), f"granular {args.command}"))
+    return PaperScene(**validate_scene(_scene_values(args, elongation, base), f"granular {args.command}",
+                                       _scene_names(args)))
+
+
+def _warn_disconnected(scene_or_values, elongations=None) -> None:
+    """Warn (not refuse: the engine handles it) when the dimers' two disks would not touch."""
+    from .presets import disconnected_dimer
+
+    get = (lambda k: getattr(scene_or_values, k)) if not isinstance(scene_or_values, dict) else scene_or_values.get
+    es = list(elongations) if elongations is not None else [get("elongation")]
+    worst = max(es)
+    why = disconnected_dimer(worst, get("grain_class"), get("diameter2"))
+    if why:
+        touch = 0.5 * (1.0 + (get("diameter2") if get("grain_class") == "B" and get("diameter2") else 1.0))
+        print(f"granular: warning: --elongation {worst:g}: {why}. Such a pair is not the paper's grain (its "
+              f"elongations are 0 to 1); pass --elongation <= {touch:g} for touching or overlapping disks",
+              file=sys.stderr)
 
 
 def _scene_values(args, elongation=None, base=None) -> dict:
@@ -120,8 +162,45 @@ def _out_dir(path) -> Path:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
-        raise GranularError(f"granular: cannot create the output directory {str(out)!r} ({err.strerror or err}); "
-                            "pass another --out") from None
+        raise GranularError(f"--out {str(out)!r}: cannot create the output directory ({err.strerror or err}); "
+                            "pass a directory you can write to, e.g. --out out") from None
+    return out
+
+
+def check_out_dir(path) -> Path:
+    """Check, without creating anything, that the output directory ``path`` exists and is writable or
+    can be created (what ``--dry-run`` checks; a real run then creates it).
+
+    The rule: ``path`` is a writable directory, or its nearest existing ancestor is a writable
+    directory (``mkdir -p`` will succeed there). Raises :class:`~granular.errors.GranularError`
+    naming ``--out``, the path, what is in the way and the fix.
+
+    Example
+    -------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> check_out_dir(d / "new" / "run") == d / "new" / "run"
+    True
+    >>> (d / "file").write_text("x")
+    1
+    >>> check_out_dir(d / "file" / "run")
+    Traceback (most recent call last):
+    ...
+    granular.errors.GranularError: --out '.../file/run': cannot be created: '.../file' is a file, not a directory; pass another --out
+    """
+    out = Path(path)
+    probe = out
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    where = f"--out {str(out)!r}: cannot be created: "
+    if not probe.is_dir():
+        raise GranularError(f"{where}{str(probe)!r} is a file, not a directory; pass another --out")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        what = "is not writable" if probe == out else f"is inside {str(probe)!r}, which is not writable"
+        raise GranularError(f"--out {str(out)!r}: {what} by this user; pass a directory you can write to, "
+                            "e.g. --out out")
     return out
 
 
@@ -199,7 +278,9 @@ def _cmd_single(args, kind: str) -> int:
     base, file_run = load_scene(args.config) if args.config else (None, None)
     scene = _scene(args, base=base)
     run = _run_options(args, kind, scene, file_run)
+    _warn_disconnected(scene)
     if args.dry_run:
+        check_out_dir(run["out"])
         print(to_toml(scene, run), end="")
         return 0
     out = _out_dir(run["out"])
@@ -227,8 +308,12 @@ def _cmd_single(args, kind: str) -> int:
             _note(f"resumed from the checkpoint at step {res['checkpoint']['resumed_at_step']}")
     print(_summary_line(res))
     if kind == "tilt":
-        ta = res.get("tilt_angle")
-        print(f"tilting angle {ta:.2f} deg" if ta is not None else f"no avalanche: {res['tilt']['message']}")
+        ta, sa = res.get("tilt_angle"), res.get("surface_angle_at_avalanche")
+        if ta is None:
+            print(f"no avalanche: {res['tilt']['message']}")
+        else:
+            print(f"tilting angle {ta:.2f} deg" + (f"; surface angle at the avalanche {sa:.2f} deg (the angle of "
+                                                   "repose + the tilt)" if sa is not None else ""))
     for rep in ("pour", "removal"):
         if not res[rep]["completed"] or res[rep]["message"]:
             print(f"warning ({rep}): {res[rep]['message']}", file=sys.stderr)
@@ -268,7 +353,25 @@ def _sweep_config(args):
     flags = {"elongations": "--elongation", "seeds": "--seeds", "first_seed": "--first-seed", "kind": "--tilt",
              "rate": "--rate", "workers": "--workers", "out": "--out", "retry_failed": "--retry-failed",
              "scheduler": "--scheduler"}
+    flags.update({f: n for f, n in _scene_names(args).items() if f != "elongation"})
     return validate_sweep(opts, _scene_values(args, base=base), "granular sweep", flags)
+
+
+def _sweep_row(row: dict) -> str:
+    """One line of the sweep's table: mean ± standard error over the seeds, or "one run, no spread".
+
+    >>> _sweep_row({"elongation": 0.0, "n": 1, "angle_mean": 15.9, "angle_sem": 0.0})
+    'e = 0.00: angle 15.90 deg (one run, no spread)'
+    >>> _sweep_row({"elongation": 0.6, "n": 5, "angle_mean": 9.7, "angle_sem": 0.31})
+    'e = 0.60: angle 9.70 ± 0.31 deg (mean ± s.e. over n = 5 seeds)'
+    """
+    one = row["n"] < 2
+    spread = "one run, no spread" if one else f"mean ± s.e. over n = {row['n']} seeds"
+    line = f"e = {row['elongation']:.2f}: angle {row['angle_mean']:.2f}"
+    line += " deg" if one else f" ± {row['angle_sem']:.2f} deg"
+    if row.get("tilt_mean") is not None:
+        line += f", tilt {row['tilt_mean']:.2f}" + (" deg" if one else f" ± {row['tilt_sem']:.2f} deg")
+    return f"{line} ({spread})"
 
 
 def _cmd_sweep(args) -> int:
@@ -276,7 +379,9 @@ def _cmd_sweep(args) -> int:
     from .sweep import run_sweep
 
     cfg = _sweep_config(args)
+    _warn_disconnected(cfg.scene, cfg.elongations)
     if args.dry_run:
+        check_out_dir(cfg.out)
         print(cfg.to_toml(), end="")
         return 0
     out = _out_dir(cfg.out)
@@ -308,10 +413,7 @@ def _cmd_sweep(args) -> int:
         if client is not None:
             client.close()
     for row in summary["table"]:
-        line = f"e = {row['elongation']:.2f}: angle {row['angle_mean']:.2f} ± {row['angle_sem']:.2f} deg (n = {row['n']})"
-        if row.get("tilt_mean") is not None:
-            line += f", tilt {row['tilt_mean']:.2f} ± {row['tilt_sem']:.2f} deg"
-        print(line)
+        print(_sweep_row(row))
     print(f"wrote {out / 'summary.json'} and {', '.join(summary['figures'])}; {summary['to_do']} runs in "
           f"{time.perf_counter() - t0:.1f} s, {summary['already_done']} already done, {summary['failed']} failed")
     if summary["lost_now"]:
@@ -351,7 +453,11 @@ def _common(p, elongation=True):
     p.add_argument("--max-time", type=float, default=None, help="max simulated seconds per stage (default 10)")
     p.add_argument("--observe", type=float, default=None,
                    help="keep measuring the angle this long after rest, in sqrt(sigma/g) (creep study; default 0)")
-    p.add_argument("--integrator", default=None, help="integrator name (default velocity-verlet)")
+    from .integrators import INTEGRATORS
+
+    names = sorted(INTEGRATORS)
+    p.add_argument("--integrator", default=None, choices=names, metavar="NAME",
+                   help="time integrator, one of: " + ", ".join(names) + " (default velocity-verlet)")
     p.add_argument("--quick", action="store_true", help="a small scene (60 grains) for smoke tests")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--out", default=None, help="output directory (default ./out)")
@@ -367,7 +473,11 @@ def _checkpoint_flags(p):
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="granular", description="Granular dynamics in 2D: the experiments of "
-                                 "Gallas & Sokolowski (1993).")
+                                 "Gallas & Sokolowski (1993).",
+                                 epilog="Every option of a command: granular COMMAND --help (e.g. granular repose "
+                                        "--help: grain classes A-D, box size, rest criterion, integrator, seed, "
+                                        "output directory). Examples: granular repose --quick; granular sweep "
+                                        "--elongation 0:1:0.1 --seeds 5 --out sweep/; granular check-config FILE.")
     ap.add_argument("--version", action="version", version=f"granular {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
     r = sub.add_parser("repose", help="pour, remove the right wall, measure the angle of repose")
@@ -414,8 +524,23 @@ def main(argv=None) -> int:
             return _cmd_check_config(args)
         return _cmd_single(args, args.command)
     except GranularError as err:
-        print(f"granular: error: {err}", file=sys.stderr)
+        print(_error_line(args.command, err), file=sys.stderr)
         return 2
+
+
+def _error_line(command: str, err) -> str:
+    """``granular repose: error: ...``, as argparse spells its own errors, with the message's own
+    ``granular repose: `` (or ``granular: ``) prefix dropped so that it is not said twice.
+
+    >>> _error_line("repose", "granular repose: --grains must be ...")
+    'granular repose: error: --grains must be ...'
+    """
+    text = str(err)
+    for prefix in (f"granular {command}: ", "granular: "):
+        if text.startswith(prefix):
+            text = text[len(prefix):]
+            break
+    return f"granular {command}: error: {text}"
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -65,7 +65,7 @@ from pathlib import Path
 from . import __version__
 from .errors import GranularError
 from .io import write_text_atomic
-from .presets import PaperScene, validate_scene
+from .presets import PaperScene, _combined, validate_scene
 
 __all__ = ["load_scene", "loads_scene", "load_sweep", "loads_sweep", "load_config", "SweepConfig",
            "to_toml", "dump", "validate_run", "validate_sweep", "expand_range", "RUN_OPTIONS",
@@ -445,6 +445,8 @@ def _table(doc: dict, name: str, source: str) -> dict:
 
 
 def _check_keys(table: dict, name: str, valid, source: str) -> None:
+    """Refuse the unknown keys of a table, all of them in one error (one line each)."""
+    problems = []
     for k, v in table.items():
         if k in valid:
             continue
@@ -457,8 +459,10 @@ def _check_keys(table: dict, name: str, valid, source: str) -> None:
         else:
             hint = "; check the spelling."
         kind = "table" if isinstance(v, dict) else "key"
-        raise GranularError(f"{source}: unknown {kind} {name}.{k} (= {_show(v)}){hint} The keys of [{name}] "
-                            f"are: {', '.join(valid)}")
+        problems.append(GranularError(f"{source}: unknown {kind} {name}.{k} (= {_show(v)}){hint} The keys of "
+                                      f"[{name}] are: {', '.join(valid)}"))
+    if problems:
+        raise _combined(source, problems)
 
 
 def _check_tables(doc: dict, tables: tuple, source: str, what: str) -> None:
@@ -481,9 +485,18 @@ def _check_tables(doc: dict, tables: tuple, source: str, what: str) -> None:
                             f"{', '.join('[' + t + ']' for t in tables)}")
 
 
-def _scene_part(doc: dict, source: str, sweep: bool) -> tuple[dict, dict]:
+def _scene_part(doc: dict, source: str, sweep: bool, problems: list | None = None) -> tuple[dict, dict]:
+    """The [scene] values (defaults filled in) and their names; with ``problems`` a list, unknown keys are
+    recorded there and left out, so that the known values are still checked (all errors at once)."""
     given = _table(doc, "scene", source)
-    _check_keys(given, "scene", SCENE_KEYS, source)
+    if problems is None:
+        _check_keys(given, "scene", SCENE_KEYS, source)
+    else:
+        try:
+            _check_keys(given, "scene", SCENE_KEYS, source)
+        except GranularError as err:
+            problems.append(err)
+            given = {k: v for k, v in given.items() if k in SCENE_KEYS}
     if sweep and "elongation" in given:
         raise GranularError(f"{source}: scene.elongation = {_show(given['elongation'])} is replaced by each value "
                             "of sweep.elongations in a sweep file; drop it from [scene] and list the values in "
@@ -510,12 +523,23 @@ def loads_scene(text, source: str = "<string>") -> tuple[PaperScene, dict]:
     """
     doc = _parse(text, source)
     _check_tables(doc, ("scene", "run"), source, "scene")
-    values, names = _scene_part(doc, source, sweep=False)
-    scene = PaperScene(**validate_scene(values, source, names))
-    given = _table(doc, "run", source)
-    _check_keys(given, "run", tuple(RUN_OPTIONS), source)
-    run = validate_run({**{k: v[1] for k, v in RUN_OPTIONS.items()}, **given}, scene, source,
-                       {k: f"run.{k}" for k in RUN_OPTIONS})
+    problems = []                         # every problem of the file in one error, [scene] and [run]
+    scene = None
+    try:
+        values, names = _scene_part(doc, source, sweep=False, problems=problems)
+        scene = PaperScene(**validate_scene(values, source, names))
+    except GranularError as err:
+        problems.append(err)
+    run = None
+    try:
+        given = _table(doc, "run", source)
+        _check_keys(given, "run", tuple(RUN_OPTIONS), source)
+        run = validate_run({**{k: v[1] for k, v in RUN_OPTIONS.items()}, **given},
+                           scene if scene is not None else PaperScene(), source, {k: f"run.{k}" for k in RUN_OPTIONS})
+    except GranularError as err:
+        problems.append(err)
+    if problems:
+        raise _combined(source, problems)
     return scene, run
 
 
@@ -530,7 +554,7 @@ def load_scene(path) -> tuple[PaperScene, dict]:
     >>> load_scene(p)
     Traceback (most recent call last):
     ...
-    granular.errors.GranularError: .../scene.toml: scene.n_grains must be a positive int in [1, 1_000_000], got 0; pass the number of grains, e.g. 300
+    granular.errors.GranularError: .../scene.toml: scene.n_grains must be a positive int in [1, 1_000_000], got 0; pass the number of grains, e.g. n_grains = 300
     """
     doc_text, source = _read_text(path)
     return loads_scene(doc_text, source)
@@ -558,7 +582,7 @@ def load_sweep(path) -> SweepConfig:
     >>> load_sweep(p)
     Traceback (most recent call last):
     ...
-    granular.errors.GranularError: .../sweep.toml: scene.box_width = 4.0 sigma is too narrow for the grains: ... a class-A grain of sweep.elongations[2] = 3 needs ...
+    granular.errors.GranularError: .../sweep.toml: scene.box_width = 4.0 sigma is too narrow for the grains: ... a class-A grain of sweep.elongations[2] = 3.0 needs ...
     """
     doc_text, source = _read_text(path)
     return loads_sweep(doc_text, source)

@@ -5,12 +5,13 @@ from __future__ import annotations
 import json
 import math
 import os
+import stat
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_text_atomic", "write_json_atomic", "read_json", "to_jsonable", "git_commit", "environment"]
+__all__ = ["write_text_atomic", "write_json_atomic", "current_umask", "read_json", "to_jsonable", "git_commit", "environment"]
 
 
 def environment() -> dict:
@@ -71,21 +72,56 @@ def to_jsonable(obj):
     return obj
 
 
+def current_umask() -> int:
+    """The process's file-creation mask (e.g. ``0o022``), read without changing it where the system allows.
+
+    On Linux it is read from ``/proc/self/status``; elsewhere it is read by setting and restoring it
+    (:func:`os.umask` has no read-only form).
+
+    Example
+    -------
+    >>> 0 <= current_umask() <= 0o777
+    True
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def write_text_atomic(path, text: str) -> Path:
     """Write ``text`` to ``path`` via a temporary file in the same directory, flushed to disk, then
     :func:`os.replace` (atomic on POSIX): a crash leaves the old file or the new one, never half of one.
 
+    The file gets the permissions any other tool would give it: those of the file it replaces, or for a
+    new file ``0o666`` less the umask (``-rw-r--r--`` with the usual umask 022), not the ``0o600`` of
+    the temporary file it was written to.
+
     Example
     -------
-    >>> import tempfile, pathlib
+    >>> import tempfile, pathlib, stat
     >>> p = write_text_atomic(pathlib.Path(tempfile.mkdtemp()) / "a" / "note.txt", "done\\n")
     >>> p.read_text()
     'done\\n'
+    >>> stat.S_IMODE(p.stat().st_mode) == 0o666 & ~current_umask()
+    True
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        mode = stat.S_IMODE(path.stat().st_mode)
+    except OSError:
+        mode = 0o666 & ~current_umask()
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
+        if hasattr(os, "fchmod"):           # POSIX; on Windows the mode bits mean little
+            os.fchmod(fd, mode)
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
             fh.flush()

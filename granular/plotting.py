@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["draw_grains", "draw_profile", "figure_box", "figure_pile", "figure_sweep", "figure_relaxation",
-           "save_figure", "FIGURES_ENV"]
+           "figure_profiles", "figure_packings", "spread_label", "save_figure", "FIGURES_ENV"]
 
 #: The environment variable that moves :func:`save_figure`'s default folder (``figures/`` in the working
 #: directory), e.g. ``GRANULAR_FIGURES=/tmp/figs python tutorials/01_two_disks_collide.py``.
@@ -124,10 +124,23 @@ def draw_grains(ax, snap: dict, scale: float = 1.0, cmap: str = "viridis"):
 
 
 def draw_profile(ax, result: dict, label: str | None = None, fit: bool = True):
-    """Plot h(x) (in sigma) of a repose result, with its least-squares line over the fitted region."""
+    """Plot h(x) (in sigma) of a repose result, with its least-squares line over the fitted region.
+
+    Bins that no grain covers (``h = 0`` exactly in ``result["pile_profile"]``: the analysis gives an
+    empty bin height 0) are not drawn as points, which would look like measurements of a flat
+    surface; they are marked by a light band along the floor instead, labelled "no grain".
+    """
     prof = result["pile_profile"]
-    x, h = np.asarray(prof["x"]), np.asarray(prof["h"])
-    ax.plot(x, h, ".", ms=3, label=label)
+    x, h = np.asarray(prof["x"], dtype=float), np.asarray(prof["h"], dtype=float)
+    empty = h == 0.0
+    ax.plot(x[~empty], h[~empty], ".", ms=3, label=label if label is not None else "h(x): top of the pile")
+    if empty.any():
+        width = float(np.median(np.diff(x))) if x.size > 1 else 1.0
+        first = True
+        for xe in x[empty]:
+            ax.axvspan(xe - width / 2, xe + width / 2, ymin=0.0, ymax=0.03, color="0.8", lw=0,
+                       label="no grain in the bin" if first and label is None else None)
+            first = False
     lsq = result["angle"].get("lsq")
     if fit and lsq:
         lo, hi = lsq["region"]
@@ -158,14 +171,32 @@ def figure_box(result: dict, path):
 
 
 def figure_pile(result: dict, path):
-    """The pile after the wall removal with h(x) and the fit line (Figs. 3-4 style)."""
+    """The pile after the wall removal with h(x) and the fit line (Figs. 3-4 style).
+
+    Top: the grains, in units of sigma, cropped to the pile (a few sigma above its highest grain, not
+    the full height of the removed box, so the pile is not a thin strip), with the removed wall drawn
+    as a dotted line and labelled. Bottom: h(x) and the fitted line (:func:`draw_profile`).
+    """
     plt = _plt()
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 7), gridspec_kw={"height_ratios": [1.2, 1]})
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), gridspec_kw={"height_ratios": [1.1, 1]})
     s = result["parameters"]["sigma"]
-    draw_grains(a1, result["snapshots"]["pile"], scale=s)
-    a1.set_title(f"pile after removing the right wall (e = {result['parameters']['elongation']:g} σ)")
+    snap = result["snapshots"]["pile"]
+    draw_grains(a1, snap, scale=s)
+    ys = np.asarray(snap["y"]) / s
+    top = float(ys.max()) if ys.size else 1.0
+    a1.set_ylim(-1.5, max(top + 3.0, 6.0))   # equal axes (grains keep their shape), cropped to the pile
+    for name, w in snap.get("walls", {}).items():
+        if not w.get("active", True):
+            wx = float(np.mean(np.asarray(w["x"]))) / s
+            a1.annotate(f"removed {name} wall", xy=(wx, top + 1.5), xytext=(wx + 3.0, top + 1.0),
+                        fontsize=8, color="0.35", va="center",
+                        arrowprops=dict(arrowstyle="-", color="0.6", lw=0.8))
+    a1.set_xlabel("x / σ")
+    a1.set_ylabel("y / σ")
+    a1.set_title(f"pile after removing the right wall (e = {result['parameters']['elongation']:g} σ, "
+                 f"N = {result['parameters']['n_grains']})")
     draw_profile(a2, result)
-    a2.legend()
+    a2.legend(fontsize=8)
     a2.set_xlim(a1.get_xlim())
     fig.tight_layout()
     fig.savefig(path, dpi=130)
@@ -173,26 +204,74 @@ def figure_pile(result: dict, path):
 
 
 def figure_relaxation(result: dict, path):
-    """Angle and kinetic energy per grain against time during the relaxation (the rest-criterion study)."""
+    """Angle and kinetic energy per grain against time during the relaxation (the rest-criterion study).
+
+    Two panels sharing the time axis, so that no line crosses the other quantity's axis: the angle of
+    repose (LSQ fit) on top; below, the kinetic energy per grain :math:`\\kappa` in units of
+    :math:`m g \\sigma` (log scale) with the rest threshold as a labelled dashed line. A vertical line in
+    both panels marks where the run declared the pile at rest (the first rest check with
+    :math:`\\kappa` below the threshold; later points are the ``observe_time`` creep study).
+    """
     plt = _plt()
     h = result["angle_history"]
-    fig, a1 = plt.subplots(figsize=(6, 4))
-    a1.plot(h["t"], h["angle"], "o-", ms=3, color="C0")
-    a1.set_xlabel("time since wall removal / sqrt(σ/g)")
-    a1.set_ylabel("angle of repose (LSQ) / deg", color="C0")
-    a2 = a1.twinx()
-    a2.semilogy(h["t"], h["kinetic_per_grain"], "s-", ms=2, color="C1")
-    a2.axhline(result["parameters"]["rest_threshold"], color="C1", ls=":", lw=1)
-    a2.set_ylabel("kinetic energy per grain / (m g σ)", color="C1")
+    t = np.asarray(h["t"], dtype=float)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.5, 5.5), sharex=True, gridspec_kw={"height_ratios": [1, 1]})
+    a1.plot(t, h["angle"], "o-", ms=3, color="C0", label="angle of repose (LSQ fit)")
+    a1.set_ylabel("angle / deg")
+    a2.semilogy(t, h["kinetic_per_grain"], "s-", ms=2, color="C1", label="kinetic energy per grain κ")
+    thr = result["parameters"]["rest_threshold"]
+    a2.axhline(thr, color="k", ls="--", lw=1, label=f"rest threshold κ = {thr:g}")
+    a2.set_ylabel("κ / (m g σ)")
+    a2.set_xlabel("time since wall removal / sqrt(σ/g)")
+    removal = result.get("removal") or {}
+    tu = result.get("time_unit")
+    if removal.get("completed") and tu:
+        t_rest = removal["sim_time"] / tu
+        for ax in (a1, a2):
+            ax.axvline(t_rest, color="C2", ls=":", lw=1.5,
+                       label=f"declared at rest, t = {t_rest:.0f}" if ax is a1 else None)
+        at_rest = result.get("angle_at_rest")
+        if at_rest is not None and not isinstance(at_rest, dict):
+            a1.plot([t_rest], [at_rest], "*", ms=11, color="C2", label=f"angle at rest: {at_rest:.2f}°")
+    elif removal:
+        a1.set_title("the pile never came to rest (max_time reached)", fontsize=9)
+    a1.legend(fontsize=8, loc="upper right")
+    a2.legend(fontsize=8, loc="upper right")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def spread_label(counts) -> str:
+    """How a sweep's error bars should be described, from the number of runs behind each point.
+
+    ``"one run per point, no spread"`` when every point is a single run (no standard error can be
+    computed: the bars are absent, not zero), ``"mean ± s.e. over n seeds"`` when all points have the
+    same n >= 2, ``"mean ± s.e. over 1-5 seeds"`` otherwise (points of one run have no bar).
+
+    Example
+    -------
+    >>> spread_label([1, 1])
+    'one run per point, no spread'
+    >>> spread_label([5, 5, 5])
+    'mean ± s.e. over 5 seeds'
+    >>> spread_label([1, 3])
+    'mean ± s.e. over 1-3 seeds; one run: no bar'
+    """
+    counts = [int(c) for c in counts]
+    if not counts or max(counts) <= 1:
+        return "one run per point, no spread"
+    if min(counts) == max(counts):
+        return f"mean ± s.e. over {counts[0]} seeds"
+    text = f"mean ± s.e. over {min(counts)}-{max(counts)} seeds"
+    return text + ("; one run: no bar" if min(counts) == 1 else "")
 
 
 def figure_sweep(results: list[dict], path, tilt_results: list[dict] | None = None):
     """Angle of repose (and tilting angle) against elongation with error bars over seeds (Fig. 5)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4.5))
+    counts: list[int] = []
     for res, marker, label, key in ((results, "^", "angle of repose (LSQ)", "repose"),
                                     (tilt_results or [], "s", "surface angle at the avalanche (repose + tilt)",
                                      "tilt")):
@@ -207,10 +286,11 @@ def figure_sweep(results: list[dict], path, tilt_results: list[dict] | None = No
         mean = np.array([np.mean(by_e[e]) for e in es])
         err = np.array([np.std(by_e[e], ddof=1) / np.sqrt(len(by_e[e])) if len(by_e[e]) > 1 else 0.0 for e in es])
         ax.errorbar(es, mean, yerr=err, marker=marker, capsize=3, label=label)
+        counts.extend(len(by_e[e]) for e in es)
     ax.set_xlabel("elongation e / σ")
     ax.set_ylabel("angle / deg")
     ax.legend()
-    ax.set_title("angle against elongation (mean ± s.e. over seeds)")
+    ax.set_title(f"angle against elongation ({spread_label(counts)})")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
@@ -256,6 +336,8 @@ def figure_packings(results: list[dict], path, elongations=(0.0, 0.6)):
         ax.set_ylim(-1, np.max(np.asarray(r["snapshots"]["settled"]["y"]) / s) + 3)
         ax.set_title(f"e = {r['parameters']['elongation']:g} σ: packing fraction "
                      f"{r['box']['packing_fraction']:.3f}")
+        ax.set_xlabel("x / σ")
+        ax.set_ylabel("y / σ")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)

@@ -16,6 +16,7 @@ Example
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -27,7 +28,7 @@ from .integrators import INTEGRATORS
 from .simulation import Simulation
 from .walls import RoughWall
 
-__all__ = ["PaperScene", "PROVENANCE", "validate_scene", "MAX_GRAINS", "MAX_BINS", "MAX_FLOOR_SPHERES"]
+__all__ = ["PaperScene", "PROVENANCE", "validate_scene", "disconnected_dimer", "MAX_GRAINS", "MAX_BINS", "MAX_FLOOR_SPHERES"]
 
 PROVENANCE = {
     "sigma": "paper p.4: sphere diameter sigma = 0.001 m",
@@ -154,67 +155,149 @@ def validate_scene(values: dict, owner: str = "PaperScene", names: dict | None =
     names = dict(names or {})
     key = {f: names.get(f, f) for f in values}
     out = dict(values)
+    problems: list[GranularError] = []
+
+    def check(fn, *a, **kw):
+        """Run one check; collect its error (all are reported together) and return its value or None."""
+        try:
+            return fn(*a, **kw)
+        except GranularError as err:
+            problems.append(err)
+            return None
+
+    def fail(text: str):
+        problems.append(GranularError(f"{owner}: {text}"))
+
+    def eg(field: str, value) -> str:
+        """How to set ``field`` where the value came from: ``--box-width 20`` on the command line,
+        ``box_width = 20`` in a file (or in Python)."""
+        name = key.get(field, field)
+        shown = f"{value:g}" if isinstance(value, float) else str(value)
+        if name.startswith("-"):
+            return f"{name} {shown}"
+        return f"{field} = {value!r}" if isinstance(value, str) else f"{field} = {shown}"
+
+    def now(field: str, value) -> str:
+        """The setting as the user wrote it: ``--box-width 1.5`` or ``scene.box_width = 1.5``."""
+        name = key.get(field, field)
+        if name.startswith("-"):
+            return f"{name} {value if isinstance(value, str) else repr(value)}"
+        return f"{name} = {value!r}"
+
     for f in _POSITIVE:
-        out[f] = check_positive(owner, key[f], values[f], fix=_FIXES[f])
+        out[f] = check(check_positive, owner, key[f], values[f], fix=_FIXES[f])
     for f in _NONNEGATIVE:
-        out[f] = check_nonnegative(owner, key[f], values[f], fix=_FIXES[f])
-    out["n_grains"] = _count(owner, key["n_grains"], values["n_grains"], 1, MAX_GRAINS,
-                             "pass the number of grains, e.g. 300")
-    out["bins"] = _count(owner, key["bins"], values["bins"], 3, MAX_BINS,
-                         "pass the number of surface-profile bins, e.g. 100")
+        out[f] = check(check_nonnegative, owner, key[f], values[f], fix=_FIXES[f])
+    out["n_grains"] = check(_count, owner, key["n_grains"], values["n_grains"], 1, MAX_GRAINS,
+                            f"pass the number of grains, e.g. {eg('n_grains', 300)}")
+    out["bins"] = check(_count, owner, key["bins"], values["bins"], 3, MAX_BINS,
+                        f"pass the number of surface-profile bins, e.g. {eg('bins', 100)}")
     cls = values["grain_class"]
     if not isinstance(cls, str) or cls not in ("A", "B", "C", "D"):
-        raise GranularError(f"{owner}: {key['grain_class']} must be one of 'A', 'B', 'C', 'D' (the paper's "
-                            f"classes; upper case), got {cls!r}; e.g. grain_class = 'A'")
+        fail(f"{key['grain_class']} must be one of 'A', 'B', 'C', 'D' (the paper's classes; upper case), "
+             f"got {cls!r}; e.g. {eg('grain_class', 'A')}")
+        cls = None
     integ = values["integrator"]
     if not isinstance(integ, str) or integ not in INTEGRATORS:
-        raise GranularError(f"{owner}: {key['integrator']} must be an integrator name, one of "
-                            f"{sorted(INTEGRATORS)}, got {integ!r}; e.g. integrator = 'velocity-verlet'")
+        fail(f"{key['integrator']} must be an integrator name, one of {sorted(INTEGRATORS)}, got {integ!r}; "
+             f"e.g. {eg('integrator', 'velocity-verlet')}")
     d2 = values["diameter2"]
     if cls == "B":
         if d2 is None:
-            raise GranularError(f"{owner}: class B needs {key['diameter2']} (the second diameter / sigma), "
-                                "got none; pass e.g. diameter2 = 0.7")
-        d2 = out["diameter2"] = check_positive(owner, key["diameter2"], d2,
-                                               fix="pass the second diameter in units of sigma, e.g. 0.7")
-        if d2 == 1.0:
-            raise GranularError(f"{owner}: class B needs {key['diameter2']} != 1 (the first diameter is sigma), "
-                                "got 1.0; pass a different diameter2 or use grain_class = 'A'")
-    elif d2 is not None:
-        raise GranularError(f"{owner}: {key['diameter2']} is used only by class B, got {d2!r} with "
-                            f"{key['grain_class']} = {cls!r}; drop diameter2 or use grain_class = 'B'")
+            fail(f"class B needs {key['diameter2']} (the second diameter / sigma), got none; "
+                 f"pass e.g. {eg('diameter2', 0.7)}")
+        else:
+            d2 = out["diameter2"] = check(check_positive, owner, key["diameter2"], d2,
+                                          fix=f"pass the second diameter in units of sigma, e.g. {eg('diameter2', 0.7)}")
+            if d2 == 1.0:
+                fail(f"class B needs {key['diameter2']} != 1 (the first diameter is sigma), got 1.0; pass a "
+                     f"different {key['diameter2']} or use {eg('grain_class', 'A')}")
+    elif d2 is not None and cls is not None:
+        fail(f"{key['diameter2']} is used only by class B, got {d2!r} with {now('grain_class', cls)}; "
+             f"drop {key['diameter2']} or use {eg('grain_class', 'B')}")
+    if problems:                          # the combinations below need every single field valid
+        raise _combined(owner, problems)
+
     W, L = out["box_width"], out["floor_length"]
     if L <= W:
-        raise GranularError(f"{owner}: {key['floor_length']} ({L}) must exceed {key['box_width']} ({W}) so "
-                            f"that the pile has somewhere to spread; e.g. floor_length = {max(5 * W, W + 10):g}")
+        fail(f"{key['floor_length']} ({L}) must exceed {key['box_width']} ({W}) so that the pile has somewhere "
+             f"to spread; e.g. {eg('floor_length', float(max(5 * W, W + 10)))}")
     wd, sp = out["wall_diameter"], out["wall_spacing"]
     if L / sp > MAX_FLOOR_SPHERES:
-        raise GranularError(f"{owner}: {key['floor_length']} / {key['wall_spacing']} = {L / sp:.3g} floor "
-                            f"spheres, must be <= {MAX_FLOOR_SPHERES:_}; use a shorter floor or a wider spacing")
+        fail(f"{key['floor_length']} / {key['wall_spacing']} = {L / sp:.3g} floor spheres, must be <= "
+             f"{MAX_FLOOR_SPHERES:_}; use a shorter floor or a wider spacing")
     # the reference grain, in SI units (this also checks that sigma, elongation and mass fit float64)
     s, e = out["sigma"], out["elongation"]
+    ref = None
     try:
         ref = Dimer(e * s, s, None if d2 is None else d2 * s, mass=out["mass"])
     except GranularError as err:
-        raise GranularError(f"{owner}: the grain built from {key['sigma']} = {s!r}, {key['elongation']} = {e!r}"
-                            f" and {key['mass']} = {out['mass']!r} is invalid ({err}); use the paper's scale "
-                            "(sigma = 1e-3 m, mass = 1e-3 kg)") from None
+        if "spread" in str(err) and e > 1.0:
+            # only the elongation spreads a dimer: say so in its own terms (the sigma and mass are fine)
+            fail(f"{now('elongation', e)} (sigma) puts the two disks of a dimer {e:g} diameters apart, farther "
+                 "than a grain's disks may lie from each other (the engine keeps them within 1e6 radii, beyond "
+                 "that the disk geometry is lost in rounding); the paper's elongations are 0 to 1 sigma: pass "
+                 f"e.g. {eg('elongation', 0.6)}")
+        else:
+            fail(f"the grain built from {key['sigma']} = {s!r}, {key['elongation']} = {e!r} and {key['mass']} = "
+                 f"{out['mass']!r} is invalid ({err}); use the paper's scale (sigma = 1e-3 m, mass = 1e-3 kg)")
     smallest = {"A": 1.0, "B": min(1.0, d2 or 1.0), "C": 0.8, "D": 0.8}[cls]
     if sp - wd >= smallest:
-        raise GranularError(f"{owner}: the gap between wall spheres, {key['wall_spacing']} - "
-                            f"{key['wall_diameter']} = {sp - wd:g} sigma, must be smaller than the smallest grain "
-                            f"diameter ({smallest:g} sigma) or grains fall through the walls; use wall_spacing <= "
-                            "wall_diameter (touching spheres, the paper's choice)")
+        fail(f"the gap between wall spheres, {key['wall_spacing']} - {key['wall_diameter']} = {sp - wd:g} sigma, "
+             f"must be smaller than the smallest grain diameter ({smallest:g} sigma) or grains fall through the "
+             "walls; use wall_spacing <= wall_diameter (touching spheres, the paper's choice)")
     # a pour-grid cell is 2.1 bounding radii (see pour_region); C and D: the smallest grain their draws allow
-    rb = ref.bounding_radius / s if cls in ("A", "B") else (0.5 * e + 0.4 if cls == "C" else 0.4)
-    inner = W - wd - 0.1
-    if inner < 2.1 * rb:
-        raise GranularError(f"{owner}: {key['box_width']} = {W!r} sigma is too narrow for the grains: inside the "
-                            f"wall spheres it leaves {inner:.4g} sigma, and a class-{cls} grain of "
-                            f"{key['elongation']} = {e:g} needs a pour cell of 2.1 x its bounding radius = "
-                            f"{2.1 * rb:.4g} sigma; make box_width >= {2.1 * rb + wd + 0.1:.4g} or the "
-                            "elongation smaller")
+    if ref is not None:
+        rb = ref.bounding_radius / s if cls in ("A", "B") else (0.5 * e + 0.4 if cls == "C" else 0.4)
+        inner = W - wd - 0.1
+        if inner < 2.1 * rb:
+            need = f"{2.1 * rb + wd + 0.1:.4g}"
+            fail(f"{now('box_width', W)} sigma is too narrow for the grains: inside the wall spheres it "
+                 f"leaves {inner:.4g} sigma, and a class-{cls} grain of {now('elongation', e)} needs a pour "
+                 f"cell of 2.1 x its bounding radius = {2.1 * rb:.4g} sigma; make "
+                 + (f"{key['box_width']} at least {need}" if key["box_width"].startswith("-") else f"box_width >= {need}")
+                 + " or the elongation smaller")
+    if problems:
+        raise _combined(owner, problems)
     return out
+
+
+def _combined(owner: str, problems: list) -> GranularError:
+    """One error for several problems: a single one as it is, several one per line (each still naming the
+    parameter, the value, the rule and the fix), so a file or a command line is fixed in one go."""
+    if len(problems) == 1:
+        return problems[0]
+    prefix = f"{owner}: "
+    lines = []
+    for p in problems:                 # flatten: an error may itself hold several problems
+        text = str(p)[len(prefix):] if str(p).startswith(prefix) else str(p)
+        lines += [t[4:] for t in text.splitlines()[1:]] if re.match(r"\d+ problems:", text) else [text]
+    return GranularError(f"{owner}: {len(lines)} problems:\n" + "\n".join(f"  - {line}" for line in lines))
+
+
+def disconnected_dimer(elongation: float, grain_class: str = "A", diameter2: float | None = None) -> str | None:
+    r"""Why a scene's dimers would be two disks that do not touch, or None if they touch or overlap.
+
+    The two disks of a dimer, diameters :math:`\sigma_1 = 1` and :math:`\sigma_2` (in units of sigma),
+    touch while the centre distance :math:`e \le (\sigma_1 + \sigma_2)/2`: 1 for classes A and C's
+    mean grain, :math:`(1 + \sigma_2)/2` for class B. Beyond it the "grain" is two disks held at a
+    fixed distance by an invisible rigid rod: legal in the engine, but no longer the paper's grain
+    (its elongations are 0 to 1). Class D draws its elongations around the given one, so the rule is
+    applied to the mean.
+
+    Example
+    -------
+    >>> disconnected_dimer(0.6) is None
+    True
+    >>> print(disconnected_dimer(2.5))
+    e = 2.5 sigma exceeds (sigma1 + sigma2)/2 = 1 sigma: the two disks of a dimer do not touch (a gap of 1.5 sigma, held by an invisible rigid rod)
+    """
+    d2 = 1.0 if diameter2 is None or grain_class != "B" else float(diameter2)
+    touch = 0.5 * (1.0 + d2)
+    if elongation <= touch * (1.0 + 1e-12):
+        return None
+    return (f"e = {elongation:g} sigma exceeds (sigma1 + sigma2)/2 = {touch:g} sigma: the two disks of a dimer "
+            f"do not touch (a gap of {elongation - touch:g} sigma, held by an invisible rigid rod)")
 
 
 @dataclass(frozen=True)

@@ -256,7 +256,8 @@ def test_cli_errors_are_one_line_and_exit_2(argv, fragment, tmp_path, capsys):
     argv = [a.format(bad=bad, missing=tmp_path / "missing.toml") for a in argv]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("granular: error: ") and fragment in err, err
+    assert err.startswith(f"granular {argv[0]}: error: ") and fragment in err, err   # as argparse says it
+    assert err.count("granular") == 1 or "granular sweep --config" in err, f"a doubled prefix: {err}"
     assert "\n" not in err and "Traceback" not in err
 
 
