@@ -7,7 +7,8 @@ import math
 import numpy as np
 
 from ..contacts import Contacts
-from ..errors import check_flag, check_nonnegative, check_positive
+from ..errors import GranularError, check_flag, check_nonnegative, check_positive
+from . import _closed_forms
 from .base import ContactLaw
 
 __all__ = ["GallasSokolowski", "pair_mass"]
@@ -150,16 +151,113 @@ class GallasSokolowski(ContactLaw):
         """:math:`\\omega_0=\\sqrt{Y m/m_c}` for pair mass :math:`m` and contact (reduced) mass :math:`m_c`."""
         return math.sqrt(self.young * mass / (mass if contact_mass is None else contact_mass))
 
-    def contact_time(self) -> float:
-        """Duration of a head-on collision of two equal grains, :math:`\\pi/\\sqrt{2Y-\\gamma^2}`.
+    # ---------------------------------------------------------------- closed forms
+    @staticmethod
+    def _oscillator(young: float, dissipation: float, mass, mass2, wall: bool, owner: str):
+        r""":math:`(\omega_0, \beta)` of the overlap of a head-on collision: with the pair mass
+        :math:`m_{ij} = 2m^*` between two grains, :math:`\ddot\delta = -2Y\delta - 2\gamma\dot\delta`
+        whatever the masses; against a wall (:math:`m_{ij} = m^* = m_i`),
+        :math:`\ddot\delta = -Y\delta - \gamma\dot\delta`."""
+        if mass is not None:
+            check_positive(owner, "mass", mass, "pass the grain's mass, e.g. 1e-3 (kg)")
+        if mass2 is not None and not math.isinf(mass2):
+            check_positive(owner, "mass2", mass2, "pass the second grain's mass, or wall=True for a wall")
+        against_wall = check_flag(owner, "wall", wall) or (mass2 is not None and math.isinf(mass2))
+        if against_wall:
+            return math.sqrt(young), 0.5 * dissipation
+        return math.sqrt(2.0 * young), dissipation
 
-        With pair mass :math:`m` and reduced mass :math:`m/2`:
-        :math:`\\ddot\\delta = -2Y\\delta - 2\\gamma\\dot\\delta`.
+    def contact_time(self, mass: float | None = None, mass2: float | None = None, *, wall: bool = False) -> float:
+        r"""Duration of a head-on collision (unclipped force: until the overlap returns to zero).
+
+        Two grains: :math:`t_c = \pi/\sqrt{2Y - \gamma^2}` for **any** masses, because the pair mass
+        :math:`m_{ij} = 2 m_1 m_2/(m_1+m_2)` is twice the reduced mass, so
+        :math:`\ddot\delta = -2Y\delta - 2\gamma\dot\delta`. A grain against a wall
+        (``wall=True`` or ``mass2=inf``; :math:`m_{ij} = m_i`): :math:`t_c = \pi/\sqrt{Y - \gamma^2/4}`,
+        :math:`\sqrt2` times longer when undamped. ``inf`` if overdamped.
+
+        Parameters
+        ----------
+        mass, mass2 : float, optional
+            The masses [kg]; checked but not needed (the result does not depend on them).
+        wall : bool, default False
+            A grain against a wall.
+
+        Returns
+        -------
+        float
+            :math:`t_c` [s].
+
+        Example
+        -------
+        >>> law = GallasSokolowski()                       # Y = 1e7 s^-2, gamma = 1e3 s^-1
+        >>> round(law.contact_time() * 1e6, 2), round(law.contact_time(wall=True) * 1e6, 2)   # microseconds
+        (720.73, 1006.11)
         """
-        w2 = 2.0 * self.young - self.dissipation ** 2
+        w0, beta = self._oscillator(self.young, self.dissipation, mass, mass2, wall, f"{type(self).__name__}.contact_time")
+        w2 = w0 * w0 - beta * beta
         return math.pi / math.sqrt(w2) if w2 > 0 else math.inf
 
-    def restitution(self) -> float:
-        """Normal restitution of two equal grains, :math:`\\exp(-\\gamma t_c)`."""
-        tc = self.contact_time()
-        return 0.0 if math.isinf(tc) else math.exp(-self.dissipation * tc)
+    def restitution(self, mass: float | None = None, mass2: float | None = None, *, wall: bool = False) -> float:
+        r"""Normal restitution coefficient of a head-on collision (two grains, or ``wall=True``).
+
+        The overlap is a damped oscillator :math:`\ddot\delta + 2\beta\dot\delta + \omega_0^2\delta = 0`
+        with :math:`\omega_0^2 = 2Y, \beta = \gamma` between two grains (any masses: the pair mass is
+        twice the reduced mass) and :math:`\omega_0^2 = Y, \beta = \gamma/2` against a wall. Then
+        :math:`e = \exp(-\beta\pi/\omega)`, :math:`\omega = \sqrt{\omega_0^2-\beta^2}` (two grains:
+        :math:`\exp(-\gamma t_c)`), or with ``limit_damping=True`` the clipped form
+        :math:`e = \exp(-\tfrac{2\beta}{\omega}\arctan\tfrac{\omega}{\beta})` (see
+        :meth:`LinearSpringDashpot.restitution <granular.contact_laws.LinearSpringDashpot.restitution>`).
+
+        Parameters
+        ----------
+        mass, mass2 : float, optional
+            The masses [kg] (checked; the result does not depend on them). ``mass2=inf`` means a wall.
+        wall : bool, default False
+            A grain against a wall: a damping ratio 1/sqrt(2) times that of two grains, so a higher *e*.
+
+        Example
+        -------
+        >>> law = GallasSokolowski()                       # the paper's Y = 1e7 s^-2, gamma = 1e3 s^-1
+        >>> round(law.restitution(), 3), round(law.restitution(1e-3, 3e-3), 3), round(law.restitution(wall=True), 3)
+        (0.486, 0.486, 0.605)
+        """
+        w0, beta = self._oscillator(self.young, self.dissipation, mass, mass2, wall, f"{type(self).__name__}.restitution")
+        return _closed_forms.restitution(w0, beta, self.limit_damping)
+
+    @classmethod
+    def from_restitution(cls, restitution: float, young: float = 1e7, *, wall: bool = False,
+                         **params) -> "GallasSokolowski":
+        r"""The paper's law with the dissipation :math:`\gamma` that gives restitution ``restitution``.
+
+        Inverts :meth:`restitution`: two grains :math:`\gamma = \beta`, a wall :math:`\gamma = 2\beta`, with
+        :math:`\beta = -\omega_0\ln e/\sqrt{\pi^2+\ln^2 e}` (:math:`\omega_0^2 = 2Y` or :math:`Y`), or the
+        clipped form solved numerically with ``limit_damping=True``. The same law then gives a *different*
+        *e* for the other kind of contact (a wall contact is less damped).
+
+        Parameters
+        ----------
+        restitution : float
+            The wanted *e* in [0, 1].
+        young : float, default 1e7
+            :math:`Y` [1/s^2].
+        wall : bool, default False
+            Match *e* for a grain hitting a wall instead of two grains.
+        **params
+            ``shear_dissipation``, ``friction``, ``limit_damping`` (not ``dissipation``).
+
+        Example
+        -------
+        >>> law = GallasSokolowski.from_restitution(0.9)
+        >>> round(law.dissipation, 2), round(law.restitution(), 12), round(law.restitution(wall=True), 4)
+        (149.9, 0.9, 0.9282)
+        """
+        owner = f"{cls.__name__}.from_restitution"
+        if "dissipation" in params:
+            raise GranularError(f"{owner}: pass restitution or dissipation, not both (got dissipation="
+                                f"{params['dissipation']!r}); drop dissipation, it is computed from the restitution")
+        y = check_positive(owner, "young", young, "pass Y > 0 [1/time^2]")
+        clipped = check_flag(owner, "limit_damping", params.get("limit_damping", False))
+        w0, _ = cls._oscillator(y, 0.0, None, None, wall, owner)
+        beta = _closed_forms.beta_for(restitution, w0, clipped, owner)
+        return cls(young=y, dissipation=2.0 * beta if wall else beta, **params)

@@ -7,7 +7,8 @@ import math
 import numpy as np
 
 from ..contacts import Contacts
-from ..errors import check_flag, check_nonnegative, check_positive
+from ..errors import GranularError, check_flag, check_nonnegative, check_positive
+from . import _closed_forms
 from .base import ContactLaw
 
 __all__ = ["HertzMindlin"]
@@ -47,7 +48,8 @@ class HertzMindlin(ContactLaw):
     stiffness : float, default 1e6
         :math:`k_n` [force / length^2]: the elastic force is :math:`k_n\sqrt{R^*}\,\delta^{3/2}`.
     damping : float, default 0.0
-        :math:`\gamma_n` [1/(time length^{1/2})].
+        :math:`\gamma_n` [1/(time length^{1/2})]. Hard to guess: set it from a restitution
+        coefficient with :meth:`from_restitution` (and check one with :meth:`restitution`).
     tangential_stiffness, tangential_damping, friction, limit_damping :
         As in the linear law (defaults ``2/7 stiffness``, ``damping/2``, 0.5, False).
 
@@ -114,6 +116,102 @@ class HertzMindlin(ContactLaw):
         with np.errstate(invalid="ignore", divide="ignore"):
             e = c.history[0] ** 2 / (2.0 * self.tangential_stiffness * s)
         return np.where(s > 0, e, 0.0)
+
+    # ---------------------------------------------------------------- restitution (numerical)
+    @staticmethod
+    def _pair(owner, mass, radius, mass2, radius2):
+        r""":math:`(m^*, R^*)` of a head-on collision; ``mass2``/``radius2`` None: a wall."""
+        m = check_positive(owner, "mass", mass, "pass the grain's mass, e.g. 1.0")
+        r = check_positive(owner, "radius", radius, "pass the site radius (half the diameter), e.g. 0.5")
+        wall = mass2 is None or math.isinf(mass2)
+        if wall:
+            return m, r if radius2 is None or math.isinf(radius2) else r * radius2 / (r + radius2)
+        m2 = check_positive(owner, "mass2", mass2, "pass the second mass, or None for a wall")
+        r2 = r if radius2 is None else check_positive(owner, "radius2", radius2, "pass the second radius")
+        return m * m2 / (m + m2), (r * r2 / (r + r2) if not math.isinf(r2) else r)
+
+    def _q(self, owner, mass, radius, impact_speed, mass2, radius2, damping):
+        m_eff, r_eff = self._pair(owner, mass, radius, mass2, radius2)
+        v = check_positive(owner, "impact_speed", impact_speed, "pass the approach speed [length/time], e.g. 1.0")
+        a = self.stiffness * math.sqrt(r_eff) / m_eff
+        return damping * math.sqrt(r_eff) * v ** 0.2 * a ** -0.6, math.sqrt(r_eff) * v ** 0.2 * a ** -0.6
+
+    def restitution(self, mass: float, radius: float, impact_speed: float, mass2: float | None = None,
+                    radius2: float | None = None) -> float:
+        r"""Normal restitution of a head-on collision at ``impact_speed`` (computed, no closed form).
+
+        The overlap obeys :math:`m^*\ddot\delta = -\sqrt{R^*\delta}\,(k_n\delta + \gamma_n m^*\dot\delta)`.
+        In units of :math:`X = (v_0^2/a)^{2/5}`, :math:`a = k_n\sqrt{R^*}/m^*`, it has one parameter,
+        :math:`q = \gamma_n\sqrt{R^*}\,v_0^{1/5}a^{-3/5}`, and *e* is found by integrating that
+        equation (about a millisecond). So *e* depends on the impact speed, as :math:`v_0^{1/5}` enters
+        :math:`q`: a law tuned for one speed is more elastic at lower speeds (the viscoelastic
+        behaviour of Brilliantov et al., Phys. Rev. E 53, 5382 (1996)). ``limit_damping=True``
+        ends the contact when the force vanishes.
+
+        Parameters
+        ----------
+        mass, radius : float
+            The first body's mass [mass] and site radius [length] (half its diameter).
+        impact_speed : float
+            The normal approach speed :math:`v_0` [length/time].
+        mass2, radius2 : float, optional
+            The second body; ``mass2=None`` for a wall (then :math:`m^* = m`, :math:`R^* = r`).
+            ``radius2`` defaults to ``radius``.
+
+        Returns
+        -------
+        float
+            *e* in [0, 1].
+
+        Example
+        -------
+        >>> law = HertzMindlin(stiffness=1e6, damping=30.0)
+        >>> round(law.restitution(mass=1.0, radius=0.5, impact_speed=1.0, mass2=1.0), 3)
+        0.996
+        >>> round(HertzMindlin.from_restitution(0.8, stiffness=1e6, mass=1.0, radius=0.5,
+        ...                                     impact_speed=1.0, mass2=1.0).damping, 1)
+        1570.5
+        """
+        q, _ = self._q(f"{type(self).__name__}.restitution", mass, radius, impact_speed, mass2, radius2, self.damping)
+        return _closed_forms.hertz_restitution(q, self.limit_damping)
+
+    @classmethod
+    def from_restitution(cls, restitution: float, stiffness: float = 1e6, *, mass: float, radius: float,
+                         impact_speed: float, mass2: float | None = None, radius2: float | None = None,
+                         **params) -> "HertzMindlin":
+        r"""The law whose head-on collision at ``impact_speed`` has restitution ``restitution``.
+
+        Inverts :meth:`restitution` for the damping :math:`\gamma_n` [1/(time length^{1/2})], whose
+        unit makes a guess hopeless: :math:`\gamma_n = q\,a^{3/5}/(\sqrt{R^*}\,v_0^{1/5})` with
+        :math:`q` solved numerically and :math:`a = k_n\sqrt{R^*}/m^*`. *e* is exact at that speed
+        only: slower impacts bounce a little more, faster ones less (:math:`q \propto v_0^{1/5}`).
+
+        Parameters
+        ----------
+        restitution : float
+            The wanted *e* in (0, 1].
+        stiffness : float, default 1e6
+            :math:`k_n` [force/length^2].
+        mass, radius, impact_speed, mass2, radius2 :
+            The collision to match, as in :meth:`restitution` (keywords).
+        **params
+            ``tangential_stiffness``, ``tangential_damping``, ``friction``, ``limit_damping``
+            (not ``damping``).
+
+        Example
+        -------
+        >>> law = HertzMindlin.from_restitution(0.9, stiffness=1e6, mass=1.0, radius=0.5, impact_speed=0.5)
+        >>> round(law.restitution(1.0, 0.5, impact_speed=0.5), 9)                # a disk on a wall
+        0.9
+        """
+        owner = f"{cls.__name__}.from_restitution"
+        if "damping" in params:
+            raise GranularError(f"{owner}: pass restitution or damping, not both (got damping="
+                                f"{params['damping']!r}); drop damping, it is computed from the restitution")
+        law = cls(stiffness=stiffness, **params)
+        _, scale = law._q(owner, mass, radius, impact_speed, mass2, radius2, 0.0)
+        q = _closed_forms.hertz_q_for(restitution, law.limit_damping, owner)
+        return cls(stiffness=stiffness, damping=q / scale, **params)
 
     def critical_frequency(self, mass: float, radius: float, contact_mass: float | None = None,
                            overlap_fraction: float = 0.01) -> float:

@@ -7,7 +7,8 @@ import math
 import numpy as np
 
 from ..contacts import Contacts
-from ..errors import check_flag, check_nonnegative, check_positive
+from ..errors import GranularError, check_flag, check_nonnegative, check_positive
+from . import _closed_forms
 from .base import ContactLaw
 
 __all__ = ["LinearSpringDashpot", "coulomb_spring"]
@@ -82,8 +83,9 @@ class LinearSpringDashpot(ContactLaw):
 
     are the contact time and normal restitution coefficient
     (:meth:`contact_time`, :meth:`restitution`). With ``limit_damping=True`` the
-    normal force is clipped at zero (no attraction at the end of a contact);
-    the formula for *e* then no longer holds exactly.
+    normal force is clipped at zero (no attraction at the end of a contact) and
+    :meth:`restitution` uses the clipped closed form. :meth:`from_restitution`
+    builds the law from a wanted *e*.
 
     Parameters
     ----------
@@ -161,9 +163,90 @@ class LinearSpringDashpot(ContactLaw):
         return math.pi / math.sqrt(w2) if w2 > 0 else math.inf
 
     def restitution(self, mass: float, mass2: float | None = None) -> float:
-        """Normal restitution :math:`e = \\exp(-\\gamma_n t_c / 2)` (0 if overdamped)."""
-        tc = self.contact_time(mass, mass2)
-        return 0.0 if math.isinf(tc) else math.exp(-0.5 * self.damping * tc)
+        r"""Normal restitution coefficient of a head-on collision (``mass2=None``: against a wall).
+
+        With :math:`\omega_0 = \sqrt{k_n/m^*}`, :math:`\beta = \gamma_n/2` and
+        :math:`\omega = \sqrt{\omega_0^2 - \beta^2}`:
+
+        * ``limit_damping=False``: :math:`e = \exp(-\gamma_n t_c/2) = \exp(-\beta\pi/\omega)`
+          (0 if overdamped: the overlap never returns to zero);
+        * ``limit_damping=True``: the force is clipped at zero and the bodies part when it vanishes
+          (:math:`\ddot\delta = 0`, at :math:`\omega t = 2\arctan(\omega/\beta)`), so
+          :math:`e = \exp(-\tfrac{2\beta}{\omega}\arctan\tfrac{\omega}{\beta})`; above critical
+          damping :math:`e = \exp(-\tfrac{2\beta}{\Omega}\operatorname{artanh}\tfrac{\Omega}{\beta})`,
+          :math:`\Omega = \sqrt{\beta^2 - \omega_0^2}` (Schwager & Pöschel, Granular Matter 9, 465
+          (2007)). Clipping removes the dashpot's final pull, so *e* is larger: 0.744 instead of
+          0.729 at a damping ratio :math:`\beta/\omega_0 = 0.1`, 0.451 instead of 0.372 at 0.3.
+
+        *e* depends on the damping ratio :math:`\beta/\omega_0` only.
+
+        Parameters
+        ----------
+        mass, mass2 : float
+            The two masses [mass]; ``mass2=None`` (or ``inf``) for a wall, where :math:`m^* = m`.
+
+        Returns
+        -------
+        float
+            *e* in [0, 1] (dimensionless): normal separation speed over approach speed.
+
+        Example
+        -------
+        >>> round(LinearSpringDashpot(stiffness=1e4, damping=20.0).restitution(1.0, 1.0), 4)
+        0.8004
+        >>> round(LinearSpringDashpot(stiffness=1e4, damping=20.0, limit_damping=True).restitution(1.0, 1.0), 4)
+        0.8084
+        """
+        w0 = math.sqrt(self.stiffness / self._m_eff(mass, mass2))
+        return _closed_forms.restitution(w0, 0.5 * self.damping, self.limit_damping)
+
+    @classmethod
+    def from_restitution(cls, restitution: float, stiffness: float = 1e5, mass: float = 1.0,
+                         mass2: float | None = None, **params) -> "LinearSpringDashpot":
+        r"""The law whose head-on collisions of ``mass`` with ``mass2`` have restitution ``restitution``.
+
+        Solves :meth:`restitution` for the damping: without clipping
+        :math:`\gamma_n = 2\beta` with :math:`\beta = -\omega_0\ln e/\sqrt{\pi^2 + \ln^2 e}` and
+        :math:`\omega_0 = \sqrt{k_n/m^*}`; with ``limit_damping=True`` the clipped form is solved
+        numerically. *e* depends on :math:`\gamma_n/\omega_0`, so the same law gives this *e* to every
+        pair with the same :math:`k_n/m^*`: a grain of mass *m* against a wall (:math:`m^* = m`,
+        ``mass2=None``) has a slightly larger *e* than two such grains (:math:`m^* = m/2`).
+
+        Parameters
+        ----------
+        restitution : float
+            The wanted *e* in [0, 1] (0 is critical damping; with ``limit_damping=True``, (0, 1]).
+        stiffness : float, default 1e5
+            :math:`k_n` [force/length].
+        mass : float, default 1.0
+            The mass of the first body [mass].
+        mass2 : float, optional
+            The mass of the second body; None (default) for a wall. Pass ``mass2=mass`` for two equal grains.
+        **params
+            Any other parameter of :class:`LinearSpringDashpot` (``friction``, ``limit_damping``,
+            ``tangential_stiffness``, ...), except ``damping``.
+
+        Example
+        -------
+        >>> law = LinearSpringDashpot.from_restitution(0.8, stiffness=1e4, mass=1.0, mass2=1.0, friction=0.0)
+        >>> round(law.damping, 4), round(law.restitution(1.0, 1.0), 12)
+        (20.0395, 0.8)
+        >>> clipped = LinearSpringDashpot.from_restitution(0.8, stiffness=1e4, mass=1.0, mass2=1.0,
+        ...                                                limit_damping=True)
+        >>> round(clipped.restitution(1.0, 1.0), 12), clipped.damping > law.damping
+        (0.8, True)
+        """
+        owner = f"{cls.__name__}.from_restitution"
+        if "damping" in params:
+            raise GranularError(f"{owner}: pass restitution or damping, not both (got damping="
+                                f"{params['damping']!r}); drop damping, it is computed from the restitution")
+        k = check_positive(owner, "stiffness", stiffness, "pass k_n > 0 [force/length]")
+        m = check_positive(owner, "mass", mass, "pass the mass of the first body, e.g. 1.0")
+        m2 = None if mass2 is None else check_positive(owner, "mass2", mass2, "pass the second mass, or None for a wall")
+        clipped = check_flag(owner, "limit_damping", params.get("limit_damping", False))
+        m_eff = m if m2 is None or math.isinf(m2) else m * m2 / (m + m2)
+        beta = _closed_forms.beta_for(restitution, math.sqrt(k / m_eff), clipped, owner)
+        return cls(stiffness=k, damping=2.0 * beta, **params)
 
     def critical_frequency(self, mass: float, radius: float, contact_mass: float | None = None) -> float:
         """:math:`\\omega_0 = \\sqrt{k_n/m_c}` for contact mass :math:`m_c` (pass the reduced mass for a grain-grain contact)."""

@@ -73,3 +73,23 @@ class RollingResistance(ContactLaw):
 
     def critical_frequency(self, mass, radius, contact_mass=None):
         return self.law.critical_frequency(mass, radius, contact_mass)
+
+    def restitution(self, *args, **kwargs) -> float:
+        r"""The wrapped law's normal restitution (same arguments as its ``restitution``).
+
+        A head-on collision does not spin the bodies, so the rolling torque does not change *e*. To
+        set the wrapped law from a restitution coefficient, build it with its ``from_restitution``
+        and wrap that, e.g.
+        ``RollingResistance(LinearSpringDashpot.from_restitution(0.8, stiffness=1e4, mass2=1.0), 0.1)``.
+
+        Example
+        -------
+        >>> from granular.contact_laws import LinearSpringDashpot
+        >>> inner = LinearSpringDashpot.from_restitution(0.8, stiffness=1e4, mass=1.0, mass2=1.0)
+        >>> round(RollingResistance(inner, coefficient=0.1).restitution(1.0, 1.0), 12)
+        0.8
+        """
+        if not hasattr(self.law, "restitution"):
+            raise GranularError(f"RollingResistance.restitution: the wrapped law {self.law!r} has no restitution(); "
+                                "measure it with a two-body collision instead")
+        return self.law.restitution(*args, **kwargs)
