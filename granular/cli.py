@@ -472,6 +472,17 @@ def _checkpoint_flags(p):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser of the ``granular`` command: its subcommands and every option.
+
+    The docs' CLI page is generated from it (``docs/_ext/hooks.py``), so a new option is documented as
+    soon as it is added here.
+
+    Example
+    -------
+    >>> args = build_parser().parse_args(["repose", "--quick", "--integrator", "gear5"])
+    >>> args.command, args.quick, args.integrator
+    ('repose', True, 'gear5')
+    """
     ap = argparse.ArgumentParser(prog="granular", description="Granular dynamics in 2D: the experiments of "
                                  "Gallas & Sokolowski (1993).",
                                  epilog="Every option of a command: granular COMMAND --help (e.g. granular repose "
@@ -516,6 +527,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run the ``granular`` command with ``argv`` (default ``sys.argv[1:]``); return the exit status.
+
+    0 on success, 2 for bad input (one message on stderr, ``granular COMMAND: error: ...``, naming the
+    flag, the value, the rule and the fix; every problem at once), 1 when a sweep lost or failed runs.
+
+    Example
+    -------
+    >>> main(["repose", "--grains", "0", "--dry-run"])       # doctest: +SKIP
+    granular repose: error: --grains must be a positive int in [1, 1_000_000], got 0; ...
+    2
+    """
     args = build_parser().parse_args(argv)
     try:
         if args.command == "sweep":

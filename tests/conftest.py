@@ -10,6 +10,13 @@ settings.register_profile("thorough", max_examples=300, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
+# Subprocesses of the tests (``python -m granular`` in tests/test_resume.py, ...) must import the package
+# under test, this checkout, also where another copy is pip-installed (a git worktree beside the clone
+# that ``pip install -e`` points at): otherwise they run the other copy's code and record its commit.
+_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+os.environ["PYTHONPATH"] = os.pathsep.join([_ROOT] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep)
+                                                      if p and p != _ROOT])
+
 
 # ------------------------------------------------------------------ fuzzing counts (tests/test_fuzz.py)
 #: inputs tried per fuzz target, filled by tests/test_fuzz.py; reported at the end of the session

@@ -203,4 +203,4 @@ def test_cli_sweep_with_tilt_draws_both_curves(tmp_path):
 
 def test_cli_bad_input_is_an_error_message(capsys):
     assert main(["repose", "--quick", "--grains", "0", "--out", "/tmp/never"]) == 2
-    assert "n_grains must be a positive int" in capsys.readouterr().err
+    assert "--grains must be a positive int" in capsys.readouterr().err      # named by its flag
