@@ -42,7 +42,7 @@ def save_figure(fig, name: str, folder=None, *, dpi: int = 120, quiet: bool = Fa
     Returns
     -------
     pathlib.Path
-        The absolute path of the written file.
+        The absolute path of the written file (not echoed by a notebook when the call ends a cell).
 
     Examples
     --------
@@ -72,10 +72,21 @@ def save_figure(fig, name: str, folder=None, *, dpi: int = 120, quiet: bool = Fa
     if not path.suffix:
         path = path.with_suffix(".png")
     fig.savefig(path, dpi=dpi)
-    path = path.resolve()
+    path = _SavedPath(path.resolve())
     if not quiet:
         print(f"figure saved: {path}")
     return path
+
+
+class _SavedPath(type(__import__("pathlib").Path())):
+    """The path :func:`save_figure` returns: a plain path, which a notebook does not echo as ``Out[n]:``
+    when the call ends a cell (the printed line already says where the figure went)."""
+
+    def _ipython_display_(self):            # IPython calls this instead of showing the repr
+        pass
+
+    def __repr__(self) -> str:
+        return repr(__import__("pathlib").Path(self))
 
 
 def _plt():
