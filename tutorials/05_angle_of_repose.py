@@ -168,9 +168,7 @@ if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a n
     matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from granular.plotting import save_figure   # writes figures/NN_*.png next to the run and says where
-
-from granular.plotting import draw_grains, draw_profile
+from granular.plotting import draw_grains, draw_profile, save_figure   # save_figure: figures/NN_*.png
 
 fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, gridspec_kw={"height_ratios": [1.2, 1]})
 draw_grains(a1, result["snapshots"]["pile"], scale=s)

@@ -213,9 +213,7 @@ if "ipykernel" not in sys.modules:        # as a script, draw off-screen; in a n
     matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from granular.plotting import save_figure   # writes figures/NN_*.png next to the run and says where
-
-from granular.plotting import draw_grains
+from granular.plotting import draw_grains, save_figure   # save_figure: figures/NN_*.png, next to the run
 
 
 def drawable(grains, centers, angles):
