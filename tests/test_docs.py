@@ -264,3 +264,63 @@ def test_cli_reference_is_complete(site):
                              if not isinstance(a, argparse._HelpAction)]
     missing = sorted({e for e in expected if e not in html})
     assert not missing, f"the CLI page misses: {missing}"
+
+
+# ---------------------------------------------------------------------------------------- math, executed tutorials
+def test_mathjax_config_processes_tutorial_cells():
+    """``ignoreHtmlClass`` must not match the empty class of the <p> inside a notebook's Markdown cell
+    (MathJax builds ``(^| )(pattern)(?=[ ]|$)`` from it), but must match the theme's containers."""
+    js = (DOCS / "javascripts" / "mathjax.js").read_text(encoding="utf-8")
+    ignore = re.search(r'ignoreHtmlClass:\s*"([^"]*)"', js).group(1)
+    process = re.search(r'processHtmlClass:\s*"([^"]*)"', js).group(1)
+    ignored = re.compile(rf"(^| )({ignore})(?=[ ]|$)")
+    assert not ignored.search(""), f"ignoreHtmlClass {ignore!r} skips classless elements (tutorial text)"
+    assert ignored.search("md-container") and ignored.search("md-content__inner md-typeset")
+    assert {"arithmatex", "jp-RenderedMarkdown"} <= set(process.split("|"))
+
+
+def test_mathjax_is_served_with_the_site(site):
+    """No page loads MathJax from a CDN; the site has its own copy, with the fonts it loads."""
+    out, proc = site
+    if proc.returncode != 0:
+        pytest.skip("the build failed (reported by test_mkdocs_build_strict)")
+    mathjax = out / "javascripts" / "mathjax"
+    assert (mathjax / "tex-mml-chtml.js").is_file(), "MathJax is not in the built site"
+    assert (mathjax / "output" / "chtml" / "fonts" / "woff-v2" / "MathJax_Main-Regular.woff").is_file()
+    for page in [out / "index.html", out / "paper" / "index.html",
+                 out / "tutorials" / "01_two_disks_collide" / "index.html"]:
+        html = page.read_text(encoding="utf-8")
+        assert "javascripts/mathjax/tex-mml-chtml.js" in html, f"{page} does not load the site's MathJax"
+        assert "cdn.jsdelivr.net/npm/mathjax" not in html, f"{page} loads MathJax from a CDN"
+
+
+def test_tutorial_pages_show_outputs_and_figures(site):
+    """The tutorials are executed at build time: each page has output cells, every page but the ones
+    without plots has an inline PNG, and the animations they link resolve inside the site."""
+    out, proc = site
+    if proc.returncode != 0:
+        pytest.skip("the build failed (reported by test_mkdocs_build_strict)")
+    for path in TUTORIALS:
+        html = (out / "tutorials" / path.stem / "index.html").read_text(encoding="utf-8")
+        assert "In&nbsp;[&nbsp;]" not in html and "In [ ]" not in html, f"{path.name}: unexecuted cells"
+        assert "jp-OutputArea-output" in html, f"{path.name}: no output on the page"
+        assert "data:image/png;base64" in html, f"{path.name}: no figure on the page"
+        assert "figure saved:" in html and "PosixPath(" not in html, f"{path.name}: save_figure's output"
+        for src in re.findall(r'<img[^>]+src="([^"]+\.gif)"', html):
+            target = (out / "tutorials" / path.stem / src).resolve()
+            assert target.is_file(), f"{path.name}: the image {src} is not in the site"
+
+
+def test_pages_agree_with_the_default_time_step():
+    """The default step is dt_fraction = 0.02 sqrt 2 of pi/omega_0 for two equal grains meeting: 1/35 of
+    the stiffest (grain-grain) contact time, 1/50 of a grain-wall one. No page may call it 1/50 of the
+    stiffest contact (the home and paper pages once did)."""
+    from granular import Disk, LinearSpringDashpot, Simulation
+
+    law = LinearSpringDashpot(stiffness=1e4)
+    sim = Simulation(law=law, gravity=(0.0, 0.0))
+    sim.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[0.0, 0.0]])
+    assert round(law.contact_time(1.0, 1.0) / sim.recommended_dt()) == 35
+    wrong = re.compile(r"(1/50|fiftieth) of the (contact time of the )?stiffest", re.IGNORECASE)
+    bad = [str(p.relative_to(ROOT)) for p in PAGES + TUTORIALS if wrong.search(p.read_text(encoding="utf-8"))]
+    assert not bad, f"pages that call the default step 1/50 of the stiffest contact (it is 1/35): {bad}"

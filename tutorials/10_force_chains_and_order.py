@@ -132,6 +132,7 @@ import matplotlib.pyplot as plt
 
 from granular.analysis.forces import ForceNetwork, force_network
 from granular.experiments import snapshot
+from granular.plotting import save_figure                   # save_figure: figures/NN_*.png next to the run
 from granular.plotting_forces import draw_force_chains
 
 net = ForceNetwork.from_frame(frame)
@@ -144,6 +145,7 @@ ax.set_title("force chains in the settled box")
 ax.set_xlabel("x / σ")
 ax.set_ylabel("y / σ")
 fig.tight_layout()
+save_figure(fig, "10_force_chains")
 fn = net.normal[net.grain_grain] / (m * g)
 strong = fn > fn.mean()
 print(f"{strong.mean():.0%} of the grain contacts carry more than the mean force, and "
@@ -215,6 +217,7 @@ for ax, values, cmap, label in ((axes[0], np.angle(psi) / 6, "hsv", "orientation
     fig.colorbar(col, ax=ax, shrink=0.7, label=label)
 axes[0].set_title("crystal domains")
 axes[1].set_title("hexatic order")
+save_figure(fig, "10_hexatic_order")
 
 # %% [markdown]
 # ## Where to go next
