@@ -16,22 +16,34 @@ What has a kernel
   with body-frame offsets;
 * laws: :class:`~granular.GallasSokolowski`, :class:`~granular.LinearSpringDashpot` and
   :class:`~granular.HertzMindlin` (exactly these classes: a subclass may change the physics, so it
-  runs on the numpy engine);
+  runs on the numpy engine), each optionally wrapped in :class:`~granular.RollingResistance`, and
+  a :class:`~granular.MaterialTable` of such laws (nested tables too) with or without a default;
 * walls: :class:`~granular.FlatWall`, :class:`~granular.SphereWall` / :class:`~granular.RoughWall`,
   static or moving (:class:`~granular.Rotation`, :class:`~granular.Translation`), removed walls;
-* integrator: :class:`~granular.VelocityVerlet`.
+* integrators: :class:`~granular.VelocityVerlet`, :class:`~granular.SymplecticEuler`,
+  :class:`~granular.ExplicitEuler` and Gear's predictor-corrector of order 3, 4 and 5
+  (:class:`~granular.GearPredictorCorrector`, :class:`~granular.Gear3`, ``Gear4``, ``Gear5``).
 
-Anything else (rolling resistance, material tables, Gear, a
-user's law or wall) runs on the numpy engine under ``engine="auto"``; ``engine="compiled"``
-refuses it and names the piece. :meth:`granular.Simulation.engine_report` says which engine
-ran and why.
+Anything else (a user's law, wall, motion or integrator, a subclass of a built-in piece,
+:class:`~granular.RollingResistance` around a :class:`~granular.MaterialTable`, a material pair
+that touches but has no law in the table) runs on the numpy engine under ``engine="auto"``;
+``engine="compiled"`` refuses it and names the piece. :meth:`granular.Simulation.engine_report`
+says which engine ran and why.
+
+A law becomes a *slot* of a small parameter table (``lc`` codes, ``lp`` parameters, see
+:mod:`granular.engine.kernels`): :func:`law_slot` turns one law (its rolling resistance
+unwrapped) into a slot, and :func:`law_table` a whole scene's law into the slots, the table of
+slots by material pair and the per-site and per-wall material indices.
 
 Between chunks the engine hands its state back to the simulation through public methods:
 the contact memory as a :data:`~granular.engine.ContactMemory`
-(:meth:`~granular.Simulation.load_contact_memory`) and the cached acceleration to the
-integrator (:meth:`~granular.VelocityVerlet.adopt_acceleration`), so contacts, energies,
-checkpoints and the numpy engine all see what the kernels computed, and a checkpoint resumes
-bit-identically in either engine.
+(:meth:`~granular.Simulation.load_contact_memory`) and the integrator's history: velocity
+Verlet's cached acceleration (:meth:`~granular.VelocityVerlet.cached_acceleration` /
+:meth:`~granular.VelocityVerlet.adopt_acceleration`) and Gear's scaled derivatives
+(:meth:`~granular.GearPredictorCorrector.cached_history` /
+:meth:`~granular.GearPredictorCorrector.adopt_history`; the Euler methods keep none). So contacts,
+energies, checkpoints and the numpy engine all see what the kernels computed, and a checkpoint
+resumes bit-identically in the same engine and to rounding in the other.
 
 Example
 -------
@@ -56,7 +68,7 @@ from ..errors import GranularError
 from ..neighbors import remap_history
 from .base import Engine, numba_available
 
-__all__ = ["CompiledEngine", "compile_kernels"]
+__all__ = ["CompiledEngine", "compile_kernels", "law_slot", "law_table"]
 
 _CHANNELS = ("work_gravity", "work_walls", "normal_dissipation", "tangential_power", "rolling_power")
 
@@ -85,7 +97,7 @@ def compile_kernels() -> float:
 
 
 def _law_code(law):
-    """``(code, params)`` of a law with a kernel, else ``None``."""
+    """``(code, params)`` of a law with a kernel (exactly a built-in class), else ``None``."""
     from ..contact_laws import GallasSokolowski, HertzMindlin, LinearSpringDashpot
     from . import kernels as K
     if type(law) is GallasSokolowski:
@@ -96,6 +108,142 @@ def _law_code(law):
         return code, np.array([law.stiffness, law.damping, law.tangential_stiffness, law.tangential_damping,
                                law.friction, float(law.limit_damping), float(law.has_tangential)])
     return None
+
+
+def law_slot(law):
+    r"""One law as a slot of the kernels' law table: ``(code, row)``, or ``None`` if it has no kernel.
+
+    ``code`` is :data:`~granular.engine.kernels.LAW_GALLAS_SOKOLOWSKI`, ``LAW_LINEAR`` or
+    ``LAW_HERTZ_MINDLIN``; ``row`` (:data:`~granular.engine.kernels.N_LAW_PARAMS`,) float64 holds
+    the law's parameters ``p0..p6`` and ``[rolling, mu_r, eta]``. A
+    :class:`~granular.RollingResistance` is unwrapped: its law gives the forces and the outermost
+    wrapper the rolling couple :math:`\tau = -\mathrm{sign}(\Delta\omega)\min(\eta|\Delta\omega|,
+    \mu_r R^*|f_n|)` (what :meth:`ContactLaw.evaluate <granular.contact_laws.ContactLaw.evaluate>`
+    computes for it: the inner wrappers' torques are never asked for).
+
+    Example
+    -------
+    >>> from granular import LinearSpringDashpot, RollingResistance
+    >>> code, row = law_slot(RollingResistance(LinearSpringDashpot(stiffness=1e4), coefficient=0.1))
+    >>> int(code), float(row[0]), row[7:].tolist()   # LAW_LINEAR, k_n, [rolling, mu_r, eta]
+    (1, 10000.0, [1.0, 0.1, 0.001])
+    """
+    from ..contact_laws import RollingResistance
+    from . import kernels as K
+    roll = (0.0, 0.0, 0.0)
+    if type(law) is RollingResistance:
+        roll = (1.0, float(law.coefficient), float(law.viscosity))
+        while type(law) is RollingResistance:
+            law = law.law
+    got = _law_code(law)
+    if got is None:
+        return None
+    code, params = got
+    row = np.zeros(K.N_LAW_PARAMS)
+    row[:params.shape[0]] = params
+    row[7:10] = roll
+    return code, row
+
+
+def _resolve(law, a: int, b: int):
+    """The law a :class:`~granular.MaterialTable` (or a table in it) gives materials ``a, b``; other laws as they are."""
+    from ..contact_laws import MaterialTable
+    while type(law) is MaterialTable:
+        law = law.law_for(a, b)               # (raises GranularError for a pair without a law)
+    return law
+
+
+def _describe(law) -> str:
+    from ..contact_laws import RollingResistance
+    name = type(law).__name__
+    return f"{name}({_describe(law.law)})" if type(law) is RollingResistance else name
+
+
+def law_table(law, site_material, wall_material):
+    r"""The kernels' law table of a scene: ``(lc, lp, smat, wmat, tab)``, or a string saying why there is none.
+
+    Parameters
+    ----------
+    law : ContactLaw
+        The simulation's law: a built-in law (optionally in :class:`~granular.RollingResistance`)
+        or a :class:`~granular.MaterialTable` of such laws.
+    site_material : (n_sites,) int
+        Material label of each site.
+    wall_material : (n_walls,) int
+        Material label of each wall slot of the engine (its rough walls, then its flat walls).
+
+    Returns
+    -------
+    lc : (n_slots,) int64
+        Law code of each slot (:func:`law_slot`).
+    lp : (n_slots, N_LAW_PARAMS) float64
+        Parameters of each slot.
+    smat : (n_sites,) int64
+        Dense material index of each site (into the sorted labels of sites and walls).
+    wmat : (n_walls,) int64
+        Dense material index of each wall.
+    tab : (n_materials, n_materials) int64 or None
+        Slot of each pair of material indices (symmetric; -1 for wall-wall pairs, which never
+        touch); None for a single law (every contact uses slot 0).
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> from granular import GallasSokolowski, LinearSpringDashpot, MaterialTable
+    >>> table = MaterialTable({(0, 0): LinearSpringDashpot(), (0, 7): GallasSokolowski()}, default=LinearSpringDashpot())
+    >>> lc, lp, smat, wmat, tab = law_table(table, np.array([7, 0, 0]), np.array([3]))
+    >>> lc.tolist(), smat.tolist(), wmat.tolist()      # labels 0, 3, 7 -> indices 0, 1, 2
+    ([1, 1, 0], [2, 0, 0], [1])
+    >>> tab.tolist()                  # (0,0): slot 0; the default (first met at (0,3)): slot 1; (0,7): slot 2
+    [[0, 1, 2], [1, -1, 1], [2, 1, 1]]
+    """
+    from ..contact_laws import MaterialTable
+    site_material = np.asarray(site_material, np.int64)
+    wall_material = np.asarray(wall_material, np.int64)
+    if type(law) is not MaterialTable:
+        slot = law_slot(law)
+        if slot is None:
+            return f"law {_describe(law)} has no compiled kernel"
+        code, row = slot
+        return (np.array([code], np.int64), row[None, :].copy(), np.zeros(site_material.shape[0], np.int64),
+                np.zeros(wall_material.shape[0], np.int64), None)
+    labels = np.unique(np.concatenate([site_material, wall_material]))
+    smat = np.searchsorted(labels, site_material).astype(np.int64)
+    wmat = np.searchsorted(labels, wall_material).astype(np.int64)
+    on_sites = np.zeros(labels.shape[0], bool)
+    on_sites[smat] = True
+    n = labels.shape[0]
+    tab = np.full((n, n), -1, np.int64)
+    slots, codes, rows = {}, [], []
+    for a in range(n):
+        for b in range(a, n):
+            if not (on_sites[a] or on_sites[b]):
+                continue                                  # two walls never touch
+            la, lb = int(labels[a]), int(labels[b])
+            try:
+                sub = _resolve(law, la, lb)
+            except GranularError:
+                return (f"law MaterialTable has no law for the material pair {(la, lb)} (no default), which "
+                        "the scene can touch")
+            if id(sub) not in slots:
+                slot = law_slot(sub)
+                if slot is None:
+                    return (f"law {_describe(sub)} (in the MaterialTable, materials {(la, lb)}) has no compiled "
+                            "kernel")
+                slots[id(sub)] = len(codes)
+                codes.append(slot[0])
+                rows.append(slot[1])
+            tab[a, b] = tab[b, a] = slots[id(sub)]
+    return np.array(codes, np.int64), np.array(rows), smat, wmat, tab
+
+
+def _integrator_code(integ):
+    """The kernels' code of a built-in integrator (exactly these classes), else ``None``."""
+    from ..integrators import ExplicitEuler, Gear3, Gear4, Gear5, GearPredictorCorrector, SymplecticEuler, VelocityVerlet
+    from . import kernels as K
+    return {VelocityVerlet: K.INTEG_VELOCITY_VERLET, SymplecticEuler: K.INTEG_SYMPLECTIC_EULER,
+            ExplicitEuler: K.INTEG_EXPLICIT_EULER, GearPredictorCorrector: K.INTEG_GEAR, Gear3: K.INTEG_GEAR,
+            Gear4: K.INTEG_GEAR, Gear5: K.INTEG_GEAR}.get(type(integ))
 
 
 def _motion_row(motion) -> np.ndarray:
@@ -125,17 +273,18 @@ class CompiledEngine(Engine):
     # ------------------------------------------------------------------ what it can run
     def unsupported(self, sim) -> list[str]:
         """Why this engine cannot run ``sim`` (empty list: it can)."""
-        from ..integrators import VelocityVerlet
         from ..walls import FlatWall, Rotation, SphereWall, Static, Translation
         why = []
         ok, version = numba_available()
         if not ok:
             why.append(version)
-        if _law_code(sim.law) is None:
-            why.append(f"law {type(sim.law).__name__} has no compiled kernel (kernels: GallasSokolowski, "
-                       "LinearSpringDashpot, HertzMindlin)")
-        if type(sim.integrator) is not VelocityVerlet:
-            why.append(f"integrator {sim.integrator.name} has no compiled kernel (kernel: velocity-verlet)")
+        table = law_table(sim.law, sim.state.site_material, [w.material for w in sim.walls if w.active])
+        if isinstance(table, str):
+            why.append(table + " (kernels: GallasSokolowski, LinearSpringDashpot, HertzMindlin, each optionally in "
+                       "RollingResistance, and MaterialTables of them)")
+        if _integrator_code(sim.integrator) is None:
+            why.append(f"integrator {sim.integrator.name} ({type(sim.integrator).__name__}) has no compiled kernel "
+                       "(kernels: velocity-verlet, symplectic-euler, explicit-euler, gear3, gear4, gear5)")
         for w in sim.walls:
             if not w.active:
                 continue
@@ -206,7 +355,9 @@ class CompiledEngine(Engine):
         self.mass = np.ascontiguousarray(st.mass, dtype=np.float64)
         self.fixed = np.ascontiguousarray(st.fixed, dtype=np.bool_)
         self.any_fixed = bool(st.fixed.any())
-        self.law, self.lp = _law_code(sim.law)
+        self.lc, self.lp, self.smat, self.wmat, self.tab = law_table(
+            sim.law, st.site_material, [w.material for w in self.spheres + self.flats])
+        self.method = _integrator_code(sim.integrator)
 
     # ------------------------------------------------------------------ state in and out
     def _tables(self, ns):
@@ -246,17 +397,44 @@ class CompiledEngine(Engine):
             for name, rows, keys in self._tables(ns):
                 old_keys, old_hist = memory.get(name, (np.zeros(0, np.int64), np.zeros((k, 0))))
                 H[:, rows] = remap_history(old_keys, old_hist, keys)
-        cached = getattr(sim.integrator, "cached_acceleration", lambda dyn: None)(sim)
-        self.a = np.zeros((3, st.n_bodies)) if cached is None else np.array(cached, dtype=float, order="C")
-        self.a_valid = cached is not None
+        self._integrator_in(sim)
+
+    def _integrator_in(self, sim) -> None:
+        """The integrator's history for the next steps (at every run: the user may have reset it or changed dt).
+
+        Velocity Verlet: its cached acceleration (:meth:`~granular.VelocityVerlet.cached_acceleration`);
+        Gear: its scaled derivatives rescaled to ``sim.dt``
+        (:meth:`~granular.GearPredictorCorrector.cached_history`); the Euler methods keep nothing.
+        """
+        from . import kernels as K
+        st, integ = sim.state, sim.integrator
+        nb = st.n_bodies
+        self.a, self.a_valid = np.zeros((3, nb)), False
+        self.R, self.r_valid = np.zeros((0, 3, nb)), False
+        self.binom, self.gc = np.zeros((0, 0)), np.zeros(0)
+        if self.method == K.INTEG_VELOCITY_VERLET:
+            cached = integ.cached_acceleration(sim)
+            if cached is not None:
+                self.a, self.a_valid = np.array(cached, dtype=float, order="C"), True
+        elif self.method == K.INTEG_GEAR:
+            size = integ.order + 1
+            self.binom = np.array([[math.comb(k, j) for k in range(size)] for j in range(size)], dtype=float)
+            self.gc = np.array(integ.corrector_coefficients, dtype=float)
+            cached = integ.cached_history(sim, float(sim.dt))
+            self.R = np.zeros((size, 3, nb))
+            if cached is not None:
+                self.R, self.r_valid = np.array(cached, dtype=float, order="C"), True
 
     def _export(self, sim) -> None:
-        """Hand the contact memory, the acceleration and the counters back to ``sim``."""
+        """Hand the contact memory, the integrator's history and the counters back to ``sim``."""
+        from . import kernels as K
         st = sim.state
         H = self.lists[2]
         sim.load_contact_memory({name: (keys, H[:, rows]) for name, rows, keys in self._tables(st.n_sites)})
-        if self.a_valid and hasattr(sim.integrator, "adopt_acceleration"):
+        if self.method == K.INTEG_VELOCITY_VERLET and self.a_valid:
             sim.integrator.adopt_acceleration(sim, self.a)
+        elif self.method == K.INTEG_GEAR and self.r_valid:
+            sim.integrator.adopt_history(sim, self.R, float(sim.dt))
         self._seen = (sim.scene_version, st.step, st.t, st.q.copy(), st.v.copy())
 
     def _current(self, sim) -> bool:
@@ -299,8 +477,9 @@ class CompiledEngine(Engine):
         start, J, H = self.lists
         F = np.zeros((st.n_bodies, 3))
         K.forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H), self.E, self.er,
-                 self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.law, self.lp, float(sim.dt), F, False,
-                 np.empty((0, 11)), np.empty(0, np.int64), np.empty(0, np.int64))
+                 self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat, self.wmat,
+                 self.tab, float(sim.dt), F, False, np.empty((0, K.N_RECORD)), np.empty(0, np.int64),
+                 np.empty(0, np.int64))
         return np.ascontiguousarray(F.T)
 
     # ------------------------------------------------------------------ running
@@ -316,6 +495,8 @@ class CompiledEngine(Engine):
         self._body_arrays(sim)
         if not self._current(sim):
             self._import(sim)
+        else:
+            self._integrator_in(sim)
         if not (st.q.flags.c_contiguous and st.v.flags.c_contiguous):
             st.q, st.v = np.ascontiguousarray(st.q), np.ascontiguousarray(st.v)
         dt = float(sim.dt)
@@ -338,16 +519,19 @@ class CompiledEngine(Engine):
                 integ, prev, runaway = np.zeros(5), np.full(5, np.nan), np.zeros(3)
             acc = np.array([sim._max_rel_overlap, sim.peak_overlap])
             counters[:] = 0
-            out = K.run_steps(n, dt, float(st.t), int(st.step), int(sim.check_every), n == left, st.q, st.v, self.a,
-                              self.a_valid, self.inv, self.grav, self.weight, self.kin, self.sb, self.off, self.rigid,
+            out = K.run_steps(n, dt, float(st.t), int(st.step), int(sim.check_every), n == left, self.method, st.q,
+                              st.v, self.a, self.a_valid, self.R, self.r_valid, self.binom, self.gc,
+                              self.inv, self.grav, self.weight, self.kin, self.sb, self.off, self.rigid,
                               self.rad, self.fixed, self.any_fixed, float(sim.skin), self.x, self.z0, self.mass,
                               *self.lists, self.C0, self.e_wall, self.E, self.er, self.fS, self.fD, self.f_wall,
                               self.fA, self.fE, self.M, self.reach, self.moving, self.WK, self.t_build,
-                              self.law, self.lp,
+                              self.lc, self.lp, self.smat, self.wmat, self.tab,
                               led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters)
             status, done, t = int(out[0]), int(out[1]), float(out[2])
             self.lists = list(out[3:])
-            self.a_valid = True
+            if done:
+                self.a_valid = True
+                self.r_valid = self.method == K.INTEG_GEAR
             st.t = t
             st.step += done
             left -= done

@@ -16,12 +16,26 @@ reference engine's, line by line:
 * the law gives :math:`f_n, f_t`; the force on *i* is :math:`-f_n\hat n + f_t\hat t`, on *j* its
   negative, both at :math:`\mathbf p` (torques :math:`\mathbf a\times\mathbf F`).
 
-Law codes (``law``) and their parameter vectors ``lp``:
+The laws are a small table of *slots*: ``lc`` (n_slots,) int64 holds each slot's law code and
+``lp`` (n_slots, :data:`N_LAW_PARAMS`) float64 its parameters, ``lp[s, :7] = p0..p6`` of the law
+and ``lp[s, 7:10] = [rolling, mu_r, eta]`` (a :class:`~granular.RollingResistance` around it:
+``rolling`` 1.0 or 0.0, the coefficient :math:`\mu_r` and the viscosity :math:`\eta`):
 
-* ``LAW_GALLAS_SOKOLOWSKI = 0``: ``lp = [Y, gamma, gamma_s, mu, limit_damping, has_tangential]``;
-* ``LAW_LINEAR = 1``: ``lp = [k_n, gamma_n, k_t, gamma_t, mu, limit_damping, has_tangential]``;
-* ``LAW_HERTZ_MINDLIN = 2``: the same ``lp`` as the linear law, with the Hertz-Mindlin forces
+* ``LAW_GALLAS_SOKOLOWSKI = 0``: ``p = [Y, gamma, gamma_s, mu, limit_damping, has_tangential, 0]``;
+* ``LAW_LINEAR = 1``: ``p = [k_n, gamma_n, k_t, gamma_t, mu, limit_damping, has_tangential]``;
+* ``LAW_HERTZ_MINDLIN = 2``: the same ``p`` as the linear law, with the Hertz-Mindlin forces
   (memory: the tangential spring force and the contact size at the last step).
+
+With one law (``tab`` is None) every contact uses slot 0. With a :class:`~granular.MaterialTable`,
+``tab`` (n_materials, n_materials) int64 gives the slot of each pair of (dense) material indices,
+``smat`` (n_sites,) the material index of each site and ``wmat`` (n_walls,) that of each wall; Numba
+compiles the two cases separately (the ``tab is None`` branches are pruned), so the one-law loop
+keeps its loop-invariant parameters.
+
+The integrators of :func:`run_steps` (``method``): ``INTEG_VELOCITY_VERLET = 0``,
+``INTEG_SYMPLECTIC_EULER = 1``, ``INTEG_EXPLICIT_EULER = 2`` and ``INTEG_GEAR = 3`` (Gear's
+predictor-corrector of order ``K - 1`` on the scaled derivatives ``R`` (K, 3, n_bodies)), each the
+same arithmetic as its class in :mod:`granular.integrators`.
 
 The neighbour list is one CSR table by site (``start`` of length ``n_sites + 1``, partners ``J``,
 memory ``H`` of shape ``(k, capacity)``): a partner is another site ``j > i``, a rough-wall sphere
@@ -39,6 +53,15 @@ from numba import njit
 LAW_GALLAS_SOKOLOWSKI = 0
 LAW_LINEAR = 1
 LAW_HERTZ_MINDLIN = 2
+#: columns of a law slot in ``lp``: the law's p0..p6, then rolling flag, mu_r, eta
+N_LAW_PARAMS = 10
+#: columns of the ledger's contact buffer ``cb``
+N_RECORD = 12
+
+INTEG_VELOCITY_VERLET = 0
+INTEG_SYMPLECTIC_EULER = 1
+INTEG_EXPLICIT_EULER = 2
+INTEG_GEAR = 3
 
 #: floating-point liberties of the contact loop: fused multiply-adds, reciprocals, signless zeros (results
 #: change in the last bits, stay within 1e-12 of the reference engine, and stay deterministic); no
@@ -232,7 +255,7 @@ def _closest(px, py, ax, ay, exx, eyy):
 
 @njit(cache=True)
 def place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK):
-    """Wall elements at time ``t``: sphere centres ``E`` and flat segments ``fA + s fE``, from the wall frame.
+    r"""Wall elements at time ``t``: sphere centres ``E`` and flat segments ``fA + s fE``, from the wall frame.
 
     Each wall ``w`` has a motion ``M[w] = [pivot_x, pivot_y, rate, v_x, v_y, start, stop]``
     (a :class:`~granular.walls.Rotation` has ``v = 0``, a :class:`~granular.walls.Translation`
@@ -345,19 +368,34 @@ def _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, rstar, 
     return fn, fd, ft, xi, 0.0
 
 
+@njit(cache=True, inline="always")
+def _slot(tab, smat, wmat, i, j, ns, wall, wall_id):
+    """The law slot of the contact of site ``i`` with partner ``j`` (a site, or wall ``wall_id``): ``tab[m_i, m_j]``."""
+    mj = wmat[wall_id] if wall else smat[j]
+    return tab[smat[i], mj]
+
+
 @njit(cache=True, fastmath=_FAST)
-def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, law, lp, dt, F, record,
-           cb, cbi, cbj):
-    """All contact forces into ``F`` (n_bodies, 3), new memory into ``Hn``.
+def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab,
+           dt, F, record, cb, cbi, cbj):
+    r"""All contact forces into ``F`` (n_bodies, 3), new memory into ``Hn``.
 
     Rows are visited site by site, each site's partners in the order of :func:`build_lists`
     (sites, wall spheres, flat walls), so the sums are in a fixed order whatever the candidate
     list holds: results do not depend on when it was rebuilt. A wall is a pseudo-body of infinite
-    mass moving with the kinematics ``WK`` of :func:`place_walls`. With ``record`` (the energy
-    ledger is on), each touching contact is recorded in the contact buffer ``cb`` (n, 11): normal,
-    both branch vectors, dashpot force, friction force, contact point and normal force; ``cbj`` is
-    the partner body, or ``-1 - w`` for wall ``w``. Returns ``(n_contacts, largest overlap /
-    smaller radius)``.
+    mass moving with the kinematics ``WK`` of :func:`place_walls`. The law of a contact is slot 0
+    of ``lc, lp`` when ``tab`` is None, else slot ``tab[smat[i], m_j]`` (``m_j = smat[j]`` for a
+    site, ``wmat[w]`` for wall ``w``; see the module docstring). A slot with rolling resistance
+    adds the couple
+
+    .. math:: \tau_i = -\operatorname{sign}(\omega_i-\omega_j)\,\min(\eta|\omega_i-\omega_j|,\ \mu_r R^*|f_n|),
+              \qquad \tau_j = -\tau_i
+
+    (:class:`~granular.RollingResistance`; :math:`\omega_j` a wall's spin, :math:`R^* = r_i` at a
+    flat wall). With ``record`` (the energy ledger is on), each touching contact is recorded in
+    the contact buffer ``cb`` (n, :data:`N_RECORD`): normal, both branch vectors, dashpot force,
+    friction force, contact point, normal force and rolling torque; ``cbj`` is the partner body, or
+    ``-1 - w`` for wall ``w``. Returns ``(n_contacts, largest overlap / smaller radius)``.
 
     One loop body serves every kind of partner (its point, radius and body differ); it is
     written with scalars only, so that no array changes hands inside the loop.
@@ -366,8 +404,9 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
     ns = sb.shape[0]
     ne = E.shape[0]
     k = H.shape[0]
-    p0, p1, p2, p3, p4, p5 = lp[0], lp[1], lp[2], lp[3], lp[4], lp[5]
-    p6 = lp[6] if lp.shape[0] > 6 else 0.0
+    law = lc[0]                                       # (one law: loop-invariant; a table: per contact)
+    p0, p1, p2, p3, p4, p5, p6 = lp[0, 0], lp[0, 1], lp[0, 2], lp[0, 3], lp[0, 4], lp[0, 5], lp[0, 6]
+    p7, p8, p9 = lp[0, 7], lp[0, 8], lp[0, 9]
     nc = 0
     worst = 0.0
     for i in range(ns):
@@ -431,20 +470,26 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
             if wall:                                  # the wall's material velocity at the contact point
                 ajx = pcx - WK[wall_id, 0]
                 ajy = pcy - WK[wall_id, 1]
-                om_w = WK[wall_id, 2]
-                wx -= WK[wall_id, 3] - om_w * ajy
-                wy -= WK[wall_id, 4] + om_w * ajx
+                om_j = WK[wall_id, 2]
+                wx -= WK[wall_id, 3] - om_j * ajy
+                wy -= WK[wall_id, 4] + om_j * ajx
                 mj = np.inf
             else:
                 ajx = pcx - q[bj, 0]
                 ajy = pcy - q[bj, 1]
-                oj = v[bj, 2]
-                wx -= v[bj, 0] - oj * ajy
-                wy -= v[bj, 1] + oj * ajx
+                om_j = v[bj, 2]
+                wx -= v[bj, 0] - om_j * ajy
+                wy -= v[bj, 1] + om_j * ajx
                 mj = mass[bj]
             vn = wx * nx + wy * ny
             vt = -wx * ny + wy * nx
-            # ---- the law, and its memory
+            # ---- the law (a table: this pair's slot), and its memory
+            if tab is not None:
+                sl = _slot(tab, smat, wmat, i, j, ns, wall, wall_id)
+                law = lc[sl]
+                p0, p1, p2, p3, p4, p5, p6 = lp[sl, 0], lp[sl, 1], lp[sl, 2], lp[sl, 3], lp[sl, 4], lp[sl, 5], \
+                    lp[sl, 6]
+                p7, p8, p9 = lp[sl, 7], lp[sl, 8], lp[sl, 9]
             h0 = H[0, row] if k > 0 else 0.0
             h1 = H[1, row] if k > 1 else 0.0
             rstar = ri if rphys == np.inf else ri * rphys / (ri + rphys)
@@ -454,16 +499,20 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
                 Hn[0, row] = m0
             if k > 1:
                 Hn[1, row] = m1
+            tau = 0.0
+            if p7 != 0.0:                             # rolling resistance: a couple
+                wr = oi - om_j
+                tau = -np.sign(wr) * min(p9 * abs(wr), p8 * rstar * abs(fn))
             # ---- force -f_n n + f_t t on i at the contact point, its negative on j
             fx = -fn * nx - ft * ny
             fy = -fn * ny + ft * nx
             F[bi, 0] += fx
             F[bi, 1] += fy
-            F[bi, 2] += aix * fy - aiy * fx
+            F[bi, 2] += (aix * fy - aiy * fx) + tau
             if not wall:
                 F[bj, 0] -= fx
                 F[bj, 1] -= fy
-                F[bj, 2] -= ajx * fy - ajy * fx
+                F[bj, 2] -= (ajx * fy - ajy * fx) + tau
             if record:
                 cbi[nc] = bi
                 cbj[nc] = -1 - wall_id if wall else bj
@@ -478,6 +527,7 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
                 cb[nc, 8] = pcx
                 cb[nc, 9] = pcy
                 cb[nc, 10] = fn
+                cb[nc, 11] = tau
             nc += 1
             worst = max(worst, overlap / min(ri, rphys))
     return nc, worst
@@ -485,12 +535,13 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
 
 @njit(cache=True)
 def powers(v, weight, cb, cbi, cbj, nc, WK, out):
-    """Ledger powers at the end of a step into ``out`` (5,): gravity, walls, normal dashpot, friction, rolling.
+    r"""Ledger powers at the end of a step into ``out`` (5,): gravity, walls, normal dashpot, friction, rolling.
 
     The contact geometry and forces are the step's last evaluation (``cb``); the relative
     velocities at the contact points are taken with the full-step velocities ``v`` (and the walls'
-    kinematics ``WK`` at the same time); a wall does the work :math:`\mathbf F\cdot\mathbf v_{wall}`
-    through the force :math:`\mathbf F` on the grain.
+    kinematics ``WK`` at the evaluation time); a wall does the work :math:`\mathbf F\cdot\mathbf v_{wall}`
+    through the force :math:`\mathbf F` on the grain, and a rolling couple the power
+    :math:`\tau_i(\omega_i - \omega_j)`.
     """
     nb = v.shape[0]
     wg = 0.0
@@ -499,6 +550,7 @@ def powers(v, weight, cb, cbi, cbj, nc, WK, out):
     pn = 0.0
     pt = 0.0
     pw = 0.0
+    pr = 0.0
     for c in range(nc):
         bi = cbi[c]
         bj = cbj[c]
@@ -513,9 +565,9 @@ def powers(v, weight, cb, cbi, cbj, nc, WK, out):
             wy -= v[bj, 1] + oj * cb[c, 4]
         else:
             w = -1 - bj
-            om = WK[w, 2]
-            uwx = WK[w, 3] - om * (cb[c, 9] - WK[w, 1])
-            uwy = WK[w, 4] + om * (cb[c, 8] - WK[w, 0])
+            oj = WK[w, 2]
+            uwx = WK[w, 3] - oj * (cb[c, 9] - WK[w, 1])
+            uwy = WK[w, 4] + oj * (cb[c, 8] - WK[w, 0])
             wx -= uwx
             wy -= uwy
             fn = cb[c, 10]
@@ -523,11 +575,12 @@ def powers(v, weight, cb, cbi, cbj, nc, WK, out):
             pw += (-fn * nx - ft * ny) * uwx + (-fn * ny + ft * nx) * uwy
         pn += cb[c, 6] * (wx * nx + wy * ny)
         pt += cb[c, 7] * (-wx * ny + wy * nx)
+        pr += cb[c, 11] * (oi - oj)
     out[0] = wg
     out[1] = pw
     out[2] = pn
     out[3] = pt
-    out[4] = 0.0
+    out[4] = pr
 
 
 @njit(cache=True)
@@ -541,20 +594,39 @@ def _accelerate(F, inv, grav, a):
 
 
 @njit(cache=True)
-def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_valid, inv, grav, weight, kin,
+def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3, a_valid, R3, r_valid, binom, gc,
+              inv, grav, weight, kin,
               sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
               start, J, H,
               C0, e_wall, E, er, fS, fD, f_wall, fA, fE, M, reach, moving, WK, t_build,
-              law, lp, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
-    """Advance ``n_steps`` velocity-Verlet steps in place; stop early at a failed divergence check.
+              lc, lp, smat, wmat, tab, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
+    r"""Advance ``n_steps`` time steps of the integrator ``method`` in place; stop early at a failed divergence check.
 
-    ``q3, v3, a3`` (3, n_bodies) are the simulation's body coordinates, velocities and the cached
-    acceleration (valid if ``a_valid``); they are copied into body-major ``(n_bodies, 3)`` arrays
-    for the loop (one cache line holds a body's x, y, theta: the contact loop gathers bodies
-    in the order of its contacts) and copied back at the end. ``inv`` (n_bodies, 3) holds 1/m,
+    ``q3, v3, a3`` (3, n_bodies) are the simulation's body coordinates, velocities and the
+    acceleration (velocity Verlet's cache, valid if ``a_valid``; on return the last evaluated
+    acceleration); ``R3`` (K, 3, n_bodies) is Gear's history of scaled derivatives
+    :math:`r_k = \Delta t^k q^{(k)}/k!` (valid if ``r_valid``; ``K = 0`` for the other methods),
+    ``binom`` (K, K) the Pascal matrix ``binom[j, k] = C(k, j)`` and ``gc`` (K,) Gear's corrector
+    coefficients. They are copied into body-major ``(n_bodies, 3)`` arrays for the loop (one cache
+    line holds a body's x, y, theta: the contact loop gathers bodies in the order of its contacts)
+    and copied back at the end. One step of each method, with :math:`a(q, v, t)` one evaluation
+    of :func:`forces` (plus gravity) at the evaluation point:
+
+    * velocity Verlet: :math:`v \mathrel{+}= a\,\Delta t/2;\ q \mathrel{+}= v\,\Delta t;\ t \mathrel{+}= \Delta t;\
+      a = a(q, v, t);\ v \mathrel{+}= a\,\Delta t/2` (the first step evaluates :math:`a(q, v, t)` first);
+    * symplectic Euler: :math:`a = a(q, v, t);\ v \mathrel{+}= a\,\Delta t;\ q \mathrel{+}= v\,\Delta t`;
+    * explicit Euler: :math:`a = a(q, v, t);\ q \mathrel{+}= v_{old}\,\Delta t;\ v \mathrel{+}= a\,\Delta t`;
+    * Gear: predict :math:`r^p_j = \sum_{k\ge j} C(k, j)\,r_k`, evaluate
+      :math:`a = a(r^p_0, r^p_1/\Delta t, t + \Delta t)`, correct :math:`r_k = r^p_k + c_k(a\,\Delta t^2/2 - r^p_2)`,
+      :math:`q = r_0`, :math:`v = r_1/\Delta t` (a start sets :math:`r_0 = q`, :math:`r_1 = v\Delta t`,
+      :math:`r_2 = a(q, v, t)\Delta t^2/2`, the rest 0).
+
+    A start-up evaluation (Verlet's first, Gear's start) reads the committed contact memory and
+    its new memory is not kept, as in the numpy engine. ``inv`` (n_bodies, 3) holds 1/m,
     1/m, 1/I (0 for fixed bodies); ``grav`` the gravity acceleration and ``weight`` the weight m g
     of free bodies (n_bodies, 2); ``kin`` (n_bodies, 2) the masses and inertias of the free bodies
     (for the kinetic energy); ``x, z0`` (n_sites, 2) the site centres now and at the last build.
+    ``lc, lp, smat, wmat, tab`` are the law table of :func:`forces`.
     ``integ`` and ``prev`` (5,) are the ledger's integrals and last powers (trapezoidal rule),
     ``runaway = [start energy, energy added, factor]``; ``overlap_acc = [pending, peak]``;
     ``counters = [neighbour builds, force evaluations]``. The walls (sphere centres ``C0`` and flat
@@ -574,37 +646,71 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_vali
             q[b, r] = q3[r, b]
             v[b, r] = v3[r, b]
             a[b, r] = a3[r, b]
+    nk = R3.shape[0]                              # Gear: the history, body-major, and the predicted one
+    R = np.empty((nk, nb, 3))
+    RP = np.empty((nk, nb, 3))
+    for kk in range(nk):
+        for b in range(nb):
+            for r in range(3):
+                R[kk, b, r] = R3[kk, r, b]
     k = H.shape[0]
     F = np.zeros((nb, 3))
     cap = J.shape[0] if ledger else 0             # the contact buffer: for the ledger
-    cb = np.empty((cap, 11))
+    cb = np.empty((cap, N_RECORD))
     cbi = np.empty(cap, np.int64)
     cbj = np.empty(cap, np.int64)
     Hn = np.zeros((k, J.shape[0]))                # the memory being computed (committed by a swap)
     pw = np.zeros(5)
     half = 0.5 * dt
+    c2 = 0.5 * dt * dt
     status = DONE
     done = 0
     ns = sb.shape[0]
+    verlet = method == INTEG_VELOCITY_VERLET
+    gear = method == INTEG_GEAR
     for kstep in range(n_steps):
         last = end_is_last and kstep == n_steps - 1
         watch = (step + 1) % check_every == 0 or last
-        if not a_valid:                            # first step: a(q, v, t) (its memory is not kept)
+        # ---- start-up evaluation at (q, v, t) (its memory is not kept)
+        if (verlet and not a_valid) or (gear and not r_valid):
             if moving:
                 place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
             site_positions(q, sb, off, rigid, x)
-            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, law, lp,
-                               dt, F, ledger, cb, cbi, cbj)
+            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
+                               smat, wmat, tab, dt, F, ledger, cb, cbi, cbj)
             if watch:
                 overlap_acc[0] = max(overlap_acc[0], worst)
             counters[1] += 1
             _accelerate(F, inv, grav, a)
             a_valid = True
-        for b in range(nb):                         # half kick, drift
-            for r in range(3):
-                v[b, r] += a[b, r] * half
-                q[b, r] += v[b, r] * dt
-        t += dt
+            if gear:
+                for b in range(nb):
+                    for r in range(3):
+                        R[0, b, r] = q[b, r]
+                        R[1, b, r] = v[b, r] * dt
+                        R[2, b, r] = a[b, r] * c2
+                        for kk in range(3, nk):
+                            R[kk, b, r] = 0.0
+                r_valid = True
+        # ---- to the evaluation point
+        if verlet:
+            for b in range(nb):                     # half kick, drift
+                for r in range(3):
+                    v[b, r] += a[b, r] * half
+                    q[b, r] += v[b, r] * dt
+            t += dt
+        elif gear:
+            for b in range(nb):                     # predict: the Pascal triangle
+                for r in range(3):
+                    for jj in range(nk):
+                        acc = 0.0
+                        for kk in range(jj, nk):
+                            acc += binom[jj, kk] * R[kk, b, r]
+                        RP[jj, b, r] = acc
+                    q[b, r] = RP[0, b, r]
+                    v[b, r] = RP[1, b, r] / dt
+            t += dt
+        # ---- one evaluation at (q, v, t), after the walls and the list are brought up to date
         site_positions(q, sb, off, rigid, x)
         dwall = 0.0
         if moving:
@@ -623,17 +729,41 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_vali
             counters[0] += 1
             cap = J.shape[0] if ledger else 0
             if cb.shape[0] < cap:
-                cb = np.empty((cap, 11))
+                cb = np.empty((cap, N_RECORD))
                 cbi = np.empty(cap, np.int64)
                 cbj = np.empty(cap, np.int64)
             Hn = np.zeros((k, J.shape[0]))
-        nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, law, lp,
-                           dt, F, ledger, cb, cbi, cbj)
+        nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
+                           smat, wmat, tab, dt, F, ledger, cb, cbi, cbj)
         counters[1] += 1
         _accelerate(F, inv, grav, a)
-        for b in range(nb):                         # second half kick
-            for r in range(3):
-                v[b, r] += a[b, r] * half
+        # ---- from the evaluation to the end of the step
+        if verlet:
+            for b in range(nb):                     # second half kick
+                for r in range(3):
+                    v[b, r] += a[b, r] * half
+        elif gear:
+            for b in range(nb):                     # correct with the error signal a dt^2/2 - r_2^p
+                for r in range(3):
+                    delta = a[b, r] * c2 - RP[2, b, r]
+                    for kk in range(nk):
+                        RP[kk, b, r] += gc[kk] * delta
+                    q[b, r] = RP[0, b, r]
+                    v[b, r] = RP[1, b, r] / dt
+            R, RP = RP, R
+        elif method == INTEG_SYMPLECTIC_EULER:
+            for b in range(nb):                     # kick, then drift with the new velocity
+                for r in range(3):
+                    v[b, r] += a[b, r] * dt
+                    q[b, r] += v[b, r] * dt
+            t += dt
+        else:                                       # explicit Euler: both from the old values
+            for b in range(nb):
+                for r in range(3):
+                    dq = v[b, r] * dt
+                    v[b, r] += a[b, r] * dt
+                    q[b, r] += dq
+            t += dt
         H, Hn = Hn, H                               # commit the contact memory
         if ledger:
             powers(v, weight, cb, cbi, cbj, nc, WK, pw)
@@ -673,4 +803,8 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, q3, v3, a3, a_vali
             q3[r, b] = q[b, r]
             v3[r, b] = v[b, r]
             a3[r, b] = a[b, r]
+    for kk in range(nk):
+        for b in range(nb):
+            for r in range(3):
+                R3[kk, r, b] = R[kk, b, r]
     return status, done, t, start, J, H

@@ -273,6 +273,74 @@ class GearPredictorCorrector(Integrator):
         """
         return None if self._r is None or self._owner is None else self._r.copy()
 
+    def cached_history(self, dynamics: Dynamics, dt: float) -> np.ndarray | None:
+        r"""The history the next step of ``dynamics`` with step ``dt`` would start from, or None.
+
+        A copy of the scaled derivatives :math:`r_k = \Delta t^k/k!\; d^k q/dt^k`, shape
+        ``(order + 1, 3, n)``, rescaled to ``dt`` as :meth:`step` would rescale them
+        (:math:`r_k (\Delta t/\Delta t_{old})^k`, the same arithmetic); None when the history is not
+        valid for ``dynamics`` as it is now (:meth:`step` would restart it: see "Outside changes").
+        An engine that runs Gear steps in compiled code (:mod:`granular.engine.compiled`) starts
+        from it and hands its result back with :meth:`adopt_history`, so switching engines or
+        restarting from a checkpoint continues the same trajectory.
+
+        Example
+        -------
+        >>> from granular.integrators import Gear4
+        >>> from granular.testing.integrators import Oscillator
+        >>> osc, gear = Oscillator(frequency=1.0), Gear4()
+        >>> gear.cached_history(osc, 0.1) is None          # no step yet
+        True
+        >>> gear.step(osc, 0.1)
+        >>> r = gear.cached_history(osc, 0.05)             # rescaled by (1/2)^k
+        >>> r.shape, bool(abs(r[1] - gear.scaled_derivatives[1] / 2).max() < 1e-17)
+        ((5, 3, 1), True)
+        """
+        if self._r is None or not self._history_is_valid(dynamics):
+            return None
+        r = self._r.copy()
+        if dt != self._dt:
+            r *= ((dt / self._dt) ** np.arange(self._order + 1))[:, None, None]
+        return r
+
+    def adopt_history(self, dynamics: Dynamics, r: np.ndarray, dt: float) -> None:
+        r"""Take ``r`` (order + 1, 3, n) as the history of ``dynamics`` at its current ``q, v, t``, scaled for ``dt``.
+
+        The inverse of :meth:`cached_history`: after an engine has advanced ``dynamics`` with Gear
+        steps of its own (``dynamics.q`` must equal ``r[0]`` and ``dynamics.v`` be
+        :math:`r_1/\Delta t` as that engine wrote it), the next :meth:`step` of this object
+        continues exactly where it stopped, and a checkpoint stores the history.
+
+        Example
+        -------
+        >>> import numpy as np
+        >>> from granular.integrators import Gear3
+        >>> from granular.testing.integrators import Oscillator
+        >>> a, b = Oscillator(frequency=1.0), Oscillator(frequency=1.0)
+        >>> ga, gb = Gear3(), Gear3()
+        >>> for _ in range(5):
+        ...     ga.step(a, 0.1)
+        >>> b.q[...], b.v[...], b.t = a.q, a.v, a.t
+        >>> gb.adopt_history(b, ga.cached_history(a, 0.1), 0.1)
+        >>> ga.step(a, 0.1); gb.step(b, 0.1)
+        >>> bool(np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v))
+        True
+        """
+        q = dynamics.q
+        r = np.array(r, dtype=q.dtype, order="C", copy=True)
+        shape = (self._order + 1,) + q.shape
+        if r.shape != shape:
+            raise GranularError(f"{type(self).__name__}.adopt_history: r must have shape {shape} (order + 1 scaled "
+                                f"derivatives of q), got {r.shape}")
+        self._r = r
+        self._rp = np.empty(shape, dtype=q.dtype)
+        self._work = np.empty(shape, dtype=q.dtype)
+        self._delta = np.empty(q.shape, dtype=q.dtype)
+        self._v_seen = np.array(dynamics.v, order="C", copy=True)
+        self._t_seen = dynamics.t
+        self._dt = float(dt)
+        self._owner = dynamics
+
     def reset(self) -> None:
         """Forget the derivative history; the next step restarts it from ``q``, ``v`` and ``a(q, v, t)``."""
         self._owner: Dynamics | None = None

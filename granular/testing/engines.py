@@ -69,7 +69,7 @@ from ..walls.flat import FlatWall
 from ..walls.motion import Motion
 
 __all__ = ["check_engine", "engine_scenes", "ENGINE_CHECKS", "compare_forces", "compare_contact_sets",
-           "position_rounding", "deposit", "UserFlatWall", "ENERGY_TOLERANCE", "ROUNDING_ULPS"]
+           "position_rounding", "deposit", "hold", "UserFlatWall", "ENERGY_TOLERANCE", "ROUNDING_ULPS"]
 
 #: largest rise of the total energy between two samples of the ``dissipation`` check, as a fraction
 #: of the initial energy. The shipped engines lose energy between every two samples on the scenes
@@ -102,6 +102,33 @@ class _Held(Motion):
 
     def shift(self, t):
         return self._shift.copy()
+
+
+def hold(motion: Motion, t: float) -> Motion:
+    r"""A motion that puts the wall where ``motion`` has it at time ``t`` and keeps it there, at rest.
+
+    A shipped :class:`~granular.walls.Rotation` or :class:`~granular.walls.Translation` is held by
+    the same class with its window ending at ``t`` (``stop = min(t, stop)``: the pose at any later
+    time is the one at ``t``, the velocity zero), or :class:`~granular.walls.Static` if it has not
+    started by ``t``, so that an engine with kernels for those motions still runs the scene; any
+    other motion is frozen by a small :class:`~granular.walls.Motion` of its own.
+
+    Example
+    -------
+    >>> from granular.walls import Rotation
+    >>> held = hold(Rotation(pivot=(0.0, 0.0), rate=0.5), t=2.0)
+    >>> held, float(held.angle(7.0)), float(held.omega(7.0))
+    (Rotation(pivot=[0.0, 0.0], rate=0.5, start=0.0, stop=2.0), 1.0, 0.0)
+    """
+    from ..walls import Rotation, Static, Translation
+    if type(motion) in (Rotation, Translation):
+        if not t > motion.start:
+            return Static()
+        window = dict(start=motion.start, stop=min(float(t), motion.stop))
+        if type(motion) is Rotation:
+            return Rotation(pivot=motion.pivot, rate=motion.rate, **window)
+        return Translation(velocity=motion.velocity, **window)
+    return _Held(motion, t)
 
 
 #: how deep [fraction of the smaller radius] grains are pressed into what they land on when a scene is built
@@ -211,24 +238,28 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
                            (pairs of fixed bodies are skipped); a ``RoughWall``, and a ``FlatWall``
                            removed after 10 steps while grains touch it (its contacts and memory go);
                            ``LinearSpringDashpot`` with a tangential spring (contact memory)
-    ``moving-user``        disks and dimers on a turning ``RoughWall`` floor (``Rotation``), a
-                           ``FlatWall`` pushed in (``Translation``) and a :class:`UserFlatWall`;
+    ``moving-rolling``     disks and dimers on a turning ``RoughWall`` floor (``Rotation``), a
+                           ``FlatWall`` pushed in (``Translation``) and a static one;
                            ``RollingResistance`` around ``HertzMindlin`` (two memory values)
     ``materials-rolling``  two materials; a ``MaterialTable`` of ``RollingResistance`` (linear),
                            ``HertzMindlin`` and ``GallasSokolowski``; a floor sliding along itself, a
                            rotating rough wall
     ``free-clusters``      no walls, no gravity: disks, dimers and trimers squeezed together;
                            ``LinearSpringDashpot``
+    ``user-walls``         disks and dimers on a :class:`UserFlatWall` belt sliding along itself, a
+                           static :class:`UserFlatWall` and a ``FlatWall`` beside them;
+                           ``LinearSpringDashpot``
     =====================  ==============================================================================
 
-    The built-in pieces of ``disks``, ``clusters-fixed`` and ``free-clusters`` all have compiled
-    kernels (:mod:`granular.engine.compiled`); the other two need the numpy engine.
+    Every piece of the first five scenes has a compiled kernel (:mod:`granular.engine.compiled`);
+    ``user-walls`` holds what no engine can recognise (a user's wall, reached only through the
+    :class:`~granular.walls.Wall` contract), so the compiled engine leaves it to the numpy engine.
 
     Example
     -------
     >>> scenes = engine_scenes(0)
     >>> [name for name, _ in scenes]
-    ['disks', 'clusters-fixed', 'moving-user', 'materials-rolling', 'free-clusters']
+    ['disks', 'clusters-fixed', 'moving-rolling', 'materials-rolling', 'free-clusters', 'user-walls']
     >>> sim = dict(scenes)["disks"]("numpy")
     >>> sim.state.n_bodies, [w.name for w in sim.walls]
     (36, ['floor', 'left', 'right'])
@@ -300,17 +331,29 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
         sim.remove_wall("gate")           # removed while grains touch it: its contacts and memory go
         return sim
 
-    def moving_user(engine):
+    def moving_rolling(engine):
         r = rng(3)
         shapes = [Disk(1.0, mass=1.0), Dimer(0.4, mass=1.0)]
         grains = [shapes[k] for k in r.integers(0, 2, 30)]
         floor = rough(-1.0, 0.0, 8.0, 0.0, name="floor", motion=Rotation(pivot=(3.5, 0.0), rate=0.5))
         pos, ang, sites = deposit(r, grains, 0.0, 7.0, floor=None, base=spheres(floor))
-        pusher, user = side_walls(
+        pusher, right = side_walls(
             sites, lambda x: Flat((x, 0.0), (x, 15.0), name="pusher", motion=Translation(velocity=(0.5, 0.0))),
-            lambda x: UserFlatWall((x, 0.0), (x, 15.0), name="user-right"))
+            lambda x: Flat((x, 0.0), (x, 15.0), name="right"))
         law = RollingResistance(hertz(), coefficient=0.1, viscosity=1e-2)
-        sim = _sim(engine, law, [floor, pusher, user])
+        sim = _sim(engine, law, [floor, pusher, right])
+        add(r, sim, grains, pos, ang)
+        return sim
+
+    def user_walls(engine):
+        r = rng(6)
+        shapes = [Disk(1.0, mass=1.0), Dimer(0.4, mass=1.0)]
+        grains = [shapes[k] for k in r.integers(0, 2, 20)]
+        pos, ang, sites = deposit(r, grains, 0.0, 4.0)
+        belt = UserFlatWall((-2.0, 0.0), (7.0, 0.0), name="user-belt", motion=Translation(velocity=(0.3, 0.0)))
+        left, right = side_walls(sites, lambda x: UserFlatWall((x, 0.0), (x, 12.0), name="user-left"),
+                                 lambda x: Flat((x, 0.0), (x, 12.0), name="right"))
+        sim = _sim(engine, linear(0.5), [belt, left, right])
         add(r, sim, grains, pos, ang)
         return sim
 
@@ -340,8 +383,8 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
         add(r, sim, grains, pos, ang, drift=-0.1 * (pos - pos.mean(axis=0)))   # squeezed towards the middle
         return sim
 
-    return [("disks", disks), ("clusters-fixed", clusters_fixed), ("moving-user", moving_user),
-            ("materials-rolling", materials_rolling), ("free-clusters", free_clusters)]
+    return [("disks", disks), ("clusters-fixed", clusters_fixed), ("moving-rolling", moving_rolling),
+            ("materials-rolling", materials_rolling), ("free-clusters", free_clusters), ("user-walls", user_walls)]
 
 
 # ============================================================================================ comparisons
@@ -673,7 +716,7 @@ def check_dissipation(case: _Case) -> dict:
     sim.set_gravity((0.0, 0.0))
     for w in sim.walls:
         if not w.motion.is_static:
-            sim.set_motion(w, _Held(w.motion, sim.state.t))
+            sim.set_motion(w, hold(w.motion, sim.state.t))
     e = [sim.energies()["total"]]
     every = 10
     for _ in range(max(1, 2 * case.steps // every)):
@@ -775,7 +818,7 @@ def check_engine(engine: str = "numpy", *, seeds=(0, 1), rtol: float = 1e-12, st
     >>> report["checks"]
     ['forces_match_reference', 'memory_matches_reference', 'newton_third_law']
     >>> len(report["scenes"]), report["max_force_error"] < 1e-12
-    (5, True)
+    (6, True)
     """
     unknown = set(skip) - set(ENGINE_CHECKS)
     if unknown:
