@@ -187,11 +187,12 @@ def test_check_engine_passes(engine):
     """Every engine passes the conformance suite; the compiled one on the scenes it has kernels for."""
     report = check_engine(engine)
     assert report["checks"] == list(ENGINE_CHECKS)
-    if engine == "compiled":      # its kernels: built-in laws, static flat and rough walls, velocity Verlet
-        assert sorted(report["scenes"]) == [f"{n}[{s}]" for n in ("clusters-fixed", "disks", "free-clusters")
+    if engine == "compiled":      # every built-in piece has a kernel; only the user's walls do not
+        assert sorted(report["scenes"]) == [f"{n}[{s}]" for n in sorted(set(SCENE_NAMES) - {"user-walls"})
                                             for s in (0, 1)]
-        assert all("no compiled kernel" in " ".join(w) or "moves" in " ".join(w)
-                   for w in report["skipped"].values())
+        assert sorted(report["skipped"]) == ["user-walls[0]", "user-walls[1]"]
+        assert all(all("(UserFlatWall) has no compiled kernel" in w for w in why)
+                   for why in report["skipped"].values())
     else:
         assert len(report["scenes"]) == 2 * len(SCENE_NAMES) and not report["skipped"]
     assert report["max_force_error"] <= 1e-12 and report["max_memory_error"] <= 1e-12

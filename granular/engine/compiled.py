@@ -76,24 +76,47 @@ _CHANNELS = ("work_gravity", "work_walls", "normal_dissipation", "tangential_pow
 COMPILE_SECONDS: float | None = None
 
 
-def compile_kernels() -> float:
-    """Compile (or load from Numba's cache) every kernel now; returns the seconds it took.
+#: seconds the first compilation (or cache load) of the material-table specialisation took (None: not yet)
+COMPILE_SECONDS_TABLES: float | None = None
 
-    The first ``run`` of a compiled simulation does this anyway; benchmarks call it first so
-    that no timed segment includes compilation.
+
+def compile_kernels(material_tables: bool = False) -> float:
+    """Compile (or load from Numba's cache) the kernels now; returns the seconds it took.
+
+    The kernels every scene with one law uses (any built-in law, rolling resistance, every built-in
+    integrator) are compiled by the first call (:data:`COMPILE_SECONDS`). With ``material_tables``
+    the specialisation for a :class:`~granular.MaterialTable` is compiled too
+    (:data:`COMPILE_SECONDS_TABLES`): Numba compiles it separately, on the first run that needs it,
+    so that scenes with one law do not pay for it. The first ``run`` of a compiled simulation
+    does this anyway; benchmarks call it first so that no timed segment includes compilation.
+
+    Example
+    -------
+    >>> from granular.engine import numba_available
+    >>> seconds = compile_kernels() if numba_available()[0] else 0.0
+    >>> seconds >= 0.0
+    True
     """
-    global COMPILE_SECONDS
-    if COMPILE_SECONDS is not None:
-        return 0.0
-    t0 = time.perf_counter()
-    COMPILE_SECONDS = 0.0                   # (the warm-up run below must not compile again)
-    from granular import Disk, FlatWall, LinearSpringDashpot, RoughWall, Simulation
-    sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=5.0), engine="compiled",
-                     walls=[FlatWall((-3, 0), (3, 0)), RoughWall((-3, 0), (-3, 3), diameter=0.5)])
-    sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
-    sim.run(steps=2)
-    COMPILE_SECONDS = time.perf_counter() - t0
-    return COMPILE_SECONDS
+    global COMPILE_SECONDS, COMPILE_SECONDS_TABLES
+    spent = 0.0
+    from granular import Disk, FlatWall, LinearSpringDashpot, MaterialTable, RoughWall, Simulation
+    if COMPILE_SECONDS is None:
+        t0 = time.perf_counter()
+        COMPILE_SECONDS = 0.0                   # (the warm-up run below must not compile again)
+        sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=5.0), engine="compiled",
+                         walls=[FlatWall((-3, 0), (3, 0)), RoughWall((-3, 0), (-3, 3), diameter=0.5)])
+        sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
+        sim.run(steps=2)
+        COMPILE_SECONDS = spent = time.perf_counter() - t0
+    if material_tables and COMPILE_SECONDS_TABLES is None:
+        t0 = time.perf_counter()
+        law = MaterialTable({(0, 0): LinearSpringDashpot(stiffness=1e4, damping=5.0)})
+        sim = Simulation(law=law, engine="compiled", walls=[FlatWall((-3, 0), (3, 0))])
+        sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
+        sim.run(steps=2)
+        COMPILE_SECONDS_TABLES = time.perf_counter() - t0
+        spent += COMPILE_SECONDS_TABLES
+    return spent
 
 
 def _law_code(law):
@@ -357,6 +380,7 @@ class CompiledEngine(Engine):
         self.any_fixed = bool(st.fixed.any())
         self.lc, self.lp, self.smat, self.wmat, self.tab = law_table(
             sim.law, st.site_material, [w.material for w in self.spheres + self.flats])
+        self.roll = self.lp if bool(np.any(self.lp[:, 7] != 0.0)) else None   # (None: the couple is compiled out)
         self.method = _integrator_code(sim.integrator)
 
     # ------------------------------------------------------------------ state in and out
@@ -478,7 +502,7 @@ class CompiledEngine(Engine):
         F = np.zeros((st.n_bodies, 3))
         K.forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H), self.E, self.er,
                  self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat, self.wmat,
-                 self.tab, float(sim.dt), F, False, np.empty((0, K.N_RECORD)), np.empty(0, np.int64),
+                 self.tab, self.roll, float(sim.dt), F, False, np.empty((0, K.N_RECORD)), np.empty(0, np.int64),
                  np.empty(0, np.int64))
         return np.ascontiguousarray(F.T)
 
@@ -525,7 +549,7 @@ class CompiledEngine(Engine):
                               self.rad, self.fixed, self.any_fixed, float(sim.skin), self.x, self.z0, self.mass,
                               *self.lists, self.C0, self.e_wall, self.E, self.er, self.fS, self.fD, self.f_wall,
                               self.fA, self.fE, self.M, self.reach, self.moving, self.WK, self.t_build,
-                              self.lc, self.lp, self.smat, self.wmat, self.tab,
+                              self.lc, self.lp, self.smat, self.wmat, self.tab, self.roll,
                               led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters)
             status, done, t = int(out[0]), int(out[1]), float(out[2])
             self.lists = list(out[3:])

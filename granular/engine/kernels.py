@@ -30,7 +30,8 @@ With one law (``tab`` is None) every contact uses slot 0. With a :class:`~granul
 ``tab`` (n_materials, n_materials) int64 gives the slot of each pair of (dense) material indices,
 ``smat`` (n_sites,) the material index of each site and ``wmat`` (n_walls,) that of each wall; Numba
 compiles the two cases separately (the ``tab is None`` branches are pruned), so the one-law loop
-keeps its loop-invariant parameters.
+keeps its loop-invariant parameters; in the same way the rolling couple is compiled in only when
+some slot has rolling resistance (``roll`` not None).
 
 The integrators of :func:`run_steps` (``method``): ``INTEG_VELOCITY_VERLET = 0``,
 ``INTEG_SYMPLECTIC_EULER = 1``, ``INTEG_EXPLICIT_EULER = 2`` and ``INTEG_GEAR = 3`` (Gear's
@@ -377,7 +378,7 @@ def _slot(tab, smat, wmat, i, j, ns, wall, wall_id):
 
 @njit(cache=True, fastmath=_FAST)
 def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab,
-           dt, F, record, cb, cbi, cbj):
+           roll, dt, F, record, cb, cbi, cbj):
     r"""All contact forces into ``F`` (n_bodies, 3), new memory into ``Hn``.
 
     Rows are visited site by site, each site's partners in the order of :func:`build_lists`
@@ -392,7 +393,8 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
               \qquad \tau_j = -\tau_i
 
     (:class:`~granular.RollingResistance`; :math:`\omega_j` a wall's spin, :math:`R^* = r_i` at a
-    flat wall). With ``record`` (the energy ledger is on), each touching contact is recorded in
+    flat wall). ``roll`` is None when no slot has rolling resistance (then Numba prunes the couple
+    from the loop, which stays exactly the one-law loop without it), else any array (``lp``). With ``record`` (the energy ledger is on), each touching contact is recorded in
     the contact buffer ``cb`` (n, :data:`N_RECORD`): normal, both branch vectors, dashpot force,
     friction force, contact point, normal force and rolling torque; ``cbj`` is the partner body, or
     ``-1 - w`` for wall ``w``. Returns ``(n_contacts, largest overlap / smaller radius)``.
@@ -500,9 +502,10 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
             if k > 1:
                 Hn[1, row] = m1
             tau = 0.0
-            if p7 != 0.0:                             # rolling resistance: a couple
-                wr = oi - om_j
-                tau = -np.sign(wr) * min(p9 * abs(wr), p8 * rstar * abs(fn))
+            if roll is not None:
+                if p7 != 0.0:                         # rolling resistance: a couple
+                    wr = oi - om_j
+                    tau = -np.sign(wr) * min(p9 * abs(wr), p8 * rstar * abs(fn))
             # ---- force -f_n n + f_t t on i at the contact point, its negative on j
             fx = -fn * nx - ft * ny
             fy = -fn * ny + ft * nx
@@ -599,7 +602,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
               sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
               start, J, H,
               C0, e_wall, E, er, fS, fD, f_wall, fA, fE, M, reach, moving, WK, t_build,
-              lc, lp, smat, wmat, tab, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
+              lc, lp, smat, wmat, tab, roll, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
     r"""Advance ``n_steps`` time steps of the integrator ``method`` in place; stop early at a failed divergence check.
 
     ``q3, v3, a3`` (3, n_bodies) are the simulation's body coordinates, velocities and the
@@ -626,7 +629,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     1/m, 1/I (0 for fixed bodies); ``grav`` the gravity acceleration and ``weight`` the weight m g
     of free bodies (n_bodies, 2); ``kin`` (n_bodies, 2) the masses and inertias of the free bodies
     (for the kinetic energy); ``x, z0`` (n_sites, 2) the site centres now and at the last build.
-    ``lc, lp, smat, wmat, tab`` are the law table of :func:`forces`.
+    ``lc, lp, smat, wmat, tab, roll`` are the law table of :func:`forces`.
     ``integ`` and ``prev`` (5,) are the ledger's integrals and last powers (trapezoidal rule),
     ``runaway = [start energy, energy added, factor]``; ``overlap_acc = [pending, peak]``;
     ``counters = [neighbour builds, force evaluations]``. The walls (sphere centres ``C0`` and flat
@@ -677,7 +680,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                 place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
             site_positions(q, sb, off, rigid, x)
             nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                               smat, wmat, tab, dt, F, ledger, cb, cbi, cbj)
+                               smat, wmat, tab, roll, dt, F, ledger, cb, cbi, cbj)
             if watch:
                 overlap_acc[0] = max(overlap_acc[0], worst)
             counters[1] += 1
@@ -734,7 +737,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                 cbj = np.empty(cap, np.int64)
             Hn = np.zeros((k, J.shape[0]))
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                           smat, wmat, tab, dt, F, ledger, cb, cbi, cbj)
+                           smat, wmat, tab, roll, dt, F, ledger, cb, cbi, cbj)
         counters[1] += 1
         _accelerate(F, inv, grav, a)
         # ---- from the evaluation to the end of the step

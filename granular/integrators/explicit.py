@@ -94,6 +94,10 @@ class ExplicitEuler(Integrator):
     It is kept for teaching and as a baseline in accuracy charts. Use
     :class:`SymplecticEuler` or velocity Verlet instead.
 
+    It keeps no history between steps (each step needs only ``q, v, t``), so a simulation may
+    switch engines (:mod:`granular.engine.compiled` has a kernel for it) or restart from a
+    checkpoint between any two steps without handing anything over.
+
     Attributes
     ----------
     name : str
@@ -175,7 +179,9 @@ class SymplecticEuler(Integrator):
     is :math:`v^2 + \omega^2 x^2 - \omega^2\Delta t\,x v` evaluated at the
     start of each step (a "shadow energy").
 
-    Order 1 (global error ~ ``dt``); one evaluation per step; no history.
+    Order 1 (global error ~ ``dt``); one evaluation per step; no history (so a simulation may
+    switch engines, e.g. to :mod:`granular.engine.compiled`, which has a kernel for it, or restart
+    from a checkpoint between any two steps without handing anything over).
     With velocity-dependent forces (damping, friction) the acceleration is
     evaluated with the old velocity, still first order.
 
