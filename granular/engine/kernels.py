@@ -530,21 +530,23 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
                 cb[nc, 8] = pcx
                 cb[nc, 9] = pcy
                 cb[nc, 10] = fn
-                cb[nc, 11] = tau
+                if roll is not None:
+                    cb[nc, 11] = tau
             nc += 1
             worst = max(worst, overlap / min(ri, rphys))
     return nc, worst
 
 
 @njit(cache=True)
-def powers(v, weight, cb, cbi, cbj, nc, WK, out):
+def powers(v, weight, cb, cbi, cbj, nc, WK, roll, out):
     r"""Ledger powers at the end of a step into ``out`` (5,): gravity, walls, normal dashpot, friction, rolling.
 
     The contact geometry and forces are the step's last evaluation (``cb``); the relative
     velocities at the contact points are taken with the full-step velocities ``v`` (and the walls'
     kinematics ``WK`` at the evaluation time); a wall does the work :math:`\mathbf F\cdot\mathbf v_{wall}`
     through the force :math:`\mathbf F` on the grain, and a rolling couple the power
-    :math:`\tau_i(\omega_i - \omega_j)`.
+    :math:`\tau_i(\omega_i - \omega_j)` (only when ``roll`` is not None, as in :func:`forces`; the
+    buffer then has :data:`N_RECORD` columns, else one fewer).
     """
     nb = v.shape[0]
     wg = 0.0
@@ -578,7 +580,8 @@ def powers(v, weight, cb, cbi, cbj, nc, WK, out):
             pw += (-fn * nx - ft * ny) * uwx + (-fn * ny + ft * nx) * uwy
         pn += cb[c, 6] * (wx * nx + wy * ny)
         pt += cb[c, 7] * (-wx * ny + wy * nx)
-        pr += cb[c, 11] * (oi - oj)
+        if roll is not None:
+            pr += cb[c, 11] * (oi - oj)
     out[0] = wg
     out[1] = pw
     out[2] = pn
@@ -659,7 +662,8 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     k = H.shape[0]
     F = np.zeros((nb, 3))
     cap = J.shape[0] if ledger else 0             # the contact buffer: for the ledger
-    cb = np.empty((cap, N_RECORD))
+    width = N_RECORD if roll is not None else N_RECORD - 1
+    cb = np.empty((cap, width))
     cbi = np.empty(cap, np.int64)
     cbj = np.empty(cap, np.int64)
     Hn = np.zeros((k, J.shape[0]))                # the memory being computed (committed by a swap)
@@ -732,7 +736,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             counters[0] += 1
             cap = J.shape[0] if ledger else 0
             if cb.shape[0] < cap:
-                cb = np.empty((cap, N_RECORD))
+                cb = np.empty((cap, width))
                 cbi = np.empty(cap, np.int64)
                 cbj = np.empty(cap, np.int64)
             Hn = np.zeros((k, J.shape[0]))
@@ -769,7 +773,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             t += dt
         H, Hn = Hn, H                               # commit the contact memory
         if ledger:
-            powers(v, weight, cb, cbi, cbj, nc, WK, pw)
+            powers(v, weight, cb, cbi, cbj, nc, WK, roll, pw)
             if math.isnan(prev[0]):                 # the books were (re)opened: no earlier powers
                 prev[:] = pw
             for c in range(5):
