@@ -326,6 +326,7 @@ INTEGRATORS = {"symplectic-euler": SymplecticEuler, "explicit-euler": ExplicitEu
                "gear4": Gear4, "gear5": Gear5, "gear-order4": lambda: GearPredictorCorrector(order=4)}
 
 
+@pytest.mark.filterwarnings("ignore:Simulation. explicit-euler is unstable")    # (it is: we compare engines)
 @pytest.mark.parametrize("integrator", sorted(INTEGRATORS))
 @pytest.mark.parametrize("law,grain", [("paper", "disk"), ("linear", "dimer"), ("hertz", "dimer"),
                                        ("table", "mixed")])
