@@ -652,13 +652,18 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             q[b, r] = q3[r, b]
             v[b, r] = v3[r, b]
             a[b, r] = a3[r, b]
-    nk = R3.shape[0]                              # Gear: the history, body-major, and the predicted one
-    R = np.empty((nk, nb, 3))
-    RP = np.empty((nk, nb, 3))
+    nk = R3.shape[0]                              # Gear: the history and the predicted one, (K, n_dof) with
+    nd = 3 * nb                                   # dof 3 b + r (whole rows: the loops over dofs vectorise)
+    R = np.empty((nk, nd))
+    RP = np.empty((nk, nd))
+    delta = np.empty(nd)
     for kk in range(nk):
         for b in range(nb):
             for r in range(3):
-                R[kk, b, r] = R3[kk, r, b]
+                R[kk, 3 * b + r] = R3[kk, r, b]
+    qf = q.reshape(nd)                            # (views of q, v, a by dof)
+    vf = v.reshape(nd)
+    af = a.reshape(nd)
     k = H.shape[0]
     F = np.zeros((nb, 3))
     cap = J.shape[0] if ledger else 0             # the contact buffer: for the ledger
@@ -691,13 +696,13 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             _accelerate(F, inv, grav, a)
             a_valid = True
             if gear:
-                for b in range(nb):
-                    for r in range(3):
-                        R[0, b, r] = q[b, r]
-                        R[1, b, r] = v[b, r] * dt
-                        R[2, b, r] = a[b, r] * c2
-                        for kk in range(3, nk):
-                            R[kk, b, r] = 0.0
+                for d in range(nd):
+                    R[0, d] = qf[d]
+                    R[1, d] = vf[d] * dt
+                    R[2, d] = af[d] * c2
+                for kk in range(3, nk):
+                    for d in range(nd):
+                        R[kk, d] = 0.0
                 r_valid = True
         # ---- to the evaluation point
         if verlet:
@@ -707,15 +712,16 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                     q[b, r] += v[b, r] * dt
             t += dt
         elif gear:
-            for b in range(nb):                     # predict: the Pascal triangle
-                for r in range(3):
-                    for jj in range(nk):
-                        acc = 0.0
-                        for kk in range(jj, nk):
-                            acc += binom[jj, kk] * R[kk, b, r]
-                        RP[jj, b, r] = acc
-                    q[b, r] = RP[0, b, r]
-                    v[b, r] = RP[1, b, r] / dt
+            for jj in range(nk):                    # predict: the Pascal triangle, summed in order of k
+                for d in range(nd):
+                    RP[jj, d] = binom[jj, jj] * R[jj, d]
+                for kk in range(jj + 1, nk):
+                    cjk = binom[jj, kk]
+                    for d in range(nd):
+                        RP[jj, d] += cjk * R[kk, d]
+            for d in range(nd):
+                qf[d] = RP[0, d]
+                vf[d] = RP[1, d] / dt
             t += dt
         # ---- one evaluation at (q, v, t), after the walls and the list are brought up to date
         site_positions(q, sb, off, rigid, x)
@@ -750,13 +756,15 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                 for r in range(3):
                     v[b, r] += a[b, r] * half
         elif gear:
-            for b in range(nb):                     # correct with the error signal a dt^2/2 - r_2^p
-                for r in range(3):
-                    delta = a[b, r] * c2 - RP[2, b, r]
-                    for kk in range(nk):
-                        RP[kk, b, r] += gc[kk] * delta
-                    q[b, r] = RP[0, b, r]
-                    v[b, r] = RP[1, b, r] / dt
+            for d in range(nd):                     # correct with the error signal a dt^2/2 - r_2^p
+                delta[d] = af[d] * c2 - RP[2, d]
+            for kk in range(nk):
+                ck = gc[kk]
+                for d in range(nd):
+                    RP[kk, d] += ck * delta[d]
+            for d in range(nd):
+                qf[d] = RP[0, d]
+                vf[d] = RP[1, d] / dt
             R, RP = RP, R
         elif method == INTEG_SYMPLECTIC_EULER:
             for b in range(nb):                     # kick, then drift with the new velocity
@@ -813,5 +821,5 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     for kk in range(nk):
         for b in range(nb):
             for r in range(3):
-                R3[kk, r, b] = R[kk, b, r]
+                R3[kk, r, b] = R[kk, 3 * b + r]
     return status, done, t, start, J, H
