@@ -210,9 +210,9 @@ def deposit(rng, grains, x_lo: float, x_hi: float, *, floor: float | None = 0.0,
     return np.array(pos), np.array(ang), (np.concatenate(out_x), np.concatenate(out_y), np.concatenate(out_r))
 
 
-def _sim(engine: str, law, walls=(), gravity=(0.0, -9.81)):
+def _sim(engine: str, law, walls=(), gravity=(0.0, -9.81), integrator="velocity-verlet"):
     from ..simulation import Simulation
-    return Simulation(law=law, walls=list(walls), gravity=gravity, engine=engine)
+    return Simulation(law=law, walls=list(walls), gravity=gravity, engine=engine, integrator=integrator)
 
 
 def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
@@ -229,7 +229,7 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
     paper's :math:`Y = 1000\,g/\sigma`), with damping ratios of 0.1-0.3.
 
     =====================  ==============================================================================
-    scene                  pieces
+    scene                  pieces (integrator: ``VelocityVerlet`` unless named)
     =====================  ==============================================================================
     ``disks``              a 5 x 5 stack of disks with 11 smaller ones on top; ``FlatWall`` floor,
                            ``RoughWall`` side walls touching every row;
@@ -237,7 +237,8 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
     ``clusters-fixed``     dimers, trimers (``Cluster``) and ``RigidChain``\ s on a row of fixed disks
                            (pairs of fixed bodies are skipped); a ``RoughWall``, and a ``FlatWall``
                            removed after 10 steps while grains touch it (its contacts and memory go);
-                           ``LinearSpringDashpot`` with a tangential spring (contact memory)
+                           ``LinearSpringDashpot`` with a tangential spring (contact memory);
+                           ``SymplecticEuler``
     ``moving-rolling``     disks and dimers on a turning ``RoughWall`` floor (``Rotation``), a
                            ``FlatWall`` pushed in (``Translation``) and a static one;
                            ``RollingResistance`` around ``HertzMindlin`` (two memory values)
@@ -245,7 +246,7 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
                            ``HertzMindlin`` and ``GallasSokolowski``; a floor sliding along itself, a
                            rotating rough wall
     ``free-clusters``      no walls, no gravity: disks, dimers and trimers squeezed together;
-                           ``LinearSpringDashpot``
+                           ``LinearSpringDashpot``; ``Gear5`` (its history crosses the restart)
     ``user-walls``         disks and dimers on a :class:`UserFlatWall` belt sliding along itself, a
                            static :class:`UserFlatWall` and a ``FlatWall`` beside them;
                            ``LinearSpringDashpot``
@@ -324,7 +325,7 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
         everything = tuple(np.concatenate(a) for a in zip(sites, base))    # the walls touch the fixed row too
         left, gate = side_walls(everything, lambda x: rough(x - 0.25, -0.5, x - 0.25, 15.0, name="left"),
                                 lambda x: Flat((x, 0.0), (x, 15.0), name="gate"))
-        sim = _sim(engine, linear(), [left, gate])
+        sim = _sim(engine, linear(), [left, gate], integrator="symplectic-euler")
         sim.add_grains(Disk(1.0, mass=1.0), np.column_stack([fx, np.full(7, 0.5)]), fixed=True)
         add(r, sim, grains, pos, ang)
         sim.run(steps=10)
@@ -379,7 +380,7 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
         shapes = [Disk(1.0, mass=1.0), Dimer(0.5, mass=1.0), Cluster.trimer(spacing=0.5, mass=1.0)]
         grains = [shapes[k] for k in r.integers(0, 3, 30)]
         pos, ang, _ = deposit(r, grains, 0.0, 6.0)
-        sim = _sim(engine, linear(0.5), gravity=(0.0, 0.0))
+        sim = _sim(engine, linear(0.5), gravity=(0.0, 0.0), integrator="gear5")
         add(r, sim, grains, pos, ang, drift=-0.1 * (pos - pos.mean(axis=0)))   # squeezed towards the middle
         return sim
 
