@@ -441,6 +441,10 @@ scene_values = {
     "wall_diameter": st.one_of(st.floats(0.1, 1.0), number),
     "wall_spacing": st.one_of(st.floats(0.1, 2.0), number),
     "integrator": st.one_of(st.sampled_from(sorted(INTEGRATORS)), st.text(max_size=6), junk),
+    "contact_law": st.one_of(st.sampled_from(["gallas-sokolowski", "linear-spring-dashpot"]), st.text(max_size=6),
+                             junk),
+    "limit_damping": st.one_of(st.booleans(), junk),
+    "floor_disorder": st.one_of(st.floats(0.0, 0.9), number),
 }
 other_fields = [f for f in SCENE_KEYS if f not in scene_values]
 scene_kwargs = st.fixed_dictionaries({}, optional={**scene_values, **{f: number for f in other_fields}})
@@ -449,8 +453,10 @@ scene_kwargs = st.fixed_dictionaries({}, optional={**scene_values, **{f: number 
 def check_scene(scene) -> None:
     for f in dataclasses.fields(PaperScene):
         v = getattr(scene, f.name)
-        if f.name in ("grain_class", "integrator"):
+        if f.name in ("grain_class", "integrator", "contact_law"):
             assert isinstance(v, str)
+        elif f.name == "limit_damping":
+            assert type(v) is bool
         elif f.name in ("n_grains", "bins"):
             assert type(v) is int and v >= 1
         elif v is not None:
