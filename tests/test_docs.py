@@ -305,7 +305,8 @@ def test_tutorial_pages_show_outputs_and_figures(site):
         assert "In&nbsp;[&nbsp;]" not in html and "In [ ]" not in html, f"{path.name}: unexecuted cells"
         assert "jp-OutputArea-output" in html, f"{path.name}: no output on the page"
         assert "data:image/png;base64" in html, f"{path.name}: no figure on the page"
-        assert "figure saved:" in html and "PosixPath(" not in html, f"{path.name}: save_figure's output"
+        assert "figure saved:" in html, f"{path.name}: save_figure did not say where the figure went"
+        assert not re.search(r"Path\('[^']*\.png'\)", html), f"{path.name}: save_figure's path echoed as Out[n]"
         for src in re.findall(r'<img[^>]+src="([^"]+\.gif)"', html):
             target = (out / "tutorials" / path.stem / src).resolve()
             assert target.is_file(), f"{path.name}: the image {src} is not in the site"
