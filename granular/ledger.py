@@ -56,7 +56,125 @@ import math
 
 import numpy as np
 
-__all__ = ["EnergyLedger"]
+__all__ = ["EnergyLedger", "CHANNELS", "dot", "gravity_weight", "empty_powers", "set_powers"]
+
+#: the power channels every engine feeds to :meth:`EnergyLedger.accumulate`, in this order
+CHANNELS = ("work_gravity", "work_walls", "normal_dissipation", "tangential_power", "rolling_power")
+
+
+def dot(a, b) -> float:
+    r""":math:`\sum a b` of two arrays of the same shape, without BLAS.
+
+    ``np.dot`` may wake BLAS threads, which costs milliseconds on a busy machine; a product and a
+    sum never do. Every ledger power is such a sum.
+
+    >>> import numpy as np
+    >>> dot(np.array([1.0, 2.0]), np.array([3.0, 4.0]))
+    11.0
+    """
+    return float(np.multiply(a, b).sum())
+
+
+def gravity_weight(state, gravity) -> np.ndarray:
+    r"""``(2, n_bodies)`` weight :math:`m_b\,\mathbf g` of every free body, 0 on fixed ones [force].
+
+    The power of gravity is ``dot(gravity_weight(state, g), state.v[:2])``.
+
+    >>> import numpy as np
+    >>> from granular.state import State
+    >>> s = State.empty()
+    >>> _ = s.add_bodies(position=[[0.0, 0.0], [1.0, 0.0]], mass=[2.0, 3.0], inertia=[1.0, 1.0],
+    ...                  fixed=[False, True])
+    >>> gravity_weight(s, (0.0, -10.0)).tolist()
+    [[0.0, 0.0], [-20.0, -0.0]]
+    """
+    free = (~state.fixed).astype(float)
+    return np.vstack([free * gravity[0], free * gravity[1]]) * state.mass
+
+
+def empty_powers(work_gravity: float = 0.0) -> dict:
+    """A powers dict with every channel of :data:`CHANNELS` at zero (but ``work_gravity``).
+
+    >>> sorted(empty_powers(1.5).items())[-1]
+    ('work_walls', 0.0)
+    """
+    return {"work_gravity": work_gravity, "work_walls": 0.0, "normal_dissipation": 0.0, "tangential_power": 0.0,
+            "rolling_power": 0.0}
+
+
+def set_powers(sim, kind: str, c, f, t: float, powers: dict) -> None:
+    r"""Add the ledger powers of one contact set to ``powers``, with the bodies' current velocities.
+
+    The helper every Python engine feeds (the reference engine for all its contacts, the numpy
+    engine for walls with their own geometry). For each contact the velocity of side *i* at
+    the contact point is :math:`\mathbf v_i + \omega_i	imes\mathbf a_i`, of side *j* the same
+    (or, against a wall, ``wall.velocity_at`` the contact point); with the relative velocity
+    :math:`(v_n, v_t)` along :math:`(\hat n, \hat t)`:
+
+    * ``normal_dissipation`` += :math:`\sum f^{diss}_n v_n` (the law's dashpot force);
+    * ``tangential_power`` += :math:`\sum f_t v_t`;
+    * ``rolling_power`` += :math:`\sum 	au\,(\omega_i - \omega_j)` (if the law returns a torque);
+    * against a wall, ``work_walls`` += :math:`\sum \mathbf F\cdot\mathbf v_{wall}` with
+      :math:`\mathbf F = -f_n\hat n + f_t\hat t` the force on the grain.
+
+    Parameters
+    ----------
+    sim : Simulation
+        Supplies ``state`` (``q``, ``v`` at the end of the step), ``law`` and ``wall(kind)``.
+    kind : str
+        ``"site"`` (grain-grain) or a wall's name.
+    c : Contacts
+        The touching contacts (``m`` of them).
+    f : ContactForces
+        The law's answer for them.
+    t : float
+        Time of the contacts (a moving wall's velocity depends on it).
+    powers : dict
+        Updated in place (see :data:`CHANNELS`).
+
+    Example
+    -------
+    A disk moving down at 1 into a floor, 0.01 deep: the overlap grows at :math:`v_n = 1`, so the
+    dissipated power is the law's dashpot force itself, and a static floor does no work:
+
+    >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+    >>> from granular.engine.reference import ReferenceEngine
+    >>> sim = Simulation(law=LinearSpringDashpot(stiffness=100.0, damping=20.0, friction=0.0),
+    ...                  walls=[FlatWall((-5.0, 0.0), (5.0, 0.0), name="floor")])
+    >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.49]], velocities=[[0.0, -1.0]])
+    >>> kind, c, f = ReferenceEngine().evaluate(sim).sets[1]
+    >>> pw = empty_powers()
+    >>> set_powers(sim, kind, c, f, 0.0, pw)
+    >>> dashpot = float(sim.law.normal_dissipative_force(c, f.normal)[0])
+    >>> dashpot > 0, round(pw["normal_dissipation"] - dashpot * 1.0, 12), pw["work_walls"]
+    (True, 0.0, 0.0)
+    """
+    st = sim.state
+    v = st.v
+    b = c.body_i
+    rvx = v[0][b] - v[2][b] * c.ayi
+    rvy = v[1][b] + v[2][b] * c.axi
+    if kind == "site":
+        bj = c.body_j
+        rvx = rvx - (v[0][bj] - v[2][bj] * c.ayj)
+        rvy = rvy - (v[1][bj] + v[2][bj] * c.axj)
+        om_j = v[2][bj]
+    else:
+        wall = sim.wall(kind)
+        px, py = st.q[0][b] + c.axi, st.q[1][b] + c.ayi
+        wx, wy = wall.velocity_at(px, py, t)
+        om_j = wall.omega(t)
+        rvx = rvx - wx
+        rvy = rvy - wy
+        Fx = -f.normal * c.nx - f.tangential * c.ny
+        Fy = -f.normal * c.ny + f.tangential * c.nx
+        powers["work_walls"] += float(dot(Fx, wx) + dot(Fy, wy))
+    vn = rvx * c.nx + rvy * c.ny
+    vt = -rvx * c.ny + rvy * c.nx
+    powers["normal_dissipation"] += float(dot(sim.law.normal_dissipative_force(c, f.normal), vn))
+    powers["tangential_power"] += float(dot(f.tangential, vt))
+    if f.torque is not None:
+        powers["rolling_power"] += float(dot(f.torque, v[2][b] - om_j))
 
 _CHANNELS = ("work_gravity", "work_walls", "normal_dissipation", "tangential_power", "rolling_power")
 

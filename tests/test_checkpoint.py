@@ -51,8 +51,9 @@ def test_restart_is_bit_identical(law, integrator, tmp_path):
         assert np.array_equal(getattr(a.state, name), getattr(c.state, name)), name
     assert a.t == c.t and a.state.step == c.state.step
     # contact memory agrees pair by pair (the candidate lists may have been rebuilt at other steps)
-    for (ka, ha), (kc, hc) in [((a._nl.keys, a._pair_hist), (c._nl.keys, c._pair_hist))] + \
-            [((la.keys, la.hist), (lc.keys, lc.hist)) for la, lc in zip(a._links, c._links)]:
+    ma, mc = a.contact_memory(), c.contact_memory()
+    assert list(ma) == list(mc) == ["site"] + [w.name for w in a.walls]
+    for (ka, ha), (kc, hc) in [(ma[kind], mc[kind]) for kind in ma]:
         common, ia, ic = np.intersect1d(ka, kc, return_indices=True)
         assert np.array_equal(ha[:, ia], hc[:, ic])
         assert not np.any(np.delete(ha, ia, axis=1)) and not np.any(np.delete(hc, ic, axis=1))

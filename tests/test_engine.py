@@ -74,7 +74,7 @@ def test_fused_walls_equal_the_generic_wall_path(law, moving):
     for sim in (fast, slow):
         sim.dt = 2e-4
         sim.run(steps=2500)
-    assert len(slow._generic_links) == 3 and len(fast._generic_links) == 0
+    assert len(slow.numpy_engine.generic_links) == 3 and len(fast.numpy_engine.generic_links) == 0
     assert sum(hits) > 20, hits          # the walls were really in play
     scale = np.abs(fast.state.v).max()
     np.testing.assert_allclose(fast.state.q, slow.state.q, rtol=0, atol=1e-9)
@@ -142,7 +142,7 @@ def test_site_forces_equal_a_brute_force_reference(grain, law, block_rows):
     a = sim.acceleration(st.q, st.v, st.t)
     got = np.vstack([a[0] * st.mass, a[1] * st.mass, a[2] * st.inertia])
     np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-9 * np.abs(ref).max())
-    assert (len(sim._rows.blocks) > 5) == (block_rows == 7)
+    assert (len(sim.numpy_engine.rows.blocks) > 5) == (block_rows == 7)
 
 
 @pytest.mark.parametrize("law", ["linear", "rolling"])

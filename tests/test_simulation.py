@@ -102,7 +102,7 @@ def test_site_positions_follow_the_bodies():
     sim = small_box(seed=2)
     sim.run(steps=50)
     st = sim.state
-    x, y = sim._site_positions(st.q)
+    x, y = sim.numpy_engine.site_positions(st.q)
     np.testing.assert_array_equal(st.site_pos[0], x)
     np.testing.assert_array_equal(st.site_pos[1], y)
     # and they are where the rigid-body formula puts them
@@ -142,7 +142,7 @@ def test_history_survives_neighbour_list_rebuilds(engine):
     for skin in (1e-3, 0.5):
         sim = small_box(seed=4)
         sim.engine = engine
-        sim._skin = skin
+        sim.skin = skin
         sim.run(steps=600)
         assert sim.engine_report()["engine"] == engine
         runs.append(sim)
@@ -155,12 +155,12 @@ def test_neighbour_list_equals_brute_force_during_a_run():
     sim.engine = "numpy"                  # (the numpy engine's list; the compiled one is checked by check_engine)
     sim.run(steps=300)
     st = sim.state
-    x, y = sim._site_positions(st.q)
+    x, y = sim.numpy_engine.site_positions(st.q)
     i, j = brute_force_pairs(x, y, st.site_radius, st.site_body, sim.skin)
-    assert np.array_equal(i, sim._nl.i) or sim._nl.max_displacement(x, y) > 0  # list built earlier
+    assert np.array_equal(i, sim.numpy_engine.neighbors.i) or sim.numpy_engine.neighbors.max_displacement(x, y) > 0  # list built earlier
     # every touching pair (skin 0) is a candidate
     ti, tj = brute_force_pairs(x, y, st.site_radius, st.site_body, 0.0)
-    cand = set(zip(sim._nl.i.tolist(), sim._nl.j.tolist()))
+    cand = set(zip(sim.numpy_engine.neighbors.i.tolist(), sim.numpy_engine.neighbors.j.tolist()))
     assert set(zip(ti.tolist(), tj.tolist())) <= cand
 
 

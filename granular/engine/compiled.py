@@ -336,7 +336,7 @@ class CompiledEngine(Engine):
                 runaway = np.array([led.start_energy(), led.added, sim.runaway_factor])
             else:
                 integ, prev, runaway = np.zeros(5), np.full(5, np.nan), np.zeros(3)
-            acc = np.array([sim._max_rel_overlap, sim.peak_overlap])
+            acc = np.array([sim.pending_overlap, sim.peak_overlap])
             counters[:] = 0
             out = K.run_steps(n, dt, float(st.t), int(st.step), int(sim.check_every), n == left, st.q, st.v, self.a,
                               self.a_valid, self.inv, self.grav, self.weight, self.kin, self.sb, self.off, self.rigid,
@@ -353,7 +353,7 @@ class CompiledEngine(Engine):
             left -= done
             sim.n_evaluations += int(counters[1])
             self.builds += int(counters[0])
-            sim._max_rel_overlap, sim.peak_overlap = float(acc[0]), float(acc[1])
+            sim.pending_overlap, sim.peak_overlap = float(acc[0]), float(acc[1])
             if led is not None:
                 led.integrals.update({c: float(integ[a]) for a, c in enumerate(_CHANNELS)})
                 led.last_powers = {c: float(prev[a]) for a, c in enumerate(_CHANNELS)}
@@ -364,10 +364,10 @@ class CompiledEngine(Engine):
             if status != K.DONE or due_ck or due_obs:
                 self._export(sim)
             if status != K.DONE:
-                sim._check_finite()           # raises SimulationDiverged (a runaway candidate may pass)
+                sim.check_divergence()           # raises SimulationDiverged (a runaway candidate may pass)
             if due_ck:
                 from ..checkpoint import periodic_save
-                sim._check_finite()
+                sim.check_divergence()
                 st.update_sites()
                 periodic_save(sim, checkpoint_path, end_step, checkpoint_every)
             if due_obs:

@@ -53,10 +53,11 @@ import numpy as np
 
 from ..contact_laws.base import ContactForces
 from ..contacts import Contacts
+from ..ledger import dot, empty_powers, gravity_weight, set_powers
 from ..neighbors import candidate_pairs, remap_history
 from .base import Engine, empty_memory
 
-__all__ = ["ReferenceEngine", "ReferenceStep", "site_positions", "touching_site_pairs", "site_contacts",
+__all__ = ["ReferenceEngine", "ReferenceStep", "ReferenceRun", "site_positions", "touching_site_pairs", "site_contacts",
            "wall_contacts", "evaluate_law", "scatter_forces"]
 
 
@@ -432,3 +433,72 @@ class ReferenceEngine(Engine):
             if not wall.active:
                 new_memory[wall.name] = empty_memory(k)
         return ReferenceStep(forces=F, sets=sets, memory=new_memory)
+
+
+class ReferenceRun:
+    r"""The reference engine driving a :meth:`~granular.Simulation.run` (``engine="reference"``).
+
+    :meth:`granular.Simulation.acceleration` asks it for the forces (:meth:`forces`, with the
+    memory of the run), the run loop calls :meth:`commit` after every step (the step's memory
+    becomes the committed memory of the simulation, so that contacts, energies and checkpoints see
+    it) and :meth:`ledger_powers` for the energy ledger (from the step's contact sets,
+    :func:`granular.ledger.set_powers`).
+
+    Attributes
+    ----------
+    memory : ContactMemory
+        The committed memory the next evaluation starts from.
+    last : ReferenceStep or None
+        The last committed step.
+    watch_overlap : bool
+        Report the step's largest relative overlap (:meth:`~granular.Simulation.record_overlap`)?
+
+    Example
+    -------
+    >>> from granular import Simulation, Disk, LinearSpringDashpot
+    >>> sim = Simulation(law=LinearSpringDashpot(stiffness=100.0), gravity=(0.0, 0.0), engine="reference")
+    >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.0], [0.99, 0.0]])
+    >>> run = ReferenceRun(sim)
+    >>> st = sim.state
+    >>> run.forces(st.q, st.v, st.t)[0].round(6).tolist()
+    [-1.0, 1.0]
+    >>> run.commit()
+    >>> run.last.memory["site"][0].tolist()                  # the pair (0, 1): key 0 * 2 + 1
+    [1]
+    """
+
+    def __init__(self, sim):
+        self.sim = sim
+        self.engine = ReferenceEngine()
+        self.memory = sim.contact_memory()
+        self.pending: ReferenceStep | None = None
+        self.last: ReferenceStep | None = None
+        self.watch_overlap = True
+
+    def forces(self, q, v, t) -> np.ndarray:
+        """Forces ``(3, n_bodies)`` at ``(q, v, t)`` with the committed memory; the step waits for :meth:`commit`."""
+        step = self.engine.evaluate(self.sim, q, v, t, memory=self.memory)
+        self.pending = step
+        if self.watch_overlap:
+            for _, c, _ in step.sets:
+                if len(c):
+                    self.sim.record_overlap(float(np.max(c.overlap / np.minimum(c.radius_i, c.radius_j))))
+        return step.forces
+
+    def commit(self) -> None:
+        """The last evaluation's memory becomes the committed memory (here and in the simulation)."""
+        step, self.pending = self.pending, None
+        if step is not None:
+            self.memory, self.last = step.memory, step
+            self.sim.load_contact_memory(step.memory)
+
+    def ledger_powers(self) -> dict:
+        """Powers of every ledger channel at the end of the step (see :func:`granular.ledger.set_powers`)."""
+        sim = self.sim
+        st = sim.state
+        pw = empty_powers(dot(gravity_weight(st, sim.gravity), st.v[:2]))
+        if self.last is not None:
+            for kind, c, f in self.last.sets:
+                if len(c):
+                    set_powers(sim, kind, c, f, st.t, pw)
+        return pw

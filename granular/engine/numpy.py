@@ -1,0 +1,1103 @@
+r"""The numpy engine: the vectorised force evaluation for any Python plug-in.
+
+``Simulation(engine="numpy")`` (or ``"auto"`` when a piece of the scene has no compiled kernel, e.g.
+a student's own contact law) computes every force evaluation in whole-array NumPy operations. The
+:class:`NumpyEngine` of a simulation owns everything that evaluation keeps between steps: the
+neighbour list, the candidate *rows* with their per-row constants, the blocks they are evaluated
+in, the per-wall candidate lists (:class:`WallLink`), the committed contact memory and the caches
+(site offsets, inverse masses). :class:`~granular.Simulation` composes it: its
+:meth:`~granular.Simulation.acceleration` asks :meth:`NumpyEngine.forces` for the contact forces,
+its run loop calls :meth:`NumpyEngine.commit` after each step and
+:meth:`NumpyEngine.ledger_powers` for the energy ledger.
+
+One evaluation
+--------------
+1. **Site positions** (:meth:`NumpyEngine.site_z`): :math:`z_s = Z_b + e^{i\theta_b} a_s` with
+   complex numbers :math:`z = x + iy` (skipped when every site is its body: disks).
+2. **Neighbour search, only when needed** (:meth:`NumpyEngine.maybe_rebuild`): when a site moved
+   more than half the skin (or a wall moved enough) since the last build, rebuild the site-site
+   candidate list (:mod:`granular.neighbors`) and each wall's candidates, and compute once per row
+   what does not change between rebuilds (sum of radii, reduced mass, bodies, materials, the flat
+   walls' segments). The rows are site-site pairs, then sites against rough-wall spheres, then
+   sites against flat walls; walls are pseudo-bodies ``n_bodies + k`` of infinite mass. Contact
+   memory is carried over by pair key (:func:`~granular.neighbors.remap_history`).
+3. **Rows to contacts** (:meth:`NumpyEngine.evaluate`): gather both partners of every row (a flat
+   wall's partner is the closest point of its segment), keep the rows with
+   :math:`|z_j - z_i| < r_i + r_j`, and make them one lazy :class:`~granular.contacts.Contacts`
+   batch (fields the law does not read are never computed).
+4. **Law and scatter**: one ``law.evaluate`` call; :math:`F_i = (-f_n + i f_t)\,\hat n` on side *i*,
+   :math:`-F_i` on side *j*, torques :math:`\mathrm{Im}(\bar a\,F)`, summed per body with
+   ``np.bincount``. Above :attr:`NumpyEngine.block_rows` candidate rows this works in blocks whose
+   temporaries stay in the processor's cache.
+5. **Commit** (:meth:`NumpyEngine.commit`): the memory the law returned becomes the committed
+   memory (one assignment; the per-kind views are re-pointed on demand).
+
+Walls of other kinds (a user's :class:`~granular.walls.Wall` with its own geometry) are evaluated
+through their public contract, one batch each, after the rows.
+
+Example
+-------
+>>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+>>> sim = Simulation(law=LinearSpringDashpot(stiffness=100.0, friction=0.0), engine="numpy",
+...                  walls=[FlatWall((-5.0, 0.0), (5.0, 0.0), name="floor")], gravity=(0.0, 0.0))
+>>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.49], [0.99, 0.49]])
+>>> eng = sim.numpy_engine
+>>> F = eng.forces(sim.state.q, sim.state.v, sim.state.t)     # (3, n_bodies + fused walls)
+>>> F.shape, F[:, :2].round(6).tolist()      # k delta = 1 apart and 1 up from the floor
+((3, 3), [[-1.0, 1.0], [1.0, 1.0], [0.0, 0.0]])
+>>> eng.rows.I.shape[0], [l.wall.name for l in eng.fast_links]    # one site pair, two floor rows
+(3, ['floor'])
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+
+import numpy as np
+
+from ..contact_laws.base import ContactForces
+from ..contacts import Contacts, LazyContacts
+from ..errors import GranularError
+from ..ledger import dot as _dot, set_powers
+from ..neighbors import NeighborList, remap_history
+from ..walls import Wall
+from .base import Engine
+
+__all__ = ["NumpyEngine", "WallLink"]
+
+
+class WallLink:
+    """One wall's candidate pairs and their committed contact memory, kept by a :class:`NumpyEngine`.
+
+    Attributes
+    ----------
+    wall : Wall
+    site, elem : (m,) int64
+        The candidate pairs ``(site, element)`` of the last neighbour search (within the skin).
+    keys : (m,) int64
+        Their :data:`~granular.engine.ContactMemory` keys ``site * wall.n_elements + element``, sorted.
+    hist : (k, m) float64
+        The committed memory of those pairs (``k = law.history_size``), aligned with ``keys``.
+    pending : (k, m) float64 or None
+        For a wall evaluated through its own geometry: the memory of the step not yet committed.
+
+    Example
+    -------
+    >>> from granular import Simulation, Disk, FlatWall
+    >>> sim = Simulation(walls=[FlatWall((-5.0, 0.0), (5.0, 0.0), name="floor")], engine="numpy")
+    >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.49]])
+    >>> sim.run(steps=1)
+    >>> link = sim.numpy_engine.links[0]
+    >>> link.wall.name, link.site.tolist(), link.keys.tolist(), link.hist.shape
+    ('floor', [0], [0], (1, 1))
+    """
+
+    __slots__ = ("wall", "site", "elem", "keys", "_hist", "pending", "owner")
+
+    def __init__(self, wall: Wall, k: int, owner: "NumpyEngine | None" = None):
+        self.wall = wall
+        self.owner = owner
+        self.site = np.zeros(0, np.int64)
+        self.elem = np.zeros(0, np.int64)
+        self.keys = np.zeros(0, np.int64)
+        self._hist = np.zeros((k, 0))
+        self.pending = None
+
+    @property
+    def hist(self) -> np.ndarray:
+        """The committed contact memory of this wall's candidate pairs, ``(k, len(keys))``, aligned with ``keys``."""
+        if self.owner is not None:
+            self.owner._sync_history()
+        return self._hist
+
+    @hist.setter
+    def hist(self, value) -> None:
+        self._hist = value
+
+
+
+def _contact_velocities(ui, omi, uj, omj, bI, bJ, n, li, lj, ai, aj):
+    r"""Normal velocity, a callable for the tangential one, and both bodies' spins at the contacts.
+
+    :math:`v_n + i v_t = \bar n\,[(u_i + i\omega_i a_i) - (u_j + i\omega_j a_j)]` with complex
+    velocities ``u`` and branch vectors ``ai``, ``aj``; for disks (``ai is None``) the branch vectors lie
+    along the normal, :math:`a_i = l_i\hat n`, :math:`a_j = -l_j\hat n`, so the spins only add
+    :math:`\omega_i l_i + \omega_j l_j` to :math:`v_t`. ``v_t`` is returned as a callable so that a
+    frictionless law never pays for it. ``ui, omi`` and ``uj, omj`` are the windows of the body
+    velocities that the side-*i* and side-*j* indices ``bI``, ``bJ`` point into (the whole arrays
+    when the rows are evaluated in one block).
+    """
+    oi, oj = omi[bI], omj[bJ]
+    w = ui[bI]
+    w -= uj[bJ]
+    if ai is None:
+        w *= n.conj()
+        return w.real, (lambda: w.imag + (oi * li + oj * lj)), oi, oj
+    w += 1j * (oi * ai - oj * aj)             # + omega x a on both sides
+    w *= n.conj()
+    return w.real, (lambda: w.imag), oi, oj
+
+
+class _Rows:
+    """The candidate contact rows of the last neighbour search and their per-row constants.
+
+    Rows are site-site pairs, then sites against rough-wall spheres, then sites
+    against flat walls. Per row: ``I`` (site), ``Jz`` (partner point in ``zext``),
+    ``BI``/``BJ`` (bodies; walls are pseudo-bodies ``n_bodies + k``), ``rsum``,
+    ``ri``, ``rj`` (``inf`` for flat walls), ``meff``, ``mi``, ``mj``,
+    ``inv_rmin``, ``mat_i``, ``mat_j``, ``kind`` (group index), ``H`` (memory,
+    ``(k, n_rows)``) and, for flat rows, the segment ``fA + s fE`` with ``fEc`` = conj(fE)/|fE|^2.
+    """
+
+
+class _RowBatch(LazyContacts):
+    """The engine's batch of touching rows: a :class:`~granular.contacts.LazyContacts` whose rare
+    fields (radii, masses, materials, branch vectors, indices) are computed from the rows on first
+    access (cheaper to set up than a dict of closures): per-row constants through ``_ROW_FIELDS``,
+    the others by the ``_f_<field>`` methods below."""
+
+    #: field -> the per-row constant of :class:`_Rows` it gathers
+    _ROW_FIELDS = {"radius_i": "ri", "radius_j": "rj", "mass_i": "mi", "mass_j": "mj",
+                   "material_i": "mat_i", "material_j": "mat_j"}
+
+    def __init__(self, rows, nb, touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt, lo_i=0, lo_j=0):  # noqa: D107
+        s = self.__dict__
+        # the sources of the lazy fields (underscored: never a Contacts field)
+        s.update(_rows=rows, _nb=nb, _touch=touch, _n=n, _bI=bI, _bJ=bJ, _ai=ai, _aj=aj, _li=li,
+                 _lo_i=lo_i, _lo_j=lo_j)
+        s["all_touching"] = True
+        s["distance"], s["overlap"], s["vn"] = d, overlap, vn
+        s["omega_i"], s["omega_j"] = oi, oj
+        s["effective_mass"] = rows.meff[touch]
+        s["history"] = rows.H.take(touch, axis=1)      # (take: 2-D fancy indexing is 2-3x slower)
+        if callable(vt):
+            s["_vt"] = vt
+        else:
+            s["vt"] = vt
+
+    def __getattr__(self, name):
+        s = self.__dict__
+        if name in _RowBatch._ROW_FIELDS:
+            value = getattr(s["_rows"], _RowBatch._ROW_FIELDS[name])[s["_touch"]]
+        else:
+            f = getattr(type(self), "_f_" + name, None)
+            if f is None:
+                raise AttributeError(f"{type(self).__name__} has no field {name!r}")
+            value = f(self)
+        s[name] = value
+        return value
+
+    def _f_vt(self):
+        return self.__dict__.pop("_vt")()
+
+    def _f_nx(self):
+        return self._n.real
+
+    def _f_ny(self):
+        return self._n.imag
+
+    def _f_i(self):
+        return self._rows.I[self._touch]
+
+    def _f_j(self):
+        rows, touch = self._rows, self._touch
+        ng = rows.n_gather
+        kind = rows.kind[touch]
+        out = rows.Jz[np.minimum(touch, ng - 1)] if ng else np.zeros(touch.shape[0], np.int64)
+        for g, (link, a, b) in enumerate(rows.groups):
+            if link is not None:
+                sel = kind == g
+                out[sel] = link.elem[touch[sel] - a]
+        return out
+
+    def _f_body_i(self):
+        return self._bI + self._lo_i if self._lo_i else self._bI
+
+    def _f_body_j(self):
+        bJ = self._bJ + self._lo_j if self._lo_j else self._bJ
+        return np.where(bJ >= self._nb, -1, bJ)
+
+    def _branch(self, side):
+        if side == "i":
+            return self._ai if self._ai is not None else self._li * self._n
+        if self._aj is not None:
+            return self._aj
+        rows, touch = self._rows, self._touch
+        return (-(rows.rsum[touch] - rows.ri[touch] - 0.5 * self.overlap)) * self._n
+
+    def _f_axi(self):
+        return np.ascontiguousarray(self._branch("i").real)
+
+    def _f_ayi(self):
+        return np.ascontiguousarray(self._branch("i").imag)
+
+    def _f_axj(self):
+        return np.ascontiguousarray(self._branch("j").real)
+
+    def _f_ayj(self):
+        return np.ascontiguousarray(self._branch("j").imag)
+
+
+class NumpyEngine(Engine):
+    r"""The vectorised engine of one :class:`~granular.Simulation` (see the module docstring).
+
+    Every simulation makes one at construction (``sim.numpy_engine``): besides running the steps
+    of ``engine="numpy"``, it keeps the simulation's committed contact memory between runs
+    (:meth:`memory`, :meth:`load_memory`) and answers :meth:`~granular.Simulation.contacts`,
+    :meth:`~granular.Simulation.energies` and the energy ledger for every engine.
+
+    Parameters
+    ----------
+    sim : Simulation
+        The simulation it computes; read through its public pieces (``state``, ``law``, ``walls``,
+        ``gravity``, ``dt``, ``skin``, ``max_overlap``).
+
+    Attributes
+    ----------
+    watch_overlap : bool
+        Measure the largest relative overlap in the next evaluation (and report it with
+        :meth:`~granular.Simulation.record_overlap`)? The run loop sets it on the steps that are
+        checked for divergence; an evaluation whose overlap may exceed ``max_overlap`` always measures.
+
+    Example
+    -------
+    >>> from granular import Simulation, Dimer
+    >>> sim = Simulation(engine="numpy", gravity=(0.0, 0.0))
+    >>> _ = sim.add_grains(Dimer(elongation=0.5, diameter=1.0), [[0.0, 0.0], [1.4, 0.0]])
+    >>> sim.run(steps=10)
+    >>> eng = sim.numpy_engine
+    >>> eng.disks_only, eng.rows.I.shape[0] > 0, len(eng.rows.blocks)
+    (False, True, 1)
+    """
+
+    name = "numpy"
+
+    def __init__(self, sim):
+        self.sim = sim
+        self._links: list[WallLink] = []
+        self._disks_only = None
+        self._any_fixed = False
+        self._site_is_body = False
+        self._nl: NeighborList | None = None
+        self._pair_hist = np.zeros((sim.law.history_size, 0))
+        self._pending = None                   # forces and memory of the last evaluation, until commit
+        self._wall_t0 = -math.inf
+        self._rows = None                      # candidate rows and their constants (see _rebuild)
+        self._hist_stale = False               # rows.H newer than the _pair_hist / link.hist views
+        self._block_rows = 32768
+        self._inv_cache = None
+        self._z0 = None                        # site positions at the last rebuild
+        self._offset_c = None                  # body-frame site offsets as complex numbers
+        self._last_eval = None
+        self._fast_links: list[WallLink] = []
+        self._generic_links: list[WallLink] = []
+        self._moving_walls = False
+        self.watch_overlap = True
+
+    def unsupported(self, sim) -> list[str]:
+        """Nothing: the numpy engine runs every scene, any Python plug-in (an empty list)."""
+        return []
+
+    # ================================================================ what it keeps
+    @property
+    def rows(self):
+        """The candidate rows of the last neighbour search and their per-row constants (None before the first).
+
+        Per row: ``I`` (site), ``Jz`` (partner in ``zext``: a site, or a rough-wall sphere after the
+        sites), ``BI``/``BJ`` (bodies; fused walls are pseudo-bodies ``n_bodies + k``), ``rsum``,
+        ``ri``, ``rj`` (``inf`` for flat walls), ``meff``, ``mi``, ``mj``, ``inv_rmin``, ``mat_i``,
+        ``mat_j``, ``kind`` (group index), ``H`` (committed memory, ``(k, n_rows)``); ``groups``
+        ``[(link or None, start, stop)]`` in row order, ``blocks``
+        ``[(start, stop, lo_i, n_i, lo_j, n_j)]``, and for the flat rows (the last ones) the
+        segment ``fA + s fE``.
+        """
+        return self._rows
+
+    @property
+    def neighbors(self) -> NeighborList | None:
+        """The site-site :class:`~granular.neighbors.NeighborList` (None before the first evaluation)."""
+        return self._nl
+
+    @property
+    def links(self) -> list[WallLink]:
+        """One :class:`WallLink` per wall of the simulation, in the order of ``sim.walls``."""
+        self._sync_links()
+        return self._links
+
+    @property
+    def fast_links(self) -> list[WallLink]:
+        """The walls fused into the rows (rough-wall spheres, then flat walls) at the last neighbour search."""
+        return self._fast_links
+
+    @property
+    def generic_links(self) -> list[WallLink]:
+        """The walls evaluated through their own geometry, one batch each, at the last neighbour search."""
+        return self._generic_links
+
+    @property
+    def disks_only(self):
+        """True when every site sits at its body's centre (None until :meth:`prepare`)."""
+        return self._disks_only
+
+    @property
+    def site_is_body(self) -> bool:
+        """True when site ``s`` is body ``s`` (disks, one site each): positions need no rotation."""
+        return self._site_is_body
+
+    @property
+    def moving_walls(self) -> bool:
+        """Whether an active wall moved at the last neighbour search (wall rows then follow it every step)."""
+        return self._moving_walls
+
+    def _sync_links(self) -> None:
+        """A :class:`WallLink` for every wall the simulation gained since the last call (walls are only appended)."""
+        walls = self.sim.walls
+        if len(self._links) != len(walls):
+            k = self.sim.law.history_size
+            for w in walls[len(self._links):]:
+                self._links.append(WallLink(w, k, self))
+
+    def invalidate(self) -> None:
+        """Forget the lists and caches after an outside change of the scene (the contact memory is kept)."""
+        self._sync_links()
+        self._sync_history()
+        if self._nl is not None:
+            self._nl._x0 = None
+        self._z0 = None
+        self._rows = None
+        self._inv_cache = None
+        self._offset_c = None
+        self._wall_t0 = -math.inf
+        self._last_eval = None
+        self._disks_only = None
+        self._any_fixed = bool(self.sim.state.fixed.any())
+
+    def forget_lists(self) -> None:
+        """Rebuild the candidate rows at the next evaluation (the contact memory is kept, remapped by key)."""
+        self._sync_history()
+        self._rows = None
+
+    def site_positions(self, q: np.ndarray):
+        """World site centres ``(x, y)``, two ``(n_sites,)`` arrays (from :meth:`site_z`)."""
+        self.prepare()
+        z = self.site_z(q)
+        return np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag)
+
+    def site_z(self, q: np.ndarray) -> np.ndarray:
+        """World site centres as complex numbers :math:`z = x + iy`, shape ``(n_sites,)``.
+
+        Complex numbers are the engine's 2-D vectors: one gather ``z[i]`` fetches
+        both coordinates, :math:`\\hat n = \\Delta z/|\\Delta z|`, the tangent is
+        :math:`i\\hat n`, and a rotation by :math:`\\theta` is a product with
+        :math:`e^{i\\theta}`.
+        """
+        st = self.sim.state
+        z = np.empty(st.n_sites, np.complex128)
+        if self._site_is_body:
+            z.real = q[0]
+            z.imag = q[1]
+            return z
+        b = st.site_body
+        zb = np.empty(st.n_bodies, np.complex128)
+        zb.real = q[0]
+        zb.imag = q[1]
+        rot = np.empty(st.n_bodies, np.complex128)   # e^{i theta} per body (cos, sin: faster than complex exp)
+        np.cos(q[2], out=rot.real)
+        np.sin(q[2], out=rot.imag)
+        if self._offset_c is None or self._offset_c.shape[0] != st.n_sites:
+            self._offset_c = st.site_offset[0] + 1j * st.site_offset[1]
+        np.multiply(rot[b], self._offset_c, out=z)   # r_s = X_b + e^{i theta_b} a_s
+        z += zb[b]
+        return z
+
+    def inverse_mass(self, width: int | None = None):
+        """``(3, width)`` arrays ``(1/m, 1/m, 1/I)`` and gravity, zero on fixed bodies and on the
+        columns past the bodies (the walls' pseudo-bodies); ``width`` defaults to the cached one,
+        else ``n_bodies`` (cached)."""
+        st = self.sim.state
+        nb = st.n_bodies
+        cache = self._inv_cache
+        if width is None:
+            width = cache[1].shape[1] if cache is not None else nb
+        key = (nb, float(self.sim.gravity[0]), float(self.sim.gravity[1]), self._any_fixed)
+        if cache is None or cache[0] != key or cache[1].shape[1] != width:
+            free = np.zeros(width)
+            free[:nb] = ~st.fixed
+            mass, inertia = np.ones(width), np.ones(width)
+            mass[:nb], inertia[:nb] = st.mass, st.inertia
+            inv = np.vstack([free / mass, free / mass, free / inertia])
+            g = np.vstack([free * self.sim.gravity[0], free * self.sim.gravity[1], np.zeros(width)])
+            self._inv_cache = (key, inv, g, g[:2, :nb] * st.mass)     # last: m g of the free bodies
+        return self._inv_cache[1], self._inv_cache[2]
+
+    def weight(self) -> np.ndarray:
+        """``(2, n)`` gravity force ``m g`` on each free body (0 on fixed ones), cached."""
+        self.inverse_mass()
+        return self._inv_cache[3]
+
+    def prepare(self) -> None:
+        """Work out once which shortcuts the scene allows (redone after every outside change)."""
+        st = self.sim.state
+        if self._disks_only is None:
+            self._disks_only = st.all_offsets_zero
+            self._any_fixed = bool(st.fixed.any())
+            self._site_is_body = bool(self._disks_only and st.n_sites == st.n_bodies
+                                      and np.array_equal(st.site_body, np.arange(st.n_bodies)))
+
+    def maybe_rebuild(self, z: np.ndarray, t: float) -> None:
+        """Rebuild the contact rows if a site (or a wall) may have crossed the skin since the last build."""
+        if (self._rows is None or self._z0 is None or self._z0.shape != z.shape
+                or not math.isfinite(self._wall_t0)):
+            self.rebuild(z, t)
+            return
+        dwall = 0.0
+        if self._moving_walls:
+            dwall = max((l.wall.displacement_bound(self._wall_t0, t) for l in self._links if l.wall.active),
+                        default=0.0) if math.isfinite(self._wall_t0) else math.inf
+        dz = z - self._z0
+        skin = self.sim.skin
+        # |dz| <= sqrt(2) max(|dx|, |dy|): the largest coordinate change (a cheap pass over reals)
+        # settles most steps; the exact largest |dz| is computed only when that bound is not enough
+        dsite = math.sqrt(2.0) * float(np.abs(dz.view(np.float64)).max()) if dz.size else 0.0
+        if 2.0 * dsite > skin or dsite + dwall > skin:
+            dsite = float(np.abs(dz).max())
+            if 2.0 * dsite > skin or dsite + dwall > skin:
+                self.rebuild(z, t)
+
+    def rebuild(self, z, t) -> None:
+        """Neighbour search: the candidate rows (site-site, then sphere walls, then flat walls) and their constants.
+
+        Everything that does not change between rebuilds is computed here once per
+        row: sum of radii, reduced mass, owning bodies, the smaller radius, the
+        wall's segment. Contact memory is carried over from the old rows by pair key.
+        """
+        from ..walls.flat import FlatWall
+        from ..walls.rough import SphereWall
+
+        self._sync_links()
+        st = self.sim.state
+        skin = self.sim.skin
+        ns, nb = st.n_sites, st.n_bodies
+        x, y = np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag)
+        k = self.sim.law.history_size
+        if self._nl is None:
+            self._nl = NeighborList(skin)
+        self._sync_history()
+        old_keys, old_hist = self._nl.keys, self._pair_hist
+        self._nl.skin = skin
+        self._nl.build(x, y, st.site_radius, st.site_body, st.fixed if self._any_fixed else None)
+        self._pair_hist = remap_history(old_keys, old_hist, self._nl.keys)
+        r, sb, mat = st.site_radius, st.site_body, st.site_material
+        # ---- wall candidates
+        sphere, flat, generic = [], [], []
+        for link in self._links:
+            w = link.wall
+            if not w.active:
+                link.site = link.elem = link.keys = np.zeros(0, np.int64)
+                link.hist = np.zeros((k, 0))
+                continue
+            s, e = w.candidates(x, y, r, skin, t)
+            keys = s * np.int64(w.n_elements) + e
+            link.hist = remap_history(link.keys, link.hist, keys)
+            link.site, link.elem, link.keys = s, e, keys
+            if type(w).geometry is SphereWall.geometry and isinstance(w, SphereWall):
+                sphere.append(link)
+            elif type(w).geometry is FlatWall.geometry and isinstance(w, FlatWall):
+                flat.append(link)
+            else:
+                generic.append(link)
+        fast = sphere + flat
+        self._fast_links, self._generic_links = fast, generic
+        self._moving_walls = any(not l.wall.motion.is_static for l in self._links if l.wall.active)
+        # ---- rows
+        i, j = self._nl.i, self._nl.j
+        nel = [l.wall.n_elements for l in sphere]
+        el_off = np.concatenate([[0], np.cumsum(nel)]).astype(np.int64) if sphere else np.zeros(1, np.int64)
+        I = [i] + [l.site for l in fast]
+        Jz = [j] + [ns + el_off[a] + l.elem for a, l in enumerate(sphere)]
+        BJ = [sb[j]] + [np.full(l.site.shape[0], nb + a, np.int64) for a, l in enumerate(fast)]
+        RJ = [r[j]] + [l.wall.radii[l.elem] for l in sphere] + [np.zeros(l.site.shape[0]) for l in flat]
+        RJphys = RJ[:1 + len(sphere)] + [np.full(l.site.shape[0], np.inf) for l in flat]
+        MATJ = [mat[j]] + [np.full(l.site.shape[0], l.wall.material, np.int64) for l in fast]
+        rows = _Rows()
+        rows.I = np.concatenate(I).astype(np.int64)
+        rows.Jz = np.concatenate(Jz).astype(np.int64)
+        rows.BI = sb[rows.I]
+        rows.BJ = np.concatenate(BJ).astype(np.int64)
+        ri = r[rows.I]
+        rj = np.concatenate(RJ)
+        rows.ri, rows.rj = ri, np.concatenate(RJphys)
+        rows.rsum = ri + rj
+        rows.inv_rmin = 1.0 / np.minimum(ri, rows.rj)
+        rows.inv_rmin_max = float(rows.inv_rmin.max()) if rows.inv_rmin.size else 0.0
+        rows.uniform_rmin = bool(rows.inv_rmin.size == 0 or rows.inv_rmin.min() == rows.inv_rmin_max)
+        mi = st.mass[rows.BI]
+        n_ss = i.shape[0]
+        mj = np.concatenate([st.mass[sb[j]], np.full(rows.I.shape[0] - n_ss, np.inf)])
+        rows.mi, rows.mj = mi, mj
+        with np.errstate(invalid="ignore"):
+            rows.meff = np.where(np.isinf(mj), mi, mi * mj / (mi + mj))
+        rows.mat_i, rows.mat_j = mat[rows.I], np.concatenate(MATJ).astype(np.int64)
+        # element table of the sphere walls (world positions, refreshed per step if they move)
+        n_el = int(el_off[-1])
+        rows.zext = np.empty(ns + n_el, np.complex128)
+        for a, l in enumerate(sphere):
+            ex, ey = l.wall.motion.to_world(l.wall.centers[:, 0], l.wall.centers[:, 1], t)
+            rows.zext[ns + el_off[a]: ns + el_off[a + 1]] = ex + 1j * ey
+        rows.el_off = el_off
+        # groups: (link or None, start, stop) in row order; flat rows come last
+        starts = np.concatenate([[0], np.cumsum([n_ss] + [l.site.shape[0] for l in fast])]).astype(np.int64)
+        rows.groups = [(None, int(starts[0]), int(starts[1]))] + [
+            (l, int(starts[a + 1]), int(starts[a + 2])) for a, l in enumerate(fast)]
+        nflat0 = int(starts[1 + len(sphere)])
+        rows.n_gather = nflat0
+        rows.flat = [(l, int(starts[1 + len(sphere) + a]) - nflat0, int(starts[2 + len(sphere) + a]) - nflat0)
+                     for a, l in enumerate(flat)]
+        nf = rows.I.shape[0] - nflat0
+        rows.fA = np.empty(nf, np.complex128)
+        rows.fE = np.empty(nf, np.complex128)
+        rows.fEc = np.empty(nf, np.complex128)
+        rows.u = np.zeros(nb + len(fast), np.complex128)   # per-step buffers of the body (+ wall) velocities
+        rows.om = np.zeros(nb + len(fast))
+        self._set_flat_segments(rows, t)
+        rows.kind = np.concatenate([np.full(b - a, g, np.int64) for g, (_, a, b) in enumerate(rows.groups)]) \
+            if rows.I.shape[0] else np.zeros(0, np.int64)
+        rows.H = np.concatenate([self._pair_hist] + [l.hist for l in fast], axis=1) if k else \
+            np.zeros((0, rows.I.shape[0]))
+        self._set_blocks(rows, n_ss, nb + len(fast))
+        self._rows = rows
+        self._z0 = z.copy()
+        self._wall_t0 = t
+        self._point_views(rows.H)
+
+    def _set_blocks(self, rows, n_ss: int, NB: int) -> None:
+        """Cut the rows into blocks of at most :attr:`block_rows` site-site rows (wall rows: one block).
+
+        Each block records the window of body indices each of its sides touches; since the
+        site-site rows are sorted by site, and sites by body, a block's bodies lie in a narrow
+        window, so its gathers and ``np.bincount`` scatters work on a slice of the body arrays
+        that stays in cache. With few rows there is one block and the windows are everything.
+        """
+        R = rows.I.shape[0]
+        size = self.block_rows
+        if R <= size or n_ss <= size:
+            rows.blocks = [(0, R, 0, NB, 0, NB)]
+            rows.BIl, rows.BJl = rows.BI, rows.BJ
+            return
+        blocks = []
+        BIl, BJl = rows.BI.copy(), rows.BJ.copy()
+        edges = list(range(0, n_ss, size)) + [n_ss]
+        for a, b in zip(edges[:-1], edges[1:]):
+            lo_i, hi_i = int(rows.BI[a:b].min()), int(rows.BI[a:b].max()) + 1
+            lo_j, hi_j = int(rows.BJ[a:b].min()), int(rows.BJ[a:b].max()) + 1
+            BIl[a:b] -= lo_i
+            BJl[a:b] -= lo_j
+            blocks.append((a, b, lo_i, hi_i - lo_i, lo_j, hi_j - lo_j))
+        if n_ss < R:
+            blocks.append((n_ss, R, 0, NB, 0, NB))     # sites against walls: few rows, whole windows
+        rows.blocks, rows.BIl, rows.BJl = blocks, BIl, BJl
+
+    def _set_flat_segments(self, rows, t) -> None:
+        for l, a, b in rows.flat:
+            w = l.wall
+            sx, sy = w.motion.to_world(np.array([w.start[0]]), np.array([w.start[1]]), t)
+            ex, ey = w.motion.direction(w.end[0] - w.start[0], w.end[1] - w.start[1], t)
+            rows.fA[a:b] = complex(sx[0], sy[0])
+            rows.fE[a:b] = complex(ex, ey)
+            rows.fEc[a:b] = complex(ex, -ey) / (ex * ex + ey * ey)    # conj(E) / |E|^2
+
+    @property
+    def block_rows(self) -> int:
+        """Candidate site-site rows per block of the force evaluation (default 32768; see the class docstring)."""
+        return self._block_rows
+
+    @block_rows.setter
+    def block_rows(self, value: int) -> None:
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise GranularError(f"Simulation: block_rows must be a positive int, got {value!r}; "
+                                "pass e.g. block_rows=32768 (the default)")
+        self._sync_history()
+        self._block_rows = int(value)
+        self._rows = None                      # cut anew at the next evaluation (contact memory is kept)
+
+    @property
+    def _pair_hist(self) -> np.ndarray:
+        """Committed contact memory of the site-site candidate pairs, ``(k, len(_nl.keys))``."""
+        self._sync_history()
+        return self._pair_hist_v
+
+    @_pair_hist.setter
+    def _pair_hist(self, value) -> None:
+        self._pair_hist_v = value
+
+    def _sync_history(self) -> None:
+        """Point ``_pair_hist`` and the walls' ``hist`` at the committed memory, if a step changed it.
+
+        :meth:`_commit` only swaps ``rows.H`` (one assignment per step); whoever reads the
+        per-group memory (the neighbour rebuild, a checkpoint, an invalidation) calls this first.
+        """
+        if self.__dict__.get("_hist_stale"):
+            self._hist_stale = False
+            if self._rows is not None:
+                self._point_views(self._rows.H)
+
+    def _point_views(self, H) -> None:
+        """Let ``_pair_hist`` and each wall's ``hist`` view their rows of the committed memory ``H``."""
+        rows = self._rows
+        for link, a, b in rows.groups:
+            if link is None:
+                self._pair_hist = H[:, a:b]
+            else:
+                link.hist = H[:, a:b]
+
+    def _body_velocities(self, v, t, u, om):
+        """Fill ``u`` (complex ``vx + i vy``) and ``om`` for the bodies, then the walls after them.
+
+        Static walls keep the zeros the buffers hold; moving ones get their motion at ``t``, whose
+        ``(C, U, W)`` (:meth:`_wall_motion_arrays`) is returned, else ``None``.
+        """
+        nb = self.sim.state.n_bodies
+        u.real[:nb] = v[0]
+        u.imag[:nb] = v[1]
+        om[:nb] = v[2]
+        if not (self._moving_walls and u.shape[0] > nb):
+            return None
+        C, U, W = self._wall_motion_arrays(t)
+        u[nb:], om[nb:] = U, W
+        return C, U, W
+
+    def _wall_motion_arrays(self, t):
+        """Centre, velocity and angular velocity of each fast wall as a pseudo-body (complex, complex, real)."""
+        fast = self._fast_links
+        C = np.zeros(len(fast), np.complex128)
+        U = np.zeros(len(fast), np.complex128)
+        W = np.zeros(len(fast))
+        for a, l in enumerate(fast):
+            m = l.wall.motion
+            if m.is_static:
+                continue
+            P = m.pivot + m.shift(t)
+            ud = m.shift_velocity(t)
+            C[a], U[a], W[a] = complex(P[0], P[1]), complex(ud[0], ud[1]), m.omega(t)
+        return C, U, W
+
+    def evaluate(self, q, v, t, z) -> np.ndarray:
+        """All contact forces at ``(q, v, t)``: returns ``(3, n_bodies + n_fast_walls)`` (fx, fy, torque).
+
+        One batch holds every candidate row: site-site pairs, sites against the
+        spheres of rough walls, and sites against flat walls (whose partner point is
+        the closest point of the segment). The rows that overlap become one
+        :class:`~granular.contacts.Contacts` batch and one call of the law; the
+        forces on both sides are scattered with ``np.bincount``. Walls are
+        pseudo-bodies ``n_bodies + k`` of infinite mass, so the forces on them (and
+        the power they deliver when they move) come out of the same scatter.
+        """
+        self.maybe_rebuild(z, t)
+        st = self.sim.state
+        rows = self._rows
+        law = self.sim.law
+        dt = self.sim.dt
+        nb = st.n_bodies
+        nw = len(self._fast_links)
+        NB = nb + nw
+        moving = self._moving_walls
+        if moving:
+            self._set_flat_segments(rows, t)
+            for a, l in enumerate(self._fast_links[:len(rows.el_off) - 1]):
+                w = l.wall
+                if not w.motion.is_static:
+                    ex, ey = w.motion.to_world(w.centers[:, 0], w.centers[:, 1], t)
+                    rows.zext[st.n_sites + rows.el_off[a]: st.n_sites + rows.el_off[a + 1]] = ex + 1j * ey
+        if rows.zext.shape[0] > st.n_sites:          # rough-wall spheres follow the sites in zext
+            zext = rows.zext
+            zext[:st.n_sites] = z
+        else:
+            zext = z
+        # ---- the candidate rows, block by block (one block unless there are many rows: see block_rows)
+        k = law.history_size
+        R = rows.I.shape[0]
+        new_H = np.zeros((k, R))
+        F = np.zeros((3, NB))
+        out = {"blocks": [], "generic": [], "t": t, "NB": NB, "new_H": new_H}
+        if R:
+            u, om = rows.u, rows.om                   # body velocities; walls (zero unless moving) after them
+            motion = self._body_velocities(v, t, u, om)
+            zc = None                                 # body centres, when branch vectors are needed
+            if not (self._disks_only and not moving):
+                zc = np.empty(NB, np.complex128)
+                zc.real[:nb] = q[0]
+                zc.imag[:nb] = q[1]
+                zc[nb:] = 0.0 if motion is None else motion[0]   # wall centres (static: any point)
+            single = len(rows.blocks) == 1
+            for blk in rows.blocks:
+                rec = self._evaluate_block(blk, single, z, zext, u, om, zc, F, new_H, dt)
+                if rec is not None:
+                    out["blocks"].append(rec)
+        # ---- walls of other kinds: their own geometry, one batch each
+        x = y = None
+        for link in self._generic_links:
+            w = link.wall
+            link.pending = np.zeros_like(link.hist)
+            if link.site.size == 0:
+                continue
+            if x is None:
+                x, y = np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag)
+            g = w.geometry(link.site, link.elem, x, y, st.site_radius, t)
+            hit = np.flatnonzero(g.overlap > 0)
+            if not hit.size:
+                continue
+            g = g.subset(hit)
+            s = link.site[hit]
+            b = st.site_body[s]
+            vjx, vjy = w.velocity_at(g.px, g.py, t)
+            nh = hit.size
+            c = Contacts.assemble(
+                i=s, j=link.elem[hit], body_i=b, body_j=np.full(nh, -1, np.int64), nx=g.nx, ny=g.ny,
+                distance=g.distance, overlap=g.overlap, radius_i=st.site_radius[s], radius_j=g.radius_j,
+                mass_i=st.mass[b], mass_j=np.full(nh, np.inf), px=g.px, py=g.py,
+                ci=(q[0][b], q[1][b]), cj=(g.px, g.py), vi=(v[0][b], v[1][b]), vj=(vjx, vjy),
+                omega_i=v[2][b], omega_j=np.full(nh, w.omega(t)), material_i=st.site_material[s],
+                material_j=np.full(nh, w.material, np.int64), history=link.hist[:, hit])
+            f = law.evaluate(c, dt)
+            link.pending[:, hit] = f.history
+            Fx = -f.normal * c.nx - f.tangential * c.ny
+            Fy = -f.normal * c.ny + f.tangential * c.nx
+            Ti = c.axi * Fy - c.ayi * Fx
+            if f.torque is not None:
+                Ti = Ti + f.torque
+            F[0, :nb] += np.bincount(b, Fx, nb)
+            F[1, :nb] += np.bincount(b, Fy, nb)
+            F[2, :nb] += np.bincount(b, Ti, nb)
+            out["generic"].append((w.name, c, f))
+            self.sim.record_overlap(float(np.max(
+                g.overlap / np.minimum(c.radius_i, g.radius_j))))
+        out["F"] = F
+        self._pending = self._last_eval = out
+        return F
+
+    def _evaluate_block(self, blk, single, z, zext, u, om, zc, F, new_H, dt):
+        """Forces of the candidate rows ``[a, b)`` of one block, scattered into ``F``; its record or None.
+
+        ``blk = (a, b, lo_i, n_i, lo_j, n_j)``: the rows, and the windows of body indices
+        ``[lo, lo + n)`` their two sides touch (``rows.BIl``/``rows.BJl`` hold the row's body
+        relative to its block's window). Gathers and scatters then work on a window of the body
+        arrays; with blocks of ``block_rows`` rows every temporary of the block stays in the
+        processor's cache, which is what keeps the cost per contact flat as N grows.
+        """
+        a, b, lo_i, n_i, lo_j, n_j = blk
+        rows = self._rows
+        law = self.sim.law
+        ng = rows.n_gather
+        whole = a == 0 and b == rows.I.shape[0]
+        I = rows.I if whole else rows.I[a:b]
+        zI = z[I]
+        if b <= ng:
+            zJ = zext.take(rows.Jz if whole else rows.Jz[a:b], mode="clip")
+        else:
+            zJ = np.empty_like(zI)
+            g = max(ng - a, 0)                        # rows of this block that gather their partner
+            if g:
+                np.take(zext, rows.Jz[a:ng], out=zJ[:g], mode="clip")   # mode="raise" would buffer the output
+            f0 = max(a, ng) - ng
+            f1 = b - ng
+            p = zI[g:]
+            A, E = rows.fA[f0:f1], rows.fE[f0:f1]
+            rel = p - A
+            rel *= rows.fEc[f0:f1]
+            sp = rel.real                                 # projection Re((p - A) conj(E)) / |E|^2 on the segment,
+            np.maximum(sp, 0.0, out=sp)                   # clipped to [0, 1]
+            np.minimum(sp, 1.0, out=sp)
+            np.multiply(sp, E, out=zJ[g:])
+            zJ[g:] += A
+        dz = zJ - zI
+        dist = np.abs(dz)                              # |z_j - z_i| (one pass; faster than re^2 + im^2 on views)
+        loc = (dist < (rows.rsum if whole else rows.rsum[a:b])).nonzero()[0]
+        m = loc.shape[0]
+        if not m:
+            return None
+        touch = loc + a if a else loc
+        dzt = dz[loc]
+        d = dist[loc]
+        if d.all():
+            n = dzt * (1.0 / d)                          # (complex * real is cheaper than complex / real)
+        else:                                         # coincident centres: pick a normal
+            with np.errstate(invalid="ignore", divide="ignore"):
+                n = dzt / d
+            bad = np.flatnonzero(d == 0)
+            fallback = np.ones(bad.shape[0], np.complex128)
+            isflat = touch[bad] >= ng
+            if isflat.any():
+                E = rows.fE[touch[bad][isflat] - ng]
+                fallback[isflat] = -1j * E / np.abs(E)
+            n[bad] = fallback
+        overlap = rows.rsum[touch] - d
+        bI, bJ = rows.BIl[touch], rows.BJl[touch]     # bodies, relative to the block's windows
+        li = rows.ri[touch] - 0.5 * overlap           # centre of i to the contact point
+        ui, omi = (u, om) if single else (u[lo_i:lo_i + n_i], om[lo_i:lo_i + n_i])
+        uj, omj = (u, om) if single else (u[lo_j:lo_j + n_j], om[lo_j:lo_j + n_j])
+        if zc is None:
+            lj = d - li                                   # l_i + l_j = d
+            ai = aj = None
+        else:
+            pc = zI[loc] + li * n                         # contact point
+            ai = pc - (zc if single else zc[lo_i:lo_i + n_i])[bI]
+            aj = pc - (zc if single else zc[lo_j:lo_j + n_j])[bJ]
+            lj = None
+        vn, vt, oi, oj = _contact_velocities(ui, omi, uj, omj, bI, bJ, n, li, lj, ai, aj)
+        if law.has_tangential:
+            vt = vt()                                     # frictionless: v_t only if someone asks
+        c = _RowBatch(rows, self.sim.state.n_bodies, touch, n, d, overlap, bI, bJ, oi, oj, ai, aj, li, vn, vt,
+                      lo_i, lo_j)
+        f = law.evaluate(c, dt)
+        for r in range(new_H.shape[0]):                   # row by row: 1-D scatters are faster than 2-D
+            new_H[r][touch] = f.history[r]
+        Fc = np.empty(m, np.complex128)                  # force on i: (-f_n + i f_t) n = -f_n n + f_t (i n)
+        np.negative(f.normal, out=Fc.real)
+        Fc.imag = f.tangential
+        Fc *= n
+        if ai is None and not law.has_tangential and f.torque is None:
+            Ti = Tj = None                                # frictionless disks: no torques at all
+        elif ai is None:
+            Ti = li * f.tangential
+            Tj = lj * f.tangential
+        else:
+            Ti = (ai.conj() * Fc).imag
+            Tj = -(aj.conj() * Fc).imag
+        if f.torque is not None and Ti is not None:
+            Ti = Ti + f.torque
+            Tj = Tj - f.torque
+        Fx, Fy = np.ascontiguousarray(Fc.real), np.ascontiguousarray(Fc.imag)
+        if single:                                        # F is zero: write it
+            NB = F.shape[1]
+            np.subtract(np.bincount(bI, Fx, NB), np.bincount(bJ, Fx, NB), out=F[0])
+            np.subtract(np.bincount(bI, Fy, NB), np.bincount(bJ, Fy, NB), out=F[1])
+            if Ti is not None:
+                np.add(np.bincount(bI, Ti, NB), np.bincount(bJ, Tj, NB), out=F[2])
+        else:                                             # add into the windows
+            Fi, Fj = F[:, lo_i:lo_i + n_i], F[:, lo_j:lo_j + n_j]
+            Fi[0] += np.bincount(bI, Fx, n_i)
+            Fi[1] += np.bincount(bI, Fy, n_i)
+            Fj[0] -= np.bincount(bJ, Fx, n_j)
+            Fj[1] -= np.bincount(bJ, Fy, n_j)
+            if Ti is not None:
+                Fi[2] += np.bincount(bI, Ti, n_i)
+                Fj[2] += np.bincount(bJ, Tj, n_j)
+        # largest overlap / smaller radius: a one-pass upper bound, the exact value only when it matters
+        bound = float(overlap.max()) * rows.inv_rmin_max
+        if self.watch_overlap or bound > self.sim.max_overlap:
+            if not rows.uniform_rmin:
+                bound = float(np.max(overlap * rows.inv_rmin[touch]))
+            self.sim.record_overlap(bound)
+        return {"touch": touch, "contacts": c, "forces": f,
+                "geom": (bI, bJ, n, li, lj if ai is None else None, ai, aj, lo_i, n_i, lo_j, n_j)}
+
+
+    def _sets(self, out) -> list[tuple[str, Contacts, ContactForces]]:
+        """Split one evaluation's batches into per-kind sets (``"site"`` or a wall's name)."""
+        rows = self._rows
+        parts: dict[int, list] = {}
+        for rec in out["blocks"]:
+            c, f = rec["contacts"], rec["forces"]
+            kind = rows.kind[rec["touch"]]
+            for g in range(len(rows.groups)):
+                sel = np.flatnonzero(kind == g)
+                if sel.size:
+                    parts.setdefault(g, []).append((c.subset(sel), ContactForces(
+                        f.normal[sel], f.tangential[sel], None if f.torque is None else f.torque[sel],
+                        f.history[:, sel])))
+        sets = []
+        for g in sorted(parts):
+            link = rows.groups[g][0]
+            cs, fs = zip(*parts[g])
+            if len(cs) == 1:
+                c, f = cs[0], fs[0]
+            else:                                   # several blocks: one set, in row order
+                c = Contacts(**{fl.name: np.concatenate([getattr(x, fl.name) for x in cs], axis=-1)
+                                for fl in fields(Contacts)})
+                f = ContactForces(np.concatenate([x.normal for x in fs]), np.concatenate([x.tangential for x in fs]),
+                                  None if fs[0].torque is None else np.concatenate([x.torque for x in fs]),
+                                  np.concatenate([x.history for x in fs], axis=1))
+            sets.append(("site" if link is None else link.wall.name, c, f))
+        return sets + out["generic"]
+
+    def _elastic_parts(self, out) -> tuple[float, float]:
+        """Normal and tangential elastic energy of one evaluation's contacts."""
+        en = et = 0.0
+        batches = [(rec["contacts"], rec["forces"]) for rec in out["blocks"]] + \
+            [(c, f) for _, c, f in out["generic"]]
+        for c, _ in batches:
+            en += float(np.sum(self.sim.law.normal_energy(c)))
+            et += float(np.sum(self.sim.law.tangential_energy(c)))
+        return en, et
+
+    def ledger_powers(self) -> dict:
+        """Powers of every ledger channel at the end of the step just taken (full-step velocities).
+
+        The contact forces are those of the step's last force evaluation; the relative
+        velocities at the contacts are recomputed from the bodies' velocities at the end of
+        the step, so the trapezoidal rule in :meth:`EnergyLedger.accumulate` integrates
+        :math:`\\mathbf F\\cdot\\mathbf v` at matching times.
+        """
+        st = self.sim.state
+        out = self._last_eval
+        v = st.v
+        nb = st.n_bodies
+        pw = {"work_gravity": _dot(self.weight(), v[:2]),
+              "work_walls": 0.0, "normal_dissipation": 0.0, "tangential_power": 0.0, "rolling_power": 0.0}
+        if out is None:
+            return pw
+        NB = out["NB"]
+        if out["blocks"]:
+            u, om = np.zeros(NB, np.complex128), np.zeros(NB)
+            motion = self._body_velocities(v, out["t"], u, om)
+            if motion is not None:
+                _, U, W = motion
+                Fw = out["F"][:, nb:]
+                pw["work_walls"] = -float(_dot(Fw[0], U.real) + _dot(Fw[1], U.imag) + _dot(Fw[2], W))
+        for rec in out["blocks"]:
+            f = rec["forces"]
+            bI, bJ, n, li, lj, ai, aj, lo_i, n_i, lo_j, n_j = rec["geom"]
+            vn, vt, oi, oj = _contact_velocities(u[lo_i:lo_i + n_i], om[lo_i:lo_i + n_i], u[lo_j:lo_j + n_j],
+                                                 om[lo_j:lo_j + n_j], bI, bJ, n, li, lj, ai, aj)
+            vt = vt()
+            pw["normal_dissipation"] += float(_dot(self.sim.law.normal_dissipative_force(rec["contacts"], f.normal), vn))
+            pw["tangential_power"] += float(_dot(f.tangential, vt))
+            if f.torque is not None:
+                pw["rolling_power"] += float(_dot(f.torque, oi - oj))
+        for name, c, fg in out["generic"]:
+            set_powers(self.sim, name, c, fg, out["t"], pw)
+        return pw
+
+    # ================================================================ commit, memory, queries
+    def commit(self) -> None:
+        """Make the memory of the last evaluation the committed memory (the run loop calls it after each step).
+
+        Only ``rows.H`` is swapped (one assignment); the per-kind views are re-pointed when someone
+        reads them (:meth:`memory`, a rebuild).
+        """
+        out = self._pending
+        if out is None:
+            return
+        self._pending = None
+        self._rows.H = out["new_H"]
+        self._hist_stale = True                 # _pair_hist / link.hist re-pointed on demand (_sync_history)
+        for link in self._generic_links:
+            if link.pending is not None:
+                link.hist = link.pending
+                link.pending = None
+
+    def memory(self) -> dict:
+        """The committed contact memory as a :data:`~granular.engine.ContactMemory` (copies).
+
+        ``{"site": (keys, history)}`` with the keys of the site-site candidate pairs of the last
+        neighbour search, then one entry per wall by name; empty before the first evaluation.
+        """
+        self._sync_links()
+        self._sync_history()
+        k = self.sim.law.history_size
+        keys = self._nl.keys.copy() if self._nl is not None else np.zeros(0, np.int64)   # (none yet: no memory)
+        mem = {"site": (keys, np.array(self._pair_hist, copy=True).reshape(k, keys.shape[0]))}
+        for link in self._links:
+            mem[link.wall.name] = (link.keys.copy(), np.array(link.hist, copy=True))
+        return mem
+
+    def load_memory(self, memory: dict) -> None:
+        """Make ``memory`` (a :data:`~granular.engine.ContactMemory`) the committed memory.
+
+        Entries are matched by key at the next neighbour search (which this forces), so any
+        superset or subset of the current pairs is fine; pairs not in ``memory`` start at zero.
+        """
+        self._sync_links()
+        k = self.sim.law.history_size
+        empty = (np.zeros(0, np.int64), np.zeros((k, 0)))
+        self._sync_history()
+        if self._nl is None:
+            self._nl = NeighborList(self.sim.skin)
+
+        def table(name):
+            keys, hist = memory.get(name, empty)
+            keys = np.asarray(keys, np.int64)
+            return keys, np.asarray(hist, float).reshape(k, keys.shape[0])
+
+        self._nl.keys, self._pair_hist = table("site")
+        for link in self._links:
+            link.keys, link.hist = table(link.wall.name)
+        self._rows = None                      # rebuilt (memory remapped by key) at the next evaluation
+        self._z0 = None
+        self._wall_t0 = -math.inf
+        self._pending = None
+        self._last_eval = None
+
+    def forces(self, q, v, t) -> np.ndarray:
+        """Contact forces at ``(q, v, t)`` with the committed memory: ``(3, n_bodies + n_fused_walls)``.
+
+        Rows ``fx, fy, torque``; the columns after the bodies are the fused walls' pseudo-bodies
+        (the reaction on each wall). The new memory waits for :meth:`commit`.
+        """
+        return self.evaluate(q, v, t, self.site_z(q))
+
+    def _aside(self, fn):
+        """Run ``fn()`` (an evaluation at the current state) without disturbing the step in progress."""
+        saved = (self._pending, [l.pending for l in self._links], self._last_eval)
+        try:
+            return fn()
+        finally:
+            self._pending, self._last_eval = saved[0], saved[2]
+            for l, p in zip(self._links, saved[1]):
+                l.pending = p
+
+    def current_forces(self) -> np.ndarray:
+        """Contact forces and torques on the bodies at the simulation's current state, ``(3, n_bodies)``; nothing advances."""
+        st = self.sim.state
+        return self._aside(lambda: self.forces(st.q, st.v, st.t)[:, :st.n_bodies].copy())
+
+    def contact_sets(self) -> list:
+        """The touching contacts at the current state, ``[(kind, Contacts, ContactForces)]`` (nothing advances)."""
+        st = self.sim.state
+
+        def run():
+            self.forces(st.q, st.v, st.t)
+            return self._sets(self._pending)
+        return self._aside(run)
+
+    def elastic_energy(self) -> tuple[float, float]:
+        """Normal and tangential elastic energy stored in the contacts at the current state (nothing advances)."""
+        st = self.sim.state
+
+        def run():
+            self.forces(st.q, st.v, st.t)
+            return self._elastic_parts(self._last_eval)
+        return self._aside(run)
+
+    def ledger_start(self) -> tuple[float, float, dict]:
+        """``(normal elastic, tangential elastic, powers)`` at the current state, to open the energy ledger.
+
+        The evaluation's record is kept as the last evaluation (the powers of the first step's
+        trapezoid start from it), as a run would leave it.
+        """
+        st = self.sim.state
+        saved = (self._pending, [l.pending for l in self._links])
+        self.forces(st.q, st.v, st.t)
+        en, et = self._elastic_parts(self._last_eval)
+        pw = self.ledger_powers()
+        self._pending = saved[0]
+        for l, p in zip(self._links, saved[1]):
+            l.pending = p
+        return en, et, pw
+
+    def report(self) -> dict:
+        """This engine's part of :meth:`granular.Simulation.engine_report`: its walls, rows, blocks and builds."""
+        rows = self._rows
+        if rows is None:
+            st = self.sim.state
+            self.forces(st.q, st.v, st.t)
+            self._pending = None
+            rows = self._rows
+        active = [l for l in self.links if l.wall.active]
+        return {"fused_walls": [l.wall.name for l in self._fast_links],
+                "generic_walls": [l.wall.name for l in self._generic_links],
+                "walls_out_of_reach": [l.wall.name for l in active if l.site.size == 0],
+                "candidate_rows": int(rows.I.shape[0]),
+                "blocks": len(rows.blocks),
+                "neighbour_builds": int(self._nl.builds) if self._nl is not None else 0}
