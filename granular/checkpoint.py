@@ -195,26 +195,24 @@ def save_checkpoint(sim, path, *, extra: dict | None = None, keep_previous: bool
     """
     from .io import to_jsonable
 
-    sim._ensure_ready()            # neighbour lists exist, so the memory has its keys
-    arrays = {f"state.{k}": getattr(sim.state, k) for k in _STATE_FIELDS}
-    arrays["body_grain"] = sim.body_grain
-    memory = sim.contact_memory()  # (the public table every engine reads and writes)
+    d = sim.state_dict()           # (arrays, scalars and the contact memory every engine reads and writes)
+    arrays = {f"state.{k}": d[k] for k in _STATE_FIELDS}
+    arrays["body_grain"] = d["body_grain"]
+    memory = d["contact_memory"]
     arrays["pairs.keys"], arrays["pairs.history"] = memory["site"]
     for k, wall in enumerate(sim.walls):
         arrays[f"wall{k}.keys"], arrays[f"wall{k}.history"] = memory[wall.name]
     integ_state = {}
-    for name, val in vars(sim.integrator).items():
-        if name == "_owner":
-            integ_state[name] = val is not None
-        elif isinstance(val, np.ndarray):
+    for name, val in d["integrator"].items():
+        if isinstance(val, np.ndarray):
             arrays[f"integrator.{name}"] = val
-        elif val is None or isinstance(val, (bool, int, float, str)):
+        else:
             integ_state[name] = val
     grains = [{"offsets": np.asarray(g.offsets).tolist(), "radii": np.asarray(g.radii).tolist(), "mass": g.mass,
                "inertia": g.inertia, "material": g.material, "repr": repr(g)} for g in sim.grains]
     header = {
         "format_version": FORMAT_VERSION, "granular_version": __version__,
-        "t": sim.state.t, "step": sim.state.step, "n_evaluations": sim.n_evaluations,
+        "t": d["t"], "step": d["step"], "n_evaluations": d["n_evaluations"],
         "law": _spec(sim.law), "integrator": _spec(sim.integrator), "integrator_state": integ_state,
         "walls": [{"wall": {"__class__": type(w).__name__, "params": _params(w)}, "active": w.active}
                   for w in sim.walls],
@@ -222,11 +220,10 @@ def save_checkpoint(sim, path, *, extra: dict | None = None, keep_previous: bool
         "overlap_tolerance": sim.overlap_tolerance, "check_every": sim.check_every,
         "max_overlap": sim.max_overlap, "grains": grains, "extra": to_jsonable(extra or {}),
         # divergence diagnostics (a checkpoint taken between two divergence checks carries the partial maximum)
-        "peak_overlap": float(sim.peak_overlap), "pending_overlap": float(sim._max_rel_overlap),
+        "peak_overlap": d["peak_overlap"], "pending_overlap": d["pending_overlap"],
+        # the energy books (granular.ledger), so that they balance across a restart
+        "energy_ledger": bool(sim.energy_ledger), "ledger": d["ledger"],
     }
-    if hasattr(sim, "ledger"):      # the energy books (granular.ledger), so that they balance across a restart
-        header["energy_ledger"] = bool(sim.energy_ledger)
-        header["ledger"] = sim.ledger.to_dict()
     arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -298,33 +295,18 @@ def load_checkpoint(path, *, classes: dict | None = None):
         wall.active = bool(w["active"])
         sim.add_wall(wall)
         memory[wall.name] = (arrays[f"wall{k}.keys"].astype(np.int64), arrays[f"wall{k}.history"])
-    st = sim.state
-    for name in _STATE_FIELDS:
-        setattr(st, name, arrays[f"state.{name}"].copy())
-    st.t, st.step = float(header["t"]), int(header["step"])
     sim.grains = [Cluster(np.asarray(g["offsets"]).reshape(-1, 2), 2.0 * np.asarray(g["radii"]), mass=g["mass"],
                           material=g["material"]) for g in header["grains"]]
-    sim.body_grain = arrays["body_grain"].astype(np.int64)
-    sim.n_evaluations = int(header["n_evaluations"])
-    sim.peak_overlap = float(header.get("peak_overlap", 0.0))      # absent in files written before 0.1.0's end
-    sim._max_rel_overlap = float(header.get("pending_overlap", 0.0))
-    if "ledger" in header:
-        from .ledger import EnergyLedger
-        sim.ledger = EnergyLedger.from_dict(header["ledger"])
-    sim.load_contact_memory(memory)  # matched by key at the first neighbour search
-    sim._checked = True            # the initial-overlap check belongs to the start of the run, not a restart
-    sim._disks_only = None
-    sim._any_fixed = bool(st.fixed.any())
-    sim._wall_t0 = -np.inf         # rebuild everything (memory carried by pair keys) on the first step
-    # the integrator's history, re-attached to the new simulation
-    for name, val in header["integrator_state"].items():
-        if name == "_owner":
-            integ._owner = sim if val else None
-        else:
-            setattr(integ, name, val)
-    for key, val in arrays.items():
-        if key.startswith("integrator."):
-            setattr(integ, key.split(".", 1)[1], val.copy())
+    integ_state = dict(header["integrator_state"])      # the integrator's history, re-attached to the new simulation
+    integ_state.update({key.split(".", 1)[1]: val for key, val in arrays.items() if key.startswith("integrator.")})
+    sim.load_state_dict({
+        **{name: arrays[f"state.{name}"] for name in _STATE_FIELDS},
+        "t": float(header["t"]), "step": int(header["step"]), "body_grain": arrays["body_grain"].astype(np.int64),
+        "n_evaluations": int(header["n_evaluations"]),
+        "peak_overlap": float(header.get("peak_overlap", 0.0)),      # absent in files written before 0.1.0's end
+        "pending_overlap": float(header.get("pending_overlap", 0.0)),
+        "contact_memory": memory,      # matched by key at the first neighbour search
+        "integrator": integ_state, "ledger": header.get("ledger")})
     sim.checkpoint_extra = header.get("extra", {})
     return sim
 

@@ -638,6 +638,118 @@ class Simulation:
         self._ensure_ready()
         return self._numpy.memory()
 
+    #: the :class:`~granular.state.State` arrays a :meth:`state_dict` holds
+    STATE_ARRAYS = ("q", "v", "mass", "inertia", "fixed", "site_body", "site_offset", "site_radius",
+                    "site_material", "site_pos")
+
+    def state_dict(self) -> dict:
+        r"""Everything that evolves during a run, as plain arrays, scalars and the contact memory.
+
+        Load it into a simulation built with the same scene objects (law, walls, integrator
+        settings; see :mod:`granular.checkpoint`, which writes it to a file) with
+        :meth:`load_state_dict`, and the run continues bit-identically on every engine.
+
+        Keys (``n`` = ``n_bodies``, ``s`` = ``n_sites``, ``k`` = ``law.history_size``; copies):
+
+        =====================  =====================  ================================================
+        key                    type, shape            meaning [units]
+        =====================  =====================  ================================================
+        ``q``                  float64 ``(3, n)``     centre of mass ``x, y`` [length], angle [rad]
+        ``v``                  float64 ``(3, n)``     velocity ``vx, vy`` [length/time], spin [rad/time]
+        ``mass``               float64 ``(n,)``       [mass]
+        ``inertia``            float64 ``(n,)``       moment of inertia [mass length^2]
+        ``fixed``              bool ``(n,)``          bodies that do not move
+        ``site_body``          int64 ``(s,)``         owning body of each site
+        ``site_offset``        float64 ``(2, s)``     site centre in the body frame [length]
+        ``site_radius``        float64 ``(s,)``       [length]
+        ``site_material``      int64 ``(s,)``         material index (see ``MaterialTable``)
+        ``site_pos``           float64 ``(2, s)``     world site centres at the last update [length]
+        ``t``, ``step``        float, int             time [time], steps taken
+        ``body_grain``         int64 ``(n,)``         index of each body's template in :attr:`grains`
+        ``n_evaluations``      int                    force evaluations so far
+        ``peak_overlap``       float                  :attr:`peak_overlap`
+        ``pending_overlap``    float                  :attr:`pending_overlap`
+        ``contact_memory``     dict                   :data:`~granular.engine.ContactMemory`:
+                                                      ``kind -> (keys (m,) int64, history (k, m))``
+        ``integrator``         dict                   the integrator's history: its attributes that
+                                                      are arrays or plain scalars (``_owner``: a bool)
+        ``ledger``             dict or None           :meth:`EnergyLedger.to_dict
+                                                      <granular.ledger.EnergyLedger.to_dict>`
+        =====================  =====================  ================================================
+
+        Raises
+        ------
+        GranularError
+            If there are no grains, or they overlap beyond ``overlap_tolerance`` (as :meth:`run`).
+
+        Example
+        -------
+        >>> import numpy as np
+        >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+        >>> def make():
+        ...     sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=5.0),
+        ...                      walls=[FlatWall((-5.0, 0.0), (5.0, 0.0), name="floor")])
+        ...     sim.add_grains(Disk(1.0), [[0.0, 0.6], [0.2, 1.8]])
+        ...     return sim
+        >>> a, b = make(), make()
+        >>> a.run(steps=400)
+        >>> d = a.state_dict()
+        >>> d["q"].shape, d["step"], sorted(d["contact_memory"])
+        ((3, 2), 400, ['floor', 'site'])
+        >>> b.load_state_dict(d)
+        >>> a.run(steps=300); b.run(steps=300)
+        >>> bool(np.array_equal(a.state.q, b.state.q) and np.array_equal(a.state.v, b.state.v))
+        True
+        """
+        self._ensure_ready()           # (the neighbour lists exist, so the memory has its keys)
+        st = self.state
+        d = {name: np.array(getattr(st, name), copy=True) for name in self.STATE_ARRAYS}
+        integ = {}
+        for name, val in vars(self.integrator).items():
+            if name == "_owner":
+                integ[name] = val is not None
+            elif isinstance(val, np.ndarray):
+                integ[name] = val.copy()
+            elif val is None or isinstance(val, (bool, int, float, str)):
+                integ[name] = val
+        d.update(t=float(st.t), step=int(st.step), body_grain=self.body_grain.copy(),
+                 n_evaluations=int(self.n_evaluations), peak_overlap=float(self.peak_overlap),
+                 pending_overlap=float(self._max_rel_overlap), contact_memory=self.contact_memory(),
+                 integrator=integ, ledger=self.ledger.to_dict())
+        return d
+
+    def load_state_dict(self, d: dict) -> None:
+        """Make ``d`` (a :meth:`state_dict`, e.g. read back from a checkpoint) the state of this simulation.
+
+        The bodies and sites are replaced (the grain templates :attr:`grains` are not: keep
+        ``body_grain`` consistent with them), the engines' lists are rebuilt at the next step
+        with the contact memory matched by key, the integrator's history is restored, and the
+        initial-overlap check is not repeated (it belongs to the start of a run, not a restart).
+        ``ledger`` may be None (the books stay as they are); ``pending_overlap`` and
+        ``integrator`` may be absent. See :meth:`state_dict` for the keys and an example.
+        """
+        from .ledger import EnergyLedger
+        st = self.state
+        for name in self.STATE_ARRAYS:
+            setattr(st, name, np.array(d[name], copy=True))
+        st.t, st.step = float(d["t"]), int(d["step"])
+        self.body_grain = np.asarray(d["body_grain"], np.int64).copy()
+        self.n_evaluations = int(d.get("n_evaluations", 0))
+        self.peak_overlap = float(d.get("peak_overlap", 0.0))
+        self._max_rel_overlap = float(d.get("pending_overlap", 0.0))
+        self._invalidate()             # a new scene for every engine (this resets the integrator too)
+        integ = self.integrator
+        for name, val in (d.get("integrator") or {}).items():
+            if name == "_owner":
+                integ._owner = self if val else None
+            else:
+                setattr(integ, name, val.copy() if isinstance(val, np.ndarray) else val)
+        if d.get("ledger") is not None:
+            self.ledger = EnergyLedger.from_dict(d["ledger"])
+        self._ledger_ke_end = None
+        self.load_contact_memory(d["contact_memory"])
+        self._checked = True
+
     def contacts(self) -> list[ContactSet]:
         """The touching contacts at the current state, with their forces (history not advanced)."""
         self._ensure_ready()

@@ -84,8 +84,11 @@ class WallLink:
 
     Example
     -------
-    >>> from granular import Simulation, Disk, FlatWall
-    >>> sim = Simulation(walls=[FlatWall((-5.0, 0.0), (5.0, 0.0), name="floor")], engine="numpy")
+    A disk on a floor, with a law that keeps one memory value (the tangential spring):
+
+    >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+    >>> sim = Simulation(law=LinearSpringDashpot(friction=0.5), engine="numpy",
+    ...                  walls=[FlatWall((-5.0, 0.0), (5.0, 0.0), name="floor")])
     >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.49]])
     >>> sim.run(steps=1)
     >>> link = sim.numpy_engine.links[0]
@@ -264,7 +267,7 @@ class NumpyEngine(Engine):
     -------
     >>> from granular import Simulation, Dimer
     >>> sim = Simulation(engine="numpy", gravity=(0.0, 0.0))
-    >>> _ = sim.add_grains(Dimer(elongation=0.5, diameter=1.0), [[0.0, 0.0], [1.4, 0.0]])
+    >>> _ = sim.add_grains(Dimer(elongation=0.5, diameter=1.0), [[0.0, 0.0], [1.49, 0.0]])
     >>> sim.run(steps=10)
     >>> eng = sim.numpy_engine
     >>> eng.disks_only, eng.rows.I.shape[0] > 0, len(eng.rows.blocks)
