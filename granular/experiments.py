@@ -208,7 +208,7 @@ def run_repose(scene: PaperScene, seed: int, *, both_walls: bool = False,
         Save the run here every ``checkpoint_every`` steps (the previous file is
         kept as ``NAME.prev.npz``); if a checkpoint of this same run exists there,
         resume from it. The files are left in place: delete them
-        (:func:`~granular.checkpoint.remove_checkpoint`) once the result is saved.
+        (:func:`~granular.checkpoint_file.remove_checkpoint`) once the result is saved.
     checkpoint_every : int, optional
         Steps between checkpoints (required with ``checkpoint``).
 

@@ -879,7 +879,7 @@ class Simulation:
                                     f"{checkpoint_every!r}")
             if checkpoint_path is None:
                 raise GranularError("Simulation.run: checkpoint_every needs checkpoint_path= (where to write)")
-            from .checkpoint import periodic_save
+            from .checkpoint_file import periodic_save
             checkpoint_every = int(checkpoint_every)
             end_step = self.state.step + int(steps)
         self._ensure_ready()

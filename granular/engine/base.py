@@ -10,7 +10,8 @@ engine         what it is
 =============  ==============================================================================
 ``reference``  the textbook step, plain NumPy, every plug-in through its public contract
                (:mod:`granular.engine.reference`); the oracle the others are checked against
-``numpy``      the vectorised engine for any Python plug-in (a student's own law runs fast)
+``numpy``      the vectorised engine for any Python plug-in (a student's own law runs fast;
+               :mod:`granular.engine.numpy`)
 ``compiled``   Numba kernels for the built-in grains, laws, walls and integrators, many steps
                per call (:mod:`granular.engine.compiled`; ``pip install "granular[fast]"``)
 ``auto``       ``compiled`` when Numba imports and every piece of the scene has a kernel,

@@ -366,7 +366,7 @@ class CompiledEngine(Engine):
             if status != K.DONE:
                 sim.check_divergence()           # raises SimulationDiverged (a runaway candidate may pass)
             if due_ck:
-                from ..checkpoint import periodic_save
+                from ..checkpoint_file import periodic_save
                 sim.check_divergence()
                 st.update_sites()
                 periodic_save(sim, checkpoint_path, end_step, checkpoint_every)

@@ -29,7 +29,7 @@ step at which the chunk being run ends, and what is particular to it (a
 :class:`~granular.protocols.Pour`'s placement and generator state, the escape
 level of a :class:`~granular.protocols.RemoveWall`, a
 :class:`~granular.protocols.Tilt`'s angle, the stage of a :class:`Sequence`).
-Stored in a checkpoint's ``extra`` (:class:`~granular.checkpoint.Autosave`)
+Stored in a checkpoint's ``extra`` (:class:`~granular.checkpoint_file.Autosave`)
 it lets a killed run continue: build the same protocol, ``load_state_dict``
 the saved progress and ``execute`` it on the simulation loaded from the
 checkpoint; the result is bit-identical to the run that was not interrupted

@@ -41,7 +41,7 @@ The checks
     (sampled every 10 steps over ``2 * steps`` steps); an engine with a sign error in a dashpot,
     in the friction or in a branch vector creates energy and fails.
 ``restart_bit_exact``
-    :func:`~granular.checkpoint.save_checkpoint` after ``steps // 2`` steps,
+    :func:`~granular.checkpoint_file.save_checkpoint` after ``steps // 2`` steps,
     :func:`~granular.checkpoint.load_checkpoint`, and the rest of the run: positions and
     velocities equal those of the uninterrupted run bit for bit.
 

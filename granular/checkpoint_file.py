@@ -1,0 +1,335 @@
+r"""The checkpoint file: its format, atomic writes, reading and validating (no :class:`~granular.Simulation` needed).
+
+The lower half of :mod:`granular.checkpoint`: everything that only *reads* a simulation through
+its public API (:meth:`~granular.Simulation.state_dict`, ``sim.walls``, ``sim.law``, ...) or only
+reads a file. :meth:`Simulation.run(checkpoint_every=...) <granular.Simulation.run>` writes through
+:func:`periodic_save` here, and :mod:`granular.checkpoint` (which rebuilds a simulation from a
+file) imports this module and the simulation, so neither of the two imports the other.
+Import the names from :mod:`granular.checkpoint`, which re-exports them.
+
+A file is one ``.npz`` (no pickle): ``state.<field>`` for each array of the state
+(``q``, ``v``, ``mass``, ``inertia``, ``fixed``, ``site_body``, ``site_offset``, ``site_radius``,
+``site_material``, ``site_pos``), ``body_grain``, ``pairs.keys``/``pairs.history`` (the site-site
+contact memory), ``wall<k>.keys``/``wall<k>.history`` for the ``k``-th wall,
+``integrator.<name>`` for the integrator's array history, and ``header``: UTF-8 JSON with
+``format_version`` (:data:`FORMAT_VERSION`), the scene's specification and the scalars.
+
+Example
+-------
+>>> import tempfile, pathlib
+>>> from granular import Simulation, Disk
+>>> sim = Simulation(gravity=(0.0, 0.0))
+>>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.0]])
+>>> path = save_checkpoint(sim, pathlib.Path(tempfile.mkdtemp()) / "one.npz")
+>>> header, arrays = read_checkpoint(path)
+>>> header["format_version"], arrays["state.q"].shape
+(1, (3, 1))
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import os
+import shutil
+import tempfile
+import warnings
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import GranularError, GranularWarning
+
+__all__ = ["save_checkpoint", "read_checkpoint", "latest_checkpoint", "previous_path", "remove_checkpoint",
+           "periodic_save", "Autosave", "FORMAT_VERSION"]
+
+
+#: bumped whenever the layout of a checkpoint changes incompatibly
+FORMAT_VERSION = 1
+
+_STATE_FIELDS = ("q", "v", "mass", "inertia", "fixed", "site_body", "site_offset", "site_radius",
+                 "site_material", "site_pos")
+
+
+# ------------------------------------------------------------------------------------------ specs
+def _classes():
+    from . import contact_laws, integrators, walls
+
+    out = {}
+    for mod in (contact_laws, integrators, walls):
+        for name in getattr(mod, "__all__", []):
+            obj = getattr(mod, name)
+            if inspect.isclass(obj):
+                out[obj.__name__] = obj
+    return out
+
+
+def _params(obj) -> dict:
+    """Constructor parameters of ``obj``, read back from the attributes stored under their own names."""
+    sig = inspect.signature(type(obj).__init__)
+    out = {}
+    for name, p in sig.parameters.items():
+        if name == "self" or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+            continue
+        if name == "diameters" and hasattr(obj, "radii"):
+            val = 2.0 * np.asarray(obj.radii)
+        elif name == "order" and hasattr(obj, "_order"):
+            val = obj._order
+        elif hasattr(obj, name):
+            val = getattr(obj, name)
+        else:
+            continue
+        out[name] = _spec(val)
+    return out
+
+
+def _spec(val):
+    from .contact_laws import ContactLaw
+    from .walls import Motion
+
+    if isinstance(val, (ContactLaw, Motion)) or (hasattr(val, "step") and hasattr(val, "accuracy_order")):
+        return {"__class__": type(val).__name__, "params": _params(val)}
+    if isinstance(val, dict):
+        return {"__dict__": [[list(k) if isinstance(k, tuple) else k, _spec(v)] for k, v in val.items()]}
+    if isinstance(val, np.ndarray):
+        return {"__array__": val.tolist()}
+    if isinstance(val, (np.floating, np.integer, np.bool_)):
+        return val.item()
+    if isinstance(val, float) and not np.isfinite(val):
+        return {"__float__": repr(val)}
+    return val
+
+
+def _build(spec, classes):
+    if isinstance(spec, dict):
+        if "__class__" in spec:
+            cls = classes.get(spec["__class__"])
+            if cls is None:
+                raise GranularError(f"load_checkpoint: unknown class {spec['__class__']!r} in the file; it was "
+                                    "saved by code that defines it (a user subclass?): import it and pass "
+                                    "classes={name: cls}")
+            return cls(**{k: _build(v, classes) for k, v in spec["params"].items()})
+        if "__dict__" in spec:
+            return {tuple(k) if isinstance(k, list) else k: _build(v, classes) for k, v in spec["__dict__"]}
+        if "__array__" in spec:
+            return np.asarray(spec["__array__"], dtype=float)
+        if "__float__" in spec:
+            return float(spec["__float__"])
+    return spec
+
+
+# ------------------------------------------------------------------------------------------ save
+def previous_path(path) -> Path:
+    """Where ``save_checkpoint(..., keep_previous=True)`` keeps the checkpoint it replaced.
+
+    Example
+    -------
+    >>> previous_path("out/run.npz").as_posix()
+    'out/run.prev.npz'
+    """
+    path = Path(path)
+    return path.with_name(f"{path.stem}.prev{path.suffix}")
+
+
+def _fsync_dir(folder: Path) -> None:
+    """Make the renames in ``folder`` durable (best effort: not every platform can open a directory)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def save_checkpoint(sim, path, *, extra: dict | None = None, keep_previous: bool = False) -> Path:
+    """Write ``sim`` to ``path`` (``.npz``) atomically. ``extra`` is stored in the header (JSON-able).
+
+    With ``keep_previous`` an existing checkpoint at ``path`` is first kept as
+    :func:`previous_path` (by a hard link, moved into place atomically), so that at
+    every moment ``path`` holds a complete checkpoint (the old one until the new
+    one is complete) and the one before survives as a fallback.
+    """
+    from .io import to_jsonable
+
+    d = sim.state_dict()           # (arrays, scalars and the contact memory every engine reads and writes)
+    arrays = {f"state.{k}": d[k] for k in _STATE_FIELDS}
+    arrays["body_grain"] = d["body_grain"]
+    memory = d["contact_memory"]
+    arrays["pairs.keys"], arrays["pairs.history"] = memory["site"]
+    for k, wall in enumerate(sim.walls):
+        arrays[f"wall{k}.keys"], arrays[f"wall{k}.history"] = memory[wall.name]
+    integ_state = {}
+    for name, val in d["integrator"].items():
+        if isinstance(val, np.ndarray):
+            arrays[f"integrator.{name}"] = val
+        else:
+            integ_state[name] = val
+    grains = [{"offsets": np.asarray(g.offsets).tolist(), "radii": np.asarray(g.radii).tolist(), "mass": g.mass,
+               "inertia": g.inertia, "material": g.material, "repr": repr(g)} for g in sim.grains]
+    header = {
+        "format_version": FORMAT_VERSION, "granular_version": __version__,
+        "t": d["t"], "step": d["step"], "n_evaluations": d["n_evaluations"],
+        "law": _spec(sim.law), "integrator": _spec(sim.integrator), "integrator_state": integ_state,
+        "walls": [{"wall": {"__class__": type(w).__name__, "params": _params(w)}, "active": w.active}
+                  for w in sim.walls],
+        "gravity": sim.gravity.tolist(), "dt": sim.dt, "skin": sim.skin, "dt_fraction": sim.dt_fraction,
+        "overlap_tolerance": sim.overlap_tolerance, "check_every": sim.check_every,
+        "max_overlap": sim.max_overlap, "grains": grains, "extra": to_jsonable(extra or {}),
+        # divergence diagnostics (a checkpoint taken between two divergence checks carries the partial maximum)
+        "peak_overlap": d["peak_overlap"], "pending_overlap": d["pending_overlap"],
+        # the energy books (granular.ledger), so that they balance across a restart
+        "energy_ledger": bool(sim.energy_ledger), "ledger": d["ledger"],
+    }
+    arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
+    os.close(fd)
+    try:
+        np.savez(tmp, **arrays)
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        if keep_previous and path.exists():
+            link = tmp + ".prev"
+            try:
+                os.link(path, link)
+            except OSError:          # no hard links on this file system: copy
+                shutil.copy2(path, link)
+            os.replace(link, previous_path(path))
+        os.replace(tmp, path)
+        _fsync_dir(path.parent)
+    finally:
+        for leftover in (tmp, tmp + ".prev"):
+            if os.path.exists(leftover):
+                os.unlink(leftover)
+    return path
+
+
+# ------------------------------------------------------------------------------------------ load
+def read_checkpoint(path) -> tuple[dict, dict]:
+    """The header and the arrays of a checkpoint, validated (no objects built)."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            arrays = {k: f[k] for k in f.files}
+        header = json.loads(arrays.pop("header").tobytes().decode())
+    except FileNotFoundError:
+        raise GranularError(f"load_checkpoint: no such file {str(path)!r}") from None
+    except (zipfile.BadZipFile, ValueError, KeyError, OSError, EOFError, UnicodeDecodeError) as err:
+        raise GranularError(f"load_checkpoint: {str(path)!r} is not a readable granular checkpoint (truncated or "
+                            f"corrupt: {type(err).__name__}: {err}); use an earlier checkpoint") from None
+    fv = header.get("format_version")
+    if fv != FORMAT_VERSION:
+        raise GranularError(f"load_checkpoint: {str(path)!r} has checkpoint format {fv!r} (written by granular "
+                            f"{header.get('granular_version')}), this granular {__version__} reads format "
+                            f"{FORMAT_VERSION}; load it with the version that wrote it")
+    missing = [f"state.{k}" for k in _STATE_FIELDS if f"state.{k}" not in arrays]
+    if missing:
+        raise GranularError(f"load_checkpoint: {str(path)!r} lacks arrays {missing}; the file is incomplete")
+    return header, arrays
+
+
+
+# ------------------------------------------------------------------------------------------ resuming
+def latest_checkpoint(path) -> Path | None:
+    """The newest readable checkpoint at ``path`` or its :func:`previous_path`; None if neither exists.
+
+    If ``path`` exists but cannot be read (truncated, corrupt, another format) and
+    the previous checkpoint can, the previous one is returned with a
+    :class:`~granular.errors.GranularWarning`. If checkpoints exist and none can be
+    read, the :class:`~granular.errors.GranularError` of the newest is raised:
+    starting over silently would hide the damage.
+
+    Example
+    -------
+    >>> import tempfile, pathlib
+    >>> latest_checkpoint(pathlib.Path(tempfile.mkdtemp()) / "none.npz") is None
+    True
+    """
+    path = Path(path)
+    candidates = [p for p in (path, previous_path(path)) if p.exists()]
+    first_error = None
+    for p in candidates:
+        try:
+            read_checkpoint(p)
+        except GranularError as err:
+            first_error = first_error or err
+            continue
+        if first_error is not None:
+            warnings.warn(f"latest_checkpoint: {first_error}; using the previous checkpoint {str(p)!r}",
+                          GranularWarning, stacklevel=2)
+        return p
+    if first_error is not None:
+        raise first_error
+    return None
+
+
+def remove_checkpoint(path) -> None:
+    """Delete the checkpoint at ``path``, its previous one and temporaries a killed save left (``.NAME.*``).
+
+    Example
+    -------
+    >>> import tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> for name in ("run.npz", "run.prev.npz", ".run.npz.k2j4.npz", "other.npz"):
+    ...     _ = (folder / name).write_bytes(b"")
+    >>> remove_checkpoint(folder / "run.npz")
+    >>> sorted(p.name for p in folder.iterdir())
+    ['other.npz']
+    """
+    path = Path(path)
+    stale = list(path.parent.glob(f".{path.name}.*")) if path.parent.is_dir() else []
+    for p in [*stale, previous_path(path), path]:    # the newest last: a kill in between leaves a usable file
+        try:
+            p.unlink()
+        except FileNotFoundError:
+            pass
+
+
+class Autosave:
+    """An observer that checkpoints the simulation it observes, with a progress record in ``extra``.
+
+    ``sim.attach(Autosave(path, extra=fn), every=N)`` writes ``path`` every ``N``
+    steps (rotating the previous file, see :func:`save_checkpoint`);
+    ``fn()`` returns the JSON-able progress of whatever drives the run (e.g. a
+    protocol's :meth:`~granular.protocols.Protocol.state_dict`), read back as
+    ``load_checkpoint(path).checkpoint_extra``. The step is the global step count,
+    so a resumed run saves at the same steps as the run it continues.
+
+    Attributes
+    ----------
+    saved : int
+        Checkpoints written so far.
+    last_step : int or None
+        The step of the newest one.
+    """
+
+    def __init__(self, path, extra=None, keep_previous: bool = True):
+        if extra is not None and not callable(extra):
+            raise GranularError(f"Autosave: extra must be a callable returning a dict, got {extra!r}")
+        self.path = Path(path)
+        self.extra = extra
+        self.keep_previous = keep_previous
+        self.saved = 0
+        self.last_step = None
+
+    def __call__(self, sim) -> None:
+        save_checkpoint(sim, self.path, extra=self.extra() if self.extra is not None else None,
+                        keep_previous=self.keep_previous)
+        self.saved += 1
+        self.last_step = sim.state.step
+
+    def __repr__(self) -> str:
+        return f"Autosave({str(self.path)!r}, saved={self.saved})"
+
+
+def periodic_save(sim, path, end_step: int, every: int) -> None:
+    """The checkpoint ``Simulation.run(checkpoint_every=...)`` writes: it records the run's last step."""
+    save_checkpoint(sim, path, keep_previous=True,
+                    extra={"run": {"end_step": int(end_step), "checkpoint_every": int(every)}})
