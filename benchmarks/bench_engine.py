@@ -97,14 +97,16 @@ def blocking_cost(sim, steps, sizes=(10**9, 32768, 16384), repeats=3):
     Alternates ``sim.block_rows`` over ``sizes`` (the first: one block), ``repeats`` rounds of
     ``steps`` steps each (CPU time); returns seconds per step and the median ratio to one block.
     """
+    sim.engine = "numpy"                          # (blocks are the numpy engine's; a LAMMPS scene may say "auto")
     per = {int(b): [] for b in sizes}
     blocks = {}
     for _ in range(repeats):
         for b in sizes:
             sim.block_rows = int(b)
             sim.run(steps=2)                      # the rebuild that cuts the blocks, not timed
-            blocks[int(b)] = len(sim._rows.blocks)
-            n_rows = int(sim._rows.I.shape[0])
+            rows = sim.numpy_engine.rows
+            blocks[int(b)] = len(rows.blocks)
+            n_rows = int(rows.I.shape[0])
             t0 = time.process_time()
             sim.run(steps=steps)
             per[int(b)].append((time.process_time() - t0) / steps)

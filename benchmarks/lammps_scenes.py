@@ -190,7 +190,6 @@ class GranularRunner:
                                     gravity=(0.0, -p.gravity), dt=scene.dt, skin=p.skin,
                                     energy_ledger=os.environ.get("GRANULAR_BENCH_LEDGER", "0") == "1",
                                     engine=os.environ.get("GRANULAR_ENGINE", "auto"))
-        sim._skin = p.skin   # the same neighbour skin as LAMMPS (constructor sets it too)
         if scene.name == "disks":
             grain = Disk(diameter=p.diameter, mass=p.site_mass)
         else:

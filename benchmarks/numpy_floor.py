@@ -44,26 +44,31 @@ sys.path.insert(0, str(HERE.parent))
 
 
 def bare_pipeline(sim):
-    """A closure doing one bare step on copies of ``sim``'s state, rows and constants; and its forces."""
+    """A closure doing one bare step on copies of ``sim``'s state, rows and constants; and its forces.
+
+    The rows and constants are read from the simulation's :class:`~granular.engine.numpy.NumpyEngine`
+    (``sim.numpy_engine``), the engine this pipeline restates.
+    """
     st = sim.state
-    rows = sim._rows
+    eng = sim.numpy_engine
+    rows = eng.rows
     law = sim.law
     kn, gn, kt, gt, mu, dt = law.stiffness, law.damping, law.tangential_stiffness, law.tangential_damping, \
         law.friction, sim.dt
     nb = st.n_bodies
-    NB = nb + len(sim._fast_links)
+    NB = nb + len(eng.fast_links)
     I, Jz, BI, BJ = rows.I, rows.Jz, rows.BI, rows.BJ
     rsum, ri, meff = rows.rsum, rows.ri, rows.meff
     ng = rows.n_gather
     fA, fE, fEc = rows.fA, rows.fE, rows.fEc
     H = [rows.H.copy()]
     q, v = st.q.copy(), st.v.copy()
-    inv, g = (x[:, :nb] for x in sim._inverse_mass())   # bodies only (the cache may include wall columns)
+    inv, g = (x[:, :nb] for x in eng.inverse_mass())   # bodies only (the cache may include wall columns)
     a = [None]
     u = np.zeros(NB, np.complex128)
     om = np.zeros(NB)
 
-    disks = sim._site_is_body
+    disks = eng.site_is_body
     sb = st.site_body
     off = st.site_offset[0] + 1j * st.site_offset[1]
 
@@ -170,8 +175,7 @@ def measure(scene: str, n: int, settle_steps: int, steps: int, rounds: int) -> d
     step, forces = bare_pipeline(sim)
     # the bare forces are the engine's (same state, same memory)
     st = sim.state
-    F_engine = sim._evaluate(st.q, st.v, st.t, sim._site_z(st.q))
-    sim._pending = None
+    F_engine = sim.numpy_engine.current_forces(with_walls=True)   # (nothing advances; walls' columns too)
     F_bare = forces()[1]
     err = float(np.abs(F_bare - F_engine).max() / np.abs(F_engine).max())
     step, _ = bare_pipeline(sim)       # fresh copies: the check above advanced the bare memory
@@ -186,7 +190,7 @@ def measure(scene: str, n: int, settle_steps: int, steps: int, rounds: int) -> d
         t0 = time.process_time()
         runner.run(steps)
         engine.append((time.process_time() - t0) / steps)
-    rows = sim._rows
+    rows = sim.numpy_engine.rows
     return {"scene": scene, "n_sites": n, "candidate_rows": int(rows.I.shape[0]),
             "touching": int(sum(len(cs.contacts) for cs in sim.contacts())),
             "force_relative_difference_bare_vs_engine": err, "steps": steps, "rounds": rounds,

@@ -1050,10 +1050,15 @@ class NumpyEngine(Engine):
             for l, p in zip(self._links, saved[1]):
                 l.pending = p
 
-    def current_forces(self) -> np.ndarray:
-        """Contact forces and torques on the bodies at the simulation's current state, ``(3, n_bodies)``; nothing advances."""
+    def current_forces(self, with_walls: bool = False) -> np.ndarray:
+        """Contact forces and torques at the simulation's current state, with the committed memory; nothing advances.
+
+        ``(3, n_bodies)`` (what :meth:`granular.Simulation.forces` returns on this engine), or with
+        ``with_walls`` ``(3, n_bodies + n_fused_walls)``: the columns after the bodies hold the
+        force and torque the grains exert on each fused wall (:attr:`fast_links`, in that order).
+        """
         st = self.sim.state
-        return self._aside(lambda: self.forces(st.q, st.v, st.t)[:, :st.n_bodies].copy())
+        return self._aside(lambda: self.forces(st.q, st.v, st.t)[:, :None if with_walls else st.n_bodies].copy())
 
     def contact_sets(self) -> list:
         """The touching contacts at the current state, ``[(kind, Contacts, ContactForces)]`` (nothing advances)."""
