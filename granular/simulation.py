@@ -1,5 +1,12 @@
 r"""The :class:`Simulation`: state + grains + contact law + walls + integrator + gravity + observers.
 
+A simulation is a composition: it holds the scene (grains and their :class:`~granular.state.State`,
+walls, the contact law, the integrator, gravity), chooses the engine that computes the forces
+(:mod:`granular.engine`: its :class:`~granular.engine.numpy.NumpyEngine`, made with it, also keeps
+the committed contact memory), runs the loop (step, commit, energy ledger, divergence checks,
+checkpoints, observers) and answers the energy queries. Its state goes in and out as plain
+arrays with :meth:`Simulation.state_dict` / :meth:`Simulation.load_state_dict`.
+
 The life of one time step
 -------------------------
 1. **Neighbour search** (only when needed): if some site moved more than half
@@ -16,6 +23,8 @@ The life of one time step
    d. scatters :math:`\mathbf F_i = -f_n\hat n + f_t\hat t`, :math:`-\mathbf F_i`
       and the torques :math:`\mathbf a\times\mathbf F` onto the bodies with
       ``np.bincount``, adds gravity and divides by masses and inertias.
+   (The numpy engine does this with per-row constants, complex numbers and blocks that fit the
+   cache: :mod:`granular.engine.numpy`.)
 3. **Commit**: the contact memory computed during the step becomes the state;
    observers run.
 
