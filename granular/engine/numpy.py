@@ -382,7 +382,7 @@ class NumpyEngine(Engine):
         self._rows = None
 
     def site_positions(self, q: np.ndarray):
-        """World site centres ``(x, y)``, two ``(n_sites,)`` arrays (from :meth:`site_z`)."""
+        """World site centres ``(x, y)`` [length], two contiguous ``(n_sites,)`` arrays (from :meth:`site_z`)."""
         self.prepare()
         z = self.site_z(q)
         return np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag)
@@ -390,10 +390,17 @@ class NumpyEngine(Engine):
     def site_z(self, q: np.ndarray) -> np.ndarray:
         """World site centres as complex numbers :math:`z = x + iy`, shape ``(n_sites,)``.
 
-        Complex numbers are the engine's 2-D vectors: one gather ``z[i]`` fetches
-        both coordinates, :math:`\\hat n = \\Delta z/|\\Delta z|`, the tangent is
-        :math:`i\\hat n`, and a rotation by :math:`\\theta` is a product with
-        :math:`e^{i\\theta}`.
+        :math:`z_s = Z_b + e^{i\\theta_b} a_s` with :math:`Z_b` the body centre and :math:`a_s` the
+        site's body-frame offset. Complex numbers are the engine's 2-D vectors: one gather ``z[i]``
+        fetches both coordinates, :math:`\\hat n = \\Delta z/|\\Delta z|`, the tangent is
+        :math:`i\\hat n`, and a rotation by :math:`\\theta` is a product with :math:`e^{i\\theta}`.
+
+        >>> import numpy as np
+        >>> from granular import Simulation, Dimer
+        >>> sim = Simulation()
+        >>> _ = sim.add_grains(Dimer(elongation=0.5, diameter=1.0), [[1.0, 2.0]], angles=[np.pi / 2])
+        >>> sim.numpy_engine.site_z(sim.state.q).round(12).tolist()      # turned a quarter: x = 1, y = 2 -+ 0.25
+        [(1+1.75j), (1+2.25j)]
         """
         st = self.sim.state
         z = np.empty(st.n_sites, np.complex128)
@@ -415,9 +422,20 @@ class NumpyEngine(Engine):
         return z
 
     def inverse_mass(self, width: int | None = None):
-        """``(3, width)`` arrays ``(1/m, 1/m, 1/I)`` and gravity, zero on fixed bodies and on the
-        columns past the bodies (the walls' pseudo-bodies); ``width`` defaults to the cached one,
-        else ``n_bodies`` (cached)."""
+        r"""``(inv, g)``: two ``(3, width)`` arrays, ``(1/m, 1/m, 1/I)`` and ``(g_x, g_y, 0)`` per column.
+
+        Zero on fixed bodies and on the columns past the bodies (the fused walls' pseudo-bodies), so
+        that the accelerations are ``F * inv + g`` for a force array ``F`` of any width
+        (:math:`a = F/m + g`, :math:`\dot\omega = \tau/I`). ``width`` defaults to the cached one,
+        else ``n_bodies``; cached until the bodies, gravity or the fixed set change.
+
+        >>> from granular import Simulation, Disk
+        >>> sim = Simulation(gravity=(0.0, -10.0))
+        >>> _ = sim.add_grains(Disk(1.0, mass=2.0), [[0.0, 0.0], [3.0, 0.0]], fixed=[False, True])
+        >>> inv, g = sim.numpy_engine.inverse_mass(3)
+        >>> inv[0].tolist(), g[1].tolist()
+        ([0.5, 0.0, 0.0], [-10.0, 0.0, 0.0])
+        """
         st = self.sim.state
         nb = st.n_bodies
         cache = self._inv_cache
@@ -435,12 +453,21 @@ class NumpyEngine(Engine):
         return self._inv_cache[1], self._inv_cache[2]
 
     def weight(self) -> np.ndarray:
-        """``(2, n)`` gravity force ``m g`` on each free body (0 on fixed ones), cached."""
+        r"""``(2, n_bodies)`` gravity force :math:`m\,\mathbf g` on each free body (0 on fixed ones) [force], cached.
+
+        The same numbers as :func:`granular.ledger.gravity_weight`; the ledger's ``work_gravity``
+        power is ``dot(weight(), v[:2])``.
+        """
         self.inverse_mass()
         return self._inv_cache[3]
 
     def prepare(self) -> None:
-        """Work out once which shortcuts the scene allows (redone after every outside change)."""
+        """Work out once which shortcuts the scene allows (redone after every outside change).
+
+        :attr:`disks_only` (every offset is zero: no rotation of offsets, branch vectors along the
+        normal), :attr:`site_is_body` (site ``s`` is body ``s``: positions are ``q[:2]`` itself) and
+        whether any body is fixed (pairs of two fixed bodies are then left out of the lists).
+        """
         st = self.sim.state
         if self._disks_only is None:
             self._disks_only = st.all_offsets_zero
@@ -449,7 +476,14 @@ class NumpyEngine(Engine):
                                       and np.array_equal(st.site_body, np.arange(st.n_bodies)))
 
     def maybe_rebuild(self, z: np.ndarray, t: float) -> None:
-        """Rebuild the contact rows if a site (or a wall) may have crossed the skin since the last build."""
+        r"""Rebuild the contact rows if a site (or a wall) may have crossed the skin since the last build.
+
+        With :math:`d_s = \max_s |z_s - z_s^0|` (sites since the last build) and :math:`d_w` the
+        largest displacement bound of a moving wall, the lists stay valid while
+        :math:`2 d_s \le` skin and :math:`d_s + d_w \le` skin (two sites closing in on each other,
+        a site and a wall). :math:`d_s` is first bounded by :math:`\sqrt2\max(|\Delta x|, |\Delta y|)`
+        (one cheap pass over the reals); the exact value is computed only when the bound fails.
+        """
         if (self._rows is None or self._z0 is None or self._z0.shape != z.shape
                 or not math.isfinite(self._wall_t0)):
             self.rebuild(z, t)
@@ -612,7 +646,25 @@ class NumpyEngine(Engine):
 
     @property
     def block_rows(self) -> int:
-        """Candidate site-site rows per block of the force evaluation (default 32768; see the class docstring)."""
+        """Candidate site-site rows per block of the force evaluation (default 32768).
+
+        Above this many site-site rows the evaluation works block by block; each block's
+        temporaries (about 20 arrays of 8-16 bytes per row) then stay in the processor's L2 cache,
+        and since rows are sorted by site and sites by body, each block touches a narrow window of
+        the body arrays (``rows.blocks`` holds ``(start, stop, lo_i, n_i, lo_j, n_j)``). It changes
+        no result beyond rounding (forces summed in another order). Setting it cuts the rows anew
+        at the next evaluation; the contact memory is kept.
+
+        >>> import numpy as np
+        >>> from granular import Simulation, Disk
+        >>> sim = Simulation(engine="numpy", gravity=(0.0, 0.0))
+        >>> _ = sim.add_grains(Disk(1.0), np.column_stack([1.01 * np.arange(40), np.zeros(40)]))
+        >>> sim.block_rows = 10                   # (Simulation.block_rows is this property)
+        >>> sim.run(steps=1)
+        >>> eng = sim.numpy_engine
+        >>> eng.rows.I.shape[0], [b[:2] for b in eng.rows.blocks]
+        (39, [(0, 10), (10, 20), (20, 30), (30, 39)])
+        """
         return self._block_rows
 
     @block_rows.setter
