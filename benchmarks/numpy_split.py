@@ -13,8 +13,10 @@ best segment's seconds per step and a hash of the final ``q, v`` (the two trees 
 trajectory, bit for bit).
 
 Scenes: ``dimer_box_300`` (the paper's box of ``bench_engine.py``: 300 dimers, the paper's law,
-rough walls, energy ledger on) and ``disk_box_4000`` (``bench_engine.py``'s flat-walled disk box
-at 4 000 disks: linear spring-dashpot with friction).
+rough walls, energy ledger on), ``disk_box_4000`` (``bench_engine.py``'s flat-walled disk box
+at 4 000 disks: linear spring-dashpot with friction) and ``two_disks`` (two disks resting on a
+floor: almost no array work, so its step time is the Python overhead of a step, where a cost of
+the new layout would show first).
 
 Writes ``benchmarks/results/numpy_split.json``: per scene and round the seconds per step of each
 tree, the per-round ratios new/old, their median and the ratio of the best times.
@@ -39,7 +41,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 #: scene -> (settle steps, timed steps per segment)
-SCENES = {"dimer_box_300": (6000, 1500), "disk_box_4000": (3000, 400)}
+SCENES = {"dimer_box_300": (6000, 1500), "disk_box_4000": (3000, 400), "two_disks": (2000, 4000)}
 
 
 def build(scene: str):
@@ -47,6 +49,11 @@ def build(scene: str):
     import numpy as np
 
     from granular import Dimer, Disk, FlatWall, GallasSokolowski, LinearSpringDashpot, RoughWall, Simulation
+    if scene == "two_disks":
+        sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=5.0), walls=[FlatWall((-5, 0), (5, 0))],
+                         engine="numpy")
+        sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
+        return sim
     if scene == "dimer_box_300":
         sigma, n = 1e-3, 300
         law = GallasSokolowski(young=1e7, dissipation=1e3, shear_dissipation=1e3, friction=0.2)
