@@ -15,7 +15,7 @@ The public names, by role:
 __version__ = "0.1.0"
 
 from .contact_laws import (ContactLaw, GallasSokolowski, HertzMindlin, LinearSpringDashpot, MaterialTable,
-                           RollingResistance)
+                           RollingResistance, ScalarLaw)
 from .contacts import Contacts
 from .errors import GranularError, GranularWarning, SimulationDiverged
 from .grains import Cluster, Dimer, Disk, Grain, RigidChain, dimer_population
@@ -29,7 +29,7 @@ __all__ = [
     "Simulation", "State", "Contacts",
     "Grain", "Disk", "Dimer", "RigidChain", "Cluster", "dimer_population",
     "ContactLaw", "GallasSokolowski", "LinearSpringDashpot", "HertzMindlin", "RollingResistance",
-    "MaterialTable",
+    "MaterialTable", "ScalarLaw",
     "Wall", "FlatWall", "RoughWall", "SphereWall", "Static", "Rotation", "Translation",
     "Integrator", "VelocityVerlet", "GearPredictorCorrector", "SymplecticEuler", "ExplicitEuler",
     "GranularError", "GranularWarning", "SimulationDiverged", "__version__",

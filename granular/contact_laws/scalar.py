@@ -1,0 +1,194 @@
+r"""A contact law written once, as a function of one contact, that every engine runs; compiled on ``"compiled"``.
+
+LAMMPS, LIGGGHTS, YADE and MercuryDPM all ask for C++ to add a contact law. Here a student writes one
+plain Python function of **one contact**, and
+
+* the ``reference`` and ``numpy`` engines call it on whole arrays of contacts (NumPy broadcasting:
+  the same arithmetic on every contact at once);
+* the ``compiled`` engine compiles it with Numba into its contact loop (one call per contact,
+  no Python on the hot path): a student's law runs at compiled speed.
+
+Writing a law
+-------------
+Subclass :class:`ScalarLaw`, give it a ``name``, its ``history_size`` (0, 1 or 2 memory values per
+contact), :meth:`~ScalarLaw.parameters` (up to 7 numbers) and a ``@staticmethod`` ``kernel``:
+
+.. code-block:: python
+
+    @staticmethod
+    def kernel(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1, dt, p):
+        ...
+        return fn, fn_diss, ft, h0_new, h1_new
+
+========== ===================================================================================
+input      meaning (one contact; SI units or any consistent set)
+========== ===================================================================================
+overlap    :math:`\delta > 0` [length]
+vn, vt     relative velocity at the contact point, normal (:math:`v_n > 0` approaching) and
+           tangential (along :math:`\hat t`) [length/time]
+m_i, m_j   masses of the two bodies [mass]; ``m_j`` is ``inf`` for a wall
+wall       ``True`` for a wall contact
+r_eff      effective radius :math:`r_i r_j/(r_i + r_j)` (:math:`r_i` at a flat wall) [length]
+h0, h1     the contact's memory from the last step (0 for a new contact, and for unused slots)
+dt         the time step [time]
+p          the tuple :meth:`~ScalarLaw.parameters`
+========== ===================================================================================
+
+and it returns ``fn`` (the normal force, positive repels), ``fn_diss`` (its dissipative part: the
+energy ledger books :math:`f_n^{diss} v_n` as dissipated; 0 for a purely elastic law), ``ft`` (the
+tangential force on *i* along :math:`\hat t`) and the new memory ``h0_new, h1_new``.
+
+The rules that make one function serve both worlds: only arithmetic and NumPy's element-wise
+functions (``np.minimum``, ``np.maximum``, ``np.abs``, ``np.sign``, ``np.sqrt``, ``np.copysign``,
+``np.exp``, ...): no ``if`` on the inputs (write ``np.maximum(fn, 0.0)``, not ``if fn < 0``), no
+``np.where``, no Python objects; every input may be a scalar (compiled) or an array (numpy). For the
+energy ledger's elastic energy also define :meth:`~ContactLaw.normal_energy` (optional).
+
+:func:`granular.testing.check_scalar_kernel` checks that the compiled kernel and the NumPy evaluation
+agree on random contacts (it is part of :func:`granular.testing.check_contact_law` for a ``ScalarLaw``).
+
+Example
+-------
+A linear spring-dashpot with a cohesive pull (a "wet" contact): :math:`f_n = k\delta + \gamma m
+v_n - f_c`, no friction.
+
+>>> import numpy as np
+>>> from granular.contact_laws import ScalarLaw
+>>> from granular.contacts import Contacts
+>>> class Cohesive(ScalarLaw):
+...     name = "cohesive"
+...     has_tangential = False
+...     def __init__(self, stiffness=1e4, damping=10.0, cohesion=0.1):
+...         self.stiffness, self.damping, self.cohesion = stiffness, damping, cohesion
+...     def parameters(self):
+...         return (self.stiffness, self.damping, self.cohesion)
+...     @staticmethod
+...     def kernel(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1, dt, p):
+...         k, gamma, fc = p
+...         m = 1.0 / (1.0 / m_i + 1.0 / m_j)       # reduced mass; m_i at a wall (1/inf = 0): no `if`
+...         fd = gamma * m * vn
+...         return k * overlap + fd - fc, fd, 0.0 * vt, h0, h1
+>>> c = Contacts.from_arrays(xi=[0.0], yi=[0.0], ri=[0.5], xj=[0.99], yj=[0.0], rj=[0.5],
+...                          mass_i=[1.0], mass_j=[1.0])
+>>> round(float(Cohesive().evaluate(c, dt=1e-4).normal[0]), 6)      # k delta - f_c
+99.9
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+from ..contacts import Contacts
+from ..errors import GranularError
+from .base import ContactForces, ContactLaw
+
+__all__ = ["ScalarLaw", "MAX_SCALAR_PARAMETERS"]
+
+#: the most parameters a :class:`ScalarLaw` may have (the compiled engine's law slot holds 7)
+MAX_SCALAR_PARAMETERS = 7
+
+
+class ScalarLaw(ContactLaw):
+    r"""Base class of a contact law given as one scalar ``kernel`` (see the module docstring).
+
+    Subclasses define ``name``, ``history_size`` (0-2), :meth:`parameters` and ``kernel``; this class
+    supplies :meth:`evaluate`, :meth:`normal_force`, :meth:`tangential_force` and
+    :meth:`normal_dissipative_force` from the kernel, vectorised with NumPy, and the compiled engine
+    compiles ``kernel`` into its loop.
+    """
+
+    name = "scalar-law"
+    history_size = 0
+
+    # ------------------------------------------------------------------ what a subclass gives
+    def parameters(self) -> tuple:
+        """The numbers the kernel reads as ``p`` (a tuple of at most :data:`MAX_SCALAR_PARAMETERS` floats)."""
+        return ()
+
+    @staticmethod
+    def kernel(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1, dt, p):  # pragma: no cover - abstract
+        """One contact's ``(fn, fn_diss, ft, h0_new, h1_new)``; see the module docstring."""
+        raise NotImplementedError("a ScalarLaw subclass defines kernel(...) as a @staticmethod")
+
+    # ------------------------------------------------------------------ checks
+    def checked_parameters(self) -> tuple:
+        """:meth:`parameters` as a tuple of floats, checked (count, type, finiteness, history size).
+
+        Example
+        -------
+        >>> class Bad(ScalarLaw):
+        ...     def parameters(self):
+        ...         return (1.0, "two")
+        >>> Bad().checked_parameters()
+        Traceback (most recent call last):
+        ...
+        granular.errors.GranularError: Bad.parameters()[1] must be a real number, got 'two'; return the law's numbers as floats, e.g. (self.stiffness, self.damping)
+        """
+        own = type(self).__name__
+        if self.history_size not in (0, 1, 2):
+            raise GranularError(f"{own}: history_size must be 0, 1 or 2 for a ScalarLaw (the kernel has the memory "
+                                f"slots h0 and h1), got {self.history_size!r}; keep at most two memory values")
+        p = self.parameters()
+        if not isinstance(p, (tuple, list)):
+            raise GranularError(f"{own}.parameters() must return a tuple of numbers, got {type(p).__name__}; "
+                                "e.g. return (self.stiffness, self.damping)")
+        if len(p) > MAX_SCALAR_PARAMETERS:
+            raise GranularError(f"{own}.parameters() returns {len(p)} numbers, at most {MAX_SCALAR_PARAMETERS} are "
+                                "allowed (one compiled law slot); combine parameters, e.g. pass k/m instead of k and m")
+        out = []
+        for i, v in enumerate(p):
+            if isinstance(v, bool) or not isinstance(v, numbers.Real):
+                raise GranularError(f"{own}.parameters()[{i}] must be a real number, got {v!r}; return the law's "
+                                    "numbers as floats, e.g. (self.stiffness, self.damping)")
+            out.append(float(v))
+        return tuple(out)
+
+    # ------------------------------------------------------------------ the vectorised evaluation
+    def _inputs(self, c: Contacts, dt: float):
+        ri, rj = c.radius_i, c.radius_j
+        flat = np.isinf(rj)
+        r_eff = np.where(flat, ri, ri * rj / np.where(flat, 1.0, ri + rj))
+        wall = np.isinf(c.mass_j)
+        n = len(c)
+        h = c.history
+        h0 = h[0] if self.history_size > 0 else np.zeros(n)
+        h1 = h[1] if self.history_size > 1 else np.zeros(n)
+        return (c.overlap, c.vn, c.vt, c.mass_i, c.mass_j, wall, r_eff, h0, h1, float(dt),
+                self.checked_parameters())
+
+    def _run(self, c: Contacts, dt: float):
+        n = len(c)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out = type(self).kernel(*self._inputs(c, dt))
+        if not isinstance(out, tuple) or len(out) != 5:
+            raise GranularError(f"{type(self).__name__}.kernel must return 5 values (fn, fn_diss, ft, h0_new, "
+                                f"h1_new), got {type(out).__name__} of length {len(out) if hasattr(out, '__len__') else '?'}")
+        return [np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)).copy() for v in out]
+
+    def evaluate(self, c: Contacts, dt: float) -> ContactForces:
+        """The kernel on every contact of the batch at once; pairs not touching get zero force and memory."""
+        fn, fd, ft, m0, m1 = self._run(c, dt)
+        if not self.has_tangential:
+            ft = np.zeros_like(fn)
+        hist = np.vstack([m0, m1])[:self.history_size] if self.history_size else c.history
+        touching = None if c.__dict__.get("all_touching") else c.overlap > 0
+        if touching is not None and not touching.all():
+            fn, ft = np.where(touching, fn, 0.0), np.where(touching, ft, 0.0)
+            hist = np.where(touching, hist, 0.0)
+        return ContactForces(fn, ft, None, hist)
+
+    def normal_force(self, c: Contacts) -> np.ndarray:
+        """:math:`f_n` from the kernel (``dt`` does not enter a normal force; 0 is passed)."""
+        return self._run(c, 0.0)[0]
+
+    def tangential_force(self, c: Contacts, fn: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """:math:`f_t` and the new memory from the kernel."""
+        _, _, ft, m0, m1 = self._run(c, dt)
+        hist = np.vstack([m0, m1])[:self.history_size] if self.history_size else c.history
+        return ft, hist
+
+    def normal_dissipative_force(self, c: Contacts, fn: np.ndarray) -> np.ndarray:
+        """:math:`f_n^{diss}` as the kernel returns it."""
+        return self._run(c, 0.0)[1]
