@@ -120,9 +120,11 @@ def compile_kernels(material_tables: bool = False) -> float:
 
 
 def _law_code(law):
-    """``(code, params)`` of a law with a kernel (exactly a built-in class), else ``None``."""
-    from ..contact_laws import GallasSokolowski, HertzMindlin, LinearSpringDashpot
+    """``(code, params)`` of a law with a kernel (exactly a built-in class, or a ScalarLaw), else ``None``."""
+    from ..contact_laws import GallasSokolowski, HertzMindlin, LinearSpringDashpot, ScalarLaw
     from . import kernels as K
+    if isinstance(law, ScalarLaw):
+        return K.LAW_USER, np.array(law.checked_parameters(), dtype=float)
     if type(law) is GallasSokolowski:
         return K.LAW_GALLAS_SOKOLOWSKI, np.array([law.young, law.dissipation, law.shear_dissipation, law.friction,
                                                   float(law.limit_damping), float(law.has_tangential)])
@@ -260,6 +262,81 @@ def law_table(law, site_material, wall_material):
     return np.array(codes, np.int64), np.array(rows), smat, wmat, tab
 
 
+def _scalar_laws(law) -> list:
+    """The :class:`~granular.contact_laws.ScalarLaw` instances in a law (through RollingResistance and
+    MaterialTable)."""
+    from ..contact_laws import MaterialTable, RollingResistance, ScalarLaw
+    if isinstance(law, ScalarLaw):
+        return [law]
+    if type(law) is RollingResistance:
+        return _scalar_laws(law.law)
+    if type(law) is MaterialTable:
+        laws = list(law.laws.values()) + ([law.default] if law.default is not None else [])
+        return [x for sub in laws for x in _scalar_laws(sub)]
+    return []
+
+
+#: compiled user kernels of this process: (law class, number of parameters) -> (cfunc, seconds)
+_USER_KERNELS: dict = {}
+
+
+def compile_user_law(law):
+    r"""Compile a :class:`~granular.contact_laws.ScalarLaw`'s ``kernel`` for the contact loop; ``(cfunc, seconds)``.
+
+    The kernel is compiled with Numba (``njit``) and wrapped in a C callback of signature
+    :data:`granular.engine.kernels.USER_LAW_SIGNATURE`: the loop passes one contact's scalars and the
+    law's parameters ``p0..p6``, the wrapper calls ``kernel(..., p)`` with ``p`` the tuple of the law's
+    ``len(parameters())`` numbers and writes ``fn, fn_diss, ft, h0_new, h1_new``. One compilation per
+    law class and parameter count per process (well under a second for a short kernel); the loop
+    itself stays in Numba's cache (its signature does not depend on the law).
+
+    Raises
+    ------
+    GranularError
+        If Numba cannot compile the kernel (the message says why and what a kernel may contain).
+
+    Example
+    -------
+    >>> from granular.contact_laws import ScalarLaw
+    >>> class Spring(ScalarLaw):
+    ...     name = "spring"
+    ...     has_tangential = False
+    ...     def parameters(self):
+    ...         return (1e4,)
+    ...     @staticmethod
+    ...     def kernel(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1, dt, p):
+    ...         return p[0] * overlap, 0.0 * vn, 0.0 * vt, h0, h1
+    >>> from granular.engine import numba_available
+    >>> if numba_available()[0]:
+    ...     cfunc, seconds = compile_user_law(Spring())
+    """
+    import numba
+
+    from . import kernels as K
+    cls = type(law)
+    n = len(law.checked_parameters())
+    key = (cls, n)
+    if key in _USER_KERNELS:
+        return _USER_KERNELS[key]
+    t0 = time.perf_counter()
+    ps = ", ".join(f"p{i}" for i in range(n)) + ("," if n == 1 else "")
+    src = (f"def _wrapper(ov, vn, vt, mi, mj, wall, rs, h0, h1, dt, p0, p1, p2, p3, p4, p5, p6, out):\n"
+           f"    r = _kernel(ov, vn, vt, mi, mj, wall, rs, h0, h1, dt, ({ps}))\n"
+           f"    out[0] = r[0]\n    out[1] = r[1]\n    out[2] = r[2]\n    out[3] = r[3]\n    out[4] = r[4]\n")
+    try:
+        ns = {"_kernel": numba.njit(cls.kernel)}
+        exec(compile(src, f"<compiled kernel of {cls.__name__}>", "exec"), ns)
+        cf = numba.cfunc(K.USER_LAW_SIGNATURE)(ns["_wrapper"])
+    except Exception as err:  # numba's typing errors are long: keep the first lines
+        first = " ".join(str(err).strip().splitlines()[:4])[:400]
+        raise GranularError(f"{cls.__name__}.kernel does not compile with Numba ({type(err).__name__}: {first}); a "
+                            "kernel may use arithmetic and NumPy element-wise functions on its scalar inputs "
+                            "(np.minimum, np.abs, np.sign, np.sqrt, ...), no `if` on them, no np.where, no Python "
+                            "objects, and must return 5 numbers: see granular.contact_laws.scalar") from None
+    _USER_KERNELS[key] = got = (cf, time.perf_counter() - t0)
+    return got
+
+
 def _integrator_code(integ):
     """The kernels' code of a built-in integrator (exactly these classes), else ``None``."""
     from ..integrators import ExplicitEuler, Gear3, Gear4, Gear5, GearPredictorCorrector, SymplecticEuler, VelocityVerlet
@@ -305,6 +382,17 @@ class CompiledEngine(Engine):
         if isinstance(table, str):
             why.append(table + " (kernels: GallasSokolowski, LinearSpringDashpot, HertzMindlin, each optionally in "
                        "RollingResistance, and MaterialTables of them)")
+        users = _scalar_laws(sim.law)
+        classes = sorted({type(x).__name__ for x in users})
+        if len(classes) > 1:
+            why.append(f"laws of {len(classes)} ScalarLaw classes ({', '.join(classes)}) in one scene: the compiled "
+                       "engine compiles one user kernel per scene")
+        elif users and ok:
+            try:
+                for x in users:
+                    compile_user_law(x)
+            except GranularError as err:
+                why.append(str(err))
         if _integrator_code(sim.integrator) is None:
             why.append(f"integrator {sim.integrator.name} ({type(sim.integrator).__name__}) has no compiled kernel "
                        "(kernels: velocity-verlet, symplectic-euler, explicit-euler, gear3, gear4, gear5)")
@@ -381,6 +469,11 @@ class CompiledEngine(Engine):
         self.lc, self.lp, self.smat, self.wmat, self.tab = law_table(
             sim.law, st.site_material, [w.material for w in self.spheres + self.flats])
         self.roll = self.lp if bool(np.any(self.lp[:, 7] != 0.0)) else None   # (None: the couple is compiled out)
+        users = _scalar_laws(sim.law)
+        self.ulaw = None                   # (None: the user-law call is compiled out)
+        if users:
+            self.ulaw, seconds = compile_user_law(users[0])
+            self.compile_seconds += seconds
         self.method = _integrator_code(sim.integrator)
 
     # ------------------------------------------------------------------ state in and out
@@ -502,7 +595,7 @@ class CompiledEngine(Engine):
         F = np.zeros((st.n_bodies, 3))
         K.forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H), self.E, self.er,
                  self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat, self.wmat,
-                 self.tab, self.roll, float(sim.dt), F, False, np.empty((0, K.N_RECORD)), np.empty(0, np.int64),
+                 self.tab, self.roll, self.ulaw, float(sim.dt), F, False, np.empty((0, K.N_RECORD)), np.empty(0, np.int64),
                  np.empty(0, np.int64))
         return np.ascontiguousarray(F.T)
 
@@ -549,7 +642,7 @@ class CompiledEngine(Engine):
                               self.rad, self.fixed, self.any_fixed, float(sim.skin), self.x, self.z0, self.mass,
                               *self.lists, self.C0, self.e_wall, self.E, self.er, self.fS, self.fD, self.f_wall,
                               self.fA, self.fE, self.M, self.reach, self.moving, self.WK, self.t_build,
-                              self.lc, self.lp, self.smat, self.wmat, self.tab, self.roll,
+                              self.lc, self.lp, self.smat, self.wmat, self.tab, self.roll, self.ulaw,
                               led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters)
             status, done, t = int(out[0]), int(out[1]), float(out[2])
             self.lists = list(out[3:])

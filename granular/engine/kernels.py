@@ -24,7 +24,11 @@ and ``lp[s, 7:10] = [rolling, mu_r, eta]`` (a :class:`~granular.RollingResistanc
 * ``LAW_GALLAS_SOKOLOWSKI = 0``: ``p = [Y, gamma, gamma_s, mu, limit_damping, has_tangential, 0]``;
 * ``LAW_LINEAR = 1``: ``p = [k_n, gamma_n, k_t, gamma_t, mu, limit_damping, has_tangential]``;
 * ``LAW_HERTZ_MINDLIN = 2``: the same ``p`` as the linear law, with the Hertz-Mindlin forces
-  (memory: the tangential spring force and the contact size at the last step).
+  (memory: the tangential spring force and the contact size at the last step);
+* ``LAW_USER = 3``: a :class:`~granular.contact_laws.ScalarLaw`; ``p`` is its ``parameters()``
+  (padded with zeros) and the loop calls ``ulaw``, the law's kernel compiled as a C callback
+  (:data:`USER_LAW_SIGNATURE`; one user law class per scene). ``ulaw`` is None for scenes without
+  one, and Numba compiles that case without the call (the built-in loop is unchanged).
 
 With one law (``tab`` is None) every contact uses slot 0. With a :class:`~granular.MaterialTable`,
 ``tab`` (n_materials, n_materials) int64 gives the slot of each pair of (dense) material indices,
@@ -49,11 +53,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+
+#: the C signature of a user law's compiled kernel: ``(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1,
+#: dt, p0, ..., p6, out)``, writing ``out[0:5] = fn, fn_diss, ft, h0_new, h1_new``
+USER_LAW_SIGNATURE = types.void(*([types.float64] * 5), types.boolean, *([types.float64] * 11),
+                                types.CPointer(types.float64))
 
 LAW_GALLAS_SOKOLOWSKI = 0
 LAW_LINEAR = 1
 LAW_HERTZ_MINDLIN = 2
+#: a user's :class:`~granular.contact_laws.ScalarLaw`: its kernel, compiled as a C callback ``ulaw``
+LAW_USER = 3
 #: columns of a law slot in ``lp``: the law's p0..p6, then rolling flag, mu_r, eta
 N_LAW_PARAMS = 10
 #: columns of the ledger's contact buffer ``cb``
@@ -378,7 +389,7 @@ def _slot(tab, smat, wmat, i, j, ns, wall, wall_id):
 
 @njit(cache=True, fastmath=_FAST)
 def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab,
-           roll, dt, F, record, cb, cbi, cbj):
+           roll, ulaw, dt, F, record, cb, cbi, cbj):
     r"""All contact forces into ``F`` (n_bodies, 3), new memory into ``Hn``.
 
     Rows are visited site by site, each site's partners in the order of :func:`build_lists`
@@ -406,6 +417,7 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
     ns = sb.shape[0]
     ne = E.shape[0]
     k = H.shape[0]
+    uo = np.zeros(5)                                  # a user law's results (ulaw writes them here)
     law = lc[0]                                       # (one law: loop-invariant; a table: per contact)
     p0, p1, p2, p3, p4, p5, p6 = lp[0, 0], lp[0, 1], lp[0, 2], lp[0, 3], lp[0, 4], lp[0, 5], lp[0, 6]
     p7, p8, p9 = lp[0, 7], lp[0, 8], lp[0, 9]
@@ -495,8 +507,12 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
             h0 = H[0, row] if k > 0 else 0.0
             h1 = H[1, row] if k > 1 else 0.0
             rstar = ri if rphys == np.inf else ri * rphys / (ri + rphys)
-            fn, fd, ft, m0, m1 = _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, rstar, h0,
-                                      h1, dt)
+            if ulaw is not None and law == LAW_USER:     # a user's ScalarLaw: its compiled kernel
+                ulaw(overlap, vn, vt, mi, mj, wall, rstar, h0, h1, dt, p0, p1, p2, p3, p4, p5, p6, uo.ctypes)
+                fn, fd, ft, m0, m1 = uo[0], uo[1], uo[2], uo[3], uo[4]
+            else:
+                fn, fd, ft, m0, m1 = _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, rstar,
+                                          h0, h1, dt)
             if k > 0:
                 Hn[0, row] = m0
             if k > 1:
@@ -605,7 +621,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
               sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
               start, J, H,
               C0, e_wall, E, er, fS, fD, f_wall, fA, fE, M, reach, moving, WK, t_build,
-              lc, lp, smat, wmat, tab, roll, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
+              lc, lp, smat, wmat, tab, roll, ulaw, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
     r"""Advance ``n_steps`` time steps of the integrator ``method`` in place; stop early at a failed divergence check.
 
     ``q3, v3, a3`` (3, n_bodies) are the simulation's body coordinates, velocities and the
@@ -689,7 +705,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                 place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
             site_positions(q, sb, off, rigid, x)
             nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                               smat, wmat, tab, roll, dt, F, ledger, cb, cbi, cbj)
+                               smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj)
             if watch:
                 overlap_acc[0] = max(overlap_acc[0], worst)
             counters[1] += 1
@@ -747,7 +763,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                 cbj = np.empty(cap, np.int64)
             Hn = np.zeros((k, J.shape[0]))
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                           smat, wmat, tab, roll, dt, F, ledger, cb, cbi, cbj)
+                           smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj)
         counters[1] += 1
         _accelerate(F, inv, grav, a)
         # ---- from the evaluation to the end of the step

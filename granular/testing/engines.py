@@ -65,11 +65,13 @@ from typing import Callable
 
 import numpy as np
 
+from ..contact_laws.scalar import ScalarLaw
 from ..walls.flat import FlatWall
 from ..walls.motion import Motion
 
 __all__ = ["check_engine", "engine_scenes", "ENGINE_CHECKS", "compare_forces", "compare_contact_sets",
-           "position_rounding", "deposit", "hold", "UserFlatWall", "ENERGY_TOLERANCE", "ROUNDING_ULPS"]
+           "position_rounding", "deposit", "hold", "UserFlatWall", "ScalarSpringDashpot", "ENERGY_TOLERANCE",
+           "ROUNDING_ULPS"]
 
 #: largest rise of the total energy between two samples of the ``dissipation`` check, as a fraction
 #: of the initial energy. The shipped engines lose energy between every two samples on the scenes
@@ -87,6 +89,65 @@ class UserFlatWall(FlatWall):
     def geometry(self, site, element, x, y, radius, t):
         """The :class:`FlatWall` geometry, reached through the subclass."""
         return super().geometry(site, element, x, y, radius, t)
+
+
+class ScalarSpringDashpot(ScalarLaw):
+    r"""A student's law as a :class:`~granular.contact_laws.ScalarLaw`: a spring-dashpot with a
+    Coulomb-capped tangential spring (one memory value), written once as a function of one contact.
+
+    .. math::
+        f_n = k\,\delta + \gamma\, m^* v_n, \qquad
+        \xi' = \xi + v_t\,\Delta t, \quad
+        f_t = \operatorname{sign}(-k_t\xi')\min(k_t|\xi'|,\ \mu\max(f_n, 0)), \quad \xi \leftarrow -f_t/k_t,
+
+    with the reduced mass :math:`m^* = 1/(1/m_i + 1/m_j)` (:math:`m_i` at a wall). The scene
+    ``scalar-law`` of :func:`engine_scenes` uses it, so every engine's conformance covers a user's
+    compiled kernel.
+
+    Example
+    -------
+    >>> from granular.contacts import Contacts
+    >>> law = ScalarSpringDashpot(stiffness=1e4, damping=0.0)
+    >>> c = Contacts.from_arrays(xi=[0.0], yi=[0.0], ri=[0.5], xj=[0.999], yj=[0.0], rj=[0.5],
+    ...                          mass_i=[1.0], mass_j=[1.0], history=law.init_history(1))
+    >>> round(float(law.evaluate(c, dt=1e-3).normal[0]), 9)          # k delta
+    10.0
+    """
+
+    name = "scalar-spring-dashpot"
+    history_size = 1
+
+    def __init__(self, stiffness: float = 1e4, damping: float = 40.0, tangential_stiffness: float | None = None,
+                 friction: float = 0.4):
+        self.stiffness = float(stiffness)
+        self.damping = float(damping)
+        self.tangential_stiffness = 2.0 / 7.0 * self.stiffness if tangential_stiffness is None else float(
+            tangential_stiffness)
+        self.friction = float(friction)
+
+    def parameters(self):
+        """``(k, gamma, k_t, mu)``."""
+        return (self.stiffness, self.damping, self.tangential_stiffness, self.friction)
+
+    @staticmethod
+    def kernel(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1, dt, p):
+        """One contact: ``(f_n, f_n^diss, f_t, xi_new, 0)`` (see the class docstring)."""
+        k, gamma, kt, mu = p
+        m = 1.0 / (1.0 / m_i + 1.0 / m_j)
+        fd = gamma * m * vn
+        fn = k * overlap + fd
+        xi = h0 + vt * dt
+        trial = -kt * xi
+        ft = np.sign(trial) * np.minimum(np.abs(trial), mu * np.maximum(fn, 0.0))
+        return fn, fd, ft, -ft / kt, 0.0 * h1
+
+    def normal_energy(self, c):
+        r""":math:`k\delta^2/2`."""
+        return 0.5 * self.stiffness * c.overlap ** 2
+
+    def tangential_energy(self, c):
+        r""":math:`k_t\xi^2/2` of the stored spring."""
+        return 0.5 * self.tangential_stiffness * c.history[0] ** 2
 
 
 class _Held(Motion):
@@ -247,12 +308,16 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
                            rotating rough wall
     ``free-clusters``      no walls, no gravity: disks, dimers and trimers squeezed together;
                            ``LinearSpringDashpot``; ``Gear5`` (its history crosses the restart)
+    ``scalar-law``         disks and dimers between a ``FlatWall`` floor and ``RoughWall`` sides; a
+                           user's law, :class:`ScalarSpringDashpot` (a
+                           :class:`~granular.contact_laws.ScalarLaw`: the compiled engine compiles its
+                           kernel into the loop)
     ``user-walls``         disks and dimers on a :class:`UserFlatWall` belt sliding along itself, a
                            static :class:`UserFlatWall` and a ``FlatWall`` beside them;
                            ``LinearSpringDashpot``
     =====================  ==============================================================================
 
-    Every piece of the first five scenes has a compiled kernel (:mod:`granular.engine.compiled`);
+    Every piece of the first six scenes has a compiled kernel (:mod:`granular.engine.compiled`);
     ``user-walls`` holds what no engine can recognise (a user's wall, reached only through the
     :class:`~granular.walls.Wall` contract), so the compiled engine leaves it to the numpy engine.
 
@@ -260,7 +325,7 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
     -------
     >>> scenes = engine_scenes(0)
     >>> [name for name, _ in scenes]
-    ['disks', 'clusters-fixed', 'moving-rolling', 'materials-rolling', 'free-clusters', 'user-walls']
+    ['disks', 'clusters-fixed', 'moving-rolling', 'materials-rolling', 'free-clusters', 'scalar-law', 'user-walls']
     >>> sim = dict(scenes)["disks"]("numpy")
     >>> sim.state.n_bodies, [w.name for w in sim.walls]
     (36, ['floor', 'left', 'right'])
@@ -358,6 +423,18 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
         add(r, sim, grains, pos, ang)
         return sim
 
+    def scalar_law(engine):
+        r = rng(7)
+        shapes = [Disk(1.0, mass=1.0), Dimer(0.5, mass=1.0)]
+        grains = [shapes[k] for k in r.integers(0, 2, 24)]
+        pos, ang, sites = deposit(r, grains, 0.0, 5.0)
+        left, right = side_walls(sites, lambda x: rough(x - 0.25, -0.5, x - 0.25, 12.0, name="left"),
+                                 lambda x: rough(x + 0.25, -0.5, x + 0.25, 12.0, name="right"))
+        sim = _sim(engine, ScalarSpringDashpot(stiffness=1e4, damping=40.0, friction=0.5),
+                   [Flat((-2.0, 0.0), (7.0, 0.0), name="floor"), left, right])
+        add(r, sim, grains, pos, ang)
+        return sim
+
     def materials_rolling(engine):
         r = rng(4)
         shapes = [Disk(1.0, mass=1.0, material=0), Disk(0.9, mass=0.81, material=1),
@@ -385,7 +462,8 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
         return sim
 
     return [("disks", disks), ("clusters-fixed", clusters_fixed), ("moving-rolling", moving_rolling),
-            ("materials-rolling", materials_rolling), ("free-clusters", free_clusters), ("user-walls", user_walls)]
+            ("materials-rolling", materials_rolling), ("free-clusters", free_clusters), ("scalar-law", scalar_law),
+            ("user-walls", user_walls)]
 
 
 # ============================================================================================ comparisons
@@ -744,7 +822,7 @@ def check_restart_bit_exact(case: _Case) -> dict:
     first.run(steps=half)
     with tempfile.TemporaryDirectory() as tmp:
         path = save_checkpoint(first, Path(tmp) / "engine-check.npz")
-        resumed = load_checkpoint(path, classes={"UserFlatWall": UserFlatWall})
+        resumed = load_checkpoint(path, classes={"UserFlatWall": UserFlatWall, "ScalarSpringDashpot": ScalarSpringDashpot})
     if getattr(resumed, "engine", case.engine) != case.engine:
         resumed.engine = case.engine                      # continue with the engine under test
     resumed.run(steps=case.steps - half)
