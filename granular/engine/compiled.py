@@ -327,8 +327,10 @@ def compile_user_law(law):
         ns = {"_kernel": numba.njit(cls.kernel)}
         exec(compile(src, f"<compiled kernel of {cls.__name__}>", "exec"), ns)
         cf = numba.cfunc(K.USER_LAW_SIGNATURE)(ns["_wrapper"])
-    except Exception as err:  # numba's typing errors are long: keep the first lines
-        first = " ".join(str(err).strip().splitlines()[:4])[:400]
+    except Exception as err:  # numba's typing errors are long and coloured: keep the first lines, plain
+        import re
+        plain = re.sub(r"\x1b\[[0-9;]*m", "", str(err)).strip()
+        first = " ".join(plain.splitlines()[:4])[:400]
         raise GranularError(f"{cls.__name__}.kernel does not compile with Numba ({type(err).__name__}: {first}); a "
                             "kernel may use arithmetic and NumPy element-wise functions on its scalar inputs "
                             "(np.minimum, np.abs, np.sign, np.sqrt, ...), no `if` on them, no np.where, no Python "

@@ -25,6 +25,11 @@ The checks
 ``binary_collision``
     A head-on collision of two disks in a :class:`~granular.Simulation` conserves
     momentum and has restitution in [0, 1].
+``scalar_kernel_compiles``
+    For a :class:`~granular.contact_laws.ScalarLaw` (other laws pass it trivially, and so does any
+    law where Numba is not installed): its kernel, compiled as the compiled engine compiles it
+    (:func:`~granular.engine.compiled.compile_user_law`) and called one contact at a time, gives the
+    vectorised NumPy evaluation's ``f_n``, ``f_n^diss``, ``f_t`` and memory (see :func:`check_scalar_kernel`).
 
 Example
 -------
@@ -42,7 +47,7 @@ import numpy as np
 from ..contact_laws.base import ContactLaw
 from ..contacts import Contacts
 
-__all__ = ["check_contact_law", "random_contact_scene", "CONTACT_LAW_CHECKS"]
+__all__ = ["check_contact_law", "check_scalar_kernel", "random_contact_scene", "CONTACT_LAW_CHECKS"]
 
 
 def random_contact_scene(n: int = 32, *, seed: int = 0, touching: bool = True, velocity_scale: float = 0.3,
@@ -260,6 +265,68 @@ def check_binary_collision(law, dt, rtol):
     assert -1e-9 <= e <= 1.0 + 1e-4, f"{type(law).__name__}: binary_collision: restitution {e:.6f} not in [0, 1]"
 
 
+def check_scalar_kernel(law, dt: float = 1e-4, rtol: float = 1e-12) -> int:
+    """The compiled kernel of a :class:`~granular.contact_laws.ScalarLaw` against its NumPy evaluation.
+
+    Random touching contacts (grain-grain and, with an infinite ``mass_j`` and radius, flat-wall
+    ones, with random memory) are evaluated twice: by :meth:`ScalarLaw.evaluate` (NumPy, all at once)
+    and by the C callback :func:`~granular.engine.compiled.compile_user_law` makes (what the compiled
+    engine's loop calls), one contact at a time. ``f_n``, ``f_n^diss``, ``f_t`` and the new memory must
+    agree within ``rtol`` of their scale. Returns the number of contacts compared (0: nothing to check,
+    because the law is not a ScalarLaw or Numba is missing).
+
+    Example
+    -------
+    >>> from granular.testing import ScalarSpringDashpot
+    >>> check_scalar_kernel(ScalarSpringDashpot()) in (0, 64)        # 0 without Numba
+    True
+    """
+    import ctypes
+
+    from ..contact_laws.scalar import ScalarLaw
+    from ..engine.base import numba_available
+    if not isinstance(law, ScalarLaw) or not numba_available()[0]:
+        return 0
+    from ..engine.compiled import compile_user_law
+    cf, _ = compile_user_law(law)
+    call = cf.ctypes
+    n = 64
+    scene = random_contact_scene(n=n, seed=11)
+    rng = np.random.default_rng(12)
+    wall = np.arange(n) % 4 == 0                      # every fourth contact: a flat wall (inf radius and mass)
+    scene["mass_j"] = np.where(wall, np.inf, scene["mass_j"])
+    hist = rng.normal(0.0, 1e-3, (law.history_size, n))
+    c = _contacts(scene, hist)
+    if wall.any():
+        c.radius_j = np.where(wall, np.inf, c.radius_j)
+    f = law.evaluate(c, dt)
+    fd = law.normal_dissipative_force(c, f.normal)
+    inputs = law._inputs(c, dt)
+    p = list(inputs[-1]) + [0.0] * (7 - len(inputs[-1]))
+    out = (ctypes.c_double * 5)()
+    got = np.zeros((5, n))
+    for k in range(n):
+        args = [float(a[k]) if np.ndim(a) else float(a) for a in inputs[:5]] + [bool(inputs[5][k])] + \
+               [float(a[k]) if np.ndim(a) else float(a) for a in inputs[6:10]]
+        call(*args, *p, out)
+        got[:, k] = list(out)
+    name = type(law).__name__
+    want = [f.normal, fd, f.tangential if law.has_tangential else got[2]] + \
+        [f.history[r] for r in range(law.history_size)]
+    labels = ["normal", "normal_dissipative", "tangential", "memory 0", "memory 1"]
+    for r, w in enumerate(want):
+        scale = max(float(np.max(np.abs(w))), 1e-300)
+        err = float(np.max(np.abs(got[r] - w)))
+        assert err <= rtol * scale, (f"{name}: scalar_kernel_compiles: the compiled kernel's {labels[r]} differs from "
+                                     f"the NumPy evaluation by {err:.3g} (scale {scale:.3g}, rtol {rtol:g}); does "
+                                     "the kernel use only element-wise operations (no `if`, no np.where)?")
+    return n
+
+
+def _check_scalar_kernel(law, dt, rtol):
+    check_scalar_kernel(law, dt, min(rtol, 1e-12))
+
+
 CONTACT_LAW_CHECKS = {
     "zero_without_overlap": check_zero_without_overlap,
     "inputs_not_mutated": check_inputs_not_mutated,
@@ -270,6 +337,7 @@ CONTACT_LAW_CHECKS = {
     "elastic_matches_energy": check_elastic_matches_energy,
     "no_energy_injection": check_no_energy_injection,
     "binary_collision": check_binary_collision,
+    "scalar_kernel_compiles": _check_scalar_kernel,
 }
 
 
