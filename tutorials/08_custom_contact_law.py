@@ -21,7 +21,9 @@
 #    collide stay stuck together, and the restitution coefficient above it, and compare both with
 #    simulated collisions;
 # 3. show what cohesion does to a heap: a block of frictionless disks that flows flat like a liquid
-#    when dry stands like a solid when cohesive.
+#    when dry stands like a solid when cohesive;
+# 4. write the same law once more as a `ScalarLaw`, a function of one contact, which the compiled engine
+#    compiles into its contact loop: a student's law at compiled speed, no C++.
 #
 # `GRANULAR_FAST=1` (what the test suite uses) runs fewer collisions and a smaller block.
 
@@ -335,14 +337,14 @@ bond = math.pi * law.depth / (2 * law.width) / g
 cols, n_rows, t_end = (5, 6, 40.0) if FAST else (7, 10, 100.0)
 
 
-def heap(law):
+def heap(law, engine="auto"):
     """A triangular block of disks on a flat floor between two far walls, released under gravity."""
     a = 1.0 - law.width                           # centre distance: the cores touch
     pos = [[0.5 + k * a + (r % 2) * a / 2, 0.5 - law.width / 2 + r * a * math.sqrt(3) / 2]
            for r in range(n_rows) for k in range(cols - r % 2)]
     walls = [FlatWall((-10.0, 0.0), (20.0, 0.0), name="floor"), FlatWall((-10.0, 0.0), (-10.0, 15.0), name="left"),
              FlatWall((20.0, 0.0), (20.0, 15.0), name="right")]
-    sim = Simulation(law=law, walls=walls, gravity=(0.0, -g))
+    sim = Simulation(law=law, walls=walls, gravity=(0.0, -g), engine=engine)
     sim.add_grains(Disk(diameter=1.0, mass=1.0), positions=pos)
     y0 = sim.state.q[1].copy()
     sim.run(until=t_end)
@@ -374,6 +376,87 @@ for ax, (label, sim) in zip(axes, heaps.items()):
     ax.set_ylim(-0.5, y0.max() + 1.5)
 fig.tight_layout()
 save_figure(fig, "08_cohesive_heap")
+
+# %% [markdown]
+# ## The same law, compiled
+#
+# `CohesiveShell` runs on the `numpy` engine: its `normal_force` works on whole arrays of contacts. The
+# `compiled` engine (Numba) cannot call arbitrary Python on its hot path, but it can compile a law that is
+# written as **one function of one contact**: a `granular.contact_laws.ScalarLaw`. Its `kernel` gets
+# one contact's overlap, velocities, masses, memory and the law's `parameters()`, and returns
+# `(f_n, f_n^diss, f_t, h0_new, h1_new)`. Written with arithmetic and NumPy's element-wise functions only,
+# the same function also runs on arrays, so the `numpy` and `reference` engines use it as it is.
+#
+# The rule that makes one function serve both is: no `if` and no `np.where` on the inputs. The shell and
+# the core become one expression: $\sin(\pi\min(\delta, w)/w)$ vanishes once $\delta \ge w$, the core's
+# spring is $k\max(\delta - w, 0)$, and its dashpot is switched on by
+# $s = \operatorname{sign}(\max(\delta - w, 0))$, which is 1 in the core and 0 in the shell:
+#
+# $$ f_n = -rac{\pi W}{2w}\sinrac{\pi\min(\delta, w)}{w} + k\max(\delta - w, 0) + s\,\gamma m^* v_n. $$
+
+# %%
+from granular.contact_laws import ScalarLaw
+
+
+class ScalarShell(ScalarLaw):
+    """CohesiveShell written as a function of one contact (compiled by the compiled engine)."""
+
+    name = "cohesive-shell-scalar"
+    history_size = 0
+    has_tangential = False
+
+    def __init__(self, stiffness=200.0, damping=0.0, depth=1e-3, width=0.01):
+        self.shell = CohesiveShell(stiffness, damping, depth, width)     # reuse its checks and closed forms
+        self.stiffness, self.damping, self.depth, self.width = stiffness, damping, depth, width
+
+    def parameters(self):
+        return (self.stiffness, self.damping, self.depth, self.width)
+
+    @staticmethod
+    def kernel(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1, dt, p):
+        k, gamma, W, w = p
+        m = 1.0 / (1.0 / m_i + 1.0 / m_j)                   # reduced mass (m_i at a wall: 1/inf = 0)
+        core = np.maximum(overlap - w, 0.0)
+        fd = np.sign(core) * gamma * m * vn                 # the dashpot acts in the core only
+        fn = -(np.pi * W / (2.0 * w)) * np.sin(np.pi * np.minimum(overlap, w) / w) + k * core + fd
+        return fn, fd, 0.0 * vt, h0, h1
+
+    def normal_energy(self, c):
+        return self.shell.normal_energy(c)
+
+    def critical_frequency(self, mass, radius, contact_mass=None):
+        return self.shell.critical_frequency(mass, radius, contact_mass)
+
+
+fast = ScalarShell(stiffness=200.0, damping=2.0, depth=3e-3, width=0.01)
+check_contact_law(fast)             # the same suite; for a ScalarLaw it also checks the compiled kernel
+print("ScalarShell passes the suite, including scalar_kernel_compiles (the compiled kernel = the NumPy one)")
+
+# %% [markdown]
+# The two laws give the same heap, and the compiled engine runs the scalar one. The first compiled run in
+# a fresh installation compiles the engine's loop for user laws (tens of seconds, once: Numba keeps it in
+# its cache); the kernel itself compiles in well under a second in every new process.
+
+# %%
+from granular.engine import numba_available
+
+runs = {}
+for label, which, engine in (("CohesiveShell, numpy", law, "numpy"), ("ScalarShell, numpy", fast, "numpy"),
+                             ("ScalarShell, compiled", fast, "compiled")):
+    if engine == "compiled" and not numba_available()[0]:
+        print("(Numba is not installed: pip install 'granular[fast]' to run the compiled engine)")
+        continue
+    t0 = time.perf_counter()
+    sim, _ = heap(which, engine)
+    runs[label] = (sim, time.perf_counter() - t0)
+    rep = sim.engine_report()
+    print(f"{label:22s}: {rep['engine']:8s} engine, {sim.state.step} steps in {runs[label][1]:.2f} s"
+          + (f" ({rep['compile_seconds']:.1f} s of it compiling or loading kernels)" if engine == "compiled" else ""))
+ref = runs["CohesiveShell, numpy"][0].state.q
+for label, (sim, _) in runs.items():
+    gap = float(np.max(np.abs(sim.state.q - ref)))
+    print(f"{label:22s}: largest difference from CohesiveShell on numpy {gap:.1e}")
+    assert gap < 1e-9            # the same law: the heaps agree to rounding (chaos needs far longer to grow it)
 
 # %% [markdown]
 # ## What the suite does not tell you

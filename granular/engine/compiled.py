@@ -80,15 +80,21 @@ COMPILE_SECONDS: float | None = None
 COMPILE_SECONDS_TABLES: float | None = None
 
 
-def compile_kernels(material_tables: bool = False) -> float:
+#: seconds the first compilation (or cache load) of the loop for user laws (ScalarLaw) took (None: not yet)
+COMPILE_SECONDS_USER: float | None = None
+
+
+def compile_kernels(material_tables: bool = False, user_laws: bool = False) -> float:
     """Compile (or load from Numba's cache) the kernels now; returns the seconds it took.
 
     The kernels every scene with one law uses (any built-in law, rolling resistance, every built-in
     integrator) are compiled by the first call (:data:`COMPILE_SECONDS`). With ``material_tables``
     the specialisation for a :class:`~granular.MaterialTable` is compiled too
     (:data:`COMPILE_SECONDS_TABLES`): Numba compiles it separately, on the first run that needs it,
-    so that scenes with one law do not pay for it. The first ``run`` of a compiled simulation
-    does this anyway; benchmarks call it first so that no timed segment includes compilation.
+    so that scenes with one law do not pay for it. With ``user_laws`` the loop that calls a
+    :class:`~granular.contact_laws.ScalarLaw`'s kernel is compiled too (:data:`COMPILE_SECONDS_USER`;
+    once per installation, then loaded from the cache; the kernel itself is compiled per process by
+    :func:`compile_user_law`). The first ``run`` of a compiled simulation does this anyway; benchmarks call it first so that no timed segment includes compilation.
 
     Example
     -------
@@ -97,7 +103,7 @@ def compile_kernels(material_tables: bool = False) -> float:
     >>> seconds >= 0.0
     True
     """
-    global COMPILE_SECONDS, COMPILE_SECONDS_TABLES
+    global COMPILE_SECONDS, COMPILE_SECONDS_TABLES, COMPILE_SECONDS_USER
     spent = 0.0
     from granular import Disk, FlatWall, LinearSpringDashpot, MaterialTable, RoughWall, Simulation
     if COMPILE_SECONDS is None:
@@ -116,6 +122,16 @@ def compile_kernels(material_tables: bool = False) -> float:
         sim.run(steps=2)
         COMPILE_SECONDS_TABLES = time.perf_counter() - t0
         spent += COMPILE_SECONDS_TABLES
+    if user_laws and COMPILE_SECONDS_USER is None:
+        from ..testing.engines import ScalarSpringDashpot
+        t0 = time.perf_counter()
+        COMPILE_SECONDS_USER = 0.0              # (the warm-up run below must not come here again)
+        sim = Simulation(law=ScalarSpringDashpot(stiffness=1e4, damping=5.0), engine="compiled",
+                         walls=[FlatWall((-3, 0), (3, 0))])
+        sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
+        sim.run(steps=2)
+        COMPILE_SECONDS_USER = time.perf_counter() - t0
+        spent += COMPILE_SECONDS_USER
     return spent
 
 
@@ -276,12 +292,13 @@ def _scalar_laws(law) -> list:
     return []
 
 
-#: compiled user kernels of this process: (law class, number of parameters) -> (cfunc, seconds)
+#: compiled user kernels of this process: (law class, number of parameters) -> cfunc
 _USER_KERNELS: dict = {}
 
 
 def compile_user_law(law):
-    r"""Compile a :class:`~granular.contact_laws.ScalarLaw`'s ``kernel`` for the contact loop; ``(cfunc, seconds)``.
+    r"""Compile a :class:`~granular.contact_laws.ScalarLaw`'s ``kernel`` for the contact loop; ``(cfunc, seconds)``
+    (``seconds`` spent now: 0 when this process compiled it before).
 
     The kernel is compiled with Numba (``njit``) and wrapped in a C callback of signature
     :data:`granular.engine.kernels.USER_LAW_SIGNATURE`: the loop passes one contact's scalars and the
@@ -317,7 +334,7 @@ def compile_user_law(law):
     n = len(law.checked_parameters())
     key = (cls, n)
     if key in _USER_KERNELS:
-        return _USER_KERNELS[key]
+        return _USER_KERNELS[key], 0.0
     t0 = time.perf_counter()
     ps = ", ".join(f"p{i}" for i in range(n)) + ("," if n == 1 else "")
     src = (f"def _wrapper(ov, vn, vt, mi, mj, wall, rs, h0, h1, dt, p0, p1, p2, p3, p4, p5, p6, out):\n"
@@ -335,8 +352,8 @@ def compile_user_law(law):
                             "kernel may use arithmetic and NumPy element-wise functions on its scalar inputs "
                             "(np.minimum, np.abs, np.sign, np.sqrt, ...), no `if` on them, no np.where, no Python "
                             "objects, and must return 5 numbers: see granular.contact_laws.scalar") from None
-    _USER_KERNELS[key] = got = (cf, time.perf_counter() - t0)
-    return got
+    _USER_KERNELS[key] = cf
+    return cf, time.perf_counter() - t0
 
 
 def _integrator_code(integ):
@@ -371,6 +388,8 @@ class CompiledEngine(Engine):
         self.compile_seconds = 0.0
         #: neighbour-list builds so far
         self.builds = 0
+        #: the compiled kernel of the scene's ScalarLaw (None: none)
+        self.ulaw = None
 
     # ------------------------------------------------------------------ what it can run
     def unsupported(self, sim) -> list[str]:
@@ -611,6 +630,8 @@ class CompiledEngine(Engine):
         if not self.prepared_for(sim):
             self._prepare(sim)
             self._seen = None
+        if self.ulaw is not None and COMPILE_SECONDS_USER is None:
+            self.compile_seconds += compile_kernels(user_laws=True)
         self._body_arrays(sim)
         if not self._current(sim):
             self._import(sim)
