@@ -857,7 +857,7 @@ def figure_angles(summary: dict, path) -> bool:
     fig.suptitle(f"study {summary['study']}: angle of repose against elongation, per reading"
                  + (" (both walls removed: mean of the two flanks per run)" if summary["both_walls"] else ""),
                  fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / (3.3 * rows)))
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return True

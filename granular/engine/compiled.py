@@ -592,7 +592,38 @@ class CompiledEngine(Engine):
         walls = [name for name, _, _ in tables[1:]]
         return {"fused_walls": walls, "generic_walls": [],
                 "walls_out_of_reach": [name for name, rows, _ in tables[1:] if rows.size == 0],
-                "candidate_rows": int(self.lists[0][-1]), "blocks": 1, "neighbour_builds": int(self.builds)}
+                "candidate_rows": int(self.lists[0][-1]), "blocks": 1, "neighbour_builds": int(self.builds),
+                "bytes_per_step": self.bytes_per_step(sim)}
+
+    def bytes_per_step(self, sim) -> int:
+        r"""The bytes a time step must read or write at least once: a lower bound on its memory traffic.
+
+        Counted once each: the body arrays of :func:`~granular.engine.kernels.run_steps` (coordinates,
+        velocities, accelerations, forces, inverse masses, gravity: :math:`(4 \cdot 3 + 3 + 2) \cdot 8`
+        bytes per body, plus the masses), the site arrays (centres now and at the last build, offsets,
+        radii, owning bodies, the CSR ``start``), the candidate list ``J`` and the contact memory, read
+        (``H``) and written (``Hn``), and the wall elements. Where this exceeds the last-level cache, a
+        step cannot run faster than ``bytes_per_step / bandwidth`` (``benchmarks/bandwidth.py``).
+
+        Example
+        -------
+        >>> from granular import Disk, FlatWall, LinearSpringDashpot, Simulation
+        >>> from granular.engine import numba_available
+        >>> sim = Simulation(law=LinearSpringDashpot(stiffness=1e4), engine="auto", walls=[FlatWall((-3, 0), (3, 0))])
+        >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.5], [1.0, 0.5]])
+        >>> sim.run(steps=2)
+        >>> rep = sim.engine_report()
+        >>> rep["engine"] != "compiled" or rep["bytes_per_step"] > 2 * (4 * 3 + 3 + 2 + 1) * 8
+        True
+        """
+        st = sim.state
+        nb, ns = st.n_bodies, st.n_sites
+        body = nb * (4 * 3 + 3 + 2 + 1) * 8                     # q, v, a, F; inv; grav; mass
+        site = ns * (2 * 8 * 2 + 2 * 8 + 8 + 8) + (ns + 1) * 8   # x, z0; off; rad; sb; start
+        start, J, H = self.lists
+        lists = J.nbytes + 2 * H.nbytes                           # candidates; memory read and written
+        walls = self.E.nbytes + self.er.nbytes + self.e_wall.nbytes
+        return int(body + site + lists + walls)
 
     def forces(self, sim) -> np.ndarray:
         """The kernel's contact forces and torques at ``sim``'s current state, ``(3, n_bodies)``; nothing advances.
