@@ -310,6 +310,9 @@ class TrajectoryWriter:
         else:
             mode = "w"
         self._file = hoomd.open(str(self.path), mode, precision=self.precision)
+        if mode == "w":                              # gsd creates files 0640: respect the umask like other tools
+            from .io import current_umask
+            os.chmod(self.path, 0o666 & ~current_umask())
         self.append = True                           # from now on this writer continues its own file
 
     def _write(self, sim) -> None:
@@ -482,6 +485,7 @@ def _truncate(path: Path, step: int) -> int:
                         if f.chunk_exists(k, name):
                             out.write_chunk(name, f.read_chunk(k, name))
                     out.end_frame()
+            os.chmod(tmp, os.stat(path).st_mode & 0o777)      # the truncated file keeps the file's mode
             os.replace(tmp, path)
         finally:
             if os.path.exists(tmp):

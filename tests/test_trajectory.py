@@ -316,3 +316,15 @@ def test_benchmark_runs_small(tmp_path, monkeypatch):
     assert len(out["variants"]) == 5 and json.loads((tmp_path / "t.json").read_text())["every"] == 50
     for v in out["variants"].values():
         assert v["frames"] == 4 and v["bytes_per_frame"] > 10_000 and v["writer_ms_per_frame"] > 0
+
+
+def test_file_mode_follows_the_umask(tmp_path):
+    """gsd creates files 0640; the writer gives them 0666 & ~umask like every other file the tool writes."""
+    old = os.umask(0o022)
+    try:
+        path = tmp_path / "m.gsd"
+        w = TrajectoryWriter(path, every=10).attach(tiny())
+        w.close()
+        assert path.stat().st_mode & 0o777 == 0o644
+    finally:
+        os.umask(old)
