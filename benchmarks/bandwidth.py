@@ -120,7 +120,7 @@ def plot(res: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 4.6))
+    fig, ax = plt.subplots(figsize=(7.5, 5.2))
     st = res["stream"]
     mib = [r["bytes_per_array"] * 3 / 2**20 for r in st]      # the triad's working set: three arrays
     for k, name in enumerate(("copy", "triad", "gather")):
@@ -130,15 +130,19 @@ def plot(res: dict, path: Path) -> None:
             ls="none", ms=7, label="compiled engine: bytes per step x steps/s (dense disk piles)")
     for r in eng:
         ax.annotate(f"N = {r['n_sites']:,}\n{100 * r['fraction_of_bound']:.0f} % of bound",
-                    (r["working_set_MiB"], r["traffic_GB_per_s"]), textcoords="offset points", xytext=(6, -18),
+                    (r["working_set_MiB"], r["traffic_GB_per_s"]), textcoords="offset points", xytext=(6, 4),
                     fontsize=7)
-    ax.axvline(32, color="0.5", ls=":", lw=1)
-    ax.text(32, ax.get_ylim()[1] * 0.95, " L3 = 32 MiB", fontsize=7, color="0.4", va="top")
     ax.set_xscale("log")
+    ax.set_yscale("log")
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+    ax.axvline(32, color="0.5", ls=":", lw=1)
+    ax.text(32, 1.05, " L3 = 32 MiB", fontsize=7, color="0.4", va="bottom", transform=ax.get_xaxis_transform())
     ax.set_xlabel("working set / MiB")
     ax.set_ylabel("bandwidth / GB/s")
     ax.set_title("memory bandwidth of this machine and the traffic the compiled engine sustains", fontsize=9)
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
@@ -154,7 +158,11 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5, help="STREAM: best of this many")
     ap.add_argument("--out", default=str(HERE / "results" / "bandwidth.json"))
     ap.add_argument("--figure", default=str(HERE / "figures" / "bandwidth.png"))
+    ap.add_argument("--plot-only", action="store_true", help="redraw the figure from --out, measure nothing")
     a = ap.parse_args(argv)
+    if a.plot_only:
+        plot(json.loads(Path(a.out).read_text()), Path(a.figure))
+        return 0
     sizes = [int(s) for s in a.sizes.split(",")]
     st = stream([2**k for k in range(14, 27, 2)], a.repeats)
     eng = engine(sizes, a.settle, a.steps)

@@ -650,9 +650,10 @@ def fit_threshold(e, y, *, n_boot: int = 1000, seed: int = 0, near: float = 0.5)
     e, y = e[ok], y[ok]
     n = e.size
     levels = np.unique(e)
-    if n < 4 or levels.size < 3:
+    if n < 6 or levels.size < 5:
         return {"n": int(n), "supported": None,
-                "verdict": f"not tested: {n} runs at {levels.size} elongations (need >= 4 runs at >= 3)"}
+                "verdict": f"not tested: {n} runs at {levels.size} elongations (a flat part and a rise need >= 5 "
+                           "elongations; a side check with fewer is read on the tornado chart)"}
     X = np.column_stack([np.ones_like(e), e])
     coef, *_ = np.linalg.lstsq(X, y, rcond=None)
     r = y - X @ coef
