@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 from pathlib import Path
@@ -118,6 +119,8 @@ def blocking_cost(sim, steps, sizes=(10**9, 32768, 16384), repeats=3):
 
 
 def main(argv=None):
+    # opt in to the process-wide allocator setting (granular/_malloc.py); workers inherit it
+    os.environ.setdefault("GRANULAR_MALLOC_TUNING", "1")
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--quick", action="store_true", help="short runs (smoke test)")
     p.add_argument("--out", default=str(Path(__file__).parent / "results" / "engine.json"))

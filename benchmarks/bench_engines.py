@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import statistics
 import subprocess
@@ -81,6 +82,8 @@ def first_run_seconds() -> float:
 
 
 def main(argv=None):
+    # opt in to the process-wide allocator setting (granular/_malloc.py); workers inherit it
+    os.environ.setdefault("GRANULAR_MALLOC_TUNING", "1")
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes and few steps (a smoke test)")
     ap.add_argument("--sizes", default="1000,4000,16000", help="disk counts, comma-separated")

@@ -338,6 +338,8 @@ def _marginal(runs: list[dict], code: str):
 
 
 def main(argv=None):
+    # opt in to the process-wide allocator setting (granular/_malloc.py); workers inherit it
+    os.environ.setdefault("GRANULAR_MALLOC_TUNING", "1")
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="smoke test: small N, few steps (< 2 minutes)")
     p.add_argument("--sizes", default=None, help="comma-separated site counts (default 1000,4000,16000,64000)")

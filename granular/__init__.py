@@ -21,6 +21,7 @@ from .errors import GranularError, GranularWarning, SimulationDiverged
 from .grains import Cluster, Dimer, Disk, Grain, RigidChain, dimer_population
 from .integrators import (ExplicitEuler, GearPredictorCorrector, Integrator, SymplecticEuler,
                           VelocityVerlet)
+from ._malloc import tune_allocator
 from .simulation import Simulation
 from .state import State
 from .walls import FlatWall, RoughWall, Rotation, SphereWall, Static, Translation, Wall
@@ -32,5 +33,5 @@ __all__ = [
     "MaterialTable", "ScalarLaw",
     "Wall", "FlatWall", "RoughWall", "SphereWall", "Static", "Rotation", "Translation",
     "Integrator", "VelocityVerlet", "GearPredictorCorrector", "SymplecticEuler", "ExplicitEuler",
-    "GranularError", "GranularWarning", "SimulationDiverged", "__version__",
+    "GranularError", "GranularWarning", "SimulationDiverged", "tune_allocator", "__version__",
 ]

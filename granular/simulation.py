@@ -54,7 +54,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ._malloc import tune_allocator
+from ._malloc import allocator_tuned, tune_allocator_if_requested
 from .contact_laws import ContactLaw, get_contact_law
 from .contact_laws.base import ContactForces
 from .contacts import Contacts
@@ -513,7 +513,6 @@ class Simulation:
         ('disks', False, ['far'])
         """
         self._ensure_ready()
-        from ._malloc import _DONE
         if self._engine_used is None:
             try:
                 self._choose_engine()
@@ -533,7 +532,7 @@ class Simulation:
             "moving_walls": any(not w.motion.is_static for w in self._walls if w.active),
             "integrator": self.integrator.name,
             "energy_ledger": self.energy_ledger,
-            "allocator_tuned": bool(_DONE),
+            "allocator_tuned": allocator_tuned(),
         }
         if self._engine_used == "compiled" and comp is not None and comp.prepared_for(self):
             report.update(comp.report(self))        # its own lists (no numpy evaluation, no numpy memory)
@@ -893,7 +892,7 @@ class Simulation:
             end_step = self.state.step + int(steps)
         self._ensure_ready()
         self._check_dt(dt)
-        tune_allocator()
+        tune_allocator_if_requested()
         ledger = self.energy_ledger
         if ledger and not self.ledger.started:
             self._start_ledger()
