@@ -196,3 +196,39 @@ def test_material_table_dispatch():
 def test_base_class_is_abstract():
     with pytest.raises(TypeError):
         ContactLaw()
+
+
+# --------------------------------------------------------------------------- repr evaluates back
+_REPR_NAMES = {"GallasSokolowski": GallasSokolowski, "LinearSpringDashpot": LinearSpringDashpot,
+               "HertzMindlin": HertzMindlin, "RollingResistance": RollingResistance, "MaterialTable": MaterialTable}
+
+
+@pytest.mark.parametrize("law", SHIPPED + [LinearSpringDashpot.from_restitution(0.8), HertzMindlin(friction=0.0)],
+                         ids=lambda law: repr(law)[:60])
+def test_repr_evaluates_to_an_equal_law(law):
+    text = repr(law)
+    for derived in ("has_tangential", "history_size", "name="):
+        assert derived not in text, f"{derived} is derived, not a constructor parameter: {text}"
+    back = eval(text, dict(_REPR_NAMES))
+    assert type(back) is type(law) and back == law and repr(back) == text
+    assert (back.has_tangential, back.history_size) == (law.has_tangential, law.history_size)
+
+
+def test_equality_sees_parameters():
+    assert LinearSpringDashpot() == LinearSpringDashpot()
+    assert LinearSpringDashpot() != LinearSpringDashpot(stiffness=2e5)
+    assert LinearSpringDashpot() != HertzMindlin()
+    assert len({LinearSpringDashpot(), LinearSpringDashpot()}) == 1
+
+
+def test_repr_of_a_user_law_leaves_out_instance_flags():
+    class Viscous(ContactLaw):
+        def __init__(self, stiffness=1.0, damping=0.0):
+            self.stiffness, self.damping = stiffness, damping
+            self.has_tangential = True          # set on the instance: not a parameter
+            self.history_size = 1
+
+        def normal_force(self, c):
+            return self.stiffness * c.overlap
+
+    assert repr(Viscous(2.0)) == "Viscous(stiffness=2.0, damping=0.0)"

@@ -44,6 +44,7 @@ A frictionless linear spring in four lines:
 from __future__ import annotations
 
 import copy
+import inspect
 import math
 
 from abc import ABC, abstractmethod
@@ -208,6 +209,44 @@ class ContactLaw(ABC):
         k = (fn[1] - fn[0]) / (c.overlap[1] - c.overlap[0])
         return float(np.sqrt(k / m)) if k > 0 else float("nan")
 
+    # -------------------------------------------------------------- repr and equality
+    def _init_parameters(self) -> dict:
+        """The constructor's parameters and their current values, ``{name: value}``.
+
+        Only names of ``type(self).__init__``'s signature that are also attributes of the instance
+        are listed: derived attributes (``has_tangential``, ``history_size``, ``name``) are not
+        constructor parameters and are left out, so that ``eval(repr(law))`` builds the same law.
+        """
+        try:
+            sig = inspect.signature(type(self).__init__)
+        except (TypeError, ValueError):
+            return {}
+        out = {}
+        for p in list(sig.parameters.values())[1:]:
+            if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+                continue
+            if p.name in vars(self):
+                out[p.name] = vars(self)[p.name]
+        return out
+
     def __repr__(self) -> str:
-        params = ", ".join(f"{k}={v!r}" for k, v in vars(self).items() if not k.startswith("_"))
+        """``Name(param=value, ...)`` over the constructor's parameters only; ``eval`` gives back an equal law.
+
+        Example
+        -------
+        >>> from granular import LinearSpringDashpot
+        >>> LinearSpringDashpot(stiffness=1e4, friction=0.0)
+        LinearSpringDashpot(stiffness=10000.0, damping=0.0, tangential_stiffness=2857.142857142857, tangential_damping=0.0, friction=0.0, limit_damping=False)
+        """
+        params = ", ".join(f"{k}={v!r}" for k, v in self._init_parameters().items())
         return f"{type(self).__name__}({params})"
+
+    def __eq__(self, other) -> bool:
+        """Same class and same constructor parameters (see :meth:`__repr__`)."""
+        if type(other) is not type(self):
+            return NotImplemented
+        return self._init_parameters() == other._init_parameters()
+
+    def __hash__(self) -> int:
+        # by class only: laws are mutable, and equal laws must hash alike
+        return hash(type(self).__qualname__)
