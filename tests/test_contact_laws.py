@@ -232,3 +232,41 @@ def test_repr_of_a_user_law_leaves_out_instance_flags():
             return self.stiffness * c.overlap
 
     assert repr(Viscous(2.0)) == "Viscous(stiffness=2.0, damping=0.0)"
+
+
+# --------------------------------------------------------------------------- binary_collision explains itself
+class _CohesiveJump(ContactLaw):
+    """Undamped linear spring with a cohesive force -f_c that switches on at contact (a force jump)."""
+
+    has_tangential = False
+
+    def __init__(self, stiffness=1e4, cohesion=1.0):
+        self.stiffness, self.cohesion = stiffness, cohesion
+
+    def normal_force(self, c):
+        return np.where(c.overlap > 0, self.stiffness * c.overlap - self.cohesion, 0.0)
+
+    def normal_energy(self, c):
+        return np.where(c.overlap > 0, 0.5 * self.stiffness * c.overlap**2 - self.cohesion * c.overlap, 0.0)
+
+
+class _Injecting(LinearSpringDashpot):
+    """Negative damping: the dissipative force pushes along the velocity (a real bug)."""
+
+    def normal_force(self, c):
+        return self.stiffness * c.overlap - 1.0 * c.effective_mass * c.vn
+
+
+def test_binary_collision_names_a_force_jump_and_the_skip():
+    from granular.testing.contact_laws import check_binary_collision
+    with pytest.raises(AssertionError) as err:
+        check_binary_collision(_CohesiveJump(), 1e-4, 1e-10)
+    msg = str(err.value)
+    assert "restitution 1.00" in msg and "force jump" in msg and 'skip=("binary_collision",)' in msg
+    check_contact_law(_CohesiveJump(), skip=("binary_collision", "elastic_matches_energy", "no_energy_injection"))
+
+
+def test_binary_collision_names_energy_injection():
+    from granular.testing.contact_laws import check_binary_collision
+    with pytest.raises(AssertionError, match="injects energy"):
+        check_binary_collision(_Injecting(stiffness=1e4, friction=0.0), 1e-4, 1e-10)

@@ -24,7 +24,9 @@ The checks
     is never positive.
 ``binary_collision``
     A head-on collision of two disks in a :class:`~granular.Simulation` conserves
-    momentum and has restitution in [0, 1].
+    momentum and has restitution in [0, 1 + 1e-4]. Above it, the message tells integration error at
+    a force jump (the excess shrinks with ``dt``; skip with a reason, ``skip=("binary_collision",)``)
+    from a law that injects energy (see :func:`check_binary_collision`).
 ``scalar_kernel_compiles``
     For a :class:`~granular.contact_laws.ScalarLaw` (other laws pass it trivially, and so does any
     law where Numba is not installed): its kernel, compiled as the compiled engine compiles it
@@ -245,24 +247,70 @@ def check_no_energy_injection(law, dt, rtol):
             hist = f.history
 
 
-def check_binary_collision(law, dt, rtol):
+def _binary_collision(law, fraction: float):
+    """Head-on collision of two unit disks at ``dt = recommended_dt(fraction)``: ``(e, p0, p1)``."""
     from ..grains import Disk
     from ..simulation import Simulation
 
     sim = Simulation(law=law, gravity=(0.0, 0.0), integrator="velocity-verlet")
     g = Disk(diameter=1.0, mass=1.0)
     sim.add_grains(g, positions=[[0.0, 0.0], [1.05, 0.0]], velocities=[[0.05, 0.0], [-0.05, 0.0]])
-    sim.dt = sim.recommended_dt(0.01)
+    sim.dt = sim.recommended_dt(fraction)
     p0 = sim.momentum()
+    chunk = max(50, int(round(50 * 0.01 / fraction)))
     for _ in range(2000):
-        sim.run(steps=50)
+        sim.run(steps=chunk)
         if sim.state.q[0, 1] - sim.state.q[0, 0] > 1.06 and sim.state.v[0, 1] >= sim.state.v[0, 0]:
             break
-    p1 = sim.momentum()
+    e = float((sim.state.v[0, 1] - sim.state.v[0, 0]) / 0.1)
+    return e, p0, sim.momentum()
+
+
+#: the excess over e = 1 that ``binary_collision`` tolerates: velocity Verlet's error for an elastic
+#: collision with a *continuous* force at dt = t_c/100 is below it. It is not loosened for laws with
+#: a force jump (see :func:`check_binary_collision`): a tolerance of a few 1e-3 would also pass a law
+#: that really injects a little energy.
+RESTITUTION_EXCESS = 1e-4
+
+
+def check_binary_collision(law, dt, rtol):
+    r"""Head-on collision at ``dt = t_c/100``: momentum conserved and :math:`0 \le e \le 1 + 10^{-4}`.
+
+    A restitution slightly above 1 has two possible causes, and on failure the check tells which by
+    colliding again at a four times smaller step:
+
+    * **integration error at a force jump**: a law whose force is discontinuous (a cohesive force
+      :math:`-f_c` that switches on at :math:`\delta = 0`, a step in stiffness) makes velocity Verlet
+      first order at the jump, so an undamped such law gives e.g. :math:`e = 1.0023`, and the excess
+      shrinks about in proportion to ``dt``. The law is fine; skip the check in your test with a
+      reason, ``check_contact_law(law, skip=("binary_collision",))  # force jump at delta = 0``, or
+      ramp the jump over a small overlap to make the force continuous;
+    * **energy injection by the law**: the excess does not shrink with ``dt``: a bug to fix.
+    """
+    e, p0, p1 = _binary_collision(law, 0.01)
     _close(p1, p0, 0.05, 1e-12, "binary_collision (momentum conservation)", law)
-    e = (sim.state.v[0, 1] - sim.state.v[0, 0]) / 0.1
-    # 1e-4: velocity Verlet's discretisation error for an elastic collision at dt = t_c/100
-    assert -1e-9 <= e <= 1.0 + 1e-4, f"{type(law).__name__}: binary_collision: restitution {e:.6f} not in [0, 1]"
+    if -1e-9 <= e <= 1.0 + RESTITUTION_EXCESS:
+        return
+    name = type(law).__name__
+    if e < 0:
+        raise AssertionError(f"{name}: binary_collision: restitution {e:.6f} < 0 (the disks did not separate, "
+                             "or passed through each other); check the sign of the normal force")
+    e4, _, _ = _binary_collision(law, 0.0025)
+    shrink = (e - 1.0) / (e4 - 1.0) if e4 > 1.0 else math.inf
+    head = (f"{name}: binary_collision: restitution {e:.6f} > 1 + {RESTITUTION_EXCESS:g} at dt = t_c/100 "
+            f"(e = {e4:.6f} at dt = t_c/400)")
+    if shrink >= 2.0:
+        raise AssertionError(
+            f"{head}: the excess shrinks with dt ({'gone' if math.isinf(shrink) else f'{shrink:.1f} times smaller'} "
+            "at dt/4), so this is most likely "
+            "integration error at a force jump (a force that is discontinuous, e.g. a cohesive force switching "
+            "on at overlap 0), not energy created by the law. If the jump is intended, skip this check with a "
+            "reason: check_contact_law(law, skip=(\"binary_collision\",))  # force jump at delta = 0; or make "
+            "the force continuous (ramp it over a small overlap)")
+    raise AssertionError(
+        f"{head}: the excess does not shrink with dt (only {shrink:.2f} times smaller at dt/4), so the law likely injects energy; "
+        "check that its dissipative force opposes the normal velocity (f_n^diss * v_n >= 0 with v_n > 0 "
+        "approaching) and that normal_energy is the potential of the elastic force")
 
 
 def check_scalar_kernel(law, dt: float = 1e-4, rtol: float = 1e-12) -> int:
@@ -353,7 +401,8 @@ def check_contact_law(law: ContactLaw, *, dt: float = 1e-4, rtol: float = 1e-10,
     rtol : float
         Relative tolerance of the equivariance checks.
     skip : tuple of str
-        Names of checks to skip, with a reason in your test (like scikit-learn's ``_xfail_checks``).
+        Names of checks to skip, with a reason in your test (like scikit-learn's ``_xfail_checks``),
+        e.g. ``skip=("binary_collision",)  # undamped cohesive law: force jump at delta = 0``.
     """
     if not isinstance(law, ContactLaw):
         raise TypeError(f"check_contact_law: expected a ContactLaw instance, got {law!r}")
