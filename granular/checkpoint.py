@@ -70,7 +70,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .checkpoint_file import (FORMAT_VERSION, Autosave, _build, _classes, _STATE_FIELDS, latest_checkpoint,
+from .checkpoint_file import (FORMAT_VERSION, Autosave, _build, _classes, build_grain, _STATE_FIELDS, latest_checkpoint,
                               periodic_save, previous_path, read_checkpoint, remove_checkpoint, save_checkpoint)
 from .errors import GranularError
 from .simulation import Simulation
@@ -85,8 +85,6 @@ def load_checkpoint(path, *, classes: dict | None = None):
 
     ``classes`` maps class names to user-defined classes (laws, walls, integrators) used in the run.
     """
-    from .grains import Cluster
-
     header, arrays = read_checkpoint(path)
     known = {**_classes(), **(classes or {})}
     law = _build(header["law"], known)
@@ -101,8 +99,7 @@ def load_checkpoint(path, *, classes: dict | None = None):
         wall.active = bool(w["active"])
         sim.add_wall(wall)
         memory[wall.name] = (arrays[f"wall{k}.keys"].astype(np.int64), arrays[f"wall{k}.history"])
-    sim.grains = [Cluster(np.asarray(g["offsets"]).reshape(-1, 2), 2.0 * np.asarray(g["radii"]), mass=g["mass"],
-                          material=g["material"]) for g in header["grains"]]
+    sim.grains = [build_grain(g, classes) for g in header["grains"]]     # as saved: same class, same mass model
     integ_state = dict(header["integrator_state"])      # the integrator's history, re-attached to the new simulation
     integ_state.update({key.split(".", 1)[1]: val for key, val in arrays.items() if key.startswith("integrator.")})
     sim.load_state_dict({

@@ -120,6 +120,72 @@ def _build(spec, classes):
     return spec
 
 
+# ------------------------------------------------------------------------------------------ grain templates
+def grain_spec(grain) -> dict:
+    """A grain template as ``{"__class__": name, "params": {...}}``: its own constructor parameters, exactly.
+
+    The parameters are the grain's ``_repr_params()`` (unrounded) plus ``mass`` (if it was given) or
+    ``density``, ``mass_model`` and ``material``, so that :func:`build_grain` makes the same class
+    with the same mass properties: a ``Dimer(1.0, mass_model="sum")`` comes back as that dimer, with
+    its inertia of the sum model, not as a :class:`~granular.grains.Cluster` of the exact union.
+    """
+    params = {k: _spec(np.asarray(v, dtype=float) if isinstance(v, (list, tuple)) else v)
+              for k, v in grain._repr_params().items()}
+    if grain._mass_given:
+        params["mass"] = grain.mass
+    else:
+        params["density"] = grain.density
+    params["mass_model"] = grain.mass_model
+    params["material"] = grain.material
+    return {"__class__": type(grain).__name__, "params": params}
+
+
+def build_grain(saved: dict, classes: dict | None = None):
+    """The grain template of a checkpoint's ``grains`` entry, as it was saved (see :func:`grain_spec`).
+
+    The class is looked up among ``granular.grains`` and ``classes`` (a user's :class:`~granular.Grain`
+    subclass, passed as ``classes={"MyGrain": MyGrain}``); the rebuilt grain must have the saved mass
+    and inertia (relative 1e-9). If it cannot be rebuilt (an unknown class, a subclass without
+    ``_repr_params``, a file written before templates were saved), it comes back as a
+    :class:`~granular.grains.Cluster` of the saved sites with the saved ``mass_model``, mass and
+    material, and a :class:`~granular.GranularWarning` for an unknown class says how to get the class back.
+    """
+    from . import grains as grains_module
+    from .grains import Cluster, Grain
+
+    known = {name: getattr(grains_module, name) for name in grains_module.__all__
+             if inspect.isclass(getattr(grains_module, name))}
+    known.update({k: v for k, v in (classes or {}).items() if inspect.isclass(v) and issubclass(v, Grain)})
+
+    def same(g) -> bool:
+        return bool(np.isclose(g.mass, saved["mass"], rtol=1e-9, atol=0.0)
+                    and np.isclose(g.inertia, saved["inertia"], rtol=1e-9, atol=0.0))
+
+    spec = saved.get("template")
+    if spec is not None:
+        cls = known.get(spec["__class__"])
+        if cls is None:
+            warnings.warn(f"load_checkpoint: grain class {spec['__class__']!r} is unknown here; the template comes "
+                          "back as a Cluster of its sites with the same mass properties. Import the class and "
+                          f"pass classes={{{spec['__class__']!r}: cls}} to get it back", GranularWarning, stacklevel=3)
+        else:
+            try:
+                g = cls(**{k: _build(v, {}) for k, v in spec["params"].items()})
+            except (GranularError, TypeError, ValueError):
+                g = None
+            if g is not None and same(g):
+                return g
+    offsets = np.asarray(saved["offsets"], dtype=float).reshape(-1, 2)
+    diameters = 2.0 * np.asarray(saved["radii"], dtype=float)
+    models = [saved["mass_model"]] if "mass_model" in saved else ["exact", "sum"]
+    g = None
+    for model in models:         # files without "mass_model": the model whose inertia matches the saved one
+        g = Cluster(offsets, diameters, mass=saved["mass"], mass_model=model, material=saved["material"])
+        if same(g):
+            break
+    return g
+
+
 # ------------------------------------------------------------------------------------------ save
 def previous_path(path) -> Path:
     """Where ``save_checkpoint(..., keep_previous=True)`` keeps the checkpoint it replaced.
@@ -171,7 +237,8 @@ def save_checkpoint(sim, path, *, extra: dict | None = None, keep_previous: bool
         else:
             integ_state[name] = val
     grains = [{"offsets": np.asarray(g.offsets).tolist(), "radii": np.asarray(g.radii).tolist(), "mass": g.mass,
-               "inertia": g.inertia, "material": g.material, "repr": repr(g)} for g in sim.grains]
+               "inertia": g.inertia, "material": g.material, "mass_model": g.mass_model, "repr": repr(g),
+               "template": grain_spec(g)} for g in sim.grains]
     header = {
         "format_version": FORMAT_VERSION, "granular_version": __version__,
         "t": d["t"], "step": d["step"], "n_evaluations": d["n_evaluations"],

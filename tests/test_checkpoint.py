@@ -111,3 +111,40 @@ def test_save_is_atomic(tmp_path, monkeypatch):
         save_checkpoint(sim, path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["c.npz"]
+
+
+# ---------------------------------------------------------------------------------------- grain templates
+def _templates():
+    from granular import Cluster, Disk, RigidChain
+    return [Dimer(0.6, mass_model="sum"), Dimer(0.6), Dimer(0.3, 1.0, 0.7, mass=2.0), Disk(1.0, density=2.0),
+            RigidChain([1.0, 0.8, 1.0], [0.5, 0.4], mass=3.0, mass_model="sum", material=1), Cluster.trimer(),
+            Cluster([[0.0, 0.0], [0.7, 0.2]], [1.0, 0.6], mass_model="sum")]
+
+
+def test_grain_templates_come_back_as_saved(tmp_path):
+    grains = _templates()
+    sim = Simulation(walls=[FlatWall((-30, 0), (30, 0))])
+    for k, g in enumerate(grains):
+        sim.add_grains(g, [[3.0 * k - 10.0, 2.0]])
+    save_checkpoint(sim, tmp_path / "c.npz")
+    back = load_checkpoint(tmp_path / "c.npz")
+    for g, h in zip(grains, back.grains, strict=True):
+        assert type(h) is type(g) and repr(h) == repr(g)
+        assert h.mass_model == g.mass_model and h.material == g.material
+        assert h.mass == g.mass and h.inertia == pytest.approx(g.inertia, rel=1e-12)
+    # the state keeps the saved inertia, and the templates now agree with it
+    assert back.grains[0].inertia == pytest.approx(float(back.state.inertia[0]), rel=1e-12)
+
+
+def test_old_files_and_unknown_classes_keep_the_mass_model():
+    from granular.checkpoint_file import build_grain
+    from granular.errors import GranularWarning
+    from granular.grains import Cluster
+    g = Dimer(0.6, mass_model="sum")
+    saved = {"offsets": g.offsets.tolist(), "radii": g.radii.tolist(), "mass": g.mass, "inertia": g.inertia,
+             "material": 0}
+    old = build_grain(saved)                  # a file written before templates and mass_model were saved
+    assert isinstance(old, Cluster) and old.mass_model == "sum" and old.inertia == pytest.approx(g.inertia)
+    with pytest.warns(GranularWarning, match="classes="):
+        other = build_grain({**saved, "mass_model": "sum", "template": {"__class__": "MyDimer", "params": {}}})
+    assert other.mass_model == "sum" and other.inertia == pytest.approx(g.inertia)
