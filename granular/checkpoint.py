@@ -83,7 +83,9 @@ __all__ = ["save_checkpoint", "load_checkpoint", "read_checkpoint", "latest_chec
 def load_checkpoint(path, *, classes: dict | None = None):
     """Rebuild the :class:`~granular.Simulation` saved in ``path``; ``run`` continues bit-identically.
 
-    ``classes`` maps class names to user-defined classes (laws, walls, integrators) used in the run.
+    ``classes`` maps class names to user-defined classes (laws, walls, integrators, grains) used in the
+    run. Grain templates (``sim.grains``) come back as they were saved: same class, same constructor
+    parameters, same ``mass_model``, mass and inertia (see :func:`granular.checkpoint_file.build_grain`).
     """
     header, arrays = read_checkpoint(path)
     known = {**_classes(), **(classes or {})}
