@@ -467,12 +467,14 @@ class Simulation:
         :math:`m_c = (1/m + a^2/I)^{-1} < m`: forgetting this rotational inertia
         is a classic cause of unstable runs with elongated grains. The stiffest
         contact is between two such grains (reduced mass :math:`m_c/2`); against a
-        wall the frequency is :math:`\sqrt2` lower.
+        wall the frequency is :math:`\sqrt2` lower (see :meth:`contact_frequencies`).
+        This grain-grain frequency is the basis of :meth:`recommended_dt` even in a scene with
+        one grain, so that adding grains later does not change the default step.
         """
         return self._stiffest_contact()[0]
 
-    def _stiffest_contact(self) -> tuple[float, float, float, float]:
-        """``(omega0, mass, radius, contact_mass)`` of the stiffest grain-grain contact over the templates."""
+    def _stiffest_contact(self, wall: bool = False) -> tuple[float, float, float, float]:
+        """``(omega0, mass, radius, contact_mass)`` of the stiffest grain-grain (or grain-``wall``) contact."""
         if not self.grains:
             raise GranularError("Simulation: add grains before asking for a time step")
         best = (0.0, 1.0, 1.0, 1.0)
@@ -483,9 +485,56 @@ class Simulation:
             else:
                 a = float(g.bounding_radius)
                 mc = 1.0 / (1.0 / g.mass + a * a / g.inertia)
-            w = self.law.critical_frequency(g.mass, r, 0.5 * mc)   # two such grains meet
+            mc = mc if wall else 0.5 * mc             # a wall has infinite mass; two such grains: m_c/2
+            w = self.law.critical_frequency(g.mass, r, mc)
             if w > best[0]:
-                best = (w, g.mass, r, 0.5 * mc)
+                best = (w, g.mass, r, mc)
+        return best
+
+    def contact_frequencies(self) -> dict:
+        r"""``{kind: (omega0, zeta)}`` for the contact kinds this scene can have, stiffest template each.
+
+        ``"grain-grain"`` when there are two bodies or more, ``"grain-wall"`` when there is a wall:
+        a single grain on a floor has only the wall contact, :math:`\omega_0 = \sqrt{k/m_c}`, which is
+        :math:`\sqrt 2` below the grain-grain :math:`\sqrt{2k/m_c}` (linear spring). The time-step
+        check (:meth:`_check_dt`) and the cap of :meth:`recommended_dt` use these, and only these.
+
+        Example
+        -------
+        >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+        >>> sim = Simulation(law=LinearSpringDashpot(stiffness=1e4), walls=[FlatWall((-5, 0), (5, 0))])
+        >>> _ = sim.add_grains(Disk(1.0, mass=1.0), [[0.0, 0.5]])
+        >>> {k: round(w, 3) for k, (w, zeta) in sim.contact_frequencies().items()}   # sqrt(k/m) = 100
+        {'grain-wall': 100.0}
+        """
+        out = {}
+        n_bodies = self.state.n_bodies if self.state is not None else 0
+        for kind, wall, present in (("grain-grain", False, n_bodies >= 2 or not self.walls),
+                                    ("grain-wall", True, bool(self.walls))):
+            if not present:
+                continue
+            w, mass, r, mc = self._stiffest_contact(wall)
+            zeta = self.law.damping_ratio(mass, r, mc)
+            out[kind] = (w, zeta if math.isfinite(zeta) and zeta >= 0 else 0.0)
+        return out
+
+    def _stable_dt(self) -> tuple[float, str, float, float, float]:
+        r"""``(dt_max, kind, omega0, zeta, limit)``: the largest stable step and the contact that sets it.
+
+        ``dt_max = limit(zeta) / omega0`` minimised over :meth:`contact_frequencies`, with ``limit`` the
+        integrator's stability limit of :math:`\omega_0\Delta t` measured at that damping ratio
+        (:func:`~granular.integrators.stability.stability_limit_at`). ``inf`` if the integrator states no
+        limit; 0 if it is unstable at any step (explicit Euler).
+        """
+        best = (math.inf, "", math.nan, 0.0, math.inf)
+        if getattr(self.integrator, "stability_limit", None) is None:
+            return best
+        for kind, (w, zeta) in self.contact_frequencies().items():
+            if not math.isfinite(w) or w <= 0:
+                continue
+            limit = stability_limit_at(self.integrator, zeta)
+            if limit / w < best[0]:
+                best = (limit / w, kind, w, zeta, limit)
         return best
 
     def engine_report(self) -> dict:
@@ -541,18 +590,44 @@ class Simulation:
         return report
 
     def damping_ratio(self) -> float:
-        r"""Damping ratio :math:`\\zeta = c/(2 m_c\\omega_0)` of the stiffest contact (see :meth:`contact_frequency`)."""
+        r"""Damping ratio :math:`\zeta = c/(2 m_c\omega_0)` of the stiffest contact (see :meth:`contact_frequency`)."""
         w, mass, r, mc = self._stiffest_contact()
         return self.law.damping_ratio(mass, r, mc)
 
+    #: :meth:`recommended_dt` never exceeds this fraction of the largest stable step
+    STABILITY_MARGIN = 0.8
+
     def recommended_dt(self, fraction: float | None = None) -> float:
-        r"""``fraction`` of the contact time :math:`\pi/\omega_0` of the stiffest contact (default ``dt_fraction``)."""
+        r"""``fraction`` of the contact time :math:`\pi/\omega_0` of the stiffest contact, kept stable.
+
+        :math:`\Delta t = f\,\pi/\omega_0` with :math:`f` = ``fraction`` (default ``dt_fraction`` =
+        0.0283, :math:`\omega_0\Delta t = 0.089`) and :math:`\omega_0` the grain-grain frequency of
+        :meth:`contact_frequency` [1/time]. The result is capped at ``STABILITY_MARGIN`` (0.8) times the
+        largest stable step of the contacts the scene can have, at their damping (the criterion of the
+        time-step check, :meth:`_stable_dt`), so a recommended step never draws the "beyond the
+        stability limit" warning. The cap only binds for large fractions, strong damping or the Gear
+        integrator; integrators that are unstable at any step (explicit Euler) get no cap.
+
+        Example
+        -------
+        >>> from granular import Simulation, Disk, LinearSpringDashpot
+        >>> sim = Simulation(law=LinearSpringDashpot(stiffness=1e4), gravity=(0.0, 0.0))
+        >>> _ = sim.add_grains(Disk(1.0, mass=1.0), [[0.0, 0.0], [2.0, 0.0]])
+        >>> round(sim.recommended_dt() * sim.contact_frequency(), 4)    # omega0 dt = 0.0283 pi
+        0.0889
+        >>> round(sim.recommended_dt(0.9) * sim.contact_frequency(), 3)  # 0.9 pi = 2.83 > 2: capped at 0.8 x 1.99
+        1.592
+        """
         fraction = self.dt_fraction if fraction is None else check_positive("Simulation", "fraction", fraction)
         w = self.contact_frequency()
         if not math.isfinite(w) or w <= 0:
             raise GranularError(f"Simulation: the contact law {self.law!r} gives no contact frequency; "
                                 "pass dt= explicitly")
-        return fraction * math.pi / w
+        dt = fraction * math.pi / w
+        dt_max = self._stable_dt()[0]
+        if 0.0 < dt_max < math.inf:
+            dt = min(dt, self.STABILITY_MARGIN * dt_max)
+        return dt
 
     # ================================================================ Dynamics protocol
     @property
@@ -981,30 +1056,33 @@ class Simulation:
         return "numpy"
 
     def _check_dt(self, dt: float) -> None:
-        """Warn once per time step value if ``omega_0 dt`` exceeds the integrator's stability limit."""
+        r"""Warn once per time step value if ``omega_0 dt`` exceeds the integrator's stability limit.
+
+        The criterion is :meth:`_stable_dt`: over the contacts the scene can have (grain-grain with two
+        bodies or more, grain-wall with a wall), each at its own :math:`\omega_0` and damping ratio. A
+        single grain on a floor is judged by its wall contact only.
+        """
         if getattr(self, "_dt_checked", None) == (dt, id(self.integrator)):
             return
         self._dt_checked = (dt, id(self.integrator))
         if getattr(self.integrator, "stability_limit", None) is None:
             return
-        w = self.contact_frequency()
-        if not math.isfinite(w) or w <= 0:
+        dt_max, kind, w, zeta, limit = self._stable_dt()
+        if not kind:
             return
-        zeta = self.damping_ratio()
-        zeta = zeta if math.isfinite(zeta) and zeta >= 0 else 0.0
-        limit = stability_limit_at(self.integrator, zeta)     # measured at this damping (cached)
         name = self.integrator.name
         if limit <= 0:
             warnings.warn(f"Simulation: {name} is unstable at any time step for these contacts (damping ratio "
                           f"zeta={zeta:.3g}; its energy grows by about 1 + (omega0 dt)^2 = {1 + (w * dt) ** 2:.4g} "
                           "per step in a contact); use velocity-verlet or symplectic-euler unless you are studying "
                           "this failure", GranularWarning, stacklevel=3)
-        elif w * dt > limit:
-            warnings.warn(f"Simulation: dt={dt:.3g} gives omega0*dt={w * dt:.3g} for the stiffest contact "
-                          f"(omega0={w:.4g}, two equal grains meeting, damping ratio zeta={zeta:.3g}), beyond "
+        elif dt > dt_max:
+            who = "two equal grains meeting" if kind == "grain-grain" else "a grain against a wall"
+            warnings.warn(f"Simulation: dt={dt:.3g} gives omega0*dt={w * dt:.3g} for the stiffest {kind} contact "
+                          f"(omega0={w:.4g}, {who}, damping ratio zeta={zeta:.3g}), beyond "
                           f"{name}'s stability limit {limit:.4g} at that damping (undamped: "
                           f"{self.integrator.stability_limit:.4g}): the run is likely to blow up. Use dt <= "
-                          f"{limit / w:.3g} (recommended {self.recommended_dt():.3g})",
+                          f"{dt_max:.3g} (recommended {self.recommended_dt():.3g})",
                           GranularWarning, stacklevel=3)
 
     def check_divergence(self) -> None:

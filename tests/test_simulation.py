@@ -284,3 +284,57 @@ def test_divergence_is_detected_with_step_and_fix():
     with pytest.raises(SimulationDiverged, match=r"diverged by step \d+.*reduce dt"):
         with np.errstate(all="ignore"), pytest.warns(GranularWarning, match="unstable"):
             sim.run(steps=2000)
+
+
+# ---------------------------------------------------------------------------------------- time-step advisor
+def _one_disk_on_a_floor(**kw):
+    import math as _m
+    from granular import Disk, FlatWall, LinearSpringDashpot
+    sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, friction=0.0), walls=[FlatWall((-5, 0), (5, 0))], **kw)
+    sim.add_grains(Disk(1.0, mass=1.0), [[0.0, 0.5]])
+    return sim, _m.sqrt(1e4)          # the only contact: grain-wall, omega0 = sqrt(k/m)
+
+
+def test_a_wall_only_scene_is_judged_by_its_wall_contact():
+    import warnings as _w
+    sim, w_wall = _one_disk_on_a_floor()
+    assert list(sim.contact_frequencies()) == ["grain-wall"]
+    assert sim.contact_frequencies()["grain-wall"][0] == pytest.approx(w_wall)
+    sim.dt = 1.9 / w_wall              # stable for velocity Verlet (limit 1.99), 2.69 for a grain-grain contact
+    with _w.catch_warnings():
+        _w.simplefilter("error")
+        sim.run(steps=5)
+    sim2, _ = _one_disk_on_a_floor()
+    sim2.dt = 2.1 / w_wall
+    from granular import SimulationDiverged
+    with pytest.warns(GranularWarning, match="grain-wall contact"):
+        try:
+            sim2.run(steps=1)
+        except SimulationDiverged:          # beyond the limit: it may well blow up at once
+            pass
+
+
+def test_recommended_dt_never_draws_the_stability_warning():
+    import warnings as _w
+    from granular import Disk, GearPredictorCorrector, LinearSpringDashpot
+    cases = [(LinearSpringDashpot.from_restitution(0.2, stiffness=1e4), "velocity-verlet", 0.5),
+             (LinearSpringDashpot.from_restitution(0.05, stiffness=1e4), GearPredictorCorrector(), None),
+             (LinearSpringDashpot(stiffness=1e4), "velocity-verlet", 0.9)]
+    for law, integ, fraction in cases:
+        sim = Simulation(law=law, integrator=integ, gravity=(0.0, 0.0))
+        sim.add_grains(Disk(1.0, mass=1.0), [[0.0, 0.0], [3.0, 0.0]])
+        sim.dt = sim.recommended_dt(fraction)
+        with _w.catch_warnings():
+            _w.simplefilter("error")
+            sim.run(steps=1)
+        assert sim.dt <= sim._stable_dt()[0]
+
+
+def test_default_dt_unchanged_where_it_was_stable():
+    import math as _m
+    from granular import Disk, LinearSpringDashpot
+    sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=5.0), gravity=(0.0, 0.0))
+    sim.add_grains(Disk(1.0, mass=1.0), [[0.0, 0.0], [3.0, 0.0]])
+    assert sim.recommended_dt() == sim.dt_fraction * _m.pi / sim.contact_frequency()
+    one, _ = _one_disk_on_a_floor()      # one grain: still based on the grain-grain contact (adding grains keeps dt)
+    assert one.recommended_dt() == pytest.approx(one.dt_fraction * _m.pi / _m.sqrt(2e4))
