@@ -1134,14 +1134,65 @@ class Simulation:
                     why = (f"the kinetic plus elastic energy grew by {gain:.4g}, more than {self.runaway_factor:g} "
                            f"times all the energy that entered the run ({inflow:.4g}: initial energy, work of "
                            "gravity and walls, added grains): the integrator is creating energy")
+        overlap = self._max_rel_overlap
         self.peak_overlap = max(self.peak_overlap, self._max_rel_overlap)
         self._max_rel_overlap = 0.0
         if why is not None:
             w = self.contact_frequency()
-            raise SimulationDiverged(
-                f"Simulation diverged by step {st.step} (t={st.t:.6g}): {why}. dt={self.dt:.3g} while the "
-                f"recommended dt is {self.recommended_dt():.3g} (contact time {math.pi / w:.3g}, "
-                f"integrator {self.integrator.name}); reduce dt or use a stable integrator")
+            rec = self.recommended_dt()
+            head = (f"Simulation diverged by step {st.step} (t={st.t:.6g}): {why}. dt={self.dt:.3g} while the "
+                    f"recommended dt is {rec:.3g} (contact time {math.pi / w:.3g}, integrator {self.integrator.name})")
+            impact = self._impact_diagnosis(overlap) if overlap > self.max_overlap and self.dt <= rec else None
+            if impact is not None:
+                raise SimulationDiverged(f"{head}. {impact}")
+            raise SimulationDiverged(f"{head}; reduce dt or use a stable integrator")
+
+    def _impact_diagnosis(self, overlap: float) -> str | None:
+        r"""Why a run at a step below the advice reached ``overlap`` (a fraction of the radius); None if unclear.
+
+        An undamped linear contact hit at approach speed :math:`V` reaches the peak overlap
+        :math:`\delta_{max} = V\sqrt{m_c/k} = V/\omega_0` whatever the step, so a soft contact hit fast
+        overlaps a large part of the radius :math:`r` (1 mm disks of 1 g at :math:`k = 10^4` N/m dropped from
+        60 diameters: :math:`V = 1.1` m/s, :math:`V\sqrt{m/k} = 0.7 r`). :math:`V` is estimated from the state
+        at the check, by the energy of the spring: :math:`V^2 pprox v^2 + \omega_0^2\delta^2`, with
+        :math:`v` the fastest body's speed now and :math:`\delta` = ``overlap`` :math:`	imes r`;
+        :math:`\omega_0` is the softest contact the scene can have (a wall contact when there are walls).
+        The message gives the ratio :math:`V/(\omega_0 r)` and the three fixes: stiffer contacts, a lower
+        drop (slower impacts) or a larger ``max_overlap``.
+        """
+        try:
+            kinds = self.contact_frequencies()
+            kind = "grain-wall" if "grain-wall" in kinds else "grain-grain"
+            w, mass, r, mc = self._stiffest_contact(kind == "grain-wall")
+        except GranularError:
+            return None
+        if not (math.isfinite(w) and w > 0 and r > 0):
+            return None
+        st = self.state
+        speeds = np.hypot(st.v[0], st.v[1])
+        if hasattr(st, "fixed") and st.fixed is not None and st.fixed.size == speeds.size:
+            speeds = np.where(st.fixed, 0.0, speeds)
+        v_now = float(np.max(speeds)) if speeds.size else 0.0
+        v_impact = math.sqrt(v_now ** 2 + (w * overlap * r) ** 2)
+        ratio = v_impact / (w * r)                       # V sqrt(m_c/k) / r for a linear spring
+        target = 0.1
+        g = float(np.hypot(*self.gravity))
+        v_ok = target * w * r
+        drop = (f"a lower drop: impacts slower than {target:g} r omega0 = {v_ok:.3g} (a fall of at most "
+                f"{v_ok ** 2 / (2 * g):.3g} length units at g = {g:.3g}), e.g. pour from just above the pile"
+                if g > 0 else f"slower impacts: approach speeds below {target:g} r omega0 = {v_ok:.3g}")
+        allowed = math.ceil(24 * ratio) / 20               # 1.2 x the expected peak, up to the next 0.05
+        loosen = (f"or, if overlaps of {ratio:.0%} of r are acceptable for these grains (soft particles), "
+                  f"Simulation(max_overlap={allowed:g})" if allowed < 1.0 else
+                  f"raising max_overlap does not help here: an overlap of {ratio:.0%} of r is no longer a "
+                  "meaningful contact")
+        return (f"dt is already below the advice, so the step is not the cause: the contacts are too soft for the "
+                f"impact speed. The overlap corresponds to an approach speed V ~ {v_impact:.3g} (fastest body now "
+                f"{v_now:.3g}); against the stiffest {kind} contact (omega0 = sqrt(k/m_c) = {w:.4g}, site radius "
+                f"r = {r:.3g}), V sqrt(m_c/k) = V/omega0 = {ratio:.2f} r, while max_overlap={self.max_overlap:.0%} "
+                f"of r. Fix one of: stiffer contacts (peak overlap ~ k^-1/2 for a linear spring: about "
+                f"{(ratio / target) ** 2:.3g} x the stiffness for {target:.0%} of r; then dt follows the advice); "
+                f"{drop}; {loosen}")
 
     # ================================================================ energy ledger
     def _start_ledger(self) -> None:

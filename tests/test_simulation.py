@@ -338,3 +338,38 @@ def test_default_dt_unchanged_where_it_was_stable():
     assert sim.recommended_dt() == sim.dt_fraction * _m.pi / sim.contact_frequency()
     one, _ = _one_disk_on_a_floor()      # one grain: still based on the grain-grain contact (adding grains keeps dt)
     assert one.recommended_dt() == pytest.approx(one.dt_fraction * _m.pi / _m.sqrt(2e4))
+
+
+# ---------------------------------------------------------------------------------------- divergence diagnosis
+def _soft_drop(dt, height=60):
+    """1 mm disks of 1 g, k = 1e4 N/m, dropped from ``height`` diameters: V sqrt(m/k) ~ 0.7 r at 60."""
+    from granular import Disk, FlatWall, LinearSpringDashpot
+    s = 1e-3
+    sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=0.0, friction=0.0),
+                     walls=[FlatWall((-20 * s, 0), (20 * s, 0))], gravity=(0.0, -9.81), energy_ledger=False)
+    sim.add_grains(Disk(s, mass=1e-3), [[0.0, height * s], [3 * s, height * s]])
+    sim.dt = dt
+    return sim
+
+
+def test_an_impact_too_hard_for_the_stiffness_is_diagnosed():
+    from granular import SimulationDiverged
+    sim = _soft_drop(1.42e-5)
+    assert sim.dt < sim.recommended_dt()
+    with pytest.raises(SimulationDiverged) as err:
+        sim.run(steps=10000)
+    msg = str(err.value)
+    assert "not the cause" in msg and "too soft for the impact speed" in msg
+    ratio = float(msg.split("V/omega0 = ")[1].split(" r")[0])
+    assert ratio == pytest.approx(math.sqrt(2 * 9.81 * 0.06) * math.sqrt(1e-3 / 1e4) / 5e-4, rel=0.05)   # 0.69
+    assert "stiffer contacts" in msg and "lower drop" in msg and "max_overlap=0.85" in msg
+    assert "reduce dt" not in msg
+
+
+def test_a_step_above_the_advice_is_still_told_to_shrink():
+    from granular import SimulationDiverged
+    sim = _soft_drop(1.0)
+    sim.dt = 1.5 * sim.recommended_dt()        # above the advice (still below the stability limit)
+    with pytest.raises(SimulationDiverged, match="reduce dt") as err:
+        sim.run(steps=10000)
+    assert "too soft" not in str(err.value)
