@@ -54,7 +54,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ._malloc import tune_allocator
+from ._malloc import allocator_tuned, tune_allocator_if_requested
 from .contact_laws import ContactLaw, get_contact_law
 from .contact_laws.base import ContactForces
 from .contacts import Contacts
@@ -467,12 +467,14 @@ class Simulation:
         :math:`m_c = (1/m + a^2/I)^{-1} < m`: forgetting this rotational inertia
         is a classic cause of unstable runs with elongated grains. The stiffest
         contact is between two such grains (reduced mass :math:`m_c/2`); against a
-        wall the frequency is :math:`\sqrt2` lower.
+        wall the frequency is :math:`\sqrt2` lower (see :meth:`contact_frequencies`).
+        This grain-grain frequency is the basis of :meth:`recommended_dt` even in a scene with
+        one grain, so that adding grains later does not change the default step.
         """
         return self._stiffest_contact()[0]
 
-    def _stiffest_contact(self) -> tuple[float, float, float, float]:
-        """``(omega0, mass, radius, contact_mass)`` of the stiffest grain-grain contact over the templates."""
+    def _stiffest_contact(self, wall: bool = False) -> tuple[float, float, float, float]:
+        """``(omega0, mass, radius, contact_mass)`` of the stiffest grain-grain (or grain-``wall``) contact."""
         if not self.grains:
             raise GranularError("Simulation: add grains before asking for a time step")
         best = (0.0, 1.0, 1.0, 1.0)
@@ -483,9 +485,56 @@ class Simulation:
             else:
                 a = float(g.bounding_radius)
                 mc = 1.0 / (1.0 / g.mass + a * a / g.inertia)
-            w = self.law.critical_frequency(g.mass, r, 0.5 * mc)   # two such grains meet
+            mc = mc if wall else 0.5 * mc             # a wall has infinite mass; two such grains: m_c/2
+            w = self.law.critical_frequency(g.mass, r, mc)
             if w > best[0]:
-                best = (w, g.mass, r, 0.5 * mc)
+                best = (w, g.mass, r, mc)
+        return best
+
+    def contact_frequencies(self) -> dict:
+        r"""``{kind: (omega0, zeta)}`` for the contact kinds this scene can have, stiffest template each.
+
+        ``"grain-grain"`` when there are two bodies or more, ``"grain-wall"`` when there is a wall:
+        a single grain on a floor has only the wall contact, :math:`\omega_0 = \sqrt{k/m_c}`, which is
+        :math:`\sqrt 2` below the grain-grain :math:`\sqrt{2k/m_c}` (linear spring). The time-step
+        check (:meth:`_check_dt`) and the cap of :meth:`recommended_dt` use these, and only these.
+
+        Example
+        -------
+        >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+        >>> sim = Simulation(law=LinearSpringDashpot(stiffness=1e4), walls=[FlatWall((-5, 0), (5, 0))])
+        >>> _ = sim.add_grains(Disk(1.0, mass=1.0), [[0.0, 0.5]])
+        >>> {k: round(w, 3) for k, (w, zeta) in sim.contact_frequencies().items()}   # sqrt(k/m) = 100
+        {'grain-wall': 100.0}
+        """
+        out = {}
+        n_bodies = self.state.n_bodies if self.state is not None else 0
+        for kind, wall, present in (("grain-grain", False, n_bodies >= 2 or not self.walls),
+                                    ("grain-wall", True, bool(self.walls))):
+            if not present:
+                continue
+            w, mass, r, mc = self._stiffest_contact(wall)
+            zeta = self.law.damping_ratio(mass, r, mc)
+            out[kind] = (w, zeta if math.isfinite(zeta) and zeta >= 0 else 0.0)
+        return out
+
+    def _stable_dt(self) -> tuple[float, str, float, float, float]:
+        r"""``(dt_max, kind, omega0, zeta, limit)``: the largest stable step and the contact that sets it.
+
+        ``dt_max = limit(zeta) / omega0`` minimised over :meth:`contact_frequencies`, with ``limit`` the
+        integrator's stability limit of :math:`\omega_0\Delta t` measured at that damping ratio
+        (:func:`~granular.integrators.stability.stability_limit_at`). ``inf`` if the integrator states no
+        limit; 0 if it is unstable at any step (explicit Euler).
+        """
+        best = (math.inf, "", math.nan, 0.0, math.inf)
+        if getattr(self.integrator, "stability_limit", None) is None:
+            return best
+        for kind, (w, zeta) in self.contact_frequencies().items():
+            if not math.isfinite(w) or w <= 0:
+                continue
+            limit = stability_limit_at(self.integrator, zeta)
+            if limit / w < best[0]:
+                best = (limit / w, kind, w, zeta, limit)
         return best
 
     def engine_report(self) -> dict:
@@ -513,7 +562,6 @@ class Simulation:
         ('disks', False, ['far'])
         """
         self._ensure_ready()
-        from ._malloc import _DONE
         if self._engine_used is None:
             try:
                 self._choose_engine()
@@ -533,7 +581,7 @@ class Simulation:
             "moving_walls": any(not w.motion.is_static for w in self._walls if w.active),
             "integrator": self.integrator.name,
             "energy_ledger": self.energy_ledger,
-            "allocator_tuned": bool(_DONE),
+            "allocator_tuned": allocator_tuned(),
         }
         if self._engine_used == "compiled" and comp is not None and comp.prepared_for(self):
             report.update(comp.report(self))        # its own lists (no numpy evaluation, no numpy memory)
@@ -542,18 +590,44 @@ class Simulation:
         return report
 
     def damping_ratio(self) -> float:
-        r"""Damping ratio :math:`\\zeta = c/(2 m_c\\omega_0)` of the stiffest contact (see :meth:`contact_frequency`)."""
+        r"""Damping ratio :math:`\zeta = c/(2 m_c\omega_0)` of the stiffest contact (see :meth:`contact_frequency`)."""
         w, mass, r, mc = self._stiffest_contact()
         return self.law.damping_ratio(mass, r, mc)
 
+    #: :meth:`recommended_dt` never exceeds this fraction of the largest stable step
+    STABILITY_MARGIN = 0.8
+
     def recommended_dt(self, fraction: float | None = None) -> float:
-        r"""``fraction`` of the contact time :math:`\pi/\omega_0` of the stiffest contact (default ``dt_fraction``)."""
+        r"""``fraction`` of the contact time :math:`\pi/\omega_0` of the stiffest contact, kept stable.
+
+        :math:`\Delta t = f\,\pi/\omega_0` with :math:`f` = ``fraction`` (default ``dt_fraction`` =
+        0.0283, :math:`\omega_0\Delta t = 0.089`) and :math:`\omega_0` the grain-grain frequency of
+        :meth:`contact_frequency` [1/time]. The result is capped at ``STABILITY_MARGIN`` (0.8) times the
+        largest stable step of the contacts the scene can have, at their damping (the criterion of the
+        time-step check, :meth:`_stable_dt`), so a recommended step never draws the "beyond the
+        stability limit" warning. The cap only binds for large fractions, strong damping or the Gear
+        integrator; integrators that are unstable at any step (explicit Euler) get no cap.
+
+        Example
+        -------
+        >>> from granular import Simulation, Disk, LinearSpringDashpot
+        >>> sim = Simulation(law=LinearSpringDashpot(stiffness=1e4), gravity=(0.0, 0.0))
+        >>> _ = sim.add_grains(Disk(1.0, mass=1.0), [[0.0, 0.0], [2.0, 0.0]])
+        >>> round(sim.recommended_dt() * sim.contact_frequency(), 4)    # omega0 dt = 0.0283 pi
+        0.0889
+        >>> round(sim.recommended_dt(0.9) * sim.contact_frequency(), 3)  # 0.9 pi = 2.83 > 2: capped at 0.8 x 1.99
+        1.592
+        """
         fraction = self.dt_fraction if fraction is None else check_positive("Simulation", "fraction", fraction)
         w = self.contact_frequency()
         if not math.isfinite(w) or w <= 0:
             raise GranularError(f"Simulation: the contact law {self.law!r} gives no contact frequency; "
                                 "pass dt= explicitly")
-        return fraction * math.pi / w
+        dt = fraction * math.pi / w
+        dt_max = self._stable_dt()[0]
+        if 0.0 < dt_max < math.inf:
+            dt = min(dt, self.STABILITY_MARGIN * dt_max)
+        return dt
 
     # ================================================================ Dynamics protocol
     @property
@@ -893,7 +967,7 @@ class Simulation:
             end_step = self.state.step + int(steps)
         self._ensure_ready()
         self._check_dt(dt)
-        tune_allocator()
+        tune_allocator_if_requested()
         ledger = self.energy_ledger
         if ledger and not self.ledger.started:
             self._start_ledger()
@@ -982,30 +1056,33 @@ class Simulation:
         return "numpy"
 
     def _check_dt(self, dt: float) -> None:
-        """Warn once per time step value if ``omega_0 dt`` exceeds the integrator's stability limit."""
+        r"""Warn once per time step value if ``omega_0 dt`` exceeds the integrator's stability limit.
+
+        The criterion is :meth:`_stable_dt`: over the contacts the scene can have (grain-grain with two
+        bodies or more, grain-wall with a wall), each at its own :math:`\omega_0` and damping ratio. A
+        single grain on a floor is judged by its wall contact only.
+        """
         if getattr(self, "_dt_checked", None) == (dt, id(self.integrator)):
             return
         self._dt_checked = (dt, id(self.integrator))
         if getattr(self.integrator, "stability_limit", None) is None:
             return
-        w = self.contact_frequency()
-        if not math.isfinite(w) or w <= 0:
+        dt_max, kind, w, zeta, limit = self._stable_dt()
+        if not kind:
             return
-        zeta = self.damping_ratio()
-        zeta = zeta if math.isfinite(zeta) and zeta >= 0 else 0.0
-        limit = stability_limit_at(self.integrator, zeta)     # measured at this damping (cached)
         name = self.integrator.name
         if limit <= 0:
             warnings.warn(f"Simulation: {name} is unstable at any time step for these contacts (damping ratio "
                           f"zeta={zeta:.3g}; its energy grows by about 1 + (omega0 dt)^2 = {1 + (w * dt) ** 2:.4g} "
                           "per step in a contact); use velocity-verlet or symplectic-euler unless you are studying "
                           "this failure", GranularWarning, stacklevel=3)
-        elif w * dt > limit:
-            warnings.warn(f"Simulation: dt={dt:.3g} gives omega0*dt={w * dt:.3g} for the stiffest contact "
-                          f"(omega0={w:.4g}, two equal grains meeting, damping ratio zeta={zeta:.3g}), beyond "
+        elif dt > dt_max:
+            who = "two equal grains meeting" if kind == "grain-grain" else "a grain against a wall"
+            warnings.warn(f"Simulation: dt={dt:.3g} gives omega0*dt={w * dt:.3g} for the stiffest {kind} contact "
+                          f"(omega0={w:.4g}, {who}, damping ratio zeta={zeta:.3g}), beyond "
                           f"{name}'s stability limit {limit:.4g} at that damping (undamped: "
                           f"{self.integrator.stability_limit:.4g}): the run is likely to blow up. Use dt <= "
-                          f"{limit / w:.3g} (recommended {self.recommended_dt():.3g})",
+                          f"{dt_max:.3g} (recommended {self.recommended_dt():.3g})",
                           GranularWarning, stacklevel=3)
 
     def check_divergence(self) -> None:
@@ -1057,14 +1134,65 @@ class Simulation:
                     why = (f"the kinetic plus elastic energy grew by {gain:.4g}, more than {self.runaway_factor:g} "
                            f"times all the energy that entered the run ({inflow:.4g}: initial energy, work of "
                            "gravity and walls, added grains): the integrator is creating energy")
+        overlap = self._max_rel_overlap
         self.peak_overlap = max(self.peak_overlap, self._max_rel_overlap)
         self._max_rel_overlap = 0.0
         if why is not None:
             w = self.contact_frequency()
-            raise SimulationDiverged(
-                f"Simulation diverged by step {st.step} (t={st.t:.6g}): {why}. dt={self.dt:.3g} while the "
-                f"recommended dt is {self.recommended_dt():.3g} (contact time {math.pi / w:.3g}, "
-                f"integrator {self.integrator.name}); reduce dt or use a stable integrator")
+            rec = self.recommended_dt()
+            head = (f"Simulation diverged by step {st.step} (t={st.t:.6g}): {why}. dt={self.dt:.3g} while the "
+                    f"recommended dt is {rec:.3g} (contact time {math.pi / w:.3g}, integrator {self.integrator.name})")
+            impact = self._impact_diagnosis(overlap) if overlap > self.max_overlap and self.dt <= rec else None
+            if impact is not None:
+                raise SimulationDiverged(f"{head}. {impact}")
+            raise SimulationDiverged(f"{head}; reduce dt or use a stable integrator")
+
+    def _impact_diagnosis(self, overlap: float) -> str | None:
+        r"""Why a run at a step below the advice reached ``overlap`` (a fraction of the radius); None if unclear.
+
+        An undamped linear contact hit at approach speed :math:`V` reaches the peak overlap
+        :math:`\delta_{max} = V\sqrt{m_c/k} = V/\omega_0` whatever the step, so a soft contact hit fast
+        overlaps a large part of the radius :math:`r` (1 mm disks of 1 g at :math:`k = 10^4` N/m dropped from
+        60 diameters: :math:`V = 1.1` m/s, :math:`V\sqrt{m/k} = 0.7 r`). :math:`V` is estimated from the state
+        at the check, by the energy of the spring: :math:`V^2 pprox v^2 + \omega_0^2\delta^2`, with
+        :math:`v` the fastest body's speed now and :math:`\delta` = ``overlap`` :math:`	imes r`;
+        :math:`\omega_0` is the softest contact the scene can have (a wall contact when there are walls).
+        The message gives the ratio :math:`V/(\omega_0 r)` and the three fixes: stiffer contacts, a lower
+        drop (slower impacts) or a larger ``max_overlap``.
+        """
+        try:
+            kinds = self.contact_frequencies()
+            kind = "grain-wall" if "grain-wall" in kinds else "grain-grain"
+            w, mass, r, mc = self._stiffest_contact(kind == "grain-wall")
+        except GranularError:
+            return None
+        if not (math.isfinite(w) and w > 0 and r > 0):
+            return None
+        st = self.state
+        speeds = np.hypot(st.v[0], st.v[1])
+        if hasattr(st, "fixed") and st.fixed is not None and st.fixed.size == speeds.size:
+            speeds = np.where(st.fixed, 0.0, speeds)
+        v_now = float(np.max(speeds)) if speeds.size else 0.0
+        v_impact = math.sqrt(v_now ** 2 + (w * overlap * r) ** 2)
+        ratio = v_impact / (w * r)                       # V sqrt(m_c/k) / r for a linear spring
+        target = 0.1
+        g = float(np.hypot(*self.gravity))
+        v_ok = target * w * r
+        drop = (f"a lower drop: impacts slower than {target:g} r omega0 = {v_ok:.3g} (a fall of at most "
+                f"{v_ok ** 2 / (2 * g):.3g} length units at g = {g:.3g}), e.g. pour from just above the pile"
+                if g > 0 else f"slower impacts: approach speeds below {target:g} r omega0 = {v_ok:.3g}")
+        allowed = math.ceil(24 * ratio) / 20               # 1.2 x the expected peak, up to the next 0.05
+        loosen = (f"or, if overlaps of {ratio:.0%} of r are acceptable for these grains (soft particles), "
+                  f"Simulation(max_overlap={allowed:g})" if allowed < 1.0 else
+                  f"raising max_overlap does not help here: an overlap of {ratio:.0%} of r is no longer a "
+                  "meaningful contact")
+        return (f"dt is already below the advice, so the step is not the cause: the contacts are too soft for the "
+                f"impact speed. The overlap corresponds to an approach speed V ~ {v_impact:.3g} (fastest body now "
+                f"{v_now:.3g}); against the stiffest {kind} contact (omega0 = sqrt(k/m_c) = {w:.4g}, site radius "
+                f"r = {r:.3g}), V sqrt(m_c/k) = V/omega0 = {ratio:.2f} r, while max_overlap={self.max_overlap:.0%} "
+                f"of r. Fix one of: stiffer contacts (peak overlap ~ k^-1/2 for a linear spring: about "
+                f"{(ratio / target) ** 2:.3g} x the stiffness for {target:.0%} of r; then dt follows the advice); "
+                f"{drop}; {loosen}")
 
     # ================================================================ energy ledger
     def _start_ledger(self) -> None:

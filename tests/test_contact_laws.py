@@ -196,3 +196,77 @@ def test_material_table_dispatch():
 def test_base_class_is_abstract():
     with pytest.raises(TypeError):
         ContactLaw()
+
+
+# --------------------------------------------------------------------------- repr evaluates back
+_REPR_NAMES = {"GallasSokolowski": GallasSokolowski, "LinearSpringDashpot": LinearSpringDashpot,
+               "HertzMindlin": HertzMindlin, "RollingResistance": RollingResistance, "MaterialTable": MaterialTable}
+
+
+@pytest.mark.parametrize("law", SHIPPED + [LinearSpringDashpot.from_restitution(0.8), HertzMindlin(friction=0.0)],
+                         ids=lambda law: repr(law)[:60])
+def test_repr_evaluates_to_an_equal_law(law):
+    text = repr(law)
+    for derived in ("has_tangential", "history_size", "name="):
+        assert derived not in text, f"{derived} is derived, not a constructor parameter: {text}"
+    back = eval(text, dict(_REPR_NAMES))
+    assert type(back) is type(law) and back == law and repr(back) == text
+    assert (back.has_tangential, back.history_size) == (law.has_tangential, law.history_size)
+
+
+def test_equality_sees_parameters():
+    assert LinearSpringDashpot() == LinearSpringDashpot()
+    assert LinearSpringDashpot() != LinearSpringDashpot(stiffness=2e5)
+    assert LinearSpringDashpot() != HertzMindlin()
+    assert len({LinearSpringDashpot(), LinearSpringDashpot()}) == 1
+
+
+def test_repr_of_a_user_law_leaves_out_instance_flags():
+    class Viscous(ContactLaw):
+        def __init__(self, stiffness=1.0, damping=0.0):
+            self.stiffness, self.damping = stiffness, damping
+            self.has_tangential = True          # set on the instance: not a parameter
+            self.history_size = 1
+
+        def normal_force(self, c):
+            return self.stiffness * c.overlap
+
+    assert repr(Viscous(2.0)) == "Viscous(stiffness=2.0, damping=0.0)"
+
+
+# --------------------------------------------------------------------------- binary_collision explains itself
+class _CohesiveJump(ContactLaw):
+    """Undamped linear spring with a cohesive force -f_c that switches on at contact (a force jump)."""
+
+    has_tangential = False
+
+    def __init__(self, stiffness=1e4, cohesion=1.0):
+        self.stiffness, self.cohesion = stiffness, cohesion
+
+    def normal_force(self, c):
+        return np.where(c.overlap > 0, self.stiffness * c.overlap - self.cohesion, 0.0)
+
+    def normal_energy(self, c):
+        return np.where(c.overlap > 0, 0.5 * self.stiffness * c.overlap**2 - self.cohesion * c.overlap, 0.0)
+
+
+class _Injecting(LinearSpringDashpot):
+    """Negative damping: the dissipative force pushes along the velocity (a real bug)."""
+
+    def normal_force(self, c):
+        return self.stiffness * c.overlap - 1.0 * c.effective_mass * c.vn
+
+
+def test_binary_collision_names_a_force_jump_and_the_skip():
+    from granular.testing.contact_laws import check_binary_collision
+    with pytest.raises(AssertionError) as err:
+        check_binary_collision(_CohesiveJump(), 1e-4, 1e-10)
+    msg = str(err.value)
+    assert "restitution 1.00" in msg and "force jump" in msg and 'skip=("binary_collision",)' in msg
+    check_contact_law(_CohesiveJump(), skip=("binary_collision", "elastic_matches_energy", "no_energy_injection"))
+
+
+def test_binary_collision_names_energy_injection():
+    from granular.testing.contact_laws import check_binary_collision
+    with pytest.raises(AssertionError, match="injects energy"):
+        check_binary_collision(_Injecting(stiffness=1e4, friction=0.0), 1e-4, 1e-10)
