@@ -89,7 +89,6 @@ Example
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import dataclasses
 import math
 import re
@@ -426,22 +425,16 @@ def load_study(path) -> Study:
 # ============================================================================================ running
 def study_jobs(study: Study, out, retry_failed: bool = False) -> tuple[list, int]:
     """The runs still to do (arguments of :func:`granular.sweep.run_one`), and how many are done."""
-    from .checkpoint import remove_checkpoint
-    from .sweep import _check_same_run, _read_result, _remove_temporaries, checkpoint_path
+    from .sweep import run_is_done
 
     jobs, done = [], 0
     for r, e, s in study.jobs_all():
         sc = r.scene(study.base, e)
         p = study.run_path(out, r, e, s)
         p.parent.mkdir(parents=True, exist_ok=True)
-        prev = _read_result(p) if p.exists() else None
-        if prev is not None:
-            _check_same_run(p, prev, to_jsonable(sc.to_dict()), "repose")
-            if prev.get("status") == "ok" or (prev.get("status") == "failed" and not retry_failed):
-                done += 1
-                _remove_temporaries(p)
-                remove_checkpoint(checkpoint_path(p))
-                continue
+        if run_is_done(p, to_jsonable(sc.to_dict()), "repose", retry_failed):
+            done += 1
+            continue
         jobs.append((sc.to_dict(), int(s), "repose", 0.05, str(p), False, study.checkpoint_every or None, None,
                      study.both_walls))
     return jobs, done
@@ -484,34 +477,14 @@ def run_study(study: Study, out, *, executor=None, workers: int | None = None, r
     >>> s["runs"], s["to_do"]
     (1, 1)
     """
-    from tqdm.auto import tqdm
-
-    from .sweep import run_one
+    from .sweep import execute_runs
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "study.toml", study.to_toml())
     jobs, done = study_jobs(study, out, retry_failed)
-    own = executor is None
-    if own:
-        workers = workers or 1
-        executor = cf.ProcessPoolExecutor(max_workers=workers) if workers > 1 else cf.ThreadPoolExecutor(1)
-    failed, lost = [], []
-    try:
-        futs = {executor.submit(run_one, *j): j[4] for j in jobs}
-        for f in tqdm(cf.as_completed(futs), total=len(futs), desc="study runs", disable=not progress):
-            try:
-                r = f.result()
-            except Exception as err:   # a worker died: no result file, the run is done at the next call
-                r = {"path": futs[f], "status": "lost", "error": f"{type(err).__name__}: {err}"}
-                lost.append(r)
-            if on_result is not None:
-                on_result(r)
-            if r["status"] == "failed":
-                failed.append(r)
-    finally:
-        if own:
-            executor.shutdown()
+    failed, lost = execute_runs(jobs, executor=executor, workers=workers, progress=progress, on_result=on_result,
+                                desc="study runs")
     summary = summarize_study(study, out)
     summary.update({"to_do": len(jobs), "already_done": done, "failed_now": [f["path"] for f in failed],
                     "lost_now": [r["path"] for r in lost]})

@@ -48,7 +48,7 @@ from . import __version__
 from .errors import GranularError, GranularWarning
 from .io import environment, git_commit, read_json, to_jsonable, write_json_atomic
 
-__all__ = ["run_sweep", "sweep_jobs", "run_one", "summarize", "checkpoint_path"]
+__all__ = ["run_sweep", "sweep_jobs", "run_one", "summarize", "checkpoint_path", "run_is_done", "execute_runs"]
 
 
 def checkpoint_path(result_path) -> Path:
@@ -135,6 +135,72 @@ def _check_same_run(p: Path, prev: dict, params: dict, kind: str) -> None:
                             "one scene: pass another --out (out=) or delete the old results")
 
 
+def run_is_done(path, params: dict, kind: str, retry_failed: bool = False) -> bool:
+    """Whether the run whose result goes to ``path`` is done (its file records success, or a failure
+    unless ``retry_failed``); a done run's leftovers (temporary files, its checkpoint) are removed.
+
+    A file of another scene or experiment raises :class:`~granular.errors.GranularError`; an unreadable
+    file counts as not done (with a warning). :func:`sweep_jobs` and :func:`granular.study.study_jobs`
+    use it.
+
+    Example
+    -------
+    >>> import tempfile, pathlib
+    >>> run_is_done(pathlib.Path(tempfile.mkdtemp()) / "runs" / "e0.000_seed1.json", {}, "repose")
+    False
+    """
+    from .checkpoint import remove_checkpoint
+
+    p = Path(path)
+    prev = _read_result(p) if p.exists() else None
+    if prev is None:
+        return False
+    _check_same_run(p, prev, params, kind)
+    if prev.get("status") == "ok" or (prev.get("status") == "failed" and not retry_failed):
+        _remove_temporaries(p)                  # what a kill just after the write can leave behind
+        remove_checkpoint(checkpoint_path(p))
+        return True
+    return False
+
+
+def execute_runs(jobs: list, *, executor=None, workers: int | None = None, progress: bool = True,
+                 on_result: Callable[[dict], None] | None = None, desc: str = "runs") -> tuple[list, list]:
+    """Submit every job (the arguments of :func:`run_one`) to ``executor`` and wait; ``(failed, lost)``.
+
+    ``executor`` defaults to ``workers`` processes (a thread if ``workers`` is 1 or None), shut down
+    at the end; ``failed`` are the runs that recorded a failure, ``lost`` those the executor lost (a
+    worker died: no result file, so the next call does them). ``on_result`` sees every outcome.
+
+    Example
+    -------
+    >>> execute_runs([], progress=False)
+    ([], [])
+    """
+    from tqdm.auto import tqdm
+
+    own = executor is None
+    if own:
+        workers = workers or 1
+        executor = cf.ProcessPoolExecutor(max_workers=workers) if workers > 1 else cf.ThreadPoolExecutor(1)
+    failed, lost = [], []
+    try:
+        futs = {executor.submit(run_one, *j): j[4] for j in jobs}
+        for f in tqdm(cf.as_completed(futs), total=len(futs), desc=desc, disable=not progress):
+            try:
+                r = f.result()
+            except Exception as err:   # the executor lost the run (a worker died): no result file, redone next time
+                r = {"path": futs[f], "status": "lost", "error": f"{type(err).__name__}: {err}"}
+                lost.append(r)
+            if on_result is not None:
+                on_result(r)
+            if r["status"] == "failed":
+                failed.append(r)
+    finally:
+        if own:
+            executor.shutdown()
+    return failed, lost
+
+
 def sweep_jobs(scene, elongations: Iterable[float], seeds: Iterable[int], out, *, kind: str = "repose",
                rate: float = 0.05, retry_failed: bool = False, snapshot_elongations=(0.0, 0.6),
                checkpoint_every: int | None = None, trajectory_every: int | None = None) -> tuple[list, int]:
@@ -152,8 +218,6 @@ def sweep_jobs(scene, elongations: Iterable[float], seeds: Iterable[int], out, *
     >>> [(j[0]["elongation"], j[1]) for j in jobs], done      # seed-major order
     ([(0.0, 1), (0.6, 1), (0.0, 2), (0.6, 2)], 0)
     """
-    from .checkpoint import remove_checkpoint
-
     runs = Path(out).absolute() / "runs"
     runs.mkdir(parents=True, exist_ok=True)
     seeds = list(seeds)
@@ -163,15 +227,9 @@ def sweep_jobs(scene, elongations: Iterable[float], seeds: Iterable[int], out, *
         for e in elongations:
             sc = scene.with_(elongation=float(e))
             p = runs / f"e{e:.3f}_seed{s}.json"
-            params = to_jsonable(sc.to_dict())
-            prev = _read_result(p) if p.exists() else None
-            if prev is not None:
-                _check_same_run(p, prev, params, kind)
-                if prev.get("status") == "ok" or (prev.get("status") == "failed" and not retry_failed):
-                    done += 1
-                    _remove_temporaries(p)                  # what a kill just after the write can leave behind
-                    remove_checkpoint(checkpoint_path(p))
-                    continue
+            if run_is_done(p, to_jsonable(sc.to_dict()), kind, retry_failed):
+                done += 1
+                continue
             keep = any(abs(e - k) < 1e-9 for k in snapshot_elongations) and s == min(seeds)
             jobs.append((sc.to_dict(), int(s), kind, rate, str(p), keep, checkpoint_every, trajectory_every))
     return jobs, done
@@ -225,8 +283,6 @@ def run_sweep(scene, elongations, seeds, out, *, kind: str = "repose", rate: flo
     >>> run_sweep(scene, [0.0, 0.5], [1], out, workers=1, progress=False)["to_do"]     # resumed: nothing to do
     0
     """
-    from tqdm.auto import tqdm
-
     out = Path(out)
     seeds = list(seeds)
     if trajectory_every is not None and (isinstance(trajectory_every, bool) or
@@ -235,26 +291,7 @@ def run_sweep(scene, elongations, seeds, out, *, kind: str = "repose", rate: flo
                             f"{trajectory_every!r}; pass e.g. trajectory_every=1000")
     jobs, done = sweep_jobs(scene, elongations, seeds, out, kind=kind, rate=rate, retry_failed=retry_failed,
                             checkpoint_every=checkpoint_every, trajectory_every=trajectory_every)
-    own = executor is None
-    if own:
-        workers = workers or 1
-        executor = cf.ProcessPoolExecutor(max_workers=workers) if workers > 1 else cf.ThreadPoolExecutor(1)
-    failed, lost = [], []
-    try:
-        futs = {executor.submit(run_one, *j): j[4] for j in jobs}
-        for f in tqdm(cf.as_completed(futs), total=len(futs), desc="runs", disable=not progress):
-            try:
-                r = f.result()
-            except Exception as err:   # the executor lost the run (a worker died): no result file, redone next time
-                r = {"path": futs[f], "status": "lost", "error": f"{type(err).__name__}: {err}"}
-                lost.append(r)
-            if on_result is not None:
-                on_result(r)
-            if r["status"] == "failed":
-                failed.append(r)
-    finally:
-        if own:
-            executor.shutdown()
+    failed, lost = execute_runs(jobs, executor=executor, workers=workers, progress=progress, on_result=on_result)
     summary = summarize(out)
     summary.update({"to_do": len(jobs), "already_done": done, "failed_now": [f["path"] for f in failed],
                     "lost_now": [r["path"] for r in lost]})
