@@ -265,6 +265,17 @@ def _closest(px, py, ax, ay, exx, eyy):
     return ax + s * exx, ay + s * eyy
 
 
+@njit(cache=True, inline="always")
+def _wall_point(t, M, WK, w, px, py):
+    """World position of wall ``w``'s frame point ``(px, py)`` at ``t`` (``WK`` placed), and its rotation's cos, sin."""
+    phi = M[w, 2] * (min(max(t, M[w, 5]), M[w, 6]) - M[w, 5])
+    c = math.cos(phi)
+    sn = math.sin(phi)
+    dx = px - M[w, 0]
+    dy = py - M[w, 1]
+    return WK[w, 0] + (c * dx - sn * dy), WK[w, 1] + (sn * dx + c * dy), c, sn
+
+
 @njit(cache=True)
 def place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK):
     r"""Wall elements at time ``t``: sphere centres ``E`` and flat segments ``fA + s fE``, from the wall frame.
@@ -288,23 +299,9 @@ def place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK):
         WK[w, 3] = M[w, 3] if moving else 0.0
         WK[w, 4] = M[w, 4] if moving else 0.0
     for e in range(C0.shape[0]):
-        w = e_wall[e]
-        phi = M[w, 2] * (min(max(t, M[w, 5]), M[w, 6]) - M[w, 5])
-        c = math.cos(phi)
-        sn = math.sin(phi)
-        dx = C0[e, 0] - M[w, 0]
-        dy = C0[e, 1] - M[w, 1]
-        E[e, 0] = WK[w, 0] + (c * dx - sn * dy)
-        E[e, 1] = WK[w, 1] + (sn * dx + c * dy)
+        E[e, 0], E[e, 1], _, _ = _wall_point(t, M, WK, e_wall[e], C0[e, 0], C0[e, 1])
     for a in range(fS.shape[0]):
-        w = f_wall[a]
-        phi = M[w, 2] * (min(max(t, M[w, 5]), M[w, 6]) - M[w, 5])
-        c = math.cos(phi)
-        sn = math.sin(phi)
-        dx = fS[a, 0] - M[w, 0]
-        dy = fS[a, 1] - M[w, 1]
-        fA[a, 0] = WK[w, 0] + (c * dx - sn * dy)
-        fA[a, 1] = WK[w, 1] + (sn * dx + c * dy)
+        fA[a, 0], fA[a, 1], c, sn = _wall_point(t, M, WK, f_wall[a], fS[a, 0], fS[a, 1])
         fE[a, 0] = c * fD[a, 0] - sn * fD[a, 1]
         fE[a, 1] = sn * fD[a, 0] + c * fD[a, 1]
 
