@@ -241,9 +241,11 @@ def _figures(res, out: Path) -> list[str]:
     from . import plotting, plotting_forces
 
     files = []
-    for name, fn in (("box.png", plotting.figure_box), ("pile.png", plotting.figure_pile),
-                     ("relaxation.png", plotting.figure_relaxation),
-                     ("forces.png", plotting_forces.figure_force_chains)):
+    figs = [("box.png", plotting.figure_box), ("pile.png", plotting.figure_pile),
+            ("relaxation.png", plotting.figure_relaxation), ("forces.png", plotting_forces.figure_force_chains)]
+    if "tilt" in res:
+        figs.append(("tilt.png", plotting.figure_tilt))
+    for name, fn in figs:
         try:
             fn(res, out / name)
             files.append(name)
@@ -266,7 +268,26 @@ def _summary_line(res) -> str:
     led = res.get("energy_ledger")
     if led:
         s += f"; energy ledger closes to {led['relative_error']:.1e} (accuracy figure)"
-    return s
+    return s + "\n" + "\n".join("  " + c for c in _caveats(res))
+
+
+def _caveats(res) -> list[str]:
+    """The seed-free caveats a reader of the headline needs: what the +- is, and whether the pile still creeps."""
+    out = ["the ± is the line fit's standard error on this one pile, not the scatter between seeds "
+           "(that is larger: `granular sweep --seeds 5` measures it)"]
+    c = res.get("creep") or {}
+    if c.get("rate") is None:
+        out.append("creep: too few angle readings after the wall came off to tell")
+        return out
+    when = ("at the end of the observation" if res.get("observed_after_rest") else "at the rest call")
+    drift = (f"{c['rate']:+.3f} ± {c['stderr']:.3f} deg per sqrt(σ/g) over the last {c['window']:.0f} sqrt(σ/g) "
+             f"{when} ({c['change']:+.2f} deg)")
+    if c["creeping"]:
+        out.append(f"still creeping: the angle drifts {drift}; a later reading would differ "
+                   "(watch it with --observe 200)")
+    else:
+        out.append(f"not creeping within 0.1 deg: drift {drift}")
+    return out
 
 
 def _checkpointing(args, out: Path) -> dict:
@@ -319,8 +340,11 @@ def _cmd_single(args, kind: str) -> int:
         if ta is None:
             print(f"no avalanche: {res['tilt']['message']}")
         else:
-            print(f"tilting angle {ta:.2f} deg" + (f"; surface angle at the avalanche {sa:.2f} deg (the angle of "
-                                                   "repose + the tilt)" if sa is not None else ""))
+            ms = res.get("measured_surface_angle_at_avalanche")
+            print(f"tilting angle {ta:.2f} deg" + (f"; surface angle at the avalanche {ms:.2f} deg as measured"
+                                                   if ms is not None else "")
+                  + (f", {sa:.2f} deg as the angle of repose + the tilt (the pile relaxes while it tilts)"
+                     if sa is not None else ""))
     for rep in ("pour", "removal"):
         if not res[rep]["completed"] or res[rep]["message"]:
             print(f"warning ({rep}): {res[rep]['message']}", file=sys.stderr)

@@ -31,7 +31,7 @@ import numpy as np
 
 from . import __version__
 from .analysis.forces import force_network
-from .analysis import (coordination_number, fill_height, fit_angle, geometric_angle, packing_fraction,
+from .analysis import (coordination_number, creep_rate, fill_height, fit_angle, geometric_angle, packing_fraction,
                        pile_angles, surface_profile)
 from .errors import GranularError
 from .io import environment, git_commit, to_jsonable
@@ -39,7 +39,12 @@ from .presets import PaperScene
 from .protocols import Pour, RemoveWall, RestCriterion, Tilt, kinetic_energy_per_grain
 from .protocols.base import run_chunk
 
-__all__ = ["run_repose", "run_tilt", "snapshot", "measure_pile", "measure_box"]
+__all__ = ["run_repose", "run_tilt", "snapshot", "measure_pile", "measure_box", "CREEP_WINDOW"]
+
+#: The tail of the angle's history, in :math:`\sqrt{\sigma/g}`, over which a result's ``creep`` (the
+#: drift of the angle, :func:`~granular.analysis.creep_rate`) is fitted: the last 10 time units before
+#: the rest call (or before the end of ``observe_time``), five rest checks of the default interval.
+CREEP_WINDOW = 10.0
 
 
 def snapshot(sim) -> dict:
@@ -348,6 +353,7 @@ def _repose(scene: PaperScene, seed: int, both_walls: bool, progress, keep_snaps
                           "angle": hist[:, 2].tolist()},
         "angle_at_threshold": at_threshold,
         "angle_at_rest": P["angle_at_rest"],
+        "creep": creep_rate((hist[:, 0] - P["t_removed"]) / tu, hist[:, 2], window=CREEP_WINDOW),
         "observed_after_rest": scene.observe_time,
         "escaped": P["removal"].get("escaped", 0),
         "steps": sim.state.step,
@@ -383,16 +389,34 @@ def run_tilt(scene: PaperScene, seed: int, *, rate: float = 0.05, mode: str = "g
         run.P["repose"] = res
     t_wall = time.perf_counter()
     tilt = run.track("tilt", Tilt(("floor", "left"), rate=rate, mode=mode, avalanche_threshold=avalanche_threshold))
-    report = tilt.execute(sim, progress=progress)
+    surface = run.P.setdefault("tilt_surface", [])     # [t, pile angle as measured] at every tilt check
+
+    def watch(name, s, kappa):
+        if progress is not None:
+            progress(name, s, kappa)
+        if name == tilt.name:
+            surface.append([s.t, _angle_now(s, scene, False)])
+
+    report = tilt.execute(sim, progress=watch)
     run.stop(sim)
     res = dict(res)
     res["experiment"] = "tilt"
     h = np.array(report.data.pop("history"), dtype=float).reshape(-1, 3)
-    res["tilt"] = {**report.to_dict(), "history": {"t": (h[:, 0] / res["time_unit"]).tolist(),
-                                                   "angle": h[:, 1].tolist(), "kinetic_per_grain": h[:, 2].tolist()}}
+    # the surface angle against the horizontal: with gravity turned, the box frame's angle plus the tilt;
+    # with the walls turned, the box turns in the lab frame and the measured angle is already that
+    sa = np.array([a for _, a in surface], dtype=float)[:h.shape[0]]
+    if mode == "gravity":
+        sa = sa + h[:sa.size, 1]
+    res["tilt"] = {**report.to_dict(), "avalanche_threshold": avalanche_threshold, "history": {"t": (h[:, 0] / res["time_unit"]).tolist(),
+                                                   "angle": h[:, 1].tolist(), "kinetic_per_grain": h[:, 2].tolist(),
+                                                   "surface_angle": sa.tolist()}}
     res["tilt_angle"] = report.data["tilt_angle"] if report.completed else None
     res["surface_angle_at_avalanche"] = (res["angle"]["lsq"]["angle"] + res["tilt_angle"]
                                          if report.completed else None)
+    # what the surface shows at the avalanche: the pile relaxes while it is tilted, so this is
+    # usually below the repose angle + the tilt (the last reading, at the check that saw the avalanche)
+    res["measured_surface_angle_at_avalanche"] = (float(sa[-1]) if report.completed and sa.size
+                                                  and np.isfinite(sa[-1]) else None)
     res["wall_time"] += time.perf_counter() - t_wall
     res["energy_ledger"] = _ledger(sim)
     res["checkpoint"] = run.info()

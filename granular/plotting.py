@@ -246,8 +246,60 @@ def figure_relaxation(result: dict, path):
             a1.plot([t_rest], [at_rest], "*", ms=11, color="C2", label=f"angle at rest: {at_rest:.2f}°")
     elif removal:
         a1.set_title("the pile never came to rest (max_time reached)", fontsize=9)
+    c = result.get("creep") or {}
+    if c.get("rate") is not None and t.size:
+        tt = np.array([t.max() - c["window"], t.max()])
+        tail = np.asarray(h["angle"], dtype=float)[t >= tt[0] - 1e-9]
+        a0 = np.nanmean(tail) - c["rate"] * (tt.mean() - tt[0]) if tail.size else np.nan
+        a1.plot(tt, a0 + c["rate"] * (tt - tt[0]), "--", color="C3", lw=1.5,
+                label=f"drift {c['rate']:+.3f}°/time unit" + (" (creeping)" if c["creeping"] else ""))
     a1.legend(fontsize=8, loc="upper right")
     a2.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def figure_tilt(result: dict, path):
+    """The tilting test: the pile's surface angle and the kinetic energy per grain against the tilt.
+
+    Top: the surface angle against the horizontal (the measured angle of the pile plus the tilt when
+    gravity is turned), starting at the angle of repose; a star marks the surface angle at the
+    avalanche, a cross the angle of repose + the tilt (higher when the pile relaxed as it tilted). Bottom: the kinetic energy per grain :math:`\kappa` [m g σ] (log scale) with the
+    avalanche threshold; a vertical line in both panels marks the tilt at which :math:`\kappa`
+    crossed it. ``result`` is :func:`~granular.experiments.run_tilt`'s.
+    """
+    plt = _plt()
+    tl = result["tilt"]
+    h = tl["history"]
+    tilt = np.asarray(h["angle"], dtype=float)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.5, 5.5), sharex=True)
+    sa = np.asarray(h.get("surface_angle") or [], dtype=float)
+    if sa.size:
+        a1.plot(tilt[:sa.size], sa, "o-", ms=3, color="C0", label="surface angle against the horizontal")
+    rep = result["angle"]["lsq"]["angle"]
+    a1.axhline(rep, color="0.5", ls="--", lw=1, label=f"angle of repose before tilting: {rep:.1f}°")
+    a1.set_ylabel("angle / deg")
+    a2.semilogy(tilt, h["kinetic_per_grain"], "s-", ms=2, color="C1", label="kinetic energy per grain κ")
+    thr = tl.get("avalanche_threshold") or result.get("avalanche_threshold")
+    if thr:
+        a2.axhline(thr, color="k", ls="--", lw=1, label=f"avalanche threshold κ = {thr:g}")
+    a2.set_ylabel("κ / (m g σ)")
+    a2.set_xlabel("tilt / deg")
+    ta, sat = result.get("tilt_angle"), result.get("surface_angle_at_avalanche")
+    meas = result.get("measured_surface_angle_at_avalanche")
+    if ta is not None:
+        for ax in (a1, a2):
+            ax.axvline(ta, color="C3", ls=":", lw=1.5, label=f"avalanche at a tilt of {ta:.1f}°" if ax is a1 else None)
+        if meas is not None:
+            a1.plot([ta], [meas], "*", ms=12, color="C3", label=f"surface angle at the avalanche: {meas:.1f}°")
+        if sat is not None:
+            a1.plot([ta], [sat], "x", ms=9, mew=2, color="C4",
+                    label=f"repose angle + tilt: {sat:.1f}° (the pile relaxed as it tilted)")
+    else:
+        a1.set_title(f"no avalanche: {tl.get('message', '')}", fontsize=9)
+    a1.legend(fontsize=8, loc="upper left")
+    a2.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)

@@ -24,7 +24,7 @@ from types import SimpleNamespace as NS
 import numpy as np
 import pytest
 
-from granular.analysis import (AngleFit, SurfaceProfile, contact_pairs, coordination_number, fill_height,
+from granular.analysis import (AngleFit, SurfaceProfile, contact_pairs, coordination_number, creep_rate, fill_height,
                                fit_angle, geometric_angle, packing_fraction, partner_counts, pile_angles,
                                porosity, surface_profile)
 from granular.analysis import profile as profile_mod
@@ -446,3 +446,40 @@ def test_contact_functions_reject_bad_input():
         contact_pairs([np.zeros(3)])
     with pytest.raises(GranularError, match="contact_pairs: contact_sets must be a list"):
         contact_pairs(5)
+
+
+# ------------------------------------------------------------------------------------------ creep
+def test_creep_rate_recovers_a_linear_drift_and_its_error():
+    # alpha(t) = 12 - 0.03 t plus alternating +-0.01 deg: the LSQ slope of the tail is the drift up to the
+    # noise's own slope; its standard error is sqrt(sum r^2/(n-2) / sum (t - tbar)^2)
+    t = np.arange(0.0, 40.0, 2.0)
+    noise = 0.01 * (-1.0) ** np.arange(t.size)
+    c = creep_rate(t, 12.0 - 0.03 * t + noise, window=10.0)
+    tail = t >= t.max() - 10.0                                  # 28, 30, ..., 38
+    tc = t[tail] - t[tail].mean()
+    slope_noise = tc @ noise[tail] / (tc @ tc)
+    assert c["rate"] == pytest.approx(-0.03 + slope_noise, rel=1e-12)
+    assert c["window"] == 10.0 and c["change"] == pytest.approx(10.0 * c["rate"], rel=1e-12)
+    assert c["stderr"] > 0 and c["creeping"] is True
+
+
+def test_creep_rate_calls_noise_and_tiny_drifts_not_creeping():
+    t = np.arange(0.0, 20.0, 2.0)
+    jitter = 0.3 * (-1.0) ** np.arange(t.size)                  # big scatter, no trend beyond its own
+    assert creep_rate(t, 10.0 + jitter)["creeping"] is False
+    assert creep_rate(t, 10.0 + 0.005 * t)["creeping"] is False   # 0.05 deg over the window: below 0.1 deg
+    assert creep_rate(t, 10.0 + 0.005 * t, tolerance=0.01)["creeping"] is True
+
+
+def test_creep_rate_with_too_short_a_history_says_it_cannot_tell():
+    c = creep_rate([1.0, 2.0], [10.0, 10.5])
+    assert c["rate"] is None and c["creeping"] is None
+    assert creep_rate([1.0, 2.0, np.nan], [10.0, np.nan, 3.0])["rate"] is None
+
+
+@pytest.mark.parametrize("kw, match", [({"window": 0.0}, "window must be a positive time"),
+                                       ({"t": [1.0, 2.0]}, "t and angle must have the same length")])
+def test_creep_rate_rejects_bad_input(kw, match):
+    args = {"t": [1.0, 2.0, 3.0], "angle": [1.0, 2.0, 3.0], **kw}
+    with pytest.raises(GranularError, match=match):
+        creep_rate(args.pop("t"), args.pop("angle"), **args)

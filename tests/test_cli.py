@@ -117,7 +117,9 @@ def _canned_tilt(scene, seed, **kw):
             "box": {"packing_fraction": 0.85, "porosity": 0.15}, "energy_ledger": None,
             "pour": {"completed": True, "message": ""}, "removal": {"completed": True, "message": ""},
             "tilt": {"message": ""}, "tilt_angle": 4.25, "surface_angle_at_avalanche": 13.75,
-            "checkpoint": {"resumed_at_step": None}}
+            "measured_surface_angle_at_avalanche": 11.5, "checkpoint": {"resumed_at_step": None},
+            "creep": {"rate": -0.02, "stderr": 0.004, "window": 10.0, "change": -0.2, "creeping": True},
+            "observed_after_rest": 0.0}
 
 
 def test_tilt_prints_the_surface_angle_at_the_avalanche(tmp_path, capsys, monkeypatch):
@@ -126,7 +128,19 @@ def test_tilt_prints_the_surface_angle_at_the_avalanche(tmp_path, capsys, monkey
     monkeypatch.setattr(granular.experiments, "run_tilt", _canned_tilt)
     assert main(["tilt", "--quick", "--no-progress", "--out", str(tmp_path / "t")]) == 0
     out = capsys.readouterr().out
-    assert "tilting angle 4.25 deg" in out and "surface angle at the avalanche 13.75 deg" in out, out
+    assert "tilting angle 4.25 deg" in out and "surface angle at the avalanche 11.50 deg as measured" in out, out
+    assert "13.75 deg as the angle of repose + the tilt" in out, out
+    # the headline's caveats: what the +- means, and the creep of this (canned) pile
+    assert "not the scatter between seeds" in out, out
+    assert "still creeping" in out and "-0.020 ± 0.004 deg per sqrt(σ/g)" in out and "(-0.20 deg)" in out, out
+
+
+def test_headline_says_when_a_pile_is_not_creeping_or_cannot_tell():
+    from granular.cli import _caveats
+
+    still = _caveats({"creep": {"rate": 0.001, "stderr": 0.002, "window": 10.0, "change": 0.01, "creeping": False}})
+    assert still[1].startswith("not creeping within 0.1 deg"), still
+    assert "too few angle readings" in _caveats({"creep": {"rate": None}})[1]
 
 
 def test_result_and_config_files_respect_the_umask(tmp_path, capsys):
@@ -184,6 +198,36 @@ def test_relaxation_figure_has_a_legend_a_labelled_threshold_and_the_rest_mark(t
     if tiny_result["removal"]["completed"]:
         assert any(lab.startswith("declared at rest") for lab in labels), labels
     assert kappa.get_yscale() == "log" and kappa.get_ylabel() and angle.get_ylabel()
+
+
+def test_relaxation_figure_draws_the_fitted_drift(tiny_result, tmp_path, monkeypatch):
+    res = json.loads(json.dumps(tiny_result))
+    n = 8
+    res["angle_history"] = {"t": [2.0 * k for k in range(1, n + 1)], "kinetic_per_grain": [1e-3] * n,
+                            "angle": [12.0 - 0.05 * 2 * k for k in range(1, n + 1)]}
+    from granular.analysis import creep_rate
+
+    res["creep"] = creep_rate(res["angle_history"]["t"], res["angle_history"]["angle"], window=10.0)
+    fig = _drawn(monkeypatch, plotting.figure_relaxation, res, tmp_path / "relaxation.png")
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert any(lab.startswith("drift -0.050") and "creeping" in lab for lab in labels), labels
+
+
+def test_tilt_figure_marks_the_avalanche_and_both_surface_angles(tiny_result, tmp_path, monkeypatch):
+    res = json.loads(json.dumps(tiny_result))
+    tilt = [0.5 * k for k in range(1, 11)]
+    res.update(tilt_angle=5.0, surface_angle_at_avalanche=res["angle"]["lsq"]["angle"] + 5.0,
+               measured_surface_angle_at_avalanche=14.0,
+               tilt={"message": "", "avalanche_threshold": 1e-2,
+                     "history": {"t": tilt, "angle": tilt, "kinetic_per_grain": [1e-4] * 9 + [2e-2],
+                                 "surface_angle": [10.0 + 0.4 * a for a in tilt]}})
+    fig = _drawn(monkeypatch, plotting.figure_tilt, res, tmp_path / "tilt.png")
+    top, bottom = fig.axes
+    labels = [t.get_text() for ax in fig.axes for t in ax.get_legend().get_texts()]
+    for want in ("surface angle against the horizontal", "avalanche at a tilt of 5.0°",
+                 "surface angle at the avalanche: 14.0°", "repose angle + tilt", "avalanche threshold κ = 0.01"):
+        assert any(lab.startswith(want) for lab in labels), (want, labels)
+    assert bottom.get_yscale() == "log" and bottom.get_xlabel() == "tilt / deg"
 
 
 def test_packings_figure_has_axis_labels(tiny_result, tmp_path, monkeypatch):

@@ -235,6 +235,8 @@ def test_killed_experiment_resumes_in_every_stage_bit_identically(tmp_path):
     assert res["checkpoint"]["resumed_at_step"] == resumed_at[-1]
     assert comparable(to_jsonable(res)) == comparable(to_jsonable(ref))
     assert res["angle"]["lsq"]["angle"] == ref["angle"]["lsq"]["angle"] and res["tilt_angle"] == ref["tilt_angle"]
+    h = res["tilt"]["history"]        # one surface reading per tilt check, kept across the kills
+    assert len(h["surface_angle"]) == len(h["angle"]) > 0 and res["creep"] == ref["creep"]
     assert np.array_equal(sim.state.q, ref_sim.state.q) and np.array_equal(sim.state.v, ref_sim.state.v)
     assert sim.observers == []                     # the returned simulation no longer writes the checkpoint
 

@@ -32,10 +32,10 @@ Example
 
 from .packing import (contact_pairs, coordination_number, fill_height, packing_fraction, partner_counts,
                       porosity)
-from .profile import (AngleFit, SurfaceProfile, fit_angle, geometric_angle, heap_geometric_angles, pile_angles,
+from .profile import (AngleFit, SurfaceProfile, creep_rate, fit_angle, geometric_angle, heap_geometric_angles, pile_angles,
                       surface_profile)
 
 __all__ = [
     "SurfaceProfile", "AngleFit", "surface_profile", "fit_angle", "geometric_angle", "pile_angles",
-    "heap_geometric_angles", "packing_fraction", "porosity", "fill_height", "contact_pairs", "partner_counts", "coordination_number",
+    "heap_geometric_angles", "creep_rate", "packing_fraction", "porosity", "fill_height", "contact_pairs", "partner_counts", "coordination_number",
 ]

@@ -54,7 +54,7 @@ from scipy.ndimage import uniform_filter1d
 from ..errors import GranularError, check_choice, check_finite
 
 __all__ = ["SurfaceProfile", "AngleFit", "surface_profile", "fit_angle", "geometric_angle", "pile_angles",
-           "heap_geometric_angles"]
+           "heap_geometric_angles", "creep_rate"]
 
 #: Pairs (site, bin) evaluated at once in :func:`surface_profile` (bounds the memory to ~100 MB).
 _PAIR_BUDGET = 1 << 22
@@ -629,3 +629,76 @@ def heap_geometric_angles(profile: SurfaceProfile) -> dict:
                                 f"x = {c[top]:g}; the profile does not show a heap (use more bins or check x_min/x_max)")
         out[name] = math.degrees(math.atan2(h[top], b))
     return out
+
+
+def creep_rate(t, angle, *, window: float = 10.0, tolerance: float = 0.1) -> dict:
+    r"""Is the pile still creeping? The drift of the angle over the last ``window`` of its history.
+
+    A pile without static friction (the paper's law) never stops sliding for good: the rest rule
+    calls it static when the kinetic energy per grain falls below a threshold, and the angle read
+    then can still be drifting. This fits a straight line
+    :math:`\alpha(t) \approx \alpha_0 + \dot\alpha\, t` by least squares to the samples with
+    :math:`t \ge t_\mathrm{last} - \mathrm{window}` and reports the slope :math:`\dot\alpha`,
+    its standard error
+
+    .. math:: s_{\dot\alpha} = \sqrt{\frac{\sum_k r_k^2 / (n - 2)}{\sum_k (t_k - \bar t)^2}}
+
+    (:math:`r_k` the residuals, :math:`n` the samples), and the change it implies across the window,
+    :math:`\Delta = \dot\alpha\, W`. The pile counts as creeping when :math:`|\Delta|` exceeds
+    ``tolerance`` degrees *and* the slope is resolved, :math:`|\dot\alpha| > 2 s_{\dot\alpha}`
+    (a scatter of single readings is not a drift).
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Times of the angle readings, in any unit (the slope is per that unit; the experiments use
+        :math:`\sqrt{\sigma/g}`), increasing.
+    angle : array_like, shape (n,)
+        The angle at those times [deg]; NaN readings are dropped.
+    window : float
+        Length of the fitted tail, in the unit of ``t`` (default 10). With a shorter history the
+        whole history is used and ``window`` in the result says how long it was.
+    tolerance : float
+        Change across the window [deg] below which a drift does not count (default 0.1 deg).
+
+    Returns
+    -------
+    dict
+        ``rate`` [deg per unit of t] (None with fewer than 3 readings), ``stderr``, ``window`` (the
+        span actually fitted), ``change`` [deg] and ``creeping`` (bool or None).
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> t = np.arange(0.0, 20.0, 2.0)
+    >>> c = creep_rate(t, 12.0 - 0.05 * t, window=10.0)       # sliding down 0.05 deg per time unit
+    >>> round(c["rate"], 3), round(c["change"], 2), c["creeping"]
+    (-0.05, -0.5, True)
+    >>> creep_rate(t, np.full(10, 12.0))["creeping"]
+    False
+    """
+    own = "creep_rate"
+    t = np.asarray(t, dtype=float).ravel()
+    a = np.asarray(angle, dtype=float).ravel()
+    if t.shape != a.shape:
+        raise GranularError(f"{own}: t and angle must have the same length, got {t.size} and {a.size}")
+    window = float(window)
+    if not math.isfinite(window) or window <= 0:
+        raise GranularError(f"{own}: window must be a positive time, got {window!r}")
+    ok = np.isfinite(t) & np.isfinite(a)
+    t, a = t[ok], a[ok]
+    if t.size:
+        keep = t >= t.max() - window - 1e-12 * max(1.0, abs(t.max()))
+        t, a = t[keep], a[keep]
+    if t.size < 3 or np.ptp(t) == 0:
+        return {"rate": None, "stderr": None, "window": float(np.ptp(t)) if t.size else 0.0, "change": None,
+                "creeping": None}
+    tc = t - t.mean()
+    sxx = float(tc @ tc)
+    rate = float(tc @ (a - a.mean()) / sxx)
+    resid = a - a.mean() - rate * tc
+    stderr = math.sqrt(float(resid @ resid) / (t.size - 2) / sxx)
+    span = float(np.ptp(t))
+    change = rate * span
+    creeping = bool(abs(change) > tolerance and abs(rate) > 2.0 * stderr)
+    return {"rate": rate, "stderr": stderr, "window": span, "change": change, "creeping": creeping}
