@@ -75,8 +75,6 @@ def _params(obj) -> dict:
             continue
         if name == "diameters" and hasattr(obj, "radii"):
             val = 2.0 * np.asarray(obj.radii)
-        elif name == "order" and hasattr(obj, "_order"):
-            val = obj._order
         elif hasattr(obj, name):
             val = getattr(obj, name)
         else:
@@ -124,19 +122,14 @@ def _build(spec, classes):
 def grain_spec(grain) -> dict:
     """A grain template as ``{"__class__": name, "params": {...}}``: its own constructor parameters, exactly.
 
-    The parameters are the grain's ``_repr_params()`` (unrounded) plus ``mass`` (if it was given) or
-    ``density``, ``mass_model`` and ``material``, so that :func:`build_grain` makes the same class
+    The parameters are the grain's :meth:`~granular.grains.Grain.parameters` (its own constructor
+    parameters, unrounded, plus ``mass`` (if it was given) or ``density``, ``mass_model`` and
+    ``material``), so that :func:`build_grain` makes the same class
     with the same mass properties: a ``Dimer(1.0, mass_model="sum")`` comes back as that dimer, with
     its inertia of the sum model, not as a :class:`~granular.grains.Cluster` of the exact union.
     """
     params = {k: _spec(np.asarray(v, dtype=float) if isinstance(v, (list, tuple)) else v)
-              for k, v in grain._repr_params().items()}
-    if grain._mass_given:
-        params["mass"] = grain.mass
-    else:
-        params["density"] = grain.density
-    params["mass_model"] = grain.mass_model
-    params["material"] = grain.material
+              for k, v in grain.parameters().items()}
     return {"__class__": type(grain).__name__, "params": params}
 
 

@@ -56,7 +56,9 @@ import math
 
 import numpy as np
 
-__all__ = ["EnergyLedger", "CHANNELS", "dot", "gravity_weight", "empty_powers", "set_powers"]
+__all__ = ["EnergyLedger", "CHANNELS", "dot", "gravity_weight", "empty_powers", "set_powers", "kinetic_energy_of",
+           "open_books", "book_outside_changes", "close_run", "book_new_grains", "book_frozen", "book_wall_removal",
+           "energy_balance"]
 
 #: the power channels every engine feeds to :meth:`EnergyLedger.accumulate`, in this order
 CHANNELS = ("work_gravity", "work_walls", "normal_dissipation", "tangential_power", "rolling_power")
@@ -195,6 +197,9 @@ class EnergyLedger:
     added, removed : float
         Energy brought in by grains added during the run, taken out by frozen grains and
         removed walls.
+    end_kinetic : float or None
+        The kinetic energy when the last run ended, to book what the user changed in between
+        (not part of :meth:`to_dict`: a restored ledger starts without it).
     """
 
     def __init__(self):
@@ -204,6 +209,8 @@ class EnergyLedger:
         self.removed = 0.0
         self.initial = {"kinetic": 0.0, "normal": 0.0, "tangential": 0.0}
         self._prev: dict | None = None
+        #: the kinetic energy when the last run ended (None: not known); see :func:`book_outside_changes`
+        self.end_kinetic: float | None = None
 
     def start(self, kinetic: float, normal: float, tangential: float, powers: dict) -> None:
         """Open the books at the current state (energies and the powers at this instant)."""
@@ -282,3 +289,105 @@ class EnergyLedger:
     def __repr__(self) -> str:
         return f"EnergyLedger(started={self.started}, " + ", ".join(
             f"{k}={v:.4g}" for k, v in self.integrals.items()) + ")"
+
+
+# ------------------------------------------------------------------ the simulation's side of the books
+# A Simulation keeps the books with these: it opens them before its first step, books every
+# outside change of the scene (grains added or frozen, a wall removed, velocities set by hand
+# between runs) and answers energy_balance(). They use the simulation's public API only.
+
+def kinetic_energy_of(state, bodies) -> float:
+    r"""Kinetic energy :math:`\sum_b \tfrac12 m_b v_b^2 + \tfrac12 I_b\omega_b^2` of ``bodies`` (indices or a mask).
+
+    >>> from granular.state import State
+    >>> s = State.empty()
+    >>> _ = s.add_bodies(position=[[0.0, 0.0], [1.0, 0.0]], mass=[2.0, 3.0], inertia=[1.0, 1.0],
+    ...                  velocity=[[1.0, 0.0], [2.0, 0.0]])
+    >>> kinetic_energy_of(s, [1])
+    6.0
+    """
+    b = bodies
+    return 0.5 * float(np.sum(state.mass[b] * (state.v[0][b] ** 2 + state.v[1][b] ** 2))
+                       + np.sum(state.inertia[b] * state.v[2][b] ** 2))
+
+
+def open_books(sim) -> None:
+    """Open ``sim.ledger`` at the current state: kinetic and elastic energy, and the powers at this instant."""
+    en, et, powers = sim.numpy_engine.ledger_start()
+    sim.ledger.start(sim.kinetic_energy(), en, et, powers)
+
+
+def book_outside_changes(sim) -> None:
+    """Before a run: open the books (first run), or book the kinetic energy the user changed since the last run.
+
+    Velocities set by hand between two runs (a kick, a reset to rest) change the kinetic energy
+    without any work being done: the difference to :attr:`EnergyLedger.end_kinetic` is booked as
+    ``added`` and the trapezoid of the powers restarts.
+    """
+    led = sim.ledger
+    if not led.started:
+        open_books(sim)
+    elif led.end_kinetic is not None:
+        ke = sim.kinetic_energy()        # the user changed velocities between runs: book it
+        if ke != led.end_kinetic:
+            led.added += ke - led.end_kinetic
+            led.last_powers = None
+
+
+def close_run(sim, keeping: bool) -> None:
+    """At the end of a run: remember its final kinetic energy (if the books are ``keeping``), for :func:`book_outside_changes`."""
+    sim.ledger.end_kinetic = sim.kinetic_energy() if keeping and sim.ledger.started else None
+
+
+def book_new_grains(sim, bodies) -> None:
+    """Grains added during a run (a pour) bring their kinetic energy into ``added``."""
+    led = sim.ledger
+    if not led.started:
+        return
+    st = sim.state
+    led.added += kinetic_energy_of(st, bodies[~st.fixed[bodies]])
+    if led.end_kinetic is not None:
+        led.end_kinetic = sim.kinetic_energy()
+
+
+def book_frozen(sim, bodies) -> None:
+    """Bodies about to be frozen (made fixed and at rest) take their kinetic energy into ``removed``."""
+    led = sim.ledger
+    if not led.started:
+        return
+    st = sim.state
+    sel = np.zeros(st.n_bodies, bool)
+    sel[bodies] = True
+    sel &= ~st.fixed
+    led.removed += kinetic_energy_of(st, sel)
+
+
+def book_wall_removal(sim, wall) -> None:
+    """A wall about to be removed takes the elastic energy stored in its contacts into ``removed``."""
+    if sim.ledger.started and wall.active and sim.state.n_bodies:
+        lost = [cs for cs in sim.contacts() if cs.kind == wall.name]
+        sim.ledger.removed += sum(float(np.sum(sim.law.elastic_energy(cs.contacts))) for cs in lost)
+
+
+def energy_balance(sim) -> dict[str, float]:
+    r"""The energy ledger of ``sim`` now: work in, energy dissipated, and how well the books balance.
+
+    Returns a dict with ``kinetic``, ``elastic``, ``initial_energy``, ``work_gravity``,
+    ``work_walls``, ``dissipated_normal``, ``dissipated_friction``, ``dissipated_rolling``,
+    ``added``, ``removed``, the ``residual`` of
+    :math:`K + E_{el} + D - W - E_{added} + E_{removed} - E(0)` and its ``relative_error``
+    (the run's accuracy figure); see the module docstring.
+
+    Raises
+    ------
+    GranularError
+        If the ledger is switched off (``energy_ledger=False``) or no step has run.
+    """
+    from .errors import GranularError
+    if not sim.energy_ledger:
+        raise GranularError("Simulation.energy_balance: this simulation was made with energy_ledger=False; "
+                            "make it with energy_ledger=True to keep the books")
+    if not sim.ledger.started:
+        raise GranularError("Simulation.energy_balance: no step has run yet; call run() first")
+    en, et = sim.numpy_engine.elastic_energy()
+    return sim.ledger.balance(sim.kinetic_energy(), en, et)

@@ -149,6 +149,24 @@ class NeighborList:
         self._x0, self._y0 = x.copy(), y.copy()
         self.builds += 1
 
+    def expire(self) -> None:
+        """Make the list out of date: :meth:`max_displacement` is ``inf`` until the next :meth:`build`.
+
+        For a caller that knows the list no longer describes the scene (sites added, a wall
+        moved by hand), so that its next check rebuilds; the pairs and ``builds`` are kept.
+
+        >>> import numpy as np
+        >>> nl = NeighborList(skin=0.1)
+        >>> x = np.array([0.0, 1.05]); y = np.zeros(2)
+        >>> nl.build(x, y, np.full(2, 0.5), np.arange(2))
+        >>> nl.max_displacement(x, y), nl.i.tolist()
+        (0.0, [0])
+        >>> nl.expire()
+        >>> nl.max_displacement(x, y), nl.i.tolist()
+        (inf, [0])
+        """
+        self._x0 = None
+
     def max_displacement(self, x, y) -> float:
         """Largest site displacement since the last build (``inf`` before the first)."""
         if self._x0 is None or self._x0.shape != x.shape:

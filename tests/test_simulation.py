@@ -327,7 +327,7 @@ def test_recommended_dt_never_draws_the_stability_warning():
         with _w.catch_warnings():
             _w.simplefilter("error")
             sim.run(steps=1)
-        assert sim.dt <= sim._stable_dt()[0]
+        assert sim.dt <= sim.advisor.stable_dt()[0]
 
 
 def test_default_dt_unchanged_where_it_was_stable():

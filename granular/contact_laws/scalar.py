@@ -146,7 +146,16 @@ class ScalarLaw(ContactLaw):
         return tuple(out)
 
     # ------------------------------------------------------------------ the vectorised evaluation
-    def _inputs(self, c: Contacts, dt: float):
+    def kernel_inputs(self, c: Contacts, dt: float) -> tuple:
+        """The arguments of :meth:`kernel` for the batch ``c``: one array (or scalar) per kernel argument.
+
+        ``(overlap, vn, vt, mass_i, mass_j, wall, r_eff, h0, h1, dt, parameters)``: the contacts'
+        overlap, normal and tangential relative velocity, masses, whether side *j* is a wall (infinite
+        mass), the effective radius :math:`r_i r_j/(r_i + r_j)` (:math:`r_i` against a flat wall), the
+        two memory slots (zeros beyond ``history_size``), the step and :meth:`checked_parameters`.
+        The vectorised evaluation calls ``kernel(*law.kernel_inputs(c, dt))``; a check of the
+        compiled kernel calls it contact by contact with the same numbers.
+        """
         ri, rj = c.radius_i, c.radius_j
         flat = np.isinf(rj)
         r_eff = np.where(flat, ri, ri * rj / np.where(flat, 1.0, ri + rj))
@@ -161,7 +170,7 @@ class ScalarLaw(ContactLaw):
     def _run(self, c: Contacts, dt: float):
         n = len(c)
         with np.errstate(divide="ignore", invalid="ignore"):
-            out = type(self).kernel(*self._inputs(c, dt))
+            out = type(self).kernel(*self.kernel_inputs(c, dt))
         if not isinstance(out, tuple) or len(out) != 5:
             raise GranularError(f"{type(self).__name__}.kernel must return 5 values (fn, fn_diss, ft, h0_new, "
                                 f"h1_new), got {type(out).__name__} of length {len(out) if hasattr(out, '__len__') else '?'}")

@@ -50,7 +50,7 @@ import numpy as np
 
 from ..errors import GranularError
 
-__all__ = ["Engine", "ContactMemory", "ENGINE_NAMES", "resolve_engine_name", "default_engine_name",
+__all__ = ["Engine", "EngineChoice", "ContactMemory", "ENGINE_NAMES", "resolve_engine_name", "default_engine_name",
            "numba_available"]
 
 #: the engines ``Simulation(engine=...)`` accepts
@@ -119,3 +119,118 @@ class Engine(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
+
+
+class EngineChoice:
+    """Which engine a simulation's runs use, and why: the engine asked for, the one chosen, the reason.
+
+    ``engine="auto"`` runs the compiled engine when Numba imports and every piece of the scene has
+    a kernel (:meth:`~granular.engine.compiled.CompiledEngine.unsupported` is empty), else the
+    numpy engine; ``"compiled"`` refuses a scene it cannot run, naming the pieces. A
+    :class:`~granular.Simulation` keeps one (``sim.engine_choice``); :meth:`choose` runs before
+    every run and :meth:`report` is the engine part of ``sim.engine_report()``.
+
+    Parameters
+    ----------
+    name : str or None
+        The engine asked for (None: ``$GRANULAR_ENGINE`` or ``"auto"``); see :func:`resolve_engine_name`.
+
+    Attributes
+    ----------
+    asked : str
+        ``"auto"``, ``"compiled"``, ``"numpy"`` or ``"reference"``.
+    used : str or None
+        The engine the last :meth:`choose` picked (None: not chosen since :attr:`asked` changed).
+    reason : str
+        Why.
+    compiled : CompiledEngine or None
+        The compiled engine, made at the first choice that considers it and kept (its lists and
+        compiled kernels belong to this simulation).
+
+    Example
+    -------
+    >>> from granular import Simulation, Disk
+    >>> sim = Simulation(engine="numpy")
+    >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.0]])
+    >>> sim.engine_choice.choose(sim), sim.engine_choice.reason
+    ('numpy', "engine='numpy' was asked for")
+    """
+
+    def __init__(self, name=None):
+        self.asked = resolve_engine_name(name)
+        self.used = None
+        self.reason = ""
+        self.compiled = None
+
+    def ask(self, name) -> None:
+        """Ask for another engine (checked, canonical form); the next :meth:`choose` decides afresh."""
+        self.asked = resolve_engine_name(name)
+        self.used = None
+
+    def choose(self, sim) -> str:
+        """The engine the next run of ``sim`` uses (``"compiled"``, ``"numpy"`` or ``"reference"``); records why.
+
+        Raises
+        ------
+        GranularError
+            For ``engine="compiled"`` on a scene without kernels for every piece.
+        """
+        want = self.asked
+        if want == "numpy":
+            self.used, self.reason = "numpy", "engine='numpy' was asked for"
+            return "numpy"
+        if want == "reference":
+            self.used, self.reason = "reference", "engine='reference' was asked for (the textbook step)"
+            return "reference"
+        from .compiled import CompiledEngine
+        if self.compiled is None:
+            self.compiled = CompiledEngine()
+        why = self.compiled.unsupported(sim)
+        if not why:
+            self.used = "compiled"
+            self.reason = ("engine='compiled' was asked for" if want == "compiled" else
+                           "engine='auto': numba imports and every piece of the scene has a kernel")
+            return "compiled"
+        if want == "compiled":
+            raise GranularError("Simulation: engine='compiled' cannot run this scene: " + "; ".join(why)
+                                + ". Use engine='auto' (compiled where it can, numpy otherwise) or engine='numpy'")
+        self.used, self.reason = "numpy", "engine='auto' chose numpy: " + "; ".join(why)
+        return "numpy"
+
+    def report(self, sim) -> dict:
+        """The engine part of :meth:`Simulation.engine_report <granular.Simulation.engine_report>` for ``sim``.
+
+        Chooses first if no run has chosen yet (a scene the asked engine refuses is reported with
+        the refusal as the reason). The per-scene facts come from the engine that runs it: the
+        compiled engine's own lists when it ran the last run, else the numpy engine's.
+        """
+        from .._malloc import allocator_tuned
+        if self.used is None:
+            try:
+                self.choose(sim)
+            except GranularError as err:
+                self.used, self.reason = self.asked, str(err)
+        comp = self.compiled
+        eng = sim.numpy_engine
+        report = {
+            "engine": self.used,
+            "engine_reason": self.reason,
+            "compile_seconds": float(comp.compile_seconds) if comp is not None else 0.0,
+            "geometry": "disks" if eng.disks_only else "rigid clusters",
+            "site_is_body": bool(eng.site_is_body),
+            "tangential": bool(sim.law.has_tangential),
+            "law": sim.law.name,
+            "removed_walls": [w.name for w in sim.walls if not w.active],
+            "moving_walls": any(not w.motion.is_static for w in sim.walls if w.active),
+            "integrator": sim.integrator.name,
+            "energy_ledger": sim.energy_ledger,
+            "allocator_tuned": allocator_tuned(),
+        }
+        if self.used == "compiled" and comp is not None and comp.prepared_for(sim):
+            report.update(comp.report(sim))        # its own lists (no numpy evaluation, no numpy memory)
+        else:
+            report.update(eng.report())
+        return report
+
+    def __repr__(self) -> str:
+        return f"EngineChoice(asked={self.asked!r}, used={self.used!r})"

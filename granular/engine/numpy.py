@@ -366,7 +366,7 @@ class NumpyEngine(Engine):
         self._sync_links()
         self._sync_history()
         if self._nl is not None:
-            self._nl._x0 = None
+            self._nl.expire()
         self._z0 = None
         self._rows = None
         self._inv_cache = None

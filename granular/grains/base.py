@@ -234,8 +234,32 @@ class Grain(ABC):
         """Return ``(centers, radii)``: ``(M, 2)`` site centres in any frame and ``(M,)`` radii."""
 
     def _repr_params(self) -> dict:
-        """The subclass's own constructor parameters, in order, for :meth:`__repr__`."""
+        """The subclass's own constructor parameters, in order, for :meth:`__repr__` (a subclass's hook)."""
         return {}
+
+    def parameters(self) -> dict:
+        """The constructor parameters that build this grain again, unrounded: ``type(g)(**g.parameters())``.
+
+        The subclass's own parameters (its ``_repr_params()``, e.g. ``elongation`` and ``diameter``
+        of a dimer), then ``mass`` if it was given or else ``density``, then ``mass_model`` and
+        ``material``, so that the rebuilt grain has the same mass properties (what
+        :func:`granular.checkpoint_file.grain_spec` writes to a checkpoint).
+
+        >>> from granular import Dimer
+        >>> g = Dimer(elongation=0.5, mass=2.0)
+        >>> g.parameters()
+        {'elongation': 0.5, 'diameter': 1.0, 'diameter2': 1.0, 'mass': 2.0, 'mass_model': 'exact', 'material': 0}
+        >>> Dimer(**g.parameters()).inertia == g.inertia
+        True
+        """
+        params = dict(self._repr_params())
+        if self._mass_given:
+            params["mass"] = self.mass
+        else:
+            params["density"] = self.density
+        params["mass_model"] = self.mass_model
+        params["material"] = self.material
+        return params
 
     def __setattr__(self, name, value):
         if getattr(self, "_frozen", False):

@@ -50,6 +50,7 @@ A complete integrator (symplectic Euler) in a dozen lines:
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from contextlib import contextmanager
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -115,6 +116,59 @@ class Integrator(ABC):
         After ``reset()`` the integrator must behave exactly like a new one.
         Integrators without history need not override it.
         """
+
+    def history_dict(self) -> dict:
+        """The integrator's history between steps as plain values: what a checkpoint stores.
+
+        Every attribute of the instance that is an array (copied) or a plain scalar
+        (``None``, bool, int, float, str), under its own name; the object it last stepped
+        (``_owner``, if any) becomes a bool, "it had one". Integrators whose history needs
+        something else override this and :meth:`load_history_dict` together.
+
+        >>> import numpy as np
+        >>> from granular.integrators import VelocityVerlet
+        >>> h = VelocityVerlet().history_dict()
+        >>> h["detect_changes"], h["_a"], h["_owner"]
+        (True, None, False)
+        """
+        out = {}
+        for name, val in vars(self).items():
+            if name == "_owner":
+                out[name] = val is not None
+            elif isinstance(val, np.ndarray):
+                out[name] = val.copy()
+            elif val is None or isinstance(val, (bool, int, float, str)):
+                out[name] = val
+        return out
+
+    def load_history_dict(self, history: dict, dynamics) -> None:
+        """Restore a :meth:`history_dict` (e.g. read back from a checkpoint) as the history of stepping ``dynamics``.
+
+        Arrays are copied; ``_owner`` (a bool) becomes ``dynamics`` or None, so that the next
+        step of ``dynamics`` continues from the cache exactly as an uninterrupted run would.
+        """
+        for name, val in history.items():
+            if name == "_owner":
+                setattr(self, name, dynamics if val else None)
+            else:
+                setattr(self, name, val.copy() if isinstance(val, np.ndarray) else val)
+
+    @contextmanager
+    def exclusive(self, dynamics):
+        """A block of steps in which nobody but this integrator changes ``dynamics.q`` and ``dynamics.v``.
+
+        A driver that owns the run loop (:meth:`granular.Simulation.run`) wraps its steps in it:
+        an integrator that guards a cache against outside changes (velocity Verlet compares ``q``
+        and ``v`` with what it left there) may then skip that guard inside the block, and takes
+        a fresh look when the block ends. The base class's block does nothing; see
+        :meth:`VelocityVerlet.exclusive <granular.integrators.verlet.VelocityVerlet.exclusive>`.
+
+        >>> from granular.integrators import SymplecticEuler
+        >>> integ = SymplecticEuler()
+        >>> with integ.exclusive(None):
+        ...     pass
+        """
+        yield self
 
     @abstractmethod
     def step(self, dynamics: Dynamics, dt: float) -> None:

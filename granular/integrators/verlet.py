@@ -15,6 +15,8 @@ Example
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 
 from .base import Dynamics, Integrator
@@ -131,6 +133,7 @@ class VelocityVerlet(Integrator):
     def __init__(self, detect_changes: bool = True) -> None:
         self.detect_changes = _check_flag(type(self).__name__, "detect_changes", detect_changes)
         self._tmp: np.ndarray | None = None
+        self._exclusive = False                  # inside an exclusive() block (reset() keeps it)
         self.reset()
 
     def reset(self) -> None:
@@ -142,17 +145,53 @@ class VelocityVerlet(Integrator):
         self._v_seen: np.ndarray | None = None
         self._t_seen: float | None = None
         self._owner: Dynamics | None = None
-        self._trusted = False                    # set by a driver that guarantees nobody else moved q, v
+        self._trusted = False                    # inside exclusive(): q, v as left by the last step, unchecked
         self._in_step = False
 
-    def remember(self, dynamics: Dynamics) -> None:
-        """Record ``q, v`` as seen (a driver that set ``_trusted`` during a run calls this at its end).
+    @contextmanager
+    def exclusive(self, dynamics: Dynamics):
+        """Steps of ``dynamics`` in which nobody else changes ``q`` or ``v``: skip the comparisons, look again at the end.
 
-        Comparing ``q`` and ``v`` with the copies left by the last step costs two
-        array comparisons per step; :class:`~granular.Simulation` skips them
-        inside one ``run`` (no one else moves the bodies there) and calls this at
-        the end so that the next ``run`` can still tell whether the user changed
-        the state in between. A step that was interrupted forgets the cache.
+        Comparing ``q`` and ``v`` with the copies left by the last step costs two array
+        comparisons (and two copies) per step. A driver that guarantees nobody else moves the
+        bodies during a block of steps (:meth:`granular.Simulation.run`: observers only read, and
+        a protocol that changes the scene calls :meth:`reset`) wraps them in this block; the first
+        step of the block still compares (the user may have moved a grain before the run), the
+        following ones trust the state, and the end of the block records ``q, v`` as seen
+        (:meth:`remember`), so that the next block again notices a change made in between.
+
+        >>> import numpy as np
+        >>> from granular.integrators import VelocityVerlet
+        >>> class Free:
+        ...     q, v, t = np.zeros((3, 1)), np.ones((3, 1)), 0.0
+        ...     def acceleration(self, q, v, t):
+        ...         return np.zeros_like(q)
+        >>> body, integ = Free(), VelocityVerlet()
+        >>> with integ.exclusive(body):
+        ...     for _ in range(3):
+        ...         integ.step(body, 0.5)
+        >>> float(body.q[0, 0]), integ.cached_acceleration(body) is not None
+        (1.5, True)
+        """
+        self._exclusive = True
+        try:
+            yield self
+        finally:
+            self._exclusive = False
+            self.remember(dynamics)
+
+    def history_dict(self) -> dict:
+        """The history a checkpoint stores (see :meth:`Integrator.history_dict`); whether a block is open is not history."""
+        d = super().history_dict()
+        d.pop("_exclusive", None)
+        return d
+
+    def remember(self, dynamics: Dynamics) -> None:
+        """Record ``q, v`` as seen, and stop trusting them (the end of an :meth:`exclusive` block calls this).
+
+        After a block of steps that skipped the comparisons, this makes the next step
+        compare ``q`` and ``v`` with their values now, so that it can still tell whether
+        someone changed the state in between. A step that was interrupted forgets the cache.
         """
         self._trusted = False
         if self._in_step:
@@ -232,6 +271,8 @@ class VelocityVerlet(Integrator):
             np.copyto(self._v_seen, v)
         self._t_seen = dynamics.t
         self._in_step = False
+        if self._exclusive:
+            self._trusted = True                   # (the next steps of the block skip the comparisons)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({'' if self.detect_changes else 'detect_changes=False'})"

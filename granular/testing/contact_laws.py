@@ -349,7 +349,7 @@ def check_scalar_kernel(law, dt: float = 1e-4, rtol: float = 1e-12) -> int:
         c.radius_j = np.where(wall, np.inf, c.radius_j)
     f = law.evaluate(c, dt)
     fd = law.normal_dissipative_force(c, f.normal)
-    inputs = law._inputs(c, dt)
+    inputs = law.kernel_inputs(c, dt)
     p = list(inputs[-1]) + [0.0] * (7 - len(inputs[-1]))
     out = (ctypes.c_double * 5)()
     got = np.zeros((5, n))
