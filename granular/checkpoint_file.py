@@ -14,6 +14,39 @@ contact memory), ``wall<k>.keys``/``wall<k>.history`` for the ``k``-th wall,
 ``integrator.<name>`` for the integrator's array history, and ``header``: UTF-8 JSON with
 ``format_version`` (:data:`FORMAT_VERSION`), the scene's specification and the scalars.
 
+The state dict
+--------------
+:meth:`Simulation.state_dict <granular.Simulation.state_dict>` is everything that evolves during a
+run, as plain arrays, scalars and the contact memory; a checkpoint is it plus the scene's
+specification. Keys (``n`` = ``n_bodies``, ``s`` = ``n_sites``, ``k`` = ``law.history_size``; copies):
+
+=====================  =====================  ================================================
+key                    type, shape            meaning [units]
+=====================  =====================  ================================================
+``q``                  float64 ``(3, n)``     centre of mass ``x, y`` [length], angle [rad]
+``v``                  float64 ``(3, n)``     velocity ``vx, vy`` [length/time], spin [rad/time]
+``mass``               float64 ``(n,)``       [mass]
+``inertia``            float64 ``(n,)``       moment of inertia [mass length^2]
+``fixed``              bool ``(n,)``          bodies that do not move
+``site_body``          int64 ``(s,)``         owning body of each site
+``site_offset``        float64 ``(2, s)``     site centre in the body frame [length]
+``site_radius``        float64 ``(s,)``       [length]
+``site_material``      int64 ``(s,)``         material index (see ``MaterialTable``)
+``site_pos``           float64 ``(2, s)``     world site centres at the last update [length]
+``t``, ``step``        float, int             time [time], steps taken
+``body_grain``         int64 ``(n,)``         index of each body's template in ``sim.grains``
+``n_evaluations``      int                    force evaluations so far
+``peak_overlap``       float                  ``sim.peak_overlap``
+``pending_overlap``    float                  ``sim.pending_overlap``
+``contact_memory``     dict                   :data:`~granular.engine.ContactMemory`:
+                                              ``kind -> (keys (m,) int64, history (k, m))``
+``integrator``         dict                   the integrator's history: its attributes that
+                                              are arrays or plain scalars (``_owner``: a bool;
+                                              ``integrator.history_dict()``)
+``ledger``             dict or None           :meth:`EnergyLedger.to_dict
+                                              <granular.ledger.EnergyLedger.to_dict>`
+=====================  =====================  ================================================
+
 Example
 -------
 >>> import tempfile, pathlib
@@ -49,8 +82,10 @@ __all__ = ["save_checkpoint", "read_checkpoint", "latest_checkpoint", "previous_
 #: bumped whenever the layout of a checkpoint changes incompatibly
 FORMAT_VERSION = 1
 
-_STATE_FIELDS = ("q", "v", "mass", "inertia", "fixed", "site_body", "site_offset", "site_radius",
-                 "site_material", "site_pos")
+#: the :class:`~granular.state.State` arrays a state dict (and a checkpoint) holds
+STATE_ARRAYS = ("q", "v", "mass", "inertia", "fixed", "site_body", "site_offset", "site_radius",
+                "site_material", "site_pos")
+_STATE_FIELDS = STATE_ARRAYS
 
 
 # ------------------------------------------------------------------------------------------ specs

@@ -45,7 +45,7 @@ from functools import cached_property
 
 import numpy as np
 
-__all__ = ["Contacts", "LazyContacts"]
+__all__ = ["Contacts", "LazyContacts", "ContactSet"]
 
 
 @dataclass
@@ -262,3 +262,15 @@ class LazyContacts(Contacts):
     def copy(self) -> Contacts:
         """A deep copy as a plain :class:`Contacts` (every field evaluated)."""
         return Contacts(**{f.name: np.array(getattr(self, f.name), copy=True) for f in fields(self)})
+
+
+@dataclass
+class ContactSet:
+    """Touching contacts of one kind at one instant, with their forces.
+
+    ``kind`` is ``"site"`` for grain-grain contacts or the wall's name.
+    """
+
+    kind: str
+    contacts: Contacts
+    forces: "ContactForces"

@@ -58,7 +58,7 @@ import numpy as np
 
 __all__ = ["EnergyLedger", "CHANNELS", "dot", "gravity_weight", "empty_powers", "set_powers", "kinetic_energy_of",
            "open_books", "book_outside_changes", "close_run", "book_new_grains", "book_frozen", "book_wall_removal",
-           "energy_balance"]
+           "energy_balance", "energies"]
 
 #: the power channels every engine feeds to :meth:`EnergyLedger.accumulate`, in this order
 CHANNELS = ("work_gravity", "work_walls", "normal_dissipation", "tangential_power", "rolling_power")
@@ -391,3 +391,25 @@ def energy_balance(sim) -> dict[str, float]:
         raise GranularError("Simulation.energy_balance: no step has run yet; call run() first")
     en, et = sim.numpy_engine.elastic_energy()
     return sim.ledger.balance(sim.kinetic_energy(), en, et)
+
+
+def energies(sim) -> dict[str, float]:
+    r"""Energies of ``sim`` at the current state (``sim.energies()``).
+
+    Returns a dict with ``translational`` :math:`\sum \tfrac12 m v^2`,
+    ``rotational`` :math:`\sum \tfrac12 I\omega^2`, ``potential``
+    :math:`-\sum m\,\mathbf g\cdot\mathbf X`, ``elastic`` (the laws' stored
+    energy) and their sum ``total``; fixed bodies are left out.
+    """
+    st = sim.state
+    free = ~st.fixed
+    m, inertia = st.mass[free], st.inertia[free]
+    vx, vy, w = st.v[0][free], st.v[1][free], st.v[2][free]
+    trans = 0.5 * float(np.sum(m * (vx * vx + vy * vy)))
+    rot = 0.5 * float(np.sum(inertia * w * w))
+    pot = -float(np.sum(m * (sim.gravity[0] * st.q[0][free] + sim.gravity[1] * st.q[1][free])))
+    el = 0.0
+    for cs in sim.contacts():
+        el += float(np.sum(sim.law.elastic_energy(cs.contacts)))
+    return {"translational": trans, "rotational": rot, "kinetic": trans + rot, "potential": pot,
+            "elastic": el, "total": trans + rot + pot + el}

@@ -24,25 +24,16 @@ Its state goes in and out as plain arrays with :meth:`Simulation.state_dict` /
 
 The life of one time step
 -------------------------
-1. **Neighbour search** (only when needed): if some site moved more than half
-   the skin since the last build (or a wall moved enough), rebuild the
-   site-site candidate list (:mod:`granular.neighbors`) and each wall's
-   candidates; contact memory (tangential springs) is carried over by pair key.
-2. **Integration**: the integrator calls :meth:`Simulation.acceleration`
-   (once per step for every shipped method), which
-   a. places every site from the body coordinates
-      (:math:`\mathbf r_s = \mathbf X_b + R(\theta_b)\mathbf a_s`, skipped for disks);
-   b. keeps the candidates that overlap and builds a
-      :class:`~granular.contacts.Contacts` batch of them only;
-   c. asks the contact law for :math:`f_n, f_t` (and rolling torques);
-   d. scatters :math:`\mathbf F_i = -f_n\hat n + f_t\hat t`, :math:`-\mathbf F_i`
-      and the torques :math:`\mathbf a\times\mathbf F` onto the bodies with
-      ``np.bincount``, adds gravity and divides by masses and inertias.
-   (The numpy engine does this with per-row constants, complex numbers and blocks that fit the
-   cache: :mod:`granular.engine.numpy`.)
-3. **Commit**: the contact memory computed during the step becomes the state; the energy
-   ledger books the step; every ``check_every`` steps the divergence monitor checks the run;
-   checkpoints are written; observers run.
+(The docs' *The time step* page follows it through the code.)
+
+1. **Neighbour search**, only when some site may have moved half the skin (:mod:`granular.neighbors`);
+   contact memory is carried over by pair key.
+2. **Integration**: the integrator calls :meth:`Simulation.acceleration`, where the engine places the
+   sites (:math:`\mathbf r_s = \mathbf X_b + R(\theta_b)\mathbf a_s`), keeps the touching candidates
+   as a :class:`~granular.contacts.Contacts` batch, asks the law for :math:`f_n, f_t`, scatters
+   :math:`\pm(-f_n\hat n + f_t\hat t)` and the torques onto the bodies and adds gravity.
+3. **Commit**: the step's contact memory becomes the state; the ledger books the step; every
+   ``check_every`` steps the monitor checks for divergence; checkpoints are written; observers run.
 
 Example
 -------
@@ -65,7 +56,6 @@ from __future__ import annotations
 
 import math
 from contextlib import nullcontext
-from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -73,9 +63,9 @@ import numpy as np
 from . import ledger as books
 from ._malloc import tune_allocator_if_requested
 from .contact_laws import ContactLaw, get_contact_law
-from .contact_laws.base import ContactForces
-from .contacts import Contacts
+from .contacts import ContactSet
 from .diagnostics import DivergenceMonitor, check_initial_overlaps
+from .checkpoint_file import STATE_ARRAYS
 from .engine.base import EngineChoice
 from .errors import GranularError, check_array, check_positive
 from .grains.placement import check_placement, template_sites
@@ -86,19 +76,20 @@ from .state import State
 from .timestep import STABILITY_MARGIN, TimeStepAdvisor
 from .walls import Wall
 
-__all__ = ["Simulation", "ContactSet"]
+__all__ = ["Simulation"]            # (ContactSet, imported from granular.contacts, still imports from here)
 
 
-@dataclass
-class ContactSet:
-    """Touching contacts of one kind at one instant, with their forces.
+class _OnMonitor:
+    """A simulation attribute that lives on its divergence monitor (``sim.monitor``), read and written there."""
 
-    ``kind`` is ``"site"`` for grain-grain contacts or the wall's name.
-    """
+    def __init__(self, name: str, doc: str):
+        self.name, self.__doc__ = name, doc
 
-    kind: str
-    contacts: Contacts
-    forces: ContactForces
+    def __get__(self, sim, owner=None):
+        return self if sim is None else getattr(sim.monitor, self.name)
+
+    def __set__(self, sim, value) -> None:
+        setattr(sim.monitor, self.name, value)
 
 
 class Simulation:
@@ -412,29 +403,7 @@ class Simulation:
         return self.advisor.recommended_dt(fraction)
 
     def engine_report(self) -> dict:
-        """Which pieces of the engine this scene uses: the cheapest correct path, and why.
-
-        Returns a JSON-ready dict: ``engine`` and ``engine_reason`` (which engine the last or next
-        run uses, and why), ``geometry`` (``"disks"``: site = body, no offset rotation, branch
-        vectors along the normal; or ``"rigid clusters"``), ``tangential`` (False: the law is
-        frictionless, so no tangential velocity, force or torque is computed), ``fused_walls`` (walls
-        whose contacts join the one batch), ``generic_walls`` (walls with their own geometry, one
-        batch each), ``walls_out_of_reach`` (active walls with no site within the skin at the last
-        neighbour search: they cost nothing per step), ``moving_walls``, ``candidate_rows``,
-        ``blocks`` (how many blocks the rows are evaluated in, see ``block_rows``),
-        ``neighbour_builds``, ``integrator``, ``energy_ledger`` and ``allocator_tuned``.
-
-        Example
-        -------
-        >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
-        >>> sim = Simulation(law=LinearSpringDashpot(friction=0.0), walls=[FlatWall((-9, 0), (9, 0)),
-        ...                  FlatWall((50, 0), (50, 9), name="far")])
-        >>> _ = sim.add_grains(Disk(diameter=1.0, mass=1.0), [[0.0, 0.6], [1.2, 0.6]])
-        >>> sim.run(steps=1)
-        >>> r = sim.engine_report()
-        >>> r["geometry"], r["tangential"], r["walls_out_of_reach"]
-        ('disks', False, ['far'])
-        """
+        """Which pieces of the engine this scene uses, and why: :meth:`EngineChoice.report <granular.engine.base.EngineChoice.report>`."""
         self._ensure_ready()
         return self.engine_choice.report(self)
 
@@ -536,8 +505,7 @@ class Simulation:
         return [ContactSet(k, c, f) for k, c, f in self._numpy.contact_sets()]
 
     #: the :class:`~granular.state.State` arrays a :meth:`state_dict` holds
-    STATE_ARRAYS = ("q", "v", "mass", "inertia", "fixed", "site_body", "site_offset", "site_radius",
-                    "site_material", "site_pos")
+    STATE_ARRAYS = STATE_ARRAYS
 
     def state_dict(self) -> dict:
         r"""Everything that evolves during a run, as plain arrays, scalars and the contact memory.
@@ -546,33 +514,11 @@ class Simulation:
         settings; see :mod:`granular.checkpoint`, which writes it to a file) with
         :meth:`load_state_dict`, and the run continues bit-identically on every engine.
 
-        Keys (``n`` = ``n_bodies``, ``s`` = ``n_sites``, ``k`` = ``law.history_size``; copies):
-
-        =====================  =====================  ================================================
-        key                    type, shape            meaning [units]
-        =====================  =====================  ================================================
-        ``q``                  float64 ``(3, n)``     centre of mass ``x, y`` [length], angle [rad]
-        ``v``                  float64 ``(3, n)``     velocity ``vx, vy`` [length/time], spin [rad/time]
-        ``mass``               float64 ``(n,)``       [mass]
-        ``inertia``            float64 ``(n,)``       moment of inertia [mass length^2]
-        ``fixed``              bool ``(n,)``          bodies that do not move
-        ``site_body``          int64 ``(s,)``         owning body of each site
-        ``site_offset``        float64 ``(2, s)``     site centre in the body frame [length]
-        ``site_radius``        float64 ``(s,)``       [length]
-        ``site_material``      int64 ``(s,)``         material index (see ``MaterialTable``)
-        ``site_pos``           float64 ``(2, s)``     world site centres at the last update [length]
-        ``t``, ``step``        float, int             time [time], steps taken
-        ``body_grain``         int64 ``(n,)``         index of each body's template in :attr:`grains`
-        ``n_evaluations``      int                    force evaluations so far
-        ``peak_overlap``       float                  :attr:`peak_overlap`
-        ``pending_overlap``    float                  :attr:`pending_overlap`
-        ``contact_memory``     dict                   :data:`~granular.engine.ContactMemory`:
-                                                      ``kind -> (keys (m,) int64, history (k, m))``
-        ``integrator``         dict                   the integrator's history: its attributes that
-                                                      are arrays or plain scalars (``_owner``: a bool)
-        ``ledger``             dict or None           :meth:`EnergyLedger.to_dict
-                                                      <granular.ledger.EnergyLedger.to_dict>`
-        =====================  =====================  ================================================
+        Keys: the :data:`STATE_ARRAYS` of the :class:`~granular.state.State`, ``t``, ``step``,
+        ``body_grain``, ``n_evaluations``, ``peak_overlap``, ``pending_overlap``,
+        ``contact_memory``, ``integrator`` (:meth:`Integrator.history_dict
+        <granular.integrators.base.Integrator.history_dict>`) and ``ledger``; their types, shapes
+        and units are in :mod:`granular.checkpoint_file` (*The state dict*).
 
         Raises
         ------
@@ -634,46 +580,14 @@ class Simulation:
         self._checked = True
 
     # ================================================================ health (granular.diagnostics)
-    @property
-    def pending_overlap(self) -> float:
-        """Largest overlap / smaller radius reported since the last :meth:`check_divergence` (see :mod:`granular.diagnostics`).
-
-        Engines raise it with :meth:`record_overlap` (or set it, when they run the checks in their
-        own loop); each check folds it into :attr:`peak_overlap` and resets it to 0. A checkpoint
-        stores it, so a restart between two checks checks the same maximum.
-        """
-        return self.monitor.pending_overlap
-
-    @pending_overlap.setter
-    def pending_overlap(self, value: float) -> None:
-        self.monitor.pending_overlap = float(value)
-
-    @property
-    def peak_overlap(self) -> float:
-        """Largest overlap / smaller radius seen at any divergence check so far (a diagnostic)."""
-        return self.monitor.peak_overlap
-
-    @peak_overlap.setter
-    def peak_overlap(self, value: float) -> None:
-        self.monitor.peak_overlap = value
-
-    @property
-    def max_overlap(self) -> float:
-        """Largest overlap / smaller radius a run may reach before it is declared diverged (constructor ``max_overlap``)."""
-        return self.monitor.max_overlap
-
-    @max_overlap.setter
-    def max_overlap(self, value: float) -> None:
-        self.monitor.max_overlap = check_positive("Simulation", "max_overlap", value)
-
-    @property
-    def runaway_factor(self) -> float:
-        """A run whose kinetic energy exceeds this many times the energy that entered it has diverged (default 2)."""
-        return self.monitor.runaway_factor
-
-    @runaway_factor.setter
-    def runaway_factor(self, value: float) -> None:
-        self.monitor.runaway_factor = value
+    pending_overlap = _OnMonitor("pending_overlap", """Largest overlap / smaller radius reported since the last
+        :meth:`check_divergence` (engines raise it with :meth:`record_overlap`, or set it when they run the
+        checks in their own loop; a checkpoint stores it): :class:`~granular.diagnostics.DivergenceMonitor`.""")
+    peak_overlap = _OnMonitor("peak_overlap", "Largest overlap / smaller radius seen at any divergence check so far.")
+    max_overlap = _OnMonitor("max_overlap", """Largest overlap / smaller radius a run may reach before it is
+        declared diverged (the constructor's ``max_overlap``).""")
+    runaway_factor = _OnMonitor("runaway_factor", """A run whose kinetic energy exceeds this many times the
+        energy that entered it has diverged (default 2).""")
 
     def record_overlap(self, value: float) -> None:
         """Report a relative overlap an engine measured: :meth:`DivergenceMonitor.record_overlap <granular.diagnostics.DivergenceMonitor.record_overlap>`."""
@@ -693,47 +607,20 @@ class Simulation:
         return books.energy_balance(self)
 
     def energies(self) -> dict[str, float]:
-        r"""Energies at the current state.
-
-        Returns a dict with ``translational`` :math:`\sum \tfrac12 m v^2`,
-        ``rotational`` :math:`\sum \tfrac12 I\omega^2`, ``potential``
-        :math:`-\sum m\,\mathbf g\cdot\mathbf X`, ``elastic`` (the laws' stored
-        energy) and their sum ``total``; fixed bodies are left out.
-        """
-        st = self.state
-        free = ~st.fixed
-        m, inertia = st.mass[free], st.inertia[free]
-        vx, vy, w = st.v[0][free], st.v[1][free], st.v[2][free]
-        trans = 0.5 * float(np.sum(m * (vx * vx + vy * vy)))
-        rot = 0.5 * float(np.sum(inertia * w * w))
-        pot = -float(np.sum(m * (self.gravity[0] * st.q[0][free] + self.gravity[1] * st.q[1][free])))
-        el = 0.0
-        for cs in self.contacts():
-            el += float(np.sum(self.law.elastic_energy(cs.contacts)))
-        return {"translational": trans, "rotational": rot, "kinetic": trans + rot, "potential": pot,
-                "elastic": el, "total": trans + rot + pot + el}
+        """Translational, rotational, potential and elastic energy now, and their total: :func:`granular.ledger.energies`."""
+        return books.energies(self)
 
     def kinetic_energy(self) -> float:
-        """Translational plus rotational kinetic energy of the free bodies."""
-        st = self.state
-        free = ~st.fixed
-        return 0.5 * float(np.sum(st.mass[free] * (st.v[0][free] ** 2 + st.v[1][free] ** 2))
-                           + np.sum(st.inertia[free] * st.v[2][free] ** 2))
+        """Translational plus rotational kinetic energy of the free bodies: :meth:`State.kinetic_energy <granular.state.State.kinetic_energy>`."""
+        return self.state.kinetic_energy()
 
     def momentum(self) -> np.ndarray:
-        """Total linear momentum of the free bodies, shape (2,)."""
-        st = self.state
-        free = ~st.fixed
-        return np.array([np.sum(st.mass[free] * st.v[0][free]), np.sum(st.mass[free] * st.v[1][free])])
+        """Total linear momentum of the free bodies, shape (2,): :meth:`State.momentum <granular.state.State.momentum>`."""
+        return self.state.momentum()
 
     def angular_momentum(self, origin=(0.0, 0.0)) -> float:
-        r"""Total angular momentum :math:`\sum m\,(\mathbf X-\mathbf o)\times\mathbf v + I\omega` about ``origin``."""
-        st = self.state
-        free = ~st.fixed
-        x = st.q[0][free] - origin[0]
-        y = st.q[1][free] - origin[1]
-        m = st.mass[free]
-        return float(np.sum(m * (x * st.v[1][free] - y * st.v[0][free]) + st.inertia[free] * st.v[2][free]))
+        """Total angular momentum of the free bodies about ``origin``: :meth:`State.angular_momentum <granular.state.State.angular_momentum>`."""
+        return self.state.angular_momentum(origin)
 
     # ================================================================ running
     def _ensure_ready(self) -> None:

@@ -203,6 +203,33 @@ class State:
             self.site_pos[0] = q[0][b] + w[0]
             self.site_pos[1] = q[1][b] + w[1]
 
+    # ------------------------------------------------------------------ totals over the free bodies
+    def kinetic_energy(self) -> float:
+        r"""Translational plus rotational kinetic energy :math:`\sum \tfrac12 m v^2 + \tfrac12 I\omega^2` of the free bodies.
+
+        >>> s = State.empty()
+        >>> _ = s.add_bodies(position=[[0.0, 0.0], [1.0, 0.0]], mass=[2.0, 3.0], inertia=[1.0, 1.0],
+        ...                  velocity=[[1.0, 0.0], [2.0, 0.0]], omega=[2.0, 0.0], fixed=[False, True])
+        >>> s.kinetic_energy()             # 1/2 2 1^2 + 1/2 1 2^2; the fixed body is left out
+        3.0
+        """
+        free = ~self.fixed
+        return 0.5 * float(np.sum(self.mass[free] * (self.v[0][free] ** 2 + self.v[1][free] ** 2))
+                           + np.sum(self.inertia[free] * self.v[2][free] ** 2))
+
+    def momentum(self) -> np.ndarray:
+        r"""Total linear momentum :math:`\sum m\mathbf v` of the free bodies, shape (2,)."""
+        free = ~self.fixed
+        return np.array([np.sum(self.mass[free] * self.v[0][free]), np.sum(self.mass[free] * self.v[1][free])])
+
+    def angular_momentum(self, origin=(0.0, 0.0)) -> float:
+        r"""Total angular momentum :math:`\sum m\,(\mathbf X-\mathbf o)\times\mathbf v + I\omega` of the free bodies about ``origin``."""
+        free = ~self.fixed
+        x = self.q[0][free] - origin[0]
+        y = self.q[1][free] - origin[1]
+        m = self.mass[free]
+        return float(np.sum(m * (x * self.v[1][free] - y * self.v[0][free]) + self.inertia[free] * self.v[2][free]))
+
     # ------------------------------------------------------------------ views
     @property
     def position(self) -> np.ndarray:

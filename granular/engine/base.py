@@ -198,11 +198,32 @@ class EngineChoice:
         return "numpy"
 
     def report(self, sim) -> dict:
-        """The engine part of :meth:`Simulation.engine_report <granular.Simulation.engine_report>` for ``sim``.
+        """Which pieces of the engine ``sim``'s scene uses: the cheapest correct path, and why (``sim.engine_report()``).
 
-        Chooses first if no run has chosen yet (a scene the asked engine refuses is reported with
-        the refusal as the reason). The per-scene facts come from the engine that runs it: the
-        compiled engine's own lists when it ran the last run, else the numpy engine's.
+        Returns a JSON-ready dict: ``engine`` and ``engine_reason`` (which engine the last or next
+        run uses, and why), ``geometry`` (``"disks"``: site = body, no offset rotation, branch
+        vectors along the normal; or ``"rigid clusters"``), ``tangential`` (False: the law is
+        frictionless, so no tangential velocity, force or torque is computed), ``fused_walls`` (walls
+        whose contacts join the one batch), ``generic_walls`` (walls with their own geometry, one
+        batch each), ``walls_out_of_reach`` (active walls with no site within the skin at the last
+        neighbour search: they cost nothing per step), ``moving_walls``, ``candidate_rows``,
+        ``blocks`` (how many blocks the rows are evaluated in, see ``block_rows``),
+        ``neighbour_builds``, ``integrator``, ``energy_ledger`` and ``allocator_tuned``.
+
+        Example
+        -------
+        >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+        >>> sim = Simulation(law=LinearSpringDashpot(friction=0.0), walls=[FlatWall((-9, 0), (9, 0)),
+        ...                  FlatWall((50, 0), (50, 9), name="far")])
+        >>> _ = sim.add_grains(Disk(diameter=1.0, mass=1.0), [[0.0, 0.6], [1.2, 0.6]])
+        >>> sim.run(steps=1)
+        >>> r = sim.engine_report()
+        >>> r["geometry"], r["tangential"], r["walls_out_of_reach"]
+        ('disks', False, ['far'])
+
+        It chooses first if no run has chosen yet (a scene the asked engine refuses is reported
+        with the refusal as the reason). The per-scene facts come from the engine that runs it:
+        the compiled engine's own lists when it ran the last run, else the numpy engine's.
         """
         from .._malloc import allocator_tuned
         if self.used is None:
