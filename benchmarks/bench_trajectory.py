@@ -1,6 +1,6 @@
 """The GSD trajectory writer's cost per step and file size per frame, side by side in one run.
 
-The paper's scene (:class:`granular.presets.PaperScene`, 300 dimers) is poured (``--warmup`` steps,
+The paper's scene (:class:`granular.experiments.presets.PaperScene`, 300 dimers) is poured (``--warmup`` steps,
 until the grains pile up with ~1000 contacts) and then, in the same simulation, runs blocks of
 ``--block`` steps alternately with and without a :class:`granular.trajectory.TrajectoryWriter`
 attached: every round runs a (without, with) pair for each writer variant, in ABBA order and rotating
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from granular.presets import PaperScene
+from granular.experiments.presets import PaperScene
 from granular.protocols.pour import random_placement
 from granular.trajectory import TrajectoryWriter, read_trajectory
 

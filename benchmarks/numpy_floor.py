@@ -214,9 +214,9 @@ def main(argv=None) -> None:
                 if r.get("lammps"):
                     lammps[sc, r["n_sites"]] = 1.0 / r["lammps"]["steps_per_second_best"]
     import granular
-    from lammps_compare import _git_commit
+    from granular.io import git_commit
     res = {"description": __doc__.split("\n")[0], "granular_version": granular.__version__,
-           "git_commit": _git_commit(), "numpy": np.__version__, "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+           "git_commit": git_commit(), "numpy": np.__version__, "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
            "timing": "CPU time (process_time), best of alternating rounds, one process",
            "lammps_reference": str(ref.relative_to(HERE.parent)) if lammps else None, "runs": []}
     for sc, n in ((sc, int(s)) for sc in a.scenes.split(",") for s in a.sizes.split(",")):

@@ -46,7 +46,7 @@ def one(integrator: str, fraction: float, seed: int) -> dict:
 
     from granular.errors import GranularWarning
     from granular.experiments import run_repose
-    from granular.presets import PaperScene
+    from granular.experiments.presets import PaperScene
 
     scene = PaperScene().quick().with_(integrator=integrator, dt_fraction=fraction)
     t0 = time.perf_counter()

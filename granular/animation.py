@@ -260,7 +260,7 @@ def animate(frames: Sequence[dict], path, *, fps: float = 15, dpi: int = 100, ma
     from matplotlib.animation import PillowWriter
     from matplotlib.collections import EllipseCollection, LineCollection
 
-    from .plotting import _plt
+    from .plotting import pyplot as _plt
 
     plt = _plt()
     frames = list(frames)

@@ -24,7 +24,7 @@ checkpoint every ``N`` steps (rotating the previous one); after a crash,
 call, bit-identically. Protocols (pour, remove a wall, tilt, sequences) keep
 their progress in a JSON-able :meth:`~granular.protocols.Protocol.state_dict`;
 an :class:`Autosave` observer stores it in the checkpoint's ``extra`` so that
-:func:`~granular.experiments.run_repose` ``(checkpoint=PATH, checkpoint_every=N)``
+:func:`~granular.experiments.runs.run_repose` ``(checkpoint=PATH, checkpoint_every=N)``
 resumes a killed experiment where it stopped and gives the same result.
 
 Example

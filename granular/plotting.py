@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["draw_grains", "draw_profile", "figure_box", "figure_pile", "figure_sweep", "figure_relaxation",
-           "figure_profiles", "figure_packings", "spread_label", "save_figure", "FIGURES_ENV"]
+           "figure_profiles", "figure_packings", "spread_label", "save_figure", "pyplot", "FIGURES_ENV"]
 
 #: The environment variable that moves :func:`save_figure`'s default folder (``figures/`` in the working
 #: directory), e.g. ``GRANULAR_FIGURES=/tmp/figs python tutorials/01_two_disks_collide.py``.
@@ -89,7 +89,16 @@ class _SavedPath(type(__import__("pathlib").Path())):
         return repr(__import__("pathlib").Path(self))
 
 
-def _plt():
+def pyplot():
+    """``matplotlib.pyplot``, on a backend that draws without a display (Agg) unless a notebook's inline one is active.
+
+    Every figure function of :mod:`granular` draws through it, so that the CLI, sweeps on a
+    cluster and CI draw headless, while a notebook keeps showing figures inline.
+
+    >>> plt = pyplot()
+    >>> plt.__name__
+    'matplotlib.pyplot'
+    """
     import matplotlib
 
     if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
@@ -100,6 +109,7 @@ def _plt():
     import matplotlib.pyplot as plt
 
     return plt
+
 
 
 def draw_grains(ax, snap: dict, scale: float = 1.0, cmap: str = "viridis"):
@@ -165,7 +175,7 @@ def draw_profile(ax, result: dict, label: str | None = None, fit: bool = True):
 
 def figure_box(result: dict, path):
     """The settled box (Fig. 2 style)."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 6))
     draw_grains(ax, result["snapshots"]["settled"], scale=result["parameters"]["sigma"])
     ys = np.asarray(result["snapshots"]["settled"]["y"]) / result["parameters"]["sigma"]
@@ -188,7 +198,7 @@ def figure_pile(result: dict, path):
     the full height of the removed box, so the pile is not a thin strip), with the removed wall drawn
     as a dotted line and labelled. Bottom: h(x) and the fitted line (:func:`draw_profile`).
     """
-    plt = _plt()
+    plt = pyplot()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), gridspec_kw={"height_ratios": [1.1, 1]})
     s = result["parameters"]["sigma"]
     snap = result["snapshots"]["pile"]
@@ -223,7 +233,7 @@ def figure_relaxation(result: dict, path):
     both panels marks where the run declared the pile at rest (the first rest check with
     :math:`\\kappa` below the threshold; later points are the ``observe_time`` creep study).
     """
-    plt = _plt()
+    plt = pyplot()
     h = result["angle_history"]
     t = np.asarray(h["t"], dtype=float)
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.5, 5.5), sharex=True, gridspec_kw={"height_ratios": [1, 1]})
@@ -280,7 +290,7 @@ def spread_label(counts) -> str:
 
 def figure_sweep(results: list[dict], path, tilt_results: list[dict] | None = None):
     """Angle of repose (and tilting angle) against elongation with error bars over seeds (Fig. 5)."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.5))
     counts: list[int] = []
     for res, marker, label, key in ((results, "^", "angle of repose (LSQ)", "repose"),
@@ -309,7 +319,7 @@ def figure_sweep(results: list[dict], path, tilt_results: list[dict] | None = No
 
 def figure_profiles(results: list[dict], path, max_curves: int = 6):
     """h(x) for several elongations, one seed each (Fig. 4)."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     seen = {}
     for r in sorted(results, key=lambda r: (r["parameters"]["elongation"], r["seed"])):
@@ -330,7 +340,7 @@ def figure_profiles(results: list[dict], path, max_curves: int = 6):
 
 def figure_packings(results: list[dict], path, elongations=(0.0, 0.6)):
     """Settled boxes at e = 0 and e = 0.6 side by side (Fig. 2), when those runs kept snapshots."""
-    plt = _plt()
+    plt = pyplot()
     picks = []
     for e in elongations:
         for r in sorted(results, key=lambda r: r["seed"]):

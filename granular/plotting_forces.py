@@ -45,7 +45,7 @@ def draw_force_chains(ax, network, *, scale: float = 1.0, force_unit: float | No
         Divides every force (pass ``m g`` to read forces in grain weights); default the mean
         :math:`f_n` of the grain-grain contacts, so that a width of 1 point is an average contact.
     grains : dict, optional
-        A snapshot (:func:`granular.experiments.snapshot`) drawn underneath, in light grey.
+        A snapshot (:func:`granular.experiments.runs.snapshot`) drawn underneath, in light grey.
     cmap : str, default "inferno_r"
         Colour map of :math:`f_n` (light = weak, dark = strong, as in photoelastic pictures).
     max_width : float, default 4
@@ -115,12 +115,12 @@ def draw_force_chains(ax, network, *, scale: float = 1.0, force_unit: float | No
 def figure_force_chains(res: dict, path=None):
     """The force chains of the settled box and of the pile (``forces.png`` of ``granular repose``).
 
-    ``res`` is a result of :func:`~granular.experiments.run_repose` with ``keep_snapshots`` (it has
+    ``res`` is a result of :func:`~granular.experiments.runs.run_repose` with ``keep_snapshots`` (it has
     ``force_networks`` and ``snapshots``). Forces are in grain weights ``m g``, lengths in sigma;
     both panels share the colour scale. Returns the figure (saved to ``path`` if given).
     """
     from .analysis.forces import ForceNetwork
-    from .plotting import _plt
+    from .plotting import pyplot as _plt
 
     nets = res.get("force_networks") or {}
     if not nets.get("pile"):

@@ -156,7 +156,7 @@ class TrajectoryWriter:
         the ``fsync`` (~12 ms per frame on an ext4 disk, about as much as 1 000 steps of the
         paper's scene on the compiled engine). A larger value loses at most the frames of the last
         ``flush_seconds`` to a kill; call :meth:`flush` before writing a checkpoint so that a resumed
-        run skips no frame (:func:`~granular.experiments.run_repose` does).
+        run skips no frame (:func:`~granular.experiments.runs.run_repose` does).
 
     Attributes
     ----------

@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from granular import plotting  # noqa: E402
-from granular.cli import _sweep_row, build_parser, check_out_dir, main  # noqa: E402
+from granular.experiments.cli import _sweep_row, build_parser, check_out_dir, main  # noqa: E402
 from granular.errors import GranularError  # noqa: E402
 from granular.integrators import INTEGRATORS  # noqa: E402
 
@@ -121,9 +121,9 @@ def _canned_tilt(scene, seed, **kw):
 
 
 def test_tilt_prints_the_surface_angle_at_the_avalanche(tmp_path, capsys, monkeypatch):
-    import granular.experiments
+    import granular.experiments.runs
 
-    monkeypatch.setattr(granular.experiments, "run_tilt", _canned_tilt)
+    monkeypatch.setattr(granular.experiments.runs, "run_tilt", _canned_tilt)
     assert main(["tilt", "--quick", "--no-progress", "--out", str(tmp_path / "t")]) == 0
     out = capsys.readouterr().out
     assert "tilting angle 4.25 deg" in out and "surface angle at the avalanche 13.75 deg" in out, out

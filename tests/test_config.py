@@ -1,4 +1,4 @@
-"""Configuration files (granular.config) and the CLI's --config, --dry-run and check-config.
+"""Configuration files (granular.experiments.config) and the CLI's --config, --dry-run and check-config.
 
 Every bad file must be refused before any work starts, with a GranularError that names the file, the
 dotted key, the value, the rule and a fix; the CLI turns it into one line on stderr and exit status 2.
@@ -13,11 +13,11 @@ from pathlib import Path
 
 import pytest
 
-from granular.cli import main
-from granular.config import (RUN_OPTIONS, SCENE_KEYS, SWEEP_OPTIONS, SweepConfig, dump, load_config, load_scene,
+from granular.experiments.cli import main
+from granular.experiments.config import (RUN_OPTIONS, SCENE_KEYS, SWEEP_OPTIONS, SweepConfig, dump, load_config, load_scene,
                              load_sweep, loads_scene, loads_sweep, to_toml)
 from granular.errors import GranularError
-from granular.presets import PaperScene
+from granular.experiments.presets import PaperScene
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))
@@ -40,7 +40,7 @@ def test_there_are_example_files():
 def test_example_files_load_and_round_trip(path):
     kind, cfg = load_config(path)
     if kind == "study":
-        from granular.study import loads_study
+        from granular.experiments.study import loads_study
 
         assert len(cfg.readings) >= 1 and len(cfg.jobs_all()) >= 1
         assert loads_study(cfg.to_toml()) == cfg

@@ -11,7 +11,7 @@
   makes sure each one runs the conformance check it promises.
 * ``test_every_tutorial_is_in_the_nav``, ``test_tutorials_are_rendered`` and
   ``test_cli_reference_is_complete`` keep the Tutorials section and the generated CLI page in step with
-  ``tutorials/`` and ``granular.cli.build_parser``; ``test_nav_leaves_out_missing_tutorials`` checks the
+  ``tutorials/`` and ``granular.experiments.cli.build_parser``; ``test_nav_leaves_out_missing_tutorials`` checks the
   hook that lets the nav name a tutorial before it is written.
 """
 
@@ -247,7 +247,7 @@ def test_cli_reference_is_complete(site):
     """The generated CLI page names every subcommand and every option of ``granular``."""
     import argparse
 
-    from granular.cli import build_parser
+    from granular.experiments.cli import build_parser
 
     out, proc = site
     if proc.returncode != 0:

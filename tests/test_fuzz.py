@@ -30,11 +30,11 @@ from granular import (Cluster, Dimer, Disk, ExplicitEuler, FlatWall, GallasSokol
                       HertzMindlin, LinearSpringDashpot, MaterialTable, RigidChain, RollingResistance, Rotation,
                       RoughWall, Simulation, SphereWall, SymplecticEuler, Translation, VelocityVerlet,
                       dimer_population)
-from granular.config import (RUN_OPTIONS, SCENE_KEYS, SWEEP_OPTIONS, SweepConfig, load_config, loads_scene,
+from granular.experiments.config import (RUN_OPTIONS, SCENE_KEYS, SWEEP_OPTIONS, SweepConfig, load_config, loads_scene,
                              loads_sweep, to_toml)
 from granular.errors import GranularError, GranularWarning
 from granular.integrators import INTEGRATORS, get_integrator
-from granular.presets import PaperScene
+from granular.experiments.presets import PaperScene
 from granular.walls import Static
 
 _ENV = os.environ.get("GRANULAR_FUZZ_EXAMPLES")

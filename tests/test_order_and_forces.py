@@ -130,7 +130,7 @@ def test_force_network_balances_the_weight():
 def test_force_chain_figure(tmp_path):
     from granular.experiments import run_repose
     from granular.plotting_forces import figure_force_chains
-    from granular.presets import PaperScene
+    from granular.experiments.presets import PaperScene
 
     scene = PaperScene(n_grains=8, box_width=5.0, floor_length=12.0, max_time=0.05, rest_threshold=1e-2)
     res = run_repose(scene, 1)

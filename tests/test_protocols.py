@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from granular import Dimer, Disk, FlatWall, GallasSokolowski, GranularError, LinearSpringDashpot, RoughWall, Simulation
-from granular.cli import main, parse_range
-from granular.presets import PROVENANCE, PaperScene
+from granular.experiments.cli import main, parse_range
+from granular.experiments.presets import PROVENANCE, PaperScene
 from granular.protocols import (Pour, RemoveWall, RestCriterion, Sequence, Tilt, kinetic_energy_per_grain,
                                 random_placement, relative_kinetic_energy_per_grain)
 
@@ -129,7 +129,7 @@ def test_paper_preset_is_traced():
 @pytest.mark.parametrize("cls, extra", [("A", []), ("B", ["--diameter2", "0.7"]), ("C", []), ("D", [])])
 def test_cli_grain_classes_build_their_populations(cls, extra):
     """--class selects the paper's class A-D; the populations differ as the classes say."""
-    from granular.cli import _scene, build_parser
+    from granular.experiments.cli import _scene, build_parser
 
     args = build_parser().parse_args(["repose", "--class", cls, "--grains", "40", *extra])
     scene = _scene(args)

@@ -19,12 +19,12 @@ import pytest
 from granular import GranularError, SimulationDiverged
 from granular.checkpoint import (continue_run, latest_checkpoint, load_checkpoint, previous_path, read_checkpoint,
                                  remove_checkpoint, run_resumable, save_checkpoint)
-from granular.cli import main
+from granular.experiments.cli import main
 from granular.errors import GranularWarning
 from granular.experiments import run_repose, run_tilt
 from granular.io import to_jsonable
-from granular.presets import PaperScene
-from granular.sweep import run_sweep, sweep_jobs
+from granular.experiments.presets import PaperScene
+from granular.experiments.sweep import run_sweep, sweep_jobs
 
 #: CLI flags of the tiny scene; TINY_SCENE is the same scene built in Python
 TINY = ["--quick", "--grains", "6", "--box-width", "4", "--floor-length", "10", "--rest-threshold", "1e-2"]
@@ -129,7 +129,7 @@ def test_sigkilled_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
 def test_failed_run_is_recorded_others_go_on_and_retry_reruns_only_it(tmp_path, monkeypatch):
     """One run fails (the engine raises SimulationDiverged for e = 0); it is recorded, the other is
     done; a plain rerun keeps the record; --retry-failed reruns only the failed run."""
-    import granular.experiments as experiments
+    import granular.experiments.runs as experiments
 
     real = experiments.run_repose
 

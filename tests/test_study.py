@@ -1,4 +1,4 @@
-"""granular.study: the file, the matrix, the threshold test, the measures, resuming, the CLI."""
+"""granular.experiments.study: the file, the matrix, the threshold test, the measures, resuming, the CLI."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from granular.analysis import SurfaceProfile, heap_geometric_angles
-from granular.cli import main
+from granular.experiments.cli import main
 from granular.errors import GranularError
-from granular.presets import PaperScene
-from granular.study import (PACKING_GUESS, Reading, box_width_for_aspect, fit_threshold, loads_study, run_angles,
+from granular.experiments.presets import PaperScene
+from granular.experiments.study import (PACKING_GUESS, Reading, box_width_for_aspect, fit_threshold, loads_study, run_angles,
                             run_study, summarize_study)
 from granular.walls import RoughWall, SphereWall
 

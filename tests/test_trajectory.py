@@ -227,7 +227,7 @@ def test_kill_and_resume_consecutive_frames(tmp_path):
 def test_experiment_kill_and_resume(tmp_path):
     """``run_repose(trajectory=...)`` killed and resumed from its checkpoint: one frame per step multiple."""
     from granular.experiments import run_repose
-    from granular.presets import PaperScene
+    from granular.experiments.presets import PaperScene
 
     scene = PaperScene(n_grains=4, box_width=4.0, floor_length=10.0, max_time=0.02, rest_threshold=1e-2)
     ck, path = tmp_path / "run.npz", tmp_path / "trajectory.gsd"
@@ -273,7 +273,7 @@ _TINY = ["--grains", "4", "--box-width", "4", "--floor-length", "10", "--max-tim
 
 
 def test_cli_repose_and_tilt_write_trajectory_beside_result(tmp_path, capsys):
-    from granular.cli import main
+    from granular.experiments.cli import main
 
     for kind in ("repose", "tilt"):
         out = tmp_path / kind
@@ -291,8 +291,8 @@ def test_cli_repose_and_tilt_write_trajectory_beside_result(tmp_path, capsys):
 
 
 def test_sweep_writes_one_trajectory_per_run(tmp_path):
-    from granular.presets import PaperScene
-    from granular.sweep import run_sweep
+    from granular.experiments.presets import PaperScene
+    from granular.experiments.sweep import run_sweep
 
     scene = PaperScene(n_grains=4, box_width=4.0, floor_length=10.0, max_time=0.01, rest_threshold=1e-2)
     summary = run_sweep(scene, [0.0, 0.5], [1], tmp_path, workers=1, progress=False, trajectory_every=300)

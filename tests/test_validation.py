@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from granular.experiments import run_repose
-from granular.presets import PaperScene
+from granular.experiments.presets import PaperScene
 from granular.testing import check_neighbor_search
 
 FULL = os.environ.get("GRANULAR_FULL") == "1"

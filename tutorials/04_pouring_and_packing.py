@@ -19,7 +19,7 @@
 #   $1 - \phi$;
 # * the **coordination number** $Z$, the mean number of grains each grain touches.
 #
-# The scene is `granular.presets.PaperScene`, the paper's parameters in SI units: disks of diameter
+# The scene is `granular.experiments.presets.PaperScene`, the paper's parameters in SI units: disks of diameter
 # $\sigma = 1$ mm and grains of mass $m = 1$ g, $g = 10\ \mathrm{m/s^2}$, and the paper's contact law
 # (`GallasSokolowski`), per contact
 #
@@ -43,7 +43,7 @@ import numpy as np
 from granular import Dimer, Disk
 from granular.analysis import coordination_number
 from granular.experiments import measure_box, snapshot
-from granular.presets import PROVENANCE, PaperScene
+from granular.experiments.presets import PROVENANCE, PaperScene
 from granular.protocols import Pour, RestCriterion
 
 FAST = os.environ.get("GRANULAR_FAST") == "1"
@@ -156,7 +156,7 @@ save_figure(fig, "04_pour_energy")
 # %% [markdown]
 # ## Measuring the packing
 #
-# `granular.experiments.measure_box` first finds the **fill height** $z_0$, the mean surface height
+# `granular.experiments.runs.measure_box` first finds the **fill height** $z_0$, the mean surface height
 # $h(x)$ of the settled grains, then measures $\phi$ in the rectangle between the inner faces of the
 # side walls, from the top of the floor spheres up to $z_0 - 2\sigma$: the bulk, away from the
 # ragged free surface. `packing_fraction` rasterises that rectangle on a grid of spacing $r/10$ and

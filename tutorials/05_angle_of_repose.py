@@ -23,7 +23,7 @@
 # 3. the paper's rough "geometrical" estimate, its eq. (2): $\tan\alpha = h/b$, with $h$ the height
 #    next to the wall and $b$ the length of the base of the pile.
 #
-# `granular.experiments.run_repose(scene, seed)` does all of it and returns a JSON-ready dict. We
+# `granular.experiments.runs.run_repose(scene, seed)` does all of it and returns a JSON-ready dict. We
 # run it on `PaperScene().quick()`, 60 dimers with $e = 0.6\,\sigma$ in a box 10 σ wide on a floor
 # 50 σ long. `GRANULAR_FAST=1` runs 40 grains in a box 8 σ wide, with a looser rest threshold and a
 # coarser time step (`dt_fraction=0.06`: $\omega_0\Delta t \approx 0.19$, still ten times inside the
@@ -37,7 +37,7 @@ import numpy as np
 
 from granular.analysis import fit_angle, geometric_angle, surface_profile
 from granular.experiments import run_repose
-from granular.presets import PaperScene
+from granular.experiments.presets import PaperScene
 
 FAST = os.environ.get("GRANULAR_FAST") == "1"
 

@@ -17,7 +17,7 @@
 # disks; strongly elongated ones build much steeper piles.
 #
 # One run of the experiment is tutorial 5 (`run_repose`). Fig. 5 is many runs: every elongation,
-# several seeds each, averaged. `granular.sweep.run_sweep` does that: it runs every (elongation,
+# several seeds each, averaged. `granular.experiments.sweep.run_sweep` does that: it runs every (elongation,
 # seed) pair on any `concurrent.futures` executor, writes each result to its own JSON file the moment
 # it finishes, and writes a summary table with the mean and standard error per elongation.
 #
@@ -38,8 +38,8 @@ import numpy as np
 
 import granular
 from granular.io import read_json
-from granular.presets import PaperScene
-from granular.sweep import run_sweep
+from granular.experiments.presets import PaperScene
+from granular.experiments.sweep import run_sweep
 
 FAST = os.environ.get("GRANULAR_FAST") == "1"
 WORKERS = int(os.environ.get("GRANULAR_WORKERS", min(2, os.cpu_count() or 1)))

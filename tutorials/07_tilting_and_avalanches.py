@@ -31,7 +31,7 @@
 # (tutorial 5), and stops at the first check where $\kappa$ exceeds `avalanche_threshold` (default
 # $10^{-2}$, a hundred times the rest threshold: with the paper's law the pile creeps faster and
 # faster as it is tilted, and a lower threshold would mostly measure that creep).
-# `granular.experiments.run_tilt(scene, seed, rate=..., mode=...)` runs the repose experiment and then
+# `granular.experiments.runs.run_tilt(scene, seed, rate=..., mode=...)` runs the repose experiment and then
 # the tilt in one call (it is what `granular tilt` and `granular sweep --tilt` run); here we do the two
 # steps by hand so that we can tilt the *same* pile several times.
 #
@@ -53,7 +53,7 @@ import numpy as np
 from granular.analysis import fit_angle, surface_profile
 from granular.checkpoint import load_checkpoint, save_checkpoint
 from granular.experiments import measure_pile, run_repose
-from granular.presets import PaperScene
+from granular.experiments.presets import PaperScene
 from granular.protocols import Tilt
 
 FAST = os.environ.get("GRANULAR_FAST") == "1"

@@ -243,11 +243,11 @@ save_figure(fig, "09_shapes")
 # %% [markdown]
 # ## The angle of repose: disks, dimers and L-trominoes
 #
-# `granular.experiments.run_repose` builds its dimers itself (from `scene.grains(rng)`), but the pieces
+# `granular.experiments.runs.run_repose` builds its dimers itself (from `scene.grains(rng)`), but the pieces
 # it is made of take any grains: `PaperScene.simulation(grains)` builds the paper's box with rough
 # walls and law, `PaperScene.pour_region(grains)` sizes the pouring region for their bounding radius,
 # the `Pour` and `RemoveWall` protocols do the two stages (tutorial 5), and
-# `granular.experiments.measure_pile` measures $h(x)$ and fits the angle. So the experiment for a new
+# `granular.experiments.runs.measure_pile` measures $h(x)$ and fits the angle. So the experiment for a new
 # shape is a few lines.
 #
 # Every grain has the same mass, $m = 1$ g, as in the paper, and the disks have $\sigma = 1$ mm. The
@@ -256,7 +256,7 @@ save_figure(fig, "09_shapes")
 
 # %%
 from granular.experiments import measure_pile, snapshot
-from granular.presets import PaperScene
+from granular.experiments.presets import PaperScene
 from granular.protocols import Pour, RemoveWall, RestCriterion
 
 n_grains, seeds = (30, [1]) if FAST else (60, [1, 2, 3, 4, 5])

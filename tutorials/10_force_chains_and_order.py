@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from granular import Disk
-from granular.presets import PaperScene
+from granular.experiments.presets import PaperScene
 from granular.protocols import Pour, RestCriterion
 from granular.trajectory import TrajectoryWriter, read_trajectory
 

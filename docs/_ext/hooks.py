@@ -1,11 +1,11 @@
 """MkDocs hooks for the granular documentation (registered under ``hooks:`` in ``mkdocs.yml``).
 
 ``<!-- paper-parameters -->`` in a page is replaced by a table of the paper preset's parameters, built
-from :class:`granular.presets.PaperScene` (the default values) and :data:`granular.presets.PROVENANCE`
+from :class:`granular.experiments.presets.PaperScene` (the default values) and :data:`granular.experiments.presets.PROVENANCE`
 (where each value comes from). The table is generated at build time so it cannot drift from the code.
 
 ``<!-- cli-reference -->`` is replaced by the reference of the ``granular`` command: every subcommand and
-every option, generated from the argparse parser (:func:`granular.cli.build_parser`), so a new option
+every option, generated from the argparse parser (:func:`granular.experiments.cli.build_parser`), so a new option
 appears on the page as soon as it is in the code.
 
 ``<!-- tutorial-list -->`` is replaced by the list of the tutorials found in ``tutorials/``, with their
@@ -65,7 +65,7 @@ def _cell(text: str) -> str:
 
 def parameter_table() -> str:
     """The Markdown table of PaperScene's fields: name, default, unit, provenance."""
-    from granular.presets import PROVENANCE, PaperScene
+    from granular.experiments.presets import PROVENANCE, PaperScene
 
     scene = PaperScene()
     rows = ["| field | default | unit | source |", "|---|---|---|---|"]
@@ -150,7 +150,7 @@ def _usage(parser: argparse.ArgumentParser) -> str:
 def cli_reference(parser: argparse.ArgumentParser | None = None, level: int = 3) -> str:
     """The Markdown reference of the ``granular`` command, from its argparse parser."""
     if parser is None:
-        from granular.cli import build_parser
+        from granular.experiments.cli import build_parser
 
         parser = build_parser()
     lines = ["```text", _usage(parser), "```", ""]

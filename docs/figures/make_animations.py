@@ -4,7 +4,7 @@
     python docs/figures/make_animations.py --only avalanche  # one of them
     python docs/figures/make_animations.py --out /tmp/anim   # somewhere else
 
-Every frame is recorded from a run of the paper's scene (``granular.presets.PaperScene``: the paper's
+Every frame is recorded from a run of the paper's scene (``granular.experiments.presets.PaperScene``: the paper's
 contact law, rough walls, dimers of elongation 0.6 sigma) on a reduced scene, with
 ``granular.animation.Recorder`` attached as an observer, and written with
 ``granular.animation.animate`` (matplotlib's PillowWriter). The whole script takes about two minutes on
@@ -24,7 +24,7 @@ import numpy as np
 
 from granular.animation import Recorder, animate
 from granular.experiments import run_repose
-from granular.presets import PaperScene
+from granular.experiments.presets import PaperScene
 from granular.protocols import Pour, RemoveWall, RestCriterion, Tilt, kinetic_energy_per_grain
 
 HERE = Path(__file__).resolve().parent

@@ -3,7 +3,7 @@
     python docs/figures/make_pile.py                 # about a minute on one core
     python docs/figures/make_pile.py --out /tmp/pile.png
 
-The paper's experiment (``granular.experiments.run_repose``: the paper's law, rough walls, dimers of
+The paper's experiment (``granular.experiments.runs.run_repose``: the paper's law, rough walls, dimers of
 elongation 0.6 sigma) on a scene of 150 grains in a box 14 sigma wide; the figure shows the pile after
 the right wall was removed, with the least-squares line of the angle of repose drawn over its slope.
 """
@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt
 
 from granular.experiments import run_repose
 from granular.plotting import draw_grains
-from granular.presets import PaperScene
+from granular.experiments.presets import PaperScene
 
 HERE = Path(__file__).resolve().parent
 

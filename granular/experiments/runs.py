@@ -1,6 +1,6 @@
 r"""The paper's experiments end to end: pour, remove the wall(s), measure; and the tilting test.
 
-:func:`run_repose` and :func:`run_tilt` take a :class:`~granular.presets.PaperScene`
+:func:`run_repose` and :func:`run_tilt` take a :class:`~granular.experiments.presets.PaperScene`
 and a seed and return a JSON-ready ``dict`` (parameters, seed, version,
 measurements, reports, run time). They are what ``granular repose``,
 ``granular tilt`` and ``granular sweep`` call.
@@ -15,7 +15,7 @@ another experiment, seed or scene is refused.
 
 Example
 -------
->>> from granular.presets import PaperScene
+>>> from granular.experiments.presets import PaperScene
 >>> scene = PaperScene(n_grains=12, box_width=6.0, floor_length=20.0)
 >>> res = run_repose(scene, seed=1)                      # doctest: +SKIP
 >>> res["angle"]["lsq"]                                   # doctest: +SKIP
@@ -29,15 +29,15 @@ from typing import Callable
 
 import numpy as np
 
-from . import __version__
-from .analysis.forces import force_network
-from .analysis import (coordination_number, fill_height, fit_angle, geometric_angle, packing_fraction,
+from .. import __version__
+from ..analysis.forces import force_network
+from ..analysis import (coordination_number, fill_height, fit_angle, geometric_angle, packing_fraction,
                        pile_angles, surface_profile)
-from .errors import GranularError
-from .io import environment, git_commit, to_jsonable
+from ..errors import GranularError
+from ..io import environment, git_commit, to_jsonable
 from .presets import PaperScene
-from .protocols import Pour, RemoveWall, RestCriterion, Tilt, kinetic_energy_per_grain
-from .protocols.base import run_chunk
+from ..protocols import Pour, RemoveWall, RestCriterion, Tilt, kinetic_energy_per_grain
+from ..protocols.base import run_chunk
 
 __all__ = ["run_repose", "run_tilt", "snapshot", "measure_pile", "measure_box"]
 
@@ -119,7 +119,7 @@ class _Run:
 
     def __init__(self, identity: dict, path=None, every: int | None = None, trajectory=None,
                  trajectory_every: int | None = None):
-        from .checkpoint import latest_checkpoint, load_checkpoint
+        from ..checkpoint import latest_checkpoint, load_checkpoint
 
         if (trajectory is None) != (trajectory_every is None):
             raise GranularError("give both trajectory= (a .gsd path) and trajectory_every= (steps between frames), "
@@ -152,13 +152,13 @@ class _Run:
 
     def start(self, sim) -> None:
         """Attach the autosave observer (checkpointing) and the trajectory writer (``trajectory=``) to ``sim``."""
-        from .checkpoint import Autosave
+        from ..checkpoint import Autosave
 
         if self.path is not None:
             self.autosave = Autosave(self.path, extra=self.extra)
             sim.attach(self.autosave, every=int(self.every))
         if self.trajectory is not None and self.writer is None:
-            from .trajectory import TrajectoryWriter
+            from ..trajectory import TrajectoryWriter
             # resumed: continue the file (frames after the checkpoint's step are dropped); flushed before
             # every checkpoint (extra), so that a resumed run skips no frame
             self.writer = TrajectoryWriter(self.trajectory[0], every=self.trajectory[1], flush_seconds=5.0,

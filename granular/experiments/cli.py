@@ -1,0 +1,671 @@
+"""The ``granular`` command: the paper's experiments from the shell.
+
+Examples
+--------
+``granular repose --elongation 0.6 --grains 300 --seed 1 --out out/``
+    pour, remove the right wall, measure; writes ``out/result.json`` and figures.
+``granular repose --quick --out out/``
+    a small scene, under a minute (smoke test).
+``granular tilt --elongation 0.6 --seed 1 --out out/``
+    the repose run, then tilt the floor until an avalanche.
+``granular sweep --elongation 0:1:0.1 --seeds 5 --out sweep/``
+    many independent runs in parallel (processes), one JSON per run, summary figures; run it
+    again after a crash and it does only the runs that have no result yet.
+``granular repose --checkpoint run.npz --checkpoint-every 20000``
+    a long run that can be killed: the same command resumes it from its last checkpoint.
+``granular sweep ... --scheduler tcp://HOST:8786``
+    the runs on a Dask cluster (``pip install 'granular[distributed]'``).
+``granular repose --trajectory 1000``
+    also write ``out/trajectory.gsd``, a frame every 1000 steps (OVITO opens it; ``pip install 'granular[io]'``).
+``granular repose --config scene.toml`` / ``granular sweep --config sweep.toml``
+    the scene (and the run or sweep options) from a TOML file (:mod:`granular.experiments.config`).
+``granular study examples/fig5_sensitivity.toml --out study/``
+    a matrix of readings of the paper x elongations x seeds (:mod:`granular.experiments.study`): every run, a
+    summary with the flat-then-rise test per reading, and a tornado chart; resumable like a sweep.
+``granular check-config FILE``
+    check a configuration file and print it resolved (every value explicit); nothing runs.
+
+Precedence: built-in defaults < the ``--config`` file < ``--quick`` < the other flags. A flag that
+is not given leaves the file's value; ``--dry-run`` prints the resolved configuration and stops. A run
+writes its resolved configuration next to its results (``config.toml``; ``sweep.toml`` for a sweep),
+so ``--config out/config.toml`` repeats it. Bad input (a flag, a file) is a one-line error message and
+exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+import time
+from pathlib import Path
+
+
+from .. import __version__
+from ..errors import GranularError
+from ..io import write_json_atomic
+
+__all__ = ["main", "parse_range", "build_parser", "check_out_dir"]
+
+
+def parse_range(text: str) -> list[float]:
+    """``"0:1:0.1"`` -> [0, 0.1, ..., 1.0] (end included); ``"0.2,0.6"`` -> [0.2, 0.6]; ``"0.6"`` -> [0.6].
+
+    Example
+    -------
+    >>> parse_range("0:1:0.25")
+    [0.0, 0.25, 0.5, 0.75, 1.0]
+    """
+    from .config import expand_range
+
+    return expand_range(text, "granular", "--elongation")
+
+
+# ------------------------------------------------------------------------------------------- scenes
+#: scene flags: (argparse dest, PaperScene field)
+_SCENE_FLAGS = (("elongation", "elongation"), ("grain_class", "grain_class"), ("integrator", "integrator"),
+                ("diameter2", "diameter2"), ("grains", "n_grains"), ("box_width", "box_width"),
+                ("floor_length", "floor_length"), ("rest_threshold", "rest_threshold"), ("max_time", "max_time"),
+                ("observe", "observe_time"))
+
+
+#: PaperScene field -> the flag that sets it, so that a message about a scene field names the flag
+_FLAG_OF = {"elongation": "--elongation", "grain_class": "--class", "integrator": "--integrator",
+            "diameter2": "--diameter2", "n_grains": "--grains", "box_width": "--box-width",
+            "floor_length": "--floor-length", "rest_threshold": "--rest-threshold", "max_time": "--max-time",
+            "observe_time": "--observe"}
+
+
+def _scene_names(args) -> dict:
+    """How messages name the scene fields: by their flag (``--box-width``), except a field that a
+    ``--config`` file set and no flag overrides, which is named as in the file (``scene.box_width``)."""
+    names = dict(_FLAG_OF)
+    if getattr(args, "config", None):
+        given = {field for dest, field in _SCENE_FLAGS if getattr(args, dest, None) is not None}
+        if getattr(args, "elongation_range", None) is not None:
+            given.add("elongation")
+        try:
+            from .config import _parse, _read_text
+
+            in_file = set(_parse(_read_text(args.config), str(args.config)).get("scene", {}))
+        except Exception:           # an unreadable file is reported by the loader, not here
+            in_file = set()
+        for field in in_file - given:
+            names[field] = f"scene.{field}"
+    return names
+
+
+def _scene(args, elongation=None, base=None):
+    """The scene: ``base`` (a file's, default the preset) < ``--quick`` < the scene flags given (not None)."""
+    from .presets import PaperScene, validate_scene
+
+    return PaperScene(**validate_scene(_scene_values(args, elongation, base), f"granular {args.command}",
+                                       _scene_names(args)))
+
+
+def _warn_disconnected(scene_or_values, elongations=None) -> None:
+    """Warn (not refuse: the engine handles it) when the dimers' two disks would not touch."""
+    from .presets import disconnected_dimer
+
+    get = (lambda k: getattr(scene_or_values, k)) if not isinstance(scene_or_values, dict) else scene_or_values.get
+    es = list(elongations) if elongations is not None else [get("elongation")]
+    worst = max(es)
+    why = disconnected_dimer(worst, get("grain_class"), get("diameter2"))
+    if why:
+        touch = 0.5 * (1.0 + (get("diameter2") if get("grain_class") == "B" and get("diameter2") else 1.0))
+        print(f"granular: warning: --elongation {worst:g}: {why}. Such a pair is not the paper's grain (its "
+              f"elongations are 0 to 1); pass --elongation <= {touch:g} for touching or overlapping disks",
+              file=sys.stderr)
+
+
+def _scene_values(args, elongation=None, base=None) -> dict:
+    """The fields of :func:`_scene`, not yet validated."""
+    from .presets import PaperScene
+
+    values = dataclasses.asdict(base if base is not None else PaperScene())
+    if args.quick:   # the fields quick() changes, applied to the values so far
+        ref, small = PaperScene(), PaperScene().quick()
+        values.update({f: getattr(small, f) for f in values if getattr(small, f) != getattr(ref, f)})
+    for option, name in _SCENE_FLAGS:
+        if getattr(args, option, None) is not None:       # only what the user set overrides the file or preset
+            values[name] = getattr(args, option)
+    if elongation is not None:
+        values["elongation"] = elongation
+    if getattr(args, "grain_class", None) not in (None, "B") and getattr(args, "diameter2", None) is None:
+        values["diameter2"] = None                        # --class A/C/D replaces a file's class B entirely
+    return values
+
+
+def _note(text: str) -> None:
+    print(f"granular: note: {text}", file=sys.stderr)
+
+
+def _run_options(args, kind: str, scene, file_run: dict | None) -> dict:
+    """The run options: defaults < the file's [run] < the flags; the command decides the experiment."""
+    from .config import RUN_OPTIONS, validate_run
+
+    run = {k: v[1] for k, v in RUN_OPTIONS.items()}
+    if file_run:
+        run.update(file_run)
+        if run["experiment"] not in (None, kind):
+            _note(f"{args.config} sets run.experiment = {run['experiment']!r}; running {kind} (the command wins)")
+        unused = ["both_walls"] if kind == "tilt" else ["rate", "mode", "avalanche_threshold"]
+        for k in unused:
+            if run[k] != RUN_OPTIONS[k][1]:
+                _note(f"{args.config} sets run.{k}, which granular {kind} does not use")
+                run[k] = RUN_OPTIONS[k][1]
+    run["experiment"] = kind
+    for k in ("seed", "both_walls", "rate", "mode", "avalanche_threshold", "out"):
+        if getattr(args, k, None) is not None:
+            run[k] = getattr(args, k)
+    return validate_run(run, scene, f"granular {kind}", {k: "--" + k.replace("_", "-") for k in RUN_OPTIONS})
+
+
+def _out_dir(path) -> Path:
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise GranularError(f"--out {str(out)!r}: cannot create the output directory ({err.strerror or err}); "
+                            "pass a directory you can write to, e.g. --out out") from None
+    return out
+
+
+def check_out_dir(path) -> Path:
+    """Check, without creating anything, that the output directory ``path`` exists and is writable or
+    can be created (what ``--dry-run`` checks; a real run then creates it).
+
+    The rule: ``path`` is a writable directory, or its nearest existing ancestor is a writable
+    directory (``mkdir -p`` will succeed there). Raises :class:`~granular.errors.GranularError`
+    naming ``--out``, the path, what is in the way and the fix.
+
+    Example
+    -------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> check_out_dir(d / "new" / "run") == d / "new" / "run"
+    True
+    >>> (d / "file").write_text("x")
+    1
+    >>> check_out_dir(d / "file" / "run")
+    Traceback (most recent call last):
+    ...
+    granular.errors.GranularError: --out '.../file/run': cannot be created: '.../file' is a file, not a directory; pass another --out
+    """
+    out = Path(path)
+    probe = out
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    where = f"--out {str(out)!r}: cannot be created: "
+    if not probe.is_dir():
+        raise GranularError(f"{where}{str(probe)!r} is a file, not a directory; pass another --out")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        what = "is not writable" if probe == out else f"is inside {str(probe)!r}, which is not writable"
+        raise GranularError(f"--out {str(out)!r}: {what} by this user; pass a directory you can write to, "
+                            "e.g. --out out")
+    return out
+
+
+class _Progress:
+    """A tqdm bar per stage, advancing with simulated time, showing the kinetic energy per grain."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.bar = None
+        self.stage = None
+
+    def __call__(self, name, sim, kappa):
+        if not self.enabled:
+            return
+        from tqdm.auto import tqdm
+
+        if name != self.stage:
+            self.close()
+            self.stage = name
+            self.t0 = sim.t
+            self.bar = tqdm(desc=f"{name:>11}", unit="s(sim)", bar_format="{desc}: {n:.3f} s simulated "
+                            "[{elapsed}, {rate_fmt}] {postfix}", file=sys.stderr)
+        self.bar.n = sim.t - self.t0
+        self.bar.set_postfix_str(f"KE/grain = {kappa:.2e} m g σ, step {sim.state.step}")
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+def _figures(res, out: Path) -> list[str]:
+    from .. import plotting, plotting_forces
+
+    files = []
+    for name, fn in (("box.png", plotting.figure_box), ("pile.png", plotting.figure_pile),
+                     ("relaxation.png", plotting.figure_relaxation),
+                     ("forces.png", plotting_forces.figure_force_chains)):
+        try:
+            fn(res, out / name)
+            files.append(name)
+        except Exception as err:  # a figure must never cost the result
+            print(f"granular: could not draw {name}: {err}", file=sys.stderr)
+    return files
+
+
+def _summary_line(res) -> str:
+    a = res["angle"]
+    if "lsq" in a:
+        geo = a.get("geometric")
+        s = f"angle of repose {a['lsq']['angle']:.2f} ± {a['lsq']['stderr']:.2f} deg (LSQ)"
+        s += f", {geo:.2f} deg (geometric, eq. 2)" if geo is not None else ", geometric angle n/a"
+    else:
+        s = f"left {a['left']['angle']:.2f} ± {a['left']['stderr']:.2f} deg, right {a['right']['angle']:.2f} ± " \
+            f"{a['right']['stderr']:.2f} deg"
+    b = res["box"]
+    s += f"; settled packing fraction {b['packing_fraction']:.3f} (porosity {b['porosity']:.3f})"
+    led = res.get("energy_ledger")
+    if led:
+        s += f"; energy ledger closes to {led['relative_error']:.1e} (accuracy figure)"
+    return s
+
+
+def _checkpointing(args, out: Path) -> dict:
+    """``run_repose``'s checkpoint arguments from ``--checkpoint`` / ``--checkpoint-every`` ({} if neither)."""
+    if args.checkpoint is None and args.checkpoint_every is None:
+        return {}
+    return {"checkpoint": Path(args.checkpoint) if args.checkpoint is not None else out / "checkpoint.npz",
+            "checkpoint_every": args.checkpoint_every if args.checkpoint_every is not None else 10_000}
+
+
+def _cmd_single(args, kind: str) -> int:
+    from .config import dump, load_scene, to_toml
+    from .runs import run_repose, run_tilt
+
+    base, file_run = load_scene(args.config) if args.config else (None, None)
+    scene = _scene(args, base=base)
+    run = _run_options(args, kind, scene, file_run)
+    _warn_disconnected(scene)
+    if args.dry_run:
+        check_out_dir(run["out"])
+        print(to_toml(scene, run), end="")
+        return 0
+    out = _out_dir(run["out"])
+    dump(scene, out / "config.toml", run)
+    prog = _Progress(not args.no_progress)
+    ck = _checkpointing(args, out)
+    traj = _trajectory(args, out / "trajectory.gsd")
+    t0 = time.perf_counter()
+    try:
+        if kind == "repose":
+            res = run_repose(scene, run["seed"], both_walls=run["both_walls"], progress=prog, **ck, **traj)
+        else:
+            res = run_tilt(scene, run["seed"], rate=run["rate"], mode=run["mode"],
+                           avalanche_threshold=run["avalanche_threshold"], progress=prog, **ck, **traj)
+    finally:
+        prog.close()
+    res.pop("_sim", None)
+    res["command"] = " ".join(["granular"] + sys.argv[1:])
+    res["run_time"] = time.perf_counter() - t0
+    res["figures"] = _figures(res, out)
+    write_json_atomic(out / "result.json", res)
+    if ck:   # the result supersedes the checkpoint
+        from ..checkpoint import remove_checkpoint
+        remove_checkpoint(ck["checkpoint"])
+        if res["checkpoint"]["resumed_at_step"] is not None:
+            _note(f"resumed from the checkpoint at step {res['checkpoint']['resumed_at_step']}")
+    print(_summary_line(res))
+    if kind == "tilt":
+        ta, sa = res.get("tilt_angle"), res.get("surface_angle_at_avalanche")
+        if ta is None:
+            print(f"no avalanche: {res['tilt']['message']}")
+        else:
+            print(f"tilting angle {ta:.2f} deg" + (f"; surface angle at the avalanche {sa:.2f} deg (the angle of "
+                                                   "repose + the tilt)" if sa is not None else ""))
+    for rep in ("pour", "removal"):
+        if not res[rep]["completed"] or res[rep]["message"]:
+            print(f"warning ({rep}): {res[rep]['message']}", file=sys.stderr)
+    print(f"wrote {out / 'result.json'} and {', '.join(res['figures'])} in {res['run_time']:.1f} s")
+    return 0
+
+
+# ------------------------------------------------------------------------------------------- sweep
+def _sweep_config(args):
+    """The sweep: defaults < the ``--config`` file's [scene] and [sweep] < the flags."""
+    from .config import SWEEP_OPTIONS, load_sweep, validate_sweep
+
+    opts = {k: v[1] for k, v in SWEEP_OPTIONS.items()}
+    base = None
+    if args.config:
+        cfg = load_sweep(args.config)
+        base = cfg.scene
+        opts.update(elongations=list(cfg.elongations), seeds=list(cfg.seeds), kind=cfg.kind, rate=cfg.rate,
+                    workers=cfg.workers, out=cfg.out, retry_failed=cfg.retry_failed, scheduler=cfg.scheduler)
+    if args.elongation_range is not None:
+        opts["elongations"] = args.elongation_range
+    if args.seeds is not None:
+        opts["seeds"] = args.seeds
+    elif args.first_seed is not None and isinstance(opts["seeds"], list):
+        opts["seeds"] = len(opts["seeds"])          # --first-seed re-bases the file's seeds, keeping their number
+    if args.first_seed is not None:
+        opts["first_seed"] = args.first_seed
+    if args.tilt:
+        opts["kind"] = "tilt"
+    if args.scheduler is not None:
+        opts["scheduler"], opts["workers"] = args.scheduler, args.workers
+    elif args.workers is not None:
+        opts["workers"], opts["scheduler"] = args.workers, None
+    for k in ("rate", "retry_failed", "out"):
+        if getattr(args, k) is not None:
+            opts[k] = getattr(args, k)
+    flags = {"elongations": "--elongation", "seeds": "--seeds", "first_seed": "--first-seed", "kind": "--tilt",
+             "rate": "--rate", "workers": "--workers", "out": "--out", "retry_failed": "--retry-failed",
+             "scheduler": "--scheduler"}
+    flags.update({f: n for f, n in _scene_names(args).items() if f != "elongation"})
+    return validate_sweep(opts, _scene_values(args, base=base), "granular sweep", flags)
+
+
+def _sweep_row(row: dict) -> str:
+    """One line of the sweep's table: mean ± standard error over the seeds, or "one run, no spread".
+
+    >>> _sweep_row({"elongation": 0.0, "n": 1, "angle_mean": 15.9, "angle_sem": 0.0})
+    'e = 0.00: angle 15.90 deg (one run, no spread)'
+    >>> _sweep_row({"elongation": 0.6, "n": 5, "angle_mean": 9.7, "angle_sem": 0.31})
+    'e = 0.60: angle 9.70 ± 0.31 deg (mean ± s.e. over n = 5 seeds)'
+    """
+    one = row["n"] < 2
+    spread = "one run, no spread" if one else f"mean ± s.e. over n = {row['n']} seeds"
+    line = f"e = {row['elongation']:.2f}: angle {row['angle_mean']:.2f}"
+    line += " deg" if one else f" ± {row['angle_sem']:.2f} deg"
+    if row.get("tilt_mean") is not None:
+        line += f", tilt {row['tilt_mean']:.2f}" + (" deg" if one else f" ± {row['tilt_sem']:.2f} deg")
+    return f"{line} ({spread})"
+
+
+def _cmd_sweep(args) -> int:
+    from .config import dump
+    from .sweep import run_sweep
+
+    cfg = _sweep_config(args)
+    _warn_disconnected(cfg.scene, cfg.elongations)
+    if args.dry_run:
+        check_out_dir(cfg.out)
+        print(cfg.to_toml(), end="")
+        return 0
+    out = _out_dir(cfg.out)
+    es, seeds, scene = list(cfg.elongations), list(cfg.seeds), cfg.scene
+    workers = cfg.workers or os.cpu_count() or 1
+    executor = client = None
+    if cfg.scheduler:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise GranularError("granular sweep: --scheduler needs Dask; install it with "
+                                "pip install 'granular[distributed]'") from None
+        client = Client(cfg.scheduler)
+        executor = client.get_executor(pure=False)   # a retried run must run again, not come from a cache
+    dump(cfg, out / "sweep.toml")
+    print(f"granular sweep: {len(es)} elongations x {len(seeds)} seeds, "
+          f"{'Dask cluster ' + cfg.scheduler if cfg.scheduler else str(workers) + ' workers'}", file=sys.stderr)
+
+    def report(r):
+        if r["status"] != "ok":
+            print(f"run failed: {r['path']}: {r['error']}", file=sys.stderr)
+
+    t0 = time.perf_counter()
+    try:
+        summary = run_sweep(scene, es, seeds, out, kind=cfg.kind, rate=cfg.rate,
+                            executor=executor, workers=workers, retry_failed=cfg.retry_failed,
+                            progress=not args.no_progress, on_result=report, checkpoint_every=args.checkpoint_every,
+                            **({"trajectory_every": args.trajectory} if args.trajectory else {}))
+    finally:
+        if client is not None:
+            client.close()
+    for row in summary["table"]:
+        print(_sweep_row(row))
+    print(f"wrote {out / 'summary.json'} and {', '.join(summary['figures'])}; {summary['to_do']} runs in "
+          f"{time.perf_counter() - t0:.1f} s, {summary['already_done']} already done, {summary['failed']} failed")
+    if summary["lost_now"]:
+        _note(f"{len(summary['lost_now'])} runs were lost by the executor (a worker died?) and have no result; "
+              "run the same command again to do them")
+        return 1
+    return 1 if summary["failed"] and not summary["runs"] else 0
+
+
+# ------------------------------------------------------------------------------------------- study
+def _cmd_study(args) -> int:
+    import dataclasses as dc
+
+    from .study import load_study, run_study, summarize_study
+
+    study = load_study(args.file)
+    if args.quick:        # the same matrix on small scenes: a smoke test of a study file
+        study = dc.replace(study, base=study.base.quick())
+    if args.seeds is not None:
+        if args.seeds < 1:
+            raise GranularError(f"granular study: --seeds must be >= 1 (the first N seeds of every reading), got "
+                                f"{args.seeds}; e.g. --seeds 2")
+        study = dc.replace(study, readings=tuple(dc.replace(r, seeds=r.seeds[:args.seeds]) for r in study.readings))
+    if args.workers is not None and not 1 <= args.workers <= 1024:
+        raise GranularError(f"granular study: --workers must be in [1, 1024], got {args.workers}; e.g. --workers 2")
+    n = len(study.jobs_all())
+    if args.dry_run:
+        print(study.to_toml(), end="")
+        print(f"granular study: {args.file}: {len(study.readings)} readings, {n} runs", file=sys.stderr)
+        return 0
+    out = _out_dir(args.out)
+    if args.summarize:
+        summary = summarize_study(study, out)
+    else:
+        executor = client = None
+        if args.scheduler:
+            try:
+                from dask.distributed import Client
+            except ImportError:
+                raise GranularError("granular study: --scheduler needs Dask; install it with "
+                                    "pip install 'granular[distributed]'") from None
+            client = Client(args.scheduler)
+            executor = client.get_executor(pure=False)
+        workers = args.workers or os.cpu_count() or 1
+        print(f"granular study: {len(study.readings)} readings, {n} runs, "
+              f"{'Dask cluster ' + args.scheduler if args.scheduler else str(workers) + ' workers'}", file=sys.stderr)
+
+        def report(r):
+            if r["status"] != "ok":
+                print(f"run failed: {r['path']}: {r['error']}", file=sys.stderr)
+
+        try:
+            summary = run_study(study, out, executor=executor, workers=workers, retry_failed=args.retry_failed,
+                                progress=not args.no_progress, on_result=report)
+        finally:
+            if client is not None:
+                client.close()
+    for rd in summary["readings"]:
+        print(f"{rd['name']}: {rd['runs']} runs; {rd['models']['window']['verdict']}")
+    print(f"wrote {out / 'summary.json'} and {', '.join(summary['figures']) or 'no figures'}; "
+          f"{summary['runs']} runs, {summary['failed']} failed")
+    return 1 if summary["failed"] and not summary["runs"] else 0
+
+
+# ------------------------------------------------------------------------------------------- parser
+def _cmd_check_config(args) -> int:
+    from .config import load_config, to_toml
+
+    kind, cfg = load_config(args.file)
+    if kind == "study":
+        print(cfg.to_toml(), end="")
+        print(f"granular: {args.file}: a valid study ({len(cfg.readings)} readings, {len(cfg.jobs_all())} runs)",
+              file=sys.stderr)
+        return 0
+    print(to_toml(*cfg) if kind == "scene" else to_toml(cfg), end="")
+    what = f"{len(cfg)} runs" if kind == "sweep" else "one run"
+    print(f"granular: {args.file}: a valid {kind} configuration ({what})", file=sys.stderr)
+    return 0
+
+
+def _common(p, elongation=True):
+    p.add_argument("--config", metavar="FILE", default=None,
+                   help="read the scene (and run or sweep options) from a TOML file; flags override it")
+    p.add_argument("--dry-run", action="store_true",
+                   help="check everything, print the resolved configuration (TOML) and stop")
+    if elongation:
+        p.add_argument("--elongation", type=float, default=None, help="e in units of sigma (default 0.6)")
+    p.add_argument("--grains", type=int, default=None, help="number of grains (default 300; 60 with --quick)")
+    p.add_argument("--class", dest="grain_class", default=None, choices=list("ABCD"),
+                   help="grain class of the paper (A: equal fixed diameters; B: unequal; C: random diameters; "
+                        "D: random diameters and elongation; default A)")
+    p.add_argument("--diameter2", type=float, default=None, help="second diameter / sigma (class B)")
+    p.add_argument("--box-width", type=float, default=None, help="box width / sigma (default 20)")
+    p.add_argument("--floor-length", type=float, default=None, help="floor length / sigma (default 100)")
+    p.add_argument("--rest-threshold", type=float, default=None,
+                   help="rest criterion: kinetic energy per grain / (m g sigma) (default 1e-4)")
+    p.add_argument("--max-time", type=float, default=None, help="max simulated seconds per stage (default 10)")
+    p.add_argument("--observe", type=float, default=None,
+                   help="keep measuring the angle this long after rest, in sqrt(sigma/g) (creep study; default 0)")
+    from ..integrators import INTEGRATORS
+
+    names = sorted(INTEGRATORS)
+    p.add_argument("--integrator", default=None, choices=names, metavar="NAME",
+                   help="time integrator, one of: " + ", ".join(names) + " (default velocity-verlet)")
+    p.add_argument("--quick", action="store_true", help="a small scene (60 grains) for smoke tests")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--out", default=None, help="output directory (default ./out)")
+
+
+def _checkpoint_flags(p):
+    p.add_argument("--checkpoint", metavar="PATH", default=None,
+                   help="save the run to PATH (.npz) every --checkpoint-every steps; if PATH holds a checkpoint of "
+                        "this run, resume from it (the result is the same); deleted once result.json is written")
+    p.add_argument("--checkpoint-every", type=int, default=None, metavar="STEPS",
+                   help="steps between checkpoints (default 10000; alone: PATH = OUT/checkpoint.npz)")
+
+
+def _trajectory_flag(p, where: str) -> None:
+    p.add_argument("--trajectory", type=int, default=None, metavar="STEPS",
+                   help=f"write a GSD trajectory ({where}) with a frame every STEPS steps: sites, walls and the "
+                        "contact forces, for OVITO (pip install 'granular[io]'); a resumed run continues it")
+
+
+def _trajectory(args, path: Path) -> dict:
+    """``run_repose``'s trajectory arguments from ``--trajectory`` ({} without it)."""
+    n = getattr(args, "trajectory", None)
+    if n is None:
+        return {}
+    if n < 1:
+        raise GranularError(f"granular {args.command}: --trajectory must be a positive number of steps between "
+                            f"frames, got {n}; pass e.g. --trajectory 1000")
+    return {"trajectory": path, "trajectory_every": n}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser of the ``granular`` command: its subcommands and every option.
+
+    The docs' CLI page is generated from it (``docs/_ext/hooks.py``), so a new option is documented as
+    soon as it is added here.
+
+    Example
+    -------
+    >>> args = build_parser().parse_args(["repose", "--quick", "--integrator", "gear5"])
+    >>> args.command, args.quick, args.integrator
+    ('repose', True, 'gear5')
+    """
+    ap = argparse.ArgumentParser(prog="granular", description="Granular dynamics in 2D: the experiments of "
+                                 "Gallas & Sokolowski (1993).",
+                                 epilog="Every option of a command: granular COMMAND --help (e.g. granular repose "
+                                        "--help: grain classes A-D, box size, rest criterion, integrator, seed, "
+                                        "output directory). Examples: granular repose --quick; granular sweep "
+                                        "--elongation 0:1:0.1 --seeds 5 --out sweep/; granular check-config FILE.")
+    ap.add_argument("--version", action="version", version=f"granular {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("repose", help="pour, remove the right wall, measure the angle of repose")
+    _common(r)
+    r.add_argument("--seed", type=int, default=None, help="random seed (default 1)")
+    r.add_argument("--both-walls", action="store_true", default=None,
+                   help="remove both walls; report left and right angles")
+    _checkpoint_flags(r)
+    _trajectory_flag(r, "OUT/trajectory.gsd")
+    t = sub.add_parser("tilt", help="the repose run, then tilt the floor until an avalanche")
+    _common(t)
+    t.add_argument("--seed", type=int, default=None, help="random seed (default 1)")
+    t.add_argument("--rate", type=float, default=None, help="tilt rate, degrees per sqrt(sigma/g) (default 0.05)")
+    t.add_argument("--mode", choices=["gravity", "walls"], default=None,
+                   help="turn gravity (the adiabatic limit, default) or turn the floor and left wall")
+    t.add_argument("--avalanche-threshold", type=float, default=None,
+                   help="kinetic energy per grain / (m g sigma) that counts as an avalanche (default 1e-2)")
+    _checkpoint_flags(t)
+    _trajectory_flag(t, "OUT/trajectory.gsd")
+    s = sub.add_parser("sweep", help="many runs in parallel over elongations and seeds")
+    _common(s, elongation=False)
+    s.add_argument("--elongation", dest="elongation_range", default=None,
+                   help="START:STOP:STEP or a comma list (default 0:1:0.1)")
+    s.add_argument("--seeds", type=int, default=None, help="seeds per elongation (default 5)")
+    s.add_argument("--first-seed", type=int, default=None, help="first seed (default 1)")
+    s.add_argument("--workers", type=int, default=None, help="processes (default: the number of CPUs)")
+    s.add_argument("--tilt", action="store_true", help="also run the tilting test in every run")
+    s.add_argument("--rate", type=float, default=None,
+                   help="tilt rate with --tilt, degrees per sqrt(sigma/g) (default 0.05)")
+    s.add_argument("--retry-failed", action="store_true", default=None, help="re-run runs recorded as failed")
+    s.add_argument("--scheduler", default=None, help="Dask scheduler address (runs on a Dask cluster)")
+    s.add_argument("--checkpoint-every", type=int, default=None, metavar="STEPS",
+                   help="each run checkpoints itself every STEPS steps under OUT/checkpoints/, so a killed sweep "
+                        "resumes its unfinished runs half-way instead of from the start")
+    _trajectory_flag(s, "OUT/runs/<run>.gsd beside each run's JSON")
+    st = sub.add_parser("study", help="a matrix of readings x elongations x seeds from a TOML file (Fig. 5's "
+                                      "sensitivity), with the threshold test and a tornado chart")
+    st.add_argument("file", metavar="FILE", help="the study file (see examples/fig5_sensitivity.toml)")
+    st.add_argument("--out", default="study", help="output directory (default ./study)")
+    st.add_argument("--workers", type=int, default=None, help="processes (default: the number of CPUs)")
+    st.add_argument("--seeds", type=int, default=None, metavar="N", help="only the first N seeds of every reading")
+    st.add_argument("--quick", action="store_true", help="the same matrix on small scenes (60 grains): a smoke test")
+    st.add_argument("--retry-failed", action="store_true", help="re-run runs recorded as failed")
+    st.add_argument("--summarize", action="store_true", help="run nothing: summarise the runs already in --out")
+    st.add_argument("--scheduler", default=None, help="Dask scheduler address (runs on a Dask cluster)")
+    st.add_argument("--dry-run", action="store_true", help="check the file, print it resolved, count the runs")
+    st.add_argument("--no-progress", action="store_true", help="no progress bar")
+    c = sub.add_parser("check-config", help="check a scene or sweep TOML file and print it resolved; runs nothing")
+    c.add_argument("file", metavar="FILE", help="the configuration file (a [sweep] table makes it a sweep)")
+    return ap
+
+
+def main(argv=None) -> int:
+    """Run the ``granular`` command with ``argv`` (default ``sys.argv[1:]``); return the exit status.
+
+    0 on success, 2 for bad input (one message on stderr, ``granular COMMAND: error: ...``, naming the
+    flag, the value, the rule and the fix; every problem at once), 1 when a sweep lost or failed runs.
+
+    Example
+    -------
+    >>> main(["repose", "--grains", "0", "--dry-run"])       # doctest: +SKIP
+    granular repose: error: --grains must be a positive int in [1, 1_000_000], got 0; ...
+    2
+    """
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "sweep":
+            return _cmd_sweep(args)
+        if args.command == "check-config":
+            return _cmd_check_config(args)
+        if args.command == "study":
+            return _cmd_study(args)
+        return _cmd_single(args, args.command)
+    except GranularError as err:
+        print(_error_line(args.command, err), file=sys.stderr)
+        return 2
+
+
+def _error_line(command: str, err) -> str:
+    """``granular repose: error: ...``, as argparse spells its own errors, with the message's own
+    ``granular repose: `` (or ``granular: ``) prefix dropped so that it is not said twice.
+
+    >>> _error_line("repose", "granular repose: --grains must be ...")
+    'granular repose: error: --grains must be ...'
+    """
+    text = str(err)
+    for prefix in (f"granular {command}: ", "granular: "):
+        if text.startswith(prefix):
+            text = text[len(prefix):]
+            break
+    return f"granular {command}: error: {text}"
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
