@@ -92,7 +92,7 @@ class _SavedPath(type(__import__("pathlib").Path())):
 def pyplot():
     """``matplotlib.pyplot``, on a backend that draws without a display (Agg) unless a notebook's inline one is active.
 
-    Every figure function of :mod:`granular` draws through it, so that the CLI, sweeps on a
+    Every figure function of ``granular`` draws through it, so that the CLI, sweeps on a
     cluster and CI draw headless, while a notebook keeps showing figures inline.
 
     >>> plt = pyplot()

@@ -740,3 +740,55 @@ def test_detect_changes_off_relies_on_reset_and_gives_identical_steps(cls):
     assert "detect_changes=False" in repr(b)
     with pytest.raises(GranularError, match="detect_changes must be True or False"):
         cls(detect_changes="yes")
+
+
+def test_exclusive_block_skips_change_detection_inside_and_looks_again_at_its_end():
+    """Integrator.exclusive (what Simulation.run wraps its steps in): velocity Verlet trusts q, v inside
+    the block after its first step, and the end of the block records them, so that a change made
+    after the block discards the cached acceleration (one extra evaluation)."""
+    from granular.integrators import VelocityVerlet
+
+    class Spring:
+        def __init__(self):
+            self.q, self.v, self.t, self.evaluations = np.ones((3, 1)), np.zeros((3, 1)), 0.0, 0
+
+        def acceleration(self, q, v, t):
+            self.evaluations += 1
+            return -q
+
+    body, integ = Spring(), VelocityVerlet()
+    with integ.exclusive(body):
+        integ.step(body, 0.01)
+        assert body.evaluations == 2                       # the start: a(q0) and a(q1)
+        integ.step(body, 0.01)
+        assert body.evaluations == 3 and integ._trusted
+    assert not integ._trusted and "_exclusive" not in integ.history_dict()
+    integ.step(body, 0.01)
+    assert body.evaluations == 4                           # nothing changed: the cache is reused
+    body.q[0, 0] += 0.1                                    # an outside change after the block
+    integ.step(body, 0.01)
+    assert body.evaluations == 6                           # noticed: a(q) afresh, then a(q_{n+1})
+
+
+def test_history_dict_round_trip_continues_bit_identically():
+    """Integrator.history_dict / load_history_dict: what a checkpoint stores of the integrator."""
+    from granular.integrators import Gear5, VelocityVerlet
+
+    class Spring:
+        def __init__(self):
+            self.q, self.v, self.t = np.array([[1.0], [0.5], [0.0]]), np.zeros((3, 1)), 0.0
+
+        def acceleration(self, q, v, t):
+            return -q - 0.1 * v
+
+    for make in (VelocityVerlet, Gear5):
+        a, integ_a = Spring(), make()
+        for _ in range(5):
+            integ_a.step(a, 0.01)
+        b, integ_b = Spring(), make()
+        b.q[...], b.v[...], b.t = a.q, a.v, a.t
+        integ_b.load_history_dict(integ_a.history_dict(), b)
+        for _ in range(5):
+            integ_a.step(a, 0.01)
+            integ_b.step(b, 0.01)
+        assert np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v), make.__name__
