@@ -14,6 +14,39 @@ contact memory), ``wall<k>.keys``/``wall<k>.history`` for the ``k``-th wall,
 ``integrator.<name>`` for the integrator's array history, and ``header``: UTF-8 JSON with
 ``format_version`` (:data:`FORMAT_VERSION`), the scene's specification and the scalars.
 
+The state dict
+--------------
+:meth:`Simulation.state_dict <granular.Simulation.state_dict>` is everything that evolves during a
+run, as plain arrays, scalars and the contact memory; a checkpoint is it plus the scene's
+specification. Keys (``n`` = ``n_bodies``, ``s`` = ``n_sites``, ``k`` = ``law.history_size``; copies):
+
+=====================  =====================  ================================================
+key                    type, shape            meaning [units]
+=====================  =====================  ================================================
+``q``                  float64 ``(3, n)``     centre of mass ``x, y`` [length], angle [rad]
+``v``                  float64 ``(3, n)``     velocity ``vx, vy`` [length/time], spin [rad/time]
+``mass``               float64 ``(n,)``       [mass]
+``inertia``            float64 ``(n,)``       moment of inertia [mass length^2]
+``fixed``              bool ``(n,)``          bodies that do not move
+``site_body``          int64 ``(s,)``         owning body of each site
+``site_offset``        float64 ``(2, s)``     site centre in the body frame [length]
+``site_radius``        float64 ``(s,)``       [length]
+``site_material``      int64 ``(s,)``         material index (see ``MaterialTable``)
+``site_pos``           float64 ``(2, s)``     world site centres at the last update [length]
+``t``, ``step``        float, int             time [time], steps taken
+``body_grain``         int64 ``(n,)``         index of each body's template in ``sim.grains``
+``n_evaluations``      int                    force evaluations so far
+``peak_overlap``       float                  ``sim.peak_overlap``
+``pending_overlap``    float                  ``sim.pending_overlap``
+``contact_memory``     dict                   :data:`~granular.engine.ContactMemory`:
+                                              ``kind -> (keys (m,) int64, history (k, m))``
+``integrator``         dict                   the integrator's history: its attributes that
+                                              are arrays or plain scalars (``_owner``: a bool;
+                                              ``integrator.history_dict()``)
+``ledger``             dict or None           :meth:`EnergyLedger.to_dict
+                                              <granular.ledger.EnergyLedger.to_dict>`
+=====================  =====================  ================================================
+
 Example
 -------
 >>> import tempfile, pathlib
@@ -49,8 +82,10 @@ __all__ = ["save_checkpoint", "read_checkpoint", "latest_checkpoint", "previous_
 #: bumped whenever the layout of a checkpoint changes incompatibly
 FORMAT_VERSION = 1
 
-_STATE_FIELDS = ("q", "v", "mass", "inertia", "fixed", "site_body", "site_offset", "site_radius",
-                 "site_material", "site_pos")
+#: the :class:`~granular.state.State` arrays a state dict (and a checkpoint) holds
+STATE_ARRAYS = ("q", "v", "mass", "inertia", "fixed", "site_body", "site_offset", "site_radius",
+                "site_material", "site_pos")
+_STATE_FIELDS = STATE_ARRAYS
 
 
 # ------------------------------------------------------------------------------------------ specs
@@ -75,8 +110,6 @@ def _params(obj) -> dict:
             continue
         if name == "diameters" and hasattr(obj, "radii"):
             val = 2.0 * np.asarray(obj.radii)
-        elif name == "order" and hasattr(obj, "_order"):
-            val = obj._order
         elif hasattr(obj, name):
             val = getattr(obj, name)
         else:
@@ -124,19 +157,14 @@ def _build(spec, classes):
 def grain_spec(grain) -> dict:
     """A grain template as ``{"__class__": name, "params": {...}}``: its own constructor parameters, exactly.
 
-    The parameters are the grain's ``_repr_params()`` (unrounded) plus ``mass`` (if it was given) or
-    ``density``, ``mass_model`` and ``material``, so that :func:`build_grain` makes the same class
+    The parameters are the grain's :meth:`~granular.grains.Grain.parameters` (its own constructor
+    parameters, unrounded, plus ``mass`` (if it was given) or ``density``, ``mass_model`` and
+    ``material``), so that :func:`build_grain` makes the same class
     with the same mass properties: a ``Dimer(1.0, mass_model="sum")`` comes back as that dimer, with
     its inertia of the sum model, not as a :class:`~granular.grains.Cluster` of the exact union.
     """
     params = {k: _spec(np.asarray(v, dtype=float) if isinstance(v, (list, tuple)) else v)
-              for k, v in grain._repr_params().items()}
-    if grain._mass_given:
-        params["mass"] = grain.mass
-    else:
-        params["density"] = grain.density
-    params["mass_model"] = grain.mass_model
-    params["material"] = grain.material
+              for k, v in grain.parameters().items()}
     return {"__class__": type(grain).__name__, "params": params}
 
 
