@@ -92,6 +92,7 @@ def load_checkpoint(path, *, classes: dict | None = None):
     law = _build(header["law"], known)
     integ = _build(header["integrator"], known)
     optional = {"energy_ledger": header["energy_ledger"]} if "energy_ledger" in header else {}
+    optional.update({k: header[k] for k in ("sort", "resort_every") if k in header})   # (files from before sorting: defaults)
     sim = Simulation(law=law, integrator=integ, gravity=header["gravity"], dt=header["dt"], skin=header["skin"],
                      overlap_tolerance=header["overlap_tolerance"], check_every=header["check_every"],
                      max_overlap=header["max_overlap"], dt_fraction=header["dt_fraction"], **optional)
@@ -111,7 +112,9 @@ def load_checkpoint(path, *, classes: dict | None = None):
         "peak_overlap": float(header.get("peak_overlap", 0.0)),      # absent in files written before 0.1.0's end
         "pending_overlap": float(header.get("pending_overlap", 0.0)),
         "contact_memory": memory,      # matched by key at the first neighbour search
-        "integrator": integ_state, "ledger": header.get("ledger")})
+        "integrator": integ_state, "ledger": header.get("ledger"),
+        "engine_order": arrays["engine_order"] if "engine_order" in arrays else None})
+    sim.sort_curve = header.get("sort_curve", sim.sort_curve)
     sim.checkpoint_extra = header.get("extra", {})
     return sim
 

@@ -230,6 +230,8 @@ def save_checkpoint(sim, path, *, extra: dict | None = None, keep_previous: bool
     arrays["pairs.keys"], arrays["pairs.history"] = memory["site"]
     for k, wall in enumerate(sim.walls):
         arrays[f"wall{k}.keys"], arrays[f"wall{k}.history"] = memory[wall.name]
+    if d.get("engine_order") is not None:
+        arrays["engine_order"] = d["engine_order"]          # the compiled engine's order (summation order)
     integ_state = {}
     for name, val in d["integrator"].items():
         if isinstance(val, np.ndarray):
@@ -252,6 +254,8 @@ def save_checkpoint(sim, path, *, extra: dict | None = None, keep_previous: bool
         "peak_overlap": d["peak_overlap"], "pending_overlap": d["pending_overlap"],
         # the energy books (granular.ledger), so that they balance across a restart
         "energy_ledger": bool(sim.energy_ledger), "ledger": d["ledger"],
+        # the compiled engine's space order (granular.engine.order): its settings; the order is arrays["engine_order"]
+        "sort": bool(sim.sort), "resort_every": int(sim.resort_every), "sort_curve": sim.sort_curve,
     }
     arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
     path = Path(path)

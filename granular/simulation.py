@@ -125,6 +125,17 @@ class Simulation:
         the energy dissipated by damping and friction, integrated over every step, so that
         :meth:`energy_balance` can check :math:`E(t) + D - W = E(0)`. Costs 12-30 % of a step
         (``benchmarks/bench_engine.py``); switch it off for the fastest runs.
+    sort : bool, default True
+        Let the compiled engine keep its working arrays sorted in space (:mod:`granular.engine.order`):
+        it sorts the bodies by cell at its first run and every ``resort_every`` steps, runs its kernels
+        in that order and hands everything back in yours, so nothing you see changes order. It pays
+        when the bodies' order in memory has nothing to do with their places (grains added at random
+        positions, a long mixing flow; ``benchmarks/body_order.py``). Results change in the last bits
+        only (the forces on a body are summed in another order) and stay deterministic. ``False``
+        runs in your order (the numpy and reference engines always do).
+    resort_every : int, default 1000
+        Steps between the compiled engine's re-sorts (at global step multiples,
+        ``step % resort_every == 0``; a re-sort that changes the order rebuilds the neighbour list).
 
     Attributes
     ----------
@@ -138,13 +149,21 @@ class Simulation:
         in the processor's L2 cache. It changes no result beyond rounding (forces summed in
         another order). Measured side by side on 64 000 disks by ``benchmarks/bench_engine.py``
         (``blocking`` in ``results/engine.json``).
+    sort, resort_every, sort_curve
+        The compiled engine's space order (see the parameters; ``sort_curve`` is the cell order of
+        :func:`granular.engine.order.cell_order`, default ``"rows"``); change them between runs.
+    engine_order : (n_bodies,) int64 or None
+        The compiled engine's working order of the bodies (internal index -> body index), None until
+        it first sorts (or with ``sort=False``); :meth:`state_dict` stores it, so that a restart sums
+        the forces in the same order and stays bit-identical. Adding grains resets it.
     """
 
     def __init__(self, law: ContactLaw | str = "gallas-sokolowski", *, integrator: Integrator | str = "velocity-verlet",
                  walls: Sequence[Wall] = (), gravity=(0.0, -9.81), dt: float | None = None,
                  skin: float | None = None, overlap_tolerance: float = 0.05, check_every: int = 10,
                  max_overlap: float = 0.5, dt_fraction: float = 0.02 * math.sqrt(2.0),
-                 energy_ledger: bool = True, engine: str | None = None):
+                 energy_ledger: bool = True, engine: str | None = None, sort: bool = True,
+                 resort_every: int = 1000):
         from .engine.base import resolve_engine_name
         self._engine = resolve_engine_name(engine)
         self._scene_version = 0                # grows with every outside change of the scene (see scene_version)
@@ -167,6 +186,13 @@ class Simulation:
             raise GranularError(f"Simulation: check_every must be a positive int, got {check_every!r}; "
                                 "pass e.g. check_every=10")
         self.check_every = int(check_every)
+        if not isinstance(sort, (bool, np.bool_)):
+            raise GranularError(f"Simulation: sort must be True or False, got {sort!r}")
+        if isinstance(resort_every, bool) or not isinstance(resort_every, (int, np.integer)) or resort_every < 1:
+            raise GranularError(f"Simulation: resort_every must be a positive int, got {resort_every!r}; "
+                                "pass e.g. resort_every=1000")
+        self.sort, self.resort_every, self.sort_curve = bool(sort), int(resort_every), "rows"
+        self.engine_order = None
         self.max_overlap = check_positive("Simulation", "max_overlap", max_overlap)
         #: a run whose kinetic energy exceeds this many times the energy that entered it has diverged
         self.runaway_factor = 2.0
@@ -294,6 +320,7 @@ class Simulation:
             if self._ledger_ke_end is not None:
                 self._ledger_ke_end = self.kinetic_energy()
         self._checked = False   # new grains: check initial overlaps again
+        self.engine_order = None  # (the compiled engine sorts the new set of bodies)
         self._invalidate()
         return bodies
 
@@ -548,7 +575,10 @@ class Simulation:
         batch each), ``walls_out_of_reach`` (active walls with no site within the skin at the last
         neighbour search: they cost nothing per step), ``moving_walls``, ``candidate_rows``,
         ``blocks`` (how many blocks the rows are evaluated in, see ``block_rows``),
-        ``neighbour_builds``, ``integrator``, ``energy_ledger`` and ``allocator_tuned``.
+        ``neighbour_builds``, ``integrator``, ``energy_ledger`` and ``allocator_tuned``; on the compiled
+        engine also ``body_order`` (``"cells (rows)"``: it keeps the bodies sorted in space, see ``sort``;
+        ``"user"``: your order), ``body_sorts`` (the sorts this engine made that changed the order; a
+        counter of this process, like ``neighbour_builds``) and ``resort_every``.
 
         Example
         -------
@@ -758,6 +788,8 @@ class Simulation:
                                                       are arrays or plain scalars (``_owner``: a bool)
         ``ledger``             dict or None           :meth:`EnergyLedger.to_dict
                                                       <granular.ledger.EnergyLedger.to_dict>`
+        ``engine_order``       int64 ``(n,)`` or None :attr:`engine_order`, the compiled engine's working
+                                                      order of the bodies (internal -> body index)
         =====================  =====================  ================================================
 
         Raises
@@ -798,7 +830,8 @@ class Simulation:
         d.update(t=float(st.t), step=int(st.step), body_grain=self.body_grain.copy(),
                  n_evaluations=int(self.n_evaluations), peak_overlap=float(self.peak_overlap),
                  pending_overlap=float(self._max_rel_overlap), contact_memory=self.contact_memory(),
-                 integrator=integ, ledger=self.ledger.to_dict())
+                 integrator=integ, ledger=self.ledger.to_dict(),
+                 engine_order=None if self.engine_order is None else np.array(self.engine_order, np.int64))
         return d
 
     def load_state_dict(self, d: dict) -> None:
@@ -808,8 +841,9 @@ class Simulation:
         ``body_grain`` consistent with them), the engines' lists are rebuilt at the next step
         with the contact memory matched by key, the integrator's history is restored, and the
         initial-overlap check is not repeated (it belongs to the start of a run, not a restart).
-        ``ledger`` may be None (the books stay as they are); ``pending_overlap`` and
-        ``integrator`` may be absent. See :meth:`state_dict` for the keys and an example.
+        ``ledger`` may be None (the books stay as they are); ``pending_overlap``, ``integrator`` and
+        ``engine_order`` may be absent (without ``engine_order`` the compiled engine sorts the bodies
+        afresh). See :meth:`state_dict` for the keys and an example.
         """
         from .ledger import EnergyLedger
         st = self.state
@@ -831,6 +865,8 @@ class Simulation:
             self.ledger = EnergyLedger.from_dict(d["ledger"])
         self._ledger_ke_end = None
         self.load_contact_memory(d["contact_memory"])
+        order = d.get("engine_order")
+        self.engine_order = None if order is None else np.array(order, np.int64).ravel()
         self._checked = True
 
     def contacts(self) -> list[ContactSet]:

@@ -42,8 +42,10 @@ def valid(r) -> bool:
 
 
 #: what legitimately differs between two computations of the same run
-# neighbour_builds (engine report): a resumed run rebuilds its lists once more after loading
-VOLATILE = {"run_time", "wall_time", "environment", "checkpoint", "command", "neighbour_builds", "compile_seconds"}
+# neighbour_builds (engine report): a resumed run rebuilds its lists once more after loading; body_sorts: the
+# sorts this process's compiled engine made (a resumed run takes the saved order instead of sorting)
+VOLATILE = {"run_time", "wall_time", "environment", "checkpoint", "command", "neighbour_builds", "compile_seconds",
+            "body_sorts"}
 
 
 def comparable(obj):

@@ -67,6 +67,7 @@ import numpy as np
 from ..errors import GranularError
 from ..neighbors import remap_history
 from .base import Engine, numba_available
+from .order import BodyOrder, sorted_order
 
 __all__ = ["CompiledEngine", "compile_kernels", "law_slot", "law_table"]
 
@@ -390,6 +391,10 @@ class CompiledEngine(Engine):
         self.builds = 0
         #: the compiled kernel of the scene's ScalarLaw (None: none)
         self.ulaw = None
+        #: the working order of the bodies and sites (:class:`~granular.engine.order.BodyOrder`; see _adopt_order)
+        self.order = None
+        #: times the engine (re)sorted the bodies and the order changed
+        self.sorts = 0
 
     # ------------------------------------------------------------------ what it can run
     def unsupported(self, sim) -> list[str]:
@@ -433,9 +438,10 @@ class CompiledEngine(Engine):
         from ..walls import FlatWall
         st = sim.state
         t = st.t
-        self.sb = np.ascontiguousarray(st.site_body, dtype=np.int64)
-        self.off = np.ascontiguousarray(st.site_offset.T, dtype=np.float64)        # (n_sites, 2)
-        self.rad = np.ascontiguousarray(st.site_radius, dtype=np.float64)
+        order = self._adopt_order(sim)          # the site arrays in the engine's order (granular.engine.order)
+        self.sb = np.ascontiguousarray(order.site_body, dtype=np.int64)
+        self.off = np.ascontiguousarray(order.sites(st.site_offset).T, dtype=np.float64)   # (n_sites, 2)
+        self.rad = np.ascontiguousarray(order.sites(st.site_radius), dtype=np.float64)
         self.rigid = not bool(st.all_offsets_zero)
         spheres, flats = [], []
         for w in sim.walls:
@@ -470,6 +476,39 @@ class CompiledEngine(Engine):
         self.x = np.zeros((st.n_sites, 2))
         self._scene = sim.scene_version
 
+    def _adopt_order(self, sim) -> BodyOrder:
+        """The working order: ``sim.engine_order`` if it fits the bodies, else a new cell sort (``sim.sort``
+        on; it becomes ``sim.engine_order``), else (``sort=False``) the user's own order."""
+        st = sim.state
+        want = sim.engine_order if sim.sort else None
+        if want is not None and want.shape[0] != st.n_bodies:
+            want = None
+        if want is None and sim.sort:
+            want = sim.engine_order = sorted_order(st, self._sort_cell(sim), sim.sort_curve).body
+            self.sorts += 1
+        if want is None:
+            want = np.arange(st.n_bodies)
+        if self.order is None or not np.array_equal(self.order.body, want) or not self.order.fits(
+                st.n_bodies, st.site_body):
+            self.order = BodyOrder(want, st.site_body)
+        return self.order
+
+    def _sort_cell(self, sim) -> float:
+        """The cell of the sort: the neighbour list's (twice the largest site radius plus the skin)."""
+        r = sim.state.site_radius
+        return 2.0 * float(r.max() if r.shape[0] else 1.0) + float(sim.skin)
+
+    def _resort(self, sim) -> None:
+        """Sort the bodies again at the current (exported) state; if the order changed, take the state in it."""
+        new = sorted_order(sim.state, self._sort_cell(sim), sim.sort_curve).body
+        if np.array_equal(new, sim.engine_order):
+            return
+        sim.engine_order = new
+        self.sorts += 1
+        self._prepare(sim)
+        self._body_arrays(sim)
+        self._import(sim)                   # (lists rebuilt; memory and history by user index)
+
     def _place(self, t: float) -> None:
         """The walls' elements and kinematics at time ``t`` (:func:`~granular.engine.kernels.place_walls`)."""
         from . import kernels as K
@@ -478,17 +517,18 @@ class CompiledEngine(Engine):
 
     def _body_arrays(self, sim) -> None:
         """Per-run body constants (gravity, masses and fixed bodies may change between runs)."""
-        st = sim.state
-        free = (~st.fixed).astype(float)
-        self.inv = np.ascontiguousarray(np.column_stack([free / st.mass, free / st.mass, free / st.inertia]))
+        st, o = sim.state, self.order
+        mass, inertia, fixed = o.bodies(st.mass).astype(np.float64), o.bodies(st.inertia), o.bodies(st.fixed)
+        free = (~fixed).astype(float)
+        self.inv = np.ascontiguousarray(np.column_stack([free / mass, free / mass, free / inertia]))
         self.grav = np.ascontiguousarray(np.column_stack([free * sim.gravity[0], free * sim.gravity[1]]))
-        self.weight = np.ascontiguousarray(self.grav * st.mass[:, None])
-        self.kin = np.ascontiguousarray(np.column_stack([free * st.mass, free * st.inertia]))
-        self.mass = np.ascontiguousarray(st.mass, dtype=np.float64)
-        self.fixed = np.ascontiguousarray(st.fixed, dtype=np.bool_)
-        self.any_fixed = bool(st.fixed.any())
+        self.weight = np.ascontiguousarray(self.grav * mass[:, None])
+        self.kin = np.ascontiguousarray(np.column_stack([free * mass, free * inertia]))
+        self.mass = np.ascontiguousarray(mass, dtype=np.float64)
+        self.fixed = np.ascontiguousarray(fixed, dtype=np.bool_)
+        self.any_fixed = bool(fixed.any())
         self.lc, self.lp, self.smat, self.wmat, self.tab = law_table(
-            sim.law, st.site_material, [w.material for w in self.spheres + self.flats])
+            sim.law, o.sites(st.site_material), [w.material for w in self.spheres + self.flats])
         self.roll = self.lp if bool(np.any(self.lp[:, 7] != 0.0)) else None   # (None: the couple is compiled out)
         users = _scalar_laws(sim.law)
         self.ulaw = None                   # (None: the user-law call is compiled out)
@@ -500,21 +540,23 @@ class CompiledEngine(Engine):
     # ------------------------------------------------------------------ state in and out
     def _tables(self, ns):
         """For ``"site"`` and each wall: ``(name, rows, keys)``, the rows of the candidate list that are
-        that kind's and their :data:`~granular.engine.ContactMemory` keys (sorted, as the rows are)."""
+        that kind's and their :data:`~granular.engine.ContactMemory` keys, in user site ids (so in no particular
+        order: the rows are in the engine's order; :meth:`_export` sorts them)."""
         start, J = self.lists[0], self.lists[1]
         n = int(start[-1])
         i = np.repeat(np.arange(ns, dtype=np.int64), np.diff(start))
         j = J[:n]
         ne = self.E.shape[0]
+        user = self.order.site
         rows = np.flatnonzero(j < ns)
-        out = [("site", rows, i[rows] * ns + j[rows])]
+        out = [("site", rows, self.order.site_keys(i[rows], j[rows], ns))]
         for a, w in enumerate(self.spheres):
             lo, hi = ns + self.el_off[a], ns + self.el_off[a + 1]
             rows = np.flatnonzero((j >= lo) & (j < hi))
-            out.append((w.name, rows, i[rows] * w.n_elements + (j[rows] - lo)))
+            out.append((w.name, rows, user[i[rows]] * w.n_elements + (j[rows] - lo)))
         for a, w in enumerate(self.flats):
             rows = np.flatnonzero(j == ns + ne + a)
-            out.append((w.name, rows, i[rows]))
+            out.append((w.name, rows, user[i[rows]]))
         return out
 
     def _import(self, sim) -> None:
@@ -524,7 +566,7 @@ class CompiledEngine(Engine):
         ns, k = st.n_sites, sim.law.history_size
         self._place(st.t)
         self.t_build[0] = st.t
-        K.site_positions(np.ascontiguousarray(st.q.T), self.sb, self.off, self.rigid, self.x)
+        K.site_positions(np.ascontiguousarray(self.order.bodies(st.q).T), self.sb, self.off, self.rigid, self.x)
         empty = (np.zeros(ns + 1, np.int64), np.zeros(0, np.int64), np.zeros((k, 0)))
         self.lists = list(K.build_lists(self.x, self.rad, self.sb, self.fixed, self.any_fixed, float(sim.skin),
                                         self.E, self.er, self.fA, self.fE, *empty))
@@ -553,7 +595,7 @@ class CompiledEngine(Engine):
         if self.method == K.INTEG_VELOCITY_VERLET:
             cached = integ.cached_acceleration(sim)
             if cached is not None:
-                self.a, self.a_valid = np.array(cached, dtype=float, order="C"), True
+                self.a, self.a_valid = self.order.bodies(np.asarray(cached, dtype=float)), True
         elif self.method == K.INTEG_GEAR:
             size = integ.order + 1
             self.binom = np.array([[math.comb(k, j) for k in range(size)] for j in range(size)], dtype=float)
@@ -561,18 +603,22 @@ class CompiledEngine(Engine):
             cached = integ.cached_history(sim, float(sim.dt))
             self.R = np.zeros((size, 3, nb))
             if cached is not None:
-                self.R, self.r_valid = np.array(cached, dtype=float, order="C"), True
+                self.R, self.r_valid = self.order.bodies(np.asarray(cached, dtype=float)), True
 
     def _export(self, sim) -> None:
         """Hand the contact memory, the integrator's history and the counters back to ``sim``."""
         from . import kernels as K
         st = sim.state
         H = self.lists[2]
-        sim.load_contact_memory({name: (keys, H[:, rows]) for name, rows, keys in self._tables(st.n_sites)})
+        memory = {}
+        for name, rows, keys in self._tables(st.n_sites):
+            by_key = np.argsort(keys, kind="stable")             # (a ContactMemory's keys are sorted)
+            memory[name] = (keys[by_key], H[:, rows[by_key]])
+        sim.load_contact_memory(memory)
         if self.method == K.INTEG_VELOCITY_VERLET and self.a_valid:
-            sim.integrator.adopt_acceleration(sim, self.a)
+            sim.integrator.adopt_acceleration(sim, self.order.to_user(self.a))
         elif self.method == K.INTEG_GEAR and self.r_valid:
-            sim.integrator.adopt_history(sim, self.R, float(sim.dt))
+            sim.integrator.adopt_history(sim, self.order.to_user(self.R), float(sim.dt))
         self._seen = (sim.scene_version, st.step, st.t, st.q.copy(), st.v.copy())
 
     def _current(self, sim) -> bool:
@@ -583,8 +629,12 @@ class CompiledEngine(Engine):
                 and s[3].shape == st.q.shape and np.array_equal(s[3], st.q) and np.array_equal(s[4], st.v))
 
     def prepared_for(self, sim) -> bool:
-        """Whether the engine's arrays were made for ``sim``'s scene as it is now."""
-        return self._scene == sim.scene_version and self.x.shape[0] == sim.state.n_sites
+        """Whether the engine's arrays were made for ``sim``'s scene as it is now (and in its order)."""
+        if not (self._scene == sim.scene_version and self.x.shape[0] == sim.state.n_sites and self.order is not None):
+            return False
+        if sim.sort:
+            return sim.engine_order is not None and np.array_equal(self.order.body, sim.engine_order)
+        return self.order.identity
 
     def report(self, sim) -> dict:
         """The engine's part of :meth:`granular.Simulation.engine_report`: its list, walls and builds."""
@@ -593,7 +643,9 @@ class CompiledEngine(Engine):
         return {"fused_walls": walls, "generic_walls": [],
                 "walls_out_of_reach": [name for name, rows, _ in tables[1:] if rows.size == 0],
                 "candidate_rows": int(self.lists[0][-1]), "blocks": 1, "neighbour_builds": int(self.builds),
-                "bytes_per_step": self.bytes_per_step(sim)}
+                "bytes_per_step": self.bytes_per_step(sim),
+                "body_order": f"cells ({sim.sort_curve})" if sim.sort else "user", "body_sorts": int(self.sorts),
+                "resort_every": int(sim.resort_every) if sim.sort else None}
 
     def bytes_per_step(self, sim) -> int:
         r"""The bytes a time step must read or write at least once: a lower bound on its memory traffic.
@@ -640,7 +692,7 @@ class CompiledEngine(Engine):
         if not self._current(sim):
             self._import(sim)
             self._seen = (sim.scene_version, st.step, st.t, st.q.copy(), st.v.copy())
-        q, v = np.ascontiguousarray(st.q.T), np.ascontiguousarray(st.v.T)
+        q, v = np.ascontiguousarray(self.order.bodies(st.q).T), np.ascontiguousarray(self.order.bodies(st.v).T)
         self._place(st.t)
         K.site_positions(q, self.sb, self.off, self.rigid, self.x)
         start, J, H = self.lists
@@ -649,7 +701,7 @@ class CompiledEngine(Engine):
                  self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat, self.wmat,
                  self.tab, self.roll, self.ulaw, float(sim.dt), F, False, np.empty((0, K.N_RECORD)), np.empty(0, np.int64),
                  np.empty(0, np.int64))
-        return np.ascontiguousarray(F.T)
+        return self.order.to_user(np.ascontiguousarray(F.T))
 
     # ------------------------------------------------------------------ running
     def run(self, sim, steps: int, *, checkpoint_every=None, checkpoint_path=None, end_step=None, bar=None) -> None:
@@ -681,6 +733,8 @@ class CompiledEngine(Engine):
                 n = min(n, every - st.step % every)
             if checkpoint_every is not None:
                 n = min(n, checkpoint_every - st.step % checkpoint_every)
+            if sim.sort:                              # re-sorts at global step multiples (granular.engine.order)
+                n = min(n, sim.resort_every - st.step % sim.resort_every)
             if led is not None:
                 integ = np.array([led.integrals[c] for c in _CHANNELS])
                 prev = led.last_powers
@@ -690,8 +744,9 @@ class CompiledEngine(Engine):
                 integ, prev, runaway = np.zeros(5), np.full(5, np.nan), np.zeros(3)
             acc = np.array([sim.pending_overlap, sim.peak_overlap])
             counters[:] = 0
-            out = K.run_steps(n, dt, float(st.t), int(st.step), int(sim.check_every), n == left, self.method, st.q,
-                              st.v, self.a, self.a_valid, self.R, self.r_valid, self.binom, self.gc,
+            q, v = self.order.bodies(st.q), self.order.bodies(st.v)       # (the engine's order)
+            out = K.run_steps(n, dt, float(st.t), int(st.step), int(sim.check_every), n == left, self.method, q,
+                              v, self.a, self.a_valid, self.R, self.r_valid, self.binom, self.gc,
                               self.inv, self.grav, self.weight, self.kin, self.sb, self.off, self.rigid,
                               self.rad, self.fixed, self.any_fixed, float(sim.skin), self.x, self.z0, self.mass,
                               *self.lists, self.C0, self.e_wall, self.E, self.er, self.fS, self.fD, self.f_wall,
@@ -700,6 +755,8 @@ class CompiledEngine(Engine):
                               led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters)
             status, done, t = int(out[0]), int(out[1]), float(out[2])
             self.lists = list(out[3:])
+            self.order.to_user(q, out=st.q)
+            self.order.to_user(v, out=st.v)
             if done:
                 self.a_valid = True
                 self.r_valid = self.method == K.INTEG_GEAR
@@ -716,10 +773,13 @@ class CompiledEngine(Engine):
                 bar.update(done)
             due_ck = checkpoint_every is not None and st.step % checkpoint_every == 0
             due_obs = [obs for obs, every in sim.observers if st.step % every == 0]
-            if status != K.DONE or due_ck or due_obs:
+            due_sort = sim.sort and st.step % sim.resort_every == 0
+            if status != K.DONE or due_ck or due_obs or due_sort:
                 self._export(sim)
             if status != K.DONE:
                 sim.check_divergence()           # raises SimulationDiverged (a runaway candidate may pass)
+            if due_sort:
+                self._resort(sim)                # (before a checkpoint: it stores the order the next steps use)
             if due_ck:
                 from ..checkpoint_file import periodic_save
                 sim.check_divergence()
