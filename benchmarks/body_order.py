@@ -8,9 +8,16 @@ alternating timed segments in one process (median CPU time of ``--rounds``):
 - ``lattice``: the order as built;
 - ``shuffled``: the bodies in a random order (what a long, mixing flow tends towards);
 - ``shuffled+cell-sorted``: the shuffled pile re-sorted by cell (cells of 2 d, row-major, x within a cell),
-  which is what a periodic re-sort inside the engine would do.
+  which is what a periodic re-sort inside the engine would do;
+- ``shuffled+engine-sort``: the shuffled pile as it is, with the engine's own sorting on
+  (``Simulation(sort=True)``, the default since issue 11: :mod:`granular.engine.order`).
+
+The first three run with ``sim.sort = False`` (the engine in the user's order). Each size also measures what
+one re-sort costs that changes the order (export, sort, gather, list rebuild: ``resort_seconds``, and in steps
+of the sorted pile, ``resort_in_steps``), which sets the default ``resort_every``.
 
     python benchmarks/body_order.py --sizes 4000,64000,256000      # results/body_order.json
+    python benchmarks/body_order.py --sizes 256000 --settle 300 --merge   # one size more into the same file
 
 If ``shuffled`` is much slower than ``lattice`` and the cell sort restores it, re-sorting pays in scenes whose
 order gets scrambled; it cannot pay in a scene that is already in order.
@@ -47,12 +54,15 @@ def measure(n: int, settle: int, steps: int, rounds: int) -> dict:
     mixed = permuted(sc, shuffle)
     cell = np.floor(mixed.body_xy / (2.0 * sc.params.diameter)).astype(np.int64)
     resort = np.lexsort((mixed.body_xy[:, 0], cell[:, 0], cell[:, 1]))
-    variants = {"lattice": sc, "shuffled": mixed, "shuffled+cell-sorted": permuted(mixed, resort)}
+    variants = {"lattice": sc, "shuffled": mixed, "shuffled+cell-sorted": permuted(mixed, resort),
+                "shuffled+engine-sort": mixed}
     runners = {k: GranularRunner(v) for k, v in variants.items()}
-    for r in runners.values():
+    for k, r in runners.items():
+        r.sim.sort = k == "shuffled+engine-sort"    # (the others: the engine in the order it is given)
         r.run(settle)                               # compile (cached), settle, build the lists
-        if r.sim.engine_report()["engine"] != "compiled":
-            raise SystemExit("body_order.py: the compiled engine did not run")
+        rep = r.sim.engine_report()
+        if rep["engine"] != "compiled" or rep["body_order"] != ("cells (rows)" if r.sim.sort else "user"):
+            raise SystemExit(f"body_order.py: the compiled engine did not run as asked ({rep['body_order']})")
     times = {k: [] for k in runners}
     for _ in range(rounds):
         for k, r in runners.items():
@@ -60,12 +70,23 @@ def measure(n: int, settle: int, steps: int, rounds: int) -> dict:
             r.run(steps)
             times[k].append(time.process_time() - t0)
     med = {k: float(np.median(v)) for k, v in times.items()}
+    sim = runners["shuffled+engine-sort"].sim       # one re-sort that changes the order, timed alone
+    eng = sim._compiled
+    t0 = time.process_time()
+    eng._export(sim)
+    sim.engine_order = sim.engine_order[::-1].copy()
+    eng._resort(sim)
+    resort = time.process_time() - t0
     row = {k: {"cpu_seconds": times[k], "median_cpu_seconds": med[k],
                "M_site_steps_per_s": n * steps / med[k] / 1e6, "time_relative_to_lattice": med[k] / med["lattice"]}
            for k in med}
+    row["resort_seconds"] = resort
+    row["resort_in_steps"] = resort / (med["shuffled+engine-sort"] / steps)
     print(f"n = {n:>7,d}: " + ", ".join(f"{k} {v['M_site_steps_per_s']:.2f} M site-steps/s "
-                                        f"(x{v['time_relative_to_lattice']:.2f} time)" for k, v in row.items()),
+                                        f"(x{v['time_relative_to_lattice']:.2f} time)" for k, v in row.items()
+                                        if isinstance(v, dict)),
           flush=True)
+    print(f"            one re-sort: {resort:.3f} s = {row['resort_in_steps']:.1f} steps", flush=True)
     return row
 
 
@@ -76,13 +97,22 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=300, help="steps per timed segment")
     p.add_argument("--rounds", type=int, default=3)
     p.add_argument("--out", type=Path, default=HERE / "results" / "body_order.json")
+    p.add_argument("--merge", action="store_true", help="add these sizes to an existing --out (each size keeps "
+                   "its own command, settle and load average)")
     a = p.parse_args(argv)
     sizes = [int(s) for s in a.sizes.split(",")]
-    res = {"what": "compiled engine, dense settled disk piles, bodies in lattice / shuffled / cell-sorted order",
-           "command": " ".join(["python", "benchmarks/body_order.py"] + (argv if argv is not None else sys.argv[1:])),
-           "load_average_at_start": os.getloadavg(), "settle_steps": a.settle, "steps": a.steps, "rounds": a.rounds,
-           "sizes": {str(n): measure(n, a.settle, a.steps, a.rounds) for n in sizes},
-           "load_average_at_end": os.getloadavg()}
+    command = " ".join(["python", "benchmarks/body_order.py"] + (argv if argv is not None else sys.argv[1:]))
+    res = {"what": "compiled engine, dense settled disk piles, bodies in lattice / shuffled / cell-sorted order, "
+                   "and the shuffled pile with the engine's own sorting (shuffled+engine-sort)",
+           "command": command, "settle_steps": a.settle, "steps": a.steps, "rounds": a.rounds, "sizes": {}}
+    if a.merge and a.out.exists():
+        res = json.loads(a.out.read_text())
+    for n in sizes:
+        load0 = os.getloadavg()
+        row = measure(n, a.settle, a.steps, a.rounds)
+        row.update(command=command, settle_steps=a.settle, steps=a.steps, rounds=a.rounds,
+                   load_average_at_start=load0, load_average_at_end=os.getloadavg())
+        res["sizes"][str(n)] = row
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps(res, indent=1))
     print(f"wrote {a.out}")

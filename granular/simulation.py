@@ -133,7 +133,7 @@ class Simulation:
         positions, a long mixing flow; ``benchmarks/body_order.py``). Results change in the last bits
         only (the forces on a body are summed in another order) and stay deterministic. ``False``
         runs in your order (the numpy and reference engines always do).
-    resort_every : int, default 1000
+    resort_every : int, default 2000
         Steps between the compiled engine's re-sorts (at global step multiples,
         ``step % resort_every == 0``; a re-sort that changes the order rebuilds the neighbour list).
 
@@ -163,7 +163,7 @@ class Simulation:
                  skin: float | None = None, overlap_tolerance: float = 0.05, check_every: int = 10,
                  max_overlap: float = 0.5, dt_fraction: float = 0.02 * math.sqrt(2.0),
                  energy_ledger: bool = True, engine: str | None = None, sort: bool = True,
-                 resort_every: int = 1000):
+                 resort_every: int = 2000):
         from .engine.base import resolve_engine_name
         self._engine = resolve_engine_name(engine)
         self._scene_version = 0                # grows with every outside change of the scene (see scene_version)
@@ -190,7 +190,7 @@ class Simulation:
             raise GranularError(f"Simulation: sort must be True or False, got {sort!r}")
         if isinstance(resort_every, bool) or not isinstance(resort_every, (int, np.integer)) or resort_every < 1:
             raise GranularError(f"Simulation: resort_every must be a positive int, got {resort_every!r}; "
-                                "pass e.g. resort_every=1000")
+                                "pass e.g. resort_every=2000")
         self.sort, self.resort_every, self.sort_curve = bool(sort), int(resort_every), "rows"
         self.engine_order = None
         self.max_overlap = check_positive("Simulation", "max_overlap", max_overlap)

@@ -75,7 +75,7 @@ def test_simulation_sort_options_are_checked():
 
 
 # ------------------------------------------------------------------------------------------ the engine
-def pile(order=None, sort=True, grain=None, resort_every=1000, integrator="velocity-verlet", engine="compiled",
+def pile(order=None, sort=True, grain=None, resort_every=2000, integrator="velocity-verlet", engine="compiled",
          speed=0.05):
     """A dense block of N grains on a floor with friction (contacts with tangential memory), bodies in ``order``."""
     rng = np.random.default_rng(0)
