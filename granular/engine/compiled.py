@@ -45,6 +45,12 @@ Verlet's cached acceleration (:meth:`~granular.VelocityVerlet.cached_acceleratio
 energies, checkpoints and the numpy engine all see what the kernels computed, and a checkpoint
 resumes bit-identically in the same engine and to rounding in the other.
 
+The engine runs its kernels on the bodies in its own, spatially sorted order
+(:mod:`granular.engine.order`; ``Simulation(sort=True)``, the default, and ``resort_every``): it gathers
+the state into that order when it takes it (``self.order``) and scatters it back after every chunk, so
+everything Python sees, the contact-memory keys included, stays in the user's order. The order in use
+is ``sim.engine_order``, saved by :meth:`~granular.Simulation.state_dict` for bit-identical restarts.
+
 Example
 -------
 >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
