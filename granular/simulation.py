@@ -135,6 +135,17 @@ class Simulation:
         the energy dissipated by damping and friction, integrated over every step, so that
         :meth:`energy_balance` can check :math:`E(t) + D - W = E(0)`. Costs 12-30 % of a step
         (``benchmarks/bench_engine.py``); switch it off for the fastest runs.
+    sort : bool, default True
+        Let the compiled engine keep its working arrays sorted in space (:mod:`granular.engine.order`):
+        it sorts the bodies by cell at its first run and every ``resort_every`` steps, runs its kernels
+        in that order and hands everything back in yours, so nothing you see changes order. It pays
+        when the bodies' order in memory has nothing to do with their places (grains added at random
+        positions, a long mixing flow; ``benchmarks/body_order.py``). Results change in the last bits
+        only (the forces on a body are summed in another order) and stay deterministic. ``False``
+        runs in your order (the numpy and reference engines always do).
+    resort_every : int, default 2000
+        Steps between the compiled engine's re-sorts (at global step multiples,
+        ``step % resort_every == 0``; a re-sort that changes the order rebuilds the neighbour list).
 
     Attributes
     ----------
@@ -148,13 +159,21 @@ class Simulation:
         in the processor's L2 cache. It changes no result beyond rounding (forces summed in
         another order). Measured side by side on 64 000 disks by ``benchmarks/bench_engine.py``
         (``blocking`` in ``results/engine.json``).
+    sort, resort_every, sort_curve
+        The compiled engine's space order (see the parameters; ``sort_curve`` is the cell order of
+        :func:`granular.engine.order.cell_order`, default ``"rows"``); change them between runs.
+    engine_order : (n_bodies,) int64 or None
+        The compiled engine's working order of the bodies (internal index -> body index), None until
+        it first sorts (or with ``sort=False``); :meth:`state_dict` stores it, so that a restart sums
+        the forces in the same order and stays bit-identical. Adding grains resets it.
     """
 
     def __init__(self, law: ContactLaw | str = "gallas-sokolowski", *, integrator: Integrator | str = "velocity-verlet",
                  walls: Sequence[Wall] = (), gravity=(0.0, -9.81), dt: float | None = None,
                  skin: float | None = None, overlap_tolerance: float = 0.05, check_every: int = 10,
                  max_overlap: float = 0.5, dt_fraction: float = 0.02 * math.sqrt(2.0),
-                 energy_ledger: bool = True, engine: str | None = None):
+                 energy_ledger: bool = True, engine: str | None = None, sort: bool = True,
+                 resort_every: int = 2000):
         #: which engine runs the steps, and why (:class:`~granular.engine.base.EngineChoice`)
         self.engine_choice = EngineChoice(engine)
         self._scene_version = 0                # grows with every outside change of the scene (see scene_version)
@@ -174,6 +193,13 @@ class Simulation:
             raise GranularError(f"Simulation: check_every must be a positive int, got {check_every!r}; "
                                 "pass e.g. check_every=10")
         self.check_every = int(check_every)
+        if not isinstance(sort, (bool, np.bool_)):
+            raise GranularError(f"Simulation: sort must be True or False, got {sort!r}")
+        if isinstance(resort_every, bool) or not isinstance(resort_every, (int, np.integer)) or resort_every < 1:
+            raise GranularError(f"Simulation: resort_every must be a positive int, got {resort_every!r}; "
+                                "pass e.g. resort_every=2000")
+        self.sort, self.resort_every, self.sort_curve = bool(sort), int(resort_every), "rows"
+        self.engine_order = None
         #: the time-step advisor (:class:`~granular.timestep.TimeStepAdvisor`)
         self.advisor = TimeStepAdvisor(self)
         #: the divergence checks every engine feeds (:class:`~granular.diagnostics.DivergenceMonitor`)
@@ -227,6 +253,7 @@ class Simulation:
         self.body_grain = np.concatenate([self.body_grain, tmpl])
         books.book_new_grains(self, bodies)
         self._checked = False   # new grains: check initial overlaps again
+        self.engine_order = None  # (the compiled engine sorts the new set of bodies)
         self._invalidate()
         return bodies
 
@@ -517,7 +544,7 @@ class Simulation:
         Keys: the :data:`STATE_ARRAYS` of the :class:`~granular.state.State`, ``t``, ``step``,
         ``body_grain``, ``n_evaluations``, ``peak_overlap``, ``pending_overlap``,
         ``contact_memory``, ``integrator`` (:meth:`Integrator.history_dict
-        <granular.integrators.base.Integrator.history_dict>`) and ``ledger``; their types, shapes
+        <granular.integrators.base.Integrator.history_dict>`), ``ledger`` and ``engine_order``; their types, shapes
         and units are in :mod:`granular.checkpoint_file` (*The state dict*).
 
         Raises
@@ -550,7 +577,8 @@ class Simulation:
         d.update(t=float(st.t), step=int(st.step), body_grain=self.body_grain.copy(),
                  n_evaluations=int(self.n_evaluations), peak_overlap=float(self.peak_overlap),
                  pending_overlap=float(self.pending_overlap), contact_memory=self.contact_memory(),
-                 integrator=self.integrator.history_dict(), ledger=self.ledger.to_dict())
+                 integrator=self.integrator.history_dict(), ledger=self.ledger.to_dict(),
+                 engine_order=None if self.engine_order is None else np.array(self.engine_order, np.int64))
         return d
 
     def load_state_dict(self, d: dict) -> None:
@@ -560,8 +588,9 @@ class Simulation:
         ``body_grain`` consistent with them), the engines' lists are rebuilt at the next step
         with the contact memory matched by key, the integrator's history is restored, and the
         initial-overlap check is not repeated (it belongs to the start of a run, not a restart).
-        ``ledger`` may be None (the books stay as they are); ``pending_overlap`` and
-        ``integrator`` may be absent. See :meth:`state_dict` for the keys and an example.
+        ``ledger`` may be None (the books stay as they are); ``pending_overlap``, ``integrator`` and
+        ``engine_order`` may be absent (without ``engine_order`` the compiled engine sorts the bodies
+        afresh). See :meth:`state_dict` for the keys and an example.
         """
         st = self.state
         for name in self.STATE_ARRAYS:
@@ -577,6 +606,8 @@ class Simulation:
             self.ledger = EnergyLedger.from_dict(d["ledger"])
         self.ledger.end_kinetic = None
         self.load_contact_memory(d["contact_memory"])
+        order = d.get("engine_order")
+        self.engine_order = None if order is None else np.array(order, np.int64).ravel()
         self._checked = True
 
     # ================================================================ health (granular.diagnostics)

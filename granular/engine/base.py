@@ -208,7 +208,10 @@ class EngineChoice:
         batch each), ``walls_out_of_reach`` (active walls with no site within the skin at the last
         neighbour search: they cost nothing per step), ``moving_walls``, ``candidate_rows``,
         ``blocks`` (how many blocks the rows are evaluated in, see ``block_rows``),
-        ``neighbour_builds``, ``integrator``, ``energy_ledger`` and ``allocator_tuned``.
+        ``neighbour_builds``, ``integrator``, ``energy_ledger`` and ``allocator_tuned``; on the compiled
+        engine also ``body_order`` (``"cells (rows)"``: it keeps the bodies sorted in space, see
+        ``Simulation(sort=...)``; ``"user"``: your order), ``body_sorts`` (the sorts this engine made that
+        changed the order; a counter of this process, like ``neighbour_builds``) and ``resort_every``.
 
         Example
         -------
