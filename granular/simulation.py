@@ -125,6 +125,12 @@ class Simulation:
         the energy dissipated by damping and friction, integrated over every step, so that
         :meth:`energy_balance` can check :math:`E(t) + D - W = E(0)`. Costs 12-30 % of a step
         (``benchmarks/bench_engine.py``); switch it off for the fastest runs.
+    threads : int, optional
+        Threads of the compiled engine (Numba's pool; :mod:`granular.engine.parallel`): 1 runs the
+        serial kernels, more runs multi-threaded ones whose results are bit-identical to them for
+        any count. Default ``$GRANULAR_THREADS`` or 1; at most ``numba.config.NUMBA_NUM_THREADS``
+        run. The numpy and reference engines are single-threaded and ignore it
+        (:meth:`engine_report` says how many threads ran).
 
     Attributes
     ----------
@@ -144,9 +150,11 @@ class Simulation:
                  walls: Sequence[Wall] = (), gravity=(0.0, -9.81), dt: float | None = None,
                  skin: float | None = None, overlap_tolerance: float = 0.05, check_every: int = 10,
                  max_overlap: float = 0.5, dt_fraction: float = 0.02 * math.sqrt(2.0),
-                 energy_ledger: bool = True, engine: str | None = None):
-        from .engine.base import resolve_engine_name
+                 energy_ledger: bool = True, engine: str | None = None, threads: int | None = None):
+        from .engine.base import resolve_engine_name, resolve_threads
         self._engine = resolve_engine_name(engine)
+        #: threads of the compiled engine (see the ``threads`` parameter; checked again at every run)
+        self.threads = resolve_threads(threads)
         self._scene_version = 0                # grows with every outside change of the scene (see scene_version)
         self._compiled = None                  # the compiled engine, once a run has used it
         self._engine_why = ""                  # why the last run used the engine it did

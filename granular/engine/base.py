@@ -51,7 +51,7 @@ import numpy as np
 from ..errors import GranularError
 
 __all__ = ["Engine", "ContactMemory", "ENGINE_NAMES", "resolve_engine_name", "default_engine_name",
-           "numba_available"]
+           "numba_available", "resolve_threads", "default_threads", "threads_that_run"]
 
 #: the engines ``Simulation(engine=...)`` accepts
 ENGINE_NAMES = ("auto", "compiled", "numpy", "reference")
@@ -91,6 +91,63 @@ def resolve_engine_name(name, source: str = "Simulation") -> str:
         raise GranularError(f"{source}: {what} must be one of {choices}, got {name!r}; pass e.g. "
                             "engine='auto' (or set GRANULAR_ENGINE)")
     return name.strip().lower()
+
+
+def default_threads() -> int:
+    """The process-wide default thread count of the compiled engine: ``$GRANULAR_THREADS`` if set, else 1.
+
+    >>> import os
+    >>> default_threads() == resolve_threads(os.environ.get("GRANULAR_THREADS") or 1, source="GRANULAR_THREADS")
+    True
+    """
+    return resolve_threads(os.environ.get("GRANULAR_THREADS", "") or 1, source="GRANULAR_THREADS")
+
+
+def resolve_threads(threads, source: str = "Simulation") -> int:
+    """Check a thread count for the compiled engine (``None``: the process default) and return it as an int.
+
+    ``threads`` must be a whole number >= 1 (an int, or from the environment a string of digits).
+    1 runs the serial kernels (:mod:`granular.engine.kernels`); more runs the multi-threaded ones
+    (:mod:`granular.engine.parallel`), whose results are bit-identical to the serial ones. More
+    threads than Numba's pool holds run as many as it holds (:func:`threads_that_run`).
+
+    Example
+    -------
+    >>> resolve_threads(2)
+    2
+    >>> resolve_threads(0)
+    Traceback (most recent call last):
+    ...
+    granular.errors.GranularError: Simulation: threads must be a whole number >= 1 (Numba threads of the compiled engine), got 0; pass e.g. threads=2 (or set GRANULAR_THREADS=2), or threads=1 for the serial kernels
+    """
+    if threads is None:
+        return default_threads()
+    value = threads
+    if isinstance(threads, str) and threads.strip().isdigit():
+        value = int(threads.strip())
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        what = "threads" if source == "Simulation" else source
+        raise GranularError(f"{source}: {what} must be a whole number >= 1 (Numba threads of the compiled engine), "
+                            f"got {threads!r}; pass e.g. threads=2 (or set GRANULAR_THREADS=2), or threads=1 for "
+                            "the serial kernels")
+    return int(value)
+
+
+def threads_that_run(threads: int) -> int:
+    """How many threads a run asking for ``threads`` gets: at most ``numba.config.NUMBA_NUM_THREADS``.
+
+    Numba's thread pool has ``NUMBA_NUM_THREADS`` threads (default: the number of CPU cores; set
+    the environment variable before Numba is imported to change it), and ``numba.set_num_threads``
+    cannot go beyond it; so a larger request runs on the whole pool (the results do not depend on
+    the count) and :meth:`granular.Simulation.engine_report` shows both numbers.
+
+    >>> threads_that_run(1)
+    1
+    """
+    if threads <= 1:
+        return 1
+    import numba
+    return max(1, min(int(threads), int(numba.config.NUMBA_NUM_THREADS)))
 
 
 def empty_memory(k: int) -> tuple[np.ndarray, np.ndarray]:

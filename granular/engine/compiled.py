@@ -84,7 +84,12 @@ COMPILE_SECONDS_TABLES: float | None = None
 COMPILE_SECONDS_USER: float | None = None
 
 
-def compile_kernels(material_tables: bool = False, user_laws: bool = False) -> float:
+#: seconds the first compilation (or cache load) of the multi-threaded kernels (:mod:`granular.engine.parallel`)
+#: took in this process (None: not yet; only runs with ``threads > 1`` need them)
+COMPILE_SECONDS_PARALLEL: float | None = None
+
+
+def compile_kernels(material_tables: bool = False, user_laws: bool = False, parallel: bool = False) -> float:
     """Compile (or load from Numba's cache) the kernels now; returns the seconds it took.
 
     The kernels every scene with one law uses (any built-in law, rolling resistance, every built-in
@@ -94,7 +99,10 @@ def compile_kernels(material_tables: bool = False, user_laws: bool = False) -> f
     so that scenes with one law do not pay for it. With ``user_laws`` the loop that calls a
     :class:`~granular.contact_laws.ScalarLaw`'s kernel is compiled too (:data:`COMPILE_SECONDS_USER`;
     once per installation, then loaded from the cache; the kernel itself is compiled per process by
-    :func:`compile_user_law`). The first ``run`` of a compiled simulation does this anyway; benchmarks call it first so that no timed segment includes compilation.
+    :func:`compile_user_law`). With ``parallel`` the multi-threaded kernels of ``threads > 1``
+    (:mod:`granular.engine.parallel`, one-law scenes) are compiled too (:data:`COMPILE_SECONDS_PARALLEL`;
+    nothing to do when Numba's pool has one thread). The first ``run`` of a compiled simulation does
+    this anyway; benchmarks call it first so that no timed segment includes compilation.
 
     Example
     -------
@@ -103,7 +111,7 @@ def compile_kernels(material_tables: bool = False, user_laws: bool = False) -> f
     >>> seconds >= 0.0
     True
     """
-    global COMPILE_SECONDS, COMPILE_SECONDS_TABLES, COMPILE_SECONDS_USER
+    global COMPILE_SECONDS, COMPILE_SECONDS_TABLES, COMPILE_SECONDS_USER, COMPILE_SECONDS_PARALLEL
     spent = 0.0
     from granular import Disk, FlatWall, LinearSpringDashpot, MaterialTable, RoughWall, Simulation
     if COMPILE_SECONDS is None:
@@ -132,6 +140,17 @@ def compile_kernels(material_tables: bool = False, user_laws: bool = False) -> f
         sim.run(steps=2)
         COMPILE_SECONDS_USER = time.perf_counter() - t0
         spent += COMPILE_SECONDS_USER
+    if parallel and COMPILE_SECONDS_PARALLEL is None:
+        from .base import threads_that_run
+        t0 = time.perf_counter()
+        COMPILE_SECONDS_PARALLEL = 0.0          # (the warm-up run below must not come here again)
+        if threads_that_run(2) > 1:
+            sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=5.0), engine="compiled", threads=2,
+                             walls=[FlatWall((-3, 0), (3, 0)), RoughWall((-3, 0), (-3, 3), diameter=0.5)])
+            sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
+            sim.run(steps=2)
+        COMPILE_SECONDS_PARALLEL = time.perf_counter() - t0
+        spent += COMPILE_SECONDS_PARALLEL
     return spent
 
 
@@ -375,6 +394,27 @@ def _motion_row(motion) -> np.ndarray:
     return np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, math.inf])       # static
 
 
+class _numba_threads:
+    """``with _numba_threads(n):`` Numba's thread count is ``n`` inside, the previous count after (1: nothing set)."""
+
+    def __init__(self, n: int):
+        self.n = int(n)
+        self.prev = None
+
+    def __enter__(self):
+        if self.n > 1:
+            import numba
+            self.prev = numba.get_num_threads()
+            numba.set_num_threads(self.n)
+        return self
+
+    def __exit__(self, *exc):
+        if self.prev is not None:
+            import numba
+            numba.set_num_threads(self.prev)
+        return False
+
+
 class CompiledEngine(Engine):
     """The Numba engine of one :class:`~granular.Simulation` (made by it on the first compiled run)."""
 
@@ -390,6 +430,8 @@ class CompiledEngine(Engine):
         self.builds = 0
         #: the compiled kernel of the scene's ScalarLaw (None: none)
         self.ulaw = None
+        #: threads the last run (or force evaluation) used: 1 = the serial kernels (see :meth:`threads_for`)
+        self.threads_ran = 1
 
     # ------------------------------------------------------------------ what it can run
     def unsupported(self, sim) -> list[str]:
@@ -593,7 +635,8 @@ class CompiledEngine(Engine):
         return {"fused_walls": walls, "generic_walls": [],
                 "walls_out_of_reach": [name for name, rows, _ in tables[1:] if rows.size == 0],
                 "candidate_rows": int(self.lists[0][-1]), "blocks": 1, "neighbour_builds": int(self.builds),
-                "bytes_per_step": self.bytes_per_step(sim)}
+                "bytes_per_step": self.bytes_per_step(sim), "threads": int(self.threads_ran),
+                "threads_requested": int(getattr(sim, "threads", 1))}
 
     def bytes_per_step(self, sim) -> int:
         r"""The bytes a time step must read or write at least once: a lower bound on its memory traffic.
@@ -645,11 +688,35 @@ class CompiledEngine(Engine):
         K.site_positions(q, self.sb, self.off, self.rigid, self.x)
         start, J, H = self.lists
         F = np.zeros((st.n_bodies, 3))
-        K.forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H), self.E, self.er,
-                 self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat, self.wmat,
-                 self.tab, self.roll, self.ulaw, float(sim.dt), F, False, np.empty((0, K.N_RECORD)), np.empty(0, np.int64),
-                 np.empty(0, np.int64))
+        threads = self.threads_for(sim)
+        if threads == 1:
+            K.forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H), self.E, self.er,
+                     self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat, self.wmat,
+                     self.tab, self.roll, self.ulaw, float(sim.dt), F, False, np.empty((0, K.N_RECORD)),
+                     np.empty(0, np.int64), np.empty(0, np.int64))
+        else:
+            from . import parallel as P
+            ns, rows = st.n_sites, J.shape[0]
+            bstart, BL = P.body_rows(start, J, self.sb, st.n_bodies)
+            with _numba_threads(threads):
+                P.forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H), self.E, self.er,
+                         self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat, self.wmat,
+                         self.tab, self.roll, self.ulaw, float(sim.dt), F, False, np.empty((0, K.N_RECORD)),
+                         np.empty(0, np.int64), np.empty(0, np.int64), bstart, BL, np.zeros((rows, 7)),
+                         np.zeros(rows, np.int8), np.zeros(ns, np.int64), np.zeros(ns),
+                         np.zeros((ns if self.ulaw is not None else 0, 5)))
+        self.threads_ran = threads
         return np.ascontiguousarray(F.T)
+
+    def threads_for(self, sim) -> int:
+        """The threads a run of ``sim`` uses: ``sim.threads`` (checked), at most Numba's pool.
+
+        1 means the serial kernels of :mod:`granular.engine.kernels`; more, the multi-threaded ones of
+        :mod:`granular.engine.parallel` (bit-identical results). See
+        :func:`granular.engine.base.threads_that_run` for a request above ``NUMBA_NUM_THREADS``.
+        """
+        from .base import resolve_threads, threads_that_run
+        return threads_that_run(resolve_threads(getattr(sim, "threads", 1)))
 
     # ------------------------------------------------------------------ running
     def run(self, sim, steps: int, *, checkpoint_every=None, checkpoint_path=None, end_step=None, bar=None) -> None:
@@ -663,6 +730,13 @@ class CompiledEngine(Engine):
             self._seen = None
         if self.ulaw is not None and COMPILE_SECONDS_USER is None:
             self.compile_seconds += compile_kernels(user_laws=True)
+        threads = self.threads_for(sim)
+        if threads > 1 and COMPILE_SECONDS_PARALLEL is None:
+            self.compile_seconds += compile_kernels(parallel=True)
+        kernels = K
+        if threads > 1:
+            from . import parallel as kernels
+        self.threads_ran = threads
         self._body_arrays(sim)
         if not self._current(sim):
             self._import(sim)
@@ -690,14 +764,16 @@ class CompiledEngine(Engine):
                 integ, prev, runaway = np.zeros(5), np.full(5, np.nan), np.zeros(3)
             acc = np.array([sim.pending_overlap, sim.peak_overlap])
             counters[:] = 0
-            out = K.run_steps(n, dt, float(st.t), int(st.step), int(sim.check_every), n == left, self.method, st.q,
-                              st.v, self.a, self.a_valid, self.R, self.r_valid, self.binom, self.gc,
-                              self.inv, self.grav, self.weight, self.kin, self.sb, self.off, self.rigid,
-                              self.rad, self.fixed, self.any_fixed, float(sim.skin), self.x, self.z0, self.mass,
-                              *self.lists, self.C0, self.e_wall, self.E, self.er, self.fS, self.fD, self.f_wall,
-                              self.fA, self.fE, self.M, self.reach, self.moving, self.WK, self.t_build,
-                              self.lc, self.lp, self.smat, self.wmat, self.tab, self.roll, self.ulaw,
-                              led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters)
+            with _numba_threads(threads):
+                out = kernels.run_steps(
+                    n, dt, float(st.t), int(st.step), int(sim.check_every), n == left, self.method, st.q,
+                    st.v, self.a, self.a_valid, self.R, self.r_valid, self.binom, self.gc,
+                    self.inv, self.grav, self.weight, self.kin, self.sb, self.off, self.rigid,
+                    self.rad, self.fixed, self.any_fixed, float(sim.skin), self.x, self.z0, self.mass,
+                    *self.lists, self.C0, self.e_wall, self.E, self.er, self.fS, self.fD, self.f_wall,
+                    self.fA, self.fE, self.M, self.reach, self.moving, self.WK, self.t_build,
+                    self.lc, self.lp, self.smat, self.wmat, self.tab, self.roll, self.ulaw,
+                    led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters)
             status, done, t = int(out[0]), int(out[1]), float(out[2])
             self.lists = list(out[3:])
             if done:

@@ -1160,4 +1160,5 @@ class NumpyEngine(Engine):
                 "walls_out_of_reach": [l.wall.name for l in active if l.site.size == 0],
                 "candidate_rows": int(rows.I.shape[0]),
                 "blocks": len(rows.blocks),
-                "neighbour_builds": int(self._nl.builds) if self._nl is not None else 0}
+                "neighbour_builds": int(self._nl.builds) if self._nl is not None else 0,
+                "threads": 1, "threads_requested": int(getattr(self.sim, "threads", 1))}

@@ -1,0 +1,605 @@
+r"""Multi-threaded Numba kernels of the compiled engine (``Simulation(threads=N)``, N > 1).
+
+``threads=1`` (the default) runs the serial kernels of :mod:`granular.engine.kernels` and never
+loads this module. With ``threads > 1`` the compiled engine runs :func:`run_steps` here instead:
+the same steps, the same arithmetic, spread over Numba's thread pool (``numba.prange``), and
+**bit-identical to the serial kernels for every thread count**. That is by construction, not by
+luck:
+
+* the contact loop is split in two passes. :func:`forces` first computes every candidate row's
+  contact on its own (``prange`` over sites; a row's geometry, law and memory depend only on
+  that row), and writes the row's force ``(f_x, f_y)`` and its two torques into a per-row table
+  ``CF`` (nothing is added yet). Then each body sums its rows (``prange`` over bodies) *in
+  ascending row order*: the order in which the serial loop of :func:`granular.engine.kernels.forces`
+  adds the same numbers into the same body. Floating-point addition is not associative, but the
+  same numbers added in the same order give the same bits, whichever thread does it;
+* which rows touch which body is a CSR table by body (:func:`body_rows`: ``bstart``, and ``BL``
+  holding ``2 * row + side``, ``side`` 0 where the body is the row's site *i*, 1 where it is the
+  partner *j*), rebuilt with the neighbour list;
+* everything else is element-wise (site positions, the integrator's kicks and drifts, Gear's
+  predictor and corrector) or a maximum (the skin check, the largest overlap), which does not
+  depend on the order; the sums that remain (the energy ledger's powers and kinetic energy) run
+  serially, in the serial order.
+
+So a run with ``threads=2`` equals the same run with ``threads=1`` (and ``threads=8``) to the last
+bit, checkpoints move between thread counts bit-identically, and the tests check it
+(``tests/test_threads.py``). The contact loop is compiled with the same floating-point liberties
+(:data:`granular.engine.kernels._FAST`: fused multiply-adds, no reassociation) and the same
+expressions as the serial loop, so LLVM contracts them the same way; the tests would catch a
+compiler that did not.
+
+The neighbour list (:func:`granular.engine.kernels.build_lists`) stays serial: in the dense
+piles of ``benchmarks/threads_compare.py`` it is a few per cent of a step (the list is rebuilt
+every tens of steps); the per-body table is rebuilt serially beside it.
+
+The arrays are those of :mod:`granular.engine.kernels` plus the per-row scratch of the two-pass
+contact loop: ``CF`` (capacity, 4) the force and torques of each row, ``TB`` (capacity,) int8
+whether the row touches, ``cnt`` and ``wst`` (n_sites,) each site's number of contacts and largest
+relative overlap. With the energy ledger on, the contact buffer ``cb`` is indexed by *row*
+(``cbi[row] = -1`` for a row that does not touch) and :func:`powers` skips those rows, which sums
+the contacts in the serial order.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, LAW_USER, N_RECORD,
+                      NON_FINITE, OVERLAP, RUNAWAY, _FAST, _closest, _law, _slot, build_lists, place_walls,
+                      wall_displacement)
+
+__all__ = ["body_rows", "forces", "powers", "run_steps", "site_positions"]
+
+#: chunks of the order-free reductions (the largest displacement): a fixed number, whatever the threads
+_CHUNKS = 64
+
+
+@njit(cache=True, parallel=True)
+def site_positions(q, sb, off, rigid, x):
+    """World site centres into ``x`` (n_sites, 2) from body coordinates ``q`` (n_bodies, 3); one thread per range of sites.
+
+    The same arithmetic as :func:`granular.engine.kernels.site_positions` (each site on its own).
+    """
+    ns = sb.shape[0]
+    if not rigid:
+        for s in prange(ns):
+            b = sb[s]
+            x[s, 0] = q[b, 0]
+            x[s, 1] = q[b, 1]
+        return
+    for s in prange(ns):
+        b = sb[s]
+        c = math.cos(q[b, 2])
+        sn = math.sin(q[b, 2])
+        ox = off[s, 0]
+        oy = off[s, 1]
+        x[s, 0] = q[b, 0] + (c * ox - sn * oy)
+        x[s, 1] = q[b, 1] + (sn * ox + c * oy)
+
+
+@njit(cache=True)
+def body_rows(start, J, sb, nb):
+    """Each body's candidate rows in ascending order: the CSR ``(bstart (nb + 1,), BL)``, ``BL = 2 * row + side``.
+
+    ``side`` is 0 where the body owns the row's site *i*, 1 where it owns the partner site *j*
+    (wall partners have no body). A counting sort over the rows in ascending order, so each
+    body's entries keep the order in which the serial contact loop adds into that body.
+    """
+    ns = sb.shape[0]
+    n = start[ns]
+    counts = np.zeros(nb + 1, np.int64)
+    for i in range(ns):
+        bi = sb[i]
+        for row in range(start[i], start[i + 1]):
+            counts[bi + 1] += 1
+            j = J[row]
+            if j < ns:
+                counts[sb[j] + 1] += 1
+    for b in range(nb):
+        counts[b + 1] += counts[b]
+    fill = counts[:-1].copy()
+    BL = np.empty(max(counts[nb], 1), np.int64)
+    for i in range(ns):
+        bi = sb[i]
+        for row in range(start[i], start[i + 1]):
+            BL[fill[bi]] = 2 * row
+            fill[bi] += 1
+            j = J[row]
+            if j < ns:
+                bj = sb[j]
+                BL[fill[bj]] = 2 * row + 1
+                fill[bj] += 1
+    if n == 0:
+        BL = BL[:0]
+    return counts, BL
+
+
+@njit(cache=True, parallel=True, fastmath=_FAST)
+def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab,
+           roll, ulaw, dt, F, record, cb, cbi, cbj, bstart, BL, CF, TB, cnt, wst, UO):
+    r"""All contact forces into ``F`` (n_bodies, 3), new memory into ``Hn``: two passes, bit-identical to the serial loop.
+
+    The arguments up to ``cbj`` are those of :func:`granular.engine.kernels.forces` (with the ledger's
+    buffer ``cb`` indexed by row, see the module docstring); ``bstart, BL`` the per-body table of
+    :func:`body_rows`; ``CF, TB, cnt, wst`` the per-row and per-site scratch; ``UO`` (n_sites, 5) a
+    user law's outputs, one row per site (used only when ``ulaw`` is not None).
+
+    Pass 1 (``prange`` over sites): each row's contact, exactly the serial loop's body, its force
+    ``-f_n n + f_t t`` into ``CF[row, 0:2]``, the torque on *i* ``a_i x F + tau`` into ``CF[row, 2]``
+    and the one on *j* ``a_j x F + tau`` into ``CF[row, 3]``. Pass 2 (``prange`` over bodies): each
+    body adds its touching rows in ascending row order (*i* side ``+``, *j* side ``-``), starting from
+    0.0, as the serial loop does. Returns ``(n_contacts, largest overlap / smaller radius)``.
+    """
+    ns = sb.shape[0]
+    ne = E.shape[0]
+    nb = F.shape[0]
+    k = H.shape[0]
+    law0 = lc[0]
+    for i in prange(ns):
+        bi = sb[i]
+        ri = rad[i]
+        xi = x[i, 0]
+        yi = x[i, 1]
+        ci = 0
+        wi = 0.0
+        for row in range(start[i], start[i + 1]):
+            j = J[row]
+            nfx, nfy = 1.0, 0.0
+            bj = -1
+            wall_id = 0
+            if j < ns:
+                pjx, pjy, rj, rphys = x[j, 0], x[j, 1], rad[j], rad[j]
+                bj = sb[j]
+            elif j < ns + ne:
+                e = j - ns
+                pjx, pjy, rj, rphys = E[e, 0], E[e, 1], er[e], er[e]
+                wall_id = e_wall[e]
+            else:
+                w = j - ns - ne
+                exx, eyy = fE[w, 0], fE[w, 1]
+                pjx, pjy = _closest(xi, yi, fA[w, 0], fA[w, 1], exx, eyy)
+                rj, rphys = 0.0, np.inf
+                L = math.sqrt(exx * exx + eyy * eyy)
+                nfx, nfy = eyy / L, -exx / L
+                wall_id = f_wall[w]
+            dx = pjx - xi
+            dy = pjy - yi
+            rsum = ri + rj
+            d2 = dx * dx + dy * dy
+            touching = d2 < rsum * rsum
+            d = 0.0
+            if touching:
+                d = math.sqrt(d2)
+                touching = d < rsum
+            if not touching:
+                for r in range(k):
+                    Hn[r, row] = 0.0
+                TB[row] = 0
+                if record:
+                    cbi[row] = -1
+                continue
+            overlap = rsum - d
+            if d > 0.0:
+                inv = 1.0 / d
+                nx = dx * inv
+                ny = dy * inv
+            else:
+                nx = nfx
+                ny = nfy
+            li = ri - 0.5 * overlap
+            pcx = xi + li * nx
+            pcy = yi + li * ny
+            aix = pcx - q[bi, 0]
+            aiy = pcy - q[bi, 1]
+            oi = v[bi, 2]
+            wx = v[bi, 0] - oi * aiy
+            wy = v[bi, 1] + oi * aix
+            mi = mass[bi]
+            wall = bj < 0
+            if wall:
+                ajx = pcx - WK[wall_id, 0]
+                ajy = pcy - WK[wall_id, 1]
+                om_j = WK[wall_id, 2]
+                wx -= WK[wall_id, 3] - om_j * ajy
+                wy -= WK[wall_id, 4] + om_j * ajx
+                mj = np.inf
+            else:
+                ajx = pcx - q[bj, 0]
+                ajy = pcy - q[bj, 1]
+                om_j = v[bj, 2]
+                wx -= v[bj, 0] - om_j * ajy
+                wy -= v[bj, 1] + om_j * ajx
+                mj = mass[bj]
+            vn = wx * nx + wy * ny
+            vt = -wx * ny + wy * nx
+            sl = 0
+            if tab is not None:
+                sl = _slot(tab, smat, wmat, i, j, ns, wall, wall_id)
+            lw = law0 if tab is None else lc[sl]
+            p0, p1, p2, p3, p4, p5, p6 = lp[sl, 0], lp[sl, 1], lp[sl, 2], lp[sl, 3], lp[sl, 4], lp[sl, 5], lp[sl, 6]
+            p7, p8, p9 = lp[sl, 7], lp[sl, 8], lp[sl, 9]
+            h0 = H[0, row] if k > 0 else 0.0
+            h1 = H[1, row] if k > 1 else 0.0
+            rstar = ri if rphys == np.inf else ri * rphys / (ri + rphys)
+            if ulaw is not None and lw == LAW_USER:
+                uo = UO[i]
+                ulaw(overlap, vn, vt, mi, mj, wall, rstar, h0, h1, dt, p0, p1, p2, p3, p4, p5, p6, uo.ctypes)
+                fn, fd, ft, m0, m1 = uo[0], uo[1], uo[2], uo[3], uo[4]
+            else:
+                fn, fd, ft, m0, m1 = _law(lw, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, rstar,
+                                          h0, h1, dt)
+            if k > 0:
+                Hn[0, row] = m0
+            if k > 1:
+                Hn[1, row] = m1
+            tau = 0.0
+            if roll is not None:
+                if p7 != 0.0:
+                    wr = oi - om_j
+                    tau = -np.sign(wr) * min(p9 * abs(wr), p8 * rstar * abs(fn))
+            fx = -fn * nx - ft * ny
+            fy = -fn * ny + ft * nx
+            TB[row] = 1
+            CF[row, 0] = fx
+            CF[row, 1] = fy
+            CF[row, 2] = aix
+            CF[row, 3] = aiy
+            CF[row, 4] = ajx
+            CF[row, 5] = ajy
+            if roll is not None:
+                CF[row, 6] = tau
+            if record:
+                cbi[row] = bi
+                cbj[row] = -1 - wall_id if wall else bj
+                cb[row, 0] = nx
+                cb[row, 1] = ny
+                cb[row, 2] = aix
+                cb[row, 3] = aiy
+                cb[row, 4] = ajx
+                cb[row, 5] = ajy
+                cb[row, 6] = fd
+                cb[row, 7] = ft
+                cb[row, 8] = pcx
+                cb[row, 9] = pcy
+                cb[row, 10] = fn
+                if roll is not None:
+                    cb[row, 11] = tau
+            ci += 1
+            wi = max(wi, overlap / min(ri, rphys))
+        cnt[i] = ci
+        wst[i] = wi
+    for b in prange(nb):                              # pass 2: each body's rows, in ascending row order
+        f0 = 0.0
+        f1 = 0.0
+        f2 = 0.0
+        for e in range(bstart[b], bstart[b + 1]):
+            code = BL[e]
+            row = code >> 1
+            if TB[row] == 0:
+                continue
+            fx = CF[row, 0]
+            fy = CF[row, 1]
+            tau = 0.0
+            if roll is not None:
+                tau = CF[row, 6]
+            if (code & 1) == 0:                       # (the serial loop's expressions: the same roundings)
+                f0 += fx
+                f1 += fy
+                f2 += (CF[row, 2] * fy - CF[row, 3] * fx) + tau
+            else:
+                f0 -= fx
+                f1 -= fy
+                f2 -= (CF[row, 4] * fy - CF[row, 5] * fx) + tau
+        F[b, 0] = f0
+        F[b, 1] = f1
+        F[b, 2] = f2
+    nc = 0
+    worst = 0.0
+    for i in range(ns):
+        nc += cnt[i]
+        worst = max(worst, wst[i])
+    return nc, worst
+
+
+@njit(cache=True)
+def powers(v, weight, cb, cbi, cbj, nrows, WK, roll, out):
+    r"""Ledger powers into ``out`` (5,) from the row-indexed contact buffer: the serial
+    :func:`granular.engine.kernels.powers`, skipping rows that do not touch (``cbi[row] < 0``), so the
+    contacts are summed in the serial order (the first ``nrows`` rows are read)."""
+    nb = v.shape[0]
+    wg = 0.0
+    for b in range(nb):
+        wg += weight[b, 0] * v[b, 0] + weight[b, 1] * v[b, 1]
+    pn = 0.0
+    pt = 0.0
+    pw = 0.0
+    pr = 0.0
+    for c in range(nrows):
+        bi = cbi[c]
+        if bi < 0:
+            continue
+        bj = cbj[c]
+        nx = cb[c, 0]
+        ny = cb[c, 1]
+        oi = v[bi, 2]
+        wx = v[bi, 0] - oi * cb[c, 3]
+        wy = v[bi, 1] + oi * cb[c, 2]
+        if bj >= 0:
+            oj = v[bj, 2]
+            wx -= v[bj, 0] - oj * cb[c, 5]
+            wy -= v[bj, 1] + oj * cb[c, 4]
+        else:
+            w = -1 - bj
+            oj = WK[w, 2]
+            uwx = WK[w, 3] - oj * (cb[c, 9] - WK[w, 1])
+            uwy = WK[w, 4] + oj * (cb[c, 8] - WK[w, 0])
+            wx -= uwx
+            wy -= uwy
+            fn = cb[c, 10]
+            ft = cb[c, 7]
+            pw += (-fn * nx - ft * ny) * uwx + (-fn * ny + ft * nx) * uwy
+        pn += cb[c, 6] * (wx * nx + wy * ny)
+        pt += cb[c, 7] * (-wx * ny + wy * nx)
+        if roll is not None:
+            pr += cb[c, 11] * (oi - oj)
+    out[0] = wg
+    out[1] = pw
+    out[2] = pn
+    out[3] = pt
+    out[4] = pr
+
+
+@njit(cache=True, parallel=True)
+def _accelerate(F, inv, grav, a):
+    nb = F.shape[0]
+    for b in prange(nb):
+        for r in range(3):
+            a[b, r] = F[b, r] * inv[b, r]
+        for r in range(2):
+            a[b, r] += grav[b, r]
+
+
+@njit(cache=True, parallel=True)
+def _max_move2(x, z0, parts):
+    """The largest squared displacement of a site since the last build: a maximum over fixed chunks (order-free)."""
+    ns = x.shape[0]
+    nch = parts.shape[0]
+    size = (ns + nch - 1) // nch
+    for c in prange(nch):
+        m = 0.0
+        for s in range(c * size, min((c + 1) * size, ns)):
+            ddx = x[s, 0] - z0[s, 0]
+            ddy = x[s, 1] - z0[s, 1]
+            m = max(m, ddx * ddx + ddy * ddy)
+        parts[c] = m
+    worst = 0.0
+    for c in range(nch):
+        worst = max(worst, parts[c])
+    return worst
+
+
+@njit(cache=True, parallel=True)
+def _kick(v, a, h):
+    nb = v.shape[0]
+    for b in prange(nb):
+        for r in range(3):
+            v[b, r] += a[b, r] * h
+
+
+@njit(cache=True, parallel=True)
+def _kick_drift(q, v, a, h, dt):
+    nb = v.shape[0]
+    for b in prange(nb):
+        for r in range(3):
+            v[b, r] += a[b, r] * h
+            q[b, r] += v[b, r] * dt
+
+
+@njit(cache=True, parallel=True)
+def _euler(q, v, a, dt):
+    nb = v.shape[0]
+    for b in prange(nb):
+        for r in range(3):
+            dq = v[b, r] * dt
+            v[b, r] += a[b, r] * dt
+            q[b, r] += dq
+
+
+@njit(cache=True, parallel=True)
+def _gear_predict(R, RP, binom, qf, vf, dt):
+    nk = R.shape[0]
+    nd = R.shape[1]
+    for d in prange(nd):
+        for jj in range(nk):
+            acc = binom[jj, jj] * R[jj, d]
+            for kk in range(jj + 1, nk):
+                acc += binom[jj, kk] * R[kk, d]
+            RP[jj, d] = acc
+        qf[d] = RP[0, d]
+        vf[d] = RP[1, d] / dt
+
+
+@njit(cache=True, parallel=True)
+def _gear_correct(RP, gc, af, c2, qf, vf, dt):
+    nk = RP.shape[0]
+    nd = RP.shape[1]
+    for d in prange(nd):
+        delta = af[d] * c2 - RP[2, d]
+        for kk in range(nk):
+            RP[kk, d] += gc[kk] * delta
+        qf[d] = RP[0, d]
+        vf[d] = RP[1, d] / dt
+
+
+@njit(cache=True)
+def _scratch(nrows, ns, k):
+    """Per-row scratch of the two-pass loop for a list of capacity ``nrows``: ``(CF, TB, Hn)``."""
+    return np.zeros((nrows, 7)), np.zeros(nrows, np.int8), np.zeros((k, nrows))
+
+
+@njit(cache=True)
+def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3, a_valid, R3, r_valid, binom, gc,
+              inv, grav, weight, kin,
+              sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
+              start, J, H,
+              C0, e_wall, E, er, fS, fD, f_wall, fA, fE, M, reach, moving, WK, t_build,
+              lc, lp, smat, wmat, tab, roll, ulaw, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
+    r"""The multi-threaded :func:`granular.engine.kernels.run_steps`: the same arguments, steps and results, bit for bit.
+
+    The driver loop is the serial one; the contact loop is :func:`forces` (two passes), the site
+    positions, the accelerations, the integrators' updates and the skin check run on Numba's
+    threads (as many as ``numba.get_num_threads()`` says: the caller sets it). The neighbour list
+    and the per-body table (:func:`body_rows`) are rebuilt serially; the energy ledger's sums stay
+    serial. Returns ``(status, steps_done, t, start, J, H)``.
+    """
+    nb = q3.shape[1]
+    q = np.empty((nb, 3))
+    v = np.empty((nb, 3))
+    a = np.empty((nb, 3))
+    for b in range(nb):
+        for r in range(3):
+            q[b, r] = q3[r, b]
+            v[b, r] = v3[r, b]
+            a[b, r] = a3[r, b]
+    nk = R3.shape[0]
+    nd = 3 * nb
+    R = np.empty((nk, nd))
+    RP = np.empty((nk, nd))
+    for kk in range(nk):
+        for b in range(nb):
+            for r in range(3):
+                R[kk, 3 * b + r] = R3[kk, r, b]
+    qf = q.reshape(nd)
+    vf = v.reshape(nd)
+    af = a.reshape(nd)
+    k = H.shape[0]
+    ns = sb.shape[0]
+    F = np.zeros((nb, 3))
+    cap = J.shape[0] if ledger else 0             # the contact buffer (by row): for the ledger
+    width = N_RECORD if roll is not None else N_RECORD - 1
+    cb = np.empty((cap, width))
+    cbi = np.empty(cap, np.int64)
+    cbj = np.empty(cap, np.int64)
+    CF, TB, Hn = _scratch(J.shape[0], ns, k)
+    bstart, BL = body_rows(start, J, sb, nb)
+    cnt = np.zeros(ns, np.int64)
+    wst = np.zeros(ns)
+    UO = np.zeros((ns if ulaw is not None else 0, 5))
+    parts = np.zeros(_CHUNKS)
+    pw = np.zeros(5)
+    half = 0.5 * dt
+    c2 = 0.5 * dt * dt
+    status = DONE
+    done = 0
+    verlet = method == INTEG_VELOCITY_VERLET
+    gear = method == INTEG_GEAR
+    for kstep in range(n_steps):
+        last = end_is_last and kstep == n_steps - 1
+        watch = (step + 1) % check_every == 0 or last
+        if (verlet and not a_valid) or (gear and not r_valid):
+            if moving:
+                place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
+            site_positions(q, sb, off, rigid, x)
+            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
+                               smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, bstart, BL, CF, TB, cnt,
+                               wst, UO)
+            if watch:
+                overlap_acc[0] = max(overlap_acc[0], worst)
+            counters[1] += 1
+            _accelerate(F, inv, grav, a)
+            a_valid = True
+            if gear:
+                for d in range(nd):
+                    R[0, d] = qf[d]
+                    R[1, d] = vf[d] * dt
+                    R[2, d] = af[d] * c2
+                for kk in range(3, nk):
+                    for d in range(nd):
+                        R[kk, d] = 0.0
+                r_valid = True
+        if verlet:
+            _kick_drift(q, v, a, half, dt)
+            t += dt
+        elif gear:
+            _gear_predict(R, RP, binom, qf, vf, dt)
+            t += dt
+        site_positions(q, sb, off, rigid, x)
+        dwall = 0.0
+        if moving:
+            place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
+            dwall = wall_displacement(M, reach, t_build[0], t)
+        dsite = math.sqrt(_max_move2(x, z0, parts))
+        if not (2.0 * dsite <= skin and dsite + dwall <= skin):
+            start, J, H = build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H)
+            z0[:, :] = x
+            t_build[0] = t
+            counters[0] += 1
+            cap = J.shape[0] if ledger else 0
+            if cb.shape[0] < cap:
+                cb = np.empty((cap, width))
+                cbi = np.empty(cap, np.int64)
+                cbj = np.empty(cap, np.int64)
+            CF, TB, Hn = _scratch(J.shape[0], ns, k)
+            bstart, BL = body_rows(start, J, sb, nb)
+        nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
+                           smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, bstart, BL, CF, TB, cnt, wst, UO)
+        counters[1] += 1
+        _accelerate(F, inv, grav, a)
+        if verlet:
+            _kick(v, a, half)
+        elif gear:
+            _gear_correct(RP, gc, af, c2, qf, vf, dt)
+            R, RP = RP, R
+        elif method == INTEG_SYMPLECTIC_EULER:
+            _kick_drift(q, v, a, dt, dt)
+            t += dt
+        else:
+            _euler(q, v, a, dt)
+            t += dt
+        H, Hn = Hn, H
+        if ledger:
+            powers(v, weight, cb, cbi, cbj, start[ns], WK, roll, pw)
+            if math.isnan(prev[0]):
+                prev[:] = pw
+            for c in range(5):
+                integ[c] += half * (prev[c] + pw[c])
+                prev[c] = pw[c]
+        step += 1
+        done += 1
+        if watch:
+            overlap_acc[0] = max(overlap_acc[0], worst)
+        if step % check_every == 0 or last:
+            ok = True
+            for b in range(nb):
+                for r in range(3):
+                    if not (math.isfinite(q[b, r]) and math.isfinite(v[b, r])):
+                        ok = False
+            if not ok:
+                status = NON_FINITE
+                break
+            if overlap_acc[0] > max_overlap:
+                status = OVERLAP
+                break
+            if ledger:
+                ke = 0.0
+                for b in range(nb):
+                    ke += 0.5 * (kin[b, 0] * (v[b, 0] * v[b, 0] + v[b, 1] * v[b, 1]) + kin[b, 1] * v[b, 2] * v[b, 2])
+                inflow = abs(runaway[0]) + max(integ[0], 0.0) + max(integ[1], 0.0) + max(runaway[1], 0.0)
+                if ke - runaway[0] > runaway[2] * inflow + 1e-300:
+                    status = RUNAWAY
+                    break
+            overlap_acc[1] = max(overlap_acc[1], overlap_acc[0])
+            overlap_acc[0] = 0.0
+    for b in range(nb):
+        for r in range(3):
+            q3[r, b] = q[b, r]
+            v3[r, b] = v[b, r]
+            a3[r, b] = a[b, r]
+    for kk in range(nk):
+        for b in range(nb):
+            for r in range(3):
+                R3[kk, r, b] = R[kk, 3 * b + r]
+    return status, done, t, start, J, H
