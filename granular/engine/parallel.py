@@ -43,15 +43,25 @@ the contacts in the serial order.
 from __future__ import annotations
 
 import math
+import os
+
+#: OpenMP workers (Numba's ``omp`` threading layer) that wait for the next parallel region spin this
+#: many times before they sleep. libgomp's default (300 000) is fast on an idle machine but, on a
+#: machine shared with other jobs, a spinning worker takes the core from the thread it waits for:
+#: measured 1.7 ms per empty region with 2 threads on 2 busy cores, 0.09 ms with 2000. Set before
+#: libgomp loads (the first parallel region of the process); a value already in the environment wins.
+GOMP_SPINCOUNT_DEFAULT = "2000"
+os.environ.setdefault("GOMP_SPINCOUNT", GOMP_SPINCOUNT_DEFAULT)
 
 import numpy as np
 from numba import njit, prange
 
+from . import kernels as _serial
 from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, LAW_USER, N_RECORD,
-                      NON_FINITE, OVERLAP, RUNAWAY, _FAST, _closest, _law, _slot, build_lists, place_walls,
+                      NON_FINITE, OVERLAP, RUNAWAY, _FAST, _closest, _grid, _isort, _law, _slot, place_walls,
                       wall_displacement)
 
-__all__ = ["body_rows", "forces", "powers", "run_steps", "site_positions"]
+__all__ = ["body_rows", "build_lists", "forces", "powers", "run_steps", "site_positions"]
 
 #: chunks of the order-free reductions (the largest displacement): a fixed number, whatever the threads
 _CHUNKS = 64
@@ -78,6 +88,129 @@ def site_positions(q, sb, off, rigid, x):
         oy = off[s, 1]
         x[s, 0] = q[b, 0] + (c * ox - sn * oy)
         x[s, 1] = q[b, 1] + (sn * ox + c * oy)
+
+
+@njit(cache=True, parallel=True)
+def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, old_j, old_h):
+    """The neighbour list of :func:`granular.engine.kernels.build_lists`, searched on Numba's threads: the same
+    ``(start, J, H)``, element for element (the capacity of ``J`` and ``H`` too).
+
+    The sites are cut into a fixed number of chunks (:data:`_CHUNKS`); each chunk's sites are searched
+    in parallel, each site's candidates sorted as the serial build sorts them, into the chunk's part of
+    a scratch array (sized from the old list: twice its rows plus 16 per site). Then the CSR ``start``
+    is the prefix sum of the counts, ``J``'s capacity follows the serial build's doubling, and the
+    chunks copy their candidates and carry the contact memory (the same merge walk) in parallel. A
+    chunk that overflows its part (a sudden crowd of candidates) makes the whole build fall back to
+    the serial one, which gives the same lists.
+    """
+    ns = x.shape[0]
+    ne = E.shape[0]
+    nf = fA.shape[0]
+    k = old_h.shape[0]
+    rmax = 0.0
+    for s in range(ns):
+        rmax = max(rmax, rad[s])
+    ermax = 0.0
+    for e in range(ne):
+        ermax = max(ermax, er[e])
+    x0, y0, cell, nx, ny, cstart, items = _grid(x, ns, 2.0 * rmax + skin, 4 * ns + 64)
+    ex0, ey0, ecell, enx, eny, estart, eitems = _grid(E, ne, rmax + ermax + skin, 4 * ne + 64)
+    nch = _CHUNKS
+    size = (ns + nch - 1) // nch
+    have_old = old_start.shape[0] == ns + 1
+    off = np.zeros(nch + 1, np.int64)
+    for c in range(nch):
+        lo = min(c * size, ns)
+        hi = min((c + 1) * size, ns)
+        old = old_start[hi] - old_start[lo] if have_old else 0
+        off[c + 1] = off[c] + 2 * old + 16 * (hi - lo) + 64
+    T = np.empty(off[nch], np.int64)
+    m = np.zeros(ns, np.int64)
+    fail = np.zeros(nch, np.int64)
+    for c in prange(nch):
+        pos = off[c]
+        end = off[c + 1]
+        for i in range(min(c * size, ns), min((c + 1) * size, ns)):
+            if fail[c] != 0:
+                break
+            xi = x[i, 0]
+            yi = x[i, 1]
+            ri = rad[i]
+            bi = sb[i]
+            p0 = pos
+            for kind in range(2):                         # 0: the other sites; 1: the wall spheres
+                if kind == 0:
+                    P, R, gx0, gy0, gc, gnx, gny, gstart, gitems, shift = x, rad, x0, y0, cell, nx, ny, cstart, items, 0
+                else:
+                    P, R, gx0, gy0, gc, gnx, gny, gstart, gitems, shift = E, er, ex0, ey0, ecell, enx, eny, estart, \
+                        eitems, ns
+                if P.shape[0] == 0:
+                    continue
+                m0 = pos
+                cx = int(math.floor((xi - gx0) / gc))
+                cy = int(math.floor((yi - gy0) / gc))
+                for gy in range(max(cy - 1, 0), min(cy + 2, gny)):
+                    for gx in range(max(cx - 1, 0), min(cx + 2, gnx)):
+                        cc = gy * gnx + gx
+                        for a in range(gstart[cc], gstart[cc + 1]):
+                            j = gitems[a]
+                            if kind == 0:
+                                if j <= i:
+                                    continue
+                                bj = sb[j]
+                                if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
+                                    continue
+                            dx = P[j, 0] - xi
+                            dy = P[j, 1] - yi
+                            lim = ri + R[j] + skin
+                            if dx * dx + dy * dy < lim * lim:
+                                if pos < end:
+                                    T[pos] = j + shift
+                                pos += 1
+                if pos > end:
+                    fail[c] = 1
+                    break
+                _isort(T[m0:], pos - m0)
+            for w in range(nf):
+                if fail[c] != 0:
+                    break
+                qx, qy = _closest(xi, yi, fA[w, 0], fA[w, 1], fE[w, 0], fE[w, 1])
+                dx = qx - xi
+                dy = qy - yi
+                if math.sqrt(dx * dx + dy * dy) < ri + skin:
+                    if pos < end:
+                        T[pos] = ns + ne + w
+                    else:
+                        fail[c] = 1
+                    pos += 1
+            m[i] = pos - p0
+    for c in range(nch):
+        if fail[c] != 0:
+            return _serial.build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, old_j, old_h)
+    start = np.zeros(ns + 1, np.int64)
+    cap = max(4 * ns, 16)                             # the serial build's capacity: start, then doubling
+    for i in range(ns):
+        if start[i] + m[i] > cap:
+            cap = max(2 * cap, start[i] + m[i] + 16)
+        start[i + 1] = start[i] + m[i]
+    out_j = np.empty(cap, np.int64)
+    out_h = np.zeros((k, cap))
+    for c in prange(nch):
+        src = off[c]
+        for i in range(min(c * size, ns), min((c + 1) * size, ns)):
+            dst = start[i]
+            o = old_start[i] if i < old_start.shape[0] - 1 else 0
+            oe = old_start[i + 1] if i < old_start.shape[0] - 1 else 0
+            for a in range(m[i]):
+                j = T[src + a]
+                out_j[dst + a] = j
+                while o < oe and old_j[o] < j:        # both sorted: a merge walk
+                    o += 1
+                if o < oe and old_j[o] == j:
+                    for r in range(k):
+                        out_h[r, dst + a] = old_h[r, o]
+            src += m[i]
+    return start, out_j, out_h
 
 
 @njit(cache=True)
@@ -363,6 +496,51 @@ def _accelerate(F, inv, grav, a):
 
 
 @njit(cache=True, parallel=True)
+def _place_sites_max_move2(q, sb, off, rigid, x, z0, parts):
+    """:func:`site_positions` and the largest squared displacement since the last build, in one parallel region
+    (fixed chunks of sites; each site's arithmetic as in :func:`site_positions`, the maximum order-free)."""
+    ns = x.shape[0]
+    nch = parts.shape[0]
+    size = (ns + nch - 1) // nch
+    for c in prange(nch):
+        m = 0.0
+        for s in range(c * size, min((c + 1) * size, ns)):
+            b = sb[s]
+            if rigid:
+                cs = math.cos(q[b, 2])
+                sn = math.sin(q[b, 2])
+                ox = off[s, 0]
+                oy = off[s, 1]
+                x[s, 0] = q[b, 0] + (cs * ox - sn * oy)
+                x[s, 1] = q[b, 1] + (sn * ox + cs * oy)
+            else:
+                x[s, 0] = q[b, 0]
+                x[s, 1] = q[b, 1]
+            ddx = x[s, 0] - z0[s, 0]
+            ddy = x[s, 1] - z0[s, 1]
+            m = max(m, ddx * ddx + ddy * ddy)
+        parts[c] = m
+    worst = 0.0
+    for c in range(nch):
+        worst = max(worst, parts[c])
+    return worst
+
+
+@njit(cache=True, parallel=True)
+def _accelerate_kick(F, inv, grav, a, v, h):
+    """:func:`_accelerate` then velocity Verlet's half kick ``v += a h``, in one parallel region (per body, the
+    same operations in the same order)."""
+    nb = F.shape[0]
+    for b in prange(nb):
+        for r in range(3):
+            a[b, r] = F[b, r] * inv[b, r]
+        for r in range(2):
+            a[b, r] += grav[b, r]
+        for r in range(3):
+            v[b, r] += a[b, r] * h
+
+
+@njit(cache=True, parallel=True)
 def _max_move2(x, z0, parts):
     """The largest squared displacement of a site since the last build: a maximum over fixed chunks (order-free)."""
     ns = x.shape[0]
@@ -526,12 +704,11 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
         elif gear:
             _gear_predict(R, RP, binom, qf, vf, dt)
             t += dt
-        site_positions(q, sb, off, rigid, x)
+        dsite = math.sqrt(_place_sites_max_move2(q, sb, off, rigid, x, z0, parts))
         dwall = 0.0
         if moving:
             place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
             dwall = wall_displacement(M, reach, t_build[0], t)
-        dsite = math.sqrt(_max_move2(x, z0, parts))
         if not (2.0 * dsite <= skin and dsite + dwall <= skin):
             start, J, H = build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H)
             z0[:, :] = x
@@ -547,9 +724,12 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                            smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, bstart, BL, CF, TB, cnt, wst, UO)
         counters[1] += 1
-        _accelerate(F, inv, grav, a)
         if verlet:
-            _kick(v, a, half)
+            _accelerate_kick(F, inv, grav, a, v, half)
+        else:
+            _accelerate(F, inv, grav, a)
+        if verlet:
+            pass
         elif gear:
             _gear_correct(RP, gc, af, c2, qf, vf, dt)
             R, RP = RP, R

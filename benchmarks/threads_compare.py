@@ -1,0 +1,298 @@
+"""``threads=1`` vs ``threads=2`` of the compiled engine, and LAMMPS on 1 and 2 MPI ranks, on the same dense piles.
+
+For each scene (``disks``, ``dimers``; :mod:`lammps_scenes`) and size N, one granular process
+builds the scene and settles it (not timed, 2 threads), then times fixed segments of the same
+number of steps **alternately** at 1 and 2 threads on the same simulation (the order flips every
+repeat: 1, 2, 2, 1, 1, 2, ...). The threaded kernels give the serial kernels' bits, so both thread
+counts step the very same trajectory and the comparison is exact. The neighbour build's share of a
+2-thread step (it stays serial) is measured beside it: the time of one
+:func:`granular.engine.kernels.build_lists` plus :func:`granular.engine.parallel.body_rows` on the
+settled state, times the builds per segment, over the segment's time.
+
+LAMMPS (disks only: its data file is written from the same arrays) runs as
+``mpiexec -n R lmp -in <script>`` for R = 1 and 2, one process group after the other (an idle
+MPICH rank busy-waits, so nothing else runs meanwhile): the same settling, then the same timed
+segments; its own ``Loop time`` of each segment is the number used.
+
+Run with the machine otherwise idle (pause background jobs around it)::
+
+    python benchmarks/threads_compare.py --sizes 16000,64000 --scenes disks,dimers --repeats 5
+
+Writes ``benchmarks/results/threads.json`` (``--out``; one run may add to it: results are keyed
+by scene and N), prints a table. ``--compile-times`` also measures the first compilation of the
+serial and of the threaded kernels in a fresh Numba cache (and their load from the cache after).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent))
+
+import numpy as np  # noqa: E402
+
+
+# ============================================================================ granular
+def granular_case(scene_name: str, n: int, settle_steps: int, timed: int, repeats: int, threads: int,
+                  seed: int) -> dict:
+    """Settle the scene, then time ``repeats`` segments at 1 and ``threads`` threads, alternating."""
+    from lammps_scenes import GranularRunner, make_scene
+
+    from granular.engine import kernels as K
+    from granular.engine import parallel as P
+    scene = make_scene(scene_name, n, seed=seed)
+    runner = GranularRunner(scene)
+    sim = runner.sim
+    if sim.engine_report()["engine"] != "compiled" and os.environ.get("GRANULAR_ENGINE") != "compiled":
+        sim.engine = "compiled"
+    sim.threads = threads
+    t0 = time.perf_counter()
+    sim.run(steps=settle_steps)
+    settle_seconds = time.perf_counter() - t0
+    seconds = {1: [], threads: []}
+    builds = {1: [], threads: []}
+    order = [1, threads]
+    for r in range(repeats):
+        for th in (order if r % 2 == 0 else order[::-1]):
+            sim.threads = th
+            b0 = sim.engine_report()["neighbour_builds"]
+            t0 = time.perf_counter()
+            sim.run(steps=timed)
+            seconds[th].append(time.perf_counter() - t0)
+            builds[th].append(sim.engine_report()["neighbour_builds"] - b0)
+    rep = sim.engine_report()
+    # the serial neighbour build (and the per-body table), timed on the settled state
+    comp = sim._compiled
+    start, J, H = comp.lists
+    tb = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        lists = K.build_lists(comp.x, comp.rad, comp.sb, comp.fixed, comp.any_fixed, float(sim.skin), comp.E, comp.er,
+                              comp.fA, comp.fE, start, J, H)
+        P.body_rows(lists[0], lists[1], comp.sb, sim.state.n_bodies)
+        tb.append(time.perf_counter() - t0)
+    t_build = statistics.median(tb)
+    ns = scene.n_sites
+    med = {th: statistics.median(s) for th, s in seconds.items()}
+    out = {"n_sites": ns, "n_bodies": scene.n_bodies, "settle_steps": settle_steps, "settle_seconds": settle_seconds,
+           "timed_steps": timed, "repeats": repeats,
+           "seconds": {str(th): s for th, s in seconds.items()},
+           "median_seconds": {str(th): m for th, m in med.items()},
+           "median_site_steps_per_second": {str(th): timed * ns / m for th, m in med.items()},
+           "speedup_median": med[1] / med[threads],
+           "speedup_per_pair": [a / b for a, b in zip(seconds[1], seconds[threads])],
+           "builds_per_segment": {str(th): b for th, b in builds.items()},
+           "build_seconds_one": t_build,
+           "build_share_of_threaded_step": statistics.median(builds[threads]) * t_build / med[threads],
+           "build_share_of_serial_step": statistics.median(builds[1]) * t_build / med[1],
+           "candidate_rows": rep["candidate_rows"], "threads_ran": rep["threads"],
+           "contacts_per_site": runner.observe()["contacts_per_site"]}
+    return out
+
+
+# ============================================================================ LAMMPS via mpiexec
+def _lammps_files(scene, workdir: str, settle_steps: int, timed: int, repeats: int) -> str:
+    """The data file and input script of the ``disks`` scene (the commands of ``LammpsRunner``); the script's path."""
+    p = scene.params
+    data = os.path.join(workdir, "disks.data")
+    with open(data, "w") as f:
+        f.write(f"disks from lammps_scenes.make_scene\n\n{scene.n_sites} atoms\n1 atom types\n\n"
+                f"0 {scene.width!r} xlo xhi\n0 {scene.height!r} ylo yhi\n-0.5 0.5 zlo zhi\n\nAtoms # sphere\n\n")
+        for a in range(scene.n_sites):
+            f.write(f"{a + 1} 1 {p.diameter!r} 1.0 {float(scene.site_xy[a, 0])!r} {float(scene.site_xy[a, 1])!r} 0.0\n")
+    law = f"{p.kn!r} {p.kt!r} {p.gamma_n!r} {p.gamma_t!r} {p.mu!r} 1"
+    script = os.path.join(workdir, "in.disks")
+    runs = "\n".join([f"run {settle_steps}"] + [f"run {timed}"] * repeats)
+    with open(script, "w") as f:
+        f.write(f"""units lj
+dimension 2
+atom_style sphere
+atom_modify map array
+boundary f f p
+comm_modify vel yes
+read_data {data}
+set group all diameter {p.diameter!r}
+set group all mass {p.site_mass!r}
+pair_style gran/hooke/history {law}
+pair_coeff * *
+neighbor {p.skin!r} bin
+neigh_modify delay 0 every 1 check yes
+timestep {scene.dt!r}
+fix integ all nve/sphere disc
+fix grav all gravity {p.gravity!r} vector 0 -1 0
+fix wx all wall/gran hooke/history {law} xplane 0 {scene.width!r}
+fix wy all wall/gran hooke/history {law} yplane 0 NULL
+fix e2d all enforce2d
+thermo_style custom step atoms ke
+thermo_modify norm no
+thermo 0
+{runs}
+""")
+    return script
+
+
+def lammps_case(n: int, settle_steps: int, timed: int, repeats: int, ranks: int, seed: int) -> dict:
+    """LAMMPS on ``ranks`` MPI ranks: settle, then ``repeats`` timed segments; its loop times."""
+    from lammps_scenes import make_scene
+    scene = make_scene("disks", n, seed=seed)
+    workdir = tempfile.mkdtemp(prefix="threads_compare_")
+    try:
+        script = _lammps_files(scene, workdir, settle_steps, timed, repeats)
+        log = os.path.join(workdir, "log.lammps")
+        env = dict(os.environ, OMP_NUM_THREADS="1")
+        t0 = time.perf_counter()
+        proc = subprocess.run(["mpiexec", "-n", str(ranks), "lmp", "-in", script, "-log", log, "-screen", "none",
+                               "-nocite"], capture_output=True, text=True, env=env, timeout=3600)
+        wall = time.perf_counter() - t0
+        text = open(log).read() if os.path.exists(log) else ""
+        if proc.returncode != 0:
+            return {"error": f"mpiexec -n {ranks} lmp failed ({proc.returncode}): {proc.stderr[-800:]}{text[-800:]}"}
+        loops = [(float(t), int(p), int(s)) for t, p, s in
+                 re.findall(r"Loop time of ([\d.eE+-]+) on (\d+) procs for (\d+) steps", text)]
+        timed_loops = [t for t, p, s in loops[1:]]
+        if len(timed_loops) != repeats or any(p != ranks for _, p, _ in loops):
+            return {"error": f"unexpected LAMMPS log: {loops}"}
+        med = statistics.median(timed_loops)
+        builds = [int(b) for b in re.findall(r"Neighbor list builds = (\d+)", text)]
+        return {"ranks": ranks, "settle_seconds": loops[0][0], "seconds": timed_loops, "median_seconds": med,
+                "median_site_steps_per_second": timed * scene.n_sites / med, "process_wall_seconds": wall,
+                "neighbour_builds_per_segment": builds[1:], "timing": "LAMMPS 'Loop time' of each timed run"}
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+
+
+# ============================================================================ compile times
+_COMPILE_CODE = """
+import json, time
+t0 = time.perf_counter()
+from granular.engine.compiled import compile_kernels
+import granular.engine.compiled as C
+compile_kernels()
+compile_kernels(parallel=True)
+print(json.dumps({"serial": C.COMPILE_SECONDS, "parallel": C.COMPILE_SECONDS_PARALLEL}))
+"""
+
+
+def compile_times() -> dict:
+    """First compilation (empty NUMBA_CACHE_DIR) and cache load of the serial and the threaded kernels, seconds."""
+    cache = tempfile.mkdtemp(prefix="threads_compare_cache_")
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    env.pop("GRANULAR_THREADS", None)
+    out = {}
+    try:
+        for label in ("first_compile", "cache_load"):
+            r = subprocess.run([sys.executable, "-c", _COMPILE_CODE], capture_output=True, text=True, env=env,
+                               timeout=1800)
+            if r.returncode != 0:
+                return {"error": r.stderr[-1000:]}
+            out[label] = json.loads(r.stdout.strip().splitlines()[-1])
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
+    out["note"] = ("compile_kernels() (one-law scenes: every built-in law, integrator and wall) and "
+                   "compile_kernels(parallel=True) in a process with an empty Numba cache, then again in a new "
+                   "process reading that cache; material tables, rolling resistance and user laws compile their "
+                   "own specialisations on first use (serial and threaded alike)")
+    return out
+
+
+# ============================================================================ driver
+def _versions() -> dict:
+    import numba
+
+    import granular
+    v = {"granular": granular.__version__, "numba": numba.__version__, "python": platform.python_version(),
+         "numba_threading_layer_config": numba.config.THREADING_LAYER,
+         "numba_num_threads": numba.config.NUMBA_NUM_THREADS}
+    try:
+        from importlib import metadata
+        v["lammps_wheel"] = metadata.version("lammps")
+        v["mpich_wheel"] = metadata.version("mpich")
+    except Exception:
+        pass
+    return v
+
+
+def main(argv=None):
+    os.environ.setdefault("GRANULAR_MALLOC_TUNING", "1")
+    os.environ.setdefault("GRANULAR_ENGINE", "compiled")
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--sizes", default="16000,64000", help="comma-separated site counts")
+    p.add_argument("--scenes", default="disks", help="comma-separated: disks, dimers (LAMMPS: disks only)")
+    p.add_argument("--repeats", type=int, default=5, help="timed segments per thread count (alternating)")
+    p.add_argument("--threads", type=int, default=2, help="the threaded count compared with 1")
+    p.add_argument("--ranks", default="1,2", help="LAMMPS MPI ranks to run (comma-separated; empty: none)")
+    p.add_argument("--timed-site-steps", type=float, default=3e7, help="site-steps per timed segment")
+    p.add_argument("--settle-time", type=float, default=None, help="settling [time units] (default: lammps_scenes)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--compile-times", action="store_true", help="also measure first-compile and cache-load times")
+    p.add_argument("--no-lammps", action="store_true")
+    p.add_argument("--out", type=Path, default=HERE / "results" / "threads.json")
+    a = p.parse_args(argv)
+    from lammps_scenes import DT, SETTLE_TIME
+
+    from granular.engine.compiled import compile_kernels
+    compile_kernels()
+    compile_kernels(parallel=True)                  # loaded before anything is timed
+    res = json.loads(a.out.read_text()) if a.out.exists() else {}
+    res.update({"description": "compiled engine, threads=1 vs threads=N alternating on the same simulation (the "
+                               "threaded kernels are bit-identical to the serial ones, so both step the same "
+                               "trajectory); LAMMPS gran/hooke/history via mpiexec on 1 and 2 ranks, same scene "
+                               "and arrays, same dt; site-steps/s = sites x steps / seconds of a timed segment "
+                               "(median of the repeats)",
+                "command": " ".join(["python benchmarks/threads_compare.py"] + (argv if argv is not None else sys.argv[1:])),
+                "time": time.strftime("%Y-%m-%dT%H:%M:%S"), "versions": _versions(),
+                "machine": {"platform": platform.platform(), "cores": os.cpu_count(),
+                            "load_average_at_start": list(os.getloadavg())}})
+    from granular.io import git_commit
+    res["git_commit"] = git_commit()
+    res.setdefault("cases", {})
+    ranks = [] if a.no_lammps or not a.ranks else [int(r) for r in a.ranks.split(",")]
+    for scene in [s.strip() for s in a.scenes.split(",") if s.strip()]:
+        settle_steps = int(round((a.settle_time if a.settle_time is not None else SETTLE_TIME[scene]) / DT[scene]))
+        for n in [int(s) for s in a.sizes.split(",")]:
+            timed = max(100, int(round(a.timed_site_steps / n)))
+            key = f"{scene}/{n}"
+            print(f"{key}: settle {settle_steps} steps, {a.repeats} x {timed} steps per configuration", flush=True)
+            rec = {"scene": scene, "n_requested": n, "load_average_before": list(os.getloadavg())}
+            rec["granular"] = granular_case(scene, n, settle_steps, timed, a.repeats, a.threads, a.seed)
+            g = rec["granular"]
+            print(f"  granular 1 thread {g['median_site_steps_per_second']['1']:.3g}, {a.threads} threads "
+                  f"{g['median_site_steps_per_second'][str(a.threads)]:.3g} site-steps/s: speedup "
+                  f"{g['speedup_median']:.2f} (pairs {', '.join(f'{x:.2f}' for x in g['speedup_per_pair'])}); "
+                  f"build share {g['build_share_of_threaded_step']:.1%}", flush=True)
+            if scene == "disks":
+                for r in ranks:
+                    lam = lammps_case(n, settle_steps, timed, a.repeats, r, a.seed)
+                    rec[f"lammps_{r}_ranks"] = lam
+                    if "error" in lam:
+                        print(f"  LAMMPS {r} ranks: {lam['error']}", flush=True)
+                        continue
+                    print(f"  LAMMPS {r} ranks {lam['median_site_steps_per_second']:.3g} site-steps/s", flush=True)
+                    rec[f"ratio_granular_{a.threads}_threads_over_lammps_{r}_ranks"] = (
+                        g["median_site_steps_per_second"][str(a.threads)] / lam["median_site_steps_per_second"])
+            rec["load_average_after"] = list(os.getloadavg())
+            res["cases"][key] = rec
+            a.out.parent.mkdir(parents=True, exist_ok=True)
+            a.out.write_text(json.dumps(res, indent=2))
+    if a.compile_times:
+        res["compile_seconds"] = compile_times()
+        print("compile seconds:", json.dumps(res["compile_seconds"]), flush=True)
+        a.out.write_text(json.dumps(res, indent=2))
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
