@@ -229,7 +229,8 @@ def main(argv=None):
     os.environ.setdefault("GRANULAR_MALLOC_TUNING", "1")
     os.environ.setdefault("GRANULAR_ENGINE", "compiled")
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--sizes", default="16000,64000", help="comma-separated site counts")
+    p.add_argument("--sizes", default="16000,64000", help="comma-separated site counts ('': none, e.g. with "
+                   "--compile-times alone)")
     p.add_argument("--scenes", default="disks", help="comma-separated: disks, dimers (LAMMPS: disks only)")
     p.add_argument("--repeats", type=int, default=5, help="timed segments per thread count (alternating)")
     p.add_argument("--threads", type=int, default=2, help="the threaded count compared with 1")
@@ -262,11 +263,12 @@ def main(argv=None):
     ranks = [] if a.no_lammps or not a.ranks else [int(r) for r in a.ranks.split(",")]
     for scene in [s.strip() for s in a.scenes.split(",") if s.strip()]:
         settle_steps = int(round((a.settle_time if a.settle_time is not None else SETTLE_TIME[scene]) / DT[scene]))
-        for n in [int(s) for s in a.sizes.split(",")]:
+        for n in [int(s) for s in a.sizes.split(",") if s.strip()]:
             timed = max(100, int(round(a.timed_site_steps / n)))
             key = f"{scene}/{n}"
             print(f"{key}: settle {settle_steps} steps, {a.repeats} x {timed} steps per configuration", flush=True)
-            rec = {"scene": scene, "n_requested": n, "load_average_before": list(os.getloadavg())}
+            rec = {"scene": scene, "n_requested": n, "command": res["command"],
+                   "load_average_before": list(os.getloadavg())}
             rec["granular"] = granular_case(scene, n, settle_steps, timed, a.repeats, a.threads, a.seed)
             g = rec["granular"]
             print(f"  granular 1 thread {g['median_site_steps_per_second']['1']:.3g}, {a.threads} threads "
