@@ -28,12 +28,14 @@ bit, checkpoints move between thread counts bit-identically, and the tests check
 expressions as the serial loop, so LLVM contracts them the same way; the tests would catch a
 compiler that did not.
 
-The neighbour list (:func:`granular.engine.kernels.build_lists`) stays serial: in the dense
-piles of ``benchmarks/threads_compare.py`` it is a few per cent of a step (the list is rebuilt
-every tens of steps); the per-body table is rebuilt serially beside it.
+The neighbour search runs on the threads too (:func:`build_lists`: the serial build's lists, capacity
+and carried memory, element for element); in the settled piles of ``benchmarks/threads_compare.py``
+the list is rebuilt less than once per 1 000 steps, so it matters while grains move. The per-body
+table (:func:`body_rows`) is rebuilt serially beside it.
 
 The arrays are those of :mod:`granular.engine.kernels` plus the per-row scratch of the two-pass
-contact loop: ``CF`` (capacity, 4) the force and torques of each row, ``TB`` (capacity,) int8
+contact loop: ``CF`` (capacity, 7) each row's force ``f_x, f_y``, branch vectors ``a_i, a_j`` and
+rolling couple (pass 2 forms the torques with the serial loop's own expressions), ``TB`` (capacity,) int8
 whether the row touches, ``cnt`` and ``wst`` (n_sites,) each site's number of contacts and largest
 relative overlap. With the energy ledger on, the contact buffer ``cb`` is indexed by *row*
 (``cbi[row] = -1`` for a row that does not touch) and :func:`powers` skips those rows, which sums
@@ -261,10 +263,12 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
     user law's outputs, one row per site (used only when ``ulaw`` is not None).
 
     Pass 1 (``prange`` over sites): each row's contact, exactly the serial loop's body, its force
-    ``-f_n n + f_t t`` into ``CF[row, 0:2]``, the torque on *i* ``a_i x F + tau`` into ``CF[row, 2]``
-    and the one on *j* ``a_j x F + tau`` into ``CF[row, 3]``. Pass 2 (``prange`` over bodies): each
-    body adds its touching rows in ascending row order (*i* side ``+``, *j* side ``-``), starting from
-    0.0, as the serial loop does. Returns ``(n_contacts, largest overlap / smaller radius)``.
+    ``-f_n n + f_t t`` into ``CF[row, 0:2]``, the branch vectors ``a_i, a_j`` into ``CF[row, 2:6]`` and
+    the rolling couple into ``CF[row, 6]``. Pass 2 (``prange`` over bodies): each body adds its touching
+    rows in ascending row order (*i* side ``+ F`` and ``+ (a_i x F + tau)``, *j* side ``- F`` and
+    ``- (a_j x F + tau)``), starting from 0.0, with the serial loop's expressions and floating-point
+    flags: LLVM then contracts them alike (a torque formed in pass 1 and stored was measured to differ
+    in the last bit, since the serial ``F -= a x F + tau`` is rewritten as one expression). Returns ``(n_contacts, largest overlap / smaller radius)``.
     """
     ns = sb.shape[0]
     ne = E.shape[0]
