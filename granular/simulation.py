@@ -66,7 +66,7 @@ from .contact_laws import ContactLaw, get_contact_law
 from .contacts import ContactSet
 from .diagnostics import DivergenceMonitor, check_initial_overlaps
 from .checkpoint_file import STATE_ARRAYS
-from .engine.base import EngineChoice
+from .engine.base import EngineChoice, resolve_threads
 from .errors import GranularError, check_array, check_positive
 from .grains.placement import check_placement, template_sites
 from .integrators import get_integrator
@@ -146,6 +146,12 @@ class Simulation:
     resort_every : int, default 2000
         Steps between the compiled engine's re-sorts (at global step multiples,
         ``step % resort_every == 0``; a re-sort that changes the order rebuilds the neighbour list).
+    threads : int, optional
+        Threads of the compiled engine (Numba's pool; :mod:`granular.engine.parallel`): 1 runs the
+        serial kernels, more runs multi-threaded ones whose results are bit-identical to them for
+        any count. Default ``$GRANULAR_THREADS`` or 1; at most ``numba.config.NUMBA_NUM_THREADS``
+        run. The numpy and reference engines are single-threaded and ignore it
+        (:meth:`engine_report` says how many threads ran).
 
     Attributes
     ----------
@@ -173,9 +179,11 @@ class Simulation:
                  skin: float | None = None, overlap_tolerance: float = 0.05, check_every: int = 10,
                  max_overlap: float = 0.5, dt_fraction: float = 0.02 * math.sqrt(2.0),
                  energy_ledger: bool = True, engine: str | None = None, sort: bool = True,
-                 resort_every: int = 2000):
+                 resort_every: int = 2000, threads: int | None = None):
         #: which engine runs the steps, and why (:class:`~granular.engine.base.EngineChoice`)
         self.engine_choice = EngineChoice(engine)
+        #: threads of the compiled engine (see the ``threads`` parameter; checked again at every run)
+        self.threads = resolve_threads(threads)
         self._scene_version = 0                # grows with every outside change of the scene (see scene_version)
         self.law = get_contact_law(law)
         self.integrator = get_integrator(integrator)
