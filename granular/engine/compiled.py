@@ -743,6 +743,10 @@ class CompiledEngine(Engine):
 
         What :meth:`granular.Simulation.forces` returns on this engine, so that
         :func:`granular.testing.check_engine` compares the kernel itself with the reference.
+        The result is in your body order. With ``sim.sort`` on, a call before the first run fixes the
+        engine's space order (``sim.engine_order``) at the current positions; a run started later
+        keeps it until its next re-sort, so its last bits can differ from those of a run without the
+        call (set ``sim.engine_order = None`` to sort afresh).
         """
         from . import kernels as K
         st = sim.state
