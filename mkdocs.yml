@@ -37,7 +37,20 @@ markdown_extensions:
   - pymdownx.highlight:
       anchor_linenums: true
   - pymdownx.inlinehilite
-  - pymdownx.superfences
+  # Code shown on a page straight from the source: a fenced block holding the snippet line
+  # "granular/engine/reference.py:site-positions" (with the --8<-- marker) includes the lines between that
+  # file's "[start:site-positions]" and "[end:site-positions]" comments (docs/concepts/reference-step.md).
+  # Paths are relative to the repository root (mkdocs runs there); a missing file or section fails the build.
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+      dedent_subsections: true
+  - pymdownx.superfences:
+      custom_fences:
+        # ```mermaid blocks become diagrams (mkdocs-material loads Mermaid when a page has one)
+        - name: mermaid
+          class: mermaid
+          format: !!python/name:pymdownx.superfences.fence_code_format
 
 extra_javascript:
   - javascripts/mathjax.js
@@ -87,6 +100,7 @@ nav:
       - Units and conventions: concepts/units-and-conventions.md
       - State layout: concepts/state-layout.md
       - The time step: concepts/time-step.md
+      - The reference step, line by line: concepts/reference-step.md
       - Engines: concepts/engines.md
       - Contact laws: concepts/contact-laws.md
       - Grains: concepts/grains.md

@@ -208,7 +208,12 @@ def _nav_files(items) -> list[str]:
 
 def test_every_tutorial_is_in_the_nav():
     yaml = pytest.importorskip("yaml")
-    config = yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))
+
+    class Loader(yaml.SafeLoader):    # mkdocs.yml names a Python function (!!python/name:, the mermaid fence)
+        pass
+
+    Loader.add_multi_constructor("tag:yaml.org,2002:python/", lambda loader, suffix, node: None)
+    config = yaml.load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"), Loader=Loader)
     listed = set(_nav_files(config["nav"]))
     missing = [p.name for p in TUTORIALS if f"tutorials/{p.name}" not in listed]
     assert not missing, f"tutorials not in the Tutorials section of mkdocs.yml's nav: {missing}"

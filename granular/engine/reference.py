@@ -25,6 +25,10 @@ One evaluation, step by step
    point, :math:`-\mathbf F_i` on body *j*, and the torques :math:`\mathbf a\times\mathbf F`,
    summed per body with ``np.bincount``.
 
+The docs page *The reference step, line by line* (``docs/concepts/reference-step.md``) shows the
+code of these functions as it is in this file, cut out at the ``# --8<--`` comments (section markers
+of ``pymdownx.snippets``): keep the markers when editing; a renamed or lost one fails the docs build.
+
 Example
 -------
 Two unit disks pressed 0.01 into each other by a linear spring of stiffness 100 repel with
@@ -118,10 +122,12 @@ def site_positions(state, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     >>> x.round(12).tolist(), y.round(12).tolist()
     ([1.0, 1.0], [2.5, 1.5])
     """
+    # --8<-- [start:site-positions]
     b = state.site_body
     ax, ay = state.site_offset
     c, s = np.cos(q[2][b]), np.sin(q[2][b])
     return q[0][b] + (c * ax - s * ay), q[1][b] + (s * ax + c * ay)
+    # --8<-- [end:site-positions]
 
 
 # ---------------------------------------------------------------------------------------- step 2
@@ -158,13 +164,16 @@ def touching_site_pairs(x, y, radius, site_body, fixed) -> tuple[np.ndarray, np.
     >>> i.tolist(), j.tolist()
     ([0], [1])
     """
+    # --8<-- [start:touching-site-pairs]
     i, j = candidate_pairs(x, y, radius, site_body, skin=0.0, fixed_body=fixed)
     overlap = radius[i] + radius[j] - np.hypot(x[j] - x[i], y[j] - y[i])
     keep = overlap > 0
     return i[keep], j[keep]
+    # --8<-- [end:touching-site-pairs]
 
 
 # ---------------------------------------------------------------------------------------- step 3
+# --8<-- [start:memory-for]
 def _memory_for(memory, kind: str, keys: np.ndarray, k: int) -> np.ndarray:
     """The law's memory ``(k, m)`` of the contacts with these ``keys``: zeros where ``memory`` has none."""
     entry = (memory or {}).get(kind)
@@ -173,6 +182,7 @@ def _memory_for(memory, kind: str, keys: np.ndarray, k: int) -> np.ndarray:
     old_keys, old_history = np.asarray(entry[0], np.int64), np.asarray(entry[1], np.float64).reshape(k, -1)
     order = np.argsort(old_keys, kind="stable")            # (a ContactMemory is sorted; do not rely on it)
     return remap_history(old_keys[order], old_history[:, order], keys)
+# --8<-- [end:memory-for]
 
 
 def site_contacts(state, q, v, x, y, i, j, memory, k: int) -> Contacts:
@@ -212,6 +222,7 @@ def site_contacts(state, q, v, x, y, i, j, memory, k: int) -> Contacts:
     Contacts
         ``m`` contacts, ``history`` of shape ``(k, m)``.
     """
+    # --8<-- [start:site-contacts]
     r = state.site_radius
     bi, bj = state.site_body[i], state.site_body[j]
     dx, dy = x[j] - x[i], y[j] - y[i]
@@ -229,12 +240,15 @@ def site_contacts(state, q, v, x, y, i, j, memory, k: int) -> Contacts:
         ci=(q[0][bi], q[1][bi]), cj=(q[0][bj], q[1][bj]), vi=(v[0][bi], v[1][bi]), vj=(v[0][bj], v[1][bj]),
         omega_i=v[2][bi], omega_j=v[2][bj], material_i=state.site_material[i], material_j=state.site_material[j],
         history=_memory_for(memory, "site", keys, k))
+    # --8<-- [end:site-contacts]
 
 
 # ---------------------------------------------------------------------------------------- step 4
+# --8<-- [start:per-contact]
 def _per_contact(value, m: int) -> np.ndarray:
     """``value`` (a number, or already one per contact) as a fresh ``(m,)`` float64 array."""
     return np.array(np.broadcast_to(np.asarray(value, np.float64), (m,)))
+# --8<-- [end:per-contact]
 
 
 def wall_contacts(state, q, v, x, y, wall, t: float, memory, k: int) -> tuple[Contacts, np.ndarray]:
@@ -266,6 +280,7 @@ def wall_contacts(state, q, v, x, y, wall, t: float, memory, k: int) -> tuple[Co
     keys : (m,) int64
         Sorted keys ``site * n_elements + element``.
     """
+    # --8<-- [start:wall-contacts]
     r = state.site_radius
     site, elem = wall.candidates(x, y, r, 0.0, t)
     site, elem = np.asarray(site, np.int64), np.asarray(elem, np.int64)
@@ -286,15 +301,18 @@ def wall_contacts(state, q, v, x, y, wall, t: float, memory, k: int) -> tuple[Co
         material_i=state.site_material[s], material_j=np.full(m, wall.material, np.int64),
         history=_memory_for(memory, wall.name, keys, k))
     return c, keys
+    # --8<-- [end:wall-contacts]
 
 
 # ---------------------------------------------------------------------------------------- step 5
+# --8<-- [start:evaluate-law]
 def evaluate_law(law, c: Contacts, dt: float) -> ContactForces:
     """``law.evaluate(c, dt)``; an empty batch gets an empty answer without asking the law."""
     if len(c) == 0:
         z = np.zeros(0)
         return ContactForces(z, z.copy(), None, np.zeros((law.history_size, 0)))
     return law.evaluate(c, dt)
+# --8<-- [end:evaluate-law]
 
 
 # ---------------------------------------------------------------------------------------- step 6
@@ -338,6 +356,7 @@ def scatter_forces(F: np.ndarray, c: Contacts, f: ContactForces) -> None:
     >>> F.round(12).tolist()
     [[-2.0, 2.0], [1.0, -1.0], [0.45, 0.45]]
     """
+    # --8<-- [start:scatter-forces]
     nb = F.shape[1]
     fx = -f.normal * c.nx - f.tangential * c.ny
     fy = -f.normal * c.ny + f.tangential * c.nx
@@ -355,6 +374,7 @@ def scatter_forces(F: np.ndarray, c: Contacts, f: ContactForces) -> None:
         F[0] -= np.bincount(bj, fx[on_body], nb)
         F[1] -= np.bincount(bj, fy[on_body], nb)
         F[2] += np.bincount(bj, tj[on_body], nb)
+    # --8<-- [end:scatter-forces]
 
 
 # ---------------------------------------------------------------------------------------- the engine
@@ -406,6 +426,7 @@ class ReferenceEngine(Engine):
         ReferenceStep
             Forces ``(3, n_bodies)``, the touching contacts per kind, and the new memory.
         """
+        # --8<-- [start:engine-evaluate]
         st = sim.state
         q = st.q if q is None else np.asarray(q, np.float64)
         v = st.v if v is None else np.asarray(v, np.float64)
@@ -433,6 +454,7 @@ class ReferenceEngine(Engine):
             if not wall.active:
                 new_memory[wall.name] = empty_memory(k)
         return ReferenceStep(forces=F, sets=sets, memory=new_memory)
+        # --8<-- [end:engine-evaluate]
 
 
 class ReferenceRun:
@@ -475,6 +497,7 @@ class ReferenceRun:
         self.last: ReferenceStep | None = None
         self.watch_overlap = True
 
+    # --8<-- [start:run-forces-commit]
     def forces(self, q, v, t) -> np.ndarray:
         """Forces ``(3, n_bodies)`` at ``(q, v, t)`` with the committed memory; the step waits for :meth:`commit`."""
         step = self.engine.evaluate(self.sim, q, v, t, memory=self.memory)
@@ -491,6 +514,7 @@ class ReferenceRun:
         if step is not None:
             self.memory, self.last = step.memory, step
             self.sim.load_contact_memory(step.memory)
+    # --8<-- [end:run-forces-commit]
 
     def ledger_powers(self) -> dict:
         """Powers of every ledger channel at the end of the step (see :func:`granular.ledger.set_powers`)."""
