@@ -212,6 +212,7 @@ class Contacts:
         centre-of-mass velocities of the two sides (for a wall, ``cj`` is any point
         of the wall's rigid motion and ``vj`` the wall velocity at that point).
         """
+        # --8<-- [start:assemble]
         axi, ayi = px - ci[0], py - ci[1]
         axj, ayj = px - cj[0], py - cj[1]
         # velocity of the material point of each body at the contact: v + omega x a
@@ -224,6 +225,7 @@ class Contacts:
                    mass_j=mass_j, axi=axi, ayi=ayi, axj=axj, ayj=ayj, vn=vn, vt=vt,
                    omega_i=omega_i, omega_j=omega_j, material_i=material_i,
                    material_j=material_j, history=history)
+        # --8<-- [end:assemble]
 
 
 class LazyContacts(Contacts):

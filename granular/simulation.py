@@ -763,6 +763,7 @@ class Simulation:
             every = self.check_every
             # nobody but the integrator moves q, v inside the loop: it may skip its change detection
             with integ.exclusive(self) if hasattr(integ, "exclusive") else nullcontext():
+                # --8<-- [start:run-loop]
                 for k in range(int(steps)):
                     if numpy.disks_only is None:          # (an observer may have changed the scene)
                         numpy.prepare()
@@ -786,6 +787,7 @@ class Simulation:
                             obs(self)
                     if bar is not None:
                         bar.update(1)
+                # --8<-- [end:run-loop]
         finally:
             self._stepper = self._numpy
             self._numpy.watch_overlap = True

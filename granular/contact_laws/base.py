@@ -137,6 +137,7 @@ class ContactLaw(ABC):
     # -------------------------------------------------------------- the engine side
     def evaluate(self, c: Contacts, dt: float) -> ContactForces:
         """Forces for a batch; pairs with ``overlap <= 0`` get zero force and zero history."""
+        # --8<-- [start:evaluate]
         # the engine's batches hold touching contacts only (it says so with ``all_touching``)
         touching = None if c.__dict__.get("all_touching") else c.overlap > 0
         fn = self.normal_force(c)
@@ -152,6 +153,7 @@ class ContactLaw(ABC):
             if tau is not None:
                 tau = np.where(touching, tau, 0.0)
         return ContactForces(fn, ft, tau, hist)
+        # --8<-- [end:evaluate]
 
     def elastic_energy(self, c: Contacts) -> np.ndarray:
         """Total elastic energy per contact (normal + tangential), zero when not touching."""
