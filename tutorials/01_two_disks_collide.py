@@ -122,3 +122,29 @@ for engine in ["reference", "numpy"] + (["compiled"] if numba_available()[0] els
     print(f"{engine:>9}: v = {final[engine]}, ran on {run.engine_report()['engine']}")
 for engine, v in final.items():
     assert np.allclose(v, final["reference"], rtol=1e-12, atol=1e-15), engine
+
+# %% [markdown]
+# ## Inside one reference step
+#
+# `engine="reference"` computes every force evaluation with the six functions of
+# `granular.engine.reference`, and you can call the engine yourself. Here is the collision at the moment
+# the disks overlap by 0.01: the one `Contacts` batch (normal from disk 0 to disk 1, overlap
+# $\delta$, approach velocity $v_n = \dot\delta$) and the law's answer $f_n = k_n\delta + \gamma_n m^* v_n$,
+# which pushes disk 0 back along $-\hat n$ and disk 1 forward. The page
+# [The reference step, line by line](../concepts/reference-step.md) reads the code of each stage, with a
+# diagram of the whole pipeline.
+
+# %%
+from granular.engine.reference import ReferenceEngine
+
+touch = Simulation(law=law, gravity=(0.0, 0.0), engine="reference", dt=sim.dt)
+touch.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[0.0, 0.0], [0.99, 0.0]],
+                 velocities=[[v0, 0.0], [-v0, 0.0]])
+step = ReferenceEngine().evaluate(touch)
+kind, c, f = step.sets[0]
+print(f"{kind}: i={c.i}, j={c.j}, normal=({c.nx[0]:.0f}, {c.ny[0]:.0f}), overlap={c.overlap[0]:.4f}, "
+      f"v_n={c.vn[0]:.2f}, f_n={f.normal[0]:.2f}")
+print("fx on the disks:", step.forces[0])
+m_star = c.effective_mass
+assert np.allclose(f.normal, law.stiffness * c.overlap + law.damping * m_star * c.vn)
+assert np.allclose(step.forces[0], [-f.normal[0], f.normal[0]])
