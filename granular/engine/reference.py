@@ -244,11 +244,9 @@ def site_contacts(state, q, v, x, y, i, j, memory, k: int) -> Contacts:
 
 
 # ---------------------------------------------------------------------------------------- step 4
-# --8<-- [start:per-contact]
 def _per_contact(value, m: int) -> np.ndarray:
     """``value`` (a number, or already one per contact) as a fresh ``(m,)`` float64 array."""
     return np.array(np.broadcast_to(np.asarray(value, np.float64), (m,)))
-# --8<-- [end:per-contact]
 
 
 def wall_contacts(state, q, v, x, y, wall, t: float, memory, k: int) -> tuple[Contacts, np.ndarray]:
