@@ -66,7 +66,7 @@ def main() -> Path:
         "\"compiled\"", ENGINE, size=11, weight="bold")
     engines = [
         (0.2, "reference  ·  ReferenceRun", "stages 1–6 below in plain NumPy,\nevery plug-in through its contract"),
-        (3.45, "numpy  ·  NumpyEngine", "the same stages over candidate\nrows of a neighbour list, in blocks"),
+        (3.45, "numpy  ·  NumpyEngine", "the same stages over the rows of a Verlet\nlist (rebuilt when a site moved skin/2)"),
         (6.7, "compiled  ·  CompiledEngine", "the whole loop in Numba kernels,\nmany steps per call"),
     ]
     for x, title, text in engines:
@@ -81,7 +81,7 @@ def main() -> Path:
     # ------------------------------------------------------------------ the run loop (left)
     lx, lw = 0.35, 2.5
     ax.text(lx + lw / 2, 9.42, "run loop, one step", ha="center", fontsize=11, weight="bold")
-    box(ax, lx, 8.5, lw, 0.65, "neighbour lists\n(rebuilt if a site moved skin/2)", LOOP, size=9.5)
+    box(ax, lx, 8.5, lw, 0.65, "for k in range(steps):\n(prepare again if the scene changed)", LOOP, size=9)
     box(ax, lx, 7.45, lw, 0.65, "integrator.step(sim, dt)\ncalls back for forces", LOOP, size=9.5, mono=True)
     box(ax, lx, 2.9, lw, 0.7, "stepper.commit()\npending → committed", LOOP, size=9.5, mono=True)
     box(ax, lx, 1.85, lw, 0.75, "ledger.accumulate(dt,\n stepper.ledger_powers())\n(set_powers of the sets)",
@@ -112,7 +112,7 @@ def main() -> Path:
     arrow(ax, (lx + lw, 7.95), (mx, 7.95), "q, v, t", lx=-0.28, ly=0.14, size=9.5)
     arrow(ax, (mx, 7.62), (lx + lw, 7.62), "a\n(3, n_bodies)", lx=-0.4, ly=-0.32, size=9, color=RED)
     box(ax, mx, 6.45, mw, 0.55, "1  site_positions(state, q)", STAGE, size=10, mono=True)
-    box(ax, mx, 5.45, 2.45, 0.55, "2  touching_site_pairs", STAGE, size=10, mono=True)
+    box(ax, mx, 5.45, 2.45, 0.55, "2  touching_site_pairs\n   (k-d tree, every call)", STAGE, size=9.5, mono=True)
     box(ax, mx, 4.3, 1.6, 0.7, "3  site_contacts\n   of (i, j)", STAGE, size=9.5, mono=True)
     box(ax, mx + 1.7, 4.3, 1.6, 0.7, "4  wall_contacts\n   per wall", STAGE, size=9.5, mono=True)
     box(ax, mx, 3.2, mw, 0.6, "5  law.evaluate(c, dt)", STAGE, size=10, mono=True)

@@ -16,8 +16,9 @@ One evaluation, step by step
 1. :func:`site_positions`: every site's world centre :math:`\mathbf r_s = \mathbf X_b + R(\theta_b)\,\mathbf a_s`.
 2. :func:`touching_site_pairs`: the site pairs of different bodies that overlap,
    :math:`\delta = r_i + r_j - |\mathbf r_j - \mathbf r_i| > 0`.
-3. :func:`site_contacts`: their :class:`~granular.contacts.Contacts` batch (normal, contact point,
-   branch vectors, relative velocity, masses, materials, the law's memory looked up by pair key).
+3. :func:`site_contacts`: their :class:`~granular.contacts.Contacts` batch (normal, overlap, branch
+   vectors to the contact point and the relative velocity there, masses, radii, materials, the law's
+   memory looked up by pair key; the contact point itself is not a field of the batch).
 4. :func:`wall_contacts`: the same for every active wall, through the wall's own geometry.
 5. ``law.evaluate(contacts, dt)``: the contact law turns each batch into :math:`f_n, f_t` (and a
    rolling torque, and new memory).
