@@ -21,6 +21,7 @@ OUT = Path(__file__).resolve().parent / "pipeline.png"
 # colours: the run loop, the force evaluation, the data exchanged, the plug-ins, the engines
 LOOP, STAGE, DATA, PLUGIN, ENGINE = "#dbe8f6", "#fde9c8", "#e4f2e1", "#eee4f3", "#f3f3f3"
 EDGE = "#444444"
+FS = 1.1                  # all font sizes are multiplied by this (legible at page width)
 GREEN, RED, PURPLE = "#2e7d32", "#b71c1c", "#6a1b9a"
 
 
@@ -29,7 +30,7 @@ def box(ax, x, y, w, h, text, color, size=10.5, weight="normal", mono=False, ali
     ax.add_patch(FancyBboxPatch((x, y), w, h, boxstyle="round,pad=0.02,rounding_size=0.08",
                                 fc=color, ec=EDGE, lw=1.0))
     tx = x + w / 2 if align == "center" else x + 0.1
-    ax.text(tx, y + h / 2, text, ha=align, va="center", fontsize=size, weight=weight,
+    ax.text(tx, y + h / 2, text, ha=align, va="center", fontsize=size * FS, weight=weight,
             family="monospace" if mono else "sans-serif", linespacing=1.35)
     return (x, y, w, h)
 
@@ -40,7 +41,7 @@ def arrow(ax, p, q, label=None, lx=0.0, ly=0.0, style="-|>", color=EDGE, rad=0.0
                                  connectionstyle=f"arc3,rad={rad}", linestyle=ls, shrinkA=2, shrinkB=2))
     if label:
         mx, my = (p[0] + q[0]) / 2 + lx, (p[1] + q[1]) / 2 + ly
-        ax.text(mx, my, label, ha=ha, va="center", fontsize=size, color="#222222",
+        ax.text(mx, my, label, ha=ha, va="center", fontsize=size * FS, color="#222222",
                 family="monospace" if mono else "sans-serif", linespacing=1.3)
 
 
@@ -62,32 +63,31 @@ def main() -> Path:
 
     # ------------------------------------------------------------------ the engines, one interface
     box(ax, 0.2, 11.6, 9.6, 0.62,
-        "Simulation.run(steps)  →  EngineChoice.choose(sim)     engine = \"auto\" | \"reference\" | \"numpy\" | "
-        "\"compiled\"", ENGINE, size=11, weight="bold")
+        "Simulation.run(steps)  →  EngineChoice.choose(sim):  auto | reference | numpy | compiled", ENGINE, size=11, weight="bold")
     engines = [
         (0.2, "reference  ·  ReferenceRun", "stages 1–6 below in plain NumPy,\nevery plug-in through its contract"),
-        (3.45, "numpy  ·  NumpyEngine", "the same stages over the rows of a Verlet\nlist (rebuilt when a site moved skin/2)"),
+        (3.45, "numpy  ·  NumpyEngine", "the same stages, vectorised over\nthe rows of a Verlet neighbour list"),
         (6.7, "compiled  ·  CompiledEngine", "the whole loop in Numba kernels,\nmany steps per call"),
     ]
     for x, title, text in engines:
         box(ax, x, 10.2, 3.1, 1.05, "", ENGINE)
-        ax.text(x + 1.55, 10.97, title, ha="center", va="center", fontsize=10.5, weight="bold")
-        ax.text(x + 1.55, 10.55, text, ha="center", va="center", fontsize=9.5, linespacing=1.3)
+        ax.text(x + 1.55, 10.97, title, ha="center", va="center", fontsize=10.5 * FS, weight="bold")
+        ax.text(x + 1.55, 10.55, text, ha="center", va="center", fontsize=9.5 * FS, linespacing=1.3)
         arrow(ax, (x + 1.55, 11.6), (x + 1.55, 11.25))
-    ax.text(5.0, 9.92, "reference, numpy: the loop below calls stepper.forces(q, v, t), commit(), ledger_powers()"
-            "   ·   compiled: the same steps in its kernels", ha="center", va="center", fontsize=9.5,
+    ax.text(5.0, 9.92, "reference, numpy: the loop below calls stepper.forces(q, v, t), commit(), ledger_powers();"
+            "  compiled: the same, in kernels", ha="center", va="center", fontsize=9.5 * FS,
             style="italic")
 
     # ------------------------------------------------------------------ the run loop (left)
     lx, lw = 0.35, 2.5
-    ax.text(lx + lw / 2, 9.42, "run loop, one step", ha="center", fontsize=11, weight="bold")
-    box(ax, lx, 8.5, lw, 0.65, "for k in range(steps):\n(prepare again if the scene changed)", LOOP, size=9)
+    ax.text(lx + lw / 2, 9.42, "run loop, one step", ha="center", fontsize=11 * FS, weight="bold")
+    box(ax, lx, 8.5, lw, 0.65, "for k in range(steps):\n(re-prepare if the scene changed)", LOOP, size=9)
     box(ax, lx, 7.45, lw, 0.65, "integrator.step(sim, dt)\ncalls back for forces", LOOP, size=9.5, mono=True)
     box(ax, lx, 2.9, lw, 0.7, "stepper.commit()\npending → committed", LOOP, size=9.5, mono=True)
     box(ax, lx, 1.85, lw, 0.75, "ledger.accumulate(dt,\n stepper.ledger_powers())\n(set_powers of the sets)",
         LOOP, size=8.8, mono=True)
     box(ax, lx, 1.0, lw, 0.6, "monitor.check(sim)\nevery check_every steps", LOOP, size=9)
-    box(ax, lx, 0.1, lw, 0.65, "checkpoint · observers obs(sim)\n(every `every` steps; they only read)",
+    box(ax, lx, 0.1, lw, 0.65, "checkpoint, observers obs(sim)\n(observers only read)",
         LOOP, size=8.6)
     c = lx + lw / 2
     arrow(ax, (c, 8.5), (c, 8.1))
@@ -95,7 +95,7 @@ def main() -> Path:
     arrow(ax, (c, 1.85), (c, 1.6))
     arrow(ax, (c, 1.0), (c, 0.75))
     polyline(ax, [(lx, 0.42), (0.1, 0.42), (0.1, 8.82), (lx, 8.82)], "#888888", ls="--", lw=1.0)
-    ax.text(0.17, 1.9, "next step", rotation=90, ha="center", va="center", fontsize=8.5, color="#666666")
+    ax.text(0.17, 1.9, "next step", rotation=90, ha="center", va="center", fontsize=8.5 * FS, color="#666666")
 
     # contact memory, between the integration and the commit
     box(ax, 0.55, 5.35, 2.3, 1.05, "committed ContactMemory\nkind → (keys (m,) int64,\n"
@@ -107,7 +107,7 @@ def main() -> Path:
     # ------------------------------------------------------------------ the force evaluation (middle)
     mx, mw = 3.75, 3.3
     cx = mx + mw / 2
-    ax.text(cx, 9.42, "one force evaluation", ha="center", fontsize=11, weight="bold")
+    ax.text(cx, 9.42, "one force evaluation", ha="center", fontsize=11 * FS, weight="bold")
     box(ax, mx, 7.45, mw, 0.7, "sim.acceleration(q, v, t)\n→ stepper.forces(q, v, t)", STAGE, size=10, mono=True)
     arrow(ax, (lx + lw, 7.95), (mx, 7.95), "q, v, t", lx=-0.28, ly=0.14, size=9.5)
     arrow(ax, (mx, 7.62), (lx + lw, 7.62), "a\n(3, n_bodies)", lx=-0.4, ly=-0.32, size=9, color=RED)
@@ -133,7 +133,7 @@ def main() -> Path:
 
     # ------------------------------------------------------------------ the plug-ins and hooks (right)
     rx, rw = 7.4, 2.45
-    ax.text(rx + rw / 2, 9.42, "plug-ins and hooks", ha="center", fontsize=11, weight="bold")
+    ax.text(rx + rw / 2, 9.42, "plug-ins and hooks", ha="center", fontsize=11 * FS, weight="bold")
     box(ax, rx, 5.95, rw, 1.55, "State  (to stages 1–4)\nq, v (3, n_bodies), t,\nsite_body, site_offset,\n"
         "site_radius, site_material,\nmass, fixed", PLUGIN, size=9)
     box(ax, rx, 4.25, rw, 0.95, "Wall\ncandidates, geometry,\nvelocity_at, omega", PLUGIN, size=9)
