@@ -235,6 +235,18 @@ def test_nav_leaves_out_missing_tutorials():
     assert kept == [{"Home": "index.md"}, {"Tutorials": ["tutorials/index.md", {"1. A": "tutorials/01_a.py"}]}]
 
 
+def test_tutorial_links_point_at_the_site():
+    """MkDocs does not resolve links inside a notebook: the hook turns a tutorial's ``../concepts/x.md``
+    (and ``../docs/...``) links into the site's URLs."""
+    pytest.importorskip("mkdocs")
+    links = _hooks().tutorial_links
+    html = ('<a href="../concepts/reference-step.md#a">p</a> <a href="../api/engine.md">a</a> '
+            '<img src="../docs/figures/pour.gif"> <a href="https://example.org/x.md">e</a>')
+    assert links(html, "../../") == ('<a href="../../concepts/reference-step/#a">p</a> '
+                                     '<a href="../../api/engine/">a</a> <img src="../../figures/pour.gif"> '
+                                     '<a href="https://example.org/x.md">e</a>')
+
+
 def test_tutorials_are_rendered(site):
     out, proc = site
     if proc.returncode != 0:

@@ -324,12 +324,37 @@ def _is_tutorial(page) -> bool:
     return uri.startswith("tutorials/") and uri.endswith(".py")
 
 
+_PAGE_LINK = re.compile(r'href="\.\./(?:docs/)?(?!\.\./)([^"#:]+?)\.md(#[^"]*)?"')
+
+
+def tutorial_links(html_text: str, up: str) -> str:
+    """The links of a rendered tutorial, pointed at the site (``up`` leads from the page to the site root).
+
+    MkDocs does not resolve the links inside a notebook, so a link to a page written as from
+    ``docs/tutorials/`` (``../concepts/engines.md#x``, or from ``tutorials/`` as
+    ``../docs/concepts/engines.md#x``) becomes the page's URL ``{up}concepts/engines/#x``, and an image
+    link ``../docs/figures/pour.gif`` (right for the script in ``tutorials/`` and a notebook opened
+    there) becomes the site's copy ``{up}figures/pour.gif``.
+
+    >>> tutorial_links('<a href="../concepts/engines.md#a">', "../../")
+    '<a href="../../concepts/engines/#a">'
+    >>> tutorial_links('<img src="../docs/figures/pour.gif"> <a href="../how-to/index.md">', "../../")
+    '<img src="../../figures/pour.gif"> <a href="../../how-to/">'
+    """
+    def page_url(m):
+        path = m.group(1)
+        path = path[: -len("index")] if path == "index" or path.endswith("/index") else path + "/"
+        return f'href="{up}{path}{m.group(2) or ""}"'
+
+    html_text = _PAGE_LINK.sub(page_url, html_text)
+    return re.sub(r'(src|href)="\.\./docs/', lambda m: f'{m.group(1)}="{up}', html_text)
+
+
 def on_page_content(html_text: str, page, config, files) -> str:  # noqa: ARG001 - MkDocs hook signature
-    """On a tutorial page, point the tutorials' own image links (``../docs/figures/pour.gif``, right for
-    the script in ``tutorials/`` and a notebook opened there) at the site's copy (``figures/``)."""
+    """On a tutorial page, point the tutorials' links at the site (:func:`tutorial_links`)."""
     if _is_tutorial(page):
         up = "../" * page.url.count("/")            # tutorials/05_angle_of_repose/ -> ../../
-        html_text = re.sub(r'(src|href)="\.\./docs/', lambda m: f'{m.group(1)}="{up}', html_text)
+        html_text = tutorial_links(html_text, up)
     return html_text
 
 
