@@ -142,8 +142,8 @@ touch.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[0.0, 0.0], [0.99, 0.0
                  velocities=[[v0, 0.0], [-v0, 0.0]])
 step = ReferenceEngine().evaluate(touch)
 kind, c, f = step.sets[0]
-print(f"{kind}: i={c.i}, j={c.j}, normal=({c.nx[0]:.0f}, {c.ny[0]:.0f}), overlap={c.overlap[0]:.4f}, "
-      f"v_n={c.vn[0]:.2f}, f_n={f.normal[0]:.2f}")
+print(f"{kind}: i={c.i}, j={c.j}, normal=({c.nx[0]:.0f}, {c.ny[0]:.0f}), overlap={c.overlap[0]:.4f}")
+print(f"v_n = {c.vn[0]:.2f}, f_n = {f.normal[0]:.2f}")
 print("fx on the disks:", step.forces[0])
 m_star = c.effective_mass
 assert np.allclose(f.normal, law.stiffness * c.overlap + law.damping * m_star * c.vn)
