@@ -212,7 +212,7 @@ class Contacts:
         centre-of-mass velocities of the two sides (for a wall, ``cj`` is any point
         of the wall's rigid motion and ``vj`` the wall velocity at that point).
         """
-        # --8<-- [start:assemble]
+        # --8<-- [start:assemble]  (this block is shown in docs/concepts/reference-step.md)
         axi, ayi = px - ci[0], py - ci[1]
         axj, ayj = px - cj[0], py - cj[1]
         # velocity of the material point of each body at the contact: v + omega x a

@@ -763,7 +763,7 @@ class Simulation:
             every = self.check_every
             # nobody but the integrator moves q, v inside the loop: it may skip its change detection
             with integ.exclusive(self) if hasattr(integ, "exclusive") else nullcontext():
-                # --8<-- [start:run-loop]
+                # --8<-- [start:run-loop]  (this block is shown in docs/concepts/reference-step.md)
                 for k in range(int(steps)):
                     if numpy.disks_only is None:          # (an observer may have changed the scene)
                         numpy.prepare()

@@ -137,7 +137,7 @@ class ContactLaw(ABC):
     # -------------------------------------------------------------- the engine side
     def evaluate(self, c: Contacts, dt: float) -> ContactForces:
         """Forces for a batch; pairs with ``overlap <= 0`` get zero force and zero history."""
-        # --8<-- [start:evaluate]
+        # --8<-- [start:evaluate]  (this block is shown in docs/concepts/reference-step.md)
         # the engine's batches hold touching contacts only (it says so with ``all_touching``)
         touching = None if c.__dict__.get("all_touching") else c.overlap > 0
         fn = self.normal_force(c)
