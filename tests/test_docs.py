@@ -208,7 +208,12 @@ def _nav_files(items) -> list[str]:
 
 def test_every_tutorial_is_in_the_nav():
     yaml = pytest.importorskip("yaml")
-    config = yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))
+
+    class Loader(yaml.SafeLoader):    # mkdocs.yml names a Python function (!!python/name:, the mermaid fence)
+        pass
+
+    Loader.add_multi_constructor("tag:yaml.org,2002:python/", lambda loader, suffix, node: None)
+    config = yaml.load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"), Loader=Loader)
     listed = set(_nav_files(config["nav"]))
     missing = [p.name for p in TUTORIALS if f"tutorials/{p.name}" not in listed]
     assert not missing, f"tutorials not in the Tutorials section of mkdocs.yml's nav: {missing}"
@@ -228,6 +233,18 @@ def test_nav_leaves_out_missing_tutorials():
                                                 {"2. B": "tutorials/02_b.py"}]}]
     kept = hooks._prune_nav(nav, lambda uri: uri != "tutorials/02_b.py")
     assert kept == [{"Home": "index.md"}, {"Tutorials": ["tutorials/index.md", {"1. A": "tutorials/01_a.py"}]}]
+
+
+def test_tutorial_links_point_at_the_site():
+    """MkDocs does not resolve links inside a notebook: the hook turns a tutorial's ``../concepts/x.md``
+    (and ``../docs/...``) links into the site's URLs."""
+    pytest.importorskip("mkdocs")
+    links = _hooks().tutorial_links
+    html = ('<a href="../concepts/reference-step.md#a">p</a> <a href="../api/engine.md">a</a> '
+            '<img src="../docs/figures/pour.gif"> <a href="https://example.org/x.md">e</a>')
+    assert links(html, "../../") == ('<a href="../../concepts/reference-step/#a">p</a> '
+                                     '<a href="../../api/engine/">a</a> <img src="../../figures/pour.gif"> '
+                                     '<a href="https://example.org/x.md">e</a>')
 
 
 def test_tutorials_are_rendered(site):
