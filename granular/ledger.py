@@ -109,13 +109,13 @@ def set_powers(sim, kind: str, c, f, t: float, powers: dict) -> None:
 
     The helper every Python engine feeds (the reference engine for all its contacts, the numpy
     engine for walls with their own geometry). For each contact the velocity of side *i* at
-    the contact point is :math:`\mathbf v_i + \omega_i	imes\mathbf a_i`, of side *j* the same
+    the contact point is :math:`\mathbf v_i + \omega_i\times\mathbf a_i`, of side *j* the same
     (or, against a wall, ``wall.velocity_at`` the contact point); with the relative velocity
     :math:`(v_n, v_t)` along :math:`(\hat n, \hat t)`:
 
     * ``normal_dissipation`` += :math:`\sum f^{diss}_n v_n` (the law's dashpot force);
     * ``tangential_power`` += :math:`\sum f_t v_t`;
-    * ``rolling_power`` += :math:`\sum 	au\,(\omega_i - \omega_j)` (if the law returns a torque);
+    * ``rolling_power`` += :math:`\sum \tau\,(\omega_i - \omega_j)` (if the law returns a torque);
     * against a wall, ``work_walls`` += :math:`\sum \mathbf F\cdot\mathbf v_{wall}` with
       :math:`\mathbf F = -f_n\hat n + f_t\hat t` the force on the grain.
 
