@@ -342,3 +342,19 @@ def test_pages_agree_with_the_default_time_step():
     wrong = re.compile(r"(1/50|fiftieth) of the (contact time of the )?stiffest", re.IGNORECASE)
     bad = [str(p.relative_to(ROOT)) for p in PAGES + TUTORIALS if wrong.search(p.read_text(encoding="utf-8"))]
     assert not bad, f"pages that call the default step 1/50 of the stiffest contact (it is 1/35): {bad}"
+
+
+def test_no_control_characters_in_text_files():
+    r"""A LaTeX macro written into a non-raw string loses its backslash: ``"\frac"`` is a form feed and
+    ``"\tau"`` a tab, and the page shows "rac" or " au". Tabs, form feeds, bells, backspaces, vertical
+    tabs and carriage returns have no place in the project's sources, docs and tutorials."""
+    bad = re.compile("[\x07\x08\x09\x0b\x0c\x0d]")
+    files = [p for d in ("granular", "docs", "tutorials", "benchmarks", "tests", "examples")
+             for p in (ROOT / d).rglob("*") if p.suffix in (".py", ".md", ".toml", ".yml")]
+    found = []
+    for p in files:
+        for n, line in enumerate(p.read_text(encoding="utf-8").splitlines(keepends=False), 1):
+            m = bad.search(line)
+            if m:
+                found.append(f"{p.relative_to(ROOT)}:{n}: {m.group()!r} in {line.strip()[:60]!r}")
+    assert not found, "control characters (a lost backslash?):\n" + "\n".join(found)

@@ -392,7 +392,7 @@ save_figure(fig, "08_cohesive_heap")
 # spring is $k\max(\delta - w, 0)$, and its dashpot is switched on by
 # $s = \operatorname{sign}(\max(\delta - w, 0))$, which is 1 in the core and 0 in the shell:
 #
-# $$ f_n = -rac{\pi W}{2w}\sinrac{\pi\min(\delta, w)}{w} + k\max(\delta - w, 0) + s\,\gamma m^* v_n. $$
+# $$ f_n = -\frac{\pi W}{2w}\sin\frac{\pi\min(\delta, w)}{w} + k\max(\delta - w, 0) + s\,\gamma m^* v_n. $$
 
 # %%
 from granular.contact_laws import ScalarLaw
