@@ -271,12 +271,12 @@ def figure_relaxation(result: dict, path):
 
 
 def figure_tilt(result: dict, path):
-    """The tilting test: the pile's surface angle and the kinetic energy per grain against the tilt.
+    r"""The tilting test: the pile's surface angle and the kinetic energy per grain against the tilt.
 
     Top: the surface angle against the horizontal (the measured angle of the pile plus the tilt when
     gravity is turned), starting at the angle of repose; a star marks the surface angle at the
-    avalanche, a cross the angle of repose + the tilt (higher when the pile relaxed as it tilted). Bottom: the kinetic energy per grain :math:`\kappa` [m g σ] (log scale) with the
-    avalanche threshold; a vertical line in both panels marks the tilt at which :math:`\kappa`
+    avalanche, a cross the angle of repose + the tilt (higher when the pile relaxed as it tilted).
+    Bottom: the kinetic energy per grain :math:`\kappa` [m g σ] (log scale) with the avalanche threshold; a vertical line in both panels marks the tilt at which :math:`\kappa`
     crossed it. ``result`` is :func:`~granular.experiments.run_tilt`'s.
     """
     plt = pyplot()

@@ -27,12 +27,15 @@ from granular.experiments.presets import PaperScene
 from granular.experiments.sweep import run_sweep, sweep_jobs
 
 #: CLI flags of the tiny scene; TINY_SCENE is the same scene built in Python
-TINY = ["--quick", "--grains", "6", "--box-width", "4", "--floor-length", "10", "--rest-threshold", "1e-2"]
+#: (the damping of 1e3 1/s these 6-grain piles were tuned with: with the preset's overdamped 1e4 they are
+#: too flat to fit an angle)
+TINY = ["--quick", "--grains", "6", "--box-width", "4", "--floor-length", "10", "--rest-threshold", "1e-2",
+        "--damping", "1e3", "--shear-damping", "1e3"]
 
 
 def tiny_scene(max_time=0.02, **kw):
     return PaperScene().quick().with_(n_grains=6, box_width=4.0, floor_length=10.0, rest_threshold=1e-2,
-                                      max_time=max_time, **kw)
+                                      dissipation=1e3, shear_dissipation=1e3, max_time=max_time, **kw)
 
 
 def valid(r) -> bool:

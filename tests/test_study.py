@@ -22,6 +22,8 @@ elongations = [0.0, 0.5]
 seeds = 2
 bootstrap = 100
 [scene]
+dissipation = 1e3         # the damping this 4-grain scene was tuned with (the preset's is 1e4)
+shear_dissipation = 1e3
 n_grains = 4
 box_width = 4.0
 floor_length = 10.0

@@ -67,14 +67,16 @@ def parse_range(text: str) -> list[float]:
 _SCENE_FLAGS = (("elongation", "elongation"), ("grain_class", "grain_class"), ("integrator", "integrator"),
                 ("diameter2", "diameter2"), ("grains", "n_grains"), ("box_width", "box_width"),
                 ("floor_length", "floor_length"), ("rest_threshold", "rest_threshold"), ("max_time", "max_time"),
-                ("observe", "observe_time"))
+                ("observe", "observe_time"), ("damping", "dissipation"), ("shear_damping", "shear_dissipation"),
+                ("floor_disorder", "floor_disorder"))
 
 
 #: PaperScene field -> the flag that sets it, so that a message about a scene field names the flag
 _FLAG_OF = {"elongation": "--elongation", "grain_class": "--class", "integrator": "--integrator",
             "diameter2": "--diameter2", "n_grains": "--grains", "box_width": "--box-width",
             "floor_length": "--floor-length", "rest_threshold": "--rest-threshold", "max_time": "--max-time",
-            "observe_time": "--observe"}
+            "observe_time": "--observe", "dissipation": "--damping", "shear_dissipation": "--shear-damping",
+            "floor_disorder": "--floor-disorder"}
 
 
 def _scene_names(args) -> dict:
@@ -545,6 +547,14 @@ def _common(p, elongation=True):
     p.add_argument("--max-time", type=float, default=None, help="max simulated seconds per stage (default 10)")
     p.add_argument("--observe", type=float, default=None,
                    help="keep measuring the angle this long after rest, in sqrt(sigma/g) (creep study; default 0)")
+    p.add_argument("--damping", type=float, default=None, metavar="GAMMA",
+                   help="normal damping rate gamma / s^-1 (default 1e4, '100 g' read in reduced units; "
+                        "1e3 is the SI reading, see docs/study.md)")
+    p.add_argument("--shear-damping", type=float, default=None, metavar="GAMMA_S",
+                   help="shear damping rate gamma_s / s^-1 (default 1e4)")
+    p.add_argument("--floor-disorder", type=float, default=None, metavar="SPREAD",
+                   help="relative spread of the floor spheres' diameters, 0-0.9 (default 0: the paper's "
+                        "identical spheres; 0.4 breaks the floor's lock on disks)")
     from ..integrators import INTEGRATORS
 
     names = sorted(INTEGRATORS)

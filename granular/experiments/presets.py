@@ -38,8 +38,11 @@ PROVENANCE = {
     "friction": "paper p.4: mu = 0.2",
     "young": "ours, reading the garbled 'gamma = 1000 g m/sigma' (p.4) as Y m = 1000 g m/sigma, i.e. "
              "Y = 1000 g/sigma = 1e7 s^-2: a grain's own weight then compresses a contact by sigma/1000",
-    "dissipation": "ours, reading 'gamma = gamma_s = 100 g' (p.4) as 100 x 10 = 1e3 s^-1 "
-                   "(restitution of a head-on dimer-dimer collision 0.49)",
+    "dissipation": "ours, reading 'gamma = gamma_s = 100 g' (p.4) in the reduced units that also give "
+                   "Y = 1000 g/sigma: gamma = 100 sqrt(g/sigma) = 1e4 s^-1 (contacts overdamped, no bounce); "
+                   "the study of docs/study.md chose it over the SI reading 100 x 10 = 1e3 s^-1 (restitution "
+                   "0.49): with gamma_s = 1e4 the angle is flat, then rises, with a break consistent with 0.5 "
+                   "sigma; with 1e3 it falls, then rises only beyond 0.85 sigma",
     "shear_dissipation": "as dissipation (the paper: gamma = gamma_s)",
     "wall_diameter": "paper p.5: wall spheres of diameter d0 = sigma/2",
     "wall_spacing": "paper p.5: wall spheres rigidly packed at distance sigma/2 (touching)",
@@ -101,8 +104,8 @@ _FIXES = {
     "dt_fraction": "pass the time step as a fraction of the contact time, e.g. 0.028",
     "max_overlap": "pass the largest overlap / smaller radius before a run is declared diverged, e.g. 0.9",
     "friction": "pass a Coulomb coefficient mu >= 0, e.g. 0.2",
-    "dissipation": "pass gamma >= 0 in s^-1, e.g. 1e3",
-    "shear_dissipation": "pass gamma_s >= 0 in s^-1, e.g. 1e3",
+    "dissipation": "pass gamma >= 0 in s^-1, e.g. 1e4 (the preset) or 1e3",
+    "shear_dissipation": "pass gamma_s >= 0 in s^-1, e.g. 1e4 (the preset) or 1e3",
     "elongation": "pass the centre-to-centre distance e >= 0 in units of sigma (0 = disks), e.g. 0.6",
     "observe_time": "pass a time >= 0 in sqrt(sigma/g) (0 = stop at rest)",
     "floor_disorder": "pass a relative spread of the floor-sphere diameters in [0, 0.9], e.g. 0.2 (0 = the "
@@ -354,8 +357,8 @@ class PaperScene:
     gravity: float = 10.0
     friction: float = 0.2
     young: float = 1e7
-    dissipation: float = 1e3
-    shear_dissipation: float = 1e3
+    dissipation: float = 1e4
+    shear_dissipation: float = 1e4
     wall_diameter: float = 0.5
     wall_spacing: float = 0.5
     n_grains: int = 300
