@@ -28,7 +28,8 @@
 #
 # with overlap $\delta$, normal and tangential relative velocities $v_n, v_t$ at the contact point,
 # $Y = 10^7\ \mathrm{s^{-2}}$ (a grain's own weight compresses a contact by $\sigma/1000$),
-# $\gamma = \gamma_s = 10^3\ \mathrm{s^{-1}}$ and $\mu = 0.2$. The walls are rows of touching spheres
+# $\gamma = \gamma_s = 10^4\ \mathrm{s^{-1}}$ (overdamped contacts: the paper's "100 g" in reduced units, the
+# reading its [study](../study.md) chose) and $\mu = 0.2$. The walls are rows of touching spheres
 # of diameter $\sigma/2$: smooth walls cannot hold a pile. `PROVENANCE` says where every number
 # comes from (the paper, or our reading of it).
 #

@@ -22,7 +22,8 @@
 # it finishes, and writes a summary table with the mean and standard error per elongation.
 #
 # Our full sweep (11 elongations x 5 seeds on the paper's 300-grain scene, `docs/data/fig5_summary.json`,
-# reported on the paper page of the documentation, `docs/paper.md`) took about 1.6 CPU-hours. Here we run a **reduced sweep**:
+# reported on the paper page of the documentation, `docs/paper.md`) takes about 9 CPU-minutes on the
+# compiled engine. Here we run a **reduced sweep**:
 # 6 elongations x 2 seeds on `PaperScene().quick()` (60 grains in a box 10 σ wide), a few minutes on
 # a laptop with two cores; `GRANULAR_FAST=1` runs 2 elongations x 1 seed on a tiny scene (24 grains)
 # in seconds. Then we set it beside the full sweep and ask honestly what either of them shows.
@@ -150,7 +151,7 @@ print(f"full sweep: {full['runs']} runs, {full['failed']} failed, seeds per poin
       f"{cpu_hours:.1f} CPU-hours; angles {full_a.min():.1f}-{full_a.max():.1f} deg; "
       f"arctan(mu) = {math.degrees(math.atan(scene.friction)):.1f} deg")
 assert full["failed"] == 0 and np.allclose(full_e, np.round(np.arange(0, 1.01, 0.1), 10))
-assert np.all((full_a > 9.0) & (full_a < 15.0))           # what the paper page reports: 9-14 deg
+assert np.all((full_a > 14.0) & (full_a < 21.0))          # what the paper page reports: 14.9-20.3 deg
 
 # %%
 import sys
@@ -221,18 +222,18 @@ print(f"disks {full_a[0]:.1f} deg; lowest {full_a.min():.1f} deg at e = {full_e[
       f"e = 1: {full_a[-1]:.1f} deg")
 
 # %% [markdown]
-# **What our full sweep found.** No threshold of the paper's kind: below $e = 0.5$ the curve is not
-# flat, it *falls*, from 13.5° for disks to about 9.5° around $e = 0.4$-$0.8\,\sigma$, and it rises
-# again only beyond $0.8\,\sigma$, to 14.2° at $e = \sigma$; the whole curve stays within a few degrees
-# of $\arctan\mu = 11.3°$. (The two slopes above only summarise that shape: the curve is not two
-# straight pieces, and $e = 0.5$ has an unexplained high point, $12.5 \pm 0.4°$, in all five seeds.) With a viscous-Coulomb
-# law and no static friction, what holds a pile up is mostly the Coulomb cap: a dimer that cannot roll
-# slides once the slope beats $\arctan\mu$, and creeps below it. Disks are held by the roughness of
-# the floor and by their neighbours; the deepest notches ($e \to \sigma$) make the piles steeper again.
-# The paper's steep rise beyond 0.5 would need something that our reading of its parameters lacks;
-# the paper page (`docs/paper.md`) lists the suspects: our reading of the garbled $\gamma$ and $Y$, the
-# box size (not given), the rest criterion, and the number of seeds. The paper gives no numbers, so the
-# comparison is with the shape of its curve only.
+# **What our full sweep found.** A flat stretch and a late rise, but not the paper's threshold: from
+# $e = 0.1$ to $0.9\,\sigma$ the angle stays at 14.9-16.8°, and it jumps to 20.3° at $e = \sigma$; a
+# flat-then-rise fit puts the break at $0.90\,\sigma$. Disks stand higher (19.2 ± 1.4°) than the
+# shortest dimers, because the floor of touching $\sigma/2$ spheres locks unit disks into a triangular
+# packing. The preset's damping ($\gamma = \gamma_s = 10^4\ \mathrm{s^{-1}}$) is the reading of the
+# paper's garbled "100 g" that a study of 1 265 runs chose (`docs/study.md`): with it, and both walls
+# removed, the break of the flat-then-rise fit is at $0.74\,\sigma$ (95 % interval 0.29-0.85), and on a
+# disordered floor at $0.49\,\sigma$ (0.23-0.68); with the other reading ($10^3$) the curve falls from
+# the disks and rises only beyond $0.85\,\sigma$, close to $\arctan\mu = 11.3°$ throughout. The
+# shear damping is what matters: the paper's shear force is viscous up to the Coulomb cap, and a larger
+# $\gamma_s$ reaches the cap at smaller sliding speeds, closer to true static friction. The paper gives
+# no numbers, so the comparison is with the shape of its curve only.
 #
 # ## Seeds, chaos and error bars
 #
@@ -279,4 +280,4 @@ for r in runs:
 #   observation time are part of the result, and every run file records its whole `angle_history`.
 #
 # To run the full Fig. 5 yourself: `granular sweep --elongation 0:1:0.1 --seeds 5 --workers 2 --out sweep/`
-# (resumable; about 1.6 CPU-hours). The tilting curve of Fig. 5 is tutorial 7.
+# (resumable; about 9 CPU-minutes compiled). The tilting curve of Fig. 5 is tutorial 7.
