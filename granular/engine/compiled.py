@@ -73,7 +73,7 @@ import numpy as np
 from ..errors import GranularError
 from ..neighbors import remap_history
 from .base import Engine, numba_available
-from .order import BodyOrder, sorted_order
+from .order import BodyOrder, cell_order
 
 __all__ = ["CompiledEngine", "compile_kernels", "law_slot", "law_table"]
 
@@ -159,6 +159,31 @@ def compile_kernels(material_tables: bool = False, user_laws: bool = False, para
         COMPILE_SECONDS_PARALLEL = time.perf_counter() - t0
         spent += COMPILE_SECONDS_PARALLEL
     return spent
+
+
+def _state_fingerprint(q, v) -> tuple:
+    """A fingerprint of the body coordinates and velocities: their shapes, dtypes and the SHA-1 of their bytes.
+
+    The compiled engine keeps it at the end of a chunk instead of copies of ``q`` and ``v`` (48 bytes
+    per body at 3 x 8 bytes each): if the next run finds the same fingerprint, nobody changed the
+    state in between and the engine's lists and memory are still those of ``sim`` (its ``_current``
+    check). Bytes are compared, so ``-0.0`` and ``0.0`` differ (the engine then merely rebuilds its
+    list, which does not change the results). Costs one pass over ``q`` and ``v`` per chunk (SHA-1 runs
+    at about 1 GB/s), never per step.
+
+    >>> import numpy as np
+    >>> q, v = np.zeros((3, 2)), np.ones((3, 2))
+    >>> _state_fingerprint(q, v) == _state_fingerprint(q.copy(), v.copy())
+    True
+    >>> q[2, 1] = 1e-300
+    >>> _state_fingerprint(q, v) == _state_fingerprint(np.zeros((3, 2)), v)
+    False
+    """
+    import hashlib
+    q, v = np.ascontiguousarray(q), np.ascontiguousarray(v)
+    h = hashlib.sha1(q.data)
+    h.update(v.data)
+    return q.shape, v.shape, q.dtype.str, v.dtype.str, h.digest()
 
 
 def _law_code(law):
@@ -428,7 +453,7 @@ class CompiledEngine(Engine):
     name = "compiled"
 
     def __init__(self):
-        self._seen = None            # (scene version, step, t, q copy, v copy) left by the last chunk
+        self._seen = None            # (scene version, step, t, fingerprint of q and v) left by the last chunk
         self._scene = None           # scene version the static arrays were made for
         self.x = np.zeros((0, 2))    # site centres (n_sites, 2), the kernels' work array
         #: seconds this engine's first run spent compiling (or loading) the kernels
@@ -488,9 +513,12 @@ class CompiledEngine(Engine):
         t = st.t
         order = self._adopt_order(sim)          # the site arrays in the engine's order (granular.engine.order)
         self.sb = np.ascontiguousarray(order.site_body, dtype=np.int64)
-        self.off = np.ascontiguousarray(order.sites(st.site_offset).T, dtype=np.float64)   # (n_sites, 2)
-        self.rad = np.ascontiguousarray(order.sites(st.site_radius), dtype=np.float64)
         self.rigid = not bool(st.all_offsets_zero)
+        # the body-frame offsets (n_sites, 2); none when every site is at its body's centre (disks: the
+        # kernels read ``off`` only when ``rigid``)
+        self.off = (np.ascontiguousarray(order.sites(st.site_offset).T, dtype=np.float64) if self.rigid
+                    else np.zeros((0, 2)))
+        self.rad = np.ascontiguousarray(order.sites(st.site_radius), dtype=np.float64)
         spheres, flats = [], []
         for w in sim.walls:
             if w.active:
@@ -532,7 +560,7 @@ class CompiledEngine(Engine):
         if want is not None and want.shape[0] != st.n_bodies:
             want = None
         if want is None and sim.sort:
-            want = sim.engine_order = sorted_order(st, self.sort_cell(sim), sim.sort_curve).body
+            want = sim.engine_order = cell_order(st.q[:2].T, self.sort_cell(sim), sim.sort_curve)
             self.sorts += 1
         if want is None:
             want = np.arange(st.n_bodies)
@@ -560,7 +588,7 @@ class CompiledEngine(Engine):
 
     def _resort(self, sim) -> None:
         """Sort the bodies again at the current (exported) state; if the order changed, take the state in it."""
-        new = sorted_order(sim.state, self.sort_cell(sim), sim.sort_curve).body
+        new = cell_order(sim.state.q[:2].T, self.sort_cell(sim), sim.sort_curve)
         if np.array_equal(new, sim.engine_order):
             return
         sim.engine_order = new
@@ -582,13 +610,18 @@ class CompiledEngine(Engine):
         free = (~fixed).astype(float)
         self.inv = np.ascontiguousarray(np.column_stack([free / mass, free / mass, free / inertia]))
         self.grav = np.ascontiguousarray(np.column_stack([free * sim.gravity[0], free * sim.gravity[1]]))
-        self.weight = np.ascontiguousarray(self.grav * mass[:, None])
-        self.kin = np.ascontiguousarray(np.column_stack([free * mass, free * inertia]))
+        if sim.energy_ledger:     # the weights and the kinetic-energy factors serve the ledger only
+            self.weight = np.ascontiguousarray(self.grav * mass[:, None])
+            self.kin = np.ascontiguousarray(np.column_stack([free * mass, free * inertia]))
+        else:                     # (the kernels read them only with the ledger on)
+            self.weight, self.kin = np.zeros((0, 2)), np.zeros((0, 2))
         self.mass = np.ascontiguousarray(mass, dtype=np.float64)
         self.fixed = np.ascontiguousarray(fixed, dtype=np.bool_)
         self.any_fixed = bool(fixed.any())
         self.lc, self.lp, self.smat, self.wmat, self.tab = law_table(
             sim.law, o.sites(st.site_material), [w.material for w in self.spheres + self.flats])
+        if self.tab is None:               # one law: the kernels never read the site materials
+            self.smat = np.zeros(0, np.int64)
         self.roll = self.lp if bool(np.any(self.lp[:, 7] != 0.0)) else None   # (None: the couple is compiled out)
         users = _scalar_laws(sim.law)
         self.ulaw = None                   # (None: the user-law call is compiled out)
@@ -628,6 +661,7 @@ class CompiledEngine(Engine):
         self.t_build[0] = st.t
         K.site_positions(np.ascontiguousarray(self.order.bodies(st.q).T), self.sb, self.off, self.rigid, self.x)
         empty = (np.zeros(ns + 1, np.int64), np.zeros(0, np.int64), np.zeros((k, 0)))
+        self.lists = None                       # (the old list is not read: freed before the new one is made)
         self.lists = list(K.build_lists(self.x, self.rad, self.sb, self.fixed, self.any_fixed, float(sim.skin),
                                         self.E, self.er, self.fA, self.fE, *empty))
         self.z0 = self.x.copy()
@@ -679,14 +713,14 @@ class CompiledEngine(Engine):
             sim.integrator.adopt_acceleration(sim, self.order.to_user(self.a))
         elif self.method == K.INTEG_GEAR and self.r_valid:
             sim.integrator.adopt_history(sim, self.order.to_user(self.R), float(sim.dt))
-        self._seen = (sim.scene_version, st.step, st.t, st.q.copy(), st.v.copy())
+        self._seen = (sim.scene_version, st.step, st.t, _state_fingerprint(st.q, st.v))
 
     def _current(self, sim) -> bool:
         """Whether the engine's lists and acceleration still describe ``sim`` (nothing changed since the last chunk)."""
         s = self._seen
         st = sim.state
         return (s is not None and s[0] == sim.scene_version and s[1] == st.step and s[2] == st.t
-                and s[3].shape == st.q.shape and np.array_equal(s[3], st.q) and np.array_equal(s[4], st.v))
+                and s[3] == _state_fingerprint(st.q, st.v))
 
     def prepared_for(self, sim) -> bool:
         """Whether the engine's arrays were made for ``sim``'s scene as it is now (and in its order)."""
@@ -738,6 +772,56 @@ class CompiledEngine(Engine):
         walls = self.E.nbytes + self.er.nbytes + self.e_wall.nbytes
         return int(body + site + lists + walls)
 
+    def memory_report(self) -> dict[str, int]:
+        r"""The bytes of every array this engine holds between runs, by name: ``{name: nbytes}`` (int).
+
+        What stays resident while a simulation lives, not the transients of a step: the static site
+        arrays (``sb``, ``off``, ``rad``, ...), the per-run body constants (``inv``, ``grav``, ...), the
+        site centres now and at the last build (``x``, ``z0``), the candidate list (``start``, ``J``,
+        ``H``: ``J`` and ``H`` at their *capacity*, not their used length ``start[-1]``), the wall arrays,
+        the integrator's history (``a``, ``R``) and the space order (``order.body``, ``order.site``, ...;
+        with one site per body the site permutations are the body ones, one buffer). Inside a run,
+        :func:`~granular.engine.kernels.run_steps` adds its body-major copies of ``q, v, a`` and the force
+        ``F`` (4 x 24 bytes per body), the memory being computed ``Hn`` (as ``H``) and, at a neighbour
+        rebuild, a second ``J`` and ``H`` while the old ones are read (see
+        :func:`~granular.engine.kernels.build_lists`); ``benchmarks/memory_probe.py`` measures those peaks.
+        Each buffer counts once, under the first name that holds it (``sb`` is ``order.site_body``).
+        Divide the total by ``n_sites`` for bytes per site.
+
+        Example
+        -------
+        >>> from granular import Disk, FlatWall, LinearSpringDashpot, Simulation
+        >>> from granular.engine import numba_available
+        >>> sim = Simulation(law=LinearSpringDashpot(stiffness=1e4), engine="auto", walls=[FlatWall((-3, 0), (3, 0))])
+        >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.5], [1.0, 0.5]])
+        >>> sim.run(steps=2)
+        >>> rep = sim.engine_choice.compiled.memory_report() if numba_available()[0] else {"J": 0}
+        >>> all(isinstance(v, int) for v in rep.values()) and "J" in rep
+        True
+        """
+        out: dict[str, int] = {}
+        seen: set[int] = set()
+
+        def add(name, value):
+            if isinstance(value, np.ndarray):
+                base = value
+                while isinstance(base.base, np.ndarray):
+                    base = base.base
+                if id(base) not in seen:        # a buffer shared by two names counts once, under the first
+                    seen.add(id(base))
+                    out[name] = out.get(name, 0) + int(base.nbytes)
+
+        for name, value in vars(self).items():
+            if name == "lists" and value is not None:
+                for part, arr in zip(("start", "J", "H"), value):
+                    add(part, arr)
+            elif name == "order" and value is not None:
+                for part, arr in vars(value).items():
+                    add(f"order.{part}", arr)
+            else:
+                add(name.lstrip("_"), value)
+        return out
+
     def forces(self, sim) -> np.ndarray:
         """The kernel's contact forces and torques at ``sim``'s current state, ``(3, n_bodies)``; nothing advances.
 
@@ -756,7 +840,7 @@ class CompiledEngine(Engine):
         self._body_arrays(sim)
         if not self._current(sim):
             self._import(sim)
-            self._seen = (sim.scene_version, st.step, st.t, st.q.copy(), st.v.copy())
+            self._seen = (sim.scene_version, st.step, st.t, _state_fingerprint(st.q, st.v))
         q, v = np.ascontiguousarray(self.order.bodies(st.q).T), np.ascontiguousarray(self.order.bodies(st.v).T)
         self._place(st.t)
         K.site_positions(q, self.sb, self.off, self.rigid, self.x)

@@ -126,7 +126,7 @@ def _grid(p, n, cell, max_cells):
             break
         cell *= 2.0
     counts = np.zeros(nx * ny + 1, np.int64)
-    cid = np.empty(n, np.int64)
+    cid = np.empty(n, np.int32)            # (a cell index: below 4 n + 64 cells)
     for a in range(n):
         cx = int((p[a, 0] - x0) / cell)
         cy = int((p[a, 1] - y0) / cell)
@@ -162,8 +162,8 @@ def _isort(buf, m):
 def _append(out_j, out_h, old_start, old_j, old_h, i, buf, m, pos):
     """Append the sorted candidates ``buf[:m]`` of site ``i`` at ``pos``, carrying memory from the old list."""
     k = out_h.shape[0]
-    if pos + m > out_j.shape[0]:               # grow (doubling)
-        cap = max(2 * out_j.shape[0], pos + m + 16)
+    if pos + m > out_j.shape[0]:               # grow (by half)
+        cap = max(out_j.shape[0] + out_j.shape[0] // 2, pos + m + 16)
         nj = np.empty(cap, np.int64)
         nj[:pos] = out_j[:pos]
         nh = np.zeros((k, cap))
@@ -191,6 +191,11 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
     (``n_sites + element``) or a flat wall (``n_sites + n_elements + wall``); each site's partners
     are sorted, so sites come first, then spheres, then flat walls. Site pairs of one body and
     pairs of two fixed bodies are left out. Returns ``(start, J, H)``.
+
+    Memory: ``J`` and ``H`` are allocated with a capacity of the old list's length plus an eighth
+    plus 64 rows (4 rows per site when there is no old list of these sites) and grow by half when
+    short, so they hold ``start[-1]`` rows and some spare (the rows past ``start[-1]`` are never
+    read); the scratch ``buf`` of one site's candidates holds at most 9 cells of each grid.
     """
     ns = x.shape[0]
     ne = E.shape[0]
@@ -202,12 +207,21 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
     ermax = 0.0
     for e in range(ne):
         ermax = max(ermax, er[e])
-    buf = np.empty(ns + ne + nf + 1, np.int64)
     # a grid of the sites (side 2 r_max + skin) and one of the wall spheres (side r_max + er_max + skin)
     x0, y0, cell, nx, ny, cstart, items = _grid(x, ns, 2.0 * rmax + skin, 4 * ns + 64)
     ex0, ey0, ecell, enx, eny, estart, eitems = _grid(E, ne, rmax + ermax + skin, 4 * ne + 64)
+    most = 0                                  # one site's candidates: at most 9 cells of each grid, the flat walls
+    for c in range(nx * ny):
+        most = max(most, cstart[c + 1] - cstart[c])
+    emost = 0
+    for c in range(enx * eny):
+        emost = max(emost, estart[c + 1] - estart[c])
+    buf = np.empty(min(9 * most + 9 * emost, ns + ne) + nf + 1, np.int64)
     start = np.zeros(ns + 1, np.int64)
-    out_j = np.empty(max(4 * ns, 16), np.int64)      # (grows by doubling)
+    n_old = old_start[ns] if old_start.shape[0] == ns + 1 else 0
+    # capacity: the last list's length and an eighth (the candidates change little between builds), else
+    # 4 per site; grows by half when short
+    out_j = np.empty(max(n_old + n_old // 8 + 64 if n_old > 0 else 4 * ns, 16), np.int64)
     out_h = np.zeros((k, out_j.shape[0]))
     pos = 0
     for i in range(ns):
@@ -749,6 +763,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             dmax2 = max(dmax2, ddx * ddx + ddy * ddy)
         dsite = math.sqrt(dmax2)
         if not (2.0 * dsite <= skin and dsite + dwall <= skin):   # (or with a moving wall, skin in all)
+            Hn = np.zeros((k, 0))                   # (scratch: freed before the new list is allocated)
             start, J, H = build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H)
             z0[:, :] = x
             t_build[0] = t

@@ -132,7 +132,9 @@ class BodyOrder:
         Internal -> user body index, and its inverse (user -> internal).
     site, site_rank : (n_sites,) int64
         Internal -> user site index (each body's sites together, in internal body order, in user
-        order within a body), and its inverse.
+        order within a body), and its inverse. When every body has one site and site ``s`` belongs
+        to body ``s`` (a scene of disks), they *are* ``body`` and ``rank`` (the same arrays, no copy:
+        16 bytes per site saved); read them, never write into them.
     site_body : (n_sites,) int64
         The internal body index of each internal site (what the kernels' ``sb`` holds).
     identity : bool
@@ -152,9 +154,13 @@ class BodyOrder:
             raise ValueError(f"BodyOrder: body must be a permutation of 0..{nb - 1}")
         self.body = body
         self.rank = rank
-        self.site = np.argsort(rank[site_body], kind="stable").astype(np.int64)
-        self.site_rank = np.empty_like(self.site)
-        self.site_rank[self.site] = np.arange(self.site.shape[0])
+        if site_body.shape[0] == nb and np.array_equal(site_body, np.arange(nb)):
+            # one site per body, site s on body s (disks): the site permutations are the body ones
+            self.site, self.site_rank = body, rank
+        else:
+            self.site = np.argsort(rank[site_body], kind="stable").astype(np.int64)
+            self.site_rank = np.empty_like(self.site)
+            self.site_rank[self.site] = np.arange(self.site.shape[0])
         self.site_body = np.ascontiguousarray(rank[site_body[self.site]])
         self.identity = bool(np.array_equal(body, np.arange(nb)) and np.array_equal(self.site, np.arange(self.site.shape[0])))
 
