@@ -341,20 +341,16 @@ def main(argv=None):
     # opt in to the process-wide allocator setting (granular/_malloc.py); workers inherit it
     os.environ.setdefault("GRANULAR_MALLOC_TUNING", "1")
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    from lammps_scenes import add_common_arguments
     p.add_argument("--quick", action="store_true", help="smoke test: small N, few steps (< 2 minutes)")
-    p.add_argument("--sizes", default=None, help="comma-separated site counts (default 1000,4000,16000,64000)")
-    p.add_argument("--scenes", default="disks,dimers", help="comma-separated: disks, dimers")
-    p.add_argument("--settle-time", type=float, default=None,
-                   help="settling before timing, in time units, for every scene (default: 1.5 for disks, "
-                        "2.0 for dimers; quick: a tenth of that); steps = time/dt")
-    p.add_argument("--timed-site-steps", type=float, default=None,
-                   help="site-steps per timed segment: steps = max(100, this/N) (default 1.5e7; quick 5e5)")
-    p.add_argument("--repeats", type=int, default=2, help="timed segments per code (alternating)")
-    p.add_argument("--seed", type=int, default=0)
+    add_common_arguments(p, sizes=None, scenes="disks,dimers", repeats=2, timed_site_steps=None, out=None, help={
+        "sizes": "comma-separated site counts (default 1000,4000,16000,64000; quick: 400,1000)",
+        "settle_time": "settling before timing, in time units, for every scene (default: 1.5 for disks, "
+                       "2.0 for dimers; quick: a tenth of that); steps = time/dt",
+        "timed_site_steps": "site-steps per timed segment: steps = max(100, this/N) (default 1.5e7; quick 5e5)",
+        "repeats": "timed segments per code, alternating (default %(default)s)",
+        "out": "JSON output (default benchmarks/results/lammps_compare.json; --quick: lammps_compare_quick.json)"})
     p.add_argument("--pin", type=int, default=None, help="pin both workers to this CPU (os.sched_setaffinity)")
-    p.add_argument("--no-lammps", action="store_true", help="granular only")
-    p.add_argument("--out", default=None,
-                   help="JSON output (default benchmarks/results/lammps_compare.json; --quick: lammps_compare_quick.json)")
     p.add_argument("--figure", type=Path, default=None,
                    help="figure (default benchmarks/figures/lammps_speed.png; --quick: lammps_speed_quick.png)")
     p.add_argument("--replot", action="store_true", help="only redraw the figure from the existing JSON")

@@ -31,7 +31,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-__all__ = ["Params", "DT", "SETTLE_TIME", "Scene", "make_scene", "GranularRunner", "LammpsRunner", "observables", "load_lammps"]
+__all__ = ["Params", "DT", "SETTLE_TIME", "Scene", "make_scene", "GranularRunner", "LammpsRunner", "observables",
+           "load_lammps", "input_script", "add_common_arguments"]
 
 
 @dataclass(frozen=True)
@@ -221,6 +222,97 @@ class GranularRunner:
 
 
 # ============================================================================ LAMMPS
+def input_script(scene: Scene, *, data_file: str | None = None, body_file: str | None = None,
+                 runs=()) -> tuple[str, str]:
+    """The LAMMPS input of ``scene``, in two parts: ``(before_atoms, after_atoms)`` (command text).
+
+    ``before_atoms``: units ``lj``, 2-d, ``atom_style sphere``, the box; with ``data_file`` (a LAMMPS
+    data file of the scene's sites, ``Atoms # sphere``) it ends with ``read_data`` and the atoms
+    exist, without it it ends with ``create_box`` and the caller creates the atoms (as
+    :class:`LammpsRunner` does, from ``scene.site_xy`` through the Python API; dimers also get their
+    molecule ids there). ``after_atoms``: every atom's diameter and mass, ``gran/hooke/history`` with
+    the scene's :class:`Params`, neighbour skin and checks, the integrator (``nve/sphere disc`` for
+    disks; ``rigid/small molecule`` for dimers, whose bodies' mass and inertia are read from
+    ``body_file``), gravity, the floor and side walls, ``enforce2d``, quiet thermo; then ``run N``
+    for each N of ``runs``. Joined, the two parts are a complete script (``lmp -in``).
+
+    >>> scene = make_scene("disks", 200)
+    >>> before, after = input_script(scene, data_file="disks.data", runs=[10])
+    >>> before.splitlines()[-1], after.splitlines()[-1]
+    ('read_data disks.data', 'run 10')
+    """
+    p = scene.params
+    dimers = scene.name == "dimers"
+    if dimers and body_file is None:
+        raise ValueError("input_script: the dimers scene needs body_file (fix rigid/small's infile)")
+    if dimers and data_file is not None:
+        raise ValueError("input_script: a data file is written for the disks scene only")
+    before = ["units lj", "dimension 2", "atom_style sphere", "atom_modify map array", "boundary f f p",
+              "comm_modify vel yes"]
+    if dimers:
+        before.append("fix mols all property/atom mol ghost yes")
+    if data_file is not None:
+        before.append(f"read_data {data_file}")
+    else:
+        before += [f"region box block 0 {scene.width!r} 0 {scene.height!r} -0.5 0.5", "create_box 1 box"]
+    law = f"{p.kn!r} {p.kt!r} {p.gamma_n!r} {p.gamma_t!r} {p.mu!r} 1"
+    if dimers:
+        integ = f"fix integ all rigid/small molecule infile {body_file} reinit no"
+    else:
+        integ = "fix integ all nve/sphere disc"          # disc: I = m r^2 / 2, as granular's Disk
+    # mass and diameter per atom: `set mass` writes LAMMPS' per-atom rmass directly, so a
+    # disk of diameter 1 has mass 1 whatever the 3-d volume LAMMPS would use with `density`
+    # (`set density` would need 6/pi for mass 1: LAMMPS takes the sphere volume even in 2d)
+    after = [f"set group all diameter {p.diameter!r}", f"set group all mass {p.site_mass!r}",
+             f"pair_style gran/hooke/history {law}", "pair_coeff * *", f"neighbor {p.skin!r} bin",
+             "neigh_modify delay 0 every 1 check yes" + (" exclude molecule/intra all" if dimers else ""),
+             f"timestep {scene.dt!r}", integ, f"fix grav all gravity {p.gravity!r} vector 0 -1 0",
+             f"fix wx all wall/gran hooke/history {law} xplane 0 {scene.width!r}",
+             f"fix wy all wall/gran hooke/history {law} yplane 0 NULL", "fix e2d all enforce2d",
+             "thermo_style custom step atoms ke", "thermo_modify norm no", "thermo 0"]
+    after += [f"run {int(n)}" for n in runs]
+    return "\n".join(before) + "\n", "\n".join(after) + "\n"
+
+
+def add_common_arguments(parser, *, sizes, scenes: str, repeats: int, timed_site_steps, out, help=None) -> None:
+    """Add the options that ``lammps_compare.py`` and ``threads_compare.py`` share to an ``argparse`` parser.
+
+    ``--sizes`` (comma-separated site counts, a string), ``--scenes`` (comma-separated: ``disks``,
+    ``dimers``), ``--repeats`` (timed segments per configuration), ``--timed-site-steps`` (site-steps
+    per timed segment: steps = max(100, this / N)), ``--settle-time`` (settling before timing, in time
+    units; default :data:`SETTLE_TIME` of the scene), ``--seed`` (of :func:`make_scene`),
+    ``--no-lammps`` (granular only) and ``--out`` (the JSON written). The keyword arguments are each
+    script's defaults; ``help`` maps an option's name without dashes (``"sizes"``, ``"timed_site_steps"``)
+    to the help text that script needs instead of the shared one.
+
+    >>> import argparse
+    >>> p = argparse.ArgumentParser()
+    >>> add_common_arguments(p, sizes="1000", scenes="disks", repeats=3, timed_site_steps=1e6, out=None)
+    >>> a = p.parse_args(["--repeats", "1"])
+    >>> a.sizes, a.repeats, a.timed_site_steps, a.settle_time, a.no_lammps
+    ('1000', 1, 1000000.0, None, False)
+    """
+    from pathlib import Path
+    h = {"sizes": "comma-separated site counts (default %(default)s)",
+         "scenes": "comma-separated: disks, dimers (default %(default)s)",
+         "repeats": "timed segments per configuration, alternating (default %(default)s)",
+         "timed_site_steps": "site-steps per timed segment: steps = max(100, this/N) (default %(default)s)",
+         "settle_time": "settling before timing, in time units (default: lammps_scenes.SETTLE_TIME, 1.5 for "
+                        "disks, 2.0 for dimers); steps = time/dt",
+         "seed": "seed of the scene's random gaps (lammps_scenes.make_scene)",
+         "no_lammps": "granular only",
+         "out": "JSON output (default %(default)s)"}
+    h.update(help or {})
+    parser.add_argument("--sizes", default=sizes, help=h["sizes"])
+    parser.add_argument("--scenes", default=scenes, help=h["scenes"])
+    parser.add_argument("--repeats", type=int, default=repeats, help=h["repeats"])
+    parser.add_argument("--timed-site-steps", type=float, default=timed_site_steps, help=h["timed_site_steps"])
+    parser.add_argument("--settle-time", type=float, default=None, help=h["settle_time"])
+    parser.add_argument("--seed", type=int, default=0, help=h["seed"])
+    parser.add_argument("--no-lammps", action="store_true", help=h["no_lammps"])
+    parser.add_argument("--out", type=Path if out is not None else str, default=out, help=h["out"])
+
+
 def load_lammps():
     """Import ``lammps.lammps`` from the PyPI wheel, first loading the MPICH library of ``lammps[mpi]``.
 
@@ -251,60 +343,23 @@ class LammpsRunner:
         if lmp is None:
             lmp = load_lammps()(cmdargs=["-log", self.log, "-screen", "none", "-nocite"])
         self.lmp = L = lmp
-        p = scene.params
         n = scene.n_sites
-        L.commands_string(f"""
-            units lj
-            dimension 2
-            atom_style sphere
-            atom_modify map array
-            boundary f f p
-            comm_modify vel yes
-            {"fix mols all property/atom mol ghost yes" if scene.name == "dimers" else ""}
-            region box block 0 {scene.width!r} 0 {scene.height!r} -0.5 0.5
-            create_box 1 box
-        """)
+        body_file = os.path.join(self.dir, "bodies.txt") if scene.name == "dimers" else None
+        before, after = input_script(scene, body_file=body_file)
+        L.commands_string(before)
         xyz = np.column_stack([scene.site_xy, np.zeros(n)]).ravel()
         L.create_atoms(n, list(range(1, n + 1)), [1] * n, xyz.tolist())
-        # mass and diameter per atom: `set mass` writes LAMMPS' per-atom rmass directly, so a
-        # disk of diameter 1 has mass 1 whatever the 3-d volume LAMMPS would use with `density`
-        # (`set density` would need 6/pi for mass 1: LAMMPS takes the sphere volume even in 2d)
-        L.commands_string(f"""
-            set group all diameter {p.diameter!r}
-            set group all mass {p.site_mass!r}
-        """)
-        law = f"{p.kn!r} {p.kt!r} {p.gamma_n!r} {p.gamma_t!r} {p.mu!r} 1"
         if scene.name == "dimers":
             tag = L.numpy.extract_atom("id")[:n]
             mol = L.numpy.extract_atom("molecule")
             mol[:n] = (tag - 1) // 2 + 1                      # atoms 2b+1, 2b+2 form body b+1
-            body_file = os.path.join(self.dir, "bodies.txt")
             with open(body_file, "w") as f:                   # id mass xcm ycm zcm ixx iyy izz ixy ixz iyz
                 f.write(f"{scene.n_bodies}\n")                # vxcm vycm vzcm lx ly lz ixcm iycm izcm
                 izz = scene.body_inertia
                 for b in range(scene.n_bodies):
                     f.write(f"{b + 1} {scene.body_mass!r} {float(scene.body_xy[b, 0])!r} {float(scene.body_xy[b, 1])!r} 0.0 "
                             f"{izz / 2!r} {izz / 2!r} {izz!r} 0 0 0 0 0 0 0 0 0 0 0 0\n")
-            integ = f"fix integ all rigid/small molecule infile {body_file} reinit no"
-            exclude = "exclude molecule/intra all"
-        else:
-            integ = "fix integ all nve/sphere disc"          # disc: I = m r^2 / 2, as granular's Disk
-            exclude = ""
-        L.commands_string(f"""
-            pair_style gran/hooke/history {law}
-            pair_coeff * *
-            neighbor {p.skin!r} bin
-            neigh_modify delay 0 every 1 check yes {exclude}
-            timestep {scene.dt!r}
-            {integ}
-            fix grav all gravity {p.gravity!r} vector 0 -1 0
-            fix wx all wall/gran hooke/history {law} xplane 0 {scene.width!r}
-            fix wy all wall/gran hooke/history {law} yplane 0 NULL
-            fix e2d all enforce2d
-            thermo_style custom step atoms ke
-            thermo_modify norm no
-            thermo 0
-        """)
+        L.commands_string(after)
         self.steps = 0
 
     def run(self, steps: int) -> None:

@@ -105,7 +105,8 @@ def granular_case(scene_name: str, n: int, settle_steps: int, timed: int, repeat
 
 # ============================================================================ LAMMPS via mpiexec
 def _lammps_files(scene, workdir: str, settle_steps: int, timed: int, repeats: int) -> str:
-    """The data file and input script of the ``disks`` scene (the commands of ``LammpsRunner``); the script's path."""
+    """The data file and input script (:func:`lammps_scenes.input_script`, as ``LammpsRunner``) of the ``disks``
+    scene, settling then ``repeats`` timed runs; the script's path."""
     p = scene.params
     data = os.path.join(workdir, "disks.data")
     with open(data, "w") as f:
@@ -113,34 +114,10 @@ def _lammps_files(scene, workdir: str, settle_steps: int, timed: int, repeats: i
                 f"0 {scene.width!r} xlo xhi\n0 {scene.height!r} ylo yhi\n-0.5 0.5 zlo zhi\n\nAtoms # sphere\n\n")
         for a in range(scene.n_sites):
             f.write(f"{a + 1} 1 {p.diameter!r} 1.0 {float(scene.site_xy[a, 0])!r} {float(scene.site_xy[a, 1])!r} 0.0\n")
-    law = f"{p.kn!r} {p.kt!r} {p.gamma_n!r} {p.gamma_t!r} {p.mu!r} 1"
+    from lammps_scenes import input_script
     script = os.path.join(workdir, "in.disks")
-    runs = "\n".join([f"run {settle_steps}"] + [f"run {timed}"] * repeats)
     with open(script, "w") as f:
-        f.write(f"""units lj
-dimension 2
-atom_style sphere
-atom_modify map array
-boundary f f p
-comm_modify vel yes
-read_data {data}
-set group all diameter {p.diameter!r}
-set group all mass {p.site_mass!r}
-pair_style gran/hooke/history {law}
-pair_coeff * *
-neighbor {p.skin!r} bin
-neigh_modify delay 0 every 1 check yes
-timestep {scene.dt!r}
-fix integ all nve/sphere disc
-fix grav all gravity {p.gravity!r} vector 0 -1 0
-fix wx all wall/gran hooke/history {law} xplane 0 {scene.width!r}
-fix wy all wall/gran hooke/history {law} yplane 0 NULL
-fix e2d all enforce2d
-thermo_style custom step atoms ke
-thermo_modify norm no
-thermo 0
-{runs}
-""")
+        f.write("".join(input_script(scene, data_file=data, runs=[settle_steps] + [timed] * repeats)))
     return script
 
 
@@ -229,20 +206,17 @@ def main(argv=None):
     os.environ.setdefault("GRANULAR_MALLOC_TUNING", "1")
     os.environ.setdefault("GRANULAR_ENGINE", "compiled")
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--sizes", default="16000,64000", help="comma-separated site counts ('': none, e.g. with "
-                   "--compile-times alone)")
-    p.add_argument("--scenes", default="disks", help="comma-separated: disks, dimers (LAMMPS: disks only)")
-    p.add_argument("--repeats", type=int, default=5, help="timed segments per thread count (alternating)")
+    from lammps_scenes import DT, SETTLE_TIME, add_common_arguments
+    add_common_arguments(p, sizes="16000,64000", scenes="disks", repeats=5, timed_site_steps=3e7,
+                         out=HERE / "results" / "threads.json",
+                         help={"sizes": "comma-separated site counts (default %(default)s; '': none, e.g. with "
+                                        "--compile-times alone)",
+                               "scenes": "comma-separated: disks, dimers (LAMMPS: disks only; default %(default)s)",
+                               "repeats": "timed segments per thread count, alternating (default %(default)s)"})
     p.add_argument("--threads", type=int, default=2, help="the threaded count compared with 1")
     p.add_argument("--ranks", default="1,2", help="LAMMPS MPI ranks to run (comma-separated; empty: none)")
-    p.add_argument("--timed-site-steps", type=float, default=3e7, help="site-steps per timed segment")
-    p.add_argument("--settle-time", type=float, default=None, help="settling [time units] (default: lammps_scenes)")
-    p.add_argument("--seed", type=int, default=0)
     p.add_argument("--compile-times", action="store_true", help="also measure first-compile and cache-load times")
-    p.add_argument("--no-lammps", action="store_true")
-    p.add_argument("--out", type=Path, default=HERE / "results" / "threads.json")
     a = p.parse_args(argv)
-    from lammps_scenes import DT, SETTLE_TIME
 
     from granular.engine.compiled import compile_kernels
     compile_kernels()
