@@ -662,8 +662,12 @@ class CompiledEngine(Engine):
         K.site_positions(np.ascontiguousarray(self.order.bodies(st.q).T), self.sb, self.off, self.rigid, self.x)
         empty = (np.zeros(ns + 1, np.int64), np.zeros(0, np.int64), np.zeros((k, 0)))
         self.lists = None                       # (the old list is not read: freed before the new one is made)
-        self.lists = list(K.build_lists(self.x, self.rad, self.sb, self.fixed, self.any_fixed, float(sim.skin),
-                                        self.E, self.er, self.fA, self.fE, *empty))
+        start, J, H = K.build_lists(self.x, self.rad, self.sb, self.fixed, self.any_fixed, float(sim.skin),
+                                    self.E, self.er, self.fA, self.fE, *empty)
+        cap = int(K.list_capacity(int(start[-1])))
+        if J.shape[0] > cap + cap // 8:         # (a first list has 4 rows a site: the rebuilds' capacity instead)
+            J, H = J[:cap].copy(), H[:, :cap].copy()
+        self.lists = [start, J, H]
         self.z0 = self.x.copy()
         if k:
             memory = sim.contact_memory()

@@ -183,6 +183,16 @@ def _append(out_j, out_h, old_start, old_j, old_h, i, buf, m, pos):
 
 
 @njit(cache=True)
+def list_capacity(rows):
+    """The capacity :func:`build_lists` gives a list that had ``rows`` rows: ``rows + rows // 8 + 64``.
+
+    >>> int(list_capacity(800))
+    964
+    """
+    return rows + rows // 8 + 64
+
+
+@njit(cache=True)
 def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, old_j, old_h):
     """Rebuild the candidate list (gap below ``skin``), memory carried over by pair.
 
@@ -192,10 +202,12 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
     are sorted, so sites come first, then spheres, then flat walls. Site pairs of one body and
     pairs of two fixed bodies are left out. Returns ``(start, J, H)``.
 
-    Memory: ``J`` and ``H`` are allocated with a capacity of the old list's length plus an eighth
-    plus 64 rows (4 rows per site when there is no old list of these sites) and grow by half when
-    short, so they hold ``start[-1]`` rows and some spare (the rows past ``start[-1]`` are never
-    read); the scratch ``buf`` of one site's candidates holds at most 9 cells of each grid.
+    Memory: ``J`` and ``H`` are allocated with :func:`list_capacity` of the old list's length (its
+    length plus an eighth plus 64 rows), or the old capacity again while that is at most an eighth
+    above (equal sizes let the allocator reuse the freed block), or 4 rows per site when there is
+    no old list of these sites; they grow by half when short. So they hold ``start[-1]`` rows and
+    some spare (the rows past ``start[-1]`` are never read); the scratch ``buf`` of one site's
+    candidates holds at most 9 cells of each grid.
     """
     ns = x.shape[0]
     ne = E.shape[0]
@@ -218,10 +230,14 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
         emost = max(emost, estart[c + 1] - estart[c])
     buf = np.empty(min(9 * most + 9 * emost, ns + ne) + nf + 1, np.int64)
     start = np.zeros(ns + 1, np.int64)
+    # capacity: the last list's length and an eighth (the candidates change little between builds), or the
+    # last capacity while that is at most an eighth above (the same size again: the allocator reuses the
+    # block just freed instead of growing the heap); 4 per site without a last list; grows by half when short
     n_old = old_start[ns] if old_start.shape[0] == ns + 1 else 0
-    # capacity: the last list's length and an eighth (the candidates change little between builds), else
-    # 4 per site; grows by half when short
-    out_j = np.empty(max(n_old + n_old // 8 + 64 if n_old > 0 else 4 * ns, 16), np.int64)
+    cap = list_capacity(n_old) if n_old > 0 else 4 * ns
+    if n_old > 0 and cap <= old_j.shape[0] <= cap + cap // 8:
+        cap = old_j.shape[0]
+    out_j = np.empty(max(cap, 16), np.int64)
     out_h = np.zeros((k, out_j.shape[0]))
     pos = 0
     for i in range(ns):
