@@ -209,8 +209,8 @@ class GranularRunner:
     def observe(self) -> dict:
         st = self.sim.state
         st.update_sites()
-        x, y = st.site_pos
-        o = observables(self.scene, st.q[:2].T.copy(), st.v[:2].T.copy(), st.v[2].copy(), np.column_stack([x, y]))
+        # views, not copies (observables only reads): the sanity check should not raise the measured peak memory
+        o = observables(self.scene, st.q[:2].T, st.v[:2].T, st.v[2], st.site_pos.T)
         if self.scene.name == "dimers":
             o["mean_angle_abs"] = float(np.mean(np.abs(np.angle(np.exp(1j * st.q[2])))))
         return o

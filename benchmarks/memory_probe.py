@@ -28,9 +28,10 @@ integrator and of the numpy engine (which keeps the contact memory Python sees).
 chunk) show as the RSS growth of the phase they happen in: with ``GRANULAR_MALLOC_TUNING=1`` freed
 memory stays resident, so the RSS is the high-water mark of the heap, fragmentation included.
 
-Writes ``benchmarks/results/memory_probe.json``: per N, the phases (RSS before and after, peak, all in
-bytes), ``bytes_per_site`` (the lammps_compare number), the breakdown (bytes and bytes per site), the
-transients, candidate rows per site and the neighbour builds. Bytes, not seconds: a busy machine
+Writes ``benchmarks/results/memory_probe.json``: per ``--label`` and N, the phases (RSS before and
+after, peak, all in bytes), ``bytes_per_site`` (the lammps_compare number), the breakdown (bytes),
+candidate rows and list capacity per site, the neighbour builds and re-sorts, and SHA-1s of the final
+``q`` and ``v`` (the trajectory, to compare labels). Bytes, not seconds: a busy machine
 does not change them (only the allocator's history does, a little).
 
 Run: ``python benchmarks/memory_probe.py [--sizes 16000,64000,256000] [--steps 7500] [--label after]``
@@ -250,6 +251,9 @@ def main(argv=None):
     entry = {"command": " ".join(["python benchmarks/memory_probe.py"] + (argv if argv is not None else sys.argv[1:])),
              "time": time.strftime("%Y-%m-%dT%H:%M:%S"), "git_commit": git_commit(), "runs": []}
     res.setdefault("labels", {})[a.label] = entry
+    # a first small worker fills Numba's cache if the kernels changed: a worker that compiles them would
+    # leave the compiler's freed memory in its heap before the baseline, and its scene would fit in it
+    run_size(1000, argparse.Namespace(steps=10, timed_steps=10, repeats=1, seed=a.seed))
     for n in [int(s) for s in a.sizes.split(",") if s.strip()]:
         rec = run_size(n, a)
         print_run(rec)

@@ -709,9 +709,12 @@ class CompiledEngine(Engine):
         st = sim.state
         H = self.lists[2]
         memory = {}
-        for name, rows, keys in self._tables(st.n_sites):
+        tables = self._tables(st.n_sites)
+        while tables:                          # (each table freed once its memory is taken: a lower peak)
+            name, rows, keys = tables.pop(0)
             by_key = np.argsort(keys, kind="stable")             # (a ContactMemory's keys are sorted)
             memory[name] = (keys[by_key], H[:, rows[by_key]])
+            del rows, keys, by_key
         sim.load_contact_memory(memory)
         if self.method == K.INTEG_VELOCITY_VERLET and self.a_valid:
             sim.integrator.adopt_acceleration(sim, self.order.to_user(self.a))

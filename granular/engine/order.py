@@ -221,7 +221,11 @@ class BodyOrder:
         [1]
         """
         ui, uj = self.site[np.asarray(i, np.int64)], self.site[np.asarray(j, np.int64)]
-        return np.minimum(ui, uj) * int(n_sites) + np.maximum(ui, uj)
+        keys = np.minimum(ui, uj)
+        np.maximum(ui, uj, out=ui)          # (in place: three arrays of the pairs' length, not six)
+        keys *= int(n_sites)
+        keys += ui
+        return keys
 
 
 def sorted_order(state, cell: float, curve: str = "rows") -> BodyOrder:
