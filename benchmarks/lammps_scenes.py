@@ -156,9 +156,16 @@ def observables(scene: Scene, body_xy, body_v, omega, site_xy) -> dict:
     ke_r = 0.5 * inertia * float(np.sum(omega ** 2))
     pairs = cKDTree(site_xy).query_pairs(p.diameter, output_type="ndarray")
     if pairs.size:
-        pairs = pairs[scene.site_body[pairs[:, 0]] != scene.site_body[pairs[:, 1]]]
-        dist = np.hypot(*(site_xy[pairs[:, 0]] - site_xy[pairs[:, 1]]).T)
-        max_ov = float(np.max(p.diameter - dist)) if dist.size else 0.0
+        keep = scene.site_body[pairs[:, 0]] != scene.site_body[pairs[:, 1]]
+        if not keep.all():
+            pairs = pairs[keep]
+        del keep
+        # (few temporaries: this runs inside the measured process, so its peak counts in the memory per site)
+        d = site_xy[pairs[:, 0]]
+        d -= site_xy[pairs[:, 1]]
+        dist = np.hypot(d[:, 0], d[:, 1])
+        del d
+        max_ov = float(p.diameter - dist.min()) if dist.size else 0.0   # (= max(diameter - dist), exactly)
     else:
         max_ov = 0.0
     x, y = site_xy[:, 0], site_xy[:, 1]
