@@ -456,6 +456,8 @@ class CompiledEngine(Engine):
         self._seen = None            # (scene version, step, t, fingerprint of q and v) left by the last chunk
         self._scene = None           # scene version the static arrays were made for
         self.x = np.zeros((0, 2))    # site centres (n_sites, 2), the kernels' work array
+        #: the candidate list ``[start, J, H]`` of :func:`~granular.engine.kernels.build_lists` (None before the first)
+        self.lists = None
         #: seconds this engine's first run spent compiling (or loading) the kernels
         self.compile_seconds = 0.0
         #: neighbour-list builds so far
@@ -660,10 +662,16 @@ class CompiledEngine(Engine):
         self._place(st.t)
         self.t_build[0] = st.t
         K.site_positions(np.ascontiguousarray(self.order.bodies(st.q).T), self.sb, self.off, self.rigid, self.x)
-        empty = (np.zeros(ns + 1, np.int64), np.zeros(0, np.int64), np.zeros((k, 0)))
-        self.lists = None                       # (the old list is not read: freed before the new one is made)
+        # no old rows (the memory comes from sim, by key); the last list's J of these sites, if any, only as the
+        # capacity to allocate (build_lists), so that a re-sort's list has the rebuilds' size
+        hint = np.zeros(0, np.int64)
+        if self.lists is not None and self.lists[0].shape[0] == ns + 1:
+            hint = self.lists[1]
+        self.lists = None                       # (the old memory is not read: freed before the new list is made)
         start, J, H = K.build_lists(self.x, self.rad, self.sb, self.fixed, self.any_fixed, float(sim.skin),
-                                    self.E, self.er, self.fA, self.fE, *empty)
+                                    self.E, self.er, self.fA, self.fE, np.zeros(ns + 1, np.int64), hint,
+                                    np.zeros((k, 0)))
+        del hint
         cap = int(K.list_capacity(int(start[-1])))
         if J.shape[0] > cap + cap // 8:         # (a first list has 4 rows a site: the rebuilds' capacity instead)
             J, H = J[:cap].copy(), H[:, :cap].copy()

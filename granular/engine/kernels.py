@@ -204,8 +204,9 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
 
     Memory: ``J`` and ``H`` are allocated with :func:`list_capacity` of the old list's length (its
     length plus an eighth plus 64 rows), or the old capacity again while that is at most an eighth
-    above (equal sizes let the allocator reuse the freed block), or 4 rows per site when there is
-    no old list of these sites; they grow by half when short. So they hold ``start[-1]`` rows and
+    above (equal sizes let the allocator reuse the freed block); with no old rows, the length of
+    ``old_j`` if it has one (a capacity hint: the engine passes its last list's ``J`` with an empty
+    ``old_start`` after a re-sort), else 4 rows per site; they grow by half when short. So they hold ``start[-1]`` rows and
     some spare (the rows past ``start[-1]`` are never read); the scratch ``buf`` of one site's
     candidates holds at most 9 cells of each grid.
     """
@@ -234,9 +235,14 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
     # last capacity while that is at most an eighth above (the same size again: the allocator reuses the
     # block just freed instead of growing the heap); 4 per site without a last list; grows by half when short
     n_old = old_start[ns] if old_start.shape[0] == ns + 1 else 0
-    cap = list_capacity(n_old) if n_old > 0 else 4 * ns
-    if n_old > 0 and cap <= old_j.shape[0] <= cap + cap // 8:
+    if n_old > 0:
+        cap = list_capacity(n_old)
+        if cap <= old_j.shape[0] <= cap + cap // 8:
+            cap = old_j.shape[0]
+    elif old_j.shape[0] > 0:                  # no old rows but an old J: its length is the capacity to use
         cap = old_j.shape[0]
+    else:
+        cap = 4 * ns
     out_j = np.empty(max(cap, 16), np.int64)
     out_h = np.zeros((k, out_j.shape[0]))
     pos = 0
