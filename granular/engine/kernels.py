@@ -705,7 +705,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     nd = 3 * nb                                   # dof 3 b + r (whole rows: the loops over dofs vectorise)
     R = np.empty((nk, nd))
     RP = np.empty((nk, nd))
-    delta = np.empty(nd)
+    delta = np.empty(nd if nk > 0 else 0)         # (Gear's error signal: nothing for the other methods)
     for kk in range(nk):
         for b in range(nb):
             for r in range(3):
