@@ -764,7 +764,8 @@ class CompiledEngine(Engine):
         velocities, accelerations, forces, inverse masses, gravity: :math:`(4 \cdot 3 + 3 + 2) \cdot 8`
         bytes per body, plus the masses), the site arrays (centres now and at the last build, offsets,
         radii, owning bodies, the CSR ``start``), the candidate list ``J`` and the contact memory, read
-        (``H``) and written (``Hn``), and the wall elements. Where this exceeds the last-level cache, a
+        (``H``) and written (``Hn``), both for the list's ``start[-1]`` rows (not its spare capacity, which
+        depends on the history of rebuilds), and the wall elements. Where this exceeds the last-level cache, a
         step cannot run faster than ``bytes_per_step / bandwidth`` (``benchmarks/bandwidth.py``).
 
         Example
@@ -783,7 +784,8 @@ class CompiledEngine(Engine):
         body = nb * (4 * 3 + 3 + 2 + 1) * 8                     # q, v, a, F; inv; grav; mass
         site = ns * (2 * 8 * 2 + 2 * 8 + 8 + 8) + (ns + 1) * 8   # x, z0; off; rad; sb; start
         start, J, H = self.lists
-        lists = J.nbytes + 2 * H.nbytes                           # candidates; memory read and written
+        rows = int(start[-1])                                     # (the rows past start[-1] are never touched)
+        lists = rows * 8 + 2 * rows * H.shape[0] * 8              # candidates; memory read and written
         walls = self.E.nbytes + self.er.nbytes + self.e_wall.nbytes
         return int(body + site + lists + walls)
 
