@@ -28,8 +28,12 @@
 #
 # with overlap $\delta$, normal and tangential relative velocities $v_n, v_t$ at the contact point,
 # $Y = 10^7\ \mathrm{s^{-2}}$ (a grain's own weight compresses a contact by $\sigma/1000$),
-# $\gamma = \gamma_s = 10^4\ \mathrm{s^{-1}}$ (overdamped contacts: the paper's "100 g" in reduced units, the
-# reading its [study](../study.md) chose) and $\mu = 0.2$. The walls are rows of touching spheres
+# $\gamma = \gamma_s = 10^3\ \mathrm{s^{-1}}$ and $\mu = 0.2$. The preset's damping is $10^4\ \mathrm{s^{-1}}$
+# (the paper's "100 g" read in reduced units, the reading its [study](../study.md) chose), which makes
+# every contact overdamped: grains stick where they land, and disks and dimers of $e = 0.6\,\sigma$
+# then settle at nearly the same packing fraction, 0.84 (the paper page's table). This tutorial is about
+# how grains *find* a dense packing, so it takes the other reading, $10^3\ \mathrm{s^{-1}}$ (restitution
+# 0.49), in which they bounce and rearrange. The walls are rows of touching spheres
 # of diameter $\sigma/2$: smooth walls cannot hold a pile. `PROVENANCE` says where every number
 # comes from (the paper, or our reading of it).
 #
@@ -49,11 +53,12 @@ from granular.protocols import Pour, RestCriterion
 
 FAST = os.environ.get("GRANULAR_FAST") == "1"
 
+BOUNCY = dict(dissipation=1e3, shear_dissipation=1e3)   # restitution 0.49 (the preset's 1e4 is overdamped)
 if FAST:
-    base = PaperScene(n_grains=40, box_width=8.0, rest_threshold=1e-3)
+    base = PaperScene(n_grains=40, box_width=8.0, rest_threshold=1e-3, **BOUNCY)
     seeds = [1]
 else:
-    base = PaperScene(n_grains=200)
+    base = PaperScene(n_grains=200, **BOUNCY)
     seeds = [1, 2, 3]
 for field in ("young", "dissipation", "friction", "wall_diameter", "integrator"):
     print(f"{field:15s} {getattr(base, field)!r:18}  {PROVENANCE[field]}")

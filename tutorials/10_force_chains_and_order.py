@@ -46,8 +46,11 @@ from granular.protocols import Pour, RestCriterion
 from granular.trajectory import TrajectoryWriter, read_trajectory
 
 FAST = os.environ.get("GRANULAR_FAST") == "1"
-scene = (PaperScene(elongation=0.0, n_grains=60, box_width=10.0, rest_threshold=1e-3) if FAST
-         else PaperScene(elongation=0.0, n_grains=300))
+# The damping of 1e3 1/s (restitution 0.49), not the preset's overdamped 1e4: disks that bounce find the
+# floor's triangular packing, and that order is what this tutorial measures.
+BOUNCY = dict(dissipation=1e3, shear_dissipation=1e3)
+scene = (PaperScene(elongation=0.0, n_grains=60, box_width=10.0, rest_threshold=1e-3, **BOUNCY) if FAST
+         else PaperScene(elongation=0.0, n_grains=300, **BOUNCY))
 s, m, g = scene.sigma, scene.mass, scene.gravity
 grains = [Disk(diameter=s, mass=m)] * scene.n_grains
 print(f"{scene.n_grains} disks of diameter {s} m in a box {scene.box_width} sigma wide")
