@@ -227,7 +227,7 @@ print(f"disks {full_a[0]:.1f} deg; lowest {full_a.min():.1f} deg at e = {full_e[
 # flat-then-rise fit puts the break at $0.90\,\sigma$. Disks stand higher (19.2 ± 1.4°) than the
 # shortest dimers, because the floor of touching $\sigma/2$ spheres locks unit disks into a triangular
 # packing. The preset's damping ($\gamma = \gamma_s = 10^4\ \mathrm{s^{-1}}$) is the reading of the
-# paper's garbled "100 g" that a study of 1 265 runs chose (`docs/study.md`): with it, and both walls
+# paper's garbled "100 g" that a study of 1 280 runs chose (`docs/study.md`): with it, and both walls
 # removed, the break of the flat-then-rise fit is at $0.74\,\sigma$ (95 % interval 0.29-0.85), and on a
 # disordered floor at $0.49\,\sigma$ (0.23-0.68); with the other reading ($10^3$) the curve falls from
 # the disks and rises only beyond $0.85\,\sigma$, close to $\arctan\mu = 11.3°$ throughout. The
