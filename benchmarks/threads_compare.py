@@ -6,7 +6,7 @@ number of steps **alternately** at 1 and 2 threads on the same simulation (the o
 repeat: 1, 2, 2, 1, 1, 2, ...). The threaded kernels give the serial kernels' bits, so both thread
 counts step the very same trajectory and the comparison is exact. The neighbour build's share of a
 2-thread step (it stays serial) is measured beside it: the time of one
-:func:`granular.engine.kernels.build_lists` plus :func:`granular.engine.parallel.body_rows` on the
+:func:`granular.engine.kernels.build_lists` plus :func:`granular.engine.parallel.seam_tables` on the
 settled state, times the builds per segment, over the segment's time.
 
 LAMMPS (disks only: its data file is written from the same arrays) runs as
@@ -74,7 +74,7 @@ def granular_case(scene_name: str, n: int, settle_steps: int, timed: int, repeat
             seconds[th].append(time.perf_counter() - t0)
             builds[th].append(sim.engine_report()["neighbour_builds"] - b0)
     rep = sim.engine_report()
-    # the serial neighbour build (and the per-body table), timed on the settled state
+    # the serial neighbour build (and the seam tables of the force pass), timed on the settled state
     comp = sim.engine_choice.compiled
     start, J, H = comp.lists
     tb = []
@@ -82,7 +82,7 @@ def granular_case(scene_name: str, n: int, settle_steps: int, timed: int, repeat
         t0 = time.perf_counter()
         lists = K.build_lists(comp.x, comp.rad, comp.sb, comp.fixed, comp.any_fixed, float(sim.skin), comp.E, comp.er,
                               comp.fA, comp.fE, start, J, H)
-        P.body_rows(lists[0], lists[1], comp.sb, sim.state.n_bodies)
+        P.seam_tables(lists[0], lists[1], comp.sb, sim.state.n_bodies, threads)
         tb.append(time.perf_counter() - t0)
     t_build = statistics.median(tb)
     ns = scene.n_sites

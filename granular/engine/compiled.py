@@ -770,15 +770,13 @@ class CompiledEngine(Engine):
                      np.empty(0, np.int64), np.empty(0, np.int64))
         else:
             from . import parallel as P
-            ns, rows = st.n_sites, J.shape[0]
-            bstart, BL = P.body_rows(start, J, self.sb, st.n_bodies)
             with _numba_threads(threads):
+                tables = P.seam_tables(start, J, self.sb, st.n_bodies, threads)
                 P.forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H), self.E, self.er,
                          self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat, self.wmat,
                          self.tab, self.roll, self.ulaw, float(sim.dt), F, False, np.empty((0, K.N_RECORD)),
-                         np.empty(0, np.int64), np.empty(0, np.int64), bstart, BL, np.zeros((rows, 7)),
-                         np.zeros(rows, np.int8), np.zeros(ns, np.int64), np.zeros(ns),
-                         np.zeros((ns if self.ulaw is not None else 0, 5)))
+                         np.empty(0, np.int64), np.empty(0, np.int64), tables,
+                         P.force_scratch(tables, st.n_sites, self.ulaw is not None))
         self.threads_ran = threads
         return self.order.to_user(np.ascontiguousarray(F.T))
 

@@ -56,14 +56,14 @@ GOMP_SPINCOUNT_DEFAULT = "2000"
 os.environ.setdefault("GOMP_SPINCOUNT", GOMP_SPINCOUNT_DEFAULT)
 
 import numpy as np
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from . import kernels as _serial
 from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, LAW_USER, N_RECORD,
                       NON_FINITE, OVERLAP, RUNAWAY, _FAST, _closest, _grid, _isort, _law, _slot, place_walls,
                       wall_displacement)
 
-__all__ = ["body_rows", "build_lists", "forces", "powers", "run_steps", "site_positions"]
+__all__ = ["build_lists", "force_scratch", "forces", "powers", "run_steps", "seam_tables", "site_positions"]
 
 #: chunks of the order-free reductions (the largest displacement): a fixed number, whatever the threads
 _CHUNKS = 64
@@ -216,228 +216,338 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
 
 
 @njit(cache=True)
-def body_rows(start, J, sb, nb):
-    """Each body's candidate rows in ascending order: the CSR ``(bstart (nb + 1,), BL)``, ``BL = 2 * row + side``.
+def seam_tables(start, J, sb, nb, nch):
+    r"""The chunks of the force pass and their seam, for ``nch`` chunks of the candidate list ``(start, J)``.
 
-    ``side`` is 0 where the body owns the row's site *i*, 1 where it owns the partner site *j*
-    (wall partners have no body). A counting sort over the rows in ascending order, so each
-    body's entries keep the order in which the serial contact loop adds into that body.
+    Returns ``(cut, RF, fbase, ostart, OB, sstart, SB, SL)``:
+
+    * ``cut`` (nch + 1,): chunk ``c`` is the sites ``cut[c] <= i < cut[c + 1]`` with all their rows
+      (site pairs and walls); the cuts balance the candidate rows;
+    * a body's *owner* is the chunk of its first site; a **seam body** is one that a row of another
+      chunk touches (as its site *i* or, through ``sb``, as its partner *j*). Every other body is
+      touched by its owner's rows only;
+    * ``RF`` (capacity,) int8: bit 0 set where the row's body *i* is a seam body, bit 1 where its body *j* is;
+    * ``fbase`` (nch + 1,): the flagged rows (``RF != 0``) get slots in ascending row order, chunk ``c``
+      slots ``fbase[c]`` on (the force pass keeps their forces there, ``fbase[nch]`` of them);
+    * ``ostart, OB``: the non-seam bodies by owner (bodies with no site go with chunk 0), CSR;
+      the force pass zeroes them in their owner's chunk;
+    * ``sstart, SB, SL``: the seam bodies ``SB`` and, for each, its flagged rows in ascending row
+      order, ``SL = 2 * slot + side`` (``side`` 0 where the body is the row's *i*, 1 where it is *j*).
     """
     ns = sb.shape[0]
     n = start[ns]
-    counts = np.zeros(nb + 1, np.int64)
-    for i in range(ns):
-        bi = sb[i]
-        for row in range(start[i], start[i + 1]):
-            counts[bi + 1] += 1
-            j = J[row]
-            if j < ns:
-                counts[sb[j] + 1] += 1
+    cut = np.empty(nch + 1, np.int64)
+    cut[0] = 0
+    i = 0
+    for c in range(1, nch):
+        target = (n * c) // nch
+        while i < ns and start[i] < target:
+            i += 1
+        cut[c] = i
+    cut[nch] = ns
+    owner = np.full(nb, -1, np.int64)
+    for c in range(nch):
+        for s in range(cut[c], cut[c + 1]):
+            if owner[sb[s]] < 0:
+                owner[sb[s]] = c
+    seam = np.zeros(nb, np.bool_)
+    for c in range(nch):
+        for i in range(cut[c], cut[c + 1]):
+            if start[i + 1] > start[i] and owner[sb[i]] != c:
+                seam[sb[i]] = True
+            for row in range(start[i], start[i + 1]):
+                j = J[row]
+                if j < ns and owner[sb[j]] != c:
+                    seam[sb[j]] = True
+    RF = np.zeros(J.shape[0], np.int8)
+    fbase = np.zeros(nch + 1, np.int64)
+    sidx = np.full(nb, -1, np.int64)
+    nseam = 0
     for b in range(nb):
-        counts[b + 1] += counts[b]
+        if seam[b]:
+            sidx[b] = nseam
+            nseam += 1
+    SB = np.empty(nseam, np.int64)
+    for b in range(nb):
+        if seam[b]:
+            SB[sidx[b]] = b
+    counts = np.zeros(nseam + 1, np.int64)
+    for c in range(nch):
+        for i in range(cut[c], cut[c + 1]):
+            si = sidx[sb[i]]
+            for row in range(start[i], start[i + 1]):
+                j = J[row]
+                sj = sidx[sb[j]] if j < ns else -1
+                fl = (1 if si >= 0 else 0) | (2 if sj >= 0 else 0)
+                RF[row] = fl
+                if fl != 0:
+                    fbase[c + 1] += 1
+                if si >= 0:
+                    counts[si + 1] += 1
+                if sj >= 0:
+                    counts[sj + 1] += 1
+    for c in range(nch):
+        fbase[c + 1] += fbase[c]
+    for s in range(nseam):
+        counts[s + 1] += counts[s]
     fill = counts[:-1].copy()
-    BL = np.empty(max(counts[nb], 1), np.int64)
-    for i in range(ns):
-        bi = sb[i]
+    SL = np.empty(counts[nseam], np.int64)
+    slot = 0
+    for i in range(ns):                               # (the chunks are ascending runs of sites)
+        si = sidx[sb[i]]
         for row in range(start[i], start[i + 1]):
-            BL[fill[bi]] = 2 * row
-            fill[bi] += 1
+            if RF[row] == 0:
+                continue
             j = J[row]
-            if j < ns:
-                bj = sb[j]
-                BL[fill[bj]] = 2 * row + 1
-                fill[bj] += 1
-    if n == 0:
-        BL = BL[:0]
-    return counts, BL
+            if si >= 0:
+                SL[fill[si]] = 2 * slot
+                fill[si] += 1
+            if j < ns and sidx[sb[j]] >= 0:
+                sj = sidx[sb[j]]
+                SL[fill[sj]] = 2 * slot + 1
+                fill[sj] += 1
+            slot += 1
+    ostart = np.zeros(nch + 1, np.int64)
+    for b in range(nb):
+        if not seam[b]:
+            ostart[max(owner[b], 0) + 1] += 1
+    for c in range(nch):
+        ostart[c + 1] += ostart[c]
+    ofill = ostart[:-1].copy()
+    OB = np.empty(ostart[nch], np.int64)
+    for b in range(nb):
+        if not seam[b]:
+            c = max(owner[b], 0)
+            OB[ofill[c]] = b
+            ofill[c] += 1
+    return cut, RF, fbase, ostart, OB, counts, SB, SL
+
+
+@njit(cache=True)
+def force_scratch(tables, ns, ulaw_rows):
+    """The force pass's scratch for ``tables`` (:func:`seam_tables`): ``(CF, TB, cnt, wst, UO)``.
+
+    ``CF`` (flagged rows, 7) each flagged row's force, branch vectors and rolling couple, ``TB`` (flagged rows,)
+    int8 whether it touches, ``cnt`` and ``wst`` (chunks,) each chunk's contacts and largest relative
+    overlap, ``UO`` (chunks or 0, 5) a user law's outputs (``ulaw_rows``: whether there is a user law).
+    """
+    fbase = tables[2]
+    nch = fbase.shape[0] - 1
+    nf = fbase[nch]
+    return (np.zeros((nf, 7)), np.zeros(nf, np.int8), np.zeros(nch, np.int64), np.zeros(nch),
+            np.zeros((nch if ulaw_rows else 0, 5)))
 
 
 @njit(cache=True, parallel=True, fastmath=_FAST)
 def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab,
-           roll, ulaw, dt, F, record, cb, cbi, cbj, bstart, BL, CF, TB, cnt, wst, UO):
-    r"""All contact forces into ``F`` (n_bodies, 3), new memory into ``Hn``: two passes, bit-identical to the serial loop.
+           roll, ulaw, dt, F, record, cb, cbi, cbj, tables, scratch):
+    r"""All contact forces into ``F`` (n_bodies, 3), new memory into ``Hn``: chunks of rows on the threads, then the seam.
 
     The arguments up to ``cbj`` are those of :func:`granular.engine.kernels.forces` (with the ledger's
-    buffer ``cb`` indexed by row, see the module docstring); ``bstart, BL`` the per-body table of
-    :func:`body_rows`; ``CF, TB, cnt, wst`` the per-row and per-site scratch; ``UO`` (n_sites, 5) a
-    user law's outputs, one row per site (used only when ``ulaw`` is not None).
+    buffer ``cb`` indexed by row, see the module docstring); ``tables`` those of :func:`seam_tables`,
+    ``scratch`` those of :func:`force_scratch`.
 
-    Pass 1 (``prange`` over sites): each row's contact, exactly the serial loop's body, its force
-    ``-f_n n + f_t t`` into ``CF[row, 0:2]``, the branch vectors ``a_i, a_j`` into ``CF[row, 2:6]`` and
-    the rolling couple into ``CF[row, 6]``. Pass 2 (``prange`` over bodies): each body adds its touching
-    rows in ascending row order (*i* side ``+ F`` and ``+ (a_i x F + tau)``, *j* side ``- F`` and
-    ``- (a_j x F + tau)``), starting from 0.0, with the serial loop's expressions and floating-point
-    flags: LLVM then contracts them alike (a torque formed in pass 1 and stored was measured to differ
-    in the last bit, since the serial ``F -= a x F + tau`` is rewritten as one expression). Returns ``(n_contacts, largest overlap / smaller radius)``.
+    ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns, then runs the serial
+    loop's body over its rows in ascending order, adding each contribution to a non-seam body
+    straight into ``F`` (with the serial loop's expressions) and keeping the rows that touch a seam
+    body in ``CF`` (force, branch vectors, couple; ``TB`` whether it touches). Then, serially, each
+    seam body sums its rows in ascending row order from 0.0 (*i* side ``+ F`` and
+    ``+ (a_i x F + tau)``, *j* side ``- F`` and ``- (a_j x F + tau)``). Every body thus gets the
+    serial loop's additions in the serial order: the same bits. Returns ``(n_contacts, largest
+    overlap / smaller radius)``.
     """
+    cut, RF, fbase, ostart, OB, sstart, SB, SL = tables
+    CF, TB, cnt, wst, UO = scratch
     ns = sb.shape[0]
     ne = E.shape[0]
-    nb = F.shape[0]
     k = H.shape[0]
+    nch = cut.shape[0] - 1
     law0 = lc[0]
-    for i in prange(ns):
-        bi = sb[i]
-        ri = rad[i]
-        xi = x[i, 0]
-        yi = x[i, 1]
+    for c in prange(nch):
+        for e in range(ostart[c], ostart[c + 1]):
+            b = OB[e]
+            F[b, 0] = 0.0
+            F[b, 1] = 0.0
+            F[b, 2] = 0.0
+        slot = fbase[c]
         ci = 0
         wi = 0.0
-        for row in range(start[i], start[i + 1]):
-            j = J[row]
-            nfx, nfy = 1.0, 0.0
-            bj = -1
-            wall_id = 0
-            if j < ns:
-                pjx, pjy, rj, rphys = x[j, 0], x[j, 1], rad[j], rad[j]
-                bj = sb[j]
-            elif j < ns + ne:
-                e = j - ns
-                pjx, pjy, rj, rphys = E[e, 0], E[e, 1], er[e], er[e]
-                wall_id = e_wall[e]
-            else:
-                w = j - ns - ne
-                exx, eyy = fE[w, 0], fE[w, 1]
-                pjx, pjy = _closest(xi, yi, fA[w, 0], fA[w, 1], exx, eyy)
-                rj, rphys = 0.0, np.inf
-                L = math.sqrt(exx * exx + eyy * eyy)
-                nfx, nfy = eyy / L, -exx / L
-                wall_id = f_wall[w]
-            dx = pjx - xi
-            dy = pjy - yi
-            rsum = ri + rj
-            d2 = dx * dx + dy * dy
-            touching = d2 < rsum * rsum
-            d = 0.0
-            if touching:
-                d = math.sqrt(d2)
-                touching = d < rsum
-            if not touching:
-                for r in range(k):
-                    Hn[r, row] = 0.0
-                TB[row] = 0
-                if record:
-                    cbi[row] = -1
-                continue
-            overlap = rsum - d
-            if d > 0.0:
-                inv = 1.0 / d
-                nx = dx * inv
-                ny = dy * inv
-            else:
-                nx = nfx
-                ny = nfy
-            li = ri - 0.5 * overlap
-            pcx = xi + li * nx
-            pcy = yi + li * ny
-            aix = pcx - q[bi, 0]
-            aiy = pcy - q[bi, 1]
-            oi = v[bi, 2]
-            wx = v[bi, 0] - oi * aiy
-            wy = v[bi, 1] + oi * aix
-            mi = mass[bi]
-            wall = bj < 0
-            if wall:
-                ajx = pcx - WK[wall_id, 0]
-                ajy = pcy - WK[wall_id, 1]
-                om_j = WK[wall_id, 2]
-                wx -= WK[wall_id, 3] - om_j * ajy
-                wy -= WK[wall_id, 4] + om_j * ajx
-                mj = np.inf
-            else:
-                ajx = pcx - q[bj, 0]
-                ajy = pcy - q[bj, 1]
-                om_j = v[bj, 2]
-                wx -= v[bj, 0] - om_j * ajy
-                wy -= v[bj, 1] + om_j * ajx
-                mj = mass[bj]
-            vn = wx * nx + wy * ny
-            vt = -wx * ny + wy * nx
-            sl = 0
-            if tab is not None:
-                sl = _slot(tab, smat, wmat, i, j, ns, wall, wall_id)
-            lw = law0 if tab is None else lc[sl]
-            p0, p1, p2, p3, p4, p5, p6 = lp[sl, 0], lp[sl, 1], lp[sl, 2], lp[sl, 3], lp[sl, 4], lp[sl, 5], lp[sl, 6]
-            p7, p8, p9 = lp[sl, 7], lp[sl, 8], lp[sl, 9]
-            h0 = H[0, row] if k > 0 else 0.0
-            h1 = H[1, row] if k > 1 else 0.0
-            rstar = ri if rphys == np.inf else ri * rphys / (ri + rphys)
-            if ulaw is not None and lw == LAW_USER:
-                uo = UO[i]
-                ulaw(overlap, vn, vt, mi, mj, wall, rstar, h0, h1, dt, p0, p1, p2, p3, p4, p5, p6, uo.ctypes)
-                fn, fd, ft, m0, m1 = uo[0], uo[1], uo[2], uo[3], uo[4]
-            else:
-                fn, fd, ft, m0, m1 = _law(lw, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, rstar,
-                                          h0, h1, dt)
-            if k > 0:
-                Hn[0, row] = m0
-            if k > 1:
-                Hn[1, row] = m1
-            tau = 0.0
-            if roll is not None:
-                if p7 != 0.0:
-                    wr = oi - om_j
-                    tau = -np.sign(wr) * min(p9 * abs(wr), p8 * rstar * abs(fn))
-            fx = -fn * nx - ft * ny
-            fy = -fn * ny + ft * nx
-            TB[row] = 1
-            CF[row, 0] = fx
-            CF[row, 1] = fy
-            CF[row, 2] = aix
-            CF[row, 3] = aiy
-            CF[row, 4] = ajx
-            CF[row, 5] = ajy
-            if roll is not None:
-                CF[row, 6] = tau
-            if record:
-                cbi[row] = bi
-                cbj[row] = -1 - wall_id if wall else bj
-                cb[row, 0] = nx
-                cb[row, 1] = ny
-                cb[row, 2] = aix
-                cb[row, 3] = aiy
-                cb[row, 4] = ajx
-                cb[row, 5] = ajy
-                cb[row, 6] = fd
-                cb[row, 7] = ft
-                cb[row, 8] = pcx
-                cb[row, 9] = pcy
-                cb[row, 10] = fn
+        for i in range(cut[c], cut[c + 1]):
+            bi = sb[i]
+            ri = rad[i]
+            xi = x[i, 0]
+            yi = x[i, 1]
+            for row in range(start[i], start[i + 1]):
+                fl = RF[row]
+                j = J[row]
+                nfx, nfy = 1.0, 0.0
+                bj = -1
+                wall_id = 0
+                if j < ns:
+                    pjx, pjy, rj, rphys = x[j, 0], x[j, 1], rad[j], rad[j]
+                    bj = sb[j]
+                elif j < ns + ne:
+                    e = j - ns
+                    pjx, pjy, rj, rphys = E[e, 0], E[e, 1], er[e], er[e]
+                    wall_id = e_wall[e]
+                else:
+                    w = j - ns - ne
+                    exx, eyy = fE[w, 0], fE[w, 1]
+                    pjx, pjy = _closest(xi, yi, fA[w, 0], fA[w, 1], exx, eyy)
+                    rj, rphys = 0.0, np.inf
+                    L = math.sqrt(exx * exx + eyy * eyy)
+                    nfx, nfy = eyy / L, -exx / L
+                    wall_id = f_wall[w]
+                dx = pjx - xi
+                dy = pjy - yi
+                rsum = ri + rj
+                d2 = dx * dx + dy * dy
+                touching = d2 < rsum * rsum
+                d = 0.0
+                if touching:
+                    d = math.sqrt(d2)
+                    touching = d < rsum
+                if not touching:
+                    for r in range(k):
+                        Hn[r, row] = 0.0
+                    if fl != 0:
+                        TB[slot] = 0
+                        slot += 1
+                    if record:
+                        cbi[row] = -1
+                    continue
+                overlap = rsum - d
+                if d > 0.0:
+                    inv = 1.0 / d
+                    nx = dx * inv
+                    ny = dy * inv
+                else:
+                    nx = nfx
+                    ny = nfy
+                li = ri - 0.5 * overlap
+                pcx = xi + li * nx
+                pcy = yi + li * ny
+                aix = pcx - q[bi, 0]
+                aiy = pcy - q[bi, 1]
+                oi = v[bi, 2]
+                wx = v[bi, 0] - oi * aiy
+                wy = v[bi, 1] + oi * aix
+                mi = mass[bi]
+                wall = bj < 0
+                if wall:
+                    ajx = pcx - WK[wall_id, 0]
+                    ajy = pcy - WK[wall_id, 1]
+                    om_j = WK[wall_id, 2]
+                    wx -= WK[wall_id, 3] - om_j * ajy
+                    wy -= WK[wall_id, 4] + om_j * ajx
+                    mj = np.inf
+                else:
+                    ajx = pcx - q[bj, 0]
+                    ajy = pcy - q[bj, 1]
+                    om_j = v[bj, 2]
+                    wx -= v[bj, 0] - om_j * ajy
+                    wy -= v[bj, 1] + om_j * ajx
+                    mj = mass[bj]
+                vn = wx * nx + wy * ny
+                vt = -wx * ny + wy * nx
+                sl = 0
+                if tab is not None:
+                    sl = _slot(tab, smat, wmat, i, j, ns, wall, wall_id)
+                lw = law0 if tab is None else lc[sl]
+                p0, p1, p2, p3, p4, p5, p6 = lp[sl, 0], lp[sl, 1], lp[sl, 2], lp[sl, 3], lp[sl, 4], lp[sl, 5], \
+                    lp[sl, 6]
+                p7, p8, p9 = lp[sl, 7], lp[sl, 8], lp[sl, 9]
+                h0 = H[0, row] if k > 0 else 0.0
+                h1 = H[1, row] if k > 1 else 0.0
+                rstar = ri if rphys == np.inf else ri * rphys / (ri + rphys)
+                if ulaw is not None and lw == LAW_USER:
+                    uo = UO[c]
+                    ulaw(overlap, vn, vt, mi, mj, wall, rstar, h0, h1, dt, p0, p1, p2, p3, p4, p5, p6, uo.ctypes)
+                    fn, fd, ft, m0, m1 = uo[0], uo[1], uo[2], uo[3], uo[4]
+                else:
+                    fn, fd, ft, m0, m1 = _law(lw, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, rstar,
+                                              h0, h1, dt)
+                if k > 0:
+                    Hn[0, row] = m0
+                if k > 1:
+                    Hn[1, row] = m1
+                tau = 0.0
                 if roll is not None:
-                    cb[row, 11] = tau
-            ci += 1
-            wi = max(wi, overlap / min(ri, rphys))
-        cnt[i] = ci
-        wst[i] = wi
-    for b in prange(nb):                              # pass 2: each body's rows, in ascending row order
+                    if p7 != 0.0:
+                        wr = oi - om_j
+                        tau = -np.sign(wr) * min(p9 * abs(wr), p8 * rstar * abs(fn))
+                fx = -fn * nx - ft * ny
+                fy = -fn * ny + ft * nx
+                if (fl & 1) == 0:                     # a body only this chunk touches: the serial loop's additions
+                    F[bi, 0] += fx
+                    F[bi, 1] += fy
+                    F[bi, 2] += (aix * fy - aiy * fx) + tau
+                if not wall and (fl & 2) == 0:
+                    F[bj, 0] -= fx
+                    F[bj, 1] -= fy
+                    F[bj, 2] -= (ajx * fy - ajy * fx) + tau
+                if fl != 0:                           # a seam body: kept for the serial seam pass
+                    TB[slot] = 1
+                    CF[slot, 0] = fx
+                    CF[slot, 1] = fy
+                    CF[slot, 2] = aix
+                    CF[slot, 3] = aiy
+                    CF[slot, 4] = ajx
+                    CF[slot, 5] = ajy
+                    if roll is not None:
+                        CF[slot, 6] = tau
+                    slot += 1
+                if record:
+                    cbi[row] = bi
+                    cbj[row] = -1 - wall_id if wall else bj
+                    cb[row, 0] = nx
+                    cb[row, 1] = ny
+                    cb[row, 2] = aix
+                    cb[row, 3] = aiy
+                    cb[row, 4] = ajx
+                    cb[row, 5] = ajy
+                    cb[row, 6] = fd
+                    cb[row, 7] = ft
+                    cb[row, 8] = pcx
+                    cb[row, 9] = pcy
+                    cb[row, 10] = fn
+                    if roll is not None:
+                        cb[row, 11] = tau
+                ci += 1
+                wi = max(wi, overlap / min(ri, rphys))
+        cnt[c] = ci
+        wst[c] = wi
+    for s in range(SB.shape[0]):                      # the seam: each seam body's rows, in ascending row order
         f0 = 0.0
         f1 = 0.0
         f2 = 0.0
-        for e in range(bstart[b], bstart[b + 1]):
-            code = BL[e]
-            row = code >> 1
-            if TB[row] == 0:
+        for e in range(sstart[s], sstart[s + 1]):
+            code = SL[e]
+            sl = code >> 1
+            if TB[sl] == 0:
                 continue
-            fx = CF[row, 0]
-            fy = CF[row, 1]
+            fx = CF[sl, 0]
+            fy = CF[sl, 1]
             tau = 0.0
             if roll is not None:
-                tau = CF[row, 6]
+                tau = CF[sl, 6]
             if (code & 1) == 0:                       # (the serial loop's expressions: the same roundings)
                 f0 += fx
                 f1 += fy
-                f2 += (CF[row, 2] * fy - CF[row, 3] * fx) + tau
+                f2 += (CF[sl, 2] * fy - CF[sl, 3] * fx) + tau
             else:
                 f0 -= fx
                 f1 -= fy
-                f2 -= (CF[row, 4] * fy - CF[row, 5] * fx) + tau
+                f2 -= (CF[sl, 4] * fy - CF[sl, 5] * fx) + tau
+        b = SB[s]
         F[b, 0] = f0
         F[b, 1] = f1
         F[b, 2] = f2
     nc = 0
     worst = 0.0
-    for i in range(ns):
-        nc += cnt[i]
-        worst = max(worst, wst[i])
+    for c in range(nch):
+        nc += cnt[c]
+        worst = max(worst, wst[c])
     return nc, worst
 
 
@@ -617,12 +727,6 @@ def _gear_correct(RP, gc, af, c2, qf, vf, dt):
 
 
 @njit(cache=True)
-def _scratch(nrows, ns, k):
-    """Per-row scratch of the two-pass loop for a list of capacity ``nrows``: ``(CF, TB, Hn)``."""
-    return np.zeros((nrows, 7)), np.zeros(nrows, np.int8), np.zeros((k, nrows))
-
-
-@njit(cache=True)
 def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3, a_valid, R3, r_valid, binom, gc,
               inv, grav, weight, kin,
               sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
@@ -665,11 +769,10 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     cb = np.empty((cap, width))
     cbi = np.empty(cap, np.int64)
     cbj = np.empty(cap, np.int64)
-    CF, TB, Hn = _scratch(J.shape[0], ns, k)
-    bstart, BL = body_rows(start, J, sb, nb)
-    cnt = np.zeros(ns, np.int64)
-    wst = np.zeros(ns)
-    UO = np.zeros((ns if ulaw is not None else 0, 5))
+    nch = get_num_threads()                       # one chunk of rows per thread
+    Hn = np.zeros((k, J.shape[0]))
+    tables = seam_tables(start, J, sb, nb, nch)
+    scratch = force_scratch(tables, ns, ulaw is not None)
     parts = np.zeros(_CHUNKS)
     pw = np.zeros(5)
     half = 0.5 * dt
@@ -686,8 +789,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                 place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
             site_positions(q, sb, off, rigid, x)
             nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                               smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, bstart, BL, CF, TB, cnt,
-                               wst, UO)
+                               smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, tables, scratch)
             if watch:
                 overlap_acc[0] = max(overlap_acc[0], worst)
             counters[1] += 1
@@ -723,10 +825,11 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                 cb = np.empty((cap, width))
                 cbi = np.empty(cap, np.int64)
                 cbj = np.empty(cap, np.int64)
-            CF, TB, Hn = _scratch(J.shape[0], ns, k)
-            bstart, BL = body_rows(start, J, sb, nb)
+            Hn = np.zeros((k, J.shape[0]))
+            tables = seam_tables(start, J, sb, nb, nch)
+            scratch = force_scratch(tables, ns, ulaw is not None)
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                           smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, bstart, BL, CF, TB, cnt, wst, UO)
+                           smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, tables, scratch)
         counters[1] += 1
         if verlet:
             _accelerate_kick(F, inv, grav, a, v, half)
