@@ -559,7 +559,9 @@ def powers(v, weight, cb, cbi, cbj, nc, WK, roll, out):
     kinematics ``WK`` at the evaluation time); a wall does the work :math:`\mathbf F\cdot\mathbf v_{wall}`
     through the force :math:`\mathbf F` on the grain, and a rolling couple the power
     :math:`\tau_i(\omega_i - \omega_j)` (only when ``roll`` is not None, as in :func:`forces`; the
-    buffer then has :data:`N_RECORD` columns, else one fewer).
+    buffer then has :data:`N_RECORD` columns, else one fewer). The first ``nc`` entries are read; an entry
+    with ``cbi < 0`` is not a contact and is skipped (the multi-threaded loop of
+    :mod:`granular.engine.parallel` indexes the buffer by candidate row and marks the rows that do not touch).
     """
     nb = v.shape[0]
     wg = 0.0
@@ -571,6 +573,8 @@ def powers(v, weight, cb, cbi, cbj, nc, WK, roll, out):
     pr = 0.0
     for c in range(nc):
         bi = cbi[c]
+        if bi < 0:                                  # (a row without contact: the threaded loop's row-indexed buffer)
+            continue
         bj = cbj[c]
         nx = cb[c, 0]
         ny = cb[c, 1]
@@ -610,6 +614,106 @@ def _accelerate(F, inv, grav, a):
             a[b, r] = F[b, r] * inv[b, r]
         for r in range(2):
             a[b, r] += grav[b, r]
+
+
+@njit(cache=True)
+def _enter(q3, v3, a3, R3):
+    """The drivers' body-major working copies ``(q, v, a, R, RP)`` of ``q3, v3, a3`` (3, n_bodies) and Gear's ``R3``.
+
+    ``q, v, a`` are (n_bodies, 3): one cache line holds a body's x, y, theta (the contact loop gathers
+    bodies in the order of its contacts); ``R`` and ``RP`` (K, 3 n_bodies) Gear's history and the
+    predicted one, by dof ``3 b + r`` (whole rows: the loops over dofs vectorise).
+    """
+    nb = q3.shape[1]
+    q = np.empty((nb, 3))
+    v = np.empty((nb, 3))
+    a = np.empty((nb, 3))
+    for b in range(nb):
+        for r in range(3):
+            q[b, r] = q3[r, b]
+            v[b, r] = v3[r, b]
+            a[b, r] = a3[r, b]
+    nk = R3.shape[0]
+    nd = 3 * nb
+    R = np.empty((nk, nd))
+    RP = np.empty((nk, nd))
+    for kk in range(nk):
+        for b in range(nb):
+            for r in range(3):
+                R[kk, 3 * b + r] = R3[kk, r, b]
+    return q, v, a, R, RP
+
+
+@njit(cache=True)
+def _leave(q, v, a, R, q3, v3, a3, R3):
+    """Copy the drivers' working arrays back into the caller's ``q3, v3, a3, R3`` (the inverse of :func:`_enter`)."""
+    nb = q.shape[0]
+    for b in range(nb):
+        for r in range(3):
+            q3[r, b] = q[b, r]
+            v3[r, b] = v[b, r]
+            a3[r, b] = a[b, r]
+    for kk in range(R.shape[0]):
+        for b in range(nb):
+            for r in range(3):
+                R3[kk, r, b] = R[kk, 3 * b + r]
+
+
+@njit(cache=True)
+def _gear_start(R, qf, vf, af, dt, c2):
+    r"""Gear's start from ``q, v, a`` (by dof): :math:`r_0 = q`, :math:`r_1 = v\,\Delta t`, :math:`r_2 = a\,\Delta t^2/2`, the rest 0."""
+    nk = R.shape[0]
+    nd = R.shape[1]
+    for d in range(nd):
+        R[0, d] = qf[d]
+        R[1, d] = vf[d] * dt
+        R[2, d] = af[d] * c2
+    for kk in range(3, nk):
+        for d in range(nd):
+            R[kk, d] = 0.0
+
+
+@njit(cache=True)
+def _ledger_buffers(cb, cbi, cbj, rows):
+    """The ledger's contact buffer ``(cb, cbi, cbj)`` with room for ``rows`` contacts (new arrays if it has less)."""
+    if cb.shape[0] >= rows:
+        return cb, cbi, cbj
+    return np.empty((rows, cb.shape[1])), np.empty(rows, np.int64), np.empty(rows, np.int64)
+
+
+@njit(cache=True)
+def _book(pw, prev, integ, half):
+    """The ledger's trapezoidal rule: ``integ += half (prev + pw)``, then ``prev = pw`` (a NaN ``prev``: books just opened)."""
+    if math.isnan(prev[0]):                     # the books were (re)opened: no earlier powers
+        prev[:] = pw
+    for c in range(5):
+        integ[c] += half * (prev[c] + pw[c])
+        prev[c] = pw[c]
+
+
+@njit(cache=True)
+def _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway):
+    """The divergence check of a check step: :data:`DONE` (and the pending overlap folded into the peak), or the failure."""
+    nb = q.shape[0]
+    ok = True
+    for b in range(nb):
+        for r in range(3):
+            if not (math.isfinite(q[b, r]) and math.isfinite(v[b, r])):
+                ok = False
+    if not ok:
+        return NON_FINITE
+    if overlap_acc[0] > max_overlap:
+        return OVERLAP
+    if ledger:
+        ke = 0.0
+        for b in range(nb):
+            ke += 0.5 * (kin[b, 0] * (v[b, 0] * v[b, 0] + v[b, 1] * v[b, 1]) + kin[b, 1] * v[b, 2] * v[b, 2])
+        inflow = abs(runaway[0]) + max(integ[0], 0.0) + max(integ[1], 0.0) + max(runaway[1], 0.0)
+        if ke - runaway[0] > runaway[2] * inflow + 1e-300:
+            return RUNAWAY
+    overlap_acc[1] = max(overlap_acc[1], overlap_acc[0])
+    overlap_acc[0] = 0.0
+    return DONE
 
 
 @njit(cache=True)
@@ -656,34 +760,19 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     :data:`NON_FINITE`, :data:`OVERLAP` or :data:`RUNAWAY` (a candidate: Python checks the
     elastic energy too) at the step where a check failed, with that step complete.
     """
-    nb = q3.shape[1]
-    q = np.empty((nb, 3))
-    v = np.empty((nb, 3))
-    a = np.empty((nb, 3))
-    for b in range(nb):
-        for r in range(3):
-            q[b, r] = q3[r, b]
-            v[b, r] = v3[r, b]
-            a[b, r] = a3[r, b]
-    nk = R3.shape[0]                              # Gear: the history and the predicted one, (K, n_dof) with
-    nd = 3 * nb                                   # dof 3 b + r (whole rows: the loops over dofs vectorise)
-    R = np.empty((nk, nd))
-    RP = np.empty((nk, nd))
+    q, v, a, R, RP = _enter(q3, v3, a3, R3)       # body-major working copies (see _enter)
+    nb = q.shape[0]
+    nk = R.shape[0]
+    nd = 3 * nb
     delta = np.empty(nd)
-    for kk in range(nk):
-        for b in range(nb):
-            for r in range(3):
-                R[kk, 3 * b + r] = R3[kk, r, b]
     qf = q.reshape(nd)                            # (views of q, v, a by dof)
     vf = v.reshape(nd)
     af = a.reshape(nd)
     k = H.shape[0]
     F = np.zeros((nb, 3))
-    cap = J.shape[0] if ledger else 0             # the contact buffer: for the ledger
-    width = N_RECORD if roll is not None else N_RECORD - 1
-    cb = np.empty((cap, width))
-    cbi = np.empty(cap, np.int64)
-    cbj = np.empty(cap, np.int64)
+    width = N_RECORD if roll is not None else N_RECORD - 1      # the contact buffer: for the ledger
+    cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
+                                   J.shape[0] if ledger else 0)
     Hn = np.zeros((k, J.shape[0]))                # the memory being computed (committed by a swap)
     pw = np.zeros(5)
     half = 0.5 * dt
@@ -709,13 +798,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             _accelerate(F, inv, grav, a)
             a_valid = True
             if gear:
-                for d in range(nd):
-                    R[0, d] = qf[d]
-                    R[1, d] = vf[d] * dt
-                    R[2, d] = af[d] * c2
-                for kk in range(3, nk):
-                    for d in range(nd):
-                        R[kk, d] = 0.0
+                _gear_start(R, qf, vf, af, dt, c2)
                 r_valid = True
         # ---- to the evaluation point
         if verlet:
@@ -753,11 +836,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             z0[:, :] = x
             t_build[0] = t
             counters[0] += 1
-            cap = J.shape[0] if ledger else 0
-            if cb.shape[0] < cap:
-                cb = np.empty((cap, width))
-                cbi = np.empty(cap, np.int64)
-                cbj = np.empty(cap, np.int64)
+            cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
             Hn = np.zeros((k, J.shape[0]))
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                            smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj)
@@ -795,44 +874,14 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
         H, Hn = Hn, H                               # commit the contact memory
         if ledger:
             powers(v, weight, cb, cbi, cbj, nc, WK, roll, pw)
-            if math.isnan(prev[0]):                 # the books were (re)opened: no earlier powers
-                prev[:] = pw
-            for c in range(5):
-                integ[c] += half * (prev[c] + pw[c])
-                prev[c] = pw[c]
+            _book(pw, prev, integ, half)
         step += 1
         done += 1
         if watch:
             overlap_acc[0] = max(overlap_acc[0], worst)
         if step % check_every == 0 or last:
-            ok = True
-            for b in range(nb):
-                for r in range(3):
-                    if not (math.isfinite(q[b, r]) and math.isfinite(v[b, r])):
-                        ok = False
-            if not ok:
-                status = NON_FINITE
+            status = _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
+            if status != DONE:
                 break
-            if overlap_acc[0] > max_overlap:
-                status = OVERLAP
-                break
-            if ledger:
-                ke = 0.0
-                for b in range(nb):
-                    ke += 0.5 * (kin[b, 0] * (v[b, 0] * v[b, 0] + v[b, 1] * v[b, 1]) + kin[b, 1] * v[b, 2] * v[b, 2])
-                inflow = abs(runaway[0]) + max(integ[0], 0.0) + max(integ[1], 0.0) + max(runaway[1], 0.0)
-                if ke - runaway[0] > runaway[2] * inflow + 1e-300:
-                    status = RUNAWAY
-                    break
-            overlap_acc[1] = max(overlap_acc[1], overlap_acc[0])
-            overlap_acc[0] = 0.0
-    for b in range(nb):
-        for r in range(3):
-            q3[r, b] = q[b, r]
-            v3[r, b] = v[b, r]
-            a3[r, b] = a[b, r]
-    for kk in range(nk):
-        for b in range(nb):
-            for r in range(3):
-                R3[kk, r, b] = R[kk, 3 * b + r]
+    _leave(q, v, a, R, q3, v3, a3, R3)
     return status, done, t, start, J, H

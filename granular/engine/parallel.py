@@ -4,42 +4,62 @@ r"""Multi-threaded Numba kernels of the compiled engine (``Simulation(threads=N)
 loads this module. With ``threads > 1`` the compiled engine runs :func:`run_steps` here instead:
 the same steps, the same arithmetic, spread over Numba's thread pool (``numba.prange``), and
 **bit-identical to the serial kernels for every thread count**. That is by construction, not by
-luck:
+luck.
 
-* the contact loop is split in two passes. :func:`forces` first computes every candidate row's
-  contact on its own (``prange`` over sites; a row's geometry, law and memory depend only on
-  that row), and writes the row's force ``(f_x, f_y)`` and its two torques into a per-row table
-  ``CF`` (nothing is added yet). Then each body sums its rows (``prange`` over bodies) *in
-  ascending row order*: the order in which the serial loop of :func:`granular.engine.kernels.forces`
-  adds the same numbers into the same body. Floating-point addition is not associative, but the
-  same numbers added in the same order give the same bits, whichever thread does it;
-* which rows touch which body is a CSR table by body (:func:`body_rows`: ``bstart``, and ``BL``
-  holding ``2 * row + side``, ``side`` 0 where the body is the row's site *i*, 1 where it is the
-  partner *j*), rebuilt with the neighbour list;
-* everything else is element-wise (site positions, the integrator's kicks and drifts, Gear's
-  predictor and corrector) or a maximum (the skin check, the largest overlap), which does not
-  depend on the order; the sums that remain (the energy ledger's powers and kinetic energy) run
-  serially, in the serial order.
+The contact loop: chunks of rows and a serial seam
+--------------------------------------------------
+The serial loop (:func:`granular.engine.kernels.forces`) zeroes ``F`` and visits the candidate rows
+in ascending order (site by site; a site's partners as the neighbour build sorted them: sites,
+wall spheres, flat walls). Each touching row adds its force and torque into body *i* (``F += f``,
+``T += a_i x f + tau``), then, if the partner is a site, the negatives into body *j*. Floating-point
+addition is not associative, so what fixes a body's bits is the sequence of numbers added into it:
+its rows, in ascending row order, starting from 0.0. Reproduce that sequence and the bits follow,
+whichever thread does the adding.
+
+The bodies are kept in space order (:mod:`granular.engine.order`), so the rows of consecutive
+sites are neighbours in space. At every neighbour build :func:`seam_tables` cuts the sites into
+one contiguous chunk per thread, balanced by candidate rows (a site's wall rows go with it). A
+body's *owner* is the chunk of its first site; a **seam body** is a body that a row of another
+chunk touches, as site *i* or, through ``sb``, as partner *j*: in a pile cut in two, the few
+bodies along the cut. Every other body is touched by its owner's rows only. Then :func:`forces`:
+
+1. ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns and runs the serial
+   loop's body over its own rows in ascending order. A contribution to a non-seam body goes
+   straight into the shared ``F``: no other thread touches that body, and its owner adds its rows
+   in ascending order onto 0.0, which is the serial sequence. A row that touches a seam body (a
+   *flagged* row, ``RF``) also keeps its force, branch vectors and rolling couple in a small table
+   (``CF``, one slot per flagged row);
+2. serially, each seam body sums its flagged rows in ascending row order from 0.0 (the CSR
+   ``sstart, SL``), with the serial loop's expressions: again the serial sequence.
+
+The seam is short (the cut's length, not the pile's area), so the serial part is small and the
+threads do one serial loop's work between them, plus a byte per row of flags.
+
+Contact counts (an integer sum) and the largest overlap (a maximum) are per chunk, order-free. The
+contact memory ``Hn`` is per row, so each row writes its own. With the energy ledger on, the contact
+buffer ``cb`` is indexed by *row* (``cbi[row] = -1`` for a row that does not touch) and
+:func:`granular.engine.kernels.powers` skips those rows: it sums the contacts in the serial order.
+
+The rest of a step
+------------------
+Everything else is element-wise (site positions, the integrator's kicks and drifts, Gear's predictor
+and corrector) or a maximum (the skin check), which does not depend on the order; the sums that remain
+(the ledger's powers and kinetic energy) run serially, in the serial order. The neighbour search runs
+on the threads too (:func:`build_lists`: the serial build's lists, capacity and carried memory,
+element for element); the seam tables are built serially beside it (in the settled piles of
+``benchmarks/threads_compare.py`` the list is rebuilt less than once per 1 000 steps).
 
 So a run with ``threads=2`` equals the same run with ``threads=1`` (and ``threads=8``) to the last
 bit, checkpoints move between thread counts bit-identically, and the tests check it
 (``tests/test_threads.py``). The contact loop is compiled with the same floating-point liberties
 (:data:`granular.engine.kernels._FAST`: fused multiply-adds, no reassociation) and the same
 expressions as the serial loop, so LLVM contracts them the same way; the tests would catch a
-compiler that did not.
+compiler that did not. (The seam pass forms each torque from the stored branch vectors in the serial
+expression, rather than storing a finished torque: one formed and stored apart was measured to differ
+in the last bit, since the serial ``T -= a x f + tau`` is contracted as one expression.)
 
-The neighbour search runs on the threads too (:func:`build_lists`: the serial build's lists, capacity
-and carried memory, element for element); in the settled piles of ``benchmarks/threads_compare.py``
-the list is rebuilt less than once per 1 000 steps, so it matters while grains move. The per-body
-table (:func:`body_rows`) is rebuilt serially beside it.
-
-The arrays are those of :mod:`granular.engine.kernels` plus the per-row scratch of the two-pass
-contact loop: ``CF`` (capacity, 7) each row's force ``f_x, f_y``, branch vectors ``a_i, a_j`` and
-rolling couple (pass 2 forms the torques with the serial loop's own expressions), ``TB`` (capacity,) int8
-whether the row touches, ``cnt`` and ``wst`` (n_sites,) each site's number of contacts and largest
-relative overlap. With the energy ledger on, the contact buffer ``cb`` is indexed by *row*
-(``cbi[row] = -1`` for a row that does not touch) and :func:`powers` skips those rows, which sums
-the contacts in the serial order.
+The arrays are those of :mod:`granular.engine.kernels` plus the seam tables (:func:`seam_tables`) and
+the force pass's scratch (:func:`force_scratch`).
 """
 
 from __future__ import annotations
@@ -59,37 +79,14 @@ import numpy as np
 from numba import get_num_threads, njit, prange
 
 from . import kernels as _serial
-from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, LAW_USER, N_RECORD,
-                      NON_FINITE, OVERLAP, RUNAWAY, _FAST, _closest, _grid, _isort, _law, _slot, place_walls,
-                      wall_displacement)
+from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, LAW_USER, N_RECORD, _FAST,
+                      _book, _check, _closest, _enter, _gear_start, _grid, _isort, _law, _leave, _ledger_buffers,
+                      _slot, place_walls, powers, wall_displacement)
 
-__all__ = ["build_lists", "force_scratch", "forces", "powers", "run_steps", "seam_tables", "site_positions"]
+__all__ = ["build_lists", "force_scratch", "forces", "run_steps", "seam_tables"]
 
 #: chunks of the order-free reductions (the largest displacement): a fixed number, whatever the threads
 _CHUNKS = 64
-
-
-@njit(cache=True, parallel=True)
-def site_positions(q, sb, off, rigid, x):
-    """World site centres into ``x`` (n_sites, 2) from body coordinates ``q`` (n_bodies, 3); one thread per range of sites.
-
-    The same arithmetic as :func:`granular.engine.kernels.site_positions` (each site on its own).
-    """
-    ns = sb.shape[0]
-    if not rigid:
-        for s in prange(ns):
-            b = sb[s]
-            x[s, 0] = q[b, 0]
-            x[s, 1] = q[b, 1]
-        return
-    for s in prange(ns):
-        b = sb[s]
-        c = math.cos(q[b, 2])
-        sn = math.sin(q[b, 2])
-        ox = off[s, 0]
-        oy = off[s, 1]
-        x[s, 0] = q[b, 0] + (c * ox - sn * oy)
-        x[s, 1] = q[b, 1] + (sn * ox + c * oy)
 
 
 @njit(cache=True, parallel=True)
@@ -551,68 +548,26 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
     return nc, worst
 
 
-@njit(cache=True)
-def powers(v, weight, cb, cbi, cbj, nrows, WK, roll, out):
-    r"""Ledger powers into ``out`` (5,) from the row-indexed contact buffer: the serial
-    :func:`granular.engine.kernels.powers`, skipping rows that do not touch (``cbi[row] < 0``), so the
-    contacts are summed in the serial order (the first ``nrows`` rows are read)."""
-    nb = v.shape[0]
-    wg = 0.0
-    for b in range(nb):
-        wg += weight[b, 0] * v[b, 0] + weight[b, 1] * v[b, 1]
-    pn = 0.0
-    pt = 0.0
-    pw = 0.0
-    pr = 0.0
-    for c in range(nrows):
-        bi = cbi[c]
-        if bi < 0:
-            continue
-        bj = cbj[c]
-        nx = cb[c, 0]
-        ny = cb[c, 1]
-        oi = v[bi, 2]
-        wx = v[bi, 0] - oi * cb[c, 3]
-        wy = v[bi, 1] + oi * cb[c, 2]
-        if bj >= 0:
-            oj = v[bj, 2]
-            wx -= v[bj, 0] - oj * cb[c, 5]
-            wy -= v[bj, 1] + oj * cb[c, 4]
-        else:
-            w = -1 - bj
-            oj = WK[w, 2]
-            uwx = WK[w, 3] - oj * (cb[c, 9] - WK[w, 1])
-            uwy = WK[w, 4] + oj * (cb[c, 8] - WK[w, 0])
-            wx -= uwx
-            wy -= uwy
-            fn = cb[c, 10]
-            ft = cb[c, 7]
-            pw += (-fn * nx - ft * ny) * uwx + (-fn * ny + ft * nx) * uwy
-        pn += cb[c, 6] * (wx * nx + wy * ny)
-        pt += cb[c, 7] * (-wx * ny + wy * nx)
-        if roll is not None:
-            pr += cb[c, 11] * (oi - oj)
-    out[0] = wg
-    out[1] = pw
-    out[2] = pn
-    out[3] = pt
-    out[4] = pr
-
-
 @njit(cache=True, parallel=True)
-def _accelerate(F, inv, grav, a):
+def _accelerate(F, inv, grav, a, v, h, kick):
+    """Accelerations ``a = F / m + g`` per body, then (``kick``) velocity Verlet's half kick ``v += a h``: one
+    parallel region (per body, the serial driver's operations in its order)."""
     nb = F.shape[0]
     for b in prange(nb):
         for r in range(3):
             a[b, r] = F[b, r] * inv[b, r]
         for r in range(2):
             a[b, r] += grav[b, r]
+        if kick:
+            for r in range(3):
+                v[b, r] += a[b, r] * h
 
 
 @njit(cache=True, parallel=True)
-def _place_sites_max_move2(q, sb, off, rigid, x, z0, parts):
-    """:func:`site_positions` and the largest squared displacement since the last build, in one parallel region
-    (fixed chunks of sites; each site's arithmetic as in :func:`site_positions`, the maximum order-free)."""
+def _place_sites(q, sb, off, rigid, x, z0, parts):
+    """World site centres into ``x`` (the arithmetic of :func:`granular.engine.kernels.site_positions`, each site on
+    its own) and the largest squared displacement since the last build (``z0``): fixed chunks of sites
+    (``parts``, one maximum each: order-free), one parallel region."""
     ns = x.shape[0]
     nch = parts.shape[0]
     size = (ns + nch - 1) // nch
@@ -638,47 +593,6 @@ def _place_sites_max_move2(q, sb, off, rigid, x, z0, parts):
     for c in range(nch):
         worst = max(worst, parts[c])
     return worst
-
-
-@njit(cache=True, parallel=True)
-def _accelerate_kick(F, inv, grav, a, v, h):
-    """:func:`_accelerate` then velocity Verlet's half kick ``v += a h``, in one parallel region (per body, the
-    same operations in the same order)."""
-    nb = F.shape[0]
-    for b in prange(nb):
-        for r in range(3):
-            a[b, r] = F[b, r] * inv[b, r]
-        for r in range(2):
-            a[b, r] += grav[b, r]
-        for r in range(3):
-            v[b, r] += a[b, r] * h
-
-
-@njit(cache=True, parallel=True)
-def _max_move2(x, z0, parts):
-    """The largest squared displacement of a site since the last build: a maximum over fixed chunks (order-free)."""
-    ns = x.shape[0]
-    nch = parts.shape[0]
-    size = (ns + nch - 1) // nch
-    for c in prange(nch):
-        m = 0.0
-        for s in range(c * size, min((c + 1) * size, ns)):
-            ddx = x[s, 0] - z0[s, 0]
-            ddy = x[s, 1] - z0[s, 1]
-            m = max(m, ddx * ddx + ddy * ddy)
-        parts[c] = m
-    worst = 0.0
-    for c in range(nch):
-        worst = max(worst, parts[c])
-    return worst
-
-
-@njit(cache=True, parallel=True)
-def _kick(v, a, h):
-    nb = v.shape[0]
-    for b in prange(nb):
-        for r in range(3):
-            v[b, r] += a[b, r] * h
 
 
 @njit(cache=True, parallel=True)
@@ -726,6 +640,14 @@ def _gear_correct(RP, gc, af, c2, qf, vf, dt):
         vf[d] = RP[1, d] / dt
 
 
+# One driver for both kernels sets, parameterised by the functions it calls (a factory closing over them, or
+# the functions passed as arguments), would be the way to share the step loop with
+# :func:`granular.engine.kernels.run_steps`; but Numba 0.68 cannot cache either (the cache key holds the
+# closed-over or passed dispatchers' identities: measured, a new compilation in every process), and the
+# driver takes ~10 s to compile. So the two drivers keep their own step loop (about 70 lines each: the
+# order of the steps, calling different kernels) and share everything else as cached helpers of
+# :mod:`granular.engine.kernels`: the body-major copies in and out, Gear's start, the ledger's buffer and
+# trapezoidal rule, and the divergence check.
 @njit(cache=True)
 def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3, a_valid, R3, r_valid, binom, gc,
               inv, grav, weight, kin,
@@ -735,42 +657,27 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
               lc, lp, smat, wmat, tab, roll, ulaw, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
     r"""The multi-threaded :func:`granular.engine.kernels.run_steps`: the same arguments, steps and results, bit for bit.
 
-    The driver loop is the serial one; the contact loop is :func:`forces` (two passes), the site
-    positions, the accelerations, the integrators' updates and the skin check run on Numba's
-    threads (as many as ``numba.get_num_threads()`` says: the caller sets it). The neighbour list
-    and the per-body table (:func:`body_rows`) are rebuilt serially; the energy ledger's sums stay
+    The driver loop is the serial one; the contact loop is :func:`forces` (one chunk of rows per
+    thread, then the seam; the chunks and the seam tables of :func:`seam_tables` are rebuilt with
+    the neighbour list), the site positions, the accelerations, the integrators' updates and the skin
+    check run on Numba's threads (as many as ``numba.get_num_threads()`` says: the caller sets it).
+    The neighbour list is searched in parallel (:func:`build_lists`); the energy ledger's sums stay
     serial. Returns ``(status, steps_done, t, start, J, H)``.
     """
-    nb = q3.shape[1]
-    q = np.empty((nb, 3))
-    v = np.empty((nb, 3))
-    a = np.empty((nb, 3))
-    for b in range(nb):
-        for r in range(3):
-            q[b, r] = q3[r, b]
-            v[b, r] = v3[r, b]
-            a[b, r] = a3[r, b]
-    nk = R3.shape[0]
+    q, v, a, R, RP = _enter(q3, v3, a3, R3)
+    nb = q.shape[0]
     nd = 3 * nb
-    R = np.empty((nk, nd))
-    RP = np.empty((nk, nd))
-    for kk in range(nk):
-        for b in range(nb):
-            for r in range(3):
-                R[kk, 3 * b + r] = R3[kk, r, b]
     qf = q.reshape(nd)
     vf = v.reshape(nd)
     af = a.reshape(nd)
     k = H.shape[0]
     ns = sb.shape[0]
     F = np.zeros((nb, 3))
-    cap = J.shape[0] if ledger else 0             # the contact buffer (by row): for the ledger
-    width = N_RECORD if roll is not None else N_RECORD - 1
-    cb = np.empty((cap, width))
-    cbi = np.empty(cap, np.int64)
-    cbj = np.empty(cap, np.int64)
-    nch = get_num_threads()                       # one chunk of rows per thread
+    width = N_RECORD if roll is not None else N_RECORD - 1      # the contact buffer (by row): for the ledger
+    cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
+                                   J.shape[0] if ledger else 0)
     Hn = np.zeros((k, J.shape[0]))
+    nch = get_num_threads()                       # one chunk of rows per thread
     tables = seam_tables(start, J, sb, nb, nch)
     scratch = force_scratch(tables, ns, ulaw is not None)
     parts = np.zeros(_CHUNKS)
@@ -784,25 +691,19 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     for kstep in range(n_steps):
         last = end_is_last and kstep == n_steps - 1
         watch = (step + 1) % check_every == 0 or last
-        if (verlet and not a_valid) or (gear and not r_valid):
+        if (verlet and not a_valid) or (gear and not r_valid):          # the start-up evaluation
             if moving:
                 place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            site_positions(q, sb, off, rigid, x)
+            _place_sites(q, sb, off, rigid, x, z0, parts)
             nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                                smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, tables, scratch)
             if watch:
                 overlap_acc[0] = max(overlap_acc[0], worst)
             counters[1] += 1
-            _accelerate(F, inv, grav, a)
+            _accelerate(F, inv, grav, a, v, 0.0, False)
             a_valid = True
             if gear:
-                for d in range(nd):
-                    R[0, d] = qf[d]
-                    R[1, d] = vf[d] * dt
-                    R[2, d] = af[d] * c2
-                for kk in range(3, nk):
-                    for d in range(nd):
-                        R[kk, d] = 0.0
+                _gear_start(R, qf, vf, af, dt, c2)
                 r_valid = True
         if verlet:
             _kick_drift(q, v, a, half, dt)
@@ -810,7 +711,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
         elif gear:
             _gear_predict(R, RP, binom, qf, vf, dt)
             t += dt
-        dsite = math.sqrt(_place_sites_max_move2(q, sb, off, rigid, x, z0, parts))
+        dsite = math.sqrt(_place_sites(q, sb, off, rigid, x, z0, parts))
         dwall = 0.0
         if moving:
             place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
@@ -820,73 +721,34 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             z0[:, :] = x
             t_build[0] = t
             counters[0] += 1
-            cap = J.shape[0] if ledger else 0
-            if cb.shape[0] < cap:
-                cb = np.empty((cap, width))
-                cbi = np.empty(cap, np.int64)
-                cbj = np.empty(cap, np.int64)
+            cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
             Hn = np.zeros((k, J.shape[0]))
             tables = seam_tables(start, J, sb, nb, nch)
             scratch = force_scratch(tables, ns, ulaw is not None)
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                            smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, tables, scratch)
         counters[1] += 1
-        if verlet:
-            _accelerate_kick(F, inv, grav, a, v, half)
-        else:
-            _accelerate(F, inv, grav, a)
-        if verlet:
-            pass
-        elif gear:
+        _accelerate(F, inv, grav, a, v, half, verlet)                   # (velocity Verlet: and the second half kick)
+        if gear:
             _gear_correct(RP, gc, af, c2, qf, vf, dt)
             R, RP = RP, R
         elif method == INTEG_SYMPLECTIC_EULER:
             _kick_drift(q, v, a, dt, dt)
             t += dt
-        else:
+        elif not verlet:
             _euler(q, v, a, dt)
             t += dt
         H, Hn = Hn, H
         if ledger:
             powers(v, weight, cb, cbi, cbj, start[ns], WK, roll, pw)
-            if math.isnan(prev[0]):
-                prev[:] = pw
-            for c in range(5):
-                integ[c] += half * (prev[c] + pw[c])
-                prev[c] = pw[c]
+            _book(pw, prev, integ, half)
         step += 1
         done += 1
         if watch:
             overlap_acc[0] = max(overlap_acc[0], worst)
         if step % check_every == 0 or last:
-            ok = True
-            for b in range(nb):
-                for r in range(3):
-                    if not (math.isfinite(q[b, r]) and math.isfinite(v[b, r])):
-                        ok = False
-            if not ok:
-                status = NON_FINITE
+            status = _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
+            if status != DONE:
                 break
-            if overlap_acc[0] > max_overlap:
-                status = OVERLAP
-                break
-            if ledger:
-                ke = 0.0
-                for b in range(nb):
-                    ke += 0.5 * (kin[b, 0] * (v[b, 0] * v[b, 0] + v[b, 1] * v[b, 1]) + kin[b, 1] * v[b, 2] * v[b, 2])
-                inflow = abs(runaway[0]) + max(integ[0], 0.0) + max(integ[1], 0.0) + max(runaway[1], 0.0)
-                if ke - runaway[0] > runaway[2] * inflow + 1e-300:
-                    status = RUNAWAY
-                    break
-            overlap_acc[1] = max(overlap_acc[1], overlap_acc[0])
-            overlap_acc[0] = 0.0
-    for b in range(nb):
-        for r in range(3):
-            q3[r, b] = q[b, r]
-            v3[r, b] = v[b, r]
-            a3[r, b] = a[b, r]
-    for kk in range(nk):
-        for b in range(nb):
-            for r in range(3):
-                R3[kk, r, b] = R[kk, 3 * b + r]
+    _leave(q, v, a, R, q3, v3, a3, R3)
     return status, done, t, start, J, H
