@@ -805,9 +805,10 @@ class CompiledEngine(Engine):
         threads = self.threads_for(sim)
         if threads > 1 and COMPILE_SECONDS_PARALLEL is None:
             self.compile_seconds += compile_kernels(parallel=True)
-        kernels = K
-        if threads > 1:
+        kernels, extra = K, ()
+        if threads > 1:                          # (the threaded driver also takes the thread count)
             from . import parallel as kernels
+            extra = (threads,)
         self.threads_ran = threads
         self._body_arrays(sim)
         if not self._current(sim):
@@ -848,7 +849,7 @@ class CompiledEngine(Engine):
                     *self.lists, self.C0, self.e_wall, self.E, self.er, self.fS, self.fD, self.f_wall,
                     self.fA, self.fE, self.M, self.reach, self.moving, self.WK, self.t_build,
                     self.lc, self.lp, self.smat, self.wmat, self.tab, self.roll, self.ulaw,
-                    led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters)
+                    led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters, *extra)
             status, done, t = int(out[0]), int(out[1]), float(out[2])
             self.lists = list(out[3:])
             self.order.to_user(q, out=st.q)

@@ -76,7 +76,7 @@ GOMP_SPINCOUNT_DEFAULT = "2000"
 os.environ.setdefault("GOMP_SPINCOUNT", GOMP_SPINCOUNT_DEFAULT)
 
 import numpy as np
-from numba import get_num_threads, njit, prange
+from numba import njit, prange
 
 from . import kernels as _serial
 from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, LAW_USER, N_RECORD, _FAST,
@@ -654,7 +654,8 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
               sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
               start, J, H,
               C0, e_wall, E, er, fS, fD, f_wall, fA, fE, M, reach, moving, WK, t_build,
-              lc, lp, smat, wmat, tab, roll, ulaw, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
+              lc, lp, smat, wmat, tab, roll, ulaw, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters,
+              threads):
     r"""The multi-threaded :func:`granular.engine.kernels.run_steps`: the same arguments, steps and results, bit for bit.
 
     The driver loop is the serial one; the contact loop is :func:`forces` (one chunk of rows per
@@ -662,7 +663,10 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     the neighbour list), the site positions, the accelerations, the integrators' updates and the skin
     check run on Numba's threads (as many as ``numba.get_num_threads()`` says: the caller sets it).
     The neighbour list is searched in parallel (:func:`build_lists`); the energy ledger's sums stay
-    serial. Returns ``(status, steps_done, t, start, J, H)``.
+    serial. One argument more than the serial driver: ``threads``, the number of chunks of the contact
+    loop (the caller's thread count; the results do not depend on it). It is passed rather than read
+    with ``numba.get_num_threads()`` here, since a jitted call to that reads the threading layer through
+    a run-time address, which Numba cannot cache. Returns ``(status, steps_done, t, start, J, H)``.
     """
     q, v, a, R, RP = _enter(q3, v3, a3, R3)
     nb = q.shape[0]
@@ -677,7 +681,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
                                    J.shape[0] if ledger else 0)
     Hn = np.zeros((k, J.shape[0]))
-    nch = get_num_threads()                       # one chunk of rows per thread
+    nch = max(int(threads), 1)                    # one chunk of rows per thread
     tables = seam_tables(start, J, sb, nb, nch)
     scratch = force_scratch(tables, ns, ulaw is not None)
     parts = np.zeros(_CHUNKS)
