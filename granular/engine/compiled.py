@@ -776,7 +776,7 @@ class CompiledEngine(Engine):
                          self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat, self.wmat,
                          self.tab, self.roll, self.ulaw, float(sim.dt), F, False, np.empty((0, K.N_RECORD)),
                          np.empty(0, np.int64), np.empty(0, np.int64), tables,
-                         P.force_scratch(tables, st.n_sites, self.ulaw is not None))
+                         P.force_scratch(tables))
         self.threads_ran = threads
         return self.order.to_user(np.ascontiguousarray(F.T))
 

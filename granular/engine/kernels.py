@@ -411,16 +411,36 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
     written with scalars only, so that no array changes hands inside the loop.
     """
     F[:] = 0.0
+    return _rows(0, sb.shape[0], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
+                 smat, wmat, tab, roll, ulaw, dt, F, record, cb, cbi, cbj, None, None, None, 0, np.zeros(5))
+
+
+@njit(cache=True, fastmath=_FAST)
+def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat,
+          tab, roll, ulaw, dt, F, record, cb, cbi, cbj, RF, CF, TB, slot0, uo):
+    r"""The contact loop of :func:`forces` over the sites ``i0 <= i < i1`` and their rows, in ascending order: adds into ``F``.
+
+    The arguments from ``q`` to ``cbj`` are those of :func:`forces`; ``uo`` (5,) takes a user law's
+    results. With ``RF`` None (the serial loop) every contribution is added into ``F`` and the
+    ledger's buffer is filled contact by contact. The multi-threaded loop
+    (:func:`granular.engine.parallel.forces`, one range of sites per thread) passes its seam flags
+    ``RF`` (by row: bit 0 body *i*, bit 1 body *j* is a seam body), whose contributions are not added
+    but kept: each flagged row takes the next slot of ``CF`` (force, branch vectors, rolling couple)
+    and ``TB`` (whether it touches), from ``slot0`` on; the ledger's buffer is then indexed by row
+    (``cbi[row] = -1`` for a row that does not touch). Numba compiles the two cases apart (``RF is
+    None`` is pruned), so the serial loop has no flag tests. Returns ``(n_contacts, largest overlap /
+    smaller radius)``.
+    """
     ns = sb.shape[0]
     ne = E.shape[0]
     k = H.shape[0]
-    uo = np.zeros(5)                                  # a user law's results (ulaw writes them here)
     law = lc[0]                                       # (one law: loop-invariant; a table: per contact)
     p0, p1, p2, p3, p4, p5, p6 = lp[0, 0], lp[0, 1], lp[0, 2], lp[0, 3], lp[0, 4], lp[0, 5], lp[0, 6]
     p7, p8, p9 = lp[0, 7], lp[0, 8], lp[0, 9]
     nc = 0
     worst = 0.0
-    for i in range(ns):
+    slot = slot0
+    for i in range(i0, i1):
         bi = sb[i]
         ri = rad[i]
         xi = x[i, 0]
@@ -458,6 +478,12 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
             if not touching:                          # no memory for a row that does not touch
                 for r in range(k):
                     Hn[r, row] = 0.0
+                if RF is not None:                    # (the threaded loop: a flagged row's slot, a row-indexed buffer)
+                    if RF[row] != 0:
+                        TB[slot] = 0
+                        slot += 1
+                    if record:
+                        cbi[row] = -1
                 continue
             # ---- geometry and kinematics at the contact point
             overlap = rsum - d
@@ -522,29 +548,46 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
             # ---- force -f_n n + f_t t on i at the contact point, its negative on j
             fx = -fn * nx - ft * ny
             fy = -fn * ny + ft * nx
-            F[bi, 0] += fx
-            F[bi, 1] += fy
-            F[bi, 2] += (aix * fy - aiy * fx) + tau
-            if not wall:
+            fl = 0
+            if RF is not None:
+                fl = RF[row]
+            if (fl & 1) == 0:                         # (the threaded loop: not a seam body)
+                F[bi, 0] += fx
+                F[bi, 1] += fy
+                F[bi, 2] += (aix * fy - aiy * fx) + tau
+            if not wall and (fl & 2) == 0:
                 F[bj, 0] -= fx
                 F[bj, 1] -= fy
                 F[bj, 2] -= (ajx * fy - ajy * fx) + tau
+            if RF is not None:
+                if fl != 0:                           # (a seam body's row: kept for the seam pass)
+                    TB[slot] = 1
+                    CF[slot, 0] = fx
+                    CF[slot, 1] = fy
+                    CF[slot, 2] = aix
+                    CF[slot, 3] = aiy
+                    CF[slot, 4] = ajx
+                    CF[slot, 5] = ajy
+                    if roll is not None:
+                        CF[slot, 6] = tau
+                    slot += 1
             if record:
-                cbi[nc] = bi
-                cbj[nc] = -1 - wall_id if wall else bj
-                cb[nc, 0] = nx
-                cb[nc, 1] = ny
-                cb[nc, 2] = aix
-                cb[nc, 3] = aiy
-                cb[nc, 4] = ajx
-                cb[nc, 5] = ajy
-                cb[nc, 6] = fd
-                cb[nc, 7] = ft
-                cb[nc, 8] = pcx
-                cb[nc, 9] = pcy
-                cb[nc, 10] = fn
+                c = nc if RF is None else row
+                cbi[c] = bi
+                cbj[c] = -1 - wall_id if wall else bj
+                cb[c, 0] = nx
+                cb[c, 1] = ny
+                cb[c, 2] = aix
+                cb[c, 3] = aiy
+                cb[c, 4] = ajx
+                cb[c, 5] = ajy
+                cb[c, 6] = fd
+                cb[c, 7] = ft
+                cb[c, 8] = pcx
+                cb[c, 9] = pcy
+                cb[c, 10] = fn
                 if roll is not None:
-                    cb[nc, 11] = tau
+                    cb[c, 11] = tau
             nc += 1
             worst = max(worst, overlap / min(ri, rphys))
     return nc, worst

@@ -79,9 +79,9 @@ import numpy as np
 from numba import njit, prange
 
 from . import kernels as _serial
-from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, LAW_USER, N_RECORD, _FAST,
-                      _book, _check, _closest, _enter, _gear_start, _grid, _isort, _law, _leave, _ledger_buffers,
-                      _slot, place_walls, powers, wall_displacement)
+from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, N_RECORD, _FAST, _book, _check,
+                      _closest, _enter, _gear_start, _grid, _isort, _leave, _ledger_buffers, _rows, place_walls, powers,
+                      wall_displacement)
 
 __all__ = ["build_lists", "force_scratch", "forces", "run_steps", "seam_tables"]
 
@@ -321,18 +321,17 @@ def seam_tables(start, J, sb, nb, nch):
 
 
 @njit(cache=True)
-def force_scratch(tables, ns, ulaw_rows):
+def force_scratch(tables):
     """The force pass's scratch for ``tables`` (:func:`seam_tables`): ``(CF, TB, cnt, wst, UO)``.
 
     ``CF`` (flagged rows, 7) each flagged row's force, branch vectors and rolling couple, ``TB`` (flagged rows,)
     int8 whether it touches, ``cnt`` and ``wst`` (chunks,) each chunk's contacts and largest relative
-    overlap, ``UO`` (chunks or 0, 5) a user law's outputs (``ulaw_rows``: whether there is a user law).
+    overlap, ``UO`` (chunks, 5) each chunk's user-law outputs.
     """
     fbase = tables[2]
     nch = fbase.shape[0] - 1
     nf = fbase[nch]
-    return (np.zeros((nf, 7)), np.zeros(nf, np.int8), np.zeros(nch, np.int64), np.zeros(nch),
-            np.zeros((nch if ulaw_rows else 0, 5)))
+    return np.zeros((nf, 7)), np.zeros(nf, np.int8), np.zeros(nch, np.int64), np.zeros(nch), np.zeros((nch, 5))
 
 
 @njit(cache=True, parallel=True, fastmath=_FAST)
@@ -355,165 +354,16 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
     """
     cut, RF, fbase, ostart, OB, sstart, SB, SL = tables
     CF, TB, cnt, wst, UO = scratch
-    ns = sb.shape[0]
-    ne = E.shape[0]
-    k = H.shape[0]
     nch = cut.shape[0] - 1
-    law0 = lc[0]
     for c in prange(nch):
-        for e in range(ostart[c], ostart[c + 1]):
+        for e in range(ostart[c], ostart[c + 1]):     # the non-seam bodies this chunk owns, then its rows
             b = OB[e]
             F[b, 0] = 0.0
             F[b, 1] = 0.0
             F[b, 2] = 0.0
-        slot = fbase[c]
-        ci = 0
-        wi = 0.0
-        for i in range(cut[c], cut[c + 1]):
-            bi = sb[i]
-            ri = rad[i]
-            xi = x[i, 0]
-            yi = x[i, 1]
-            for row in range(start[i], start[i + 1]):
-                fl = RF[row]
-                j = J[row]
-                nfx, nfy = 1.0, 0.0
-                bj = -1
-                wall_id = 0
-                if j < ns:
-                    pjx, pjy, rj, rphys = x[j, 0], x[j, 1], rad[j], rad[j]
-                    bj = sb[j]
-                elif j < ns + ne:
-                    e = j - ns
-                    pjx, pjy, rj, rphys = E[e, 0], E[e, 1], er[e], er[e]
-                    wall_id = e_wall[e]
-                else:
-                    w = j - ns - ne
-                    exx, eyy = fE[w, 0], fE[w, 1]
-                    pjx, pjy = _closest(xi, yi, fA[w, 0], fA[w, 1], exx, eyy)
-                    rj, rphys = 0.0, np.inf
-                    L = math.sqrt(exx * exx + eyy * eyy)
-                    nfx, nfy = eyy / L, -exx / L
-                    wall_id = f_wall[w]
-                dx = pjx - xi
-                dy = pjy - yi
-                rsum = ri + rj
-                d2 = dx * dx + dy * dy
-                touching = d2 < rsum * rsum
-                d = 0.0
-                if touching:
-                    d = math.sqrt(d2)
-                    touching = d < rsum
-                if not touching:
-                    for r in range(k):
-                        Hn[r, row] = 0.0
-                    if fl != 0:
-                        TB[slot] = 0
-                        slot += 1
-                    if record:
-                        cbi[row] = -1
-                    continue
-                overlap = rsum - d
-                if d > 0.0:
-                    inv = 1.0 / d
-                    nx = dx * inv
-                    ny = dy * inv
-                else:
-                    nx = nfx
-                    ny = nfy
-                li = ri - 0.5 * overlap
-                pcx = xi + li * nx
-                pcy = yi + li * ny
-                aix = pcx - q[bi, 0]
-                aiy = pcy - q[bi, 1]
-                oi = v[bi, 2]
-                wx = v[bi, 0] - oi * aiy
-                wy = v[bi, 1] + oi * aix
-                mi = mass[bi]
-                wall = bj < 0
-                if wall:
-                    ajx = pcx - WK[wall_id, 0]
-                    ajy = pcy - WK[wall_id, 1]
-                    om_j = WK[wall_id, 2]
-                    wx -= WK[wall_id, 3] - om_j * ajy
-                    wy -= WK[wall_id, 4] + om_j * ajx
-                    mj = np.inf
-                else:
-                    ajx = pcx - q[bj, 0]
-                    ajy = pcy - q[bj, 1]
-                    om_j = v[bj, 2]
-                    wx -= v[bj, 0] - om_j * ajy
-                    wy -= v[bj, 1] + om_j * ajx
-                    mj = mass[bj]
-                vn = wx * nx + wy * ny
-                vt = -wx * ny + wy * nx
-                sl = 0
-                if tab is not None:
-                    sl = _slot(tab, smat, wmat, i, j, ns, wall, wall_id)
-                lw = law0 if tab is None else lc[sl]
-                p0, p1, p2, p3, p4, p5, p6 = lp[sl, 0], lp[sl, 1], lp[sl, 2], lp[sl, 3], lp[sl, 4], lp[sl, 5], \
-                    lp[sl, 6]
-                p7, p8, p9 = lp[sl, 7], lp[sl, 8], lp[sl, 9]
-                h0 = H[0, row] if k > 0 else 0.0
-                h1 = H[1, row] if k > 1 else 0.0
-                rstar = ri if rphys == np.inf else ri * rphys / (ri + rphys)
-                if ulaw is not None and lw == LAW_USER:
-                    uo = UO[c]
-                    ulaw(overlap, vn, vt, mi, mj, wall, rstar, h0, h1, dt, p0, p1, p2, p3, p4, p5, p6, uo.ctypes)
-                    fn, fd, ft, m0, m1 = uo[0], uo[1], uo[2], uo[3], uo[4]
-                else:
-                    fn, fd, ft, m0, m1 = _law(lw, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, rstar,
-                                              h0, h1, dt)
-                if k > 0:
-                    Hn[0, row] = m0
-                if k > 1:
-                    Hn[1, row] = m1
-                tau = 0.0
-                if roll is not None:
-                    if p7 != 0.0:
-                        wr = oi - om_j
-                        tau = -np.sign(wr) * min(p9 * abs(wr), p8 * rstar * abs(fn))
-                fx = -fn * nx - ft * ny
-                fy = -fn * ny + ft * nx
-                if (fl & 1) == 0:                     # a body only this chunk touches: the serial loop's additions
-                    F[bi, 0] += fx
-                    F[bi, 1] += fy
-                    F[bi, 2] += (aix * fy - aiy * fx) + tau
-                if not wall and (fl & 2) == 0:
-                    F[bj, 0] -= fx
-                    F[bj, 1] -= fy
-                    F[bj, 2] -= (ajx * fy - ajy * fx) + tau
-                if fl != 0:                           # a seam body: kept for the serial seam pass
-                    TB[slot] = 1
-                    CF[slot, 0] = fx
-                    CF[slot, 1] = fy
-                    CF[slot, 2] = aix
-                    CF[slot, 3] = aiy
-                    CF[slot, 4] = ajx
-                    CF[slot, 5] = ajy
-                    if roll is not None:
-                        CF[slot, 6] = tau
-                    slot += 1
-                if record:
-                    cbi[row] = bi
-                    cbj[row] = -1 - wall_id if wall else bj
-                    cb[row, 0] = nx
-                    cb[row, 1] = ny
-                    cb[row, 2] = aix
-                    cb[row, 3] = aiy
-                    cb[row, 4] = ajx
-                    cb[row, 5] = ajy
-                    cb[row, 6] = fd
-                    cb[row, 7] = ft
-                    cb[row, 8] = pcx
-                    cb[row, 9] = pcy
-                    cb[row, 10] = fn
-                    if roll is not None:
-                        cb[row, 11] = tau
-                ci += 1
-                wi = max(wi, overlap / min(ri, rphys))
-        cnt[c] = ci
-        wst[c] = wi
+        cnt[c], wst[c] = _rows(cut[c], cut[c + 1], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE,
+                               f_wall, WK, lc, lp, smat, wmat, tab, roll, ulaw, dt, F, record, cb, cbi, cbj, RF, CF,
+                               TB, fbase[c], UO[c])
     for s in range(SB.shape[0]):                      # the seam: each seam body's rows, in ascending row order
         f0 = 0.0
         f1 = 0.0
@@ -683,7 +533,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     Hn = np.zeros((k, J.shape[0]))
     nch = max(int(threads), 1)                    # one chunk of rows per thread
     tables = seam_tables(start, J, sb, nb, nch)
-    scratch = force_scratch(tables, ns, ulaw is not None)
+    scratch = force_scratch(tables)
     parts = np.zeros(_CHUNKS)
     pw = np.zeros(5)
     half = 0.5 * dt
@@ -728,7 +578,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
             Hn = np.zeros((k, J.shape[0]))
             tables = seam_tables(start, J, sb, nb, nch)
-            scratch = force_scratch(tables, ns, ulaw is not None)
+            scratch = force_scratch(tables)
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                            smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, tables, scratch)
         counters[1] += 1
