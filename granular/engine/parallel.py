@@ -24,9 +24,10 @@ chunk touches, as site *i* or, through ``sb``, as partner *j*: in a pile cut in 
 bodies along the cut. Every other body is touched by its owner's rows only. Then :func:`forces`:
 
 1. ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns and runs the serial
-   loop's body over its own rows in ascending order. A contribution to a non-seam body goes
-   straight into the shared ``F``: no other thread touches that body, and its owner adds its rows
-   in ascending order onto 0.0, which is the serial sequence. A row that touches a seam body (a
+   loop over its own rows in ascending order (the same compiled function,
+   :func:`granular.engine.kernels._rows`, given the chunk's range of sites and the seam flags). A
+   contribution to a non-seam body goes straight into the shared ``F``: no other thread touches
+   that body, and its owner adds its rows in ascending order onto 0.0, which is the serial sequence. A row that touches a seam body (a
    *flagged* row, ``RF``) also keeps its force, branch vectors and rolling couple in a small table
    (``CF``, one slot per flagged row);
 2. serially, each seam body sums its flagged rows in ascending row order from 0.0 (the CSR
@@ -44,19 +45,23 @@ The rest of a step
 ------------------
 Everything else is element-wise (site positions, the integrator's kicks and drifts, Gear's predictor
 and corrector) or a maximum (the skin check), which does not depend on the order; the sums that remain
-(the ledger's powers and kinetic energy) run serially, in the serial order. The neighbour search runs
-on the threads too (:func:`build_lists`: the serial build's lists, capacity and carried memory,
-element for element); the seam tables are built serially beside it (in the settled piles of
-``benchmarks/threads_compare.py`` the list is rebuilt less than once per 1 000 steps).
+(the ledger's powers and kinetic energy) run serially, in the serial order. A velocity-Verlet step has
+three parallel regions (each costs a synchronisation, and on a shared machine a wait for a thread that
+lost its core): :func:`_kick_drift_place` (half kick, drift, site positions and the skin check, body by
+body), :func:`forces`, and :func:`_accelerate` (accelerations and the second half kick). The
+neighbour search runs on the threads too (:func:`build_lists`: the serial build's lists, capacity and
+carried memory, element for element); the seam tables are built serially beside it (in the settled
+piles of ``benchmarks/threads_compare.py`` the list is rebuilt less than once per 1 000 steps).
 
 So a run with ``threads=2`` equals the same run with ``threads=1`` (and ``threads=8``) to the last
 bit, checkpoints move between thread counts bit-identically, and the tests check it
-(``tests/test_threads.py``). The contact loop is compiled with the same floating-point liberties
-(:data:`granular.engine.kernels._FAST`: fused multiply-adds, no reassociation) and the same
-expressions as the serial loop, so LLVM contracts them the same way; the tests would catch a
-compiler that did not. (The seam pass forms each torque from the stored branch vectors in the serial
-expression, rather than storing a finished torque: one formed and stored apart was measured to differ
-in the last bit, since the serial ``T -= a x f + tau`` is contracted as one expression.)
+(``tests/test_threads.py``). The chunks run the serial loop's own code, and the seam pass is compiled
+with the same floating-point liberties (:data:`granular.engine.kernels._FAST`: fused multiply-adds, no
+reassociation) and forms each torque from the stored branch vectors with the serial loop's expression,
+so LLVM contracts it the same way (a torque formed and stored apart was measured to differ in the last
+bit, since the serial ``T -= a x f + tau`` is contracted as one expression); the tests would catch a
+compiler that did not. The accelerations are compiled without those liberties, as in the serial
+driver, and in a parallel region of their own (see :func:`_accelerate`).
 
 The arrays are those of :mod:`granular.engine.kernels` plus the seam tables (:func:`seam_tables`) and
 the force pass's scratch (:func:`force_scratch`).
@@ -398,51 +403,106 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
     return nc, worst
 
 
+@njit(cache=True)
+def _accelerate_body(b, F, inv, grav, a, v, h, kick):
+    """Body ``b``'s acceleration ``a = F / m + g``, then (``kick``) velocity Verlet's half kick ``v += a h``: the serial
+    driver's operations in its order."""
+    for r in range(3):
+        a[b, r] = F[b, r] * inv[b, r]
+    for r in range(2):
+        a[b, r] += grav[b, r]
+    if kick:
+        for r in range(3):
+            v[b, r] += a[b, r] * h
+
+
 @njit(cache=True, parallel=True)
 def _accelerate(F, inv, grav, a, v, h, kick):
-    """Accelerations ``a = F / m + g`` per body, then (``kick``) velocity Verlet's half kick ``v += a h``: one
-    parallel region (per body, the serial driver's operations in its order)."""
+    """Every body's :func:`_accelerate_body`, in parallel over bodies.
+
+    A parallel region of its own: done inside :func:`forces`'s region (each chunk its own bodies once its
+    rows are done), the step changed in the last bits (measured: LLVM fused the multiply and the add
+    there, under the contact loop's liberties, although this is compiled without them).
+    """
     nb = F.shape[0]
     for b in prange(nb):
-        for r in range(3):
-            a[b, r] = F[b, r] * inv[b, r]
-        for r in range(2):
-            a[b, r] += grav[b, r]
-        if kick:
-            for r in range(3):
-                v[b, r] += a[b, r] * h
+        _accelerate_body(b, F, inv, grav, a, v, h, kick)
+
+
+@njit(cache=True, inline="always")
+def _place_site(q, b, s, off, rigid, x, z0):
+    """Site ``s`` (of body ``b``) into ``x``, the arithmetic of :func:`granular.engine.kernels.site_positions`; returns its
+    squared displacement since the last build (``z0``)."""
+    if rigid:
+        cs = math.cos(q[b, 2])
+        sn = math.sin(q[b, 2])
+        ox = off[s, 0]
+        oy = off[s, 1]
+        x[s, 0] = q[b, 0] + (cs * ox - sn * oy)
+        x[s, 1] = q[b, 1] + (sn * ox + cs * oy)
+    else:
+        x[s, 0] = q[b, 0]
+        x[s, 1] = q[b, 1]
+    ddx = x[s, 0] - z0[s, 0]
+    ddy = x[s, 1] - z0[s, 1]
+    return ddx * ddx + ddy * ddy
 
 
 @njit(cache=True, parallel=True)
 def _place_sites(q, sb, off, rigid, x, z0, parts):
-    """World site centres into ``x`` (the arithmetic of :func:`granular.engine.kernels.site_positions`, each site on
-    its own) and the largest squared displacement since the last build (``z0``): fixed chunks of sites
-    (``parts``, one maximum each: order-free), one parallel region."""
+    """World site centres into ``x`` and the largest squared displacement since the last build (``z0``): fixed chunks
+    of sites (``parts``, one maximum each: order-free), one parallel region."""
     ns = x.shape[0]
     nch = parts.shape[0]
     size = (ns + nch - 1) // nch
     for c in prange(nch):
         m = 0.0
         for s in range(c * size, min((c + 1) * size, ns)):
-            b = sb[s]
-            if rigid:
-                cs = math.cos(q[b, 2])
-                sn = math.sin(q[b, 2])
-                ox = off[s, 0]
-                oy = off[s, 1]
-                x[s, 0] = q[b, 0] + (cs * ox - sn * oy)
-                x[s, 1] = q[b, 1] + (sn * ox + cs * oy)
-            else:
-                x[s, 0] = q[b, 0]
-                x[s, 1] = q[b, 1]
-            ddx = x[s, 0] - z0[s, 0]
-            ddy = x[s, 1] - z0[s, 1]
-            m = max(m, ddx * ddx + ddy * ddy)
+            m = max(m, _place_site(q, sb[s], s, off, rigid, x, z0))
         parts[c] = m
     worst = 0.0
     for c in range(nch):
         worst = max(worst, parts[c])
     return worst
+
+
+@njit(cache=True, parallel=True)
+def _kick_drift_place(q, v, a, h, dt, bsite, off, rigid, x, z0, parts):
+    """Velocity Verlet's half kick and drift (:func:`_kick_drift`) and then :func:`_place_sites`, body by body in one
+    parallel region: fixed chunks of bodies, each body's sites ``bsite[b] <= s < bsite[b + 1]`` placed after its
+    drift (the sites are grouped by body, in body order). Returns the largest squared displacement."""
+    nb = q.shape[0]
+    nch = parts.shape[0]
+    size = (nb + nch - 1) // nch
+    for c in prange(nch):
+        m = 0.0
+        for b in range(c * size, min((c + 1) * size, nb)):
+            for r in range(3):
+                v[b, r] += a[b, r] * h
+                q[b, r] += v[b, r] * dt
+            for s in range(bsite[b], bsite[b + 1]):
+                m = max(m, _place_site(q, b, s, off, rigid, x, z0))
+        parts[c] = m
+    worst = 0.0
+    for c in range(nch):
+        worst = max(worst, parts[c])
+    return worst
+
+
+@njit(cache=True)
+def _body_sites(sb, nb):
+    """Each body's sites as a range ``bsite[b] <= s < bsite[b + 1]`` (n_bodies + 1,), or an empty array if the sites
+    are not grouped by body in body order (``sb`` not ascending)."""
+    ns = sb.shape[0]
+    for s in range(1, ns):
+        if sb[s] < sb[s - 1]:
+            return np.zeros(0, np.int64)
+    bsite = np.zeros(nb + 1, np.int64)
+    for s in range(ns):
+        bsite[sb[s] + 1] += 1
+    for b in range(nb):
+        bsite[b + 1] += bsite[b]
+    return bsite
 
 
 @njit(cache=True, parallel=True)
@@ -535,6 +595,8 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     tables = seam_tables(start, J, sb, nb, nch)
     scratch = force_scratch(tables)
     parts = np.zeros(_CHUNKS)
+    bsite = _body_sites(sb, nb)
+    fuse = bsite.shape[0] == nb + 1               # (velocity Verlet's drift and the site positions in one region)
     pw = np.zeros(5)
     half = 0.5 * dt
     c2 = 0.5 * dt * dt
@@ -551,21 +613,25 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             _place_sites(q, sb, off, rigid, x, z0, parts)
             nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                                smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, tables, scratch)
+            _accelerate(F, inv, grav, a, v, 0.0, False)
             if watch:
                 overlap_acc[0] = max(overlap_acc[0], worst)
             counters[1] += 1
-            _accelerate(F, inv, grav, a, v, 0.0, False)
             a_valid = True
             if gear:
                 _gear_start(R, qf, vf, af, dt, c2)
                 r_valid = True
-        if verlet:
-            _kick_drift(q, v, a, half, dt)
+        if verlet and fuse:
+            dsite = math.sqrt(_kick_drift_place(q, v, a, half, dt, bsite, off, rigid, x, z0, parts))
             t += dt
-        elif gear:
-            _gear_predict(R, RP, binom, qf, vf, dt)
-            t += dt
-        dsite = math.sqrt(_place_sites(q, sb, off, rigid, x, z0, parts))
+        else:
+            if verlet:
+                _kick_drift(q, v, a, half, dt)
+                t += dt
+            elif gear:
+                _gear_predict(R, RP, binom, qf, vf, dt)
+                t += dt
+            dsite = math.sqrt(_place_sites(q, sb, off, rigid, x, z0, parts))
         dwall = 0.0
         if moving:
             place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
@@ -581,8 +647,8 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             scratch = force_scratch(tables)
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                            smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, tables, scratch)
-        counters[1] += 1
         _accelerate(F, inv, grav, a, v, half, verlet)                   # (velocity Verlet: and the second half kick)
+        counters[1] += 1
         if gear:
             _gear_correct(RP, gc, af, c2, qf, vf, dt)
             R, RP = RP, R
