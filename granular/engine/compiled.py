@@ -871,15 +871,13 @@ class CompiledEngine(Engine):
                      np.empty(0, np.int64), np.empty(0, np.int64))
         else:
             from . import parallel as P
-            ns, rows = st.n_sites, J.shape[0]
-            bstart, BL = P.body_rows(start, J, self.sb, st.n_bodies)
             with _numba_threads(threads):
+                tables = P.seam_tables(start, J, self.sb, st.n_bodies, threads)
                 P.forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H), self.E, self.er,
                          self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat, self.wmat,
                          self.tab, self.roll, self.ulaw, float(sim.dt), F, False, np.empty((0, K.N_RECORD)),
-                         np.empty(0, np.int64), np.empty(0, np.int64), bstart, BL, np.zeros((rows, 7)),
-                         np.zeros(rows, np.int8), np.zeros(ns, np.int64), np.zeros(ns),
-                         np.zeros((ns if self.ulaw is not None else 0, 5)))
+                         np.empty(0, np.int64), np.empty(0, np.int64), tables,
+                         P.force_scratch(tables))
         self.threads_ran = threads
         return self.order.to_user(np.ascontiguousarray(F.T))
 
@@ -908,9 +906,10 @@ class CompiledEngine(Engine):
         threads = self.threads_for(sim)
         if threads > 1 and COMPILE_SECONDS_PARALLEL is None:
             self.compile_seconds += compile_kernels(parallel=True)
-        kernels = K
-        if threads > 1:
+        kernels, extra = K, ()
+        if threads > 1:                          # (the threaded driver also takes the thread count)
             from . import parallel as kernels
+            extra = (threads,)
         self.threads_ran = threads
         self._body_arrays(sim)
         if not self._current(sim):
@@ -951,7 +950,7 @@ class CompiledEngine(Engine):
                     *self.lists, self.C0, self.e_wall, self.E, self.er, self.fS, self.fD, self.f_wall,
                     self.fA, self.fE, self.M, self.reach, self.moving, self.WK, self.t_build,
                     self.lc, self.lp, self.smat, self.wmat, self.tab, self.roll, self.ulaw,
-                    led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters)
+                    led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters, *extra)
             status, done, t = int(out[0]), int(out[1]), float(out[2])
             self.lists = list(out[3:])
             self.order.to_user(q, out=st.q)
