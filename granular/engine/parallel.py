@@ -46,9 +46,12 @@ The rest of a step
 Everything else is element-wise (site positions, the integrator's kicks and drifts, Gear's predictor
 and corrector) or a maximum (the skin check), which does not depend on the order; the sums that remain
 (the ledger's powers and kinetic energy) run serially, in the serial order. A velocity-Verlet step has
-three parallel regions (each costs a synchronisation, and on a shared machine a wait for a thread that
-lost its core): :func:`_kick_drift_place` (half kick, drift, site positions and the skin check, body by
-body), :func:`forces`, and :func:`_accelerate` (accelerations and the second half kick). The
+four parallel regions (each costs a synchronisation, and on a shared machine a wait for a thread that
+lost its core): :func:`_kick_drift` (half kick and drift), :func:`_place_sites` (site positions and
+the skin check), :func:`forces`, and :func:`_accelerate` (accelerations and the second half kick).
+(Fusing the first two, body by body with each body's sites, measured 6 times slower than the two
+apart on one thread; fusing the accelerations into :func:`forces` changed the last bits, see
+:func:`_accelerate`.) The
 neighbour search runs on the threads too (:func:`build_lists`: the serial build's lists, capacity and
 carried memory, element for element); the seam tables are built serially beside it (in the settled
 piles of ``benchmarks/threads_compare.py`` the list is rebuilt less than once per 1 000 steps).
@@ -467,45 +470,6 @@ def _place_sites(q, sb, off, rigid, x, z0, parts):
 
 
 @njit(cache=True, parallel=True)
-def _kick_drift_place(q, v, a, h, dt, bsite, off, rigid, x, z0, parts):
-    """Velocity Verlet's half kick and drift (:func:`_kick_drift`) and then :func:`_place_sites`, body by body in one
-    parallel region: fixed chunks of bodies, each body's sites ``bsite[b] <= s < bsite[b + 1]`` placed after its
-    drift (the sites are grouped by body, in body order). Returns the largest squared displacement."""
-    nb = q.shape[0]
-    nch = parts.shape[0]
-    size = (nb + nch - 1) // nch
-    for c in prange(nch):
-        m = 0.0
-        for b in range(c * size, min((c + 1) * size, nb)):
-            for r in range(3):
-                v[b, r] += a[b, r] * h
-                q[b, r] += v[b, r] * dt
-            for s in range(bsite[b], bsite[b + 1]):
-                m = max(m, _place_site(q, b, s, off, rigid, x, z0))
-        parts[c] = m
-    worst = 0.0
-    for c in range(nch):
-        worst = max(worst, parts[c])
-    return worst
-
-
-@njit(cache=True)
-def _body_sites(sb, nb):
-    """Each body's sites as a range ``bsite[b] <= s < bsite[b + 1]`` (n_bodies + 1,), or an empty array if the sites
-    are not grouped by body in body order (``sb`` not ascending)."""
-    ns = sb.shape[0]
-    for s in range(1, ns):
-        if sb[s] < sb[s - 1]:
-            return np.zeros(0, np.int64)
-    bsite = np.zeros(nb + 1, np.int64)
-    for s in range(ns):
-        bsite[sb[s] + 1] += 1
-    for b in range(nb):
-        bsite[b + 1] += bsite[b]
-    return bsite
-
-
-@njit(cache=True, parallel=True)
 def _kick_drift(q, v, a, h, dt):
     nb = v.shape[0]
     for b in prange(nb):
@@ -595,8 +559,6 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     tables = seam_tables(start, J, sb, nb, nch)
     scratch = force_scratch(tables)
     parts = np.zeros(_CHUNKS)
-    bsite = _body_sites(sb, nb)
-    fuse = bsite.shape[0] == nb + 1               # (velocity Verlet's drift and the site positions in one region)
     pw = np.zeros(5)
     half = 0.5 * dt
     c2 = 0.5 * dt * dt
@@ -621,17 +583,13 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             if gear:
                 _gear_start(R, qf, vf, af, dt, c2)
                 r_valid = True
-        if verlet and fuse:
-            dsite = math.sqrt(_kick_drift_place(q, v, a, half, dt, bsite, off, rigid, x, z0, parts))
+        if verlet:
+            _kick_drift(q, v, a, half, dt)
             t += dt
-        else:
-            if verlet:
-                _kick_drift(q, v, a, half, dt)
-                t += dt
-            elif gear:
-                _gear_predict(R, RP, binom, qf, vf, dt)
-                t += dt
-            dsite = math.sqrt(_place_sites(q, sb, off, rigid, x, z0, parts))
+        elif gear:
+            _gear_predict(R, RP, binom, qf, vf, dt)
+            t += dt
+        dsite = math.sqrt(_place_sites(q, sb, off, rigid, x, z0, parts))
         dwall = 0.0
         if moving:
             place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
