@@ -4,42 +4,70 @@ r"""Multi-threaded Numba kernels of the compiled engine (``Simulation(threads=N)
 loads this module. With ``threads > 1`` the compiled engine runs :func:`run_steps` here instead:
 the same steps, the same arithmetic, spread over Numba's thread pool (``numba.prange``), and
 **bit-identical to the serial kernels for every thread count**. That is by construction, not by
-luck:
+luck.
 
-* the contact loop is split in two passes. :func:`forces` first computes every candidate row's
-  contact on its own (``prange`` over sites; a row's geometry, law and memory depend only on
-  that row), and writes the row's force ``(f_x, f_y)`` and its two torques into a per-row table
-  ``CF`` (nothing is added yet). Then each body sums its rows (``prange`` over bodies) *in
-  ascending row order*: the order in which the serial loop of :func:`granular.engine.kernels.forces`
-  adds the same numbers into the same body. Floating-point addition is not associative, but the
-  same numbers added in the same order give the same bits, whichever thread does it;
-* which rows touch which body is a CSR table by body (:func:`body_rows`: ``bstart``, and ``BL``
-  holding ``2 * row + side``, ``side`` 0 where the body is the row's site *i*, 1 where it is the
-  partner *j*), rebuilt with the neighbour list;
-* everything else is element-wise (site positions, the integrator's kicks and drifts, Gear's
-  predictor and corrector) or a maximum (the skin check, the largest overlap), which does not
-  depend on the order; the sums that remain (the energy ledger's powers and kinetic energy) run
-  serially, in the serial order.
+The contact loop: chunks of rows and a serial seam
+--------------------------------------------------
+The serial loop (:func:`granular.engine.kernels.forces`) zeroes ``F`` and visits the candidate rows
+in ascending order (site by site; a site's partners as the neighbour build sorted them: sites,
+wall spheres, flat walls). Each touching row adds its force and torque into body *i* (``F += f``,
+``T += a_i x f + tau``), then, if the partner is a site, the negatives into body *j*. Floating-point
+addition is not associative, so what fixes a body's bits is the sequence of numbers added into it:
+its rows, in ascending row order, starting from 0.0. Reproduce that sequence and the bits follow,
+whichever thread does the adding.
+
+The bodies are kept in space order (:mod:`granular.engine.order`), so the rows of consecutive
+sites are neighbours in space. At every neighbour build :func:`seam_tables` cuts the sites into
+one contiguous chunk per thread, balanced by candidate rows (a site's wall rows go with it). A
+body's *owner* is the chunk of its first site; a **seam body** is a body that a row of another
+chunk touches, as site *i* or, through ``sb``, as partner *j*: in a pile cut in two, the few
+bodies along the cut. Every other body is touched by its owner's rows only. Then :func:`forces`:
+
+1. ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns and runs the serial
+   loop over its own rows in ascending order (the same compiled function,
+   :func:`granular.engine.kernels._rows`, given the chunk's range of sites and the seam flags). A
+   contribution to a non-seam body goes straight into the shared ``F``: no other thread touches
+   that body, and its owner adds its rows in ascending order onto 0.0, which is the serial sequence. A row that touches a seam body (a
+   *flagged* row, ``RF``) also keeps its force, branch vectors and rolling couple in a small table
+   (``CF``, one slot per flagged row);
+2. serially, each seam body sums its flagged rows in ascending row order from 0.0 (the CSR
+   ``sstart, SL``), with the serial loop's expressions: again the serial sequence.
+
+The seam is short (the cut's length, not the pile's area), so the serial part is small and the
+threads do one serial loop's work between them, plus a byte per row of flags.
+
+Contact counts (an integer sum) and the largest overlap (a maximum) are per chunk, order-free. The
+contact memory ``Hn`` is per row, so each row writes its own. With the energy ledger on, the contact
+buffer ``cb`` is indexed by *row* (``cbi[row] = -1`` for a row that does not touch) and
+:func:`granular.engine.kernels.powers` skips those rows: it sums the contacts in the serial order.
+
+The rest of a step
+------------------
+Everything else is element-wise (site positions, the integrator's kicks and drifts, Gear's predictor
+and corrector) or a maximum (the skin check), which does not depend on the order; the sums that remain
+(the ledger's powers and kinetic energy) run serially, in the serial order. A velocity-Verlet step has
+four parallel regions (each costs a synchronisation, and on a shared machine a wait for a thread that
+lost its core): :func:`_kick_drift` (half kick and drift), :func:`_place_sites` (site positions and
+the skin check), :func:`forces`, and :func:`_accelerate` (accelerations and the second half kick).
+(Fusing the first two, body by body with each body's sites, measured 6 times slower than the two
+apart on one thread; fusing the accelerations into :func:`forces` changed the last bits, see
+:func:`_accelerate`.) The
+neighbour search runs on the threads too (:func:`build_lists`: the serial build's lists, capacity and
+carried memory, element for element); the seam tables are built serially beside it (in the settled
+piles of ``benchmarks/threads_compare.py`` the list is rebuilt less than once per 1 000 steps).
 
 So a run with ``threads=2`` equals the same run with ``threads=1`` (and ``threads=8``) to the last
 bit, checkpoints move between thread counts bit-identically, and the tests check it
-(``tests/test_threads.py``). The contact loop is compiled with the same floating-point liberties
-(:data:`granular.engine.kernels._FAST`: fused multiply-adds, no reassociation) and the same
-expressions as the serial loop, so LLVM contracts them the same way; the tests would catch a
-compiler that did not.
+(``tests/test_threads.py``). The chunks run the serial loop's own code, and the seam pass is compiled
+with the same floating-point liberties (:data:`granular.engine.kernels._FAST`: fused multiply-adds, no
+reassociation) and forms each torque from the stored branch vectors with the serial loop's expression,
+so LLVM contracts it the same way (a torque formed and stored apart was measured to differ in the last
+bit, since the serial ``T -= a x f + tau`` is contracted as one expression); the tests would catch a
+compiler that did not. The accelerations are compiled without those liberties, as in the serial
+driver, and in a parallel region of their own (see :func:`_accelerate`).
 
-The neighbour search runs on the threads too (:func:`build_lists`: the serial build's lists, capacity
-and carried memory, element for element); in the settled piles of ``benchmarks/threads_compare.py``
-the list is rebuilt less than once per 1 000 steps, so it matters while grains move. The per-body
-table (:func:`body_rows`) is rebuilt serially beside it.
-
-The arrays are those of :mod:`granular.engine.kernels` plus the per-row scratch of the two-pass
-contact loop: ``CF`` (capacity, 7) each row's force ``f_x, f_y``, branch vectors ``a_i, a_j`` and
-rolling couple (pass 2 forms the torques with the serial loop's own expressions), ``TB`` (capacity,) int8
-whether the row touches, ``cnt`` and ``wst`` (n_sites,) each site's number of contacts and largest
-relative overlap. With the energy ledger on, the contact buffer ``cb`` is indexed by *row*
-(``cbi[row] = -1`` for a row that does not touch) and :func:`powers` skips those rows, which sums
-the contacts in the serial order.
+The arrays are those of :mod:`granular.engine.kernels` plus the seam tables (:func:`seam_tables`) and
+the force pass's scratch (:func:`force_scratch`).
 """
 
 from __future__ import annotations
@@ -59,37 +87,14 @@ import numpy as np
 from numba import njit, prange
 
 from . import kernels as _serial
-from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, LAW_USER, N_RECORD,
-                      NON_FINITE, OVERLAP, RUNAWAY, _FAST, _closest, _grid, _isort, _law, _slot, place_walls,
+from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, N_RECORD, _FAST, _book, _check,
+                      _closest, _enter, _gear_start, _grid, _isort, _leave, _ledger_buffers, _rows, place_walls, powers,
                       wall_displacement)
 
-__all__ = ["body_rows", "build_lists", "forces", "powers", "run_steps", "site_positions"]
+__all__ = ["build_lists", "force_scratch", "forces", "run_steps", "seam_tables"]
 
 #: chunks of the order-free reductions (the largest displacement): a fixed number, whatever the threads
 _CHUNKS = 64
-
-
-@njit(cache=True, parallel=True)
-def site_positions(q, sb, off, rigid, x):
-    """World site centres into ``x`` (n_sites, 2) from body coordinates ``q`` (n_bodies, 3); one thread per range of sites.
-
-    The same arithmetic as :func:`granular.engine.kernels.site_positions` (each site on its own).
-    """
-    ns = sb.shape[0]
-    if not rigid:
-        for s in prange(ns):
-            b = sb[s]
-            x[s, 0] = q[b, 0]
-            x[s, 1] = q[b, 1]
-        return
-    for s in prange(ns):
-        b = sb[s]
-        c = math.cos(q[b, 2])
-        sn = math.sin(q[b, 2])
-        ox = off[s, 0]
-        oy = off[s, 1]
-        x[s, 0] = q[b, 0] + (c * ox - sn * oy)
-        x[s, 1] = q[b, 1] + (sn * ox + c * oy)
 
 
 @njit(cache=True, parallel=True)
@@ -100,10 +105,11 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
     The sites are cut into a fixed number of chunks (:data:`_CHUNKS`); each chunk's sites are searched
     in parallel, each site's candidates sorted as the serial build sorts them, into the chunk's part of
     a scratch array (sized from the old list: twice its rows plus 16 per site). Then the CSR ``start``
-    is the prefix sum of the counts, ``J``'s capacity follows the serial build's doubling, and the
-    chunks copy their candidates and carry the contact memory (the same merge walk) in parallel. A
-    chunk that overflows its part (a sudden crowd of candidates) makes the whole build fall back to
-    the serial one, which gives the same lists.
+    is the prefix sum of the counts, ``J``'s capacity follows the serial build's rule
+    (:func:`granular.engine.kernels.list_capacity`, growth by half), and the chunks copy their
+    candidates and carry the contact memory (the same merge walk) in parallel. A chunk that overflows
+    its part (a sudden crowd of candidates) makes the whole build fall back to the serial one, which
+    gives the same lists.
     """
     ns = x.shape[0]
     ne = E.shape[0]
@@ -190,10 +196,19 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
         if fail[c] != 0:
             return _serial.build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, old_j, old_h)
     start = np.zeros(ns + 1, np.int64)
-    cap = max(4 * ns, 16)                             # the serial build's capacity: start, then doubling
-    for i in range(ns):
+    n_old = old_start[ns] if old_start.shape[0] == ns + 1 else 0   # the serial build's capacity rule ...
+    if n_old > 0:
+        cap = _serial.list_capacity(n_old)
+        if cap <= old_j.shape[0] <= cap + cap // 8:
+            cap = old_j.shape[0]
+    elif old_j.shape[0] > 0:
+        cap = old_j.shape[0]
+    else:
+        cap = 4 * ns
+    cap = max(cap, 16)
+    for i in range(ns):                               # ... and its growth by half (kernels._append)
         if start[i] + m[i] > cap:
-            cap = max(2 * cap, start[i] + m[i] + 16)
+            cap = max(cap + cap // 2, start[i] + m[i] + 16)
         start[i + 1] = start[i] + m[i]
     out_j = np.empty(cap, np.int64)
     out_h = np.zeros((k, cap))
@@ -216,359 +231,252 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
 
 
 @njit(cache=True)
-def body_rows(start, J, sb, nb):
-    """Each body's candidate rows in ascending order: the CSR ``(bstart (nb + 1,), BL)``, ``BL = 2 * row + side``.
+def seam_tables(start, J, sb, nb, nch):
+    r"""The chunks of the force pass and their seam, for ``nch`` chunks of the candidate list ``(start, J)``.
 
-    ``side`` is 0 where the body owns the row's site *i*, 1 where it owns the partner site *j*
-    (wall partners have no body). A counting sort over the rows in ascending order, so each
-    body's entries keep the order in which the serial contact loop adds into that body.
+    Returns ``(cut, RF, fbase, ostart, OB, sstart, SB, SL)``:
+
+    * ``cut`` (nch + 1,): chunk ``c`` is the sites ``cut[c] <= i < cut[c + 1]`` with all their rows
+      (site pairs and walls); the cuts balance the candidate rows;
+    * a body's *owner* is the chunk of its first site; a **seam body** is one that a row of another
+      chunk touches (as its site *i* or, through ``sb``, as its partner *j*). Every other body is
+      touched by its owner's rows only;
+    * ``RF`` (capacity,) int8: bit 0 set where the row's body *i* is a seam body, bit 1 where its body *j* is;
+    * ``fbase`` (nch + 1,): the flagged rows (``RF != 0``) get slots in ascending row order, chunk ``c``
+      slots ``fbase[c]`` on (the force pass keeps their forces there, ``fbase[nch]`` of them);
+    * ``ostart, OB``: the non-seam bodies by owner (bodies with no site go with chunk 0), CSR;
+      the force pass zeroes them in their owner's chunk;
+    * ``sstart, SB, SL``: the seam bodies ``SB`` and, for each, its flagged rows in ascending row
+      order, ``SL = 2 * slot + side`` (``side`` 0 where the body is the row's *i*, 1 where it is *j*).
     """
     ns = sb.shape[0]
     n = start[ns]
-    counts = np.zeros(nb + 1, np.int64)
-    for i in range(ns):
-        bi = sb[i]
-        for row in range(start[i], start[i + 1]):
-            counts[bi + 1] += 1
-            j = J[row]
-            if j < ns:
-                counts[sb[j] + 1] += 1
+    cut = np.empty(nch + 1, np.int64)
+    cut[0] = 0
+    i = 0
+    for c in range(1, nch):
+        target = (n * c) // nch
+        while i < ns and start[i] < target:
+            i += 1
+        cut[c] = i
+    cut[nch] = ns
+    owner = np.full(nb, -1, np.int64)
+    for c in range(nch):
+        for s in range(cut[c], cut[c + 1]):
+            if owner[sb[s]] < 0:
+                owner[sb[s]] = c
+    seam = np.zeros(nb, np.bool_)
+    for c in range(nch):
+        for i in range(cut[c], cut[c + 1]):
+            if start[i + 1] > start[i] and owner[sb[i]] != c:
+                seam[sb[i]] = True
+            for row in range(start[i], start[i + 1]):
+                j = J[row]
+                if j < ns and owner[sb[j]] != c:
+                    seam[sb[j]] = True
+    RF = np.zeros(J.shape[0], np.int8)
+    fbase = np.zeros(nch + 1, np.int64)
+    sidx = np.full(nb, -1, np.int64)
+    nseam = 0
     for b in range(nb):
-        counts[b + 1] += counts[b]
+        if seam[b]:
+            sidx[b] = nseam
+            nseam += 1
+    SB = np.empty(nseam, np.int64)
+    for b in range(nb):
+        if seam[b]:
+            SB[sidx[b]] = b
+    counts = np.zeros(nseam + 1, np.int64)
+    for c in range(nch):
+        for i in range(cut[c], cut[c + 1]):
+            si = sidx[sb[i]]
+            for row in range(start[i], start[i + 1]):
+                j = J[row]
+                sj = sidx[sb[j]] if j < ns else -1
+                fl = (1 if si >= 0 else 0) | (2 if sj >= 0 else 0)
+                RF[row] = fl
+                if fl != 0:
+                    fbase[c + 1] += 1
+                if si >= 0:
+                    counts[si + 1] += 1
+                if sj >= 0:
+                    counts[sj + 1] += 1
+    for c in range(nch):
+        fbase[c + 1] += fbase[c]
+    for s in range(nseam):
+        counts[s + 1] += counts[s]
     fill = counts[:-1].copy()
-    BL = np.empty(max(counts[nb], 1), np.int64)
-    for i in range(ns):
-        bi = sb[i]
+    SL = np.empty(counts[nseam], np.int64)
+    slot = 0
+    for i in range(ns):                               # (the chunks are ascending runs of sites)
+        si = sidx[sb[i]]
         for row in range(start[i], start[i + 1]):
-            BL[fill[bi]] = 2 * row
-            fill[bi] += 1
+            if RF[row] == 0:
+                continue
             j = J[row]
-            if j < ns:
-                bj = sb[j]
-                BL[fill[bj]] = 2 * row + 1
-                fill[bj] += 1
-    if n == 0:
-        BL = BL[:0]
-    return counts, BL
+            if si >= 0:
+                SL[fill[si]] = 2 * slot
+                fill[si] += 1
+            if j < ns and sidx[sb[j]] >= 0:
+                sj = sidx[sb[j]]
+                SL[fill[sj]] = 2 * slot + 1
+                fill[sj] += 1
+            slot += 1
+    ostart = np.zeros(nch + 1, np.int64)
+    for b in range(nb):
+        if not seam[b]:
+            ostart[max(owner[b], 0) + 1] += 1
+    for c in range(nch):
+        ostart[c + 1] += ostart[c]
+    ofill = ostart[:-1].copy()
+    OB = np.empty(ostart[nch], np.int64)
+    for b in range(nb):
+        if not seam[b]:
+            c = max(owner[b], 0)
+            OB[ofill[c]] = b
+            ofill[c] += 1
+    return cut, RF, fbase, ostart, OB, counts, SB, SL
+
+
+@njit(cache=True)
+def force_scratch(tables):
+    """The force pass's scratch for ``tables`` (:func:`seam_tables`): ``(CF, TB, cnt, wst, UO)``.
+
+    ``CF`` (flagged rows, 7) each flagged row's force, branch vectors and rolling couple, ``TB`` (flagged rows,)
+    int8 whether it touches, ``cnt`` and ``wst`` (chunks,) each chunk's contacts and largest relative
+    overlap, ``UO`` (chunks, 5) each chunk's user-law outputs.
+    """
+    fbase = tables[2]
+    nch = fbase.shape[0] - 1
+    nf = fbase[nch]
+    return np.zeros((nf, 7)), np.zeros(nf, np.int8), np.zeros(nch, np.int64), np.zeros(nch), np.zeros((nch, 5))
 
 
 @njit(cache=True, parallel=True, fastmath=_FAST)
 def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab,
-           roll, ulaw, dt, F, record, cb, cbi, cbj, bstart, BL, CF, TB, cnt, wst, UO):
-    r"""All contact forces into ``F`` (n_bodies, 3), new memory into ``Hn``: two passes, bit-identical to the serial loop.
+           roll, ulaw, dt, F, record, cb, cbi, cbj, tables, scratch):
+    r"""All contact forces into ``F`` (n_bodies, 3), new memory into ``Hn``: chunks of rows on the threads, then the seam.
 
     The arguments up to ``cbj`` are those of :func:`granular.engine.kernels.forces` (with the ledger's
-    buffer ``cb`` indexed by row, see the module docstring); ``bstart, BL`` the per-body table of
-    :func:`body_rows`; ``CF, TB, cnt, wst`` the per-row and per-site scratch; ``UO`` (n_sites, 5) a
-    user law's outputs, one row per site (used only when ``ulaw`` is not None).
+    buffer ``cb`` indexed by row, see the module docstring); ``tables`` those of :func:`seam_tables`,
+    ``scratch`` those of :func:`force_scratch`.
 
-    Pass 1 (``prange`` over sites): each row's contact, exactly the serial loop's body, its force
-    ``-f_n n + f_t t`` into ``CF[row, 0:2]``, the branch vectors ``a_i, a_j`` into ``CF[row, 2:6]`` and
-    the rolling couple into ``CF[row, 6]``. Pass 2 (``prange`` over bodies): each body adds its touching
-    rows in ascending row order (*i* side ``+ F`` and ``+ (a_i x F + tau)``, *j* side ``- F`` and
-    ``- (a_j x F + tau)``), starting from 0.0, with the serial loop's expressions and floating-point
-    flags: LLVM then contracts them alike (a torque formed in pass 1 and stored was measured to differ
-    in the last bit, since the serial ``F -= a x F + tau`` is rewritten as one expression). Returns ``(n_contacts, largest overlap / smaller radius)``.
+    ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns, then runs the serial
+    loop's body over its rows in ascending order, adding each contribution to a non-seam body
+    straight into ``F`` (with the serial loop's expressions) and keeping the rows that touch a seam
+    body in ``CF`` (force, branch vectors, couple; ``TB`` whether it touches). Then, serially, each
+    seam body sums its rows in ascending row order from 0.0 (*i* side ``+ F`` and
+    ``+ (a_i x F + tau)``, *j* side ``- F`` and ``- (a_j x F + tau)``). Every body thus gets the
+    serial loop's additions in the serial order: the same bits. Returns ``(n_contacts, largest
+    overlap / smaller radius)``.
     """
-    ns = sb.shape[0]
-    ne = E.shape[0]
-    nb = F.shape[0]
-    k = H.shape[0]
-    law0 = lc[0]
-    for i in prange(ns):
-        bi = sb[i]
-        ri = rad[i]
-        xi = x[i, 0]
-        yi = x[i, 1]
-        ci = 0
-        wi = 0.0
-        for row in range(start[i], start[i + 1]):
-            j = J[row]
-            nfx, nfy = 1.0, 0.0
-            bj = -1
-            wall_id = 0
-            if j < ns:
-                pjx, pjy, rj, rphys = x[j, 0], x[j, 1], rad[j], rad[j]
-                bj = sb[j]
-            elif j < ns + ne:
-                e = j - ns
-                pjx, pjy, rj, rphys = E[e, 0], E[e, 1], er[e], er[e]
-                wall_id = e_wall[e]
-            else:
-                w = j - ns - ne
-                exx, eyy = fE[w, 0], fE[w, 1]
-                pjx, pjy = _closest(xi, yi, fA[w, 0], fA[w, 1], exx, eyy)
-                rj, rphys = 0.0, np.inf
-                L = math.sqrt(exx * exx + eyy * eyy)
-                nfx, nfy = eyy / L, -exx / L
-                wall_id = f_wall[w]
-            dx = pjx - xi
-            dy = pjy - yi
-            rsum = ri + rj
-            d2 = dx * dx + dy * dy
-            touching = d2 < rsum * rsum
-            d = 0.0
-            if touching:
-                d = math.sqrt(d2)
-                touching = d < rsum
-            if not touching:
-                for r in range(k):
-                    Hn[r, row] = 0.0
-                TB[row] = 0
-                if record:
-                    cbi[row] = -1
-                continue
-            overlap = rsum - d
-            if d > 0.0:
-                inv = 1.0 / d
-                nx = dx * inv
-                ny = dy * inv
-            else:
-                nx = nfx
-                ny = nfy
-            li = ri - 0.5 * overlap
-            pcx = xi + li * nx
-            pcy = yi + li * ny
-            aix = pcx - q[bi, 0]
-            aiy = pcy - q[bi, 1]
-            oi = v[bi, 2]
-            wx = v[bi, 0] - oi * aiy
-            wy = v[bi, 1] + oi * aix
-            mi = mass[bi]
-            wall = bj < 0
-            if wall:
-                ajx = pcx - WK[wall_id, 0]
-                ajy = pcy - WK[wall_id, 1]
-                om_j = WK[wall_id, 2]
-                wx -= WK[wall_id, 3] - om_j * ajy
-                wy -= WK[wall_id, 4] + om_j * ajx
-                mj = np.inf
-            else:
-                ajx = pcx - q[bj, 0]
-                ajy = pcy - q[bj, 1]
-                om_j = v[bj, 2]
-                wx -= v[bj, 0] - om_j * ajy
-                wy -= v[bj, 1] + om_j * ajx
-                mj = mass[bj]
-            vn = wx * nx + wy * ny
-            vt = -wx * ny + wy * nx
-            sl = 0
-            if tab is not None:
-                sl = _slot(tab, smat, wmat, i, j, ns, wall, wall_id)
-            lw = law0 if tab is None else lc[sl]
-            p0, p1, p2, p3, p4, p5, p6 = lp[sl, 0], lp[sl, 1], lp[sl, 2], lp[sl, 3], lp[sl, 4], lp[sl, 5], lp[sl, 6]
-            p7, p8, p9 = lp[sl, 7], lp[sl, 8], lp[sl, 9]
-            h0 = H[0, row] if k > 0 else 0.0
-            h1 = H[1, row] if k > 1 else 0.0
-            rstar = ri if rphys == np.inf else ri * rphys / (ri + rphys)
-            if ulaw is not None and lw == LAW_USER:
-                uo = UO[i]
-                ulaw(overlap, vn, vt, mi, mj, wall, rstar, h0, h1, dt, p0, p1, p2, p3, p4, p5, p6, uo.ctypes)
-                fn, fd, ft, m0, m1 = uo[0], uo[1], uo[2], uo[3], uo[4]
-            else:
-                fn, fd, ft, m0, m1 = _law(lw, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, rstar,
-                                          h0, h1, dt)
-            if k > 0:
-                Hn[0, row] = m0
-            if k > 1:
-                Hn[1, row] = m1
-            tau = 0.0
-            if roll is not None:
-                if p7 != 0.0:
-                    wr = oi - om_j
-                    tau = -np.sign(wr) * min(p9 * abs(wr), p8 * rstar * abs(fn))
-            fx = -fn * nx - ft * ny
-            fy = -fn * ny + ft * nx
-            TB[row] = 1
-            CF[row, 0] = fx
-            CF[row, 1] = fy
-            CF[row, 2] = aix
-            CF[row, 3] = aiy
-            CF[row, 4] = ajx
-            CF[row, 5] = ajy
-            if roll is not None:
-                CF[row, 6] = tau
-            if record:
-                cbi[row] = bi
-                cbj[row] = -1 - wall_id if wall else bj
-                cb[row, 0] = nx
-                cb[row, 1] = ny
-                cb[row, 2] = aix
-                cb[row, 3] = aiy
-                cb[row, 4] = ajx
-                cb[row, 5] = ajy
-                cb[row, 6] = fd
-                cb[row, 7] = ft
-                cb[row, 8] = pcx
-                cb[row, 9] = pcy
-                cb[row, 10] = fn
-                if roll is not None:
-                    cb[row, 11] = tau
-            ci += 1
-            wi = max(wi, overlap / min(ri, rphys))
-        cnt[i] = ci
-        wst[i] = wi
-    for b in prange(nb):                              # pass 2: each body's rows, in ascending row order
+    cut, RF, fbase, ostart, OB, sstart, SB, SL = tables
+    CF, TB, cnt, wst, UO = scratch
+    nch = cut.shape[0] - 1
+    for c in prange(nch):
+        for e in range(ostart[c], ostart[c + 1]):     # the non-seam bodies this chunk owns, then its rows
+            b = OB[e]
+            F[b, 0] = 0.0
+            F[b, 1] = 0.0
+            F[b, 2] = 0.0
+        cnt[c], wst[c] = _rows(cut[c], cut[c + 1], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE,
+                               f_wall, WK, lc, lp, smat, wmat, tab, roll, ulaw, dt, F, record, cb, cbi, cbj, RF, CF,
+                               TB, fbase[c], UO[c])
+    for s in range(SB.shape[0]):                      # the seam: each seam body's rows, in ascending row order
         f0 = 0.0
         f1 = 0.0
         f2 = 0.0
-        for e in range(bstart[b], bstart[b + 1]):
-            code = BL[e]
-            row = code >> 1
-            if TB[row] == 0:
+        for e in range(sstart[s], sstart[s + 1]):
+            code = SL[e]
+            sl = code >> 1
+            if TB[sl] == 0:
                 continue
-            fx = CF[row, 0]
-            fy = CF[row, 1]
+            fx = CF[sl, 0]
+            fy = CF[sl, 1]
             tau = 0.0
             if roll is not None:
-                tau = CF[row, 6]
+                tau = CF[sl, 6]
             if (code & 1) == 0:                       # (the serial loop's expressions: the same roundings)
                 f0 += fx
                 f1 += fy
-                f2 += (CF[row, 2] * fy - CF[row, 3] * fx) + tau
+                f2 += (CF[sl, 2] * fy - CF[sl, 3] * fx) + tau
             else:
                 f0 -= fx
                 f1 -= fy
-                f2 -= (CF[row, 4] * fy - CF[row, 5] * fx) + tau
+                f2 -= (CF[sl, 4] * fy - CF[sl, 5] * fx) + tau
+        b = SB[s]
         F[b, 0] = f0
         F[b, 1] = f1
         F[b, 2] = f2
     nc = 0
     worst = 0.0
-    for i in range(ns):
-        nc += cnt[i]
-        worst = max(worst, wst[i])
+    for c in range(nch):
+        nc += cnt[c]
+        worst = max(worst, wst[c])
     return nc, worst
 
 
 @njit(cache=True)
-def powers(v, weight, cb, cbi, cbj, nrows, WK, roll, out):
-    r"""Ledger powers into ``out`` (5,) from the row-indexed contact buffer: the serial
-    :func:`granular.engine.kernels.powers`, skipping rows that do not touch (``cbi[row] < 0``), so the
-    contacts are summed in the serial order (the first ``nrows`` rows are read)."""
-    nb = v.shape[0]
-    wg = 0.0
-    for b in range(nb):
-        wg += weight[b, 0] * v[b, 0] + weight[b, 1] * v[b, 1]
-    pn = 0.0
-    pt = 0.0
-    pw = 0.0
-    pr = 0.0
-    for c in range(nrows):
-        bi = cbi[c]
-        if bi < 0:
-            continue
-        bj = cbj[c]
-        nx = cb[c, 0]
-        ny = cb[c, 1]
-        oi = v[bi, 2]
-        wx = v[bi, 0] - oi * cb[c, 3]
-        wy = v[bi, 1] + oi * cb[c, 2]
-        if bj >= 0:
-            oj = v[bj, 2]
-            wx -= v[bj, 0] - oj * cb[c, 5]
-            wy -= v[bj, 1] + oj * cb[c, 4]
-        else:
-            w = -1 - bj
-            oj = WK[w, 2]
-            uwx = WK[w, 3] - oj * (cb[c, 9] - WK[w, 1])
-            uwy = WK[w, 4] + oj * (cb[c, 8] - WK[w, 0])
-            wx -= uwx
-            wy -= uwy
-            fn = cb[c, 10]
-            ft = cb[c, 7]
-            pw += (-fn * nx - ft * ny) * uwx + (-fn * ny + ft * nx) * uwy
-        pn += cb[c, 6] * (wx * nx + wy * ny)
-        pt += cb[c, 7] * (-wx * ny + wy * nx)
-        if roll is not None:
-            pr += cb[c, 11] * (oi - oj)
-    out[0] = wg
-    out[1] = pw
-    out[2] = pn
-    out[3] = pt
-    out[4] = pr
+def _accelerate_body(b, F, inv, grav, a, v, h, kick):
+    """Body ``b``'s acceleration ``a = F / m + g``, then (``kick``) velocity Verlet's half kick ``v += a h``: the serial
+    driver's operations in its order."""
+    for r in range(3):
+        a[b, r] = F[b, r] * inv[b, r]
+    for r in range(2):
+        a[b, r] += grav[b, r]
+    if kick:
+        for r in range(3):
+            v[b, r] += a[b, r] * h
 
 
 @njit(cache=True, parallel=True)
-def _accelerate(F, inv, grav, a):
+def _accelerate(F, inv, grav, a, v, h, kick):
+    """Every body's :func:`_accelerate_body`, in parallel over bodies.
+
+    A parallel region of its own: done inside :func:`forces`'s region (each chunk its own bodies once its
+    rows are done), the step changed in the last bits (measured: LLVM fused the multiply and the add
+    there, under the contact loop's liberties, although this is compiled without them).
+    """
     nb = F.shape[0]
     for b in prange(nb):
-        for r in range(3):
-            a[b, r] = F[b, r] * inv[b, r]
-        for r in range(2):
-            a[b, r] += grav[b, r]
+        _accelerate_body(b, F, inv, grav, a, v, h, kick)
+
+
+@njit(cache=True, inline="always")
+def _place_site(q, b, s, off, rigid, x, z0):
+    """Site ``s`` (of body ``b``) into ``x``, the arithmetic of :func:`granular.engine.kernels.site_positions`; returns its
+    squared displacement since the last build (``z0``)."""
+    if rigid:
+        cs = math.cos(q[b, 2])
+        sn = math.sin(q[b, 2])
+        ox = off[s, 0]
+        oy = off[s, 1]
+        x[s, 0] = q[b, 0] + (cs * ox - sn * oy)
+        x[s, 1] = q[b, 1] + (sn * ox + cs * oy)
+    else:
+        x[s, 0] = q[b, 0]
+        x[s, 1] = q[b, 1]
+    ddx = x[s, 0] - z0[s, 0]
+    ddy = x[s, 1] - z0[s, 1]
+    return ddx * ddx + ddy * ddy
 
 
 @njit(cache=True, parallel=True)
-def _place_sites_max_move2(q, sb, off, rigid, x, z0, parts):
-    """:func:`site_positions` and the largest squared displacement since the last build, in one parallel region
-    (fixed chunks of sites; each site's arithmetic as in :func:`site_positions`, the maximum order-free)."""
+def _place_sites(q, sb, off, rigid, x, z0, parts):
+    """World site centres into ``x`` and the largest squared displacement since the last build (``z0``): fixed chunks
+    of sites (``parts``, one maximum each: order-free), one parallel region."""
     ns = x.shape[0]
     nch = parts.shape[0]
     size = (ns + nch - 1) // nch
     for c in prange(nch):
         m = 0.0
         for s in range(c * size, min((c + 1) * size, ns)):
-            b = sb[s]
-            if rigid:
-                cs = math.cos(q[b, 2])
-                sn = math.sin(q[b, 2])
-                ox = off[s, 0]
-                oy = off[s, 1]
-                x[s, 0] = q[b, 0] + (cs * ox - sn * oy)
-                x[s, 1] = q[b, 1] + (sn * ox + cs * oy)
-            else:
-                x[s, 0] = q[b, 0]
-                x[s, 1] = q[b, 1]
-            ddx = x[s, 0] - z0[s, 0]
-            ddy = x[s, 1] - z0[s, 1]
-            m = max(m, ddx * ddx + ddy * ddy)
+            m = max(m, _place_site(q, sb[s], s, off, rigid, x, z0))
         parts[c] = m
     worst = 0.0
     for c in range(nch):
         worst = max(worst, parts[c])
     return worst
-
-
-@njit(cache=True, parallel=True)
-def _accelerate_kick(F, inv, grav, a, v, h):
-    """:func:`_accelerate` then velocity Verlet's half kick ``v += a h``, in one parallel region (per body, the
-    same operations in the same order)."""
-    nb = F.shape[0]
-    for b in prange(nb):
-        for r in range(3):
-            a[b, r] = F[b, r] * inv[b, r]
-        for r in range(2):
-            a[b, r] += grav[b, r]
-        for r in range(3):
-            v[b, r] += a[b, r] * h
-
-
-@njit(cache=True, parallel=True)
-def _max_move2(x, z0, parts):
-    """The largest squared displacement of a site since the last build: a maximum over fixed chunks (order-free)."""
-    ns = x.shape[0]
-    nch = parts.shape[0]
-    size = (ns + nch - 1) // nch
-    for c in prange(nch):
-        m = 0.0
-        for s in range(c * size, min((c + 1) * size, ns)):
-            ddx = x[s, 0] - z0[s, 0]
-            ddy = x[s, 1] - z0[s, 1]
-            m = max(m, ddx * ddx + ddy * ddy)
-        parts[c] = m
-    worst = 0.0
-    for c in range(nch):
-        worst = max(worst, parts[c])
-    return worst
-
-
-@njit(cache=True, parallel=True)
-def _kick(v, a, h):
-    nb = v.shape[0]
-    for b in prange(nb):
-        for r in range(3):
-            v[b, r] += a[b, r] * h
 
 
 @njit(cache=True, parallel=True)
@@ -616,60 +524,50 @@ def _gear_correct(RP, gc, af, c2, qf, vf, dt):
         vf[d] = RP[1, d] / dt
 
 
-@njit(cache=True)
-def _scratch(nrows, ns, k):
-    """Per-row scratch of the two-pass loop for a list of capacity ``nrows``: ``(CF, TB, Hn)``."""
-    return np.zeros((nrows, 7)), np.zeros(nrows, np.int8), np.zeros((k, nrows))
-
-
+# One driver for both kernels sets, parameterised by the functions it calls (a factory closing over them, or
+# the functions passed as arguments), would be the way to share the step loop with
+# :func:`granular.engine.kernels.run_steps`; but Numba 0.68 cannot cache either (the cache key holds the
+# closed-over or passed dispatchers' identities: measured, a new compilation in every process), and the
+# driver takes ~10 s to compile. So the two drivers keep their own step loop (about 70 lines each: the
+# order of the steps, calling different kernels) and share everything else as cached helpers of
+# :mod:`granular.engine.kernels`: the body-major copies in and out, Gear's start, the ledger's buffer and
+# trapezoidal rule, and the divergence check.
 @njit(cache=True)
 def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3, a_valid, R3, r_valid, binom, gc,
               inv, grav, weight, kin,
               sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
               start, J, H,
               C0, e_wall, E, er, fS, fD, f_wall, fA, fE, M, reach, moving, WK, t_build,
-              lc, lp, smat, wmat, tab, roll, ulaw, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
+              lc, lp, smat, wmat, tab, roll, ulaw, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters,
+              threads):
     r"""The multi-threaded :func:`granular.engine.kernels.run_steps`: the same arguments, steps and results, bit for bit.
 
-    The driver loop is the serial one; the contact loop is :func:`forces` (two passes), the site
-    positions, the accelerations, the integrators' updates and the skin check run on Numba's
-    threads (as many as ``numba.get_num_threads()`` says: the caller sets it). The neighbour list
-    and the per-body table (:func:`body_rows`) are rebuilt serially; the energy ledger's sums stay
-    serial. Returns ``(status, steps_done, t, start, J, H)``.
+    The driver loop is the serial one; the contact loop is :func:`forces` (one chunk of rows per
+    thread, then the seam; the chunks and the seam tables of :func:`seam_tables` are rebuilt with
+    the neighbour list), the site positions, the accelerations, the integrators' updates and the skin
+    check run on Numba's threads (as many as ``numba.get_num_threads()`` says: the caller sets it).
+    The neighbour list is searched in parallel (:func:`build_lists`); the energy ledger's sums stay
+    serial. One argument more than the serial driver: ``threads``, the number of chunks of the contact
+    loop (the caller's thread count; the results do not depend on it). It is passed rather than read
+    with ``numba.get_num_threads()`` here, since a jitted call to that reads the threading layer through
+    a run-time address, which Numba cannot cache. Returns ``(status, steps_done, t, start, J, H)``.
     """
-    nb = q3.shape[1]
-    q = np.empty((nb, 3))
-    v = np.empty((nb, 3))
-    a = np.empty((nb, 3))
-    for b in range(nb):
-        for r in range(3):
-            q[b, r] = q3[r, b]
-            v[b, r] = v3[r, b]
-            a[b, r] = a3[r, b]
-    nk = R3.shape[0]
+    q, v, a, R, RP = _enter(q3, v3, a3, R3)
+    nb = q.shape[0]
     nd = 3 * nb
-    R = np.empty((nk, nd))
-    RP = np.empty((nk, nd))
-    for kk in range(nk):
-        for b in range(nb):
-            for r in range(3):
-                R[kk, 3 * b + r] = R3[kk, r, b]
     qf = q.reshape(nd)
     vf = v.reshape(nd)
     af = a.reshape(nd)
     k = H.shape[0]
     ns = sb.shape[0]
     F = np.zeros((nb, 3))
-    cap = J.shape[0] if ledger else 0             # the contact buffer (by row): for the ledger
-    width = N_RECORD if roll is not None else N_RECORD - 1
-    cb = np.empty((cap, width))
-    cbi = np.empty(cap, np.int64)
-    cbj = np.empty(cap, np.int64)
-    CF, TB, Hn = _scratch(J.shape[0], ns, k)
-    bstart, BL = body_rows(start, J, sb, nb)
-    cnt = np.zeros(ns, np.int64)
-    wst = np.zeros(ns)
-    UO = np.zeros((ns if ulaw is not None else 0, 5))
+    width = N_RECORD if roll is not None else N_RECORD - 1      # the contact buffer (by row): for the ledger
+    cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
+                                   J.shape[0] if ledger else 0)
+    Hn = np.zeros((k, J.shape[0]))
+    nch = max(int(threads), 1)                    # one chunk of rows per thread
+    tables = seam_tables(start, J, sb, nb, nch)
+    scratch = force_scratch(tables)
     parts = np.zeros(_CHUNKS)
     pw = np.zeros(5)
     half = 0.5 * dt
@@ -681,26 +579,19 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     for kstep in range(n_steps):
         last = end_is_last and kstep == n_steps - 1
         watch = (step + 1) % check_every == 0 or last
-        if (verlet and not a_valid) or (gear and not r_valid):
+        if (verlet and not a_valid) or (gear and not r_valid):          # the start-up evaluation
             if moving:
                 place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            site_positions(q, sb, off, rigid, x)
+            _place_sites(q, sb, off, rigid, x, z0, parts)
             nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                               smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, bstart, BL, CF, TB, cnt,
-                               wst, UO)
+                               smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, tables, scratch)
+            _accelerate(F, inv, grav, a, v, 0.0, False)
             if watch:
                 overlap_acc[0] = max(overlap_acc[0], worst)
             counters[1] += 1
-            _accelerate(F, inv, grav, a)
             a_valid = True
             if gear:
-                for d in range(nd):
-                    R[0, d] = qf[d]
-                    R[1, d] = vf[d] * dt
-                    R[2, d] = af[d] * c2
-                for kk in range(3, nk):
-                    for d in range(nd):
-                        R[kk, d] = 0.0
+                _gear_start(R, qf, vf, af, dt, c2)
                 r_valid = True
         if verlet:
             _kick_drift(q, v, a, half, dt)
@@ -708,7 +599,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
         elif gear:
             _gear_predict(R, RP, binom, qf, vf, dt)
             t += dt
-        dsite = math.sqrt(_place_sites_max_move2(q, sb, off, rigid, x, z0, parts))
+        dsite = math.sqrt(_place_sites(q, sb, off, rigid, x, z0, parts))
         dwall = 0.0
         if moving:
             place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
@@ -718,72 +609,34 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             z0[:, :] = x
             t_build[0] = t
             counters[0] += 1
-            cap = J.shape[0] if ledger else 0
-            if cb.shape[0] < cap:
-                cb = np.empty((cap, width))
-                cbi = np.empty(cap, np.int64)
-                cbj = np.empty(cap, np.int64)
-            CF, TB, Hn = _scratch(J.shape[0], ns, k)
-            bstart, BL = body_rows(start, J, sb, nb)
+            cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
+            Hn = np.zeros((k, J.shape[0]))
+            tables = seam_tables(start, J, sb, nb, nch)
+            scratch = force_scratch(tables)
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                           smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, bstart, BL, CF, TB, cnt, wst, UO)
+                           smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, tables, scratch)
+        _accelerate(F, inv, grav, a, v, half, verlet)                   # (velocity Verlet: and the second half kick)
         counters[1] += 1
-        if verlet:
-            _accelerate_kick(F, inv, grav, a, v, half)
-        else:
-            _accelerate(F, inv, grav, a)
-        if verlet:
-            pass
-        elif gear:
+        if gear:
             _gear_correct(RP, gc, af, c2, qf, vf, dt)
             R, RP = RP, R
         elif method == INTEG_SYMPLECTIC_EULER:
             _kick_drift(q, v, a, dt, dt)
             t += dt
-        else:
+        elif not verlet:
             _euler(q, v, a, dt)
             t += dt
         H, Hn = Hn, H
         if ledger:
             powers(v, weight, cb, cbi, cbj, start[ns], WK, roll, pw)
-            if math.isnan(prev[0]):
-                prev[:] = pw
-            for c in range(5):
-                integ[c] += half * (prev[c] + pw[c])
-                prev[c] = pw[c]
+            _book(pw, prev, integ, half)
         step += 1
         done += 1
         if watch:
             overlap_acc[0] = max(overlap_acc[0], worst)
         if step % check_every == 0 or last:
-            ok = True
-            for b in range(nb):
-                for r in range(3):
-                    if not (math.isfinite(q[b, r]) and math.isfinite(v[b, r])):
-                        ok = False
-            if not ok:
-                status = NON_FINITE
+            status = _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
+            if status != DONE:
                 break
-            if overlap_acc[0] > max_overlap:
-                status = OVERLAP
-                break
-            if ledger:
-                ke = 0.0
-                for b in range(nb):
-                    ke += 0.5 * (kin[b, 0] * (v[b, 0] * v[b, 0] + v[b, 1] * v[b, 1]) + kin[b, 1] * v[b, 2] * v[b, 2])
-                inflow = abs(runaway[0]) + max(integ[0], 0.0) + max(integ[1], 0.0) + max(runaway[1], 0.0)
-                if ke - runaway[0] > runaway[2] * inflow + 1e-300:
-                    status = RUNAWAY
-                    break
-            overlap_acc[1] = max(overlap_acc[1], overlap_acc[0])
-            overlap_acc[0] = 0.0
-    for b in range(nb):
-        for r in range(3):
-            q3[r, b] = q[b, r]
-            v3[r, b] = v[b, r]
-            a3[r, b] = a[b, r]
-    for kk in range(nk):
-        for b in range(nb):
-            for r in range(3):
-                R3[kk, r, b] = R[kk, 3 * b + r]
+    _leave(q, v, a, R, q3, v3, a3, R3)
     return status, done, t, start, J, H
