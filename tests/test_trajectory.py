@@ -294,7 +294,8 @@ def test_sweep_writes_one_trajectory_per_run(tmp_path):
     from granular.experiments.presets import PaperScene
     from granular.experiments.sweep import run_sweep
 
-    scene = PaperScene(n_grains=4, box_width=4.0, floor_length=10.0, max_time=0.01, rest_threshold=1e-2)
+    scene = PaperScene(n_grains=4, box_width=4.0, floor_length=10.0, max_time=0.01, rest_threshold=1e-2,
+                       dissipation=1e3, shear_dissipation=1e3)   # the damping this 4-grain toy was tuned with
     summary = run_sweep(scene, [0.0, 0.5], [1], tmp_path, workers=1, progress=False, trajectory_every=300)
     assert summary["failed"] == 0
     for name in ("e0.000_seed1", "e0.500_seed1"):

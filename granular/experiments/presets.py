@@ -413,7 +413,7 @@ class PaperScene:
         'gallas-sokolowski'
         >>> law = PaperScene(contact_law="linear-spring-dashpot", friction=0.5).law()
         >>> law.stiffness, law.damping, law.friction
-        (10000.0, 2000.0, 0.5)
+        (10000.0, 20000.0, 0.5)
         """
         if self.contact_law == "linear-spring-dashpot":
             return LinearSpringDashpot(stiffness=self.young * self.mass, damping=2.0 * self.dissipation,

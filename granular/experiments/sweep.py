@@ -274,7 +274,8 @@ def run_sweep(scene, elongations, seeds, out, *, kind: str = "repose", rate: flo
     -------
     >>> import concurrent.futures as cf, tempfile
     >>> from granular.experiments.presets import PaperScene
-    >>> scene = PaperScene(n_grains=4, box_width=4.0, floor_length=10.0, max_time=0.01, rest_threshold=1e-2)
+    >>> scene = PaperScene(n_grains=4, box_width=4.0, floor_length=10.0, max_time=0.01, rest_threshold=1e-2,
+    ...                    dissipation=1e3, shear_dissipation=1e3)   # a bouncy 4-grain toy: quick to fit
     >>> out = tempfile.mkdtemp()
     >>> with cf.ThreadPoolExecutor(1) as ex:
     ...     summary = run_sweep(scene, [0.0, 0.5], [1], out, executor=ex, progress=False)
