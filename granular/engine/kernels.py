@@ -84,24 +84,46 @@ _FAST = {"contract", "arcp", "nsz"}
 DONE, NON_FINITE, OVERLAP, RUNAWAY = 0, 1, 2, 3
 
 
-@njit(cache=True)
-def site_positions(q, sb, off, rigid, x):
-    """World site centres into ``x`` (n_sites, 2) from body coordinates ``q`` (n_bodies, 3)."""
-    ns = sb.shape[0]
-    if not rigid:
-        for s in range(ns):
-            b = sb[s]
-            x[s, 0] = q[b, 0]
-            x[s, 1] = q[b, 1]
-        return
-    for s in range(ns):
-        b = sb[s]
+@njit(cache=True, inline="always")
+def place_site(q, b, s, off, rigid, x):
+    r"""Site ``s`` of body ``b`` into ``x[s]``: :math:`\mathbf r_s = \mathbf X_b + R(\theta_b)\,\mathbf a_s`
+    (``off[s]`` is :math:`\mathbf a_s`; a body of one centred site, ``rigid`` False, has
+    :math:`\mathbf r_s = \mathbf X_b`).
+
+    The one copy of this arithmetic: :func:`site_positions` and the threaded
+    :func:`granular.engine.parallel._place_site` inline it, so both give the same bits.
+    """
+    if rigid:
         c = math.cos(q[b, 2])
         sn = math.sin(q[b, 2])
         ox = off[s, 0]
         oy = off[s, 1]
         x[s, 0] = q[b, 0] + (c * ox - sn * oy)
         x[s, 1] = q[b, 1] + (sn * ox + c * oy)
+    else:
+        x[s, 0] = q[b, 0]
+        x[s, 1] = q[b, 1]
+
+
+@njit(cache=True)
+def site_positions(q, sb, off, rigid, x):
+    """World site centres into ``x`` (n_sites, 2) from body coordinates ``q`` (n_bodies, 3): :func:`place_site` for
+    each site."""
+    for s in range(sb.shape[0]):
+        place_site(q, sb[s], s, off, rigid, x)
+
+
+@njit(cache=True)
+def place_sites(q, sb, off, rigid, x, z0):
+    """:func:`site_positions` and, in the same pass, the largest squared displacement of a site since ``z0`` (its
+    centre at the last neighbour build), which the drivers' skin check takes."""
+    worst = 0.0
+    for s in range(sb.shape[0]):
+        place_site(q, sb[s], s, off, rigid, x)
+        ddx = x[s, 0] - z0[s, 0]
+        ddy = x[s, 1] - z0[s, 1]
+        worst = max(worst, ddx * ddx + ddy * ddy)
+    return worst
 
 
 @njit(cache=True)
@@ -356,15 +378,23 @@ def wall_displacement(M, reach, t0, t1):
 
 
 @njit(cache=True, inline="always", fastmath=_FAST)
-def _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, rstar, h0, h1, dt):
+def _rstar(ri, rphys):
+    """The effective radius :math:`R^* = r_i r_j / (r_i + r_j)`, :math:`r_i` at a flat wall (``rphys`` infinite):
+    computed only where a law or the rolling couple needs it (a division the linear laws skip)."""
+    return ri if rphys == np.inf else ri * rphys / (ri + rphys)
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, ri, rphys, h0, h1, dt):
     """One contact's ``(f_n, f_n^diss, f_t, memory 0, memory 1)`` for the built-in laws; ``p0..p6`` is ``lp``.
 
-    ``rstar`` is the effective radius (Hertz), ``h0, h1`` the contact's memory. Scalars only (no
+    ``ri, rphys`` are the two radii (``rphys`` infinite at a flat wall), of which Hertz takes the
+    effective radius :func:`_rstar`; ``h0, h1`` are the contact's memory. Scalars only (no
     arrays), so that the call costs nothing once inlined.
     """
     if law == LAW_HERTZ_MINDLIN:
         meff = mi if wall else mi * mj / (mi + mj)
-        sz = math.sqrt(rstar * max(overlap, 0.0))            # contact size sqrt(R* delta)
+        sz = math.sqrt(_rstar(ri, rphys) * max(overlap, 0.0))   # contact size sqrt(R* delta)
         fn = sz * (p0 * overlap + p1 * meff * vn)
         if p5 != 0.0:
             fn = max(fn, 0.0)
@@ -565,12 +595,12 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
                 p7, p8, p9 = lp[sl, 7], lp[sl, 8], lp[sl, 9]
             h0 = H[0, row] if k > 0 else 0.0
             h1 = H[1, row] if k > 1 else 0.0
-            rstar = ri if rphys == np.inf else ri * rphys / (ri + rphys)
             if ulaw is not None and law == LAW_USER:     # a user's ScalarLaw: its compiled kernel
-                ulaw(overlap, vn, vt, mi, mj, wall, rstar, h0, h1, dt, p0, p1, p2, p3, p4, p5, p6, uo.ctypes)
+                ulaw(overlap, vn, vt, mi, mj, wall, _rstar(ri, rphys), h0, h1, dt, p0, p1, p2, p3, p4, p5, p6,
+                     uo.ctypes)
                 fn, fd, ft, m0, m1 = uo[0], uo[1], uo[2], uo[3], uo[4]
             else:
-                fn, fd, ft, m0, m1 = _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, rstar,
+                fn, fd, ft, m0, m1 = _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, ri, rphys,
                                           h0, h1, dt)
             if k > 0:
                 Hn[0, row] = m0
@@ -580,7 +610,7 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
             if roll is not None:
                 if p7 != 0.0:                         # rolling resistance: a couple
                     wr = oi - om_j
-                    tau = -np.sign(wr) * min(p9 * abs(wr), p8 * rstar * abs(fn))
+                    tau = -np.sign(wr) * min(p9 * abs(wr), p8 * _rstar(ri, rphys) * abs(fn))
             # ---- force -f_n n + f_t t on i at the contact point, its negative on j
             fx = -fn * nx - ft * ny
             fy = -fn * ny + ft * nx
@@ -625,7 +655,9 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
                 if roll is not None:
                     cb[c, 11] = tau
             nc += 1
-            worst = max(worst, overlap / min(ri, rphys))
+            rmin = min(ri, rphys)
+            if overlap > worst * rmin:                # (the division only for a new largest relative overlap)
+                worst = max(worst, overlap / rmin)
     return nc, worst
 
 
@@ -686,13 +718,23 @@ def powers(v, weight, cb, cbi, cbj, nc, WK, roll, out):
 
 
 @njit(cache=True)
-def _accelerate(F, inv, grav, a):
-    nb = F.shape[0]
-    for b in range(nb):
-        for r in range(3):
-            a[b, r] = F[b, r] * inv[b, r]
-        for r in range(2):
-            a[b, r] += grav[b, r]
+def _accelerate(F, inv, grav, a, v, h, kick):
+    """Every body's acceleration ``a = F / m + g`` (``inv`` holds 1/m, 1/m, 1/I; ``grav`` g, zero on a fixed body),
+    then (``kick``) velocity Verlet's half kick ``v += a h``. Scalars, no inner loop over the components:
+    LLVM vectorises it. :func:`granular.engine.parallel._accelerate` is the same loop on threads."""
+    for b in range(F.shape[0]):
+        a0 = F[b, 0] * inv[b, 0]
+        a1 = F[b, 1] * inv[b, 1]
+        a2 = F[b, 2] * inv[b, 2]
+        a0 = a0 + grav[b, 0]
+        a1 = a1 + grav[b, 1]
+        a[b, 0] = a0
+        a[b, 1] = a1
+        a[b, 2] = a2
+        if kick:
+            v[b, 0] += a0 * h
+            v[b, 1] += a1 * h
+            v[b, 2] += a2 * h
 
 
 @njit(cache=True)
@@ -874,17 +916,16 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             if watch:
                 overlap_acc[0] = max(overlap_acc[0], worst)
             counters[1] += 1
-            _accelerate(F, inv, grav, a)
+            _accelerate(F, inv, grav, a, v, 0.0, False)
             a_valid = True
             if gear:
                 _gear_start(R, qf, vf, af, dt, c2)
                 r_valid = True
         # ---- to the evaluation point
         if verlet:
-            for b in range(nb):                     # half kick, drift
-                for r in range(3):
-                    v[b, r] += a[b, r] * half
-                    q[b, r] += v[b, r] * dt
+            for d in range(nd):                     # half kick, drift (on the flat views: vectorised)
+                vf[d] += af[d] * half
+                qf[d] += vf[d] * dt
             t += dt
         elif gear:
             for jj in range(nk):                    # predict: the Pascal triangle, summed in order of k
@@ -899,16 +940,11 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                 vf[d] = RP[1, d] / dt
             t += dt
         # ---- one evaluation at (q, v, t), after the walls and the list are brought up to date
-        site_positions(q, sb, off, rigid, x)
+        dmax2 = place_sites(q, sb, off, rigid, x, z0)       # (and the largest squared move since the last build)
         dwall = 0.0
         if moving:
             place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
             dwall = wall_displacement(M, reach, t_build[0], t)
-        dmax2 = 0.0                                 # rebuild when a site may have crossed half the skin
-        for s in range(ns):
-            ddx = x[s, 0] - z0[s, 0]
-            ddy = x[s, 1] - z0[s, 1]
-            dmax2 = max(dmax2, ddx * ddx + ddy * ddy)
         dsite = math.sqrt(dmax2)
         if not (2.0 * dsite <= skin and dsite + dwall <= skin):   # (or with a moving wall, skin in all)
             Hn = np.zeros((k, 0))                   # (scratch: freed before the new list is allocated)
@@ -921,13 +957,9 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                            smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj)
         counters[1] += 1
-        _accelerate(F, inv, grav, a)
+        _accelerate(F, inv, grav, a, v, half, verlet)          # (velocity Verlet: and the second half kick)
         # ---- from the evaluation to the end of the step
-        if verlet:
-            for b in range(nb):                     # second half kick
-                for r in range(3):
-                    v[b, r] += a[b, r] * half
-        elif gear:
+        if gear:
             for d in range(nd):                     # correct with the error signal a dt^2/2 - r_2^p
                 delta[d] = af[d] * c2 - RP[2, d]
             for kk in range(nk):
@@ -939,17 +971,15 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                 vf[d] = RP[1, d] / dt
             R, RP = RP, R
         elif method == INTEG_SYMPLECTIC_EULER:
-            for b in range(nb):                     # kick, then drift with the new velocity
-                for r in range(3):
-                    v[b, r] += a[b, r] * dt
-                    q[b, r] += v[b, r] * dt
+            for d in range(nd):                     # kick, then drift with the new velocity
+                vf[d] += af[d] * dt
+                qf[d] += vf[d] * dt
             t += dt
-        else:                                       # explicit Euler: both from the old values
-            for b in range(nb):
-                for r in range(3):
-                    dq = v[b, r] * dt
-                    v[b, r] += a[b, r] * dt
-                    q[b, r] += dq
+        elif not verlet:                            # explicit Euler: both from the old values
+            for d in range(nd):
+                dq = vf[d] * dt
+                vf[d] += af[d] * dt
+                qf[d] += dq
             t += dt
         H, Hn = Hn, H                               # commit the contact memory
         if ledger:

@@ -49,9 +49,12 @@ and corrector) or a maximum (the skin check), which does not depend on the order
 four parallel regions (each costs a synchronisation, and on a shared machine a wait for a thread that
 lost its core): :func:`_kick_drift` (half kick and drift), :func:`_place_sites` (site positions and
 the skin check), :func:`forces`, and :func:`_accelerate` (accelerations and the second half kick).
-(Fusing the first two, body by body with each body's sites, measured 6 times slower than the two
-apart on one thread; fusing the accelerations into :func:`forces` changed the last bits, see
-:func:`_accelerate`.) The
+Each is one flat loop with scalar bodies (the kicks on the (3 n_bodies,) views, the sites with a
+``max`` reduction), which LLVM vectorises: at 16 000 disks that made them 1.5-2 times faster than
+loops over ``(body, component)`` with explicit chunks (each kernel timed alone on random arrays of
+that size, 1 and 2 threads). (Fusing the first two, body by body with each body's sites in explicit
+chunks, measured 6 times slower than the two apart on one thread; fusing the accelerations into
+:func:`forces` changed the last bits, see :func:`_accelerate`.) The
 neighbour search runs on the threads too (:func:`build_lists`: the serial build's lists, capacity and
 carried memory, element for element); the seam tables are built serially beside it (in the settled
 piles of ``benchmarks/threads_compare.py`` the list is rebuilt less than once per 1 000 steps).
@@ -88,8 +91,8 @@ from numba import njit, prange
 
 from . import kernels as _serial
 from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, N_RECORD, _FAST, _book, _check,
-                      _closest, _enter, _gear_start, _grid, _isort, _leave, _ledger_buffers, _rows, place_walls, powers,
-                      wall_displacement)
+                      _closest, _enter, _gear_start, _grid, _isort, _leave, _ledger_buffers, _rows, place_site,
+                      place_walls, powers, wall_displacement)
 
 __all__ = ["build_lists", "force_scratch", "forces", "run_steps", "seam_tables"]
 
@@ -416,86 +419,66 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
     return nc, worst
 
 
-@njit(cache=True)
-def _accelerate_body(b, F, inv, grav, a, v, h, kick):
-    """Body ``b``'s acceleration ``a = F / m + g``, then (``kick``) velocity Verlet's half kick ``v += a h``: the serial
-    driver's operations in its order."""
-    for r in range(3):
-        a[b, r] = F[b, r] * inv[b, r]
-    for r in range(2):
-        a[b, r] += grav[b, r]
-    if kick:
-        for r in range(3):
-            v[b, r] += a[b, r] * h
-
-
 @njit(cache=True, parallel=True)
 def _accelerate(F, inv, grav, a, v, h, kick):
-    """Every body's :func:`_accelerate_body`, in parallel over bodies.
+    """Every body's acceleration ``a = F / m + g`` (``inv`` holds 1/m, 1/m, 1/I), then (``kick``) velocity Verlet's
+    half kick ``v += a h``; in parallel over bodies, the serial driver's operations in its order.
 
-    A parallel region of its own: done inside :func:`forces`'s region (each chunk its own bodies once its
+    Written with scalars (no inner loop over the three components), which LLVM vectorises; and a
+    parallel region of its own: done inside :func:`forces`'s region (each chunk its own bodies once its
     rows are done), the step changed in the last bits (measured: LLVM fused the multiply and the add
     there, under the contact loop's liberties, although this is compiled without them).
     """
-    nb = F.shape[0]
-    for b in prange(nb):
-        _accelerate_body(b, F, inv, grav, a, v, h, kick)
+    for b in prange(F.shape[0]):
+        a0 = F[b, 0] * inv[b, 0]
+        a1 = F[b, 1] * inv[b, 1]
+        a2 = F[b, 2] * inv[b, 2]
+        a0 = a0 + grav[b, 0]
+        a1 = a1 + grav[b, 1]
+        a[b, 0] = a0
+        a[b, 1] = a1
+        a[b, 2] = a2
+        if kick:
+            v[b, 0] += a0 * h
+            v[b, 1] += a1 * h
+            v[b, 2] += a2 * h
 
 
 @njit(cache=True, inline="always")
 def _place_site(q, b, s, off, rigid, x, z0):
-    """Site ``s`` (of body ``b``) into ``x``, the arithmetic of :func:`granular.engine.kernels.site_positions`; returns its
-    squared displacement since the last build (``z0``)."""
-    if rigid:
-        cs = math.cos(q[b, 2])
-        sn = math.sin(q[b, 2])
-        ox = off[s, 0]
-        oy = off[s, 1]
-        x[s, 0] = q[b, 0] + (cs * ox - sn * oy)
-        x[s, 1] = q[b, 1] + (sn * ox + cs * oy)
-    else:
-        x[s, 0] = q[b, 0]
-        x[s, 1] = q[b, 1]
+    """Site ``s`` (of body ``b``) into ``x`` by :func:`granular.engine.kernels.place_site` (the serial arithmetic); returns
+    its squared displacement since the last build (``z0``)."""
+    place_site(q, b, s, off, rigid, x)
     ddx = x[s, 0] - z0[s, 0]
     ddy = x[s, 1] - z0[s, 1]
     return ddx * ddx + ddy * ddy
 
 
 @njit(cache=True, parallel=True)
-def _place_sites(q, sb, off, rigid, x, z0, parts):
-    """World site centres into ``x`` and the largest squared displacement since the last build (``z0``): fixed chunks
-    of sites (``parts``, one maximum each: order-free), one parallel region."""
-    ns = x.shape[0]
-    nch = parts.shape[0]
-    size = (ns + nch - 1) // nch
-    for c in prange(nch):
-        m = 0.0
-        for s in range(c * size, min((c + 1) * size, ns)):
-            m = max(m, _place_site(q, sb[s], s, off, rigid, x, z0))
-        parts[c] = m
+def _place_sites(q, sb, off, rigid, x, z0):
+    """World site centres into ``x`` and the largest squared displacement since the last build (``z0``), in parallel
+    over sites (a ``max`` reduction: exact in any order)."""
     worst = 0.0
-    for c in range(nch):
-        worst = max(worst, parts[c])
+    for s in prange(sb.shape[0]):
+        worst = max(worst, _place_site(q, sb[s], s, off, rigid, x, z0))
     return worst
 
 
 @njit(cache=True, parallel=True)
-def _kick_drift(q, v, a, h, dt):
-    nb = v.shape[0]
-    for b in prange(nb):
-        for r in range(3):
-            v[b, r] += a[b, r] * h
-            q[b, r] += v[b, r] * dt
+def _kick_drift(qf, vf, af, h, dt):
+    """``v += a h`` then ``q += v dt`` on the flat (3 n_bodies,) views: one loop that LLVM vectorises."""
+    for d in prange(qf.shape[0]):
+        vf[d] += af[d] * h
+        qf[d] += vf[d] * dt
 
 
 @njit(cache=True, parallel=True)
-def _euler(q, v, a, dt):
-    nb = v.shape[0]
-    for b in prange(nb):
-        for r in range(3):
-            dq = v[b, r] * dt
-            v[b, r] += a[b, r] * dt
-            q[b, r] += dq
+def _euler(qf, vf, af, dt):
+    """Explicit Euler on the flat views: ``q += v dt`` with the old ``v``, then ``v += a dt``."""
+    for d in prange(qf.shape[0]):
+        dq = vf[d] * dt
+        vf[d] += af[d] * dt
+        qf[d] += dq
 
 
 @njit(cache=True, parallel=True)
@@ -568,7 +551,6 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     nch = max(int(threads), 1)                    # one chunk of rows per thread
     tables = seam_tables(start, J, sb, nb, nch)
     scratch = force_scratch(tables)
-    parts = np.zeros(_CHUNKS)
     pw = np.zeros(5)
     half = 0.5 * dt
     c2 = 0.5 * dt * dt
@@ -582,7 +564,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
         if (verlet and not a_valid) or (gear and not r_valid):          # the start-up evaluation
             if moving:
                 place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            _place_sites(q, sb, off, rigid, x, z0, parts)
+            _place_sites(q, sb, off, rigid, x, z0)
             nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                                smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, tables, scratch)
             _accelerate(F, inv, grav, a, v, 0.0, False)
@@ -594,12 +576,12 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                 _gear_start(R, qf, vf, af, dt, c2)
                 r_valid = True
         if verlet:
-            _kick_drift(q, v, a, half, dt)
+            _kick_drift(qf, vf, af, half, dt)
             t += dt
         elif gear:
             _gear_predict(R, RP, binom, qf, vf, dt)
             t += dt
-        dsite = math.sqrt(_place_sites(q, sb, off, rigid, x, z0, parts))
+        dsite = math.sqrt(_place_sites(q, sb, off, rigid, x, z0))
         dwall = 0.0
         if moving:
             place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
@@ -621,10 +603,10 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             _gear_correct(RP, gc, af, c2, qf, vf, dt)
             R, RP = RP, R
         elif method == INTEG_SYMPLECTIC_EULER:
-            _kick_drift(q, v, a, dt, dt)
+            _kick_drift(qf, vf, af, dt, dt)
             t += dt
         elif not verlet:
-            _euler(q, v, a, dt)
+            _euler(qf, vf, af, dt)
             t += dt
         H, Hn = Hn, H
         if ledger:
