@@ -98,6 +98,9 @@ __all__ = ["build_lists", "force_scratch", "forces", "run_steps", "seam_tables"]
 
 #: chunks of the order-free reductions (the largest displacement): a fixed number, whatever the threads
 _CHUNKS = 64
+#: the cost of a candidate row that touches, against 1 for one that does not (:func:`seam_tables` balances
+#: the chunks with it; about the ratio of the two rows' times in the contact loop)
+_TOUCH_COST = 4
 
 
 @njit(cache=True, parallel=True)
@@ -234,13 +237,17 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
 
 
 @njit(cache=True)
-def seam_tables(start, J, sb, nb, nch):
+def seam_tables(start, J, sb, nb, nch, x, rad):
     r"""The chunks of the force pass and their seam, for ``nch`` chunks of the candidate list ``(start, J)``.
 
-    Returns ``(cut, RF, fbase, ostart, OB, sstart, SB, SL)``:
+    ``x, rad`` are the site centres and radii now (for the balance only: any positions give correct
+    tables). Returns ``(cut, RF, fbase, ostart, OB, sstart, SB, SL)``:
 
     * ``cut`` (nch + 1,): chunk ``c`` is the sites ``cut[c] <= i < cut[c + 1]`` with all their rows
-      (site pairs and walls); the cuts balance the candidate rows;
+      (site pairs and walls); the cuts balance the work, a row costing :data:`_TOUCH_COST` where it
+      touches now (and every wall row, which is rare and usually touches) and 1 where it does not (a
+      touching row runs the law and the scatter: on 16 000 settled disks the bottom half of the pile
+      held 7 % more touching rows than the top half for the same number of rows);
     * a body's *owner* is the chunk of its first site; a **seam body** is one that a row of another
       chunk touches (as its site *i* or, through ``sb``, as its partner *j*). Every other body is
       touched by its owner's rows only;
@@ -253,13 +260,26 @@ def seam_tables(start, J, sb, nb, nch):
       order, ``SL = 2 * slot + side`` (``side`` 0 where the body is the row's *i*, 1 where it is *j*).
     """
     ns = sb.shape[0]
-    n = start[ns]
+    W = np.zeros(ns + 1, np.int64)                    # the work before site i (cumulative row costs)
+    for i in range(ns):
+        w = 0
+        for row in range(start[i], start[i + 1]):
+            j = J[row]
+            if j < ns:
+                dx = x[j, 0] - x[i, 0]
+                dy = x[j, 1] - x[i, 1]
+                rs = rad[i] + rad[j]
+                w += _TOUCH_COST if dx * dx + dy * dy < rs * rs else 1
+            else:
+                w += _TOUCH_COST
+        W[i + 1] = W[i] + w
+    total = W[ns]
     cut = np.empty(nch + 1, np.int64)
     cut[0] = 0
     i = 0
     for c in range(1, nch):
-        target = (n * c) // nch
-        while i < ns and start[i] < target:
+        target = (total * c) // nch
+        while i < ns and W[i] < target:
             i += 1
         cut[c] = i
     cut[nch] = ns
@@ -549,7 +569,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                                    J.shape[0] if ledger else 0)
     Hn = np.zeros((k, J.shape[0]))
     nch = max(int(threads), 1)                    # one chunk of rows per thread
-    tables = seam_tables(start, J, sb, nb, nch)
+    tables = seam_tables(start, J, sb, nb, nch, x, rad)
     scratch = force_scratch(tables)
     pw = np.zeros(5)
     half = 0.5 * dt
@@ -593,7 +613,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             counters[0] += 1
             cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
             Hn = np.zeros((k, J.shape[0]))
-            tables = seam_tables(start, J, sb, nb, nch)
+            tables = seam_tables(start, J, sb, nb, nch, x, rad)
             scratch = force_scratch(tables)
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                            smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, tables, scratch)
