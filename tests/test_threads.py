@@ -97,6 +97,30 @@ def test_rebuilds_and_energy_ledger_match_bit_for_bit():
     assert one.energy_balance() == two.energy_balance()
 
 
+@pytest.mark.parametrize("scene", ["disks", "moving-rolling", "materials-rolling", "scalar-law"])
+def test_ledger_off_fused_step_boundary_matches_bit_for_bit(scene):
+    """With the energy ledger off, the threaded velocity-Verlet driver joins one step's accelerations to the
+    next step's kick, drift and site positions in one parallel region (``parallel._close_and_open``),
+    except where a check, the ledger or the run's end looks at the state. Runs of uneven lengths (so that
+    chunks end between checks), 2 threads = 1 thread bit for bit, with and without the space order."""
+    factory = dict(engine_scenes(1))[scene]
+
+    def make(threads, sort):
+        sim = factory("compiled")
+        sim.energy_ledger = False
+        sim.sort = sort
+        sim.check_every = 7
+        sim.threads = threads
+        for steps in (23, 1, 40):
+            sim.run(steps=steps)
+        return sim
+    for sort in (True, False):
+        one, two = make(1, sort), make(2, sort)
+        assert two.engine_report()["integrator"] == "velocity-verlet"     # (the integrator the fusion serves)
+        assert two.engine_report()["threads"] == threads_that_run(2)
+        _assert_same_bits(_fingerprint(one), _fingerprint(two), f"{scene}, ledger off, sort={sort}")
+
+
 def test_thread_count_can_change_between_runs_and_crosses_checkpoints():
     """A run that switches 1 -> 2 -> 1 threads between chunks, and one resumed from a state dict at another
     count, both equal the uninterrupted serial run bit for bit."""

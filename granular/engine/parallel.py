@@ -484,6 +484,63 @@ def _place_sites(q, sb, off, rigid, x, z0):
     return worst
 
 
+@njit(cache=True)
+def body_sites(sb, nb):
+    """``(bstart, grouped)``: body ``b``'s sites are ``bstart[b] <= s < bstart[b + 1]`` (nb + 1,), if ``grouped``: the
+    sites are in body order, each body's together (what the engine's order gives; a body with no site has
+    an empty range). Without that, ``bstart`` means nothing and the driver does not use it."""
+    bstart = np.zeros(nb + 1, np.int64)
+    grouped = True
+    for s in range(sb.shape[0]):
+        bstart[sb[s] + 1] += 1
+        if s > 0 and sb[s] < sb[s - 1]:
+            grouped = False
+    for b in range(nb):
+        bstart[b + 1] += bstart[b]
+    return bstart, grouped
+
+
+@njit(cache=True, parallel=True)
+def _close_and_open(F, inv, grav, a, v, q, h, dt, bstart, sb, off, rigid, x, z0):
+    """Velocity Verlet across a step boundary in one parallel region, body by body: the last step's
+    accelerations and second half kick (:func:`_accelerate`), this step's half kick and drift
+    (:func:`_kick_drift`), and the body's site positions with the skin check (:func:`_place_sites`).
+
+    The same operations on the same numbers in the same order as the three kernels one after the
+    other (so the same bits), with one synchronisation instead of three and each body's numbers
+    loaded once. The driver uses it when nothing needs the state between the two steps (no ledger
+    sum, no divergence check, not the run's last step). Returns the largest squared site
+    displacement since ``z0``.
+    """
+    worst = 0.0
+    for b in prange(F.shape[0]):
+        a0 = F[b, 0] * inv[b, 0]
+        a1 = F[b, 1] * inv[b, 1]
+        a2 = F[b, 2] * inv[b, 2]
+        a0 = a0 + grav[b, 0]
+        a1 = a1 + grav[b, 1]
+        a[b, 0] = a0
+        a[b, 1] = a1
+        a[b, 2] = a2
+        v0 = v[b, 0] + a0 * h                        # (the last step's second half kick)
+        v1 = v[b, 1] + a1 * h
+        v2 = v[b, 2] + a2 * h
+        v0 = v0 + a0 * h                             # (this step's first half kick)
+        v1 = v1 + a1 * h
+        v2 = v2 + a2 * h
+        v[b, 0] = v0
+        v[b, 1] = v1
+        v[b, 2] = v2
+        q[b, 0] += v0 * dt
+        q[b, 1] += v1 * dt
+        q[b, 2] += v2 * dt
+        m = 0.0
+        for s in range(bstart[b], bstart[b + 1]):
+            m = max(m, _place_site(q, b, s, off, rigid, x, z0))
+        worst = max(worst, m)
+    return worst
+
+
 @njit(cache=True, parallel=True)
 def _kick_drift(qf, vf, af, h, dt):
     """``v += a h`` then ``q += v dt`` on the flat (3 n_bodies,) views: one loop that LLVM vectorises."""
@@ -578,6 +635,8 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     done = 0
     verlet = method == INTEG_VELOCITY_VERLET
     gear = method == INTEG_GEAR
+    bstart, grouped = body_sites(sb, nb)
+    pending = False                               # accelerations not yet taken (see _close_and_open)
     for kstep in range(n_steps):
         last = end_is_last and kstep == n_steps - 1
         watch = (step + 1) % check_every == 0 or last
@@ -595,13 +654,18 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             if gear:
                 _gear_start(R, qf, vf, af, dt, c2)
                 r_valid = True
-        if verlet:
-            _kick_drift(qf, vf, af, half, dt)
+        if pending:                                   # the last step's end and this step's start: one region
+            dsite = math.sqrt(_close_and_open(F, inv, grav, a, v, q, half, dt, bstart, sb, off, rigid, x, z0))
+            pending = False
             t += dt
-        elif gear:
-            _gear_predict(R, RP, binom, qf, vf, dt)
-            t += dt
-        dsite = math.sqrt(_place_sites(q, sb, off, rigid, x, z0))
+        else:
+            if verlet:
+                _kick_drift(qf, vf, af, half, dt)
+                t += dt
+            elif gear:
+                _gear_predict(R, RP, binom, qf, vf, dt)
+                t += dt
+            dsite = math.sqrt(_place_sites(q, sb, off, rigid, x, z0))
         dwall = 0.0
         if moving:
             place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
@@ -617,8 +681,13 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             scratch = force_scratch(tables)
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                            smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, tables, scratch)
-        _accelerate(F, inv, grav, a, v, half, verlet)                   # (velocity Verlet: and the second half kick)
         counters[1] += 1
+        # velocity Verlet: the accelerations and second half kick wait for the next step's start
+        # (_close_and_open) unless the state is looked at in between: the ledger, a check, the end
+        if verlet and grouped and not ledger and not last and kstep < n_steps - 1 and (step + 1) % check_every != 0:
+            pending = True
+        else:
+            _accelerate(F, inv, grav, a, v, half, verlet)               # (velocity Verlet: and the second half kick)
         if gear:
             _gear_correct(RP, gc, af, c2, qf, vf, dt)
             R, RP = RP, R
