@@ -49,6 +49,16 @@ and corrector) or a maximum (the skin check), which does not depend on the order
 four parallel regions (each costs a synchronisation, and on a shared machine a wait for a thread that
 lost its core): :func:`_kick_drift` (half kick and drift), :func:`_place_sites` (site positions and
 the skin check), :func:`forces`, and :func:`_accelerate` (accelerations and the second half kick).
+Between two steps that nothing looks at (no ledger sum, no divergence check, not the end of a run:
+most steps with the ledger off) the driver does one step's accelerations and second half kick and the
+next step's half kick, drift and site positions in a single region, body by body
+(:func:`_close_and_open`), so such a step has two regions: that one and :func:`forces`.
+Tried and left out: running each chunk's *clean* sites (no flagged row) through the serial loop's own
+specialisation (``RF`` None, no flag tests) and only the seam's band through the flagged one. It cut
+the threaded contact loop at 16 000 disks from 506 to 487 us, but under the loop's floating-point
+liberties LLVM contracts the two specialisations into fused multiply-adds differently once they sit
+in one parallel function, and the forces moved in the last bits (a cluster scene of the conformance
+suite): bit-identity across thread counts would have had to go.
 Each is one flat loop with scalar bodies (the kicks on the (3 n_bodies,) views, the sites with a
 ``max`` reduction), which LLVM vectorises: at 16 000 disks that made them 1.5-2 times faster than
 loops over ``(body, component)`` with explicit chunks (each kernel timed alone on random arrays of
