@@ -506,24 +506,26 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
     nc = 0
     worst = 0.0
     slot = slot0
-    for i in range(i0, i1):
-        bi = sb[i]
+    for i in range(max(i0, 0), i1):
+        # (indices that cannot be negative, and say so with max(., 0): Numba then drops its negative-index
+        # wraparound from every array access that uses them; all the tables hold non-negative indices)
+        bi = max(sb[i], 0)
         ri = rad[i]
         xi = x[i, 0]
         yi = x[i, 1]
-        for row in range(start[i], start[i + 1]):
+        for row in range(max(start[i], 0), start[i + 1]):
             # ---- the partner: another site, a wall sphere, or the closest point of a flat wall
-            j = J[row]
+            j = max(J[row], 0)
             nfx, nfy = 1.0, 0.0                      # normal for coincident centres
             bj = -1
             wall_id = 0
             if j < ns:
                 pjx, pjy, rj, rphys = x[j, 0], x[j, 1], rad[j], rad[j]
-                bj = sb[j]
+                bj = max(sb[j], 0)
             elif j < ns + ne:
                 e = j - ns
                 pjx, pjy, rj, rphys = E[e, 0], E[e, 1], er[e], er[e]
-                wall_id = e_wall[e]
+                wall_id = max(e_wall[e], 0)
             else:
                 w = j - ns - ne
                 exx, eyy = fE[w, 0], fE[w, 1]
@@ -531,7 +533,7 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
                 rj, rphys = 0.0, np.inf
                 L = math.sqrt(exx * exx + eyy * eyy)
                 nfx, nfy = eyy / L, -exx / L
-                wall_id = f_wall[w]
+                wall_id = max(f_wall[w], 0)
             dx = pjx - xi
             dy = pjy - yi
             rsum = ri + rj
