@@ -719,24 +719,31 @@ def powers(v, weight, cb, cbi, cbj, nc, WK, roll, out):
     out[4] = pr
 
 
+@njit(cache=True, inline="always")
+def accelerate_body(b, F, inv, grav, a, v, h, kick):
+    """Body ``b``'s acceleration ``a = F / m + g`` (``inv`` holds 1/m, 1/m, 1/I; ``grav`` g, zero on a fixed body),
+    then (``kick``) velocity Verlet's half kick ``v += a h``. Scalars, no inner loop over the components,
+    so that the loops around it vectorise; the one copy of this arithmetic, inlined by :func:`_accelerate`
+    and by the threaded :func:`granular.engine.parallel._accelerate` and ``_close_and_open``."""
+    a0 = F[b, 0] * inv[b, 0]
+    a1 = F[b, 1] * inv[b, 1]
+    a2 = F[b, 2] * inv[b, 2]
+    a0 = a0 + grav[b, 0]
+    a1 = a1 + grav[b, 1]
+    a[b, 0] = a0
+    a[b, 1] = a1
+    a[b, 2] = a2
+    if kick:
+        v[b, 0] += a0 * h
+        v[b, 1] += a1 * h
+        v[b, 2] += a2 * h
+
+
 @njit(cache=True)
 def _accelerate(F, inv, grav, a, v, h, kick):
-    """Every body's acceleration ``a = F / m + g`` (``inv`` holds 1/m, 1/m, 1/I; ``grav`` g, zero on a fixed body),
-    then (``kick``) velocity Verlet's half kick ``v += a h``. Scalars, no inner loop over the components:
-    LLVM vectorises it. :func:`granular.engine.parallel._accelerate` is the same loop on threads."""
+    """:func:`accelerate_body` for every body (:func:`granular.engine.parallel._accelerate` is the same loop on threads)."""
     for b in range(F.shape[0]):
-        a0 = F[b, 0] * inv[b, 0]
-        a1 = F[b, 1] * inv[b, 1]
-        a2 = F[b, 2] * inv[b, 2]
-        a0 = a0 + grav[b, 0]
-        a1 = a1 + grav[b, 1]
-        a[b, 0] = a0
-        a[b, 1] = a1
-        a[b, 2] = a2
-        if kick:
-            v[b, 0] += a0 * h
-            v[b, 1] += a1 * h
-            v[b, 2] += a2 * h
+        accelerate_body(b, F, inv, grav, a, v, h, kick)
 
 
 @njit(cache=True)

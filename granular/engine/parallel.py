@@ -101,8 +101,8 @@ from numba import njit, prange
 
 from . import kernels as _serial
 from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, N_RECORD, _FAST, _book, _check,
-                      _closest, _enter, _gear_start, _grid, _isort, _leave, _ledger_buffers, _rows, place_site,
-                      place_walls, powers, wall_displacement)
+                      _closest, _enter, _gear_start, _grid, _isort, _leave, _ledger_buffers, _rows, accelerate_body,
+                      place_site, place_walls, powers, wall_displacement)
 
 __all__ = ["build_lists", "force_scratch", "forces", "run_steps", "seam_tables"]
 
@@ -454,24 +454,12 @@ def _accelerate(F, inv, grav, a, v, h, kick):
     """Every body's acceleration ``a = F / m + g`` (``inv`` holds 1/m, 1/m, 1/I), then (``kick``) velocity Verlet's
     half kick ``v += a h``; in parallel over bodies, the serial driver's operations in its order.
 
-    Written with scalars (no inner loop over the three components), which LLVM vectorises; and a
-    parallel region of its own: done inside :func:`forces`'s region (each chunk its own bodies once its
-    rows are done), the step changed in the last bits (measured: LLVM fused the multiply and the add
+    :func:`granular.engine.kernels.accelerate_body` for every body, and a parallel region of its own:
+    done inside :func:`forces`'s region (each chunk its own bodies once its rows are done), the step changed in the last bits (measured: LLVM fused the multiply and the add
     there, under the contact loop's liberties, although this is compiled without them).
     """
     for b in prange(F.shape[0]):
-        a0 = F[b, 0] * inv[b, 0]
-        a1 = F[b, 1] * inv[b, 1]
-        a2 = F[b, 2] * inv[b, 2]
-        a0 = a0 + grav[b, 0]
-        a1 = a1 + grav[b, 1]
-        a[b, 0] = a0
-        a[b, 1] = a1
-        a[b, 2] = a2
-        if kick:
-            v[b, 0] += a0 * h
-            v[b, 1] += a1 * h
-            v[b, 2] += a2 * h
+        accelerate_body(b, F, inv, grav, a, v, h, kick)
 
 
 @njit(cache=True, inline="always")
@@ -524,20 +512,10 @@ def _close_and_open(F, inv, grav, a, v, q, h, dt, bstart, sb, off, rigid, x, z0)
     """
     worst = 0.0
     for b in prange(F.shape[0]):
-        a0 = F[b, 0] * inv[b, 0]
-        a1 = F[b, 1] * inv[b, 1]
-        a2 = F[b, 2] * inv[b, 2]
-        a0 = a0 + grav[b, 0]
-        a1 = a1 + grav[b, 1]
-        a[b, 0] = a0
-        a[b, 1] = a1
-        a[b, 2] = a2
-        v0 = v[b, 0] + a0 * h                        # (the last step's second half kick)
-        v1 = v[b, 1] + a1 * h
-        v2 = v[b, 2] + a2 * h
-        v0 = v0 + a0 * h                             # (this step's first half kick)
-        v1 = v1 + a1 * h
-        v2 = v2 + a2 * h
+        accelerate_body(b, F, inv, grav, a, v, h, True)      # (the last step's second half kick)
+        v0 = v[b, 0] + a[b, 0] * h                            # (this step's first half kick, and the drift)
+        v1 = v[b, 1] + a[b, 1] * h
+        v2 = v[b, 2] + a[b, 2] * h
         v[b, 0] = v0
         v[b, 1] = v1
         v[b, 2] = v2
