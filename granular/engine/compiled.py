@@ -873,11 +873,12 @@ class CompiledEngine(Engine):
             from . import parallel as P
             with _numba_threads(threads):
                 tables = P.seam_tables(start, J, self.sb, st.n_bodies, threads, self.x, self.rad)
+                scratch = P.force_scratch(tables)
                 P.forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H), self.E, self.er,
                          self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat, self.wmat,
-                         self.tab, self.roll, self.ulaw, float(sim.dt), F, False, np.empty((0, K.N_RECORD)),
-                         np.empty(0, np.int64), np.empty(0, np.int64), tables,
-                         P.force_scratch(tables))
+                         self.tab, self.roll, self.ulaw, float(sim.dt), False, np.empty((0, K.N_RECORD)),
+                         np.empty(0, np.int64), np.empty(0, np.int64), tables, scratch)
+                F = scratch[0][:st.n_bodies]
         self.threads_ran = threads
         return self.order.to_user(np.ascontiguousarray(F.T))
 

@@ -114,6 +114,15 @@ def site_positions(q, sb, off, rigid, x):
 
 
 @njit(cache=True)
+def kick_drift(af, vf, qf, h, dt):
+    """``v += a h`` then ``q += v dt`` on the flat (3 n_bodies,) views ``af, vf, qf``: velocity Verlet's half kick
+    and drift, one loop that LLVM vectorises (the threaded driver runs it on blocks of bodies)."""
+    for d in range(qf.shape[0]):
+        vf[d] += af[d] * h
+        qf[d] += vf[d] * dt
+
+
+@njit(cache=True)
 def place_sites(q, sb, off, rigid, x, z0):
     """:func:`site_positions` and, in the same pass, the largest squared displacement of a site since ``z0`` (its
     centre at the last neighbour build), which the drivers' skin check takes."""
@@ -478,23 +487,24 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
     """
     F[:] = 0.0
     return _rows(0, sb.shape[0], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                 smat, wmat, tab, roll, ulaw, dt, F, record, cb, cbi, cbj, None, None, None, 0, np.zeros(5))
+                 smat, wmat, tab, roll, ulaw, dt, F, record, cb, cbi, cbj, None, None, None, np.zeros(5))
 
 
 @njit(cache=True, fastmath=_FAST)
 def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat,
-          tab, roll, ulaw, dt, F, record, cb, cbi, cbj, RF, CF, TB, slot0, uo):
+          tab, roll, ulaw, dt, F, record, cb, cbi, cbj, SF, DI, DJ, uo):
     r"""The contact loop of :func:`forces` over the sites ``i0 <= i < i1`` and their rows, in ascending order: adds into ``F``.
 
     The arguments from ``q`` to ``cbj`` are those of :func:`forces`; ``uo`` (5,) takes a user law's
-    results. With ``RF`` None (the serial loop) every contribution is added into ``F`` and the
-    ledger's buffer is filled contact by contact. The multi-threaded loop
-    (:func:`granular.engine.parallel.forces`, one range of sites per thread) passes its seam flags
-    ``RF`` (by row: bit 0 body *i*, bit 1 body *j* is a seam body), whose contributions are not added
-    but kept: each flagged row takes the next slot of ``CF`` (force, branch vectors, rolling couple)
-    and ``TB`` (whether it touches), from ``slot0`` on; the ledger's buffer is then indexed by row
-    (``cbi[row] = -1`` for a row that does not touch). Numba compiles the two cases apart (``RF is
-    None`` is pruned), so the serial loop has no flag tests. Returns ``(n_contacts, largest overlap /
+    results. With ``DI`` None (the serial loop) a row's contributions go into its bodies' rows of
+    ``F``, ``bi = sb[i]`` and ``bj = sb[j]``, and the ledger's buffer is filled contact by contact.
+    The multi-threaded loop (:func:`granular.engine.parallel.forces`, one range of sites per thread)
+    passes *destination* rows instead: the row's *i* side goes into ``F[DI[row]]`` and its *j* side
+    into ``F[DJ[row]]``, which is the body's own row, or, for a body that another thread's rows also
+    touch, a slot of that row alone below the bodies (the seam pass sums the slots afterwards); the
+    ledger's buffer is then indexed by row (``cbi[row] = -1`` for a row that does not touch). The
+    arithmetic is the same in both cases, only the index differs: no flag tests in the loop. Numba
+    compiles the two cases apart (``DI is None`` is pruned). Returns ``(n_contacts, largest overlap /
     smaller radius)``.
     """
     ns = sb.shape[0]
@@ -505,7 +515,6 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
     p7, p8, p9 = lp[0, 7], lp[0, 8], lp[0, 9]
     nc = 0
     worst = 0.0
-    slot = slot0
     for i in range(max(i0, 0), i1):
         # (indices that cannot be negative, and say so with max(., 0): Numba then drops its negative-index
         # wraparound from every array access that uses them; all the tables hold non-negative indices)
@@ -513,6 +522,9 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
         ri = rad[i]
         xi = x[i, 0]
         yi = x[i, 1]
+        sf = 0
+        if SF is not None:
+            sf = SF[i]
         for row in range(max(start[i], 0), start[i + 1]):
             # ---- the partner: another site, a wall sphere, or the closest point of a flat wall
             j = max(J[row], 0)
@@ -546,12 +558,8 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
             if not touching:                          # no memory for a row that does not touch
                 for r in range(k):
                     Hn[r, row] = 0.0
-                if RF is not None:                    # (the threaded loop: a flagged row's slot, a row-indexed buffer)
-                    if RF[row] != 0:
-                        TB[slot] = 0
-                        slot += 1
-                    if record:
-                        cbi[row] = -1
+                if SF is not None and record:         # (the threaded loop's row-indexed buffer)
+                    cbi[row] = -1
                 continue
             # ---- geometry and kinematics at the contact point
             overlap = rsum - d
@@ -616,31 +624,22 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
             # ---- force -f_n n + f_t t on i at the contact point, its negative on j
             fx = -fn * nx - ft * ny
             fy = -fn * ny + ft * nx
-            fl = 0
-            if RF is not None:
-                fl = RF[row]
-            if (fl & 1) == 0:                         # (the threaded loop: not a seam body)
-                F[bi, 0] += fx
-                F[bi, 1] += fy
-                F[bi, 2] += (aix * fy - aiy * fx) + tau
-            if not wall and (fl & 2) == 0:
-                F[bj, 0] -= fx
-                F[bj, 1] -= fy
-                F[bj, 2] -= (ajx * fy - ajy * fx) + tau
-            if RF is not None:
-                if fl != 0:                           # (a seam body's row: kept for the seam pass)
-                    TB[slot] = 1
-                    CF[slot, 0] = fx
-                    CF[slot, 1] = fy
-                    CF[slot, 2] = aix
-                    CF[slot, 3] = aiy
-                    CF[slot, 4] = ajx
-                    CF[slot, 5] = ajy
-                    if roll is not None:
-                        CF[slot, 6] = tau
-                    slot += 1
+            di = bi                                   # (the threaded loop: the destination rows)
+            dj = bj
+            if SF is not None:
+                if (sf & 1) != 0:
+                    di = max(DI[row], 0)
+                if (sf & 2) != 0:
+                    dj = max(DJ[row], 0)
+            F[di, 0] += fx
+            F[di, 1] += fy
+            F[di, 2] += (aix * fy - aiy * fx) + tau
+            if not wall:
+                F[dj, 0] -= fx
+                F[dj, 1] -= fy
+                F[dj, 2] -= (ajx * fy - ajy * fx) + tau
             if record:
-                c = nc if RF is None else row
+                c = nc if SF is None else row
                 cbi[c] = bi
                 cbj[c] = -1 - wall_id if wall else bj
                 cb[c, 0] = nx
@@ -932,9 +931,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                 r_valid = True
         # ---- to the evaluation point
         if verlet:
-            for d in range(nd):                     # half kick, drift (on the flat views: vectorised)
-                vf[d] += af[d] * half
-                qf[d] += vf[d] * dt
+            kick_drift(af, vf, qf, half, dt)         # half kick, drift (on the flat views: vectorised)
             t += dt
         elif gear:
             for jj in range(nk):                    # predict: the Pascal triangle, summed in order of k

@@ -6,8 +6,8 @@ the same steps, the same arithmetic, spread over Numba's thread pool (``numba.pr
 **bit-identical to the serial kernels for every thread count**. That is by construction, not by
 luck.
 
-The contact loop: chunks of rows and a serial seam
---------------------------------------------------
+The contact loop: chunks of rows, destination rows and the seam
+---------------------------------------------------------------
 The serial loop (:func:`granular.engine.kernels.forces`) zeroes ``F`` and visits the candidate rows
 in ascending order (site by site; a site's partners as the neighbour build sorted them: sites,
 wall spheres, flat walls). Each touching row adds its force and torque into body *i* (``F += f``,
@@ -18,23 +18,35 @@ whichever thread does the adding.
 
 The bodies are kept in space order (:mod:`granular.engine.order`), so the rows of consecutive
 sites are neighbours in space. At every neighbour build :func:`seam_tables` cuts the sites into
-one contiguous chunk per thread, balanced by candidate rows (a site's wall rows go with it). A
-body's *owner* is the chunk of its first site; a **seam body** is a body that a row of another
-chunk touches, as site *i* or, through ``sb``, as partner *j*: in a pile cut in two, the few
-bodies along the cut. Every other body is touched by its owner's rows only. Then :func:`forces`:
+one contiguous chunk per thread, balanced by work (a touching row costs :data:`_TOUCH_COST`, one
+that does not 1; a site's wall rows go with it). A body's *owner* is the chunk of its first site;
+a **seam body** is a body that a row of another chunk touches, as site *i* or, through ``sb``, as
+partner *j*: in a pile cut in two, the few bodies along the cut. Every other body is touched by its
+owner's rows only. Each side of each row gets a *destination*, a row of the force buffer ``FX``
+(:func:`force_scratch`): the body's own row ``FX[b]`` for a non-seam body, and for a seam body a
+*slot*, a buffer row of its own after the bodies' rows (``DI``, ``DJ``). Then :func:`forces`:
 
-1. ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns and runs the serial
-   loop over its own rows in ascending order (the same compiled function,
-   :func:`granular.engine.kernels._rows`, given the chunk's range of sites and the seam flags). A
-   contribution to a non-seam body goes straight into the shared ``F``: no other thread touches
-   that body, and its owner adds its rows in ascending order onto 0.0, which is the serial sequence. A row that touches a seam body (a
-   *flagged* row, ``RF``) also keeps its force, branch vectors and rolling couple in a small table
-   (``CF``, one slot per flagged row);
-2. serially, each seam body sums its flagged rows in ascending row order from 0.0 (the CSR
-   ``sstart, SL``), with the serial loop's expressions: again the serial sequence.
+1. ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns and its slots, and
+   runs the serial loop over its own rows in ascending order (the same compiled function,
+   :func:`granular.engine.kernels._rows`, given the chunk's range of sites and the destinations),
+   each row side adding into its destination with the serial loop's expressions. A non-seam body's
+   row is added into by its owner alone, in ascending row order onto 0.0: the serial sequence. A
+   slot is added into once, onto 0.0;
+2. each seam body sums its slots in ascending row order from 0.0 (the CSR ``sstart, SL``). An *i*
+   side's slot holds ``0.0 + f = f``, a *j* side's ``0.0 - f = -f``, and ``s + (-f)`` equals
+   ``s - f`` exactly in IEEE arithmetic; a row that does not touch leaves its slot at 0.0, and
+   adding 0.0 changes no sum that starts from 0.0 (such a sum is never -0.0): again the serial
+   sequence, bit for bit.
+
+The loop tests no flags: a row's destinations are two more loads from the tables, and only for
+the sites that have a seam row (a byte per site, ``SF``; on the 16 000-disk pile cut in two, 2 200
+of 16 000). An earlier version flagged each row and kept a seam row's force and branch vectors in a
+table for a serial seam pass that formed the torques again: the flag tests cost more (the contact
+loop of one chunk on one thread 11 % over the serial loop, against 6 % now), and the torques had to
+be formed with the serial loop's expressions so that LLVM contracted them the same way.
 
 The seam is short (the cut's length, not the pile's area), so the serial part is small and the
-threads do one serial loop's work between them, plus a byte per row of flags.
+threads do one serial loop's work between them.
 
 Contact counts (an integer sum) and the largest overlap (a maximum) are per chunk, order-free. The
 contact memory ``Hn`` is per row, so each row writes its own. With the energy ledger on, the contact
@@ -51,32 +63,23 @@ lost its core): :func:`_kick_drift` (half kick and drift), :func:`_place_sites` 
 the skin check), :func:`forces`, and :func:`_accelerate` (accelerations and the second half kick).
 Between two steps that nothing looks at (no ledger sum, no divergence check, not the end of a run:
 most steps with the ledger off) the driver does one step's accelerations and second half kick and the
-next step's half kick, drift and site positions in a single region, body by body
-(:func:`_close_and_open`), so such a step has two regions: that one and :func:`forces`.
-Tried and left out: running each chunk's *clean* sites (no flagged row) through the serial loop's own
-specialisation (``RF`` None, no flag tests) and only the seam's band through the flagged one. It cut
-the threaded contact loop at 16 000 disks from 506 to 487 us, but under the loop's floating-point
-liberties LLVM contracts the two specialisations into fused multiply-adds differently once they sit
-in one parallel function, and the forces moved in the last bits (a cluster scene of the conformance
-suite): bit-identity across thread counts would have had to go.
-Each is one flat loop with scalar bodies (the kicks on the (3 n_bodies,) views, the sites with a
-``max`` reduction), which LLVM vectorises: at 16 000 disks that made them 1.5-2 times faster than
-loops over ``(body, component)`` with explicit chunks (each kernel timed alone on random arrays of
-that size, 1 and 2 threads). (Fusing the first two, body by body with each body's sites in explicit
-chunks, measured 6 times slower than the two apart on one thread; fusing the accelerations into
-:func:`forces` changed the last bits, see :func:`_accelerate`.) The
-neighbour search runs on the threads too (:func:`build_lists`: the serial build's lists, capacity and
-carried memory, element for element); the seam tables are built serially beside it (in the settled
-piles of ``benchmarks/threads_compare.py`` the list is rebuilt less than once per 1 000 steps).
+next step's half kick, drift and site positions in a single region (:func:`_close_and_open`), so
+such a step has two regions: that one and :func:`forces`. The streaming kernels run the serial ones
+(:func:`granular.engine.kernels._accelerate`, ``kick_drift``, ``place_sites``) on blocks of
+:data:`_BLOCK` bodies or sites, passed as array views that start at 0: LLVM vectorises those loops,
+where a loop whose index starts at a variable keeps Numba's negative-index wraparound and does not
+vectorise (at 16 000 disks on one thread the fused step boundary took 150 us written that way, 115 us
+body by body, and 78 us in views; on two threads 45 us). The neighbour search runs on the threads too
+(:func:`build_lists`: the serial build's lists, capacity and carried memory, element for element); the
+seam tables are built serially beside it (in the settled piles of ``benchmarks/threads_compare.py``
+the list is rebuilt less than once per 1 000 steps).
 
 So a run with ``threads=2`` equals the same run with ``threads=1`` (and ``threads=8``) to the last
 bit, checkpoints move between thread counts bit-identically, and the tests check it
-(``tests/test_threads.py``). The chunks run the serial loop's own code, and the seam pass is compiled
-with the same floating-point liberties (:data:`granular.engine.kernels._FAST`: fused multiply-adds, no
-reassociation) and forms each torque from the stored branch vectors with the serial loop's expression,
-so LLVM contracts it the same way (a torque formed and stored apart was measured to differ in the last
-bit, since the serial ``T -= a x f + tau`` is contracted as one expression); the tests would catch a
-compiler that did not. The accelerations are compiled without those liberties, as in the serial
+(``tests/test_threads.py``). The chunks run the serial loop's own code with the same floating-point
+liberties (:data:`granular.engine.kernels._FAST`: fused multiply-adds, no reassociation); only the
+index a sum goes into differs, so LLVM contracts the arithmetic the same way; the tests would catch
+a compiler that did not. The accelerations are compiled without those liberties, as in the serial
 driver, and in a parallel region of their own (see :func:`_accelerate`).
 
 The arrays are those of :mod:`granular.engine.kernels` plus the seam tables (:func:`seam_tables`) and
@@ -101,16 +104,18 @@ from numba import njit, prange
 
 from . import kernels as _serial
 from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, N_RECORD, _FAST, _book, _check,
-                      _closest, _enter, _gear_start, _grid, _isort, _leave, _ledger_buffers, _rows, accelerate_body,
-                      place_site, place_walls, powers, wall_displacement)
+                      _closest, _enter, _gear_start, _grid, _isort, _leave, _ledger_buffers, _rows, kick_drift,
+                      place_sites, place_walls, powers, wall_displacement)
 
 __all__ = ["build_lists", "force_scratch", "forces", "run_steps", "seam_tables"]
 
 #: chunks of the order-free reductions (the largest displacement): a fixed number, whatever the threads
 _CHUNKS = 64
+#: bodies per block of :func:`_close_and_open` (its arrays' share of a block, about 50 kB, stays in the core's cache)
+_BLOCK = 512
 #: the cost of a candidate row that touches, against 1 for one that does not (:func:`seam_tables` balances
 #: the chunks with it; about the ratio of the two rows' times in the contact loop)
-_TOUCH_COST = 4
+_TOUCH_COST = 3
 
 
 @njit(cache=True, parallel=True)
@@ -251,23 +256,34 @@ def seam_tables(start, J, sb, nb, nch, x, rad):
     r"""The chunks of the force pass and their seam, for ``nch`` chunks of the candidate list ``(start, J)``.
 
     ``x, rad`` are the site centres and radii now (for the balance only: any positions give correct
-    tables). Returns ``(cut, RF, fbase, ostart, OB, sstart, SB, SL)``:
+    tables). Returns ``(cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL)``:
 
     * ``cut`` (nch + 1,): chunk ``c`` is the sites ``cut[c] <= i < cut[c + 1]`` with all their rows
       (site pairs and walls); the cuts balance the work, a row costing :data:`_TOUCH_COST` where it
       touches now (and every wall row, which is rare and usually touches) and 1 where it does not (a
       touching row runs the law and the scatter: on 16 000 settled disks the bottom half of the pile
       held 7 % more touching rows than the top half for the same number of rows);
+    * ``bcut`` (nch + 1,): chunk ``c``'s bodies are ``bcut[c] <= b < bcut[c + 1]``, the bodies whose
+      first site it holds (for sites grouped by body, as the engine's order keeps them; else an even
+      split), which the streaming kernels (:func:`_close_and_open` and the others) take: each thread
+      then moves the bodies whose rows it has just visited;
     * a body's *owner* is the chunk of its first site; a **seam body** is one that a row of another
       chunk touches (as its site *i* or, through ``sb``, as its partner *j*). Every other body is
       touched by its owner's rows only;
-    * ``RF`` (capacity,) int8: bit 0 set where the row's body *i* is a seam body, bit 1 where its body *j* is;
-    * ``fbase`` (nch + 1,): the flagged rows (``RF != 0``) get slots in ascending row order, chunk ``c``
-      slots ``fbase[c]`` on (the force pass keeps their forces there, ``fbase[nch]`` of them);
+    * ``SF`` (n_sites,) int8: bit 0 set where site *i*'s body is a seam body, bit 1 where a partner
+      of one of its rows is (the contact loop reads the destinations of those sites' rows only);
+    * ``DI, DJ`` (capacity,) int64: each row's *destinations*, the rows of the force buffer that its
+      *i* and *j* sides are added into (see :func:`granular.engine.kernels._rows`): the body's own
+      row for a non-seam body; for a seam body, a *slot*: a buffer row of that one row side alone,
+      numbered from ``nb`` on in ascending row order (*i* side before *j* side). ``DJ`` of a wall row
+      is 0 and unused;
+    * ``zbase`` (nch + 1,): chunk ``c``'s rows own the slots ``zbase[c] <= d < zbase[c + 1]`` (it
+      zeroes them before its rows); the force buffer has ``zbase[nch]`` rows
+      (:func:`force_scratch`);
     * ``ostart, OB``: the non-seam bodies by owner (bodies with no site go with chunk 0), CSR;
       the force pass zeroes them in their owner's chunk;
-    * ``sstart, SB, SL``: the seam bodies ``SB`` and, for each, its flagged rows in ascending row
-      order, ``SL = 2 * slot + side`` (``side`` 0 where the body is the row's *i*, 1 where it is *j*).
+    * ``sstart, SB, SL``: the seam bodies ``SB`` and, for each, its slots in ascending row order
+      (``SL``, buffer rows).
     """
     ns = sb.shape[0]
     W = np.zeros(ns + 1, np.int64)                    # the work before site i (cumulative row costs)
@@ -307,8 +323,6 @@ def seam_tables(start, J, sb, nb, nch, x, rad):
                 j = J[row]
                 if j < ns and owner[sb[j]] != c:
                     seam[sb[j]] = True
-    RF = np.zeros(J.shape[0], np.int8)
-    fbase = np.zeros(nch + 1, np.int64)
     sidx = np.full(nb, -1, np.int64)
     nseam = 0
     for b in range(nb):
@@ -316,45 +330,52 @@ def seam_tables(start, J, sb, nb, nch, x, rad):
             sidx[b] = nseam
             nseam += 1
     SB = np.empty(nseam, np.int64)
+    counts = np.zeros(nseam + 1, np.int64)
     for b in range(nb):
         if seam[b]:
             SB[sidx[b]] = b
-    counts = np.zeros(nseam + 1, np.int64)
-    for c in range(nch):
+    DI = np.empty(J.shape[0], np.int64)
+    DJ = np.zeros(J.shape[0], np.int64)
+    SF = np.zeros(ns, np.int8)
+    zbase = np.empty(nch + 1, np.int64)
+    slot = nb
+    for c in range(nch):                              # (the chunks are ascending runs of sites: slots in row order)
+        zbase[c] = slot
         for i in range(cut[c], cut[c + 1]):
-            si = sidx[sb[i]]
+            bi = sb[i]
             for row in range(start[i], start[i + 1]):
+                if seam[bi]:
+                    DI[row] = slot
+                    counts[sidx[bi] + 1] += 1
+                    slot += 1
+                    SF[i] |= 1
+                else:
+                    DI[row] = bi
                 j = J[row]
-                sj = sidx[sb[j]] if j < ns else -1
-                fl = (1 if si >= 0 else 0) | (2 if sj >= 0 else 0)
-                RF[row] = fl
-                if fl != 0:
-                    fbase[c + 1] += 1
-                if si >= 0:
-                    counts[si + 1] += 1
-                if sj >= 0:
-                    counts[sj + 1] += 1
-    for c in range(nch):
-        fbase[c + 1] += fbase[c]
-    for s in range(nseam):
-        counts[s + 1] += counts[s]
+                if j < ns:
+                    bj = sb[j]
+                    if seam[bj]:
+                        DJ[row] = slot
+                        counts[sidx[bj] + 1] += 1
+                        slot += 1
+                        SF[i] |= 2
+                    else:
+                        DJ[row] = bj
+    zbase[nch] = slot
+    for e in range(nseam):
+        counts[e + 1] += counts[e]
     fill = counts[:-1].copy()
     SL = np.empty(counts[nseam], np.int64)
-    slot = 0
-    for i in range(ns):                               # (the chunks are ascending runs of sites)
-        si = sidx[sb[i]]
+    for i in range(ns):
+        bi = sb[i]
         for row in range(start[i], start[i + 1]):
-            if RF[row] == 0:
-                continue
+            if seam[bi]:
+                SL[fill[sidx[bi]]] = DI[row]
+                fill[sidx[bi]] += 1
             j = J[row]
-            if si >= 0:
-                SL[fill[si]] = 2 * slot
-                fill[si] += 1
-            if j < ns and sidx[sb[j]] >= 0:
-                sj = sidx[sb[j]]
-                SL[fill[sj]] = 2 * slot + 1
-                fill[sj] += 1
-            slot += 1
+            if j < ns and seam[sb[j]]:
+                SL[fill[sidx[sb[j]]]] = DJ[row]
+                fill[sidx[sb[j]]] += 1
     ostart = np.zeros(nch + 1, np.int64)
     for b in range(nb):
         if not seam[b]:
@@ -368,79 +389,79 @@ def seam_tables(start, J, sb, nb, nch, x, rad):
             c = max(owner[b], 0)
             OB[ofill[c]] = b
             ofill[c] += 1
-    return cut, RF, fbase, ostart, OB, counts, SB, SL
+    bcut = np.empty(nch + 1, np.int64)              # the chunks' bodies, for the streaming kernels
+    bstart, grouped = body_sites(sb, nb)
+    for c in range(nch + 1):
+        if grouped:                                   # (a body goes with the chunk of its first site)
+            bcut[c] = np.searchsorted(bstart[:nb], cut[c])
+        else:                                         # (any cut serves element-wise kernels)
+            bcut[c] = (nb * c) // nch
+    bcut[nch] = nb
+    return cut, bcut, SF, DI, DJ, zbase, ostart, OB, counts, SB, SL
 
 
 @njit(cache=True)
 def force_scratch(tables):
-    """The force pass's scratch for ``tables`` (:func:`seam_tables`): ``(CF, TB, cnt, wst, UO)``.
+    """The force pass's buffers for ``tables`` (:func:`seam_tables`): ``(FX, cnt, wst, UO)``.
 
-    ``CF`` (flagged rows, 7) each flagged row's force, branch vectors and rolling couple, ``TB`` (flagged rows,)
-    int8 whether it touches, ``cnt`` and ``wst`` (chunks,) each chunk's contacts and largest relative
-    overlap, ``UO`` (chunks, 5) each chunk's user-law outputs.
+    ``FX`` (``zbase[nch]``, 3) the force buffer: the bodies' forces and torques in its first
+    ``n_bodies`` rows (``FX[:n_bodies]`` is the ``F`` of the serial kernels), the seam's slots after
+    them; ``cnt`` and ``wst`` (chunks,) each chunk's contacts and largest relative overlap, ``UO``
+    (chunks, 5) each chunk's user-law outputs.
     """
-    fbase = tables[2]
-    nch = fbase.shape[0] - 1
-    nf = fbase[nch]
-    return np.zeros((nf, 7)), np.zeros(nf, np.int8), np.zeros(nch, np.int64), np.zeros(nch), np.zeros((nch, 5))
+    zbase = tables[5]
+    nch = zbase.shape[0] - 1
+    return np.zeros((zbase[nch], 3)), np.zeros(nch, np.int64), np.zeros(nch), np.zeros((nch, 5))
 
 
 @njit(cache=True, parallel=True, fastmath=_FAST)
 def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab,
-           roll, ulaw, dt, F, record, cb, cbi, cbj, tables, scratch):
-    r"""All contact forces into ``F`` (n_bodies, 3), new memory into ``Hn``: chunks of rows on the threads, then the seam.
+           roll, ulaw, dt, record, cb, cbi, cbj, tables, scratch):
+    r"""All contact forces into the force buffer ``scratch[0]``, new memory into ``Hn``: chunks of rows on the threads, then the seam.
 
-    The arguments up to ``cbj`` are those of :func:`granular.engine.kernels.forces` (with the ledger's
-    buffer ``cb`` indexed by row, see the module docstring); ``tables`` those of :func:`seam_tables`,
-    ``scratch`` those of :func:`force_scratch`.
+    The arguments up to ``cbj`` are those of :func:`granular.engine.kernels.forces` but ``F`` (with
+    the ledger's buffer ``cb`` indexed by row, see the module docstring); ``tables`` those of
+    :func:`seam_tables`, ``scratch`` those of :func:`force_scratch`, whose buffer ``FX`` takes the
+    forces: ``FX[:n_bodies]`` is the serial kernels' ``F`` (n_bodies, 3).
 
-    ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns, then runs the serial
-    loop's body over its rows in ascending order, adding each contribution to a non-seam body
-    straight into ``F`` (with the serial loop's expressions) and keeping the rows that touch a seam
-    body in ``CF`` (force, branch vectors, couple; ``TB`` whether it touches). Then, serially, each
-    seam body sums its rows in ascending row order from 0.0 (*i* side ``+ F`` and
-    ``+ (a_i x F + tau)``, *j* side ``- F`` and ``- (a_j x F + tau)``). Every body thus gets the
-    serial loop's additions in the serial order: the same bits. Returns ``(n_contacts, largest
+    ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns and its slots, then runs
+    the serial loop's body over its rows in ascending order, each row side adding into its
+    destination row (``DI``, ``DJ``): a non-seam body's own row, or a seam body's slot. Then each
+    seam body sums its slots in ascending row order from 0.0. Every body thus gets the serial loop's
+    additions in the serial order (a *j* side's slot holds ``0.0 - f``, and ``s + (0.0 - f)``
+    equals ``s - f`` in IEEE arithmetic; a row that does not touch leaves its slot at 0.0, and
+    adding 0.0 changes no sum that starts at 0.0): the same bits. Returns ``(n_contacts, largest
     overlap / smaller radius)``.
     """
-    cut, RF, fbase, ostart, OB, sstart, SB, SL = tables
-    CF, TB, cnt, wst, UO = scratch
+    cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL = tables
+    FX, cnt, wst, UO = scratch
     nch = cut.shape[0] - 1
     for c in prange(nch):
-        for e in range(ostart[c], ostart[c + 1]):     # the non-seam bodies this chunk owns, then its rows
+        for e in range(ostart[c], ostart[c + 1]):     # the non-seam bodies this chunk owns and its slots, then its rows
             b = OB[e]
-            F[b, 0] = 0.0
-            F[b, 1] = 0.0
-            F[b, 2] = 0.0
+            FX[b, 0] = 0.0
+            FX[b, 1] = 0.0
+            FX[b, 2] = 0.0
+        for d in range(zbase[c], zbase[c + 1]):
+            FX[d, 0] = 0.0
+            FX[d, 1] = 0.0
+            FX[d, 2] = 0.0
         cnt[c], wst[c] = _rows(cut[c], cut[c + 1], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE,
-                               f_wall, WK, lc, lp, smat, wmat, tab, roll, ulaw, dt, F, record, cb, cbi, cbj, RF, CF,
-                               TB, fbase[c], UO[c])
-    for s in range(SB.shape[0]):                      # the seam: each seam body's rows, in ascending row order
+                               f_wall, WK, lc, lp, smat, wmat, tab, roll, ulaw, dt, FX, record, cb, cbi, cbj, SF, DI, DJ,
+                               UO[c])
+    for s in range(SB.shape[0]):                      # the seam: each seam body's slots, in ascending row order
         f0 = 0.0
         f1 = 0.0
         f2 = 0.0
         for e in range(sstart[s], sstart[s + 1]):
-            code = SL[e]
-            sl = code >> 1
-            if TB[sl] == 0:
-                continue
-            fx = CF[sl, 0]
-            fy = CF[sl, 1]
-            tau = 0.0
-            if roll is not None:
-                tau = CF[sl, 6]
-            if (code & 1) == 0:                       # (the serial loop's expressions: the same roundings)
-                f0 += fx
-                f1 += fy
-                f2 += (CF[sl, 2] * fy - CF[sl, 3] * fx) + tau
-            else:
-                f0 -= fx
-                f1 -= fy
-                f2 -= (CF[sl, 4] * fy - CF[sl, 5] * fx) + tau
+            d = SL[e]
+            f0 += FX[d, 0]
+            f1 += FX[d, 1]
+            f2 += FX[d, 2]
         b = SB[s]
-        F[b, 0] = f0
-        F[b, 1] = f1
-        F[b, 2] = f2
+        FX[b, 0] = f0
+        FX[b, 1] = f1
+        FX[b, 2] = f2
     nc = 0
     worst = 0.0
     for c in range(nch):
@@ -450,35 +471,31 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
 
 
 @njit(cache=True, parallel=True)
-def _accelerate(F, inv, grav, a, v, h, kick):
+def _accelerate(F, inv, grav, a, v, h, kick, bcut):
     """Every body's acceleration ``a = F / m + g`` (``inv`` holds 1/m, 1/m, 1/I), then (``kick``) velocity Verlet's
-    half kick ``v += a h``; in parallel over bodies, the serial driver's operations in its order.
+    half kick ``v += a h``: the serial :func:`granular.engine.kernels._accelerate` on each chunk's bodies
+    (``bcut``, :func:`seam_tables`) in parallel, so the same bits.
 
-    :func:`granular.engine.kernels.accelerate_body` for every body, and a parallel region of its own:
-    done inside :func:`forces`'s region (each chunk its own bodies once its rows are done), the step changed in the last bits (measured: LLVM fused the multiply and the add
+    A parallel region of its own: done inside :func:`forces`'s region (each chunk its own bodies once its
+    rows are done), the step changed in the last bits (measured: LLVM fused the multiply and the add
     there, under the contact loop's liberties, although this is compiled without them).
     """
-    for b in prange(F.shape[0]):
-        accelerate_body(b, F, inv, grav, a, v, h, kick)
-
-
-@njit(cache=True, inline="always")
-def _place_site(q, b, s, off, rigid, x, z0):
-    """Site ``s`` (of body ``b``) into ``x`` by :func:`granular.engine.kernels.place_site` (the serial arithmetic); returns
-    its squared displacement since the last build (``z0``)."""
-    place_site(q, b, s, off, rigid, x)
-    ddx = x[s, 0] - z0[s, 0]
-    ddy = x[s, 1] - z0[s, 1]
-    return ddx * ddx + ddy * ddy
+    for c in prange(bcut.shape[0] - 1):
+        b0 = bcut[c]
+        b1 = bcut[c + 1]
+        _serial._accelerate(F[b0:b1], inv[b0:b1], grav[b0:b1], a[b0:b1], v[b0:b1], h, kick)
 
 
 @njit(cache=True, parallel=True)
-def _place_sites(q, sb, off, rigid, x, z0):
-    """World site centres into ``x`` and the largest squared displacement since the last build (``z0``), in parallel
-    over sites (a ``max`` reduction: exact in any order)."""
+def _place_sites(q, sb, off, rigid, x, z0, cut):
+    """World site centres into ``x`` and the largest squared displacement since the last build (``z0``): the serial
+    :func:`granular.engine.kernels.place_sites` on each chunk's sites (``cut``) in parallel (a ``max``
+    reduction: exact in any order)."""
     worst = 0.0
-    for s in prange(sb.shape[0]):
-        worst = max(worst, _place_site(q, sb[s], s, off, rigid, x, z0))
+    for c in prange(cut.shape[0] - 1):
+        s0 = cut[c]
+        s1 = cut[c + 1]
+        worst = max(worst, place_sites(q, sb[s0:s1], off[s0:s1], rigid, x[s0:s1], z0[s0:s1]))
     return worst
 
 
@@ -499,42 +516,47 @@ def body_sites(sb, nb):
 
 
 @njit(cache=True, parallel=True)
-def _close_and_open(F, inv, grav, a, v, q, h, dt, bstart, sb, off, rigid, x, z0):
-    """Velocity Verlet across a step boundary in one parallel region, body by body: the last step's
-    accelerations and second half kick (:func:`_accelerate`), this step's half kick and drift
-    (:func:`_kick_drift`), and the body's site positions with the skin check (:func:`_place_sites`).
+def _close_and_open(F, inv, grav, a, v, q, af, vf, qf, h, dt, bstart, sb, off, rigid, x, z0, bcut):
+    """Velocity Verlet across a step boundary in one parallel region: the last step's accelerations and
+    second half kick (:func:`_accelerate`), this step's half kick and drift (:func:`_kick_drift`), and
+    the site positions with the skin check (:func:`_place_sites`). ``af, vf, qf`` are the flat
+    (3 n_bodies,) views of ``a, v, q``; the sites are grouped by body, body ``b``'s being
+    ``bstart[b] <= s < bstart[b + 1]`` (:func:`body_sites`).
 
-    The same operations on the same numbers in the same order as the three kernels one after the
-    other (so the same bits), with one synchronisation instead of three and each body's numbers
-    loaded once. The driver uses it when nothing needs the state between the two steps (no ledger
-    sum, no divergence check, not the run's last step). Returns the largest squared site
-    displacement since ``z0``.
+    ``prange`` over the chunks of :func:`forces` (``bcut``: each thread its own bodies, whose
+    numbers its contact loop has just used and left in its core's cache); each chunk, block by block
+    of :data:`_BLOCK` bodies, runs the serial kernels (:func:`granular.engine.kernels._accelerate`,
+    ``kick_drift``, ``place_sites``) one after the other on the block's bodies and their sites,
+    while the block sits in the cache. The same operations on the same numbers in the same order as
+    the three kernels one after the other (so the same bits), with one synchronisation instead of
+    three. Each kernel gets its block as array views starting at 0: loops whose indices start at a
+    variable keep Numba's negative-index wraparound and do not vectorise (measured on 16 000 bodies,
+    one thread: 150 us against 78 us). The driver uses it when nothing needs the state between the
+    two steps (no ledger sum, no divergence check, not the run's last step). Returns the largest
+    squared site displacement since ``z0``.
     """
     worst = 0.0
-    for b in prange(F.shape[0]):
-        accelerate_body(b, F, inv, grav, a, v, h, True)      # (the last step's second half kick)
-        v0 = v[b, 0] + a[b, 0] * h                            # (this step's first half kick, and the drift)
-        v1 = v[b, 1] + a[b, 1] * h
-        v2 = v[b, 2] + a[b, 2] * h
-        v[b, 0] = v0
-        v[b, 1] = v1
-        v[b, 2] = v2
-        q[b, 0] += v0 * dt
-        q[b, 1] += v1 * dt
-        q[b, 2] += v2 * dt
+    for c in prange(bcut.shape[0] - 1):
         m = 0.0
-        for s in range(bstart[b], bstart[b + 1]):
-            m = max(m, _place_site(q, b, s, off, rigid, x, z0))
+        for b0 in range(bcut[c], bcut[c + 1], _BLOCK):
+            b1 = min(b0 + _BLOCK, bcut[c + 1])
+            s0 = bstart[b0]
+            s1 = bstart[b1]
+            _serial._accelerate(F[b0:b1], inv[b0:b1], grav[b0:b1], a[b0:b1], v[b0:b1], h, True)
+            kick_drift(af[3 * b0:3 * b1], vf[3 * b0:3 * b1], qf[3 * b0:3 * b1], h, dt)
+            m = max(m, place_sites(q, sb[s0:s1], off[s0:s1], rigid, x[s0:s1], z0[s0:s1]))
         worst = max(worst, m)
     return worst
 
 
 @njit(cache=True, parallel=True)
-def _kick_drift(qf, vf, af, h, dt):
-    """``v += a h`` then ``q += v dt`` on the flat (3 n_bodies,) views: one loop that LLVM vectorises."""
-    for d in prange(qf.shape[0]):
-        vf[d] += af[d] * h
-        qf[d] += vf[d] * dt
+def _kick_drift(qf, vf, af, h, dt, bcut):
+    """``v += a h`` then ``q += v dt`` on the flat (3 n_bodies,) views: the serial
+    :func:`granular.engine.kernels.kick_drift` on each chunk's bodies (``bcut``) in parallel."""
+    for c in prange(bcut.shape[0] - 1):
+        d0 = 3 * bcut[c]
+        d1 = 3 * bcut[c + 1]
+        kick_drift(af[d0:d1], vf[d0:d1], qf[d0:d1], h, dt)
 
 
 @njit(cache=True, parallel=True)
@@ -608,7 +630,6 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     af = a.reshape(nd)
     k = H.shape[0]
     ns = sb.shape[0]
-    F = np.zeros((nb, 3))
     width = N_RECORD if roll is not None else N_RECORD - 1      # the contact buffer (by row): for the ledger
     cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
                                    J.shape[0] if ledger else 0)
@@ -616,6 +637,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     nch = max(int(threads), 1)                    # one chunk of rows per thread
     tables = seam_tables(start, J, sb, nb, nch, x, rad)
     scratch = force_scratch(tables)
+    F = scratch[0][:nb]                           # (the bodies' rows of the force buffer)
     pw = np.zeros(5)
     half = 0.5 * dt
     c2 = 0.5 * dt * dt
@@ -631,10 +653,10 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
         if (verlet and not a_valid) or (gear and not r_valid):          # the start-up evaluation
             if moving:
                 place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            _place_sites(q, sb, off, rigid, x, z0)
+            _place_sites(q, sb, off, rigid, x, z0, tables[0])
             nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                               smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, tables, scratch)
-            _accelerate(F, inv, grav, a, v, 0.0, False)
+                               smat, wmat, tab, roll, ulaw, dt, ledger, cb, cbi, cbj, tables, scratch)
+            _accelerate(F, inv, grav, a, v, 0.0, False, tables[1])
             if watch:
                 overlap_acc[0] = max(overlap_acc[0], worst)
             counters[1] += 1
@@ -643,17 +665,18 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                 _gear_start(R, qf, vf, af, dt, c2)
                 r_valid = True
         if pending:                                   # the last step's end and this step's start: one region
-            dsite = math.sqrt(_close_and_open(F, inv, grav, a, v, q, half, dt, bstart, sb, off, rigid, x, z0))
+            dsite = math.sqrt(_close_and_open(F, inv, grav, a, v, q, af, vf, qf, half, dt, bstart, sb, off, rigid, x,
+                                              z0, tables[1]))
             pending = False
             t += dt
         else:
             if verlet:
-                _kick_drift(qf, vf, af, half, dt)
+                _kick_drift(qf, vf, af, half, dt, tables[1])
                 t += dt
             elif gear:
                 _gear_predict(R, RP, binom, qf, vf, dt)
                 t += dt
-            dsite = math.sqrt(_place_sites(q, sb, off, rigid, x, z0))
+            dsite = math.sqrt(_place_sites(q, sb, off, rigid, x, z0, tables[0]))
         dwall = 0.0
         if moving:
             place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
@@ -667,20 +690,21 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             Hn = np.zeros((k, J.shape[0]))
             tables = seam_tables(start, J, sb, nb, nch, x, rad)
             scratch = force_scratch(tables)
+            F = scratch[0][:nb]
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                           smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj, tables, scratch)
+                           smat, wmat, tab, roll, ulaw, dt, ledger, cb, cbi, cbj, tables, scratch)
         counters[1] += 1
         # velocity Verlet: the accelerations and second half kick wait for the next step's start
         # (_close_and_open) unless the state is looked at in between: the ledger, a check, the end
         if verlet and grouped and not ledger and not last and kstep < n_steps - 1 and (step + 1) % check_every != 0:
             pending = True
         else:
-            _accelerate(F, inv, grav, a, v, half, verlet)               # (velocity Verlet: and the second half kick)
+            _accelerate(F, inv, grav, a, v, half, verlet, tables[1])               # (velocity Verlet: and the second half kick)
         if gear:
             _gear_correct(RP, gc, af, c2, qf, vf, dt)
             R, RP = RP, R
         elif method == INTEG_SYMPLECTIC_EULER:
-            _kick_drift(qf, vf, af, dt, dt)
+            _kick_drift(qf, vf, af, dt, dt, tables[1])
             t += dt
         elif not verlet:
             _euler(qf, vf, af, dt)
