@@ -82,7 +82,8 @@ def granular_case(scene_name: str, n: int, settle_steps: int, timed: int, repeat
         t0 = time.perf_counter()
         lists = K.build_lists(comp.x, comp.rad, comp.sb, comp.fixed, comp.any_fixed, float(sim.skin), comp.E, comp.er,
                               comp.fA, comp.fE, start, J, H)
-        P.seam_tables(lists[0], lists[1], comp.sb, sim.state.n_bodies, threads, comp.x, comp.rad)
+        P.seam_tables(lists[0], lists[1], comp.sb, sim.state.n_bodies, threads, comp.x, comp.rad, comp.E, comp.er,
+                      comp.fA, comp.fE)
         tb.append(time.perf_counter() - t0)
     t_build = statistics.median(tb)
     ns = scene.n_sites

@@ -872,7 +872,8 @@ class CompiledEngine(Engine):
         else:
             from . import parallel as P
             with _numba_threads(threads):
-                tables = P.seam_tables(start, J, self.sb, st.n_bodies, threads, self.x, self.rad)
+                tables = P.seam_tables(start, J, self.sb, st.n_bodies, threads, self.x, self.rad, self.E, self.er, self.fA,
+                                       self.fE)
                 scratch = P.force_scratch(tables)
                 P.forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H), self.E, self.er,
                          self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat, self.wmat,

@@ -115,7 +115,9 @@ _CHUNKS = 64
 _BLOCK = 512
 #: the cost of a candidate row that touches, against 1 for one that does not (:func:`seam_tables` balances
 #: the chunks with it; about the ratio of the two rows' times in the contact loop)
-_TOUCH_COST = 3
+_TOUCH_COST = 4
+#: the cost of a site itself (its loop over its rows, its body's zeroing), in the same units
+_SITE_COST = 4
 
 
 @njit(cache=True, parallel=True)
@@ -252,17 +254,15 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
 
 
 @njit(cache=True)
-def seam_tables(start, J, sb, nb, nch, x, rad):
+def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
     r"""The chunks of the force pass and their seam, for ``nch`` chunks of the candidate list ``(start, J)``.
 
-    ``x, rad`` are the site centres and radii now (for the balance only: any positions give correct
-    tables). Returns ``(cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL)``:
+    ``x, rad`` are the site centres and radii now, ``E, er, fA, fE`` the walls' spheres and segments
+    (:func:`granular.engine.kernels.forces`; for the balance only: any positions give correct tables). Returns ``(cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL)``:
 
     * ``cut`` (nch + 1,): chunk ``c`` is the sites ``cut[c] <= i < cut[c + 1]`` with all their rows
       (site pairs and walls); the cuts balance the work, a row costing :data:`_TOUCH_COST` where it
-      touches now (and every wall row, which is rare and usually touches) and 1 where it does not (a
-      touching row runs the law and the scatter: on 16 000 settled disks the bottom half of the pile
-      held 7 % more touching rows than the top half for the same number of rows);
+      touches now and 1 where it does not (a touching row runs the law and the scatter);
     * ``bcut`` (nch + 1,): chunk ``c``'s bodies are ``bcut[c] <= b < bcut[c + 1]``, the bodies whose
       first site it holds (for sites grouped by body, as the engine's order keeps them; else an even
       split), which the streaming kernels (:func:`_close_and_open` and the others) take: each thread
@@ -287,17 +287,23 @@ def seam_tables(start, J, sb, nb, nch, x, rad):
     """
     ns = sb.shape[0]
     W = np.zeros(ns + 1, np.int64)                    # the work before site i (cumulative row costs)
+    ne = E.shape[0]
     for i in range(ns):
-        w = 0
+        w = _SITE_COST
         for row in range(start[i], start[i + 1]):
             j = J[row]
             if j < ns:
-                dx = x[j, 0] - x[i, 0]
-                dy = x[j, 1] - x[i, 1]
-                rs = rad[i] + rad[j]
-                w += _TOUCH_COST if dx * dx + dy * dy < rs * rs else 1
+                px, py, rj = x[j, 0], x[j, 1], rad[j]
+            elif j < ns + ne:
+                px, py, rj = E[j - ns, 0], E[j - ns, 1], er[j - ns]
             else:
-                w += _TOUCH_COST
+                f = j - ns - ne
+                px, py = _closest(x[i, 0], x[i, 1], fA[f, 0], fA[f, 1], fE[f, 0], fE[f, 1])
+                rj = 0.0
+            dx = px - x[i, 0]
+            dy = py - x[i, 1]
+            rs = rad[i] + rj
+            w += _TOUCH_COST if dx * dx + dy * dy < rs * rs else 1
         W[i + 1] = W[i] + w
     total = W[ns]
     cut = np.empty(nch + 1, np.int64)
@@ -635,7 +641,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                                    J.shape[0] if ledger else 0)
     Hn = np.zeros((k, J.shape[0]))
     nch = max(int(threads), 1)                    # one chunk of rows per thread
-    tables = seam_tables(start, J, sb, nb, nch, x, rad)
+    tables = seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE)
     scratch = force_scratch(tables)
     F = scratch[0][:nb]                           # (the bodies' rows of the force buffer)
     pw = np.zeros(5)
@@ -688,7 +694,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             counters[0] += 1
             cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
             Hn = np.zeros((k, J.shape[0]))
-            tables = seam_tables(start, J, sb, nb, nch, x, rad)
+            tables = seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE)
             scratch = force_scratch(tables)
             F = scratch[0][:nb]
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
