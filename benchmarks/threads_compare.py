@@ -9,6 +9,12 @@ counts step the very same trajectory and the comparison is exact. The neighbour 
 :func:`granular.engine.kernels.build_lists` plus :func:`granular.engine.parallel.seam_tables` on the
 settled state, times the builds per segment, over the segment's time.
 
+A machine probe (:func:`core_probe`: perfectly parallel arithmetic, 1 against 2 threads) runs
+before each pair of segments and after the last. On a virtual machine whose cores the host also
+lends to other jobs its ratio falls from 2 to 1.3-1.5 for seconds at a time, and every code's
+scaling falls with it; the pairs with the probe at ``--quiet-probe`` (1.85) or more on both sides
+are the *quiet* pairs, and their median is reported beside the median of all pairs.
+
 LAMMPS (disks only: its data file is written from the same arrays) runs as
 ``mpiexec -n R lmp -in <script>`` for R = 1 and 2, one process group after the other (an idle
 MPICH rank busy-waits, so nothing else runs meanwhile): the same settling, then the same timed
@@ -27,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import re
@@ -45,10 +52,81 @@ sys.path.insert(0, str(HERE.parent))
 import numpy as np  # noqa: E402
 
 
+# ============================================================================ the machine's own scaling
+_PROBE = None
+
+
+def core_probe(threads: int, work: int = 1_500_000) -> float:
+    """How much faster ``threads`` threads run perfectly parallel arithmetic than one, now: the machine's ceiling.
+
+    ``threads`` independent sums of ``sin`` (``work`` terms each, about 15 ms per thread, no memory
+    traffic), once on one thread and once on ``threads`` (Numba's pool, as the engine's kernels),
+    best of two: a ratio near ``threads`` says every core was free; on a machine shared with other
+    jobs (a virtual machine whose cores the host lends to others) it falls, and so does any
+    code's scaling, whatever the code. Measured around each pair of segments so that
+    :func:`granular_case` can tell the pairs timed while both cores were free.
+    """
+    global _PROBE
+    import numba
+    if _PROBE is None:
+        @numba.njit(parallel=True, cache=False)
+        def par(a, n):
+            out = np.zeros(a.shape[0])
+            for c in numba.prange(a.shape[0]):
+                acc = 0.0
+                for i in range(n):
+                    acc += math.sin(a[c] + i * 1e-7)
+                out[c] = acc
+            return out
+
+        @numba.njit(cache=False)
+        def ser(a, n):
+            out = np.zeros(a.shape[0])
+            for c in range(a.shape[0]):
+                acc = 0.0
+                for i in range(n):
+                    acc += math.sin(a[c] + i * 1e-7)
+                out[c] = acc
+            return out
+        _PROBE = (ser, par)
+        ser(np.ones(threads), 10), par(np.ones(threads), 10)
+    ser, par = _PROBE
+    a = np.ones(threads)
+    old = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        t1 = t2 = float("inf")
+        for _ in range(2):
+            t0 = time.perf_counter()
+            ser(a, work)
+            t1 = min(t1, time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            par(a, work)
+            t2 = min(t2, time.perf_counter() - t0)
+    finally:
+        numba.set_num_threads(old)
+    return t1 / t2
+
+
+def quiet_pairs(probes, threshold: float) -> list[int]:
+    """The pairs ``r`` whose probes on both sides, ``probes[r]`` (before) and ``probes[r + 1]`` (after), reach ``threshold``.
+
+    >>> quiet_pairs([1.9, 1.5, 1.95, 1.9], 1.85)
+    [2]
+    """
+    return [r for r in range(len(probes) - 1) if min(probes[r], probes[r + 1]) >= threshold]
+
+
 # ============================================================================ granular
 def granular_case(scene_name: str, n: int, settle_steps: int, timed: int, repeats: int, threads: int,
-                  seed: int) -> dict:
-    """Settle the scene, then time ``repeats`` segments at 1 and ``threads`` threads, alternating."""
+                  seed: int, quiet: float = 1.85) -> dict:
+    """Settle the scene, then time ``repeats`` segments at 1 and ``threads`` threads, alternating.
+
+    :func:`core_probe` runs before each pair and after the last: a pair is *quiet* when the probes
+    on both sides of it reached ``quiet`` (the cores were free then). The record holds every pair
+    (``speedup_median``) and the quiet pairs' median beside it (``speedup_quiet_median``, None if
+    no pair was quiet), with the probes.
+    """
     from lammps_scenes import GranularRunner, make_scene
 
     from granular.engine import kernels as K
@@ -65,7 +143,9 @@ def granular_case(scene_name: str, n: int, settle_steps: int, timed: int, repeat
     seconds = {1: [], threads: []}
     builds = {1: [], threads: []}
     order = [1, threads]
+    probes = []
     for r in range(repeats):
+        probes.append(core_probe(threads))
         for th in (order if r % 2 == 0 else order[::-1]):
             sim.threads = th
             b0 = sim.engine_report()["neighbour_builds"]
@@ -73,6 +153,7 @@ def granular_case(scene_name: str, n: int, settle_steps: int, timed: int, repeat
             sim.run(steps=timed)
             seconds[th].append(time.perf_counter() - t0)
             builds[th].append(sim.engine_report()["neighbour_builds"] - b0)
+    probes.append(core_probe(threads))
     rep = sim.engine_report()
     # the serial neighbour build (and the seam tables of the force pass), timed on the settled state
     comp = sim.engine_choice.compiled
@@ -95,12 +176,16 @@ def granular_case(scene_name: str, n: int, settle_steps: int, timed: int, repeat
            "median_site_steps_per_second": {str(th): timed * ns / m for th, m in med.items()},
            "speedup_median": med[1] / med[threads],
            "speedup_per_pair": [a / b for a, b in zip(seconds[1], seconds[threads])],
+           "core_probe": probes, "quiet_threshold": quiet,
+           "quiet_pairs": quiet_pairs(probes, quiet),
            "builds_per_segment": {str(th): b for th, b in builds.items()},
            "build_seconds_one": t_build,
            "build_share_of_threaded_step": statistics.median(builds[threads]) * t_build / med[threads],
            "build_share_of_serial_step": statistics.median(builds[1]) * t_build / med[1],
            "candidate_rows": rep["candidate_rows"], "threads_ran": rep["threads"],
            "contacts_per_site": runner.observe()["contacts_per_site"]}
+    quiet_pairs = [out["speedup_per_pair"][r] for r in out["quiet_pairs"]]
+    out["speedup_quiet_median"] = statistics.median(quiet_pairs) if quiet_pairs else None
     return out
 
 
@@ -217,6 +302,9 @@ def main(argv=None):
     p.add_argument("--threads", type=int, default=2, help="the threaded count compared with 1")
     p.add_argument("--ranks", default="1,2", help="LAMMPS MPI ranks to run (comma-separated; empty: none)")
     p.add_argument("--compile-times", action="store_true", help="also measure first-compile and cache-load times")
+    p.add_argument("--quiet-probe", type=float, default=1.85,
+                   help="a pair of segments is quiet when the machine probe (core_probe) reached this on both sides "
+                        "(default %(default)s)")
     a = p.parse_args(argv)
 
     from granular.engine.compiled import compile_kernels
@@ -244,12 +332,17 @@ def main(argv=None):
             print(f"{key}: settle {settle_steps} steps, {a.repeats} x {timed} steps per configuration", flush=True)
             rec = {"scene": scene, "n_requested": n, "command": res["command"],
                    "load_average_before": list(os.getloadavg())}
-            rec["granular"] = granular_case(scene, n, settle_steps, timed, a.repeats, a.threads, a.seed)
+            rec["granular"] = granular_case(scene, n, settle_steps, timed, a.repeats, a.threads, a.seed,
+                                            a.quiet_probe)
             g = rec["granular"]
             print(f"  granular 1 thread {g['median_site_steps_per_second']['1']:.3g}, {a.threads} threads "
                   f"{g['median_site_steps_per_second'][str(a.threads)]:.3g} site-steps/s: speedup "
                   f"{g['speedup_median']:.2f} (pairs {', '.join(f'{x:.2f}' for x in g['speedup_per_pair'])}); "
                   f"build share {g['build_share_of_threaded_step']:.1%}", flush=True)
+            qm = g["speedup_quiet_median"]
+            print(f"  machine probe {', '.join(f'{x:.2f}' for x in g['core_probe'])}: {len(g['quiet_pairs'])} quiet "
+                  f"pairs (probe >= {a.quiet_probe} on both sides), their median "
+                  f"{'-' if qm is None else f'{qm:.2f}'}", flush=True)
             if scene == "disks":
                 for r in ranks:
                     lam = lammps_case(n, settle_steps, timed, a.repeats, r, a.seed)

@@ -34,3 +34,20 @@ def test_lammps_compare_redraws_its_figure_from_the_committed_json(tmp_path):
     assert fig.stat().st_size > 20_000
     res = json.loads((BENCH / "results" / "lammps_compare.json").read_text())
     assert {"disks", "dimers"} <= set(res["scenes"])
+
+
+def test_threads_compare_keeps_the_pairs_timed_while_both_cores_were_free(bench_path):
+    """A pair of segments is quiet when the machine probe before it and after it both reach the threshold."""
+    import threads_compare
+    probes = [1.95, 1.9, 1.4, 1.96, 1.97, 1.86]
+    assert threads_compare.quiet_pairs(probes, 1.85) == [0, 3, 4]
+    assert threads_compare.quiet_pairs(probes, 1.99) == []
+    assert threads_compare.quiet_pairs([1.9], 1.85) == []      # no pair without a probe after it
+
+
+def test_core_probe_measures_the_pool_against_one_thread(bench_path):
+    """On one thread the probe times the same arithmetic twice: its ratio is about 1 (2 when the code ran
+    twice as fast on more threads, so a ratio far from 1 here means the probe compares unlike work)."""
+    pytest.importorskip("numba")
+    import threads_compare
+    assert 0.6 < threads_compare.core_probe(1, work=200_000) < 1.6
