@@ -184,8 +184,8 @@ def granular_case(scene_name: str, n: int, settle_steps: int, timed: int, repeat
            "build_share_of_serial_step": statistics.median(builds[1]) * t_build / med[1],
            "candidate_rows": rep["candidate_rows"], "threads_ran": rep["threads"],
            "contacts_per_site": runner.observe()["contacts_per_site"]}
-    quiet_pairs = [out["speedup_per_pair"][r] for r in out["quiet_pairs"]]
-    out["speedup_quiet_median"] = statistics.median(quiet_pairs) if quiet_pairs else None
+    quiet_speedups = [out["speedup_per_pair"][r] for r in out["quiet_pairs"]]
+    out["speedup_quiet_median"] = statistics.median(quiet_speedups) if quiet_speedups else None
     return out
 
 

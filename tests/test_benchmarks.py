@@ -51,3 +51,18 @@ def test_core_probe_measures_the_pool_against_one_thread(bench_path):
     pytest.importorskip("numba")
     import threads_compare
     assert 0.6 < threads_compare.core_probe(1, work=200_000) < 1.6
+
+
+def test_threads_compare_case_runs_end_to_end_on_a_small_pile(bench_path):
+    """The whole granular side of threads_compare.py on a small pile (two pairs of segments): the
+    record has a probe around each pair, the quiet pairs are a subset of the pairs, and both thread
+    counts stepped the same number of steps."""
+    pytest.importorskip("numba")
+    import threads_compare
+    rec = threads_compare.granular_case("disks", 400, settle_steps=50, timed=20, repeats=2, threads=2,
+                                        seed=1, quiet=0.0)
+    assert len(rec["core_probe"]) == 3
+    assert rec["quiet_pairs"] == [0, 1]                      # threshold 0: every pair is quiet
+    assert len(rec["speedup_per_pair"]) == 2 and rec["speedup_quiet_median"] > 0
+    assert set(rec["seconds"]) == {"1", "2"} and all(len(s) == 2 for s in rec["seconds"].values())
+    assert rec["candidate_rows"] > 0 and rec["n_sites"] == 400

@@ -39,11 +39,16 @@ owner's rows only. Each side of each row gets a *destination*, a row of the forc
    sequence, bit for bit.
 
 The loop tests no flags: a row's destinations are two more loads from the tables, and only for
-the sites that have a seam row (a byte per site, ``SF``; on the 16 000-disk pile cut in two, 2 200
-of 16 000). An earlier version flagged each row and kept a seam row's force and branch vectors in a
-table for a serial seam pass that formed the torques again: the flag tests cost more (the contact
-loop of one chunk on one thread 11 % over the serial loop, against 6 % now), and the torques had to
-be formed with the serial loop's expressions so that LLVM contracted them the same way.
+the sites that have a seam row (a byte per site, ``SF``; on the 16 000-disk settled pile of
+``benchmarks/threads_compare.py`` cut in two, 1 082 of 16 000 sites and 501 seam bodies). An earlier
+version flagged each row and kept a seam row's force and branch vectors in a table for a serial seam
+pass that formed the torques again, with the serial loop's expressions so that LLVM contracted them
+the same way. Destination rows removed that pass and its copy of the torque expressions; they did
+not remove the cost of the threaded loop itself: on one chunk and one thread it still runs 10-12 %
+over the serial loop (865-900 against 780-820 us at 16 000 disks, quiet moments of session 9), as
+the flagged version did (915 against 820 us). Its assembly shows why: the row loop holds more array
+descriptors live than there are registers and spills them to the stack, and the threaded loop
+carries three more arrays than the serial one.
 
 The seam is short (the cut's length, not the pile's area), so the serial part is small and the
 threads do one serial loop's work between them.
