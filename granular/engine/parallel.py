@@ -40,15 +40,20 @@ owner's rows only. Each side of each row gets a *destination*, a row of the forc
 
 The loop tests no flags: a row's destinations are two more loads from the tables, and only for
 the sites that have a seam row (a byte per site, ``SF``; on the 16 000-disk settled pile of
-``benchmarks/threads_compare.py`` cut in two, 1 082 of 16 000 sites and 501 seam bodies). An earlier
+``benchmarks/threads_compare.py`` cut in two, 1 082 of 16 000 sites and 501 seam bodies). Those
+sites form one band around the cut (``band`` of :func:`seam_tables`), and outside it a chunk runs
+the serial loop's own compiled specialisation, with no destinations at all; a chunk zeroes its
+bodies as one run of the buffer. An earlier
 version flagged each row and kept a seam row's force and branch vectors in a table for a serial seam
 pass that formed the torques again, with the serial loop's expressions so that LLVM contracted them
 the same way. Destination rows removed that pass and its copy of the torque expressions; they did
-not remove the cost of the threaded loop itself: on one chunk and one thread it still runs 10-12 %
+not remove the cost of the threaded loop itself: on one chunk and one thread it still ran 10-12 %
 over the serial loop (865-900 against 780-820 us at 16 000 disks, quiet moments of session 9), as
-the flagged version did (915 against 820 us). Its assembly shows why: the row loop holds more array
-descriptors live than there are registers and spills them to the stack, and the threaded loop
-carries three more arrays than the serial one.
+the flagged version did (915 against 820 us). The band alone changed little (6-12 % over); zeroing
+a chunk's bodies as one run brought it to 6 % (981 against 928 us, minimum of 60 batches of 20
+calls on a busy machine, session 10). What remains is the parallel region and the row loop's
+register pressure: its assembly holds more array descriptors live than there are registers and
+spills them to the stack.
 
 The seam is short (the cut's length, not the pile's area), so the serial part is small and the
 threads do one serial loop's work between them.
@@ -263,7 +268,7 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
     r"""The chunks of the force pass and their seam, for ``nch`` chunks of the candidate list ``(start, J)``.
 
     ``x, rad`` are the site centres and radii now, ``E, er, fA, fE`` the walls' spheres and segments
-    (:func:`granular.engine.kernels.forces`; for the balance only: any positions give correct tables). Returns ``(cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL)``:
+    (:func:`granular.engine.kernels.forces`; for the balance only: any positions give correct tables). Returns ``(cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL, band)``:
 
     * ``cut`` (nch + 1,): chunk ``c`` is the sites ``cut[c] <= i < cut[c + 1]`` with all their rows
       (site pairs and walls); the cuts balance the work, a row costing :data:`_TOUCH_COST` where it
@@ -286,9 +291,17 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
       zeroes them before its rows); the force buffer has ``zbase[nch]`` rows
       (:func:`force_scratch`);
     * ``ostart, OB``: the non-seam bodies by owner (bodies with no site go with chunk 0), CSR;
-      the force pass zeroes them in their owner's chunk;
+      the force pass zeroes them in their owner's chunk. Empty (``ostart`` all 0) when the sites are
+      grouped by body: then ``band`` gives each chunk's bodies as one run;
     * ``sstart, SB, SL``: the seam bodies ``SB`` and, for each, its slots in ascending row order
-      (``SL``, buffer rows).
+      (``SL``, buffer rows);
+    * ``band`` (nch, 4) int64: ``band[c, 0:2]`` the smallest run of chunk ``c``'s sites that holds
+      every site with ``SF != 0`` (empty, ``cut[c], cut[c]``, if none): outside it the chunk's rows
+      all add into their own bodies' rows, and the force pass runs the serial loop there, without
+      destinations; ``band[c, 2:4]`` the run of bodies the chunk zeroes, ``bcut[c], bcut[c + 1]``,
+      when the sites are grouped by body (the seam bodies among them are overwritten by the seam
+      sums), else ``0, 0``. In a pile cut in two the seam sites form one band around the cut
+      (sites 7003-8005 of the 16 000-disk pile of ``benchmarks/threads_compare.py``).
     """
     ns = sb.shape[0]
     W = np.zeros(ns + 1, np.int64)                    # the work before site i (cumulative row costs)
@@ -408,7 +421,25 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
         else:                                         # (any cut serves element-wise kernels)
             bcut[c] = (nb * c) // nch
     bcut[nch] = nb
-    return cut, bcut, SF, DI, DJ, zbase, ostart, OB, counts, SB, SL
+    band = np.zeros((nch, 4), np.int64)               # each chunk's sites with destinations, and its bodies
+    if grouped:                                       # (a chunk's bodies are one run: zeroed as a run)
+        ostart[:] = 0
+        for c in range(nch):
+            band[c, 2] = bcut[c]
+            band[c, 3] = bcut[c + 1]
+    for c in range(nch):
+        lo = cut[c + 1]
+        hi = cut[c]
+        for i in range(cut[c], cut[c + 1]):
+            if SF[i] != 0:
+                lo = min(lo, i)
+                hi = i + 1
+        if hi <= lo:
+            lo = cut[c]
+            hi = cut[c]
+        band[c, 0] = lo
+        band[c, 1] = hi
+    return cut, bcut, SF, DI, DJ, zbase, ostart, OB, counts, SB, SL, band
 
 
 @njit(cache=True)
@@ -435,20 +466,29 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
     :func:`seam_tables`, ``scratch`` those of :func:`force_scratch`, whose buffer ``FX`` takes the
     forces: ``FX[:n_bodies]`` is the serial kernels' ``F`` (n_bodies, 3).
 
-    ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns and its slots, then runs
-    the serial loop's body over its rows in ascending order, each row side adding into its
-    destination row (``DI``, ``DJ``): a non-seam body's own row, or a seam body's slot. Then each
+    ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns (one run of ``FX`` when
+    the sites are grouped by body, ``band[c, 2:4]``) and its slots, then runs the serial loop's body
+    over its rows in ascending order, each row side adding into its destination row (``DI``,
+    ``DJ``): a non-seam body's own row, or a seam body's slot. Outside the chunk's band of seam
+    sites (``band[c, 0:2]``) every destination is the body's own row, and the chunk runs the very
+    specialisation of :func:`granular.engine.kernels._rows` that the serial kernel runs (no
+    destinations, ``None``). It is given the run-time ``record`` flag, not a literal ``False``: a
+    literal makes Numba compile another specialisation, which LLVM contracted differently (other
+    bits, caught by ``tests/test_threads.py``). With the ledger on (``record``) the chunk runs
+    every row with destinations, since the ledger's buffer is indexed by row. Then each
     seam body sums its slots in ascending row order from 0.0. Every body thus gets the serial loop's
     additions in the serial order (a *j* side's slot holds ``0.0 - f``, and ``s + (0.0 - f)``
     equals ``s - f`` in IEEE arithmetic; a row that does not touch leaves its slot at 0.0, and
     adding 0.0 changes no sum that starts at 0.0): the same bits. Returns ``(n_contacts, largest
     overlap / smaller radius)``.
     """
-    cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL = tables
+    cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL, band = tables
     FX, cnt, wst, UO = scratch
     nch = cut.shape[0] - 1
+    FXf = FX.reshape(3 * FX.shape[0])
     for c in prange(nch):
-        for e in range(ostart[c], ostart[c + 1]):     # the non-seam bodies this chunk owns and its slots, then its rows
+        FXf[3 * band[c, 2]:3 * band[c, 3]] = 0.0     # the bodies this chunk owns (sites grouped by body), or
+        for e in range(ostart[c], ostart[c + 1]):     # the non-seam bodies it owns; its slots; then its rows
             b = OB[e]
             FX[b, 0] = 0.0
             FX[b, 1] = 0.0
@@ -457,9 +497,22 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
             FX[d, 0] = 0.0
             FX[d, 1] = 0.0
             FX[d, 2] = 0.0
-        cnt[c], wst[c] = _rows(cut[c], cut[c + 1], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE,
-                               f_wall, WK, lc, lp, smat, wmat, tab, roll, ulaw, dt, FX, record, cb, cbi, cbj, SF, DI, DJ,
-                               UO[c])
+        if record:                                    # (the ledger's buffer by row: every row with destinations)
+            cnt[c], wst[c] = _rows(cut[c], cut[c + 1], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA,
+                                   fE, f_wall, WK, lc, lp, smat, wmat, tab, roll, ulaw, dt, FX, record, cb, cbi, cbj,
+                                   SF, DI, DJ, UO[c])
+        else:                                         # the serial loop before and after the band, destinations in it
+            lo = band[c, 0]
+            hi = band[c, 1]
+            n0, w0 = _rows(cut[c], lo, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK,
+                           lc, lp, smat, wmat, tab, roll, ulaw, dt, FX, record, cb, cbi, cbj, None, None, None, UO[c])
+            n1, w1 = _rows(lo, hi, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK,
+                           lc, lp, smat, wmat, tab, roll, ulaw, dt, FX, record, cb, cbi, cbj, SF, DI, DJ, UO[c])
+            n2, w2 = _rows(hi, cut[c + 1], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall,
+                           WK, lc, lp, smat, wmat, tab, roll, ulaw, dt, FX, record, cb, cbi, cbj, None, None, None,
+                           UO[c])
+            cnt[c] = n0 + n1 + n2
+            wst[c] = max(w0, max(w1, w2))
     for s in range(SB.shape[0]):                      # the seam: each seam body's slots, in ascending row order
         f0 = 0.0
         f1 = 0.0
