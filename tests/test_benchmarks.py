@@ -57,7 +57,10 @@ def test_threads_compare_case_runs_end_to_end_on_a_small_pile(bench_path):
     """The whole granular side of threads_compare.py on a small pile (two pairs of segments): the
     record has a probe around each pair, the quiet pairs are a subset of the pairs, and both thread
     counts stepped the same number of steps."""
-    pytest.importorskip("numba")
+    from granular.engine import numba_available
+    ok, why = numba_available()
+    if not ok:                                         # (GRANULAR_NO_NUMBA set, or Numba missing)
+        pytest.skip(f"the compiled engine is not available: {why}")
     import threads_compare
     rec = threads_compare.granular_case("disks", 400, settle_steps=50, timed=20, repeats=2, threads=2,
                                         seed=1, quiet=0.0)
