@@ -232,3 +232,55 @@ def test_three_threads_in_a_pool_of_three_equal_one_thread():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["True", "3"], out.stdout
+
+
+@pytest.mark.parametrize("scene", ["free-clusters", "materials-rolling"])
+@pytest.mark.parametrize("shuffle", [False, True])
+def test_threaded_forces_equal_serial_forces_with_sites_in_any_order(scene, shuffle):
+    """The threaded contact loop (``parallel.forces``) gives the serial loop's forces, torques and contact
+    memory bit for bit for 1, 2 and 3 chunks, with the sites grouped by body (each chunk zeroes its bodies
+    as one run) and with the sites shuffled, so that a body's sites lie apart and the seam tables list
+    each chunk's bodies instead (a case the engine's own order never produces)."""
+    import numba
+
+    from granular.engine import kernels as K
+    from granular.engine import parallel as P
+    sim = dict(engine_scenes(1))[scene]("compiled")
+    sim.run(steps=20)
+    c = sim.engine_choice.compiled
+    ns, nb = c.sb.shape[0], sim.state.n_bodies
+    rng = np.random.default_rng(3)
+    perm = rng.permutation(ns) if shuffle else np.arange(ns)
+    x, rad, sb = np.ascontiguousarray(c.x[perm]), c.rad[perm].copy(), c.sb[perm].copy()
+    smat = c.smat[perm].copy() if c.smat.shape[0] == ns else c.smat
+    assert P.body_sites(sb, nb)[1] == (not shuffle or nb == ns)
+    k = c.lists[2].shape[0]
+    start, J, H = K.build_lists(x, rad, sb, c.fixed, c.any_fixed, float(sim.skin), c.E, c.er, c.fA, c.fE,
+                                np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros((k, 0)))
+    H[:, :start[-1]] = rng.normal(scale=1e-3, size=(k, start[-1]))      # (memory on every row)
+    q = np.ascontiguousarray(c.order.bodies(sim.state.q).T)
+    v = np.ascontiguousarray(c.order.bodies(sim.state.v).T)
+    v += rng.normal(scale=0.1, size=v.shape)                           # (sliding and rolling contacts)
+    width = K.N_RECORD if c.roll is not None else K.N_RECORD - 1
+    cb, cbi, cbj = np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64)
+    args = (q, v, x, sb, rad, c.mass, start, J, H)
+    walls_law = (c.E, c.er, c.e_wall, c.fA, c.fE, c.f_wall, c.WK, c.lc, c.lp, smat, c.wmat, c.tab, c.roll,
+                 c.ulaw, float(sim.dt))
+    F, Hn = np.zeros((nb, 3)), np.zeros_like(H)
+    n_serial = K.forces(*args, Hn, *walls_law, F, False, cb, cbi, cbj)[0]
+    assert n_serial > 0
+    before = numba.get_num_threads()
+    try:
+        for nch in (1, 2, 3):
+            numba.set_num_threads(min(nch, _pool()))
+            tables = P.seam_tables(start, J, sb, nb, nch, x, rad, c.E, c.er, c.fA, c.fE)
+            assert (tables[6].sum() == 0) == P.body_sites(sb, nb)[1]            # ostart: a list only when not grouped
+            scratch = P.force_scratch(tables)
+            Hn2 = np.zeros_like(H)
+            scratch[0][:] = 1.0                           # (a used buffer: the pass must zero what it adds into)
+            n_threaded = P.forces(*args, Hn2, *walls_law, False, cb, cbi, cbj, tables, scratch)[0]
+            assert n_threaded == n_serial
+            assert np.array_equal(scratch[0][:nb], F), f"{scene}, shuffled={shuffle}, {nch} chunks: forces differ"
+            assert np.array_equal(Hn2[:, :start[-1]], Hn[:, :start[-1]]), f"{scene}, {nch} chunks: memory differs"
+    finally:
+        numba.set_num_threads(before)

@@ -503,9 +503,9 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
     into ``F[DJ[row]]``, which is the body's own row, or, for a body that another thread's rows also
     touch, a slot of that row alone below the bodies (the seam pass sums the slots afterwards); the
     ledger's buffer is then indexed by row (``cbi[row] = -1`` for a row that does not touch). The
-    arithmetic is the same in both cases, only the index differs: no flag tests in the loop. Numba
-    compiles the two cases apart (``DI is None`` is pruned). Returns ``(n_contacts, largest overlap /
-    smaller radius)``.
+    arithmetic is the same in both cases, only the index differs (a site's byte ``SF[i]`` says
+    which sides of its rows have destinations). Numba compiles the two cases apart (``DI is None``
+    is pruned). Returns ``(n_contacts, largest overlap / smaller radius)``.
     """
     ns = sb.shape[0]
     ne = E.shape[0]

@@ -38,8 +38,9 @@ owner's rows only. Each side of each row gets a *destination*, a row of the forc
    adding 0.0 changes no sum that starts from 0.0 (such a sum is never -0.0): again the serial
    sequence, bit for bit.
 
-The loop tests no flags: a row's destinations are two more loads from the tables, and only for
-the sites that have a seam row (a byte per site, ``SF``; on the 16 000-disk settled pile of
+The loop tests no per-row flags: a site's byte ``SF`` says which of its rows' sides have
+destinations, and a row's destinations are one or two more loads from the tables, only for the
+sites that have a seam row (on the 16 000-disk settled pile of
 ``benchmarks/threads_compare.py`` cut in two, 1 082 of 16 000 sites and 501 seam bodies). Those
 sites form one band around the cut (``band`` of :func:`seam_tables`), and outside it a chunk runs
 the serial loop's own compiled specialisation, with no destinations at all; a chunk zeroes its
@@ -400,21 +401,23 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
             if j < ns and seam[sb[j]]:
                 SL[fill[sidx[sb[j]]]] = DJ[row]
                 fill[sidx[sb[j]]] += 1
-    ostart = np.zeros(nch + 1, np.int64)
-    for b in range(nb):
-        if not seam[b]:
-            ostart[max(owner[b], 0) + 1] += 1
-    for c in range(nch):
-        ostart[c + 1] += ostart[c]
-    ofill = ostart[:-1].copy()
-    OB = np.empty(ostart[nch], np.int64)
-    for b in range(nb):
-        if not seam[b]:
-            c = max(owner[b], 0)
-            OB[ofill[c]] = b
-            ofill[c] += 1
-    bcut = np.empty(nch + 1, np.int64)              # the chunks' bodies, for the streaming kernels
     bstart, grouped = body_sites(sb, nb)
+    ostart = np.zeros(nch + 1, np.int64)              # the non-seam bodies by owner; sites grouped by
+    OB = np.empty(0, np.int64)                        # body need no list (band[c, 2:4] is a run)
+    if not grouped:
+        for b in range(nb):
+            if not seam[b]:
+                ostart[max(owner[b], 0) + 1] += 1
+        for c in range(nch):
+            ostart[c + 1] += ostart[c]
+        ofill = ostart[:-1].copy()
+        OB = np.empty(ostart[nch], np.int64)
+        for b in range(nb):
+            if not seam[b]:
+                c = max(owner[b], 0)
+                OB[ofill[c]] = b
+                ofill[c] += 1
+    bcut = np.empty(nch + 1, np.int64)              # the chunks' bodies, for the streaming kernels
     for c in range(nch + 1):
         if grouped:                                   # (a body goes with the chunk of its first site)
             bcut[c] = np.searchsorted(bstart[:nb], cut[c])
@@ -422,8 +425,7 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
             bcut[c] = (nb * c) // nch
     bcut[nch] = nb
     band = np.zeros((nch, 4), np.int64)               # each chunk's sites with destinations, and its bodies
-    if grouped:                                       # (a chunk's bodies are one run: zeroed as a run)
-        ostart[:] = 0
+    if grouped:
         for c in range(nch):
             band[c, 2] = bcut[c]
             band[c, 3] = bcut[c + 1]
