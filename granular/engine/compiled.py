@@ -763,8 +763,8 @@ class CompiledEngine(Engine):
         Counted once each: the body arrays of :func:`~granular.engine.kernels.run_steps` (coordinates,
         velocities, accelerations, forces, inverse masses, gravity: :math:`(4 \cdot 3 + 3 + 2) \cdot 8`
         bytes per body, plus the masses), the site arrays (centres now and at the last build, offsets,
-        radii, owning bodies, the CSR ``start``), the candidate list ``J`` and the contact memory, read
-        (``H``) and written (``Hn``), both for the list's ``start[-1]`` rows (not its spare capacity, which
+        radii, owning bodies, the CSR ``start``), the candidate list ``J`` and the contact memory ``H``, read
+        and written back in place, both for the list's ``start[-1]`` rows (not its spare capacity, which
         depends on the history of rebuilds), and the wall elements. Where this exceeds the last-level cache, a
         step cannot run faster than ``bytes_per_step / bandwidth`` (``benchmarks/bandwidth.py``).
 
@@ -799,7 +799,7 @@ class CompiledEngine(Engine):
         the integrator's history (``a``, ``R``) and the space order (``order.body``, ``order.site``, ...;
         with one site per body the site permutations are the body ones, one buffer). Inside a run,
         :func:`~granular.engine.kernels.run_steps` adds its body-major copies of ``q, v, a`` and the force
-        ``F`` (4 x 24 bytes per body), the memory being computed ``Hn`` (as ``H``) and, at a neighbour
+        ``F`` (4 x 24 bytes per body) and, at a neighbour
         rebuild, a second ``J`` and ``H`` while the old ones are read (see
         :func:`~granular.engine.kernels.build_lists`); ``benchmarks/memory_probe.py`` measures those peaks.
         Each buffer counts once, under the first name that holds it (``sb`` is ``order.site_body``).

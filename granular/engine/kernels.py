@@ -464,6 +464,9 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
            roll, ulaw, dt, F, record, cb, cbi, cbj):
     r"""All contact forces into ``F`` (n_bodies, 3), new memory into ``Hn``.
 
+    ``Hn`` may be ``H`` itself, and the drivers pass it so (the memory updated in place): a row
+    reads its memory ``H[:, row]`` before it writes ``Hn[:, row]``, and no other row reads it.
+
     Rows are visited site by site, each site's partners in the order of :func:`build_lists`
     (sites, wall spheres, flat walls), so the sums are in a fixed order whatever the candidate
     list holds: results do not depend on when it was rebuilt. A wall is a pseudo-body of infinite
@@ -902,7 +905,6 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     width = N_RECORD if roll is not None else N_RECORD - 1      # the contact buffer: for the ledger
     cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
                                    J.shape[0] if ledger else 0)
-    Hn = np.zeros((k, J.shape[0]))                # the memory being computed (committed by a swap)
     pw = np.zeros(5)
     half = 0.5 * dt
     c2 = 0.5 * dt * dt
@@ -919,7 +921,8 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             if moving:
                 place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
             site_positions(q, sb, off, rigid, x)
-            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
+            scr = np.zeros((k, J.shape[0]))         # (its memory goes to a scratch buffer, then is dropped)
+            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, scr, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                                smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj)
             if watch:
                 overlap_acc[0] = max(overlap_acc[0], worst)
@@ -953,14 +956,14 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             dwall = wall_displacement(M, reach, t_build[0], t)
         dsite = math.sqrt(dmax2)
         if not (2.0 * dsite <= skin and dsite + dwall <= skin):   # (or with a moving wall, skin in all)
-            Hn = np.zeros((k, 0))                   # (scratch: freed before the new list is allocated)
             start, J, H = build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H)
             z0[:, :] = x
             t_build[0] = t
             counters[0] += 1
             cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
-            Hn = np.zeros((k, J.shape[0]))
-        nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
+        # (the memory is updated in place, H in and H out: a row reads its own memory, then writes it,
+        # and no other row reads it; one buffer instead of two halves the bytes the memory moves)
+        nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, H, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                            smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj)
         counters[1] += 1
         _accelerate(F, inv, grav, a, v, half, verlet)          # (velocity Verlet: and the second half kick)
@@ -987,7 +990,6 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                 vf[d] += af[d] * dt
                 qf[d] += dq
             t += dt
-        H, Hn = Hn, H                               # commit the contact memory
         if ledger:
             powers(v, weight, cb, cbi, cbj, nc, WK, roll, pw)
             _book(pw, prev, integ, half)

@@ -699,7 +699,6 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     width = N_RECORD if roll is not None else N_RECORD - 1      # the contact buffer (by row): for the ledger
     cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
                                    J.shape[0] if ledger else 0)
-    Hn = np.zeros((k, J.shape[0]))
     nch = max(int(threads), 1)                    # one chunk of rows per thread
     tables = seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE)
     scratch = force_scratch(tables)
@@ -720,7 +719,8 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             if moving:
                 place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
             _place_sites(q, sb, off, rigid, x, z0, tables[0])
-            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
+            scr = np.zeros((k, J.shape[0]))         # (its memory is not kept: a scratch buffer)
+            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, scr, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                                smat, wmat, tab, roll, ulaw, dt, ledger, cb, cbi, cbj, tables, scratch)
             _accelerate(F, inv, grav, a, v, 0.0, False, tables[1])
             if watch:
@@ -753,12 +753,11 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             t_build[0] = t
             counters[0] += 1
             cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
-            Hn = np.zeros((k, J.shape[0]))
             tables = seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE)
             scratch = force_scratch(tables)
             F = scratch[0][:nb]
-        nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                           smat, wmat, tab, roll, ulaw, dt, ledger, cb, cbi, cbj, tables, scratch)
+        nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, H, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
+                           smat, wmat, tab, roll, ulaw, dt, ledger, cb, cbi, cbj, tables, scratch)   # (in place)
         counters[1] += 1
         # velocity Verlet: the accelerations and second half kick wait for the next step's start
         # (_close_and_open) unless the state is looked at in between: the ledger, a check, the end
@@ -775,7 +774,6 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
         elif not verlet:
             _euler(qf, vf, af, dt)
             t += dt
-        H, Hn = Hn, H
         if ledger:
             powers(v, weight, cb, cbi, cbj, start[ns], WK, roll, pw)
             _book(pw, prev, integ, half)
