@@ -54,11 +54,29 @@ def load_revision(rev: str, where: Path):
     return importlib.import_module(f"{name}.kernels"), importlib.import_module(f"{name}.parallel")
 
 
-def use(pair) -> None:
-    """Point the engine at the kernel modules ``pair = (kernels, parallel)``."""
+_DTYPES: dict = {}
+
+
+def partner_dtype(kernels):
+    """The dtype of the candidate list ``J`` that ``kernels.build_lists`` makes (it changed from int64 to int32)."""
+    if kernels.__name__ in _DTYPES:
+        return _DTYPES[kernels.__name__]
+    x = np.array([[0.0, 0.0], [1.0, 0.0]])
+    none2, none1 = np.zeros((0, 2)), np.zeros(0)
+    out = kernels.build_lists(x, np.ones(2), np.arange(2), np.zeros(2, np.bool_), False, 0.1, none2, none1, none2,
+                              none2, np.zeros(3, np.int64), np.zeros(0, np.int64), np.zeros((0, 0)))
+    _DTYPES[kernels.__name__] = out[1].dtype
+    return out[1].dtype
+
+
+def use(pair, sim=None) -> None:
+    """Point the engine at the kernel modules ``pair = (kernels, parallel)``; give ``sim``'s list their ``J`` dtype."""
     import granular.engine as E
     E.kernels, E.parallel = pair
     sys.modules["granular.engine.kernels"], sys.modules["granular.engine.parallel"] = pair
+    comp = getattr(getattr(sim, "engine_choice", None), "compiled", None)
+    if comp is not None and comp.lists is not None:
+        comp.lists[1] = comp.lists[1].astype(partner_dtype(pair[0]))     # (a copy outside the timed segment)
 
 
 def main(argv=None) -> dict:
@@ -98,7 +116,7 @@ def main(argv=None) -> dict:
         sim.run(steps=max(1, int(round(args.settle_time / scene.dt))))
         timed = max(10, int(args.timed_site_steps / scene.n_sites))
         for variant in (base, new):                   # compile (or load) both before anything is timed
-            use(variant)
+            use(variant, sim)
             for th in threads:
                 sim.threads = th
                 sim.run(steps=3)
@@ -106,7 +124,7 @@ def main(argv=None) -> dict:
         saved = sim.state_dict()
         ends = []
         for variant in (base, new):
-            use(variant)
+            use(variant, sim)
             sim.load_state_dict(saved)
             sim.threads = max(threads)
             sim.run(steps=20)
@@ -120,7 +138,7 @@ def main(argv=None) -> dict:
             for r in range(args.repeats):
                 probes.append(core_probe(2))
                 for label in (("base", "new") if r % 2 == 0 else ("new", "base")):
-                    use(base if label == "base" else new)
+                    use(base if label == "base" else new, sim)
                     t = time.perf_counter()
                     sim.run(steps=timed)
                     secs[label].append(time.perf_counter() - t)

@@ -256,7 +256,7 @@ def test_threaded_forces_equal_serial_forces_with_sites_in_any_order(scene, shuf
     assert P.body_sites(sb, nb)[1] == (not shuffle or nb == ns)
     k = c.lists[2].shape[0]
     start, J, H = K.build_lists(x, rad, sb, c.fixed, c.any_fixed, float(sim.skin), c.E, c.er, c.fA, c.fE,
-                                np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros((k, 0)))
+                                np.zeros(1, np.int64), np.zeros(0, np.int32), np.zeros((k, 0)))
     H[:, :start[-1]] = rng.normal(scale=1e-3, size=(k, start[-1]))      # (memory on every row)
     q = np.ascontiguousarray(c.order.bodies(sim.state.q).T)
     v = np.ascontiguousarray(c.order.bodies(sim.state.v).T)

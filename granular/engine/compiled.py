@@ -664,7 +664,7 @@ class CompiledEngine(Engine):
         K.site_positions(np.ascontiguousarray(self.order.bodies(st.q).T), self.sb, self.off, self.rigid, self.x)
         # no old rows (the memory comes from sim, by key); the last list's J of these sites, if any, only as the
         # capacity to allocate (build_lists), so that a re-sort's list has the rebuilds' size
-        hint = np.zeros(0, np.int64)
+        hint = np.zeros(0, np.int32)
         if self.lists is not None and self.lists[0].shape[0] == ns + 1:
             hint = self.lists[1]
         self.lists = None                       # (the old memory is not read: freed before the new list is made)
@@ -785,7 +785,7 @@ class CompiledEngine(Engine):
         site = ns * (2 * 8 * 2 + 2 * 8 + 8 + 8) + (ns + 1) * 8   # x, z0; off; rad; sb; start
         start, J, H = self.lists
         rows = int(start[-1])                                     # (the rows past start[-1] are never touched)
-        lists = rows * 8 + 2 * rows * H.shape[0] * 8              # candidates; memory read and written
+        lists = rows * J.itemsize + 2 * rows * H.shape[0] * 8     # candidates; memory read and written
         walls = self.E.nbytes + self.er.nbytes + self.e_wall.nbytes
         return int(body + site + lists + walls)
 

@@ -195,7 +195,7 @@ def _append(out_j, out_h, old_start, old_j, old_h, i, buf, m, pos):
     k = out_h.shape[0]
     if pos + m > out_j.shape[0]:               # grow (by half)
         cap = max(out_j.shape[0] + out_j.shape[0] // 2, pos + m + 16)
-        nj = np.empty(cap, np.int64)
+        nj = np.empty(cap, np.int32)
         nj[:pos] = out_j[:pos]
         nh = np.zeros((k, cap))
         nh[:, :pos] = out_h[:, :pos]
@@ -231,7 +231,9 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
     A partner index ``j`` is a site (``j < n_sites``, and then ``j > i``), a rough-wall sphere
     (``n_sites + element``) or a flat wall (``n_sites + n_elements + wall``); each site's partners
     are sorted, so sites come first, then spheres, then flat walls. Site pairs of one body and
-    pairs of two fixed bodies are left out. Returns ``(start, J, H)``.
+    pairs of two fixed bodies are left out. Returns ``(start, J, H)``: ``start`` int64, ``J`` int32
+    (a partner index is below ``n_sites + n_elements + n_flat_walls``, far below :math:`2^{31}` for
+    any scene that fits in memory; 4 bytes a row less for the contact loop to stream), ``H`` float64.
 
     Memory: ``J`` and ``H`` are allocated with :func:`list_capacity` of the old list's length (its
     length plus an eighth plus 64 rows), or the old capacity again while that is at most an eighth
@@ -274,7 +276,7 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
         cap = old_j.shape[0]
     else:
         cap = 4 * ns
-    out_j = np.empty(max(cap, 16), np.int64)
+    out_j = np.empty(max(cap, 16), np.int32)     # (32-bit partners: 4 bytes a row less to stream)
     out_h = np.zeros((k, out_j.shape[0]))
     pos = 0
     for i in range(ns):

@@ -125,10 +125,12 @@ _CHUNKS = 64
 #: bodies per block of :func:`_close_and_open` (its arrays' share of a block, about 50 kB, stays in the core's cache)
 _BLOCK = 512
 #: the cost of a candidate row that touches, against 1 for one that does not (:func:`seam_tables` balances
-#: the chunks with it; about the ratio of the two rows' times in the contact loop)
-_TOUCH_COST = 4
+#: the chunks with it): the ratio of the two rows' times in the contact loop, fitted on the settling
+#: 64 000-disk pile of ``benchmarks/threads_compare.py`` (least squares over 32 ranges of sites: 48 ns a
+#: touching row, 7 ns a row that does not touch, 9-18 ns a site; ``benchmarks/chunk_costs.py``)
+_TOUCH_COST = 7
 #: the cost of a site itself (its loop over its rows, its body's zeroing), in the same units
-_SITE_COST = 4
+_SITE_COST = 2
 
 
 @njit(cache=True, parallel=True)
@@ -244,7 +246,7 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
         if start[i] + m[i] > cap:
             cap = max(cap + cap // 2, start[i] + m[i] + 16)
         start[i + 1] = start[i] + m[i]
-    out_j = np.empty(cap, np.int64)
+    out_j = np.empty(cap, np.int32)
     out_h = np.zeros((k, cap))
     for c in prange(nch):
         src = off[c]
