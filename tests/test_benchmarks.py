@@ -69,3 +69,60 @@ def test_threads_compare_case_runs_end_to_end_on_a_small_pile(bench_path):
     assert len(rec["speedup_per_pair"]) == 2 and rec["speedup_quiet_median"] > 0
     assert set(rec["seconds"]) == {"1", "2"} and all(len(s) == 2 for s in rec["seconds"].values())
     assert rec["candidate_rows"] > 0 and rec["n_sites"] == 400
+
+
+def _need_compiled():
+    from granular.engine import numba_available
+    ok, why = numba_available()
+    if not ok:                                         # (GRANULAR_NO_NUMBA set, or Numba missing)
+        pytest.skip(f"the compiled engine is not available: {why}")
+
+
+def test_chunk_costs_counts_the_rows_the_kernel_finds_touching(bench_path, tmp_path):
+    """chunk_costs.py classifies every candidate row as the contact loop does: its touching rows are
+    the kernel's contacts (n_contacts of kernels.forces), and its fit and the engine's cut cover the pile."""
+    _need_compiled()
+    import numpy as np
+
+    import chunk_costs
+    from lammps_scenes import GranularRunner, make_scene
+
+    from granular.engine import kernels as K
+    scene = make_scene("disks", 600, seed=1)
+    sim = GranularRunner(scene).sim
+    sim.engine = "compiled"
+    sim.run(steps=800)
+    c = sim.engine_choice.compiled
+    q = np.ascontiguousarray(c.order.bodies(sim.state.q).T)
+    v = np.ascontiguousarray(c.order.bodies(sim.state.v).T)
+    K.site_positions(q, c.sb, c.off, c.rigid, c.x)
+    start, J, H = c.lists
+    cb, cbi, cbj = np.empty((0, K.N_RECORD - 1)), np.empty(0, np.int64), np.empty(0, np.int64)
+    nc, _ = K.forces(q, v, c.x, c.sb, c.rad, c.mass, start, J, H.copy(), np.zeros_like(H), c.E, c.er, c.e_wall,
+                     c.fA, c.fE, c.f_wall, c.WK, c.lc, c.lp, c.smat, c.wmat, c.tab, c.roll, c.ulaw, float(sim.dt),
+                     np.zeros((sim.state.n_bodies, 3)), False, cb, cbi, cbj)
+    site, pair, touch, wall = chunk_costs.row_kinds(start, J, c.x, c.rad, c.E, c.er, c.fA, c.fE)
+    assert nc > 100 and int(touch.sum()) == nc
+    assert site.shape[0] == start[-1] and wall.sum() > 0 and (pair ^ wall).all()
+    rec = chunk_costs.main(["--sizes", "600", "--ranges", "4", "--batches", "1", "--settle-time", "0.05",
+                            "--out", str(tmp_path / "chunk_costs.json")])
+    case = rec["cases"]["disks_600"]
+    assert case["engine_cut"][0] == 0 and case["engine_cut"][-1] == case["n_sites"] == 600
+    assert set(case["fit_ns"]) == {"site", "clean_row", "touching_row"}
+    assert len(case["engine_chunk_seconds"]) == 2 and min(case["engine_chunk_seconds"]) > 0
+
+
+def test_ab_kernels_loads_a_revision_beside_the_working_tree(bench_path, tmp_path):
+    """ab_kernels.py imports the kernels of a git revision as a package of their own (not the working
+    tree's modules), and tells the partner dtype each one builds."""
+    _need_compiled()
+    import numpy as np
+    if subprocess.run(["git", "rev-parse", "HEAD"], cwd=BENCH.parent, capture_output=True).returncode != 0:
+        pytest.skip("not a git checkout")
+    import ab_kernels
+
+    import granular.engine.kernels as K
+    base_k, base_p = ab_kernels.load_revision("HEAD", tmp_path)
+    assert base_k is not K and base_k.__name__ == "granular_ab_base.kernels"
+    assert base_p._serial is base_k                    # its parallel module uses its own serial kernels
+    assert ab_kernels.partner_dtype(K) == np.int32

@@ -1005,3 +1005,11 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                 break
     _leave(q, v, a, R, q3, v3, a3, R3)
     return status, done, t, start, J, H
+
+
+#: public name of :func:`_rows`, the serial contact loop over the sites ``i0 <= i < i1`` (the threaded
+#: kernel's chunks and ``benchmarks/chunk_costs.py`` call it on a range of sites; its arguments are those of
+#: :func:`forces` plus the range first and the destination tables last)
+contact_rows = _rows
+#: public name of :func:`_closest`, the closest point of the segment ``A + s E`` (``s`` in [0, 1]) to a point
+closest_point = _closest

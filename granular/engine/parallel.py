@@ -18,7 +18,7 @@ whichever thread does the adding.
 
 The bodies are kept in space order (:mod:`granular.engine.order`), so the rows of consecutive
 sites are neighbours in space. At every neighbour build :func:`seam_tables` cuts the sites into
-one contiguous chunk per thread, balanced by work (a touching row costs :data:`_TOUCH_COST`, one
+one contiguous chunk per thread, balanced by work (a touching row costs :data:`TOUCH_COST`, one
 that does not 1; a site's wall rows go with it). A body's *owner* is the chunk of its first site;
 a **seam body** is a body that a row of another chunk touches, as site *i* or, through ``sb``, as
 partner *j*: in a pile cut in two, the few bodies along the cut. Every other body is touched by its
@@ -128,9 +128,9 @@ _BLOCK = 512
 #: the chunks with it): the ratio of the two rows' times in the contact loop, fitted on the settling
 #: 64 000-disk pile of ``benchmarks/threads_compare.py`` (least squares over 32 ranges of sites: 48 ns a
 #: touching row, 7 ns a row that does not touch, 9-18 ns a site; ``benchmarks/chunk_costs.py``)
-_TOUCH_COST = 7
+TOUCH_COST = 7
 #: the cost of a site itself (its loop over its rows, its body's zeroing), in the same units
-_SITE_COST = 2
+SITE_COST = 2
 
 
 @njit(cache=True, parallel=True)
@@ -274,7 +274,7 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
     (:func:`granular.engine.kernels.forces`; for the balance only: any positions give correct tables). Returns ``(cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL, band)``:
 
     * ``cut`` (nch + 1,): chunk ``c`` is the sites ``cut[c] <= i < cut[c + 1]`` with all their rows
-      (site pairs and walls); the cuts balance the work, a row costing :data:`_TOUCH_COST` where it
+      (site pairs and walls); the cuts balance the work, a row costing :data:`TOUCH_COST` where it
       touches now and 1 where it does not (a touching row runs the law and the scatter);
     * ``bcut`` (nch + 1,): chunk ``c``'s bodies are ``bcut[c] <= b < bcut[c + 1]``, the bodies whose
       first site it holds (for sites grouped by body, as the engine's order keeps them; else an even
@@ -310,7 +310,7 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
     W = np.zeros(ns + 1, np.int64)                    # the work before site i (cumulative row costs)
     ne = E.shape[0]
     for i in range(ns):
-        w = _SITE_COST
+        w = SITE_COST
         for row in range(start[i], start[i + 1]):
             j = J[row]
             if j < ns:
@@ -324,7 +324,7 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
             dx = px - x[i, 0]
             dy = py - x[i, 1]
             rs = rad[i] + rj
-            w += _TOUCH_COST if dx * dx + dy * dy < rs * rs else 1
+            w += TOUCH_COST if dx * dx + dy * dy < rs * rs else 1
         W[i + 1] = W[i] + w
     total = W[ns]
     cut = np.empty(nch + 1, np.int64)
