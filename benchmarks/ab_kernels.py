@@ -12,7 +12,10 @@ apart. This benchmark times both in one process, on one settled pile, in alterna
    ``granular.engine.kernels`` and ``granular.engine.parallel`` at one pair or the other: the
    engine imports them by name at each call. Both variants must step the same trajectory (the
    kernels' changes are meant to keep the bits): the final positions of a base and a new segment
-   from one state are compared, bit for bit, and the result says whether they matched.
+   from one state are compared, bit for bit, and the result says whether they matched. The two
+   revisions' drivers must take the same arguments (the engine calls both alike): since the
+   threaded ``run_steps`` takes and returns the seam tables (2026-12-24), a base from before that
+   runs on one thread only.
 
 The numbers reported are per-pair ratios ``t_base / t_new`` (above 1: the new kernels are
 faster) and their median, with :func:`threads_compare.core_probe` before each pair (the quiet

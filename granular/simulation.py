@@ -221,8 +221,10 @@ class Simulation:
         #: the energy ledger of this simulation (see :mod:`granular.ledger`)
         self.ledger = EnergyLedger()
         from .engine.numpy import NumpyEngine
-        self._numpy = NumpyEngine(self)        # the numpy engine; it also keeps the committed contact memory
-        self._stepper = self._numpy            # whose forces acceleration() returns (a ReferenceRun during one)
+        self._numpy_engine = NumpyEngine(self)  # the numpy engine; it also keeps the committed contact memory
+        self._memory_source = None             # an engine's deferred hand-over of the memory (defer_contact_memory)
+        self._memory_version = 0               # grows with every load_contact_memory (see memory_version)
+        self._stepper = self._numpy_engine     # whose forces acceleration() returns (a ReferenceRun during one)
         if isinstance(walls, (Wall, str, bytes)) or not hasattr(walls, "__iter__"):
             raise GranularError(f"Simulation: walls must be a sequence of Wall objects, got {walls!r}; "
                                 "pass e.g. walls=[floor] (a list, also for one wall)")
@@ -354,19 +356,64 @@ class Simulation:
         It runs the steps of ``engine="numpy"`` and keeps, for every engine, the committed contact
         memory between runs and the lists that :meth:`contacts`, :meth:`energies` and the energy
         ledger evaluate with. Its attributes (``rows``, ``neighbors``, ``links``) are what a test or
-        a benchmark of that engine looks at.
+        a benchmark of that engine looks at. Ask for it afresh after a run of another engine (this
+        property takes in a deferred memory, :meth:`defer_contact_memory`; an old reference does not).
         """
         return self._numpy
+
+    @property
+    def _numpy(self):
+        """The numpy engine, with any deferred contact memory taken in first (every use goes through here)."""
+        if self._memory_source is not None:
+            source, self._memory_source = self._memory_source, None
+            self._numpy_engine.load_memory(source())
+        return self._numpy_engine
 
     def load_contact_memory(self, memory: dict) -> None:
         """Make ``memory`` (a :data:`~granular.engine.ContactMemory`) the committed contact memory.
 
         The inverse of :meth:`contact_memory`: entries are matched by key at the next
         neighbour search, so any superset or subset of the current pairs is fine; pairs not in
-        ``memory`` start with zero memory. Engines hand their memory over with it; nothing
-        else about the state changes.
+        ``memory`` start with zero memory. Nothing else about the state changes; it adds one to
+        :attr:`memory_version`, so that an engine holding its own copy of the memory takes this one.
         """
-        self._numpy.load_memory(memory)
+        self._memory_source = None
+        self._numpy_engine.load_memory(memory)
+        self._memory_version += 1
+
+    def defer_contact_memory(self, source) -> None:
+        """Hand the committed contact memory over as ``source``, a function that returns it, called at its first use.
+
+        An engine that keeps the memory in arrays of its own (the compiled engine) calls this at the
+        end of every run instead of :meth:`load_contact_memory`: building a
+        :data:`~granular.engine.ContactMemory` (keys by pair, sorted) costs a pass over its whole
+        list (2.6 ms at 64 000 disks, against 1.1 ms for a step on two threads), and most runs
+        are followed by another run of the same engine, which never needs it. Whatever reads the
+        memory (:meth:`contact_memory`, :meth:`state_dict`, :meth:`contacts`, :meth:`energies`, the
+        energy ledger, the other engines) first calls ``source()`` and loads its result. The source
+        must return the memory as of this call: the engine keeps its arrays unchanged until it
+        runs again, and takes its memory back from ``sim`` (so the source runs) before it changes
+        them any other way. :attr:`memory_version` does not change.
+
+        >>> from granular import Simulation, Disk, LinearSpringDashpot
+        >>> sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=20.0, friction=0.5))
+        >>> sim.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[0.0, 0.0], [0.99, 0.0]])
+        array([0, 1])
+        >>> sim.defer_contact_memory(lambda: {"site": ([1], [[0.25]])})   # pair (0, 1): key 0 * 2 + 1
+        >>> keys, history = sim.contact_memory()["site"]                  # the source runs here
+        >>> keys.tolist(), history.tolist()
+        ([1], [[0.25]])
+        """
+        self._memory_source = source
+
+    @property
+    def memory_version(self) -> int:
+        """A counter that grows with every :meth:`load_contact_memory` (from outside the engines' own hand-over).
+
+        The compiled engine compares it with the value it last saw, as it does :attr:`scene_version`,
+        to know whether its own copy of the memory is still the committed one.
+        """
+        return self._memory_version
 
     def _invalidate(self) -> None:
         """Forget neighbour lists and integrator history after an outside change."""
@@ -479,6 +526,8 @@ class Simulation:
         reference engine during a reference run); the integrators call this.
         """
         self.n_evaluations += 1
+        if self._memory_source is not None:        # (a deferred memory: taken in before the forces use it)
+            self._numpy
         F = self._stepper.forces(q, v, t)
         inv, g = self._numpy.inverse_mass(F.shape[1])
         a = F * inv                  # 1/m, 1/m, 1/I per body (0 for fixed bodies and the walls after them)
@@ -665,7 +714,7 @@ class Simulation:
     def _ensure_ready(self) -> None:
         if self.state.n_bodies == 0:
             raise GranularError("Simulation: there are no grains; add some with add_grains()")
-        self._numpy.prepare()
+        self._numpy_engine.prepare()             # (the scene's shortcuts only: a deferred memory stays deferred)
         if not self._checked:
             check_initial_overlaps(self)
             self._checked = True
@@ -788,9 +837,9 @@ class Simulation:
                     if bar is not None:
                         bar.update(1)
                 # --8<-- [end:run-loop]
-        finally:
-            self._stepper = self._numpy
-            self._numpy.watch_overlap = True
+        finally:                          # (the raw engine: a memory the compiled engine deferred stays deferred)
+            self._stepper = self._numpy_engine
+            self._numpy_engine.watch_overlap = True
             books.close_run(self, ledger)
             st.update_sites()
             if bar is not None:

@@ -410,3 +410,48 @@ def test_integrators_dissipate_energy_on_compiled(integrator):
     e = energies["compiled"]
     assert np.all(np.diff(e) <= 1e-3 * e[0]) and e[-1] < 0.99 * e[0]
     assert np.abs(e - energies["numpy"]).max() <= 1e-9 * e[0]
+
+
+def _memory_equal(a, b):
+    return sorted(a) == sorted(b) and all(np.array_equal(a[k][0], b[k][0]) and np.array_equal(a[k][1], b[k][1])
+                                          for k in a)
+
+
+def test_memory_read_between_runs_changes_nothing_and_matches_a_numpy_hand_over():
+    """The compiled engine hands its memory over lazily (Simulation.defer_contact_memory): reading it
+    between two runs must not change the trajectory, and what is read must be the memory a fresh engine
+    resumes from bit for bit (the numpy engine's run from the same checkpoint agrees to rounding)."""
+    law = LAWS["linear"]
+    quiet, looked = box("compiled", law(), "dimer", seed=3), box("compiled", law(), "dimer", seed=3)
+    for sim in (quiet, looked):
+        sim.run(steps=250)
+    memory = looked.contact_memory()                 # the deferred memory is built here
+    assert memory["site"][0].size > 0 and np.abs(memory["site"][1]).max() > 0      # (tangential springs loaded)
+    assert _memory_equal(memory, looked.contact_memory())
+    for sim in (quiet, looked):
+        sim.run(steps=250)
+    assert np.array_equal(quiet.state.q, looked.state.q) and np.array_equal(quiet.state.v, looked.state.v)
+    assert _memory_equal(quiet.contact_memory(), looked.contact_memory())
+
+
+def test_loading_memory_between_runs_is_taken_by_the_compiled_engine():
+    """``load_contact_memory`` between two compiled runs replaces the engine's own copy (memory_version):
+    zeroing the memory of a settling box must give the trajectory of a box resumed from a state with
+    zero memory, not that of the untouched box."""
+    law = LAWS["linear"]
+    sims = [box("compiled", law(), "disk", seed=4) for _ in range(3)]
+    for sim in sims:
+        sim.run(steps=300)
+    untouched, zeroed, resumed = sims
+    zero = {name: (keys, np.zeros_like(hist)) for name, (keys, hist) in zeroed.contact_memory().items()}
+    version = zeroed.memory_version
+    zeroed.load_contact_memory(zero)
+    assert zeroed.memory_version == version + 1
+    d = resumed.state_dict()
+    d["contact_memory"] = zero
+    fresh = box("compiled", law(), "disk", seed=4)
+    fresh.load_state_dict(d)
+    for sim in (untouched, zeroed, fresh):
+        sim.run(steps=200)
+    assert np.array_equal(zeroed.state.q, fresh.state.q) and np.array_equal(zeroed.state.v, fresh.state.v)
+    assert not np.array_equal(zeroed.state.v, untouched.state.v)

@@ -162,14 +162,16 @@ def compile_kernels(material_tables: bool = False, user_laws: bool = False, para
 
 
 def _state_fingerprint(q, v) -> tuple:
-    """A fingerprint of the body coordinates and velocities: their shapes, dtypes and the SHA-1 of their bytes.
+    """A fingerprint of the body coordinates and velocities: their shapes, dtypes and checksums of their bytes.
 
     The compiled engine keeps it at the end of a chunk instead of copies of ``q`` and ``v`` (48 bytes
     per body at 3 x 8 bytes each): if the next run finds the same fingerprint, nobody changed the
     state in between and the engine's lists and memory are still those of ``sim`` (its ``_current``
     check). Bytes are compared, so ``-0.0`` and ``0.0`` differ (the engine then merely rebuilds its
-    list, which does not change the results). Costs one pass over ``q`` and ``v`` per chunk (SHA-1 runs
-    at about 1 GB/s), never per step.
+    list, which does not change the results). The checksums are two lanes of
+    :func:`granular.engine.kernels.checksum` per array (a change of any one word always shows; 128
+    bits against a change of several), one vectorised pass: about 0.04 ms for 64 000 bodies, where
+    SHA-1 took 1.4 ms, twice per run. Arrays whose items are not 8 bytes wide are hashed with SHA-1.
 
     >>> import numpy as np
     >>> q, v = np.zeros((3, 2)), np.ones((3, 2))
@@ -179,11 +181,17 @@ def _state_fingerprint(q, v) -> tuple:
     >>> _state_fingerprint(q, v) == _state_fingerprint(np.zeros((3, 2)), v)
     False
     """
-    import hashlib
+    from .kernels import checksum
     q, v = np.ascontiguousarray(q), np.ascontiguousarray(v)
-    h = hashlib.sha1(q.data)
-    h.update(v.data)
-    return q.shape, v.shape, q.dtype.str, v.dtype.str, h.digest()
+    sums = []
+    for a in (q, v):
+        if a.dtype.itemsize == 8:
+            w = a.reshape(-1).view(np.uint64)
+            sums += [int(checksum(w, 0)), int(checksum(w, 0x5851F42D4C957F2D))]
+        else:
+            import hashlib
+            sums.append(hashlib.sha1(a.data).digest())
+    return q.shape, v.shape, q.dtype.str, v.dtype.str, tuple(sums)
 
 
 def _law_code(law):
@@ -458,6 +466,9 @@ class CompiledEngine(Engine):
         self.x = np.zeros((0, 2))    # site centres (n_sites, 2), the kernels' work array
         #: the candidate list ``[start, J, H]`` of :func:`~granular.engine.kernels.build_lists` (None before the first)
         self.lists = None
+        #: the threaded kernels' :func:`~granular.engine.parallel.seam_tables` of ``lists`` (None: not made yet),
+        #: kept from run to run while the list stays (dropped when a serial run or an import rebuilds it)
+        self.seams = None
         #: seconds this engine's first run spent compiling (or loading) the kernels
         self.compile_seconds = 0.0
         #: neighbour-list builds so far
@@ -511,6 +522,7 @@ class CompiledEngine(Engine):
     # ------------------------------------------------------------------ the static arrays
     def _prepare(self, sim) -> None:
         from ..walls import FlatWall
+        sim.numpy_engine                        # (a memory this engine deferred is taken in before its arrays change)
         st = sim.state
         t = st.t
         order = self._adopt_order(sim)          # the site arrays in the engine's order (granular.engine.order)
@@ -636,20 +648,20 @@ class CompiledEngine(Engine):
     def _tables(self, ns):
         """For ``"site"`` and each wall: ``(name, rows, keys)``, the rows of the candidate list that are
         that kind's and their :data:`~granular.engine.ContactMemory` keys, in user site ids (so in no particular
-        order: the rows are in the engine's order; :meth:`_export` sorts them)."""
-        start, J = self.lists[0], self.lists[1]
+        order: the rows are in the engine's order; :meth:`_memory` sorts them)."""
+        start, J, order = self.lists[0], self.lists[1], self.order
+        spheres, flats, el_off, ne = self.spheres, self.flats, self.el_off, self.E.shape[0]
         n = int(start[-1])
         i = np.repeat(np.arange(ns, dtype=np.int64), np.diff(start))
         j = J[:n]
-        ne = self.E.shape[0]
-        user = self.order.site
+        user = order.site
         rows = np.flatnonzero(j < ns)
-        out = [("site", rows, self.order.site_keys(i[rows], j[rows], ns))]
-        for a, w in enumerate(self.spheres):
-            lo, hi = ns + self.el_off[a], ns + self.el_off[a + 1]
+        out = [("site", rows, order.site_keys(i[rows], j[rows], ns))]
+        for a, w in enumerate(spheres):
+            lo, hi = ns + el_off[a], ns + el_off[a + 1]
             rows = np.flatnonzero((j >= lo) & (j < hi))
             out.append((w.name, rows, user[i[rows]] * w.n_elements + (j[rows] - lo)))
-        for a, w in enumerate(self.flats):
+        for a, w in enumerate(flats):
             rows = np.flatnonzero(j == ns + ne + a)
             out.append((w.name, rows, user[i[rows]]))
         return out
@@ -659,6 +671,7 @@ class CompiledEngine(Engine):
         from . import kernels as K
         st = sim.state
         ns, k = st.n_sites, sim.law.history_size
+        memory = sim.contact_memory() if k else None    # (first: a deferred memory reads the old list)
         self._place(st.t)
         self.t_build[0] = st.t
         K.site_positions(np.ascontiguousarray(self.order.bodies(st.q).T), self.sb, self.off, self.rigid, self.x)
@@ -667,7 +680,7 @@ class CompiledEngine(Engine):
         hint = np.zeros(0, np.int32)
         if self.lists is not None and self.lists[0].shape[0] == ns + 1:
             hint = self.lists[1]
-        self.lists = None                       # (the old memory is not read: freed before the new list is made)
+        self.lists = self.seams = None          # (the old memory is not read: freed before the new list is made)
         start, J, H = K.build_lists(self.x, self.rad, self.sb, self.fixed, self.any_fixed, float(sim.skin),
                                     self.E, self.er, self.fA, self.fE, np.zeros(ns + 1, np.int64), hint,
                                     np.zeros((k, 0)))
@@ -678,7 +691,6 @@ class CompiledEngine(Engine):
         self.lists = [start, J, H]
         self.z0 = self.x.copy()
         if k:
-            memory = sim.contact_memory()
             H = self.lists[2]
             for name, rows, keys in self._tables(ns):
                 old_keys, old_hist = memory.get(name, (np.zeros(0, np.int64), np.zeros((k, 0))))
@@ -712,30 +724,44 @@ class CompiledEngine(Engine):
                 self.R, self.r_valid = self.order.bodies(np.asarray(cached, dtype=float)), True
 
     def _export(self, sim) -> None:
-        """Hand the contact memory, the integrator's history and the counters back to ``sim``."""
+        """Hand the contact memory (deferred), the integrator's history and the counters back to ``sim``.
+
+        The memory goes as a function (:meth:`granular.Simulation.defer_contact_memory`): :meth:`_memory`
+        builds it only if something reads it before this engine runs on. The function reads the
+        engine's list as it is when called: the engine changes its list only by running on from
+        here (:meth:`_current`; then the list stays that of ``sim``'s state, and the run ends with
+        another hand-over), or in :meth:`_prepare` and :meth:`_import`, which take the memory in
+        first. ``ns``, the number of sites, is that of now (a new scene takes the memory in before
+        the engine prepares for it, :meth:`granular.Simulation.scene_version`).
+        """
         from . import kernels as K
         st = sim.state
-        H = self.lists[2]
-        memory = {}
-        tables = self._tables(st.n_sites)
-        while tables:                          # (each table freed once its memory is taken: a lower peak)
-            name, rows, keys = tables.pop(0)
-            by_key = np.argsort(keys, kind="stable")             # (a ContactMemory's keys are sorted)
-            memory[name] = (keys[by_key], H[:, rows[by_key]])
-            del rows, keys, by_key
-        sim.load_contact_memory(memory)
+        ns = st.n_sites
+        sim.defer_contact_memory(lambda: self._memory(ns))
         if self.method == K.INTEG_VELOCITY_VERLET and self.a_valid:
             sim.integrator.adopt_acceleration(sim, self.order.to_user(self.a))
         elif self.method == K.INTEG_GEAR and self.r_valid:
             sim.integrator.adopt_history(sim, self.order.to_user(self.R), float(sim.dt))
-        self._seen = (sim.scene_version, st.step, st.t, _state_fingerprint(st.q, st.v))
+        self._seen = (sim.scene_version, st.step, st.t, _state_fingerprint(st.q, st.v), sim.memory_version)
+
+    def _memory(self, ns) -> dict:
+        """The engine's contact memory now, as a :data:`~granular.engine.ContactMemory` (keys sorted)."""
+        H = self.lists[2]
+        out = {}
+        tables = self._tables(ns)
+        while tables:                          # (each table freed once its memory is taken: a lower peak)
+            name, rows, keys = tables.pop(0)
+            by_key = np.argsort(keys, kind="stable")             # (a ContactMemory's keys are sorted)
+            out[name] = (keys[by_key], H[:, rows[by_key]])
+            del rows, keys, by_key
+        return out
 
     def _current(self, sim) -> bool:
         """Whether the engine's lists and acceleration still describe ``sim`` (nothing changed since the last chunk)."""
         s = self._seen
         st = sim.state
         return (s is not None and s[0] == sim.scene_version and s[1] == st.step and s[2] == st.t
-                and s[3] == _state_fingerprint(st.q, st.v))
+                and s[4] == sim.memory_version and s[3] == _state_fingerprint(st.q, st.v))
 
     def prepared_for(self, sim) -> bool:
         """Whether the engine's arrays were made for ``sim``'s scene as it is now (and in its order)."""
@@ -857,7 +883,7 @@ class CompiledEngine(Engine):
         self._body_arrays(sim)
         if not self._current(sim):
             self._import(sim)
-            self._seen = (sim.scene_version, st.step, st.t, _state_fingerprint(st.q, st.v))
+            self._seen = (sim.scene_version, st.step, st.t, _state_fingerprint(st.q, st.v), sim.memory_version)
         q, v = np.ascontiguousarray(self.order.bodies(st.q).T), np.ascontiguousarray(self.order.bodies(st.v).T)
         self._place(st.t)
         K.site_positions(q, self.sb, self.off, self.rigid, self.x)
@@ -908,10 +934,9 @@ class CompiledEngine(Engine):
         threads = self.threads_for(sim)
         if threads > 1 and COMPILE_SECONDS_PARALLEL is None:
             self.compile_seconds += compile_kernels(parallel=True)
-        kernels, extra = K, ()
-        if threads > 1:                          # (the threaded driver also takes the thread count)
+        kernels = K
+        if threads > 1:                          # (the threaded driver also takes the thread count and the seam tables)
             from . import parallel as kernels
-            extra = (threads,)
         self.threads_ran = threads
         self._body_arrays(sim)
         if not self._current(sim):
@@ -943,6 +968,13 @@ class CompiledEngine(Engine):
             acc = np.array([sim.pending_overlap, sim.peak_overlap])
             counters[:] = 0
             q, v = self.order.bodies(st.q), self.order.bodies(st.v)       # (the engine's order)
+            extra = ()
+            if threads > 1:                      # the seam tables of this list for this many threads, kept
+                if self.seams is None or self.seams[0].shape[0] != threads + 1:
+                    start, J = self.lists[0], self.lists[1]
+                    self.seams = kernels.seam_tables(start, J, self.sb, st.n_bodies, threads, self.x, self.rad,
+                                                     self.E, self.er, self.fA, self.fE)
+                extra = (threads, self.seams)
             with _numba_threads(threads):
                 out = kernels.run_steps(
                     n, dt, float(st.t), int(st.step), int(sim.check_every), n == left, self.method, q,
@@ -954,7 +986,11 @@ class CompiledEngine(Engine):
                     self.lc, self.lp, self.smat, self.wmat, self.tab, self.roll, self.ulaw,
                     led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters, *extra)
             status, done, t = int(out[0]), int(out[1]), float(out[2])
-            self.lists = list(out[3:])
+            self.lists = list(out[3:6])
+            if threads > 1:
+                self.seams = out[6]
+            elif counters[0]:                    # (a serial run rebuilt the list: the kept tables are stale)
+                self.seams = None
             self.order.to_user(q, out=st.q)
             self.order.to_user(v, out=st.v)
             if done:

@@ -114,6 +114,35 @@ def site_positions(q, sb, off, rigid, x):
 
 
 @njit(cache=True)
+def checksum(words, seed):
+    r"""A 64-bit checksum of the 64-bit ``words`` (1-D uint64: a float64 array's bytes, ``a.view(np.uint64)``).
+
+    :math:`\sum_i \mathrm{mix}(w_i + K (i + 1) + s) \bmod 2^{64}` with ``s = seed`` and ``mix`` the
+    finaliser of SplitMix64 (two xor-shifts and two multiplications by odd constants), a bijection
+    of 64-bit words: changing any one word always changes the sum, the index makes it depend on
+    the order, and another seed gives another lane. The compiled engine compares two lanes of ``q``
+    and of ``v`` between runs to see whether anyone changed them (its ``_current`` check);
+    one pass that LLVM vectorises, about 40 us for 3 MB (SHA-1 takes 1.4 ms).
+
+    >>> import numpy as np
+    >>> w = np.arange(4.0).view(np.uint64)
+    >>> checksum(w, 0) == checksum(w.copy(), 0), checksum(w, 0) == checksum(w[::-1].copy(), 0)
+    (True, False)
+    """
+    k = np.uint64(0x9E3779B97F4A7C15)
+    m1 = np.uint64(0xBF58476D1CE4E5B9)
+    m2 = np.uint64(0x94D049BB133111EB)
+    s = np.uint64(seed)
+    acc = np.uint64(0)
+    for i in range(words.shape[0]):
+        z = words[i] + k * np.uint64(i + 1) + s
+        z = (z ^ (z >> np.uint64(30))) * m1
+        z = (z ^ (z >> np.uint64(27))) * m2
+        acc += z ^ (z >> np.uint64(31))
+    return acc
+
+
+@njit(cache=True)
 def kick_drift(af, vf, qf, h, dt):
     """``v += a h`` then ``q += v dt`` on the flat (3 n_bodies,) views ``af, vf, qf``: velocity Verlet's half kick
     and drift, one loop that LLVM vectorises (the threaded driver runs it on blocks of bodies)."""

@@ -677,7 +677,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
               start, J, H,
               C0, e_wall, E, er, fS, fD, f_wall, fA, fE, M, reach, moving, WK, t_build,
               lc, lp, smat, wmat, tab, roll, ulaw, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters,
-              threads):
+              threads, tables):
     r"""The multi-threaded :func:`granular.engine.kernels.run_steps`: the same arguments, steps and results, bit for bit.
 
     The driver loop is the serial one; the contact loop is :func:`forces` (one chunk of rows per
@@ -685,10 +685,13 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     the neighbour list), the site positions, the accelerations, the integrators' updates and the skin
     check run on Numba's threads (as many as ``numba.get_num_threads()`` says: the caller sets it).
     The neighbour list is searched in parallel (:func:`build_lists`); the energy ledger's sums stay
-    serial. One argument more than the serial driver: ``threads``, the number of chunks of the contact
-    loop (the caller's thread count; the results do not depend on it). It is passed rather than read
-    with ``numba.get_num_threads()`` here, since a jitted call to that reads the threading layer through
-    a run-time address, which Numba cannot cache. Returns ``(status, steps_done, t, start, J, H)``.
+    serial. Two arguments more than the serial driver: ``threads``, the number of chunks of the contact
+    loop (the caller's thread count; the results do not depend on it), passed rather than read with
+    ``numba.get_num_threads()`` here, since a jitted call to that reads the threading layer through a
+    run-time address, which Numba cannot cache; and ``tables``, the :func:`seam_tables` of ``start,
+    J`` for ``threads`` chunks (the caller keeps them from call to call while the list stays: one
+    serial pass over the rows less per call, 1.4 ms at 64 000 disks). Returns ``(status, steps_done,
+    t, start, J, H, tables)``, the tables those of the list returned.
     """
     q, v, a, R, RP = _enter(q3, v3, a3, R3)
     nb = q.shape[0]
@@ -702,7 +705,8 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
                                    J.shape[0] if ledger else 0)
     nch = max(int(threads), 1)                    # one chunk of rows per thread
-    tables = seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE)
+    if tables[0].shape[0] != nch + 1 or tables[0][nch] != ns:       # (not this list's: made afresh)
+        tables = seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE)
     scratch = force_scratch(tables)
     F = scratch[0][:nb]                           # (the bodies' rows of the force buffer)
     pw = np.zeros(5)
@@ -788,4 +792,4 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
             if status != DONE:
                 break
     _leave(q, v, a, R, q3, v3, a3, R3)
-    return status, done, t, start, J, H
+    return status, done, t, start, J, H, tables
