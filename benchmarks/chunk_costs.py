@@ -3,11 +3,15 @@
 :func:`granular.engine.parallel.seam_tables` cuts the sites into one chunk per thread so that the
 chunks take equal time, weighing a site :data:`~granular.engine.parallel.SITE_COST`, a row that
 touches :data:`~granular.engine.parallel.TOUCH_COST` and a row that does not 1. This benchmark
-measures those costs on the pile of :mod:`lammps_scenes` (settled as in ``threads_compare.py``):
+measures those costs on the pile of :mod:`lammps_scenes` after ``--settle-time`` (0.5, 2 500 steps
+for disks: still settling, see below; ``threads_compare.py`` times the pile after 1.5):
 
 1. the serial contact loop :func:`granular.engine.kernels.contact_rows` is timed on ``--ranges`` equal
-   ranges of sites (the minimum of ``--batches`` batches of 20 calls each; the force buffer is not zeroed
-   in between, so only the loop is timed);
+   ranges of sites (the minimum over ``--batches`` single calls; the force buffer is not zeroed in
+   between, so only the loop is timed). The loop updates the contact memory in place, so before
+   every call the memory is restored from a copy (outside the timer): repeated calls on one state
+   would otherwise keep stretching the tangential springs, and the ranges timed last would find
+   more sliding contacts than the first (a drift of tens of percent over a few hundred calls);
 2. each range's sites, rows that do not touch and rows that touch (site-site and wall rows
    alike) are counted, and the times are fitted by least squares,
    :math:`t = c_s n_\\mathrm{sites} + c_0 n_\\mathrm{clean} + c_1 n_\\mathrm{touch}`;
@@ -15,10 +19,15 @@ measures those costs on the pile of :mod:`lammps_scenes` (settled as in ``thread
    ratio is the balance the threads get.
 
 In a settling pile the two halves differ: the bottom is dense (a third of its rows touch), the top
-still falls (2 % touch), so a weight that is wrong by a factor shows as chunks of unequal time.
+still falls (2 % touch), so a weight that is wrong by a factor shows as chunks of unequal time, and
+the fit can tell the three costs apart. In the settled pile (``--settle-time 1.5``) sites, rows and
+touching rows are in the same proportion everywhere: the fit is then ill-posed (it may give a
+negative cost), and only the chunks' balance means something.
 Writes ``benchmarks/results/chunk_costs.json`` (``--out``)::
 
     python benchmarks/chunk_costs.py --sizes 16000,64000
+    python benchmarks/chunk_costs.py --sizes 16000,64000,256000 --settle-time 1.5 \
+        --out benchmarks/results/chunk_costs_settled.json
 """
 
 from __future__ import annotations
@@ -63,29 +72,31 @@ def main(argv=None) -> dict:
     ap.add_argument("--sizes", default="16000,64000")
     ap.add_argument("--scene", default="disks")
     ap.add_argument("--ranges", type=int, default=32)
-    ap.add_argument("--batches", type=int, default=9, help="batches of 20 calls per range; the minimum is used (9)")
-    ap.add_argument("--settle-time", type=float, default=0.5)
+    ap.add_argument("--batches", type=int, default=25, help="timed calls per range; the minimum is used (25)")
+    ap.add_argument("--settle-time", type=float, default=0.5, help="time units of settling before the timing (0.5)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", default=str(HERE / "results" / "chunk_costs.json"))
     args = ap.parse_args(argv)
 
-    from lammps_scenes import GranularRunner, make_scene
+    from lammps_scenes import DT, GranularRunner, make_scene
 
     from granular.engine import kernels as K
     from granular.engine import parallel as P
     result = {"command": "python benchmarks/chunk_costs.py " + " ".join(sys.argv[1:] if argv is None else argv),
+              "settle_time": args.settle_time,
               "weights_in_use": {"site": P.SITE_COST, "touching_row": P.TOUCH_COST, "clean_row": 1}, "cases": {}}
     for n in [int(float(s)) for s in args.sizes.split(",")]:
         scene = make_scene(args.scene, n, seed=args.seed)
         sim = GranularRunner(scene).sim
         sim.engine, sim.threads = "compiled", 1
-        sim.run(steps=max(1, int(round(args.settle_time / scene.dt))))
+        sim.run(steps=max(1, int(round(args.settle_time / DT[args.scene]))))
         c = sim.engine_choice.compiled
         q = np.ascontiguousarray(c.order.bodies(sim.state.q).T)
         v = np.ascontiguousarray(c.order.bodies(sim.state.v).T)
         K.site_positions(q, c.sb, c.off, c.rigid, c.x)
         start, J, H = c.lists
         H = H.copy()                                 # (the loop writes the memory: a copy, the run's stays)
+        H0 = H.copy()                                # (and the state every timed call starts from)
         ns, nb = c.sb.shape[0], sim.state.n_bodies
         F = np.zeros((nb, 3))
         cb, cbi, cbj = np.empty((0, K.N_RECORD - 1)), np.empty(0, np.int64), np.empty(0, np.int64)
@@ -93,13 +104,13 @@ def main(argv=None) -> dict:
         tail = (c.E, c.er, c.e_wall, c.fA, c.fE, c.f_wall, c.WK, c.lc, c.lp, c.smat, c.wmat, c.tab, c.roll, c.ulaw,
                 float(sim.dt), F, False, cb, cbi, cbj, None, None, None, uo)
 
-        def loop(a, b, calls=20, batches=args.batches):
+        def loop(a, b, batches=args.batches):
             best = np.inf
             for _ in range(batches):
+                H[:] = H0
                 t = time.perf_counter()
-                for _ in range(calls):
-                    K.contact_rows(a, b, q, v, c.x, c.sb, c.rad, c.mass, start, J, H, H, *tail)
-                best = min(best, (time.perf_counter() - t) / calls)
+                K.contact_rows(a, b, q, v, c.x, c.sb, c.rad, c.mass, start, J, H, H, *tail)
+                best = min(best, time.perf_counter() - t)
             return best
 
         loop(0, min(ns, 10))                         # (compiled or loaded before anything is timed)
