@@ -16,7 +16,10 @@ for disks: still settling, see below; ``threads_compare.py`` times the pile afte
    alike) are counted, and the times are fitted by least squares,
    :math:`t = c_s n_\\mathrm{sites} + c_0 n_\\mathrm{clean} + c_1 n_\\mathrm{touch}`;
 3. the two chunks of the engine's own cut (the weights in use) are timed the same way: their
-   ratio is the balance the threads get.
+   ratio is the balance the threads get;
+4. the whole loop, serially, and the threaded one (:func:`granular.engine.parallel.forces` on two
+   threads, the engine's tables): their ratio is the contact loop's own scaling, to hold against
+   the larger chunk's time (what two perfectly parallel threads would take).
 
 In a settling pile the two halves differ: the bottom is dense (a third of its rows touch), the top
 still falls (2 % touch), so a weight that is wrong by a factor shows as chunks of unequal time, and
@@ -127,18 +130,37 @@ def main(argv=None) -> dict:
         tables = P.seam_tables(start, J, c.sb, nb, 2, c.x, c.rad, c.E, c.er, c.fA, c.fE)
         cut = [int(v) for v in tables[0]]
         halves = [loop(cut[0], cut[1]), loop(cut[1], cut[2])]
+        whole = loop(0, ns)
+        import numba
+        scratch = P.force_scratch(tables)
+        old_threads = numba.get_num_threads()
+        numba.set_num_threads(2)
+        try:
+            threaded = np.inf
+            for _ in range(args.batches + 1):        # (the first call compiles or loads the kernel)
+                H[:] = H0
+                t = time.perf_counter()
+                P.forces(q, v, c.x, c.sb, c.rad, c.mass, start, J, H, H, *tail[:14], float(sim.dt), False,
+                         cb, cbi, cbj, tables, scratch)
+                threaded = min(threaded, time.perf_counter() - t)
+        finally:
+            numba.set_num_threads(old_threads)
         ns_per = dict(zip(("site", "clean_row", "touching_row"), (coef * 1e9).round(2).tolist()))
         case = {"n_sites": ns, "rows": int(start[-1]), "touching_rows": int(touch.sum()),
                 "fit_ns": ns_per, "fit_max_residual_of_mean": resid,
                 "fit_weights": {k: v / ns_per["clean_row"] for k, v in ns_per.items()},
                 "engine_cut": cut, "engine_chunk_seconds": halves,
                 "engine_chunk_balance": max(halves) / min(halves),
+                "contact_loop_seconds": {"serial": whole, "two_threads": threaded, "larger_chunk": max(halves)},
+                "contact_loop_scaling": whole / threaded,
                 "touching_share_by_chunk": [float(touch[(site >= a) & (site < b)].mean())
                                             for a, b in zip(cut[:-1], cut[1:])]}
         result["cases"][f"{args.scene}_{n}"] = case
         print(f"N={ns}: ns per site {ns_per['site']}, clean row {ns_per['clean_row']}, touching row "
               f"{ns_per['touching_row']} (fit residual <= {resid:.0%}); "
-              f"the engine's two chunks: {halves[0] * 1e6:.0f} / {halves[1] * 1e6:.0f} us", flush=True)
+              f"the engine's two chunks: {halves[0] * 1e6:.0f} / {halves[1] * 1e6:.0f} us; the whole loop "
+              f"{whole * 1e6:.0f} us serial, {threaded * 1e6:.0f} us on two threads ({whole / threaded:.2f} x)",
+              flush=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1))

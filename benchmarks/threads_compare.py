@@ -118,6 +118,30 @@ def quiet_pairs(probes, threshold: float) -> list[int]:
 
 
 # ============================================================================ granular
+def call_cost(sim, threads: int, calls: int = 20) -> dict:
+    """What one call of ``sim.run`` costs besides its steps, at ``threads`` threads: ``{"call": s, "step": s}``.
+
+    ``calls`` calls of ``sim.run(steps=1)`` and as many of ``sim.run(steps=3)``, interleaved (the
+    best of each): a call costs ``t1 = c + s`` and ``t3 = c + 3 s``, so ``s = (t3 - t1) / 2`` is a
+    step and ``c = t1 - s`` the call's own work (handing the state over both ways, the checks, the
+    seam tables). A segment of ``n`` steps costs ``c + n s``, so ``c`` is what a short segment of
+    the benchmark carries beside its steps, and what a run with an observer every few steps pays
+    each time.
+    """
+    sim.threads = threads
+    sim.run(steps=1)
+    t1 = t3 = float("inf")
+    for _ in range(calls):
+        t0 = time.perf_counter()
+        sim.run(steps=1)
+        t1 = min(t1, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        sim.run(steps=3)
+        t3 = min(t3, time.perf_counter() - t0)
+    step = (t3 - t1) / 2
+    return {"call": t1 - step, "step": step}
+
+
 def granular_case(scene_name: str, n: int, settle_steps: int, timed: int, repeats: int, threads: int,
                   seed: int, quiet: float = 1.85) -> dict:
     """Settle the scene, then time ``repeats`` segments at 1 and ``threads`` threads, alternating.
@@ -154,6 +178,7 @@ def granular_case(scene_name: str, n: int, settle_steps: int, timed: int, repeat
             seconds[th].append(time.perf_counter() - t0)
             builds[th].append(sim.engine_report()["neighbour_builds"] - b0)
     probes.append(core_probe(threads))
+    per_call = {str(th): call_cost(sim, th) for th in (1, threads)}
     rep = sim.engine_report()
     # the serial neighbour build (and the seam tables of the force pass), timed on the settled state
     comp = sim.engine_choice.compiled
@@ -182,6 +207,7 @@ def granular_case(scene_name: str, n: int, settle_steps: int, timed: int, repeat
            "build_seconds_one": t_build,
            "build_share_of_threaded_step": statistics.median(builds[threads]) * t_build / med[threads],
            "build_share_of_serial_step": statistics.median(builds[1]) * t_build / med[1],
+           "per_call": per_call,
            "candidate_rows": rep["candidate_rows"], "threads_ran": rep["threads"],
            "contacts_per_site": runner.observe()["contacts_per_site"]}
     quiet_speedups = [out["speedup_per_pair"][r] for r in out["quiet_pairs"]]
@@ -343,6 +369,10 @@ def main(argv=None):
             print(f"  machine probe {', '.join(f'{x:.2f}' for x in g['core_probe'])}: {len(g['quiet_pairs'])} quiet "
                   f"pairs (probe >= {a.quiet_probe} on both sides), their median "
                   f"{'-' if qm is None else f'{qm:.2f}'}", flush=True)
+            pc = g["per_call"]
+            print("  one call of sim.run besides its steps: " + ", ".join(
+                f"{th} thread{'s' if th != '1' else ''} {c['call'] * 1e3:.1f} ms (a step {c['step'] * 1e3:.2f} ms)"
+                for th, c in pc.items()), flush=True)
             if scene == "disks":
                 for r in ranks:
                     lam = lammps_case(n, settle_steps, timed, a.repeats, r, a.seed)

@@ -69,6 +69,8 @@ def test_threads_compare_case_runs_end_to_end_on_a_small_pile(bench_path):
     assert len(rec["speedup_per_pair"]) == 2 and rec["speedup_quiet_median"] > 0
     assert set(rec["seconds"]) == {"1", "2"} and all(len(s) == 2 for s in rec["seconds"].values())
     assert rec["candidate_rows"] > 0 and rec["n_sites"] == 400
+    assert set(rec["per_call"]) == {"1", "2"}
+    assert all(c["step"] > 0 and c["call"] > 0 for c in rec["per_call"].values())   # (Python's hand-over)
 
 
 def _need_compiled():
@@ -110,6 +112,8 @@ def test_chunk_costs_counts_the_rows_the_kernel_finds_touching(bench_path, tmp_p
     assert case["engine_cut"][0] == 0 and case["engine_cut"][-1] == case["n_sites"] == 600
     assert set(case["fit_ns"]) == {"site", "clean_row", "touching_row"}
     assert len(case["engine_chunk_seconds"]) == 2 and min(case["engine_chunk_seconds"]) > 0
+    loop = case["contact_loop_seconds"]
+    assert min(loop.values()) > 0 and case["contact_loop_scaling"] == loop["serial"] / loop["two_threads"]
 
 
 def test_ab_kernels_loads_a_revision_beside_the_working_tree(bench_path, tmp_path):

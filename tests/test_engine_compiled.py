@@ -455,3 +455,21 @@ def test_loading_memory_between_runs_is_taken_by_the_compiled_engine():
         sim.run(steps=200)
     assert np.array_equal(zeroed.state.q, fresh.state.q) and np.array_equal(zeroed.state.v, fresh.state.v)
     assert not np.array_equal(zeroed.state.v, untouched.state.v)
+
+
+def test_a_deep_copy_keeps_its_own_deferred_memory():
+    """copy.deepcopy of a simulation after a compiled run, the original run on: the copy's memory is
+    still that of the step it was copied at (its deferred hand-over reads the copy's engine, not the
+    original's), and the copy runs on as a twin made at that step would."""
+    import copy
+    law = LAWS["linear"]
+    sim, twin = box("compiled", law(), "disk", seed=2), box("compiled", law(), "disk", seed=2)
+    sim.run(steps=300)
+    twin.run(steps=300)
+    clone = copy.deepcopy(sim)
+    sim.run(steps=300)
+    assert _memory_equal(clone.contact_memory(), twin.contact_memory())
+    assert not _memory_equal(sim.contact_memory(), twin.contact_memory())
+    clone.run(steps=300)
+    twin.run(steps=300)
+    assert np.array_equal(clone.state.q, twin.state.q) and _memory_equal(clone.contact_memory(), twin.contact_memory())

@@ -65,6 +65,7 @@ True
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 
@@ -737,7 +738,8 @@ class CompiledEngine(Engine):
         from . import kernels as K
         st = sim.state
         ns = st.n_sites
-        sim.defer_contact_memory(lambda: self._memory(ns))
+        # (a partial of a bound method, not a closure: a copy.deepcopy of sim then reads the copy's engine)
+        sim.defer_contact_memory(functools.partial(self._memory, ns))
         if self.method == K.INTEG_VELOCITY_VERLET and self.a_valid:
             sim.integrator.adopt_acceleration(sim, self.order.to_user(self.a))
         elif self.method == K.INTEG_GEAR and self.r_valid:
