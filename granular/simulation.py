@@ -393,7 +393,9 @@ class Simulation:
         energy ledger, the other engines) first calls ``source()`` and loads its result. The source
         must return the memory as of this call: the engine keeps its arrays unchanged until it
         runs again, and takes its memory back from ``sim`` (so the source runs) before it changes
-        them any other way. :attr:`memory_version` does not change.
+        them any other way. :attr:`memory_version` does not change. Give a bound method (or a
+        ``functools.partial`` of one) rather than a closure: ``copy.deepcopy(sim)`` copies the method's
+        object with the simulation, so that the copy's memory comes from the copy's engine.
 
         >>> from granular import Simulation, Disk, LinearSpringDashpot
         >>> sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=20.0, friction=0.5))
