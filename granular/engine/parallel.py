@@ -127,10 +127,10 @@ _BLOCK = 512
 #: the cost of a candidate row that touches, against 1 for one that does not (:func:`seam_tables` balances
 #: the chunks with it): the ratio of the two rows' times in the contact loop, fitted on the settling
 #: 64 000-disk pile of ``benchmarks/threads_compare.py`` (``benchmarks/chunk_costs.py``: least squares
-#: over 32 ranges of sites, 2026-12-24: 13.3 ns a touching row, 2.5 ns one that does not, 4.5-6.8 ns
-#: a site, so 5.4 and 1.8-2.7 in these units). With these weights the two chunks' loops
-#: take 120 / 126 us (16 000 disks) and 520 / 493 us (64 000) on the settling pile, 902 / 929 us
-#: (64 000) and 3 695 / 3 899 us (256 000) on the settled one (``results/chunk_costs*.json``)
+#: over 32 ranges of sites, 2026-12-24: 12.4 ns a touching row, 2.1-2.3 ns one that does not, 4.3-6.2 ns
+#: a site, so 5.4-5.9 and 1.9-2.7 in these units). With these weights the two chunks' loops take
+#: 110 / 116 us (16 000 disks) and 481 / 456 us (64 000) on the settling pile, 813 / 839 us (64 000)
+#: and 3 270 / 3 453 us (256 000) on the settled one (``results/chunk_costs*.json``)
 TOUCH_COST = 7
 #: the cost of a site itself (its loop over its rows, its body's zeroing), in the same units
 SITE_COST = 2
