@@ -14,8 +14,8 @@ apart. This benchmark times both in one process, on one settled pile, in alterna
    kernels' changes are meant to keep the bits): the final positions of a base and a new segment
    from one state are compared, bit for bit, and the result says whether they matched. The two
    revisions' drivers must take the same arguments (the engine calls both alike): since the
-   threaded ``run_steps`` takes and returns the seam tables (2026-12-24), a base from before that
-   runs on one thread only.
+   threaded ``run_steps`` takes and returns the seam tables and the engine checks its state with
+   :func:`granular.engine.kernels.checksum` (2026-12-24), a base from before that does not run.
 
 The numbers reported are per-pair ratios ``t_base / t_new`` (above 1: the new kernels are
 faster) and their median, with :func:`threads_compare.core_probe` before each pair (the quiet
