@@ -10,12 +10,15 @@ Scenes: the paper's box (300 dimers, e = 0.6 sigma, the paper's law and rough wa
 ledger on, as ``granular repose`` runs it) and settled layers of disks (linear spring-dashpot with
 friction, flat walls) at ``--sizes`` disks.
 
+``--reference`` adds the reference engine (the textbook step, :mod:`granular.engine.reference`) to
+the alternation, so that its cost is reported beside the others (it has no speed target).
+
 Writes ``benchmarks/results/engines.json``: per scene, steps per second and site-steps per second
-of both engines (best and median), the ratio compiled / numpy, and the largest position
+of each engine (best and median), the ratio compiled / numpy (and reference / numpy), and the largest position
 difference between the two after the timed segments (they start equal and differ by rounding,
 which grows in a dense pile; a sanity number, not a test).
 
-Run: ``python benchmarks/bench_engines.py [--quick] [--sizes 1000,4000,16000] [--repeats 3]``.
+Run: ``python benchmarks/bench_engines.py [--quick] [--sizes 1000,4000,16000] [--repeats 3] [--reference]``.
 """
 
 from __future__ import annotations
@@ -48,8 +51,8 @@ def _with_engine(factory, engine, **kw):
     return sim
 
 
-def compare(name, factory, kw, settle, steps, repeats):
-    sims = {e: _with_engine(factory, e, **kw) for e in ("numpy", "compiled")}
+def compare(name, factory, kw, settle, steps, repeats, engines=("numpy", "compiled")):
+    sims = {e: _with_engine(factory, e, **kw) for e in engines}
     for e, sim in sims.items():
         sim.run(steps=settle)
     times = {e: [] for e in sims}
@@ -69,6 +72,8 @@ def compare(name, factory, kw, settle, steps, repeats):
                                     if k in ("engine", "engine_reason", "neighbour_builds")}}
     out["ratio_compiled_over_numpy_best"] = min(times["numpy"]) / min(times["compiled"])
     out["ratio_compiled_over_numpy_median"] = statistics.median(times["numpy"]) / statistics.median(times["compiled"])
+    if "reference" in sims:
+        out["ratio_reference_over_numpy_best"] = min(times["numpy"]) / min(times["reference"])
     out["max_position_difference"] = float(np.abs(sims["numpy"].state.q[:2] - sims["compiled"].state.q[:2]).max())
     return out
 
@@ -89,24 +94,29 @@ def main(argv=None):
     ap.add_argument("--sizes", default="1000,4000,16000", help="disk counts, comma-separated")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default=str(HERE / "results" / "engines.json"))
+    ap.add_argument("--reference", action="store_true", help="time the reference engine too")
     a = ap.parse_args(argv)
+    engines = ("numpy", "compiled") + (("reference",) if a.reference else ())
     from granular.engine.compiled import compile_kernels
     t_first = first_run_seconds()
     t_compile = compile_kernels()
     sizes = [int(s) for s in a.sizes.split(",")] if not a.quick else [1000]
     results = []
     steps = 200 if a.quick else 2000
-    r = compare("paper box, 300 dimers", dimer_box, {"n": 300}, 200 if a.quick else 4000, steps, a.repeats)
+    r = compare("paper box, 300 dimers", dimer_box, {"n": 300}, 200 if a.quick else 4000, steps, a.repeats,
+                engines)
     results.append(r)
     print(f"{r['scene']}: numpy {r['numpy']['steps_per_second_best']:.0f} steps/s, compiled "
-          f"{r['compiled']['steps_per_second_best']:.0f} steps/s, ratio {r['ratio_compiled_over_numpy_best']:.2f}",
+          f"{r['compiled']['steps_per_second_best']:.0f} steps/s, ratio {r['ratio_compiled_over_numpy_best']:.2f}"
+          + (f"; reference {r['reference']['steps_per_second_best']:.0f} steps/s" if a.reference else ""),
           flush=True)
     for n in sizes:
         st = max(50, int(steps * 1000 / n)) if not a.quick else 50
-        r = compare(f"disks, {n}", disk_box, {"n": n}, 200 if a.quick else 1000, st, a.repeats)
+        r = compare(f"disks, {n}", disk_box, {"n": n}, 200 if a.quick else 1000, st, a.repeats, engines)
         results.append(r)
         print(f"{r['scene']}: numpy {r['numpy']['site_steps_per_second_best']:.3g} site-steps/s, compiled "
-              f"{r['compiled']['site_steps_per_second_best']:.3g}, ratio {r['ratio_compiled_over_numpy_best']:.2f}",
+              f"{r['compiled']['site_steps_per_second_best']:.3g}, ratio {r['ratio_compiled_over_numpy_best']:.2f}"
+              + (f"; reference {r['reference']['site_steps_per_second_best']:.3g}" if a.reference else ""),
               flush=True)
     import numba
     doc = {"benchmark": "bench_engines", "granular_version": granular.__version__, "git_commit": git_commit(),
