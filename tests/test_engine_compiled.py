@@ -473,3 +473,23 @@ def test_a_deep_copy_keeps_its_own_deferred_memory():
     clone.run(steps=300)
     twin.run(steps=300)
     assert np.array_equal(clone.state.q, twin.state.q) and _memory_equal(clone.contact_memory(), twin.contact_memory())
+
+
+def test_grains_added_between_compiled_runs_keep_the_memory_as_numpy_does():
+    """A scene change after a compiled run (grains poured in: more sites, so other pair keys) takes in
+    the memory the compiled engine deferred, keyed for the scene it was made in: the next runs and the
+    memory then agree with the numpy engine's to rounding, key for key."""
+    law = LAWS["linear"]
+    sims = {e: box(e, law(), "dimer", n=30, seed=8) for e in ("numpy", "compiled")}
+    for sim in sims.values():
+        sim.run(steps=300)
+        sim.add_grains(Disk(1.0), [[-2.0, 7.0], [0.0, 7.2], [2.0, 7.0]])
+        sim.run(steps=300)
+    a, b = (sims[e].contact_memory() for e in ("numpy", "compiled"))
+    assert sorted(a) == sorted(b) and a["site"][0].size > 0
+    for name in a:                            # (pairs without memory may be absent on one side)
+        keys = np.intersect1d(a[name][0], b[name][0])
+        ha = a[name][1][:, np.searchsorted(a[name][0], keys)]
+        hb = b[name][1][:, np.searchsorted(b[name][0], keys)]
+        assert np.abs(ha - hb).max(initial=0.0) <= 1e-8
+    assert np.abs(sims["numpy"].state.q - sims["compiled"].state.q).max() <= 1e-8
