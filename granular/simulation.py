@@ -364,10 +364,14 @@ class Simulation:
     @property
     def _numpy(self):
         """The numpy engine, with any deferred contact memory taken in first (every use goes through here)."""
+        self._take_deferred_memory()
+        return self._numpy_engine
+
+    def _take_deferred_memory(self) -> None:
+        """Load the memory an engine deferred (:meth:`defer_contact_memory`), if any, into the numpy engine."""
         if self._memory_source is not None:
             source, self._memory_source = self._memory_source, None
             self._numpy_engine.load_memory(source())
-        return self._numpy_engine
 
     def load_contact_memory(self, memory: dict) -> None:
         """Make ``memory`` (a :data:`~granular.engine.ContactMemory`) the committed contact memory.
@@ -528,8 +532,7 @@ class Simulation:
         reference engine during a reference run); the integrators call this.
         """
         self.n_evaluations += 1
-        if self._memory_source is not None:        # (a deferred memory: taken in before the forces use it)
-            self._numpy
+        self._take_deferred_memory()               # (before the forces use the memory)
         F = self._stepper.forces(q, v, t)
         inv, g = self._numpy.inverse_mass(F.shape[1])
         a = F * inv                  # 1/m, 1/m, 1/I per body (0 for fixed bodies and the walls after them)

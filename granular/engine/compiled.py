@@ -650,19 +650,19 @@ class CompiledEngine(Engine):
         """For ``"site"`` and each wall: ``(name, rows, keys)``, the rows of the candidate list that are
         that kind's and their :data:`~granular.engine.ContactMemory` keys, in user site ids (so in no particular
         order: the rows are in the engine's order; :meth:`_memory` sorts them)."""
-        start, J, order = self.lists[0], self.lists[1], self.order
-        spheres, flats, el_off, ne = self.spheres, self.flats, self.el_off, self.E.shape[0]
+        start, J = self.lists[0], self.lists[1]
         n = int(start[-1])
         i = np.repeat(np.arange(ns, dtype=np.int64), np.diff(start))
         j = J[:n]
-        user = order.site
+        ne = self.E.shape[0]
+        user = self.order.site
         rows = np.flatnonzero(j < ns)
-        out = [("site", rows, order.site_keys(i[rows], j[rows], ns))]
-        for a, w in enumerate(spheres):
-            lo, hi = ns + el_off[a], ns + el_off[a + 1]
+        out = [("site", rows, self.order.site_keys(i[rows], j[rows], ns))]
+        for a, w in enumerate(self.spheres):
+            lo, hi = ns + self.el_off[a], ns + self.el_off[a + 1]
             rows = np.flatnonzero((j >= lo) & (j < hi))
             out.append((w.name, rows, user[i[rows]] * w.n_elements + (j[rows] - lo)))
-        for a, w in enumerate(flats):
+        for a, w in enumerate(self.flats):
             rows = np.flatnonzero(j == ns + ne + a)
             out.append((w.name, rows, user[i[rows]]))
         return out
