@@ -100,6 +100,7 @@ def main(argv=None) -> dict:
 
     import granular.engine.kernels as K_new
     import granular.engine.parallel as P_new
+    P_new.configure_openmp()                  # (as the engine does before its first threaded run)
     tmp = Path(tempfile.mkdtemp(prefix="ab_kernels_"))
     base = load_revision(args.base, tmp)
     new = (K_new, P_new)

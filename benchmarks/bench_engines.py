@@ -80,7 +80,7 @@ def compare(name, factory, kw, settle, steps, repeats, engines=("numpy", "compil
 
 def first_run_seconds() -> float:
     """Seconds of the first compiled run in a fresh process (Numba cache load, or compilation if cold)."""
-    code = ("import time; t0 = time.perf_counter(); from granular.engine.compiled import compile_kernels; "
+    code = ("import time; t0 = time.perf_counter(); from granular.warmup import compile_kernels; "
             "compile_kernels(); print(time.perf_counter() - t0)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(res.stdout.strip().splitlines()[-1])
@@ -97,7 +97,7 @@ def main(argv=None):
     ap.add_argument("--reference", action="store_true", help="time the reference engine too")
     a = ap.parse_args(argv)
     engines = ("numpy", "compiled") + (("reference",) if a.reference else ())
-    from granular.engine.compiled import compile_kernels
+    from granular.warmup import compile_kernels
     t_first = first_run_seconds()
     t_compile = compile_kernels()
     sizes = [int(s) for s in a.sizes.split(",")] if not a.quick else [1000]

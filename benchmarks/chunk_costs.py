@@ -85,6 +85,7 @@ def main(argv=None) -> dict:
 
     from granular.engine import kernels as K
     from granular.engine import parallel as P
+    P.configure_openmp()                  # (as the engine does before its first threaded run)
     result = {"command": "python benchmarks/chunk_costs.py " + " ".join(sys.argv[1:] if argv is None else argv),
               "settle_time": args.settle_time,
               "weights_in_use": {"site": P.SITE_COST, "touching_row": P.TOUCH_COST, "clean_row": 1}, "cases": {}}

@@ -124,7 +124,7 @@ def worker_main(a) -> None:
         elif os.environ.get("GRANULAR_ENGINE", "auto") in ("auto", "compiled"):
             from granular.engine import numba_available
             if numba_available()[0]:           # load the compiled kernels first, as LAMMPS loads its library
-                from granular.engine.compiled import compile_kernels
+                from granular.warmup import compile_kernels
                 compile_kernels()
         _reset_peak()            # the peak of loading (LLVM, the kernel cache) is not the scene's
         baseline = _rss_now()   # libraries loaded, no scene yet

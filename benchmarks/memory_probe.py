@@ -134,7 +134,7 @@ def worker_main(a) -> None:
     import scipy.spatial  # noqa: F401  (lammps_compare's worker imports it before the baseline too)
 
     import granular  # noqa: F401
-    from granular.engine.compiled import compile_kernels
+    from granular.warmup import compile_kernels
     from lammps_scenes import GranularRunner, make_scene
     compile_kernels()
     phases = Phases()

@@ -155,6 +155,7 @@ def granular_case(scene_name: str, n: int, settle_steps: int, timed: int, repeat
 
     from granular.engine import kernels as K
     from granular.engine import parallel as P
+    P.configure_openmp()                  # (as the engine does before its first threaded run)
     scene = make_scene(scene_name, n, seed=seed)
     runner = GranularRunner(scene)
     sim = runner.sim
@@ -267,8 +268,8 @@ def lammps_case(n: int, settle_steps: int, timed: int, repeats: int, ranks: int,
 _COMPILE_CODE = """
 import json, time
 t0 = time.perf_counter()
-from granular.engine.compiled import compile_kernels
-import granular.engine.compiled as C
+from granular.warmup import compile_kernels
+import granular.warmup as C
 compile_kernels()
 compile_kernels(parallel=True)
 print(json.dumps({"serial": C.COMPILE_SECONDS, "parallel": C.COMPILE_SECONDS_PARALLEL}))
@@ -333,7 +334,7 @@ def main(argv=None):
                         "(default %(default)s)")
     a = p.parse_args(argv)
 
-    from granular.engine.compiled import compile_kernels
+    from granular.warmup import compile_kernels
     compile_kernels()
     compile_kernels(parallel=True)                  # loaded before anything is timed
     res = json.loads(a.out.read_text()) if a.out.exists() else {}

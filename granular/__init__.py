@@ -12,7 +12,7 @@ The public names, by role:
 * errors: :class:`GranularError`, :class:`SimulationDiverged`
 """
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 from .contact_laws import (ContactLaw, GallasSokolowski, HertzMindlin, LinearSpringDashpot, MaterialTable,
                            RollingResistance, ScalarLaw)

@@ -74,7 +74,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .errors import GranularError, GranularWarning
 
 __all__ = ["save_checkpoint", "read_checkpoint", "latest_checkpoint", "previous_path", "remove_checkpoint",

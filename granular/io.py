@@ -1,7 +1,9 @@
-"""Small I/O helpers: atomic JSON writes (a crash never leaves a half-written result); reading trajectories.
+"""Small I/O helpers: atomic JSON and text writes (a crash never leaves a half-written result), provenance.
 
-GSD trajectories are written by :class:`granular.trajectory.TrajectoryWriter` and read by
-:func:`read_trajectory` (``pip install "granular[io]"``).
+This module sits at the bottom of the layers (it imports nothing of ``granular`` but
+:mod:`granular.errors`), so that every layer may use it. GSD trajectories are written by
+:class:`granular.trajectory.TrajectoryWriter` and read by :func:`granular.trajectory.read_trajectory`
+(``pip install "granular[io]"``), one layer up.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["write_text_atomic", "write_json_atomic", "current_umask", "read_json", "to_jsonable", "git_commit",
-           "environment", "read_trajectory"]
+           "environment"]
 
 
 def environment() -> dict:
@@ -158,16 +160,3 @@ def read_json(path):
     with open(path) as fh:
         return json.load(fh)
 
-
-def read_trajectory(path):
-    """Open a GSD trajectory written by :class:`~granular.trajectory.TrajectoryWriter`: frames as arrays.
-
-    The same function as :func:`granular.trajectory.read_trajectory` (see it for the example):
-    returns a :class:`~granular.trajectory.Trajectory`, whose ``traj[k]`` is a
-    :class:`~granular.trajectory.TrajectoryFrame` (``position`` ``(N, 2)`` [length], ``diameter``,
-    ``body``, ``bonds`` with ``normal_force``, exact ``body_q``; ``frame.seed(sim)`` starts a new
-    simulation from it, not bit-exactly). Needs ``gsd`` (``pip install "granular[io]"``).
-    """
-    from .trajectory import read_trajectory as _read
-
-    return _read(path)

@@ -66,7 +66,8 @@ from .contact_laws import ContactLaw, get_contact_law
 from .contacts import ContactSet
 from .diagnostics import DivergenceMonitor, check_initial_overlaps
 from .checkpoint_file import STATE_ARRAYS
-from .engine.base import EngineChoice, resolve_threads
+from .engine.base import resolve_threads
+from .engine.choice import EngineChoice
 from .errors import GranularError, check_array, check_positive
 from .grains.placement import check_placement, template_sites
 from .integrators import get_integrator
@@ -180,7 +181,7 @@ class Simulation:
                  max_overlap: float = 0.5, dt_fraction: float = 0.02 * math.sqrt(2.0),
                  energy_ledger: bool = True, engine: str | None = None, sort: bool = True,
                  resort_every: int = 2000, threads: int | None = None):
-        #: which engine runs the steps, and why (:class:`~granular.engine.base.EngineChoice`)
+        #: which engine runs the steps, and why (:class:`~granular.engine.choice.EngineChoice`)
         self.engine_choice = EngineChoice(engine)
         #: threads of the compiled engine (see the ``threads`` parameter; checked again at every run)
         self.threads = resolve_threads(threads)
@@ -491,7 +492,7 @@ class Simulation:
         return self.advisor.recommended_dt(fraction)
 
     def engine_report(self) -> dict:
-        """Which pieces of the engine this scene uses, and why: :meth:`EngineChoice.report <granular.engine.base.EngineChoice.report>`."""
+        """Which pieces of the engine this scene uses, and why: :meth:`EngineChoice.report <granular.engine.choice.EngineChoice.report>`."""
         self._ensure_ready()
         return self.engine_choice.report(self)
 
@@ -806,8 +807,10 @@ class Simulation:
         engine = self.engine_choice.choose(self)
         try:
             if engine == "compiled":
+                save = None if checkpoint_every is None else (
+                    lambda: periodic_save(self, checkpoint_path, end_step, checkpoint_every))
                 self.engine_choice.compiled.run(self, int(steps), checkpoint_every=checkpoint_every,
-                                                checkpoint_path=checkpoint_path, end_step=end_step, bar=bar)
+                                                save_checkpoint=save, bar=bar)
                 return
             numpy = self._numpy
             if engine == "reference":

@@ -1,6 +1,7 @@
 r"""Engines: how a :class:`~granular.Simulation`'s time steps are computed (see :mod:`granular.engine.base`).
 
-* :mod:`granular.engine.base` -- the :class:`Engine` contract, the contact-memory table, the choice of engine;
+* :mod:`granular.engine.base` -- the :class:`Engine` contract, the contact-memory table, engine names;
+* :mod:`granular.engine.choice` -- which engine a run uses, and why (:class:`~granular.engine.choice.EngineChoice`);
 * :mod:`granular.engine.reference` -- the textbook step, the oracle every engine is checked against;
 * :mod:`granular.engine.numpy` -- the vectorised engine for any Python plug-in (``sim.numpy_engine``);
 * :mod:`granular.engine.compiled` -- Numba kernels for the built-in grains, laws, walls and integrators.

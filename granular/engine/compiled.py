@@ -76,91 +76,9 @@ from ..neighbors import remap_history
 from .base import Engine, numba_available
 from .order import BodyOrder, cell_order
 
-__all__ = ["CompiledEngine", "compile_kernels", "law_slot", "law_table"]
+__all__ = ["CompiledEngine", "law_slot", "law_table"]
 
 _CHANNELS = ("work_gravity", "work_walls", "normal_dissipation", "tangential_power", "rolling_power")
-
-#: seconds the first compilation (or cache load) of the kernels took in this process (None: not yet)
-COMPILE_SECONDS: float | None = None
-
-
-#: seconds the first compilation (or cache load) of the material-table specialisation took (None: not yet)
-COMPILE_SECONDS_TABLES: float | None = None
-
-
-#: seconds the first compilation (or cache load) of the loop for user laws (ScalarLaw) took (None: not yet)
-COMPILE_SECONDS_USER: float | None = None
-
-
-#: seconds the first compilation (or cache load) of the multi-threaded kernels (:mod:`granular.engine.parallel`)
-#: took in this process (None: not yet; only runs with ``threads > 1`` need them)
-COMPILE_SECONDS_PARALLEL: float | None = None
-
-
-def compile_kernels(material_tables: bool = False, user_laws: bool = False, parallel: bool = False) -> float:
-    """Compile (or load from Numba's cache) the kernels now; returns the seconds it took.
-
-    The kernels every scene with one law uses (any built-in law, rolling resistance, every built-in
-    integrator) are compiled by the first call (:data:`COMPILE_SECONDS`). With ``material_tables``
-    the specialisation for a :class:`~granular.MaterialTable` is compiled too
-    (:data:`COMPILE_SECONDS_TABLES`): Numba compiles it separately, on the first run that needs it,
-    so that scenes with one law do not pay for it. With ``user_laws`` the loop that calls a
-    :class:`~granular.contact_laws.ScalarLaw`'s kernel is compiled too (:data:`COMPILE_SECONDS_USER`;
-    once per installation, then loaded from the cache; the kernel itself is compiled per process by
-    :func:`compile_user_law`). With ``parallel`` the multi-threaded kernels of ``threads > 1``
-    (:mod:`granular.engine.parallel`, one-law scenes) are compiled too (:data:`COMPILE_SECONDS_PARALLEL`;
-    nothing to do when Numba's pool has one thread). The first ``run`` of a compiled simulation does
-    this anyway; benchmarks call it first so that no timed segment includes compilation.
-
-    Example
-    -------
-    >>> from granular.engine import numba_available
-    >>> seconds = compile_kernels() if numba_available()[0] else 0.0
-    >>> seconds >= 0.0
-    True
-    """
-    global COMPILE_SECONDS, COMPILE_SECONDS_TABLES, COMPILE_SECONDS_USER, COMPILE_SECONDS_PARALLEL
-    spent = 0.0
-    from granular import Disk, FlatWall, LinearSpringDashpot, MaterialTable, RoughWall, Simulation
-    if COMPILE_SECONDS is None:
-        t0 = time.perf_counter()
-        COMPILE_SECONDS = 0.0                   # (the warm-up run below must not compile again)
-        sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=5.0), engine="compiled",
-                         walls=[FlatWall((-3, 0), (3, 0)), RoughWall((-3, 0), (-3, 3), diameter=0.5)])
-        sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
-        sim.run(steps=2)
-        COMPILE_SECONDS = spent = time.perf_counter() - t0
-    if material_tables and COMPILE_SECONDS_TABLES is None:
-        t0 = time.perf_counter()
-        law = MaterialTable({(0, 0): LinearSpringDashpot(stiffness=1e4, damping=5.0)})
-        sim = Simulation(law=law, engine="compiled", walls=[FlatWall((-3, 0), (3, 0))])
-        sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
-        sim.run(steps=2)
-        COMPILE_SECONDS_TABLES = time.perf_counter() - t0
-        spent += COMPILE_SECONDS_TABLES
-    if user_laws and COMPILE_SECONDS_USER is None:
-        from ..testing.engines import ScalarSpringDashpot
-        t0 = time.perf_counter()
-        COMPILE_SECONDS_USER = 0.0              # (the warm-up run below must not come here again)
-        sim = Simulation(law=ScalarSpringDashpot(stiffness=1e4, damping=5.0), engine="compiled",
-                         walls=[FlatWall((-3, 0), (3, 0))])
-        sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
-        sim.run(steps=2)
-        COMPILE_SECONDS_USER = time.perf_counter() - t0
-        spent += COMPILE_SECONDS_USER
-    if parallel and COMPILE_SECONDS_PARALLEL is None:
-        from .base import threads_that_run
-        t0 = time.perf_counter()
-        COMPILE_SECONDS_PARALLEL = 0.0          # (the warm-up run below must not come here again)
-        if threads_that_run(2) > 1:
-            sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=5.0), engine="compiled", threads=2,
-                             walls=[FlatWall((-3, 0), (3, 0)), RoughWall((-3, 0), (-3, 3), diameter=0.5)])
-            sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
-            sim.run(steps=2)
-        COMPILE_SECONDS_PARALLEL = time.perf_counter() - t0
-        spent += COMPILE_SECONDS_PARALLEL
-    return spent
-
 
 def _state_fingerprint(q, v) -> tuple:
     """A fingerprint of the body coordinates and velocities: their shapes, dtypes and checksums of their bytes.
@@ -445,6 +363,9 @@ class _numba_threads:
     def __enter__(self):
         if self.n > 1:
             import numba
+
+            from .parallel import configure_openmp
+            configure_openmp()                   # (before the pool starts: libgomp reads it once)
             self.prev = numba.get_num_threads()
             numba.set_num_threads(self.n)
         return self
@@ -470,7 +391,7 @@ class CompiledEngine(Engine):
         #: the threaded kernels' :func:`~granular.engine.parallel.seam_tables` of ``lists`` (None: not made yet),
         #: kept from run to run while the list stays (dropped when a serial run or an import rebuilds it)
         self.seams = None
-        #: seconds this engine's first run spent compiling (or loading) the kernels
+        #: seconds this engine spent compiling kernels (or loading them from the cache), with the steps of the calls that did
         self.compile_seconds = 0.0
         #: neighbour-list builds so far
         self.builds = 0
@@ -922,20 +843,21 @@ class CompiledEngine(Engine):
         return threads_that_run(resolve_threads(getattr(sim, "threads", 1)))
 
     # ------------------------------------------------------------------ running
-    def run(self, sim, steps: int, *, checkpoint_every=None, checkpoint_path=None, end_step=None, bar=None) -> None:
-        """Advance ``sim`` by ``steps`` steps: chunks of compiled steps between the Python events."""
+    def run(self, sim, steps: int, *, checkpoint_every=None, save_checkpoint=None, bar=None) -> None:
+        """Advance ``sim`` by ``steps`` steps: chunks of compiled steps between the Python events.
+
+        ``save_checkpoint`` is the driver's: a function of no arguments that writes a checkpoint of
+        ``sim``, called after every step whose number is a multiple of ``checkpoint_every`` (the
+        engine knows nothing of files). Calls of the kernels that compile them (or load them from
+        Numba's cache) add their seconds to :attr:`compile_seconds`; :func:`granular.warmup.compile_kernels`
+        compiles them ahead of time.
+        """
         from . import kernels as K
         st = sim.state
-        if COMPILE_SECONDS is None:
-            self.compile_seconds = compile_kernels()
         if not self.prepared_for(sim):
             self._prepare(sim)
             self._seen = None
-        if self.ulaw is not None and COMPILE_SECONDS_USER is None:
-            self.compile_seconds += compile_kernels(user_laws=True)
         threads = self.threads_for(sim)
-        if threads > 1 and COMPILE_SECONDS_PARALLEL is None:
-            self.compile_seconds += compile_kernels(parallel=True)
         kernels = K
         if threads > 1:                          # (the threaded driver also takes the thread count and the seam tables)
             from . import parallel as kernels
@@ -977,6 +899,8 @@ class CompiledEngine(Engine):
                     self.seams = kernels.seam_tables(start, J, self.sb, st.n_bodies, threads, self.x, self.rad,
                                                      self.E, self.er, self.fA, self.fE)
                 extra = (threads, self.seams)
+            compiled_before = len(kernels.run_steps.signatures)
+            t_call = time.perf_counter()
             with _numba_threads(threads):
                 out = kernels.run_steps(
                     n, dt, float(st.t), int(st.step), int(sim.check_every), n == left, self.method, q,
@@ -987,6 +911,8 @@ class CompiledEngine(Engine):
                     self.fA, self.fE, self.M, self.reach, self.moving, self.WK, self.t_build,
                     self.lc, self.lp, self.smat, self.wmat, self.tab, self.roll, self.ulaw,
                     led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters, *extra)
+            if len(kernels.run_steps.signatures) > compiled_before:     # (this call compiled or loaded kernels)
+                self.compile_seconds += time.perf_counter() - t_call
             status, done, t = int(out[0]), int(out[1]), float(out[2])
             self.lists = list(out[3:6])
             if threads > 1:
@@ -1019,10 +945,9 @@ class CompiledEngine(Engine):
             if due_sort:
                 self._resort(sim)                # (before a checkpoint: it stores the order the next steps use)
             if due_ck:
-                from ..checkpoint_file import periodic_save
                 sim.check_divergence()
                 st.update_sites()
-                periodic_save(sim, checkpoint_path, end_step, checkpoint_every)
+                save_checkpoint()
             if due_obs:
                 st.update_sites()
                 for obs in due_obs:

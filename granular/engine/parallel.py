@@ -108,7 +108,21 @@ import os
 #: measured 1.7 ms per empty region with 2 threads on 2 busy cores, 0.09 ms with 2000. Set before
 #: libgomp loads (the first parallel region of the process); a value already in the environment wins.
 GOMP_SPINCOUNT_DEFAULT = "2000"
-os.environ.setdefault("GOMP_SPINCOUNT", GOMP_SPINCOUNT_DEFAULT)
+
+
+def configure_openmp() -> str:
+    """Set ``GOMP_SPINCOUNT`` to :data:`GOMP_SPINCOUNT_DEFAULT` unless the environment has it; returns the value.
+
+    Importing this module changes nothing in the process: the compiled engine calls this just before
+    the first run with ``threads > 1`` starts Numba's thread pool (libgomp reads the variable when
+    it loads, so a later change has no effect). A value you set yourself is kept.
+
+    >>> import os
+    >>> configure_openmp() == os.environ["GOMP_SPINCOUNT"]
+    True
+    """
+    return os.environ.setdefault("GOMP_SPINCOUNT", GOMP_SPINCOUNT_DEFAULT)
+
 
 import numpy as np
 from numba import njit, prange
@@ -118,7 +132,7 @@ from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_V
                       _closest, _enter, _gear_start, _grid, _isort, _leave, _ledger_buffers, _rows, kick_drift,
                       place_sites, place_walls, powers, wall_displacement)
 
-__all__ = ["build_lists", "force_scratch", "forces", "run_steps", "seam_tables"]
+__all__ = ["build_lists", "configure_openmp", "force_scratch", "forces", "run_steps", "seam_tables"]
 
 #: chunks of the order-free reductions (the largest displacement): a fixed number, whatever the threads
 _CHUNKS = 64

@@ -62,7 +62,7 @@ from dataclasses import dataclass, field
 from numbers import Real
 from pathlib import Path
 
-from .. import __version__
+from .._version import __version__
 from ..errors import GranularError
 from ..io import write_text_atomic
 from .presets import PaperScene, _combined, validate_scene

@@ -98,7 +98,7 @@ from typing import Callable
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..errors import GranularError
 from ..io import to_jsonable, write_json_atomic, write_text_atomic
 from .presets import PaperScene, validate_scene

@@ -56,11 +56,11 @@ def probe(integrator_cls, h, zeta, horizon: float = HORIZON, growth: float = GRO
     """Run one damped oscillator per entry of ``h = omega0 dt`` and ``zeta`` (1-D, broadcast); classify each.
 
     The oscillators are scaled so that every entry runs with ``dt = 1`` and frequency ``h``, three
-    entries per body of one :class:`~granular.testing.integrators.Oscillator`, so one integrator
+    entries per body of one :class:`~granular.integrators.oscillator.Oscillator`, so one integrator
     advances all of them together. Returns arrays ``unstable`` (bool), ``ratio`` (late / early
     energy maximum) and ``nonfinite``.
     """
-    from ..testing.integrators import Oscillator
+    from .oscillator import Oscillator
 
     h, zeta = np.broadcast_arrays(np.asarray(h, float).ravel(), np.asarray(zeta, float).ravel())
     m = h.size
