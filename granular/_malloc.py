@@ -35,7 +35,8 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
-import os
+
+from .settings import environment
 
 _DONE: bool | None = None
 
@@ -54,7 +55,7 @@ def tune_allocator() -> bool:
     global _DONE
     if _DONE is not None:
         return _DONE
-    if os.environ.get(ENV, "") == "0":
+    if environment(ENV) == "0":
         return False
     _DONE = False
     try:
@@ -73,7 +74,7 @@ def tune_allocator_if_requested() -> bool:
     """What ``Simulation.run`` calls: tune only if ``GRANULAR_MALLOC_TUNING=1``; True if tuned."""
     if _DONE is not None:
         return _DONE
-    if os.environ.get(ENV, "") == "1":
+    if environment(ENV) == "1":
         return tune_allocator()
     return False
 

@@ -57,11 +57,11 @@ def save_figure(fig, name: str, folder=None, *, dpi: int = 120, quiet: bool = Fa
     True
     >>> plt.close(fig)
     """
-    import os
+    from .settings import environment
     from pathlib import Path
 
     if folder is None:
-        folder = os.environ.get(FIGURES_ENV) or "figures"
+        folder = environment(FIGURES_ENV) or "figures"
     folder = Path(folder).expanduser()
     try:
         folder.mkdir(parents=True, exist_ok=True)

@@ -136,7 +136,7 @@ def test_tilt_prints_the_surface_angle_at_the_avalanche(tmp_path, capsys, monkey
 
 
 def test_headline_says_when_a_pile_is_not_creeping_or_cannot_tell():
-    from granular.cli import _caveats
+    from granular.experiments.cli import _caveats
 
     still = _caveats({"creep": {"rate": 0.001, "stderr": 0.002, "window": 10.0, "change": 0.01, "creeping": False}})
     assert still[1].startswith("not creeping within 0.1 deg"), still

@@ -43,12 +43,13 @@ granular.errors.GranularError: Simulation: engine must be one of 'auto', 'compil
 
 from __future__ import annotations
 
-import os
 from abc import ABC, abstractmethod
+from functools import lru_cache
 
 import numpy as np
 
 from ..errors import GranularError
+from ..settings import environment
 
 __all__ = ["Engine", "ContactMemory", "ENGINE_NAMES", "resolve_engine_name", "default_engine_name",
            "numba_available", "resolve_threads", "default_threads", "threads_that_run"]
@@ -67,8 +68,14 @@ def numba_available() -> tuple[bool, str]:
     >>> isinstance(ok, bool) and isinstance(why, str)
     True
     """
-    if os.environ.get("GRANULAR_NO_NUMBA"):
+    if environment("GRANULAR_NO_NUMBA"):
         return False, "GRANULAR_NO_NUMBA is set"
+    return _numba_import()
+
+
+@lru_cache(maxsize=1)
+def _numba_import() -> tuple[bool, str]:
+    """Try ``import numba`` once per process (the answer cannot change while the process runs)."""
     try:
         import numba
     except Exception as err:            # ImportError, or a broken install
@@ -78,7 +85,7 @@ def numba_available() -> tuple[bool, str]:
 
 def default_engine_name() -> str:
     """The process-wide default engine: ``$GRANULAR_ENGINE`` if set, else ``"auto"``."""
-    return resolve_engine_name(os.environ.get("GRANULAR_ENGINE", "auto") or "auto", source="GRANULAR_ENGINE")
+    return resolve_engine_name(environment("GRANULAR_ENGINE") or "auto", source="GRANULAR_ENGINE")
 
 
 def resolve_engine_name(name, source: str = "Simulation") -> str:
@@ -96,11 +103,11 @@ def resolve_engine_name(name, source: str = "Simulation") -> str:
 def default_threads() -> int:
     """The process-wide default thread count of the compiled engine: ``$GRANULAR_THREADS`` if set, else 1.
 
-    >>> import os
-    >>> default_threads() == resolve_threads(os.environ.get("GRANULAR_THREADS") or 1, source="GRANULAR_THREADS")
+    >>> from granular.settings import environment
+    >>> default_threads() == resolve_threads(environment("GRANULAR_THREADS") or 1, source="GRANULAR_THREADS")
     True
     """
-    return resolve_threads(os.environ.get("GRANULAR_THREADS", "") or 1, source="GRANULAR_THREADS")
+    return resolve_threads(environment("GRANULAR_THREADS") or 1, source="GRANULAR_THREADS")
 
 
 def resolve_threads(threads, source: str = "Simulation") -> int:

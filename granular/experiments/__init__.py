@@ -22,9 +22,9 @@ module                                     what it holds
 
 The names of :mod:`granular.experiments.runs` import from here too (``from granular.experiments
 import run_repose``, as before the package existed); they are loaded on first use, so that
-``granular --help`` does not import the analysis. The old flat modules ``granular.presets``,
-``granular.sweep``, ``granular.study``, ``granular.config`` and ``granular.cli`` remain as aliases
-of the modules here (the same module objects, no warning), for notebooks written before.
+``granular --help`` does not import the analysis. (The flat aliases ``granular.presets``,
+``granular.sweep``, ``granular.study``, ``granular.config`` and ``granular.cli`` of earlier versions
+are gone: import from ``granular.experiments.*``.)
 
 Example
 -------

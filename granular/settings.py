@@ -1,0 +1,63 @@
+r"""The environment variables ``granular`` reads, all in one place.
+
+Every ``GRANULAR_*`` variable is read here and nowhere else, when the code that uses it asks (a
+:class:`~granular.Simulation` being made, a run starting, a figure being saved), never on import;
+importing ``granular`` changes nothing in the process. Shell values win over nothing: an argument
+in Python (``Simulation(engine=..., threads=...)``) or on the command line always overrides them.
+
+==========================  ==========================================================  ===========
+variable                    what it sets                                                default
+==========================  ==========================================================  ===========
+``GRANULAR_ENGINE``         the engine of simulations that do not name one:             ``auto``
+                            ``auto``, ``compiled``, ``numpy`` or ``reference``
+``GRANULAR_THREADS``        Numba threads of the compiled engine (a whole number >= 1)  ``1``
+``GRANULAR_NO_NUMBA``       any non-empty value: act as if Numba were not installed     unset
+                            (``engine="auto"`` runs numpy; CI runs the suite so)
+``GRANULAR_MALLOC_TUNING``  ``1``: tune glibc's allocator at the first run;             unset
+                            ``0``: never (:mod:`granular._malloc`)
+``GRANULAR_FIGURES``        the folder :func:`granular.plotting.save_figure` writes to  ``figures``
+==========================  ==========================================================  ===========
+
+The test suite and the tutorials read two more of their own (``GRANULAR_FULL``: physics checks at
+full length; ``GRANULAR_FAST``: tutorials in their fast mode); the library never does.
+
+Example
+-------
+>>> import os
+>>> from granular.settings import environment
+>>> os.environ["GRANULAR_THREADS"] = " 2 "
+>>> environment("GRANULAR_THREADS")
+'2'
+>>> del os.environ["GRANULAR_THREADS"]
+>>> environment("GRANULAR_THREADS")
+''
+>>> environment("GRANULAR_TREADS")
+Traceback (most recent call last):
+...
+KeyError: 'GRANULAR_TREADS is not a variable granular reads; the variables are GRANULAR_ENGINE, GRANULAR_THREADS, GRANULAR_NO_NUMBA, GRANULAR_MALLOC_TUNING, GRANULAR_FIGURES'
+"""
+
+from __future__ import annotations
+
+import os
+
+__all__ = ["ENVIRONMENT", "environment"]
+
+#: every environment variable the library reads -> what it sets (the table above)
+ENVIRONMENT: dict[str, str] = {
+    "GRANULAR_ENGINE": "the default engine: auto, compiled, numpy or reference",
+    "GRANULAR_THREADS": "Numba threads of the compiled engine, a whole number >= 1",
+    "GRANULAR_NO_NUMBA": "any non-empty value: act as if Numba were not installed",
+    "GRANULAR_MALLOC_TUNING": "1: tune glibc's allocator at the first run; 0: never",
+    "GRANULAR_FIGURES": "the folder save_figure writes figures to",
+}
+
+
+def environment(name: str) -> str:
+    """The value of the environment variable ``name`` (one of :data:`ENVIRONMENT`), stripped; ``""`` if unset.
+
+    Raises ``KeyError`` for a name the library does not read (a typo in the code, caught by the tests).
+    """
+    if name not in ENVIRONMENT:
+        raise KeyError(f"{name} is not a variable granular reads; the variables are {', '.join(ENVIRONMENT)}")
+    return os.environ.get(name, "").strip()
