@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["ENVIRONMENT", "environment"]
+__all__ = ["ENVIRONMENT", "environment", "override", "available_cores"]
 
 #: every environment variable the library reads -> what it sets (the table above)
 ENVIRONMENT: dict[str, str] = {
@@ -53,11 +53,52 @@ ENVIRONMENT: dict[str, str] = {
 }
 
 
+#: values set for this process with :func:`override` (they win over the environment)
+_OVERRIDES: dict[str, str] = {}
+
+
+def _known(name: str) -> None:
+    if name not in ENVIRONMENT:
+        raise KeyError(f"{name} is not a variable granular reads; the variables are {', '.join(ENVIRONMENT)}")
+
+
 def environment(name: str) -> str:
     """The value of the environment variable ``name`` (one of :data:`ENVIRONMENT`), stripped; ``""`` if unset.
 
-    Raises ``KeyError`` for a name the library does not read (a typo in the code, caught by the tests).
+    A value given to :func:`override` in this process comes first. Raises ``KeyError`` for a name the
+    library does not read (a typo in the code, caught by the tests).
     """
-    if name not in ENVIRONMENT:
-        raise KeyError(f"{name} is not a variable granular reads; the variables are {', '.join(ENVIRONMENT)}")
+    _known(name)
+    if name in _OVERRIDES:
+        return _OVERRIDES[name]
     return os.environ.get(name, "").strip()
+
+
+def override(name: str, value) -> None:
+    """Make :func:`environment` return ``value`` for ``name`` in this process (None: back to the environment).
+
+    The process environment itself is not changed, so child processes do not inherit it. A sweep
+    uses it in each worker process to lower ``GRANULAR_THREADS`` so that workers x threads never
+    exceed the cores (:func:`granular.experiments.sweep.execute_runs`).
+
+    >>> override("GRANULAR_THREADS", 1); environment("GRANULAR_THREADS")
+    '1'
+    >>> override("GRANULAR_THREADS", None)
+    """
+    _known(name)
+    if value is None:
+        _OVERRIDES.pop(name, None)
+    else:
+        _OVERRIDES[name] = str(value).strip()
+
+
+def available_cores() -> int:
+    """The CPU cores this process may run on (its affinity mask where the system has one, else ``os.cpu_count()``).
+
+    >>> available_cores() >= 1
+    True
+    """
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)

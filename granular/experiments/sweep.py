@@ -45,10 +45,13 @@ from typing import Callable, Iterable
 import numpy as np
 
 from .. import __version__
+from ..engine.base import default_threads
 from ..errors import GranularError, GranularWarning
 from ..io import environment, git_commit, read_json, to_jsonable, write_json_atomic
+from ..settings import available_cores, override
 
-__all__ = ["run_sweep", "sweep_jobs", "run_one", "summarize", "checkpoint_path", "run_is_done", "execute_runs"]
+__all__ = ["run_sweep", "sweep_jobs", "run_one", "summarize", "checkpoint_path", "run_is_done", "execute_runs",
+           "threads_per_worker"]
 
 
 def checkpoint_path(result_path) -> Path:
@@ -163,6 +166,30 @@ def run_is_done(path, params: dict, kind: str, retry_failed: bool = False) -> bo
     return False
 
 
+def threads_per_worker(workers: int) -> int:
+    """The compiled engine's threads for each of ``workers`` processes: ``GRANULAR_THREADS``, lowered to fit the cores.
+
+    Workers x threads never exceed :func:`~granular.settings.available_cores`: threads that share a
+    core wait for each other at every parallel region of every step (measured on 2 cores:
+    ``GRANULAR_THREADS=2 granular sweep --quick --elongation 0,0.5,1 --seeds 2 --workers 2`` took
+    20 times as long as with one thread per worker), so the count is lowered to
+    ``max(1, cores // workers)`` and a :class:`~granular.errors.GranularWarning` says so.
+
+    >>> threads_per_worker(10_000)
+    1
+    """
+    asked = default_threads()
+    cores = available_cores()
+    fit = max(1, cores // max(1, int(workers)))
+    if asked <= fit:
+        return asked
+    warnings.warn(f"{workers} workers x GRANULAR_THREADS={asked} would oversubscribe the {cores} cores (threads that "
+                  f"share a core wait for each other at every step); each worker runs {fit} thread(s). For more "
+                  f"threads per run, use fewer workers (e.g. --workers {max(1, cores // asked)})",
+                  GranularWarning, stacklevel=3)
+    return fit
+
+
 def execute_runs(jobs: list, *, executor=None, workers: int | None = None, progress: bool = True,
                  on_result: Callable[[dict], None] | None = None, desc: str = "runs") -> tuple[list, list]:
     """Submit every job (the arguments of :func:`run_one`) to ``executor`` and wait; ``(failed, lost)``.
@@ -181,7 +208,12 @@ def execute_runs(jobs: list, *, executor=None, workers: int | None = None, progr
     own = executor is None
     if own:
         workers = workers or 1
-        executor = cf.ProcessPoolExecutor(max_workers=workers) if workers > 1 else cf.ThreadPoolExecutor(1)
+        if workers > 1:
+            per = threads_per_worker(workers)
+            executor = cf.ProcessPoolExecutor(max_workers=workers, initializer=override,
+                                              initargs=("GRANULAR_THREADS", per))
+        else:
+            executor = cf.ThreadPoolExecutor(1)
     failed, lost = [], []
     try:
         futs = {executor.submit(run_one, *j): j[4] for j in jobs}
