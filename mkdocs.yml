@@ -148,4 +148,5 @@ nav:
       - Testing: api/testing.md
       - Errors: api/errors.md
   - Development:
+      - Architecture: development/architecture.md
       - Testing: development/testing.md
