@@ -195,6 +195,7 @@ class Simulation:
         self._walls: list[Wall] = []
         self._default_skin = None              # half the smallest site radius (cached by skin)
         self._dt = None if dt is None else check_positive("Simulation", "dt", dt, "pass a positive time step")
+        self._dt_is_default = False     # (True once the default step has been fixed; see the dt property)
         self.dt_fraction = check_positive("Simulation", "dt_fraction", dt_fraction)
         self._skin = None if skin is None else check_positive("Simulation", "skin", skin)
         self.overlap_tolerance = check_positive("Simulation", "overlap_tolerance", overlap_tolerance)
@@ -463,14 +464,25 @@ class Simulation:
 
     @property
     def dt(self) -> float:
-        """The time step (default :meth:`recommended_dt`)."""
+        """The time step [time].
+
+        Default: :meth:`recommended_dt`, fixed when it is first read (the first run) so that a run's
+        steps are all alike and a checkpoint resumes bit-identically. If grains or walls added later
+        make that default unstable (beyond the integrator's stability limit for the new contacts),
+        the next :meth:`run` refuses to start, naming the step the new scene needs: the library does
+        not run an unstable step it chose itself. A step you set (here or in the constructor) is
+        yours: beyond the limit it is only warned about (a :class:`~granular.errors.GranularWarning`),
+        for studying the failure.
+        """
         if self._dt is None:
             self._dt = self.advisor.recommended_dt()
+            self._dt_is_default = True
         return self._dt
 
     @dt.setter
     def dt(self, value: float) -> None:
         self._dt = check_positive("Simulation", "dt", value, "pass a positive time step")
+        self._dt_is_default = False
 
     #: :meth:`recommended_dt` never exceeds this fraction of the largest stable step
     STABILITY_MARGIN = STABILITY_MARGIN
@@ -793,7 +805,7 @@ class Simulation:
             checkpoint_every = int(checkpoint_every)
             end_step = self.state.step + int(steps)
         self._ensure_ready()
-        self.advisor.check_dt(dt)
+        self.advisor.check_dt(dt, chosen_by_default=self._dt_is_default)
         tune_allocator_if_requested()
         ledger = self.energy_ledger
         if ledger:

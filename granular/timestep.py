@@ -66,6 +66,7 @@ class TimeStepAdvisor:
     def __init__(self, sim):
         self.sim = sim
         self._warned_for = None        # (dt, integrator) that check_dt has judged last
+        self._judged_default = None    # (dt, integrator, scene version) whose default step check_dt has judged last
 
     def stiffest_contact(self, wall: bool = False) -> tuple[float, float, float, float]:
         """``(omega0, mass, radius, contact_mass)`` of the stiffest grain-grain (or grain-``wall``) contact.
@@ -209,8 +210,12 @@ class TimeStepAdvisor:
             dt = min(dt, sim.STABILITY_MARGIN * dt_max)
         return dt
 
-    def check_dt(self, dt: float) -> None:
+    def check_dt(self, dt: float, chosen_by_default: bool = False) -> None:
         r"""Warn (a :class:`~granular.errors.GranularWarning`) if ``omega_0 dt`` exceeds the integrator's stability limit.
+
+        With ``chosen_by_default`` (the simulation fixed ``dt`` itself, from an earlier scene) a step
+        beyond the limit is refused instead: a :class:`~granular.errors.GranularError` that names the
+        step the scene needs now (``sim.dt = ...``). :meth:`~granular.Simulation.run` passes it.
 
         The criterion is :meth:`stable_dt`: over the contacts the scene can have (grain-grain with
         two bodies or more, grain-wall with a wall), each at its own :math:`\omega_0` and damping
@@ -229,6 +234,17 @@ class TimeStepAdvisor:
         """
         sim = self.sim
         integ = sim.integrator
+        judged = (dt, id(integ), getattr(sim, "scene_version", None))
+        if chosen_by_default and self._judged_default != judged \
+                and getattr(integ, "stability_limit", None) is not None:
+            self._judged_default = judged        # (judged once per step, integrator and scene)
+            dt_max, kind, w, zeta, limit = self.stable_dt()
+            if kind and 0 < limit and dt > dt_max:
+                raise GranularError(
+                    f"Simulation: the default time step dt={dt:.3g}, fixed for the scene of the first run, is beyond "
+                    f"{integ.name}'s stability limit for the {kind} contacts of the scene now (omega0*dt="
+                    f"{w * dt:.3g} > {limit:.4g}; grains or walls added since need a smaller step). Set "
+                    f"sim.dt = {self.recommended_dt():.3g} (the recommended step for this scene) before the next run")
         if self._warned_for == (dt, id(integ)):
             return
         self._warned_for = (dt, id(integ))
