@@ -1,10 +1,13 @@
 """granular vs LAMMPS on the same scenes, in one run, alternating, on one core.
 
-For each scene (``disks``, ``dimers``; see ``benchmarks/lammps_scenes.py``) and each size N
+For each scene (``disks``, ``dimers``, ``pour``; see ``benchmarks/lammps_scenes.py``) and each size N
 (number of sites = disks), two worker processes are started, one per code, both from the
 same initial arrays: each builds the scene and settles it for the same number of steps
 (not timed, one code after the other); then fixed segments of the same number of steps
-are timed alternately, granular / LAMMPS / granular / LAMMPS (``--repeats`` each). A
+are timed alternately, granular / LAMMPS / granular / LAMMPS (``--repeats`` each). The ``pour``
+(disks dropped into the box, landing while they are timed) is not settled: each of its timed
+segments starts again from the initial arrays (``--pour-time`` of simulated time, default 2.0: the
+lower rows land and the pile grows while the upper ones still fall). A
 process per code and size keeps the peak-memory numbers (peak resident size, VmHWM, minus
 the resident size just before the scene is built) of one size from polluting another.
 
@@ -131,7 +134,14 @@ def worker_main(a) -> None:
         peak_before = _rss_peak()
         t0 = time.perf_counter()
         scene = make_scene(a.scene, a.n, seed=a.seed)
-        runner = LammpsRunner(scene, lmp=lmp, workdir=workdir) if a.worker == "lammps" else GranularRunner(scene)
+
+        def build():
+            if a.worker == "lammps":
+                lmp.command("clear")
+                return LammpsRunner(scene, lmp=lmp, workdir=workdir)
+            return GranularRunner(scene)
+
+        runner = build()
         send(event="ready", build_seconds=time.perf_counter() - t0, n_sites=scene.n_sites,
              n_bodies=scene.n_bodies, scene=scene.summary(), rss_baseline=baseline, rss_peak_before=peak_before)
         for line in sys.stdin:
@@ -141,6 +151,10 @@ def worker_main(a) -> None:
                 t = time.perf_counter()
                 runner.run(cmd["steps"])
                 send(event="settled", seconds=time.perf_counter() - t, observe=runner.observe(), info=runner.info())
+            elif op == "reset":                   # (the pour: the next segment starts from the initial arrays)
+                del runner
+                runner = build()
+                send(event="reset")
             elif op == "time":
                 c = time.process_time()
                 t = time.perf_counter()
@@ -263,6 +277,8 @@ def _mem(fin: dict, n: int) -> dict:
 
 
 def run_case(scene: str, n: int, a, env, settle_steps: int, timed_steps: int) -> dict:
+    from lammps_scenes import FROM_START
+
     rec = {"n_sites_requested": n, "settle_steps": settle_steps, "timed_steps": timed_steps, "repeats": a.repeats,
            "load_average_before": list(os.getloadavg())}
     codes = ["granular"] + ([] if a.no_lammps else ["lammps"])
@@ -280,6 +296,8 @@ def run_case(scene: str, n: int, a, env, settle_steps: int, timed_steps: int) ->
         loops = []
         for _ in range(a.repeats):        # alternate: granular, LAMMPS, granular, LAMMPS
             for c in codes:
+                if scene in FROM_START:
+                    workers[c].ask("reset")
                 m = workers[c].ask("time", steps=timed_steps)
                 times[c].append(m["seconds"])
                 cpu[c].append(m["cpu_seconds"])
@@ -351,6 +369,9 @@ def main(argv=None):
         "repeats": "timed segments per code, alternating (default %(default)s)",
         "out": "JSON output (default benchmarks/results/lammps_compare.json; --quick: lammps_compare_quick.json)"})
     p.add_argument("--pin", type=int, default=None, help="pin both workers to this CPU (os.sched_setaffinity)")
+    p.add_argument("--pour-time", type=float, default=2.0,
+                   help="the pour scene: simulated time of each timed segment, from the initial arrays "
+                        "(default %(default)s: 10 000 steps; quick: a tenth)")
     p.add_argument("--figure", type=Path, default=None,
                    help="figure (default benchmarks/figures/lammps_speed.png; --quick: lammps_speed_quick.png)")
     p.add_argument("--replot", action="store_true", help="only redraw the figure from the existing JSON")
@@ -368,11 +389,11 @@ def main(argv=None):
         plot(json.loads(out.read_text()), fig_path)
         print(f"wrote {fig_path}")
         return None
-    from lammps_scenes import DT, SETTLE_TIME
+    from lammps_scenes import DT, FROM_START, SETTLE_TIME
     sizes = [int(s) for s in (a.sizes or ("400,1000" if a.quick else "1000,4000,16000,64000")).split(",")]
     scenes = [s.strip() for s in a.scenes.split(",") if s.strip()]
-    settle_time = {s: (a.settle_time if a.settle_time is not None else SETTLE_TIME[s] * (0.1 if a.quick else 1.0))
-                   for s in scenes}
+    settle_time = {s: (0.0 if s in FROM_START else a.settle_time if a.settle_time is not None
+                       else SETTLE_TIME[s] * (0.1 if a.quick else 1.0)) for s in scenes}
     target = a.timed_site_steps if a.timed_site_steps is not None else (5e5 if a.quick else 1.5e7)
     env = dict(os.environ)
     for v in THREAD_VARS:
@@ -420,6 +441,8 @@ def main(argv=None):
                                                  "settle_steps": settle_steps, "runs": []})
         for n in sizes:
             timed = max(100, int(round(target / n)))
+            if scene in FROM_START:                   # the pour: a fixed span of simulated time from the start
+                timed = int(round(a.pour_time * (0.1 if a.quick else 1.0) / dt))
             print(f"[{time.perf_counter() - t_start:7.1f}s] {scene} N={n}: settle {settle_steps} steps, "
                   f"time {a.repeats} x {timed} steps per code", file=sys.stderr, flush=True)
             try:

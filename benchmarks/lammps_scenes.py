@@ -6,6 +6,14 @@ Coulomb friction (``granular.LinearSpringDashpot`` = LAMMPS ``gran/hooke/history
 
 ``disks``
     monodisperse disks, diameter 1, mass 1, on a triangular lattice with small random gaps.
+``pour``
+    the disks of ``disks`` (same box, same N), dropped instead of settled: a loose square lattice
+    (pitch 1.5 d, about 48 rows) just above the floor, each disk with a random velocity of up to
+    0.5 sqrt(g d) per component, so that grains collide in flight, land and pile up while the
+    timed steps run. Neighbour lists are rebuilt every few steps (falling grains leave their
+    skin quickly), and contacts form as the pile grows: the cost of list builds and of a changing
+    contact set, which a settled pile hides. Timed from the initial state: every timed segment of
+    both codes starts again from the same arrays (``settle`` 0).
 ``dimers``
     rigid dimers: two disks of diameter 1 whose centres are 0.6 apart, total mass 2 (1 per
     disk), laid as horizontal bricks with small random gaps and tilts. LAMMPS needs
@@ -31,7 +39,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-__all__ = ["Params", "DT", "SETTLE_TIME", "Scene", "make_scene", "GranularRunner", "LammpsRunner", "observables",
+__all__ = ["Params", "DT", "SETTLE_TIME", "FROM_START", "Scene", "make_scene", "GranularRunner", "LammpsRunner", "observables",
            "load_lammps", "input_script", "add_common_arguments"]
 
 
@@ -55,12 +63,16 @@ class Params:
     #                            same depth at every N (wider for more grains), so that it settles in
     #                            the same time and the timed steps see the same contact density
     tilt: float = 0.01         # dimers: random tilt amplitude [rad]
+    pour_pitch: float = 1.5    # pour: lattice pitch [d]
+    pour_speed: float = 0.5    # pour: random velocity amplitude per component [sqrt(g d)]
 
 
-DT = {"disks": 2e-4, "dimers": 1e-4}   # ~ t_c/50 (disk on a wall: t_c = pi/sqrt(kn/m) ~ 0.01)
+DT = {"disks": 2e-4, "dimers": 1e-4, "pour": 2e-4}   # ~ t_c/50 (disk on a wall: t_c = pi/sqrt(kn/m) ~ 0.01)
 # settling before timing [time units]: the 32-row layer has landed, stopped bouncing and reached
 # its final coordination (about 3.8 contacts per disk, 1.9 per dimer site) by then, at every N
-SETTLE_TIME = {"disks": 1.5, "dimers": 2.0}
+SETTLE_TIME = {"disks": 1.5, "dimers": 2.0, "pour": 0.0}
+#: scenes timed from their initial state, every segment afresh (the pour: its cost changes as it lands)
+FROM_START = {"pour"}
 
 
 @dataclass
@@ -81,6 +93,12 @@ class Scene:
     body_mass: float
     body_inertia: float
     params: Params = field(default_factory=Params)
+    body_v: np.ndarray | None = None   # (nb, 2) initial velocities (None: at rest)
+
+    @property
+    def grain(self) -> str:
+        """``"disk"`` or ``"dimer"``: what a body is."""
+        return "dimer" if self.name == "dimers" else "disk"
 
     def summary(self) -> dict:
         return {"scene": self.name, "sites": self.n_sites, "bodies": self.n_bodies, "dt": self.dt,
@@ -131,8 +149,24 @@ def make_scene(name: str, n_sites: int, seed: int = 0, params: Params | None = N
         site_xy[1::2, 0], site_xy[1::2, 1] = xy[:, 0] + h * c, xy[:, 1] + h * s   # (-e/2, 0), (+e/2, 0)
         site_body, m = np.repeat(np.arange(nb), 2), 2
         mass, inertia = 2 * p.site_mass, _dimer_inertia(p)
+    elif name == "pour":
+        nb = int(n_sites)
+        # the box of the disks scene for the same N (its 32-row pile, same width)
+        cols_dense = max(4, -(-nb // p.rows))
+        width = d + 2 * margin + (cols_dense - 1) * (d + gap) + (d + gap) / 2
+        pitch = p.pour_pitch * d
+        cols = max(2, int((width - d - 2 * margin) // pitch) + 1)
+        k = np.arange(nb)
+        row, col = k // cols, k % cols
+        x = r + margin + col * pitch + (row % 2) * min(pitch / 2, width - d - 2 * margin - (cols - 1) * pitch)
+        y = r + margin + row * pitch
+        xy = np.column_stack([x, y]) + rng.uniform(-jit, jit, (nb, 2))
+        angle = np.zeros(nb)
+        site_xy, site_body, m = xy.copy(), np.arange(nb), 1
+        mass, inertia = p.site_mass, 0.5 * p.site_mass * r * r
+        body_v = rng.uniform(-1.0, 1.0, (nb, 2)) * p.pour_speed * math.sqrt(p.gravity * d)
     else:
-        raise ValueError(f"unknown scene {name!r}; use 'disks' or 'dimers'")
+        raise ValueError(f"unknown scene {name!r}; use 'disks', 'pour' or 'dimers'")
     top = float(site_xy[:, 1].max()) + r
     height = 1.5 * top + 5.0
     # the lattice must start without any overlap (grain-grain and grain-wall)
@@ -143,7 +177,8 @@ def make_scene(name: str, n_sites: int, seed: int = 0, params: Params | None = N
     if pairs.size or site_xy[:, 0].min() < r or site_xy[:, 0].max() > width - r or site_xy[:, 1].min() < r:
         raise RuntimeError(f"make_scene({name!r}, {n_sites}): the initial lattice overlaps")
     return Scene(name, site_xy.shape[0], nb, DT[name], float(width), float(height), xy, angle, site_xy,
-                 site_body, m, float(mass), float(inertia), p)
+                 site_body, m, float(mass), float(inertia), p,
+                 body_v=body_v if name == "pour" else None)
 
 
 def observables(scene: Scene, body_xy, body_v, omega, site_xy) -> dict:
@@ -198,13 +233,14 @@ class GranularRunner:
                                     gravity=(0.0, -p.gravity), dt=scene.dt, skin=p.skin,
                                     energy_ledger=os.environ.get("GRANULAR_BENCH_LEDGER", "0") == "1",
                                     engine=os.environ.get("GRANULAR_ENGINE", "auto"))
-        if scene.name == "disks":
+        if scene.grain == "disk":
             grain = Disk(diameter=p.diameter, mass=p.site_mass)
         else:
             grain = Dimer(elongation=p.elongation, diameter=p.diameter, mass=2 * p.site_mass)
         if abs(grain.mass - scene.body_mass) > 1e-12 or abs(grain.inertia - scene.body_inertia) > 1e-12:
             raise RuntimeError("granular grain and scene disagree on mass/inertia")
-        sim.add_grains(grain, scene.body_xy, angles=scene.angle)
+        sim.add_grains(grain, scene.body_xy, angles=scene.angle,
+                       velocities=None if scene.body_v is None else scene.body_v)
         sim.state.update_sites()
         x, y = sim.state.site_pos
         if not np.allclose(np.column_stack([x, y]), scene.site_xy, atol=1e-12):
@@ -301,7 +337,7 @@ def add_common_arguments(parser, *, sizes, scenes: str, repeats: int, timed_site
     """
     from pathlib import Path
     h = {"sizes": "comma-separated site counts (default %(default)s)",
-         "scenes": "comma-separated: disks, dimers (default %(default)s)",
+         "scenes": "comma-separated: disks, dimers, pour (default %(default)s)",
          "repeats": "timed segments per configuration, alternating (default %(default)s)",
          "timed_site_steps": "site-steps per timed segment: steps = max(100, this/N) (default %(default)s)",
          "settle_time": "settling before timing, in time units (default: lammps_scenes.SETTLE_TIME, 1.5 for "
@@ -366,6 +402,10 @@ class LammpsRunner:
                 for b in range(scene.n_bodies):
                     f.write(f"{b + 1} {scene.body_mass!r} {float(scene.body_xy[b, 0])!r} {float(scene.body_xy[b, 1])!r} 0.0 "
                             f"{izz / 2!r} {izz / 2!r} {izz!r} 0 0 0 0 0 0 0 0 0 0 0 0\n")
+        if scene.body_v is not None:              # (the pour: initial velocities, atom order = tag order)
+            vel = L.numpy.extract_atom("v")
+            tag = L.numpy.extract_atom("id")[:n]
+            vel[:n, :2] = scene.body_v[tag - 1]
         L.commands_string(after)
         self.steps = 0
 
@@ -388,7 +428,7 @@ class LammpsRunner:
     def observe(self) -> dict:
         x, v, w = self._atoms()
         s = self.scene
-        if s.name == "disks":
+        if s.grain == "disk":
             return observables(s, x, v, w, x)
         # dimers: equal masses, so the centre of mass and its velocity are the means of the two atoms;
         # fix rigid/small gives every atom of a body the body's angular velocity
