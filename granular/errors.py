@@ -29,6 +29,9 @@ __all__ = [
     "GranularError",
     "SimulationDiverged",
     "GranularWarning",
+    "EngineFallbackWarning",
+    "ConformanceError",
+    "KernelCompileError",
     "check_positive",
     "check_nonnegative",
     "check_finite",
@@ -44,6 +47,27 @@ class GranularError(ValueError):
 
 class GranularWarning(UserWarning):
     """Warned for legal but risky input, e.g. a time step beyond the integrator's stability limit."""
+
+
+class EngineFallbackWarning(GranularWarning):
+    """Warned once per reason and process when ``engine="auto"`` runs a scene on the numpy engine instead of
+    the compiled one (the message says which piece has no compiled kernel and how to give it one)."""
+
+
+class KernelCompileError(GranularError):
+    """Raised when Numba cannot compile a :class:`~granular.contact_laws.ScalarLaw`'s ``kernel``: the message
+    names the kernel, its file and line, and gives Numba's whole message."""
+
+
+class ConformanceError(AssertionError):
+    """Raised by a conformance check of :mod:`granular.testing` when the object under test breaks the rule
+    the check tests ("your law is wrong"); the message names the check, the object and the failing case.
+
+    It is an :class:`AssertionError`, so ``pytest.raises(AssertionError)`` and ``except AssertionError``
+    catch it, and it is raised explicitly (not by an ``assert`` statement), so ``python -O`` does not
+    silence a check. Malformed *input* to a check (an unknown check name, a negative ``max_overlap``)
+    raises :class:`GranularError` instead.
+    """
 
 
 class SimulationDiverged(RuntimeError):
