@@ -81,10 +81,10 @@ import numbers
 import numpy as np
 
 from ..contacts import Contacts
-from ..errors import GranularError
+from ..errors import GranularError, KernelCompileError
 from .base import ContactForces, ContactLaw
 
-__all__ = ["ScalarLaw", "MAX_SCALAR_PARAMETERS"]
+__all__ = ["ScalarLaw", "MAX_SCALAR_PARAMETERS", "kernel_compile_error"]
 
 #: the most parameters a :class:`ScalarLaw` may have (the compiled engine's law slot holds 7)
 MAX_SCALAR_PARAMETERS = 7
@@ -201,3 +201,40 @@ class ScalarLaw(ContactLaw):
     def normal_dissipative_force(self, c: Contacts, fn: np.ndarray) -> np.ndarray:
         """:math:`f_n^{diss}` as the kernel returns it."""
         return self._run(c, 0.0)[1]
+
+
+def kernel_compile_error(cls, err: BaseException) -> KernelCompileError:
+    """The :class:`~granular.errors.KernelCompileError` for a ``kernel`` of ``cls`` that Numba did not compile.
+
+    The message names the kernel (``Class.kernel``), the file and line where it is defined, and gives
+    Numba's whole message (its colours removed, nothing cut: Numba says there which line of the
+    kernel and which operation it could not type), then what a kernel may contain.
+
+    Example
+    -------
+    >>> class Bad(ScalarLaw):
+    ...     @staticmethod
+    ...     def kernel(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1, dt, p):
+    ...         return overlap, 0.0, 0.0, h0, h1
+    >>> msg = str(kernel_compile_error(Bad, TypeError("Failed in nopython mode pipeline")))
+    >>> msg.startswith("Bad.kernel (defined in ") and "Failed in nopython mode pipeline" in msg
+    True
+    """
+    import inspect
+    import re
+    func = getattr(cls, "kernel", None)
+    func = getattr(func, "__func__", func)
+    try:
+        where = f"defined in {inspect.getsourcefile(func)}, line {inspect.getsourcelines(func)[1]}"
+    except (OSError, TypeError):
+        code = getattr(func, "__code__", None)
+        where = (f"defined in {code.co_filename}, line {code.co_firstlineno}" if code is not None
+                 else "source not found")
+    plain = re.sub(r"\x1b\[[0-9;]*m", "", str(err)).strip()
+    return KernelCompileError(
+        f"{cls.__qualname__}.kernel ({where}) does not compile with Numba. Numba says ({type(err).__name__}):\n"
+        f"{plain}\n"
+        "A kernel may use arithmetic and NumPy element-wise functions on its scalar inputs (np.minimum, np.abs, "
+        "np.sign, np.sqrt, ...), no `if` on them, no np.where, no Python objects or functions Numba cannot "
+        "compile (call only other @numba.njit functions), and must return 5 numbers: see "
+        "granular.contact_laws.scalar and docs/how-to/write-a-contact-law.md")

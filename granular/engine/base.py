@@ -51,7 +51,7 @@ import numpy as np
 from ..errors import GranularError
 
 __all__ = ["Engine", "EngineChoice", "ContactMemory", "ENGINE_NAMES", "resolve_engine_name", "default_engine_name",
-           "numba_available", "resolve_threads", "default_threads", "threads_that_run"]
+           "numba_available", "resolve_threads", "default_threads", "threads_that_run", "warn_fallback"]
 
 #: the engines ``Simulation(engine=...)`` accepts
 ENGINE_NAMES = ("auto", "compiled", "numpy", "reference")
@@ -178,6 +178,39 @@ class Engine(ABC):
         return f"{type(self).__name__}()"
 
 
+#: the fallback reasons :func:`warn_fallback` has warned about in this process
+_WARNED_FALLBACKS: set = set()
+
+
+def warn_fallback(reason: str) -> bool:
+    """Warn (:class:`~granular.errors.EngineFallbackWarning`) that ``engine="auto"`` runs on numpy, once per reason.
+
+    ``engine="auto"`` picks the compiled engine when it can; when it cannot, the run still works (on
+    the numpy engine, several times slower), and this says why, once per distinct reason and
+    process, so that a sweep of a thousand runs warns once. Returns whether it warned.
+    ``sim.engine_report()["engine_reason"]`` keeps the reason of every run.
+
+    Example
+    -------
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     first, again = warn_fallback("demo: no kernel"), warn_fallback("demo: no kernel")
+    >>> first, again, caught[0].category.__name__
+    (True, False, 'EngineFallbackWarning')
+    """
+    import warnings
+
+    from ..errors import EngineFallbackWarning
+    if reason in _WARNED_FALLBACKS:
+        return False
+    _WARNED_FALLBACKS.add(reason)
+    warnings.warn(f"{reason}. The run uses the numpy engine (correct, but slower); "
+                  "sim.engine_report()['engine_reason'] keeps this reason. Pass engine='numpy' to choose it "
+                  "without this warning.", EngineFallbackWarning, stacklevel=4)
+    return True
+
+
 class EngineChoice:
     """Which engine a simulation's runs use, and why: the engine asked for, the one chosen, the reason.
 
@@ -252,6 +285,7 @@ class EngineChoice:
             raise GranularError("Simulation: engine='compiled' cannot run this scene: " + "; ".join(why)
                                 + ". Use engine='auto' (compiled where it can, numpy otherwise) or engine='numpy'")
         self.used, self.reason = "numpy", "engine='auto' chose numpy: " + "; ".join(why)
+        warn_fallback(self.reason)
         return "numpy"
 
     def report(self, sim) -> dict:

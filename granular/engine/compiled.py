@@ -369,8 +369,9 @@ def compile_user_law(law):
 
     Raises
     ------
-    GranularError
-        If Numba cannot compile the kernel (the message says why and what a kernel may contain).
+    KernelCompileError
+        (a :class:`~granular.errors.GranularError`) if Numba cannot compile the kernel: the message names
+        the kernel, its file and line, and gives Numba's whole message.
 
     Example
     -------
@@ -404,14 +405,9 @@ def compile_user_law(law):
         ns = {"_kernel": numba.njit(cls.kernel)}
         exec(compile(src, f"<compiled kernel of {cls.__name__}>", "exec"), ns)
         cf = numba.cfunc(K.USER_LAW_SIGNATURE)(ns["_wrapper"])
-    except Exception as err:  # numba's typing errors are long and coloured: keep the first lines, plain
-        import re
-        plain = re.sub(r"\x1b\[[0-9;]*m", "", str(err)).strip()
-        first = " ".join(plain.splitlines()[:4])[:400]
-        raise GranularError(f"{cls.__name__}.kernel does not compile with Numba ({type(err).__name__}: {first}); a "
-                            "kernel may use arithmetic and NumPy element-wise functions on its scalar inputs "
-                            "(np.minimum, np.abs, np.sign, np.sqrt, ...), no `if` on them, no np.where, no Python "
-                            "objects, and must return 5 numbers: see granular.contact_laws.scalar") from None
+    except Exception as err:  # numba's typing errors: the whole message, with the kernel's file and line
+        from ..contact_laws.scalar import kernel_compile_error
+        raise kernel_compile_error(cls, err) from None
     _USER_KERNELS[key] = cf
     return cf, time.perf_counter() - t0
 
@@ -494,7 +490,9 @@ class CompiledEngine(Engine):
         table = law_table(sim.law, sim.state.site_material, [w.material for w in sim.walls if w.active])
         if isinstance(table, str):
             why.append(table + " (kernels: GallasSokolowski, LinearSpringDashpot, HertzMindlin, each optionally in "
-                       "RollingResistance, and MaterialTables of them)")
+                       "RollingResistance, and MaterialTables of them); to run a law of your own compiled, write it "
+                       "as a granular.contact_laws.ScalarLaw: one function of one contact that Numba compiles into "
+                       "the loop (docs/how-to/write-a-contact-law.md, 'Make it run compiled')")
         users = _scalar_laws(sim.law)
         classes = sorted({type(x).__name__ for x in users})
         if len(classes) > 1:

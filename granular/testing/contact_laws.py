@@ -381,11 +381,13 @@ def _regime(law, c: Contacts, k: int, dt: float) -> str:
         return "not slipping (v_t = 0)"
     one = c.subset(np.array([k]))
     f0 = law.evaluate(one, dt).tangential[0]
-    nudged = one.copy()
-    nudged.vt = one.vt * (1.0 + 1e-6)
-    nudged.history = one.history * (1.0 + 1e-6) + 1e-6 * np.abs(one.vt) * dt
-    f1 = law.evaluate(nudged, dt).tangential[0]
-    if abs(f1 - f0) <= 1e-12 * max(abs(f0), 1e-300):
+    changed = False
+    for field in ("vt", "history"):                   # nudge the slip, then the memory: does f_t follow?
+        nudged = one.copy()
+        setattr(nudged, field, getattr(one, field) * (1.0 + 1e-6))
+        f1 = law.evaluate(nudged, dt).tangential[0]
+        changed = changed or abs(f1 - f0) > 1e-13 * max(abs(f0), 1e-300)
+    if not changed:
         return "sliding (|f_t| at the Coulomb limit)"
     return "sticking (|f_t| below the Coulomb limit)"
 
