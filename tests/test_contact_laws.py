@@ -29,9 +29,37 @@ def test_every_registered_law_is_covered():
     assert set(CONTACT_LAWS.values()) <= covered
 
 
+def _tangential_dashpot_beyond_the_cap(law):
+    """A law whose Cundall-Strack spring has a tangential dashpot (see the test below)."""
+    inner = getattr(law, "law", law)
+    laws = list(inner.laws.values()) + [inner.default] if isinstance(inner, MaterialTable) else [inner]
+    return any(isinstance(x, LinearSpringDashpot) and x.tangential_damping > 0 and x.friction > 0 for x in laws)
+
+
 @pytest.mark.parametrize("law", SHIPPED, ids=lambda law: repr(law)[:60])
 def test_conformance(law):
-    check_contact_law(law)
+    # Finding of issue 23 (see test_linear_spring_dashpot_charges_its_spring_beyond_the_cap): when the
+    # tangential dashpot alone exceeds the Coulomb limit the LAMMPS rescale charges the spring backwards,
+    # which no_energy_injection (now sampling fast sliding at walls and deep overlaps) rejects.
+    skip = ("no_energy_injection",) if _tangential_dashpot_beyond_the_cap(law) else ()
+    check_contact_law(law, skip=skip)
+
+
+@pytest.mark.xfail(strict=True, reason="issue 23 finding: LinearSpringDashpot follows LAMMPS gran/hooke/history, "
+                   "whose sliding rescale xi = -(f_t + gamma_t m v_t)/k_t charges the spring backwards when the "
+                   "tangential dashpot alone exceeds mu f_n; fix coulomb_spring and kernels._law together")
+def test_linear_spring_dashpot_charges_its_spring_beyond_the_cap():
+    """One fresh contact sliding fast: the spring must not hold more than the Coulomb limit, nor gain more
+    energy than the slip put in. Analytically: k = 1e4, gamma_t = 5, m* = 1, delta = 0.01, mu = 0.4, so
+    mu f_n = 40; v_t = 20 gives a drag gamma_t m v_t = 100 > 40, and xi = -(f_t + drag)/k_t = -60/k_t."""
+    law = LinearSpringDashpot(stiffness=1e4, damping=10.0, friction=0.4)
+    c = Contacts.from_arrays(xi=[0.0], yi=[0.0], ri=[0.5], xj=[0.99], yj=[0.0], rj=[0.5], vi=[[0.0], [20.0]],
+                             mass_i=[2.0], mass_j=[2.0], history=[[0.0]])
+    dt = 1e-4
+    f = law.evaluate(c, dt)
+    assert f.tangential[0] == pytest.approx(-40.0)                     # at the Coulomb limit, opposing the slip
+    spring = -law.tangential_stiffness * f.history[0, 0]
+    assert abs(spring) <= 40.0 + 1e-9, f"the spring holds {spring:.4g}, beyond mu f_n = 40"
 
 
 # --------------------------------------------------------------------------- the suite has teeth

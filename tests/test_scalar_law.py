@@ -64,8 +64,8 @@ def test_shipped_example_passes_the_contact_law_suite():
 
 @needs_numba
 def test_compiled_kernel_matches_numpy_and_the_check_can_fail(monkeypatch):
-    assert check_scalar_kernel(ScalarSpringDashpot()) == 64
-    assert check_scalar_kernel(Cohesive()) == 64
+    assert check_scalar_kernel(ScalarSpringDashpot()) == 144 * 40      # every sample at every step
+    assert check_scalar_kernel(Cohesive()) == 144 * 40
     law = Cohesive()
     real = ScalarLaw.evaluate
 
@@ -75,7 +75,7 @@ def test_compiled_kernel_matches_numpy_and_the_check_can_fail(monkeypatch):
         return f
 
     monkeypatch.setattr(Cohesive, "evaluate", off_by_a_little)
-    with pytest.raises(AssertionError, match="compiled kernel's normal differs"):
+    with pytest.raises(AssertionError, match="compiled kernel's f_n is"):
         check_scalar_kernel(law)
 
 
@@ -115,8 +115,9 @@ def test_auto_falls_back_with_a_reason():
     sim = _scene(Broken(), "auto")
     sim.run(steps=2)
     rep = sim.engine_report()
-    assert rep["engine"] == "numpy" and "Broken.kernel does not compile" in rep["engine_reason"]
-    with pytest.raises(GranularError, match=r"Broken.kernel does not compile with Numba .*no `if`") as err:
+    assert rep["engine"] == "numpy" and "Broken.kernel (defined in " in rep["engine_reason"]
+    assert "does not compile with Numba" in rep["engine_reason"]
+    with pytest.raises(GranularError, match=r"(?s)Broken.kernel \(defined in .*, line \d+\) does not compile with Numba.*no `if`") as err:
         _scene(Broken(), "compiled").run(steps=2)
     assert "\x1b[" not in str(err.value)
 

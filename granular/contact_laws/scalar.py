@@ -232,7 +232,7 @@ def kernel_compile_error(cls, err: BaseException) -> KernelCompileError:
                  else "source not found")
     plain = re.sub(r"\x1b\[[0-9;]*m", "", str(err)).strip()
     return KernelCompileError(
-        f"{cls.__qualname__}.kernel ({where}) does not compile with Numba. Numba says ({type(err).__name__}):\n"
+        f"{cls.__name__}.kernel ({where}) does not compile with Numba. Numba says ({type(err).__name__}):\n"
         f"{plain}\n"
         "A kernel may use arithmetic and NumPy element-wise functions on its scalar inputs (np.minimum, np.abs, "
         "np.sign, np.sqrt, ...), no `if` on them, no np.where, no Python objects or functions Numba cannot "
