@@ -310,3 +310,23 @@ def test_auto_fallback_warns_once_per_reason():
     assert "engine='auto' chose numpy" in str(fallbacks[0].message)
     if numba_available()[0]:
         assert "OnceSpring has no compiled kernel" in str(fallbacks[0].message)
+
+
+# ------------------------------------------------------------------------- check_engine with a law
+def test_check_engine_runs_a_users_law_through_deep_wall_contacts():
+    from granular.testing import check_engine
+    good = GallasSokolowski(young=1e4, dissipation=30.0, shear_dissipation=30.0, friction=0.3)
+    report = check_engine("numpy", law=good, seeds=(0,), steps=30, skip=("restart_bit_exact",))
+    assert list(report["scenes"]) == ["contact-sweep[0]"]
+    assert all(n > 0 for n in report["scenes"]["contact-sweep[0]"]["contacts"].values())
+    bad = WallPushFriction(young=1e4, dissipation=30.0, shear_dissipation=30.0, friction=0.3)
+    with pytest.raises(ConformanceError, match="dissipation: contact-sweep"):
+        check_engine("numpy", law=bad, seeds=(0,), steps=30, skip=("restart_bit_exact",))
+
+
+@needs_numba
+def test_check_engine_compiled_catches_a_kernel_that_differs_from_numpy():
+    from granular.testing import check_engine
+    check_engine("compiled", law=KernelSticky(bug=False), seeds=(0,), steps=30, skip=("restart_bit_exact",))
+    with pytest.raises(ConformanceError, match="reference: contact-sweep"):
+        check_engine("compiled", law=KernelSticky(), seeds=(0,), steps=30, skip=("restart_bit_exact",))

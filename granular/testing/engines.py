@@ -7,7 +7,7 @@ use every kind of piece (:func:`engine_scenes`: disks and rigid clusters, fixed 
 rough, moving, removed and user-written walls, laws with and without memory, rolling resistance,
 a material table), runs each for ``steps`` steps with the engine under test, so that contacts,
 motion and contact memory exist, and then checks the engine's state. Each check raises an
-``AssertionError`` naming the check, the scene and the numbers.
+:class:`~granular.errors.ConformanceError` (an ``AssertionError``) naming the check, the scene and the numbers.
 
 The checks
 ----------
@@ -66,11 +66,13 @@ from typing import Callable
 import numpy as np
 
 from ..contact_laws.scalar import ScalarLaw
+from ..errors import ConformanceError
 from ..walls.flat import FlatWall
 from ..walls.motion import Motion
 
 __all__ = ["check_engine", "engine_scenes", "ENGINE_CHECKS", "compare_forces", "compare_contact_sets",
            "position_rounding", "deposit", "hold", "UserFlatWall", "ScalarSpringDashpot", "ENERGY_TOLERANCE",
+           "contact_sweep",
            "ROUNDING_ULPS"]
 
 #: largest rise of the total energy between two samples of the ``dissipation`` check, as a fraction
@@ -276,7 +278,7 @@ def _sim(engine: str, law, walls=(), gravity=(0.0, -9.81), integrator="velocity-
     return Simulation(law=law, walls=list(walls), gravity=gravity, engine=engine, integrator=integrator)
 
 
-def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
+def engine_scenes(seed: int = 0, *, max_overlap: float = 0.5) -> list[tuple[str, Callable]]:
     r"""Small random scenes that together use every kind of piece an engine must handle.
 
     Returns ``(name, factory)`` pairs; ``factory(engine)`` builds a fresh, ready
@@ -315,6 +317,10 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
     ``user-walls``         disks and dimers on a :class:`UserFlatWall` belt sliding along itself, a
                            static :class:`UserFlatWall` and a ``FlatWall`` beside them;
                            ``LinearSpringDashpot``
+    ``contact-sweep``      :func:`contact_sweep`: columns of disks pressed between a ``FlatWall`` and a
+                           ``SphereWall`` at overlaps up to ``max_overlap`` of the radius, breathing,
+                           sliding and sticking; no gravity;
+                           ``GallasSokolowski``, ``HertzMindlin`` or :class:`ScalarSpringDashpot` by seed
     =====================  ==============================================================================
 
     Every piece of the first six scenes has a compiled kernel (:mod:`granular.engine.compiled`);
@@ -325,7 +331,7 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
     -------
     >>> scenes = engine_scenes(0)
     >>> [name for name, _ in scenes]
-    ['disks', 'clusters-fixed', 'moving-rolling', 'materials-rolling', 'free-clusters', 'scalar-law', 'user-walls']
+    ['disks', 'clusters-fixed', 'moving-rolling', 'materials-rolling', 'free-clusters', 'scalar-law', 'user-walls', 'contact-sweep']
     >>> sim = dict(scenes)["disks"]("numpy")
     >>> sim.state.n_bodies, [w.name for w in sim.walls]
     (36, ['floor', 'left', 'right'])
@@ -463,7 +469,63 @@ def engine_scenes(seed: int = 0) -> list[tuple[str, Callable]]:
 
     return [("disks", disks), ("clusters-fixed", clusters_fixed), ("moving-rolling", moving_rolling),
             ("materials-rolling", materials_rolling), ("free-clusters", free_clusters), ("scalar-law", scalar_law),
-            ("user-walls", user_walls)]
+            ("user-walls", user_walls), ("contact-sweep", contact_sweep(None, max_overlap=max_overlap, seed=seed))]
+
+
+def contact_sweep(law=None, *, max_overlap: float = 0.5, seed: int = 0) -> Callable:
+    r"""A scene of every kind of contact at every depth: ``factory(engine)`` builds it (gravity off).
+
+    Eight columns of two unit disks (diameter 1, mass 1) stand between a ``FlatWall`` floor and a
+    sphere of a ``SphereWall`` (diameter 1), every contact pressed to an overlap from
+    :math:`10^{-3}` to 0.9 of ``max_overlap`` (a fraction of the smaller radius, log-spaced over the
+    columns) so that the forces about balance and the contacts last (3 % off balance: they breathe,
+    approaching and receding); the disks are launched sideways to slide (speed 1) or stick
+    (1e-3), with spins. It is the engine checks' counterpart of :func:`~granular.testing.contact_samples`:
+    deep contacts, wall contacts, sliding and sticking, with the forces, memory and energy of the
+    engine under test compared with the reference's. ``law`` (default: ``GallasSokolowski``,
+    ``HertzMindlin`` or :class:`ScalarSpringDashpot`, by ``seed``) lets
+    :func:`check_engine` run a user's law through every engine.
+
+    Example
+    -------
+    >>> sim = contact_sweep(max_overlap=0.5)("numpy")
+    >>> sim.state.n_bodies, [w.name for w in sim.walls]
+    (16, ['floor', 'spheres'])
+    >>> 0.43 < float(0.5 - sim.state.q[1, :8].min()) / 0.5 < 0.47     # the deepest floor contact, in radii
+    True
+    """
+    from ..contact_laws import GallasSokolowski, HertzMindlin
+    from ..grains import Disk
+    from ..walls import FlatWall as Flat, RoughWall
+    if law is None:
+        law = [GallasSokolowski(young=1e4, dissipation=30.0, shear_dissipation=30.0, friction=0.3),
+               HertzMindlin(stiffness=1e6, damping=3000.0, friction=0.4),
+               ScalarSpringDashpot(stiffness=1e4, damping=40.0, friction=0.5)][seed % 3]
+
+    def factory(engine):
+        from ..simulation import Simulation
+        from ..walls import SphereWall
+        rng = np.random.default_rng([seed, 99])
+        # columns floor | disk | disk | sphere, each contact pressed so that the forces balance (the Hertz
+        # force k sqrt(R* d) d needs a deeper grain-grain and sphere contact, R* = 1/4, than the floor's 1/2)
+        hertz = isinstance(law, HertzMindlin) or isinstance(getattr(law, "law", None), HertzMindlin)
+        deeper = 2.0 ** (1.0 / 3.0) if hertz else 1.0
+        depth = 0.5 * max_overlap * 0.9 / deeper * np.geomspace(1e-3, 1.0, 8)   # floor overlaps [length]
+        depth = depth * (1.0 + 0.03 * rng.choice([-1.0, 1.0], 8))               # a little off: they breathe
+        x = 3.0 * np.arange(8)
+        ya = 0.5 - depth
+        yb = ya + 1.0 - deeper * depth
+        ys = yb + 1.0 - deeper * depth
+        spheres = SphereWall(np.column_stack([x, ys]), 1.0, name="spheres")
+        pos = np.vstack([np.column_stack([x, ya]), np.column_stack([x, yb])])
+        vt = np.where(np.arange(16) % 2 == 0, 1.0, 1e-3) * rng.choice([-1.0, 1.0], 16)   # sliding / sticking
+        vel = np.column_stack([vt, rng.normal(0.0, 1e-3, 16)])
+        sim = Simulation(law=law, walls=[Flat((-2.0, 0.0), (26.0, 0.0), name="floor"), spheres], gravity=(0.0, 0.0),
+                         engine=engine, overlap_tolerance=max(0.05, max_overlap),
+                         max_overlap=min(1.0, 1.5 * max_overlap))
+        sim.add_grains(Disk(1.0, mass=1.0), pos, velocities=vel, omegas=rng.normal(0.0, 0.5, 16))
+        return sim
+    return factory
 
 
 # ============================================================================================ comparisons
@@ -539,7 +601,7 @@ def position_rounding(law, sets, x, y, dt: float) -> dict:
 
 def compare_forces(forces, reference, *, rtol: float = 1e-12, length: float = 1.0, floor: float = 0.0,
                    scene: str = "") -> dict:
-    r"""Check an engine's per-body forces against the reference's; raise ``AssertionError`` if they differ.
+    r"""Check an engine's per-body forces against the reference's; raise :class:`~granular.errors.ConformanceError` if they differ.
 
     With :math:`S_F = \max_b \max(|F^{ref}_{x,b}|, |F^{ref}_{y,b}|)` the scene's force scale,
     :math:`S_\tau = \max(\max_b |\tau^{ref}_b|,\ S_F\,\ell)` its torque scale (``length``
@@ -582,26 +644,26 @@ def compare_forces(forces, reference, *, rtol: float = 1e-12, length: float = 1.
     >>> compare_forces(1.001 * ref, ref, scene="demo")
     Traceback (most recent call last):
     ...
-    AssertionError: forces_match_reference: demo: fx, fy differ from the reference by up to 1.000e-03 at body 0 ...
+    granular.errors.ConformanceError: forces_match_reference: demo: fx, fy differ from the reference by up to 1.000e-03 at body 0 ...
     """
     F = np.asarray(forces, dtype=np.float64)
     R = np.asarray(reference, dtype=np.float64)
     if not (F.shape == R.shape and F.ndim == 2 and F.shape[0] == 3):
-        raise AssertionError(f"forces_match_reference: {scene}: the engine's forces have shape {F.shape}, the "
+        raise ConformanceError(f"forces_match_reference: {scene}: the engine's forces have shape {F.shape}, the "
                              f"reference's {R.shape}; both must be (3, n_bodies)")
     if not np.isfinite(F).all():
-        raise AssertionError(f"forces_match_reference: {scene}: the engine's forces are not all finite")
+        raise ConformanceError(f"forces_match_reference: {scene}: the engine's forces are not all finite")
     f_scale = max(_max_abs(R[:2]), 1e-300)
     t_scale = max(_max_abs(R[2]), f_scale * float(length), 1e-300)
     df = np.abs(F[:2] - R[:2]).max(axis=0) if F.shape[1] else np.zeros(0)
     dt = np.abs(F[2] - R[2])
     worst_f, worst_t = (float(df.max()), float(dt.max())) if df.size else (0.0, 0.0)
     if not worst_f <= rtol * f_scale + floor:
-        raise AssertionError(f"forces_match_reference: {scene}: fx, fy differ from the reference by up to "
+        raise ConformanceError(f"forces_match_reference: {scene}: fx, fy differ from the reference by up to "
                              f"{worst_f:.3e} at body {int(np.argmax(df))} ({worst_f / f_scale:.3e} of the force scale "
                              f"{f_scale:.3e} = max |F|; allowed rtol {rtol:g} of it + rounding {floor:.3e})")
     if not worst_t <= rtol * t_scale + floor * float(length):
-        raise AssertionError(f"forces_match_reference: {scene}: torques differ from the reference by up to "
+        raise ConformanceError(f"forces_match_reference: {scene}: torques differ from the reference by up to "
                              f"{worst_t:.3e} at body {int(np.argmax(dt))} ({worst_t / t_scale:.3e} of the torque "
                              f"scale {t_scale:.3e}; allowed rtol {rtol:g} of it + rounding {floor * length:.3e})")
     return {"force_error": worst_f / f_scale, "torque_error": worst_t / t_scale, "force_scale": f_scale,
@@ -670,7 +732,7 @@ def compare_contact_sets(engine_sets, reference_sets, *, n_sites: int, n_element
         if not np.array_equal(a, b):
             only_e = np.setdiff1d(a, b)[:5].tolist()
             only_r = np.setdiff1d(b, a)[:5].tolist()
-            raise AssertionError(
+            raise ConformanceError(
                 f"memory_matches_reference: {scene}: the engine's touching {kind!r} contacts differ from the "
                 f"reference's: {a.shape[0]} vs {b.shape[0]}; keys only in the engine {only_e}, only in the "
                 f"reference {only_r}")
@@ -683,7 +745,7 @@ def compare_contact_sets(engine_sets, reference_sets, *, n_sites: int, n_element
         for kd in kinds:
             d = _max_abs(eng[kd][q] - ref[kd][q])
             if not d <= rtol * scales[q] + allowed[q]:
-                raise AssertionError(f"memory_matches_reference: {scene}: {q} force of the {kd!r} contacts differs "
+                raise ConformanceError(f"memory_matches_reference: {scene}: {q} force of the {kd!r} contacts differs "
                                      f"from the reference by {d:.3e}, {d / scales[q]:.3e} of the scale "
                                      f"{scales[q]:.3e} (allowed rtol {rtol:g} of it + rounding {allowed[q]:.3e})")
             f_err = max(f_err, d / scales[q])
@@ -696,7 +758,7 @@ def compare_contact_sets(engine_sets, reference_sets, *, n_sites: int, n_element
                 d = _max_abs(eng[kd][q][row] - ref[kd][q][row])
                 what = "the memory given to the law" if q == "memory_in" else "the new memory"
                 if not d <= rtol * scale + extra:
-                    raise AssertionError(f"memory_matches_reference: {scene}: {what} (row {row}) of the {kd!r} "
+                    raise ConformanceError(f"memory_matches_reference: {scene}: {what} (row {row}) of the {kd!r} "
                                          f"contacts differs from the reference by {d:.3e}, {d / scale:.3e} of the "
                                          f"scale {scale:.3e} (allowed rtol {rtol:g} of it + rounding {extra:.3e})")
                 m_err = max(m_err, d / scale)
@@ -714,6 +776,7 @@ class _Case:
     engine: str
     rtol: float
     steps: int
+    law_class: type = None
     _sim: object = field(default=None, repr=False)
 
     @property
@@ -781,10 +844,10 @@ def check_newton_third_law(case: _Case) -> dict:
     f_err = float(np.abs(total).max()) / max(size, 1e-300)
     m_err = abs(moment) / max(msize, 1e-300)
     if not f_err <= case.rtol:
-        raise AssertionError(f"newton_third_law: {case.label}: the contact forces on bodies and walls sum to "
+        raise ConformanceError(f"newton_third_law: {case.label}: the contact forces on bodies and walls sum to "
                              f"{total.tolist()}, {f_err:.3e} of their total magnitude {size:.3e} (rtol {case.rtol:g})")
     if not m_err <= case.rtol:
-        raise AssertionError(f"newton_third_law: {case.label}: the contact torques about the origin sum to "
+        raise ConformanceError(f"newton_third_law: {case.label}: the contact torques about the origin sum to "
                              f"{moment:.3e}, {m_err:.3e} of their total magnitude {msize:.3e} (rtol {case.rtol:g})")
     return {"force_sum": f_err, "torque_sum": m_err}
 
@@ -803,11 +866,11 @@ def check_dissipation(case: _Case) -> dict:
         e.append(sim.energies()["total"])
     e = np.array(e)
     if not (np.isfinite(e).all() and e[0] > 0):
-        raise AssertionError(f"dissipation: {case.label}: the energies must be finite and start positive, got "
+        raise ConformanceError(f"dissipation: {case.label}: the energies must be finite and start positive, got "
                              f"{e.tolist()}")
     rise = float(np.max(np.diff(e))) / e[0]
     if not rise <= ENERGY_TOLERANCE:
-        raise AssertionError(f"dissipation: {case.label}: with gravity off and the walls still, the total energy rose "
+        raise ConformanceError(f"dissipation: {case.label}: with gravity off and the walls still, the total energy rose "
                              f"by {rise:.3e} of its initial value {e[0]:.4g} between two samples (allowed "
                              f"{ENERGY_TOLERANCE:g}); energies every {every} steps: {np.round(e, 6).tolist()}")
     return {"energy_rise": rise, "energy_lost": float(1.0 - e[-1] / e[0])}
@@ -822,14 +885,17 @@ def check_restart_bit_exact(case: _Case) -> dict:
     first.run(steps=half)
     with tempfile.TemporaryDirectory() as tmp:
         path = save_checkpoint(first, Path(tmp) / "engine-check.npz")
-        resumed = load_checkpoint(path, classes={"UserFlatWall": UserFlatWall, "ScalarSpringDashpot": ScalarSpringDashpot})
+        classes = {"UserFlatWall": UserFlatWall, "ScalarSpringDashpot": ScalarSpringDashpot}
+        if case.law_class is not None:
+            classes[case.law_class.__name__] = case.law_class
+        resumed = load_checkpoint(path, classes=classes)
     if getattr(resumed, "engine", case.engine) != case.engine:
         resumed.engine = case.engine                      # continue with the engine under test
     resumed.run(steps=case.steps - half)
     dq = float(np.max(np.abs(resumed.state.q - case.q))) if case.q.size else 0.0
     dv = float(np.max(np.abs(resumed.state.v - case.v))) if case.v.size else 0.0
     if not (np.array_equal(resumed.state.q, case.q) and np.array_equal(resumed.state.v, case.v)):
-        raise AssertionError(f"restart_bit_exact: {case.label}: after a checkpoint at step {half} and "
+        raise ConformanceError(f"restart_bit_exact: {case.label}: after a checkpoint at step {half} and "
                              f"{case.steps - half} more steps the run differs from the uninterrupted one: "
                              f"max |dq| = {dq:.3e}, max |dv| = {dv:.3e} (must be 0)")
     return {"restart_steps": (half, case.steps - half)}
@@ -856,7 +922,7 @@ ENGINE_CHECKS = {
 
 
 def check_engine(engine: str = "numpy", *, seeds=(0, 1), rtol: float = 1e-12, steps: int = 60,
-                 skip: tuple[str, ...] = ()) -> dict:
+                 skip: tuple[str, ...] = (), law=None, max_overlap: float = 0.5) -> dict:
     r"""Run every engine check on every scene of :func:`engine_scenes` for each seed.
 
     Parameters
@@ -874,6 +940,14 @@ def check_engine(engine: str = "numpy", *, seeds=(0, 1), rtol: float = 1e-12, st
         ``dissipation`` check runs ``2 * steps``, ``restart_bit_exact`` saves at ``steps // 2``.
     skip : tuple of str
         Names of checks to leave out (give the reason in your test).
+    law : ContactLaw, optional
+        A law of your own: then only :func:`contact_sweep` runs, with this law (grain-grain, flat-wall
+        and sphere-wall contacts up to ``max_overlap``, sliding and sticking), so that e.g.
+        ``check_engine("compiled", law=MyScalarLaw())`` compares your compiled kernel, and
+        ``check_engine("numpy", law=MyLaw())`` your law's energy, in a running scene with the
+        reference. Default: the shipped scenes of :func:`engine_scenes`, ``contact-sweep`` among them.
+    max_overlap : float
+        Deepest overlap of ``contact-sweep``, a fraction of the radius (default 0.5, the simulation's).
 
     Returns
     -------
@@ -887,8 +961,8 @@ def check_engine(engine: str = "numpy", *, seeds=(0, 1), rtol: float = 1e-12, st
 
     Raises
     ------
-    AssertionError
-        At the first failing check, naming it, the scene and the numbers; or when the engine can
+    ConformanceError
+        (an ``AssertionError``) at the first failing check, naming it, the scene and the numbers; or when the engine can
         run none of the scenes.
 
     Example
@@ -897,7 +971,7 @@ def check_engine(engine: str = "numpy", *, seeds=(0, 1), rtol: float = 1e-12, st
     >>> report["checks"]
     ['forces_match_reference', 'memory_matches_reference', 'newton_third_law']
     >>> len(report["scenes"]), report["max_force_error"] < 1e-12
-    (7, True)
+    (8, True)
     """
     unknown = set(skip) - set(ENGINE_CHECKS)
     if unknown:
@@ -908,19 +982,21 @@ def check_engine(engine: str = "numpy", *, seeds=(0, 1), rtol: float = 1e-12, st
     report = {"engine": engine, "seeds": [int(s) for s in seeds], "steps": int(steps), "rtol": rtol,
               "checks": names, "scenes": {}, "skipped": {}}
     for seed in report["seeds"]:
-        for scene, factory in engine_scenes(seed):
+        scenes = engine_scenes(seed, max_overlap=max_overlap) if law is None else \
+            [("contact-sweep", contact_sweep(law, max_overlap=max_overlap, seed=seed))]
+        for scene, factory in scenes:
             label = f"{scene}[{seed}]"
             why = _cannot_run(engine, factory)
             if why:
                 report["skipped"][label] = why
                 continue
-            case = _Case(label, factory, engine, rtol, int(steps))
+            case = _Case(label, factory, engine, rtol, int(steps), law_class=None if law is None else type(law))
             rec = {"bodies": int(case.sim.state.n_bodies), "sites": int(case.sim.state.n_sites)}
             for name in names:
                 rec.update(ENGINE_CHECKS[name](case))
             report["scenes"][label] = rec
     if not report["scenes"]:
-        raise AssertionError(f"check_engine: the {engine!r} engine can run none of the scenes, so nothing was "
+        raise ConformanceError(f"check_engine: the {engine!r} engine can run none of the scenes, so nothing was "
                              f"checked: {report['skipped']}")
     for key, field_ in (("max_force_error", "force_error"), ("max_torque_error", "torque_error"),
                         ("max_memory_error", "memory_error"), ("max_energy_rise", "energy_rise")):
