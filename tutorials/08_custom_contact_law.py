@@ -156,13 +156,15 @@ print(f"core restitution e = {law.core_restitution(m_eff):.4f}, strongest pull F
 # %% [markdown]
 # ## The conformance suite
 #
-# `check_contact_law(law)` runs nine checks and raises an `AssertionError` naming the first that fails
-# (it is silent when all pass): no force without overlap, Newton's third law, rotation and mirror
-# equivariance, a batch gives the same numbers as its rows one at a time, inputs are not mutated,
-# $f_n = \partial E_n/\partial\delta$ at rest, no energy injection (the non-elastic part of the force
-# only ever dissipates), and a head-on collision of two unit disks in a `Simulation` that conserves
-# momentum with a restitution in $[0, 1]$. Its random scenes have overlaps between 0.003 and 0.07, so
-# they probe both our shell (0.01 wide) and the cores.
+# `check_contact_law(law)` runs its checks and raises a `ConformanceError` (an `AssertionError`) naming
+# the first that fails and the contact where it failed (it is silent when all pass): no force without
+# overlap, Newton's third law, rotation and mirror equivariance, a batch gives the same numbers as its
+# rows, inputs are not mutated, $f_n = \partial E_n/\partial\delta$ at rest, a repulsive force at deep
+# overlaps, no energy injection (the non-elastic part of the force only ever dissipates), no work gained
+# over a complete collision, and a head-on collision of two unit disks in a `Simulation` that conserves
+# momentum with a restitution in $[0, 1]$. It samples grain-grain, flat-wall and sphere-wall contacts with
+# overlaps from $10^{-4}$ of `max_overlap` up to `max_overlap` (half the smaller radius), so it probes both
+# our shell (0.01 wide) and the cores.
 
 # %%
 t0 = time.perf_counter()
