@@ -85,7 +85,8 @@ Example
 -------
 >>> from granular.contact_laws import LinearSpringDashpot
 >>> from granular.testing import check_contact_law
->>> check_contact_law(LinearSpringDashpot(stiffness=1e4, damping=10.0))   # silent when all pass
+>>> law = LinearSpringDashpot(stiffness=1e4, damping=10.0, tangential_damping=0.0)
+>>> check_contact_law(law)   # silent when all pass
 """
 
 from __future__ import annotations
@@ -318,7 +319,7 @@ def contact_samples(*, dt: float = 1e-4, max_overlap: float = MAX_OVERLAP, seed:
     Example
     -------
     >>> c, labels = contact_samples()
-    >>> len(c), sorted(set(labels["kind"]))
+    >>> len(c), sorted(set(labels["kind"].tolist()))
     (144, ['flat-wall', 'grain-grain', 'sphere-wall'])
     >>> bool(labels["overlap_fraction"].max() <= 0.5), bool(labels["overlap_fraction"].min() < 1e-4)
     (True, True)

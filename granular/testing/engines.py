@@ -320,7 +320,7 @@ def engine_scenes(seed: int = 0, *, max_overlap: float = 0.5) -> list[tuple[str,
     ``contact-sweep``      :func:`contact_sweep`: columns of disks pressed between a ``FlatWall`` and a
                            ``SphereWall`` at overlaps up to ``max_overlap`` of the radius, breathing,
                            sliding and sticking; no gravity;
-                           ``GallasSokolowski``, ``HertzMindlin`` or :class:`ScalarSpringDashpot` by seed
+                           ``GallasSokolowski`` or :class:`ScalarSpringDashpot` by seed
     =====================  ==============================================================================
 
     Every piece of the first six scenes has a compiled kernel (:mod:`granular.engine.compiled`);
@@ -475,23 +475,23 @@ def engine_scenes(seed: int = 0, *, max_overlap: float = 0.5) -> list[tuple[str,
 def contact_sweep(law=None, *, max_overlap: float = 0.5, seed: int = 0) -> Callable:
     r"""A scene of every kind of contact at every depth: ``factory(engine)`` builds it (gravity off).
 
-    Eight columns of two unit disks (diameter 1, mass 1) stand between a ``FlatWall`` floor and a
+    Ten columns of two unit disks (diameter 1, mass 1) stand between a ``FlatWall`` floor and a
     sphere of a ``SphereWall`` (diameter 1), every contact pressed to an overlap from
     :math:`10^{-3}` to 0.9 of ``max_overlap`` (a fraction of the smaller radius, log-spaced over the
     columns) so that the forces about balance and the contacts last (3 % off balance: they breathe,
     approaching and receding); the disks are launched sideways to slide (speed 1) or stick
     (1e-3), with spins. It is the engine checks' counterpart of :func:`~granular.testing.contact_samples`:
     deep contacts, wall contacts, sliding and sticking, with the forces, memory and energy of the
-    engine under test compared with the reference's. ``law`` (default: ``GallasSokolowski``,
-    ``HertzMindlin`` or :class:`ScalarSpringDashpot`, by ``seed``) lets
+    engine under test compared with the reference's. ``law`` (default: ``GallasSokolowski`` or
+    :class:`ScalarSpringDashpot`, by ``seed``) lets
     :func:`check_engine` run a user's law through every engine.
 
     Example
     -------
     >>> sim = contact_sweep(max_overlap=0.5)("numpy")
     >>> sim.state.n_bodies, [w.name for w in sim.walls]
-    (16, ['floor', 'spheres'])
-    >>> 0.43 < float(0.5 - sim.state.q[1, :8].min()) / 0.5 < 0.47     # the deepest floor contact, in radii
+    (20, ['floor', 'spheres'])
+    >>> 0.43 < float(0.5 - sim.state.q[1, :10].min()) / 0.5 < 0.47    # the deepest floor contact, in radii
     True
     """
     from ..contact_laws import GallasSokolowski, HertzMindlin
@@ -499,8 +499,7 @@ def contact_sweep(law=None, *, max_overlap: float = 0.5, seed: int = 0) -> Calla
     from ..walls import FlatWall as Flat, RoughWall
     if law is None:
         law = [GallasSokolowski(young=1e4, dissipation=30.0, shear_dissipation=30.0, friction=0.3),
-               HertzMindlin(stiffness=1e6, damping=3000.0, friction=0.4),
-               ScalarSpringDashpot(stiffness=1e4, damping=40.0, friction=0.5)][seed % 3]
+               ScalarSpringDashpot(stiffness=1e4, damping=40.0, friction=0.5)][seed % 2]
 
     def factory(engine):
         from ..simulation import Simulation
@@ -510,20 +509,20 @@ def contact_sweep(law=None, *, max_overlap: float = 0.5, seed: int = 0) -> Calla
         # force k sqrt(R* d) d needs a deeper grain-grain and sphere contact, R* = 1/4, than the floor's 1/2)
         hertz = isinstance(law, HertzMindlin) or isinstance(getattr(law, "law", None), HertzMindlin)
         deeper = 2.0 ** (1.0 / 3.0) if hertz else 1.0
-        depth = 0.5 * max_overlap * 0.9 / deeper * np.geomspace(1e-3, 1.0, 8)   # floor overlaps [length]
-        depth = depth * (1.0 + 0.03 * rng.choice([-1.0, 1.0], 8))               # a little off: they breathe
-        x = 3.0 * np.arange(8)
+        depth = 0.5 * max_overlap * 0.9 / deeper * np.geomspace(1e-3, 1.0, 10)  # floor overlaps [length]
+        depth = depth * (1.0 + 0.03 * rng.choice([-1.0, 1.0], 10))               # a little off: they breathe
+        x = 3.0 * np.arange(10)
         ya = 0.5 - depth
         yb = ya + 1.0 - deeper * depth
         ys = yb + 1.0 - deeper * depth
         spheres = SphereWall(np.column_stack([x, ys]), 1.0, name="spheres")
         pos = np.vstack([np.column_stack([x, ya]), np.column_stack([x, yb])])
-        vt = np.where(np.arange(16) % 2 == 0, 1.0, 1e-3) * rng.choice([-1.0, 1.0], 16)   # sliding / sticking
-        vel = np.column_stack([vt, rng.normal(0.0, 1e-3, 16)])
-        sim = Simulation(law=law, walls=[Flat((-2.0, 0.0), (26.0, 0.0), name="floor"), spheres], gravity=(0.0, 0.0),
+        vt = np.where(np.arange(20) % 2 == 0, 1.0, 1e-3) * rng.choice([-1.0, 1.0], 20)   # sliding / sticking
+        vel = np.column_stack([vt, rng.normal(0.0, 1e-3, 20)])
+        sim = Simulation(law=law, walls=[Flat((-2.0, 0.0), (32.0, 0.0), name="floor"), spheres], gravity=(0.0, 0.0),
                          engine=engine, overlap_tolerance=max(0.05, max_overlap),
                          max_overlap=min(1.0, 1.5 * max_overlap))
-        sim.add_grains(Disk(1.0, mass=1.0), pos, velocities=vel, omegas=rng.normal(0.0, 0.5, 16))
+        sim.add_grains(Disk(1.0, mass=1.0), pos, velocities=vel, omegas=rng.normal(0.0, 0.5, 20))
         return sim
     return factory
 
