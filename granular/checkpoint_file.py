@@ -324,7 +324,9 @@ def read_checkpoint(path) -> tuple[dict, dict]:
         raise GranularError(f"load_checkpoint: no such file {str(path)!r}") from None
     except (zipfile.BadZipFile, ValueError, KeyError, OSError, EOFError, UnicodeDecodeError) as err:
         raise GranularError(f"load_checkpoint: {str(path)!r} is not a readable granular checkpoint (truncated or "
-                            f"corrupt: {type(err).__name__}: {err}); use an earlier checkpoint") from None
+                            f"corrupt: {type(err).__name__}: {err}); load the one before it, "
+                            f"{str(previous_path(path))!r}, if it was kept (latest_checkpoint falls back to it by "
+                            f"itself), or delete {str(path)!r} to start over") from None
     fv = header.get("format_version")
     if fv != FORMAT_VERSION:
         raise GranularError(f"load_checkpoint: {str(path)!r} has checkpoint format {fv!r} (written by granular "

@@ -46,7 +46,8 @@ from .. import __version__
 from ..errors import GranularError
 from ..io import write_json_atomic
 
-__all__ = ["main", "parse_range", "build_parser", "check_out_dir"]
+__all__ = ["main", "parse_range", "build_parser", "check_out_dir", "prove_writable", "check_environment",
+           "unknown_option_hint"]
 
 
 def parse_range(text: str) -> list[float]:
@@ -175,12 +176,13 @@ def _out_dir(path) -> Path:
 
 
 def check_out_dir(path) -> Path:
-    """Check, without creating anything, that the output directory ``path`` exists and is writable or
-    can be created (what ``--dry-run`` checks; a real run then creates it).
+    """Prove that the output directory ``path`` can be written: create it (and any missing parent), write
+    and delete a file in it, then remove what was created (what ``--dry-run`` checks; a real run checks
+    the same before it starts).
 
-    The rule: ``path`` is a writable directory, or its nearest existing ancestor is a writable
-    directory (``mkdir -p`` will succeed there). Raises :class:`~granular.errors.GranularError`
-    naming ``--out``, the path, what is in the way and the fix.
+    Asking ``os.access`` is not enough: as root it says yes to ``/proc/x``, where nothing can be created.
+    Raises :class:`~granular.errors.GranularError` naming ``--out``, the path, what is in the way and
+    the fix; leaves the file system as it found it.
 
     Example
     -------
@@ -188,6 +190,8 @@ def check_out_dir(path) -> Path:
     >>> d = pathlib.Path(tempfile.mkdtemp())
     >>> check_out_dir(d / "new" / "run") == d / "new" / "run"
     True
+    >>> (d / "new").exists()                     # proved, then removed
+    False
     >>> (d / "file").write_text("x")
     1
     >>> check_out_dir(d / "file" / "run")
@@ -195,31 +199,131 @@ def check_out_dir(path) -> Path:
     ...
     granular.errors.GranularError: --out '.../file/run': cannot be created: '.../file' is a file, not a directory; pass another --out
     """
-    out = Path(path)
-    probe = out
-    while not probe.exists():
-        if probe.parent == probe:
-            break
+    return prove_writable(path, "--out", directory=True)
+
+
+def prove_writable(path, flag: str, directory: bool = False) -> Path:
+    """Prove that ``path`` (a file, or with ``directory=True`` a directory) can be written, by doing it.
+
+    The directory (for a file: its parent) and any missing ancestor are created, a temporary file is
+    written in it and deleted, and the directories created are removed again. ``flag`` names the
+    option in the message (``--checkpoint``); the message says what is in the way and the fix.
+
+    Example
+    -------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> prove_writable(d / "ck" / "run.npz", "--checkpoint").name, (d / "ck").exists()
+    ('run.npz', False)
+    >>> prove_writable("/etc/hostname/ck.npz", "--checkpoint")
+    Traceback (most recent call last):
+    ...
+    granular.errors.GranularError: --checkpoint '/etc/hostname/ck.npz': cannot be created: '/etc/hostname' is a file, not a directory; pass another --checkpoint
+    """
+    import tempfile
+
+    target = Path(path)
+    folder = target if directory else target.parent
+    where = f"{flag} {str(target)!r}: cannot be created: "
+    if not directory and target.is_dir():
+        raise GranularError(f"{flag} {str(target)!r} is a directory; pass a file path, e.g. {flag} "
+                            f"{str(target / 'checkpoint.npz')!r}")
+    probe = folder
+    while not probe.exists() and probe.parent != probe:
         probe = probe.parent
-    where = f"--out {str(out)!r}: cannot be created: "
-    if not probe.is_dir():
-        raise GranularError(f"{where}{str(probe)!r} is a file, not a directory; pass another --out")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        what = "is not writable" if probe == out else f"is inside {str(probe)!r}, which is not writable"
-        raise GranularError(f"--out {str(out)!r}: {what} by this user; pass a directory you can write to, "
-                            "e.g. --out out")
-    return out
+    if probe.exists() and not probe.is_dir():
+        raise GranularError(f"{where}{str(probe)!r} is a file, not a directory; pass another {flag}")
+    missing = []
+    step = folder
+    while step != probe:
+        missing.append(step)
+        step = step.parent
+    made = []
+    try:
+        for d in reversed(missing):
+            d.mkdir()
+            made.append(d)
+        fd, tmp = tempfile.mkstemp(prefix=".granular-write-test.", dir=folder)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as err:
+        at = str(err.filename) if err.filename else str(folder)
+        why = err.strerror or str(err)
+        if isinstance(err, PermissionError):
+            raise GranularError(f"{flag} {str(target)!r}: {at!r} is not writable by this user ({why}); pass a "
+                                f"path you can write to, e.g. {flag} {_example(flag)}") from None
+        raise GranularError(f"{where}writing in {at!r} fails ({why}); pass a path you can write to, e.g. "
+                            f"{flag} {_example(flag)}") from None
+    finally:
+        for d in reversed(made):
+            try:
+                d.rmdir()
+            except OSError:
+                pass
+    return target
+
+
+def _example(flag: str) -> str:
+    return {"--checkpoint": "out/checkpoint.npz"}.get(flag, "out")
+
+
+def check_environment(command: str) -> None:
+    """Check the environment variables ``granular`` reads, and say in shell terms what to do about a bad one.
+
+    ``GRANULAR_ENGINE`` must name an engine and ``GRANULAR_THREADS`` be a whole number >= 1; the run
+    would otherwise fail when it builds its first simulation, with the Python fix (``engine='auto'``)
+    of the library's own message. Raises :class:`~granular.errors.GranularError`, e.g.
+    ``GRANULAR_ENGINE='bogus' is not an engine; use one of auto, compiled, numpy, reference (e.g.
+    export GRANULAR_ENGINE=auto) or unset it``.
+
+    Example
+    -------
+    >>> import os
+    >>> os.environ["GRANULAR_THREADS"] = "two"
+    >>> try:
+    ...     check_environment("repose")
+    ... except GranularError as err:
+    ...     print(err)
+    GRANULAR_THREADS='two' is not a thread count; use a whole number >= 1 (e.g. export GRANULAR_THREADS=2) or unset it (1 thread)
+    >>> del os.environ["GRANULAR_THREADS"]
+    """
+    from ..engine.base import ENGINE_NAMES, resolve_engine_name, resolve_threads
+
+    problems = []
+    engine = os.environ.get("GRANULAR_ENGINE")
+    if engine:
+        try:
+            resolve_engine_name(engine, source="GRANULAR_ENGINE")
+        except GranularError:
+            problems.append(f"GRANULAR_ENGINE={engine!r} is not an engine; use one of {', '.join(ENGINE_NAMES)} "
+                            f"(e.g. export GRANULAR_ENGINE=auto) or unset it")
+    threads = os.environ.get("GRANULAR_THREADS")
+    if threads:
+        try:
+            resolve_threads(threads, source="GRANULAR_THREADS")
+        except GranularError:
+            problems.append(f"GRANULAR_THREADS={threads!r} is not a thread count; use a whole number >= 1 "
+                            f"(e.g. export GRANULAR_THREADS=2) or unset it (1 thread)")
+    if problems:
+        raise GranularError("; and ".join(problems))
 
 
 class _Progress:
-    """A tqdm bar per stage, advancing with simulated time, showing the kinetic energy per grain."""
+    """A tqdm bar per stage, advancing with simulated time, showing the kinetic energy per grain.
+
+    The bar reads ``pour: 0.412 s simulated in 00:05 (0.08 s simulated per s of wall time);
+    KE/grain = ..., step N``: simulated seconds (the unit of ``--max-time``) and how many of them
+    one second of wall time advances.
+    """
 
     def __init__(self, enabled: bool):
         self.enabled = enabled
         self.bar = None
         self.stage = None
+        self.sim = None
 
     def __call__(self, name, sim, kappa):
+        self.sim = sim
         if not self.enabled:
             return
         from tqdm.auto import tqdm
@@ -227,16 +331,83 @@ class _Progress:
         if name != self.stage:
             self.close()
             self.stage = name
-            self.t0 = sim.t
-            self.bar = tqdm(desc=f"{name:>11}", unit="s(sim)", bar_format="{desc}: {n:.3f} s simulated "
-                            "[{elapsed}, {rate_fmt}] {postfix}", file=sys.stderr)
+            self.t0, self.w0 = sim.t, time.perf_counter()
+            self.bar = tqdm(desc=f"{name:>11}", bar_format="{desc}: {n:.3f} s simulated in {elapsed} ({postfix})",
+                            file=sys.stderr)
         self.bar.n = sim.t - self.t0
-        self.bar.set_postfix_str(f"KE/grain = {kappa:.2e} m g σ, step {sim.state.step}")
+        wall = time.perf_counter() - self.w0
+        rate = f"{self.bar.n / wall:.3g} s simulated per s of wall time" if wall > 0 else "starting"
+        self.bar.set_postfix_str(f"{rate}); KE/grain = {kappa:.2e} m g σ, step {sim.state.step}")
 
-    def close(self):
+    def close(self, keep: bool = True):
+        """Close the bar; ``keep=False`` wipes it from the terminal (after Ctrl-C: only the one line stays)."""
         if self.bar is not None:
+            if not keep:
+                self.bar.leave = False
             self.bar.close()
             self.bar = None
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C, taken at a step boundary of the simulation: ``step``, ``t`` (s) and ``saved`` (the
+    checkpoint written there, or None)."""
+
+    def __init__(self, step: int, t: float, saved=None):
+        super().__init__(f"interrupted at step {step}")
+        self.step, self.t, self.saved = step, t, saved
+
+
+class _CtrlC:
+    """Ctrl-C during a run: the first stops the simulation at its next step boundary (at most one
+    compiled chunk later, a fraction of a second) and, with checkpointing on, saves a checkpoint
+    there; a second Ctrl-C, or one before the simulation exists, stops at once.
+
+    ``with _CtrlC() as guard: run_repose(..., on_start=guard.watch)``; the stop is an
+    :class:`Interrupted` (a :class:`KeyboardInterrupt`). Outside the main thread (where Python
+    cannot take signals) it does nothing.
+    """
+
+    def __init__(self):
+        self.sim = None
+        self.requested = False
+        self.previous = None
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGINT, self._signal)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+            self.previous = None
+        return False
+
+    def watch(self, sim) -> None:
+        """``on_start``: the simulation to stop at a step boundary."""
+        self.sim = sim
+
+    def _signal(self, signum, frame):
+        if self.sim is None or self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        self.sim.observers.append((self._stop, 1))   # called after the next step the engine completes
+
+    def _stop(self, sim) -> None:
+        from ..checkpoint import Autosave
+
+        sim.observers[:] = [(o, e) for o, e in sim.observers if o != self._stop]
+        saver = next((o for o, _ in sim.observers if isinstance(o, Autosave)), None)
+        saved = None
+        if saver is not None:
+            saver(sim)
+            saved = saver.path
+        raise Interrupted(sim.state.step, sim.t, saved)
 
 
 def _figures(res, out: Path) -> list[str]:
@@ -260,7 +431,8 @@ def _summary_line(res) -> str:
     a = res["angle"]
     if "lsq" in a:
         geo = a.get("geometric")
-        s = f"angle of repose {a['lsq']['angle']:.2f} ± {a['lsq']['stderr']:.2f} deg (LSQ)"
+        what = "angle of repose" if res.get("at_rest", True) else "angle of the moving pile (not at rest)"
+        s = f"{what} {a['lsq']['angle']:.2f} ± {a['lsq']['stderr']:.2f} deg (LSQ)"
         s += f", {geo:.2f} deg (geometric, eq. 2)" if geo is not None else ", geometric angle n/a"
     else:
         s = f"left {a['left']['angle']:.2f} ± {a['left']['stderr']:.2f} deg, right {a['right']['angle']:.2f} ± " \
@@ -300,6 +472,78 @@ def _checkpointing(args, out: Path) -> dict:
             "checkpoint_every": args.checkpoint_every if args.checkpoint_every is not None else 10_000}
 
 
+def _check_checkpoint(ck: dict) -> None:
+    """Refuse, before anything runs, a ``--checkpoint`` that cannot be written, or that exists but cannot
+    be read (truncated, corrupt, another format), saying which files to delete to start over."""
+    if not ck:
+        return
+    from ..checkpoint import latest_checkpoint, previous_path
+
+    path = ck["checkpoint"]
+    prove_writable(path, "--checkpoint")
+    try:
+        latest_checkpoint(path)
+    except GranularError as err:
+        import shlex
+
+        files = [p for p in (path, previous_path(path)) if p.exists()]
+        why = str(err).split(": ", 1)[-1].split("; ")[0]            # (without load_checkpoint's own fix)
+        if "(truncated or corrupt" in why:                          # (numpy's reason would only mislead here)
+            why = why.split(" (truncated or corrupt")[0] + " (truncated or corrupt)"
+        also = (f" (nor can the previous one, {str(files[1])!r})" if len(files) > 1 else
+                f" (there is no previous checkpoint {str(previous_path(path))!r} to fall back to)")
+        raise GranularError(f"--checkpoint {str(path)!r}: cannot resume: {why}{also}; delete "
+                            f"{'them' if len(files) > 1 else 'it'} to start the run over (rm "
+                            f"{' '.join(shlex.quote(str(p)) for p in files)}) or pass another --checkpoint") from None
+
+
+def _rest_hint(args, scene) -> str:
+    """How to give a run that did not reach rest more time: the flags, and the file's keys if it set them."""
+    names = _scene_names(args)
+    hint = (f"rerun with a larger --max-time (now {scene.max_time:g} s simulated per stage, e.g. --max-time "
+            f"{max(2.0 * scene.max_time, 10.0):g}) or a larger --rest-threshold (now {scene.rest_threshold:g})")
+    keys = [names[f] for f in ("max_time", "rest_threshold") if names[f].startswith("scene.")]
+    if keys:
+        hint += f"; {args.config} sets {' and '.join(keys)}, which a flag overrides"
+    return hint
+
+
+def _not_at_rest_line(res, args, scene) -> str:
+    stages = [name for name, key in (("the pour", "pour"), ("the relaxation after the wall came off", "removal"))
+              if not res[key]["completed"]]
+    return (f"NOT AT REST: {' and '.join(stages)} did not come to rest within --max-time {scene.max_time:g} s "
+            f"(kinetic energy per grain above --rest-threshold {scene.rest_threshold:g}); the angle below is of a "
+            f"pile still moving, not an angle of repose; {_rest_hint(args, scene)}")
+
+
+def _interrupted_line(command: str, stop, guard=None, ck: dict | None = None, out=None,
+                      halfway: bool = False) -> str:
+    """The one line Ctrl-C prints: where the run stopped, and how to resume it (or make it resumable)."""
+    step = getattr(stop, "step", None)
+    sim = guard.sim if guard is not None else None
+    if step is None and sim is not None:
+        step, t = sim.state.step, sim.t
+    else:
+        t = getattr(stop, "t", None)
+    where = f"interrupted at step {step}, t = {t:.4g} s simulated" if step is not None else "interrupted"
+    if command in ("sweep", "study"):
+        half = ("" if halfway or command == "study" else
+                "; add --checkpoint-every 10000 to resume an unfinished run half-way next time")
+        return (f"granular {command}: {where}; the runs finished so far are kept in {str(out)!r}: rerun the same "
+                f"command to do the rest{half}")
+    if ck:
+        path = ck["checkpoint"]
+        if getattr(stop, "saved", None) is not None:
+            return f"granular {command}: {where}; checkpoint saved to {str(path)!r}: rerun the same command to resume"
+        if path.exists():
+            return (f"granular {command}: {where}; the newest checkpoint is {str(path)!r}: rerun the same command "
+                    "to resume from it")
+        return f"granular {command}: {where}; no checkpoint written yet: rerun the same command to start over"
+    return (f"granular {command}: {where}; nothing saved: to make the run resumable, rerun with --checkpoint-every "
+            "10000 (a checkpoint every 10000 steps in OUT/checkpoint.npz; Ctrl-C saves one too), and the same "
+            "command resumes it")
+
+
 def _cmd_single(args, kind: str) -> int:
     from .config import dump, load_scene, to_toml
     from .runs import run_repose, run_tilt
@@ -308,34 +552,46 @@ def _cmd_single(args, kind: str) -> int:
     scene = _scene(args, base=base)
     run = _run_options(args, kind, scene, file_run)
     _warn_disconnected(scene)
+    traj = _trajectory(args, Path(run["out"]) / "trajectory.gsd")
+    check_out_dir(run["out"])
+    ck = _checkpointing(args, Path(run["out"]))
+    _check_checkpoint(ck)
     if args.dry_run:
-        check_out_dir(run["out"])
         print(to_toml(scene, run), end="")
-        return 0
+        return EXIT_OK
     out = _out_dir(run["out"])
     dump(scene, out / "config.toml", run)
     prog = _Progress(not args.no_progress)
-    ck = _checkpointing(args, out)
-    traj = _trajectory(args, out / "trajectory.gsd")
     t0 = time.perf_counter()
-    try:
-        if kind == "repose":
-            res = run_repose(scene, run["seed"], both_walls=run["both_walls"], progress=prog, **ck, **traj)
-        else:
-            res = run_tilt(scene, run["seed"], rate=run["rate"], mode=run["mode"],
-                           avalanche_threshold=run["avalanche_threshold"], progress=prog, **ck, **traj)
-    finally:
-        prog.close()
-    res.pop("_sim", None)
-    res["command"] = " ".join(["granular"] + sys.argv[1:])
-    res["run_time"] = time.perf_counter() - t0
-    res["figures"] = _figures(res, out)
-    write_json_atomic(out / "result.json", res)
+    with _CtrlC() as guard:
+        try:
+            if kind == "repose":
+                res = run_repose(scene, run["seed"], both_walls=run["both_walls"], progress=prog,
+                                 on_start=guard.watch, **ck, **traj)
+            else:
+                res = run_tilt(scene, run["seed"], rate=run["rate"], mode=run["mode"],
+                               avalanche_threshold=run["avalanche_threshold"], progress=prog,
+                               on_start=guard.watch, **ck, **traj)
+        except KeyboardInterrupt as stop:
+            prog.close(keep=False)
+            stop.line = _interrupted_line(kind, stop, guard, ck)
+            raise
+        finally:
+            prog.close()
+        guard.sim = None                # from here on Ctrl-C stops at once: the simulation is done
+        res.pop("_sim", None)
+        res["command"] = " ".join(["granular"] + sys.argv[1:])
+        res["run_time"] = time.perf_counter() - t0
+        res["figures"] = _figures(res, out)
+        write_json_atomic(out / "result.json", res)
     if ck:   # the result supersedes the checkpoint
         from ..checkpoint import remove_checkpoint
         remove_checkpoint(ck["checkpoint"])
         if res["checkpoint"]["resumed_at_step"] is not None:
             _note(f"resumed from the checkpoint at step {res['checkpoint']['resumed_at_step']}")
+    at_rest = res.get("at_rest", True)
+    if not at_rest:
+        print(_not_at_rest_line(res, args, scene))
     print(_summary_line(res))
     if kind == "tilt":
         ta, sa = res.get("tilt_angle"), res.get("surface_angle_at_avalanche")
@@ -349,9 +605,16 @@ def _cmd_single(args, kind: str) -> int:
                      if sa is not None else ""))
     for rep in ("pour", "removal"):
         if not res[rep]["completed"] or res[rep]["message"]:
-            print(f"warning ({rep}): {res[rep]['message']}", file=sys.stderr)
+            message = res[rep]["message"].replace("; raise max_time or the threshold", "")
+            if not res[rep]["completed"]:
+                message += f"; {_rest_hint(args, scene)}"
+            print(f"warning ({rep}): {message}", file=sys.stderr)
     print(f"wrote {out / 'result.json'} and {', '.join(res['figures'])} in {res['run_time']:.1f} s")
-    return 0
+    if not at_rest:
+        print(f"granular {kind}: exit status {EXIT_NOT_AT_REST}: the pile did not come to rest "
+              "(\"at_rest\": false in result.json)", file=sys.stderr)
+        return EXIT_NOT_AT_REST
+    return EXIT_OK
 
 
 # ------------------------------------------------------------------------------------------- sweep
@@ -443,6 +706,9 @@ def _cmd_sweep(args) -> int:
                             executor=executor, workers=workers, retry_failed=cfg.retry_failed,
                             progress=not args.no_progress, on_result=report, checkpoint_every=args.checkpoint_every,
                             **({"trajectory_every": args.trajectory} if args.trajectory else {}))
+    except KeyboardInterrupt as stop:
+        stop.line = _interrupted_line("sweep", stop, out=out, halfway=bool(args.checkpoint_every))
+        raise
     finally:
         if client is not None:
             client.close()
@@ -475,6 +741,7 @@ def _cmd_study(args) -> int:
         raise GranularError(f"granular study: --workers must be in [1, 1024], got {args.workers}; e.g. --workers 2")
     n = len(study.jobs_all())
     if args.dry_run:
+        check_out_dir(args.out)
         print(study.to_toml(), end="")
         print(f"granular study: {args.file}: {len(study.readings)} readings, {n} runs", file=sys.stderr)
         return 0
@@ -502,6 +769,9 @@ def _cmd_study(args) -> int:
         try:
             summary = run_study(study, out, executor=executor, workers=workers, retry_failed=args.retry_failed,
                                 progress=not args.no_progress, on_result=report)
+        except KeyboardInterrupt as stop:
+            stop.line = _interrupted_line("study", stop, out=out)
+            raise
         finally:
             if client is not None:
                 client.close()
@@ -590,6 +860,149 @@ def _trajectory(args, path: Path) -> dict:
     return {"trajectory": path, "trajectory_every": n}
 
 
+#: exit statuses of the ``granular`` command (documented in ``--help`` and on the docs' CLI page)
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_NOT_AT_REST, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+
+EXIT_STATUS_HELP = ("Exit status: 0 done; 1 a sweep or study lost or failed runs; 2 bad input (one line on stderr); "
+                    "3 the pile did not come to rest within --max-time (the result is written, with "
+                    "\"at_rest\": false in result.json); 130 interrupted (Ctrl-C).")
+
+
+class _Parser(argparse.ArgumentParser):
+    """An :class:`argparse.ArgumentParser` that takes no abbreviations and says every error in one line.
+
+    ``argparse`` takes ``--n 0`` for ``--no-progress`` (a prefix of one option) and prints its
+    12-line usage block before an error; this parser refuses prefixes (``allow_abbrev=False``, also
+    for its subcommands) and prints only ``granular repose: error: <message>; see granular repose
+    --help`` (exit status 2). Unknown options are reported by :func:`main` with a suggestion.
+
+    Example
+    -------
+    >>> _Parser(prog="granular demo").allow_abbrev
+    False
+    """
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message):
+        """Print ``PROG: error: MESSAGE; see PROG --help`` (one line) to stderr and exit with status 2."""
+        text = " ".join(str(message).split())          # (one line, whatever argparse put in it)
+        if text.startswith("argument -"):                # "argument --grains: invalid int value: 'abc'"
+            text = text[len("argument "):]
+        if text.startswith("argument command: invalid choice: "):
+            import difflib
+            import re
+
+            given = re.match(r"argument command: invalid choice: '([^']*)'", text)
+            word = given.group(1) if given else ""
+            names = list(_subparsers(self))
+            close = difflib.get_close_matches(word, names, n=1, cutoff=0.6)
+            text = (f"unknown command {word!r}; " + (f"did you mean {close[0]}? " if close else "")
+                    + "the commands are " + ", ".join(names))
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {text}; see {self.prog} --help\n")
+
+
+#: names a user may reach for that are not flags: the setting they mean, as (flag, or None; config key; how)
+_NOT_A_FLAG = {
+    "dt": (None, "scene.dt_fraction", "the time step is set as a fraction of the contact time, not in seconds: "
+                                      "put dt_fraction = 0.0283 (the default; smaller is a finer step) under "
+                                      "[scene] in a TOML file and pass --config FILE"),
+    "time_step": (None, "scene.dt_fraction", None), "timestep": (None, "scene.dt_fraction", None),
+    "n": ("--grains", "scene.n_grains", None), "n_grains": ("--grains", "scene.n_grains", None),
+    "e": ("--elongation", "scene.elongation", None), "observe_time": ("--observe", "scene.observe_time", None),
+    "dissipation": ("--damping", "scene.dissipation", None),
+    "shear_dissipation": ("--shear-damping", "scene.shear_dissipation", None),
+    "grain_class": ("--class", "scene.grain_class", None), "threads": (None, None, "the compiled engine's "
+                    "threads are set in the environment: export GRANULAR_THREADS=2"),
+    "engine": (None, None, "the engine is set in the environment: export GRANULAR_ENGINE=numpy (or auto, "
+                           "compiled, reference)"),
+}
+
+
+def _subparsers(parser) -> dict:
+    """``{name: subparser}`` of the ``granular`` parser."""
+    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(action.choices)
+
+
+def unknown_option_hint(command: str, option: str, parser=None) -> str:
+    """What to say about an option ``granular COMMAND`` does not have: the flag meant, or where the setting is.
+
+    In order: an option of another subcommand (``--seeds`` belongs to ``sweep`` and ``study``); a
+    setting with another flag (``--n-grains`` is ``--grains``) or only a key of the configuration
+    file (``--dt``: ``scene.dt_fraction``); else the closest flags by spelling (``difflib``).
+
+    Example
+    -------
+    >>> unknown_option_hint("repose", "--seeds")
+    'it belongs to granular sweep and granular study, not to granular repose (one run has one seed: --seed N)'
+    >>> unknown_option_hint("repose", "--grians")
+    'did you mean --grains?'
+    """
+    import difflib
+
+    parser = parser if parser is not None else build_parser()
+    subs = _subparsers(parser)
+    mine = subs.get(command)
+    flags = sorted({o for a in (mine._actions if mine else []) for o in a.option_strings if o.startswith("--")})
+    name = option.split("=", 1)[0]
+    key = name.lstrip("-").replace("-", "_").lower()
+    if name.startswith("--") and name not in flags:
+        others = [f"granular {c}" for c, p in subs.items() if c != command
+                  and any(name in a.option_strings for a in p._actions)]
+        if others:
+            owners = ", ".join(others[:-1]) + " and " + others[-1] if len(others) > 1 else others[0]
+            hint = f"it belongs to {owners}, not to granular {command}"
+            if name == "--seeds" and "--seed" in flags:
+                hint += " (one run has one seed: --seed N)"
+            elif name == "--seed" and "--first-seed" in flags:
+                hint += " (a sweep runs --seeds N seeds from --first-seed S)"
+            return hint
+    flag, config_key, how = _NOT_A_FLAG.get(key, (None, None, None))
+    if flag is None and config_key is None and how is None:
+        from .presets import PaperScene
+
+        if key in {f.name for f in dataclasses.fields(PaperScene)}:
+            flag, config_key = _FLAG_OF.get(key), f"scene.{key}"
+    if flag is not None and flag in flags:
+        return f"did you mean {flag}?"
+    if config_key is not None and command in ("repose", "tilt", "sweep", "check-config"):
+        return how or (f"{config_key.split('.', 1)[1]} has no flag: set it in a TOML file "
+                       f"([{config_key.split('.', 1)[0]}] {config_key.split('.', 1)[1]} = ...) and pass "
+                       f"--config FILE (docs/configuration.md)")
+    if how is not None:
+        return how
+    bare = {f[2:]: f for f in flags}
+    close = difflib.get_close_matches(name.lstrip("-"), list(bare), n=2, cutoff=0.6)
+    if close:
+        return "did you mean " + " or ".join(bare[c] for c in close) + "?"
+    if name in {o for a in parser._actions for o in a.option_strings}:
+        return f"an option of granular itself, before the command: granular {name}"
+    return f"not an option of granular {command}"
+
+
+def _unknown_arguments(parser, command: str, extras: list[str]) -> str:
+    """The one-line message for arguments ``granular COMMAND`` does not take, with a hint per option."""
+    options = [x for x in extras if x.startswith("-") and not _is_number(x)]
+    if not options:
+        return f"unexpected argument{'s' if len(extras) > 1 else ''} {' '.join(extras)}"
+    names = [o.split("=", 1)[0] for o in options]
+    hints = [unknown_option_hint(command, o, parser) for o in options]
+    if len(options) == 1:
+        return f"unknown option {names[0]}: {hints[0]}"
+    return "unknown options " + "; ".join(f"{n} ({h})" for n, h in zip(names, hints))
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of the ``granular`` command: its subcommands and every option.
 
@@ -602,22 +1015,25 @@ def build_parser() -> argparse.ArgumentParser:
     >>> args.command, args.quick, args.integrator
     ('repose', True, 'gear5')
     """
-    ap = argparse.ArgumentParser(prog="granular", description="Granular dynamics in 2D: the experiments of "
+    ap = _Parser(prog="granular", description="Granular dynamics in 2D: the experiments of "
                                  "Gallas & Sokolowski (1993).",
                                  epilog="Every option of a command: granular COMMAND --help (e.g. granular repose "
                                         "--help: grain classes A-D, box size, rest criterion, integrator, seed, "
                                         "output directory). Examples: granular repose --quick; granular sweep "
-                                        "--elongation 0:1:0.1 --seeds 5 --out sweep/; granular check-config FILE.")
+                                        "--elongation 0:1:0.1 --seeds 5 --out sweep/; granular check-config FILE. "
+                                        + EXIT_STATUS_HELP)
     ap.add_argument("--version", action="version", version=f"granular {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("repose", help="pour, remove the right wall, measure the angle of repose")
+    r = sub.add_parser("repose", help="pour, remove the right wall, measure the angle of repose",
+                       epilog=EXIT_STATUS_HELP)
     _common(r)
     r.add_argument("--seed", type=int, default=None, help="random seed (default 1)")
     r.add_argument("--both-walls", action="store_true", default=None,
                    help="remove both walls; report left and right angles")
     _checkpoint_flags(r)
     _trajectory_flag(r, "OUT/trajectory.gsd")
-    t = sub.add_parser("tilt", help="the repose run, then tilt the floor until an avalanche")
+    t = sub.add_parser("tilt", help="the repose run, then tilt the floor until an avalanche",
+                       epilog=EXIT_STATUS_HELP)
     _common(t)
     t.add_argument("--seed", type=int, default=None, help="random seed (default 1)")
     t.add_argument("--rate", type=float, default=None, help="tilt rate, degrees per sqrt(sigma/g) (default 0.05)")
@@ -627,7 +1043,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="kinetic energy per grain / (m g sigma) that counts as an avalanche (default 1e-2)")
     _checkpoint_flags(t)
     _trajectory_flag(t, "OUT/trajectory.gsd")
-    s = sub.add_parser("sweep", help="many runs in parallel over elongations and seeds")
+    s = sub.add_parser("sweep", help="many runs in parallel over elongations and seeds",
+                       epilog=EXIT_STATUS_HELP)
     _common(s, elongation=False)
     s.add_argument("--elongation", dest="elongation_range", default=None,
                    help="START:STOP:STEP or a comma list (default 0:1:0.1)")
@@ -644,7 +1061,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "resumes its unfinished runs half-way instead of from the start")
     _trajectory_flag(s, "OUT/runs/<run>.gsd beside each run's JSON")
     st = sub.add_parser("study", help="a matrix of readings x elongations x seeds from a TOML file (Fig. 5's "
-                                      "sensitivity), with the threshold test and a tornado chart")
+                                      "sensitivity), with the threshold test and a tornado chart",
+                        epilog=EXIT_STATUS_HELP)
     st.add_argument("file", metavar="FILE", help="the study file (see examples/fig5_sensitivity.toml)")
     st.add_argument("--out", default="study", help="output directory (default ./study)")
     st.add_argument("--workers", type=int, default=None, help="processes (default: the number of CPUs)")
@@ -672,8 +1090,15 @@ def main(argv=None) -> int:
     granular repose: error: --grains must be a positive int in [1, 1_000_000], got 0; ...
     2
     """
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
     try:
+        args, extras = parser.parse_known_args(argv)
+        if extras:                # (argparse's own message has no hint: say what was meant)
+            _subparsers(parser)[args.command].error(_unknown_arguments(parser, args.command, extras))
+    except SystemExit as done:    # --help, --version, or a bad flag (already said, in one line)
+        return done.code if isinstance(done.code, int) else (0 if done.code is None else EXIT_BAD_INPUT)
+    try:
+        check_environment(args.command)
         if args.command == "sweep":
             return _cmd_sweep(args)
         if args.command == "check-config":
@@ -683,7 +1108,10 @@ def main(argv=None) -> int:
         return _cmd_single(args, args.command)
     except GranularError as err:
         print(_error_line(args.command, err), file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt as stop:
+        print(getattr(stop, "line", None) or _interrupted_line(args.command, stop), file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 def _error_line(command: str, err) -> str:

@@ -123,8 +123,10 @@ class _Run:
     """
 
     def __init__(self, identity: dict, path=None, every: int | None = None, trajectory=None,
-                 trajectory_every: int | None = None):
+                 trajectory_every: int | None = None, on_start: Callable | None = None):
         from ..checkpoint import latest_checkpoint, load_checkpoint
+
+        self.on_start = on_start
 
         if (trajectory is None) != (trajectory_every is None):
             raise GranularError("give both trajectory= (a .gsd path) and trajectory_every= (steps between frames), "
@@ -156,7 +158,8 @@ class _Run:
             self.P["history"] = [[t, k, math.nan if a is None else a] for t, k, a in self.P.get("history", [])]
 
     def start(self, sim) -> None:
-        """Attach the autosave observer (checkpointing) and the trajectory writer (``trajectory=``) to ``sim``."""
+        """Attach the autosave observer (checkpointing) and the trajectory writer (``trajectory=``) to ``sim``,
+        then call ``on_start(sim)``."""
         from ..checkpoint import Autosave
 
         if self.path is not None:
@@ -168,6 +171,8 @@ class _Run:
             # every checkpoint (extra), so that a resumed run skips no frame
             self.writer = TrajectoryWriter(self.trajectory[0], every=self.trajectory[1], flush_seconds=5.0,
                                            append=self.resumed_at is not None).attach(sim)
+        if self.on_start is not None:
+            self.on_start(sim)
 
     def stop(self, sim) -> None:
         """Detach the autosave observer (the returned simulation must not overwrite the checkpoint) and the writer."""
@@ -217,7 +222,7 @@ def _ledger(sim) -> dict | None:
 def run_repose(scene: PaperScene, seed: int, *, both_walls: bool = False,
                progress: Callable | None = None, keep_snapshots: bool = True,
                checkpoint=None, checkpoint_every: int | None = None,
-               trajectory=None, trajectory_every: int | None = None) -> dict:
+               trajectory=None, trajectory_every: int | None = None, on_start: Callable | None = None) -> dict:
     """Pour ``scene.n_grains`` grains, settle, remove the right (or both) walls, relax, measure.
 
     The angle is also measured at every rest check during the relaxation, so
@@ -249,6 +254,10 @@ def run_repose(scene: PaperScene, seed: int, *, both_walls: bool = False,
         frame twice or missing.
     trajectory_every : int, optional
         Steps between frames (required with ``trajectory``).
+    on_start : callable, optional
+        ``on_start(sim)`` once the simulation is built (or loaded from the checkpoint), with its
+        autosave observer attached, before it runs: e.g. to keep a handle on it for Ctrl-C
+        (``granular repose`` stops it at a step boundary and checkpoints it there).
 
     Returns
     -------
@@ -282,7 +291,7 @@ def run_repose(scene: PaperScene, seed: int, *, both_walls: bool = False,
     """
     identity = {"experiment": "repose", "seed": int(seed), "parameters": scene.to_dict(), "both_walls": both_walls,
                 "keep_snapshots": keep_snapshots}
-    run = _Run(identity, checkpoint, checkpoint_every, trajectory, trajectory_every)
+    run = _Run(identity, checkpoint, checkpoint_every, trajectory, trajectory_every, on_start)
     res = _repose(scene, seed, both_walls, progress, keep_snapshots, run)
     run.stop(res["_sim"])
     res["trajectory"] = run.trajectory_info()
@@ -349,6 +358,8 @@ def _repose(scene: PaperScene, seed: int, both_walls: bool, progress, keep_snaps
         "pile_profile": pile["profile"],
         "pour": P["pour"],
         "removal": P["removal"],
+        # False: the pour or the relaxation hit max_time before the rest criterion (the angle is of a moving pile)
+        "at_rest": bool(P["pour"]["completed"] and P["removal"]["completed"]),
         "angle_history": {"t": ((hist[:, 0] - P["t_removed"]) / tu).tolist(), "kinetic_per_grain": hist[:, 1].tolist(),
                           "angle": hist[:, 2].tolist()},
         "angle_at_threshold": at_threshold,
@@ -373,16 +384,16 @@ def _repose(scene: PaperScene, seed: int, both_walls: bool, progress, keep_snaps
 def run_tilt(scene: PaperScene, seed: int, *, rate: float = 0.05, mode: str = "gravity",
              avalanche_threshold: float = 1e-2, progress: Callable | None = None,
              keep_snapshots: bool = True, checkpoint=None, checkpoint_every: int | None = None,
-             trajectory=None, trajectory_every: int | None = None) -> dict:
+             trajectory=None, trajectory_every: int | None = None, on_start: Callable | None = None) -> dict:
     """The repose experiment, then the tilting test on the resulting pile (see :class:`~granular.protocols.Tilt`).
 
     The surface angle at the avalanche is the pile's angle of repose plus the tilt.
-    ``checkpoint``, ``checkpoint_every``, ``trajectory`` and ``trajectory_every`` work as in
-    :func:`run_repose`, across both parts (one trajectory file).
+    ``checkpoint``, ``checkpoint_every``, ``trajectory``, ``trajectory_every`` and ``on_start`` work as
+    in :func:`run_repose`, across both parts (one trajectory file).
     """
     identity = {"experiment": "tilt", "seed": int(seed), "parameters": scene.to_dict(), "rate": rate, "mode": mode,
                 "avalanche_threshold": avalanche_threshold, "keep_snapshots": keep_snapshots}
-    run = _Run(identity, checkpoint, checkpoint_every, trajectory, trajectory_every)
+    run = _Run(identity, checkpoint, checkpoint_every, trajectory, trajectory_every, on_start)
     res = _repose(scene, seed, False, progress, keep_snapshots, run)
     sim = res.pop("_sim")
     if "repose" not in run.P:       # the repose part is done: from here on a resume starts at the tilt

@@ -450,7 +450,7 @@ def run_study(study: Study, out, *, executor=None, workers: int | None = None, r
     out : path
         The study directory (``study.toml``, ``readings/``, ``summary.json``, figures).
     executor : concurrent.futures.Executor, optional
-        Default: ``workers`` processes (a thread if ``workers == 1``); a Dask client's
+        Default: ``workers`` processes (in this thread if ``workers == 1``); a Dask client's
         ``get_executor()`` runs it on a cluster.
     retry_failed : bool
         Run again the runs recorded as failed.

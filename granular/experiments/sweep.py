@@ -167,8 +167,8 @@ def execute_runs(jobs: list, *, executor=None, workers: int | None = None, progr
                  on_result: Callable[[dict], None] | None = None, desc: str = "runs") -> tuple[list, list]:
     """Submit every job (the arguments of :func:`run_one`) to ``executor`` and wait; ``(failed, lost)``.
 
-    ``executor`` defaults to ``workers`` processes (a thread if ``workers`` is 1 or None), shut down
-    at the end; ``failed`` are the runs that recorded a failure, ``lost`` those the executor lost (a
+    ``executor`` defaults to ``workers`` processes (one by one in this thread if ``workers`` is 1 or
+    None), shut down at the end, or at once on Ctrl-C (the runs in flight are stopped); ``failed`` are the runs that recorded a failure, ``lost`` those the executor lost (a
     worker died: no result file, so the next call does them). ``on_result`` sees every outcome.
 
     Example
@@ -179,10 +179,26 @@ def execute_runs(jobs: list, *, executor=None, workers: int | None = None, progr
     from tqdm.auto import tqdm
 
     own = executor is None
-    if own:
-        workers = workers or 1
-        executor = cf.ProcessPoolExecutor(max_workers=workers) if workers > 1 else cf.ThreadPoolExecutor(1)
+    workers = workers or 1
     failed, lost = [], []
+
+    def outcome(r):
+        if on_result is not None:
+            on_result(r)
+        if r["status"] == "failed":
+            failed.append(r)
+
+    if own and workers == 1:     # in this thread: Ctrl-C stops the run at once (a worker thread would finish it)
+        for j in tqdm(jobs, desc=desc, disable=not progress):
+            try:
+                r = run_one(*j)
+            except Exception as err:
+                r = {"path": j[4], "status": "lost", "error": f"{type(err).__name__}: {err}"}
+                lost.append(r)
+            outcome(r)
+        return failed, lost
+    if own:   # the workers leave Ctrl-C to this process, which stops them (no traceback from each)
+        executor = cf.ProcessPoolExecutor(max_workers=workers, initializer=_ignore_ctrl_c)
     try:
         futs = {executor.submit(run_one, *j): j[4] for j in jobs}
         for f in tqdm(cf.as_completed(futs), total=len(futs), desc=desc, disable=not progress):
@@ -191,14 +207,25 @@ def execute_runs(jobs: list, *, executor=None, workers: int | None = None, progr
             except Exception as err:   # the executor lost the run (a worker died): no result file, redone next time
                 r = {"path": futs[f], "status": "lost", "error": f"{type(err).__name__}: {err}"}
                 lost.append(r)
-            if on_result is not None:
-                on_result(r)
-            if r["status"] == "failed":
-                failed.append(r)
+            outcome(r)
+    except KeyboardInterrupt:
+        if own:                         # stop the runs in flight now; their results (if any) are not written
+            for process in list((getattr(executor, "_processes", None) or {}).values()):
+                process.terminate()
+            executor.shutdown(wait=False, cancel_futures=True)
+            own = False
+        raise
     finally:
         if own:
             executor.shutdown()
     return failed, lost
+
+
+def _ignore_ctrl_c() -> None:
+    """A worker process's initializer: leave Ctrl-C (SIGINT) to the parent, which stops the workers."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def sweep_jobs(scene, elongations: Iterable[float], seeds: Iterable[int], out, *, kind: str = "repose",
@@ -251,7 +278,7 @@ def run_sweep(scene, elongations, seeds, out, *, kind: str = "repose", rate: flo
     out : path
     kind : "repose" or "tilt"
     executor : concurrent.futures.Executor, optional
-        Default: a ProcessPoolExecutor with ``workers`` processes (threads if ``workers == 1``).
+        Default: a ProcessPoolExecutor with ``workers`` processes (in this thread if ``workers == 1``).
     retry_failed : bool
         Re-run runs recorded as failed.
     on_result : callable, optional
