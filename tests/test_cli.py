@@ -8,7 +8,12 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import matplotlib
 
@@ -19,7 +24,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from granular import plotting  # noqa: E402
-from granular.experiments.cli import _sweep_row, build_parser, check_out_dir, main  # noqa: E402
+from granular.experiments.cli import (EXIT_INTERRUPTED, EXIT_NOT_AT_REST, _Progress, _sweep_row,  # noqa: E402
+                                      build_parser, check_out_dir, main, prove_writable)
 from granular.errors import GranularError  # noqa: E402
 from granular.integrators import INTEGRATORS  # noqa: E402
 
@@ -146,7 +152,7 @@ def test_headline_says_when_a_pile_is_not_creeping_or_cannot_tell():
 def test_result_and_config_files_respect_the_umask(tmp_path, capsys):
     old = os.umask(0o027)
     try:
-        assert main(["repose", *TINY, "--out", str(tmp_path / "run")]) == 0
+        assert main(["repose", *TINY, "--out", str(tmp_path / "run")]) == EXIT_NOT_AT_REST   # (4 grains, 0.02 s)
     finally:
         os.umask(old)
     capsys.readouterr()
@@ -159,7 +165,7 @@ def test_result_and_config_files_respect_the_umask(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def tiny_result(tmp_path_factory):
     out = tmp_path_factory.mktemp("tiny")
-    assert main(["repose", *TINY, "--out", str(out)]) == 0
+    assert main(["repose", *TINY, "--out", str(out)]) == EXIT_NOT_AT_REST     # 0.02 s is too short to settle
     return json.loads((out / "result.json").read_text())
 
 
@@ -236,3 +242,223 @@ def test_packings_figure_has_axis_labels(tiny_result, tmp_path, monkeypatch):
     res["box"]["packing_fraction"] = 0.8                    # the 4-grain box is too small to measure one
     fig = _drawn(monkeypatch, plotting.figure_packings, [res], tmp_path / "fig2.png")
     assert all(ax.get_xlabel() == "x / σ" and ax.get_ylabel() == "y / σ" for ax in fig.axes)
+
+
+# ---------------------------------------------------------------------------------------- argparse in one line
+def _one_line(argv, capsys, status=2) -> str:
+    """Run ``granular ARGV``; check the exit status and that stderr is exactly one line; return it."""
+    assert main(argv) == status
+    err = capsys.readouterr().err
+    assert err.endswith("\n") and err.count("\n") == 1, err
+    return err.strip()
+
+
+def test_no_abbreviations_an_unknown_option_is_one_line_with_what_was_meant(capsys):
+    err = _one_line(["repose", "--n", "0", "--dry-run"], capsys)          # not --no-progress
+    assert err.startswith("granular repose: error: unknown option --n: did you mean --grains?"), err
+    err = _one_line(["repose", "--dt", "0", "--dry-run"], capsys)         # no such flag: the config key
+    assert "unknown option --dt" in err and "dt_fraction" in err and "--config FILE" in err, err
+    err = _one_line(["repose", "--seeds", "0", "--dry-run"], capsys)      # another command's option
+    assert "granular sweep" in err and "granular study" in err and "--seed N" in err, err
+    err = _one_line(["repose", "--grians", "3", "--dry-run"], capsys)     # a typo
+    assert "did you mean --grains?" in err, err
+    err = _one_line(["repose", "--bins", "30", "--dry-run"], capsys)      # a scene field with no flag
+    assert "[scene] bins = ..." in err and "--config FILE" in err, err
+    err = _one_line(["repose", "--no-prog", "--dry-run"], capsys)         # a prefix is not taken either
+    assert "did you mean --no-progress?" in err, err
+    err = _one_line(["sweep", "--seed", "3", "--dry-run"], capsys)
+    assert "--first-seed" in err and "--seeds N" in err, err
+    err = _one_line(["repose", "--dt=0", "--foo", "--dry-run"], capsys)   # several: each with its hint
+    assert "unknown options --dt (" in err and "--foo (not an option of granular repose)" in err, err
+
+
+def test_every_argparse_error_is_one_line_after_the_prefix(capsys):
+    err = _one_line(["repose", "--grains", "abc"], capsys)
+    assert err == "granular repose: error: --grains: invalid int value: 'abc'; see granular repose --help", err
+    err = _one_line(["repose", "--integrator", "nonsense"], capsys)
+    assert err.startswith("granular repose: error: --integrator: invalid choice: 'nonsense'"), err
+    assert "velocity-verlet" in err and "usage:" not in err, err
+    err = _one_line(["repsoe"], capsys)
+    assert err.startswith("granular: error: unknown command 'repsoe'; did you mean repose?"), err
+    err = _one_line([], capsys)
+    assert err.startswith("granular: error: the following arguments are required: command"), err
+    assert main(["--version"]) == 0 and capsys.readouterr().out.startswith("granular ")
+
+
+def test_help_documents_the_exit_statuses():
+    parser = build_parser()
+    subs = next(a for a in parser._actions if a.dest == "command").choices
+    for text in (parser.format_help(), subs["repose"].format_help(), subs["sweep"].format_help()):
+        flat = " ".join(text.split())
+        assert "3 the pile did not come to rest within --max-time" in flat and "130 interrupted" in flat, flat
+        assert '"at_rest": false' in flat and "2 bad input" in flat, flat
+
+
+def test_environment_errors_speak_shell(capsys, monkeypatch):
+    monkeypatch.setenv("GRANULAR_ENGINE", "bogus")
+    err = _one_line(["repose", "--dry-run"], capsys)
+    assert err == ("granular repose: error: GRANULAR_ENGINE='bogus' is not an engine; use one of auto, compiled, "
+                   "numpy, reference (e.g. export GRANULAR_ENGINE=auto) or unset it"), err
+    monkeypatch.delenv("GRANULAR_ENGINE")
+    monkeypatch.setenv("GRANULAR_THREADS", "0")
+    err = _one_line(["sweep", "--quick", "--dry-run"], capsys)
+    assert "GRANULAR_THREADS='0' is not a thread count" in err and "export GRANULAR_THREADS=2" in err, err
+    assert "threads=" not in err and err.count("GRANULAR_THREADS") == 2, err      # no Python fix, no doubled prefix
+
+
+# ---------------------------------------------------------------------------------------- --dry-run proves paths
+def test_dry_run_proves_the_checkpoint_path_and_leaves_nothing(tmp_path, capsys):
+    blocker = tmp_path / "passwd"
+    blocker.write_text("a file, like /etc/passwd")
+    err = _one_line(["repose", "--quick", "--checkpoint", str(blocker / "ck.npz"), "--out", str(tmp_path / "o"),
+                     "--dry-run"], capsys)
+    assert f"--checkpoint '{blocker / 'ck.npz'}': cannot be created" in err and "is a file" in err, err
+    err = _one_line(["repose", "--quick", "--checkpoint", str(tmp_path), "--dry-run"], capsys)
+    assert "is a directory; pass a file path" in err, err
+    assert main(["repose", "--quick", "--checkpoint", str(tmp_path / "a" / "b" / "ck.npz"),
+                 "--out", str(tmp_path / "new" / "out"), "--dry-run"]) == 0
+    capsys.readouterr()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["passwd"]       # proved by writing, then removed
+    assert prove_writable(tmp_path / "x" / "f.npz", "--checkpoint") == tmp_path / "x" / "f.npz"
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs /proc")
+def test_dry_run_refuses_an_out_in_proc_even_as_root(capsys):
+    for command in ("repose", "sweep"):
+        err = _one_line([command, "--quick", "--out", "/proc/granular-no-such-dir", "--dry-run"], capsys)
+        assert "--out '/proc/granular-no-such-dir': cannot be created" in err, err
+
+
+def test_an_unreadable_checkpoint_says_which_files_to_delete(tmp_path, capsys):
+    ck = tmp_path / "ck.npz"
+    ck.write_bytes(b"PK\x03\x04 truncated")
+    err = _one_line(["repose", "--quick", "--checkpoint", str(ck), "--out", str(tmp_path / "o"), "--dry-run"],
+                    capsys)
+    assert "truncated or corrupt" in err and f"rm {ck}" in err and "pass another --checkpoint" in err, err
+    (tmp_path / "ck.prev.npz").write_bytes(b"garbage")
+    err = _one_line(["repose", "--quick", "--checkpoint", str(ck), "--out", str(tmp_path / "o")], capsys)
+    assert f"rm {ck} {tmp_path / 'ck.prev.npz'}" in err and "nor can the previous one" in err, err
+    assert not (tmp_path / "o" / "result.json").exists()
+
+
+# ---------------------------------------------------------------------------------------- not at rest
+def test_a_run_that_does_not_reach_rest_exits_3_and_says_so(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["repose", *TINY, "--out", str(out)]) == EXIT_NOT_AT_REST
+    cap = capsys.readouterr()
+    first = cap.out.splitlines()[0]
+    assert first.startswith("NOT AT REST: ") and "--max-time 0.02" in first and "not an angle of repose" in first
+    assert "angle of repose" not in cap.out.splitlines()[1], cap.out
+    assert "max_time" not in cap.err.replace("--max-time", ""), cap.err             # the flag, not the TOML key
+    last = cap.err.strip().splitlines()[-1]
+    assert "exit status 3" in last and "--max-time" in last and '"at_rest": false' in last, last
+    res = json.loads((out / "result.json").read_text())
+    assert res["at_rest"] is False and not res["pour"]["completed"]
+    # from a configuration file, the hint names the file's key too
+    cfg = tmp_path / "scene.toml"
+    cfg.write_text("[scene]\nn_grains = 4\nbox_width = 4.0\nfloor_length = 10.0\nmax_time = 0.02\n"
+                   "rest_threshold = 1e-2\n")
+    assert main(["repose", "--config", str(cfg), "--no-progress", "--out", str(tmp_path / "c")]) == EXIT_NOT_AT_REST
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "--max-time" in last and f"{cfg} sets scene.max_time and scene.rest_threshold" in last, last
+
+
+# ---------------------------------------------------------------------------------------- Ctrl-C
+#: a 4-grain scene that runs for 0.3 s simulated (57 000 steps, about 2 s), never at rest
+LONG = ["--grains", "4", "--box-width", "4", "--floor-length", "10", "--max-time", "0.3",
+        "--rest-threshold", "1e-9", "--no-progress"]
+
+
+def _ctrl_c(cmd, ready, cwd, timeout=120):
+    """Start ``cmd`` in its own session, wait until ``ready()`` is true, send SIGINT to the session (as a
+    terminal's Ctrl-C does: to every process of it); return (exit status, stdout, stderr)."""
+    proc = subprocess.Popen(cmd, cwd=cwd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + timeout
+    try:
+        while not ready():
+            if proc.poll() is not None:
+                out, err = proc.communicate()
+                pytest.fail(f"the run ended ({proc.returncode}) before Ctrl-C: {out} {err}")
+            assert time.monotonic() < deadline, "not ready within the timeout"
+            time.sleep(0.01)
+        os.killpg(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    return proc.returncode, out, err
+
+
+def _granular(*args):
+    return [sys.executable, "-m", "granular", *args]
+
+
+def test_ctrl_c_checkpoints_says_one_line_exits_130_and_the_same_command_resumes(tmp_path):
+    from granular.checkpoint import read_checkpoint
+    from granular.experiments.runs import run_repose
+    from granular.io import to_jsonable
+    from granular.experiments.presets import PaperScene
+
+    ck, out = tmp_path / "ck.npz", tmp_path / "out"
+    cmd = _granular("repose", *LONG, "--seed", "2", "--checkpoint", str(ck), "--checkpoint-every", "300",
+                    "--out", str(out))
+    status, stdout, err = _ctrl_c(cmd, ck.exists, tmp_path)
+    assert status == EXIT_INTERRUPTED, err
+    assert "Traceback" not in err and err.count("\n") == 1 and stdout == "", err
+    assert err.startswith("granular repose: interrupted at step ") and "rerun the same command to resume" in err, err
+    step = int(err.split("interrupted at step ")[1].split(",")[0])
+    assert read_checkpoint(ck)[0]["step"] == step            # saved where it stopped, not at the last 300
+    again = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert again.returncode == EXIT_NOT_AT_REST, again.stderr
+    assert f"resumed from the checkpoint at step {step}" in again.stderr
+    res = json.loads((out / "result.json").read_text())
+    ref = run_repose(PaperScene(n_grains=4, box_width=4.0, floor_length=10.0, max_time=0.3, rest_threshold=1e-9),
+                     2)
+    ref.pop("_sim")
+    ref = to_jsonable(ref)                              # the run never interrupted, bit for bit
+    for key in ("steps", "angle", "box", "pile_profile", "angle_history", "snapshots"):
+        assert res[key] == ref[key], key
+
+
+def test_ctrl_c_without_a_checkpoint_says_how_to_turn_one_on(tmp_path):
+    out = tmp_path / "out"
+    status, stdout, err = _ctrl_c(_granular("repose", *LONG, "--out", str(out)),
+                                  lambda: (out / "config.toml").exists(), tmp_path)
+    assert status == EXIT_INTERRUPTED and "Traceback" not in err and err.count("\n") == 1, err
+    assert err.startswith("granular repose: interrupted") and "--checkpoint-every" in err, err
+    assert not (out / "result.json").exists()
+
+
+def test_ctrl_c_stops_a_sweep_and_its_workers_with_one_line(tmp_path):
+    out = tmp_path / "sweep"
+    cmd = _granular("sweep", *LONG[:-1], "--max-time", "5", "--elongation", "0,0.6", "--seeds", "1",
+                    "--workers", "2", "--checkpoint-every", "300", "--no-progress", "--out", str(out))
+    status, stdout, err = _ctrl_c(cmd, lambda: len(list((out / "checkpoints").glob("*.npz"))) >= 2
+                                  if (out / "checkpoints").is_dir() else False, tmp_path)
+    lines = err.strip().splitlines()
+    assert status == EXIT_INTERRUPTED and "Traceback" not in err, err
+    assert lines[-1].startswith("granular sweep: interrupted") and "rerun the same command" in lines[-1], err
+    assert len(lines) == 2 and lines[0].startswith("granular sweep: 2 elongations"), err   # (the start line)
+
+
+# ---------------------------------------------------------------------------------------- progress
+class _FakeState:
+    step = 1200
+
+
+class _FakeSim:
+    t = 0.25
+    state = _FakeState()
+
+
+def test_progress_says_its_rate_in_simulated_seconds_per_second(capsys):
+    prog = _Progress(True)
+    prog("pour", _FakeSim(), 1e-3)
+    prog.bar.refresh()
+    text = capsys.readouterr().err
+    prog.close()
+    assert "s simulated" in text and "s(sim)" not in text, text
+    assert "s simulated per s of wall time" in text or "starting" in text, text

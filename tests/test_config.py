@@ -315,7 +315,7 @@ def test_cli_repose_with_config_writes_its_resolved_configuration(tmp_path, caps
     monkeypatch.chdir(tmp_path)
     body = "\n".join(f"{k} = {v!r}" for k, v in TINY.items())
     path = _write(tmp_path, f'[scene]\n{body}\n[run]\nseed = 2\nout = "tiny"\n')
-    assert main(["repose", "--config", str(path), "--no-progress"]) == 0
+    assert main(["repose", "--config", str(path), "--no-progress"]) == 3      # (too short to settle: exit 3)
     res = json.loads((tmp_path / "tiny" / "result.json").read_text())
     assert res["seed"] == 2 and res["parameters"] == dataclasses.asdict(PaperScene(**TINY))
     scene, run = load_scene(tmp_path / "tiny" / "config.toml")          # the run can be repeated from it

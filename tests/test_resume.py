@@ -265,9 +265,9 @@ def test_sigkilled_cli_repose_resumes_from_its_checkpoint(tmp_path):
     assert not (tmp_path / "out" / "result.json").exists()
     step = read_checkpoint(latest_checkpoint(ck))[0]["step"]
     again = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300)
-    assert again.returncode == 0, again.stderr
-    assert f"resumed from the checkpoint at step {step}" in again.stderr
     res = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert again.returncode == (0 if res["at_rest"] else 3), again.stderr      # 3: not at rest within --max-time
+    assert f"resumed from the checkpoint at step {step}" in again.stderr
     assert res["checkpoint"]["resumed_at_step"] == step
     assert not ck.exists() and not previous_path(ck).exists()       # the result supersedes the checkpoint
     ref = run_repose(tiny_scene(max_time=0.04), 3)

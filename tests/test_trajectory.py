@@ -278,8 +278,9 @@ def test_cli_repose_and_tilt_write_trajectory_beside_result(tmp_path, capsys):
     for kind in ("repose", "tilt"):
         out = tmp_path / kind
         extra = ["--rate", "5", "--avalanche-threshold", "0.1"] if kind == "tilt" else []
-        assert main([kind, *_TINY, *extra, "--trajectory", "200", "--out", str(out)]) == 0
+        status = main([kind, *_TINY, *extra, "--trajectory", "200", "--out", str(out)])
         res = json.loads((out / "result.json").read_text())
+        assert status == (0 if res["at_rest"] else 3)             # 3: the tiny pile is not at rest in 0.02 s
         assert res["trajectory"]["path"] == str(out / "trajectory.gsd") and "forces.png" in res["figures"]
         with read_trajectory(out / "trajectory.gsd") as traj:
             steps = traj.steps

@@ -91,7 +91,7 @@ def _scene_names(args) -> dict:
         try:
             from .config import _parse, _read_text
 
-            in_file = set(_parse(_read_text(args.config), str(args.config)).get("scene", {}))
+            in_file = set(_parse(*_read_text(args.config)).get("scene", {}))
         except Exception:           # an unreadable file is reported by the loader, not here
             in_file = set()
         for field in in_file - given:
@@ -605,14 +605,12 @@ def _cmd_single(args, kind: str) -> int:
                      if sa is not None else ""))
     for rep in ("pour", "removal"):
         if not res[rep]["completed"] or res[rep]["message"]:
-            message = res[rep]["message"].replace("; raise max_time or the threshold", "")
-            if not res[rep]["completed"]:
-                message += f"; {_rest_hint(args, scene)}"
+            message = res[rep]["message"].replace("; raise max_time or the threshold", "")   # (said below, as flags)
             print(f"warning ({rep}): {message}", file=sys.stderr)
     print(f"wrote {out / 'result.json'} and {', '.join(res['figures'])} in {res['run_time']:.1f} s")
     if not at_rest:
-        print(f"granular {kind}: exit status {EXIT_NOT_AT_REST}: the pile did not come to rest "
-              "(\"at_rest\": false in result.json)", file=sys.stderr)
+        print(f"granular {kind}: the pile did not come to rest (exit status {EXIT_NOT_AT_REST}; \"at_rest\": false "
+              f"in result.json); {_rest_hint(args, scene)}", file=sys.stderr)
         return EXIT_NOT_AT_REST
     return EXIT_OK
 
