@@ -255,14 +255,14 @@ def figure_relaxation(result: dict, path):
         if at_rest is not None and not isinstance(at_rest, dict):
             a1.plot([t_rest], [at_rest], "*", ms=11, color="C2", label=f"angle at rest: {at_rest:.2f}°")
     elif removal:
-        a1.set_title("the pile never came to rest (max_time reached)", fontsize=9)
+        a1.set_title("the pile never came to rest (--max-time, scene.max_time, reached)", fontsize=9)
     c = result.get("creep") or {}
     if c.get("rate") is not None and t.size:
         tt = np.array([t.max() - c["window"], t.max()])
         tail = np.asarray(h["angle"], dtype=float)[t >= tt[0] - 1e-9]
         a0 = np.nanmean(tail) - c["rate"] * (tt.mean() - tt[0]) if tail.size else np.nan
         a1.plot(tt, a0 + c["rate"] * (tt - tt[0]), "--", color="C3", lw=1.5,
-                label=f"drift {c['rate']:+.3f}°/time unit" + (" (creeping)" if c["creeping"] else ""))
+                label=f"drift {c['rate']:+.3f}° per sqrt(σ/g)" + (" (creeping)" if c["creeping"] else ""))
     a1.legend(fontsize=8, loc="upper right")
     a2.legend(fontsize=8, loc="upper right")
     fig.tight_layout()

@@ -217,6 +217,9 @@ def test_relaxation_figure_draws_the_fitted_drift(tiny_result, tmp_path, monkeyp
     fig = _drawn(monkeypatch, plotting.figure_relaxation, res, tmp_path / "relaxation.png")
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert any(lab.startswith("drift -0.050") and "creeping" in lab for lab in labels), labels
+    # the drift's unit is the time axis's: degrees per sqrt(sigma/g)
+    assert "sqrt(σ/g)" in fig.axes[0].get_xlabel() + fig.axes[1].get_xlabel()
+    assert any(lab.startswith("drift -0.050° per sqrt(σ/g)") for lab in labels), labels
 
 
 def test_tilt_figure_marks_the_avalanche_and_both_surface_angles(tiny_result, tmp_path, monkeypatch):

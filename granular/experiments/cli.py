@@ -28,8 +28,13 @@ Examples
 Precedence: built-in defaults < the ``--config`` file < ``--quick`` < the other flags. A flag that
 is not given leaves the file's value; ``--dry-run`` prints the resolved configuration and stops. A run
 writes its resolved configuration next to its results (``config.toml``; ``sweep.toml`` for a sweep),
-so ``--config out/config.toml`` repeats it. Bad input (a flag, a file) is a one-line error message and
-exit status 2.
+so ``--config out/config.toml`` repeats it. Bad input (a flag, a file, an environment variable) is a
+one-line error message and exit status 2; an unknown option says what was meant (``did you mean``, the
+command it belongs to, or the configuration key of a setting that has no flag). ``--dry-run`` proves every
+path the run will write by writing there. A pile that does not come to rest within ``--max-time`` exits
+with status 3 (``"at_rest": false`` in ``result.json``, ``NOT AT REST`` in the first line). Ctrl-C stops
+the run at its next step with one line and status 130, saving a checkpoint there when checkpointing is
+on (the same command resumes).
 """
 
 from __future__ import annotations
@@ -215,10 +220,12 @@ def prove_writable(path, flag: str, directory: bool = False) -> Path:
     >>> d = pathlib.Path(tempfile.mkdtemp())
     >>> prove_writable(d / "ck" / "run.npz", "--checkpoint").name, (d / "ck").exists()
     ('run.npz', False)
-    >>> prove_writable("/etc/hostname/ck.npz", "--checkpoint")
+    >>> (d / "passwd").write_text("a file")
+    6
+    >>> prove_writable(d / "passwd" / "ck.npz", "--checkpoint")
     Traceback (most recent call last):
     ...
-    granular.errors.GranularError: --checkpoint '/etc/hostname/ck.npz': cannot be created: '/etc/hostname' is a file, not a directory; pass another --checkpoint
+    granular.errors.GranularError: --checkpoint '.../passwd/ck.npz': cannot be created: '.../passwd' is a file, not a directory; pass another --checkpoint
     """
     import tempfile
 
@@ -279,13 +286,15 @@ def check_environment(command: str) -> None:
     Example
     -------
     >>> import os
+    >>> saved = dict(os.environ)
+    >>> os.environ.pop("GRANULAR_ENGINE", None) and None
     >>> os.environ["GRANULAR_THREADS"] = "two"
     >>> try:
     ...     check_environment("repose")
     ... except GranularError as err:
     ...     print(err)
     GRANULAR_THREADS='two' is not a thread count; use a whole number >= 1 (e.g. export GRANULAR_THREADS=2) or unset it (1 thread)
-    >>> del os.environ["GRANULAR_THREADS"]
+    >>> os.environ.clear(); os.environ.update(saved)
     """
     from ..engine.base import ENGINE_NAMES, resolve_engine_name, resolve_threads
 
@@ -1079,8 +1088,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     """Run the ``granular`` command with ``argv`` (default ``sys.argv[1:]``); return the exit status.
 
-    0 on success, 2 for bad input (one message on stderr, ``granular COMMAND: error: ...``, naming the
-    flag, the value, the rule and the fix; every problem at once), 1 when a sweep lost or failed runs.
+    0 on success, 2 for bad input (one line on stderr, ``granular COMMAND: error: ...``, naming the
+    flag, the value, the rule and the fix; every problem at once; argparse's own errors too), 1 when a
+    sweep lost or failed runs, 3 when the pile did not come to rest (:data:`EXIT_NOT_AT_REST`), 130 after
+    Ctrl-C (one line: where the run stopped and how to resume it).
 
     Example
     -------
