@@ -320,7 +320,7 @@ def check_environment(command: str) -> None:
 class _Progress:
     """A tqdm bar per stage, advancing with simulated time, showing the kinetic energy per grain.
 
-    The bar reads ``pour: 0.412 s simulated in 00:05 (0.08 s simulated per s of wall time);
+    The bar reads ``pour: 0.412 s simulated in 00:05, 0.08 s simulated per s of wall time;
     KE/grain = ..., step N``: simulated seconds (the unit of ``--max-time``) and how many of them
     one second of wall time advances.
     """
@@ -341,12 +341,12 @@ class _Progress:
             self.close()
             self.stage = name
             self.t0, self.w0 = sim.t, time.perf_counter()
-            self.bar = tqdm(desc=f"{name:>11}", bar_format="{desc}: {n:.3f} s simulated in {elapsed} ({postfix})",
+            self.bar = tqdm(desc=f"{name:>11}", bar_format="{desc}: {n:.3f} s simulated in {elapsed}{postfix}",
                             file=sys.stderr)
         self.bar.n = sim.t - self.t0
         wall = time.perf_counter() - self.w0
         rate = f"{self.bar.n / wall:.3g} s simulated per s of wall time" if wall > 0 else "starting"
-        self.bar.set_postfix_str(f"{rate}); KE/grain = {kappa:.2e} m g σ, step {sim.state.step}")
+        self.bar.set_postfix_str(f"{rate}; KE/grain = {kappa:.2e} m g σ, step {sim.state.step}")
 
     def close(self, keep: bool = True):
         """Close the bar; ``keep=False`` wipes it from the terminal (after Ctrl-C: only the one line stays)."""
