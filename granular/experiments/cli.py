@@ -913,18 +913,18 @@ class _Parser(argparse.ArgumentParser):
 
 #: names a user may reach for that are not flags: the setting they mean, as (flag, or None; config key; how)
 _NOT_A_FLAG = {
-    "dt": (None, "scene.dt_fraction", "the time step is set as a fraction of the contact time, not in seconds: "
-                                      "put dt_fraction = 0.0283 (the default; smaller is a finer step) under "
-                                      "[scene] in a TOML file and pass --config FILE"),
+    "dt": (None, "scene.dt_fraction", ("the time step is set as a fraction of the contact time, not in seconds: "
+                                       "put dt_fraction = 0.0283 (the default; smaller is a finer step) under "
+                                       "[scene] in a TOML file and pass --config FILE")),
     "time_step": (None, "scene.dt_fraction", None), "timestep": (None, "scene.dt_fraction", None),
     "n": ("--grains", "scene.n_grains", None), "n_grains": ("--grains", "scene.n_grains", None),
     "e": ("--elongation", "scene.elongation", None), "observe_time": ("--observe", "scene.observe_time", None),
     "dissipation": ("--damping", "scene.dissipation", None),
     "shear_dissipation": ("--shear-damping", "scene.shear_dissipation", None),
-    "grain_class": ("--class", "scene.grain_class", None), "threads": (None, None, "the compiled engine's "
-                    "threads are set in the environment: export GRANULAR_THREADS=2"),
-    "engine": (None, None, "the engine is set in the environment: export GRANULAR_ENGINE=numpy (or auto, "
-                           "compiled, reference)"),
+    "grain_class": ("--class", "scene.grain_class", None),
+    "threads": (None, None, "the compiled engine's threads are set in the environment: export GRANULAR_THREADS=2"),
+    "engine": (None, None, ("the engine is set in the environment: export GRANULAR_ENGINE=numpy (or auto, "
+                            "compiled, reference)")),
 }
 
 
