@@ -387,11 +387,23 @@ def _ctrl_c(cmd, ready, cwd, timeout=120):
             time.sleep(0.01)
         os.killpg(proc.pid, signal.SIGINT)
         out, err = proc.communicate(timeout=timeout)
+        deadline = time.monotonic() + 30
+        while _alive(proc.pid):                  # nothing of it keeps running (a sweep's workers neither)
+            assert time.monotonic() < deadline, "a process of the interrupted command is still running"
+            time.sleep(0.05)
     finally:
-        if proc.poll() is None:
+        if proc.poll() is None or _alive(proc.pid):
             os.killpg(proc.pid, signal.SIGKILL)
             proc.communicate()
     return proc.returncode, out, err
+
+
+def _alive(group: int) -> bool:
+    try:
+        os.killpg(group, 0)
+    except ProcessLookupError:
+        return False
+    return True
 
 
 def _granular(*args):

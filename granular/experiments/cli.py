@@ -891,7 +891,15 @@ class _Parser(argparse.ArgumentParser):
 
     def __init__(self, *args, **kwargs):
         kwargs.setdefault("allow_abbrev", False)
+        self.options: list[str] = []        # every option string, in the order added
+        self.commands: dict = {}            # name -> the subcommand's parser (filled by build_parser)
         super().__init__(*args, **kwargs)
+
+    def add_argument(self, *args, **kwargs):
+        """:meth:`argparse.ArgumentParser.add_argument`, recording the option strings in ``self.options``."""
+        action = super().add_argument(*args, **kwargs)
+        self.options.extend(action.option_strings)
+        return action
 
     def error(self, message):
         """Print ``PROG: error: MESSAGE; see PROG --help`` (one line) to stderr and exit with status 2."""
@@ -930,8 +938,7 @@ _NOT_A_FLAG = {
 
 def _subparsers(parser) -> dict:
     """``{name: subparser}`` of the ``granular`` parser."""
-    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    return dict(action.choices)
+    return dict(parser.commands)
 
 
 def unknown_option_hint(command: str, option: str, parser=None) -> str:
@@ -953,12 +960,12 @@ def unknown_option_hint(command: str, option: str, parser=None) -> str:
     parser = parser if parser is not None else build_parser()
     subs = _subparsers(parser)
     mine = subs.get(command)
-    flags = sorted({o for a in (mine._actions if mine else []) for o in a.option_strings if o.startswith("--")})
+    flags = sorted({o for o in (mine.options if mine else []) if o.startswith("--")})
     name = option.split("=", 1)[0]
     key = name.lstrip("-").replace("-", "_").lower()
     if name.startswith("--") and name not in flags:
         others = [f"granular {c}" for c, p in subs.items() if c != command
-                  and any(name in a.option_strings for a in p._actions)]
+                  and name in p.options]
         if others:
             owners = ", ".join(others[:-1]) + " and " + others[-1] if len(others) > 1 else others[0]
             hint = f"it belongs to {owners}, not to granular {command}"
@@ -985,7 +992,7 @@ def unknown_option_hint(command: str, option: str, parser=None) -> str:
     close = difflib.get_close_matches(name.lstrip("-"), list(bare), n=2, cutoff=0.6)
     if close:
         return "did you mean " + " or ".join(bare[c] for c in close) + "?"
-    if name in {o for a in parser._actions for o in a.option_strings}:
+    if name in parser.options:
         return f"an option of granular itself, before the command: granular {name}"
     return f"not an option of granular {command}"
 
@@ -1082,6 +1089,7 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--no-progress", action="store_true", help="no progress bar")
     c = sub.add_parser("check-config", help="check a scene or sweep TOML file and print it resolved; runs nothing")
     c.add_argument("file", metavar="FILE", help="the configuration file (a [sweep] table makes it a sweep)")
+    ap.commands.update(sub.choices)
     return ap
 
 

@@ -198,6 +198,9 @@ def execute_runs(jobs: list, *, executor=None, workers: int | None = None, progr
             outcome(r)
         return failed, lost
     if own:   # the workers leave Ctrl-C to this process, which stops them (no traceback from each)
+        import multiprocessing
+
+        others = set(multiprocessing.active_children())
         executor = cf.ProcessPoolExecutor(max_workers=workers, initializer=_ignore_ctrl_c)
     try:
         futs = {executor.submit(run_one, *j): j[4] for j in jobs}
@@ -210,7 +213,7 @@ def execute_runs(jobs: list, *, executor=None, workers: int | None = None, progr
             outcome(r)
     except KeyboardInterrupt:
         if own:                         # stop the runs in flight now; their results (if any) are not written
-            for process in list((getattr(executor, "_processes", None) or {}).values()):
+            for process in set(multiprocessing.active_children()) - others:     # (this pool's workers)
                 process.terminate()
             executor.shutdown(wait=False, cancel_futures=True)
             own = False
