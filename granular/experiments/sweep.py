@@ -168,8 +168,10 @@ def execute_runs(jobs: list, *, executor=None, workers: int | None = None, progr
     """Submit every job (the arguments of :func:`run_one`) to ``executor`` and wait; ``(failed, lost)``.
 
     ``executor`` defaults to ``workers`` processes (one by one in this thread if ``workers`` is 1 or
-    None), shut down at the end, or at once on Ctrl-C (the runs in flight are stopped); ``failed`` are the runs that recorded a failure, ``lost`` those the executor lost (a
-    worker died: no result file, so the next call does them). ``on_result`` sees every outcome.
+    None), shut down at the end, or at once on Ctrl-C (the runs in flight are stopped, their workers
+    ignore Ctrl-C themselves); ``failed`` are the runs that recorded a failure, ``lost`` those the
+    executor lost (a worker died: no result file, so the next call does them). ``on_result`` sees
+    every outcome.
 
     Example
     -------
