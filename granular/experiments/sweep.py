@@ -194,9 +194,11 @@ def execute_runs(jobs: list, *, executor=None, workers: int | None = None, progr
                  on_result: Callable[[dict], None] | None = None, desc: str = "runs") -> tuple[list, list]:
     """Submit every job (the arguments of :func:`run_one`) to ``executor`` and wait; ``(failed, lost)``.
 
-    ``executor`` defaults to ``workers`` processes (a thread if ``workers`` is 1 or None), shut down
-    at the end; ``failed`` are the runs that recorded a failure, ``lost`` those the executor lost (a
-    worker died: no result file, so the next call does them). ``on_result`` sees every outcome.
+    ``executor`` defaults to ``workers`` processes (one by one in this thread if ``workers`` is 1 or
+    None), shut down at the end, or at once on Ctrl-C (the runs in flight are stopped, their workers
+    ignore Ctrl-C themselves); ``failed`` are the runs that recorded a failure, ``lost`` those the
+    executor lost (a worker died: no result file, so the next call does them). ``on_result`` sees
+    every outcome.
 
     Example
     -------
@@ -206,15 +208,30 @@ def execute_runs(jobs: list, *, executor=None, workers: int | None = None, progr
     from tqdm.auto import tqdm
 
     own = executor is None
-    if own:
-        workers = workers or 1
-        if workers > 1:
-            per = threads_per_worker(workers)
-            executor = cf.ProcessPoolExecutor(max_workers=workers, initializer=override,
-                                              initargs=("GRANULAR_THREADS", per))
-        else:
-            executor = cf.ThreadPoolExecutor(1)
+    workers = workers or 1
     failed, lost = [], []
+
+    def outcome(r):
+        if on_result is not None:
+            on_result(r)
+        if r["status"] == "failed":
+            failed.append(r)
+
+    if own and workers == 1:     # in this thread: Ctrl-C stops the run at once (a worker thread would finish it)
+        for j in tqdm(jobs, desc=desc, disable=not progress):
+            try:
+                r = run_one(*j)
+            except Exception as err:
+                r = {"path": j[4], "status": "lost", "error": f"{type(err).__name__}: {err}"}
+                lost.append(r)
+            outcome(r)
+        return failed, lost
+    if own:   # the workers leave Ctrl-C to this process, which stops them (no traceback from each)
+        import multiprocessing
+
+        others = set(multiprocessing.active_children())
+        executor = cf.ProcessPoolExecutor(max_workers=workers, initializer=_start_worker,
+                                          initargs=(threads_per_worker(workers),))
     try:
         futs = {executor.submit(run_one, *j): j[4] for j in jobs}
         for f in tqdm(cf.as_completed(futs), total=len(futs), desc=desc, disable=not progress):
@@ -223,14 +240,27 @@ def execute_runs(jobs: list, *, executor=None, workers: int | None = None, progr
             except Exception as err:   # the executor lost the run (a worker died): no result file, redone next time
                 r = {"path": futs[f], "status": "lost", "error": f"{type(err).__name__}: {err}"}
                 lost.append(r)
-            if on_result is not None:
-                on_result(r)
-            if r["status"] == "failed":
-                failed.append(r)
+            outcome(r)
+    except KeyboardInterrupt:
+        if own:                         # stop the runs in flight now; their results (if any) are not written
+            for process in set(multiprocessing.active_children()) - others:     # (this pool's workers)
+                process.terminate()
+            executor.shutdown(wait=False, cancel_futures=True)
+            own = False
+        raise
     finally:
         if own:
             executor.shutdown()
     return failed, lost
+
+
+def _start_worker(threads: int) -> None:
+    """A worker process's initializer: ``threads`` for the compiled engine (:func:`threads_per_worker`), and
+    Ctrl-C (SIGINT) left to the parent, which stops the workers."""
+    import signal
+
+    override("GRANULAR_THREADS", threads)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def sweep_jobs(scene, elongations: Iterable[float], seeds: Iterable[int], out, *, kind: str = "repose",
@@ -283,7 +313,7 @@ def run_sweep(scene, elongations, seeds, out, *, kind: str = "repose", rate: flo
     out : path
     kind : "repose" or "tilt"
     executor : concurrent.futures.Executor, optional
-        Default: a ProcessPoolExecutor with ``workers`` processes (threads if ``workers == 1``).
+        Default: a ProcessPoolExecutor with ``workers`` processes (in this thread if ``workers == 1``).
     retry_failed : bool
         Re-run runs recorded as failed.
     on_result : callable, optional
