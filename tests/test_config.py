@@ -14,8 +14,9 @@ from pathlib import Path
 import pytest
 
 from granular.experiments.cli import main
-from granular.experiments.config import (RUN_OPTIONS, SCENE_KEYS, SWEEP_OPTIONS, SweepConfig, dump, load_config, load_scene,
+from granular.experiments.config import (RUN_OPTIONS, SCENE_KEYS, SWEEP_OPTIONS, SweepConfig, dump, load_scene,
                              load_sweep, loads_scene, loads_sweep, to_toml)
+from granular.experiments.study import load_config  # noqa: E402
 from granular.errors import GranularError
 from granular.experiments.presets import PaperScene
 

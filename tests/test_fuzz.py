@@ -30,8 +30,9 @@ from granular import (Cluster, Dimer, Disk, ExplicitEuler, FlatWall, GallasSokol
                       HertzMindlin, LinearSpringDashpot, MaterialTable, RigidChain, RollingResistance, Rotation,
                       RoughWall, Simulation, SphereWall, SymplecticEuler, Translation, VelocityVerlet,
                       dimer_population)
-from granular.experiments.config import (RUN_OPTIONS, SCENE_KEYS, SWEEP_OPTIONS, SweepConfig, load_config, loads_scene,
+from granular.experiments.config import (RUN_OPTIONS, SCENE_KEYS, SWEEP_OPTIONS, SweepConfig, loads_scene,
                              loads_sweep, to_toml)
+from granular.experiments.study import load_config  # noqa: E402
 from granular.errors import GranularError, GranularWarning
 from granular.integrators import INTEGRATORS, get_integrator
 from granular.experiments.presets import PaperScene

@@ -94,9 +94,9 @@ def _scene_names(args) -> dict:
         if getattr(args, "elongation_range", None) is not None:
             given.add("elongation")
         try:
-            from .config import _parse, _read_text
+            from .config import parse_toml, read_config_text
 
-            in_file = set(_parse(*_read_text(args.config)).get("scene", {}))
+            in_file = set(parse_toml(*read_config_text(args.config)).get("scene", {}))
         except Exception:           # an unreadable file is reported by the loader, not here
             in_file = set()
         for field in in_file - given:
@@ -297,16 +297,17 @@ def check_environment(command: str) -> None:
     >>> os.environ.clear(); os.environ.update(saved)
     """
     from ..engine.base import ENGINE_NAMES, resolve_engine_name, resolve_threads
+    from ..settings import environment
 
     problems = []
-    engine = os.environ.get("GRANULAR_ENGINE")
+    engine = environment("GRANULAR_ENGINE")
     if engine:
         try:
             resolve_engine_name(engine, source="GRANULAR_ENGINE")
         except GranularError:
             problems.append(f"GRANULAR_ENGINE={engine!r} is not an engine; use one of {', '.join(ENGINE_NAMES)} "
                             f"(e.g. export GRANULAR_ENGINE=auto) or unset it")
-    threads = os.environ.get("GRANULAR_THREADS")
+    threads = environment("GRANULAR_THREADS")
     if threads:
         try:
             resolve_threads(threads, source="GRANULAR_THREADS")
@@ -791,7 +792,8 @@ def _cmd_study(args) -> int:
 
 # ------------------------------------------------------------------------------------------- parser
 def _cmd_check_config(args) -> int:
-    from .config import load_config, to_toml
+    from .config import to_toml
+    from .study import load_config
 
     kind, cfg = load_config(args.file)
     if kind == "study":

@@ -67,7 +67,8 @@ from ..errors import GranularError
 from ..io import write_text_atomic
 from .presets import PaperScene, _combined, validate_scene
 
-__all__ = ["load_scene", "loads_scene", "load_sweep", "loads_sweep", "load_config", "SweepConfig",
+__all__ = ["load_scene", "loads_scene", "load_sweep", "loads_sweep", "SweepConfig", "parse_toml", "toml_table",
+           "check_keys", "read_config_text", "toml_value",
            "to_toml", "dump", "validate_run", "validate_sweep", "expand_range", "RUN_OPTIONS",
            "SWEEP_OPTIONS", "SCENE_KEYS", "MAX_SWEEP_POINTS", "MAX_SEEDS"]
 
@@ -126,7 +127,7 @@ _ELSEWHERE = {
 def _show(value) -> str:
     """A value as in the file (TOML spelling where possible), at most ~80 characters."""
     try:
-        text = _toml_value(value)
+        text = toml_value(value)
     except TypeError:
         text = repr(value)
     return text if len(text) <= 80 else text[:38] + " ... " + text[-37:]
@@ -413,7 +414,13 @@ def validate_sweep(values: dict, scene_values: dict, owner: str = "sweep", names
 
 
 # ============================================================================================ reading
-def _parse(text, source: str) -> dict:
+def parse_toml(text, source: str) -> dict:
+    """Parse the TOML ``text`` (str or UTF-8 bytes) of the file ``source``; a syntax error is a one-line
+    :class:`~granular.errors.GranularError` naming the file, the line and the column.
+
+    >>> parse_toml('[scene]\\ngrains = 300', "a.toml")
+    {'scene': {'grains': 300}}
+    """
     if isinstance(text, bytes):
         try:
             text = text.decode("utf-8")
@@ -436,7 +443,12 @@ def _parse(text, source: str) -> dict:
                             "double quotes, tables as [scene], true/false in lower case)") from None
 
 
-def _table(doc: dict, name: str, source: str) -> dict:
+def toml_table(doc: dict, name: str, source: str) -> dict:
+    """The table ``[name]`` of a parsed file (``{}`` if absent); refused if ``name`` is not a table.
+
+    >>> toml_table({"scene": {"grains": 300}}, "scene", "a.toml"), toml_table({}, "run", "a.toml")
+    ({'grains': 300}, {})
+    """
     t = doc.get(name, {})
     if not isinstance(t, dict):
         raise GranularError(f"{source}: {name} must be a table (a line [{name}] followed by key = value lines), "
@@ -444,7 +456,7 @@ def _table(doc: dict, name: str, source: str) -> dict:
     return t
 
 
-def _check_keys(table: dict, name: str, valid, source: str) -> None:
+def check_keys(table: dict, name: str, valid, source: str) -> None:
     """Refuse the unknown keys of a table, all of them in one error (one line each)."""
     problems = []
     for k, v in table.items():
@@ -488,12 +500,12 @@ def _check_tables(doc: dict, tables: tuple, source: str, what: str) -> None:
 def _scene_part(doc: dict, source: str, sweep: bool, problems: list | None = None) -> tuple[dict, dict]:
     """The [scene] values (defaults filled in) and their names; with ``problems`` a list, unknown keys are
     recorded there and left out, so that the known values are still checked (all errors at once)."""
-    given = _table(doc, "scene", source)
+    given = toml_table(doc, "scene", source)
     if problems is None:
-        _check_keys(given, "scene", SCENE_KEYS, source)
+        check_keys(given, "scene", SCENE_KEYS, source)
     else:
         try:
-            _check_keys(given, "scene", SCENE_KEYS, source)
+            check_keys(given, "scene", SCENE_KEYS, source)
         except GranularError as err:
             problems.append(err)
             given = {k: v for k, v in given.items() if k in SCENE_KEYS}
@@ -521,7 +533,7 @@ def loads_scene(text, source: str = "<string>") -> tuple[PaperScene, dict]:
     ...
     granular.errors.GranularError: <string>: class B needs scene.diameter2 (the second diameter / sigma), got none; pass e.g. diameter2 = 0.7
     """
-    doc = _parse(text, source)
+    doc = parse_toml(text, source)
     _check_tables(doc, ("scene", "run"), source, "scene")
     problems = []                         # every problem of the file in one error, [scene] and [run]
     scene = None
@@ -532,8 +544,8 @@ def loads_scene(text, source: str = "<string>") -> tuple[PaperScene, dict]:
         problems.append(err)
     run = None
     try:
-        given = _table(doc, "run", source)
-        _check_keys(given, "run", tuple(RUN_OPTIONS), source)
+        given = toml_table(doc, "run", source)
+        check_keys(given, "run", tuple(RUN_OPTIONS), source)
         run = validate_run({**{k: v[1] for k, v in RUN_OPTIONS.items()}, **given},
                            scene if scene is not None else PaperScene(), source, {k: f"run.{k}" for k in RUN_OPTIONS})
     except GranularError as err:
@@ -556,17 +568,17 @@ def load_scene(path) -> tuple[PaperScene, dict]:
     ...
     granular.errors.GranularError: .../scene.toml: scene.n_grains must be a positive int in [1, 1_000_000], got 0; pass the number of grains, e.g. n_grains = 300
     """
-    doc_text, source = _read_text(path)
+    doc_text, source = read_config_text(path)
     return loads_scene(doc_text, source)
 
 
 def loads_sweep(text, source: str = "<string>") -> SweepConfig:
     """Read a sweep configuration (``[scene]`` and ``[sweep]``) from a TOML string; see :func:`load_sweep`."""
-    doc = _parse(text, source)
+    doc = parse_toml(text, source)
     _check_tables(doc, ("scene", "sweep"), source, "sweep")
     values, names = _scene_part(doc, source, sweep=True)
-    given = _table(doc, "sweep", source)
-    _check_keys(given, "sweep", tuple(SWEEP_OPTIONS), source)
+    given = toml_table(doc, "sweep", source)
+    check_keys(given, "sweep", tuple(SWEEP_OPTIONS), source)
     opts = {k: v[1] for k, v in SWEEP_OPTIONS.items()}
     return validate_sweep({**opts, **given}, values, source, {**names, **{k: f"sweep.{k}" for k in SWEEP_OPTIONS}})
 
@@ -584,11 +596,13 @@ def load_sweep(path) -> SweepConfig:
     ...
     granular.errors.GranularError: .../sweep.toml: scene.box_width = 4.0 sigma is too narrow for the grains: ... a class-A grain of sweep.elongations[2] = 3.0 needs ...
     """
-    doc_text, source = _read_text(path)
+    doc_text, source = read_config_text(path)
     return loads_sweep(doc_text, source)
 
 
-def _read_text(path):
+def read_config_text(path):
+    """``(bytes, source)`` of the configuration file at ``path``: an unreadable file is a one-line
+    :class:`~granular.errors.GranularError` saying why and to check the path."""
     source = str(path)
     try:
         data = Path(path).read_bytes()
@@ -596,24 +610,6 @@ def _read_text(path):
         reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
         raise GranularError(f"{source}: cannot read the configuration file ({reason}); check the path") from None
     return data, source
-
-
-def load_config(path):
-    """Read a scene, sweep or study file, whichever it is (a ``[sweep]`` table makes it a sweep, a
-    ``[study]`` or ``[[reading]]`` table a study, :mod:`granular.experiments.study`).
-
-    Returns ``("scene", (scene, run))``, ``("sweep", SweepConfig)`` or ``("study", Study)``;
-    ``granular check-config`` uses it.
-    """
-    data, source = _read_text(path)
-    doc = _parse(data, source)
-    if "study" in doc or "reading" in doc:
-        from .study import loads_study
-
-        return "study", loads_study(data, source)
-    if "sweep" in doc:
-        return "sweep", loads_sweep(data, source)
-    return "scene", loads_scene(data, source)
 
 
 # ============================================================================================ writing
@@ -633,7 +629,12 @@ def _toml_string(s: str) -> str:
     return '"' + "".join(out) + '"'
 
 
-def _toml_value(v) -> str:
+def toml_value(v) -> str:
+    """``v`` (bool, int, float, str, or a list of them) written as a TOML value.
+
+    >>> toml_value(True), toml_value(0.6), toml_value("a\\"b"), toml_value([1, 2])
+    ('true', '0.6', '"a\\\\"b"', '[1, 2]')
+    """
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int):
@@ -647,7 +648,7 @@ def _toml_value(v) -> str:
     if isinstance(v, str):
         return _toml_string(v)
     if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     raise TypeError(f"no TOML spelling for {type(v).__name__}")
 
 
@@ -677,7 +678,7 @@ def to_toml(config, run: dict | None = None) -> str:
         if v is None:
             lines.append(f"# {f} = (not set)")
         else:
-            lines.append(f"{f} = {_toml_value(v)}")
+            lines.append(f"{f} = {toml_value(v)}")
     if isinstance(config, SweepConfig):
         lines += ["", "[sweep]"]
         for k in SWEEP_OPTIONS:
@@ -687,7 +688,7 @@ def to_toml(config, run: dict | None = None) -> str:
             if v is None:
                 lines.append(f"# {k} = (not set: {'the number of CPUs' if k == 'workers' else 'local processes'})")
             else:
-                lines.append(f"{k} = {_toml_value(list(v) if isinstance(v, tuple) else v)}")
+                lines.append(f"{k} = {toml_value(list(v) if isinstance(v, tuple) else v)}")
     elif run is not None:
         lines += ["", "[run]"]
         for k in RUN_OPTIONS:
@@ -698,7 +699,7 @@ def to_toml(config, run: dict | None = None) -> str:
             if run[k] is None:
                 lines.append(f"# {k} = (not set: the command decides)")
             else:
-                lines.append(f"{k} = {_toml_value(run[k])}")
+                lines.append(f"{k} = {toml_value(run[k])}")
     return "\n".join(lines) + "\n"
 
 

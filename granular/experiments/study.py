@@ -106,7 +106,7 @@ from .presets import PaperScene, validate_scene
 __all__ = ["Reading", "Study", "load_study", "loads_study", "run_study", "summarize_study", "fit_threshold",
            "run_angles", "box_width_for_aspect", "figure_angles", "figure_tornado", "figure_measures",
            "figure_rest", "MEASURES", "STUDY_OPTIONS", "READING_OPTIONS",
-           "PACKING_GUESS"]
+           "PACKING_GUESS", "load_config"]
 
 #: the measurements a study makes of every pile (all from the same saved profile)
 MEASURES = {
@@ -245,22 +245,22 @@ class Study:
 
     def to_toml(self) -> str:
         """The resolved study as TOML (every reading's changes, elongations and seeds explicit)."""
-        from .config import _toml_value
+        from .config import toml_value
 
-        lines = ["# granular study, resolved", "[study]", f"name = {_toml_value(self.name)}",
-                 f"both_walls = {_toml_value(self.both_walls)}", f"checkpoint_every = {self.checkpoint_every}",
+        lines = ["# granular study, resolved", "[study]", f"name = {toml_value(self.name)}",
+                 f"both_walls = {toml_value(self.both_walls)}", f"checkpoint_every = {self.checkpoint_every}",
                  f"bootstrap = {self.bootstrap}", "", "[scene]"]
         for k, v in self.base.to_dict().items():
             if k != "elongation" and v is not None:
-                lines.append(f"{k} = {_toml_value(v)}")
+                lines.append(f"{k} = {toml_value(v)}")
         for r in self.readings:
-            lines += ["", "[[reading]]", f"name = {_toml_value(r.name)}", f"label = {_toml_value(r.label)}",
-                      f"control = {_toml_value(r.control)}"]
+            lines += ["", "[[reading]]", f"name = {toml_value(r.name)}", f"label = {toml_value(r.label)}",
+                      f"control = {toml_value(r.control)}"]
             if r.box_aspect is not None:
-                lines.append(f"box_aspect = {_toml_value(r.box_aspect)}")
-            lines.append(f"elongations = {_toml_value(list(r.elongations))}")
-            lines.append(f"seeds = {_toml_value(list(r.seeds))}")
-            lines += [f"{k} = {_toml_value(v)}" for k, v in r.changes.items()]
+                lines.append(f"box_aspect = {toml_value(r.box_aspect)}")
+            lines.append(f"elongations = {toml_value(list(r.elongations))}")
+            lines.append(f"seeds = {toml_value(list(r.seeds))}")
+            lines += [f"{k} = {toml_value(v)}" for k, v in r.changes.items()]
         return "\n".join(lines) + "\n"
 
 
@@ -287,9 +287,9 @@ def loads_study(text, source: str = "<string>") -> Study:
     """
     import difflib
 
-    from .config import SWEEP_OPTIONS, _check_keys, _parse, _table, validate_sweep
+    from .config import SWEEP_OPTIONS, check_keys, parse_toml, toml_table, validate_sweep
 
-    doc = _parse(text, source)
+    doc = parse_toml(text, source)
     errors: list[str] = []
 
     def attempt(fn, *a, **kw):
@@ -303,11 +303,11 @@ def loads_study(text, source: str = "<string>") -> Study:
         if k not in ("study", "scene", "reading"):
             errors.append(f"{source}: unknown table or key {k!r}; a study file has [study], [scene] and "
                           "[[reading]] tables")
-    st = attempt(_table, doc, "study", source) or {}
-    attempt(_check_keys, st, "study", tuple(STUDY_OPTIONS), source)
+    st = attempt(toml_table, doc, "study", source) or {}
+    attempt(check_keys, st, "study", tuple(STUDY_OPTIONS), source)
     opts = {k: st.get(k, v[1]) for k, v in STUDY_OPTIONS.items()}
-    scene_given = attempt(_table, doc, "scene", source) or {}
-    attempt(_check_keys, scene_given, "scene", _SCENE_KEYS, source)
+    scene_given = attempt(toml_table, doc, "scene", source) or {}
+    attempt(check_keys, scene_given, "scene", _SCENE_KEYS, source)
     if "elongation" in scene_given:
         errors.append(f"{source}: scene.elongation is set by the study's elongations; drop it from [scene]")
     scene_given = {k: v for k, v in scene_given.items() if k in _SCENE_KEYS and k != "elongation"}
@@ -416,9 +416,9 @@ def load_study(path) -> Study:
     >>> import pathlib
     >>> s = load_study(pathlib.Path(__file__).parents[1] / "examples" / "fig5_sensitivity.toml")  # doctest: +SKIP
     """
-    from .config import _read_text
+    from .config import read_config_text
 
-    text, source = _read_text(path)
+    text, source = read_config_text(path)
     return loads_study(text, source)
 
 
@@ -931,3 +931,22 @@ def figure_rest(summary: dict, path) -> bool:
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return True
+
+
+def load_config(path):
+    """Read a scene, sweep or study file, whichever it is (a ``[sweep]`` table makes it a sweep, a
+    ``[study]`` or ``[[reading]]`` table a study).
+
+    Returns ``("scene", (scene, run))``, ``("sweep", SweepConfig)`` or ``("study", Study)``;
+    ``granular check-config`` uses it. It lives here, above :mod:`granular.experiments.config`
+    (scenes and sweeps), because a study is built from both: the two modules import one way only.
+    """
+    from .config import loads_scene, loads_sweep, parse_toml, read_config_text
+
+    data, source = read_config_text(path)
+    doc = parse_toml(data, source)
+    if "study" in doc or "reading" in doc:
+        return "study", loads_study(data, source)
+    if "sweep" in doc:
+        return "sweep", loads_sweep(data, source)
+    return "scene", loads_scene(data, source)
