@@ -56,15 +56,15 @@ import numpy as np  # noqa: E402
 _PROBE = None
 
 
-def core_probe(threads: int, work: int = 1_500_000) -> float:
-    """How much faster ``threads`` threads run perfectly parallel arithmetic than one, now: the machine's ceiling.
+def probe_kernels():
+    """The machine probe's two kernels, ``(serial, parallel)``: each ``f(a, n)`` returns, for every entry
+    ``a[c]``, the sum of ``sin(a[c] + i 1e-7)`` over ``i < n`` (no memory traffic; ``parallel`` spreads the
+    entries over Numba's thread pool with ``prange``). Each entry's sum runs in the same order in both, so
+    they return the same bits: the probe compares like work. Compiled on the first call, then kept.
 
-    ``threads`` independent sums of ``sin`` (``work`` terms each, about 15 ms per thread, no memory
-    traffic), once on one thread and once on ``threads`` (Numba's pool, as the engine's kernels),
-    best of two: a ratio near ``threads`` says every core was free; on a machine shared with other
-    jobs (a virtual machine whose cores the host lends to others) it falls, and so does any
-    code's scaling, whatever the code. Measured around each pair of segments so that
-    :func:`granular_case` can tell the pairs timed while both cores were free.
+    >>> ser, par = probe_kernels()                      # doctest: +SKIP
+    >>> bool((ser(np.ones(2), 1000) == par(np.ones(2), 1000)).all())   # doctest: +SKIP
+    True
     """
     global _PROBE
     import numba
@@ -88,9 +88,25 @@ def core_probe(threads: int, work: int = 1_500_000) -> float:
                     acc += math.sin(a[c] + i * 1e-7)
                 out[c] = acc
             return out
+        ser(np.ones(1), 10), par(np.ones(1), 10)
         _PROBE = (ser, par)
-        ser(np.ones(threads), 10), par(np.ones(threads), 10)
-    ser, par = _PROBE
+    return _PROBE
+
+
+def core_probe(threads: int, work: int = 1_500_000) -> float:
+    """How much faster ``threads`` threads run perfectly parallel arithmetic than one, now: the machine's ceiling.
+
+    ``threads`` independent sums of ``sin`` (:func:`probe_kernels`; ``work`` terms each, about 15 ms per
+    thread, no memory traffic), once on one thread and once on ``threads`` (Numba's pool, as the engine's
+    kernels), best of two: the ratio t(serial) / t(parallel), dimensionless. A ratio near ``threads`` says
+    every core was free; on a machine shared with other jobs (a virtual machine whose cores the host lends
+    to others) it falls, and so does any code's scaling, whatever the code. Measured around each pair of
+    segments so that :func:`granular_case` can tell the pairs timed while both cores were free; with
+    ``threads=1`` it times the same work twice, so it is about 1 (``main`` records that self-check,
+    ``core_probe_self_check`` in the JSON; a measured time belongs there, not in a test).
+    """
+    import numba
+    ser, par = probe_kernels()
     a = np.ones(threads)
     old = numba.get_num_threads()
     numba.set_num_threads(threads)
@@ -348,6 +364,10 @@ def main(argv=None):
                             "load_average_at_start": list(os.getloadavg())}})
     from granular.io import git_commit
     res["git_commit"] = git_commit()
+    res["core_probe_self_check"] = {
+        "threads": 1, "ratio": core_probe(1),
+        "note": "core_probe(1) times the same arithmetic twice on one thread: about 1 when the probe compares "
+                "like work (2 would mean the parallel kernel did half the work)"}
     res.setdefault("cases", {})
     ranks = [] if a.no_lammps or not a.ranks else [int(r) for r in a.ranks.split(",")]
     for scene in [s.strip() for s in a.scenes.split(",") if s.strip()]:

@@ -45,12 +45,24 @@ def test_threads_compare_keeps_the_pairs_timed_while_both_cores_were_free(bench_
     assert threads_compare.quiet_pairs([1.9], 1.85) == []      # no pair without a probe after it
 
 
-def test_core_probe_measures_the_pool_against_one_thread(bench_path):
-    """On one thread the probe times the same arithmetic twice: its ratio is about 1 (2 when the code ran
-    twice as fast on more threads, so a ratio far from 1 here means the probe compares unlike work)."""
+def test_core_probe_compares_like_work_on_one_thread_and_many(bench_path):
+    """The probe's serial and threaded kernels do the same arithmetic: the same sums, bit for bit, on one
+    entry and on four (so the ratio of their times measures the pool, not unlike work); the probe returns
+    a finite positive ratio. Its measured value on one thread (about 1) is written by the benchmark
+    (``core_probe_self_check`` in threads.json), not asserted here: a test does not assert on a time."""
     pytest.importorskip("numba")
+    import math
+
+    import numpy as np
     import threads_compare
-    assert 0.6 < threads_compare.core_probe(1, work=200_000) < 1.6
+    ser, par = threads_compare.probe_kernels()
+    for n_entries in (1, 4):
+        a = np.linspace(0.5, 1.5, n_entries)
+        s, p = ser(a, 5000), par(a, 5000)
+        assert s.shape == (n_entries,) and np.array_equal(s, p)
+        assert s[0] == pytest.approx(sum(math.sin(a[0] + i * 1e-7) for i in range(5000)), rel=1e-12)
+    ratio = threads_compare.core_probe(1, work=20_000)
+    assert isinstance(ratio, float) and math.isfinite(ratio) and ratio > 0
 
 
 def test_threads_compare_case_runs_end_to_end_on_a_small_pile(bench_path):

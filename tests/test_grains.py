@@ -15,7 +15,6 @@ from __future__ import annotations
 import copy
 import math
 import pickle
-import time
 
 import numpy as np
 import pytest
@@ -577,11 +576,11 @@ def test_population_counts(cls, kw, n):
     assert len(grains) == n and all(isinstance(g, Dimer) for g in grains)
 
 
-def test_class_a_is_one_shared_grain_and_fast():
-    t = time.perf_counter()
+def test_class_a_is_one_shared_grain():
+    """Class A: every grain is the same object, so 10 000 grains cost one (what made it fast; a test of
+    the sharing, not of a time)."""
     grains = dimer_population(10_000, "A", elongation=0.5, mass=1e-3)
-    assert time.perf_counter() - t < 2.0
-    assert len({id(g) for g in grains}) == 1
+    assert len(grains) == 10_000 and len({id(g) for g in grains}) == 1
     g = grains[0]
     assert (g.diameter, g.diameter2, g.elongation, g.mass) == (1.0, 1.0, 0.5, 1e-3)
     assert dimer_population(3, "a", diameter2=1.0)[0].diameter2 == 1.0     # case-insensitive; equal d2 ok

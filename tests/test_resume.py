@@ -77,7 +77,7 @@ def test_sigkilled_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
     names = {f"e{e}_seed{s}.json" for e in ("0.000", "0.600") for s in (1, 2)}
     proc = subprocess.Popen(cmd, cwd=tmp_path, start_new_session=True, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
+    # (no deadline: the sweep's work is bounded by --max-time, so the loop ends when the sweep does)
 
     def finished_and_in_flight():
         done = {p.stem for p in (out / "runs").glob("e*_seed*.json")}
@@ -86,7 +86,6 @@ def test_sigkilled_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
     try:   # kill once a run has finished and another has checkpointed itself
         while not finished_and_in_flight():
             assert proc.poll() is None, f"the sweep ended before it could be killed: {proc.communicate()}"
-            assert time.monotonic() < deadline, "no run finished within 120 s"
             time.sleep(0.02)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
@@ -253,11 +252,9 @@ def test_sigkilled_cli_repose_resumes_from_its_checkpoint(tmp_path):
                        "--checkpoint-every", "700", "--no-progress", "--out", str(tmp_path / "out"))
     proc = subprocess.Popen(cmd, cwd=tmp_path, start_new_session=True, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
-    try:
+    try:   # (no deadline: the run's work is bounded by --max-time, so the loop ends when the run does)
         while not previous_path(ck).exists():          # two checkpoints written: well into the run
             assert proc.poll() is None, f"the run ended before it could be killed: {proc.communicate()}"
-            assert time.monotonic() < deadline, "no checkpoint within 120 s"
             time.sleep(0.02)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
