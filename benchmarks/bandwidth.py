@@ -39,6 +39,9 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent))
+
+from granular.io import portable_command  # noqa: E402
 
 
 def _kernels():
@@ -170,7 +173,7 @@ def main(argv=None) -> int:
     for r in eng:
         r["fraction_of_bound"] = r["traffic_GB_per_s"] / dram
         r["in_cache"] = r["working_set_MiB"] < 32
-    res = {"command": "python benchmarks/bandwidth.py " + " ".join(argv or sys.argv[1:]),
+    res = {"command": "python benchmarks/bandwidth.py " + portable_command(argv or sys.argv[1:], HERE.parent),
            "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count()},
            "dram_triad_GB_per_s": dram, "stream": st, "engine": eng,
            "note": "fraction_of_bound = traffic / main-memory triad bandwidth; below the L3 size the bound "

@@ -36,6 +36,9 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent))
+
+from granular.io import portable_command  # noqa: E402
 os.environ.setdefault("GRANULAR_ENGINE", "compiled")
 
 
@@ -102,7 +105,8 @@ def main(argv=None) -> int:
                    "its own command, settle and load average)")
     a = p.parse_args(argv)
     sizes = [int(s) for s in a.sizes.split(",")]
-    command = " ".join(["python", "benchmarks/body_order.py"] + (argv if argv is not None else sys.argv[1:]))
+    command = "python benchmarks/body_order.py " + portable_command(argv if argv is not None else sys.argv[1:],
+                                                                      HERE.parent)
     res = {"what": "compiled engine, dense settled disk piles, bodies in lattice / shuffled / cell-sorted order, "
                    "and the shuffled pile with the engine's own sorting (shuffled+engine-sort)",
            "command": command, "settle_steps": a.settle, "steps": a.steps, "rounds": a.rounds, "sizes": {}}

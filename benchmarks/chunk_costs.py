@@ -45,6 +45,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
+from granular.io import portable_command  # noqa: E402
+
 import numpy as np  # noqa: E402
 
 
@@ -85,7 +87,8 @@ def main(argv=None) -> dict:
 
     from granular.engine import kernels as K
     from granular.engine import parallel as P
-    result = {"command": "python benchmarks/chunk_costs.py " + " ".join(sys.argv[1:] if argv is None else argv),
+    result = {"command": "python benchmarks/chunk_costs.py " + portable_command(sys.argv[1:] if argv is None else argv,
+                                                                                   HERE.parent),
               "settle_time": args.settle_time,
               "weights_in_use": {"site": P.SITE_COST, "touching_row": P.TOUCH_COST, "clean_row": 1}, "cases": {}}
     for n in [int(float(s)) for s in args.sizes.split(",")]:

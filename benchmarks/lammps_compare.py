@@ -39,6 +39,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
+from granular.io import portable_command  # noqa: E402
+
 def _git_commit():
     from granular.io import git_commit
     return git_commit()
@@ -381,7 +383,8 @@ def main(argv=None):
     res = {"description": "granular vs LAMMPS (gran/hooke/history), same scene, same initial arrays, same dt, "
                           "one core each, timed segments alternating granular/LAMMPS; site-steps/s = sites x "
                           "steps / wall-clock seconds of the timed segment",
-           "command": " ".join([Path(sys.argv[0]).name] + (argv if argv is not None else sys.argv[1:])),
+           "command": Path(sys.argv[0]).name + " " + portable_command(argv if argv is not None else sys.argv[1:],
+                                                                            HERE.parent),
            "time": time.strftime("%Y-%m-%dT%H:%M:%S"), "versions": _versions(), "machine": _machine(),
            "git_commit": _git_commit(),
            "threads": {v: env[v] for v in THREAD_VARS},

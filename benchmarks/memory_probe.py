@@ -52,6 +52,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
+from granular.io import portable_command  # noqa: E402
+
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
 
 
@@ -248,7 +250,8 @@ def main(argv=None):
     res.setdefault("description", "compiled engine, disks scene of lammps_compare.py: peak RSS (VmHWM) minus RSS "
                                   "before the scene, per site, one fresh process per N; breakdown of the arrays "
                                   "held (nbytes) and transients (see benchmarks/memory_probe.py)")
-    entry = {"command": " ".join(["python benchmarks/memory_probe.py"] + (argv if argv is not None else sys.argv[1:])),
+    entry = {"command": "python benchmarks/memory_probe.py " + portable_command(
+        argv if argv is not None else sys.argv[1:], HERE.parent),
              "time": time.strftime("%Y-%m-%dT%H:%M:%S"), "git_commit": git_commit(), "runs": []}
     res.setdefault("labels", {})[a.label] = entry
     # a first small worker fills Numba's cache if the kernels changed: a worker that compiles them would

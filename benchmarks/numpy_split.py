@@ -120,11 +120,16 @@ def main(argv=None) -> None:
         print(json.dumps(worker(a.worker[0], int(a.worker[1]), int(a.worker[2]))))
         return
     trees = {"old": Path(a.old).resolve(), "new": Path(a.new).resolve()}
+    sys.path.insert(0, str(HERE.parent))          # (here only: a worker imports its own tree's granular)
+    from granular.io import portable_command
     commits = {k: subprocess.run(["git", "-C", str(t), "rev-parse", "--short", "HEAD"], capture_output=True,
                                  text=True).stdout.strip() for k, t in trees.items()}
     res = {"description": __doc__.split("\n")[0],
-           "command": "python benchmarks/numpy_split.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-           "trees": {k: str(t) for k, t in trees.items()}, "commits": commits,
+           "command": "python benchmarks/numpy_split.py " + portable_command(argv if argv is not None else sys.argv[1:],
+                                                                            HERE.parent),
+           # the trees as portable_command names them (this repository: relative to it; else <tmp>/... or
+           # <...>/name): the commits say which code they held
+           "trees": {k: portable_command([str(t)], HERE.parent) for k, t in trees.items()}, "commits": commits,
            "python": platform.python_version(), "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
            "timing": "CPU time (process_time) of the timed steps, one subprocess per tree and round, "
                      "old and new alternating; GRANULAR_ENGINE=numpy", "scenes": {}}

@@ -49,6 +49,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 
+from granular.io import portable_command  # noqa: E402
+
 import numpy as np  # noqa: E402
 
 
@@ -358,7 +360,8 @@ def main(argv=None):
                                "trajectory); LAMMPS gran/hooke/history via mpiexec on 1 and 2 ranks, same scene "
                                "and arrays, same dt; site-steps/s = sites x steps / seconds of a timed segment "
                                "(median of the repeats)",
-                "command": " ".join(["python benchmarks/threads_compare.py"] + (argv if argv is not None else sys.argv[1:])),
+                "command": "python benchmarks/threads_compare.py " + portable_command(
+                    argv if argv is not None else sys.argv[1:], HERE.parent),
                 "time": time.strftime("%Y-%m-%dT%H:%M:%S"), "versions": _versions(),
                 "machine": {"platform": platform.platform(), "cores": os.cpu_count(),
                             "load_average_at_start": list(os.getloadavg())}})

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["write_text_atomic", "write_json_atomic", "current_umask", "read_json", "to_jsonable", "git_commit",
-           "environment", "read_trajectory"]
+           "environment", "read_trajectory", "relative_path", "portable_traceback", "portable_command"]
 
 
 def environment() -> dict:
@@ -57,6 +57,120 @@ def git_commit(path=None) -> str | None:
         return head + "+dirty" if st.returncode == 0 and st.stdout.strip() else head
     except (OSError, subprocess.SubprocessError):
         return None
+
+
+def relative_path(path, base) -> str:
+    """``path`` as a record should hold it: relative to ``base`` (a study's or results directory), POSIX form.
+
+    A committed result must not carry the absolute paths of the machine that made it (``/home/ann/...``
+    means nothing on a clone, and tells where someone worked). Both are made absolute first, so a
+    relative ``path`` is read from the current directory; a path outside ``base`` is given from it
+    with ``..`` (e.g. ``../other/x.json``), or by its name alone when there is no relative route
+    (another drive on Windows).
+
+    Example
+    -------
+    >>> relative_path("/data/study/readings/paper/runs/e0.600_seed1.json", "/data/study")
+    'readings/paper/runs/e0.600_seed1.json'
+    >>> relative_path("/data/other/x.json", "/data/study")
+    '../other/x.json'
+    """
+    p, b = os.path.abspath(os.fspath(path)), os.path.abspath(os.fspath(base))
+    try:
+        return Path(os.path.relpath(p, b)).as_posix()
+    except ValueError:                                   # another drive (Windows): no relative route
+        return Path(p).name
+
+
+def portable_command(words, root=None) -> str:
+    """A command line (a list of its words) as a committed record should hold it, joined with spaces.
+
+    A benchmark records the command that made its numbers, but its arguments may name this machine's
+    directories (``--out /tmp/runs/x.json``, ``--old /home/ann/base``). Each word that is an absolute
+    path (or an option ``--name=/abs/path``) is rewritten: relative to ``root`` (default: the current
+    directory, normally the repository) when inside it; as ``<tmp>/...`` when under the system's
+    temporary directory (``tempfile.gettempdir()``); else as ``<...>/name``. Other words are kept.
+
+    Example
+    -------
+    >>> import os, tempfile
+    >>> tmp = tempfile.gettempdir()
+    >>> portable_command(["--sizes", "4000", "--out", os.path.join(tmp, "runs", "x.json"), "--figure=/a/b/c.png"],
+    ...                  root="/repo")
+    '--sizes 4000 --out <tmp>/runs/x.json --figure=<...>/c.png'
+    >>> portable_command(["--out", "/repo/benchmarks/results/t.json"], root="/repo")
+    '--out benchmarks/results/t.json'
+    """
+    import tempfile
+
+    root = os.path.abspath(os.fspath(root)) if root is not None else os.getcwd()
+    tmp = os.path.realpath(tempfile.gettempdir())
+
+    def under(p, d):
+        return p == d or p.startswith(d.rstrip(os.sep) + os.sep)
+
+    def local(word: str) -> str:
+        if not os.path.isabs(word):
+            return word
+        p = os.path.abspath(word)
+        for d, label in ((root, None), (tmp, "<tmp>"), (os.path.realpath(root), None)):
+            if under(p, d) or under(os.path.realpath(p), d):
+                rel = Path(os.path.relpath(os.path.realpath(p) if not under(p, d) else p, d)).as_posix()
+                return rel if label is None else f"{label}/{rel}"
+        return f"<...>/{os.path.basename(p)}"
+
+    out = []
+    for w in (str(x) for x in words):
+        if w.startswith("--") and "=" in w:
+            name, _, value = w.partition("=")
+            out.append(f"{name}={local(value)}")
+        else:
+            out.append(local(w))
+    return " ".join(out)
+
+
+def portable_traceback(text: str | None = None) -> str:
+    r"""A traceback (default: of the exception being handled) without this machine's directories.
+
+    Each ``File "..."`` of ``traceback.format_exc()`` names a source file by its absolute path
+    (``/home/ann/granular/granular/sweep.py``); a failed run's record keeps the traceback, so the file
+    names are made relative to the directory on ``sys.path`` that holds them (the checkout of
+    ``granular``, or ``site-packages`` for NumPy, Numba, ...): ``File "granular/experiments/sweep.py"``,
+    ``File "numba/core/dispatcher.py"``. A file under no such directory keeps its name alone, inside
+    ``<...>/``. The line numbers and the code lines stay as they are.
+
+    Example
+    -------
+    >>> import granular, os
+    >>> root = os.path.dirname(os.path.dirname(os.path.abspath(granular.__file__)))
+    >>> tb = f'Traceback (most recent call last):\n  File "{root}/granular/io.py", line 1, in f\n'
+    >>> print(portable_traceback(tb).splitlines()[1])
+      File "granular/io.py", line 1, in f
+    >>> print(portable_traceback('  File "/nowhere/at/all/x.py", line 3'))
+      File "<...>/x.py", line 3
+    """
+    import re
+    import sys
+    import traceback
+
+    if text is None:
+        text = traceback.format_exc()
+    import granular
+
+    roots = {os.path.dirname(os.path.dirname(os.path.abspath(granular.__file__)))}
+    roots |= {os.path.abspath(p) for p in sys.path if p and os.path.isabs(p)}
+    roots = sorted(roots, key=len, reverse=True)         # the deepest directory holding the file wins
+
+    def local(m):
+        name = m.group(2)
+        if not os.path.isabs(name):
+            return m.group(0)
+        for r in roots:
+            if name.startswith(r.rstrip(os.sep) + os.sep):
+                return f'{m.group(1)}"{Path(os.path.relpath(name, r)).as_posix()}"'
+        return f'{m.group(1)}"<...>/{os.path.basename(name)}"'
+
+    return re.sub(r'(File )"([^"]+)"', local, text)
 
 
 def to_jsonable(obj):

@@ -151,10 +151,13 @@ def test_failed_run_is_recorded_others_go_on_and_retry_reruns_only_it(tmp_path, 
     bad, good = runs["e0.000_seed1.json"], runs["e0.600_seed1.json"]
     assert bad["status"] == "failed" and bad["error"] == "SimulationDiverged: Simulation diverged by step 12 (injected)"
     assert "Traceback" in bad["traceback"] and bad["seed"] == 1 and bad["parameters"]["elongation"] == 0.0
+    # the record names the source files relative to sys.path, not by this machine's absolute paths
+    assert 'File "granular/experiments/sweep.py"' in bad["traceback"] and 'File "/' not in bad["traceback"]
     assert bad["granular_version"] and "hostname" in bad["environment"] and "git_commit" in bad
     assert good["status"] == "ok"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"] == 1 and summary["failed"] == 1 and summary["failures"][0]["elongation"] == 0.0
+    assert summary["failed_now"] == ["runs/e0.000_seed1.json"]          # (relative to the sweep directory)
     good_stamp = ((out / "runs" / "e0.600_seed1.json").stat().st_mtime_ns,
                   (out / "runs" / "e0.600_seed1.json").read_bytes())
     bad_bytes = (out / "runs" / "e0.000_seed1.json").read_bytes()
@@ -184,7 +187,7 @@ def test_a_run_the_executor_loses_is_reported_and_done_at_the_next_call(tmp_path
     scene = tiny_scene()
     with LosesSeed2(1) as ex:
         summary = run_sweep(scene, [0.6], [1, 2], tmp_path, executor=ex, progress=False)
-    assert summary["lost_now"] == [str(tmp_path.absolute() / "runs" / "e0.600_seed2.json")]
+    assert summary["lost_now"] == ["runs/e0.600_seed2.json"]            # (relative to the sweep directory)
     assert set(runs_of(tmp_path)) == {"e0.600_seed1.json"} and summary["failed_now"] == []
     again = run_sweep(scene, [0.6], [1, 2], tmp_path, workers=1, progress=False)
     assert again["to_do"] == 1 and again["already_done"] == 1 and again["lost_now"] == []

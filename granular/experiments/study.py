@@ -100,7 +100,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import GranularError
-from ..io import to_jsonable, write_json_atomic, write_text_atomic
+from ..io import relative_path, to_jsonable, write_json_atomic, write_text_atomic
 from .presets import PaperScene, validate_scene
 
 __all__ = ["Reading", "Study", "load_study", "loads_study", "run_study", "summarize_study", "fit_threshold",
@@ -486,8 +486,9 @@ def run_study(study: Study, out, *, executor=None, workers: int | None = None, r
     failed, lost = execute_runs(jobs, executor=executor, workers=workers, progress=progress, on_result=on_result,
                                 desc="study runs")
     summary = summarize_study(study, out)
-    summary.update({"to_do": len(jobs), "already_done": done, "failed_now": [f["path"] for f in failed],
-                    "lost_now": [r["path"] for r in lost]})
+    summary.update({"to_do": len(jobs), "already_done": done,        # (paths relative to out: records move)
+                    "failed_now": [relative_path(f["path"], out) for f in failed],
+                    "lost_now": [relative_path(r["path"], out) for r in lost]})
     write_json_atomic(out / "summary.json", summary)
     return summary
 

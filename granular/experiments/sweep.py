@@ -46,7 +46,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import GranularError, GranularWarning
-from ..io import environment, git_commit, read_json, to_jsonable, write_json_atomic
+from ..io import environment, git_commit, portable_traceback, read_json, relative_path, to_jsonable, write_json_atomic
 
 __all__ = ["run_sweep", "sweep_jobs", "run_one", "summarize", "checkpoint_path", "run_is_done", "execute_runs"]
 
@@ -89,8 +89,12 @@ def run_one(scene_dict: dict, seed: int, kind: str, rate: float, path: str, keep
                else run_repose(scene, seed, keep_snapshots=keep_snapshots, both_walls=both_walls, **ck))
         res.pop("_sim", None)
         res["status"] = "ok"
+        for key in ("checkpoint", "trajectory"):       # recorded relative to the run's file, which may move
+            info = res.get(key)
+            if isinstance(info, dict) and info.get("path"):
+                info["path"] = relative_path(info["path"], Path(path).parent)
     except Exception as err:  # recorded; the sweep goes on
-        res = {"status": "failed", "error": f"{type(err).__name__}: {err}", "traceback": traceback.format_exc(),
+        res = {"status": "failed", "error": f"{type(err).__name__}: {err}", "traceback": portable_traceback(traceback.format_exc()),
                "seed": seed, "parameters": scene_dict, "experiment": kind, "granular_version": __version__,
                "git_commit": git_commit(), "environment": environment()}
     res["run_time"] = time.perf_counter() - t0
@@ -268,7 +272,8 @@ def run_sweep(scene, elongations, seeds, out, *, kind: str = "repose", rate: flo
         The summary (also written to ``out/summary.json``): the table, the
         failures, ``to_do`` / ``already_done`` counts, ``failed_now`` (runs that
         failed in this call) and ``lost_now`` (runs the executor lost, e.g. a
-        worker that died: they have no result file and are done at the next call).
+        worker that died: they have no result file and are done at the next call),
+        both as paths relative to ``out`` (``runs/e0.600_seed2.json``).
 
     Example
     -------
@@ -294,8 +299,9 @@ def run_sweep(scene, elongations, seeds, out, *, kind: str = "repose", rate: flo
                             checkpoint_every=checkpoint_every, trajectory_every=trajectory_every)
     failed, lost = execute_runs(jobs, executor=executor, workers=workers, progress=progress, on_result=on_result)
     summary = summarize(out)
-    summary.update({"to_do": len(jobs), "already_done": done, "failed_now": [f["path"] for f in failed],
-                    "lost_now": [r["path"] for r in lost]})
+    summary.update({"to_do": len(jobs), "already_done": done,        # (paths relative to out: records move)
+                    "failed_now": [relative_path(f["path"], out) for f in failed],
+                    "lost_now": [relative_path(r["path"], out) for r in lost]})
     write_json_atomic(out / "summary.json", summary)
     return summary
 
