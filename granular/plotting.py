@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["draw_grains", "draw_profile", "figure_box", "figure_pile", "figure_sweep", "figure_relaxation",
+__all__ = ["draw", "snapshot", "draw_grains", "draw_profile", "figure_box", "figure_pile", "figure_sweep", "figure_relaxation",
            "figure_profiles", "figure_packings", "spread_label", "save_figure", "pyplot", "FIGURES_ENV"]
 
 #: The environment variable that moves :func:`save_figure`'s default folder (``figures/`` in the working
@@ -112,10 +112,102 @@ def pyplot():
 
 
 
-def draw_grains(ax, snap: dict, scale: float = 1.0, cmap: str = "viridis"):
-    """Draw the disks of a snapshot (dict with x, y, r, body, walls) as circles, coloured by grain.
+def snapshot(sim) -> dict:
+    """What a drawing of ``sim`` needs, as plain lists (JSON- and npz-ready): a picture of the scene now.
 
-    ``scale`` divides every length (pass sigma to draw in grain diameters).
+    Returns ``{"x", "y", "r", "body", "t", "walls"}``: the centres [length] and radii [length] of the
+    sites (disks) of the free grains, the body (grain) index owning each site, the simulation time,
+    and per wall ``{"x", "y", "r", "active"}``: its elements' positions at ``t`` (the spheres of a rough
+    wall, the two end points of a flat one, whose ``r`` is ``[0.0]``) and whether it is in the scene
+    (a removed wall stays, drawn faded). Fixed bodies are left out (they are the walls' business).
+    :func:`draw_grains` draws it; :func:`draw` does both in one call. ``run_repose`` keeps such
+    snapshots of the settled box and of the pile in its result (``result["snapshots"]``).
+
+    Example
+    -------
+    >>> from granular import Simulation, Disk, FlatWall
+    >>> sim = Simulation(walls=[FlatWall((0.0, 0.0), (4.0, 0.0), name="floor")])
+    >>> ids = sim.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[1.0, 0.5], [2.0, 0.5]])
+    >>> snap = snapshot(sim)
+    >>> snap["x"], snap["r"], snap["walls"]["floor"]["x"]
+    ([1.0, 2.0], [0.5, 0.5], [0.0, 4.0])
+    """
+    st = sim.state
+    keep = ~st.fixed[st.site_body]
+    q, b = st.q, st.site_body
+    w = st.site_world_offsets(q)                       # r_s = X_b(s) + R(theta_b(s)) a_s, from q (always current)
+    sx, sy = q[0][b] + w[0], q[1][b] + w[1]
+    walls = {}
+    for w in sim.walls:
+        pos = w.element_positions(sim.t)
+        walls[w.name] = {"x": pos[0].tolist(), "y": pos[1].tolist(),
+                         "r": np.asarray(getattr(w, "radii", [0.0])).tolist(), "active": w.active}
+    return {"x": sx[keep].tolist(), "y": sy[keep].tolist(),
+            "r": st.site_radius[keep].tolist(), "body": st.site_body[keep].tolist(), "t": sim.t, "walls": walls}
+
+
+def draw(sim, ax=None, *, scale: float = 1.0, unit: str | None = None, cmap: str = "viridis",
+         title: str | bool = True):
+    """Draw a simulation as it is now: its grains (disks coloured by grain) and its walls, with labelled axes.
+
+    The one call for a picture of a scene: ``draw(sim)`` makes a figure, ``draw(sim, ax)`` draws into
+    an existing ``Axes``. The grains are drawn to scale (equal aspect), the spheres of rough walls as
+    grey disks, flat walls (a floor, a side wall) as dark lines; a removed wall stays, faded (dotted),
+    so a picture of a pile says where the wall was. It is :func:`draw_grains` of :func:`snapshot`.
+
+    Parameters
+    ----------
+    sim : granular.Simulation
+        The simulation (not changed).
+    ax : matplotlib.axes.Axes, optional
+        Where to draw; default a new figure, 6 x 4 inches (:func:`pyplot`: headless unless in a notebook).
+    scale : float
+        Every length is divided by it: pass ``sigma`` to draw in grain diameters.
+    unit : str, optional
+        The length unit after dividing by ``scale``, for the axis labels: ``x / σ``. Default: ``σ`` when
+        ``scale`` is not 1, else "length unit" (the simulation's own: metres for the paper's scenes,
+        a grain diameter for the dimensionless scenes of the tutorials; pass e.g. ``unit="m"``).
+    cmap : str
+        The matplotlib colour map of the grains (each grain one colour; a dimer's two disks alike).
+    title : str or bool
+        The title; ``True`` (default) writes the time and the number of grains, ``False`` none.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+
+    Example
+    -------
+    >>> from granular import Simulation, Disk, FlatWall
+    >>> sim = Simulation(walls=[FlatWall((0.0, 0.0), (6.0, 0.0), name="floor")], gravity=(0.0, -10.0))
+    >>> ids = sim.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[1.0, 0.5], [2.0, 0.5], [1.5, 1.4]])
+    >>> ax = draw(sim, unit="d")
+    >>> ax.get_xlabel(), ax.get_ylabel(), ax.get_title()
+    ('x / d', 'y / d', 't = 0, 3 grains')
+    >>> pyplot().close(ax.figure)
+    """
+    if ax is None:
+        _, ax = pyplot().subplots(figsize=(6, 4))
+    snap = snapshot(sim)
+    draw_grains(ax, snap, scale=scale, cmap=cmap)
+    unit = unit if unit is not None else ("σ" if scale != 1.0 else "length unit")
+    ax.set_xlabel(f"x / {unit}")
+    ax.set_ylabel(f"y / {unit}")
+    if title is True:
+        ax.set_title(f"t = {sim.t:.4g}, {len(set(snap['body']))} grains", fontsize=9)
+    elif title:
+        ax.set_title(title, fontsize=9)
+    return ax
+
+
+def draw_grains(ax, snap: dict, scale: float = 1.0, cmap: str = "viridis"):
+    """Draw the disks of a snapshot (dict with x, y, r, body, walls; :func:`snapshot`) as circles, coloured by grain.
+
+    ``scale`` divides every length (pass sigma to draw in grain diameters). Wall elements with a
+    radius (the spheres of a rough wall) are drawn as grey disks; a wall whose elements have radius 0
+    (a flat wall: its two end points) as a dark line through them. A removed wall (``active`` False)
+    is drawn faded (its line dotted). The axes are set to equal aspect around everything drawn;
+    the axis labels are the caller's (:func:`draw` writes them).
     """
     from matplotlib.collections import EllipseCollection
 
@@ -131,8 +223,13 @@ def draw_grains(ax, snap: dict, scale: float = 1.0, cmap: str = "viridis"):
     for name, w in snap.get("walls", {}).items():
         wx, wy = np.asarray(w["x"]) / scale, np.asarray(w["y"]) / scale
         wr = np.broadcast_to(np.asarray(w["r"]) / scale, wx.shape)
-        style = dict(facecolors="0.55" if w.get("active", True) else "none", edgecolors="0.3",
-                     linewidths=0.2, alpha=1.0 if w.get("active", True) else 0.3)
+        active = w.get("active", True)
+        if wx.size and not np.any(wr > 0):          # a flat wall (or a user wall of points): a line
+            ax.plot(wx, wy, "-" if active else ":", color="0.25", lw=1.5, alpha=1.0 if active else 0.5,
+                    solid_capstyle="butt")
+            continue
+        style = dict(facecolors="0.55" if active else "none", edgecolors="0.3",
+                     linewidths=0.2, alpha=1.0 if active else 0.3)
         ax.add_collection(EllipseCollection(2 * wr, 2 * wr, np.zeros_like(wr), units="xy",
                                             offsets=np.column_stack([wx, wy]), offset_transform=ax.transData,
                                             **style))

@@ -366,14 +366,15 @@ assert height["cohesive"] > 0.99      # the cohesive block stands (it only settl
 assert height["dry"] < 0.6            # the dry one has flowed out
 
 # %%
-from granular.experiments import snapshot
-from granular.plotting import draw_grains
+from granular.plotting import draw    # a simulation's grains and walls (the floor a dark line), axes labelled
 
 fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+x_all = np.concatenate([sim.state.q[0] for sim in heaps.values()])
 for ax, (label, sim) in zip(axes, heaps.items()):
-    draw_grains(ax, snapshot(sim))
-    ax.set_title(f"{label}, t = {sim.t:.0f}", fontsize=9)
+    draw(sim, ax, unit="d", title=f"{label}, t = {sim.t:.0f} = {sim.t * math.sqrt(g):.0f} sqrt(d/g)")
+    ax.set_xlim(x_all.min() - 2.0, x_all.max() + 2.0)   # (the side walls, at x = -10 and 20, are far off)
     ax.set_ylim(-0.5, y0.max() + 1.5)
+axes[0].set_xlabel("")
 fig.tight_layout()
 save_figure(fig, "08_cohesive_heap")
 

@@ -48,14 +48,13 @@ CREEP_WINDOW = 10.0
 
 
 def snapshot(sim) -> dict:
-    """Site positions, radii and owning bodies of the free grains, plus wall elements (lists, for JSON/npz)."""
-    st = sim.state
-    keep = ~st.fixed[st.site_body]
-    return {"x": st.site_pos[0][keep].tolist(), "y": st.site_pos[1][keep].tolist(),
-            "r": st.site_radius[keep].tolist(), "body": st.site_body[keep].tolist(), "t": sim.t,
-            "walls": {w.name: {"x": w.element_positions(sim.t)[0].tolist(), "y": w.element_positions(sim.t)[1].tolist(),
-                               "r": (np.asarray(getattr(w, "radii", [0.0])).tolist()), "active": w.active}
-                      for w in sim.walls}}
+    """Site positions, radii and owning bodies of the free grains, plus wall elements (lists, for JSON/npz).
+
+    The same as :func:`granular.plotting.snapshot` (its home, beside :func:`granular.plotting.draw`,
+    which draws a simulation in one call); kept here for the results it fills and for old code.
+    """
+    from ..plotting import snapshot as _plotting_snapshot
+    return _plotting_snapshot(sim)
 
 
 def _free_sites(sim):
