@@ -102,14 +102,23 @@ def draw_force_chains(ax, network, *, scale: float = 1.0, force_unit: float | No
     lines.set_array(f)
     lines.set_clim(0.0, top)
     ax.add_collection(lines)
-    if seg.size:                       # frame the grain-grain network (stray grains on the floor fall outside)
-        core = seg[gg] if np.any(gg) else seg
-        lo, hi = core.reshape(-1, 2).min(axis=0), core.reshape(-1, 2).max(axis=0)
-        pad = 0.04 * float(max(hi - lo)) + 1e-12
-        ax.set_xlim(lo[0] - pad, hi[0] + pad)
-        ax.set_ylim(min(lo[1], seg[..., 1].min()) - pad, hi[1] + pad)
+    frame = _frame(seg, gg)
+    if frame is not None:              # frame the grain-grain network (stray grains on the floor fall outside)
+        ax.set_xlim(*frame[0])
+        ax.set_ylim(*frame[1])
     ax.set_aspect("equal")
     return lines
+
+
+def _frame(seg, gg):
+    """The limits ``((x0, x1), (y0, y1))`` that :func:`draw_force_chains` gives segments ``seg`` (n, 2, 2)
+    whose grain-grain ones are ``gg``: the grain-grain network plus 4 % of its extent (None if empty)."""
+    if not seg.size:
+        return None
+    core = seg[gg] if np.any(gg) else seg
+    lo, hi = core.reshape(-1, 2).min(axis=0), core.reshape(-1, 2).max(axis=0)
+    pad = 0.04 * float(max(hi - lo)) + 1e-12
+    return (lo[0] - pad, hi[0] + pad), (min(lo[1], seg[..., 1].min()) - pad, hi[1] + pad)
 
 
 def figure_force_chains(res: dict, path=None):
@@ -134,15 +143,21 @@ def figure_force_chains(res: dict, path=None):
     # against the floor) would otherwise wash out every chain; stronger ones get the top colour and width
     every = np.concatenate([np.abs(n.normal) for _, n in panels]) / weight if panels else np.ones(1)
     vmax = float(np.percentile(every, 99)) if every.size else 1.0
+    # The figure's height follows from its panels: each is drawn to scale (equal aspect) within the
+    # frame draw_force_chains gives it, side by side at one scale (widths in proportion), so the figure
+    # is as tall as the tallest panel at that scale plus the titles and labels; a taller figure would
+    # leave empty bands above and below the panels (constrained layout cannot stretch an equal aspect).
     widths, heights = [], []
     for k, n in panels:
-        gg = n.grain_grain if np.any(n.grain_grain) else np.ones(len(n), bool)
-        xs = np.concatenate([n.x0[gg], n.x1[gg]]) / sigma if len(n) else np.zeros(1)
-        ys = np.concatenate([n.y0, n.y1]) / sigma if len(n) else np.zeros(1)
-        widths.append(max(1.0, float(xs.max() - xs.min())))
-        heights.append(max(1.0, float(ys.max() - ys.min())))
-    height = 11.0 * max(heights) / sum(widths) + 1.6        # the panels' aspect, plus titles and labels
-    fig, axes = plt.subplots(1, len(panels), figsize=(11, min(8.0, max(3.0, height))),
+        seg = np.stack([np.column_stack([n.x0, n.y0]), np.column_stack([n.x1, n.y1])], axis=1) / sigma
+        frame = _frame(seg, n.grain_grain)
+        (x0, x1), (y0, y1) = frame if frame is not None else ((0.0, 1.0), (0.0, 1.0))
+        widths.append(max(1.0, x1 - x0))
+        heights.append(max(1.0, y1 - y0))
+    fig_width = 11.0
+    inches = (fig_width - 2.1 - 0.35 * (len(panels) - 1)) / sum(widths)   # per sigma (colour bar, y label, gaps)
+    height = inches * max(heights) + 1.25                                 # suptitle, panel titles, x label
+    fig, axes = plt.subplots(1, len(panels), figsize=(fig_width, min(8.0, max(2.5, height))),
                              gridspec_kw={"width_ratios": widths}, squeeze=False, layout="constrained")
     snaps = res.get("snapshots") or {}
     lines = None
@@ -153,7 +168,8 @@ def figure_force_chains(res: dict, path=None):
         ax.set_xlabel("x / σ")
     axes[0][0].set_ylabel("y / σ")
     if lines is not None:
-        fig.colorbar(lines, ax=axes[0].tolist(), shrink=0.8, extend="max", label=r"normal force $f_n$ / (m g)")
+        fig.colorbar(lines, ax=axes[0].tolist(), shrink=0.9, aspect=15, extend="max",
+                     label=r"normal force $f_n$ / (m g)")
     fig.suptitle(f"Force chains, e = {p['elongation']:.2f}σ, {p['n_grains']} grains (width and colour ∝ $f_n$)")
     if path is not None:
         fig.savefig(path, dpi=150)

@@ -77,6 +77,10 @@ assert abs(tc_measured / law.contact_time(1.0, 1.0) - 1) < 2e-2
 # The force during the contact: a half sine, damped, that becomes slightly *attractive* just before
 # the disks separate, because the dashpot pulls while the overlap shrinks. `limit_damping=True`
 # clips it at zero (and then the closed form for $e$ no longer holds exactly).
+#
+# Units: the scene has no SI units of its own. The disks' mass $m = 1$ and diameter $d = 1$ are the units
+# of mass and length, and the time unit $\tau$ is the one in which the stiffness is $k = 10^4\,m/\tau^2$;
+# a force is then in $m\,d/\tau^2$. The time axis is in contact times $t_c$ (from the first touch).
 
 # %%
 import sys
@@ -90,10 +94,11 @@ import matplotlib.pyplot as plt
 from granular.plotting import save_figure   # writes figures/NN_*.png next to the run and says where
 
 fig, ax = plt.subplots(figsize=(5, 3))
-ax.plot((t - t[0]) / law.contact_time(1.0, 1.0), force, label="f_n")
+t_c = law.contact_time(1.0, 1.0)
+ax.plot((t - t[0]) / t_c, force, label="f_n")
 ax.axhline(0, color="k", lw=0.5)
-ax.set_xlabel("t / t_c")
-ax.set_ylabel("normal force")
+ax.set_xlabel(f"time since first touch, t / t_c   (t_c = {t_c:.4f} τ)")
+ax.set_ylabel("normal force f_n / (m d τ⁻²)")
 ax.legend()
 fig.tight_layout()
 save_figure(fig, "01_collision_force")
