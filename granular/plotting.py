@@ -241,24 +241,31 @@ def draw_grains(ax, snap: dict, scale: float = 1.0, cmap: str = "viridis"):
     return ax
 
 
+#: the legend entry of the marks :func:`draw_profile` puts on the floor under bins that no grain covers
+_NO_GRAIN = "no grain in the bin"
+
+
 def draw_profile(ax, result: dict, label: str | None = None, fit: bool = True):
     """Plot h(x) (in sigma) of a repose result, with its least-squares line over the fitted region.
 
     Bins that no grain covers (``h = 0`` exactly in ``result["pile_profile"]``: the analysis gives an
     empty bin height 0) are not drawn as points, which would look like measurements of a flat
-    surface; they are marked by a light band along the floor instead, labelled "no grain".
+    surface; they are marked by a light band along the floor instead, in the colour of the profile's
+    points, with one legend entry "no grain in the bin" per axes (however many profiles share it).
     """
     prof = result["pile_profile"]
     x, h = np.asarray(prof["x"], dtype=float), np.asarray(prof["h"], dtype=float)
     empty = h == 0.0
-    ax.plot(x[~empty], h[~empty], ".", ms=3, label=label if label is not None else "h(x): top of the pile")
+    (points,) = ax.plot(x[~empty], h[~empty], ".", ms=3,
+                        label=label if label is not None else "h(x): top of the pile")
     if empty.any():
         width = float(np.median(np.diff(x))) if x.size > 1 else 1.0
-        first = True
+        # one legend entry per axes, however many profiles share it; the marks take their curve's colour
+        labelled = _NO_GRAIN in ax.get_legend_handles_labels()[1]
         for xe in x[empty]:
-            ax.axvspan(xe - width / 2, xe + width / 2, ymin=0.0, ymax=0.03, color="0.8", lw=0,
-                       label="no grain in the bin" if first and label is None else None)
-            first = False
+            ax.axvspan(xe - width / 2, xe + width / 2, ymin=0.0, ymax=0.03, color=points.get_color(), alpha=0.35,
+                       lw=0, label=None if labelled else _NO_GRAIN)
+            labelled = True
     lsq = result["angle"].get("lsq")
     if fit and lsq:
         lo, hi = lsq["region"]
@@ -467,7 +474,11 @@ def figure_sweep(results: list[dict], path, tilt_results: list[dict] | None = No
 
 
 def figure_profiles(results: list[dict], path, max_curves: int = 6):
-    """h(x) for several elongations, one seed each (Fig. 4)."""
+    """h(x) for several elongations, one seed each (the lowest), at most ``max_curves`` of them (Fig. 4).
+
+    Bins beyond a pile's toe that no grain covers are marked along the floor in that profile's
+    colour ("no grain in the bin" in the legend: :func:`draw_profile`), not drawn as h = 0.
+    """
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     seen = {}
@@ -479,8 +490,15 @@ def figure_profiles(results: list[dict], path, max_curves: int = 6):
     if len(es) > max_curves:
         es = [es[int(round(k))] for k in np.linspace(0, len(es) - 1, max_curves)]
     for e in es:
-        draw_profile(ax, seen[e], label=f"e = {e:g} σ", fit=False)
-    ax.legend()
+        draw_profile(ax, seen[e], label=f"e = {e:g} σ (seed {seen[e]['seed']})", fit=False)
+    handles, labels = ax.get_legend_handles_labels()
+    if _NO_GRAIN in labels:          # last, in grey: the marks take the colour of their curve, not of one
+        from matplotlib.patches import Patch
+        k = labels.index(_NO_GRAIN)
+        del handles[k], labels[k]
+        handles.append(Patch(color="0.5", alpha=0.35, lw=0))
+        labels.append(f"{_NO_GRAIN}\n(marked on the floor in the\ncolour of its curve)")
+    ax.legend(handles, labels, fontsize=8)
     ax.set_title("surface profiles h(x) after removing the right wall")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
@@ -488,26 +506,43 @@ def figure_profiles(results: list[dict], path, max_curves: int = 6):
 
 
 def figure_packings(results: list[dict], path, elongations=(0.0, 0.6)):
-    """Settled boxes at e = 0 and e = 0.6 side by side (Fig. 2), when those runs kept snapshots."""
+    """Settled boxes at e = 0 and e = 0.6 side by side (Fig. 2), from the lowest seed that kept snapshots.
+
+    A panel is drawn for every elongation of ``elongations``; one that the sweep lacks (no run at that
+    elongation, or none that kept its snapshots) is an empty panel that says so and how to add it,
+    rather than a figure that silently shows one box. Returns ``path``, or None (nothing drawn) when
+    none of ``elongations`` has a run with snapshots.
+    """
     plt = pyplot()
-    picks = []
+    picks, missing = [], {}
     for e in elongations:
-        for r in sorted(results, key=lambda r: r["seed"]):
-            if abs(r["parameters"]["elongation"] - e) < 1e-9 and r.get("snapshots"):
-                picks.append(r)
-                break
-    if not picks:
+        at_e = [r for r in sorted(results, key=lambda r: r["seed"]) if abs(r["parameters"]["elongation"] - e) < 1e-9]
+        kept = [r for r in at_e if r.get("snapshots")]
+        picks.append(kept[0] if kept else None)
+        if not kept:
+            missing[e] = (f"no run at e = {e:g} σ in this sweep:\nadd {e:g} to --elongation and run the\nsame "
+                          "command again (same --out: only\nthe missing runs are done)" if not at_e else
+                          f"the runs at e = {e:g} σ kept no snapshots\n(keep_snapshots=False): run them again\n"
+                          "with keep_snapshots=True (the default)")
+    if all(r is None for r in picks):
         return None
     fig, axes = plt.subplots(1, len(picks), figsize=(4.5 * len(picks), 6), squeeze=False)
-    for ax, r in zip(axes[0], picks):
+    for ax, e, r in zip(axes[0], elongations, picks):
+        ax.set_xlabel("x / σ")
+        ax.set_ylabel("y / σ")
+        if r is None:
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.set_title(f"e = {e:g} σ: missing")
+            ax.text(0.5, 0.5, missing[e], transform=ax.transAxes, ha="center", va="center", fontsize=9,
+                    color="0.3")
+            continue
         s = r["parameters"]["sigma"]
         draw_grains(ax, r["snapshots"]["settled"], scale=s)
         ax.set_xlim(-1, r["parameters"]["box_width"] + 1)
         ax.set_ylim(-1, np.max(np.asarray(r["snapshots"]["settled"]["y"]) / s) + 3)
         ax.set_title(f"e = {r['parameters']['elongation']:g} σ: packing fraction "
                      f"{r['box']['packing_fraction']:.3f}")
-        ax.set_xlabel("x / σ")
-        ax.set_ylabel("y / σ")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
