@@ -45,7 +45,7 @@ def draw_force_chains(ax, network, *, scale: float = 1.0, force_unit: float | No
         Divides every force (pass ``m g`` to read forces in grain weights); default the mean
         :math:`f_n` of the grain-grain contacts, so that a width of 1 point is an average contact.
     grains : dict, optional
-        A snapshot (:func:`granular.experiments.runs.snapshot`) drawn underneath, in light grey.
+        A snapshot (:func:`granular.plotting.snapshot`) drawn underneath, in light grey.
     cmap : str, default "inferno_r"
         Colour map of :math:`f_n` (light = weak, dark = strong, as in photoelastic pictures).
     max_width : float, default 4

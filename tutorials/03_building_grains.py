@@ -57,7 +57,8 @@ assert all(g.inertia > gallery["Disk"].inertia for name, g in gallery.items() if
 # %% [markdown]
 # To draw them we use `granular.plotting.draw_grains`, which takes a *snapshot*: site positions
 # `x, y`, radii `r` and the owning `body` of each site (the same dict that
-# `granular.experiments.runs.snapshot(sim)` makes from a running simulation). Each grain is placed with
+# `granular.plotting.snapshot(sim)` makes from a running simulation; `granular.plotting.draw(sim)` does
+# both in one call, walls and labelled axes included). Each grain is placed with
 # its centre of mass at $X_b$, turned by an angle $\theta_b$: a site sits at
 # $\mathbf r_s = \mathbf X_b + R(\theta_b)\,\mathbf a_s$, which is what `grain.rotated(theta)` computes.
 
