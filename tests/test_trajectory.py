@@ -303,6 +303,7 @@ def test_sweep_writes_one_trajectory_per_run(tmp_path):
         with read_trajectory(tmp_path / "runs" / f"{name}.gsd") as traj:
             assert traj.steps[-1] == res["steps"] and traj.steps[0] == 300
             assert np.all(np.diff(traj.steps[:-1]) == 300)
+        assert res["trajectory"]["path"] == f"{name}.gsd"          # relative to the run's file (records move)
     with pytest.raises(GranularError, match="trajectory_every must be a positive int"):
         run_sweep(scene, [0.0], [1], tmp_path, workers=1, progress=False, trajectory_every=0)
 
