@@ -159,7 +159,8 @@ def main(argv=None) -> int:
             print(f"{r['integrator']:>17} f={r['fraction']:<6g} seed {r['seed']}: "
                   + (f"{r['angle']:.2f} deg, {r['evaluations']} evaluations, {r['wall_time']:.1f} s" if r["ok"]
                      else r["error"][:80]), flush=True)
-    data = {"about": __doc__.split("\n")[0], "command": "python benchmarks/repose_dt.py " + portable_command(argv or sys.argv[1:], HERE.parent),
+    data = {"about": __doc__.split("\n")[0], "command": "python benchmarks/repose_dt.py "
+            + portable_command(argv or sys.argv[1:], HERE.parent),
             "git_commit": git_commit(), "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
             "machine": {"platform": platform.platform(), "cores": os.cpu_count()},
             "settings": {"integrators": integrators, "fractions": fractions, "seeds": a.seeds,

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["draw", "snapshot", "draw_grains", "draw_profile", "figure_box", "figure_pile", "figure_sweep", "figure_relaxation",
-           "figure_profiles", "figure_packings", "spread_label", "save_figure", "pyplot", "FIGURES_ENV"]
+__all__ = ["draw", "snapshot", "draw_grains", "draw_profile", "figure_box", "figure_pile", "figure_sweep",
+           "figure_relaxation", "figure_profiles", "figure_packings", "spread_label", "save_figure", "pyplot",
+           "FIGURES_ENV"]
 
 #: The environment variable that moves :func:`save_figure`'s default folder (``figures/`` in the working
 #: directory), e.g. ``GRANULAR_FIGURES=/tmp/figs python tutorials/01_two_disks_collide.py``.

@@ -4,7 +4,6 @@ import json
 
 import matplotlib
 import numpy as np
-import pytest
 
 matplotlib.use("Agg")
 

@@ -40,7 +40,7 @@ ALLOWED: dict[tuple[str, str], str] = {}
 CLOCKS = {"perf_counter", "perf_counter_ns", "time", "time_ns", "monotonic", "monotonic_ns", "process_time",
           "process_time_ns", "thread_time", "thread_time_ns"}
 TIMEIT = {"timeit", "repeat", "default_timer"}
-TIMING_KEY = re.compile(r"speed_?up|seconds|per_second|steps_per_s|wall_time|elapsed|run_time", re.I)
+TIMING_KEY = re.compile(r"speed_?up|seconds|per_second|steps_per_s|wall_time|elapsed|run_time", re.IGNORECASE)
 
 
 class _Timing:
@@ -185,7 +185,7 @@ def _benchmark_timers() -> frozenset[tuple[str, str]]:
 
 def test_no_test_asserts_on_a_measured_time():
     timers = _benchmark_timers()
-    assert ("threads_compare", "core_probe") in timers              # (the scan sees the benchmarks' timer functions at all)
+    assert ("threads_compare", "core_probe") in timers     # (the scan sees the benchmarks' timer functions)
     bad = [f for path in sorted((ROOT / "tests").rglob("*.py")) for f in timing_asserts(path, ROOT, timers)]
     assert not bad, ("these asserts compare a measured time, rate or speed-up, which fails under load and "
                      "says nothing about the code: write the measurement to the benchmark's JSON record and "

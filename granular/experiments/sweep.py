@@ -46,7 +46,8 @@ import numpy as np
 
 from .. import __version__
 from ..errors import GranularError, GranularWarning
-from ..io import environment, git_commit, portable_traceback, read_json, relative_path, to_jsonable, write_json_atomic
+from ..io import (environment, git_commit, portable_traceback, read_json, relative_path, to_jsonable,
+                  write_json_atomic)
 
 __all__ = ["run_sweep", "sweep_jobs", "run_one", "summarize", "checkpoint_path", "run_is_done", "execute_runs"]
 
@@ -94,7 +95,8 @@ def run_one(scene_dict: dict, seed: int, kind: str, rate: float, path: str, keep
             if isinstance(info, dict) and info.get("path"):
                 info["path"] = relative_path(info["path"], Path(path).parent)
     except Exception as err:  # recorded; the sweep goes on
-        res = {"status": "failed", "error": f"{type(err).__name__}: {err}", "traceback": portable_traceback(traceback.format_exc()),
+        res = {"status": "failed", "error": f"{type(err).__name__}: {err}",
+               "traceback": portable_traceback(traceback.format_exc()),
                "seed": seed, "parameters": scene_dict, "experiment": kind, "granular_version": __version__,
                "git_commit": git_commit(), "environment": environment()}
     res["run_time"] = time.perf_counter() - t0
