@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["draw_grains", "draw_profile", "figure_box", "figure_pile", "figure_sweep", "figure_relaxation",
-           "figure_profiles", "figure_packings", "spread_label", "save_figure", "pyplot", "FIGURES_ENV"]
+__all__ = ["draw", "snapshot", "draw_grains", "draw_profile", "figure_box", "figure_pile", "figure_sweep",
+           "figure_relaxation", "figure_profiles", "figure_packings", "spread_label", "save_figure", "pyplot",
+           "FIGURES_ENV"]
 
 #: The environment variable that moves :func:`save_figure`'s default folder (``figures/`` in the working
 #: directory), e.g. ``GRANULAR_FIGURES=/tmp/figs python tutorials/01_two_disks_collide.py``.
@@ -112,10 +113,102 @@ def pyplot():
 
 
 
-def draw_grains(ax, snap: dict, scale: float = 1.0, cmap: str = "viridis"):
-    """Draw the disks of a snapshot (dict with x, y, r, body, walls) as circles, coloured by grain.
+def snapshot(sim) -> dict:
+    """What a drawing of ``sim`` needs, as plain lists (JSON- and npz-ready): a picture of the scene now.
 
-    ``scale`` divides every length (pass sigma to draw in grain diameters).
+    Returns ``{"x", "y", "r", "body", "t", "walls"}``: the centres [length] and radii [length] of the
+    sites (disks) of the free grains, the body (grain) index owning each site, the simulation time,
+    and per wall ``{"x", "y", "r", "active"}``: its elements' positions at ``t`` (the spheres of a rough
+    wall, the two end points of a flat one, whose ``r`` is ``[0.0]``) and whether it is in the scene
+    (a removed wall stays, drawn faded). Fixed bodies are left out (they are the walls' business).
+    :func:`draw_grains` draws it; :func:`draw` does both in one call. ``run_repose`` keeps such
+    snapshots of the settled box and of the pile in its result (``result["snapshots"]``).
+
+    Example
+    -------
+    >>> from granular import Simulation, Disk, FlatWall
+    >>> sim = Simulation(walls=[FlatWall((0.0, 0.0), (4.0, 0.0), name="floor")])
+    >>> ids = sim.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[1.0, 0.5], [2.0, 0.5]])
+    >>> snap = snapshot(sim)
+    >>> snap["x"], snap["r"], snap["walls"]["floor"]["x"]
+    ([1.0, 2.0], [0.5, 0.5], [0.0, 4.0])
+    """
+    st = sim.state
+    keep = ~st.fixed[st.site_body]
+    q, b = st.q, st.site_body
+    w = st.site_world_offsets(q)                       # r_s = X_b(s) + R(theta_b(s)) a_s, from q (always current)
+    sx, sy = q[0][b] + w[0], q[1][b] + w[1]
+    walls = {}
+    for w in sim.walls:
+        pos = w.element_positions(sim.t)
+        walls[w.name] = {"x": pos[0].tolist(), "y": pos[1].tolist(),
+                         "r": np.asarray(getattr(w, "radii", [0.0])).tolist(), "active": w.active}
+    return {"x": sx[keep].tolist(), "y": sy[keep].tolist(),
+            "r": st.site_radius[keep].tolist(), "body": st.site_body[keep].tolist(), "t": sim.t, "walls": walls}
+
+
+def draw(sim, ax=None, *, scale: float = 1.0, unit: str | None = None, cmap: str = "viridis",
+         title: str | bool = True):
+    """Draw a simulation as it is now: its grains (disks coloured by grain) and its walls, with labelled axes.
+
+    The one call for a picture of a scene: ``draw(sim)`` makes a figure, ``draw(sim, ax)`` draws into
+    an existing ``Axes``. The grains are drawn to scale (equal aspect), the spheres of rough walls as
+    grey disks, flat walls (a floor, a side wall) as dark lines; a removed wall stays, faded (dotted),
+    so a picture of a pile says where the wall was. It is :func:`draw_grains` of :func:`snapshot`.
+
+    Parameters
+    ----------
+    sim : granular.Simulation
+        The simulation (not changed).
+    ax : matplotlib.axes.Axes, optional
+        Where to draw; default a new figure, 6 x 4 inches (:func:`pyplot`: headless unless in a notebook).
+    scale : float
+        Every length is divided by it: pass ``sigma`` to draw in grain diameters.
+    unit : str, optional
+        The length unit after dividing by ``scale``, for the axis labels: ``x / σ``. Default: ``σ`` when
+        ``scale`` is not 1, else "length unit" (the simulation's own: metres for the paper's scenes,
+        a grain diameter for the dimensionless scenes of the tutorials; pass e.g. ``unit="m"``).
+    cmap : str
+        The matplotlib colour map of the grains (each grain one colour; a dimer's two disks alike).
+    title : str or bool
+        The title; ``True`` (default) writes the time and the number of grains, ``False`` none.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+
+    Example
+    -------
+    >>> from granular import Simulation, Disk, FlatWall
+    >>> sim = Simulation(walls=[FlatWall((0.0, 0.0), (6.0, 0.0), name="floor")], gravity=(0.0, -10.0))
+    >>> ids = sim.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[1.0, 0.5], [2.0, 0.5], [1.5, 1.4]])
+    >>> ax = draw(sim, unit="d")
+    >>> ax.get_xlabel(), ax.get_ylabel(), ax.get_title()
+    ('x / d', 'y / d', 't = 0, 3 grains')
+    >>> pyplot().close(ax.figure)
+    """
+    if ax is None:
+        _, ax = pyplot().subplots(figsize=(6, 4))
+    snap = snapshot(sim)
+    draw_grains(ax, snap, scale=scale, cmap=cmap)
+    unit = unit if unit is not None else ("σ" if scale != 1.0 else "length unit")
+    ax.set_xlabel(f"x / {unit}")
+    ax.set_ylabel(f"y / {unit}")
+    if title is True:
+        ax.set_title(f"t = {sim.t:.4g}, {len(set(snap['body']))} grains", fontsize=9)
+    elif title:
+        ax.set_title(title, fontsize=9)
+    return ax
+
+
+def draw_grains(ax, snap: dict, scale: float = 1.0, cmap: str = "viridis"):
+    """Draw the disks of a snapshot (dict with x, y, r, body, walls; :func:`snapshot`) as circles, coloured by grain.
+
+    ``scale`` divides every length (pass sigma to draw in grain diameters). Wall elements with a
+    radius (the spheres of a rough wall) are drawn as grey disks; a wall whose elements have radius 0
+    (a flat wall: its two end points) as a dark line through them. A removed wall (``active`` False)
+    is drawn faded (its line dotted). The axes are set to equal aspect around everything drawn;
+    the axis labels are the caller's (:func:`draw` writes them).
     """
     from matplotlib.collections import EllipseCollection
 
@@ -131,8 +224,13 @@ def draw_grains(ax, snap: dict, scale: float = 1.0, cmap: str = "viridis"):
     for name, w in snap.get("walls", {}).items():
         wx, wy = np.asarray(w["x"]) / scale, np.asarray(w["y"]) / scale
         wr = np.broadcast_to(np.asarray(w["r"]) / scale, wx.shape)
-        style = dict(facecolors="0.55" if w.get("active", True) else "none", edgecolors="0.3",
-                     linewidths=0.2, alpha=1.0 if w.get("active", True) else 0.3)
+        active = w.get("active", True)
+        if wx.size and not np.any(wr > 0):          # a flat wall (or a user wall of points): a line
+            ax.plot(wx, wy, "-" if active else ":", color="0.25", lw=1.5, alpha=1.0 if active else 0.5,
+                    solid_capstyle="butt")
+            continue
+        style = dict(facecolors="0.55" if active else "none", edgecolors="0.3",
+                     linewidths=0.2, alpha=1.0 if active else 0.3)
         ax.add_collection(EllipseCollection(2 * wr, 2 * wr, np.zeros_like(wr), units="xy",
                                             offsets=np.column_stack([wx, wy]), offset_transform=ax.transData,
                                             **style))
@@ -144,24 +242,31 @@ def draw_grains(ax, snap: dict, scale: float = 1.0, cmap: str = "viridis"):
     return ax
 
 
+#: the legend entry of the marks :func:`draw_profile` puts on the floor under bins that no grain covers
+_NO_GRAIN = "no grain in the bin"
+
+
 def draw_profile(ax, result: dict, label: str | None = None, fit: bool = True):
     """Plot h(x) (in sigma) of a repose result, with its least-squares line over the fitted region.
 
     Bins that no grain covers (``h = 0`` exactly in ``result["pile_profile"]``: the analysis gives an
     empty bin height 0) are not drawn as points, which would look like measurements of a flat
-    surface; they are marked by a light band along the floor instead, labelled "no grain".
+    surface; they are marked by a light band along the floor instead, in the colour of the profile's
+    points, with one legend entry "no grain in the bin" per axes (however many profiles share it).
     """
     prof = result["pile_profile"]
     x, h = np.asarray(prof["x"], dtype=float), np.asarray(prof["h"], dtype=float)
     empty = h == 0.0
-    ax.plot(x[~empty], h[~empty], ".", ms=3, label=label if label is not None else "h(x): top of the pile")
+    (points,) = ax.plot(x[~empty], h[~empty], ".", ms=3,
+                        label=label if label is not None else "h(x): top of the pile")
     if empty.any():
         width = float(np.median(np.diff(x))) if x.size > 1 else 1.0
-        first = True
+        # one legend entry per axes, however many profiles share it; the marks take their curve's colour
+        labelled = _NO_GRAIN in ax.get_legend_handles_labels()[1]
         for xe in x[empty]:
-            ax.axvspan(xe - width / 2, xe + width / 2, ymin=0.0, ymax=0.03, color="0.8", lw=0,
-                       label="no grain in the bin" if first and label is None else None)
-            first = False
+            ax.axvspan(xe - width / 2, xe + width / 2, ymin=0.0, ymax=0.03, color=points.get_color(), alpha=0.35,
+                       lw=0, label=None if labelled else _NO_GRAIN)
+            labelled = True
     lsq = result["angle"].get("lsq")
     if fit and lsq:
         lo, hi = lsq["region"]
@@ -370,7 +475,11 @@ def figure_sweep(results: list[dict], path, tilt_results: list[dict] | None = No
 
 
 def figure_profiles(results: list[dict], path, max_curves: int = 6):
-    """h(x) for several elongations, one seed each (Fig. 4)."""
+    """h(x) for several elongations, one seed each (the lowest), at most ``max_curves`` of them (Fig. 4).
+
+    Bins beyond a pile's toe that no grain covers are marked along the floor in that profile's
+    colour ("no grain in the bin" in the legend: :func:`draw_profile`), not drawn as h = 0.
+    """
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     seen = {}
@@ -382,8 +491,15 @@ def figure_profiles(results: list[dict], path, max_curves: int = 6):
     if len(es) > max_curves:
         es = [es[int(round(k))] for k in np.linspace(0, len(es) - 1, max_curves)]
     for e in es:
-        draw_profile(ax, seen[e], label=f"e = {e:g} σ", fit=False)
-    ax.legend()
+        draw_profile(ax, seen[e], label=f"e = {e:g} σ (seed {seen[e]['seed']})", fit=False)
+    handles, labels = ax.get_legend_handles_labels()
+    if _NO_GRAIN in labels:          # last, in grey: the marks take the colour of their curve, not of one
+        from matplotlib.patches import Patch
+        k = labels.index(_NO_GRAIN)
+        del handles[k], labels[k]
+        handles.append(Patch(color="0.5", alpha=0.35, lw=0))
+        labels.append(f"{_NO_GRAIN}\n(marked on the floor in the\ncolour of its curve)")
+    ax.legend(handles, labels, fontsize=8)
     ax.set_title("surface profiles h(x) after removing the right wall")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
@@ -391,26 +507,43 @@ def figure_profiles(results: list[dict], path, max_curves: int = 6):
 
 
 def figure_packings(results: list[dict], path, elongations=(0.0, 0.6)):
-    """Settled boxes at e = 0 and e = 0.6 side by side (Fig. 2), when those runs kept snapshots."""
+    """Settled boxes at e = 0 and e = 0.6 side by side (Fig. 2), from the lowest seed that kept snapshots.
+
+    A panel is drawn for every elongation of ``elongations``; one that the sweep lacks (no run at that
+    elongation, or none that kept its snapshots) is an empty panel that says so and how to add it,
+    rather than a figure that silently shows one box. Returns ``path``, or None (nothing drawn) when
+    none of ``elongations`` has a run with snapshots.
+    """
     plt = pyplot()
-    picks = []
+    picks, missing = [], {}
     for e in elongations:
-        for r in sorted(results, key=lambda r: r["seed"]):
-            if abs(r["parameters"]["elongation"] - e) < 1e-9 and r.get("snapshots"):
-                picks.append(r)
-                break
-    if not picks:
+        at_e = [r for r in sorted(results, key=lambda r: r["seed"]) if abs(r["parameters"]["elongation"] - e) < 1e-9]
+        kept = [r for r in at_e if r.get("snapshots")]
+        picks.append(kept[0] if kept else None)
+        if not kept:
+            missing[e] = (f"no run at e = {e:g} σ in this sweep:\nadd {e:g} to --elongation and run the\nsame "
+                          "command again (same --out: only\nthe missing runs are done)" if not at_e else
+                          f"the runs at e = {e:g} σ kept no snapshots\n(keep_snapshots=False): run them again\n"
+                          "with keep_snapshots=True (the default)")
+    if all(r is None for r in picks):
         return None
     fig, axes = plt.subplots(1, len(picks), figsize=(4.5 * len(picks), 6), squeeze=False)
-    for ax, r in zip(axes[0], picks):
+    for ax, e, r in zip(axes[0], elongations, picks):
+        ax.set_xlabel("x / σ")
+        ax.set_ylabel("y / σ")
+        if r is None:
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.set_title(f"e = {e:g} σ: missing")
+            ax.text(0.5, 0.5, missing[e], transform=ax.transAxes, ha="center", va="center", fontsize=9,
+                    color="0.3")
+            continue
         s = r["parameters"]["sigma"]
         draw_grains(ax, r["snapshots"]["settled"], scale=s)
         ax.set_xlim(-1, r["parameters"]["box_width"] + 1)
         ax.set_ylim(-1, np.max(np.asarray(r["snapshots"]["settled"]["y"]) / s) + 3)
         ax.set_title(f"e = {r['parameters']['elongation']:g} σ: packing fraction "
                      f"{r['box']['packing_fraction']:.3f}")
-        ax.set_xlabel("x / σ")
-        ax.set_ylabel("y / σ")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)

@@ -383,13 +383,15 @@ def _ctrl_c(cmd, ready, cwd, timeout=120):
             if proc.poll() is not None:
                 out, err = proc.communicate()
                 pytest.fail(f"the run ended ({proc.returncode}) before Ctrl-C: {out} {err}")
-            assert time.monotonic() < deadline, "not ready within the timeout"
+            if time.monotonic() > deadline:      # (a guard against a hang, not a claim about speed)
+                pytest.fail("not ready within the timeout")
             time.sleep(0.01)
         os.killpg(proc.pid, signal.SIGINT)
         out, err = proc.communicate(timeout=timeout)
         deadline = time.monotonic() + 30
         while _alive(proc.pid):                  # nothing of it keeps running (a sweep's workers neither)
-            assert time.monotonic() < deadline, "a process of the interrupted command is still running"
+            if time.monotonic() > deadline:      # (a guard against a hang, not a claim about speed)
+                pytest.fail("a process of the interrupted command is still running")
             time.sleep(0.05)
     finally:
         if proc.poll() is None or _alive(proc.pid):

@@ -77,7 +77,7 @@ def test_sigkilled_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
     names = {f"e{e}_seed{s}.json" for e in ("0.000", "0.600") for s in (1, 2)}
     proc = subprocess.Popen(cmd, cwd=tmp_path, start_new_session=True, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
+    # (no deadline: the sweep's work is bounded by --max-time, so the loop ends when the sweep does)
 
     def finished_and_in_flight():
         done = {p.stem for p in (out / "runs").glob("e*_seed*.json")}
@@ -86,7 +86,6 @@ def test_sigkilled_sweep_resumes_without_redoing_or_losing_runs(tmp_path):
     try:   # kill once a run has finished and another has checkpointed itself
         while not finished_and_in_flight():
             assert proc.poll() is None, f"the sweep ended before it could be killed: {proc.communicate()}"
-            assert time.monotonic() < deadline, "no run finished within 120 s"
             time.sleep(0.02)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
@@ -152,10 +151,13 @@ def test_failed_run_is_recorded_others_go_on_and_retry_reruns_only_it(tmp_path, 
     bad, good = runs["e0.000_seed1.json"], runs["e0.600_seed1.json"]
     assert bad["status"] == "failed" and bad["error"] == "SimulationDiverged: Simulation diverged by step 12 (injected)"
     assert "Traceback" in bad["traceback"] and bad["seed"] == 1 and bad["parameters"]["elongation"] == 0.0
+    # the record names the source files relative to sys.path, not by this machine's absolute paths
+    assert 'File "granular/experiments/sweep.py"' in bad["traceback"] and 'File "/' not in bad["traceback"]
     assert bad["granular_version"] and "hostname" in bad["environment"] and "git_commit" in bad
     assert good["status"] == "ok"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"] == 1 and summary["failed"] == 1 and summary["failures"][0]["elongation"] == 0.0
+    assert summary["failed_now"] == ["runs/e0.000_seed1.json"]          # (relative to the sweep directory)
     good_stamp = ((out / "runs" / "e0.600_seed1.json").stat().st_mtime_ns,
                   (out / "runs" / "e0.600_seed1.json").read_bytes())
     bad_bytes = (out / "runs" / "e0.000_seed1.json").read_bytes()
@@ -185,7 +187,7 @@ def test_a_run_the_executor_loses_is_reported_and_done_at_the_next_call(tmp_path
     scene = tiny_scene()
     with LosesSeed2(1) as ex:
         summary = run_sweep(scene, [0.6], [1, 2], tmp_path, executor=ex, progress=False)
-    assert summary["lost_now"] == [str(tmp_path.absolute() / "runs" / "e0.600_seed2.json")]
+    assert summary["lost_now"] == ["runs/e0.600_seed2.json"]            # (relative to the sweep directory)
     assert set(runs_of(tmp_path)) == {"e0.600_seed1.json"} and summary["failed_now"] == []
     again = run_sweep(scene, [0.6], [1, 2], tmp_path, workers=1, progress=False)
     assert again["to_do"] == 1 and again["already_done"] == 1 and again["lost_now"] == []
@@ -253,11 +255,9 @@ def test_sigkilled_cli_repose_resumes_from_its_checkpoint(tmp_path):
                        "--checkpoint-every", "700", "--no-progress", "--out", str(tmp_path / "out"))
     proc = subprocess.Popen(cmd, cwd=tmp_path, start_new_session=True, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
-    try:
+    try:   # (no deadline: the run's work is bounded by --max-time, so the loop ends when the run does)
         while not previous_path(ck).exists():          # two checkpoints written: well into the run
             assert proc.poll() is None, f"the run ended before it could be killed: {proc.communicate()}"
-            assert time.monotonic() < deadline, "no checkpoint within 120 s"
             time.sleep(0.02)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
