@@ -5,6 +5,9 @@ strict: true
 
 theme:
   name: material
+  # the system's fonts: the theme's default (Roboto) is fetched from Google Fonts by every page, and the
+  # site must read offline with no request leaving it (tests/test_site_browser.py counts them)
+  font: false
   features:
     - navigation.sections
     - navigation.indexes
@@ -55,8 +58,10 @@ markdown_extensions:
 extra_javascript:
   - javascripts/mathjax.js
   # MathJax 3 served with the site (offline), copied in by docs/_ext/hooks.py from the docs extra
-  # sphinx-mathjax-offline; no CDN
-  - javascripts/mathjax/tex-mml-chtml.js
+  # sphinx-mathjax-offline; no CDN. TeX input only (tex-chtml, not tex-mml-chtml): with the MathML input
+  # too, the theme's re-typeset typeset the hidden MathML that MathJax adds for screen readers a second
+  # time, and each formula was in the page twice (docs/javascripts/mathjax.js)
+  - javascripts/mathjax/tex-chtml.js
 
 plugins:
   - search
@@ -126,6 +131,7 @@ nav:
       - Write an integrator: how-to/write-an-integrator.md
       - Write a protocol: how-to/write-a-protocol.md
       - Look at a run in OVITO: how-to/look-at-a-run-in-ovito.md
+  - Teaching with granular: teaching.md
   - The paper: paper.md
   - Running the experiment: experiment.md
   - Running a sweep on a cluster: cluster.md

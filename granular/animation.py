@@ -12,7 +12,9 @@ things:
 2. :func:`animate` draws the frames (every site a circle, coloured by the grain it
    belongs to; wall spheres grey, removed walls faint) and writes a GIF with
    matplotlib's :class:`~matplotlib.animation.PillowWriter` (Pillow comes with
-   matplotlib, nothing else is needed).
+   matplotlib, nothing else is needed); :func:`animate_html` draws the same frames
+   as an animation that plays inside a notebook (HTML and JavaScript, matplotlib's
+   ``to_jshtml``: no ffmpeg, no file).
 
 Example
 -------
@@ -43,7 +45,7 @@ import numpy as np
 
 from .errors import GranularError
 
-__all__ = ["Recorder", "frame", "animate", "select_frames"]
+__all__ = ["Recorder", "frame", "animate", "animate_html", "AnimationHTML", "select_frames"]
 
 
 def frame(sim, note: str = "") -> dict:
@@ -258,6 +260,108 @@ def animate(frames: Sequence[dict], path, *, fps: float = 15, dpi: int = 100, ma
     pathlib.Path
     """
     from matplotlib.animation import PillowWriter
+
+    path = Path(path)
+    fig, draw, n = _drawing(frames, fps=fps, max_frames=max_frames, scale=scale, time_unit=time_unit,
+                            time_label=time_label, xlim=xlim, ylim=ylim, figsize=figsize, title=title,
+                            upright=upright, pivot=pivot, cmap=cmap, n_colors=n_colors, t0=t0, fit=fit)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    writer = PillowWriter(fps=fps)
+    try:
+        with writer.saving(fig, str(path), dpi):
+            for k in range(n):
+                draw(k)
+                writer.grab_frame()
+            for _ in range(int(hold)):
+                writer.grab_frame()
+    finally:
+        _close(fig)
+    return path
+
+
+class AnimationHTML(str):
+    """The HTML of an animation (:func:`animate_html`): a string that a notebook displays as the player."""
+
+    def _repr_html_(self) -> str:
+        return str(self)
+
+
+def animate_html(frames: Sequence[dict], path=None, *, fps: float = 15, dpi: int = 72,
+                 max_frames: int | None = 40, scale: float = 1.0, time_unit: float = 1.0, time_label: str = "",
+                 xlim=None, ylim=None, figsize=(5.0, 3.5), title: str | None = None, upright: bool = False,
+                 pivot=(0.0, 0.0), cmap: str = "viridis", n_colors: int | None = 8, t0: float = 0.0,
+                 fit: str = "all", loop: bool = False) -> AnimationHTML:
+    r"""``frames`` as an animation that plays **inside a notebook**: HTML with the frames embedded as PNG
+    images and matplotlib's JavaScript player (play, pause, step, speed), no ffmpeg and no file needed.
+
+    The drawing is that of :func:`animate` (same parameters); the result is an :class:`AnimationHTML`,
+    shown as the player when it ends a notebook cell (it is matplotlib's
+    :meth:`~matplotlib.animation.Animation.to_jshtml`). With ``path`` it is also written there as a page
+    that any browser opens. Each frame is a PNG of ``figsize`` x ``dpi`` pixels (the defaults, 360 x 252,
+    are about 15-30 kB a frame); ``max_frames`` thins long recordings.
+
+    Example
+    -------
+    >>> from granular import Disk, FlatWall, LinearSpringDashpot, Simulation
+    >>> sim = Simulation(law=LinearSpringDashpot(stiffness=2e3, damping=10.0), gravity=(0.0, -9.81),
+    ...                  walls=[FlatWall((-2.0, 0.0), (2.0, 0.0), name="floor")])
+    >>> _ = sim.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[0.0, 1.0], [0.3, 2.5]])
+    >>> rec = Recorder().attach(sim, every=50)
+    >>> sim.run(steps=250)
+    >>> html = animate_html(rec.frames, dpi=30)
+    >>> html.count("data:image/png;base64"), "<script" in html, html._repr_html_() == html
+    (5, True, True)
+    >>> "http://" in html or "https://" in html                  # nothing loaded from the web
+    False
+    """
+    from matplotlib.animation import FuncAnimation
+
+    fig, draw, n = _drawing(frames, fps=fps, max_frames=max_frames, scale=scale, time_unit=time_unit,
+                            time_label=time_label, xlim=xlim, ylim=ylim, figsize=figsize, title=title,
+                            upright=upright, pivot=pivot, cmap=cmap, n_colors=n_colors, t0=t0, fit=fit)
+    fig.set_dpi(dpi)
+    try:
+        anim = FuncAnimation(fig, draw, frames=n, interval=1000.0 / fps, repeat=loop, blit=False)
+        html = AnimationHTML(_offline(anim.to_jshtml(fps=fps, default_mode="loop" if loop else "once")))
+    finally:
+        _close(fig)
+    if path is not None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{title or path.stem}"
+                        f"</title></head><body>\n{html}\n</body></html>\n", encoding="utf-8")
+    return html
+
+
+#: the icons of matplotlib's player (Font Awesome classes) as characters of common fonts
+_ICONS = {"fa fa-play fa-flip-horizontal": "\u25c0", "fa fa-minus": "\u2212", "fa fa-plus": "+",
+          "fa fa-fast-backward": "|\u25c0", "fa fa-step-backward": "\u25c1", "fa fa-pause": "\u275a\u275a",
+          "fa fa-play": "\u25b6", "fa fa-step-forward": "\u25b7", "fa fa-fast-forward": "\u25b6|"}
+
+
+def _offline(html: str) -> str:
+    """matplotlib's player without its one request to the web: it loads Font Awesome from a CDN for the
+    icons of its buttons; they are drawn with plain characters instead (the buttons keep their titles).
+
+    >>> _offline('<link rel="stylesheet"\\nhref="https://x.org/font-awesome.min.css">'
+    ...          '<button title="Play"><i class="fa fa-play"></i></button>')
+    '<button title="Play">▶</button>'
+    """
+    import re
+
+    html = re.sub(r'<link rel="stylesheet"\s+href="[^"]*font-awesome[^"]*">\s*', "", html)
+    return re.sub(r'<i class="(fa [^"]+)"></i>', lambda m: _ICONS.get(m.group(1), "\u2022"), html)
+
+
+def _close(fig) -> None:
+    from .plotting import pyplot as _plt
+
+    _plt().close(fig)
+
+
+def _drawing(frames, *, fps, max_frames, scale, time_unit, time_label, xlim, ylim, figsize, title, upright,
+             pivot, cmap, n_colors, t0, fit):
+    """The figure of an animation and ``draw(k)``, which draws frame ``k`` on it; and the frame count."""
     from matplotlib.collections import EllipseCollection, LineCollection
 
     from .plotting import pyplot as _plt
@@ -268,8 +372,6 @@ def animate(frames: Sequence[dict], path, *, fps: float = 15, dpi: int = 100, ma
         raise GranularError("animate: no frames to draw; attach a Recorder and run the simulation first")
     if max_frames is not None:
         frames = select_frames(frames, max_frames)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     pivot = np.asarray(pivot, dtype=float)
     colormap = plt.get_cmap(cmap)
 
@@ -305,40 +407,37 @@ def animate(frames: Sequence[dict], path, *, fps: float = 15, dpi: int = 100, ma
         ax.set_title(title, fontsize=10)
     ax.set_xlabel("t", fontsize=8)                 # the caption, under the box; placeholder for the layout
     fig.tight_layout()
-    writer = PillowWriter(fps=fps)
     artists: list = []
-    with writer.saving(fig, str(path), dpi):
-        for k, (f, (gx, gy, r, walls, theta)) in enumerate(zip(frames, drawn)):
-            for a in artists:
-                a.remove()
-            artists = []
-            for w, wx, wy in walls:
-                active = w["active"]
-                if w["kind"] == "segment":
-                    col = LineCollection([np.column_stack([wx, wy])], colors="0.3", linewidths=1.5,
-                                         alpha=1.0 if active else 0.25)
-                else:
-                    d = 2.0 * np.asarray(w["r"]) / scale
-                    col = EllipseCollection(d, d, np.zeros_like(d), units="xy", offsets=np.column_stack([wx, wy]),
-                                            offset_transform=ax.transData,
-                                            facecolors="0.55" if active else "none", edgecolors="0.3",
-                                            linewidths=0.2, alpha=1.0 if active else 0.25)
-                artists.append(ax.add_collection(col))
-            d = 2.0 * r
-            shade = np.mod(np.asarray(f["body"]) * 0.618034, 1.0)
-            if n_colors:
-                shade = (np.floor(shade * n_colors) + 0.5) / n_colors
-            colours = colormap(shade)
-            artists.append(ax.add_collection(EllipseCollection(
-                d, d, np.zeros_like(d), units="xy", offsets=np.column_stack([gx, gy]),
-                offset_transform=ax.transData, facecolors=colours, edgecolors="k", linewidths=0.2)))
-            text = f"t = {(f['t'] - t0) / time_unit:.1f}{(' ' + time_label) if time_label else ''}"
-            if f.get("note"):
-                text += f"   {f['note']}"
-            ax.set_xlabel(text, fontsize=8)
-            writer.grab_frame()
-            if k == len(frames) - 1:
-                for _ in range(int(hold)):
-                    writer.grab_frame()
-    plt.close(fig)
-    return path
+
+    def draw(k):
+        f, (gx, gy, r, walls, theta) = frames[k], drawn[k]
+        for a in artists:
+            a.remove()
+        artists.clear()
+        for w, wx, wy in walls:
+            active = w["active"]
+            if w["kind"] == "segment":
+                col = LineCollection([np.column_stack([wx, wy])], colors="0.3", linewidths=1.5,
+                                     alpha=1.0 if active else 0.25)
+            else:
+                d = 2.0 * np.asarray(w["r"]) / scale
+                col = EllipseCollection(d, d, np.zeros_like(d), units="xy", offsets=np.column_stack([wx, wy]),
+                                        offset_transform=ax.transData,
+                                        facecolors="0.55" if active else "none", edgecolors="0.3",
+                                        linewidths=0.2, alpha=1.0 if active else 0.25)
+            artists.append(ax.add_collection(col))
+        d = 2.0 * r
+        shade = np.mod(np.asarray(f["body"]) * 0.618034, 1.0)
+        if n_colors:
+            shade = (np.floor(shade * n_colors) + 0.5) / n_colors
+        colours = colormap(shade)
+        artists.append(ax.add_collection(EllipseCollection(
+            d, d, np.zeros_like(d), units="xy", offsets=np.column_stack([gx, gy]),
+            offset_transform=ax.transData, facecolors=colours, edgecolors="k", linewidths=0.2)))
+        text = f"t = {(f['t'] - t0) / time_unit:.1f}{(' ' + time_label) if time_label else ''}"
+        if f.get("note"):
+            text += f"   {f['note']}"
+        ax.set_xlabel(text, fontsize=8)
+        return artists
+
+    return fig, draw, len(frames)

@@ -37,7 +37,9 @@ def save_figure(fig, name: str, folder=None, *, dpi: int = 120, quiet: bool = Fa
     dpi : int
         Resolution in dots per inch (a 6 x 4 inch figure at 120 dpi is 720 x 480 pixels).
     quiet : bool
-        Do not print the path.
+        Do not print the path. The printed path is relative to the working directory when the file is
+        inside it (``figure saved: figures/01_collision_force.png``), so that a run's output holds nothing
+        of the machine it ran on; elsewhere it is printed in full.
 
     Returns
     -------
@@ -74,8 +76,28 @@ def save_figure(fig, name: str, folder=None, *, dpi: int = 120, quiet: bool = Fa
     fig.savefig(path, dpi=dpi)
     path = _SavedPath(path.resolve())
     if not quiet:
-        print(f"figure saved: {path}")
+        print(f"figure saved: {_shown(path)}")
     return path
+
+
+def _shown(path) -> str:
+    """``path`` as :func:`save_figure` prints it: relative to the working directory when it lies inside it
+    (``figures/01_collision_force.png``: the same on every machine, and what a reader of an executed
+    notebook should see), else in full (a folder the user named elsewhere, e.g. with ``GRANULAR_FIGURES``).
+
+    >>> import os
+    >>> from pathlib import Path
+    >>> _shown(Path.cwd() / "figures" / "a.png") == os.path.join("figures", "a.png")
+    True
+    >>> _shown(Path(os.path.abspath(os.sep)) / "elsewhere-granular-test" / "a.png").endswith("a.png")
+    True
+    """
+    from pathlib import Path
+
+    try:
+        return str(Path(path).relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
 
 
 class _SavedPath(type(__import__("pathlib").Path())):

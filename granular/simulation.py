@@ -799,7 +799,8 @@ class Simulation:
             books.book_outside_changes(self)
         bar = None
         if progress:
-            from tqdm.auto import tqdm
+            from ._progress import tqdm as _tqdm
+            tqdm = _tqdm()
             bar = tqdm(total=int(steps), unit="step", desc="granular")
         st = self.state
         integ = self.integrator

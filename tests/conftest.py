@@ -2,6 +2,7 @@
 
 import os
 
+import pytest
 from hypothesis import HealthCheck, settings
 
 settings.register_profile("default", max_examples=25, deadline=None,
@@ -43,3 +44,54 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     total = sum(FUZZ_COUNTS.values())
     terminalreporter.write_sep("-", f"fuzzing: {total} inputs tried (tests/.fuzz_counts.json)")
     terminalreporter.write_line(", ".join(f"{k} {v}" for k, v in sorted(FUZZ_COUNTS.items())))
+
+
+# ------------------------------------------------------------------ the documentation site (tests/test_docs.py, ...)
+def _missing_doc_tools() -> str | None:
+    import importlib.util
+
+    for module, package in (("mkdocs", "mkdocs"), ("material", "mkdocs-material"),
+                            ("mkdocstrings", "mkdocstrings[python]"), ("mkdocstrings_handlers.python",
+                                                                       "mkdocstrings[python]"),
+                            ("mkdocs_jupyter", "mkdocs-jupyter")):
+        try:
+            found = importlib.util.find_spec(module) is not None
+        except ModuleNotFoundError:
+            found = False
+        if not found:
+            return f"{package} is not installed (pip install -e \".[test]\" installs the docs tools)"
+    return None
+
+
+@pytest.fixture(scope="session")
+def site(tmp_path_factory):
+    """The site built with ``mkdocs build --strict`` into a temporary directory: ``(path, result)``, where
+    ``result`` has the build's ``returncode``, ``stdout`` and ``stderr``.
+
+    Built once per test run: under pytest-xdist the first worker that needs it builds it (with the
+    tutorials executed, a few minutes) while the others wait on a lock, and all of them read the same
+    site, rather than each building its own.
+    """
+    import fcntl
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    reason = _missing_doc_tools()
+    if reason:
+        pytest.skip(f"documentation build not tested: {reason}")
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    out, record = shared / "granular-site", shared / "granular-site.json"
+    with open(shared / "granular-site.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not record.is_file():
+            env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
+            proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--config-file",
+                                   str(Path(_ROOT) / "mkdocs.yml"), "--site-dir", str(out)],
+                                  cwd=_ROOT, capture_output=True, text=True, env=env, timeout=1200)
+            record.write_text(json.dumps({"returncode": proc.returncode, "stdout": proc.stdout,
+                                          "stderr": proc.stderr}))
+    return out, SimpleNamespace(**json.loads(record.read_text()))

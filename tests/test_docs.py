@@ -100,31 +100,7 @@ def test_every_subpackage_has_an_api_page():
 
 
 # ---------------------------------------------------------------------------------------- the build
-def _missing_doc_tools() -> str | None:
-    for module, package in (("mkdocs", "mkdocs"), ("material", "mkdocs-material"),
-                            ("mkdocstrings", "mkdocstrings[python]"), ("mkdocstrings_handlers.python",
-                                                                       "mkdocstrings[python]")):
-        try:
-            found = importlib.util.find_spec(module) is not None
-        except ModuleNotFoundError:
-            found = False
-        if not found:
-            return f"{package} is not installed (pip install -e \".[docs]\")"
-    return None
-
-
-@pytest.fixture(scope="module")
-def site(tmp_path_factory):
-    """Build the site once per test session into a temporary directory; return ``(path, process)``."""
-    reason = _missing_doc_tools()
-    if reason:
-        pytest.skip(f"documentation build not tested: {reason}")
-    out = tmp_path_factory.mktemp("site")
-    env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
-    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--config-file",
-                           str(ROOT / "mkdocs.yml"), "--site-dir", str(out)],
-                          cwd=ROOT, capture_output=True, text=True, env=env, timeout=600)
-    return out, proc
+# The ``site`` fixture (tests/conftest.py) builds the site once per test run, shared by the xdist workers.
 
 
 def test_mkdocs_build_strict(site):
@@ -302,12 +278,13 @@ def test_mathjax_is_served_with_the_site(site):
     if proc.returncode != 0:
         pytest.skip("the build failed (reported by test_mkdocs_build_strict)")
     mathjax = out / "javascripts" / "mathjax"
-    assert (mathjax / "tex-mml-chtml.js").is_file(), "MathJax is not in the built site"
+    assert (mathjax / "tex-chtml.js").is_file(), "MathJax is not in the built site"
     assert (mathjax / "output" / "chtml" / "fonts" / "woff-v2" / "MathJax_Main-Regular.woff").is_file()
     for page in [out / "index.html", out / "paper" / "index.html",
                  out / "tutorials" / "01_two_disks_collide" / "index.html"]:
         html = page.read_text(encoding="utf-8")
-        assert "javascripts/mathjax/tex-mml-chtml.js" in html, f"{page} does not load the site's MathJax"
+        assert "javascripts/mathjax/tex-chtml.js" in html, f"{page} does not load the site's MathJax"
+        assert "tex-mml-chtml.js" not in html, f"{page} loads MathJax's MathML input (formulas typeset twice)"
         assert "cdn.jsdelivr.net/npm/mathjax" not in html, f"{page} loads MathJax from a CDN"
 
 
@@ -322,7 +299,12 @@ def test_tutorial_pages_show_outputs_and_figures(site):
         assert "In&nbsp;[&nbsp;]" not in html and "In [ ]" not in html, f"{path.name}: unexecuted cells"
         assert "jp-OutputArea-output" in html, f"{path.name}: no output on the page"
         assert "data:image/png;base64" in html, f"{path.name}: no figure on the page"
-        assert "figure saved:" in html, f"{path.name}: save_figure did not say where the figure went"
+        assert "figure saved: figures/" in html, f"{path.name}: save_figure did not say where the figure went"
+        # nothing of the machine that built the site: no scratch folder, home or repository path
+        machine = [m.group(0) for m in re.finditer(r"(/tmp/|/home/|/root/|/work/|/Users/)[^\s<\"']*",
+                                                       html)]
+        machine += [str(ROOT)] if str(ROOT) in html else []
+        assert not machine, f"{path.name}: the page shows paths of the build machine: {machine[:3]}"
         assert not re.search(r"Path\('[^']*\.png'\)", html), f"{path.name}: save_figure's path echoed as Out[n]"
         for src in re.findall(r'<img[^>]+src="([^"]+\.gif)"', html):
             target = (out / "tutorials" / path.stem / src).resolve()
@@ -358,3 +340,46 @@ def test_no_control_characters_in_text_files():
             if m:
                 found.append(f"{p.relative_to(ROOT)}:{n}: {m.group()!r} in {line.strip()[:60]!r}")
     assert not found, "control characters (a lost backslash?):\n" + "\n".join(found)
+
+
+# ---------------------------------------------------------------------------------------- notebooks
+def test_tutorial_pages_offer_the_notebook_and_the_script(site):
+    """Each tutorial page links its notebook (built from the script, with a kernelspec) and its script for
+    download, both beside the page, and the notebook is the script's: the same cells."""
+    import json
+
+    jupytext = pytest.importorskip("jupytext")
+    out, proc = site
+    if proc.returncode != 0:
+        pytest.skip("the build failed (reported by test_mkdocs_build_strict)")
+    for path in TUTORIALS:
+        folder = out / "tutorials" / path.stem
+        html = (folder / "index.html").read_text(encoding="utf-8")
+        for name in (f"{path.stem}.ipynb", f"{path.stem}.py"):
+            assert f'href="{name}" download' in html, f"{path.name}: its page does not link {name} for download"
+            assert (folder / name).is_file(), f"{path.name}: {name} is not beside its page"
+        nb = json.loads((folder / f"{path.stem}.ipynb").read_text(encoding="utf-8"))
+        assert nb["metadata"]["kernelspec"]["name"] == "python3", f"{path.name}: the notebook has no python3 kernelspec"
+        assert "jupytext" not in nb["metadata"], f"{path.name}: the notebook keeps jupytext's pairing metadata"
+        script = jupytext.read(path)
+        assert [(c["cell_type"], "".join(c["source"]) if isinstance(c["source"], list) else c["source"])
+                for c in nb["cells"] if c["cell_type"] == "code"] == \
+            [(c.cell_type, c.source) for c in script.cells if c.cell_type == "code"], \
+            f"{path.name}: the notebook's code differs from the script's"
+        assert all(not c.get("outputs") for c in nb["cells"] if c["cell_type"] == "code"), \
+            f"{path.name}: the notebook is handed out with outputs"
+
+
+def test_no_page_counts_the_tutorials_wrongly():
+    """A page that counts the tutorials ("nine tutorials") must give their number; better, none counts."""
+    words = {w: k for k, w in enumerate("zero one two three four five six seven eight nine ten eleven twelve "
+                                        "thirteen fourteen fifteen sixteen".split())}
+    count = re.compile(r"\b(" + "|".join(words) + r"|\d+) (?:worked,? )?(?:tested )?(?:tutorials|notebooks)\b",
+                       re.IGNORECASE)
+    wrong = []
+    for page in PAGES + [ROOT / "README.md"] + TUTORIALS:
+        for m in count.finditer(page.read_text(encoding="utf-8")):
+            n = words.get(m.group(1).lower(), None) if not m.group(1).isdigit() else int(m.group(1))
+            if n != len(TUTORIALS):
+                wrong.append(f"{page.relative_to(ROOT)}: {m.group(0)!r} (there are {len(TUTORIALS)})")
+    assert not wrong, "pages that miscount the tutorials:\n" + "\n".join(wrong)

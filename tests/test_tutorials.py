@@ -30,7 +30,7 @@ def test_tutorial_runs(path, monkeypatch, tmp_path, capsys):
     assert all(p.name.startswith(path.name[:3]) for p in saved), [p.name for p in saved]
     printed = capsys.readouterr().out
     for p in saved:
-        assert f"figure saved: {p.resolve()}" in printed, f"{path.name} did not print where {p.name} went"
+        assert f"figure saved: figures/{p.name}" in printed, f"{path.name} did not print where {p.name} went"
 
 
 def test_there_are_tutorials():

@@ -104,21 +104,29 @@ assert sum(pairs) == 1          # coincident sites are merged: one contact, as f
 # $10^{-4}$ (the fast mode accepts $10^{-3}$).
 
 # %%
-def pour(grains, scene, seed):
+from granular.animation import Recorder
+
+tu = np.sqrt(s / base.gravity)                        # the time unit sqrt(sigma/g), in seconds
+
+
+def pour(grains, scene, seed, recorder=None):
     rng = np.random.default_rng(seed)
     sim = scene.simulation(grains)                    # the box: rough floor, left and right walls
+    if recorder is not None:                          # an observer: it reads the run, does not change it
+        recorder.attach(sim, interval=0.5 * tu)
     rest = RestCriterion(threshold=scene.rest_threshold, max_time=scene.max_time)
     report = Pour(grains, scene.pour_region(grains), rng=rng, rest=rest).execute(sim)
     return sim, report
 
 
+movie = Recorder(max_frames=60)                       # the frames of one pour, for the animation below
 runs = {}
 for seed in seeds:
     for e in (0.0, 0.6):
         scene = base.with_(elongation=e)
         grains = ([Disk(diameter=s, mass=scene.mass)] * scene.n_grains if e == 0
                   else scene.grains(np.random.default_rng(seed)))
-        sim, report = pour(grains, scene, seed)
+        sim, report = pour(grains, scene, seed, recorder=movie if (seed, e) == (seeds[0], 0.6) else None)
         box = measure_box(sim, scene)
         runs[seed, e] = dict(sim=sim, report=report, box=box, scene=scene, snap=snapshot(sim))
         print(f"seed {seed}, e = {e}: settled={report.completed} after {report.sim_time:.3f} s simulated "
@@ -126,12 +134,21 @@ for seed in seeds:
         assert report.completed, report.message
 
 # %% [markdown]
-# What a pour looks like (80 dimers of $e = 0.6\,\sigma$ in a box 12 σ wide, from the drop until
-# they are at rest; recorded with `granular.animation.Recorder`, made by
-# `python docs/figures/make_animations.py`):
-#
-# ![80 dimers poured into a box with rough walls](../docs/figures/pour.gif)
-#
+# What a pour looks like: the dimers of the first seed, from the drop until they are at rest, recorded
+# during the run above by a `granular.animation.Recorder` (an observer, attached to the simulation: a
+# frame every $0.5\sqrt{\sigma/g}$) and played here by `granular.animation.animate_html`, an animation
+# in the notebook itself (HTML and JavaScript; press play). `granular.animation.animate` writes the
+# same frames as a GIF (the documentation's `docs/figures/pour.gif`, 80 dimers, is made by
+# `python docs/figures/make_animations.py`).
+
+# %%
+from granular.animation import animate_html
+
+assert len(movie.frames) >= 5, len(movie.frames)
+animate_html(movie.frames, scale=s, time_unit=tu, time_label="√(σ/g)", fit="grains", figsize=(3.6, 4.2),
+             max_frames=40, title=f"{base.n_grains} dimers poured (e = 0.6 σ)")
+
+# %% [markdown]
 # The kinetic energy per grain during the pours: the fall, the impact, and then a roughly exponential
 # decay as the dashpots drain the energy, down through the threshold.
 

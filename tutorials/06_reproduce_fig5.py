@@ -100,7 +100,7 @@ for e in (0.0, 0.2, 0.4, 0.5, 0.6, 0.8, 1.0):
 # %%
 out = Path(tempfile.mkdtemp(prefix="granular_fig5_"))
 summary = run_sweep(scene, elongations, seeds, out, workers=workers, progress=False)
-print(f"{summary['runs']} runs ok, {summary['failed']} failed, written to {out}")
+print(f"{summary['runs']} runs ok, {summary['failed']} failed, written to {out.name}/ (a scratch folder)")
 print(f"{'e / σ':>6s} {'n':>2s} {'angle (LSQ)':>14s} {'geometric':>10s} {'porosity':>9s} {'wall time':>10s}")
 for row in summary["table"]:
     print(f"{row['elongation']:6.2f} {row['n']:2d} {row['angle_mean']:7.2f} ± {row['angle_sem']:4.2f} "

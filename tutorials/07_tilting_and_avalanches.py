@@ -38,9 +38,9 @@
 # The full mode uses `PaperScene().quick()` (60 dimers, $e = 0.6\,\sigma$) and takes a few minutes;
 # `GRANULAR_FAST=1` a smaller pile, faster tilts and a coarser time step, in seconds.
 #
-# ![The pile of the quick scene tilted by turning gravity, drawn with gravity pointing down](../docs/figures/avalanche.gif)
-#
-# *(The animation, `docs/figures/avalanche.gif`, is made by `docs/figures/make_animations.py`.)*
+# The first tilt below is recorded and played as an animation in the notebook (drawn with gravity
+# pointing down, so the box seems to tilt); `docs/figures/avalanche.gif` is a longer one, made by
+# `python docs/figures/make_animations.py`.
 
 # %%
 import math
@@ -85,7 +85,7 @@ print(f"angle of repose {alpha:.2f} ± {res['angle']['lsq']['stderr']:.2f} deg "
       f"(pile at rest after {res['removal']['sim_time'] / tu:.0f} sqrt(σ/g))")
 assert res["removal"]["completed"] and 0.0 < alpha < 45.0
 pile = Path(tempfile.mkdtemp(prefix="granular_tilt_")) / "pile.npz"
-save_checkpoint(sim, pile)
+_ = save_checkpoint(sim, pile)                    # returns the path (not shown)
 
 # %% [markdown]
 # ## Tilt until it avalanches
@@ -102,7 +102,13 @@ def tilt(rate, mode="gravity", start=None, **kw):
     return s, report
 
 
+from granular.animation import Recorder
+
+t_tilt = sim.t
+movie = Recorder(max_frames=80).attach(sim, interval=(0.5 if FAST else 2.0) * tu)   # frames of the tilt
 sim, base = tilt(base_rate, start=sim)
+movie(sim)                                        # and the last state, at the avalanche
+movie.detach(sim)
 h = np.array(base.data["history"])                # columns: t [s], tilt angle [deg], kappa
 t_start = h[-1, 0] - base.sim_time
 t_h, angle_h, kappa_h = (h[:, 0] - t_start) / tu, h[:, 1], h[:, 2]
@@ -113,6 +119,19 @@ assert base.completed                                        # an avalanche was 
 assert kappa_h[-1] > THRESHOLD and np.all(kappa_h[:-1] <= THRESHOLD)   # stopped at the first check above it
 print(f"the angle is resolved to rate x check interval = {base_rate * CHECK:g} deg")
 assert np.all(np.diff(angle_h) > 0) and 0.0 < theta < 45.0
+
+# %% [markdown]
+# The tilt as an animation (`granular.animation.animate_html`: HTML and JavaScript in the notebook, no
+# video encoder needed; press play). `upright=True` turns each frame so that its gravity points down,
+# about the floor's right end: the box tilts, as in the paper's experiment.
+
+# %%
+from granular.animation import animate_html
+
+assert len(movie.frames) >= 5, len(movie.frames)
+animate_html(movie.frames, scale=scene.sigma, time_unit=tu, t0=t_tilt, time_label="√(σ/g) since the tilt began",
+             upright=True, pivot=(scene.floor_length * scene.sigma, 0.0), fit="grains", figsize=(5.0, 2.8),
+             max_frames=40, title=f"tilted at {base_rate}°/√(σ/g): avalanche at θ = {base.data['tilt_angle']:.1f}°")
 
 # %% [markdown]
 # The surface angle at the avalanche, measured from the horizontal, is the angle of the pile on its

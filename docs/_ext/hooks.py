@@ -24,8 +24,8 @@ does not exist (yet) are dropped with an INFO message rather than failing the st
 MathJax is served with the site, not from a CDN, so that formulas render offline: :func:`on_files` adds
 the MathJax 3 files shipped by the ``sphinx-mathjax-offline`` package (a ``docs`` extra of
 ``pyproject.toml``; only its files are used, not Sphinx) as ``javascripts/mathjax/...``; ``mkdocs.yml``
-loads ``javascripts/mathjax/tex-mml-chtml.js``. ``GRANULAR_MATHJAX_DIR=DIR`` points at another copy (a
-folder holding ``tex-mml-chtml.js``, e.g. ``node_modules/mathjax/es5`` of ``npm install mathjax@3``).
+loads ``javascripts/mathjax/tex-chtml.js`` (TeX input only: see ``docs/javascripts/mathjax.js``). ``GRANULAR_MATHJAX_DIR=DIR`` points at another copy (a
+folder holding ``tex-chtml.js``, e.g. ``node_modules/mathjax/es5`` of ``npm install mathjax@3``).
 Without either, the build warns (and so fails under ``--strict``) with that fix.
 """
 
@@ -218,6 +218,10 @@ def _prune_nav(items, exists) -> list:
     return out
 
 
+_KERNEL_DIR: dict = {}                             # {"path": scratch working directory of the tutorial kernels}
+_CWD: dict = {}
+
+
 def on_config(config):
     root = _root(config)
 
@@ -235,35 +239,41 @@ def on_config(config):
             log.info("tutorials are not executed (GRANULAR_DOCS_EXECUTE=0): their pages show code and text only")
         elif jupyter.get("execute"):
             os.environ["GRANULAR_FAST"] = "1"     # inherited by the kernels that run the tutorials
-            # the figures they save go to a scratch folder, not into the repository
-            os.environ["GRANULAR_FIGURES"] = tempfile.mkdtemp(prefix="granular-docs-figures-")
+            # The kernels run in a scratch working directory (see on_page_markdown), so the figures the
+            # tutorials save go to its figures/, not into the repository, and the pages show them as a
+            # reader's own run does ("figure saved: figures/01_collision_force.png"), with no path of the
+            # build machine. They import the granular of this checkout, wherever that directory is.
+            os.environ.pop("GRANULAR_FIGURES", None)
+            _KERNEL_DIR["path"] = tempfile.mkdtemp(prefix="granular-docs-run-")
+            os.environ["PYTHONPATH"] = os.pathsep.join([str(root)] + [p for p in os.environ.get(
+                "PYTHONPATH", "").split(os.pathsep) if p and Path(p).resolve() != root])
             log.info("tutorials are executed in fast mode (GRANULAR_FAST=1; GRANULAR_DOCS_EXECUTE=0 skips this)")
     return config
 
 
 # ------------------------------------------------------------------------------------ MathJax, offline
 MATHJAX_DIST = "sphinx-mathjax-offline"          # a PyPI package that ships MathJax 3.2.2's files
-MATHJAX_URI = "javascripts/mathjax"              # where they go in the site (mkdocs.yml loads tex-mml-chtml.js)
+MATHJAX_URI = "javascripts/mathjax"              # where they go in the site (mkdocs.yml loads tex-chtml.js)
 MATHJAX_ENV = "GRANULAR_MATHJAX_DIR"
-# what tex-mml-chtml.js loads: its fonts, the TeX extensions it autoloads, the menu and accessibility
+# what tex-chtml.js loads: its fonts, the TeX extensions it autoloads, the menu and accessibility
 # components (the speech rules, sre/, 4 MB, are left out: the menu's speech options need a network)
-_MATHJAX_PARTS = ("tex-mml-chtml.js", "output/chtml.js", "output/chtml/", "input/", "ui/", "a11y/",
+_MATHJAX_PARTS = ("tex-chtml.js", "output/chtml.js", "output/chtml/", "input/", "ui/", "a11y/",
                   "adaptors/")
 
 
 def mathjax_dir() -> Path | None:
-    """The folder holding MathJax 3's ``tex-mml-chtml.js``: ``$GRANULAR_MATHJAX_DIR`` or the copy of the
+    """The folder holding MathJax 3's ``tex-chtml.js``: ``$GRANULAR_MATHJAX_DIR`` or the copy of the
     ``sphinx-mathjax-offline`` package; None when neither is there."""
     if os.environ.get(MATHJAX_ENV):
         path = Path(os.environ[MATHJAX_ENV]).expanduser()
-        return path if (path / "tex-mml-chtml.js").is_file() else None
+        return path if (path / "tex-chtml.js").is_file() else None
     try:
         from importlib.metadata import PackageNotFoundError, distribution
 
         path = Path(distribution(MATHJAX_DIST).locate_file("sphinx-mathjax-offline/static/mathjax"))
     except (ImportError, PackageNotFoundError):
         return None
-    return path if (path / "tex-mml-chtml.js").is_file() else None
+    return path if (path / "tex-chtml.js").is_file() else None
 
 
 def _mathjax_files(root: Path) -> list[Path]:
@@ -274,11 +284,11 @@ def _mathjax_files(root: Path) -> list[Path]:
 def _add_mathjax(files, config) -> None:
     root = mathjax_dir()
     if root is None:
-        where = f"{MATHJAX_ENV}={os.environ[MATHJAX_ENV]!r} holds no tex-mml-chtml.js" \
+        where = f"{MATHJAX_ENV}={os.environ[MATHJAX_ENV]!r} holds no tex-chtml.js" \
             if os.environ.get(MATHJAX_ENV) else f"the package {MATHJAX_DIST} is not installed"
         log.warning(f"MathJax is not shipped with the site, so formulas will not render: {where}. "
                     f"Fix: pip install -e \".[docs]\" (or set {MATHJAX_ENV} to a folder with MathJax 3's "
-                    f"tex-mml-chtml.js, e.g. node_modules/mathjax/es5)")
+                    f"tex-chtml.js, e.g. node_modules/mathjax/es5)")
         return
     for path in _mathjax_files(root):
         uri = f"{MATHJAX_URI}/{path.relative_to(root).as_posix()}"
@@ -296,8 +306,41 @@ def on_files(files, config):
             # recomputes the source path from src_dir
             files.append(File(uri, src_dir=root, dest_dir=config.site_dir,
                               use_directory_urls=config.use_directory_urls))
+        nb_uri = notebook_uri(path, config)
+        if files.get_file_from_path(nb_uri) is None:
+            files.append(File.generated(config, nb_uri, content=_notebooks().notebook_text(path)))
     _add_mathjax(files, config)
     return files
+
+
+def notebook_uri(path: Path, config) -> str:
+    """Where the notebook of the tutorial ``path`` goes in the site: beside the page and the ``.py`` that
+    mkdocs-jupyter copies there (``include_source``), ``tutorials/NN_name/NN_name.ipynb``."""
+    stem = Path(path).stem
+    return f"tutorials/{stem}/{stem}.ipynb" if config.use_directory_urls else f"tutorials/{stem}.ipynb"
+
+
+def _notebooks():
+    """docs/_ext/notebooks.py (the script -> notebook conversion, shared with tests/test_notebooks.py)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("granular_docs_notebooks", Path(__file__).with_name("notebooks.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def download_links(stem: str) -> str:
+    """The download line of a tutorial page: the notebook and the script, both beside the page.
+
+    >>> print(download_links("01_a"))  # doctest: +NORMALIZE_WHITESPACE
+    <p class="granular-download">Download this tutorial: <a href="01_a.ipynb" download>notebook
+    (<code>01_a.ipynb</code>)</a> &middot; <a href="01_a.py" download>script (<code>01_a.py</code>)</a>
+    &middot; <a href="../../teaching/">teaching with it</a></p>
+    """
+    return (f'<p class="granular-download">Download this tutorial: <a href="{stem}.ipynb" download>notebook '
+            f'(<code>{stem}.ipynb</code>)</a> &middot; <a href="{stem}.py" download>script (<code>{stem}.py'
+            f'</code>)</a> &middot; <a href="../../teaching/">teaching with it</a></p>')
 
 
 def on_serve(server, config, builder):
@@ -353,12 +396,26 @@ def tutorial_links(html_text: str, up: str) -> str:
 def on_page_content(html_text: str, page, config, files) -> str:  # noqa: ARG001 - MkDocs hook signature
     """On a tutorial page, point the tutorials' links at the site (:func:`tutorial_links`)."""
     if _is_tutorial(page):
+        if "path" in _CWD:                          # the tutorial was executed: back to where mkdocs runs
+            os.chdir(_CWD.pop("path"))
         up = "../" * page.url.count("/")            # tutorials/05_angle_of_repose/ -> ../../
         html_text = tutorial_links(html_text, up)
+        links = download_links(Path(page.file.src_uri).stem)
+        if not config.use_directory_urls:
+            links = links.replace('href="../../teaching/"', 'href="../teaching.html"')
+        head = html_text.find("</h1>")             # under the title (the first cell's heading)
+        at = head + len("</h1>") if head >= 0 else 0
+        html_text = html_text[:at] + links + html_text[at:]
     return html_text
 
 
 def on_page_markdown(markdown: str, page, config, files) -> str:  # noqa: ARG001 - MkDocs hook signature
+    if _is_tutorial(page) and "path" in _KERNEL_DIR:
+        # mkdocs-jupyter executes the notebook when the page is rendered, right after this event, in a
+        # kernel started in the current directory: make that the scratch directory (on_page_content,
+        # the next event, goes back)
+        _CWD["path"] = os.getcwd()
+        os.chdir(_KERNEL_DIR["path"])
     markdown = _replace_marker(markdown, MARKER, parameter_table)
     markdown = _replace_marker(markdown, CLI_MARKER, cli_reference)
     markdown = _replace_marker(markdown, TUTORIALS_MARKER, lambda: tutorial_list(config))

@@ -9,8 +9,14 @@
 // empty class: the <p> and <li> inside a notebook's Markdown cell have none, and the former pattern
 // ".*|" matched "" and so skipped them (the tutorials rendered no formula at all).
 //
-// MathJax itself (javascripts/mathjax/tex-mml-chtml.js, listed after this file in mkdocs.yml) is served
+// MathJax itself (javascripts/mathjax/tex-chtml.js, listed after this file in mkdocs.yml) is served
 // with the site, so formulas render offline; docs/_ext/hooks.py copies it in.
+//
+// Each formula is typeset once: one visible mjx-container per formula of the source. MathJax adds to it,
+// hidden, the formula as MathML (mjx-assistive-mml), which screen readers read; that is kept. The site
+// loads the TeX-only component (tex-chtml.js): the combined tex-mml-chtml.js also reads MathML, and the
+// re-typeset below (which runs on the first load too) then typeset that hidden MathML again, so every
+// formula held a second mjx-container. tests/test_site_browser.py counts them in headless Chromium.
 window.MathJax = {
   tex: {
     inlineMath: [["\\(", "\\)"], ["$", "$"]],

@@ -222,7 +222,8 @@ class _Progress:
     def __call__(self, name, sim, kappa):
         if not self.enabled:
             return
-        from tqdm.auto import tqdm
+        from .._progress import tqdm as _tqdm
+        tqdm = _tqdm()
 
         if name != self.stage:
             self.close()

@@ -176,7 +176,8 @@ def execute_runs(jobs: list, *, executor=None, workers: int | None = None, progr
     >>> execute_runs([], progress=False)
     ([], [])
     """
-    from tqdm.auto import tqdm
+    from .._progress import tqdm as _tqdm
+    tqdm = _tqdm()
 
     own = executor is None
     if own:
