@@ -48,12 +48,10 @@ markdown_extensions:
       base_path: ["."]
       check_paths: true
       dedent_subsections: true
-  - pymdownx.superfences:
-      custom_fences:
-        # ```mermaid blocks become diagrams (mkdocs-material loads Mermaid when a page has one)
-        - name: mermaid
-          class: mermaid
-          format: !!python/name:pymdownx.superfences.fence_code_format
+  # ```mermaid blocks are shown as their source, not drawn: mkdocs-material would load Mermaid from a CDN
+  # (unpkg.com), and no request may leave the site (tests/test_site_browser.py). GitHub draws them in the
+  # .md files; the site has the same diagrams as figures (docs/concepts/reference-step.md)
+  - pymdownx.superfences
 
 extra_javascript:
   - javascripts/mathjax.js

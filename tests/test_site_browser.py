@@ -174,16 +174,21 @@ class Browser:
         shutil.rmtree(self.profile, ignore_errors=True)
 
 
-#: In the page: wait until MathJax has typeset everything (its startup promise, onto which every
-#: typesetPromise chains, the re-typeset of the theme's document$ included), then count the formulas.
+#: In the page: wait until MathJax has typeset everything (its startup promise, onto which
+#: docs/javascripts/mathjax.js chains each typeset), then count the formulas.
 COUNT_FORMULAS = r"""
 (async () => {
-  const settle = () => new Promise(r => setTimeout(r, 200));
-  for (let k = 0; k < 5; k++) {
-    await settle();
+  const settle = (ms) => new Promise(r => setTimeout(r, ms));
+  // MathJax starts after the load event (it loads its parts first): wait for it (at most 60 s) if the
+  // page configures it; the config queues the page's typeset on startup.promise when MathJax is ready
+  for (let k = 0; window.MathJax && !MathJax.typesetPromise && k < 600; k++) await settle(100);
+  for (let k = 0; k < 3; k++) {
     if (window.MathJax && MathJax.startup && MathJax.startup.promise) await MathJax.startup.promise;
+    await settle(100);
   }
   const all = [...document.querySelectorAll("mjx-container")];
+  // drawn (not inside a closed <details>) but with no width: its characters have no glyphs (no CSS)
+  const blank = all.filter(c => c.getClientRects().length > 0 && c.getBoundingClientRect().width === 0).length;
   const inner = all.filter(c => c.parentElement && c.parentElement.closest("mjx-container, mjx-assistive-mml"));
   const visible = all.length - inner.length;
   const arith = [...document.querySelectorAll(".arithmatex")];
@@ -192,12 +197,12 @@ COUNT_FORMULAS = r"""
   const walker = document.createTreeWalker(document.querySelector("article") || document.body, NodeFilter.SHOW_TEXT);
   const raw = [];
   for (let n = walker.nextNode(); n; n = walker.nextNode()) {
-    if (n.parentElement.closest("code, pre, script, style, mjx-container, .highlight, .jp-OutputArea")) continue;
+    if (n.parentElement.closest("code, pre, script, style, mjx-container, .highlight, .jp-OutputArea, .jp-InputArea, .clipboard-copy-txt")) continue;
     const m = n.nodeValue.match(/\\\(|\\\[|\$\$|\$[^$\s][^$]*\$/);
     if (m) raw.push(n.nodeValue.trim().slice(0, 80));
   }
   return {mathjax: !!(window.MathJax && MathJax.version), version: window.MathJax && MathJax.version,
-          containers: all.length, visible, nested: inner.length, arithmatex: arith.length,
+          containers: all.length, visible, blank, nested: inner.length, arithmatex: arith.length,
           not_once: per.filter(c => c !== 1).length, raw_tex: raw,
           assistive: all.filter(c => !inner.includes(c) && c.querySelector(":scope > mjx-assistive-mml > math")).length,
           notebook_math: document.querySelectorAll(".jp-RenderedMarkdown mjx-container").length};
@@ -268,6 +273,9 @@ def test_every_page_stays_on_the_site_and_typesets_each_formula_once(served, bro
         if math["assistive"] != math["visible"]:
             problems.append(f"{page}: {math['visible'] - math['assistive']} formula(s) without the MathML that "
                             f"screen readers read (mjx-assistive-mml)")
+        if math["blank"]:
+            problems.append(f"{page}: {math['blank']} formula(s) typeset but drawn blank (zero width: the "
+                            f"characters' styles are missing)")
         if math["raw_tex"]:
             problems.append(f"{page}: TeX left untypeset: {math['raw_tex'][:3]}")
         if (math["arithmatex"] or math["notebook_math"]) and not math["mathjax"]:

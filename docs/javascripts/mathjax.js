@@ -27,15 +27,33 @@ window.MathJax = {
   options: {
     ignoreHtmlClass: ".+",
     processHtmlClass: "arithmatex|jp-RenderedMarkdown"
+  },
+  startup: {
+    // Typeset once per page, here, not also on MathJax's own start-up: the theme's document$ emits the
+    // page when it is loaded and again after each instant navigation (it replays its last page to a late
+    // subscriber, so this also runs when MathJax starts after the page is ready). The former config let
+    // MathJax typeset on start-up and then re-typeset on document$ after clearCache(): that emptied the
+    // style sheet of the characters already drawn, and with nothing new to typeset every formula was left
+    // invisible (zero width), which only the second copy typeset from the assistive MathML had hidden.
+    typeset: false,
+    ready() {
+      MathJax.startup.defaultReady();
+      // chained on startup.promise, as MathJax's docs advise, so that typesets never overlap (and a
+      // test can await the last one)
+      const typeset = () => {
+        MathJax.startup.promise = MathJax.startup.promise.then(() => {
+          MathJax.startup.output.clearCache();
+          MathJax.typesetClear();
+          MathJax.texReset();
+          return MathJax.typesetPromise();
+        });
+        return MathJax.startup.promise;
+      };
+      if (typeof document$ !== "undefined") {
+        document$.subscribe(typeset);
+      } else {
+        typeset();
+      }
+    }
   }
 };
-
-// Re-typeset after instant navigation (mkdocs-material's document$ observable).
-if (typeof document$ !== "undefined") {
-  document$.subscribe(() => {
-    MathJax.startup.output.clearCache();
-    MathJax.typesetClear();
-    MathJax.texReset();
-    MathJax.typesetPromise();
-  });
-}
