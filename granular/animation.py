@@ -286,7 +286,7 @@ class AnimationHTML(str):
         return str(self)
 
 
-def animate_html(frames: Sequence[dict], path=None, *, fps: float = 15, dpi: int = 72,
+def animate_html(frames: Sequence[dict], path=None, *, fps: float = 15, dpi: int = 100,
                  max_frames: int | None = 40, scale: float = 1.0, time_unit: float = 1.0, time_label: str = "",
                  xlim=None, ylim=None, figsize=(5.0, 3.5), title: str | None = None, upright: bool = False,
                  pivot=(0.0, 0.0), cmap: str = "viridis", n_colors: int | None = 8, t0: float = 0.0,
@@ -297,8 +297,8 @@ def animate_html(frames: Sequence[dict], path=None, *, fps: float = 15, dpi: int
     The drawing is that of :func:`animate` (same parameters); the result is an :class:`AnimationHTML`,
     shown as the player when it ends a notebook cell (it is matplotlib's
     :meth:`~matplotlib.animation.Animation.to_jshtml`). With ``path`` it is also written there as a page
-    that any browser opens. Each frame is a PNG of ``figsize`` x ``dpi`` pixels (the defaults, 360 x 252,
-    are about 15-30 kB a frame); ``max_frames`` thins long recordings.
+    that any browser opens. Each frame is a PNG of ``figsize`` x ``dpi`` pixels (the defaults, 500 x 350,
+    are about 20-40 kB a frame); ``max_frames`` thins long recordings.
 
     Example
     -------

@@ -193,8 +193,8 @@ COUNT_FORMULAS = r"""
   const visible = all.length - inner.length;
   const arith = [...document.querySelectorAll(".arithmatex")];
   const per = arith.map(e => [...e.querySelectorAll("mjx-container")].filter(c => !inner.includes(c)).length);
-  // TeX left as text: in the page's text outside code and outside the typeset formulas
-  const walker = document.createTreeWalker(document.querySelector("article") || document.body, NodeFilter.SHOW_TEXT);
+  // TeX left as text: in the page's text (its navigation too) outside code and the typeset formulas
+  const walker = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT);   // the navigation too
   const raw = [];
   for (let n = walker.nextNode(); n; n = walker.nextNode()) {
     if (n.parentElement.closest("code, pre, script, style, mjx-container, .highlight, .jp-OutputArea, .jp-InputArea, .clipboard-copy-txt")) continue;

@@ -1,4 +1,7 @@
-"""Every tutorial runs top to bottom in fast mode, asserts what it teaches and saves its figures."""
+"""Every tutorial runs top to bottom in fast mode, as a script, asserts what it teaches and saves its figures.
+
+(``tests/test_notebooks.py`` runs each one as the notebook the site hands out, on a Jupyter kernel.)
+"""
 
 import os
 import runpy

@@ -145,7 +145,7 @@ for seed in seeds:
 from granular.animation import animate_html
 
 assert len(movie.frames) >= 5, len(movie.frames)
-animate_html(movie.frames, scale=s, time_unit=tu, time_label="√(σ/g)", fit="grains", figsize=(3.6, 4.2),
+animate_html(movie.frames, scale=s, time_unit=tu, time_label="√(σ/g)", fit="grains", figsize=(3.6, 4.6),
              max_frames=40, title=f"{base.n_grains} dimers poured (e = 0.6 σ)")
 
 # %% [markdown]

@@ -16,8 +16,14 @@ The tutorials themselves (``tutorials/NN_*.py``, jupytext percent scripts) are a
 them as notebooks, **executed in fast mode** (``GRANULAR_FAST=1``, about a minute for all of them) so
 that a reader sees their printed output and figures; a tutorial that raises fails the build
 (``allow_errors: false``). ``GRANULAR_DOCS_EXECUTE=0 mkdocs build`` skips the execution (code and text
-only) for a quick look at the prose. The figures the tutorials save (:func:`granular.plotting.save_figure`)
-go to a temporary folder, not into the repository. Entries of the ``nav`` that point to a tutorial that
+only) for a quick look at the prose. The kernels run in a scratch working directory (not the
+repository), so the figures the tutorials save (:func:`granular.plotting.save_figure`) go to its
+``figures/`` and the pages say ``figure saved: figures/NN_name.png``, with no path of the build machine.
+
+Beside each tutorial page (``tutorials/NN_name/``) the build writes the tutorial as a notebook,
+``NN_name.ipynb``, made from the script by ``docs/_ext/notebooks.py`` (a ``python3`` kernelspec, the
+text's images embedded), next to the script that mkdocs-jupyter copies there (``include_source``); a
+line under the page's title links both for download (:func:`download_links`). Entries of the ``nav`` that point to a tutorial that
 does not exist (yet) are dropped with an INFO message rather than failing the strict build
 (:func:`on_config`).
 
@@ -407,6 +413,20 @@ def on_page_content(html_text: str, page, config, files) -> str:  # noqa: ARG001
         at = head + len("</h1>") if head >= 0 else 0
         html_text = html_text[:at] + links + html_text[at:]
     return html_text
+
+
+def _plain_toc(items) -> None:
+    """Headings of a notebook in the page's table of contents without their ``$`` (MathJax does not
+    typeset the theme's navigation): ``Disks, not dimers with $e = 0$`` reads ``Disks, not dimers with e = 0``."""
+    for item in items:
+        item.title = re.sub(r"\$([^$]+)\$", r"\1", item.title)
+        _plain_toc(item.children)
+
+
+def on_page_context(context, page, config, nav):  # noqa: ARG001 - MkDocs hook signature
+    if _is_tutorial(page) and page.toc:
+        _plain_toc(page.toc)
+    return context
 
 
 def on_page_markdown(markdown: str, page, config, files) -> str:  # noqa: ARG001 - MkDocs hook signature
