@@ -410,7 +410,7 @@ def _drawing(frames, *, fps, max_frames, scale, time_unit, time_label, xlim, yli
     artists: list = []
 
     def draw(k):
-        f, (gx, gy, r, walls, theta) = frames[k], drawn[k]
+        f, (gx, gy, r, walls, _) = frames[k], drawn[k]
         for a in artists:
             a.remove()
         artists.clear()

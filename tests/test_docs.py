@@ -1,7 +1,7 @@
 """The documentation: it builds with ``mkdocs build --strict``, covers the public API, and its examples run.
 
 * ``test_mkdocs_build_strict`` builds the site into a temporary directory (skipped when MkDocs, the
-  Material theme or mkdocstrings is not installed: ``pip install -e ".[docs]"``).
+  Material theme, mkdocstrings or mkdocs-jupyter is not installed: ``pip install -e ".[test]"`` installs them).
 * ``test_public_names_have_an_api_block`` (always) and ``test_public_names_are_rendered`` (after the
   build) check that every name in ``granular.__all__`` is documented on an API page.
 * ``test_every_subpackage_has_an_api_page`` keeps the API reference in step with the package layout.
@@ -13,6 +13,13 @@
   ``test_cli_reference_is_complete`` keep the Tutorials section and the generated CLI page in step with
   ``tutorials/`` and ``granular.experiments.cli.build_parser``; ``test_nav_leaves_out_missing_tutorials`` checks the
   hook that lets the nav name a tutorial before it is written.
+* ``test_tutorial_pages_show_outputs_and_figures`` (no path of the build machine on them) and
+  ``test_tutorial_pages_offer_the_notebook_and_the_script`` (the download line, a notebook with a
+  kernelspec and the script's code) check the executed tutorials; ``test_no_page_counts_the_tutorials_wrongly``
+  the prose about them.
+
+The site is built once per test run by the ``site`` fixture of ``tests/conftest.py`` (shared with
+``tests/test_site_browser.py``, which loads it in headless Chromium); without the docs tools it skips.
 """
 
 from __future__ import annotations
@@ -20,10 +27,7 @@ from __future__ import annotations
 import importlib.util
 import inspect
 import io
-import os
 import re
-import subprocess
-import sys
 from contextlib import redirect_stdout
 from pathlib import Path
 
