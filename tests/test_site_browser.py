@@ -19,6 +19,7 @@ or the docs tools are missing. ``GRANULAR_SCREENSHOTS=DIR`` also writes screensh
 from __future__ import annotations
 
 import base64
+import fcntl
 import functools
 import http.server
 import json
@@ -26,6 +27,7 @@ import os
 import select
 import shutil
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -50,6 +52,17 @@ def find_browser() -> str | None:
     return next((path for name in BROWSERS if (path := shutil.which(name))), None)
 
 
+_ON_3_AND_4 = ("import os, sys; os.dup2(int(sys.argv[1]), 3); os.dup2(int(sys.argv[2]), 4); "
+               "os.execv(sys.argv[3], sys.argv[3:])")
+
+
+def _above_9(fd: int) -> int:
+    """``fd`` moved to a descriptor number of 10 or more."""
+    high = fcntl.fcntl(fd, fcntl.F_DUPFD, 10)
+    os.close(fd)
+    return high
+
+
 class Browser:
     """Headless Chromium driven over the DevTools protocol on a pipe (``--remote-debugging-pipe``)."""
 
@@ -57,22 +70,24 @@ class Browser:
         self.profile = tempfile.mkdtemp(prefix="granular-chromium-")
         to_browser_r, self._to_browser = os.pipe()
         self._from_browser, from_browser_w = os.pipe()
+        # the browser's ends above fd 9, so that putting them on 3 and 4 cannot overwrite one with the other
+        to_browser_r, from_browser_w = _above_9(to_browser_r), _above_9(from_browser_w)
 
-        def child_fds():                        # the browser reads commands on fd 3 and answers on fd 4
-            os.dup2(to_browser_r, 3)
-            os.dup2(from_browser_w, 4)
-
+        args = [executable, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                "--disable-default-apps", "--disable-extensions", "--mute-audio", "--hide-scrollbars",
+                # as on a machine without network: every host but this one fails to resolve, at once (a
+                # request to it is still sent, and counted)
+                "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
+                f"--window-size={width},{height}", f"--user-data-dir={self.profile}", "--remote-debugging-pipe",
+                "about:blank"]
+        # the browser reads commands on fd 3 and answers on fd 4: a small Python puts the pipes there and
+        # execs it (no preexec_fn, unsafe in a process with threads such as the test's HTTP server; no
+        # shell: dash takes single-digit descriptors only)
         self.proc = subprocess.Popen(
-            [executable, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-             "--disable-background-networking", "--disable-component-update", "--disable-sync",
-             "--disable-default-apps", "--disable-extensions", "--mute-audio", "--hide-scrollbars",
-             # as on a machine without network: every host but this one fails to resolve, at once (a request
-             # to it is still sent, and counted)
-             "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
-             f"--window-size={width},{height}", f"--user-data-dir={self.profile}", "--remote-debugging-pipe",
-             "about:blank"],
+            [sys.executable, "-c", _ON_3_AND_4, str(to_browser_r), str(from_browser_w), *args],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            preexec_fn=child_fds, close_fds=False)
+            pass_fds=(to_browser_r, from_browser_w))
         os.close(to_browser_r)
         os.close(from_browser_w)
         self._buffer = b""
