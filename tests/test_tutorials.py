@@ -1,4 +1,7 @@
-"""Every tutorial runs top to bottom in fast mode, asserts what it teaches and saves its figures."""
+"""Every tutorial runs top to bottom in fast mode, as a script, asserts what it teaches and saves its figures.
+
+(``tests/test_notebooks.py`` runs each one as the notebook the site hands out, on a Jupyter kernel.)
+"""
 
 import os
 import runpy
@@ -30,7 +33,7 @@ def test_tutorial_runs(path, monkeypatch, tmp_path, capsys):
     assert all(p.name.startswith(path.name[:3]) for p in saved), [p.name for p in saved]
     printed = capsys.readouterr().out
     for p in saved:
-        assert f"figure saved: {p.resolve()}" in printed, f"{path.name} did not print where {p.name} went"
+        assert f"figure saved: figures/{p.name}" in printed, f"{path.name} did not print where {p.name} went"
 
 
 def test_there_are_tutorials():

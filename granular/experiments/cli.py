@@ -336,7 +336,8 @@ class _Progress:
         self.sim = sim
         if not self.enabled:
             return
-        from tqdm.auto import tqdm
+        from .._progress import tqdm as _tqdm
+        tqdm = _tqdm()
 
         if name != self.stage:
             self.close()
