@@ -56,7 +56,7 @@ import math
 
 import numpy as np
 
-__all__ = ["EnergyLedger", "CHANNELS", "dot", "gravity_weight", "empty_powers", "set_powers", "kinetic_energy_of",
+__all__ = ["EnergyLedger", "CHANNELS", "trapezoid", "dot", "gravity_weight", "empty_powers", "set_powers", "kinetic_energy_of",
            "open_books", "book_outside_changes", "close_run", "book_new_grains", "book_frozen", "book_wall_removal",
            "energy_balance", "energies"]
 
@@ -178,7 +178,26 @@ def set_powers(sim, kind: str, c, f, t: float, powers: dict) -> None:
     if f.torque is not None:
         powers["rolling_power"] += float(dot(f.torque, v[2][b] - om_j))
 
-_CHANNELS = ("work_gravity", "work_walls", "normal_dissipation", "tangential_power", "rolling_power")
+_CHANNELS = CHANNELS
+
+
+def trapezoid(integrals: dict, prev: dict | None, powers: dict, dt: float) -> dict:
+    """One step of the ledger's trapezoidal rule, in place: ``integrals[c] += dt/2 (prev[c] + powers[c])``; returns ``powers``.
+
+    ``prev`` are the powers at the start of the step (None: the books restarted, the step counts
+    ``powers`` at both ends). :meth:`EnergyLedger.accumulate` and the engines that run steps in
+    Python (which report the integrals to the driver rather than write the ledger) both use it.
+
+    >>> I = {c: 0.0 for c in CHANNELS}
+    >>> p = dict(I, work_gravity=2.0)
+    >>> trapezoid(I, None, p, 0.5)["work_gravity"], I["work_gravity"]
+    (2.0, 1.0)
+    """
+    prev = prev if prev is not None else powers
+    h = 0.5 * dt
+    for k in _CHANNELS:
+        integrals[k] += h * (prev[k] + powers[k])
+    return powers
 
 
 class EnergyLedger:
@@ -222,10 +241,7 @@ class EnergyLedger:
 
     def accumulate(self, dt: float, powers: dict) -> None:
         """Add one step of length ``dt``: trapezoidal rule between the previous and these powers."""
-        prev = self._prev if self._prev is not None else powers
-        h = 0.5 * dt
-        for k in _CHANNELS:
-            self.integrals[k] += h * (prev[k] + powers[k])
+        trapezoid(self.integrals, self._prev, powers, dt)
         self._prev = dict(powers)
 
     def balance(self, kinetic: float, normal: float, tangential: float) -> dict:

@@ -7,9 +7,10 @@ is a piece of its own that the simulation delegates to:
 ==============================================  ===================================================
 piece (attribute)                               what it does
 ==============================================  ===================================================
-:mod:`granular.engine` (``engine_choice``)      computes the forces or whole chunks of steps; the
-                                                :class:`~granular.engine.numpy.NumpyEngine`
-                                                (``numpy_engine``) also keeps the contact memory
+:mod:`granular.engine` (``engine_choice``)      computes the forces and advances the steps, through
+                                                the :class:`~granular.engine.base.Engine` contract
+:mod:`granular.engine.committed` (``committed``)  the committed contact memory and inverse masses
+                                                every engine reads and writes
 :mod:`granular.timestep` (``advisor``)          contact frequencies, the recommended and the
                                                 largest stable time step, the time-step warning
 :mod:`granular.diagnostics` (``monitor``)       the overlaps engines report and the divergence
@@ -35,6 +36,12 @@ The life of one time step
 3. **Commit**: the step's contact memory becomes the state; the ledger books the step; every
    ``check_every`` steps the monitor checks for divergence; checkpoints are written; observers run.
 
+:meth:`Simulation.run` is the one event loop of every engine: it asks the chosen engine to
+:meth:`~granular.engine.base.Engine.advance` up to the next event (an observer, a checkpoint, a
+divergence check the engine does not run itself, the engine's own event, a progress-bar update, the
+end), books the :class:`~granular.engine.base.AdvanceReport` (step, time, counters, overlaps,
+ledger, contact memory) and runs the event.
+
 Example
 -------
 Two disks collide head-on:
@@ -55,7 +62,6 @@ array([0, 1])
 from __future__ import annotations
 
 import math
-from contextlib import nullcontext
 from typing import Callable, Sequence
 
 import numpy as np
@@ -68,6 +74,7 @@ from .diagnostics import DivergenceMonitor, check_initial_overlaps
 from .checkpoint_file import STATE_ARRAYS
 from .engine.base import resolve_threads
 from .engine.choice import EngineChoice
+from .engine.committed import CommittedState, normalized_memory
 from .errors import GranularError, check_array, check_positive
 from .grains.placement import check_placement, template_sites
 from .integrators import get_integrator
@@ -216,17 +223,21 @@ class Simulation:
         self.monitor = DivergenceMonitor(max_overlap)
         self.observers: list[tuple[Callable, int]] = []
         self.n_evaluations = 0
+        #: neighbour-list builds of this simulation's runs (booked by the run loop from the engines' reports)
+        self.neighbour_builds = 0
         self._checked = False                  # initial overlaps checked (see _ensure_ready)
         if not isinstance(energy_ledger, (bool, np.bool_)):
             raise GranularError(f"Simulation: energy_ledger must be True or False, got {energy_ledger!r}")
         self.energy_ledger = bool(energy_ledger)
         #: the energy ledger of this simulation (see :mod:`granular.ledger`)
         self.ledger = EnergyLedger()
+        #: the committed contact memory and inverse masses every engine reads and writes
+        #: (:class:`~granular.engine.committed.CommittedState`)
+        self.committed = CommittedState()
         from .engine.numpy import NumpyEngine
-        self._numpy_engine = NumpyEngine(self)  # the numpy engine; it also keeps the committed contact memory
-        self._memory_source = None             # an engine's deferred hand-over of the memory (defer_contact_memory)
-        self._memory_version = 0               # grows with every load_contact_memory (see memory_version)
-        self._stepper = self._numpy_engine     # whose forces acceleration() returns (a ReferenceRun during one)
+        self._numpy_engine = NumpyEngine(self)  # the numpy engine (it holds the memory until another engine commits)
+        self.committed.commit(self._numpy_engine, self._numpy_engine.memory, cache=False)
+        self._stepper = None                   # the engine advancing a run (acceleration() asks it), else None
         if isinstance(walls, (Wall, str, bytes)) or not hasattr(walls, "__iter__"):
             raise GranularError(f"Simulation: walls must be a sequence of Wall objects, got {walls!r}; "
                                 "pass e.g. walls=[floor] (a list, also for one wall)")
@@ -353,27 +364,21 @@ class Simulation:
 
     @property
     def numpy_engine(self):
-        """This simulation's :class:`~granular.engine.numpy.NumpyEngine`.
+        """This simulation's :class:`~granular.engine.numpy.NumpyEngine`, with the committed memory taken in.
 
-        It runs the steps of ``engine="numpy"`` and keeps, for every engine, the committed contact
-        memory between runs and the lists that :meth:`contacts`, :meth:`energies` and the energy
-        ledger evaluate with. Its attributes (``rows``, ``neighbors``, ``links``) are what a test or
-        a benchmark of that engine looks at. Ask for it afresh after a run of another engine (this
-        property takes in a deferred memory, :meth:`defer_contact_memory`; an old reference does not).
+        It runs the steps of ``engine="numpy"`` and evaluates the energies of the ledger for every
+        engine. Its attributes (``rows``, ``neighbors``, ``links``) are what a test or a benchmark of
+        that engine looks at. Ask for it afresh after a run of another engine (this property takes in
+        the memory another engine committed, :meth:`NumpyEngine.take_committed
+        <granular.engine.numpy.NumpyEngine.take_committed>`; an old reference does not).
         """
-        return self._numpy
+        self._numpy_engine.take_committed()
+        return self._numpy_engine
 
     @property
     def _numpy(self):
-        """The numpy engine, with any deferred contact memory taken in first (every use goes through here)."""
-        self._take_deferred_memory()
-        return self._numpy_engine
-
-    def _take_deferred_memory(self) -> None:
-        """Load the memory an engine deferred (:meth:`defer_contact_memory`), if any, into the numpy engine."""
-        if self._memory_source is not None:
-            source, self._memory_source = self._memory_source, None
-            self._numpy_engine.load_memory(source())
+        """The numpy engine, with the committed memory taken in."""
+        return self.numpy_engine
 
     def load_contact_memory(self, memory: dict) -> None:
         """Make ``memory`` (a :data:`~granular.engine.ContactMemory`) the committed contact memory.
@@ -381,27 +386,21 @@ class Simulation:
         The inverse of :meth:`contact_memory`: entries are matched by key at the next
         neighbour search, so any superset or subset of the current pairs is fine; pairs not in
         ``memory`` start with zero memory. Nothing else about the state changes; it adds one to
-        :attr:`memory_version`, so that an engine holding its own copy of the memory takes this one.
+        :attr:`memory_version`: :meth:`CommittedState.load <granular.engine.committed.CommittedState.load>`,
+        from where every engine takes it.
         """
-        self._memory_source = None
-        self._numpy_engine.load_memory(memory)
-        self._memory_version += 1
+        self.committed.load(memory)
 
     def defer_contact_memory(self, source) -> None:
-        """Hand the committed contact memory over as ``source``, a function that returns it, called at its first use.
+        """Commit the contact memory as ``source``, a function that returns it, called at its first use.
 
-        An engine that keeps the memory in arrays of its own (the compiled engine) calls this at the
-        end of every run instead of :meth:`load_contact_memory`: building a
-        :data:`~granular.engine.ContactMemory` (keys by pair, sorted) costs a pass over its whole
-        list (2.6 ms at 64 000 disks, against 1.1 ms for a step on two threads), and most runs
-        are followed by another run of the same engine, which never needs it. Whatever reads the
-        memory (:meth:`contact_memory`, :meth:`state_dict`, :meth:`contacts`, :meth:`energies`, the
-        energy ledger, the other engines) first calls ``source()`` and loads its result. The source
-        must return the memory as of this call: the engine keeps its arrays unchanged until it
-        runs again, and takes its memory back from ``sim`` (so the source runs) before it changes
-        them any other way. :attr:`memory_version` does not change. Give a bound method (or a
-        ``functools.partial`` of one) rather than a closure: ``copy.deepcopy(sim)`` copies the method's
-        object with the simulation, so that the copy's memory comes from the copy's engine.
+        :meth:`CommittedState.commit <granular.engine.committed.CommittedState.commit>` with no engine
+        holding it: whatever reads the memory (:meth:`contact_memory`, :meth:`state_dict`,
+        :meth:`contacts`, :meth:`energies`, the energy ledger, the engines) first calls ``source()``.
+        Engines commit their memory this way through their :class:`~granular.engine.base.AdvanceReport`
+        (the run loop does it); building a :data:`~granular.engine.ContactMemory` from the compiled
+        engine's list costs a pass over it (2.6 ms at 64 000 disks), and most runs are followed by
+        another run of the same engine, which never needs it. :attr:`memory_version` does not change.
 
         >>> from granular import Simulation, Disk, LinearSpringDashpot
         >>> sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=20.0, friction=0.5))
@@ -412,22 +411,21 @@ class Simulation:
         >>> keys.tolist(), history.tolist()
         ([1], [[0.25]])
         """
-        self._memory_source = source
+        self.committed.commit(None, source)
 
     @property
     def memory_version(self) -> int:
         """A counter that grows with every :meth:`load_contact_memory` (from outside the engines' own hand-over).
 
-        The compiled engine compares it with the value it last saw, as it does :attr:`scene_version`,
-        to know whether its own copy of the memory is still the committed one.
+        :attr:`CommittedState.version <granular.engine.committed.CommittedState.version>`.
         """
-        return self._memory_version
+        return self.committed.version
 
     def _invalidate(self) -> None:
         """Forget neighbour lists and integrator history after an outside change."""
         self._scene_version += 1
         self._default_skin = None
-        self._numpy.invalidate()
+        self._numpy_engine.invalidate()
         self.ledger.last_powers = None    # the powers change with the scene: restart the trapezoid
         self.integrator.reset()
 
@@ -460,7 +458,7 @@ class Simulation:
     @skin.setter
     def skin(self, value: float | None) -> None:
         self._skin = None if value is None else check_positive("Simulation", "skin", value)
-        self._numpy.forget_lists()
+        self._numpy_engine.forget_lists()
 
     @property
     def dt(self) -> float:
@@ -541,25 +539,24 @@ class Simulation:
     def acceleration(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """Accelerations ``(3, n_bodies)`` at ``(q, v, t)``: forces/masses + gravity, torques/inertias.
 
-        The contact forces come from the engine stepping this run (the numpy engine, or the
-        reference engine during a reference run); the integrators call this.
+        The integrators call this. During a run it is the engine advancing the run that answers
+        (:meth:`Engine.step_acceleration <granular.engine.base.Engine.step_acceleration>`; it counts the
+        evaluations in its report); outside a run the numpy engine does, and the evaluation is counted here.
         """
-        self.n_evaluations += 1
-        self._take_deferred_memory()               # (before the forces use the memory)
-        F = self._stepper.forces(q, v, t)
-        inv, g = self._numpy.inverse_mass(F.shape[1])
-        a = F * inv                  # 1/m, 1/m, 1/I per body (0 for fixed bodies and the walls after them)
-        a[:2] += g[:2]               # gravity on the free bodies (it exerts no torque)
-        return a[:, :self.state.n_bodies]   # (whole rows multiply faster than the (3, n_bodies) slice)
+        engine = self._stepper
+        if engine is None:
+            self.n_evaluations += 1
+            engine = self.numpy_engine
+        return engine.step_acceleration(self, q, v, t)
 
     @property
     def block_rows(self) -> int:
         """Candidate site-site rows per block of the numpy engine's force evaluation (see the class docstring)."""
-        return self._numpy.block_rows
+        return self._numpy_engine.block_rows
 
     @block_rows.setter
     def block_rows(self, value: int) -> None:
-        self._numpy.block_rows = value
+        self._numpy_engine.block_rows = value
 
     # ================================================================ contacts
     def forces(self) -> np.ndarray:
@@ -580,31 +577,29 @@ class Simulation:
         [-1.0, 1.0]
         """
         self._ensure_ready()
-        try:
-            engine = self.engine_choice.choose(self)
-        except GranularError:                         # (engine="compiled" on a scene it cannot run)
-            engine = "numpy"
-        if engine == "reference":
-            from .engine.reference import ReferenceEngine
-            return ReferenceEngine().evaluate(self).forces
-        if engine == "compiled":
-            return self.engine_choice.compiled.forces(self)
-        return self._numpy.current_forces()
+        return self.engine_choice.for_queries(self).forces(self)
 
     def contact_memory(self) -> dict:
         """The committed contact memory as a :data:`~granular.engine.ContactMemory`.
 
         ``{"site": (keys, history)}`` for grain-grain pairs (keys ``i * n_sites + j``) and one entry
         per wall, by name (keys ``site * n_elements + element``); ``history`` is ``(k, m)`` with
-        ``k = law.history_size``. Pairs without memory may be absent or hold zeros.
+        ``k = law.history_size``. Pairs without memory may be absent or hold zeros. It is
+        :meth:`CommittedState.memory <granular.engine.committed.CommittedState.memory>` in canonical form
+        (:func:`~granular.engine.committed.normalized_memory`: fresh arrays, keys sorted, every kind present).
         """
         self._ensure_ready()
-        return self._numpy.memory()
+        return normalized_memory(self.committed.memory(), self.law.history_size,
+                                 ["site"] + [w.name for w in self._walls])
 
     def contacts(self) -> list[ContactSet]:
-        """The touching contacts at the current state, with their forces (history not advanced)."""
+        """The touching contacts at the current state, with their forces (history not advanced).
+
+        They come from the engine the next run would use (:meth:`Engine.contacts
+        <granular.engine.base.Engine.contacts>`), as :meth:`forces` does.
+        """
         self._ensure_ready()
-        return [ContactSet(k, c, f) for k, c, f in self._numpy.contact_sets()]
+        return [ContactSet(k, c, f) for k, c, f in self.engine_choice.for_queries(self).contacts(self)]
 
     #: the :class:`~granular.state.State` arrays a :meth:`state_dict` holds
     STATE_ARRAYS = STATE_ARRAYS
@@ -732,7 +727,7 @@ class Simulation:
     def _ensure_ready(self) -> None:
         if self.state.n_bodies == 0:
             raise GranularError("Simulation: there are no grains; add some with add_grains()")
-        self._numpy_engine.prepare()             # (the scene's shortcuts only: a deferred memory stays deferred)
+        self._numpy_engine.shortcuts()           # (the scene's shortcuts only: a committed memory stays where it is)
         if not self._checked:
             check_initial_overlaps(self)
             self._checked = True
@@ -815,55 +810,71 @@ class Simulation:
             from tqdm.auto import tqdm
             bar = tqdm(total=int(steps), unit="step", desc="granular")
         st = self.state
-        integ = self.integrator
-        engine = self.engine_choice.choose(self)
+        engine = self.engine_choice.engine(self, self.engine_choice.choose(self))   # (the Engine object)
         try:
-            if engine == "compiled":
-                save = None if checkpoint_every is None else (
-                    lambda: periodic_save(self, checkpoint_path, end_step, checkpoint_every))
-                self.engine_choice.compiled.run(self, int(steps), checkpoint_every=checkpoint_every,
-                                                save_checkpoint=save, bar=bar)
-                return
-            numpy = self._numpy
-            if engine == "reference":
-                from .engine.reference import ReferenceRun
-                self._stepper = ReferenceRun(self)
-            stepper = self._stepper
-            every = self.check_every
-            # nobody but the integrator moves q, v inside the loop: it may skip its change detection
-            with integ.exclusive(self) if hasattr(integ, "exclusive") else nullcontext():
-                # --8<-- [start:run-loop]  (this block is shown in docs/concepts/reference-step.md)
-                for k in range(int(steps)):
-                    if numpy.disks_only is None:          # (an observer may have changed the scene)
-                        numpy.prepare()
-                    # overlaps are measured on the steps that are checked for divergence (and the last)
-                    stepper.watch_overlap = (st.step + 1) % every == 0 or k == steps - 1
-                    integ.step(self, dt)
-                    stepper.commit()
-                    if ledger:
-                        self.ledger.accumulate(dt, stepper.ledger_powers())
-                    st.step += 1
-                    if st.step % self.check_every == 0 or k == steps - 1:
-                        self.monitor.check(self)
-                    if checkpoint_every is not None and st.step % checkpoint_every == 0:
-                        self.monitor.check(self)      # never save a diverged state
-                        st.update_sites()
-                        periodic_save(self, checkpoint_path, end_step, checkpoint_every)
-                    due = [obs for obs, every in self.observers if st.step % every == 0] if self.observers else None
-                    if due:
-                        st.update_sites()
-                        for obs in due:
-                            obs(self)
-                    if bar is not None:
-                        bar.update(1)
-                # --8<-- [end:run-loop]
-        finally:                          # (the raw engine: a memory the compiled engine deferred stays deferred)
-            self._stepper = self._numpy_engine
-            self._numpy_engine.watch_overlap = True
+            engine.prepare(self)
+            self._stepper = engine
+            left = int(steps)
+            chunk = max(1, left // 100) if bar is not None else left      # (progress-bar updates: 1 % each)
+            # --8<-- [start:run-loop]  (this block is shown in docs/concepts/reference-step.md)
+            while left > 0:
+                # ---- the next event: an observer, a checkpoint, a check the engine leaves to us, the engine's own
+                n = min(left, chunk)
+                for _, every in self.observers:
+                    n = min(n, every - st.step % every)
+                if checkpoint_every is not None:
+                    n = min(n, checkpoint_every - st.step % checkpoint_every)
+                if not engine.checks_divergence:
+                    n = min(n, self.check_every - st.step % self.check_every)
+                own = engine.steps_to_event(self)
+                if own is not None:
+                    n = min(n, own)
+                # ---- the engine advances q, v; we book what it reports
+                report = engine.advance(self, n, final=n == left)
+                self._book(engine, report)
+                left -= report.steps
+                # ---- the events of this step
+                if report.flagged or (not engine.checks_divergence and (st.step % self.check_every == 0
+                                                                         or left == 0)):
+                    self.monitor.check(self)          # raises SimulationDiverged (a runaway candidate may pass)
+                if own is not None and report.steps == own:
+                    engine.at_event(self)             # (the compiled engine's re-sort)
+                if checkpoint_every is not None and st.step % checkpoint_every == 0:
+                    self.monitor.check(self)          # never save a diverged state
+                    st.update_sites()
+                    periodic_save(self, checkpoint_path, end_step, checkpoint_every)
+                due = [obs for obs, every in self.observers if st.step % every == 0] if self.observers else None
+                if due:
+                    st.update_sites()
+                    for obs in due:
+                        obs(self)
+                    engine.resume(self)               # (an observer may have changed the scene)
+                if bar is not None:
+                    bar.update(report.steps)
+            # --8<-- [end:run-loop]
+        finally:
+            self._stepper = None
             books.close_run(self, ledger)
             st.update_sites()
             if bar is not None:
                 bar.close()
+
+    def _book(self, engine, report) -> None:
+        """Write what an engine's :meth:`~granular.engine.base.Engine.advance` reports into this simulation.
+
+        The step count, the counters, the divergence monitor's overlaps, the energy ledger's
+        integrals and last powers, and the committed contact memory (held by ``engine``).
+        """
+        st = self.state
+        st.step += report.steps               # (q, v, t: the engine integrated them, see Engine)
+        self.n_evaluations += report.evaluations
+        self.neighbour_builds += report.neighbour_builds
+        self.monitor.pending_overlap, self.monitor.peak_overlap = report.pending_overlap, report.peak_overlap
+        if report.integrals is not None:
+            self.ledger.integrals.update(report.integrals)
+            self.ledger.last_powers = report.last_powers
+        if report.memory is not None:
+            self.committed.commit(engine, report.memory, cache=report.memory_cached)
 
     def __repr__(self) -> str:
         return (f"Simulation(bodies={self.state.n_bodies}, sites={self.state.n_sites}, law={self.law.name}, "

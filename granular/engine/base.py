@@ -44,6 +44,7 @@ granular.errors.GranularError: Simulation: engine must be one of 'auto', 'compil
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -51,7 +52,7 @@ import numpy as np
 from ..errors import GranularError
 from ..settings import environment
 
-__all__ = ["Engine", "ContactMemory", "ENGINE_NAMES", "resolve_engine_name", "default_engine_name",
+__all__ = ["Engine", "AdvanceReport", "ContactMemory", "ENGINE_NAMES", "resolve_engine_name", "default_engine_name",
            "numba_available", "resolve_threads", "default_threads", "threads_that_run"]
 
 #: the engines ``Simulation(engine=...)`` accepts
@@ -162,24 +163,180 @@ def empty_memory(k: int) -> tuple[np.ndarray, np.ndarray]:
     return np.zeros(0, np.int64), np.zeros((k, 0))
 
 
+@dataclass
+class AdvanceReport:
+    r"""What one :meth:`Engine.advance` did, for the driver (:meth:`granular.Simulation.run`) to book.
+
+    An engine advances the dynamics ``q, v, t`` (through the integrator, or in its own kernels) and
+    returns this; it writes none of the simulation's counters, its step count, its divergence monitor
+    or its energy ledger. The driver then sets ``state.step += steps``, adds the counters,
+    hands :attr:`memory` to the committed state (:class:`~granular.engine.committed.CommittedState`),
+    writes the overlaps into the monitor and the ledger's integrals and last powers, and runs the
+    divergence check, checkpoints and observers.
+
+    Attributes
+    ----------
+    steps : int
+        Steps done, ``0 <= steps <= n``; fewer than asked only when a divergence check flagged the last one.
+    t : float
+        The time at the end of the last step done [time] (the engine's own sum of ``dt``: bit-exact).
+    flagged : bool
+        True when a divergence check inside the engine failed at the last step done (the driver then
+        runs its own check, which raises :class:`~granular.errors.SimulationDiverged` or lets a
+        runaway candidate pass). Only engines with :attr:`Engine.checks_divergence` set it.
+    evaluations : int
+        Force evaluations made (1 a step, 2 on a start-up step of velocity Verlet, ...).
+    neighbour_builds : int
+        Neighbour-list builds made.
+    pending_overlap, peak_overlap : float
+        The divergence monitor's two overlaps (largest overlap / smaller radius) after these steps:
+        the one not yet checked, and the largest one checked so far (an engine that checks inside
+        folds the first into the second at every check it passes).
+    integrals : dict or None
+        The energy ledger's integrals after these steps (channel -> [energy]), None with the ledger off.
+    last_powers : dict or None
+        The ledger's powers at the end of the last step (the next trapezoid's left end), None with it off.
+    memory : callable or None
+        A function of no arguments that returns the committed contact memory after these steps as a
+        :data:`ContactMemory` (called only when someone reads it); None: the steps changed no memory.
+    memory_cached : bool
+        Whether the driver may keep the table once :attr:`memory` built it (True), or must call it at
+        every read (False: an engine whose table is cheap and follows its own later list rebuilds).
+    """
+
+    steps: int
+    t: float
+    flagged: bool = False
+    evaluations: int = 0
+    neighbour_builds: int = 0
+    pending_overlap: float = 0.0
+    peak_overlap: float = 0.0
+    integrals: dict | None = None
+    last_powers: dict | None = None
+    memory: object = None
+    memory_cached: bool = True
+
+
 class Engine(ABC):
-    """Base class of engines: how a :class:`~granular.Simulation`'s time steps are computed.
+    r"""Base class of engines: what a driver (:meth:`granular.Simulation.run`) needs to run a scene's steps.
 
     An engine reads the simulation's public pieces (``sim.state``, ``sim.law``, ``sim.walls``,
-    ``sim.integrator``, ``sim.gravity``, ``sim.dt``, ``sim.skin``) and never another engine's
-    private fields.
+    ``sim.integrator``, ``sim.gravity``, ``sim.dt``, ``sim.skin``, ``sim.committed``) and never another
+    engine's private fields. The state ``q, v, t, step`` is the simulation's. Inside :meth:`advance`
+    an engine integrates the dynamics ``q, v, t`` in place (on the Python engines the integrator does,
+    through :meth:`granular.Simulation.acceleration`; the integrator's history is only valid with
+    them) and reports the steps done (:class:`AdvanceReport`), which the driver books, with the step
+    count, the counters, the overlaps, the energy ledger and the contact memory; the driver alone
+    runs the divergence checks, checkpoints and observers. Committed state that outlives one engine's run (the contact memory) goes through
+    ``sim.committed`` (:class:`~granular.engine.committed.CommittedState`).
+
+    =========================  ====================================  ==================================
+    method                     answers                               called by
+    =========================  ====================================  ==================================
+    :meth:`unsupported`        why this engine cannot run the scene  :class:`~granular.engine.choice.EngineChoice`
+    :meth:`prepare`            (gets ready for the scene as it is)   the driver, before a run or a query
+    :meth:`forces`             ``(3, n_bodies)`` forces and torques  ``sim.forces()``, ``check_engine``
+                               at the current state, nothing moved
+    :meth:`contacts`           the touching contacts with forces     ``sim.contacts()``, energies
+    :meth:`memory`             the engine's contact memory           ``sim.contact_memory()``
+    :meth:`load_memory`        takes a contact memory in             ``sim.load_contact_memory()``
+    :meth:`steps_to_event`     steps to the engine's next event      the driver's event loop
+    :meth:`advance`            up to ``n`` steps: an AdvanceReport   the driver's event loop
+    :meth:`at_event`           (its event: e.g. a re-sort)           the driver, at that step
+    :meth:`resume`             (notices what observers changed)      the driver, after observers
+    =========================  ====================================  ==================================
 
     Attributes
     ----------
     name : str
         ``"reference"``, ``"numpy"`` or ``"compiled"``.
+    checks_divergence : bool
+        True if :meth:`advance` runs the divergence checks itself every ``sim.check_every`` steps (and
+        on the last step of a run), returning early at a step that fails one (the compiled engine);
+        False if the driver must return from :meth:`advance` at every check step and check there.
     """
 
     name = "engine"
+    checks_divergence = False
 
     @abstractmethod
     def unsupported(self, sim) -> list[str]:
         """The pieces of ``sim``'s scene this engine cannot run, each a short reason (empty: it can)."""
+
+    @abstractmethod
+    def prepare(self, sim) -> None:
+        """Get ready to compute ``sim``'s scene as it is now (cheap when nothing changed since the last call).
+
+        Scene changes (grains, walls, motions, frozen bodies) show in ``sim.scene_version``; a memory
+        loaded from outside in ``sim.committed``.
+        """
+
+    @abstractmethod
+    def forces(self, sim) -> np.ndarray:
+        """Contact forces and torques on every body at ``sim``'s current state, ``(3, n_bodies)``.
+
+        Rows ``fx, fy`` [force] and the torque [force length] about each body's centre of mass,
+        summed over its contacts with grains and walls (no gravity), computed with the committed
+        contact memory; nothing is advanced or committed.
+        """
+
+    @abstractmethod
+    def contacts(self, sim) -> list:
+        """The touching contacts at ``sim``'s current state, ``[(kind, Contacts, ContactForces)]``; nothing advances.
+
+        One entry per kind of contact (``"site"``, then each wall by name; a kind without contacts may be
+        missing), with the law's answer for them computed with the committed memory.
+        """
+
+    @abstractmethod
+    def memory(self, sim) -> ContactMemory:
+        """The committed contact memory as this engine holds it, a :data:`ContactMemory` (keys sorted)."""
+
+    @abstractmethod
+    def load_memory(self, sim, memory: ContactMemory) -> None:
+        """Take ``memory`` (a :data:`ContactMemory`) as the committed contact memory of the next steps.
+
+        Entries are matched by key; pairs not in ``memory`` start at zero.
+        """
+
+    @abstractmethod
+    def advance(self, sim, n: int, *, final: bool = True) -> "AdvanceReport":
+        """Advance ``sim`` by up to ``n >= 1`` time steps; return what was done (:class:`AdvanceReport`).
+
+        ``q, v, t`` are advanced in place; the step count, the counters, the overlaps, the ledger and
+        the contact memory are only reported. ``final``: the ``n``-th step is the last of the run
+        (its overlap is measured, and an engine that checks divergence checks it). It stops early only
+        at a step that a divergence check inside the engine flags (:attr:`checks_divergence`).
+        """
+
+    def steps_to_event(self, sim) -> int | None:
+        """Steps from ``sim.state.step`` to this engine's next event (the driver then calls :meth:`at_event`), or None.
+
+        An engine event is a step at which the engine must get back to Python for itself (the compiled
+        engine re-sorts its bodies every ``sim.resort_every`` steps). None: no event of its own.
+        """
+        return None
+
+    def resume(self, sim) -> None:
+        """Notice what code outside the engine changed mid-run (the driver calls it after observers ran): default :meth:`prepare`."""
+        self.prepare(sim)
+
+    def at_event(self, sim) -> None:
+        """Do what this engine's event (:meth:`steps_to_event`) is for; the driver calls it at that step."""
+
+    def step_acceleration(self, sim, q, v, t) -> np.ndarray:
+        """Accelerations ``(3, n_bodies)`` at ``(q, v, t)`` inside one of this engine's steps (see below).
+
+        An engine whose :meth:`advance` runs the integrator in Python (``integrator.step(sim, dt)``)
+        answers :meth:`granular.Simulation.acceleration` with this while it advances: forces over
+        masses plus gravity, the new contact memory held until the step is committed. Engines that
+        run whole steps in compiled code are never asked.
+        """
+        raise NotImplementedError(f"{type(self).__name__} does not evaluate inside Python steps")
+
+    def report(self, sim) -> dict:
+        """This engine's part of :meth:`granular.Simulation.engine_report` (its lists, walls, builds)."""
+        return {}
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"

@@ -39,6 +39,8 @@ class EngineChoice:
     compiled : CompiledEngine or None
         The compiled engine, made at the first choice that considers it and kept (its lists and
         compiled kernels belong to this simulation).
+    reference : ReferenceEngine or None
+        The reference engine of this simulation's reference runs (made at the first one).
 
     Example
     -------
@@ -54,6 +56,7 @@ class EngineChoice:
         self.used = None
         self.reason = ""
         self.compiled = None
+        self.reference = None
 
     def ask(self, name) -> None:
         """Ask for another engine (checked, canonical form); the next :meth:`choose` decides afresh."""
@@ -89,6 +92,30 @@ class EngineChoice:
                                 + ". Use engine='auto' (compiled where it can, numpy otherwise) or engine='numpy'")
         self.used, self.reason = "numpy", "engine='auto' chose numpy: " + "; ".join(why)
         return "numpy"
+
+    def engine(self, sim, name: str | None = None):
+        """The :class:`~granular.engine.base.Engine` object that runs ``name`` (default: :meth:`choose`) for ``sim``.
+
+        ``"numpy"``: the simulation's own (``sim.numpy_engine``); ``"compiled"`` and ``"reference"``: the
+        ones this choice keeps for ``sim``. The driver calls only the object's contract methods.
+        """
+        name = self.choose(sim) if name is None else name
+        if name == "compiled":
+            return self.compiled
+        if name == "reference":
+            if self.reference is None:
+                from .reference import ReferenceEngine
+                self.reference = ReferenceEngine()
+            return self.reference
+        return sim.numpy_engine
+
+    def for_queries(self, sim):
+        """The engine that answers ``sim.forces()``/``sim.contacts()``: the next run's, or numpy's when the asked one refuses."""
+        try:
+            name = self.choose(sim)
+        except GranularError:                         # (engine="compiled" on a scene it cannot run)
+            name = "numpy"
+        return self.engine(sim, name)
 
     def report(self, sim) -> dict:
         """Which pieces of the engine ``sim``'s scene uses: the cheapest correct path, and why (``sim.engine_report()``).
@@ -146,7 +173,7 @@ class EngineChoice:
         if self.used == "compiled" and comp is not None and comp.prepared_for(sim):
             report.update(comp.report(sim))        # its own lists (no numpy evaluation, no numpy memory)
         else:
-            report.update(eng.report())
+            report.update(eng.report(sim))
         return report
 
     def __repr__(self) -> str:

@@ -73,7 +73,7 @@ import numpy as np
 
 from ..errors import GranularError
 from ..neighbors import remap_history
-from .base import Engine, numba_available
+from .base import AdvanceReport, Engine, numba_available
 from .order import BodyOrder, cell_order
 
 __all__ = ["CompiledEngine", "law_slot", "law_table"]
@@ -403,6 +403,7 @@ class CompiledEngine(Engine):
         self.sorts = 0
         #: threads the last run (or force evaluation) used: 1 = the serial kernels (see :meth:`threads_for`)
         self.threads_ran = 1
+        self._imported = -1          # the generation of sim.committed's memory the list was built with
 
     # ------------------------------------------------------------------ what it can run
     def unsupported(self, sim) -> list[str]:
@@ -444,7 +445,7 @@ class CompiledEngine(Engine):
     # ------------------------------------------------------------------ the static arrays
     def _prepare(self, sim) -> None:
         from ..walls import FlatWall
-        sim.numpy_engine                        # (a memory this engine deferred is taken in before its arrays change)
+        sim.committed.release(self)             # (a memory this engine holds is built before its arrays change)
         st = sim.state
         t = st.t
         order = self._adopt_order(sim)          # the site arrays in the engine's order (granular.engine.order)
@@ -517,7 +518,6 @@ class CompiledEngine(Engine):
         times one re-sort with it). Returns whether the order changed (then the engine's arrays and
         neighbour list are rebuilt in the new order, the contact memory carried over by key).
         """
-        self._export(sim)
         before = sim.engine_order
         self._resort(sim)
         return before is None or not np.array_equal(before, sim.engine_order)
@@ -532,6 +532,7 @@ class CompiledEngine(Engine):
         self._prepare(sim)
         self._body_arrays(sim)
         self._import(sim)                   # (lists rebuilt; memory and history by user index)
+        self._seen = self._fingerprint(sim)
 
     def _place(self, t: float) -> None:
         """The walls' elements and kinematics at time ``t`` (:func:`~granular.engine.kernels.place_walls`)."""
@@ -588,12 +589,14 @@ class CompiledEngine(Engine):
             out.append((w.name, rows, user[i[rows]]))
         return out
 
-    def _import(self, sim) -> None:
-        """Build the list at the current positions and take the memory and acceleration from ``sim``."""
+    def _import(self, sim, memory=None) -> None:
+        """Build the list at the current positions and take the memory (``sim.committed``'s, or ``memory``) and acceleration in."""
         from . import kernels as K
         st = sim.state
         ns, k = st.n_sites, sim.law.history_size
-        memory = sim.contact_memory() if k else None    # (first: a deferred memory reads the old list)
+        if k and memory is None:
+            memory = sim.committed.memory()     # (first: a memory this engine holds reads the old list)
+        self._imported = sim.committed.generation
         self._place(st.t)
         self.t_build[0] = st.t
         K.site_positions(np.ascontiguousarray(self.order.bodies(st.q).T), self.sb, self.off, self.rigid, self.x)
@@ -645,27 +648,30 @@ class CompiledEngine(Engine):
             if cached is not None:
                 self.R, self.r_valid = self.order.bodies(np.asarray(cached, dtype=float)), True
 
-    def _export(self, sim) -> None:
-        """Hand the contact memory (deferred), the integrator's history and the counters back to ``sim``.
+    def _export(self, sim, step: int) -> None:
+        """Hand the integrator's history back to ``sim`` and remember the state left at ``step`` (see :meth:`_current`).
 
-        The memory goes as a function (:meth:`granular.Simulation.defer_contact_memory`): :meth:`_memory`
-        builds it only if something reads it before this engine runs on. The function reads the
-        engine's list as it is when called: the engine changes its list only by running on from
-        here (:meth:`_current`; then the list stays that of ``sim``'s state, and the run ends with
-        another hand-over), or in :meth:`_prepare` and :meth:`_import`, which take the memory in
-        first. ``ns``, the number of sites, is that of now (a new scene takes the memory in before
-        the engine prepares for it, :meth:`granular.Simulation.scene_version`).
+        The memory goes back through the :class:`~granular.engine.base.AdvanceReport` as a function
+        (``functools.partial(self._memory, n_sites)``): :meth:`_memory` builds it only if something
+        reads it before this engine runs on. The function reads the engine's list as it is when
+        called: the engine changes its list only by running on from here (:meth:`_current`; then the
+        list stays that of ``sim``'s state, and the run ends with another hand-over), or in
+        :meth:`_prepare` and :meth:`_import`, which have the memory built first
+        (:meth:`CommittedState.release <granular.engine.committed.CommittedState.release>`).
         """
         from . import kernels as K
-        st = sim.state
-        ns = st.n_sites
-        # (a partial of a bound method, not a closure: a copy.deepcopy of sim then reads the copy's engine)
-        sim.defer_contact_memory(functools.partial(self._memory, ns))
         if self.method == K.INTEG_VELOCITY_VERLET and self.a_valid:
             sim.integrator.adopt_acceleration(sim, self.order.to_user(self.a))
         elif self.method == K.INTEG_GEAR and self.r_valid:
             sim.integrator.adopt_history(sim, self.order.to_user(self.R), float(sim.dt))
-        self._seen = (sim.scene_version, st.step, st.t, _state_fingerprint(st.q, st.v), sim.memory_version)
+        self._seen = self._fingerprint(sim, step)
+
+    def _fingerprint(self, sim, step=None) -> tuple:
+        """What :meth:`_current` compares: the scene version, the step and time, the fingerprint of ``q, v``
+        and the generation of the committed memory this engine took in last."""
+        st = sim.state
+        return (sim.scene_version, st.step if step is None else int(step), st.t,
+                _state_fingerprint(st.q, st.v), self._imported)
 
     def _memory(self, ns) -> dict:
         """The engine's contact memory now, as a :data:`~granular.engine.ContactMemory` (keys sorted)."""
@@ -680,11 +686,16 @@ class CompiledEngine(Engine):
         return out
 
     def _current(self, sim) -> bool:
-        """Whether the engine's lists and acceleration still describe ``sim`` (nothing changed since the last chunk)."""
+        """Whether the engine's lists, memory and acceleration still describe ``sim`` (nothing changed since the last chunk).
+
+        The memory is current when ``sim.committed`` says this engine holds it (it committed last), or
+        nothing was committed or loaded since it took it in.
+        """
         s = self._seen
         st = sim.state
+        c = sim.committed
         return (s is not None and s[0] == sim.scene_version and s[1] == st.step and s[2] == st.t
-                and s[4] == sim.memory_version and s[3] == _state_fingerprint(st.q, st.v))
+                and (c.held_by(self) or c.generation == s[4]) and s[3] == _state_fingerprint(st.q, st.v))
 
     def prepared_for(self, sim) -> bool:
         """Whether the engine's arrays were made for ``sim``'s scene as it is now (and in its order)."""
@@ -806,7 +817,7 @@ class CompiledEngine(Engine):
         self._body_arrays(sim)
         if not self._current(sim):
             self._import(sim)
-            self._seen = (sim.scene_version, st.step, st.t, _state_fingerprint(st.q, st.v), sim.memory_version)
+            self._seen = self._fingerprint(sim)
         q, v = np.ascontiguousarray(self.order.bodies(st.q).T), np.ascontiguousarray(self.order.bodies(st.v).T)
         self._place(st.t)
         K.site_positions(q, self.sb, self.off, self.rigid, self.x)
@@ -842,26 +853,24 @@ class CompiledEngine(Engine):
         from .base import resolve_threads, threads_that_run
         return threads_that_run(resolve_threads(getattr(sim, "threads", 1)))
 
-    # ------------------------------------------------------------------ running
-    def run(self, sim, steps: int, *, checkpoint_every=None, save_checkpoint=None, bar=None) -> None:
-        """Advance ``sim`` by ``steps`` steps: chunks of compiled steps between the Python events.
+    # ------------------------------------------------------------------ running (the Engine contract)
+    checks_divergence = True
 
-        ``save_checkpoint`` is the driver's: a function of no arguments that writes a checkpoint of
-        ``sim``, called after every step whose number is a multiple of ``checkpoint_every`` (the
-        engine knows nothing of files). Calls of the kernels that compile them (or load them from
-        Numba's cache) add their seconds to :attr:`compile_seconds`; :func:`granular.warmup.compile_kernels`
-        compiles them ahead of time.
+    def prepare(self, sim) -> None:
+        """Get ready for a run of ``sim``: the static arrays for its scene, the per-run constants, the list and memory.
+
+        The driver calls it before the first :meth:`advance` of every run. The static arrays are made
+        again only for a new scene (:meth:`prepared_for`); the per-run constants (masses, gravity, the
+        law table, the integrator) every time, since they may change between runs. When nothing moved
+        since the last advance (:meth:`_current`) the list and the memory stay, and only the
+        integrator's history is read again; else the list is built and the memory taken in from
+        ``sim.committed``.
         """
-        from . import kernels as K
         st = sim.state
         if not self.prepared_for(sim):
             self._prepare(sim)
             self._seen = None
-        threads = self.threads_for(sim)
-        kernels = K
-        if threads > 1:                          # (the threaded driver also takes the thread count and the seam tables)
-            from . import parallel as kernels
-        self.threads_ran = threads
+        self.threads_ran = self.threads_for(sim)
         self._body_arrays(sim)
         if not self._current(sim):
             self._import(sim)
@@ -869,92 +878,117 @@ class CompiledEngine(Engine):
             self._integrator_in(sim)
         if not (st.q.flags.c_contiguous and st.v.flags.c_contiguous):
             st.q, st.v = np.ascontiguousarray(st.q), np.ascontiguousarray(st.v)
+
+    def resume(self, sim) -> None:
+        """After observers ran mid-run: if they changed the scene or the state, take it in again (else nothing)."""
+        if not self._current(sim):
+            if not self.prepared_for(sim):
+                self._prepare(sim)
+            self._body_arrays(sim)
+            self._import(sim)
+
+    def steps_to_event(self, sim) -> int | None:
+        """Steps to the next re-sort of the bodies (at multiples of ``sim.resort_every``), or None with ``sim.sort`` off."""
+        if not sim.sort:
+            return None
+        return sim.resort_every - sim.state.step % sim.resort_every
+
+    def at_event(self, sim) -> None:
+        """The re-sort due at this step (:meth:`_resort`; the state was handed back by the last :meth:`advance`)."""
+        if sim.sort and sim.state.step % sim.resort_every == 0:
+            self._resort(sim)
+
+    def advance(self, sim, n: int, *, final: bool = True) -> AdvanceReport:
+        """Advance ``sim`` by up to ``n`` steps in one compiled call; return the report (see :meth:`Engine.advance
+        <granular.engine.base.Engine.advance>`).
+
+        :func:`~granular.engine.kernels.run_steps` (or its threaded twin) runs the ``n`` steps, checking
+        divergence every ``sim.check_every`` steps and stopping after a step that fails a check
+        (``flagged``). ``q, v`` are scattered back into the simulation's arrays in your body order;
+        the integrator's history is handed back (:meth:`_export`), the memory as a function
+        (the report's ``memory``). Calls of the kernels that compile them (or load them from Numba's
+        cache) add their seconds to :attr:`compile_seconds`; :func:`granular.warmup.compile_kernels`
+        compiles them ahead of time.
+        """
+        from . import kernels as K
+        st = sim.state
+        threads = self.threads_ran
+        kernels = K
+        if threads > 1:                          # (the threaded driver also takes the thread count and the seam tables)
+            from . import parallel as kernels
         dt = float(sim.dt)
         led = sim.ledger if sim.energy_ledger and sim.ledger.started else None
-        left = int(steps)
-        progress_chunk = max(1, left // 100) if bar is not None else left
+        if led is not None:
+            integ = np.array([led.integrals[c] for c in _CHANNELS])
+            prev = led.last_powers
+            prev = np.full(5, np.nan) if prev is None else np.array([prev[c] for c in _CHANNELS])
+            runaway = np.array([led.start_energy(), led.added, sim.runaway_factor])
+        else:
+            integ, prev, runaway = np.zeros(5), np.full(5, np.nan), np.zeros(3)
+        acc = np.array([sim.pending_overlap, sim.peak_overlap])
         counters = np.zeros(2, np.int64)
-        while left > 0:
-            n = min(left, progress_chunk)
-            for _, every in sim.observers:
-                n = min(n, every - st.step % every)
-            if checkpoint_every is not None:
-                n = min(n, checkpoint_every - st.step % checkpoint_every)
-            if sim.sort:                              # re-sorts at global step multiples (granular.engine.order)
-                n = min(n, sim.resort_every - st.step % sim.resort_every)
-            if led is not None:
-                integ = np.array([led.integrals[c] for c in _CHANNELS])
-                prev = led.last_powers
-                prev = np.full(5, np.nan) if prev is None else np.array([prev[c] for c in _CHANNELS])
-                runaway = np.array([led.start_energy(), led.added, sim.runaway_factor])
-            else:
-                integ, prev, runaway = np.zeros(5), np.full(5, np.nan), np.zeros(3)
-            acc = np.array([sim.pending_overlap, sim.peak_overlap])
-            counters[:] = 0
-            q, v = self.order.bodies(st.q), self.order.bodies(st.v)       # (the engine's order)
-            extra = ()
-            if threads > 1:                      # the seam tables of this list for this many threads, kept
-                if self.seams is None or self.seams[0].shape[0] != threads + 1:
-                    start, J = self.lists[0], self.lists[1]
-                    self.seams = kernels.seam_tables(start, J, self.sb, st.n_bodies, threads, self.x, self.rad,
-                                                     self.E, self.er, self.fA, self.fE)
-                extra = (threads, self.seams)
-            compiled_before = len(kernels.run_steps.signatures)
-            t_call = time.perf_counter()
-            with _numba_threads(threads):
-                out = kernels.run_steps(
-                    n, dt, float(st.t), int(st.step), int(sim.check_every), n == left, self.method, q,
-                    v, self.a, self.a_valid, self.R, self.r_valid, self.binom, self.gc,
-                    self.inv, self.grav, self.weight, self.kin, self.sb, self.off, self.rigid,
-                    self.rad, self.fixed, self.any_fixed, float(sim.skin), self.x, self.z0, self.mass,
-                    *self.lists, self.C0, self.e_wall, self.E, self.er, self.fS, self.fD, self.f_wall,
-                    self.fA, self.fE, self.M, self.reach, self.moving, self.WK, self.t_build,
-                    self.lc, self.lp, self.smat, self.wmat, self.tab, self.roll, self.ulaw,
-                    led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters, *extra)
-            if len(kernels.run_steps.signatures) > compiled_before:     # (this call compiled or loaded kernels)
-                self.compile_seconds += time.perf_counter() - t_call
-            status, done, t = int(out[0]), int(out[1]), float(out[2])
-            self.lists = list(out[3:6])
-            if threads > 1:
-                self.seams = out[6]
-            elif counters[0]:                    # (a serial run rebuilt the list: the kept tables are stale)
-                self.seams = None
-            self.order.to_user(q, out=st.q)
-            self.order.to_user(v, out=st.v)
-            if done:
-                self.a_valid = True
-                self.r_valid = self.method == K.INTEG_GEAR
-            st.t = t
-            st.step += done
-            left -= done
-            sim.n_evaluations += int(counters[1])
-            self.builds += int(counters[0])
-            sim.pending_overlap, sim.peak_overlap = float(acc[0]), float(acc[1])
-            if led is not None:
-                led.integrals.update({c: float(integ[a]) for a, c in enumerate(_CHANNELS)})
-                led.last_powers = {c: float(prev[a]) for a, c in enumerate(_CHANNELS)}
-            if bar is not None:
-                bar.update(done)
-            due_ck = checkpoint_every is not None and st.step % checkpoint_every == 0
-            due_obs = [obs for obs, every in sim.observers if st.step % every == 0]
-            due_sort = sim.sort and st.step % sim.resort_every == 0
-            if status != K.DONE or due_ck or due_obs or due_sort:
-                self._export(sim)
-            if status != K.DONE:
-                sim.check_divergence()           # raises SimulationDiverged (a runaway candidate may pass)
-            if due_sort:
-                self._resort(sim)                # (before a checkpoint: it stores the order the next steps use)
-            if due_ck:
-                sim.check_divergence()
-                st.update_sites()
-                save_checkpoint()
-            if due_obs:
-                st.update_sites()
-                for obs in due_obs:
-                    obs(sim)
-                if not self._current(sim):     # an observer changed the scene or the state
-                    if not self.prepared_for(sim):
-                        self._prepare(sim)
-                    self._body_arrays(sim)
-                    self._import(sim)
-        self._export(sim)
+        q, v = self.order.bodies(st.q), self.order.bodies(st.v)       # (the engine's order)
+        extra = ()
+        if threads > 1:                          # the seam tables of this list for this many threads, kept
+            if self.seams is None or self.seams[0].shape[0] != threads + 1:
+                start, J = self.lists[0], self.lists[1]
+                self.seams = kernels.seam_tables(start, J, self.sb, st.n_bodies, threads, self.x, self.rad,
+                                                 self.E, self.er, self.fA, self.fE)
+            extra = (threads, self.seams)
+        compiled_before = len(kernels.run_steps.signatures)
+        t_call = time.perf_counter()
+        with _numba_threads(threads):
+            out = kernels.run_steps(
+                int(n), dt, float(st.t), int(st.step), int(sim.check_every), bool(final), self.method, q,
+                v, self.a, self.a_valid, self.R, self.r_valid, self.binom, self.gc,
+                self.inv, self.grav, self.weight, self.kin, self.sb, self.off, self.rigid,
+                self.rad, self.fixed, self.any_fixed, float(sim.skin), self.x, self.z0, self.mass,
+                *self.lists, self.C0, self.e_wall, self.E, self.er, self.fS, self.fD, self.f_wall,
+                self.fA, self.fE, self.M, self.reach, self.moving, self.WK, self.t_build,
+                self.lc, self.lp, self.smat, self.wmat, self.tab, self.roll, self.ulaw,
+                led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters, *extra)
+        if len(kernels.run_steps.signatures) > compiled_before:     # (this call compiled or loaded kernels)
+            self.compile_seconds += time.perf_counter() - t_call
+        status, done, t = int(out[0]), int(out[1]), float(out[2])
+        self.lists = list(out[3:6])
+        if threads > 1:
+            self.seams = out[6]
+        elif counters[0]:                    # (a serial run rebuilt the list: the kept tables are stale)
+            self.seams = None
+        self.order.to_user(q, out=st.q)
+        self.order.to_user(v, out=st.v)
+        if done:
+            self.a_valid = True
+            self.r_valid = self.method == K.INTEG_GEAR
+        self.builds += int(counters[0])
+        st.t = t                             # (q, v, t are the dynamics it integrates; the step count is the driver's)
+        self._export(sim, step=st.step + done)
+        return AdvanceReport(
+            steps=done, t=t, flagged=status != K.DONE, evaluations=int(counters[1]),
+            neighbour_builds=int(counters[0]), pending_overlap=float(acc[0]), peak_overlap=float(acc[1]),
+            integrals=None if led is None else {c: float(integ[a]) for a, c in enumerate(_CHANNELS)},
+            last_powers=None if led is None else {c: float(prev[a]) for a, c in enumerate(_CHANNELS)},
+            memory=functools.partial(self._memory, st.n_sites))
+
+    def memory(self, sim) -> dict:
+        """The committed contact memory: this engine's own (its list's rows, by key) when it holds it, else ``sim.committed``'s."""
+        if sim.committed.held_by(self) and self.lists is not None:
+            return self._memory(sim.state.n_sites)
+        return sim.committed.memory()
+
+    def load_memory(self, sim, memory: dict) -> None:
+        """Take ``memory`` in: the list is built afresh at the current state and its rows' memory matched by key."""
+        if not self.prepared_for(sim):
+            self._prepare(sim)
+        self._body_arrays(sim)
+        self._import(sim, memory)
+        self._seen = self._fingerprint(sim)
+
+    def contacts(self, sim) -> list:
+        """The touching contacts with their forces at ``sim``'s state, evaluated by the numpy engine with this engine's memory.
+
+        (The kernels sum the forces per body and keep no per-contact record beside the ledger's
+        buffer; the contact sets come from ``sim.numpy_engine``, which takes this engine's committed
+        memory in. :meth:`forces` is the kernel's own answer.)
+        """
+        return sim.numpy_engine.contact_sets()

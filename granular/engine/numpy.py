@@ -4,11 +4,13 @@ r"""The numpy engine: the vectorised force evaluation for any Python plug-in.
 a student's own contact law) computes every force evaluation in whole-array NumPy operations. The
 :class:`NumpyEngine` of a simulation owns everything that evaluation keeps between steps: the
 neighbour list, the candidate *rows* with their per-row constants, the blocks they are evaluated
-in, the per-wall candidate lists (:class:`WallLink`), the committed contact memory and the caches
-(site offsets, inverse masses). :class:`~granular.Simulation` composes it: its
-:meth:`~granular.Simulation.acceleration` asks :meth:`NumpyEngine.forces` for the contact forces,
-its run loop calls :meth:`NumpyEngine.commit` after each step and
-:meth:`NumpyEngine.ledger_powers` for the energy ledger.
+in, the per-wall candidate lists (:class:`WallLink`), its copy of the committed contact memory
+(aligned with the rows; the simulation's :class:`~granular.engine.committed.CommittedState` knows
+whether it is the committed one) and the caches (site offsets). It implements the
+:class:`~granular.engine.base.Engine` contract: :meth:`NumpyEngine.advance` runs the integrator's
+steps (``integrator.step(sim, dt)``, whose :meth:`~granular.Simulation.acceleration` calls back
+:meth:`NumpyEngine.step_acceleration`), commits each step's memory (:meth:`NumpyEngine.commit`) and
+integrates the ledger's powers (:meth:`NumpyEngine.ledger_powers`) into the report it returns.
 
 One evaluation
 --------------
@@ -42,7 +44,7 @@ Example
 ...                  walls=[FlatWall((-5.0, 0.0), (5.0, 0.0), name="floor")], gravity=(0.0, 0.0))
 >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.49], [0.99, 0.49]])
 >>> eng = sim.numpy_engine
->>> F = eng.forces(sim.state.q, sim.state.v, sim.state.t)     # (3, n_bodies + fused walls)
+>>> F = eng.step_forces(sim.state.q, sim.state.v, sim.state.t)     # (3, n_bodies + fused walls)
 >>> F.shape, F[:, :2].round(6).tolist()      # k delta = 1 apart and 1 up from the floor
 ((3, 3), [[-1.0, 1.0], [1.0, 1.0], [0.0, 0.0]])
 >>> eng.rows.I.shape[0], [l.wall.name for l in eng.fast_links]    # one site pair, two floor rows
@@ -52,6 +54,7 @@ Example
 from __future__ import annotations
 
 import math
+from contextlib import nullcontext
 from dataclasses import fields
 
 import numpy as np
@@ -59,10 +62,10 @@ import numpy as np
 from ..contact_laws.base import ContactForces
 from ..contacts import Contacts, LazyContacts
 from ..errors import GranularError
-from ..ledger import dot as _dot, set_powers
+from ..ledger import dot as _dot, set_powers, trapezoid
 from ..neighbors import NeighborList, remap_history
 from ..walls import Wall
-from .base import Engine
+from .base import AdvanceReport, Engine
 
 __all__ = ["NumpyEngine", "WallLink"]
 
@@ -246,9 +249,9 @@ class NumpyEngine(Engine):
     r"""The vectorised engine of one :class:`~granular.Simulation` (see the module docstring).
 
     Every simulation makes one at construction (``sim.numpy_engine``): besides running the steps
-    of ``engine="numpy"``, it keeps the simulation's committed contact memory between runs
-    (:meth:`memory`, :meth:`load_memory`) and answers :meth:`~granular.Simulation.contacts`,
-    :meth:`~granular.Simulation.energies` and the energy ledger for every engine.
+    of ``engine="numpy"``, it evaluates the energies the ledger opens with and the elastic energy of
+    :meth:`~granular.Simulation.energy_balance` for every engine (from the committed memory, which it
+    takes in from ``sim.committed`` when another engine committed it).
 
     Parameters
     ----------
@@ -289,7 +292,6 @@ class NumpyEngine(Engine):
         self._rows = None                      # candidate rows and their constants (see _rebuild)
         self._hist_stale = False               # rows.H newer than the _pair_hist / link.hist views
         self._block_rows = 32768
-        self._inv_cache = None
         self._z0 = None                        # site positions at the last rebuild
         self._offset_c = None                  # body-frame site offsets as complex numbers
         self._last_eval = None
@@ -297,6 +299,10 @@ class NumpyEngine(Engine):
         self._generic_links: list[WallLink] = []
         self._moving_walls = False
         self.watch_overlap = True
+        self._generation = -1                  # the generation of sim.committed's memory this engine holds
+        self._advancing = False                # inside advance(): overlaps go to the report, not the monitor
+        self._worst = 0.0                      # largest relative overlap measured in this advance()
+        self._evals = 0                        # force evaluations of this advance()
 
     def unsupported(self, sim) -> list[str]:
         """Nothing: the numpy engine runs every scene, any Python plug-in (an empty list)."""
@@ -369,7 +375,6 @@ class NumpyEngine(Engine):
             self._nl.expire()
         self._z0 = None
         self._rows = None
-        self._inv_cache = None
         self._offset_c = None
         self._wall_t0 = -math.inf
         self._last_eval = None
@@ -422,12 +427,9 @@ class NumpyEngine(Engine):
         return z
 
     def inverse_mass(self, width: int | None = None):
-        r"""``(inv, g)``: two ``(3, width)`` arrays, ``(1/m, 1/m, 1/I)`` and ``(g_x, g_y, 0)`` per column.
-
-        Zero on fixed bodies and on the columns past the bodies (the fused walls' pseudo-bodies), so
-        that the accelerations are ``F * inv + g`` for a force array ``F`` of any width
-        (:math:`a = F/m + g`, :math:`\dot\omega = \tau/I`). ``width`` defaults to the cached one,
-        else ``n_bodies``; cached until the bodies, gravity or the fixed set change.
+        r"""``(inv, g)``, two ``(3, width)`` arrays: the simulation's :meth:`CommittedState.inverse_mass
+        <granular.engine.committed.CommittedState.inverse_mass>` (``1/m, 1/m, 1/I`` and gravity per column,
+        zero on fixed bodies and on the fused walls' columns).
 
         >>> from granular import Simulation, Disk
         >>> sim = Simulation(gravity=(0.0, -10.0))
@@ -436,21 +438,7 @@ class NumpyEngine(Engine):
         >>> inv[0].tolist(), g[1].tolist()
         ([0.5, 0.0, 0.0], [-10.0, 0.0, 0.0])
         """
-        st = self.sim.state
-        nb = st.n_bodies
-        cache = self._inv_cache
-        if width is None:
-            width = cache[1].shape[1] if cache is not None else nb
-        key = (nb, float(self.sim.gravity[0]), float(self.sim.gravity[1]), self._any_fixed)
-        if cache is None or cache[0] != key or cache[1].shape[1] != width:
-            free = np.zeros(width)
-            free[:nb] = ~st.fixed
-            mass, inertia = np.ones(width), np.ones(width)
-            mass[:nb], inertia[:nb] = st.mass, st.inertia
-            inv = np.vstack([free / mass, free / mass, free / inertia])
-            g = np.vstack([free * self.sim.gravity[0], free * self.sim.gravity[1], np.zeros(width)])
-            self._inv_cache = (key, inv, g, g[:2, :nb] * st.mass)     # last: m g of the free bodies
-        return self._inv_cache[1], self._inv_cache[2]
+        return self.sim.committed.inverse_mass(self.sim, width)
 
     def weight(self) -> np.ndarray:
         r"""``(2, n_bodies)`` gravity force :math:`m\,\mathbf g` on each free body (0 on fixed ones) [force], cached.
@@ -458,10 +446,15 @@ class NumpyEngine(Engine):
         The same numbers as :func:`granular.ledger.gravity_weight`; the ledger's ``work_gravity``
         power is ``dot(weight(), v[:2])``.
         """
-        self.inverse_mass()
-        return self._inv_cache[3]
+        return self.sim.committed.weight(self.sim)
 
-    def prepare(self) -> None:
+    def prepare(self, sim=None) -> None:
+        """Get ready for the scene: take in the committed memory if another engine committed it (:meth:`take_committed`),
+        and work out the scene's shortcuts (:meth:`shortcuts`)."""
+        self.take_committed()
+        self.shortcuts()
+
+    def shortcuts(self) -> None:
         """Work out once which shortcuts the scene allows (redone after every outside change).
 
         :attr:`disks_only` (every offset is zero: no rotation of offsets, branch vectors along the
@@ -825,7 +818,7 @@ class NumpyEngine(Engine):
             F[1, :nb] += np.bincount(b, Fy, nb)
             F[2, :nb] += np.bincount(b, Ti, nb)
             out["generic"].append((w.name, c, f))
-            self.sim.record_overlap(float(np.max(
+            self._record_overlap(float(np.max(
                 g.overlap / np.minimum(c.radius_i, g.radius_j))))
         out["F"] = F
         self._pending = self._last_eval = out
@@ -943,7 +936,7 @@ class NumpyEngine(Engine):
         if self.watch_overlap or bound > self.sim.max_overlap:
             if not rows.uniform_rmin:
                 bound = float(np.max(overlap * rows.inv_rmin[touch]))
-            self.sim.record_overlap(bound)
+            self._record_overlap(bound)
         return {"touch": touch, "contacts": c, "forces": f,
                 "geom": (bI, bJ, n, li, lj if ai is None else None, ai, aj, lo_i, n_i, lo_j, n_j)}
 
@@ -998,7 +991,7 @@ class NumpyEngine(Engine):
         out = self._last_eval
         v = st.v
         nb = st.n_bodies
-        pw = {"work_gravity": _dot(self.weight(), v[:2]),
+        pw = {"work_gravity": _dot(self.sim.committed.weight(self.sim), v[:2]),
               "work_walls": 0.0, "normal_dissipation": 0.0, "tangential_power": 0.0, "rolling_power": 0.0}
         if out is None:
             return pw
@@ -1042,12 +1035,14 @@ class NumpyEngine(Engine):
                 link.hist = link.pending
                 link.pending = None
 
-    def memory(self) -> dict:
-        """The committed contact memory as a :data:`~granular.engine.ContactMemory` (copies).
+    def memory(self, sim=None) -> dict:
+        """This engine's contact memory as a :data:`~granular.engine.ContactMemory` (copies; the committed one
+        once taken in from ``sim.committed``).
 
         ``{"site": (keys, history)}`` with the keys of the site-site candidate pairs of the last
         neighbour search, then one entry per wall by name; empty before the first evaluation.
         """
+        self.take_committed()
         self._sync_links()
         self._sync_history()
         k = self.sim.law.history_size
@@ -1057,12 +1052,40 @@ class NumpyEngine(Engine):
             mem[link.wall.name] = (link.keys.copy(), np.array(link.hist, copy=True))
         return mem
 
-    def load_memory(self, memory: dict) -> None:
-        """Make ``memory`` (a :data:`~granular.engine.ContactMemory`) the committed memory.
+    def load_memory(self, sim, memory: dict) -> None:
+        """Take ``memory`` (a :data:`~granular.engine.ContactMemory`) as this engine's contact memory.
 
         Entries are matched by key at the next neighbour search (which this forces), so any
         superset or subset of the current pairs is fine; pairs not in ``memory`` start at zero.
+        It becomes the committed memory, held by this engine (``sim.committed``). (The simulation's
+        :meth:`~granular.Simulation.load_contact_memory` loads a memory into ``sim.committed`` itself,
+        from where every engine takes it.)
         """
+        self._load(memory)
+        sim.committed.commit(self, self.memory, cache=False)
+        self._generation = sim.committed.generation
+
+    def take_committed(self) -> None:
+        """Take in ``sim.committed``'s memory if another engine committed it (or it was loaded) since this one held it.
+
+        Every evaluation and query of this engine calls it first; ``sim.numpy_engine`` too.
+        """
+        c = self.sim.committed
+        if c.holder is self or c.generation == self._generation:
+            return
+        self._generation = c.generation
+        self._load(c.memory())
+
+    def _record_overlap(self, value: float) -> None:
+        """A relative overlap this engine measured: into the next report inside :meth:`advance`, else the monitor."""
+        if self._advancing:
+            if value > self._worst:
+                self._worst = value
+        else:
+            self.sim.record_overlap(value)
+
+    def _load(self, memory: dict) -> None:
+        """Make ``memory`` this engine's memory (see :meth:`load_memory`)."""
         self._sync_links()
         k = self.sim.law.history_size
         empty = (np.zeros(0, np.int64), np.zeros((k, 0)))
@@ -1084,7 +1107,7 @@ class NumpyEngine(Engine):
         self._pending = None
         self._last_eval = None
 
-    def forces(self, q, v, t) -> np.ndarray:
+    def step_forces(self, q, v, t) -> np.ndarray:
         """Contact forces at ``(q, v, t)`` with the committed memory: ``(3, n_bodies + n_fused_walls)``.
 
         Rows ``fx, fy, torque``; the columns after the bodies are the fused walls' pseudo-bodies
@@ -1102,6 +1125,76 @@ class NumpyEngine(Engine):
             for l, p in zip(self._links, saved[1]):
                 l.pending = p
 
+    # ================================================================ the Engine contract
+    def forces(self, sim) -> np.ndarray:
+        """Contact forces and torques on every body at ``sim``'s current state, ``(3, n_bodies)`` (:meth:`current_forces`)."""
+        return self.current_forces()
+
+    def contacts(self, sim) -> list:
+        """The touching contacts at ``sim``'s current state with their forces (:meth:`contact_sets`)."""
+        return self.contact_sets()
+
+    def resume(self, sim) -> None:
+        """After observers ran mid-run: redo :meth:`prepare` if they changed the scene."""
+        self.prepare()
+
+    def step_acceleration(self, sim, q, v, t) -> np.ndarray:
+        """Accelerations ``(3, n_bodies)`` at ``(q, v, t)``: the forces of :meth:`step_forces` over the masses, plus gravity.
+
+        ``a = F * inv + g`` with ``inv, g`` from :meth:`CommittedState.inverse_mass
+        <granular.engine.committed.CommittedState.inverse_mass>` (zero on fixed bodies and on the fused
+        walls' columns, which are then dropped). :meth:`granular.Simulation.acceleration` returns it.
+        """
+        self._evals += 1
+        F = self.step_forces(q, v, t)
+        inv, g = sim.committed.inverse_mass(sim, F.shape[1])
+        a = F * inv                  # 1/m, 1/m, 1/I per body (0 for fixed bodies and the walls after them)
+        a[:2] += g[:2]               # gravity on the free bodies (it exerts no torque)
+        return a[:, :sim.state.n_bodies]   # (whole rows multiply faster than the (3, n_bodies) slice)
+
+    def advance(self, sim, n: int, *, final: bool = True) -> AdvanceReport:
+        """Run ``n`` steps of ``sim.integrator`` in Python; return the report (see :meth:`Engine.advance
+        <granular.engine.base.Engine.advance>`).
+
+        Each step: ``integrator.step(sim, dt)`` (which calls back :meth:`step_acceleration` through
+        :meth:`granular.Simulation.acceleration`), :meth:`commit`, and the ledger's trapezoid over
+        :meth:`ledger_powers` (into the report's integrals: the ledger itself is the driver's). Overlaps
+        are measured on the steps the driver checks (``step % check_every == 0``, and the last of the
+        run when ``final``); this engine does not check divergence itself, so the driver returns from
+        every check step.
+        """
+        st, integ = sim.state, sim.integrator
+        dt, every = sim.dt, sim.check_every
+        self.take_committed()
+        led = sim.ledger if sim.energy_ledger and sim.ledger.started else None
+        integrals = dict(led.integrals) if led is not None else None
+        prev = led.last_powers if led is not None else None
+        builds0 = self._nl.builds if self._nl is not None else 0
+        step0 = st.step
+        self._advancing, self._worst, self._evals = True, 0.0, 0
+        try:
+            # nobody but the integrator moves q, v inside these steps: it may skip its change detection
+            with integ.exclusive(sim) if hasattr(integ, "exclusive") else nullcontext():
+                # --8<-- [start:numpy-advance]
+                for k in range(n):
+                    if self._disks_only is None:           # (the scene changed: its shortcuts anew)
+                        self.prepare()
+                    # overlaps are measured on the steps that are checked for divergence (and the last)
+                    self.watch_overlap = (step0 + k + 1) % every == 0 or (final and k == n - 1)
+                    integ.step(sim, dt)
+                    self.commit()
+                    if integrals is not None:
+                        prev = trapezoid(integrals, prev, self.ledger_powers(), dt)
+                # --8<-- [end:numpy-advance]
+        finally:
+            self._advancing = False
+            self.watch_overlap = True
+        builds = (self._nl.builds if self._nl is not None else 0) - builds0
+        return AdvanceReport(steps=n, t=st.t, evaluations=self._evals, neighbour_builds=builds,
+                             pending_overlap=max(sim.pending_overlap, self._worst), peak_overlap=sim.peak_overlap,
+                             integrals=integrals, last_powers=None if prev is None else dict(prev),
+                             memory=self.memory, memory_cached=False)
+
     def current_forces(self, with_walls: bool = False) -> np.ndarray:
         """Contact forces and torques at the simulation's current state, with the committed memory; nothing advances.
 
@@ -1109,24 +1202,27 @@ class NumpyEngine(Engine):
         ``with_walls`` ``(3, n_bodies + n_fused_walls)``: the columns after the bodies hold the
         force and torque the grains exert on each fused wall (:attr:`fast_links`, in that order).
         """
+        self.take_committed()
         st = self.sim.state
-        return self._aside(lambda: self.forces(st.q, st.v, st.t)[:, :None if with_walls else st.n_bodies].copy())
+        return self._aside(lambda: self.step_forces(st.q, st.v, st.t)[:, :None if with_walls else st.n_bodies].copy())
 
     def contact_sets(self) -> list:
         """The touching contacts at the current state, ``[(kind, Contacts, ContactForces)]`` (nothing advances)."""
+        self.take_committed()
         st = self.sim.state
 
         def run():
-            self.forces(st.q, st.v, st.t)
+            self.step_forces(st.q, st.v, st.t)
             return self._sets(self._pending)
         return self._aside(run)
 
     def elastic_energy(self) -> tuple[float, float]:
         """Normal and tangential elastic energy stored in the contacts at the current state (nothing advances)."""
+        self.take_committed()
         st = self.sim.state
 
         def run():
-            self.forces(st.q, st.v, st.t)
+            self.step_forces(st.q, st.v, st.t)
             return self._elastic_parts(self._last_eval)
         return self._aside(run)
 
@@ -1136,9 +1232,10 @@ class NumpyEngine(Engine):
         The evaluation's record is kept as the last evaluation (the powers of the first step's
         trapezoid start from it), as a run would leave it.
         """
+        self.take_committed()
         st = self.sim.state
         saved = (self._pending, [l.pending for l in self._links])
-        self.forces(st.q, st.v, st.t)
+        self.step_forces(st.q, st.v, st.t)
         en, et = self._elastic_parts(self._last_eval)
         pw = self.ledger_powers()
         self._pending = saved[0]
@@ -1146,12 +1243,13 @@ class NumpyEngine(Engine):
             l.pending = p
         return en, et, pw
 
-    def report(self) -> dict:
+    def report(self, sim=None) -> dict:
         """This engine's part of :meth:`granular.Simulation.engine_report`: its walls, rows, blocks and builds."""
+        self.take_committed()
         rows = self._rows
         if rows is None:
             st = self.sim.state
-            self.forces(st.q, st.v, st.t)
+            self.step_forces(st.q, st.v, st.t)
             self._pending = None
             rows = self._rows
         active = [l for l in self.links if l.wall.active]

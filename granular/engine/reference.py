@@ -52,17 +52,18 @@ True
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..contact_laws.base import ContactForces
 from ..contacts import Contacts
-from ..ledger import dot, empty_powers, gravity_weight, set_powers
+from ..ledger import dot, empty_powers, gravity_weight, set_powers, trapezoid
 from ..neighbors import candidate_pairs, remap_history
-from .base import Engine, empty_memory
+from .base import AdvanceReport, Engine, empty_memory
 
-__all__ = ["ReferenceEngine", "ReferenceStep", "ReferenceRun", "site_positions", "touching_site_pairs", "site_contacts",
+__all__ = ["ReferenceEngine", "ReferenceStep", "ReferenceRun", "inverse_masses", "site_positions", "touching_site_pairs", "site_contacts",
            "wall_contacts", "evaluate_law", "scatter_forces"]
 
 
@@ -376,6 +377,28 @@ def scatter_forces(F: np.ndarray, c: Contacts, f: ContactForces) -> None:
     # --8<-- [end:scatter-forces]
 
 
+# ---------------------------------------------------------------------------------------- accelerations
+def inverse_masses(state, gravity) -> tuple[np.ndarray, np.ndarray]:
+    r"""``(inv, g)``, two ``(3, n_bodies)`` arrays: :math:`(1/m, 1/m, 1/I)` and :math:`(g_x, g_y, 0)` per body, 0 on fixed bodies.
+
+    The accelerations of a force evaluation ``F`` are ``F * inv + g``: :math:`\ddot X = F_x/m + g_x`,
+    :math:`\ddot Y = F_y/m + g_y`, :math:`\dot\omega = \tau/I`; fixed bodies do not move.
+
+    >>> from granular.state import State
+    >>> s = State.empty()
+    >>> _ = s.add_bodies(position=[[0.0, 0.0], [3.0, 0.0]], mass=[2.0, 2.0], inertia=[1.0, 1.0], fixed=[False, True])
+    >>> inv, g = inverse_masses(s, np.array([0.0, -10.0]))
+    >>> inv[0].tolist(), g[1].tolist()
+    ([0.5, 0.0], [-10.0, 0.0])
+    """
+    nb = state.n_bodies
+    free = np.zeros(nb)
+    free[:] = ~state.fixed
+    inv = np.vstack([free / state.mass, free / state.mass, free / state.inertia])
+    g = np.vstack([free * gravity[0], free * gravity[1], np.zeros(nb)])
+    return inv, g
+
+
 # ---------------------------------------------------------------------------------------- the engine
 class ReferenceEngine(Engine):
     r"""The textbook engine: steps 1-6 of :mod:`granular.engine.reference` in plain NumPy.
@@ -401,9 +424,78 @@ class ReferenceEngine(Engine):
 
     name = "reference"
 
+    def __init__(self):
+        self._memory = None            # the memory this engine committed (while sim.committed says it holds it)
+        self._run = None               # the ReferenceRun of the advance in progress
+
     def unsupported(self, sim) -> list[str]:
         """Nothing: the reference engine runs every scene (an empty list)."""
         return []
+
+    # ------------------------------------------------------------------ the Engine contract
+    def prepare(self, sim) -> None:
+        """Nothing to prepare: every evaluation starts from scratch."""
+
+    def memory(self, sim) -> dict:
+        """The committed contact memory: the one this engine committed, else ``sim.committed``'s."""
+        if sim.committed.held_by(self) and self._memory is not None:
+            return self._memory
+        return sim.committed.memory()
+
+    def load_memory(self, sim, memory: dict) -> None:
+        """Take ``memory`` as the memory of the next evaluations (until another engine commits or one is loaded)."""
+        self._memory = memory
+        sim.committed.commit(self, self._committed_memory)
+
+    def _committed_memory(self) -> dict:
+        return self._memory
+
+    def forces(self, sim) -> np.ndarray:
+        """:meth:`evaluate`'s forces ``(3, n_bodies)`` at ``sim``'s state with the committed memory."""
+        return self.evaluate(sim, memory=self.memory(sim)).forces
+
+    def contacts(self, sim) -> list:
+        """:meth:`evaluate`'s contact sets at ``sim``'s state with the committed memory."""
+        return self.evaluate(sim, memory=self.memory(sim)).sets
+
+    def step_acceleration(self, sim, q, v, t) -> np.ndarray:
+        """Accelerations inside a step of :meth:`advance`: the run's forces times :func:`inverse_masses`, plus gravity."""
+        run = self._run
+        F = run.forces(q, v, t)
+        inv, g = run.inverse_masses()
+        a = F * inv
+        a[:2] += g[:2]
+        return a
+
+    def advance(self, sim, n: int, *, final: bool = True) -> AdvanceReport:
+        """Run ``n`` steps of ``sim.integrator`` with the textbook evaluation (a :class:`ReferenceRun`); the report.
+
+        As the numpy engine's advance: each step ``integrator.step(sim, dt)`` (which calls back
+        :meth:`step_acceleration`), :meth:`ReferenceRun.commit`, and the ledger's trapezoid over
+        :meth:`ReferenceRun.ledger_powers` into the report; divergence is the driver's to check.
+        """
+        st, integ = sim.state, sim.integrator
+        dt, every = sim.dt, sim.check_every
+        led = sim.ledger if sim.energy_ledger and sim.ledger.started else None
+        integrals = dict(led.integrals) if led is not None else None
+        prev = led.last_powers if led is not None else None
+        run = self._run = ReferenceRun(sim, memory=self.memory(sim))
+        step0 = st.step
+        try:
+            with integ.exclusive(sim) if hasattr(integ, "exclusive") else nullcontext():
+                for k in range(n):
+                    run.watch_overlap = (step0 + k + 1) % every == 0 or (final and k == n - 1)
+                    integ.step(sim, dt)
+                    run.commit()
+                    if integrals is not None:
+                        prev = trapezoid(integrals, prev, run.ledger_powers(), dt)
+        finally:
+            self._run = None
+        self._memory = run.memory
+        return AdvanceReport(steps=n, t=st.t, evaluations=run.evaluations, neighbour_builds=0,
+                             pending_overlap=max(sim.pending_overlap, run.worst), peak_overlap=sim.peak_overlap,
+                             integrals=integrals, last_powers=None if prev is None else dict(prev),
+                             memory=self._committed_memory)
 
     def evaluate(self, sim, q=None, v=None, t=None, memory=None) -> ReferenceStep:
         """All contact forces of ``sim`` at ``(q, v, t)`` with the law's ``memory``, computed from scratch.
@@ -417,8 +509,8 @@ class ReferenceEngine(Engine):
         t : float, optional
             Time (default ``sim.state.t``).
         memory : ContactMemory, optional
-            The law's per-contact memory before the evaluation (default ``sim.contact_memory()``,
-            the committed memory of the simulation).
+            The law's per-contact memory before the evaluation (default: the committed memory of the
+            simulation, ``sim.committed``; see :meth:`memory`).
 
         Returns
         -------
@@ -430,7 +522,7 @@ class ReferenceEngine(Engine):
         q = st.q if q is None else np.asarray(q, np.float64)
         v = st.v if v is None else np.asarray(v, np.float64)
         t = st.t if t is None else float(t)
-        memory = sim.contact_memory() if memory is None else memory
+        memory = self.memory(sim) if memory is None else memory
         law, dt, k = sim.law, sim.dt, sim.law.history_size
 
         x, y = site_positions(st, q)                                              # 1
@@ -459,11 +551,12 @@ class ReferenceEngine(Engine):
 class ReferenceRun:
     r"""The reference engine driving a :meth:`~granular.Simulation.run` (``engine="reference"``).
 
-    :meth:`granular.Simulation.acceleration` asks it for the forces (:meth:`forces`, with the
-    memory of the run), the run loop calls :meth:`commit` after every step (the step's memory
-    becomes the committed memory of the simulation, so that contacts, energies and checkpoints see
-    it) and :meth:`ledger_powers` for the energy ledger (from the step's contact sets,
-    :func:`granular.ledger.set_powers`).
+    :meth:`ReferenceEngine.advance` makes one for its steps: the integrator's
+    :meth:`granular.Simulation.acceleration` asks it for the forces (:meth:`forces`, with the memory
+    of the run), the advance calls :meth:`commit` after every step (the step's memory becomes the
+    run's committed memory; the engine commits the last one to ``sim.committed`` through its report,
+    so that contacts, energies and checkpoints see it) and :meth:`ledger_powers` for the energy
+    ledger (from the step's contact sets, :func:`granular.ledger.set_powers`).
 
     Attributes
     ----------
@@ -472,14 +565,18 @@ class ReferenceRun:
     last : ReferenceStep or None
         The last committed step.
     watch_overlap : bool
-        Report the step's largest relative overlap (:meth:`~granular.Simulation.record_overlap`)?
+        Measure the step's largest relative overlap (into :attr:`worst`)?
+    worst : float
+        The largest overlap / smaller radius measured so far (the advance reports it).
+    evaluations : int
+        Force evaluations so far.
 
     Example
     -------
     >>> from granular import Simulation, Disk, LinearSpringDashpot
     >>> sim = Simulation(law=LinearSpringDashpot(stiffness=100.0), gravity=(0.0, 0.0), engine="reference")
     >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.0], [0.99, 0.0]])
-    >>> run = ReferenceRun(sim)
+    >>> run = ReferenceRun(sim, memory={})
     >>> st = sim.state
     >>> run.forces(st.q, st.v, st.t)[0].round(6).tolist()
     [-1.0, 1.0]
@@ -488,31 +585,40 @@ class ReferenceRun:
     [1]
     """
 
-    def __init__(self, sim):
+    def __init__(self, sim, memory: dict):
         self.sim = sim
         self.engine = ReferenceEngine()
-        self.memory = sim.contact_memory()
+        self.memory = memory
         self.pending: ReferenceStep | None = None
         self.last: ReferenceStep | None = None
         self.watch_overlap = True
+        self.worst = 0.0
+        self.evaluations = 0
+        self._inv = None
+
+    def inverse_masses(self) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`inverse_masses` of the simulation's bodies, made once per run (the scene does not change inside one)."""
+        if self._inv is None:
+            self._inv = inverse_masses(self.sim.state, self.sim.gravity)
+        return self._inv
 
     # --8<-- [start:run-forces-commit]
     def forces(self, q, v, t) -> np.ndarray:
         """Forces ``(3, n_bodies)`` at ``(q, v, t)`` with the committed memory; the step waits for :meth:`commit`."""
         step = self.engine.evaluate(self.sim, q, v, t, memory=self.memory)
         self.pending = step
+        self.evaluations += 1
         if self.watch_overlap:
             for _, c, _ in step.sets:
                 if len(c):
-                    self.sim.record_overlap(float(np.max(c.overlap / np.minimum(c.radius_i, c.radius_j))))
+                    self.worst = max(self.worst, float(np.max(c.overlap / np.minimum(c.radius_i, c.radius_j))))
         return step.forces
 
     def commit(self) -> None:
-        """The last evaluation's memory becomes the committed memory (here and in the simulation)."""
+        """The last evaluation's memory becomes the run's committed memory."""
         step, self.pending = self.pending, None
         if step is not None:
             self.memory, self.last = step.memory, step
-            self.sim.load_contact_memory(step.memory)
     # --8<-- [end:run-forces-commit]
 
     def ledger_powers(self) -> dict:
