@@ -35,9 +35,12 @@ A law becomes a *slot* of a small parameter table (``lc`` codes, ``lp`` paramete
 unwrapped) into a slot, and :func:`law_table` a whole scene's law into the slots, the table of
 slots by material pair and the per-site and per-wall material indices.
 
-Between chunks the engine hands its state back to the simulation through public methods:
-the contact memory as a :data:`~granular.engine.ContactMemory`
-(:meth:`~granular.Simulation.load_contact_memory`) and the integrator's history: velocity
+It implements the :class:`~granular.engine.base.Engine` contract: :meth:`CompiledEngine.advance` is
+one compiled call of many steps (the driver, :meth:`granular.Simulation.run`, calls it up to its
+next event and books its :class:`~granular.engine.base.AdvanceReport`). After every call the engine
+hands its state back: the contact memory as a function that builds a
+:data:`~granular.engine.ContactMemory` (committed to ``sim.committed`` by the driver, built only when
+someone reads it) and the integrator's history: velocity
 Verlet's cached acceleration (:meth:`~granular.VelocityVerlet.cached_acceleration` /
 :meth:`~granular.VelocityVerlet.adopt_acceleration`) and Gear's scaled derivatives
 (:meth:`~granular.GearPredictorCorrector.cached_history` /

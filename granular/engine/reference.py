@@ -483,12 +483,15 @@ class ReferenceEngine(Engine):
         step0 = st.step
         try:
             with integ.exclusive(sim) if hasattr(integ, "exclusive") else nullcontext():
+                # --8<-- [start:reference-advance]  (shown in docs/concepts/reference-step.md)
                 for k in range(n):
+                    # overlaps are measured on the steps the driver checks for divergence (and the last)
                     run.watch_overlap = (step0 + k + 1) % every == 0 or (final and k == n - 1)
-                    integ.step(sim, dt)
-                    run.commit()
-                    if integrals is not None:
+                    integ.step(sim, dt)           # calls back sim.acceleration -> step_acceleration
+                    run.commit()                  # the step's memory becomes the run's committed memory
+                    if integrals is not None:     # the ledger's trapezoid, into the report
                         prev = trapezoid(integrals, prev, run.ledger_powers(), dt)
+                # --8<-- [end:reference-advance]
         finally:
             self._run = None
         self._memory = run.memory

@@ -748,7 +748,8 @@ def check_forces_match_reference(case: _Case) -> dict:
 
 
 def check_memory_matches_reference(case: _Case) -> dict:
-    """``sim.contacts()`` against the reference's touching contacts (see :func:`compare_contact_sets`)."""
+    """``sim.contacts()`` (the engine under test's own :meth:`~granular.engine.Engine.contacts`) against the
+    reference's touching contacts (see :func:`compare_contact_sets`)."""
     sim = case.sim
     step, rounding = _reference(case)
     return compare_contact_sets(sim.contacts(), step.sets, n_sites=sim.state.n_sites,
