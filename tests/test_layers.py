@@ -13,7 +13,7 @@ driver                 ``simulation``, ``diagnostics``, ``checkpoint_file``, ``t
 engines                ``engine`` (reference, numpy, compiled, and the choice between them)
 physics plug-ins       ``grains``, ``contact_laws``, ``walls``, ``integrators``, ``neighbors``,
                        ``ledger``, ``contacts``, ``state``
-foundation             ``errors``, ``io``, ``_malloc``, ``_version``, ``settings``
+foundation             ``errors``, ``io``, ``_malloc``, ``_version``, ``settings``, ``_progress``
 =====================  ======================================================================
 
 ``granular.testing`` (the public conformance suites) stands beside the layers: tests import it, no
@@ -45,7 +45,7 @@ LAYERS = (
     ("simulation", "diagnostics", "checkpoint_file", "timestep"),
     ("engine",),
     ("grains", "contact_laws", "walls", "integrators", "neighbors", "ledger", "contacts", "state"),
-    ("errors", "io", "_malloc", "_version", "settings"),
+    ("errors", "io", "_malloc", "_version", "settings", "_progress"),
 )
 
 
