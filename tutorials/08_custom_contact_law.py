@@ -259,7 +259,9 @@ for u0 in (0.5 * u_c, 1.2 * u_c, 3.0 * u_c):
 # %%
 def collide(u0, law, gap=0.02):
     """Relative velocity after the collision / u0, and whether the pair ends bound."""
-    sim = Simulation(law=law, gravity=(0.0, 0.0))
+    # engine="numpy": a law written as a Python ContactLaw has no compiled kernel (engine="auto" would
+    # fall back to numpy itself, and say so once); a ScalarLaw runs compiled (see the how-to)
+    sim = Simulation(law=law, gravity=(0.0, 0.0), engine="numpy")
     sim.add_grains(Disk(diameter=1.0, mass=1.0), positions=[[0.0, 0.0], [1.0 + gap, 0.0]],
                    velocities=[[0.5 * u0, 0.0], [-0.5 * u0, 0.0]])
     sim.dt = sim.recommended_dt(0.01)
@@ -355,8 +357,8 @@ def heap(law, engine="auto"):
 
 heaps = {}
 t0 = time.perf_counter()
-for label, which in (("dry", dry), ("cohesive", law)):
-    sim, y0 = heap(which)
+for label, which in (("dry", dry), ("cohesive", law)):      # (a Python law: the numpy engine)
+    sim, y0 = heap(which, "numpy")
     heaps[label] = sim
     x, y = sim.state.q[0], sim.state.q[1]
     print(f"{label:8s}: {sim.state.n_bodies} disks; top {y0.max():.2f} -> {y.max():.2f}, mean height "

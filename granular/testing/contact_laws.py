@@ -672,6 +672,24 @@ def check_collision_work(law, dt, rtol, max_overlap=MAX_OVERLAP):
                  "creates energy", k, None, None)
 
 
+def _engine_without_fallback(sim) -> None:
+    """Run a check's own simulation on numpy where ``engine="auto"`` would fall back to it.
+
+    The fallback is warned once per reason and process (:func:`granular.engine.choice.warn_fallback`):
+    a check must neither print it nor use it up, so that the user's own run of the law still says why
+    it runs on numpy.
+    """
+    if sim.engine != "auto":
+        return
+    from ..engine.base import numba_available
+    if not numba_available()[0]:
+        sim.engine = "numpy"
+        return
+    from ..engine.compiled import CompiledEngine
+    if CompiledEngine().unsupported(sim):
+        sim.engine = "numpy"
+
+
 def _binary_collision(law, fraction: float):
     """Head-on collision of two unit disks at ``dt = recommended_dt(fraction)``: ``(e, p0, p1)``."""
     from ..grains import Disk
@@ -680,6 +698,7 @@ def _binary_collision(law, fraction: float):
     sim = Simulation(law=law, gravity=(0.0, 0.0), integrator="velocity-verlet")
     g = Disk(diameter=1.0, mass=1.0)
     sim.add_grains(g, positions=[[0.0, 0.0], [1.05, 0.0]], velocities=[[0.05, 0.0], [-0.05, 0.0]])
+    _engine_without_fallback(sim)
     sim.dt = sim.recommended_dt(fraction)
     p0 = sim.momentum()
     chunk = max(50, int(round(50 * 0.01 / fraction)))
