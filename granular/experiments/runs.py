@@ -362,12 +362,26 @@ def _repose(scene: PaperScene, seed: int, both_walls: bool, progress, keep_snaps
         "engine": sim.engine_report(),
         "wall_time": time.perf_counter() - t_wall,
         "checkpoint": run.info(),
+        "structure": _structure(sim, scene, pile, both_walls),
     }
     if keep_snapshots:
         result["snapshots"] = {"settled": P["settled_snapshot"], "pile": snapshot(sim)}
         result["force_networks"] = {"settled": P.get("settled_forces"), "pile": force_network(sim).to_dict()}
     result["_sim"] = sim
     return result
+
+
+def _structure(sim, scene: PaperScene, pile: dict, both_walls: bool) -> dict | None:
+    """The pile's structure (:func:`granular.analysis.structure.pile_structure`) for a result; a failure is recorded,
+    never costs the run."""
+    from ..analysis.structure import pile_structure
+
+    flanks = {k: pile[k] for k in (("left", "right") if both_walls else ("lsq",)) if isinstance(pile.get(k), dict)}
+    try:
+        return pile_structure(sim, friction=scene.friction, sigma=scene.sigma, gravity=scene.gravity,
+                              floor=0.5 * scene.wall_diameter * scene.sigma, flanks=flanks)
+    except Exception as err:   # noqa: BLE001 (a measure of the mechanism must never cost the angle)
+        return {"error": f"{type(err).__name__}: {err}"}
 
 
 def run_tilt(scene: PaperScene, seed: int, *, rate: float = 0.05, mode: str = "gravity",
