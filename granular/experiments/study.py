@@ -104,7 +104,7 @@ from ..io import to_jsonable, write_json_atomic, write_text_atomic
 from .presets import PaperScene, validate_scene
 
 __all__ = ["Reading", "Study", "load_study", "loads_study", "run_study", "summarize_study", "fit_threshold",
-           "run_angles", "box_width_for_aspect", "figure_angles", "figure_tornado", "figure_measures",
+           "run_angles", "seed_bootstrap_threshold", "threshold_verdict", "box_width_for_aspect", "figure_angles", "figure_tornado", "figure_measures",
            "figure_rest", "MEASURES", "STUDY_OPTIONS", "READING_OPTIONS",
            "PACKING_GUESS"]
 
@@ -672,6 +672,140 @@ def fit_threshold(e, y, *, n_boot: int = 1000, seed: int = 0, near: float = 0.5)
             "n_boot": int(n_boot)}
 
 
+def threshold_verdict(delta_aic: float, d: float, d_ci, c: float, c_ci, near: float = 0.5) -> tuple[str, str]:
+    """The decision rule of the Fig. 5 test, on given intervals: ``(category, sentence)``.
+
+    The categories (pre-registered in ``studies/fig5-confirmation/PREREGISTRATION.md``):
+    ``"supported"`` (Delta AIC > 2, d > 0, d's interval above 0, ``near`` inside c's interval),
+    ``"no threshold"`` (Delta AIC <= 2), ``"no rise"`` (d <= 0 or d's interval reaches 0) and
+    ``"elsewhere"`` (a rising hinge whose break interval excludes ``near``).
+
+    Example
+    -------
+    >>> threshold_verdict(10.0, 8.0, [3.0, 12.0], 0.74, [0.29, 0.85])[0]
+    'supported'
+    >>> threshold_verdict(10.0, 8.0, [3.0, 12.0], 0.84, [0.76, 0.87])[0]
+    'elsewhere'
+    """
+    if delta_aic <= 2:
+        return "no threshold", f"no threshold: a straight line fits as well (AIC difference {delta_aic:.1f} <= 2)"
+    if not (d > 0 and d_ci[0] > 0):
+        return "no rise", (f"no rise: the best hinge at e = {c:.2f} sigma has slope {d:+.1f} deg/sigma after it "
+                           f"(95 % interval {d_ci[0]:+.1f} to {d_ci[1]:+.1f})")
+    if c_ci[0] <= near <= c_ci[1]:
+        return "supported", (f"consistent with {near:g} sigma: flat, then a rise of {d:.1f} deg/sigma from e = {c:.2f} "
+                             f"sigma (95 % interval {c_ci[0]:.2f}-{c_ci[1]:.2f}), AIC favours it by {delta_aic:.1f}")
+    return "elsewhere", (f"a hinge is favoured (AIC by {delta_aic:.1f}) but its break, e = {c:.2f} sigma (95 % "
+                         f"interval {c_ci[0]:.2f}-{c_ci[1]:.2f}), excludes {near:g} sigma")
+
+
+def seed_bootstrap_threshold(e, y, seeds, *, n_boot: int = 2000, seed: int = 0, near: float = 0.5,
+                             point_boot: int = 1000, dip=(0.0, 0.1)) -> dict:
+    r"""The Fig. 5 test with intervals that resample whole **seeds** (a cluster bootstrap).
+
+    Why. In a study every seed is one run at *every* elongation, and it is the seed that is
+    replicated: a second set of seeds is a second set of whole curves. :func:`fit_threshold`'s
+    interval resamples the runs *within each elongation* independently, as if the eleven points
+    of a curve were eleven unrelated experiments; it answers "how well is each mean known", not
+    "where would the break fall on other seeds". Here each bootstrap sample draws :math:`S` seeds
+    with replacement from the :math:`S` seeds there are and takes *all* the runs of every drawn
+    seed (a seed drawn twice counts twice), refits the hinge on the same grid, and the 95 %
+    intervals of the break :math:`c` and the rise :math:`d` are the 2.5 and 97.5 percentiles
+    (Davison & Hinkley 1997, sec. 3.8, the bootstrap for clustered data). Whatever ties the
+    elongations of one seed together (the same placement stream, the same floor) stays inside a
+    resampled unit.
+
+    The point estimates (line, hinge, Delta AIC) are :func:`fit_threshold`'s; the verdict is
+    :func:`threshold_verdict` on the seed intervals. The per-point interval is kept beside them
+    (``per_point``) for the comparison. Also the **dip**: :math:`D = \bar y(e_1) - \bar y(e_0)` for
+    ``dip = (e_0, e_1)`` (default the fall from e = 0 to 0.1), with its seed interval; ``"dip"``
+    when the interval is below 0, ``"bump"`` above, else ``"no clear change"``.
+
+    Parameters
+    ----------
+    e, y, seeds : (n,) arrays
+        Elongation [sigma], angle [deg] and seed of every run.
+    n_boot : int
+        Seed resamples.
+    seed : int
+        Seeds the resampling (reproducible).
+    near : float
+        The break to test [sigma].
+    point_boot : int
+        Resamples of :func:`fit_threshold`'s per-point interval.
+
+    Returns
+    -------
+    dict
+        ``fit_threshold``'s dict plus ``n_seeds``, ``seed_ci`` {``c``, ``d``}, ``per_point`` {``c``, ``d``},
+        ``category``, ``verdict`` (both from the seed intervals), ``per_point_category``, ``dip``
+        {``e``, ``value``, ``ci``, ``category``}, ``method``.
+
+    Example
+    -------
+    Twenty seeds of a curve flat at 20 deg up to 0.5 sigma then rising 10 deg/sigma; each seed
+    shifts its whole curve by a common offset (std 1 deg) plus 0.3 deg of independent noise per run:
+
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(3)
+    >>> lv = np.linspace(0, 1, 11)
+    >>> s = np.repeat(np.arange(20), 11)
+    >>> e = np.tile(lv, 20)
+    >>> y = 20 + 10 * np.maximum(0, e - 0.5) + rng.normal(0, 1, 20)[s] + rng.normal(0, 0.3, e.size)
+    >>> f = seed_bootstrap_threshold(e, y, s, n_boot=300, point_boot=200)
+    >>> f["category"], f["n_seeds"], f["seed_ci"]["c"][0] <= 0.5 <= f["seed_ci"]["c"][1]
+    ('supported', 20, True)
+    """
+    e = np.asarray(e, dtype=float)
+    y = np.asarray(y, dtype=float)
+    sd = np.asarray(seeds)
+    ok = np.isfinite(e) & np.isfinite(y)
+    e, y, sd = e[ok], y[ok], sd[ok]
+    base = fit_threshold(e, y, n_boot=point_boot, seed=seed, near=near)
+    out = dict(base)
+    out["method"] = ("cluster bootstrap over seeds: every resample draws the seeds with replacement and keeps "
+                     "all the runs of each drawn seed")
+    units = np.unique(sd)
+    out["n_seeds"] = int(units.size)
+    if base.get("supported") is None or units.size < 3:
+        out.update(category="not tested", seed_ci=None, per_point=None, dip=None)
+        return out
+    levels = np.unique(e)
+    grid = np.arange(levels[0], levels[-1] + 1e-9, 0.01)[:-1] if levels[-1] - levels[0] > 0.02 else levels[:1]
+    members = [np.flatnonzero(sd == u) for u in units]
+    e0, e1 = dip
+    rng = np.random.default_rng(seed)
+    cs, ds, dips = [], [], []
+    for _ in range(int(n_boot)):
+        pick = rng.integers(0, units.size, units.size)
+        idx = np.concatenate([members[k] for k in pick])
+        ee, yy = e[idx], y[idx]
+        if np.unique(ee).size < 3:
+            continue
+        ssr, a, d = _hinge_fits(ee, yy, grid)
+        k = int(np.argmin(ssr))
+        cs.append(float(grid[k]))
+        ds.append(float(d[k]))
+        m0, m1 = np.abs(ee - e0) < 1e-9, np.abs(ee - e1) < 1e-9
+        dips.append(float(yy[m1].mean() - yy[m0].mean()) if m0.any() and m1.any() else np.nan)
+    pct = lambda v: [float(x) for x in np.nanpercentile(v, [2.5, 97.5])]
+    c_ci, d_ci = pct(cs), pct(ds)
+    h = base["hinge"]
+    out["seed_ci"] = {"c": c_ci, "d": d_ci}
+    out["per_point"] = {"c": h["c_ci"], "d": h["d_ci"]}
+    out["category"], out["verdict"] = threshold_verdict(base["delta_aic"], h["d"], d_ci, h["c"], c_ci, near)
+    out["per_point_category"] = threshold_verdict(base["delta_aic"], h["d"], h["d_ci"], h["c"], h["c_ci"], near)[0]
+    m0, m1 = np.abs(e - e0) < 1e-9, np.abs(e - e1) < 1e-9
+    if m0.any() and m1.any():
+        dv, dci = float(y[m1].mean() - y[m0].mean()), pct(dips)
+        cat = "dip" if dci[1] < 0 else ("bump" if dci[0] > 0 else "no clear change")
+        out["dip"] = {"e": [e0, e1], "value": dv, "ci": dci, "category": cat}
+    else:
+        out["dip"] = None
+    out["n_boot_seeds"] = int(len(cs))
+    return out
+
+
 def _load_runs(study: Study, out) -> tuple[dict, list]:
     from .sweep import _read_result
 
@@ -731,10 +865,12 @@ def summarize_study(study: Study, out, draw: bool = True) -> dict:
             table.append(row)
         models = {}
         for m in MEASURES:
-            pts = [(p[0], p[2][m]["mean"]) for p in per if p[2][m]["mean"] is not None]
+            pts = [(p[0], p[2][m]["mean"], p[1]) for p in per if p[2][m]["mean"] is not None]
             if pts:
-                ee, yy = np.array(pts).T
+                ee, yy, ss = np.array(pts).T
                 models[m] = fit_threshold(ee, yy, n_boot=study.bootstrap)
+                if m == "window":     # the verdict's intervals resample whole seeds (seed_bootstrap_threshold)
+                    models["window_seeds"] = seed_bootstrap_threshold(ee, yy, ss, point_boot=study.bootstrap)
             else:
                 models[m] = {"n": 0, "supported": None, "verdict": "not tested: no runs"}
         readings.append({"name": r.name, "label": r.label, "control": r.control, "changes": to_jsonable(r.changes),

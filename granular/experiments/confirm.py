@@ -1,0 +1,388 @@
+r"""Exploration against confirmation: the Fig. 5 verdict on seeds the exploration never saw (issue 25).
+
+A study that picks its readings from the curves it sees (the damping, the floor) cannot also count
+those curves as evidence for its picks. So the claims of the exploration
+(``studies/fig5-sensitivity/``, seeds 1-10) were frozen in ``studies/fig5-confirmation/PREREGISTRATION.md``
+and tested on new seeds (1001-1020). This module writes the side-by-side table from the run records
+(never by hand) and checks the test itself on synthetic curves.
+
+=====================================  ==================================================================
+:func:`reading_runs`                   ``(e, y, seed)`` of every finished run of one reading of a study
+:func:`phase_rows`                     :func:`~granular.experiments.study.seed_bootstrap_threshold` for
+                                       each (phase, reading) of a plan
+:func:`verdict_markdown`               the table, exploration and confirmation side by side
+:func:`seed_scatter`                   the measured scatter: per-elongation std and the seed offset
+:func:`rule_check`                     how often the rule says each verdict on synthetic curves with a
+                                       known break and the measured scatter
+:func:`structure_table`                the pile's structure per elongation (``result["structure"]``)
+=====================================  ==================================================================
+
+Run it (from the repository root)::
+
+    python -m granular.experiments.confirm                 # tables -> studies/fig5-confirmation/verdict.*
+    python -m granular.experiments.confirm --rule-check    # also the simulation check (minutes)
+
+Example
+-------
+>>> import numpy as np
+>>> rng = np.random.default_rng(0)
+>>> sc = {"elongations": np.linspace(0, 1, 11), "std": np.full(11, 0.5), "seed_std": 0.0}
+>>> r = rule_check(0.5, 10.0, sc, n_seeds=10, n_rep=3, n_boot=100, rng=rng)
+>>> sorted(r["seed"])
+['elsewhere', 'no rise', 'no threshold', 'supported']
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .study import load_study, run_angles, seed_bootstrap_threshold, threshold_verdict, _hinge_fits
+
+__all__ = ["PLAN", "reading_runs", "phase_rows", "verdict_markdown", "seed_scatter", "rule_check",
+           "structure_table", "STRUCTURE_KEYS", "main"]
+
+#: (row label, [(phase, study file, output directory, reading), ...]): what the verdict table compares
+PLAN = [
+    ("gamma = gamma_s = 1e4 (the preset), both walls", [
+        ("exploration", "examples/fig5_sensitivity.toml", "studies/fig5-sensitivity", "damping-1e4"),
+        ("confirmation", "examples/fig5_confirmation.toml", "studies/fig5-confirmation", "damping-1e4")]),
+    ("gamma = gamma_s = 1e3, both walls", [
+        ("exploration", "examples/fig5_sensitivity.toml", "studies/fig5-sensitivity", "paper"),
+        ("confirmation", "examples/fig5_confirmation.toml", "studies/fig5-confirmation", "paper")]),
+    ("the preset on the disordered floor, both walls", [
+        ("exploration", "examples/fig5_sensitivity.toml", "studies/fig5-sensitivity", "damping-1e4-floor-disordered"),
+        ("confirmation", "examples/fig5_confirmation.toml", "studies/fig5-confirmation",
+         "damping-1e4-floor-disordered")]),
+    ("the preset, one wall removed", [
+        ("exploration", "examples/fig5_exploration_one_wall.toml", "studies/fig5-exploration-one-wall",
+         "damping-1e4-one-wall"),
+        ("confirmation", "examples/fig5_confirmation_one_wall.toml", "studies/fig5-confirmation-one-wall",
+         "damping-1e4-one-wall")]),
+]
+
+#: the structure measures drawn beside the angle: (key path in ``result["structure"]``, label)
+STRUCTURE_KEYS = [
+    (("z",), "contacts per grain Z (grain partners)"),
+    (("coulomb",), "fraction of contacts at the Coulomb limit"),
+    (("surface", "sliding"), "surface grains with a contact at the Coulomb limit"),
+    (("nematic",), "nematic order S of the axes"),
+    (("horizontal_order",), "<cos 2 theta> (+1: lying flat)"),
+    (("surface", "along_flank"), "surface: <cos 2(theta - flank)> (+1: along the slope)"),
+    (("fabric",), "fabric anisotropy a (contact normals)"),
+    (("surface", "speed"), "surface speed / sqrt(g sigma) (creep at the rest call)"),
+]
+
+
+def reading_runs(study_file, out, reading: str, measure: str = "window"):
+    """``(e, y, seed, results)`` of every finished run of ``reading`` in the study ``study_file`` run into ``out``.
+
+    ``y`` is the run's angle by ``measure`` (:func:`~granular.experiments.study.run_angles`: the mean of
+    both flanks with both walls removed, the right flank with one). Missing or failed runs are left
+    out; ``results`` are the run records (for :func:`structure_table`). Empty arrays when the study
+    file or the directory does not exist.
+    """
+    from .sweep import _read_result
+
+    study_file, out = Path(study_file), Path(out)
+    if not study_file.exists() or not out.exists():
+        return np.zeros(0), np.zeros(0), np.zeros(0, int), []
+    st = load_study(study_file)
+    r = st.reading(reading)
+    rows = []
+    for s in r.seeds:
+        for e in r.elongations:
+            p = st.run_path(out, r, e, s)
+            res = _read_result(p) if p.exists() else None
+            if not res or res.get("status") != "ok":
+                continue
+            a = run_angles(res)[measure]["mean"]
+            if a is not None:
+                rows.append((e, a, s, res))
+    if not rows:
+        return np.zeros(0), np.zeros(0), np.zeros(0, int), []
+    e, y, s, res = zip(*rows)
+    return np.array(e), np.array(y), np.array(s), list(res)
+
+
+def _complete_seeds(e, s, levels):
+    """Seeds with a run at every elongation of ``levels`` (the verdict uses whole seeds only)."""
+    return [u for u in np.unique(s) if all(np.any((s == u) & (np.abs(e - lv) < 1e-9)) for lv in levels)]
+
+
+def phase_rows(plan=PLAN, root=".", n_boot: int = 2000, whole_seeds: bool = True) -> list[dict]:
+    """For each (row, phase) of ``plan``: the seeds, the run counts and :func:`seed_bootstrap_threshold`.
+
+    With ``whole_seeds`` only seeds that have a run at every elongation of the reading enter
+    (a study stopped early holds whole seeds plus the start of one more, which would weigh the
+    elongations unequally).
+    """
+    root = Path(root)
+    out = []
+    for label, phases in plan:
+        for phase, f, d, reading in phases:
+            e, y, s, _ = reading_runs(root / f, root / d, reading)
+            row = {"row": label, "phase": phase, "study": f, "out": d, "reading": reading, "runs": int(e.size)}
+            if e.size:
+                levels = load_study(root / f).reading(reading).elongations
+                keep = _complete_seeds(e, s, levels) if whole_seeds else list(np.unique(s))
+                m = np.isin(s, keep)
+                row["seeds"] = [int(v) for v in keep]
+                row["runs_used"] = int(m.sum())
+                row["fit"] = seed_bootstrap_threshold(e[m], y[m], s[m], n_boot=n_boot) if len(keep) >= 3 else None
+                row["means"] = {f"{lv:g}": float(np.mean(y[m & (np.abs(e - lv) < 1e-9)]))
+                                for lv in levels if np.any(m & (np.abs(e - lv) < 1e-9))}
+            out.append(row)
+    return out
+
+
+def _seeds_text(seeds) -> str:
+    if not seeds:
+        return "-"
+    s = sorted(seeds)
+    return f"{s[0]}-{s[-1]}" if s == list(range(s[0], s[-1] + 1)) else ",".join(map(str, s))
+
+
+def verdict_markdown(rows: list[dict], target: int = 20) -> str:
+    """The verdict table as Markdown: per reading and phase, the break with both intervals, the rise, the dip.
+
+    A confirmation with fewer than ``target`` whole seeds is marked *interim*.
+    """
+    lines = ["| reading | phase | seeds (runs) | break c / sigma | 95 % seed-resampled | 95 % per-point "
+             "(today's) | rise d / deg/sigma (seed 95 %) | Delta AIC | dip e 0 -> 0.1 / deg (seed 95 %) | verdict "
+             "(seed intervals) | per-point verdict |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        f = r.get("fit")
+        n = len(r.get("seeds", []))
+        tag = r["phase"] + (f" **interim ({n} of {target} seeds)**" if r["phase"] == "confirmation" and n < target
+                            else "")
+        if not f or f.get("category") in (None, "not tested"):
+            lines.append(f"| {r['row']} | {tag} | {_seeds_text(r.get('seeds'))} ({r['runs']}) | - | - | - | - | - | - "
+                         f"| {'no runs yet' if not r['runs'] else 'not tested'} | - |")
+            continue
+        h, sc, pp, dp = f["hinge"], f["seed_ci"], f["per_point"], f["dip"]
+        dip = (f"{dp['value']:+.1f} ({dp['ci'][0]:+.1f} to {dp['ci'][1]:+.1f}): {dp['category']}" if dp else "-")
+        lines.append(f"| {r['row']} | {tag} | {_seeds_text(r['seeds'])} ({r['runs_used']}) | {h['c']:.2f} | "
+                     f"{sc['c'][0]:.2f}-{sc['c'][1]:.2f} | {pp['c'][0]:.2f}-{pp['c'][1]:.2f} | {h['d']:.1f} "
+                     f"({sc['d'][0]:.1f} to {sc['d'][1]:.1f}) | {f['delta_aic']:.1f} | {dip} | **{f['category']}** | "
+                     f"{f['per_point_category']} |")
+    return "\n".join(lines) + "\n"
+
+
+# ========================================================================= the check of the test itself
+def seed_scatter(e, y, s) -> dict:
+    r"""The measured scatter of a reading's runs, for :func:`rule_check`.
+
+    Residuals from the per-elongation means, :math:`r_{se} = y_{se} - \bar y_e`, split into a
+    **seed offset** :math:`u_s` (the mean residual of a seed over its elongations: a seed whose
+    whole curve sits high) and the rest. With :math:`L` elongations,
+    :math:`\mathrm{var}(\bar r_s) = \sigma_u^2 + \sigma_w^2 / L`, so
+    :math:`\hat\sigma_u^2 = \max(0, \mathrm{var}(\bar r_s) - \hat\sigma_w^2 / L)`.
+
+    Returns ``{"elongations", "means", "std" (per elongation, of the runs), "seed_std" (sigma_u),
+    "within_std" (sigma_w)}``.
+
+    Example
+    -------
+    >>> rng = np.random.default_rng(0)
+    >>> s = np.repeat(np.arange(400), 11); e = np.tile(np.linspace(0, 1, 11), 400)
+    >>> y = rng.normal(0, 2.0, 400)[s] + rng.normal(0, 1.0, e.size)
+    >>> sc = seed_scatter(e, y, s)
+    >>> abs(sc["seed_std"] - 2.0) < 0.2, abs(sc["within_std"] - 1.0) < 0.1
+    (True, True)
+    """
+    e, y, s = np.asarray(e, float), np.asarray(y, float), np.asarray(s)
+    lv = np.unique(e)
+    means = np.array([y[e == v].mean() for v in lv])
+    std = np.array([y[e == v].std(ddof=1) if (e == v).sum() > 1 else np.nan for v in lv])
+    r = y - means[np.searchsorted(lv, e)]
+    units = np.unique(s)
+    rbar = np.array([r[s == u].mean() for u in units])
+    w = np.concatenate([r[s == u] - r[s == u].mean() for u in units])
+    dof = max(w.size - units.size, 1)
+    sw2 = float(w @ w / dof)
+    su2 = max(0.0, float(np.var(rbar, ddof=1)) - sw2 / len(lv)) if units.size > 1 else 0.0
+    return {"elongations": lv.tolist(), "means": means.tolist(), "std": std.tolist(), "seed_std": math.sqrt(su2),
+            "within_std": math.sqrt(sw2)}
+
+
+def rule_check(true_c, true_d: float, scatter: dict, *, n_seeds: int = 20, n_rep: int = 200, n_boot: int = 500,
+               base: float = 16.0, near: float = 0.5, rng=None) -> dict:
+    r"""How often the Fig. 5 rule says each verdict when the truth is known.
+
+    Synthetic studies of ``n_seeds`` seeds at ``scatter["elongations"]``: every seed's curve is the
+    truth plus a seed offset :math:`u_s \sim N(0, \sigma_u^2)` plus independent noise per run, of a
+    std chosen so that the per-elongation spread of the runs is the measured one
+    (:math:`\sqrt{\max(0, s_e^2 - \sigma_u^2)}`). The truth is a hinge
+    :math:`\mathrm{base} + d\,\max(0, e - c)` with ``true_c``, ``true_d``, or, with ``true_c = None``,
+    the measured mean curve itself (``scatter["means"]``: "what would another set of seeds say").
+
+    For each synthetic study the rule is applied with both intervals (seed-resampled,
+    per-point). Returns the fractions of each verdict (``seed``, ``per_point``), and how often each
+    break interval contains the true break (``coverage_seed``, ``coverage_per_point``; None for the
+    measured curve, which has no single true break).
+    """
+    from .study import fit_threshold
+
+    rng = np.random.default_rng(0) if rng is None else rng
+    lv = np.asarray(scatter["elongations"], float)
+    su = float(scatter["seed_std"])
+    sd_e = np.sqrt(np.maximum(np.nan_to_num(np.asarray(scatter["std"], float)) ** 2 - su ** 2, 0.0))
+    truth = (np.asarray(scatter["means"], float) if true_c is None
+             else base + true_d * np.maximum(0.0, lv - true_c))
+    cats = ("supported", "no threshold", "no rise", "elsewhere")
+    count = {"seed": dict.fromkeys(cats, 0), "per_point": dict.fromkeys(cats, 0)}
+    cover = {"seed": 0, "per_point": 0}
+    e = np.tile(lv, n_seeds)
+    s = np.repeat(np.arange(n_seeds), lv.size)
+    for _ in range(int(n_rep)):
+        y = (np.tile(truth, n_seeds) + rng.normal(0.0, su, n_seeds)[s]
+             + rng.normal(0.0, 1.0, e.size) * np.tile(sd_e, n_seeds))
+        f = seed_bootstrap_threshold(e, y, s, n_boot=n_boot, point_boot=n_boot, seed=int(rng.integers(2**31)),
+                                     near=near)
+        if f.get("category") in (None, "not tested"):
+            continue
+        count["seed"][f["category"]] += 1
+        count["per_point"][f["per_point_category"]] += 1
+        if true_c is not None:
+            cover["seed"] += int(f["seed_ci"]["c"][0] <= true_c <= f["seed_ci"]["c"][1])
+            cover["per_point"] += int(f["per_point"]["c"][0] <= true_c <= f["per_point"]["c"][1])
+    n = max(sum(count["seed"].values()), 1)
+    return {"true_c": true_c, "true_d": true_d, "n_seeds": n_seeds, "n_rep": int(n_rep), "n_boot": int(n_boot),
+            "seed": {k: v / n for k, v in count["seed"].items()},
+            "per_point": {k: v / n for k, v in count["per_point"].items()},
+            "coverage_seed": None if true_c is None else cover["seed"] / n,
+            "coverage_per_point": None if true_c is None else cover["per_point"] / n,
+            "scatter": {"seed_std": su, "std": list(map(float, np.nan_to_num(scatter["std"])))}}
+
+
+# ========================================================================= the mechanism
+def _get(d, path):
+    for k in path:
+        if not isinstance(d, dict):
+            return None
+        d = d.get(k)
+    return d if isinstance(d, (int, float)) and not isinstance(d, bool) and math.isfinite(d) else None
+
+
+def structure_table(e, y, results, keys=STRUCTURE_KEYS) -> list[dict]:
+    """Per elongation: the angle and every structure measure of ``keys``, mean and s.e. over the runs.
+
+    ``results`` are run records (:func:`reading_runs`); a run without ``result["structure"]`` (recorded
+    before the measure existed) is skipped for the measures, not for the angle.
+    """
+    e = np.asarray(e, float)
+    rows = []
+    for lv in np.unique(e):
+        k = np.flatnonzero(np.abs(e - lv) < 1e-9)
+        row = {"elongation": float(lv), "n": int(k.size), "angle": _ms([y[i] for i in k])}
+        for path, _ in keys:
+            row[".".join(path)] = _ms([v for v in (_get(results[i].get("structure"), path) for i in k) if v is not None])
+        rows.append(row)
+    return rows
+
+
+def _ms(v):
+    v = np.asarray(v, float)
+    return {"mean": float(v.mean()) if v.size else None,
+            "sem": float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else None, "n": int(v.size)}
+
+
+def figure_structure(tables: dict, path, keys=STRUCTURE_KEYS) -> bool:
+    """The angle and the structure measures against the elongation, one panel each, one line per reading."""
+    from ..plotting import pyplot as _plt
+
+    plt = _plt()
+    panels = [("angle", "angle of repose / deg (10-90 % fit)")] + [(".".join(p), lab) for p, lab in keys]
+    cols = 3
+    rows = math.ceil(len(panels) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.3 * cols, 3.0 * rows), squeeze=False, sharex=True)
+    drawn = False
+    for k, (name, tab) in enumerate(tables.items()):
+        for ax, (key, lab) in zip(axes.flat, panels):
+            pts = [(r["elongation"], r[key]["mean"], r[key]["sem"] or 0.0) for r in tab if r[key]["mean"] is not None]
+            if not pts:
+                continue
+            x, m, s = np.array(pts).T
+            ax.errorbar(x + 0.006 * (k - 1), m, yerr=s, marker="os^dv"[k % 5], ms=3.5, capsize=2, color=f"C{k}",
+                        label=f"{name} (n = {max(r[key]['n'] for r in tab)})")
+            ax.set_title(lab, fontsize=8.5)
+            ax.grid(alpha=0.3)
+            drawn = True
+    for ax in axes[-1]:
+        ax.set_xlabel("elongation e / σ")
+    for ax in list(axes.flat)[len(panels):]:
+        ax.set_visible(False)
+    axes[0][0].legend(fontsize=6.5)
+    fig.suptitle("what holds the pile: structure of the final piles per elongation (mean ± s.e. over seeds)",
+                 fontsize=10)
+    fig.tight_layout()
+    if drawn:
+        fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return drawn
+
+
+def main(argv=None) -> int:
+    """``python -m granular.experiments.confirm [--rule-check] [--root .] [--out studies/fig5-confirmation]``."""
+    import argparse
+
+    from ..io import write_json_atomic, write_text_atomic
+
+    ap = argparse.ArgumentParser(prog="python -m granular.experiments.confirm", description=__doc__.split("\n")[0])
+    ap.add_argument("--root", default=".", help="the repository root (study files and records are relative to it)")
+    ap.add_argument("--out", default="studies/fig5-confirmation", help="where verdict.md / verdict.json go")
+    ap.add_argument("--boot", type=int, default=2000, help="seed resamples")
+    ap.add_argument("--rule-check", action="store_true", help="also the simulation check of the rule (minutes)")
+    ap.add_argument("--reps", type=int, default=200, help="synthetic studies per scenario of the rule check")
+    a = ap.parse_args(argv)
+    root, out = Path(a.root), Path(a.root) / a.out
+    rows = phase_rows(PLAN, root, n_boot=a.boot)
+    md = ["# Fig. 5: exploration against confirmation", "",
+          "Written by `python -m granular.experiments.confirm` from the run records (the rule: "
+          "`PREREGISTRATION.md`). Break c and rise d of the flat-then-rise fit to every run; the verdict "
+          "uses the seed-resampled (cluster bootstrap) intervals, the per-point verdict is today's rule for "
+          "comparison.", "", verdict_markdown(rows)]
+    result = {"rows": rows}
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / "verdict.md", "\n".join(md) + "\n")
+    write_json_atomic(out / "verdict.json", result)
+    print("\n".join(md))
+    if a.rule_check:
+        e, y, s, _ = reading_runs(root / "examples/fig5_sensitivity.toml", root / "studies/fig5-sensitivity",
+                                  "damping-1e4")
+        sc = seed_scatter(e, y, s)
+        h = seed_bootstrap_threshold(e, y, s, n_boot=200)["hinge"]
+        checks = []
+        rng = np.random.default_rng(25)
+        for n in (10, 20):
+            for c in (0.5, 0.75, 0.85, None):
+                checks.append(rule_check(c, h["d"], sc, n_seeds=n, n_rep=a.reps, n_boot=300, base=h["a"], rng=rng))
+        rc = {"scatter_from": "studies/fig5-sensitivity damping-1e4 (seeds 1-10)",
+                                "scatter": sc, "rise": h["d"], "base": h["a"], "checks": checks}
+        md = ["# The Fig. 5 rule on synthetic curves with a known break", "", "Written by `python -m granular.experiments.confirm --rule-check`.", "", "## The measured scatter of the preset, seeds 1-10", "",
+               f"Seed offset std {sc['seed_std']:.2f} deg, run scatter per elongation "
+               f"{min(sc['std']):.2f}-{max(sc['std']):.2f} deg; true rise {h['d']:.1f} deg/sigma from a flat "
+               f"{h['a']:.1f} deg. {a.reps} synthetic studies per line.", "",
+               "| seeds | true break | P(supported) seed / per-point | P(elsewhere) seed / per-point | "
+               "P(no threshold or no rise) seed / per-point | coverage of the true break seed / per-point |",
+               "|---|---|---|---|---|---|"]
+        for c in checks:
+            tb = "the measured mean curve" if c["true_c"] is None else f"{c['true_c']:.2f}"
+            cov = ("-" if c["coverage_seed"] is None else f"{c['coverage_seed']:.2f} / {c['coverage_per_point']:.2f}")
+            md.append(f"| {c['n_seeds']} | {tb} | {c['seed']['supported']:.2f} / {c['per_point']['supported']:.2f} | "
+                      f"{c['seed']['elsewhere']:.2f} / {c['per_point']['elsewhere']:.2f} | "
+                      f"{c['seed']['no threshold'] + c['seed']['no rise']:.2f} / "
+                      f"{c['per_point']['no threshold'] + c['per_point']['no rise']:.2f} | {cov} |")
+        write_text_atomic(out / "rule_check.md", "\n".join(md) + "\n")
+        write_json_atomic(out / "rule_check.json", rc)
+        print("\n".join(md))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
