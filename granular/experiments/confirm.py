@@ -327,6 +327,58 @@ def figure_structure(tables: dict, path, keys=STRUCTURE_KEYS) -> bool:
     return drawn
 
 
+#: the size study: (label, study file, directory, reading)
+SIZES = [("N = 1000", "examples/fig5_size.toml", "studies/fig5-size", "n-1000"),
+         ("N = 3000", "examples/fig5_size.toml", "studies/fig5-size", "n-3000")]
+
+
+def size_tables(root=".") -> dict:
+    """:func:`structure_table` of every reading of :data:`SIZES` that has runs, keyed by its label."""
+    root = Path(root)
+    out = {}
+    for label, f, d, reading in SIZES:
+        e, y, s, res = reading_runs(root / f, root / d, reading)
+        if e.size:
+            out[label] = structure_table(e, y, res)
+    return out
+
+
+def size_markdown(rows: list[dict], root=".") -> str:
+    """The angle per elongation at N = 300 (the confirmation's preset) and the sizes of :data:`SIZES`:
+    mean +- s.e. (n), and each size's flat-then-rise verdict with seed-resampled intervals."""
+    root = Path(root)
+    series = []
+    pre = next((r for r in rows if r["phase"] == "confirmation" and r["reading"] == "damping-1e4"), None)
+    sets = [("N = 300", "examples/fig5_confirmation.toml", "studies/fig5-confirmation", "damping-1e4")] + SIZES
+    for label, f, d, reading in sets:
+        e, y, s, _ = reading_runs(root / f, root / d, reading)
+        if not e.size:
+            series.append((label, {}, None, 0))
+            continue
+        tab = {float(lv): _ms(y[np.abs(e - lv) < 1e-9]) for lv in np.unique(e)}
+        levels = load_study(root / f).reading(reading).elongations
+        keep = _complete_seeds(e, s, levels)
+        m = np.isin(s, keep)
+        fit = seed_bootstrap_threshold(e[m], y[m], s[m], n_boot=1000) if len(keep) >= 3 else None
+        series.append((label, tab, fit, len(keep)))
+    lv = sorted({k for _, t, _, _ in series for k in t})
+    head = "| e / sigma | " + " | ".join(f"{lab} (deg, mean ± s.e. (n))" for lab, *_ in series) + " |"
+    lines = [head, "|---|" + "---|" * len(series)]
+    for v in lv:
+        cells = []
+        for _, t, _, _ in series:
+            c = t.get(v)
+            cells.append("-" if not c or c["mean"] is None else
+                         f"{c['mean']:.1f} ± {c['sem']:.2f} ({c['n']})" if c["sem"] is not None else f"{c['mean']:.1f} (1)")
+        lines.append(f"| {v:.1f} | " + " | ".join(cells) + " |")
+    lines.append("| **verdict** (whole seeds) | " + " | ".join(
+        "-" if f is None else f"{f['category']}: break {f['hinge']['c']:.2f} ({f['seed_ci']['c'][0]:.2f}-"
+        f"{f['seed_ci']['c'][1]:.2f}), dip {f['dip']['value']:+.1f} ({f['dip']['ci'][0]:+.1f} to "
+        f"{f['dip']['ci'][1]:+.1f}), {k} seeds" if f.get("seed_ci") else f"{f.get('category')}, {k} seeds"
+        for _, _, f, k in series) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     """``python -m granular.experiments.confirm [--rule-check] [--root .] [--out studies/fig5-confirmation]``."""
     import argparse
@@ -339,6 +391,7 @@ def main(argv=None) -> int:
     ap.add_argument("--boot", type=int, default=2000, help="seed resamples")
     ap.add_argument("--rule-check", action="store_true", help="also the simulation check of the rule (minutes)")
     ap.add_argument("--reps", type=int, default=200, help="synthetic studies per scenario of the rule check")
+    ap.add_argument("--no-structure", action="store_true", help="skip the structure tables and figure")
     a = ap.parse_args(argv)
     root, out = Path(a.root), Path(a.root) / a.out
     rows = phase_rows(PLAN, root, n_boot=a.boot)
@@ -352,6 +405,27 @@ def main(argv=None) -> int:
     write_text_atomic(out / "verdict.md", "\n".join(md) + "\n")
     write_json_atomic(out / "verdict.json", result)
     print("\n".join(md))
+    if not a.no_structure:
+        tables = {}
+        for label, phases in PLAN:
+            for phase, f, d, reading in phases:
+                if phase != "confirmation":
+                    continue
+                e, y, sd, res = reading_runs(root / f, root / d, reading)
+                if e.size:
+                    tables[reading] = structure_table(e, y, res)
+        tables.update(size_tables(root))
+        write_json_atomic(out / "structure.json", tables)
+        conf = {k: v for k, v in tables.items() if not k.startswith("N = ")}
+        if conf:
+            figure_structure(conf, out / "structure.png")
+        size = {k: v for k, v in tables.items() if k.startswith("N = ") or k == "damping-1e4"}
+        if len(size) > 1:
+            figure_structure({("N = 300" if k == "damping-1e4" else k): v for k, v in size.items()},
+                             out / "structure_size.png")
+        smd = size_markdown(rows, root)
+        write_text_atomic(out / "size.md", smd)
+        print(smd)
     if a.rule_check:
         e, y, s, _ = reading_runs(root / "examples/fig5_sensitivity.toml", root / "studies/fig5-sensitivity",
                                   "damping-1e4")
