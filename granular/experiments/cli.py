@@ -506,7 +506,9 @@ def _cmd_study(args) -> int:
             if client is not None:
                 client.close()
     for rd in summary["readings"]:
-        print(f"{rd['name']}: {rd['runs']} runs; {rd['models']['window']['verdict']}")
+        m = rd["models"].get("window_seeds") or rd["models"]["window"]   # the verdict uses seed-resampled intervals
+        print(f"{rd['name']}: {rd['runs']} runs; {m['verdict']}"
+              + (f" (95 % intervals resample whole seeds, {m['n_seeds']} seeds)" if "n_seeds" in m else ""))
     print(f"wrote {out / 'summary.json'} and {', '.join(summary['figures']) or 'no figures'}; "
           f"{summary['runs']} runs, {summary['failed']} failed")
     return 1 if summary["failed"] and not summary["runs"] else 0

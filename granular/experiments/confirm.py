@@ -403,6 +403,7 @@ def main(argv=None) -> int:
     result = {"rows": rows}
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "verdict.md", "\n".join(md) + "\n")
+    write_text_atomic(out / "verdict_table.md", md[-1])        # the table alone, for the docs' snippets
     write_json_atomic(out / "verdict.json", result)
     print("\n".join(md))
     if not a.no_structure:
@@ -453,6 +454,7 @@ def main(argv=None) -> int:
                       f"{c['seed']['no threshold'] + c['seed']['no rise']:.2f} / "
                       f"{c['per_point']['no threshold'] + c['per_point']['no rise']:.2f} | {cov} |")
         write_text_atomic(out / "rule_check.md", "\n".join(md) + "\n")
+        write_text_atomic(out / "rule_check_table.md", "\n".join(md[6:]) + "\n")
         write_json_atomic(out / "rule_check.json", rc)
         print("\n".join(md))
     return 0

@@ -38,11 +38,13 @@ PROVENANCE = {
     "friction": "paper p.4: mu = 0.2",
     "young": "ours, reading the garbled 'gamma = 1000 g m/sigma' (p.4) as Y m = 1000 g m/sigma, i.e. "
              "Y = 1000 g/sigma = 1e7 s^-2: a grain's own weight then compresses a contact by sigma/1000",
-    "dissipation": "ours, reading 'gamma = gamma_s = 100 g' (p.4) in the reduced units that also give "
-                   "Y = 1000 g/sigma: gamma = 100 sqrt(g/sigma) = 1e4 s^-1 (contacts overdamped, no bounce); "
-                   "the study of docs/study.md chose it over the SI reading 100 x 10 = 1e3 s^-1 (restitution "
-                   "0.49): with gamma_s = 1e4 the angle is flat, then rises, with a break consistent with 0.5 "
-                   "sigma; with 1e3 it falls, then rises only beyond 0.85 sigma",
+    "dissipation": "ours, and the text does not decide it: 'gamma = gamma_s = 100 g' (p.4) is a rate only if g "
+                   "stands for a number; read in the reduced units that also give Y = 1000 g/sigma it is "
+                   "100 sqrt(g/sigma) = 1e4 s^-1 (overdamped contacts), read as the SI number 100 x 10 it is "
+                   "1e3 s^-1 (restitution 0.49). The preset takes 1e4 because the exploration study "
+                   "(docs/study.md, seeds 1-10) adopted it for the shape it gave, a choice made from the "
+                   "outcome; the confirmation on seeds 1001-1020 (studies/fig5-confirmation/verdict.md) is "
+                   "the test of that shape. --damping 1e3 --shear-damping 1e3 gives the other reading",
     "shear_dissipation": "as dissipation (the paper: gamma = gamma_s)",
     "wall_diameter": "paper p.5: wall spheres of diameter d0 = sigma/2",
     "wall_spacing": "paper p.5: wall spheres rigidly packed at distance sigma/2 (touching)",
