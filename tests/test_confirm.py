@@ -168,5 +168,15 @@ def test_records_carry_the_structure_and_feed_the_verdict_table(tmp_path):
     rows = phase_rows(plan, tmp_path, n_boot=50)
     assert rows[0]["seeds"] == whole and rows[0]["runs_used"] == 5 * len(whole) and rows[1]["runs"] == 0
     md = verdict_markdown(rows)
-    assert "no runs yet" in md and md.count("\n") == 4
+    assert "no runs yet" in md and md.count("\n") == 4 and md.splitlines()[1].count("|") == 14
     assert "window_seeds" in s["readings"][0]["models"]
+
+
+def test_diagnostics_see_where_the_resampled_breaks_fall():
+    e, y, s = _curves(20, 0.5, 12.0, 0.2, 0.3, np.random.default_rng(8))
+    f = seed_bootstrap_threshold(e, y, s, n_boot=300, point_boot=100)
+    assert f["c_near_mass"] > 0.8 and f["profile"]["contains_near"]
+    e, y, s = _curves(20, 0.8, 30.0, 0.2, 0.3, np.random.default_rng(9))
+    f = seed_bootstrap_threshold(e, y, s, n_boot=300, point_boot=100)
+    assert f["c_near_mass"] < 0.05 and not f["profile"]["contains_near"]
+    assert f["profile"]["hull"][0] <= 0.8 <= f["profile"]["hull"][1]

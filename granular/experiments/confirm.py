@@ -153,8 +153,9 @@ def verdict_markdown(rows: list[dict], target: int = 20) -> str:
     """
     lines = ["| reading | phase | seeds (runs) | break c / sigma | 95 % seed-resampled | 95 % per-point "
              "(today's) | rise d / deg/sigma (seed 95 %) | Delta AIC | dip e 0 -> 0.1 / deg (seed 95 %) | verdict "
-             "(seed intervals) | per-point verdict |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "(seed intervals) | per-point verdict | resamples with c in 0.4-0.6 (exploratory) | profile-likelihood set of c "
+             "(exploratory) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         f = r.get("fit")
         n = len(r.get("seeds", []))
@@ -169,7 +170,8 @@ def verdict_markdown(rows: list[dict], target: int = 20) -> str:
         lines.append(f"| {r['row']} | {tag} | {_seeds_text(r['seeds'])} ({r['runs_used']}) | {h['c']:.2f} | "
                      f"{sc['c'][0]:.2f}-{sc['c'][1]:.2f} | {pp['c'][0]:.2f}-{pp['c'][1]:.2f} | {h['d']:.1f} "
                      f"({sc['d'][0]:.1f} to {sc['d'][1]:.1f}) | {f['delta_aic']:.1f} | {dip} | **{f['category']}** | "
-                     f"{f['per_point_category']} |")
+                     f"{f['per_point_category']} | {f['c_near_mass']:.0%} | {f['profile']['hull'][0]:.2f}-"
+                     f"{f['profile']['hull'][1]:.2f}, {'holds' if f['profile']['contains_near'] else 'excludes'} 0.5 |")
     return "\n".join(lines) + "\n"
 
 

@@ -739,7 +739,12 @@ def seed_bootstrap_threshold(e, y, seeds, *, n_boot: int = 2000, seed: int = 0, 
     dict
         ``fit_threshold``'s dict plus ``n_seeds``, ``seed_ci`` {``c``, ``d``}, ``per_point`` {``c``, ``d``},
         ``category``, ``verdict`` (both from the seed intervals), ``per_point_category``, ``dip``
-        {``e``, ``value``, ``ci``, ``category``}, ``method``.
+        {``e``, ``value``, ``ci``, ``category``}, ``method``; and two diagnostics that are not part of
+        the rule: ``c_near_mass``, the fraction of seed resamples whose best break lies within 0.1 sigma
+        of ``near`` (a percentile interval can hold ``near`` while almost no resample puts the break
+        there, when the resampled breaks fall in two clusters on either side of it), and ``profile``,
+        the profile-likelihood set of the break, :math:`\{c : n \ln(\mathrm{SSR}(c)/\mathrm{SSR}_{\min})
+        \le 3.84\}` (its hull, and whether it holds ``near``).
 
     Example
     -------
@@ -803,6 +808,18 @@ def seed_bootstrap_threshold(e, y, seeds, *, n_boot: int = 2000, seed: int = 0, 
     else:
         out["dip"] = None
     out["n_boot_seeds"] = int(len(cs))
+    # diagnostics, not the rule (reported beside it, labelled exploratory): where the resampled breaks fall,
+    # and the profile-likelihood set of the break
+    cs_a = np.asarray(cs)
+    out["c_near_mass"] = float(np.mean(np.abs(cs_a - near) <= 0.1 + 1e-9)) if cs_a.size else None
+    ssr_g, _, _ = _hinge_fits(e, y, grid)
+    ssr_g = np.maximum(ssr_g, 1e-300)
+    excess = e.size * np.log(ssr_g / ssr_g.min())
+    inside = grid[excess <= 3.84]
+    k_near = int(np.argmin(np.abs(grid - near)))
+    out["profile"] = {"hull": [float(inside.min()), float(inside.max())], "contains_near": bool(excess[k_near] <= 3.84),
+                      "near_excess": float(excess[k_near]),
+                      "rule": "breaks c with n ln(SSR(c) / SSR_min) <= 3.84 (chi-square, 1 dof, 95 %)"}
     return out
 
 
