@@ -281,3 +281,59 @@ for r in runs:
 #
 # To run the full Fig. 5 yourself: `granular sweep --elongation 0:1:0.1 --seeds 5 --workers 2 --out sweep/`
 # (resumable; about 9 CPU-minutes compiled). The tilting curve of Fig. 5 is tutorial 7.
+
+
+# %% [markdown]
+# ## On seeds it never saw: the confirmation
+#
+# Everything above, and the study of 1 280 runs, is **exploration**: ten seeds, and readings (the
+# damping, the floor) chosen while looking at the curves they gave. A claim made that way has to
+# survive seeds it never saw. So the claims were frozen first (`studies/fig5-confirmation/PREREGISTRATION.md`,
+# committed before any run) and tested on seeds 1001-1020, disjoint from every seed used before. The
+# verdict table is written from the run records by `python -m granular.experiments.confirm`; we read
+# the committed one. Its intervals resample **whole seeds** (a cluster bootstrap: one seed is a
+# whole curve, so a seed is what gets resampled).
+
+# %%
+verdict = json.loads(repo_file("studies/fig5-confirmation/verdict.json").read_text())
+print(f"{'reading':48s} {'phase':13s} {'seeds':>5s} {'break':>6s} {'95 % (seeds)':>12s}  verdict")
+for row in verdict["rows"]:
+    fit = row.get("fit") or {}
+    if fit.get("seed_ci"):
+        ci = fit["seed_ci"]["c"]
+        print(f"{row['row']:48s} {row['phase']:13s} {len(row['seeds']):5d} {fit['hinge']['c']:6.2f} "
+              f"{ci[0]:5.2f}-{ci[1]:5.2f}   {fit['category']}")
+    else:
+        print(f"{row['row']:48s} {row['phase']:13s} {len(row.get('seeds', [])):5d}  (not enough whole seeds yet)")
+
+# %% [markdown]
+# ## What holds the pile up
+#
+# The angle is one number; the piles say why it changes. Every run of the confirmation records the
+# structure of its final pile (`result["structure"]`, `granular.analysis.structure.pile_structure`):
+# the contacts per grain $Z$, the fraction of contacts sliding at the Coulomb limit
+# ($|f_t| = \mu f_n$), the share of surface grains with such a contact (*sliding*; the others are
+# *locked* by geometry), the nematic order of the dimer axes, and the fabric anisotropy of the
+# contact normals. Here they are beside the angle, for the preset:
+
+# %%
+structure = json.loads(repo_file("studies/fig5-confirmation/structure.json").read_text())
+preset = structure.get("damping-1e4", [])
+panels = [("angle", "angle / deg"), ("z", "contacts per grain Z"), ("coulomb", "contacts at the Coulomb limit"),
+          ("surface.sliding", "surface grains sliding"), ("nematic", "nematic order S")]
+if preset:
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.0 * len(panels), 2.8), sharex=True)
+    for ax, (key, label) in zip(axes, panels):
+        pts = [(r["elongation"], r[key]["mean"], r[key]["sem"] or 0.0) for r in preset if r[key]["mean"] is not None]
+        if pts:
+            x, m, err = np.array(pts).T
+            ax.errorbar(x, m, yerr=err, marker="o", ms=3, capsize=2)
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("e / σ")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    save_figure(fig, "06_fig5_mechanism")
+    for r in preset:
+        print(f"e = {r['elongation']:.1f}: angle {r['angle']['mean']:5.2f} deg, Z {r['z']['mean']:.2f}, "
+              f"Coulomb {r['coulomb']['mean']:.2f}, surface sliding {r['surface.sliding']['mean']:.2f}, "
+              f"S {r['nematic']['mean'] if r['nematic']['mean'] is not None else float('nan'):.2f}  (n = {r['n']})")

@@ -381,6 +381,32 @@ def size_markdown(rows: list[dict], root=".") -> str:
     return "\n".join(lines) + "\n"
 
 
+def exploration_intervals(root=".", n_boot: int = 2000) -> str:
+    """Markdown: for every reading of the exploration (``examples/fig5_sensitivity.toml``) with at least five
+    elongations, the break with today's per-point interval beside the seed-resampled one, both verdicts,
+    and the two diagnostics (the share of resamples near 0.5, the profile-likelihood set)."""
+    root = Path(root)
+    f, d = root / "examples/fig5_sensitivity.toml", root / "studies/fig5-sensitivity"
+    if not f.exists() or not d.exists():
+        return ""
+    lines = ["| reading (seeds 1-10) | break c | 95 % per-point | 95 % seed-resampled | per-point verdict | seed verdict "
+             "| resamples with c in 0.4-0.6 | profile-likelihood set of c |", "|---|---|---|---|---|---|---|---|"]
+    for r in load_study(f).readings:
+        if len(r.elongations) < 5:
+            continue
+        e, y, sd, _ = reading_runs(f, d, r.name)
+        fit = seed_bootstrap_threshold(e, y, sd, n_boot=n_boot)
+        if not fit.get("seed_ci"):
+            lines.append(f"| `{r.name}` | {fit.get('verdict', '-')} | | | | | | |")
+            continue
+        h, p = fit["hinge"], fit["profile"]
+        lines.append(f"| `{r.name}` | {h['c']:.2f} | {fit['per_point']['c'][0]:.2f}-{fit['per_point']['c'][1]:.2f} | "
+                     f"{fit['seed_ci']['c'][0]:.2f}-{fit['seed_ci']['c'][1]:.2f} | {fit['per_point_category']} | "
+                     f"{fit['category']} | {fit['c_near_mass']:.0%} | {p['hull'][0]:.2f}-{p['hull'][1]:.2f}, "
+                     f"{'holds' if p['contains_near'] else 'excludes'} 0.5 |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     """``python -m granular.experiments.confirm [--rule-check] [--root .] [--out studies/fig5-confirmation]``."""
     import argparse
@@ -408,6 +434,7 @@ def main(argv=None) -> int:
     write_text_atomic(out / "verdict_table.md", md[-1])        # the table alone, for the docs' snippets
     write_json_atomic(out / "verdict.json", result)
     print("\n".join(md))
+    write_text_atomic(out / "exploration_intervals.md", exploration_intervals(root, n_boot=a.boot))
     if not a.no_structure:
         tables = {}
         for label, phases in PLAN:
@@ -420,8 +447,9 @@ def main(argv=None) -> int:
         tables.update(size_tables(root))
         write_json_atomic(out / "structure.json", tables)
         conf = {k: v for k, v in tables.items() if not k.startswith("N = ")}
-        if conf:
-            figure_structure(conf, out / "structure.png")
+        if conf and figure_structure(conf, out / "structure.png") and (root / "docs" / "figures").is_dir():
+            import shutil                       # the docs page shows the committed figure
+            shutil.copyfile(out / "structure.png", root / "docs" / "figures" / "fig5_confirmation_structure.png")
         size = {k: v for k, v in tables.items() if k.startswith("N = ") or k == "damping-1e4"}
         if len(size) > 1:
             figure_structure({("N = 300" if k == "damping-1e4" else k): v for k, v in size.items()},
