@@ -43,7 +43,8 @@ import numpy as np
 from .study import load_study, run_angles, seed_bootstrap_threshold, threshold_verdict, _hinge_fits
 
 __all__ = ["PLAN", "reading_runs", "phase_rows", "verdict_markdown", "seed_scatter", "rule_check",
-           "structure_table", "STRUCTURE_KEYS", "main"]
+           "structure_table", "within_correlations", "figure_structure", "size_tables", "size_markdown",
+           "exploration_intervals", "SIZES", "STRUCTURE_KEYS", "main"]
 
 #: (row label, [(phase, study file, output directory, reading), ...]): what the verdict table compares
 PLAN = [
@@ -288,6 +289,52 @@ def structure_table(e, y, results, keys=STRUCTURE_KEYS) -> list[dict]:
     return rows
 
 
+def within_correlations(e, y, results, keys=STRUCTURE_KEYS, exclude=(0.0,)) -> dict:
+    r"""Does a pile with more of a measure stand steeper, *at the same elongation*?
+
+    For every measure of ``keys``: the Pearson correlation of the angle with the measure after
+    subtracting each elongation's mean from both (pooled over the elongations, leaving out those
+    in ``exclude``: the disks, whose crystal is another mechanism), with the number of runs and an
+    approximate 95 % interval (Fisher's z, :math:`	anh(\operatorname{artanh} r \pm 1.96/\sqrt{n - 3 - L})`
+    with :math:`L` elongations). Across elongations the measures and the angle all change with e, so
+    a correlation of the means says little; within an elongation the shape is fixed and only the
+    pile differs.
+
+    Example
+    -------
+    >>> rng = np.random.default_rng(0)
+    >>> e = np.repeat([0.2, 0.4], 200); x = rng.normal(0, 1, 400)
+    >>> res = [{"structure": {"z": v}} for v in x]
+    >>> r = within_correlations(e, 10 * e + x + rng.normal(0, 1, 400), res, keys=[(("z",), "Z")])
+    >>> round(r["z"]["r"], 1)
+    0.7
+    """
+    e = np.asarray(e, float)
+    y = np.asarray(y, float)
+    out = {}
+    for path, _ in keys:
+        v = np.array([_get(r.get("structure"), path) if _get(r.get("structure"), path) is not None else np.nan
+                      for r in results], float)
+        ok = np.isfinite(v) & np.isfinite(y) & ~np.isin(np.round(e, 6), np.round(np.asarray(exclude, float), 6))
+        xs, ys, lv = [], [], np.unique(e[ok])
+        for level in lv:
+            m = ok & (np.abs(e - level) < 1e-9)
+            if m.sum() > 2:
+                xs.append(v[m] - v[m].mean())
+                ys.append(y[m] - y[m].mean())
+        if not xs:
+            out[".".join(path)] = {"r": None, "n": 0, "ci": None}
+            continue
+        xx, yy = np.concatenate(xs), np.concatenate(ys)
+        n = xx.size
+        r = float(np.corrcoef(xx, yy)[0, 1]) if xx.std() > 0 and yy.std() > 0 else float("nan")
+        dof = n - 3 - len(xs)
+        ci = ([float(np.tanh(np.arctanh(r) + k * 1.96 / math.sqrt(dof))) for k in (-1, 1)]
+              if dof > 0 and math.isfinite(r) and abs(r) < 1 else None)
+        out[".".join(path)] = {"r": r if math.isfinite(r) else None, "n": int(n), "ci": ci}
+    return out
+
+
 def _ms(v):
     v = np.asarray(v, float)
     return {"mean": float(v.mean()) if v.size else None,
@@ -436,7 +483,7 @@ def main(argv=None) -> int:
     print("\n".join(md))
     write_text_atomic(out / "exploration_intervals.md", exploration_intervals(root, n_boot=a.boot))
     if not a.no_structure:
-        tables = {}
+        tables, corr = {}, {}
         for label, phases in PLAN:
             for phase, f, d, reading in phases:
                 if phase != "confirmation":
@@ -444,8 +491,20 @@ def main(argv=None) -> int:
                 e, y, sd, res = reading_runs(root / f, root / d, reading)
                 if e.size:
                     tables[reading] = structure_table(e, y, res)
+                    corr[reading] = within_correlations(e, y, res)
         tables.update(size_tables(root))
         write_json_atomic(out / "structure.json", tables)
+        write_json_atomic(out / "structure_correlations.json", corr)
+        cl = ["| measure | " + " | ".join(f"`{k}`" for k in corr) + " |", "|---|" + "---|" * len(corr)]
+        for path, lab in STRUCTURE_KEYS:
+            key = ".".join(path)
+            cells = []
+            for k in corr:
+                c = corr[k].get(key, {})
+                cells.append("-" if c.get("r") is None else f"{c['r']:+.2f}" + (
+                    f" ({c['ci'][0]:+.2f} to {c['ci'][1]:+.2f})" if c.get("ci") else "") + f", n = {c['n']}")
+            cl.append(f"| {lab} | " + " | ".join(cells) + " |")
+        write_text_atomic(out / "structure_correlations.md", "\n".join(cl) + "\n")
         conf = {k: v for k, v in tables.items() if not k.startswith("N = ")}
         if conf and figure_structure(conf, out / "structure.png") and (root / "docs" / "figures").is_dir():
             import shutil                       # the docs page shows the committed figure
