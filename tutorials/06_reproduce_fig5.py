@@ -226,14 +226,14 @@ print(f"disks {full_a[0]:.1f} deg; lowest {full_a.min():.1f} deg at e = {full_e[
 # $e = 0.1$ to $0.9\,\sigma$ the angle stays at 14.9-16.8°, and it jumps to 20.3° at $e = \sigma$; a
 # flat-then-rise fit puts the break at $0.90\,\sigma$. Disks stand higher (19.2 ± 1.4°) than the
 # shortest dimers, because the floor of touching $\sigma/2$ spheres locks unit disks into a triangular
-# packing. The preset's damping ($\gamma = \gamma_s = 10^4\ \mathrm{s^{-1}}$) is the reading of the
-# paper's garbled "100 g" that a study of 1 280 runs chose (`docs/study.md`): with it, and both walls
-# removed, the break of the flat-then-rise fit is at $0.74\,\sigma$ (95 % interval 0.29-0.85), and on a
-# disordered floor at $0.49\,\sigma$ (0.23-0.68); with the other reading ($10^3$) the curve falls from
-# the disks and rises only beyond $0.85\,\sigma$, close to $\arctan\mu = 11.3°$ throughout. The
-# shear damping is what matters: the paper's shear force is viscous up to the Coulomb cap, and a larger
-# $\gamma_s$ reaches the cap at smaller sliding speeds, closer to true static friction. The paper gives
-# no numbers, so the comparison is with the shape of its curve only.
+# packing. The preset's damping ($\gamma = \gamma_s = 10^4\ \mathrm{s^{-1}}$) is one of two readings of
+# the paper's garbled "100 g" that its text does not decide between (the paper page). A study of
+# 1 280 runs adopted it **for the shape it gave**: with both walls removed, seeds 1-10, a break at
+# $0.74\,\sigma$ whose interval (0.28-0.85) held 0.5. On seeds it never saw (1001-1020, below) that
+# did not hold. The break is at $0.66\,\sigma$ (0.58-0.74), and only the disordered floor keeps a
+# break consistent with 0.5 ($0.56\,\sigma$, 0.20-0.64). With the other reading ($10^3$) the curve
+# falls from the disks and rises late (0.77-0.86 σ), close to $\arctan\mu = 11.3°$ throughout. The paper
+# gives no numbers, so the comparison is with the shape of its curve only.
 #
 # ## Seeds, chaos and error bars
 #
@@ -337,3 +337,15 @@ if preset:
         print(f"e = {r['elongation']:.1f}: angle {r['angle']['mean']:5.2f} deg, Z {r['z']['mean']:.2f}, "
               f"Coulomb {r['coulomb']['mean']:.2f}, surface sliding {r['surface.sliding']['mean']:.2f}, "
               f"S {r['nematic']['mean'] if r['nematic']['mean'] is not None else float('nan'):.2f}  (n = {r['n']})")
+
+# %% [markdown]
+# **Reading the panels** (20 seeds per point; `docs/study.md`, *What holds the pile up*). Disks on the
+# paper's floor form a crystal templated by its σ/2 spheres: about 4.3 partners per grain, almost no
+# contact at the Coulomb limit, a locked surface. The pile stands by geometry. An elongation of 0.1 σ
+# breaks the crystal: the contact number falls to about 3.5, a fifth of the contacts slide at the
+# Coulomb limit, half the surface slides, and the angle falls (the dip). From 0.1 to 0.8 σ the pile
+# is held by friction at the Coulomb limit, while the dimers increasingly lie flat (the nematic order
+# rises), and the angle creeps up. Near $e = \sigma$ the notch sketched above becomes deep enough
+# to interlock: fewer contacts slide, the contact number rises again, and the angle rises. The dip
+# and the rise are the same mechanism seen twice: geometry that locks stands steeper than friction
+# that slides.

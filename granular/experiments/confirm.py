@@ -392,12 +392,11 @@ def size_tables(root=".") -> dict:
     return out
 
 
-def size_markdown(rows: list[dict], root=".") -> str:
+def size_markdown(rows: list[dict], root=".", n_boot: int = 2000) -> str:
     """The angle per elongation at N = 300 (the confirmation's preset) and the sizes of :data:`SIZES`:
     mean +- s.e. (n), and each size's flat-then-rise verdict with seed-resampled intervals."""
     root = Path(root)
     series = []
-    pre = next((r for r in rows if r["phase"] == "confirmation" and r["reading"] == "damping-1e4"), None)
     sets = [("N = 300", "examples/fig5_confirmation.toml", "studies/fig5-confirmation", "damping-1e4")] + SIZES
     for label, f, d, reading in sets:
         e, y, s, _ = reading_runs(root / f, root / d, reading)
@@ -408,7 +407,7 @@ def size_markdown(rows: list[dict], root=".") -> str:
         levels = load_study(root / f).reading(reading).elongations
         keep = _complete_seeds(e, s, levels)
         m = np.isin(s, keep)
-        fit = seed_bootstrap_threshold(e[m], y[m], s[m], n_boot=1000) if len(keep) >= 3 else None
+        fit = seed_bootstrap_threshold(e[m], y[m], s[m], n_boot=n_boot) if len(keep) >= 3 else None
         series.append((label, tab, fit, len(keep)))
     lv = sorted({k for _, t, _, _ in series for k in t})
     head = "| e / sigma | " + " | ".join(f"{lab} (deg, mean ± s.e. (n))" for lab, *_ in series) + " |"
@@ -513,7 +512,7 @@ def main(argv=None) -> int:
         if len(size) > 1:
             figure_structure({("N = 300" if k == "damping-1e4" else k): v for k, v in size.items()},
                              out / "structure_size.png")
-        smd = size_markdown(rows, root)
+        smd = size_markdown(rows, root, n_boot=a.boot)
         write_text_atomic(out / "size.md", smd)
         print(smd)
     if a.rule_check:
