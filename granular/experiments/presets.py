@@ -43,8 +43,10 @@ PROVENANCE = {
                    "100 sqrt(g/sigma) = 1e4 s^-1 (overdamped contacts), read as the SI number 100 x 10 it is "
                    "1e3 s^-1 (restitution 0.49). The preset takes 1e4 because the exploration study "
                    "(docs/study.md, seeds 1-10) adopted it for the shape it gave, a choice made from the "
-                   "outcome; the confirmation on seeds 1001-1020 (studies/fig5-confirmation/verdict.md) is "
-                   "the test of that shape. --damping 1e3 --shear-damping 1e3 gives the other reading",
+                   "outcome, so the match cannot count as evidence for the reading; on seeds 1001-1020 "
+                   "(studies/fig5-confirmation/verdict.md) its break is at 0.66 sigma (0.58-0.74), which "
+                   "excludes the paper's 0.5 (1e3: 0.77, 0.73-0.86). --damping 1e3 --shear-damping 1e3 "
+                   "gives the other reading",
     "shear_dissipation": "as dissipation (the paper: gamma = gamma_s)",
     "wall_diameter": "paper p.5: wall spheres of diameter d0 = sigma/2",
     "wall_spacing": "paper p.5: wall spheres rigidly packed at distance sigma/2 (touching)",
