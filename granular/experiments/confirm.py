@@ -43,7 +43,7 @@ import numpy as np
 from .study import load_study, run_angles, seed_bootstrap_threshold, threshold_verdict, _hinge_fits
 
 __all__ = ["PLAN", "reading_runs", "phase_rows", "verdict_markdown", "seed_scatter", "rule_check",
-           "structure_table", "within_correlations", "figure_structure", "size_tables", "size_markdown",
+           "structure_table", "secondary_markdown", "within_correlations", "figure_structure", "size_tables", "size_markdown",
            "exploration_intervals", "SIZES", "STRUCTURE_KEYS", "main"]
 
 #: (row label, [(phase, study file, output directory, reading), ...]): what the verdict table compares
@@ -134,10 +134,30 @@ def phase_rows(plan=PLAN, root=".", n_boot: int = 2000, whole_seeds: bool = True
                 row["seeds"] = [int(v) for v in keep]
                 row["runs_used"] = int(m.sum())
                 row["fit"] = seed_bootstrap_threshold(e[m], y[m], s[m], n_boot=n_boot) if len(keep) >= 3 else None
+                k = m & (e > 0.05)      # the pre-registered secondary fit (exploratory): without the disks' dip
+                row["fit_without_disks"] = (seed_bootstrap_threshold(e[k], y[k], s[k], n_boot=n_boot)
+                                            if len(keep) >= 3 else None)
                 row["means"] = {f"{lv:g}": float(np.mean(y[m & (np.abs(e - lv) < 1e-9)]))
                                 for lv in levels if np.any(m & (np.abs(e - lv) < 1e-9))}
             out.append(row)
     return out
+
+
+def secondary_markdown(rows: list[dict]) -> str:
+    """The pre-registered secondary fit, labelled exploratory: the flat-then-rise model on e >= 0.1 sigma only
+    (without the fall from the disks), per reading and phase, with seed-resampled intervals."""
+    lines = ["| reading | phase | seeds | break c / sigma (e >= 0.1) | 95 % seed-resampled | rise d / deg/sigma "
+             "(seed 95 %) | Delta AIC | verdict by the same rule |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        f = r.get("fit_without_disks")
+        if not f or not f.get("seed_ci"):
+            lines.append(f"| {r['row']} | {r['phase']} | {len(r.get('seeds', []))} | - | - | - | - | "
+                         f"{(f or {}).get('category', 'no runs')} |")
+            continue
+        h, sc = f["hinge"], f["seed_ci"]
+        lines.append(f"| {r['row']} | {r['phase']} | {len(r['seeds'])} | {h['c']:.2f} | {sc['c'][0]:.2f}-{sc['c'][1]:.2f} "
+                     f"| {h['d']:.1f} ({sc['d'][0]:.1f} to {sc['d'][1]:.1f}) | {f['delta_aic']:.1f} | {f['category']} |")
+    return "\n".join(lines) + "\n"
 
 
 def _seeds_text(seeds) -> str:
@@ -478,6 +498,7 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "verdict.md", "\n".join(md) + "\n")
     write_text_atomic(out / "verdict_table.md", md[-1])        # the table alone, for the docs' snippets
+    write_text_atomic(out / "secondary_table.md", secondary_markdown(rows))
     write_json_atomic(out / "verdict.json", result)
     print("\n".join(md))
     write_text_atomic(out / "exploration_intervals.md", exploration_intervals(root, n_boot=a.boot))
