@@ -230,8 +230,9 @@ print(f"disks {full_a[0]:.1f} deg; lowest {full_a.min():.1f} deg at e = {full_e[
 # the paper's garbled "100 g" that its text does not decide between (the paper page). A study of
 # 1 280 runs adopted it **for the shape it gave**: with both walls removed, seeds 1-10, a break at
 # $0.74\,\sigma$ whose interval (0.28-0.85) held 0.5. On seeds it never saw (1001-1020, below) that
-# did not hold. The break is at $0.66\,\sigma$ (0.58-0.74), and only the disordered floor keeps a
-# break consistent with 0.5 ($0.56\,\sigma$, 0.20-0.64). With the other reading ($10^3$) the curve
+# did not hold. The break is at $0.66\,\sigma$ (0.58-0.74). The disordered floor keeps a break
+# consistent with 0.5 ($0.56\,\sigma$, 0.20-0.64), but fitted to the dimers alone ($e \ge 0.1\,\sigma$)
+# both curves are straight rises (4.2 and 3.0 °/σ) with no break: the breaks come from the disks. With the other reading ($10^3$) the curve
 # falls from the disks and rises late (0.77-0.86 σ), close to $\arctan\mu = 11.3°$ throughout. The paper
 # gives no numbers, so the comparison is with the shape of its curve only.
 #
