@@ -419,22 +419,26 @@ def size_markdown(rows: list[dict], root=".", n_boot: int = 2000) -> str:
     series = []
     sets = [("N = 300", "examples/fig5_confirmation.toml", "studies/fig5-confirmation", "damping-1e4")] + SIZES
     for label, f, d, reading in sets:
-        e, y, s, _ = reading_runs(root / f, root / d, reading)
+        e, y, s, res = reading_runs(root / f, root / d, reading)
         if not e.size:
-            series.append((label, {}, None, 0))
+            series.append((label, {}, None, 0, None, None))
             continue
         tab = {float(lv): _ms(y[np.abs(e - lv) < 1e-9]) for lv in np.unique(e)}
         levels = load_study(root / f).reading(reading).elongations
         keep = _complete_seeds(e, s, levels)
         m = np.isin(s, keep)
         fit = seed_bootstrap_threshold(e[m], y[m], s[m], n_boot=n_boot) if len(keep) >= 3 else None
-        series.append((label, tab, fit, len(keep)))
-    lv = sorted({k for _, t, _, _ in series for k in t})
+        k = m & (e > 0.05)
+        sec = seed_bootstrap_threshold(e[k], y[k], s[k], n_boot=n_boot) if len(keep) >= 3 else None
+        asp = [r["box"]["fill_height"] / r["parameters"]["box_width"] for r, ok in zip(res, m) if ok
+               and r.get("box", {}).get("fill_height")]
+        series.append((label, tab, fit, len(keep), sec, float(np.mean(asp)) if asp else None))
+    lv = sorted({k for _, t, *_ in series for k in t})
     head = "| e / sigma | " + " | ".join(f"{lab} (deg, mean ± s.e. (n))" for lab, *_ in series) + " |"
     lines = [head, "|---|" + "---|" * len(series)]
     for v in lv:
         cells = []
-        for _, t, _, _ in series:
+        for _, t, *_ in series:
             c = t.get(v)
             cells.append("-" if not c or c["mean"] is None else
                          f"{c['mean']:.1f} ± {c['sem']:.2f} ({c['n']})" if c["sem"] is not None else f"{c['mean']:.1f} (1)")
@@ -443,7 +447,12 @@ def size_markdown(rows: list[dict], root=".", n_boot: int = 2000) -> str:
         "-" if f is None else f"{f['category']}: break {f['hinge']['c']:.2f} ({f['seed_ci']['c'][0]:.2f}-"
         f"{f['seed_ci']['c'][1]:.2f}), dip {f['dip']['value']:+.1f} ({f['dip']['ci'][0]:+.1f} to "
         f"{f['dip']['ci'][1]:+.1f}), {k} seeds" if f.get("seed_ci") else f"{f.get('category')}, {k} seeds"
-        for _, _, f, k in series) + " |")
+        for _, _, f, k, _, _ in series) + " |")
+    lines.append("| dimers alone (e >= 0.1, exploratory): straight-line slope; hinge against line | " + " | ".join(
+        "-" if not sec or not sec.get("line") else f"{sec['line']['b']:+.1f} deg/sigma; Delta AIC {sec['delta_aic']:.1f}: "
+        f"{sec.get('category')}" for *_, sec, _ in series) + " |")
+    lines.append("| fill height / box width of the settled box (mean) | " + " | ".join(
+        "-" if a is None else f"{a:.2f}" for *_, a in series) + " |")
     return "\n".join(lines) + "\n"
 
 
