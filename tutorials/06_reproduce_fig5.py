@@ -226,14 +226,15 @@ print(f"disks {full_a[0]:.1f} deg; lowest {full_a.min():.1f} deg at e = {full_e[
 # $e = 0.1$ to $0.9\,\sigma$ the angle stays at 14.9-16.8°, and it jumps to 20.3° at $e = \sigma$; a
 # flat-then-rise fit puts the break at $0.90\,\sigma$. Disks stand higher (19.2 ± 1.4°) than the
 # shortest dimers, because the floor of touching $\sigma/2$ spheres locks unit disks into a triangular
-# packing. The preset's damping ($\gamma = \gamma_s = 10^4\ \mathrm{s^{-1}}$) is the reading of the
-# paper's garbled "100 g" that a study of 1 280 runs chose (`docs/study.md`): with it, and both walls
-# removed, the break of the flat-then-rise fit is at $0.74\,\sigma$ (95 % interval 0.29-0.85), and on a
-# disordered floor at $0.49\,\sigma$ (0.23-0.68); with the other reading ($10^3$) the curve falls from
-# the disks and rises only beyond $0.85\,\sigma$, close to $\arctan\mu = 11.3°$ throughout. The
-# shear damping is what matters: the paper's shear force is viscous up to the Coulomb cap, and a larger
-# $\gamma_s$ reaches the cap at smaller sliding speeds, closer to true static friction. The paper gives
-# no numbers, so the comparison is with the shape of its curve only.
+# packing. The preset's damping ($\gamma = \gamma_s = 10^4\ \mathrm{s^{-1}}$) is one of two readings of
+# the paper's garbled "100 g" that its text does not decide between (the paper page). A study of
+# 1 280 runs adopted it **for the shape it gave**: with both walls removed, seeds 1-10, a break at
+# $0.74\,\sigma$ whose interval (0.28-0.85) held 0.5. On seeds it never saw (1001-1020, below) that
+# did not hold. The break is at $0.66\,\sigma$ (0.58-0.74). The disordered floor keeps a break
+# consistent with 0.5 ($0.56\,\sigma$, 0.20-0.64), but fitted to the dimers alone ($e \ge 0.1\,\sigma$)
+# both curves are straight rises (4.2 and 3.0 °/σ) with no break: the breaks come from the disks. With the other reading ($10^3$) the curve
+# falls from the disks and rises late (0.77-0.86 σ), close to $\arctan\mu = 11.3°$ throughout. The paper
+# gives no numbers, so the comparison is with the shape of its curve only.
 #
 # ## Seeds, chaos and error bars
 #
@@ -281,3 +282,71 @@ for r in runs:
 #
 # To run the full Fig. 5 yourself: `granular sweep --elongation 0:1:0.1 --seeds 5 --workers 2 --out sweep/`
 # (resumable; about 9 CPU-minutes compiled). The tilting curve of Fig. 5 is tutorial 7.
+
+
+# %% [markdown]
+# ## On seeds it never saw: the confirmation
+#
+# Everything above, and the study of 1 280 runs, is **exploration**: ten seeds, and readings (the
+# damping, the floor) chosen while looking at the curves they gave. A claim made that way has to
+# survive seeds it never saw. So the claims were frozen first (`studies/fig5-confirmation/PREREGISTRATION.md`,
+# committed before any run) and tested on seeds 1001-1020, disjoint from every seed used before. The
+# verdict table is written from the run records by `python -m granular.experiments.confirm`; we read
+# the committed one. Its intervals resample **whole seeds** (a cluster bootstrap: one seed is a
+# whole curve, so a seed is what gets resampled).
+
+# %%
+verdict = json.loads(repo_file("studies/fig5-confirmation/verdict.json").read_text())
+print(f"{'reading':48s} {'phase':13s} {'seeds':>5s} {'break':>6s} {'95 % (seeds)':>12s}  verdict")
+for row in verdict["rows"]:
+    fit = row.get("fit") or {}
+    if fit.get("seed_ci"):
+        ci = fit["seed_ci"]["c"]
+        print(f"{row['row']:48s} {row['phase']:13s} {len(row['seeds']):5d} {fit['hinge']['c']:6.2f} "
+              f"{ci[0]:5.2f}-{ci[1]:5.2f}   {fit['category']}")
+    else:
+        print(f"{row['row']:48s} {row['phase']:13s} {len(row.get('seeds', [])):5d}  (not enough whole seeds yet)")
+
+# %% [markdown]
+# ## What holds the pile up
+#
+# The angle is one number; the piles say why it changes. Every run of the confirmation records the
+# structure of its final pile (`result["structure"]`, `granular.analysis.structure.pile_structure`):
+# the contacts per grain $Z$, the fraction of contacts sliding at the Coulomb limit
+# ($|f_t| = \mu f_n$), the share of surface grains with such a contact (*sliding*; the others are
+# *locked* by geometry), the nematic order of the dimer axes, and the fabric anisotropy of the
+# contact normals. Here they are beside the angle, for the preset:
+
+# %%
+structure = json.loads(repo_file("studies/fig5-confirmation/structure.json").read_text())
+preset = structure.get("damping-1e4", [])
+panels = [("angle", "angle / deg"), ("z", "contacts per grain Z"), ("coulomb", "contacts at the Coulomb limit"),
+          ("surface.sliding", "surface grains sliding"), ("nematic", "nematic order S")]
+if preset:
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.0 * len(panels), 2.8), sharex=True)
+    for ax, (key, label) in zip(axes, panels):
+        pts = [(r["elongation"], r[key]["mean"], r[key]["sem"] or 0.0) for r in preset if r[key]["mean"] is not None]
+        if pts:
+            x, m, err = np.array(pts).T
+            ax.errorbar(x, m, yerr=err, marker="o", ms=3, capsize=2)
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("e / σ")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    save_figure(fig, "06_fig5_mechanism")
+    for r in preset:
+        print(f"e = {r['elongation']:.1f}: angle {r['angle']['mean']:5.2f} deg, Z {r['z']['mean']:.2f}, "
+              f"Coulomb {r['coulomb']['mean']:.2f}, surface sliding {r['surface.sliding']['mean']:.2f}, "
+              f"S {r['nematic']['mean'] if r['nematic']['mean'] is not None else float('nan'):.2f}  (n = {r['n']})")
+
+# %% [markdown]
+# **Reading the panels** (20 seeds per point; `docs/study.md`, *What holds the pile up*). Disks on the
+# paper's floor form a crystal templated by its σ/2 spheres: about 4.3 partners per grain, almost no
+# contact at the Coulomb limit, a locked surface. The pile stands by geometry. An elongation of 0.1 σ
+# breaks the crystal: the contact number falls to about 3.5, a fifth of the contacts slide at the
+# Coulomb limit, half the surface slides, and the angle falls (the dip). From 0.1 to 0.8 σ the pile
+# is held by friction at the Coulomb limit, while the dimers increasingly lie flat (the nematic order
+# rises), and the angle creeps up. Near $e = \sigma$ the notch sketched above becomes deep enough
+# to interlock: fewer contacts slide, the contact number rises again, and the angle rises. The dip
+# and the rise are the same mechanism seen twice: geometry that locks stands steeper than friction
+# that slides.
