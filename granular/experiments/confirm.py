@@ -315,7 +315,7 @@ def within_correlations(e, y, results, keys=STRUCTURE_KEYS, exclude=(0.0,)) -> d
     For every measure of ``keys``: the Pearson correlation of the angle with the measure after
     subtracting each elongation's mean from both (pooled over the elongations, leaving out those
     in ``exclude``: the disks, whose crystal is another mechanism), with the number of runs and an
-    approximate 95 % interval (Fisher's z, :math:`	anh(\operatorname{artanh} r \pm 1.96/\sqrt{n - 3 - L})`
+    approximate 95 % interval (Fisher's z, :math:`\tanh(\operatorname{artanh} r \pm 1.96/\sqrt{n - 3 - L})`
     with :math:`L` elongations). Across elongations the measures and the angle all change with e, so
     a correlation of the means says little; within an elongation the shape is fixed and only the
     pile differs.
