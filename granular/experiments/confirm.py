@@ -540,8 +540,10 @@ def main(argv=None) -> int:
             shutil.copyfile(out / "structure.png", root / "docs" / "figures" / "fig5_confirmation_structure.png")
         size = {k: v for k, v in tables.items() if k.startswith("N = ") or k == "damping-1e4"}
         if len(size) > 1:
-            figure_structure({("N = 300" if k == "damping-1e4" else k): v for k, v in size.items()},
-                             out / "structure_size.png")
+            if figure_structure({("N = 300" if k == "damping-1e4" else k): v for k, v in size.items()},
+                                out / "structure_size.png") and (root / "docs" / "figures").is_dir():
+                import shutil
+                shutil.copyfile(out / "structure_size.png", root / "docs" / "figures" / "fig5_size_structure.png")
         smd = size_markdown(rows, root, n_boot=a.boot)
         write_text_atomic(out / "size.md", smd)
         print(smd)
