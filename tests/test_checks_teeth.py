@@ -8,6 +8,7 @@ naming the check and the failing case, and that the twin without the bug passes 
 left out of the twins' runs to keep this file fast; every other check runs.
 """
 
+import os
 import warnings
 
 import numpy as np
@@ -306,6 +307,9 @@ def test_auto_fallback_warns_once_per_reason():
         for _ in range(3):
             _sim(OnceSpring(), "auto").run(steps=2)
     fallbacks = [w for w in caught if issubclass(w.category, EngineFallbackWarning)]
+    if os.environ.get("GRANULAR_NO_NUMBA"):   # (numba switched off by the user: the fallback is not news)
+        assert fallbacks == [], [str(w.message) for w in fallbacks]
+        return
     assert len(fallbacks) == 1, [str(w.message) for w in fallbacks]
     assert "engine='auto' chose numpy" in str(fallbacks[0].message)
     if numba_available()[0]:

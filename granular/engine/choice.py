@@ -9,6 +9,7 @@ import it, so the engine package has no import circle.
 from __future__ import annotations
 
 from ..errors import GranularError
+from ..settings import environment
 from .base import resolve_engine_name
 
 __all__ = ["EngineChoice", "warn_fallback"]
@@ -23,7 +24,8 @@ def warn_fallback(reason: str) -> bool:
 
     ``engine="auto"`` picks the compiled engine when it can; when it cannot, the run still works (on
     the numpy engine, several times slower), and this says why, once per distinct reason and
-    process, so that a sweep of a thousand runs warns once. Returns whether it warned.
+    process, so that a sweep of a thousand runs warns once (and not at all when ``GRANULAR_NO_NUMBA`` is
+    set: the user switched Numba off). Returns whether it warned.
     ``sim.engine_report()["engine_reason"]`` keeps the reason of every run.
 
     Example
@@ -124,7 +126,8 @@ class EngineChoice:
             raise GranularError("Simulation: engine='compiled' cannot run this scene: " + "; ".join(why)
                                 + ". Use engine='auto' (compiled where it can, numpy otherwise) or engine='numpy'")
         self.used, self.reason = "numpy", "engine='auto' chose numpy: " + "; ".join(why)
-        warn_fallback(self.reason)
+        if not environment("GRANULAR_NO_NUMBA"):      # (numba switched off by the user: nothing to tell them)
+            warn_fallback(self.reason)
         return "numpy"
 
     def engine(self, sim, name: str | None = None):
