@@ -936,7 +936,7 @@ class CompiledEngine(Engine):
                 self.seams = kernels.seam_tables(start, J, self.sb, st.n_bodies, threads, self.x, self.rad,
                                                  self.E, self.er, self.fA, self.fE)
             extra = (threads, self.seams)
-        compiled_before = len(kernels.run_steps.signatures)
+        compiled_before = len(kernels.run_steps.overloads)
         t_call = time.perf_counter()
         with _numba_threads(threads):
             out = kernels.run_steps(
@@ -948,7 +948,7 @@ class CompiledEngine(Engine):
                 self.fA, self.fE, self.M, self.reach, self.moving, self.WK, self.t_build,
                 self.lc, self.lp, self.smat, self.wmat, self.tab, self.roll, self.ulaw,
                 led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters, *extra)
-        if len(kernels.run_steps.signatures) > compiled_before:     # (this call compiled or loaded kernels)
+        if len(kernels.run_steps.overloads) > compiled_before:     # (this call compiled or loaded kernels)
             self.compile_seconds += time.perf_counter() - t_call
         status, done, t = int(out[0]), int(out[1]), float(out[2])
         self.lists = list(out[3:6])
