@@ -30,9 +30,11 @@ from __future__ import annotations
 import ast
 import pathlib
 import re
-import textwrap
+import shutil
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+#: planted examples, as text files (not test modules: nothing collects or scans them as tests)
+DATA = pathlib.Path(__file__).resolve().parent / "data"
 
 #: ("tests/file.py", "assert source") pairs allowed, with the reason
 ALLOWED: dict[tuple[str, str], str] = {}
@@ -193,54 +195,19 @@ def test_no_test_asserts_on_a_measured_time():
 
 
 def test_the_scan_catches_planted_timing_asserts(tmp_path):
+    """The planted module (``tests/data/planted_timing_asserts.txt``, kept out of the test modules) marks
+    every assert the scan must refuse with ``# refused``; the scan reports exactly those, in order."""
     bench = tmp_path / "benchmarks"
     bench.mkdir()
-    (bench / "probe.py").write_text(textwrap.dedent('''
-        import time
-        def probe(n):
-            t0 = time.perf_counter()
-            work(n)
-            t1 = time.perf_counter() - t0
-            return t1 / 2
-        def record(n):
-            t0 = time.perf_counter()
-            return {"seconds": time.perf_counter() - t0, "n": n}
-        '''))
+    shutil.copy(DATA / "planted_timer_benchmark.txt", bench / "probe.py")
     timers = timer_functions([bench / "probe.py"])
     assert timers == {("probe", "probe")}
     tests = tmp_path / "tests"
     tests.mkdir()
     planted = tests / "test_planted.py"
-    planted.write_text(textwrap.dedent('''
-        import time
-        from time import perf_counter as pc
-        import pytest
-        import probe
-
-        def test_a():
-            t = time.perf_counter()
-            build()
-            assert time.perf_counter() - t < 2.0
-            elapsed = pc() - t
-            rate = 100 / elapsed
-            assert rate > 50
-            assert elapsed > 0
-            assert elapsed == pytest.approx(1.0)
-
-        def test_b(rec, case):
-            assert 0.6 < probe.probe(1) < 1.6
-            assert rec["speedup_median"] > 1.4
-            assert rec["speedup_median"] > 0 and min(case["loop_seconds"]) >= 0
-            assert case["loop_seconds"] == sum(x for x in [1.0])
-            assert rec["n"] == 3 and probe.record(3)["n"] == 3
-
-        def test_c(proc):
-            deadline = time.monotonic() + 120
-            while proc.poll() is None:
-                assert time.monotonic() < deadline, "no run within 120 s"
-        '''))
+    source = (DATA / "planted_timing_asserts.txt").read_text()
+    planted.write_text(source)
+    want = [ln.split("# refused")[0].strip() for ln in source.splitlines() if ln.rstrip().endswith("# refused")]
+    assert len(want) == 6                       # (the planted module's six refused asserts)
     codes = [f.split(": ", 1)[1] for f in timing_asserts(planted, tmp_path, timers)]
-    assert codes == ["assert time.perf_counter() - t < 2.0", "assert rate > 50",
-                     "assert elapsed == pytest.approx(1.0)", "assert 0.6 < probe.probe(1) < 1.6",
-                     "assert rec['speedup_median'] > 1.4",
-                     "assert time.monotonic() < deadline, 'no run within 120 s'"], codes
+    assert codes == [ast.unparse(ast.parse(w)) for w in want], codes
