@@ -31,16 +31,19 @@ def warn_fallback(reason: str) -> bool:
     Example
     -------
     >>> import warnings
+    >>> from granular.settings import override
+    >>> override("GRANULAR_NO_NUMBA", "")            # (as without the variable, whatever the shell says)
     >>> with warnings.catch_warnings(record=True) as caught:
     ...     warnings.simplefilter("always")
     ...     first, again = warn_fallback("demo: no kernel"), warn_fallback("demo: no kernel")
     >>> first, again, caught[0].category.__name__
     (True, False, 'EngineFallbackWarning')
+    >>> override("GRANULAR_NO_NUMBA", None)
     """
     import warnings
 
     from ..errors import EngineFallbackWarning
-    if reason in _WARNED_FALLBACKS:
+    if reason in _WARNED_FALLBACKS or environment("GRANULAR_NO_NUMBA"):   # (Numba switched off by the user)
         return False
     _WARNED_FALLBACKS.add(reason)
     warnings.warn(f"{reason}. The run uses the numpy engine (correct, but slower); "
@@ -98,8 +101,12 @@ class EngineChoice:
         self.asked = resolve_engine_name(name)
         self.used = None
 
-    def choose(self, sim) -> str:
+    def choose(self, sim, warn: bool = True) -> str:
         """The engine the next run of ``sim`` uses (``"compiled"``, ``"numpy"`` or ``"reference"``); records why.
+
+        With ``warn`` (the default), ``engine="auto"`` falling back to numpy is warned about
+        (:func:`warn_fallback`, once per reason); ``warn=False`` only asks (the conformance checks do,
+        so that they neither print the warning nor use it up).
 
         Raises
         ------
@@ -126,7 +133,7 @@ class EngineChoice:
             raise GranularError("Simulation: engine='compiled' cannot run this scene: " + "; ".join(why)
                                 + ". Use engine='auto' (compiled where it can, numpy otherwise) or engine='numpy'")
         self.used, self.reason = "numpy", "engine='auto' chose numpy: " + "; ".join(why)
-        if not environment("GRANULAR_NO_NUMBA"):      # (numba switched off by the user: nothing to tell them)
+        if warn:
             warn_fallback(self.reason)
         return "numpy"
 

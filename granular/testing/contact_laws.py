@@ -679,14 +679,7 @@ def _engine_without_fallback(sim) -> None:
     a check must neither print it nor use it up, so that the user's own run of the law still says why
     it runs on numpy.
     """
-    if sim.engine != "auto":
-        return
-    from ..engine.base import numba_available
-    if not numba_available()[0]:
-        sim.engine = "numpy"
-        return
-    from ..engine.compiled import CompiledEngine
-    if CompiledEngine().unsupported(sim):
+    if sim.engine == "auto" and sim.engine_choice.choose(sim, warn=False) == "numpy":
         sim.engine = "numpy"
 
 
