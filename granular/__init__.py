@@ -3,7 +3,8 @@
 The public names, by role:
 
 * state and running: :class:`Simulation`, :class:`State`
-* grains: :class:`Disk`, :class:`Dimer`, :class:`RigidChain`, :class:`Cluster`, :func:`dimer_population`
+* grains: :class:`Disk`, :class:`Dimer`, :class:`RigidChain`, :class:`Cluster`, :func:`dimer_population`,
+  :func:`disk_population` with :class:`BidisperseDiameters`, :class:`UniformDiameters`, :class:`LogNormalDiameters`
 * contact laws: :class:`GallasSokolowski`, :class:`LinearSpringDashpot`, :class:`HertzMindlin`,
   :class:`RollingResistance`, :class:`MaterialTable`
 * walls: :class:`FlatWall`, :class:`RoughWall`, :class:`SphereWall`, :class:`Rotation`, :class:`Translation`
@@ -18,7 +19,8 @@ from .contact_laws import (ContactLaw, GallasSokolowski, HertzMindlin, LinearSpr
                            RollingResistance, ScalarLaw)
 from .contacts import Contacts
 from .errors import GranularError, GranularWarning, SimulationDiverged
-from .grains import Cluster, Dimer, Disk, Grain, RigidChain, dimer_population
+from .grains import (BidisperseDiameters, Cluster, Dimer, Disk, Grain, LogNormalDiameters, RigidChain,
+                     UniformDiameters, dimer_population, disk_population)
 from .integrators import (ExplicitEuler, GearPredictorCorrector, Integrator, SymplecticEuler,
                           VelocityVerlet)
 from ._malloc import tune_allocator
@@ -29,6 +31,7 @@ from .walls import FlatWall, RoughWall, Rotation, SphereWall, Static, Translatio
 __all__ = [
     "Simulation", "State", "Contacts",
     "Grain", "Disk", "Dimer", "RigidChain", "Cluster", "dimer_population",
+    "disk_population", "BidisperseDiameters", "UniformDiameters", "LogNormalDiameters",
     "ContactLaw", "GallasSokolowski", "LinearSpringDashpot", "HertzMindlin", "RollingResistance",
     "MaterialTable", "ScalarLaw",
     "Wall", "FlatWall", "RoughWall", "SphereWall", "Static", "Rotation", "Translation",

@@ -22,6 +22,13 @@ mass acts on :math:`m_c = (1/m + a^2/I)^{-1} < m`, a classic cause of unstable r
 elongated grains), and the stability limit is measured at each contact's damping ratio
 (:func:`~granular.integrators.stability.stability_limit_at`).
 
+In a mixture of sizes (:func:`~granular.grains.disk_population`) the step follows the smallest
+grain. Each template is judged meeting a grain like itself: for a linear spring
+:math:`\omega_0^2 = k\,(1/m_i + 1/m_j)`, and a small grain meeting a large one
+(:math:`m_j > m_i`) has :math:`1/m_i + 1/m_j < 2/m_i`, a longer contact than two small grains
+meeting; so the stiffest contact of a bidisperse scene is the small-small one, and its
+recommended step is the one of a scene of the small grains alone.
+
 Example
 -------
 >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
@@ -74,7 +81,9 @@ class TimeStepAdvisor:
         Over the grain templates: ``radius`` is the smallest site radius, ``contact_mass`` is
         :math:`m_c = (1/m + a^2/I)^{-1}` with :math:`a` the bounding radius (:math:`m` for a disk),
         halved for two such grains meeting (a wall has infinite mass), and ``omega0`` is the law's
-        ``critical_frequency(mass, radius, contact_mass)``.
+        ``critical_frequency(mass, radius, contact_mass)``. Pairs of different templates are not
+        tried: their reduced mass lies above the lighter one's :math:`m_c/2`, so with several sizes
+        the lightest (smallest) template meeting its like sets the step (see the module docstring).
 
         Raises
         ------

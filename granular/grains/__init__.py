@@ -7,6 +7,7 @@ r"""Grains: rigid clusters of glued disks (Gallas & Sokolowski 1993, Fig. 1).
 :class:`Dimer`             two disks ``elongation`` apart (Fig. 1c, the paper's grain)
 :class:`Cluster`           any layout; :meth:`Cluster.trimer` (Fig. 1b)
 :func:`dimer_population`   ``n`` dimers of class A, B, C or D (:data:`GRAIN_CLASSES`)
+:func:`disk_population`    ``n`` polydisperse disks (:class:`BidisperseDiameters`, ...)
 :func:`union_properties`   exact area, centroid, second moment of a union of disks
 :func:`sum_properties`     the same for the naive sum of disks (overlaps twice)
 =========================  ====================================================
@@ -26,7 +27,9 @@ Example
 
 from granular.grains.base import MASS_MODELS, Grain
 from granular.grains.geometry import UnionProperties, boundary_arcs, sum_properties, union_properties
-from granular.grains.populations import GRAIN_CLASSES, dimer_population
+from granular.grains.populations import (GRAIN_CLASSES, BidisperseDiameters, DiameterDistribution,
+                                        LogNormalDiameters, UniformDiameters, dimer_population,
+                                        disk_population)
 from granular.grains.shapes import Cluster, Dimer, Disk, RigidChain
 
 __all__ = [
@@ -36,6 +39,11 @@ __all__ = [
     "Dimer",
     "Cluster",
     "dimer_population",
+    "disk_population",
+    "DiameterDistribution",
+    "BidisperseDiameters",
+    "UniformDiameters",
+    "LogNormalDiameters",
     "GRAIN_CLASSES",
     "MASS_MODELS",
     "UnionProperties",
