@@ -70,7 +70,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .checkpoint_file import (FORMAT_VERSION, Autosave, _build, _classes, build_grain, _STATE_FIELDS, latest_checkpoint,
+from .checkpoint_file import (FORMAT_VERSION, Autosave, _build, _classes, attach_actions, build_grain, _STATE_FIELDS,
+                              latest_checkpoint,
                               periodic_save, previous_path, read_checkpoint, remove_checkpoint, save_checkpoint)
 from .errors import GranularError
 from .simulation import Simulation
@@ -116,6 +117,7 @@ def load_checkpoint(path, *, classes: dict | None = None):
         "engine_order": arrays["engine_order"] if "engine_order" in arrays else None})
     sim.sort_curve = header.get("sort_curve", sim.sort_curve)
     sim.checkpoint_extra = header.get("extra", {})
+    attach_actions(sim, header.get("actions", []), classes)      # (sinks and sources, with their records)
     return sim
 
 

@@ -155,6 +155,32 @@ def _build(spec, classes):
     return spec
 
 
+# ------------------------------------------------------------------------------------------ actions
+def action_specs(sim) -> list:
+    """``[{"action": spec, "every": n, "state": record}]`` for the actions of ``sim`` that have a ``spec()``.
+
+    An action without one (a user's function) is not stored: attach it again after loading.
+    """
+    from .io import to_jsonable
+    return [{"action": a.spec(), "every": int(every), "state": to_jsonable(a.state_dict())}
+            for a, every in sim.actions if hasattr(a, "spec") and hasattr(a, "state_dict")]
+
+
+def attach_actions(sim, saved: list, classes: dict | None = None) -> None:
+    """Build the actions of a checkpoint's ``actions`` (:func:`action_specs`) again and attach them to ``sim``."""
+    from .flow import ACTIONS
+    known = {**ACTIONS, **(classes or {})}
+    for entry in saved:
+        name = entry["action"]["__class__"]
+        cls = known.get(name)
+        if cls is None or not hasattr(cls, "from_spec"):
+            raise GranularError(f"load_checkpoint: unknown action class {name!r} in the file; import it and pass "
+                                "classes={name: cls} (it needs from_spec and load_state_dict)")
+        action = cls.from_spec(entry["action"])
+        action.load_state_dict(entry.get("state") or {})
+        sim.act(action, every=int(entry["every"]))
+
+
 # ------------------------------------------------------------------------------------------ grain templates
 def grain_spec(grain) -> dict:
     """A grain template as ``{"__class__": name, "params": {...}}``: its own constructor parameters, exactly.
@@ -286,6 +312,8 @@ def save_checkpoint(sim, path, *, extra: dict | None = None, keep_previous: bool
         "energy_ledger": bool(sim.energy_ledger), "ledger": d["ledger"],
         # the compiled engine's space order (granular.engine.order): its settings; the order is arrays["engine_order"]
         "sort": bool(sim.sort), "resort_every": int(sim.resort_every), "sort_curve": sim.sort_curve,
+        # the actions of the run loop (granular.flow: sinks, sources) that can be built again, with their records
+        "actions": action_specs(sim),
     }
     arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
     path = Path(path)

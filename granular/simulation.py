@@ -74,7 +74,7 @@ from .diagnostics import DivergenceMonitor, check_initial_overlaps
 from .checkpoint_file import STATE_ARRAYS
 from .engine.base import resolve_threads
 from .engine.choice import EngineChoice
-from .engine.committed import CommittedState, normalized_memory
+from .engine.committed import CommittedState, normalized_memory, rekey_memory
 from .errors import GranularError, check_array, check_positive
 from .grains.placement import check_placement, template_sites
 from .integrators import get_integrator
@@ -222,6 +222,8 @@ class Simulation:
         #: the divergence checks every engine feeds (:class:`~granular.diagnostics.DivergenceMonitor`)
         self.monitor = DivergenceMonitor(max_overlap)
         self.observers: list[tuple[Callable, int]] = []
+        #: the actions that change the scene during a run, ``(action, every)`` (see :meth:`act`)
+        self.actions: list[tuple[Callable, int]] = []
         self.n_evaluations = 0
         #: neighbour-list builds of this simulation's runs (booked by the run loop from the engines' reports)
         self.neighbour_builds = 0
@@ -261,6 +263,8 @@ class Simulation:
         n = pos.shape[0]
         if n == 0:
             return np.zeros(0, np.int64)
+        n_sites_before = self.state.n_sites
+        memory = self.committed.memory() if n_sites_before else None   # (read before the sites change)
         ids: dict[int, int] = {id(g): k for k, g in enumerate(self.grains)}
         tmpl = np.empty(n, np.int64)
         for k, g in enumerate(glist):  # setup only: one dict lookup per grain
@@ -278,7 +282,92 @@ class Simulation:
         self._checked = False   # new grains: check initial overlaps again
         self.engine_order = None  # (the compiled engine sorts the new set of bodies)
         self._invalidate()
+        if memory and any(len(keys) for keys, _ in memory.values()):   # pair keys i * n_sites + j: re-key
+            self._load_rekeyed(memory, np.arange(n_sites_before))
         return bodies
+
+    def remove_grains(self, bodies) -> None:
+        """Remove bodies (grains) from the scene: a sink (:class:`granular.flow.Sink`) or a user's own cut.
+
+        The bodies after them move down (body ``b`` becomes ``b`` minus the number of removed
+        bodies before it), with their sites; the contact memory of the contacts that remain is kept
+        (re-keyed, :func:`~granular.engine.committed.rekey_memory`), the contacts of the removed
+        grains are forgotten, and every engine takes the new scene in at its next step
+        (``scene_version`` grows). With the energy ledger on, the kinetic energy of the removed
+        grains and the elastic energy of their contacts are booked as ``removed``, so the books keep
+        balancing. The integrator's history restarts (as after any change of the scene).
+
+        Parameters
+        ----------
+        bodies : int or (n,) array_like of int
+            Body indices in ``[0, n_bodies)``; repeats are removed once; empty removes nothing.
+
+        Example
+        -------
+        >>> from granular import Simulation, Disk
+        >>> sim = Simulation()
+        >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.0], [2.0, 0.0], [4.0, 0.0]])
+        >>> sim.remove_grains([0])
+        >>> sim.state.n_bodies, sim.state.q[0].tolist()
+        (2, [2.0, 4.0])
+        """
+        st = self.state
+        nb = st.n_bodies
+        raw = np.asarray(bodies)
+        if raw.dtype.kind not in "iu" and raw.size:
+            raise GranularError(f"Simulation.remove_grains: bodies must be integer body indices, got {bodies!r}; "
+                                "pass e.g. [0, 3]")
+        gone = np.unique(raw.astype(np.int64).ravel())
+        if gone.size == 0:
+            return
+        if gone[0] < 0 or gone[-1] >= nb:
+            raise GranularError(f"Simulation.remove_grains: body indices must be in [0, {nb}), got "
+                                f"[{gone[0]}, {gone[-1]}]; pass indices of existing bodies")
+        keep_b = np.ones(nb, bool)
+        keep_b[gone] = False
+        keep_s = keep_b[st.site_body]
+        books_open = self.energy_ledger and self.ledger.started
+        if books_open:
+            elastic_before = sum(self._numpy.elastic_energy())
+            kinetic = books.kinetic_energy_of(st, ~keep_b & ~st.fixed)
+        memory = self.committed.memory()                 # (read before the sites change)
+        site_map = np.where(keep_s, np.cumsum(keep_s) - 1, -1)
+        body_map = np.cumsum(keep_b) - 1
+        st.q, st.v = np.ascontiguousarray(st.q[:, keep_b]), np.ascontiguousarray(st.v[:, keep_b])
+        st.mass, st.inertia, st.fixed = st.mass[keep_b], st.inertia[keep_b], st.fixed[keep_b]
+        st.site_body = body_map[st.site_body[keep_s]]
+        st.site_offset, st.site_radius = st.site_offset[:, keep_s], st.site_radius[keep_s]
+        st.site_material, st.site_pos = st.site_material[keep_s], st.site_pos[:, keep_s]
+        self.body_grain = self.body_grain[keep_b]
+        self.engine_order = None
+        self._invalidate()
+        self._load_rekeyed(memory, site_map)
+        if books_open:
+            elastic_after = sum(self._numpy.elastic_energy()) if st.n_bodies else 0.0
+            self.ledger.removed += kinetic + elastic_before - elastic_after
+            if self.ledger.end_kinetic is not None:      # booked above, not an outside change
+                self.ledger.end_kinetic = self.kinetic_energy()
+
+    def _load_rekeyed(self, memory: dict, site_map) -> None:
+        """Commit ``memory`` re-keyed for the sites now (``site_map``: old site -> new site or -1)."""
+        ne = {w.name: w.n_elements for w in self._walls}
+        self.load_contact_memory(rekey_memory(memory, site_map, self.state.n_sites, ne))
+
+    def act(self, action: Callable[["Simulation"], None], every: int = 1) -> None:
+        """Call ``action(sim)`` after every ``every``-th step, before that step's checkpoint and observers.
+
+        An action may change the scene (a :class:`~granular.flow.Sink` removes grains, a
+        :class:`~granular.flow.Source` inserts them); the engine takes the change in before the
+        next step, and a checkpoint of that step already holds it. Actions run in the order they
+        were added; :attr:`actions` lists them as ``(action, every)``, and a checkpoint stores
+        those that have a ``spec()`` (see :mod:`granular.flow`).
+        """
+        if not callable(action):
+            raise GranularError(f"Simulation.act: action must be callable, got {action!r}")
+        if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+            raise GranularError(f"Simulation.act: every must be a positive int (steps), got {every!r}; "
+                                "pass e.g. every=100")
+        self.actions.append((action, int(every)))
 
     def add_wall(self, wall: Wall) -> Wall:
         """Add a wall; returns it."""
@@ -821,7 +910,7 @@ class Simulation:
             while left > 0:
                 # ---- the next event: an observer, a checkpoint, a check the engine leaves to us, the engine's own
                 n = min(left, chunk)
-                for _, every in self.observers:
+                for _, every in self.observers + self.actions:
                     n = min(n, every - st.step % every)
                 if checkpoint_every is not None:
                     n = min(n, checkpoint_every - st.step % checkpoint_every)
@@ -840,6 +929,12 @@ class Simulation:
                     self.monitor.check(self)          # raises SimulationDiverged (a runaway candidate may pass)
                 if own is not None and report.steps == own:
                     engine.at_event(self)             # (the compiled engine's re-sort)
+                acts = [a for a, every in self.actions if st.step % every == 0] if self.actions else None
+                if acts:                              # (grains in and out: before this step's checkpoint)
+                    st.update_sites()
+                    for act in acts:
+                        act(self)
+                    engine.resume(self)
                 if checkpoint_every is not None and st.step % checkpoint_every == 0:
                     self.monitor.check(self)          # never save a diverged state
                     st.update_sites()

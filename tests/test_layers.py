@@ -9,7 +9,7 @@ layer                  modules
 experiments            ``granular.experiments`` (the paper's scene, runs, sweeps, studies, CLI)
 protocols & analysis   ``protocols``, ``analysis``, ``plotting``, ``plotting_forces``, ``animation``,
                        ``trajectory``, ``checkpoint``, ``warmup``
-driver                 ``simulation``, ``diagnostics``, ``checkpoint_file``, ``timestep``
+driver                 ``simulation``, ``diagnostics``, ``checkpoint_file``, ``timestep``, ``flow``
 engines                ``engine`` (reference, numpy, compiled, and the choice between them)
 physics plug-ins       ``grains``, ``contact_laws``, ``walls``, ``integrators``, ``neighbors``,
                        ``ledger``, ``contacts``, ``state``
@@ -42,7 +42,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 LAYERS = (
     ("experiments",),
     ("protocols", "analysis", "plotting", "plotting_forces", "animation", "trajectory", "checkpoint", "warmup"),
-    ("simulation", "diagnostics", "checkpoint_file", "timestep"),
+    ("simulation", "diagnostics", "checkpoint_file", "timestep", "flow"),
     ("engine",),
     ("grains", "contact_laws", "walls", "integrators", "neighbors", "ledger", "contacts", "state"),
     ("errors", "io", "_malloc", "_version", "settings", "_progress"),

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["CommittedState", "normalized_memory"]
+__all__ = ["CommittedState", "normalized_memory", "rekey_memory"]
 
 
 def normalized_memory(memory: dict, k: int, kinds=()) -> dict:
@@ -54,6 +54,55 @@ def normalized_memory(memory: dict, k: int, kinds=()) -> dict:
     for kind in kinds:
         if kind not in out:
             out[kind] = (np.zeros(0, np.int64), np.zeros((k, 0)))
+    return out
+
+
+def rekey_memory(memory: dict, site_map, n_sites: int, n_elements: dict) -> dict:
+    r"""``memory`` with its keys rewritten for a new set of sites (grains added or removed), fresh arrays.
+
+    A :data:`~granular.engine.base.ContactMemory` keys a site pair by :math:`i\,n_s + j` and a wall
+    contact by :math:`s\,n_e + e`, so the keys change when the number of sites :math:`n_s` does,
+    even for the pairs that stay. ``site_map`` ``(n_sites_old,)`` int64 gives each old site's new
+    index, or -1 for a site that is gone; it must keep the order of the sites that stay (so
+    :math:`i < j` stays :math:`i' < j'`). Entries of gone sites are dropped, the others keep their
+    memory under their new keys.
+
+    Parameters
+    ----------
+    memory : ContactMemory
+        ``{kind: (keys, history)}``, ``"site"`` and the walls' names.
+    site_map : (n_sites_old,) int64
+    n_sites : int
+        The number of sites after the change.
+    n_elements : dict
+        ``{wall name: wall.n_elements}`` for the wall kinds of ``memory``.
+
+    >>> import numpy as np
+    >>> mem = {"site": (np.array([0 * 3 + 2, 1 * 3 + 2]), np.array([[0.1, 0.2]])),   # pairs (0, 2), (1, 2)
+    ...        "floor": (np.array([1, 2]), np.array([[0.3, 0.4]]))}                   # sites 1, 2 on the floor
+    >>> out = rekey_memory(mem, np.array([-1, 0, 1]), 2, {"floor": 1})               # site 0 removed
+    >>> out["site"][0].tolist(), out["site"][1].tolist(), out["floor"][0].tolist()    # (1, 2) -> (0, 1)
+    ([1], [[0.2]], [0, 1])
+    """
+    site_map = np.asarray(site_map, np.int64)
+    n_old = site_map.shape[0]
+    out = {}
+    for kind, (keys, hist) in memory.items():
+        keys = np.asarray(keys, np.int64)
+        hist = np.atleast_2d(np.asarray(hist, np.float64))             # (k, m)
+        if kind == "site":
+            i, j = (keys // n_old, keys % n_old) if n_old else (keys, keys)
+            ni, nj = site_map[i], site_map[j]
+            keep = (ni >= 0) & (nj >= 0)
+            new = ni[keep] * np.int64(n_sites) + nj[keep]
+        else:
+            ne = np.int64(n_elements[kind])
+            site, elem = keys // ne, keys % ne
+            ns = site_map[site]
+            keep = ns >= 0
+            new = ns[keep] * ne + elem[keep]
+        order = np.argsort(new, kind="stable")
+        out[kind] = (new[order], hist[:, keep][:, order])
     return out
 
 
