@@ -107,6 +107,7 @@ nav:
       - Engines: concepts/engines.md
       - Contact laws: concepts/contact-laws.md
       - Grains: concepts/grains.md
+      - Mixtures of sizes, grains in and out: concepts/populations-and-flow.md
       - Walls: concepts/walls.md
       - Integrators: concepts/integrators.md
       - Protocols: concepts/protocols.md
