@@ -77,6 +77,8 @@ def rekey_memory(memory: dict, site_map, n_sites: int, n_elements: dict) -> dict
     n_elements : dict
         ``{wall name: wall.n_elements}`` for the wall kinds of ``memory``.
 
+    Example
+    -------
     >>> import numpy as np
     >>> mem = {"site": (np.array([0 * 3 + 2, 1 * 3 + 2]), np.array([[0.1, 0.2]])),   # pairs (0, 2), (1, 2)
     ...        "floor": (np.array([1, 2]), np.array([[0.3, 0.4]]))}                   # sites 1, 2 on the floor

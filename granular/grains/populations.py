@@ -603,7 +603,7 @@ class LogNormalDiameters(DiameterDistribution):
 _DISK_KEYWORDS = frozenset({"density", "material"})
 
 
-def disk_population(n, diameters, *, rng=None, **grain_kwargs) -> list[Disk]:
+def disk_population(n, diameters, *, rng=None, density=None, material=0, **unknown) -> list[Disk]:
     r"""Build ``n`` disks with diameters drawn from ``diameters`` and one areal density.
 
     Each disk has mass :math:`m = \rho\pi d^2/4` and moment of inertia :math:`I = m d^2/8`
@@ -623,6 +623,9 @@ def disk_population(n, diameters, *, rng=None, **grain_kwargs) -> list[Disk]:
         different sizes with one mass would have different densities.
     material : int, default 0
         The material index of every disk.
+    **unknown
+        Refused with a clear error (a ``mass``: grains of different sizes with one mass would have
+        different densities; pass ``density``).
 
     Returns
     -------
@@ -643,7 +646,7 @@ def disk_population(n, diameters, *, rng=None, **grain_kwargs) -> list[Disk]:
     if isinstance(n, bool) or not isinstance(n, Integral) or not 0 <= n <= MAX_POPULATION:
         raise GranularError(f"{owner}: n must be an integer in [0, {MAX_POPULATION:_}], got {n!r}; "
                             "pass the number of disks")
-    unknown = sorted(set(grain_kwargs) - _DISK_KEYWORDS)
+    unknown = sorted(unknown)
     if unknown:
         hint = (" (disks of different sizes share one areal density; pass density= instead of a mass)"
                 if "mass" in unknown else "")
@@ -666,6 +669,6 @@ def disk_population(n, diameters, *, rng=None, **grain_kwargs) -> list[Disk]:
     for dk in d.tolist():
         grain = cache.get(dk)
         if grain is None:
-            grain = cache[dk] = Disk(dk, **grain_kwargs)
+            grain = cache[dk] = Disk(dk, density=density, material=material)
         grains.append(grain)
     return grains
