@@ -360,7 +360,8 @@ class Simulation:
         :class:`~granular.flow.Source` inserts them); the engine takes the change in before the
         next step, and a checkpoint of that step already holds it. Actions run in the order they
         were added; :attr:`actions` lists them as ``(action, every)``, and a checkpoint stores
-        those that have a ``spec()`` (see :mod:`granular.flow`).
+        those that have a ``spec()`` (see :mod:`granular.flow`). A run whose actions remove the last
+        grain ends at that step, on every engine (``state.step`` and ``t`` say where).
         """
         if not callable(action):
             raise GranularError(f"Simulation.act: action must be callable, got {action!r}")
@@ -934,6 +935,8 @@ class Simulation:
                     st.update_sites()
                     for act in acts:
                         act(self)
+                    if st.n_bodies == 0:              # the last grain left: the run ends here (see act)
+                        break
                     engine.resume(self)
                 if checkpoint_every is not None and st.step % checkpoint_every == 0:
                     self.monitor.check(self)          # never save a diverged state

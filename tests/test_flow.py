@@ -179,6 +179,22 @@ def test_checkpoint_after_a_removal_resumes_bit_exact(engine, tmp_path):
     assert (again.steps, again.counts, again.masses) == (ref_sink.steps, ref_sink.counts, ref_sink.masses)
 
 
+def test_a_run_ends_when_the_last_grain_has_left():
+    ends = {}
+    for engine in ["numpy"] + (["compiled"] if numba_available()[0] else []):
+        sim = Simulation(law=law(), engine=engine)
+        sim.add_grains(Disk(1.0, mass=2.0), [[0.0, 0.0]])
+        sink = Sink((-5.0, 5.0, -50.0, -2.0))
+        sim.act(sink, every=10)
+        sim.run(until=2.0)
+        # free fall: y = -g t^2 / 2 reaches -2 at t = sqrt(4 / g) = 0.639; removed at the next multiple of 10 steps
+        t_cross = np.sqrt(4.0 / 9.81)
+        assert sim.state.n_bodies == 0 and sink.removed_mass == 2.0
+        assert t_cross <= sim.t < t_cross + 10 * sim.dt + 1e-12 and sim.state.step % 10 == 0
+        ends[engine] = (sim.state.step, sim.t)
+    assert len(set(ends.values())) == 1
+
+
 # ====================================================================== the source
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_source_inserts_without_overlaps(seed):
