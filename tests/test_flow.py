@@ -86,6 +86,19 @@ def test_removing_a_far_grain_leaves_the_others_unchanged(engine):
     np.testing.assert_allclose(a.state.v, b.state.v, rtol=0, atol=1e-12)
 
 
+def test_the_reference_engine_follows_a_removal():
+    """The textbook engine (the oracle of check_engine) and the numpy engine agree across a removal."""
+    a, b = pile("reference"), pile("numpy")
+    for sim in (a, b):
+        sim.run(steps=300)
+        sim.remove_grains([0, 2])
+        sim.run(steps=300)
+    assert a.state.n_bodies == b.state.n_bodies == 2
+    np.testing.assert_allclose(a.state.q, b.state.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.state.v, b.state.v, rtol=0, atol=1e-12)
+    assert pair_memory(a).keys() == pair_memory(b).keys()
+
+
 def test_remove_grains_books_the_energy_that_leaves():
     sim = Simulation(law=law(), walls=[FlatWall((-10.0, 0.0), (30.0, 0.0), name="floor")])
     sim.add_grains(disk_population(30, BidisperseDiameters(1.0, 1.4, 0.5), rng=3),
