@@ -129,6 +129,7 @@ nav:
       - Write an integrator: how-to/write-an-integrator.md
       - Write a protocol: how-to/write-a-protocol.md
       - Look at a run in OVITO: how-to/look-at-a-run-in-ovito.md
+      - Measure stresses and wall forces: how-to/measure-stresses-and-wall-forces.md
   - Teaching with granular: teaching.md
   - The paper: paper.md
   - Running the experiment: experiment.md

@@ -7,7 +7,7 @@ import modules of its own layer and of the layers below it, never of a layer abo
 layer                  modules
 =====================  ======================================================================
 experiments            ``granular.experiments`` (the paper's scene, runs, sweeps, studies, CLI)
-protocols & analysis   ``protocols``, ``analysis``, ``plotting``, ``plotting_forces``, ``animation``,
+protocols & analysis   ``protocols``, ``analysis``, ``plotting``, ``plotting_forces``, ``plotting_fields``, ``animation``,
                        ``trajectory``, ``checkpoint``, ``warmup``
 driver                 ``simulation``, ``diagnostics``, ``checkpoint_file``, ``timestep``
 engines                ``engine`` (reference, numpy, compiled, and the choice between them)
@@ -41,7 +41,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 #: the layers, highest first (modules of one layer may import each other)
 LAYERS = (
     ("experiments",),
-    ("protocols", "analysis", "plotting", "plotting_forces", "animation", "trajectory", "checkpoint", "warmup"),
+    ("protocols", "analysis", "plotting", "plotting_forces", "plotting_fields", "animation", "trajectory", "checkpoint",
+     "warmup"),
     ("simulation", "diagnostics", "checkpoint_file", "timestep"),
     ("engine",),
     ("grains", "contact_laws", "walls", "integrators", "neighbors", "ledger", "contacts", "state"),

@@ -16,9 +16,12 @@ on arrays (positions and radii, e.g. ``sim.state.site_pos`` and
 :func:`contact_pairs`           distinct touching body pairs; :func:`partner_counts`
 ==============================  ===================================================
 
-Two submodules are imported on demand: :mod:`granular.analysis.order` (hexatic order, Voronoi local
-packing fraction and :math:`g(r)` with freud, ``pip install "granular[io]"``) and
-:mod:`granular.analysis.forces` (the contact force network, for force-chain pictures).
+These submodules are imported on demand: :mod:`granular.analysis.order` (hexatic order, Voronoi local
+packing fraction and :math:`g(r)` with freud, ``pip install "granular[io]"``),
+:mod:`granular.analysis.forces` (the contact force network, for force-chain pictures),
+:mod:`granular.analysis.stress` (the stress tensor of a box, a region or every grain, and its
+recorder), :mod:`granular.analysis.wall_forces` (forces and torques on the walls, the pressure on a
+segment, and their recorder) and :mod:`granular.analysis.coarse_grain` (continuum fields on a grid).
 
 Example
 -------

@@ -160,6 +160,8 @@ class ContactRecords:
         Index into ``sim.walls`` of the wall of a grain-wall contact, -1 for a grain-grain contact.
     torque : (m,) float64
         Extra (rolling) torque the law exerts on the body [force length] (0 for most laws).
+    normal : (2, m) float64
+        Unit contact normal pointing from the body to its partner (a wall: into the wall).
     """
 
     body: np.ndarray
@@ -168,6 +170,7 @@ class ContactRecords:
     center: np.ndarray
     wall: np.ndarray
     torque: np.ndarray
+    normal: np.ndarray
 
     def __len__(self) -> int:
         return self.body.shape[0]
@@ -223,24 +226,27 @@ def contact_records(sim, walls: bool = True) -> ContactRecords:
         if cs.kind == "site":
             bj = np.asarray(c.body_j, np.int64)
             aj = np.vstack([c.axj, c.ayj]).astype(float)
+            nn = np.vstack([nx, ny])
             parts.append((np.concatenate([bi, bj]), np.hstack([np.vstack([fx, fy]), -np.vstack([fx, fy])]),
-                          np.hstack([ai, aj]), np.full(2 * n, -1, np.int64), np.concatenate([tq, -tq])))
+                          np.hstack([ai, aj]), np.full(2 * n, -1, np.int64), np.concatenate([tq, -tq]),
+                          np.hstack([nn, -nn])))
         else:
-            parts.append((bi, np.vstack([fx, fy]), ai, np.full(n, names[cs.kind], np.int64), tq))
+            parts.append((bi, np.vstack([fx, fy]), ai, np.full(n, names[cs.kind], np.int64), tq, np.vstack([nx, ny])))
     if not parts:
         z2 = np.zeros((2, 0))
-        return ContactRecords(np.zeros(0, np.int64), z2, z2.copy(), z2.copy(), np.zeros(0, np.int64), np.zeros(0))
+        return ContactRecords(np.zeros(0, np.int64), z2, z2.copy(), z2.copy(), np.zeros(0, np.int64), np.zeros(0),
+                              z2.copy())
     body = np.concatenate([p[0] for p in parts])
     return ContactRecords(body=body, force=np.hstack([p[1] for p in parts]), branch=np.hstack([p[2] for p in parts]),
                           center=np.array(st.q[:2, body], float), wall=np.concatenate([p[3] for p in parts]),
-                          torque=np.concatenate([p[4] for p in parts]))
+                          torque=np.concatenate([p[4] for p in parts]), normal=np.hstack([p[5] for p in parts]))
 
 
 def body_moments(records: ContactRecords, n_bodies: int) -> np.ndarray:
     r"""The stress moment :math:`M^b = -\sum_{c\in b} \mathbf F\otimes\mathbf a` of every body, ``(n_bodies, 2, 2)``.
 
     >>> r = ContactRecords(np.array([0, 1]), np.array([[-1.0, 1.0], [0.0, 0.0]]), np.array([[0.5, -0.5], [0.0, 0.0]]),
-    ...                    np.zeros((2, 2)), np.array([-1, -1]), np.zeros(2))
+    ...                    np.zeros((2, 2)), np.array([-1, -1]), np.zeros(2), np.array([[1.0, -1.0], [0.0, 0.0]]))
     >>> body_moments(r, 2)[:, 0, 0].tolist()
     [0.5, 0.5]
     """

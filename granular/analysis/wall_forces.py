@@ -15,8 +15,9 @@ origin for a static or translating wall): for a wall that turns, the torque its 
 
 The wall's **axes**: :math:`\hat u` along the wall, from ``start`` to ``end`` (a sphere wall without
 them: the principal axis of its spheres), and the normal :math:`\hat\nu`, perpendicular to
-:math:`\hat u` and pointing *from the grains into the wall* (the side of the centre of mass of the
-free bodies). Then
+:math:`\hat u` and pointing *from the grains into the wall*: the side its contacts touch it from
+(the sum of their contact normals), or without contacts the side of the centre of mass of the free
+bodies. Then
 
 * the **normal force** :math:`N = \mathbf F^{\text{wall}}\cdot\hat\nu` [force], positive when the grains
   push on the wall;
@@ -99,12 +100,14 @@ class WallForce:
     t: float
 
 
-def wall_axes(sim, wall) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def wall_axes(sim, wall, records=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r"""``(origin, u, nu)``: the wall's start, its unit direction and its inward unit normal, world frame, now.
 
     ``origin`` is where the arc length :math:`s` along the wall is zero (``start``; for a sphere
-    wall without it, its first sphere along :math:`\hat u`); :math:`\hat\nu \perp \hat u` points away
-    from the centre of mass of the free bodies (from the grains into the wall).
+    wall without it, its first sphere along :math:`\hat u`); :math:`\hat\nu \perp \hat u` points from
+    the grains into the wall: along the sum of the contact normals of the wall's contacts
+    (``records``, from :func:`~granular.analysis.stress.contact_records`; computed if not given), or,
+    without contacts, away from the centre of mass of the free bodies.
 
     >>> from granular import Simulation, Disk, FlatWall
     >>> sim = Simulation(walls=[FlatWall((0.0, 0.0), (0.0, 5.0), name="left")])
@@ -132,9 +135,15 @@ def wall_axes(sim, wall) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         origin = c + s.min() * u
     u = u / np.hypot(*u)
     nu = np.array([-u[1], u[0]])
+    if records is None:
+        records = contact_records(sim, walls=True)
+    side = float(np.sum(nu @ records.normal[:, records.wall == _wall_index(sim, w)]))
     st = sim.state
     free = ~st.fixed
-    if free.any():
+    if side != 0.0:
+        if side < 0:
+            nu = -nu
+    elif free.any():
         com = st.q[:2, free] @ st.mass[free] / st.mass[free].sum()
         if (com - origin) @ nu > 0:
             nu = -nu
@@ -182,7 +191,7 @@ def wall_forces(sim, about=None) -> dict[str, WallForce]:
         F = fw[:, m].sum(axis=1)
         dx, dy = p[0, m] - o[0], p[1, m] - o[1]
         tau = float(np.sum(dx * fw[1, m] - dy * fw[0, m]) - np.sum(rec.torque[m]))
-        _, u, nu = wall_axes(sim, w)
+        _, u, nu = wall_axes(sim, w, rec)
         out[w.name] = WallForce(name=w.name, force=F, normal=float(F @ nu), tangential=float(F @ u), torque=tau,
                                 about=np.array(o, float), n_contacts=int(m.sum()), tangent_axis=u, normal_axis=nu,
                                 t=float(sim.t))
@@ -252,7 +261,8 @@ def wall_load_profile(sim, wall, edges=None, *, bins: int = 20) -> WallLoadProfi
     """
     k = _wall_index(sim, wall)
     w = sim.walls[k]
-    origin, u, nu = wall_axes(sim, w)
+    rec = contact_records(sim, walls=True)
+    origin, u, nu = wall_axes(sim, w, rec)
     if edges is None:
         if isinstance(bins, bool) or not isinstance(bins, (int, np.integer)) or bins < 1:
             raise GranularError(f"wall_load_profile: bins must be a positive int, got {bins!r}; pass e.g. bins=20")
@@ -266,7 +276,6 @@ def wall_load_profile(sim, wall, edges=None, *, bins: int = 20) -> WallLoadProfi
     if edges.ndim != 1 or edges.size < 2 or not np.all(np.isfinite(edges)) or not np.all(np.diff(edges) > 0):
         raise GranularError(f"wall_load_profile: edges must be at least two increasing, finite arc lengths [length], "
                             f"got {np.asarray(edges).ravel()[:5].tolist()!r}; pass e.g. edges=np.linspace(0, L, 21)")
-    rec = contact_records(sim, walls=True)
     m = rec.wall == k
     fw = -rec.force[:, m]
     s = u @ (rec.point[:, m] - origin[:, None])
