@@ -186,3 +186,27 @@ def test_bad_input_names_the_parameter():
         coarse_grain(sim, g, g, 0.5, kernel="lucy", cutoff=2.0)
     with pytest.raises(GranularError, match="kinetic must be one of"):
         coarse_grain(sim, g, g, 0.5, kinetic="hot")
+
+
+def test_field_figures(tmp_path):
+    """draw_field labels its axes and colour bar in units; figure_pile_stress writes the PNG; bad names are refused."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from granular.plotting import pyplot
+    from granular.plotting_fields import draw_field, figure_pile_stress
+
+    sim = settled_scene("frictional", "numpy")
+    x, y = grid(sim, 0.2, 2.0)
+    cg = coarse_grain(sim, x, y, 0.5)
+    fig, ax = pyplot().subplots()
+    mesh = draw_field(ax, cg, "syy", scale=2.0, unit="σ", stress_label="m g / d", stress_unit=10.0)
+    assert ax.get_xlabel() == "x / σ" and mesh.colorbar.ax.get_ylabel() == "σ_yy / (m g / d)"
+    np.testing.assert_allclose(mesh.get_array().max(), cg.stress[1, 1].max() / 10.0)
+    with pytest.raises(GranularError, match="quantity must be one of"):
+        draw_field(ax, cg, "temperature")
+    pyplot().close(fig)
+    out = tmp_path / "pile.png"
+    fig = figure_pile_stress(sim, out, width=0.5)
+    assert out.stat().st_size > 10_000 and fig.axes[1].get_ylabel() == "floor load / (m g / d)"
+    pyplot().close(fig)
