@@ -227,3 +227,30 @@ def test_bad_input_names_the_parameter():
         grain_stress(sim, area=[1.0, 2.0])
     with pytest.raises(GranularError, match="kinetic must be one of"):
         StressRecorder(kinetic="x")
+
+
+@pytest.mark.parametrize("engine", engines())
+def test_dimers_branch_from_their_centres_of_mass(engine):
+    r"""For grains of several disks the branch of a contact is l = X_j - X_i between the bodies' centres of mass.
+
+    A contact between site s of body i and site t of body j, force f on j at the point p: the records
+    -F_i a_i - F_j a_j = f (p - X_i) - f (p - X_j) = f (X_j - X_i), whatever the point; so the box's
+    contact stress is the sum of f (X) l over the touching pairs, divided by A.
+    """
+    from granular import Dimer
+
+    sim = Simulation(law=LinearSpringDashpot(stiffness=K, friction=0.5), gravity=(0.0, 0.0), engine=engine)
+    sim.add_grains(Dimer(elongation=0.6, diameter=1.0), [[0.0, 0.0], [0.9, 1.2]], angles=[0.3, 1.4],
+                   velocities=[[0.0, 0.0], [-0.2, 0.1]], omegas=[0.0, 0.5])
+    sim.run(steps=5)                                      # a tangential spring and a velocity in the contact
+    cs = [c for c in sim.contacts() if c.kind == "site"][0]
+    c, f = cs.contacts, cs.forces
+    assert len(c) >= 1
+    fx = -(-f.normal * c.nx - f.tangential * c.ny)        # force on j
+    fy = -(-f.normal * c.ny + f.tangential * c.nx)
+    X = sim.state.q[:2]
+    lx, ly = X[0, c.body_j] - X[0, c.body_i], X[1, c.body_j] - X[1, c.body_i]
+    expected = np.array([[np.sum(fx * lx), np.sum(fx * ly)], [np.sum(fy * lx), np.sum(fy * ly)]]) / 2.0
+    s = stress(sim, area=2.0, kinetic="none")
+    np.testing.assert_allclose(s.contact, expected, rtol=1e-12, atol=1e-14 * np.abs(expected).max())
+    assert abs(expected[0, 1] - expected[1, 0]) > 0                          # the pair is not in equilibrium
