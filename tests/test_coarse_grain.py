@@ -210,3 +210,27 @@ def test_field_figures(tmp_path):
     fig = figure_pile_stress(sim, out, width=0.5)
     assert out.stat().st_size > 10_000 and fig.axes[1].get_ylabel() == "floor load / (m g / d)"
     pyplot().close(fig)
+
+
+def test_time_average_counts_temporal_fluctuations_as_kinetic_stress():
+    r"""One disk seen at +u and at -u: each snapshot has no kinetic stress (v' = v - V = 0 where it is),
+    but about the time-averaged flow V = 0 it has rho u u: the average of the two snapshots' m v v phi."""
+    from granular.analysis.coarse_grain import FieldRecorder
+
+    sim = Simulation(law=LinearSpringDashpot(), gravity=(0.0, 0.0))
+    sim.add_grains(Disk(1.0, mass=2.0), [[0.0, 0.0]])
+    g = np.linspace(-2.0, 2.0, 41)
+    rec = FieldRecorder(g, g, width=0.4)
+    u = np.array([0.6, -0.8])
+    for sign in (1.0, -1.0):
+        sim.state.v[:2, 0] = sign * u
+        snap = coarse_grain(sim, g, g, 0.4)
+        assert np.abs(snap.kinetic_stress).max() <= 1e-12 * snap.density.max()
+        rec(sim)
+    mean = rec.mean()
+    np.testing.assert_allclose(mean.density, snap.density)
+    np.testing.assert_allclose(mean.velocity, 0.0, atol=1e-12)
+    np.testing.assert_allclose(mean.kinetic_stress, np.einsum("a,b,ij->abij", u, u, snap.density), rtol=1e-12,
+                               atol=1e-15)
+    with pytest.raises(GranularError, match="nothing recorded yet"):
+        FieldRecorder(g, g, width=0.4).mean()

@@ -77,7 +77,7 @@ from ..errors import GranularError, check_positive
 from .stress import KINETIC_CHOICES, contact_records, pressure, shear_stress
 
 __all__ = ["Kernel", "GaussianKernel", "LucyKernel", "CoarseGrainedFields", "coarse_grain", "get_kernel",
-           "deposit"]
+           "deposit", "FieldRecorder"]
 
 
 # ----------------------------------------------------------------------------------------- kernels
@@ -388,3 +388,71 @@ def coarse_grain(sim, x, y, width: float | None = None, *, kernel="lucy", cutoff
     con = deposit(pts, wts, x, y, ker).reshape((2, 2) + rho.shape) if len(rec) else np.zeros((2, 2) + rho.shape)
     return CoarseGrainedFields(x=x, y=y, density=rho, momentum=j, velocity=V, kinetic_stress=kin,
                                contact_stress=con, kernel=ker, t=float(st.t))
+
+
+# ----------------------------------------------------------------------------------------- time averages
+class FieldRecorder:
+    r"""An observer that averages the coarse-grained fields over the times it is called (MercuryCG's time average).
+
+    Each call adds :math:`\rho`, :math:`\mathbf j`, :math:`\sum_b m_b\mathbf v_b\mathbf v_b\phi` and
+    :math:`\sigma^c` of :func:`coarse_grain` to running sums; :meth:`mean` returns their averages with
+    the velocity :math:`\bar{\mathbf V} = \bar{\mathbf j}/\bar\rho` and the kinetic stress of the
+    fluctuations about that time-averaged mean flow,
+    :math:`\bar\sigma^k = \overline{\sum_b m_b\mathbf v_b\mathbf v_b\phi} - \bar\rho\,\bar{\mathbf V}\bar{\mathbf V}`
+    (so a steady flow's velocity fluctuations in time count as kinetic stress, as they should).
+
+    Parameters
+    ----------
+    x, y, width, kernel, cutoff, quadrature, walls :
+        As in :func:`coarse_grain` (checked once, here).
+
+    Example
+    -------
+    >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+    >>> sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=20.0, friction=0.0), gravity=(0.0, -10.0),
+    ...                  walls=[FlatWall((-2.0, 0.0), (2.0, 0.0), name="floor")])
+    >>> _ = sim.add_grains(Disk(1.0, mass=1.0), [[0.0, 0.6]])
+    >>> g = np.linspace(-2.0, 2.0, 41)
+    >>> rec = FieldRecorder(g, g + 1.0, width=0.3).attach(sim, every=100)
+    >>> sim.run(steps=1000)
+    >>> rec.count, round(float(rec.mean().integrate(rec.mean().density)), 6)
+    (10, 1.0)
+    """
+
+    def __init__(self, x, y, width=None, *, kernel="lucy", cutoff=None, quadrature: int = 8, walls: bool = True):
+        self.x, self.y = _check_axis("x", x), _check_axis("y", y)
+        self.kernel = get_kernel(kernel, width, cutoff)
+        _gauss_legendre(quadrature)
+        self.quadrature, self.walls = int(quadrature), bool(walls)
+        self.count = 0
+        self.times: list[float] = []
+        self._sums = None
+
+    def __call__(self, sim) -> None:
+        f = coarse_grain(sim, self.x, self.y, kernel=self.kernel, quadrature=self.quadrature, kinetic="raw",
+                         walls=self.walls)
+        parts = (f.density, f.momentum, f.kinetic_stress, f.contact_stress)
+        self._sums = [p.copy() for p in parts] if self._sums is None else [a + p for a, p in zip(self._sums, parts)]
+        self.count += 1
+        self.times.append(f.t)
+
+    def attach(self, sim, every: int = 1) -> "FieldRecorder":
+        """Attach to ``sim`` (every ``every`` steps); returns the recorder."""
+        sim.attach(self, every=every)
+        return self
+
+    def detach(self, sim) -> None:
+        """Stop recording ``sim`` (the sums are kept)."""
+        sim.observers[:] = [(obs, k) for obs, k in sim.observers if obs is not self]
+
+    def mean(self) -> CoarseGrainedFields:
+        """The time-averaged fields (``t`` is the mean of the recorded times)."""
+        if self.count == 0:
+            raise GranularError("FieldRecorder.mean: nothing recorded yet; attach the recorder and run some steps "
+                                "(recorder.attach(sim, every=N); sim.run(...))")
+        rho, j, mvv, con = (a / self.count for a in self._sums)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            V = np.where(rho > 0, j / np.where(rho > 0, rho, 1.0), 0.0)
+        kin = mvv - rho * V[:, None] * V[None, :]
+        return CoarseGrainedFields(x=self.x, y=self.y, density=rho, momentum=j, velocity=V, kinetic_stress=kin,
+                                   contact_stress=con, kernel=self.kernel, t=float(np.mean(self.times)))
