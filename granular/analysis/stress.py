@@ -496,8 +496,8 @@ def grain_stress(sim, area=None, *, kinetic: str = "fluctuation", walls: bool = 
     sim : Simulation
     area : float or (n_bodies,) array_like, optional
         :math:`A_b` [length^2]; default each grain's own area (``Grain.shape_area``, the union of its
-        disks). Pass e.g. Voronoi cell areas (:func:`granular.analysis.order.local_packing` gives
-        them) to include the voids.
+        disks). Pass e.g. Voronoi cell areas, :math:`\pi r^2/\phi_i` with :math:`\phi_i` from
+        :func:`~granular.analysis.order.voronoi_packing_fraction`, to include the voids.
     kinetic : {"fluctuation", "raw", "none"}, default "fluctuation"
         As in :func:`stress` (the mean is over all free bodies).
     walls : bool, default True
