@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy.integrate import simpson
+from scipy.integrate import simpson, trapezoid
 from scipy.special import erf
 
 from granular import Disk, LinearSpringDashpot, Simulation
@@ -110,10 +110,10 @@ def test_static_pile_stress_carries_the_weight_above(kernel):
     residual = np.abs(sim.forces()[1] - sim.state.mass * GRAVITY).sum()
     for y0 in (k.cutoff + 0.2, k.cutoff + 1.0, k.cutoff + 2.0):
         iy = int(np.searchsorted(y, y0))
-        line_t = np.trapezoid(cg.contact_stress[1, 1, iy], x)
+        line_t = trapezoid(cg.contact_stress[1, 1, iy], x)
         line_s = simpson(cg.contact_stress[1, 1, iy], x=x)
-        col_t = np.trapezoid(cg.density[iy:], x, axis=-1)
-        mass_t, mass_s = np.trapezoid(col_t, y[iy:]), simpson(simpson(cg.density[iy:], x=x, axis=-1), x=y[iy:])
+        col_t = trapezoid(cg.density[iy:], x, axis=-1)
+        mass_t, mass_s = trapezoid(col_t, y[iy:]), simpson(simpson(cg.density[iy:], x=x, axis=-1), x=y[iy:])
         tol = residual + abs(line_t - line_s) + GRAVITY * abs(mass_t - mass_s) + 1e-9 * line_t
         assert abs(line_s - GRAVITY * mass_s) <= tol, (y[iy], line_s, GRAVITY * mass_s, tol)
         assert tol < 2e-3 * line_s                                  # the check is sharp

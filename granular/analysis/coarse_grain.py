@@ -72,6 +72,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.integrate import trapezoid
 
 from ..errors import GranularError, check_positive
 from .stress import KINETIC_CHOICES, contact_records, pressure, shear_stress
@@ -314,7 +315,7 @@ class CoarseGrainedFields:
         cut-off around the grains); the error of the rule is that of sampling the kernel.
         """
         f = np.asarray(field, float)
-        return np.trapezoid(np.trapezoid(f, self.x, axis=-1), self.y, axis=-1)
+        return trapezoid(trapezoid(f, self.x, axis=-1), self.y, axis=-1)   # (scipy's: numpy < 2 has no trapezoid)
 
 
 def _gauss_legendre(order):
