@@ -13,10 +13,11 @@ Soft-contact DEM fails in recognisable ways, and each has a check here:
   :func:`impact_diagnosis` explains it by the impact speed, and gives the three fixes.
 
 The monitor is a hook that every engine feeds: an engine measures the overlaps of the steps it
-is asked to watch and reports them with ``sim.record_overlap(x)`` (the numpy and reference engines
-during a step, the compiled engine in its own loop, which sets ``sim.pending_overlap``); the run
-loop, or an engine that runs steps in its own loop, calls ``sim.check_divergence()`` every
-``check_every`` steps. A :class:`~granular.Simulation` owns one (``sim.monitor``) and exposes its
+is asked to watch and reports them (the reference engine with ``sim.record_overlap(x)`` during a
+step, the numpy and compiled engines in the :class:`~granular.engine.base.AdvanceReport` of their
+chunk of steps); the run loop calls ``sim.check_divergence()`` every ``check_every`` steps, or, for an
+engine that checks inside its chunk (the numpy engine with :meth:`DivergenceMonitor.flags`, the
+compiled one in its kernels), at the step the engine flagged. A :class:`~granular.Simulation` owns one (``sim.monitor``) and exposes its
 numbers as ``sim.pending_overlap``, ``sim.peak_overlap``, ``sim.max_overlap`` and
 ``sim.runaway_factor``.
 
@@ -105,25 +106,22 @@ class DivergenceMonitor:
         """
         st = sim.state
         why = None
-        if not (np.isfinite(st.q).all() and np.isfinite(st.v).all()):
+        first = self._first_look(sim, self.pending_overlap, sim.ledger.integrals)
+        if first == "non-finite":
             bad = int(np.flatnonzero(~(np.isfinite(st.q).all(0) & np.isfinite(st.v).all(0)))[0])
             why = f"body {bad} has a non-finite position or velocity"
-        elif self.pending_overlap > self.max_overlap:
+        elif first == "overlap":
             why = (f"an overlap reached {self.pending_overlap:.0%} of the smaller radius "
                    f"(max_overlap={self.max_overlap:.0%})")
-        elif sim.energy_ledger and sim.ledger.started:
-            # runaway energy: more kinetic energy than ever entered the books (dissipation only takes out)
-            ke = sim.kinetic_energy()
+        elif first == "runaway":
+            # a cohesive law's (negative) elastic energy can legitimately turn into kinetic energy: count it
             inflow = sim.ledger.inflow()
-            e0 = sim.ledger.start_energy()
-            if ke - e0 > self.runaway_factor * inflow + 1e-300:
-                # a cohesive law's (negative) elastic energy can legitimately turn into kinetic energy: count it
-                b = sim.energy_balance()
-                gain = b["kinetic"] + b["elastic"] - e0
-                if gain > self.runaway_factor * inflow + 1e-300:
-                    why = (f"the kinetic plus elastic energy grew by {gain:.4g}, more than {self.runaway_factor:g} "
-                           f"times all the energy that entered the run ({inflow:.4g}: initial energy, work of "
-                           "gravity and walls, added grains): the integrator is creating energy")
+            b = sim.energy_balance()
+            gain = b["kinetic"] + b["elastic"] - sim.ledger.start_energy()
+            if gain > self.runaway_factor * inflow + 1e-300:
+                why = (f"the kinetic plus elastic energy grew by {gain:.4g}, more than {self.runaway_factor:g} "
+                       f"times all the energy that entered the run ({inflow:.4g}: initial energy, work of "
+                       "gravity and walls, added grains): the integrator is creating energy")
         overlap = self.pending_overlap
         self.peak_overlap = max(self.peak_overlap, self.pending_overlap)
         self.pending_overlap = 0.0
@@ -137,6 +135,42 @@ class DivergenceMonitor:
             if impact is not None:
                 raise SimulationDiverged(f"{head}. {impact}")
             raise SimulationDiverged(f"{head}; reduce dt or use a stable integrator")
+
+    def flags(self, sim, pending_overlap: float, integrals: dict | None = None) -> bool:
+        """Whether :meth:`check` would stop ``sim`` now, or look closer, with ``pending_overlap`` pending; nothing changes.
+
+        For an engine that runs many steps before it returns to the driver (:attr:`Engine.checks_divergence
+        <granular.engine.base.Engine.checks_divergence>`): at each of its check steps it asks this with its
+        own pending overlap and ledger ``integrals`` (not yet booked; default ``sim.ledger.integrals``). True
+        means: return to the driver, which runs :meth:`check` (that raises, or lets a runaway candidate of a
+        cohesive law pass); False means the check passes, and the engine folds the pending overlap into the
+        peak as :meth:`check` would. The first look of :meth:`check` is this one, so the two cannot disagree:
+        a non-finite position or velocity, ``pending_overlap > max_overlap``, or with the energy ledger on
+        kinetic energy :math:`K - E_0 > f\,E_{in}` (``runaway_factor`` :math:`f`, :meth:`EnergyLedger.inflow
+        <granular.ledger.EnergyLedger.inflow>` :math:`E_{in}`).
+
+        >>> from granular import Simulation, Disk
+        >>> sim = Simulation(gravity=(0.0, 0.0), max_overlap=0.5)
+        >>> _ = sim.add_grains(Disk(1.0), [[0.0, 0.0]])
+        >>> sim.monitor.flags(sim, 0.2), sim.monitor.flags(sim, 0.7), sim.monitor.pending_overlap
+        (False, True, 0.0)
+        """
+        return self._first_look(sim, pending_overlap, sim.ledger.integrals if integrals is None else integrals) \
+            is not None
+
+    def _first_look(self, sim, pending_overlap: float, integrals: dict) -> str | None:
+        """``"non-finite"``, ``"overlap"``, ``"runaway"`` (a candidate: :meth:`check` looks closer) or None (see :meth:`flags`)."""
+        st = sim.state
+        if not (np.isfinite(st.q).all() and np.isfinite(st.v).all()):
+            return "non-finite"
+        if pending_overlap > self.max_overlap:
+            return "overlap"
+        if sim.energy_ledger and sim.ledger.started:
+            # runaway energy: more kinetic energy than ever entered the books (dissipation only takes out)
+            led = sim.ledger
+            if sim.kinetic_energy() - led.start_energy() > self.runaway_factor * led.inflow(integrals) + 1e-300:
+                return "runaway"
+        return None
 
     def __repr__(self) -> str:
         return (f"DivergenceMonitor(max_overlap={self.max_overlap!r}, runaway_factor={self.runaway_factor!r}, "

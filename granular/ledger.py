@@ -261,11 +261,15 @@ class EnergyLedger:
                 "dissipated_normal": d_n, "dissipated_friction": d_t, "dissipated_rolling": d_r,
                 "added": self.added, "removed": self.removed, "residual": residual, "relative_error": rel}
 
-    def inflow(self) -> float:
-        """The energy scale of the run so far, >= 0: |initial kinetic + elastic| plus the work of gravity and walls and added grains."""
+    def inflow(self, integrals: dict | None = None) -> float:
+        """The energy scale of the run so far, >= 0: |initial kinetic + elastic| plus the work of gravity and walls and added grains.
+
+        ``integrals``: the channels' integrals to use instead of :attr:`integrals` (an engine's, not yet booked).
+        """
         e0 = self.initial
-        return (abs(e0["kinetic"] + e0["normal"] + e0["tangential"]) + max(self.integrals["work_gravity"], 0.0)
-                + max(self.integrals["work_walls"], 0.0) + max(self.added, 0.0))
+        I = self.integrals if integrals is None else integrals
+        return (abs(e0["kinetic"] + e0["normal"] + e0["tangential"]) + max(I["work_gravity"], 0.0)
+                + max(I["work_walls"], 0.0) + max(self.added, 0.0))
 
     def start_energy(self) -> float:
         """Kinetic plus elastic energy when the books were opened."""

@@ -252,8 +252,10 @@ class Engine(ABC):
         ``"reference"``, ``"numpy"`` or ``"compiled"``.
     checks_divergence : bool
         True if :meth:`advance` runs the divergence checks itself every ``sim.check_every`` steps (and
-        on the last step of a run), returning early at a step that fails one (the compiled engine);
-        False if the driver must return from :meth:`advance` at every check step and check there.
+        on the last step of a run), returning early at a step that fails one (the compiled engine in its
+        kernels, the numpy engine with :meth:`DivergenceMonitor.flags
+        <granular.diagnostics.DivergenceMonitor.flags>`); False if the driver must return from
+        :meth:`advance` at every check step and check there (the reference engine).
     """
 
     name = "engine"

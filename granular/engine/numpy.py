@@ -1152,25 +1152,37 @@ class NumpyEngine(Engine):
         a[:2] += g[:2]               # gravity on the free bodies (it exerts no torque)
         return a[:, :sim.state.n_bodies]   # (whole rows multiply faster than the (3, n_bodies) slice)
 
+    #: :meth:`advance` runs the divergence checks itself (see :attr:`Engine.checks_divergence
+    #: <granular.engine.base.Engine.checks_divergence>`), so the driver hands it every step up to its next event
+    checks_divergence = True
+
     def advance(self, sim, n: int, *, final: bool = True) -> AdvanceReport:
-        """Run ``n`` steps of ``sim.integrator`` in Python; return the report (see :meth:`Engine.advance
-        <granular.engine.base.Engine.advance>`).
+        """Run up to ``n`` steps of ``sim.integrator`` in Python, checking divergence; return the report (see
+        :meth:`Engine.advance <granular.engine.base.Engine.advance>`).
 
         Each step: ``integrator.step(sim, dt)`` (which calls back :meth:`step_acceleration` through
         :meth:`granular.Simulation.acceleration`), :meth:`commit`, and the ledger's trapezoid over
         :meth:`ledger_powers` (into the report's integrals: the ledger itself is the driver's). Overlaps
-        are measured on the steps the driver checks (``step % check_every == 0``, and the last of the
-        run when ``final``); this engine does not check divergence itself, so the driver returns from
-        every check step.
+        are measured on the check steps (``step % check_every == 0``, and the last of the run when
+        ``final``), where the divergence check runs here, as in the compiled engine:
+        :meth:`DivergenceMonitor.flags <granular.diagnostics.DivergenceMonitor.flags>` with this
+        advance's pending overlap and integrals; a step it flags ends the advance (``flagged``: the
+        driver's :meth:`~granular.diagnostics.DivergenceMonitor.check` raises or lets it pass), else the
+        pending overlap is folded into the peak, as the driver's check would. So the driver returns
+        from it only at its own events (observers, checkpoints, the end), with the same steps, bits
+        and books as if it had checked every ``check_every`` steps itself.
         """
         st, integ = sim.state, sim.integrator
         dt, every = sim.dt, sim.check_every
+        monitor = sim.monitor
         self.take_committed()
         led = sim.ledger if sim.energy_ledger and sim.ledger.started else None
         integrals = dict(led.integrals) if led is not None else None
         prev = led.last_powers if led is not None else None
         builds0 = self._nl.builds if self._nl is not None else 0
         step0 = st.step
+        pending, peak = sim.pending_overlap, sim.peak_overlap
+        done, flagged = 0, False
         self._advancing, self._worst, self._evals = True, 0.0, 0
         try:
             # nobody but the integrator moves q, v inside these steps: it may skip its change detection
@@ -1180,18 +1192,26 @@ class NumpyEngine(Engine):
                     if self._disks_only is None:           # (the scene changed: its shortcuts anew)
                         self.prepare()
                     # overlaps are measured on the steps that are checked for divergence (and the last)
-                    self.watch_overlap = (step0 + k + 1) % every == 0 or (final and k == n - 1)
+                    check = (step0 + k + 1) % every == 0 or (final and k == n - 1)
+                    self.watch_overlap = check
                     integ.step(sim, dt)
                     self.commit()
                     if integrals is not None:
                         prev = trapezoid(integrals, prev, self.ledger_powers(), dt)
+                    done = k + 1
+                    if check:                              # the divergence check of this step
+                        pending, self._worst = max(pending, self._worst), 0.0
+                        if monitor.flags(sim, pending, integrals):
+                            flagged = True                 # (the driver's check raises, or lets it pass)
+                            break
+                        peak, pending = max(peak, pending), 0.0
                 # --8<-- [end:numpy-advance]
         finally:
             self._advancing = False
             self.watch_overlap = True
         builds = (self._nl.builds if self._nl is not None else 0) - builds0
-        return AdvanceReport(steps=n, t=st.t, evaluations=self._evals, neighbour_builds=builds,
-                             pending_overlap=max(sim.pending_overlap, self._worst), peak_overlap=sim.peak_overlap,
+        return AdvanceReport(steps=done, t=st.t, flagged=flagged, evaluations=self._evals, neighbour_builds=builds,
+                             pending_overlap=max(pending, self._worst), peak_overlap=peak,
                              integrals=integrals, last_powers=None if prev is None else dict(prev),
                              memory=self.memory, memory_cached=False)
 
