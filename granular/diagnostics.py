@@ -137,7 +137,7 @@ class DivergenceMonitor:
             raise SimulationDiverged(f"{head}; reduce dt or use a stable integrator")
 
     def flags(self, sim, pending_overlap: float, integrals: dict | None = None) -> bool:
-        """Whether :meth:`check` would stop ``sim`` now, or look closer, with ``pending_overlap`` pending; nothing changes.
+        r"""Whether :meth:`check` would stop ``sim`` now, or look closer, with ``pending_overlap`` pending; nothing changes.
 
         For an engine that runs many steps before it returns to the driver (:attr:`Engine.checks_divergence
         <granular.engine.base.Engine.checks_divergence>`): at each of its check steps it asks this with its

@@ -108,8 +108,8 @@ def _scene(args, elongation=None, base=None):
     """The scene: ``base`` (a file's, default the preset) < ``--quick`` < the scene flags given (not None)."""
     from .presets import PaperScene, validate_scene
 
-    return PaperScene(**validate_scene(_scene_values(args, elongation, base), f"granular {args.command}",
-                                       _scene_names(args)))
+    return PaperScene.from_validated(validate_scene(_scene_values(args, elongation, base), f"granular {args.command}",
+                                                    _scene_names(args)))
 
 
 def _warn_disconnected(scene_or_values, elongations=None) -> None:
@@ -129,12 +129,12 @@ def _warn_disconnected(scene_or_values, elongations=None) -> None:
 
 def _scene_values(args, elongation=None, base=None) -> dict:
     """The fields of :func:`_scene`, not yet validated."""
-    from .presets import PaperScene
+    from .presets import QUICK_CHANGES, PaperScene
 
-    values = dataclasses.asdict(base if base is not None else PaperScene())
+    values = (dataclasses.asdict(base) if base is not None else
+              {f.name: f.default for f in dataclasses.fields(PaperScene)})     # (the preset, checked by _scene)
     if args.quick:   # the fields quick() changes, applied to the values so far
-        ref, small = PaperScene(), PaperScene().quick()
-        values.update({f: getattr(small, f) for f in values if getattr(small, f) != getattr(ref, f)})
+        values.update(QUICK_CHANGES)
     for option, name in _SCENE_FLAGS:
         if getattr(args, option, None) is not None:       # only what the user set overrides the file or preset
             values[name] = getattr(args, option)

@@ -345,26 +345,17 @@ def validate_sweep(values: dict, scene_values: dict, owner: str = "sweep", names
     if isinstance(es, str):
         es = expand_range(es, owner, key["elongations"])
     elif isinstance(es, (list, tuple)):
-        es = [_number(owner, f"{key['elongations']}[{k}]", e, "pass e / sigma >= 0, e.g. 0.6", nonnegative=True)
-              for k, e in enumerate(es)]
+        es = list(es)
+        for k, e in enumerate(es):    # a TOML number (its range: validate_scene below, the grains' rule)
+            if not _is_number(e):
+                raise _bad(owner, f"{key['elongations']}[{k}]", "a number (true/false and strings are not numbers)",
+                           e, "pass e / sigma >= 0, e.g. 0.6")
     else:
         raise _bad(owner, key["elongations"], 'a list of numbers or a range "START:STOP:STEP"', es,
                    'e.g. elongations = [0.0, 0.6] or "0:1:0.1"')
     if not es or len(es) > MAX_SWEEP_POINTS:
         raise _bad(owner, key["elongations"], f"1 to {MAX_SWEEP_POINTS:_} values", values["elongations"],
                    "e.g. elongations = [0.0, 0.6]")
-    for k, e in enumerate(es):
-        if not (math.isfinite(e) and e >= 0):
-            raise _bad(owner, f"{key['elongations']}[{k}]", ">= 0 and finite", e, "pass e / sigma >= 0, e.g. 0.6")
-    labels = {}
-    for k, e in enumerate(es):     # each run's file is runs/e<e:.3f>_seed<s>.json
-        label = f"{e:.3f}"
-        if label in labels:
-            raise GranularError(f"{owner}: {key['elongations']}[{labels[label]}] = {es[labels[label]]!r} and "
-                                f"[{k}] = {e!r} must differ to 3 decimals (both would write runs/e{label}_seed*.json); "
-                                "drop the duplicate")
-        labels[label] = k
-
     seeds = values["seeds"]
     if isinstance(seeds, (list, tuple)):
         if values["first_seed"] != SWEEP_OPTIONS["first_seed"][1]:
@@ -405,11 +396,21 @@ def validate_sweep(values: dict, scene_values: dict, owner: str = "sweep", names
     out = _text(owner, key["out"], values["out"], 'pass a directory, e.g. out = "sweep"')
 
     snames = {f: names.get(f, f) for f in SCENE_KEYS}
+    # every run's scene, before any run starts: this is where each elongation is checked (once)
     base = validate_scene({**scene_values, "elongation": es[0]}, owner,
                           {**snames, "elongation": f"{key['elongations']}[0]"})
-    for k, e in enumerate(es[1:], start=1):    # every run's scene, before any run starts
+    es = [base["elongation"]] + [
         validate_scene({**base, "elongation": e}, owner, {**snames, "elongation": f"{key['elongations']}[{k}]"})
-    return SweepConfig(scene=PaperScene(**base), elongations=tuple(es), seeds=tuple(seeds), kind=kind, rate=rate,
+        ["elongation"] for k, e in enumerate(es[1:], start=1)]
+    labels = {}
+    for k, e in enumerate(es):     # each run's file is runs/e<e:.3f>_seed<s>.json
+        label = f"{e:.3f}"
+        if label in labels:
+            raise GranularError(f"{owner}: {key['elongations']}[{labels[label]}] = {es[labels[label]]!r} and "
+                                f"[{k}] = {e!r} must differ to 3 decimals (both would write runs/e{label}_seed*.json); "
+                                "drop the duplicate")
+        labels[label] = k
+    return SweepConfig(scene=PaperScene.from_validated(base), elongations=tuple(es), seeds=tuple(seeds), kind=kind, rate=rate,
                        workers=workers, out=out, retry_failed=retry, scheduler=scheduler)
 
 
@@ -539,7 +540,7 @@ def loads_scene(text, source: str = "<string>") -> tuple[PaperScene, dict]:
     scene = None
     try:
         values, names = _scene_part(doc, source, sweep=False, problems=problems)
-        scene = PaperScene(**validate_scene(values, source, names))
+        scene = PaperScene.from_validated(validate_scene(values, source, names))
     except GranularError as err:
         problems.append(err)
     run = None

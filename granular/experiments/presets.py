@@ -17,13 +17,14 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 
 from ..contact_laws import GallasSokolowski, LinearSpringDashpot
 from ..errors import GranularError, check_nonnegative, check_positive
 from ..grains import Dimer, dimer_population
+from ..grains.shapes import check_elongation
 from ..integrators import INTEGRATORS
 from ..simulation import Simulation
 from ..walls import RoughWall, SphereWall
@@ -91,7 +92,7 @@ MAX_FLOOR_SPHERES = 1_000_000
 
 _POSITIVE = ("sigma", "mass", "gravity", "young", "wall_diameter", "wall_spacing", "box_width", "floor_length",
              "rest_threshold", "max_time", "dt_fraction", "max_overlap")
-_NONNEGATIVE = ("friction", "dissipation", "shear_dissipation", "elongation", "observe_time", "floor_disorder")
+_NONNEGATIVE = ("friction", "dissipation", "shear_dissipation", "observe_time", "floor_disorder")
 #: the contact laws a :class:`PaperScene` can use (``law``)
 SCENE_LAWS = ("gallas-sokolowski", "linear-spring-dashpot")
 _FIXES = {
@@ -208,6 +209,8 @@ def validate_scene(values: dict, owner: str = "PaperScene", names: dict | None =
         out[f] = check(check_positive, owner, key[f], values[f], fix=_FIXES[f])
     for f in _NONNEGATIVE:
         out[f] = check(check_nonnegative, owner, key[f], values[f], fix=_FIXES[f])
+    out["elongation"] = check(check_elongation, owner, values["elongation"], key["elongation"],  # (the grains' rule)
+                              fix=_FIXES["elongation"])
     out["n_grains"] = check(_count, owner, key["n_grains"], values["n_grains"], 1, MAX_GRAINS,
                             f"pass the number of grains, e.g. {eg('n_grains', 300)}")
     out["bins"] = check(_count, owner, key["bins"], values["bins"], 3, MAX_BINS,
@@ -333,6 +336,10 @@ def disconnected_dimer(elongation: float, grain_class: str = "A", diameter2: flo
             f"do not touch (a gap of {elongation - touch:g} sigma, held by an invisible rigid rod)")
 
 
+#: the fields :meth:`PaperScene.quick` (and ``--quick`` on the command line) changes, and their values
+QUICK_CHANGES = {"n_grains": 60, "box_width": 10.0, "floor_length": 50.0}
+
+
 @dataclass(frozen=True)
 class PaperScene:
     """Parameters of the paper's experiment (SI units), with our choices where it is silent.
@@ -386,10 +393,27 @@ class PaperScene:
         for name, value in validate_scene(self.__dict__).items():   # normalised: floats, ints, None
             object.__setattr__(self, name, value)
 
+    @classmethod
+    def from_validated(cls, values: dict) -> "PaperScene":
+        """The scene of ``values`` that :func:`validate_scene` just returned, without checking them again.
+
+        The command line and the configuration files validate a scene at their boundary, with messages
+        in their own terms (``--box-width``, ``scene.box_width``); the scene they then build trusts
+        those values. Anything else builds a scene with ``PaperScene(...)``, which validates.
+
+        >>> from dataclasses import asdict
+        >>> PaperScene.from_validated(validate_scene({**asdict(PaperScene()), "elongation": 1})).elongation
+        1.0
+        """
+        scene = object.__new__(cls)
+        for f in fields(cls):
+            object.__setattr__(scene, f.name, values[f.name])
+        return scene
+
     # ------------------------------------------------------------ variants
     def quick(self) -> "PaperScene":
-        """A small scene (60 grains, narrower box) for smoke tests: well under a minute."""
-        return replace(self, n_grains=60, box_width=10.0, floor_length=50.0)
+        """A small scene (60 grains, narrower box: :data:`QUICK_CHANGES`) for smoke tests: well under a minute."""
+        return replace(self, **QUICK_CHANGES)
 
     def with_(self, **changes) -> "PaperScene":
         """A copy with some fields changed (validated)."""

@@ -392,13 +392,17 @@ def loads_study(text, source: str = "<string>") -> Study:
                     elongations=cfg.elongations, seeds=cfg.seeds, label=label, control=control,
                     box_aspect=None if aspect is None else float(aspect))
         names = {f: f"{where}.{f}" for f in _SCENE_KEYS}
-        for e in r.elongations:          # every run's scene is checked before any run starts
-            try:
-                values = dataclasses.asdict(r.scene(base, e))
+        names["elongation"] = f"{where}.elongations"
+        for e in r.elongations:          # every run's scene is checked before any run starts, once
+            if r.box_aspect is None:     # (the scene of the run: the base with the reading's changes at e)
+                values = {**dataclasses.asdict(base), **r.changes, "elongation": e}
+                if attempt(validate_scene, values, f"{source}: {where} at elongation {e:g}", names) is None:
+                    break
+                continue
+            try:                         # the aspect chooses the width: the scene is checked as it is built
+                r.scene(base, e)
             except (GranularError, TypeError) as err:
                 errors.append(f"{source}: {where} at elongation {e:g}: {err}")
-                break
-            if attempt(validate_scene, values, source, names) is None:
                 break
         readings.append(r)
     _errors_to_one(source, errors)

@@ -59,8 +59,8 @@ from numbers import Integral
 
 import numpy as np
 
-from granular.errors import GranularError, check_array, check_nonnegative, check_positive
-from granular.grains.shapes import Dimer
+from granular.errors import GranularError, check_array, check_positive
+from granular.grains.shapes import Dimer, check_elongation
 
 __all__ = ["GRAIN_CLASSES", "dimer_population", "as_generator"]
 
@@ -182,8 +182,7 @@ def dimer_population(n, grain_class="A", *, diameter=1.0, diameter2=None, elonga
                             f"{sorted(GRAIN_CLASSES)} (see GRAIN_CLASSES)")
     cls = grain_class.upper()
     d1 = check_positive(_OWNER, "diameter", diameter, fix="pass a positive, finite diameter [length]")
-    e = check_nonnegative(_OWNER, "elongation", elongation,
-                          fix="pass a finite elongation e >= 0 [length] (e = 0 is a disk)")
+    e = check_elongation(_OWNER, elongation)
     random_class = cls in ("C", "D")
 
     def refuse(name, value, why):

@@ -30,7 +30,50 @@ import numpy as np
 from granular.errors import GranularError, check_array, check_nonnegative, check_positive
 from granular.grains.base import MAX_SITES, Grain
 
-__all__ = ["Disk", "RigidChain", "Dimer", "Cluster"]
+__all__ = ["Disk", "RigidChain", "Dimer", "Cluster", "check_elongation"]
+
+#: how to fix a bad elongation, unless the boundary that reads it knows better (a flag, a file's key)
+ELONGATION_FIX = "pass the centre-to-centre distance e >= 0 (e = 0 is a disk)"
+
+
+def check_elongation(owner: str, value, name: str = "elongation", fix: str | None = None) -> float:
+    r"""The rule of a dimer's elongation, written once: ``float(value)`` if it is a finite real number >= 0.
+
+    :math:`e` is the distance between the centres of a dimer's two disks (:class:`Dimer`), so
+    :math:`e \ge 0`, and :math:`e = 0` is the spherical (disk) limit. Every place a user gives an
+    elongation checks it here, once, at that boundary: :class:`Dimer`,
+    :func:`~granular.grains.populations.dimer_population`, and the scene of the paper's experiments
+    (:func:`granular.experiments.presets.validate_scene`, which serves ``PaperScene``, the command
+    line and the TOML files, with ``name`` the flag or the key and ``fix`` in their terms); the
+    layers inside trust the value. (A dimer's other limit, disks at most 1e6 radii apart, is the
+    rule of every :class:`~granular.grains.base.Grain`'s sites.)
+
+    Parameters
+    ----------
+    owner : str
+        Who is complaining (the start of the message).
+    value : float
+        The elongation given [length].
+    name : str, default "elongation"
+        How the message names it (``--elongation``, ``sweep.elongations[2]``).
+    fix : str, optional
+        How to fix it; default :data:`ELONGATION_FIX`.
+
+    Raises
+    ------
+    GranularError
+        Naming the parameter, the value, the rule and the fix.
+
+    Example
+    -------
+    >>> check_elongation("Dimer", 0.6)
+    0.6
+    >>> check_elongation("Dimer", -0.5)
+    Traceback (most recent call last):
+    ...
+    granular.errors.GranularError: Dimer: elongation must be >= 0 and finite, got -0.5; pass the centre-to-centre distance e >= 0 (e = 0 is a disk)
+    """
+    return check_nonnegative(owner, name, value, fix=fix or ELONGATION_FIX)
 
 
 class Disk(Grain):
@@ -216,8 +259,7 @@ class Dimer(RigidChain):
     def __init__(self, elongation, diameter=1.0, diameter2=None, *, density=None, mass=None,
                  mass_model="exact", material=0):
         owner = type(self).__name__
-        e = check_nonnegative(owner, "elongation", elongation,
-                              fix="pass the centre-to-centre distance e >= 0 (e = 0 is a disk)")
+        e = check_elongation(owner, elongation)
         d1 = check_positive(owner, "diameter", diameter, fix="pass a positive, finite diameter [length]")
         d2 = d1 if diameter2 is None else check_positive(owner, "diameter2", diameter2,
                                                         fix="pass a positive, finite diameter2 [length]")
