@@ -331,22 +331,28 @@ def kinetic_energy_of(state, bodies) -> float:
                        + np.sum(state.inertia[b] * state.v[2][b] ** 2))
 
 
-def open_books(sim) -> None:
-    """Open ``sim.ledger`` at the current state: kinetic and elastic energy, and the powers at this instant."""
-    en, et, powers = sim.numpy_engine.ledger_start()
+def open_books(sim, engine=None) -> None:
+    """Open ``sim.ledger`` at the current state: kinetic and elastic energy, and the powers at this instant.
+
+    The elastic energy and the powers are ``engine``'s (:meth:`Engine.energies
+    <granular.engine.base.Engine.energies>`): the engine about to run (the run loop passes it), default
+    the one that answers the simulation's queries.
+    """
+    engine = engine if engine is not None else sim.engine_choice.for_queries(sim)
+    en, et, powers = engine.energies(sim)
     sim.ledger.start(sim.kinetic_energy(), en, et, powers)
 
 
-def book_outside_changes(sim) -> None:
+def book_outside_changes(sim, engine=None) -> None:
     """Before a run: open the books (first run), or book the kinetic energy the user changed since the last run.
 
     Velocities set by hand between two runs (a kick, a reset to rest) change the kinetic energy
     without any work being done: the difference to :attr:`EnergyLedger.end_kinetic` is booked as
-    ``added`` and the trapezoid of the powers restarts.
+    ``added`` and the trapezoid of the powers restarts. ``engine``: the engine about to run (see :func:`open_books`).
     """
     led = sim.ledger
     if not led.started:
-        open_books(sim)
+        open_books(sim, engine)
     elif led.end_kinetic is not None:
         ke = sim.kinetic_energy()        # the user changed velocities between runs: book it
         if ke != led.end_kinetic:
@@ -409,7 +415,7 @@ def energy_balance(sim) -> dict[str, float]:
                             "make it with energy_ledger=True to keep the books")
     if not sim.ledger.started:
         raise GranularError("Simulation.energy_balance: no step has run yet; call run() first")
-    en, et = sim.numpy_engine.elastic_energy()
+    en, et, _ = sim.engine_choice.for_queries(sim).energies(sim, powers=False)   # (the engine of sim.contacts())
     return sim.ledger.balance(sim.kinetic_energy(), en, et)
 
 

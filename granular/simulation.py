@@ -802,16 +802,16 @@ class Simulation:
         self._ensure_ready()
         self.advisor.check_dt(dt, chosen_by_default=self._dt_is_default)
         tune_allocator_if_requested()
+        engine = self.engine_choice.engine(self, self.engine_choice.choose(self))   # (the Engine object)
         ledger = self.energy_ledger
         if ledger:
-            books.book_outside_changes(self)
+            books.book_outside_changes(self, engine)     # (the books open with the running engine's energies)
         bar = None
         if progress:
             from ._progress import tqdm as _tqdm
             tqdm = _tqdm()
             bar = tqdm(total=int(steps), unit="step", desc="granular")
         st = self.state
-        engine = self.engine_choice.engine(self, self.engine_choice.choose(self))   # (the Engine object)
         try:
             engine.prepare(self)
             self._stepper = engine

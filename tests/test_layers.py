@@ -134,6 +134,15 @@ def test_no_import_circles(graph):
     assert not cycles, "modules that import each other in a circle: " + "; ".join(" <-> ".join(c) for c in cycles)
 
 
+def test_the_reference_engine_stands_alone(graph):
+    """The oracle imports nothing from the engines it checks (numpy, compiled and its kernels, the choice), nor
+    the driver: every module it depends on, directly or not, is below the engines or the contract (``base``)."""
+    upstream = graph.find_upstream_modules("granular.engine.reference")
+    engines = {m for m in upstream if m.startswith("granular.engine.")}
+    assert engines <= {"granular.engine.base"}, sorted(engines)
+    assert "granular.simulation" not in upstream and "granular.engine.numpy" not in upstream
+
+
 def test_nothing_imports_the_test_suites_at_run_time(graph):
     targets = {"granular.testing"} | set(graph.find_descendants("granular.testing"))
     importers = set().union(*(graph.find_modules_that_directly_import(t) for t in targets))

@@ -128,3 +128,66 @@ def test_ledger_does_not_change_the_trajectory():
                    angles=rng.uniform(0, np.pi, 40), velocities=rng.normal(0, 0.5, (40, 2)))
     sim.run(until=0.3)
     assert np.array_equal(a.state.q, sim.state.q) and np.array_equal(a.state.v, sim.state.v)
+
+
+def _opened(engine, law, state, memory):
+    """A fresh simulation of ``state`` on ``engine`` with ``memory`` committed; its books opened by a 0-step run."""
+    sim = Simulation(law=law, walls=[RoughWall((-0.5, 0.0), (8.5, 0.0), diameter=0.5, spacing=0.5, name="floor"),
+                                     FlatWall((0.0, -0.5), (0.0, 30.0), name="left"),
+                                     FlatWall((8.0, -0.5), (8.0, 30.0), name="right", motion=Translation((0.3, 0.0)))],
+                     engine=engine, dt=state["dt"])
+    sim.add_grains(Dimer(elongation=0.5, diameter=1.0, mass=1.0), state["q"][:2].T, angles=state["q"][2],
+                   velocities=state["v"][:2].T, omegas=state["v"][2])
+    sim.load_contact_memory(memory)
+    sim.run(steps=0)                                   # opens the books with the running engine's energies
+    return sim
+
+
+@pytest.mark.parametrize("law", ["linear", "paper"])
+def test_the_books_open_with_the_same_energies_on_every_engine(law):
+    """The ledger asks the running engine for its opening energies (``Engine.energies``): the reference
+    engine (from its own contacts), numpy (its own evaluation) and compiled (the base class's default, from its
+    contacts) open the same books, within 1e-12 of the energy scale, on a settling pile with a moving wall (so
+    every channel's power is non-zero) and, with the linear law, tangential springs stretched."""
+    from granular.engine.base import numba_available
+    src = box(LAWS[law](), until=1.5)
+    assert sum(len(cs.contacts) for cs in src.contacts()) > 20
+    state = {"q": src.state.q.copy(), "v": src.state.v.copy(), "dt": src.dt}
+    memory = src.contact_memory()
+    engines = ["reference", "numpy"] + (["compiled"] if numba_available()[0] else [])
+    sims = {e: _opened(e, LAWS[law](), state, memory) for e in engines}
+    books = {e: (s.ledger.initial, s.ledger.last_powers) for e, s in sims.items()}
+    ref_initial, ref_powers = books["reference"]
+    assert ref_initial["normal"] > 0 and (ref_initial["tangential"] > 0 or law == "paper")   # (no spring in the paper's)
+    assert all(abs(ref_powers[c]) > 0 for c in ("work_gravity", "work_walls", "normal_dissipation",
+                                                 "tangential_power")), ref_powers
+    scale = sum(ref_initial.values())
+    pscale = sum(abs(p) for p in ref_powers.values())
+    for e, (initial, powers) in books.items():
+        for k in initial:
+            assert abs(initial[k] - ref_initial[k]) <= 1e-12 * scale, (e, k, initial[k], ref_initial[k])
+        for c in powers:
+            assert abs(powers[c] - ref_powers[c]) <= 1e-12 * pscale, (e, c, powers[c], ref_powers[c])
+    for e, s in sims.items():                          # energy_balance's elastic energy: the query engine's
+        b = s.energy_balance()
+        assert abs(b["elastic"] - (ref_initial["normal"] + ref_initial["tangential"])) <= 1e-12 * scale, e
+
+
+def test_the_books_open_with_the_running_engine(monkeypatch):
+    """The run loop opens the books through the engine it runs (not the numpy engine behind another)."""
+    from granular.engine.reference import ReferenceEngine
+    asked = []
+    real = ReferenceEngine.energies
+
+    def spy(self, sim, powers=True):
+        asked.append(powers)
+        return real(self, sim, powers)
+
+    monkeypatch.setattr(ReferenceEngine, "energies", spy)
+    sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, friction=0.5), engine="reference",
+                     walls=[FlatWall((-5.0, 0.0), (5.0, 0.0), name="floor")])
+    sim.add_grains(Disk(1.0), [[0.0, 0.49]])
+    monkeypatch.setattr(type(sim.numpy_engine), "ledger_start", lambda self: pytest.fail("numpy opened the books"))
+    sim.run(steps=3)
+    sim.energy_balance()
+    assert asked == [True, False], asked

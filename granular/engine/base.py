@@ -238,6 +238,8 @@ class Engine(ABC):
     :meth:`forces`             ``(3, n_bodies)`` forces and torques  ``sim.forces()``, ``check_engine``
                                at the current state, nothing moved
     :meth:`contacts`           the touching contacts with forces     ``sim.contacts()``, energies
+    :meth:`energies`           elastic energy and ledger powers      the energy ledger (opening its books,
+                                                                     ``sim.energy_balance()``)
     :meth:`memory`             the engine's contact memory           ``sim.contact_memory()``
     :meth:`load_memory`        takes a contact memory in             ``sim.load_contact_memory()``
     :meth:`steps_to_event`     steps to the engine's next event      the driver's event loop
@@ -310,6 +312,45 @@ class Engine(ABC):
         (its overlap is measured, and an engine that checks divergence checks it). It stops early only
         at a step that a divergence check inside the engine flags (:attr:`checks_divergence`).
         """
+
+    def energies(self, sim, powers: bool = True) -> tuple[float, float, dict | None]:
+        r"""What the energy ledger books at ``sim``'s current state, as this engine computes it: ``(E_n, E_t, powers)``.
+
+        The elastic energy stored in the touching contacts, normal and tangential [energy],
+        :math:`E_n = \sum_c` ``law.normal_energy(c)`` and :math:`E_t = \sum_c` ``law.tangential_energy(c)``,
+        and with ``powers`` the power of every ledger channel at this instant (a dict over
+        :data:`granular.ledger.CHANNELS` [energy/time]: gravity's :math:`\sum_b m_b\mathbf g\cdot\mathbf v_b`,
+        then :func:`granular.ledger.set_powers` per contact set), else None; nothing advances. The ledger
+        opens its books with it (:func:`granular.ledger.open_books`, with the engine about to run) and
+        :meth:`granular.Simulation.energy_balance` reads the elastic energy (the engine that answers queries).
+
+        This default computes them from :meth:`contacts`, so every engine answers from its own contacts;
+        an engine may answer from its own evaluation (the numpy engine does).
+
+        Example
+        -------
+        A disk 0.01 deep in a floor under a linear spring of stiffness 100: :math:`E_n = k\delta^2/2 = 0.005`.
+
+        >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+        >>> from granular.engine.reference import ReferenceEngine
+        >>> sim = Simulation(law=LinearSpringDashpot(stiffness=100.0, friction=0.0), gravity=(0.0, -1.0),
+        ...                  walls=[FlatWall((-5.0, 0.0), (5.0, 0.0), name="floor")])
+        >>> _ = sim.add_grains(Disk(1.0, mass=2.0), [[0.0, 0.49]], velocities=[[0.0, 0.5]])
+        >>> en, et, pw = ReferenceEngine().energies(sim)
+        >>> round(en, 12), et, pw["work_gravity"]      # m g . v = 2 * (-1) * 0.5
+        (0.005, 0.0, -1.0)
+        """
+        from ..ledger import dot, empty_powers, gravity_weight, set_powers
+        law, st = sim.law, sim.state
+        pw = empty_powers(dot(gravity_weight(st, sim.gravity), st.v[:2])) if powers else None
+        en = et = 0.0
+        for kind, c, f in self.contacts(sim):
+            if len(c):
+                en += float(np.sum(law.normal_energy(c)))
+                et += float(np.sum(law.tangential_energy(c)))
+                if powers:
+                    set_powers(sim, kind, c, f, st.t, pw)
+        return en, et, pw
 
     def steps_to_event(self, sim) -> int | None:
         """Steps from ``sim.state.step`` to this engine's next event (the driver then calls :meth:`at_event`), or None.

@@ -248,10 +248,10 @@ class _RowBatch(LazyContacts):
 class NumpyEngine(Engine):
     r"""The vectorised engine of one :class:`~granular.Simulation` (see the module docstring).
 
-    Every simulation makes one at construction (``sim.numpy_engine``): besides running the steps
-    of ``engine="numpy"``, it evaluates the energies the ledger opens with and the elastic energy of
-    :meth:`~granular.Simulation.energy_balance` for every engine (from the committed memory, which it
-    takes in from ``sim.committed`` when another engine committed it).
+    Every simulation makes one at construction (``sim.numpy_engine``): it runs the steps of
+    ``engine="numpy"`` and answers the queries (forces, contacts, :meth:`energies`) of a simulation
+    whose engine is numpy, from the committed memory, which it takes in from ``sim.committed`` when
+    another engine committed it.
 
     Parameters
     ----------
@@ -1133,6 +1133,13 @@ class NumpyEngine(Engine):
     def contacts(self, sim) -> list:
         """The touching contacts at ``sim``'s current state with their forces (:meth:`contact_sets`)."""
         return self.contact_sets()
+
+    def energies(self, sim, powers: bool = True) -> tuple[float, float, dict | None]:
+        """The ledger's energies from this engine's own evaluation: :meth:`ledger_start`, or :meth:`elastic_energy`
+        without ``powers`` (see :meth:`Engine.energies <granular.engine.base.Engine.energies>`)."""
+        if powers:
+            return self.ledger_start()
+        return (*self.elastic_energy(), None)
 
     def resume(self, sim) -> None:
         """After observers ran mid-run: redo :meth:`prepare` if they changed the scene."""
