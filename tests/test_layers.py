@@ -181,17 +181,45 @@ ENVIRONMENT_WRITERS = {
 }
 
 
-def environment_uses(path: pathlib.Path) -> list[str]:
-    """Every ``os.environ`` / ``os.getenv`` in the module at ``path``, as ``"file:line"``."""
+#: the names of :mod:`os` that read or write the process environment
+_ENVIRON_NAMES = ("environ", "environb", "getenv", "getenvb", "putenv", "unsetenv")
+
+
+def environment_uses(path: pathlib.Path, root: pathlib.Path = ROOT) -> list[str]:
+    """Every use of the process environment in the module at ``path``, as ``"file:line"``.
+
+    ``os.environ`` / ``os.getenv`` (also through ``import os as o``), ``from os import environ, getenv``
+    and ``import posix`` / ``nt`` (where ``os`` gets them from).
+    """
     import ast
 
     tree = ast.parse(path.read_text(encoding="utf-8"))
+    aliases = {"os"} | {a.asname for n in ast.walk(tree) if isinstance(n, ast.Import)
+                        for a in n.names if a.name == "os" and a.asname}
     out = []
     for node in ast.walk(tree):
-        if isinstance(node, ast.Attribute) and node.attr in ("environ", "getenv", "putenv", "unsetenv") \
-                and isinstance(node.value, ast.Name) and node.value.id == "os":
-            out.append(f"{path.relative_to(ROOT).as_posix()}:{node.lineno}")
+        hit = (isinstance(node, ast.Attribute) and node.attr in _ENVIRON_NAMES
+               and isinstance(node.value, ast.Name) and node.value.id in aliases)
+        hit |= isinstance(node, ast.ImportFrom) and node.module in ("os", "posix", "nt") \
+            and any(a.name in _ENVIRON_NAMES or a.name == "*" for a in node.names)
+        hit |= isinstance(node, ast.Import) and any(a.name in ("posix", "nt") for a in node.names)
+        if hit:
+            out.append(f"{path.relative_to(root).as_posix()}:{node.lineno}")
     return out
+
+
+def test_the_environment_scan_sees_every_way_in(tmp_path):
+    """The scan below has teeth: each way of reading a GRANULAR_* variable without granular.settings is seen."""
+    ways = ['import os\nos.environ.get("GRANULAR_ENGINE")', 'import os as o\no.getenv("GRANULAR_THREADS")',
+            'from os import environ\nenviron["GRANULAR_NO_NUMBA"]', 'from os import getenv as g\ng("GRANULAR_X")',
+            'import posix\nposix.environ']
+    for k, code in enumerate(ways):
+        f = tmp_path / f"planted{k}.py"
+        f.write_text(code + "\n")
+        assert environment_uses(f, tmp_path), code
+    clean = tmp_path / "clean.py"
+    clean.write_text('from granular.settings import environment\nenvironment("GRANULAR_ENGINE")\nimport os\nos.path\n')
+    assert environment_uses(clean, tmp_path) == []
 
 
 def test_the_environment_is_read_in_one_place():
