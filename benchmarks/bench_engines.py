@@ -12,13 +12,23 @@ friction, flat walls) at ``--sizes`` disks.
 
 ``--reference`` adds the reference engine (the textbook step, :mod:`granular.engine.reference`) to
 the alternation, so that its cost is reported beside the others (it has no speed target).
+``--engines numpy`` times only the engines named (the ratios need both numpy and compiled). Each
+segment's process CPU time is recorded beside its wall time (``cpu_seconds``,
+``steps_per_second_cpu_best``): on a machine shared with other jobs the wall time includes the time
+the process waited for a core, the CPU time does not.
+
+To compare commits, run the same script in each commit's checkout in alternated rounds (e.g.
+``git worktree add /tmp/base 1df4982``, copy this file there if that commit's lacks a flag, and run
+``cd /tmp/base && python benchmarks/bench_engines.py ...`` then the same in your checkout, several times);
+the script imports the ``granular`` of the checkout it sits in.
 
 Writes ``benchmarks/results/engines.json``: per scene, steps per second and site-steps per second
 of each engine (best and median), the ratio compiled / numpy (and reference / numpy), and the largest position
 difference between the two after the timed segments (they start equal and differ by rounding,
 which grows in a dense pile; a sanity number, not a test).
 
-Run: ``python benchmarks/bench_engines.py [--quick] [--sizes 1000,4000,16000] [--repeats 3] [--reference]``.
+Run: ``python benchmarks/bench_engines.py [--quick] [--sizes 1000,4000,16000] [--repeats 3] [--reference]
+[--engines numpy,compiled] [--scenes box,disks]``.
 """
 
 from __future__ import annotations
@@ -56,26 +66,42 @@ def compare(name, factory, kw, settle, steps, repeats, engines=("numpy", "compil
     for e, sim in sims.items():
         sim.run(steps=settle)
     times = {e: [] for e in sims}
+    cpu = {e: [] for e in sims}
     for _ in range(repeats):
         for e, sim in sims.items():
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             sim.run(steps=steps)
             times[e].append(time.perf_counter() - t0)
-    n_sites = sims["numpy"].state.n_sites
-    out = {"scene": name, "sites": n_sites, "bodies": sims["numpy"].state.n_bodies, "steps": steps,
-           "settle_steps": settle, "dt": sims["numpy"].dt}
+            cpu[e].append(time.process_time() - c0)
+    first = next(iter(sims.values()))
+    n_sites = first.state.n_sites
+    out = {"scene": name, "sites": n_sites, "bodies": first.state.n_bodies, "steps": steps,
+           "settle_steps": settle, "dt": first.dt}
     for e in sims:
         best, med = min(times[e]), statistics.median(times[e])
-        out[e] = {"seconds": times[e], "steps_per_second_best": steps / best,
+        out[e] = {"seconds": times[e], "cpu_seconds": cpu[e], "steps_per_second_best": steps / best,
                   "steps_per_second_median": steps / med, "site_steps_per_second_best": steps * n_sites / best,
+                  "steps_per_second_cpu_best": steps / min(cpu[e]),
                   "engine_report": {k: v for k, v in sims[e].engine_report().items()
                                     if k in ("engine", "engine_reason", "neighbour_builds")}}
-    out["ratio_compiled_over_numpy_best"] = min(times["numpy"]) / min(times["compiled"])
-    out["ratio_compiled_over_numpy_median"] = statistics.median(times["numpy"]) / statistics.median(times["compiled"])
-    if "reference" in sims:
+    if "numpy" in sims and "compiled" in sims:
+        out["ratio_compiled_over_numpy_best"] = min(times["numpy"]) / min(times["compiled"])
+        out["ratio_compiled_over_numpy_median"] = (statistics.median(times["numpy"])
+                                                   / statistics.median(times["compiled"]))
+        out["max_position_difference"] = float(np.abs(sims["numpy"].state.q[:2] - sims["compiled"].state.q[:2]).max())
+    if "reference" in sims and "numpy" in sims:
         out["ratio_reference_over_numpy_best"] = min(times["numpy"]) / min(times["reference"])
-    out["max_position_difference"] = float(np.abs(sims["numpy"].state.q[:2] - sims["compiled"].state.q[:2]).max())
     return out
+
+
+def _line(r, per_site: bool) -> str:
+    """One printed line: each engine's best speed, and the compiled / numpy ratio when both ran."""
+    key, unit, fmt = (("site_steps_per_second_best", "site-steps/s", ".3g") if per_site
+                      else ("steps_per_second_best", "steps/s", ".0f"))
+    parts = [f"{e} {r[e][key]:{fmt}} {unit}" for e in ("numpy", "compiled", "reference") if e in r]
+    if "ratio_compiled_over_numpy_best" in r:
+        parts.append(f"ratio {r['ratio_compiled_over_numpy_best']:.2f}")
+    return f"{r['scene']}: " + ", ".join(parts)
 
 
 def first_run_seconds() -> float:
@@ -95,33 +121,33 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out", default=str(HERE / "results" / "engines.json"))
     ap.add_argument("--reference", action="store_true", help="time the reference engine too")
+    ap.add_argument("--engines", default="numpy,compiled",
+                    help="engines to time, comma-separated (default numpy,compiled; --reference adds reference)")
+    ap.add_argument("--scenes", default="box,disks", help="scenes: box (the paper's), disks (--sizes)")
     a = ap.parse_args(argv)
-    engines = ("numpy", "compiled") + (("reference",) if a.reference else ())
+    engines = tuple(e.strip() for e in a.engines.split(",") if e.strip()) + (("reference",) if a.reference else ())
+    scenes = {s.strip() for s in a.scenes.split(",")}
     from granular.warmup import compile_kernels
-    t_first = first_run_seconds()
-    t_compile = compile_kernels()
+    timed_compiled = "compiled" in engines
+    t_first = first_run_seconds() if timed_compiled else None
+    t_compile = compile_kernels() if timed_compiled else None
     sizes = [int(s) for s in a.sizes.split(",")] if not a.quick else [1000]
     results = []
     steps = 200 if a.quick else 2000
-    r = compare("paper box, 300 dimers", dimer_box, {"n": 300}, 200 if a.quick else 4000, steps, a.repeats,
-                engines)
-    results.append(r)
-    print(f"{r['scene']}: numpy {r['numpy']['steps_per_second_best']:.0f} steps/s, compiled "
-          f"{r['compiled']['steps_per_second_best']:.0f} steps/s, ratio {r['ratio_compiled_over_numpy_best']:.2f}"
-          + (f"; reference {r['reference']['steps_per_second_best']:.0f} steps/s" if a.reference else ""),
-          flush=True)
-    for n in sizes:
+    if "box" in scenes:
+        r = compare("paper box, 300 dimers", dimer_box, {"n": 300}, 200 if a.quick else 4000, steps, a.repeats,
+                    engines)
+        results.append(r)
+        print(_line(r, per_site=False), flush=True)
+    for n in sizes if "disks" in scenes else ():
         st = max(50, int(steps * 1000 / n)) if not a.quick else 50
         r = compare(f"disks, {n}", disk_box, {"n": n}, 200 if a.quick else 1000, st, a.repeats, engines)
         results.append(r)
-        print(f"{r['scene']}: numpy {r['numpy']['site_steps_per_second_best']:.3g} site-steps/s, compiled "
-              f"{r['compiled']['site_steps_per_second_best']:.3g}, ratio {r['ratio_compiled_over_numpy_best']:.2f}"
-              + (f"; reference {r['reference']['site_steps_per_second_best']:.3g}" if a.reference else ""),
-              flush=True)
+        print(_line(r, per_site=True), flush=True)
     import numba
     doc = {"benchmark": "bench_engines", "granular_version": granular.__version__, "git_commit": git_commit(),
            "numba": numba.__version__, "numpy": np.__version__, "python": platform.python_version(),
-           "machine": platform.machine(), "quick": a.quick, "repeats": a.repeats,
+           "machine": platform.machine(), "quick": a.quick, "repeats": a.repeats, "engines": list(engines),
            "first_run_seconds": t_first, "compile_seconds_this_process": t_compile, "results": results}
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text(json.dumps(doc, indent=1))

@@ -142,3 +142,17 @@ def test_ab_kernels_loads_a_revision_beside_the_working_tree(bench_path, tmp_pat
     assert base_k is not K and base_k.__name__ == "granular_ab_base.kernels"
     assert base_p._serial is base_k                    # its parallel module uses its own serial kernels
     assert ab_kernels.partner_dtype(K) == np.int32
+
+
+def test_bench_engines_times_the_engines_asked_for_with_their_cpu_time(bench_path, tmp_path):
+    """``--engines numpy`` times numpy alone (no ratio without compiled), and every segment has its CPU time
+    beside its wall time (the side-by-side comparisons of commits on a shared machine read both)."""
+    import bench_engines
+    out = tmp_path / "engines.json"
+    bench_engines.main(["--quick", "--engines", "numpy", "--scenes", "box", "--repeats", "2", "--out", str(out)])
+    doc = json.loads(out.read_text())
+    (r,) = doc["results"]
+    assert doc["engines"] == ["numpy"] and "compiled" not in r and "ratio_compiled_over_numpy_best" not in r
+    assert len(r["numpy"]["seconds"]) == len(r["numpy"]["cpu_seconds"]) == 2
+    assert all(c > 0 for c in r["numpy"]["cpu_seconds"])
+    assert r["numpy"]["steps_per_second_cpu_best"] == r["steps"] / min(r["numpy"]["cpu_seconds"])

@@ -392,7 +392,7 @@ def loads_study(text, source: str = "<string>") -> Study:
                     elongations=cfg.elongations, seeds=cfg.seeds, label=label, control=control,
                     box_aspect=None if aspect is None else float(aspect))
         names = {f: f"{where}.{f}" for f in _SCENE_KEYS}
-        names["elongation"] = f"{where}.elongations"
+        names["elongation"] = "elongation"          # (the value of this run; where it came from: the owner)
         for e in r.elongations:          # every run's scene is checked before any run starts, once
             if r.box_aspect is None:     # (the scene of the run: the base with the reading's changes at e)
                 values = {**dataclasses.asdict(base), **r.changes, "elongation": e}
