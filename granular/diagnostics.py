@@ -197,11 +197,16 @@ def impact_diagnosis(sim, overlap: float, max_overlap: float) -> str | None:
             f"{drop}; {loosen}")
 
 
-def check_initial_overlaps(sim) -> None:
+def check_initial_overlaps(sim, first_body: int = 0) -> None:
     """Refuse a start with grains overlapping beyond ``sim.overlap_tolerance`` (a fraction of the smaller radius).
 
     The touching contacts come from the reference engine (only the overlaps matter here), so
-    that no engine has to build its lists for a check. Resets ``sim.pending_overlap``.
+    that no engine has to build its lists for a check. Resets ``sim.pending_overlap`` (at the start,
+    ``first_body = 0``). Only contacts of a body numbered ``first_body`` or higher count: :meth:`Simulation.run
+    <granular.simulation.Simulation.run>` passes the first body added since the last check, so grains
+    added to a simulation that has run (a :class:`~granular.protocols.Pour` in layers) are checked
+    against everything there, while the grains already there, pressed together by their weight, are not
+    checked again.
 
     Raises
     ------
@@ -223,10 +228,13 @@ def check_initial_overlaps(sim) -> None:
         if len(c) == 0:
             continue
         rel = c.overlap / np.minimum(c.radius_i, c.radius_j)
+        if first_body > 0:                          # only the contacts of the bodies added since the last check
+            rel = np.where((c.body_i >= first_body) | (c.body_j >= first_body), rel, 0.0)
         k = int(np.argmax(rel))
         if rel[k] > worst:
             worst, where = float(rel[k]), (kind, int(c.i[k]), int(c.j[k]), float(c.overlap[k]))
-    sim.pending_overlap = 0.0
+    if first_body == 0:                             # (a check during a run keeps what the monitor has seen)
+        sim.pending_overlap = 0.0
     if worst > sim.overlap_tolerance:
         kind, i, j, ov = where
         other = f"site {j}" if kind == "site" else f"wall {kind!r}"

@@ -226,6 +226,7 @@ class Simulation:
         #: neighbour-list builds of this simulation's runs (booked by the run loop from the engines' reports)
         self.neighbour_builds = 0
         self._checked = False                  # initial overlaps checked (see _ensure_ready)
+        self._check_from = 0                   # the first body the next check looks at (bodies added since)
         if not isinstance(energy_ledger, (bool, np.bool_)):
             raise GranularError(f"Simulation: energy_ledger must be True or False, got {energy_ledger!r}")
         self.energy_ledger = bool(energy_ledger)
@@ -275,7 +276,9 @@ class Simulation:
         self.state.add_sites(*template_sites(self.grains, tmpl, bodies))
         self.body_grain = np.concatenate([self.body_grain, tmpl])
         books.book_new_grains(self, bodies)
-        self._checked = False   # new grains: check initial overlaps again
+        if self._checked:       # new grains: check their initial overlaps (with everything) before the next step
+            self._check_from = int(bodies[0])
+        self._checked = False
         self.engine_order = None  # (the compiled engine sorts the new set of bodies)
         self._invalidate()
         return bodies
@@ -729,7 +732,7 @@ class Simulation:
             raise GranularError("Simulation: there are no grains; add some with add_grains()")
         self._numpy_engine.shortcuts()           # (the scene's shortcuts only: a committed memory stays where it is)
         if not self._checked:
-            check_initial_overlaps(self)
+            check_initial_overlaps(self, first_body=self._check_from)
             self._checked = True
 
     def step(self, n: int = 1) -> None:

@@ -74,7 +74,7 @@ _SCENE_FLAGS = (("elongation", "elongation"), ("grain_class", "grain_class"), ("
                 ("diameter2", "diameter2"), ("grains", "n_grains"), ("box_width", "box_width"),
                 ("floor_length", "floor_length"), ("rest_threshold", "rest_threshold"), ("max_time", "max_time"),
                 ("observe", "observe_time"), ("damping", "dissipation"), ("shear_damping", "shear_dissipation"),
-                ("floor_disorder", "floor_disorder"))
+                ("floor_disorder", "floor_disorder"), ("pour_layer", "pour_layer"))
 
 
 #: PaperScene field -> the flag that sets it, so that a message about a scene field names the flag
@@ -82,7 +82,7 @@ _FLAG_OF = {"elongation": "--elongation", "grain_class": "--class", "integrator"
             "diameter2": "--diameter2", "n_grains": "--grains", "box_width": "--box-width",
             "floor_length": "--floor-length", "rest_threshold": "--rest-threshold", "max_time": "--max-time",
             "observe_time": "--observe", "dissipation": "--damping", "shear_dissipation": "--shear-damping",
-            "floor_disorder": "--floor-disorder"}
+            "floor_disorder": "--floor-disorder", "pour_layer": "--pour-layer"}
 
 
 def _scene_names(args) -> dict:
@@ -837,6 +837,10 @@ def _common(p, elongation=True):
     p.add_argument("--floor-disorder", type=float, default=None, metavar="SPREAD",
                    help="relative spread of the floor spheres' diameters, 0-0.9 (default 0: the paper's "
                         "identical spheres; 0.4 breaks the floor's lock on disks)")
+    p.add_argument("--pour-layer", type=float, default=None, metavar="SIGMAS",
+                   help="pour in layers this many sigma thick, each released just above the pile once the one "
+                        "before has settled (default 0: every grain dropped at once; a tall box needs it, e.g. "
+                        "30 for 3000 grains)")
     from ..integrators import INTEGRATORS
 
     names = sorted(INTEGRATORS)

@@ -76,6 +76,11 @@ PROVENANCE = {
     "floor_disorder": "ours: 0, the paper's regular floor of identical touching spheres; > 0 draws each floor "
                       "sphere's diameter uniformly in d0 (1 +- floor_disorder), touching its neighbours, from "
                       "the run's seed, to break the floor's commensurability with the grains",
+    "pour_layer": "ours: 0, every grain placed at once above the box and dropped (the paper does not say how it "
+                  "poured); > 0 pours in layers this many sigma thick, each released just above the pile once the "
+                  "one before has settled (granular.protocols.Pour, layer=), so that no grain falls more than "
+                  "~pour_layer sigma: 3 000 grains dropped at once from up to ~300 sigma hit at ~2.5 m/s and "
+                  "diverge (studies/fig5-size)",
     "observe_time": "ours: extra time after the pile is called at rest, in sqrt(sigma/g), during which the "
                     "angle keeps being measured (the paper's law has no static friction, so piles creep); "
                     "0 = stop at rest",
@@ -91,7 +96,8 @@ MAX_FLOOR_SPHERES = 1_000_000
 
 _POSITIVE = ("sigma", "mass", "gravity", "young", "wall_diameter", "wall_spacing", "box_width", "floor_length",
              "rest_threshold", "max_time", "dt_fraction", "max_overlap")
-_NONNEGATIVE = ("friction", "dissipation", "shear_dissipation", "elongation", "observe_time", "floor_disorder")
+_NONNEGATIVE = ("friction", "dissipation", "shear_dissipation", "elongation", "observe_time", "floor_disorder",
+                "pour_layer")
 #: the contact laws a :class:`PaperScene` can use (``law``)
 SCENE_LAWS = ("gallas-sokolowski", "linear-spring-dashpot")
 _FIXES = {
@@ -114,6 +120,7 @@ _FIXES = {
     "observe_time": "pass a time >= 0 in sqrt(sigma/g) (0 = stop at rest)",
     "floor_disorder": "pass a relative spread of the floor-sphere diameters in [0, 0.9], e.g. 0.2 (0 = the "
                       "paper's identical spheres)",
+    "pour_layer": "pass the thickness of a pour layer in units of sigma, e.g. 30, or 0 to drop every grain at once",
 }
 
 
@@ -381,6 +388,7 @@ class PaperScene:
     contact_law: str = "gallas-sokolowski"
     limit_damping: bool = False
     floor_disorder: float = 0.0
+    pour_layer: float = 0.0
 
     def __post_init__(self):
         for name, value in validate_scene(self.__dict__).items():   # normalised: floats, ints, None
@@ -438,6 +446,16 @@ class PaperScene:
         if self.grain_class in ("C", "D"):
             kw.pop("diameter2", None)
         return dimer_population(self.n_grains, self.grain_class, **kw)
+
+    def pour_layer_length(self) -> float | None:
+        """The pour's layer thickness [m] (:class:`~granular.protocols.Pour`'s ``layer``), None to pour all at once.
+
+        Example
+        -------
+        >>> PaperScene().pour_layer_length() is None, PaperScene(pour_layer=30).pour_layer_length()
+        (True, 0.03)
+        """
+        return self.pour_layer * self.sigma if self.pour_layer > 0 else None
 
     def wall_height(self, grains) -> float:
         """Height of the side walls [m]: the top of the pour region plus one sigma."""

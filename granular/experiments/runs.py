@@ -310,7 +310,8 @@ def _repose(scene: PaperScene, seed: int, both_walls: bool, progress, keep_snaps
     tu = math.sqrt(scene.sigma / scene.gravity)
     rest = RestCriterion(threshold=scene.rest_threshold, max_time=scene.max_time)
     if "pour" not in P:
-        pour = run.track("pour", Pour(grains, scene.pour_region(grains), rng=rng, rest=rest))
+        pour = run.track("pour", Pour(grains, scene.pour_region(grains), rng=rng, rest=rest,
+                                        layer=scene.pour_layer_length()))
         P["pour"] = _report(pour.execute(sim, progress=progress).to_dict())
         P["box"] = measure_box(sim, scene)
         P["settled_snapshot"] = snapshot(sim) if keep_snapshots else None

@@ -224,11 +224,15 @@ class Protocol(ABC):
         return state
 
     # shared loop --------------------------------------------------------------------
-    def run_until_rest(self, sim, rest: RestCriterion, progress=None, on_check=None, state: dict | None = None):
+    def run_until_rest(self, sim, rest: RestCriterion, progress=None, on_check=None, state: dict | None = None,
+                       measure=None):
         """Run in chunks of ``rest.interval`` until at rest or ``rest.limit`` is reached.
 
         Returns ``(settled, history)`` where history is a list of ``[t, kappa]``.
         ``on_check(sim)`` is called after every chunk (e.g. to retire escaped grains).
+        ``measure(sim)`` is the :math:`\\kappa` compared with ``rest.threshold`` (default
+        :func:`kinetic_energy_per_grain`, all free grains; a layered :class:`~granular.protocols.Pour`
+        measures only the layer it released last).
         ``state`` is the dict that holds the loop's progress (start time, check
         interval, time limit, the counter of checks in a row below the threshold,
         the history, the end step of the chunk being run); pass one saved in a
@@ -243,7 +247,7 @@ class Protocol(ABC):
             run_chunk(sim, st, sim.t + st["interval"])
             if on_check is not None:
                 on_check(sim)
-            kappa = kinetic_energy_per_grain(sim)
+            kappa = kinetic_energy_per_grain(sim) if measure is None else float(measure(sim))
             history.append([sim.t, kappa])
             if progress is not None:
                 progress(self.name, sim, kappa)
