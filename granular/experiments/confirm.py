@@ -44,6 +44,8 @@ from .study import load_study, run_angles, seed_bootstrap_threshold, threshold_v
 
 __all__ = ["PLAN", "reading_runs", "phase_rows", "verdict_markdown", "seed_scatter", "rule_check",
            "structure_table", "secondary_markdown", "within_correlations", "figure_structure", "size_tables", "size_markdown",
+           "pour_check_markdown", "POUR_CHECKS", "aspect_tables", "aspect_markdown", "figure_aspect",
+           "figure_size", "ASPECT",
            "exploration_intervals", "SIZES", "STRUCTURE_KEYS", "main"]
 
 #: (row label, [(phase, study file, output directory, reading), ...]): what the verdict table compares
@@ -397,8 +399,16 @@ def figure_structure(tables: dict, path, keys=STRUCTURE_KEYS) -> bool:
 
 
 #: the size study: (label, study file, directory, reading)
+#: (N = 3000 dropped at once, reading ``n-3000``, lost 6 of 55 runs at e >= 0.6 in the pour: its curve is
+#: poured in layers, ``n-3000-layered``; :func:`pour_check_markdown` compares the two protocols)
 SIZES = [("N = 1000", "examples/fig5_size.toml", "studies/fig5-size", "n-1000"),
-         ("N = 3000", "examples/fig5_size.toml", "studies/fig5-size", "n-3000")]
+         ("N = 3000", "examples/fig5_size.toml", "studies/fig5-size", "n-3000-layered")]
+
+#: the pour check: (label, study file, directory, reading dropped at once, reading poured in layers)
+POUR_CHECKS = [("N = 1000, seeds 3001-3006 (the check)", "examples/fig5_size_pour_check.toml",
+                "studies/fig5-size-pour-check", "drop", "layered"),
+               ("N = 3000, seeds 2001-2005 (the size study's runs)", "examples/fig5_size.toml", "studies/fig5-size",
+                "n-3000", "n-3000-layered")]
 
 
 def size_tables(root=".") -> dict:
@@ -453,7 +463,188 @@ def size_markdown(rows: list[dict], root=".", n_boot: int = 2000) -> str:
         f"{sec.get('category')}" for *_, sec, _ in series) + " |")
     lines.append("| fill height / box width of the settled box (mean) | " + " | ".join(
         "-" if a is None else f"{a:.2f}" for *_, a in series) + " |")
+
+    def diff(t, a, b):
+        """mean(b) - mean(a) +- the s.e. of the difference (independent runs)."""
+        if not t.get(a) or not t.get(b) or t[a]["sem"] is None or t[b]["sem"] is None:
+            return "-"
+        return f"{t[b]['mean'] - t[a]['mean']:+.1f} ± {math.hypot(t[a]['sem'], t[b]['sem']):.2f}"
+
+    lines.append("| dip: angle(0.1) - angle(0), difference of means ± s.e. | " + " | ".join(
+        diff(t, 0.0, 0.1) for _, t, *_ in series) + " |")
+    lines.append("| rise: angle(1.0) - angle(0.1) | " + " | ".join(diff(t, 0.1, 1.0) for _, t, *_ in series) + " |")
+    lines.append("| near sigma: angle(1.0) - angle(0.8) | " + " | ".join(diff(t, 0.8, 1.0) for _, t, *_ in series)
+                 + " |")
+    lines.append("| largest s.e. of a point (deg) | " + " | ".join(
+        "-" if not t else f"{max(c['sem'] for c in t.values() if c['sem'] is not None):.2f}"
+        for _, t, *_ in series) + " |")
     return "\n".join(lines) + "\n"
+
+
+#: the aspect-ratio check: (study file, directory); readings ``n-<N>-box-<width>``
+ASPECT = ("examples/fig5_size_aspect.toml", "studies/fig5-size-aspect")
+
+
+def aspect_tables(root=".") -> list[dict]:
+    """Per reading of the aspect study (:data:`ASPECT`): N, the box width, and per elongation the angle
+    (mean ± s.e. (n)) and the settled fill height / width (mean over the runs)."""
+    root = Path(root)
+    f, d = root / ASPECT[0], root / ASPECT[1]
+    if not f.exists() or not d.exists():
+        return []
+    rows = []
+    for r in load_study(f).readings:
+        e, y, s, res = reading_runs(f, d, r.name)
+        if not e.size:
+            continue
+        per = {}
+        for lv in np.unique(e):
+            k = np.abs(e - lv) < 1e-9
+            asp = [q["box"]["fill_height"] / q["parameters"]["box_width"] for q, ok in zip(res, k) if ok]
+            per[float(lv)] = {**_ms(y[k]), "aspect": float(np.mean(asp))}
+        rows.append({"reading": r.name, "n_grains": int(res[0]["parameters"]["n_grains"]),
+                     "box_width": float(res[0]["parameters"]["box_width"]), "per_e": per})
+    return rows
+
+
+def aspect_markdown(rows: list[dict]) -> str:
+    """The aspect table: one row per (N, box), the angle at each elongation with the realised aspect ratio,
+    and for each N the spread of the angle across its boxes (widest minus narrowest box)."""
+    if not rows:
+        return ""
+    lv = sorted({k for r in rows for k in r["per_e"]})
+    lines = ["| N | box / sigma | " + " | ".join(f"e = {v:g}: angle (deg), fill height / width" for v in lv) + " |",
+             "|---|---|" + "---|" * len(lv)]
+    for r in sorted(rows, key=lambda r: (r["n_grains"], r["box_width"])):
+        cells = []
+        for v in lv:
+            c = r["per_e"].get(v)
+            cells.append("-" if not c else f"{c['mean']:.1f} ± {c['sem']:.2f} ({c['n']}), {c['aspect']:.2f}"
+                         if c["sem"] is not None else f"{c['mean']:.1f} (1), {c['aspect']:.2f}")
+        lines.append(f"| {r['n_grains']} | {r['box_width']:g} | " + " | ".join(cells) + " |")
+    for n in sorted({r["n_grains"] for r in rows}):
+        rs = sorted((r for r in rows if r["n_grains"] == n), key=lambda r: r["box_width"])
+        if len(rs) < 2:
+            continue
+        cells = []
+        for v in lv:
+            a, b = rs[0]["per_e"].get(v), rs[-1]["per_e"].get(v)
+            cells.append("-" if not a or not b or a["sem"] is None or b["sem"] is None else
+                         f"{b['mean'] - a['mean']:+.1f} ± {math.hypot(a['sem'], b['sem']):.2f}")
+        lines.append(f"| {n}: widest - narrowest box | {rs[-1]['box_width']:g} - {rs[0]['box_width']:g} | "
+                     + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def figure_aspect(rows: list[dict], path) -> bool:
+    """The angle against the settled fill height / box width (log scale), one line per (N, elongation)."""
+    from ..plotting import pyplot as _plt
+
+    if not rows:
+        return False
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    lv = sorted({k for r in rows for k in r["per_e"]})
+    for i, v in enumerate(lv):
+        for n, mk, ls in ((300, "o", "-"), (1000, "s", "--")):
+            rs = sorted((r for r in rows if r["n_grains"] == n and v in r["per_e"]), key=lambda r: -r["box_width"])
+            if not rs:
+                continue
+            x = [r["per_e"][v]["aspect"] for r in rs]
+            y = [r["per_e"][v]["mean"] for r in rs]
+            err = [r["per_e"][v]["sem"] or 0.0 for r in rs]
+            ax.errorbar(x, y, yerr=err, marker=mk, ls=ls, color=f"C{i}", capsize=2, ms=5,
+                        label=f"N = {n}, e = {v:g} sigma")
+    ax.set_xscale("log")
+    ax.set_xlabel("fill height / box width of the settled box (log scale)")
+    ax.set_ylabel("angle of repose / deg (10-90 % fit)")
+    ax.set_title("The box's aspect ratio at two sizes (preset, poured in layers of 30 sigma)", fontsize=9.5)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7.5, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return True
+
+
+def figure_size(root, path) -> bool:
+    """The angle against the elongation at N = 300 (the confirmation's preset), 1000 and 3000 (poured in layers),
+    mean ± s.e. per point; N = 3000 dropped at once (6 runs lost) drawn faint for comparison."""
+    from ..plotting import pyplot as _plt
+
+    root = Path(root)
+    sets = [("N = 300 (20 seeds)", "examples/fig5_confirmation.toml", "studies/fig5-confirmation", "damping-1e4", 1.0),
+            ("N = 1000 (10 seeds)", *SIZES[0][1:], 1.0),
+            ("N = 3000, in layers (5 seeds)", *SIZES[1][1:], 1.0),
+            ("N = 3000, dropped at once (49 of 55 runs)", "examples/fig5_size.toml", "studies/fig5-size", "n-3000", 0.35)]
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    drawn = False
+    for k, (lab, f, d, reading, alpha) in enumerate(sets):
+        e, y, s, _ = reading_runs(root / f, root / d, reading)
+        if not e.size:
+            continue
+        lv = np.unique(e)
+        m = [float(np.mean(y[np.abs(e - v) < 1e-9])) for v in lv]
+        se = [_ms(y[np.abs(e - v) < 1e-9])["sem"] or 0.0 for v in lv]
+        ax.errorbar(lv + 0.006 * (k - 1.5), m, yerr=se, marker="os^v"[k], ms=4, capsize=2, alpha=alpha,
+                    color=f"C{min(k, 2)}", ls="-" if alpha == 1.0 else ":", label=lab)
+        drawn = True
+    ax.set_xlabel("elongation e / sigma")
+    ax.set_ylabel("angle of repose / deg (10-90 % fit)")
+    ax.set_title("Fig. 5 at three sizes (preset, box scaled with sqrt(N))", fontsize=9.5)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7.5, loc="upper center", ncol=2)
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi + 0.18 * (hi - lo))            # room for the legend above the curves
+    fig.tight_layout()
+    if drawn:
+        fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return drawn
+
+
+def pour_check_markdown(root=".", checks=None) -> str:
+    """Does pouring in layers move the angle? For each check of :data:`POUR_CHECKS`, per elongation: the angle
+    dropped at once and poured in layers (mean ± s.e. (n)), their difference over the seeds that ran both
+    (the same placement of the same grains: a paired difference, mean ± s.e. (pairs)), the peak overlap and
+    the pour's simulated time; a last row pools the elongations (the mean paired difference, its s.e. over
+    all pairs)."""
+    root = Path(root)
+    out = []
+    for label, f, d, a, b in (POUR_CHECKS if checks is None else checks):
+        ea, ya, sa, ra = reading_runs(root / f, root / d, a)
+        eb, yb, sb, rb = reading_runs(root / f, root / d, b)
+        if not ea.size or not eb.size:
+            continue
+        lines = [f"**{label}**", "",
+                 "| e / sigma | dropped at once (deg) | in layers of 30 sigma (deg) | layers - dropped, paired (deg) | "
+                 "peak overlap / r, dropped : layers | pour time (s), dropped : layers |",
+                 "|---|---|---|---|---|---|"]
+        pooled = []
+        for lv in sorted(set(np.round(ea, 9)) | set(np.round(eb, 9))):
+            ka, kb = np.abs(ea - lv) < 1e-9, np.abs(eb - lv) < 1e-9
+            A, B = dict(zip(sa[ka], ya[ka])), dict(zip(sb[kb], yb[kb]))
+            pair = [B[u] - A[u] for u in sorted(set(A) & set(B))]
+            pooled += pair
+            ma, mb, md = _ms(ya[ka]), _ms(yb[kb]), _ms(pair)
+
+            def show(m):
+                return "-" if m["mean"] is None else (f"{m['mean']:.2f} ± {m['sem']:.2f} ({m['n']})" if m["sem"]
+                                                      is not None else f"{m['mean']:.2f} (1)")
+
+            def med(res, k, key):
+                v = [r[key] if key == "peak_overlap" else r["pour"]["sim_time"] for r, ok in zip(res, k) if ok]
+                return f"{np.mean(v):.2f}" if v else "-"
+
+            lines.append(f"| {lv:.1f} | {show(ma)} | {show(mb)} | {show(md).replace('(', '(pairs ')} | "
+                         f"{med(ra, ka, 'peak_overlap')} : {med(rb, kb, 'peak_overlap')} | "
+                         f"{med(ra, ka, 'pour')} : {med(rb, kb, 'pour')} |")
+        pm = _ms(pooled)
+        if pm["sem"] is not None:
+            lines.append(f"| all | | | {pm['mean']:+.2f} ± {pm['sem']:.2f} (pairs {pm['n']}) | | |")
+        out.append("\n".join(lines))
+    return "\n\n".join(out) + "\n" if out else ""
 
 
 def exploration_intervals(root=".", n_boot: int = 2000) -> str:
@@ -547,6 +738,21 @@ def main(argv=None) -> int:
         smd = size_markdown(rows, root, n_boot=a.boot)
         write_text_atomic(out / "size.md", smd)
         print(smd)
+        pmd = pour_check_markdown(root)
+        if pmd and (root / "studies" / "fig5-size-pour-check").is_dir():
+            write_text_atomic(root / "studies" / "fig5-size-pour-check" / "check.md", pmd)
+            print(pmd)
+        figs = (root / "docs" / "figures").is_dir()
+        if figs:
+            figure_size(root, root / "docs" / "figures" / "fig5_size_angles.png")
+        arows = aspect_tables(root)
+        if arows:
+            amd = aspect_markdown(arows)
+            write_text_atomic(root / ASPECT[1] / "aspect.md", amd)
+            write_json_atomic(root / ASPECT[1] / "aspect.json", arows)
+            if figs:
+                figure_aspect(arows, root / "docs" / "figures" / "fig5_size_aspect.png")
+            print(amd)
     if a.rule_check:
         e, y, s, _ = reading_runs(root / "examples/fig5_sensitivity.toml", root / "studies/fig5-sensitivity",
                                   "damping-1e4")
