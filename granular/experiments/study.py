@@ -982,10 +982,12 @@ def figure_angles(summary: dict, path) -> bool:
         ax.set_ylabel("angle of repose / deg (10-90 % fit)")
     for ax in list(axes.flat)[len(rds):]:
         ax.set_visible(False)
+    # on one line when the row of panels is wide enough, else the note on a second line (two panels: 8.4 in)
+    sep = " " if cols >= 3 else "\n"
     fig.suptitle(f"study {summary['study']}: angle of repose against elongation, per reading"
-                 + (" (both walls removed: mean of the two flanks per run)" if summary["both_walls"] else ""),
+                 + (f"{sep}(both walls removed: mean of the two flanks per run)" if summary["both_walls"] else ""),
                  fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / (3.3 * rows)))
+    fig.tight_layout(rect=(0, 0, 1, 1 - (0.35 if sep == " " else 0.6) / (3.3 * rows)))
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return True
@@ -1001,10 +1003,11 @@ def figure_tornado(summary: dict, path) -> bool:
         return False
     plt = _plt()
     names = [r["name"] for r in summary["readings"][1:]]
-    fig, axes = plt.subplots(1, len(t["at"]), figsize=(3.6 * len(t["at"]), 0.45 * len(names) + 2.0), sharey=True,
+    at = [e for e in t["at"] if any(abs(r["elongation"] - e) < 1e-9 for r in t["rows"])]   # (no empty panel)
+    fig, axes = plt.subplots(1, len(at), figsize=(3.6 * max(len(at), 2), 0.45 * len(names) + 2.0), sharey=True,
                              sharex=True, squeeze=False)
     key = {n: i for i, n in enumerate(names)}
-    for ax, e in zip(axes[0], t["at"]):
+    for ax, e in zip(axes[0], at):
         sc = t["seed_scatter"].get(f"{e:g}")
         if sc and sc["std"] is not None:
             ax.axvspan(-sc["std"], sc["std"], color="0.9", label="baseline: ± 1 std of one run")
