@@ -79,8 +79,8 @@ PROVENANCE = {
     "pour_layer": "ours: 0, every grain placed at once above the box and dropped (the paper does not say how it "
                   "poured); > 0 pours in layers this many sigma thick, each released just above the pile once the "
                   "one before has settled (granular.protocols.Pour, layer=), so that no grain falls more than "
-                  "~pour_layer sigma: 3 000 grains dropped at once from up to ~300 sigma hit at ~2.5 m/s and "
-                  "diverge (studies/fig5-size)",
+                  "~pour_layer sigma: 3 000 dimers dropped at once fall up to ~200 sigma, hit the pile at ~2 m/s and "
+                  "6 of 55 runs diverged (studies/fig5-size)",
     "observe_time": "ours: extra time after the pile is called at rest, in sqrt(sigma/g), during which the "
                     "angle keeps being measured (the paper's law has no static friction, so piles creep); "
                     "0 = stop at rest",

@@ -85,8 +85,9 @@ class Pour(Protocol):
     and a soft contact of stiffness :math:`Y` (force per mass per overlap) stops it within an overlap
     of about :math:`v/\sqrt{2Y}` (its kinetic energy :math:`m v^2/2` stored as :math:`m Y \delta^2`,
     two grains of mass :math:`m` sharing the impact). With the paper's :math:`Y = 10^7\,s^{-2}` and
-    :math:`\sigma = 1` mm, 3 000 grains in a box of 63 sigma fall up to ~300 sigma, arrive at
-    ~2.5 m/s and compress a contact by ~0.55 mm, more than the radius: the run diverges.
+    :math:`\sigma = 1` mm, 3 000 dimers placed in a box of 63 sigma (a region ~250 sigma tall for
+    e = sigma) fall up to ~200 sigma onto the pile, arrive at ~2 m/s and compress a contact by
+    ~0.45 mm, 90 % of the radius: the run diverges.
 
     ``layer = H`` pours the same placement in horizontal slices instead: the grains whose placed
     centres lie in :math:`[y_0 + kH, y_0 + (k+1)H)` form layer :math:`k`; layer 0 falls as placed,
