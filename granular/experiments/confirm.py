@@ -476,7 +476,8 @@ def size_markdown(rows: list[dict], root=".", n_boot: int = 2000) -> str:
     lines.append("| near sigma: angle(1.0) - angle(0.8) | " + " | ".join(diff(t, 0.8, 1.0) for _, t, *_ in series)
                  + " |")
     lines.append("| largest s.e. of a point (deg) | " + " | ".join(
-        "-" if not t else f"{max(c['sem'] for c in t.values() if c['sem'] is not None):.2f}"
+        "-" if not any(c["sem"] is not None for c in t.values()) else
+        f"{max(c['sem'] for c in t.values() if c['sem'] is not None):.2f}"
         for _, t, *_ in series) + " |")
     return "\n".join(lines) + "\n"
 
@@ -673,6 +674,47 @@ def exploration_intervals(root=".", n_boot: int = 2000) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _size_outputs(root: Path, out: Path, n_boot: int, tables: dict | None = None) -> int:
+    """The size study's outputs: the structure figure across sizes, ``size.md``, the pour check's ``check.md``,
+    the aspect study's ``aspect.md`` / ``aspect.json`` and the figures of the size and the aspect ratio."""
+    import shutil
+
+    from ..io import write_json_atomic, write_text_atomic
+
+    if tables is None:                    # (--size-only: the confirmation's preset and the sizes)
+        _, f, d, reading = PLAN[0][1][1]
+        e, y, _, res = reading_runs(root / f, root / d, reading)
+        tables = {reading: structure_table(e, y, res)} if e.size else {}
+        tables.update(size_tables(root))
+        if (out / "structure.json").exists():    # the sizes' entries of the full run's structure.json, renewed
+            whole = json.loads((out / "structure.json").read_text(encoding="utf-8"))
+            whole.update({k: v for k, v in tables.items() if k.startswith("N = ")})
+            write_json_atomic(out / "structure.json", whole)
+    figs = (root / "docs" / "figures").is_dir()
+    size = {k: v for k, v in tables.items() if k.startswith("N = ") or k == "damping-1e4"}
+    if len(size) > 1 and figure_structure({("N = 300" if k == "damping-1e4" else k): v for k, v in size.items()},
+                                          out / "structure_size.png") and figs:
+        shutil.copyfile(out / "structure_size.png", root / "docs" / "figures" / "fig5_size_structure.png")
+    smd = size_markdown([], root, n_boot=n_boot)
+    write_text_atomic(out / "size.md", smd)
+    print(smd)
+    pmd = pour_check_markdown(root)
+    if pmd and (root / "studies" / "fig5-size-pour-check").is_dir():
+        write_text_atomic(root / "studies" / "fig5-size-pour-check" / "check.md", pmd)
+        print(pmd)
+    if figs:
+        figure_size(root, root / "docs" / "figures" / "fig5_size_angles.png")
+    arows = aspect_tables(root)
+    if arows:
+        amd = aspect_markdown(arows)
+        write_text_atomic(root / ASPECT[1] / "aspect.md", amd)
+        write_json_atomic(root / ASPECT[1] / "aspect.json", arows)
+        if figs:
+            figure_aspect(arows, root / "docs" / "figures" / "fig5_size_aspect.png")
+        print(amd)
+    return 0
+
+
 def main(argv=None) -> int:
     """``python -m granular.experiments.confirm [--rule-check] [--root .] [--out studies/fig5-confirmation]``."""
     import argparse
@@ -686,8 +728,12 @@ def main(argv=None) -> int:
     ap.add_argument("--rule-check", action="store_true", help="also the simulation check of the rule (minutes)")
     ap.add_argument("--reps", type=int, default=200, help="synthetic studies per scenario of the rule check")
     ap.add_argument("--no-structure", action="store_true", help="skip the structure tables and figure")
+    ap.add_argument("--size-only", action="store_true",
+                    help="only the size study's tables and figures (size.md, the pour check, the aspect study)")
     a = ap.parse_args(argv)
     root, out = Path(a.root), Path(a.root) / a.out
+    if a.size_only:
+        return _size_outputs(root, out, a.boot)
     rows = phase_rows(PLAN, root, n_boot=a.boot)
     md = ["# Fig. 5: exploration against confirmation", "",
           "Written by `python -m granular.experiments.confirm` from the run records (the rule: "
@@ -729,30 +775,7 @@ def main(argv=None) -> int:
         if conf and figure_structure(conf, out / "structure.png") and (root / "docs" / "figures").is_dir():
             import shutil                       # the docs page shows the committed figure
             shutil.copyfile(out / "structure.png", root / "docs" / "figures" / "fig5_confirmation_structure.png")
-        size = {k: v for k, v in tables.items() if k.startswith("N = ") or k == "damping-1e4"}
-        if len(size) > 1:
-            if figure_structure({("N = 300" if k == "damping-1e4" else k): v for k, v in size.items()},
-                                out / "structure_size.png") and (root / "docs" / "figures").is_dir():
-                import shutil
-                shutil.copyfile(out / "structure_size.png", root / "docs" / "figures" / "fig5_size_structure.png")
-        smd = size_markdown(rows, root, n_boot=a.boot)
-        write_text_atomic(out / "size.md", smd)
-        print(smd)
-        pmd = pour_check_markdown(root)
-        if pmd and (root / "studies" / "fig5-size-pour-check").is_dir():
-            write_text_atomic(root / "studies" / "fig5-size-pour-check" / "check.md", pmd)
-            print(pmd)
-        figs = (root / "docs" / "figures").is_dir()
-        if figs:
-            figure_size(root, root / "docs" / "figures" / "fig5_size_angles.png")
-        arows = aspect_tables(root)
-        if arows:
-            amd = aspect_markdown(arows)
-            write_text_atomic(root / ASPECT[1] / "aspect.md", amd)
-            write_json_atomic(root / ASPECT[1] / "aspect.json", arows)
-            if figs:
-                figure_aspect(arows, root / "docs" / "figures" / "fig5_size_aspect.png")
-            print(amd)
+        _size_outputs(root, out, a.boot, tables)
     if a.rule_check:
         e, y, s, _ = reading_runs(root / "examples/fig5_sensitivity.toml", root / "studies/fig5-sensitivity",
                                   "damping-1e4")
