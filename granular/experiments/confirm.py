@@ -423,11 +423,13 @@ def size_tables(root=".") -> dict:
 
 
 def size_markdown(rows: list[dict], root=".", n_boot: int = 2000) -> str:
-    """The angle per elongation at N = 300 (the confirmation's preset) and the sizes of :data:`SIZES`:
-    mean +- s.e. (n), and each size's flat-then-rise verdict with seed-resampled intervals."""
+    """The angle per elongation at N = 300 (the confirmation's preset), the sizes of :data:`SIZES` and N = 3000
+    dropped at once: mean +- s.e. (n), each size's flat-then-rise verdict with seed-resampled intervals (whole
+    seeds only, at least three), the dip, the rise and the largest s.e. of a point."""
     root = Path(root)
     series = []
-    sets = [("N = 300", "examples/fig5_confirmation.toml", "studies/fig5-confirmation", "damping-1e4")] + SIZES
+    sets = ([("N = 300", "examples/fig5_confirmation.toml", "studies/fig5-confirmation", "damping-1e4")] + SIZES
+            + [("N = 3000 dropped at once (6 runs lost)", "examples/fig5_size.toml", "studies/fig5-size", "n-3000")])
     for label, f, d, reading in sets:
         e, y, s, res = reading_runs(root / f, root / d, reading)
         if not e.size:
@@ -466,8 +468,10 @@ def size_markdown(rows: list[dict], root=".", n_boot: int = 2000) -> str:
 
     def diff(t, a, b):
         """mean(b) - mean(a) +- the s.e. of the difference (independent runs)."""
-        if not t.get(a) or not t.get(b) or t[a]["sem"] is None or t[b]["sem"] is None:
+        if not t.get(a) or not t.get(b) or t[a]["mean"] is None or t[b]["mean"] is None:
             return "-"
+        if t[a]["sem"] is None or t[b]["sem"] is None:
+            return f"{t[b]['mean'] - t[a]['mean']:+.1f} (one run each, no s.e.)"
         return f"{t[b]['mean'] - t[a]['mean']:+.1f} ± {math.hypot(t[a]['sem'], t[b]['sem']):.2f}"
 
     lines.append("| dip: angle(0.1) - angle(0), difference of means ± s.e. | " + " | ".join(
