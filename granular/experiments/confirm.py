@@ -713,8 +713,7 @@ def _size_outputs(root: Path, out: Path, n_boot: int, tables: dict | None = None
         amd = aspect_markdown(arows)
         write_text_atomic(root / ASPECT[1] / "aspect.md", amd)
         write_json_atomic(root / ASPECT[1] / "aspect.json", arows)
-        if figs:
-            figure_aspect(arows, root / "docs" / "figures" / "fig5_size_aspect.png")
+        figure_aspect(arows, root / ASPECT[1] / "aspect.png")
         print(amd)
     return 0
 
