@@ -578,10 +578,10 @@ def figure_size(root, path) -> bool:
     from ..plotting import pyplot as _plt
 
     root = Path(root)
-    sets = [("N = 300 (20 seeds)", "examples/fig5_confirmation.toml", "studies/fig5-confirmation", "damping-1e4", 1.0),
-            ("N = 1000 (10 seeds)", *SIZES[0][1:], 1.0),
-            ("N = 3000, in layers (5 seeds)", *SIZES[1][1:], 1.0),
-            ("N = 3000, dropped at once (49 of 55 runs)", "examples/fig5_size.toml", "studies/fig5-size", "n-3000", 0.35)]
+    sets = [("N = 300", "examples/fig5_confirmation.toml", "studies/fig5-confirmation", "damping-1e4", 1.0),
+            ("N = 1000", *SIZES[0][1:], 1.0),
+            ("N = 3000, in layers", *SIZES[1][1:], 1.0),
+            ("N = 3000, dropped at once", "examples/fig5_size.toml", "studies/fig5-size", "n-3000", 0.35)]
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     drawn = False
@@ -593,7 +593,8 @@ def figure_size(root, path) -> bool:
         m = [float(np.mean(y[np.abs(e - v) < 1e-9])) for v in lv]
         se = [_ms(y[np.abs(e - v) < 1e-9])["sem"] or 0.0 for v in lv]
         ax.errorbar(lv + 0.006 * (k - 1.5), m, yerr=se, marker="os^v"[k], ms=4, capsize=2, alpha=alpha,
-                    color=f"C{min(k, 2)}", ls="-" if alpha == 1.0 else ":", label=lab)
+                    color=f"C{min(k, 2)}", ls="-" if alpha == 1.0 else ":",
+                    label=f"{lab} ({np.unique(s).size} seeds, {e.size} runs)")
         drawn = True
     ax.set_xlabel("elongation e / sigma")
     ax.set_ylabel("angle of repose / deg (10-90 % fit)")
