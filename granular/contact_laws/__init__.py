@@ -12,7 +12,7 @@ from .hertz import HertzMindlin
 from .linear import LinearSpringDashpot, coulomb_spring
 from .materials import MaterialTable
 from .rolling import RollingResistance
-from .scalar import MAX_SCALAR_PARAMETERS, ScalarLaw
+from .scalar import ScalarLaw
 
 #: registry of shipped laws by name
 CONTACT_LAWS = {cls.name: cls for cls in (GallasSokolowski, LinearSpringDashpot, HertzMindlin)}
@@ -34,5 +34,5 @@ def get_contact_law(spec, **params) -> ContactLaw:
 
 
 __all__ = ["ContactLaw", "ContactForces", "GallasSokolowski", "LinearSpringDashpot", "HertzMindlin",
-           "RollingResistance", "MaterialTable", "ScalarLaw", "MAX_SCALAR_PARAMETERS", "CONTACT_LAWS", "get_contact_law", "pair_mass",
+           "RollingResistance", "MaterialTable", "ScalarLaw", "CONTACT_LAWS", "get_contact_law", "pair_mass",
            "coulomb_spring"]

@@ -54,7 +54,7 @@ import numpy as np
 
 from ..contacts import Contacts
 
-__all__ = ["ContactLaw", "ContactForces"]
+__all__ = ["ContactLaw", "ContactForces", "kernel_of"]
 
 
 @dataclass
@@ -95,6 +95,86 @@ class ContactLaw(ABC):
     name: str = "contact-law"
     history_size: int = 0
     has_tangential: bool = True
+
+    # -------------------------------------------------------------- the one-contact kernel (compiled engine)
+    #: The law's physics for **one contact**, a ``@staticmethod`` ``kernel(overlap, vn, vt, m_i, m_j, wall,
+    #: r_eff, h0, h1, dt, p) -> (fn, fn_diss, ft, h0_new, h1_new)`` (the contract of
+    #: :class:`~granular.contact_laws.ScalarLaw`, whose module documents it), or None (no kernel: the law runs
+    #: on the numpy and reference engines only). Written with arithmetic and NumPy's element-wise functions
+    #: only (an ``if`` on a *parameter* is fine), it runs on NumPy arrays and, compiled by Numba, on the
+    #: scalars of the compiled engine's contact loop, which calls it inlined (:mod:`granular.engine.loop_builder`).
+    kernel = None
+    #: The names of the attributes :meth:`parameters` hands to ``kernel`` as the tuple ``p``, in order.
+    kernel_parameters: tuple = ()
+
+    def parameters(self) -> tuple:
+        """The numbers ``kernel`` reads as ``p``: the attributes :attr:`kernel_parameters` names, as floats.
+
+        Example
+        -------
+        >>> from granular import LinearSpringDashpot
+        >>> LinearSpringDashpot(stiffness=1e4, friction=0.0).parameters()[:2]     # (k_n, gamma_n, ...)
+        (10000.0, 0.0)
+        """
+        return tuple(float(getattr(self, name)) for name in self.kernel_parameters)
+
+    def checked_parameters(self) -> tuple:
+        """:meth:`parameters` as a tuple of floats, checked (type, finiteness, history size).
+
+        The compiled engine has two memory slots per contact (the kernel's ``h0, h1``), so a law with
+        a kernel keeps ``history_size`` at 0, 1 or 2; the number of parameters is free (each law's
+        row of the engine's parameter table is as wide as the widest law of the scene).
+
+        Example
+        -------
+        >>> from granular.contact_laws import ScalarLaw
+        >>> class Bad(ScalarLaw):
+        ...     def parameters(self):
+        ...         return (1.0, "two")
+        >>> Bad().checked_parameters()
+        Traceback (most recent call last):
+        ...
+        granular.errors.GranularError: Bad.parameters()[1] must be a real number, got 'two'; return the law's numbers as floats, e.g. (self.stiffness, self.damping)
+        """
+        import numbers
+
+        from ..errors import GranularError
+        own = type(self).__name__
+        if self.history_size not in (0, 1, 2):
+            raise GranularError(f"{own}: history_size must be 0, 1 or 2 for a law with a kernel (the kernel has the "
+                                f"memory slots h0 and h1), got {self.history_size!r}; keep at most two memory values")
+        p = self.parameters()
+        if not isinstance(p, (tuple, list)):
+            raise GranularError(f"{own}.parameters() must return a tuple of numbers, got {type(p).__name__}; "
+                                "e.g. return (self.stiffness, self.damping)")
+        out = []
+        for i, v in enumerate(p):
+            if isinstance(v, bool) or not isinstance(v, numbers.Real):
+                raise GranularError(f"{own}.parameters()[{i}] must be a real number, got {v!r}; return the law's "
+                                    "numbers as floats, e.g. (self.stiffness, self.damping)")
+            out.append(float(v))
+        return tuple(out)
+
+    def kernel_inputs(self, c: Contacts, dt: float) -> tuple:
+        """The arguments of ``kernel`` for the batch ``c``: one array (or scalar) per kernel argument.
+
+        ``(overlap, vn, vt, mass_i, mass_j, wall, r_eff, h0, h1, dt, parameters)``: the contacts'
+        overlap, normal and tangential relative velocity, masses, whether side *j* is a wall (infinite
+        mass), the effective radius :math:`r_i r_j/(r_i + r_j)` (:math:`r_i` against a flat wall), the
+        two memory slots (zeros beyond ``history_size``), the step and :meth:`checked_parameters`.
+        ``kernel(*law.kernel_inputs(c, dt))`` is the law on the whole batch; a check of the compiled
+        kernel calls it contact by contact with the same numbers.
+        """
+        ri, rj = c.radius_i, c.radius_j
+        flat = np.isinf(rj)
+        r_eff = np.where(flat, ri, ri * rj / np.where(flat, 1.0, ri + rj))
+        wall = np.isinf(c.mass_j)
+        n = len(c)
+        h = c.history
+        h0 = h[0] if self.history_size > 0 else np.zeros(n)
+        h1 = h[1] if self.history_size > 1 else np.zeros(n)
+        return (c.overlap, c.vn, c.vt, c.mass_i, c.mass_j, wall, r_eff, h0, h1, float(dt),
+                self.checked_parameters())
 
     # -------------------------------------------------------------- the physics
     @abstractmethod
@@ -252,3 +332,47 @@ class ContactLaw(ABC):
     def __hash__(self) -> int:
         # by class only: laws are mutable, and equal laws must hash alike
         return hash(type(self).__qualname__)
+
+
+#: the vectorised methods of a law: a class below the one that defines ``kernel`` that overrides one of them
+#: may have changed the physics, so its kernel is not trusted (see :func:`kernel_of`)
+_PHYSICS = ("evaluate", "normal_force", "tangential_force", "normal_dissipative_force", "rolling_torque")
+
+
+def _owner(cls, name):
+    """The class of ``cls``'s MRO whose own namespace defines ``name`` (None: none)."""
+    for k in cls.__mro__:
+        if name in vars(k):
+            return k
+    return None
+
+
+def kernel_of(law):
+    """The law's ``kernel`` function if it computes the law's physics, else None.
+
+    A law's kernel is its physics when the class that defines ``kernel`` is the class (or a subclass
+    of the class) that defines each vectorised method (``evaluate``, ``normal_force``,
+    ``tangential_force``, ``normal_dissipative_force``, ``rolling_torque``): a subclass that overrides
+    one of them without writing a kernel of its own may have changed the physics, and runs on the
+    numpy engine. A law with more than two memory values has no kernel (the kernel has two slots).
+
+    Example
+    -------
+    >>> from granular import LinearSpringDashpot
+    >>> kernel_of(LinearSpringDashpot()) is LinearSpringDashpot.kernel
+    True
+    >>> class Stiffer(LinearSpringDashpot):
+    ...     def normal_force(self, c):
+    ...         return 2.0 * super().normal_force(c)
+    >>> kernel_of(Stiffer()) is None
+    True
+    """
+    cls = type(law)
+    home = _owner(cls, "kernel")
+    if home is None or getattr(cls, "kernel", None) is None or law.history_size not in (0, 1, 2):
+        return None
+    for name in _PHYSICS:
+        where = _owner(cls, name)
+        if where is not None and where is not home and issubclass(where, home):
+            return None
+    return cls.kernel

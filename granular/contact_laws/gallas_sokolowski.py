@@ -119,6 +119,42 @@ class GallasSokolowski(ContactLaw):
         self.limit_damping = check_flag(o, "limit_damping", limit_damping)
         self.has_tangential = self.friction > 0 and self.shear_dissipation > 0
 
+    # ---------------------------------------------------------------- one contact (every engine's physics)
+    kernel_parameters = ("young", "dissipation", "shear_dissipation", "friction", "limit_damping", "has_tangential")
+
+    @staticmethod
+    def kernel(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1, dt, p):
+        r"""One contact's ``(f_n, f_n^diss, f_t, 0, 0)``: the law as the compiled engine runs it.
+
+        .. math::
+            m_{ij} = \frac{2}{1/m_i + 1/m_j + [\text{wall}]/m_i},\qquad
+            f_n = m_{ij}(Y\delta + \gamma v_n),\qquad f_n^{diss} = f_n - m_{ij} Y\delta,\qquad
+            f_t = -\operatorname{sign}(v_t)\min(\gamma_s m_{ij}|v_t|,\ \mu|f_n|).
+
+        :math:`m_{ij}` is :func:`pair_mass` without a branch: two grains give the harmonic mean
+        :math:`2 m_i m_j/(m_i + m_j)`; at a wall :math:`1/m_j = 0` and the flag adds :math:`1/m_i`
+        again, so :math:`m_{ij} = m_i`, the paper's literal mass. ``p`` is :meth:`parameters` (the
+        attributes :attr:`kernel_parameters` names; flags as 0.0 / 1.0). Element-wise only: the same
+        function runs on NumPy arrays and on Numba's scalars (the ``if`` are on parameters).
+
+        Example
+        -------
+        >>> law = GallasSokolowski(young=1e7, dissipation=0.0, shear_dissipation=1e3, friction=0.2)
+        >>> fn, fd, ft, _, _ = law.kernel(1e-6, 0.0, 1.0, 1e-3, 1e-3, False, 2.5e-4, 0.0, 0.0, 1e-6, law.parameters())
+        >>> round(float(fn), 6), round(float(ft), 6)        # Y m delta; capped at mu f_n
+        (0.01, -0.002)
+        """
+        young, gamma, gamma_s, mu, limit_damping, tangential = p
+        m = 2.0 / (1.0 / m_i + 1.0 / m_j + wall / m_i)        # pair_mass: harmonic mean, m_i at a wall
+        fn = m * (young * overlap + gamma * vn)
+        if limit_damping:
+            fn = np.maximum(fn, 0.0)
+        fd = fn - m * young * overlap
+        if not tangential:
+            return fn, fd, 0.0 * vt, 0.0 * h0, 0.0 * h1
+        ft = -np.sign(vt) * np.minimum(gamma_s * m * np.abs(vt), mu * np.abs(fn))
+        return fn, fd, ft, 0.0 * h0, 0.0 * h1
+
     @staticmethod
     def _m(c: Contacts) -> np.ndarray:
         """:func:`pair_mass` of the batch, computed once per batch (kept on the batch)."""

@@ -81,6 +81,52 @@ class HertzMindlin(ContactLaw):
         self.has_tangential = self.friction > 0
         self.history_size = 2 if self.has_tangential else 0
 
+    # ---------------------------------------------------------------- one contact (every engine's physics)
+    kernel_parameters = ("stiffness", "damping", "tangential_stiffness", "tangential_damping", "friction",
+                         "limit_damping", "has_tangential")
+
+    @staticmethod
+    def kernel(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1, dt, p):
+        r"""One contact's ``(f_n, f_n^diss, f_t, F_s', s)``: the law as the compiled engine runs it.
+
+        With the contact size :math:`s = \sqrt{R^*\delta}` and :math:`m^* = m_i/(1 + m_i/m_j)`
+        (:math:`m_i` at a wall):
+
+        .. math::
+            f_n = s\,(k_n\delta + \gamma_n m^* v_n),\qquad f_n^{diss} = f_n - s k_n\delta,
+
+        and the incremental tangential spring :math:`F_s` (memory ``h0``, with the last size ``h1``):
+        scaled by :math:`s/s_{old}` when the contact unloads (:math:`s < s_{old}`; a new contact,
+        :math:`s_{old} = 0`, keeps it), then :math:`F_s \mathrel{-}= k_t s\,v_t\Delta t`; the trial
+        force :math:`F_s - \gamma_t s m^* v_t` is capped at :math:`\mu\max(f_n, 0)` in magnitude, and
+        the spring gives back what the cap cut (:math:`F_s = f_t + \gamma_t s m^* v_t` when sliding).
+        ``p`` is :meth:`parameters` (the attributes :attr:`kernel_parameters` names). Element-wise
+        only: the same function runs on NumPy arrays and on Numba's scalars.
+
+        Example
+        -------
+        >>> law = HertzMindlin(stiffness=1e6)
+        >>> fn, fd, ft, spring, s = law.kernel(0.01, 0.0, 0.0, 1.0, 1.0, False, 0.25, 0.0, 0.0, 1e-4, law.parameters())
+        >>> round(float(fn), 3), round(float(s), 4)        # 1e6 * sqrt(0.25 * 0.01) * 0.01; s = 0.05
+        (500.0, 0.05)
+        """
+        k_n, gamma_n, k_t, gamma_t, mu, limit_damping, tangential = p
+        m_eff = m_i / (1.0 + m_i / m_j)                       # reduced mass; m_i at a wall (m_j = inf)
+        s = np.sqrt(r_eff * np.maximum(overlap, 0.0))         # contact size sqrt(R* delta)
+        fn = s * (k_n * overlap + gamma_n * m_eff * vn)
+        if limit_damping:
+            fn = np.maximum(fn, 0.0)
+        fd = fn - s * k_n * overlap
+        if not tangential:
+            return fn, fd, 0.0 * vt, 0.0 * h0, 0.0 * h1
+        new = h1 == 0.0                                       # a new contact: nothing to scale
+        spring = h0 * ((np.minimum(s, h1) + new) / (h1 + new))   # unloading: times s / s_old
+        spring = spring - k_t * s * vt * dt
+        damp = gamma_t * s * m_eff * vt
+        trial = spring - damp
+        ft = np.copysign(np.minimum(np.abs(trial), mu * np.maximum(fn, 0.0)), trial)
+        return fn, fd, ft, spring + (ft - trial), s
+
     def _size(self, c: Contacts) -> np.ndarray:
         return np.sqrt(c.effective_radius * np.maximum(c.overlap, 0.0))
 

@@ -128,6 +128,50 @@ class LinearSpringDashpot(ContactLaw):
         self.has_tangential = self.friction > 0
         self.history_size = 1 if self.has_tangential else 0
 
+    # ---------------------------------------------------------------- one contact (every engine's physics)
+    kernel_parameters = ("stiffness", "damping", "tangential_stiffness", "tangential_damping", "friction",
+                         "limit_damping", "has_tangential")
+
+    @staticmethod
+    def kernel(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1, dt, p):
+        r"""One contact's ``(f_n, f_n^diss, f_t, xi_new, 0)``: the law as the compiled engine runs it.
+
+        .. math::
+            m^* = \frac{m_i}{1 + m_i/m_j}\ (= m_i \text{ at a wall}),\qquad
+            f_n = \gamma_n m^* v_n + k_n\delta\ (\text{clipped at 0 with limit\_damping}),\qquad
+            f_n^{diss} = f_n - k_n\delta,
+
+        and the Cundall-Strack spring: :math:`\xi' = \xi + v_t\Delta t`, trial force
+        :math:`f^{tr} = -k_t\xi' - \gamma_t m^* v_t`, capped at :math:`\mu\max(f_n, 0)` in magnitude;
+        when the cap cuts the force, the spring gives back what was cut,
+        :math:`\xi' \mathrel{+}= (f^{tr} - f_t)/k_t`, which is :math:`\xi' = -(f_t + \gamma_t m^* v_t)/k_t`
+        (:func:`coulomb_spring`). ``p`` is :meth:`parameters`: the attributes
+        :attr:`kernel_parameters` names (flags as 0.0 / 1.0). Element-wise only, so the same function
+        runs on NumPy arrays and on Numba's scalars (the ``if`` are on parameters).
+
+        Example
+        -------
+        >>> law = LinearSpringDashpot(stiffness=1e4, damping=20.0, friction=0.5)
+        >>> fn, fd, ft, xi, _ = law.kernel(0.01, 0.1, 1.0, 1.0, 1.0, False, 0.25, 0.0, 0.0, 1e-3, law.parameters())
+        >>> round(fn, 6), round(fd, 6)            # k delta + gamma m* v_n, m* = 1/2
+        (101.0, 1.0)
+        >>> round(float(ft), 6), round(float(xi), 9)    # -k_t xi' - gamma_t m* v_t = -2.857 - 5.0, within mu f_n
+        (-7.857143, 0.001)
+        """
+        k_n, gamma_n, k_t, gamma_t, mu, limit_damping, tangential = p
+        m_eff = m_i / (1.0 + m_i / m_j)                       # reduced mass; m_i at a wall (m_j = inf)
+        fn = m_eff * vn * gamma_n + k_n * overlap
+        if limit_damping:
+            fn = np.maximum(fn, 0.0)
+        fd = fn - k_n * overlap
+        if not tangential:
+            return fn, fd, 0.0 * vt, 0.0 * h0, 0.0 * h1
+        xi = h0 + vt * dt
+        drag = m_eff * vt * gamma_t
+        trial = xi * -k_t - drag
+        ft = np.copysign(np.minimum(np.abs(trial), np.maximum(fn, 0.0) * mu), trial)
+        return fn, fd, ft, xi + (trial - ft) / k_t, 0.0 * h1
+
     def normal_force(self, c: Contacts) -> np.ndarray:
         fn = c.effective_mass * c.vn
         fn *= self.damping

@@ -11,7 +11,7 @@ plain Python function of **one contact**, and
 Writing a law
 -------------
 Subclass :class:`ScalarLaw`, give it a ``name``, its ``history_size`` (0, 1 or 2 memory values per
-contact), :meth:`~ScalarLaw.parameters` (up to 7 numbers) and a ``@staticmethod`` ``kernel``:
+contact), :meth:`~ScalarLaw.parameters` (any number of numbers) and a ``@staticmethod`` ``kernel``:
 
 .. code-block:: python
 
@@ -76,18 +76,13 @@ v_n - f_c`, no friction.
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 
 from ..contacts import Contacts
 from ..errors import GranularError, KernelCompileError
 from .base import ContactForces, ContactLaw
 
-__all__ = ["ScalarLaw", "MAX_SCALAR_PARAMETERS", "kernel_compile_error"]
-
-#: the most parameters a :class:`ScalarLaw` may have (the compiled engine's law slot holds 7)
-MAX_SCALAR_PARAMETERS = 7
+__all__ = ["ScalarLaw", "kernel_compile_error"]
 
 
 class ScalarLaw(ContactLaw):
@@ -104,7 +99,7 @@ class ScalarLaw(ContactLaw):
 
     # ------------------------------------------------------------------ what a subclass gives
     def parameters(self) -> tuple:
-        """The numbers the kernel reads as ``p`` (a tuple of at most :data:`MAX_SCALAR_PARAMETERS` floats)."""
+        """The numbers the kernel reads as ``p`` (a tuple of floats, as many as the law needs)."""
         return ()
 
     @staticmethod
@@ -112,61 +107,7 @@ class ScalarLaw(ContactLaw):
         """One contact's ``(fn, fn_diss, ft, h0_new, h1_new)``; see the module docstring."""
         raise NotImplementedError("a ScalarLaw subclass defines kernel(...) as a @staticmethod")
 
-    # ------------------------------------------------------------------ checks
-    def checked_parameters(self) -> tuple:
-        """:meth:`parameters` as a tuple of floats, checked (count, type, finiteness, history size).
-
-        Example
-        -------
-        >>> class Bad(ScalarLaw):
-        ...     def parameters(self):
-        ...         return (1.0, "two")
-        >>> Bad().checked_parameters()
-        Traceback (most recent call last):
-        ...
-        granular.errors.GranularError: Bad.parameters()[1] must be a real number, got 'two'; return the law's numbers as floats, e.g. (self.stiffness, self.damping)
-        """
-        own = type(self).__name__
-        if self.history_size not in (0, 1, 2):
-            raise GranularError(f"{own}: history_size must be 0, 1 or 2 for a ScalarLaw (the kernel has the memory "
-                                f"slots h0 and h1), got {self.history_size!r}; keep at most two memory values")
-        p = self.parameters()
-        if not isinstance(p, (tuple, list)):
-            raise GranularError(f"{own}.parameters() must return a tuple of numbers, got {type(p).__name__}; "
-                                "e.g. return (self.stiffness, self.damping)")
-        if len(p) > MAX_SCALAR_PARAMETERS:
-            raise GranularError(f"{own}.parameters() returns {len(p)} numbers, at most {MAX_SCALAR_PARAMETERS} are "
-                                "allowed (one compiled law slot); combine parameters, e.g. pass k/m instead of k and m")
-        out = []
-        for i, v in enumerate(p):
-            if isinstance(v, bool) or not isinstance(v, numbers.Real):
-                raise GranularError(f"{own}.parameters()[{i}] must be a real number, got {v!r}; return the law's "
-                                    "numbers as floats, e.g. (self.stiffness, self.damping)")
-            out.append(float(v))
-        return tuple(out)
-
     # ------------------------------------------------------------------ the vectorised evaluation
-    def kernel_inputs(self, c: Contacts, dt: float) -> tuple:
-        """The arguments of :meth:`kernel` for the batch ``c``: one array (or scalar) per kernel argument.
-
-        ``(overlap, vn, vt, mass_i, mass_j, wall, r_eff, h0, h1, dt, parameters)``: the contacts'
-        overlap, normal and tangential relative velocity, masses, whether side *j* is a wall (infinite
-        mass), the effective radius :math:`r_i r_j/(r_i + r_j)` (:math:`r_i` against a flat wall), the
-        two memory slots (zeros beyond ``history_size``), the step and :meth:`checked_parameters`.
-        The vectorised evaluation calls ``kernel(*law.kernel_inputs(c, dt))``; a check of the
-        compiled kernel calls it contact by contact with the same numbers.
-        """
-        ri, rj = c.radius_i, c.radius_j
-        flat = np.isinf(rj)
-        r_eff = np.where(flat, ri, ri * rj / np.where(flat, 1.0, ri + rj))
-        wall = np.isinf(c.mass_j)
-        n = len(c)
-        h = c.history
-        h0 = h[0] if self.history_size > 0 else np.zeros(n)
-        h1 = h[1] if self.history_size > 1 else np.zeros(n)
-        return (c.overlap, c.vn, c.vt, c.mass_i, c.mass_j, wall, r_eff, h0, h1, float(dt),
-                self.checked_parameters())
-
     def _run(self, c: Contacts, dt: float):
         n = len(c)
         with np.errstate(divide="ignore", invalid="ignore"):

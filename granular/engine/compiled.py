@@ -2,7 +2,7 @@ r"""The compiled engine: Numba kernels for the built-in pieces, many time steps 
 
 ``Simulation(engine="compiled")`` (or ``"auto"``, the default, when every piece of the scene
 has a kernel and Numba imports: ``pip install "granular[fast]"``) runs whole chunks of steps in
-one compiled call (:func:`granular.engine.kernels.run_steps`): the neighbour list (a cell grid
+one compiled call (:func:`granular.engine.loop.run_steps`): the neighbour list (a cell grid
 with a skin), the fused contact loop (geometry, law, contact memory and the scatter of forces
 and torques in one pass per contact), velocity Verlet, the energy ledger and the divergence
 checks. Python is touched only between chunks: when an observer or a checkpoint is due, when
@@ -116,55 +116,34 @@ def _state_fingerprint(q, v) -> tuple:
     return q.shape, v.shape, q.dtype.str, v.dtype.str, tuple(sums)
 
 
-def _law_code(law):
-    """``(code, params)`` of a law with a kernel (exactly a built-in class, or a ScalarLaw), else ``None``."""
-    from ..contact_laws import GallasSokolowski, HertzMindlin, LinearSpringDashpot, ScalarLaw
-    from . import kernels as K
-    if isinstance(law, ScalarLaw):
-        return K.LAW_USER, np.array(law.checked_parameters(), dtype=float)
-    if type(law) is GallasSokolowski:
-        return K.LAW_GALLAS_SOKOLOWSKI, np.array([law.young, law.dissipation, law.shear_dissipation, law.friction,
-                                                  float(law.limit_damping), float(law.has_tangential)])
-    if type(law) in (LinearSpringDashpot, HertzMindlin):
-        code = K.LAW_LINEAR if type(law) is LinearSpringDashpot else K.LAW_HERTZ_MINDLIN
-        return code, np.array([law.stiffness, law.damping, law.tangential_stiffness, law.tangential_damping,
-                               law.friction, float(law.limit_damping), float(law.has_tangential)])
-    return None
-
-
 def law_slot(law):
-    r"""One law as a slot of the kernels' law table: ``(code, row)``, or ``None`` if it has no kernel.
+    r"""One law as a slot of the kernels' law table: ``(law, params, roll)``, or ``None`` if it has no kernel.
 
-    ``code`` is :data:`~granular.engine.kernels.LAW_GALLAS_SOKOLOWSKI`, ``LAW_LINEAR`` or
-    ``LAW_HERTZ_MINDLIN``; ``row`` (:data:`~granular.engine.kernels.N_LAW_PARAMS`,) float64 holds
-    the law's parameters ``p0..p6`` and ``[rolling, mu_r, eta]``. A
-    :class:`~granular.RollingResistance` is unwrapped: its law gives the forces and the outermost
-    wrapper the rolling couple :math:`\tau = -\mathrm{sign}(\Delta\omega)\min(\eta|\Delta\omega|,
-    \mu_r R^*|f_n|)` (what :meth:`ContactLaw.evaluate <granular.contact_laws.ContactLaw.evaluate>`
-    computes for it: the inner wrappers' torques are never asked for).
+    ``law`` is the law that computes the forces (a :class:`~granular.RollingResistance` unwrapped),
+    ``params`` its :meth:`~granular.contact_laws.ContactLaw.checked_parameters` and ``roll``
+    ``[rolling, mu_r, eta]``: the outermost wrapper gives the rolling couple :math:`\tau =
+    -\mathrm{sign}(\Delta\omega)\min(\eta|\Delta\omega|, \mu_r R^*|f_n|)` (what :meth:`ContactLaw.evaluate
+    <granular.contact_laws.ContactLaw.evaluate>` computes for it: the inner wrappers' torques are never
+    asked for). A law has a kernel when :func:`~granular.contact_laws.base.kernel_of` gives one: its
+    class's ``kernel`` is its physics.
 
     Example
     -------
     >>> from granular import LinearSpringDashpot, RollingResistance
-    >>> code, row = law_slot(RollingResistance(LinearSpringDashpot(stiffness=1e4), coefficient=0.1))
-    >>> int(code), float(row[0]), row[7:].tolist()   # LAW_LINEAR, k_n, [rolling, mu_r, eta]
-    (1, 10000.0, [1.0, 0.1, 0.001])
+    >>> law, params, roll = law_slot(RollingResistance(LinearSpringDashpot(stiffness=1e4), coefficient=0.1))
+    >>> type(law).__name__, params[0], roll          # k_n first; [rolling, mu_r, eta]
+    ('LinearSpringDashpot', 10000.0, (1.0, 0.1, 0.001))
     """
     from ..contact_laws import RollingResistance
-    from . import kernels as K
+    from ..contact_laws.base import kernel_of
     roll = (0.0, 0.0, 0.0)
     if type(law) is RollingResistance:
         roll = (1.0, float(law.coefficient), float(law.viscosity))
         while type(law) is RollingResistance:
             law = law.law
-    got = _law_code(law)
-    if got is None:
+    if kernel_of(law) is None:
         return None
-    code, params = got
-    row = np.zeros(K.N_LAW_PARAMS)
-    row[:params.shape[0]] = params
-    row[7:10] = roll
-    return code, row
+    return law, law.checked_parameters(), roll
 
 
 def _resolve(law, a: int, b: int):
@@ -182,12 +161,12 @@ def _describe(law) -> str:
 
 
 def law_table(law, site_material, wall_material):
-    r"""The kernels' law table of a scene: ``(lc, lp, smat, wmat, tab)``, or a string saying why there is none.
+    r"""The kernels' law table of a scene: ``(kinds, lc, lp, roll, smat, wmat, tab)``, or a string saying why there is none.
 
     Parameters
     ----------
     law : ContactLaw
-        The simulation's law: a built-in law (optionally in :class:`~granular.RollingResistance`)
+        The simulation's law: a law with a kernel (optionally in :class:`~granular.RollingResistance`)
         or a :class:`~granular.MaterialTable` of such laws.
     site_material : (n_sites,) int
         Material label of each site.
@@ -196,10 +175,14 @@ def law_table(law, site_material, wall_material):
 
     Returns
     -------
+    kinds : list of :class:`~granular.engine.loop_builder.Kind`
+        The kernels of the scene (:func:`~granular.engine.loop_builder.law_kinds`).
     lc : (n_slots,) int64
-        Law code of each slot (:func:`law_slot`).
-    lp : (n_slots, N_LAW_PARAMS) float64
-        Parameters of each slot.
+        The kind of each slot (an index into ``kinds``).
+    lp : (n_slots, n_parameters) float64
+        Parameters of each slot (its law's, zero-padded to the widest law).
+    roll : (n_slots, 3) float64 or None
+        ``[rolling, mu_r, eta]`` of each slot (:func:`law_slot`); None when no slot has rolling resistance.
     smat : (n_sites,) int64
         Dense material index of each site (into the sorted labels of sites and walls).
     wmat : (n_walls,) int64
@@ -213,124 +196,87 @@ def law_table(law, site_material, wall_material):
     >>> import numpy as np
     >>> from granular import GallasSokolowski, LinearSpringDashpot, MaterialTable
     >>> table = MaterialTable({(0, 0): LinearSpringDashpot(), (0, 7): GallasSokolowski()}, default=LinearSpringDashpot())
-    >>> lc, lp, smat, wmat, tab = law_table(table, np.array([7, 0, 0]), np.array([3]))
-    >>> lc.tolist(), smat.tolist(), wmat.tolist()      # labels 0, 3, 7 -> indices 0, 1, 2
-    ([1, 1, 0], [2, 0, 0], [1])
+    >>> kinds, lc, lp, roll, smat, wmat, tab = law_table(table, np.array([7, 0, 0]), np.array([3]))
+    >>> [k.name for k in kinds], lc.tolist(), lp.shape, roll     # two kinds, three slots
+    (['LinearSpringDashpot', 'GallasSokolowski'], [0, 0, 1], (3, 7), None)
+    >>> smat.tolist(), wmat.tolist()      # labels 0, 3, 7 -> indices 0, 1, 2
+    ([2, 0, 0], [1])
     >>> tab.tolist()                  # (0,0): slot 0; the default (first met at (0,3)): slot 1; (0,7): slot 2
     [[0, 1, 2], [1, -1, 1], [2, 1, 1]]
     """
     from ..contact_laws import MaterialTable
+    from .loop_builder import law_kinds
     site_material = np.asarray(site_material, np.int64)
     wall_material = np.asarray(wall_material, np.int64)
     if type(law) is not MaterialTable:
         slot = law_slot(law)
         if slot is None:
             return f"law {_describe(law)} has no compiled kernel"
-        code, row = slot
-        return (np.array([code], np.int64), row[None, :].copy(), np.zeros(site_material.shape[0], np.int64),
-                np.zeros(wall_material.shape[0], np.int64), None)
-    labels = np.unique(np.concatenate([site_material, wall_material]))
-    smat = np.searchsorted(labels, site_material).astype(np.int64)
-    wmat = np.searchsorted(labels, wall_material).astype(np.int64)
-    on_sites = np.zeros(labels.shape[0], bool)
-    on_sites[smat] = True
-    n = labels.shape[0]
-    tab = np.full((n, n), -1, np.int64)
-    slots, codes, rows = {}, [], []
-    for a in range(n):
-        for b in range(a, n):
-            if not (on_sites[a] or on_sites[b]):
-                continue                                  # two walls never touch
-            la, lb = int(labels[a]), int(labels[b])
-            try:
-                sub = _resolve(law, la, lb)
-            except GranularError:
-                return (f"law MaterialTable has no law for the material pair {(la, lb)} (no default), which "
-                        "the scene can touch")
-            if id(sub) not in slots:
-                slot = law_slot(sub)
-                if slot is None:
-                    return (f"law {_describe(sub)} (in the MaterialTable, materials {(la, lb)}) has no compiled "
-                            "kernel")
-                slots[id(sub)] = len(codes)
-                codes.append(slot[0])
-                rows.append(slot[1])
-            tab[a, b] = tab[b, a] = slots[id(sub)]
-    return np.array(codes, np.int64), np.array(rows), smat, wmat, tab
+        slots = [slot]
+        smat, wmat, tab = np.zeros(site_material.shape[0], np.int64), np.zeros(wall_material.shape[0], np.int64), None
+    else:
+        labels = np.unique(np.concatenate([site_material, wall_material]))
+        smat = np.searchsorted(labels, site_material).astype(np.int64)
+        wmat = np.searchsorted(labels, wall_material).astype(np.int64)
+        on_sites = np.zeros(labels.shape[0], bool)
+        on_sites[smat] = True
+        n = labels.shape[0]
+        tab = np.full((n, n), -1, np.int64)
+        index, slots = {}, []
+        for a in range(n):
+            for b in range(a, n):
+                if not (on_sites[a] or on_sites[b]):
+                    continue                                  # two walls never touch
+                la, lb = int(labels[a]), int(labels[b])
+                try:
+                    sub = _resolve(law, la, lb)
+                except GranularError:
+                    return (f"law MaterialTable has no law for the material pair {(la, lb)} (no default), which "
+                            "the scene can touch")
+                if id(sub) not in index:
+                    slot = law_slot(sub)
+                    if slot is None:
+                        return (f"law {_describe(sub)} (in the MaterialTable, materials {(la, lb)}) has no compiled "
+                                "kernel")
+                    index[id(sub)] = len(slots)
+                    slots.append(slot)
+                tab[a, b] = tab[b, a] = index[id(sub)]
+    kinds = law_kinds([s[0] for s in slots])
+    keys = [k.key for k in kinds]
+    lc = np.array([keys.index(law_kinds([s[0]])[0].key) for s in slots], np.int64)
+    width = max(len(s[1]) for s in slots)
+    lp = np.zeros((len(slots), width))
+    for i, s in enumerate(slots):
+        lp[i, :len(s[1])] = s[1]
+    roll = np.array([s[2] for s in slots], dtype=float)
+    return kinds, lc, lp, (roll if bool(np.any(roll[:, 0] != 0.0)) else None), smat, wmat, tab
 
 
-def _scalar_laws(law) -> list:
-    """The :class:`~granular.contact_laws.ScalarLaw` instances in a law (through RollingResistance and
-    MaterialTable)."""
-    from ..contact_laws import MaterialTable, RollingResistance, ScalarLaw
-    if isinstance(law, ScalarLaw):
-        return [law]
-    if type(law) is RollingResistance:
-        return _scalar_laws(law.law)
-    if type(law) is MaterialTable:
-        laws = list(law.laws.values()) + ([law.default] if law.default is not None else [])
-        return [x for sub in laws for x in _scalar_laws(sub)]
-    return []
+def kernel_problems(law) -> list[str]:
+    """Why the kernels of ``law`` cannot run compiled (empty: they can): each kernel of the law (through
+    :class:`~granular.RollingResistance` and :class:`~granular.MaterialTable`) is compiled once
+    (:func:`~granular.engine.loop_builder.compile_kernel`); an error is its
+    :class:`~granular.errors.KernelCompileError`'s message."""
+    from ..contact_laws import MaterialTable, RollingResistance
+    from .loop_builder import compile_kernel, law_kinds
+    subs = []
 
-
-#: compiled user kernels of this process: (law class, number of parameters) -> cfunc
-_USER_KERNELS: dict = {}
-
-
-def compile_user_law(law):
-    r"""Compile a :class:`~granular.contact_laws.ScalarLaw`'s ``kernel`` for the contact loop; ``(cfunc, seconds)``
-    (``seconds`` spent now: 0 when this process compiled it before).
-
-    The kernel is compiled with Numba (``njit``) and wrapped in a C callback of signature
-    :data:`granular.engine.kernels.USER_LAW_SIGNATURE`: the loop passes one contact's scalars and the
-    law's parameters ``p0..p6``, the wrapper calls ``kernel(..., p)`` with ``p`` the tuple of the law's
-    ``len(parameters())`` numbers and writes ``fn, fn_diss, ft, h0_new, h1_new``. One compilation per
-    law class and parameter count per process (well under a second for a short kernel); the loop
-    itself stays in Numba's cache (its signature does not depend on the law).
-
-    Raises
-    ------
-    KernelCompileError
-        (a :class:`~granular.errors.GranularError`) if Numba cannot compile the kernel: the message names
-        the kernel, its file and line, and gives Numba's whole message.
-
-    Example
-    -------
-    >>> from granular.contact_laws import ScalarLaw
-    >>> class Spring(ScalarLaw):
-    ...     name = "spring"
-    ...     has_tangential = False
-    ...     def parameters(self):
-    ...         return (1e4,)
-    ...     @staticmethod
-    ...     def kernel(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1, dt, p):
-    ...         return p[0] * overlap, 0.0 * vn, 0.0 * vt, h0, h1
-    >>> from granular.engine import numba_available
-    >>> if numba_available()[0]:
-    ...     cfunc, seconds = compile_user_law(Spring())
-    """
-    import numba
-
-    from . import kernels as K
-    cls = type(law)
-    n = len(law.checked_parameters())
-    key = (cls, n)
-    if key in _USER_KERNELS:
-        return _USER_KERNELS[key], 0.0
-    t0 = time.perf_counter()
-    ps = ", ".join(f"p{i}" for i in range(n)) + ("," if n == 1 else "")
-    src = (f"def _wrapper(ov, vn, vt, mi, mj, wall, rs, h0, h1, dt, p0, p1, p2, p3, p4, p5, p6, out):\n"
-           f"    r = _kernel(ov, vn, vt, mi, mj, wall, rs, h0, h1, dt, ({ps}))\n"
-           f"    out[0] = r[0]\n    out[1] = r[1]\n    out[2] = r[2]\n    out[3] = r[3]\n    out[4] = r[4]\n")
-    try:
-        ns = {"_kernel": numba.njit(cls.kernel)}
-        exec(compile(src, f"<compiled kernel of {cls.__name__}>", "exec"), ns)
-        cf = numba.cfunc(K.USER_LAW_SIGNATURE)(ns["_wrapper"])
-    except Exception as err:  # numba's typing errors: the whole message, with the kernel's file and line
-        from ..contact_laws.scalar import kernel_compile_error
-        raise kernel_compile_error(cls, err) from None
-    _USER_KERNELS[key] = cf
-    return cf, time.perf_counter() - t0
+    def walk(x):
+        if type(x) is MaterialTable:
+            for y in list(x.laws.values()) + ([x.default] if x.default is not None else []):
+                walk(y)
+        elif type(x) is RollingResistance:
+            walk(x.law)
+        elif law_slot(x) is not None:
+            subs.append(x)
+    walk(law)
+    why = []
+    for kind in law_kinds(subs):
+        try:
+            compile_kernel(kind)
+        except GranularError as err:
+            why.append(str(err))
+    return why
 
 
 def _integrator_code(integ):
@@ -394,8 +340,8 @@ class CompiledEngine(Engine):
         self.compile_seconds = 0.0
         #: neighbour-list builds so far
         self.builds = 0
-        #: the compiled kernel of the scene's ScalarLaw (None: none)
-        self.ulaw = None
+        #: the compiled loop of the scene's laws (a module made by :func:`~granular.engine.loop_builder.contact_loop`)
+        self.loop = None
         #: the working order of the bodies and sites (:class:`~granular.engine.order.BodyOrder`; see _adopt_order)
         self.order = None
         #: times the engine (re)sorted the bodies and the order changed
@@ -414,21 +360,12 @@ class CompiledEngine(Engine):
             why.append(version)
         table = law_table(sim.law, sim.state.site_material, [w.material for w in sim.walls if w.active])
         if isinstance(table, str):
-            why.append(table + " (kernels: GallasSokolowski, LinearSpringDashpot, HertzMindlin, each optionally in "
-                       "RollingResistance, and MaterialTables of them); to run a law of your own compiled, write it "
-                       "as a granular.contact_laws.ScalarLaw: one function of one contact that Numba compiles into "
-                       "the loop (docs/how-to/write-a-contact-law.md, 'Make it run compiled')")
-        users = _scalar_laws(sim.law)
-        classes = sorted({type(x).__name__ for x in users})
-        if len(classes) > 1:
-            why.append(f"laws of {len(classes)} ScalarLaw classes ({', '.join(classes)}) in one scene: the compiled "
-                       "engine compiles one user kernel per scene")
-        elif users and ok:
-            try:
-                for x in users:
-                    compile_user_law(x)
-            except GranularError as err:
-                why.append(str(err))
+            why.append(table + " (a law runs compiled when its class gives its physics as one kernel: the built-in "
+                       "laws, each optionally in RollingResistance, and MaterialTables of them); to run a law of your "
+                       "own compiled, write it as a granular.contact_laws.ScalarLaw: one function of one contact that "
+                       "Numba compiles into the loop (docs/how-to/write-a-contact-law.md, 'Make it run compiled')")
+        elif ok:
+            why += kernel_problems(sim.law)
         if _integrator_code(sim.integrator) is None:
             why.append(f"integrator {sim.integrator.name} ({type(sim.integrator).__name__}) has no compiled kernel "
                        "(kernels: velocity-verlet, symplectic-euler, explicit-euler, gear3, gear4, gear5)")
@@ -556,16 +493,13 @@ class CompiledEngine(Engine):
         self.mass = np.ascontiguousarray(mass, dtype=np.float64)
         self.fixed = np.ascontiguousarray(fixed, dtype=np.bool_)
         self.any_fixed = bool(fixed.any())
-        self.lc, self.lp, self.smat, self.wmat, self.tab = law_table(
+        kinds, self.lc, self.lp, self.roll, self.smat, self.wmat, self.tab = law_table(
             sim.law, o.sites(st.site_material), [w.material for w in self.spheres + self.flats])
         if self.tab is None:               # one law: the kernels never read the site materials
             self.smat = np.zeros(0, np.int64)
-        self.roll = self.lp if bool(np.any(self.lp[:, 7] != 0.0)) else None   # (None: the couple is compiled out)
-        users = _scalar_laws(sim.law)
-        self.ulaw = None                   # (None: the user-law call is compiled out)
-        if users:
-            self.ulaw, seconds = compile_user_law(users[0])
-            self.compile_seconds += seconds
+        from .loop_builder import contact_loop
+        self.loop, seconds = contact_loop(kinds, self.lp.shape[1])     # (roll None: the couple is compiled out)
+        self.compile_seconds += seconds
         self.method = _integrator_code(sim.integrator)
 
     # ------------------------------------------------------------------ state in and out
@@ -721,7 +655,7 @@ class CompiledEngine(Engine):
     def bytes_per_step(self, sim) -> int:
         r"""The bytes a time step must read or write at least once: a lower bound on its memory traffic.
 
-        Counted once each: the body arrays of :func:`~granular.engine.kernels.run_steps` (coordinates,
+        Counted once each: the body arrays of :func:`~granular.engine.loop.run_steps` (coordinates,
         velocities, accelerations, forces, inverse masses, gravity: :math:`(4 \cdot 3 + 3 + 2) \cdot 8`
         bytes per body, plus the masses), the site arrays (centres now and at the last build, offsets,
         radii, owning bodies, the CSR ``start``), the candidate list ``J`` and the contact memory ``H``, read
@@ -759,7 +693,7 @@ class CompiledEngine(Engine):
         ``H``: ``J`` and ``H`` at their *capacity*, not their used length ``start[-1]``), the wall arrays,
         the integrator's history (``a``, ``R``) and the space order (``order.body``, ``order.site``, ...;
         with one site per body the site permutations are the body ones, one buffer). Inside a run,
-        :func:`~granular.engine.kernels.run_steps` adds its body-major copies of ``q, v, a`` and the force
+        :func:`~granular.engine.loop.run_steps` adds its body-major copies of ``q, v, a`` and the force
         ``F`` (4 x 24 bytes per body) and, at a neighbour
         rebuild, a second ``J`` and ``H`` while the old ones are read (see
         :func:`~granular.engine.kernels.build_lists`); ``benchmarks/memory_probe.py`` measures those peaks.
@@ -826,9 +760,9 @@ class CompiledEngine(Engine):
         F = np.zeros((st.n_bodies, 3))
         threads = self.threads_for(sim)
         if threads == 1:
-            K.forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H), self.E, self.er,
-                     self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat, self.wmat,
-                     self.tab, self.roll, self.ulaw, float(sim.dt), F, False, np.empty((0, K.N_RECORD)),
+            self.loop.forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H), self.E,
+                             self.er, self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat,
+                             self.wmat, self.tab, self.roll, float(sim.dt), F, False, np.empty((0, K.N_RECORD)),
                      np.empty(0, np.int64), np.empty(0, np.int64))
         else:
             from . import parallel as P
@@ -836,9 +770,10 @@ class CompiledEngine(Engine):
                 tables = P.seam_tables(start, J, self.sb, st.n_bodies, threads, self.x, self.rad, self.E, self.er, self.fA,
                                        self.fE)
                 scratch = P.force_scratch(tables)
-                P.forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H), self.E, self.er,
-                         self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat, self.wmat,
-                         self.tab, self.roll, self.ulaw, float(sim.dt), False, np.empty((0, K.N_RECORD)),
+                self.loop.threaded_forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H),
+                                          self.E, self.er, self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc,
+                                          self.lp, self.smat, self.wmat, self.tab, self.roll, float(sim.dt), False,
+                                          np.empty((0, K.N_RECORD)),
                          np.empty(0, np.int64), np.empty(0, np.int64), tables, scratch)
                 F = scratch[0][:st.n_bodies]
         self.threads_ran = threads
@@ -903,7 +838,7 @@ class CompiledEngine(Engine):
         """Advance ``sim`` by up to ``n`` steps in one compiled call; return the report (see :meth:`Engine.advance
         <granular.engine.base.Engine.advance>`).
 
-        :func:`~granular.engine.kernels.run_steps` (or its threaded twin) runs the ``n`` steps, checking
+        :func:`~granular.engine.loop.run_steps` (or its threaded twin) runs the ``n`` steps, checking
         divergence every ``sim.check_every`` steps and stopping after a step that fails a check
         (``flagged``). ``q, v`` are scattered back into the simulation's arrays in your body order;
         the integrator's history is handed back (:meth:`_export`), the memory as a function
@@ -914,9 +849,9 @@ class CompiledEngine(Engine):
         from . import kernels as K
         st = sim.state
         threads = self.threads_ran
-        kernels = K
+        drive = self.loop.run_steps
         if threads > 1:                          # (the threaded driver also takes the thread count and the seam tables)
-            from . import parallel as kernels
+            drive = self.loop.threaded_run_steps
         dt = float(sim.dt)
         led = sim.ledger if sim.energy_ledger and sim.ledger.started else None
         if led is not None:
@@ -933,22 +868,23 @@ class CompiledEngine(Engine):
         if threads > 1:                          # the seam tables of this list for this many threads, kept
             if self.seams is None or self.seams[0].shape[0] != threads + 1:
                 start, J = self.lists[0], self.lists[1]
-                self.seams = kernels.seam_tables(start, J, self.sb, st.n_bodies, threads, self.x, self.rad,
-                                                 self.E, self.er, self.fA, self.fE)
+                from .parallel import seam_tables
+                self.seams = seam_tables(start, J, self.sb, st.n_bodies, threads, self.x, self.rad, self.E, self.er,
+                                         self.fA, self.fE)
             extra = (threads, self.seams)
-        compiled_before = len(kernels.run_steps.overloads)
+        compiled_before = len(drive.overloads)
         t_call = time.perf_counter()
         with _numba_threads(threads):
-            out = kernels.run_steps(
+            out = drive(
                 int(n), dt, float(st.t), int(st.step), int(sim.check_every), bool(final), self.method, q,
                 v, self.a, self.a_valid, self.R, self.r_valid, self.binom, self.gc,
                 self.inv, self.grav, self.weight, self.kin, self.sb, self.off, self.rigid,
                 self.rad, self.fixed, self.any_fixed, float(sim.skin), self.x, self.z0, self.mass,
                 *self.lists, self.C0, self.e_wall, self.E, self.er, self.fS, self.fD, self.f_wall,
                 self.fA, self.fE, self.M, self.reach, self.moving, self.WK, self.t_build,
-                self.lc, self.lp, self.smat, self.wmat, self.tab, self.roll, self.ulaw,
+                self.lc, self.lp, self.smat, self.wmat, self.tab, self.roll,
                 led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters, *extra)
-        if len(kernels.run_steps.overloads) > compiled_before:     # (this call compiled or loaded kernels)
+        if len(drive.overloads) > compiled_before:     # (this call compiled or loaded kernels)
             self.compile_seconds += time.perf_counter() - t_call
         status, done, t = int(out[0]), int(out[1]), float(out[2])
         self.lists = list(out[3:6])

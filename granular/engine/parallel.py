@@ -128,11 +128,9 @@ import numpy as np
 from numba import njit, prange
 
 from . import kernels as _serial
-from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, N_RECORD, _FAST, _book, _check,
-                      _closest, _enter, _gear_start, _grid, _isort, _leave, _ledger_buffers, _rows, kick_drift,
-                      place_sites, place_walls, powers, wall_displacement)
+from .kernels import _closest, _grid, _isort, kick_drift, place_sites
 
-__all__ = ["build_lists", "configure_openmp", "force_scratch", "forces", "run_steps", "seam_tables"]
+__all__ = ["build_lists", "configure_openmp", "force_scratch", "seam_tables"]
 
 #: chunks of the order-free reductions (the largest displacement): a fixed number, whatever the threads
 _CHUNKS = 64
@@ -465,94 +463,15 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
 
 @njit(cache=True)
 def force_scratch(tables):
-    """The force pass's buffers for ``tables`` (:func:`seam_tables`): ``(FX, cnt, wst, UO)``.
+    """The force pass's buffers for ``tables`` (:func:`seam_tables`): ``(FX, cnt, wst)``.
 
     ``FX`` (``zbase[nch]``, 3) the force buffer: the bodies' forces and torques in its first
     ``n_bodies`` rows (``FX[:n_bodies]`` is the ``F`` of the serial kernels), the seam's slots after
-    them; ``cnt`` and ``wst`` (chunks,) each chunk's contacts and largest relative overlap, ``UO``
-    (chunks, 5) each chunk's user-law outputs.
+    them; ``cnt`` and ``wst`` (chunks,) each chunk's contacts and largest relative overlap.
     """
     zbase = tables[5]
     nch = zbase.shape[0] - 1
-    return np.zeros((zbase[nch], 3)), np.zeros(nch, np.int64), np.zeros(nch), np.zeros((nch, 5))
-
-
-@njit(cache=True, parallel=True, fastmath=_FAST)
-def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab,
-           roll, ulaw, dt, record, cb, cbi, cbj, tables, scratch):
-    r"""All contact forces into the force buffer ``scratch[0]``, new memory into ``Hn``: chunks of rows on the threads, then the seam.
-
-    The arguments up to ``cbj`` are those of :func:`granular.engine.kernels.forces` but ``F`` (with
-    the ledger's buffer ``cb`` indexed by row, see the module docstring); ``tables`` those of
-    :func:`seam_tables`, ``scratch`` those of :func:`force_scratch`, whose buffer ``FX`` takes the
-    forces: ``FX[:n_bodies]`` is the serial kernels' ``F`` (n_bodies, 3).
-
-    ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns (one run of ``FX`` when
-    the sites are grouped by body, ``band[c, 2:4]``) and its slots, then runs the serial loop's body
-    over its rows in ascending order, each row side adding into its destination row (``DI``,
-    ``DJ``): a non-seam body's own row, or a seam body's slot. Outside the chunk's band of seam
-    sites (``band[c, 0:2]``) every destination is the body's own row, and the chunk runs the very
-    specialisation of :func:`granular.engine.kernels._rows` that the serial kernel runs (no
-    destinations, ``None``). It is given the run-time ``record`` flag, not a literal ``False``: a
-    literal makes Numba compile another specialisation, which LLVM contracted differently (other
-    bits, caught by ``tests/test_threads.py``). With the ledger on (``record``) the chunk runs
-    every row with destinations, since the ledger's buffer is indexed by row. Then each
-    seam body sums its slots in ascending row order from 0.0. Every body thus gets the serial loop's
-    additions in the serial order (a *j* side's slot holds ``0.0 - f``, and ``s + (0.0 - f)``
-    equals ``s - f`` in IEEE arithmetic; a row that does not touch leaves its slot at 0.0, and
-    adding 0.0 changes no sum that starts at 0.0): the same bits. Returns ``(n_contacts, largest
-    overlap / smaller radius)``.
-    """
-    cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL, band = tables
-    FX, cnt, wst, UO = scratch
-    nch = cut.shape[0] - 1
-    FXf = FX.reshape(3 * FX.shape[0])
-    for c in prange(nch):
-        FXf[3 * band[c, 2]:3 * band[c, 3]] = 0.0     # the bodies this chunk owns (sites grouped by body), or
-        for e in range(ostart[c], ostart[c + 1]):     # the non-seam bodies it owns; its slots; then its rows
-            b = OB[e]
-            FX[b, 0] = 0.0
-            FX[b, 1] = 0.0
-            FX[b, 2] = 0.0
-        for d in range(zbase[c], zbase[c + 1]):
-            FX[d, 0] = 0.0
-            FX[d, 1] = 0.0
-            FX[d, 2] = 0.0
-        if record:                                    # (the ledger's buffer by row: every row with destinations)
-            cnt[c], wst[c] = _rows(cut[c], cut[c + 1], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA,
-                                   fE, f_wall, WK, lc, lp, smat, wmat, tab, roll, ulaw, dt, FX, record, cb, cbi, cbj,
-                                   SF, DI, DJ, UO[c])
-        else:                                         # the serial loop before and after the band, destinations in it
-            lo = band[c, 0]
-            hi = band[c, 1]
-            n0, w0 = _rows(cut[c], lo, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK,
-                           lc, lp, smat, wmat, tab, roll, ulaw, dt, FX, record, cb, cbi, cbj, None, None, None, UO[c])
-            n1, w1 = _rows(lo, hi, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK,
-                           lc, lp, smat, wmat, tab, roll, ulaw, dt, FX, record, cb, cbi, cbj, SF, DI, DJ, UO[c])
-            n2, w2 = _rows(hi, cut[c + 1], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall,
-                           WK, lc, lp, smat, wmat, tab, roll, ulaw, dt, FX, record, cb, cbi, cbj, None, None, None,
-                           UO[c])
-            cnt[c] = n0 + n1 + n2
-            wst[c] = max(w0, max(w1, w2))
-    for s in range(SB.shape[0]):                      # the seam: each seam body's slots, in ascending row order
-        f0 = 0.0
-        f1 = 0.0
-        f2 = 0.0
-        for e in range(sstart[s], sstart[s + 1]):
-            d = SL[e]
-            f0 += FX[d, 0]
-            f1 += FX[d, 1]
-            f2 += FX[d, 2]
-        b = SB[s]
-        FX[b, 0] = f0
-        FX[b, 1] = f1
-        FX[b, 2] = f2
-    nc = 0
-    worst = 0.0
-    for c in range(nch):
-        nc += cnt[c]
-        worst = max(worst, wst[c])
-    return nc, worst
+    return np.zeros((zbase[nch], 3)), np.zeros(nch, np.int64), np.zeros(nch)
 
 
 @njit(cache=True, parallel=True)
@@ -677,136 +596,3 @@ def _gear_correct(RP, gc, af, c2, qf, vf, dt):
             RP[kk, d] += gc[kk] * delta
         qf[d] = RP[0, d]
         vf[d] = RP[1, d] / dt
-
-
-# One driver for both kernels sets, parameterised by the functions it calls (a factory closing over them, or
-# the functions passed as arguments), would be the way to share the step loop with
-# :func:`granular.engine.kernels.run_steps`; but Numba 0.68 cannot cache either (the cache key holds the
-# closed-over or passed dispatchers' identities: measured, a new compilation in every process), and the
-# driver takes ~10 s to compile. So the two drivers keep their own step loop (about 70 lines each: the
-# order of the steps, calling different kernels) and share everything else as cached helpers of
-# :mod:`granular.engine.kernels`: the body-major copies in and out, Gear's start, the ledger's buffer and
-# trapezoidal rule, and the divergence check.
-@njit(cache=True)
-def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3, a_valid, R3, r_valid, binom, gc,
-              inv, grav, weight, kin,
-              sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
-              start, J, H,
-              C0, e_wall, E, er, fS, fD, f_wall, fA, fE, M, reach, moving, WK, t_build,
-              lc, lp, smat, wmat, tab, roll, ulaw, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters,
-              threads, tables):
-    r"""The multi-threaded :func:`granular.engine.kernels.run_steps`: the same arguments, steps and results, bit for bit.
-
-    The driver loop is the serial one; the contact loop is :func:`forces` (one chunk of rows per
-    thread, then the seam; the chunks and the seam tables of :func:`seam_tables` are rebuilt with
-    the neighbour list), the site positions, the accelerations, the integrators' updates and the skin
-    check run on Numba's threads (as many as ``numba.get_num_threads()`` says: the caller sets it).
-    The neighbour list is searched in parallel (:func:`build_lists`); the energy ledger's sums stay
-    serial. Two arguments more than the serial driver: ``threads``, the number of chunks of the contact
-    loop (the caller's thread count; the results do not depend on it), passed rather than read with
-    ``numba.get_num_threads()`` here, since a jitted call to that reads the threading layer through a
-    run-time address, which Numba cannot cache; and ``tables``, the :func:`seam_tables` of ``start,
-    J`` for ``threads`` chunks (the caller keeps them from call to call while the list stays: one
-    serial pass over the rows less per call, 1.4 ms at 64 000 disks). Returns ``(status, steps_done,
-    t, start, J, H, tables)``, the tables those of the list returned.
-    """
-    q, v, a, R, RP = _enter(q3, v3, a3, R3)
-    nb = q.shape[0]
-    nd = 3 * nb
-    qf = q.reshape(nd)
-    vf = v.reshape(nd)
-    af = a.reshape(nd)
-    k = H.shape[0]
-    ns = sb.shape[0]
-    width = N_RECORD if roll is not None else N_RECORD - 1      # the contact buffer (by row): for the ledger
-    cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
-                                   J.shape[0] if ledger else 0)
-    nch = max(int(threads), 1)                    # one chunk of rows per thread
-    if tables[0].shape[0] != nch + 1 or tables[0][nch] != ns:       # (not this list's: made afresh)
-        tables = seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE)
-    scratch = force_scratch(tables)
-    F = scratch[0][:nb]                           # (the bodies' rows of the force buffer)
-    pw = np.zeros(5)
-    half = 0.5 * dt
-    c2 = 0.5 * dt * dt
-    status = DONE
-    done = 0
-    verlet = method == INTEG_VELOCITY_VERLET
-    gear = method == INTEG_GEAR
-    bstart, grouped = body_sites(sb, nb)
-    pending = False                               # accelerations not yet taken (see _close_and_open)
-    for kstep in range(n_steps):
-        last = end_is_last and kstep == n_steps - 1
-        watch = (step + 1) % check_every == 0 or last
-        if (verlet and not a_valid) or (gear and not r_valid):          # the start-up evaluation
-            if moving:
-                place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            _place_sites(q, sb, off, rigid, x, z0, tables[0])
-            scr = np.zeros((k, J.shape[0]))         # (its memory is not kept: a scratch buffer)
-            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, scr, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                               smat, wmat, tab, roll, ulaw, dt, ledger, cb, cbi, cbj, tables, scratch)
-            _accelerate(F, inv, grav, a, v, 0.0, False, tables[1])
-            if watch:
-                overlap_acc[0] = max(overlap_acc[0], worst)
-            counters[1] += 1
-            a_valid = True
-            if gear:
-                _gear_start(R, qf, vf, af, dt, c2)
-                r_valid = True
-        if pending:                                   # the last step's end and this step's start: one region
-            dsite = math.sqrt(_close_and_open(F, inv, grav, a, v, q, af, vf, qf, half, dt, bstart, sb, off, rigid, x,
-                                              z0, tables[1]))
-            pending = False
-            t += dt
-        else:
-            if verlet:
-                _kick_drift(qf, vf, af, half, dt, tables[1])
-                t += dt
-            elif gear:
-                _gear_predict(R, RP, binom, qf, vf, dt)
-                t += dt
-            dsite = math.sqrt(_place_sites(q, sb, off, rigid, x, z0, tables[0]))
-        dwall = 0.0
-        if moving:
-            place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            dwall = wall_displacement(M, reach, t_build[0], t)
-        if not (2.0 * dsite <= skin and dsite + dwall <= skin):
-            start, J, H = build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H)
-            z0[:, :] = x
-            t_build[0] = t
-            counters[0] += 1
-            cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
-            tables = seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE)
-            scratch = force_scratch(tables)
-            F = scratch[0][:nb]
-        nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, H, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                           smat, wmat, tab, roll, ulaw, dt, ledger, cb, cbi, cbj, tables, scratch)   # (in place)
-        counters[1] += 1
-        # velocity Verlet: the accelerations and second half kick wait for the next step's start
-        # (_close_and_open) unless the state is looked at in between: the ledger, a check, the end
-        if verlet and grouped and not ledger and not last and kstep < n_steps - 1 and (step + 1) % check_every != 0:
-            pending = True
-        else:
-            _accelerate(F, inv, grav, a, v, half, verlet, tables[1])               # (velocity Verlet: and the second half kick)
-        if gear:
-            _gear_correct(RP, gc, af, c2, qf, vf, dt)
-            R, RP = RP, R
-        elif method == INTEG_SYMPLECTIC_EULER:
-            _kick_drift(qf, vf, af, dt, dt, tables[1])
-            t += dt
-        elif not verlet:
-            _euler(qf, vf, af, dt)
-            t += dt
-        if ledger:
-            powers(v, weight, cb, cbi, cbj, start[ns], WK, roll, pw)
-            _book(pw, prev, integ, half)
-        step += 1
-        done += 1
-        if watch:
-            overlap_acc[0] = max(overlap_acc[0], worst)
-        if step % check_every == 0 or last:
-            status = _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
-            if status != DONE:
-                break
-    _leave(q, v, a, R, q3, v3, a3, R3)
-    return status, done, t, start, J, H, tables

@@ -1,0 +1,657 @@
+r"""The template of the compiled contact loop and drivers; :mod:`granular.engine.loop_builder` fills in the laws.
+
+This module is the **template** from which the compiled engine builds the loop of a scene: the
+contact loop (:func:`forces`, :func:`_rows`), the time-step driver (:func:`run_steps`) and their
+multi-threaded twins (:func:`threaded_forces`, :func:`threaded_run_steps`). Everything in it is the
+same for every law but one block, the *law dispatch* between the two ``LAWS`` marker lines:
+:func:`granular.engine.loop_builder.contact_loop` copies this file, writes in that block the laws of a
+scene, and imports the copy (Numba compiles and caches it; see that module). Here, as a module of its
+own, the block holds no law at all (every contact gets zero force): it is a template, never run.
+
+The laws are a small table of *slots*, one per law of the scene (one, or one per law of a
+:class:`~granular.MaterialTable`):
+
+* ``lc`` (n_slots,) int64: each slot's *kind*, the index of its kernel among the scene's kernels
+  (one kind per law class's ``kernel`` function and number of parameters);
+* ``lp`` (n_slots, n_parameters) float64: each slot's parameters, the law's
+  :meth:`~granular.contact_laws.ContactLaw.parameters` (padded with zeros to the widest law of the
+  scene);
+* ``roll`` (n_slots, 3) float64 or None: ``[rolling, mu_r, eta]`` of a
+  :class:`~granular.RollingResistance` around a slot's law (None: no slot has one, and Numba compiles
+  the loop without the couple).
+
+The generated block defines ``_params(lp, s)``, slot ``s``'s parameters as a tuple of the widest
+law's length (loaded once per contact, or once per call for a single law), and
+``_law(kind, pt, overlap, vn, vt, m_i, m_j, wall, r_i, r_j, h0, h1, dt)``, which calls kind ``kind``'s
+kernel with that law's own parameters ``pt[:n]`` and effective radius, and returns ``(f_n, f_n^diss,
+f_t, h0_new, h1_new)`` (memory slots the law does not use are returned as 0). The kernels are the laws'
+own ``kernel`` staticmethods (:class:`~granular.contact_laws.ScalarLaw` contract), compiled with
+``numba.njit`` and bound to the names ``_k0, _k1, ...`` of the copy before its first compilation: Numba
+resolves them at compile time and inlines them into the loop, so a user's law runs as fast as a
+built-in one.
+
+With one law (``tab`` is None) every contact uses slot 0. With a :class:`~granular.MaterialTable`,
+``tab`` (n_materials, n_materials) int64 gives the slot of each pair of (dense) material indices,
+``smat`` (n_sites,) the material index of each site and ``wmat`` (n_walls,) that of each wall; Numba
+compiles the two cases separately (the ``tab is None`` branches are pruned), so the one-law loop
+keeps its loop-invariant parameters.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+import granular.engine.parallel as P
+from granular.engine.kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, N_RECORD, _FAST,
+                                     _accelerate, _book, _check, _closest, _enter, _gear_start, _leave,
+                                     _ledger_buffers, build_lists, kick_drift, place_sites, place_walls, powers,
+                                     site_positions, wall_displacement)
+
+__all__ = ["forces", "run_steps", "threaded_forces", "threaded_run_steps", "contact_rows"]
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _rstar(ri, rphys):
+    """The effective radius :math:`R^* = r_i r_j / (r_i + r_j)`, :math:`r_i` at a flat wall (``rphys`` infinite):
+    computed only where a law or the rolling couple needs it (a division the linear laws skip: unused, it is
+    compiled out)."""
+    return ri if rphys == np.inf else ri * rphys / (ri + rphys)
+
+
+# ---- LAWS: the law dispatch (granular.engine.loop_builder writes the scene's laws between these lines) ----
+@njit(cache=True, inline="always")
+def _params(lp, s):
+    """Slot ``s``'s parameters as a tuple (the template: no parameters)."""
+    return ()
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _law(kind, pt, overlap, vn, vt, mi, mj, wall, ri, rphys, h0, h1, dt):
+    """One contact's ``(f_n, f_n^diss, f_t, h0_new, h1_new)`` (the template: no law, no force)."""
+    return 0.0, 0.0, 0.0, 0.0, 0.0
+# ---- LAWS end ----
+
+
+@njit(cache=True, inline="always")
+def _slot(tab, smat, wmat, i, j, ns, wall, wall_id):
+    """The law slot of the contact of site ``i`` with partner ``j`` (a site, or wall ``wall_id``): ``tab[m_i, m_j]``."""
+    mj = wmat[wall_id] if wall else smat[j]
+    return tab[smat[i], mj]
+
+
+@njit(cache=True, fastmath=_FAST)
+def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab,
+           roll, dt, F, record, cb, cbi, cbj):
+    r"""All contact forces into ``F`` (n_bodies, 3), new memory into ``Hn``.
+
+    ``Hn`` may be ``H`` itself, and the drivers pass it so (the memory updated in place): a row
+    reads its memory ``H[:, row]`` before it writes ``Hn[:, row]``, and no other row reads it.
+
+    Rows are visited site by site, each site's partners in the order of :func:`build_lists`
+    (sites, wall spheres, flat walls), so the sums are in a fixed order whatever the candidate
+    list holds: results do not depend on when it was rebuilt. A wall is a pseudo-body of infinite
+    mass moving with the kinematics ``WK`` of :func:`place_walls`. The law of a contact is slot 0
+    of ``lc, lp`` (each slot's law kind and parameters, see the module docstring) when ``tab`` is None, else slot ``tab[smat[i], m_j]`` (``m_j = smat[j]`` for a
+    site, ``wmat[w]`` for wall ``w``; see the module docstring). A slot with rolling resistance
+    adds the couple
+
+    .. math:: \tau_i = -\operatorname{sign}(\omega_i-\omega_j)\,\min(\eta|\omega_i-\omega_j|,\ \mu_r R^*|f_n|),
+              \qquad \tau_j = -\tau_i
+
+    (:class:`~granular.RollingResistance`; :math:`\omega_j` a wall's spin, :math:`R^* = r_i` at a
+    flat wall). ``roll`` is None when no slot has rolling resistance (then Numba prunes the couple
+    from the loop, which stays exactly the one-law loop without it), else (n_slots, 3) float64:
+    ``[rolling, mu_r, eta]`` of each slot (``rolling`` 1.0 or 0.0). With ``record`` (the energy ledger is on), each touching contact is recorded in
+    the contact buffer ``cb`` (n, :data:`N_RECORD`): normal, both branch vectors, dashpot force,
+    friction force, contact point, normal force and rolling torque; ``cbj`` is the partner body, or
+    ``-1 - w`` for wall ``w``. Returns ``(n_contacts, largest overlap / smaller radius)``.
+
+    One loop body serves every kind of partner (its point, radius and body differ); it is
+    written with scalars only, so that no array changes hands inside the loop.
+    """
+    F[:] = 0.0
+    return _rows(0, sb.shape[0], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
+                 smat, wmat, tab, roll, dt, F, record, cb, cbi, cbj, None, None, None)
+
+
+@njit(cache=True, fastmath=_FAST)
+def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat,
+          tab, roll, dt, F, record, cb, cbi, cbj, SF, DI, DJ):
+    r"""The contact loop of :func:`forces` over the sites ``i0 <= i < i1`` and their rows, in ascending order: adds into ``F``.
+
+    The arguments from ``q`` to ``cbj`` are those of :func:`forces`. With ``DI`` None (the serial loop) a row's contributions go into its bodies' rows of
+    ``F``, ``bi = sb[i]`` and ``bj = sb[j]``, and the ledger's buffer is filled contact by contact.
+    The multi-threaded loop (:func:`threaded_forces`, one range of sites per thread)
+    passes *destination* rows instead: the row's *i* side goes into ``F[DI[row]]`` and its *j* side
+    into ``F[DJ[row]]``, which is the body's own row, or, for a body that another thread's rows also
+    touch, a slot of that row alone below the bodies (the seam pass sums the slots afterwards); the
+    ledger's buffer is then indexed by row (``cbi[row] = -1`` for a row that does not touch). The
+    arithmetic is the same in both cases, only the index differs (a site's byte ``SF[i]`` says
+    which sides of its rows have destinations). Numba compiles the two cases apart (``DI is None``
+    is pruned). Returns ``(n_contacts, largest overlap / smaller radius)``.
+    """
+    ns = sb.shape[0]
+    ne = E.shape[0]
+    k = H.shape[0]
+    kind = lc[0]                                      # (one law: loop-invariant; a table: per contact)
+    pt = _params(lp, 0)
+    r_on, r_mu, r_eta = 0.0, 0.0, 0.0
+    if roll is not None:
+        r_on, r_mu, r_eta = roll[0, 0], roll[0, 1], roll[0, 2]
+    nc = 0
+    worst = 0.0
+    for i in range(max(i0, 0), i1):
+        # (indices that cannot be negative, and say so with max(., 0): Numba then drops its negative-index
+        # wraparound from every array access that uses them; all the tables hold non-negative indices)
+        bi = max(sb[i], 0)
+        ri = rad[i]
+        xi = x[i, 0]
+        yi = x[i, 1]
+        sf = 0
+        if SF is not None:
+            sf = SF[i]
+        for row in range(max(start[i], 0), start[i + 1]):
+            # ---- the partner: another site, a wall sphere, or the closest point of a flat wall
+            j = max(J[row], 0)
+            nfx, nfy = 1.0, 0.0                      # normal for coincident centres
+            bj = -1
+            wall_id = 0
+            if j < ns:
+                pjx, pjy, rj, rphys = x[j, 0], x[j, 1], rad[j], rad[j]
+                bj = max(sb[j], 0)
+            elif j < ns + ne:
+                e = j - ns
+                pjx, pjy, rj, rphys = E[e, 0], E[e, 1], er[e], er[e]
+                wall_id = max(e_wall[e], 0)
+            else:
+                w = j - ns - ne
+                exx, eyy = fE[w, 0], fE[w, 1]
+                pjx, pjy = _closest(xi, yi, fA[w, 0], fA[w, 1], exx, eyy)
+                rj, rphys = 0.0, np.inf
+                L = math.sqrt(exx * exx + eyy * eyy)
+                nfx, nfy = eyy / L, -exx / L
+                wall_id = max(f_wall[w], 0)
+            dx = pjx - xi
+            dy = pjy - yi
+            rsum = ri + rj
+            d2 = dx * dx + dy * dy
+            touching = d2 < rsum * rsum               # (no square root for the rows that do not touch)
+            d = 0.0
+            if touching:
+                d = math.sqrt(d2)
+                touching = d < rsum
+            if not touching:                          # no memory for a row that does not touch
+                for r in range(k):
+                    Hn[r, row] = 0.0
+                if SF is not None and record:         # (the threaded loop's row-indexed buffer)
+                    cbi[row] = -1
+                continue
+            # ---- geometry and kinematics at the contact point
+            overlap = rsum - d
+            if d > 0.0:
+                inv = 1.0 / d
+                nx = dx * inv
+                ny = dy * inv
+            else:
+                nx = nfx
+                ny = nfy
+            li = ri - 0.5 * overlap
+            pcx = xi + li * nx
+            pcy = yi + li * ny
+            aix = pcx - q[bi, 0]
+            aiy = pcy - q[bi, 1]
+            oi = v[bi, 2]
+            wx = v[bi, 0] - oi * aiy
+            wy = v[bi, 1] + oi * aix
+            mi = mass[bi]
+            wall = bj < 0
+            if wall:                                  # the wall's material velocity at the contact point
+                ajx = pcx - WK[wall_id, 0]
+                ajy = pcy - WK[wall_id, 1]
+                om_j = WK[wall_id, 2]
+                wx -= WK[wall_id, 3] - om_j * ajy
+                wy -= WK[wall_id, 4] + om_j * ajx
+                mj = np.inf
+            else:
+                ajx = pcx - q[bj, 0]
+                ajy = pcy - q[bj, 1]
+                om_j = v[bj, 2]
+                wx -= v[bj, 0] - om_j * ajy
+                wy -= v[bj, 1] + om_j * ajx
+                mj = mass[bj]
+            vn = wx * nx + wy * ny
+            vt = -wx * ny + wy * nx
+            # ---- the law (a table: this pair's slot), and its memory
+            if tab is not None:
+                sl = _slot(tab, smat, wmat, i, j, ns, wall, wall_id)
+                kind = lc[sl]
+                pt = _params(lp, sl)
+                if roll is not None:
+                    r_on, r_mu, r_eta = roll[sl, 0], roll[sl, 1], roll[sl, 2]
+            h0 = H[0, row] if k > 0 else 0.0
+            h1 = H[1, row] if k > 1 else 0.0
+            fn, fd, ft, m0, m1 = _law(kind, pt, overlap, vn, vt, mi, mj, wall, ri, rphys, h0, h1, dt)
+            if k > 0:
+                Hn[0, row] = m0
+            if k > 1:
+                Hn[1, row] = m1
+            tau = 0.0
+            if roll is not None:
+                if r_on != 0.0:                       # rolling resistance: a couple
+                    wr = oi - om_j
+                    tau = -np.sign(wr) * min(r_eta * abs(wr), r_mu * _rstar(ri, rphys) * abs(fn))
+            # ---- force -f_n n + f_t t on i at the contact point, its negative on j
+            fx = -fn * nx - ft * ny
+            fy = -fn * ny + ft * nx
+            di = bi                                   # (the threaded loop: the destination rows)
+            dj = bj
+            if SF is not None:
+                if (sf & 1) != 0:
+                    di = max(DI[row], 0)
+                if (sf & 2) != 0:
+                    dj = max(DJ[row], 0)
+            F[di, 0] += fx
+            F[di, 1] += fy
+            F[di, 2] += (aix * fy - aiy * fx) + tau
+            if not wall:
+                F[dj, 0] -= fx
+                F[dj, 1] -= fy
+                F[dj, 2] -= (ajx * fy - ajy * fx) + tau
+            if record:
+                c = nc if SF is None else row
+                cbi[c] = bi
+                cbj[c] = -1 - wall_id if wall else bj
+                cb[c, 0] = nx
+                cb[c, 1] = ny
+                cb[c, 2] = aix
+                cb[c, 3] = aiy
+                cb[c, 4] = ajx
+                cb[c, 5] = ajy
+                cb[c, 6] = fd
+                cb[c, 7] = ft
+                cb[c, 8] = pcx
+                cb[c, 9] = pcy
+                cb[c, 10] = fn
+                if roll is not None:
+                    cb[c, 11] = tau
+            nc += 1
+            rmin = min(ri, rphys)
+            if overlap > worst * rmin:                # (the division only for a new largest relative overlap)
+                worst = max(worst, overlap / rmin)
+    return nc, worst
+
+
+@njit(cache=True)
+def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3, a_valid, R3, r_valid, binom, gc,
+              inv, grav, weight, kin,
+              sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
+              start, J, H,
+              C0, e_wall, E, er, fS, fD, f_wall, fA, fE, M, reach, moving, WK, t_build,
+              lc, lp, smat, wmat, tab, roll, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
+    r"""Advance ``n_steps`` time steps of the integrator ``method`` in place; stop early at a failed divergence check.
+
+    ``q3, v3, a3`` (3, n_bodies) are the simulation's body coordinates, velocities and the
+    acceleration (velocity Verlet's cache, valid if ``a_valid``; on return the last evaluated
+    acceleration); ``R3`` (K, 3, n_bodies) is Gear's history of scaled derivatives
+    :math:`r_k = \Delta t^k q^{(k)}/k!` (valid if ``r_valid``; ``K = 0`` for the other methods),
+    ``binom`` (K, K) the Pascal matrix ``binom[j, k] = C(k, j)`` and ``gc`` (K,) Gear's corrector
+    coefficients. They are copied into body-major ``(n_bodies, 3)`` arrays for the loop (one cache
+    line holds a body's x, y, theta: the contact loop gathers bodies in the order of its contacts)
+    and copied back at the end. One step of each method, with :math:`a(q, v, t)` one evaluation
+    of :func:`forces` (plus gravity) at the evaluation point:
+
+    * velocity Verlet: :math:`v \mathrel{+}= a\,\Delta t/2;\ q \mathrel{+}= v\,\Delta t;\ t \mathrel{+}= \Delta t;\
+      a = a(q, v, t);\ v \mathrel{+}= a\,\Delta t/2` (the first step evaluates :math:`a(q, v, t)` first);
+    * symplectic Euler: :math:`a = a(q, v, t);\ v \mathrel{+}= a\,\Delta t;\ q \mathrel{+}= v\,\Delta t`;
+    * explicit Euler: :math:`a = a(q, v, t);\ q \mathrel{+}= v_{old}\,\Delta t;\ v \mathrel{+}= a\,\Delta t`;
+    * Gear: predict :math:`r^p_j = \sum_{k\ge j} C(k, j)\,r_k`, evaluate
+      :math:`a = a(r^p_0, r^p_1/\Delta t, t + \Delta t)`, correct :math:`r_k = r^p_k + c_k(a\,\Delta t^2/2 - r^p_2)`,
+      :math:`q = r_0`, :math:`v = r_1/\Delta t` (a start sets :math:`r_0 = q`, :math:`r_1 = v\Delta t`,
+      :math:`r_2 = a(q, v, t)\Delta t^2/2`, the rest 0).
+
+    A start-up evaluation (Verlet's first, Gear's start) reads the committed contact memory and
+    its new memory is not kept, as in the numpy engine. ``inv`` (n_bodies, 3) holds 1/m,
+    1/m, 1/I (0 for fixed bodies); ``grav`` the gravity acceleration and ``weight`` the weight m g
+    of free bodies (n_bodies, 2); ``kin`` (n_bodies, 2) the masses and inertias of the free bodies
+    (for the kinetic energy); ``x, z0`` (n_sites, 2) the site centres now and at the last build.
+    ``lc, lp, smat, wmat, tab, roll`` are the law table of :func:`forces`.
+    ``integ`` and ``prev`` (5,) are the ledger's integrals and last powers (trapezoidal rule),
+    ``runaway = [start energy, energy added, factor]``; ``overlap_acc = [pending, peak]``;
+    ``counters = [neighbour builds, force evaluations]``. The walls (sphere centres ``C0`` and flat
+    segments ``fS + s fD`` in their own frames, motions ``M``) are placed at every evaluation time by
+    :func:`place_walls` when ``moving``; ``t_build`` (1,) is the time of the last neighbour build.
+
+    Returns ``(status, steps_done, t, start, J, H)`` (the candidate list of :func:`build_lists`); ``status`` is :data:`DONE`, or
+    :data:`NON_FINITE`, :data:`OVERLAP` or :data:`RUNAWAY` (a candidate: Python checks the
+    elastic energy too) at the step where a check failed, with that step complete.
+    """
+    q, v, a, R, RP = _enter(q3, v3, a3, R3)       # body-major working copies (see _enter)
+    nb = q.shape[0]
+    nk = R.shape[0]
+    nd = 3 * nb
+    delta = np.empty(nd if nk > 0 else 0)         # (Gear's error signal: nothing for the other methods)
+    qf = q.reshape(nd)                            # (views of q, v, a by dof)
+    vf = v.reshape(nd)
+    af = a.reshape(nd)
+    k = H.shape[0]
+    F = np.zeros((nb, 3))
+    width = N_RECORD if roll is not None else N_RECORD - 1      # the contact buffer: for the ledger
+    cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
+                                   J.shape[0] if ledger else 0)
+    pw = np.zeros(5)
+    half = 0.5 * dt
+    c2 = 0.5 * dt * dt
+    status = DONE
+    done = 0
+    ns = sb.shape[0]
+    verlet = method == INTEG_VELOCITY_VERLET
+    gear = method == INTEG_GEAR
+    for kstep in range(n_steps):
+        last = end_is_last and kstep == n_steps - 1
+        watch = (step + 1) % check_every == 0 or last
+        # ---- start-up evaluation at (q, v, t) (its memory is not kept)
+        if (verlet and not a_valid) or (gear and not r_valid):
+            if moving:
+                place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
+            site_positions(q, sb, off, rigid, x)
+            scr = np.zeros((k, J.shape[0]))         # (its memory goes to a scratch buffer, then is dropped)
+            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, scr, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
+                               smat, wmat, tab, roll, dt, F, ledger, cb, cbi, cbj)
+            if watch:
+                overlap_acc[0] = max(overlap_acc[0], worst)
+            counters[1] += 1
+            _accelerate(F, inv, grav, a, v, 0.0, False)
+            a_valid = True
+            if gear:
+                _gear_start(R, qf, vf, af, dt, c2)
+                r_valid = True
+        # ---- to the evaluation point
+        if verlet:
+            kick_drift(af, vf, qf, half, dt)         # half kick, drift (on the flat views: vectorised)
+            t += dt
+        elif gear:
+            for jj in range(nk):                    # predict: the Pascal triangle, summed in order of k
+                for d in range(nd):
+                    RP[jj, d] = binom[jj, jj] * R[jj, d]
+                for kk in range(jj + 1, nk):
+                    cjk = binom[jj, kk]
+                    for d in range(nd):
+                        RP[jj, d] += cjk * R[kk, d]
+            for d in range(nd):
+                qf[d] = RP[0, d]
+                vf[d] = RP[1, d] / dt
+            t += dt
+        # ---- one evaluation at (q, v, t), after the walls and the list are brought up to date
+        dmax2 = place_sites(q, sb, off, rigid, x, z0)       # (and the largest squared move since the last build)
+        dwall = 0.0
+        if moving:
+            place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
+            dwall = wall_displacement(M, reach, t_build[0], t)
+        dsite = math.sqrt(dmax2)
+        if not (2.0 * dsite <= skin and dsite + dwall <= skin):   # (or with a moving wall, skin in all)
+            start, J, H = build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H)
+            z0[:, :] = x
+            t_build[0] = t
+            counters[0] += 1
+            cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
+        # (the memory is updated in place, H in and H out: a row reads its own memory, then writes it,
+        # and no other row reads it; one buffer instead of two halves the bytes the memory moves)
+        nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, H, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
+                           smat, wmat, tab, roll, dt, F, ledger, cb, cbi, cbj)
+        counters[1] += 1
+        _accelerate(F, inv, grav, a, v, half, verlet)          # (velocity Verlet: and the second half kick)
+        # ---- from the evaluation to the end of the step
+        if gear:
+            for d in range(nd):                     # correct with the error signal a dt^2/2 - r_2^p
+                delta[d] = af[d] * c2 - RP[2, d]
+            for kk in range(nk):
+                ck = gc[kk]
+                for d in range(nd):
+                    RP[kk, d] += ck * delta[d]
+            for d in range(nd):
+                qf[d] = RP[0, d]
+                vf[d] = RP[1, d] / dt
+            R, RP = RP, R
+        elif method == INTEG_SYMPLECTIC_EULER:
+            for d in range(nd):                     # kick, then drift with the new velocity
+                vf[d] += af[d] * dt
+                qf[d] += vf[d] * dt
+            t += dt
+        elif not verlet:                            # explicit Euler: both from the old values
+            for d in range(nd):
+                dq = vf[d] * dt
+                vf[d] += af[d] * dt
+                qf[d] += dq
+            t += dt
+        if ledger:
+            powers(v, weight, cb, cbi, cbj, nc, WK, roll, pw)
+            _book(pw, prev, integ, half)
+        step += 1
+        done += 1
+        if watch:
+            overlap_acc[0] = max(overlap_acc[0], worst)
+        if step % check_every == 0 or last:
+            status = _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
+            if status != DONE:
+                break
+    _leave(q, v, a, R, q3, v3, a3, R3)
+    return status, done, t, start, J, H
+
+
+@njit(cache=True, parallel=True, fastmath=_FAST)
+def threaded_forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab,
+           roll, dt, record, cb, cbi, cbj, tables, scratch):
+    r"""All contact forces into the force buffer ``scratch[0]``, new memory into ``Hn``: chunks of rows on the threads, then the seam.
+
+    The arguments up to ``cbj`` are those of :func:`forces` but ``F`` (with
+    the ledger's buffer ``cb`` indexed by row, see the module docstring); ``tables`` those of
+    :func:`granular.engine.parallel.seam_tables`, ``scratch`` those of :func:`granular.engine.parallel.force_scratch`, whose buffer ``FX`` takes the
+    forces: ``FX[:n_bodies]`` is the serial kernels' ``F`` (n_bodies, 3).
+
+    ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns (one run of ``FX`` when
+    the sites are grouped by body, ``band[c, 2:4]``) and its slots, then runs the serial loop's body
+    over its rows in ascending order, each row side adding into its destination row (``DI``,
+    ``DJ``): a non-seam body's own row, or a seam body's slot. Outside the chunk's band of seam
+    sites (``band[c, 0:2]``) every destination is the body's own row, and the chunk runs the very
+    specialisation of :func:`_rows` that the serial kernel runs (no
+    destinations, ``None``). It is given the run-time ``record`` flag, not a literal ``False``: a
+    literal makes Numba compile another specialisation, which LLVM contracted differently (other
+    bits, caught by ``tests/test_threads.py``). With the ledger on (``record``) the chunk runs
+    every row with destinations, since the ledger's buffer is indexed by row. Then each
+    seam body sums its slots in ascending row order from 0.0. Every body thus gets the serial loop's
+    additions in the serial order (a *j* side's slot holds ``0.0 - f``, and ``s + (0.0 - f)``
+    equals ``s - f`` in IEEE arithmetic; a row that does not touch leaves its slot at 0.0, and
+    adding 0.0 changes no sum that starts at 0.0): the same bits. Returns ``(n_contacts, largest
+    overlap / smaller radius)``.
+    """
+    cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL, band = tables
+    FX, cnt, wst = scratch
+    nch = cut.shape[0] - 1
+    FXf = FX.reshape(3 * FX.shape[0])
+    for c in prange(nch):
+        FXf[3 * band[c, 2]:3 * band[c, 3]] = 0.0     # the bodies this chunk owns (sites grouped by body), or
+        for e in range(ostart[c], ostart[c + 1]):     # the non-seam bodies it owns; its slots; then its rows
+            b = OB[e]
+            FX[b, 0] = 0.0
+            FX[b, 1] = 0.0
+            FX[b, 2] = 0.0
+        for d in range(zbase[c], zbase[c + 1]):
+            FX[d, 0] = 0.0
+            FX[d, 1] = 0.0
+            FX[d, 2] = 0.0
+        if record:                                    # (the ledger's buffer by row: every row with destinations)
+            cnt[c], wst[c] = _rows(cut[c], cut[c + 1], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA,
+                                   fE, f_wall, WK, lc, lp, smat, wmat, tab, roll, dt, FX, record, cb, cbi, cbj,
+                                   SF, DI, DJ)
+        else:                                         # the serial loop before and after the band, destinations in it
+            lo = band[c, 0]
+            hi = band[c, 1]
+            n0, w0 = _rows(cut[c], lo, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK,
+                           lc, lp, smat, wmat, tab, roll, dt, FX, record, cb, cbi, cbj, None, None, None)
+            n1, w1 = _rows(lo, hi, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK,
+                           lc, lp, smat, wmat, tab, roll, dt, FX, record, cb, cbi, cbj, SF, DI, DJ)
+            n2, w2 = _rows(hi, cut[c + 1], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall,
+                           WK, lc, lp, smat, wmat, tab, roll, dt, FX, record, cb, cbi, cbj, None, None, None)
+            cnt[c] = n0 + n1 + n2
+            wst[c] = max(w0, max(w1, w2))
+    for s in range(SB.shape[0]):                      # the seam: each seam body's slots, in ascending row order
+        f0 = 0.0
+        f1 = 0.0
+        f2 = 0.0
+        for e in range(sstart[s], sstart[s + 1]):
+            d = SL[e]
+            f0 += FX[d, 0]
+            f1 += FX[d, 1]
+            f2 += FX[d, 2]
+        b = SB[s]
+        FX[b, 0] = f0
+        FX[b, 1] = f1
+        FX[b, 2] = f2
+    nc = 0
+    worst = 0.0
+    for c in range(nch):
+        nc += cnt[c]
+        worst = max(worst, wst[c])
+    return nc, worst
+
+
+# One driver for both kernels sets, parameterised by the functions it calls (a factory closing over them, or
+# the functions passed as arguments), would be the way to share the step loop with
+# :func:`run_steps`; but Numba 0.68 cannot cache either (the cache key holds the
+# closed-over or passed dispatchers' identities: measured, a new compilation in every process), and the
+# driver takes ~10 s to compile. So the two drivers keep their own step loop (about 70 lines each: the
+# order of the steps, calling different kernels) and share everything else as cached helpers of
+# :mod:`granular.engine.kernels`: the body-major copies in and out, Gear's start, the ledger's buffer and
+# trapezoidal rule, and the divergence check.
+@njit(cache=True)
+def threaded_run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3, a_valid, R3, r_valid, binom, gc,
+              inv, grav, weight, kin,
+              sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
+              start, J, H,
+              C0, e_wall, E, er, fS, fD, f_wall, fA, fE, M, reach, moving, WK, t_build,
+              lc, lp, smat, wmat, tab, roll, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters,
+              threads, tables):
+    r"""The multi-threaded :func:`run_steps`: the same arguments, steps and results, bit for bit.
+
+    The driver loop is the serial one; the contact loop is :func:`threaded_forces` (one chunk of rows per
+    thread, then the seam; the chunks and the seam tables of :func:`seam_tables` are rebuilt with
+    the neighbour list), the site positions, the accelerations, the integrators' updates and the skin
+    check run on Numba's threads (as many as ``numba.get_num_threads()`` says: the caller sets it).
+    The neighbour list is searched in parallel (:func:`build_lists`); the energy ledger's sums stay
+    serial. Two arguments more than the serial driver: ``threads``, the number of chunks of the contact
+    loop (the caller's thread count; the results do not depend on it), passed rather than read with
+    ``numba.get_num_threads()`` here, since a jitted call to that reads the threading layer through a
+    run-time address, which Numba cannot cache; and ``tables``, the :func:`seam_tables` of ``start,
+    J`` for ``threads`` chunks (the caller keeps them from call to call while the list stays: one
+    serial pass over the rows less per call, 1.4 ms at 64 000 disks). Returns ``(status, steps_done,
+    t, start, J, H, tables)``, the tables those of the list returned.
+    """
+    q, v, a, R, RP = _enter(q3, v3, a3, R3)
+    nb = q.shape[0]
+    nd = 3 * nb
+    qf = q.reshape(nd)
+    vf = v.reshape(nd)
+    af = a.reshape(nd)
+    k = H.shape[0]
+    ns = sb.shape[0]
+    width = N_RECORD if roll is not None else N_RECORD - 1      # the contact buffer (by row): for the ledger
+    cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
+                                   J.shape[0] if ledger else 0)
+    nch = max(int(threads), 1)                    # one chunk of rows per thread
+    if tables[0].shape[0] != nch + 1 or tables[0][nch] != ns:       # (not this list's: made afresh)
+        tables = P.seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE)
+    scratch = P.force_scratch(tables)
+    F = scratch[0][:nb]                           # (the bodies' rows of the force buffer)
+    pw = np.zeros(5)
+    half = 0.5 * dt
+    c2 = 0.5 * dt * dt
+    status = DONE
+    done = 0
+    verlet = method == INTEG_VELOCITY_VERLET
+    gear = method == INTEG_GEAR
+    bstart, grouped = P.body_sites(sb, nb)
+    pending = False                               # accelerations not yet taken (see _close_and_open)
+    for kstep in range(n_steps):
+        last = end_is_last and kstep == n_steps - 1
+        watch = (step + 1) % check_every == 0 or last
+        if (verlet and not a_valid) or (gear and not r_valid):          # the start-up evaluation
+            if moving:
+                place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
+            P._place_sites(q, sb, off, rigid, x, z0, tables[0])
+            scr = np.zeros((k, J.shape[0]))         # (its memory is not kept: a scratch buffer)
+            nc, worst = threaded_forces(q, v, x, sb, rad, mass, start, J, H, scr, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
+                               smat, wmat, tab, roll, dt, ledger, cb, cbi, cbj, tables, scratch)
+            P._accelerate(F, inv, grav, a, v, 0.0, False, tables[1])
+            if watch:
+                overlap_acc[0] = max(overlap_acc[0], worst)
+            counters[1] += 1
+            a_valid = True
+            if gear:
+                _gear_start(R, qf, vf, af, dt, c2)
+                r_valid = True
+        if pending:                                   # the last step's end and this step's start: one region
+            dsite = math.sqrt(P._close_and_open(F, inv, grav, a, v, q, af, vf, qf, half, dt, bstart, sb, off, rigid, x,
+                                              z0, tables[1]))
+            pending = False
+            t += dt
+        else:
+            if verlet:
+                P._kick_drift(qf, vf, af, half, dt, tables[1])
+                t += dt
+            elif gear:
+                P._gear_predict(R, RP, binom, qf, vf, dt)
+                t += dt
+            dsite = math.sqrt(P._place_sites(q, sb, off, rigid, x, z0, tables[0]))
+        dwall = 0.0
+        if moving:
+            place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
+            dwall = wall_displacement(M, reach, t_build[0], t)
+        if not (2.0 * dsite <= skin and dsite + dwall <= skin):
+            start, J, H = P.build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H)
+            z0[:, :] = x
+            t_build[0] = t
+            counters[0] += 1
+            cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
+            tables = P.seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE)
+            scratch = P.force_scratch(tables)
+            F = scratch[0][:nb]
+        nc, worst = threaded_forces(q, v, x, sb, rad, mass, start, J, H, H, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
+                           smat, wmat, tab, roll, dt, ledger, cb, cbi, cbj, tables, scratch)   # (in place)
+        counters[1] += 1
+        # velocity Verlet: the accelerations and second half kick wait for the next step's start
+        # (_close_and_open) unless the state is looked at in between: the ledger, a check, the end
+        if verlet and grouped and not ledger and not last and kstep < n_steps - 1 and (step + 1) % check_every != 0:
+            pending = True
+        else:
+            P._accelerate(F, inv, grav, a, v, half, verlet, tables[1])               # (velocity Verlet: and the second half kick)
+        if gear:
+            P._gear_correct(RP, gc, af, c2, qf, vf, dt)
+            R, RP = RP, R
+        elif method == INTEG_SYMPLECTIC_EULER:
+            P._kick_drift(qf, vf, af, dt, dt, tables[1])
+            t += dt
+        elif not verlet:
+            P._euler(qf, vf, af, dt)
+            t += dt
+        if ledger:
+            powers(v, weight, cb, cbi, cbj, start[ns], WK, roll, pw)
+            _book(pw, prev, integ, half)
+        step += 1
+        done += 1
+        if watch:
+            overlap_acc[0] = max(overlap_acc[0], worst)
+        if step % check_every == 0 or last:
+            status = _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
+            if status != DONE:
+                break
+    _leave(q, v, a, R, q3, v3, a3, R3)
+    return status, done, t, start, J, H, tables
+
+
+#: public name of :func:`_rows`, the serial contact loop over the sites ``i0 <= i < i1`` (the threaded
+#: kernel's chunks and ``benchmarks/chunk_costs.py`` call it on a range of sites; its arguments are those of
+#: :func:`forces` plus the range first and the destination tables last)
+contact_rows = _rows
