@@ -6,7 +6,7 @@ touches :data:`~granular.engine.parallel.TOUCH_COST` and a row that does not 1. 
 measures those costs on the pile of :mod:`lammps_scenes` after ``--settle-time`` (0.5, 2 500 steps
 for disks: still settling, see below; ``threads_compare.py`` times the pile after 1.5):
 
-1. the serial contact loop :func:`granular.engine.kernels.contact_rows` is timed on ``--ranges`` equal
+1. the serial contact loop :func:`granular.engine.loop.contact_rows` (the engine's generated copy) is timed on ``--ranges`` equal
    ranges of sites (the minimum over ``--batches`` single calls; the force buffer is not zeroed in
    between, so only the loop is timed). The loop updates the contact memory in place, so before
    every call the memory is restored from a copy (outside the timer): repeated calls on one state
@@ -17,7 +17,7 @@ for disks: still settling, see below; ``threads_compare.py`` times the pile afte
    :math:`t = c_s n_\\mathrm{sites} + c_0 n_\\mathrm{clean} + c_1 n_\\mathrm{touch}`;
 3. the two chunks of the engine's own cut (the weights in use) are timed the same way: their
    ratio is the balance the threads get;
-4. the whole loop, serially, and the threaded one (:func:`granular.engine.parallel.forces` on two
+4. the whole loop, serially, and the threaded one (:func:`granular.engine.loop.threaded_forces` on two
    threads, the engine's tables): their ratio is the contact loop's own scaling, to hold against
    the larger chunk's time (what two perfectly parallel threads would take).
 
@@ -87,6 +87,7 @@ def main(argv=None) -> dict:
 
     from granular.engine import kernels as K
     from granular.engine import parallel as P
+    from granular.engine.loop_builder import with_threads
     P.configure_openmp()                  # (as the engine does before its first threaded run)
     result = {"command": "python benchmarks/chunk_costs.py " + portable_command(sys.argv[1:] if argv is None else argv,
                                                                                    HERE.parent),
@@ -107,16 +108,15 @@ def main(argv=None) -> dict:
         ns, nb = c.sb.shape[0], sim.state.n_bodies
         F = np.zeros((nb, 3))
         cb, cbi, cbj = np.empty((0, K.N_RECORD - 1)), np.empty(0, np.int64), np.empty(0, np.int64)
-        uo = np.zeros(5)
-        tail = (c.E, c.er, c.e_wall, c.fA, c.fE, c.f_wall, c.WK, c.lc, c.lp, c.smat, c.wmat, c.tab, c.roll, c.ulaw,
-                float(sim.dt), F, False, cb, cbi, cbj, None, None, None, uo)
+        tail = (c.E, c.er, c.e_wall, c.fA, c.fE, c.f_wall, c.WK, c.lc, c.lp, c.smat, c.wmat, c.tab, c.roll,
+                float(sim.dt), F, False, cb, cbi, cbj, None, None, None)
 
         def loop(a, b, batches=args.batches):
             best = np.inf
             for _ in range(batches):
                 H[:] = H0
                 t = time.perf_counter()
-                K.contact_rows(a, b, q, v, c.x, c.sb, c.rad, c.mass, start, J, H, H, *tail)
+                c.loop.contact_rows(a, b, q, v, c.x, c.sb, c.rad, c.mass, start, J, H, H, *tail)
                 best = min(best, time.perf_counter() - t)
             return best
 
@@ -144,8 +144,8 @@ def main(argv=None) -> dict:
             for _ in range(args.batches + 1):        # (the first call compiles or loads the kernel)
                 H[:] = H0
                 t = time.perf_counter()
-                P.forces(q, v, c.x, c.sb, c.rad, c.mass, start, J, H, H, *tail[:14], float(sim.dt), False,
-                         cb, cbi, cbj, tables, scratch)
+                with_threads(c.loop).threaded_forces(q, v, c.x, c.sb, c.rad, c.mass, start, J, H, H, *tail[:13],
+                                                     float(sim.dt), False, cb, cbi, cbj, tables, scratch)
                 threaded = min(threaded, time.perf_counter() - t)
         finally:
             numba.set_num_threads(old_threads)

@@ -27,7 +27,7 @@ __all__ = ["compile_kernels", "COMPILE_SECONDS", "COMPILE_SECONDS_TABLES", "COMP
 
 
 class _WarmUpLaw(ScalarLaw):
-    """A frictionless spring-dashpot as a :class:`~granular.contact_laws.ScalarLaw`: compiles the user-law loop."""
+    """A frictionless spring-dashpot as a :class:`~granular.contact_laws.ScalarLaw`: compiles a user law's loop."""
 
     name = "warm-up-spring-dashpot"
     history_size = 1
@@ -52,7 +52,7 @@ COMPILE_SECONDS: float | None = None
 COMPILE_SECONDS_TABLES: float | None = None
 
 
-#: seconds the first compilation (or cache load) of the loop for user laws (ScalarLaw) took (None: not yet)
+#: seconds the first compilation (or cache load) of the loop of a user law (a ScalarLaw) took (None: not yet)
 COMPILE_SECONDS_USER: float | None = None
 
 
@@ -64,17 +64,19 @@ COMPILE_SECONDS_PARALLEL: float | None = None
 def compile_kernels(material_tables: bool = False, user_laws: bool = False, parallel: bool = False) -> float:
     """Compile (or load from Numba's cache) the kernels now; returns the seconds it took.
 
-    The kernels every scene with one law uses (any built-in law, rolling resistance, every built-in
-    integrator) are compiled by the first call (:data:`COMPILE_SECONDS`). With ``material_tables``
-    the specialisation for a :class:`~granular.MaterialTable` is compiled too
-    (:data:`COMPILE_SECONDS_TABLES`): Numba compiles it separately, on the first run that needs it,
-    so that scenes with one law do not pay for it. With ``user_laws`` the loop that calls a
-    :class:`~granular.contact_laws.ScalarLaw`'s kernel is compiled too (:data:`COMPILE_SECONDS_USER`;
-    once per installation, then loaded from the cache; the kernel itself is compiled per process by
-    :func:`compile_user_law`). With ``parallel`` the multi-threaded kernels of ``threads > 1``
-    (:mod:`granular.engine.parallel`, one-law scenes) are compiled too (:data:`COMPILE_SECONDS_PARALLEL`;
-    nothing to do when Numba's pool has one thread). The first ``run`` of a compiled simulation does
-    this anyway; benchmarks call it first so that no timed segment includes compilation.
+    The compiled engine's loop is built for the laws of a scene (:mod:`granular.engine.loop_builder`:
+    one loop per set of law kernels, compiled once per machine and then loaded from the cache), so
+    this compiles the loops of the scenes below: the first call, a
+    :class:`~granular.LinearSpringDashpot` scene with both kinds of walls and every part of the
+    driver it uses (:data:`COMPILE_SECONDS`). With ``material_tables`` the specialisation for a
+    :class:`~granular.MaterialTable` is compiled too (:data:`COMPILE_SECONDS_TABLES`): Numba compiles
+    it separately, on the first run that needs it, so that scenes with one law do not pay for it.
+    With ``user_laws`` the loop of a :class:`~granular.contact_laws.ScalarLaw` (a spring-dashpot of
+    this module) is compiled too (:data:`COMPILE_SECONDS_USER`; a loop like any other: each law class
+    of yours gets its own, compiled once per machine). With ``parallel`` the multi-threaded driver of
+    ``threads > 1`` (one-law scenes) is compiled too (:data:`COMPILE_SECONDS_PARALLEL`; nothing to do
+    when Numba's pool has one thread). A scene with another law compiles its own loop on its first
+    run (or loads it from the cache); benchmarks run their own scene once before timing it.
 
     Example
     -------

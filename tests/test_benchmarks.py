@@ -94,7 +94,7 @@ def _need_compiled():
 
 def test_chunk_costs_counts_the_rows_the_kernel_finds_touching(bench_path, tmp_path):
     """chunk_costs.py classifies every candidate row as the contact loop does: its touching rows are
-    the kernel's contacts (n_contacts of kernels.forces), and its fit and the engine's cut cover the pile."""
+    the kernel's contacts (n_contacts of the engine's loop.forces), and its fit and the engine's cut cover the pile."""
     _need_compiled()
     import numpy as np
 
@@ -112,9 +112,9 @@ def test_chunk_costs_counts_the_rows_the_kernel_finds_touching(bench_path, tmp_p
     K.site_positions(q, c.sb, c.off, c.rigid, c.x)
     start, J, H = c.lists
     cb, cbi, cbj = np.empty((0, K.N_RECORD - 1)), np.empty(0, np.int64), np.empty(0, np.int64)
-    nc, _ = K.forces(q, v, c.x, c.sb, c.rad, c.mass, start, J, H.copy(), np.zeros_like(H), c.E, c.er, c.e_wall,
-                     c.fA, c.fE, c.f_wall, c.WK, c.lc, c.lp, c.smat, c.wmat, c.tab, c.roll, c.ulaw, float(sim.dt),
-                     np.zeros((sim.state.n_bodies, 3)), False, cb, cbi, cbj)
+    nc, _ = c.loop.forces(q, v, c.x, c.sb, c.rad, c.mass, start, J, H.copy(), np.zeros_like(H), c.E, c.er,
+                          c.e_wall, c.fA, c.fE, c.f_wall, c.WK, c.lc, c.lp, c.smat, c.wmat, c.tab, c.roll,
+                          float(sim.dt), np.zeros((sim.state.n_bodies, 3)), False, cb, cbi, cbj)
     site, pair, touch, wall = chunk_costs.row_kinds(start, J, c.x, c.rad, c.E, c.er, c.fA, c.fE)
     assert nc > 100 and int(touch.sum()) == nc
     assert site.shape[0] == start[-1] and wall.sum() > 0 and (pair ^ wall).all()

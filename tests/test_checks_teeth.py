@@ -251,9 +251,9 @@ def test_a_kernel_that_does_not_compile_fails_the_check_with_the_whole_numba_mes
     assert "scalar_kernel_compiles" in msg and "NotCompilable.kernel (defined in " in msg
     assert __file__ in msg and ", line " in msg
     assert "_python_helper" in msg and "Untyped global name" in msg            # Numba's own words, not cut off
-    from granular.engine.compiled import compile_user_law
+    from granular.engine.loop_builder import compile_kernel, law_kinds
     with pytest.raises(KernelCompileError):                                   # outside a check: a GranularError
-        compile_user_law(NotCompilable())
+        compile_kernel(law_kinds([NotCompilable()])[0])
     with pytest.raises(GranularError, match="NotCompilable.kernel"):
         sim = Simulation(law=NotCompilable(), engine="compiled", gravity=(0.0, 0.0))
         sim.add_grains(Disk(1.0), [[0.0, 0.0]])

@@ -93,18 +93,44 @@ def test_compiled_user_law_runs_compiled_and_follows_numpy(law):
     compare_forces(a.forces(), b.forces(), rtol=1e-10, length=1.0)
 
 
+class Wide(ScalarLaw):
+    """A spring-dashpot with nine parameters (more than the seven the compiled engine once allowed): k_n is
+    p[0] * p[1] * ... * p[8], gamma p[1] * 40."""
+
+    name = "wide"
+    has_tangential = False
+
+    def parameters(self):
+        return (1e4 / 256.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0)
+
+    @staticmethod
+    def kernel(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1, dt, p):
+        k = p[0] * p[1] * p[2] * p[3] * p[4] * p[5] * p[6] * p[7] * p[8]
+        fd = 20.0 * p[1] * vn / (1.0 / m_i + 1.0 / m_j)
+        return k * overlap + fd, fd, 0.0 * vt, h0, h1
+
+
 @needs_numba
-def test_auto_falls_back_with_a_reason():
-    class Other(Cohesive):
+def test_laws_of_several_classes_and_many_parameters_run_compiled():
+    """A MaterialTable of two ScalarLaw classes (two kernels in one loop) and a law of nine parameters run on the
+    compiled engine and follow the numpy engine."""
+    class Other(Cohesive):                      # a subclass with the same kernel: the same kind, another slot
         name = "other"
 
-    table = MaterialTable({(0, 0): Cohesive(), (0, 1): Other(), (1, 1): Cohesive()})
-    sim = _scene(table, "auto")
-    sim.state.site_material[::2] = 1
-    sim.run(steps=2)
-    rep = sim.engine_report()
-    assert rep["engine"] == "numpy" and "2 ScalarLaw classes" in rep["engine_reason"]
+    table = MaterialTable({(0, 0): Cohesive(), (0, 1): Other(fc=0.2), (1, 1): ScalarSpringDashpot()})
+    for law in (table, Wide()):
+        a, b = _scene(law, "auto"), _scene(law, "numpy")
+        for sim in (a, b):
+            sim.state.site_material[::2] = 1
+            sim.run(steps=300)
+        assert a.engine_report()["engine"] == "compiled", a.engine_report()["engine_reason"]
+        assert np.max(np.abs(a.state.q - b.state.q)) < 1e-10
+        compare_forces(a.forces(), b.forces(), rtol=1e-10, length=1.0)
+    assert len(a.engine_choice.compiled.lp[0]) == 9
 
+
+@needs_numba
+def test_a_kernel_numba_cannot_compile_falls_back_with_a_reason():
     class Broken(Cohesive):
         name = "broken"
 
@@ -127,8 +153,14 @@ def test_parameters_are_checked():
         def parameters(self):
             return tuple(range(8))
 
-    with pytest.raises(GranularError, match="at most 7"):
-        Many().checked_parameters()
+    assert Many().checked_parameters() == tuple(float(x) for x in range(8))      # any number of parameters
+
+    class Worded(Cohesive):
+        def parameters(self):
+            return (1.0, "two")
+
+    with pytest.raises(GranularError, match=r"Worded.parameters\(\)\[1\] must be a real number"):
+        Worded().checked_parameters()
 
     class Deep(Cohesive):
         history_size = 3

@@ -265,9 +265,9 @@ def test_threaded_forces_equal_serial_forces_with_sites_in_any_order(scene, shuf
     cb, cbi, cbj = np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64)
     args = (q, v, x, sb, rad, c.mass, start, J, H)
     walls_law = (c.E, c.er, c.e_wall, c.fA, c.fE, c.f_wall, c.WK, c.lc, c.lp, smat, c.wmat, c.tab, c.roll,
-                 c.ulaw, float(sim.dt))
+                 float(sim.dt))
     F, Hn = np.zeros((nb, 3)), np.zeros_like(H)
-    n_serial = K.forces(*args, Hn, *walls_law, F, False, cb, cbi, cbj)[0]
+    n_serial = c.loop.forces(*args, Hn, *walls_law, F, False, cb, cbi, cbj)[0]
     assert n_serial > 0
     before = numba.get_num_threads()
     try:
@@ -278,7 +278,7 @@ def test_threaded_forces_equal_serial_forces_with_sites_in_any_order(scene, shuf
             scratch = P.force_scratch(tables)
             Hn2 = np.zeros_like(H)
             scratch[0][:] = 1.0                           # (a used buffer: the pass must zero what it adds into)
-            n_threaded = P.forces(*args, Hn2, *walls_law, False, cb, cbi, cbj, tables, scratch)[0]
+            n_threaded = c.loop.threaded_forces(*args, Hn2, *walls_law, False, cb, cbi, cbj, tables, scratch)[0]
             assert n_threaded == n_serial
             assert np.array_equal(scratch[0][:nb], F), f"{scene}, shuffled={shuffle}, {nch} chunks: forces differ"
             assert np.array_equal(Hn2[:, :start[-1]], Hn[:, :start[-1]]), f"{scene}, {nch} chunks: memory differs"

@@ -766,11 +766,12 @@ class CompiledEngine(Engine):
                      np.empty(0, np.int64), np.empty(0, np.int64))
         else:
             from . import parallel as P
+            from .loop_builder import with_threads
             with _numba_threads(threads):
                 tables = P.seam_tables(start, J, self.sb, st.n_bodies, threads, self.x, self.rad, self.E, self.er, self.fA,
                                        self.fE)
                 scratch = P.force_scratch(tables)
-                self.loop.threaded_forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H),
+                with_threads(self.loop).threaded_forces(q, v, self.x, self.sb, self.rad, self.mass, start, J, H, np.zeros_like(H),
                                           self.E, self.er, self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc,
                                           self.lp, self.smat, self.wmat, self.tab, self.roll, float(sim.dt), False,
                                           np.empty((0, K.N_RECORD)),
@@ -851,7 +852,8 @@ class CompiledEngine(Engine):
         threads = self.threads_ran
         drive = self.loop.run_steps
         if threads > 1:                          # (the threaded driver also takes the thread count and the seam tables)
-            drive = self.loop.threaded_run_steps
+            from .loop_builder import with_threads
+            drive = with_threads(self.loop).threaded_run_steps
         dt = float(sim.dt)
         led = sim.ledger if sim.energy_ledger and sim.ledger.started else None
         if led is not None:

@@ -44,13 +44,17 @@ import math
 import numpy as np
 from numba import njit, prange
 
-import granular.engine.parallel as P
 from granular.engine.kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, N_RECORD, _FAST,
                                      _accelerate, _book, _check, _closest, _enter, _gear_start, _leave,
                                      _ledger_buffers, build_lists, kick_drift, place_sites, place_walls, powers,
                                      site_positions, wall_displacement)
 
 __all__ = ["forces", "run_steps", "threaded_forces", "threaded_run_steps", "contact_rows"]
+
+#: the threaded kernels, :mod:`granular.engine.parallel`, which the threaded functions call: bound by
+#: :func:`granular.engine.loop_builder.with_threads` before their first call (a run with ``threads=1``
+#: never imports that module)
+P = None
 
 
 @njit(cache=True, inline="always", fastmath=_FAST)

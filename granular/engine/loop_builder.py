@@ -56,7 +56,8 @@ import types as _types
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["Kind", "law_kinds", "code_key", "dispatch_source", "contact_loop", "compile_kernel", "cache_dir"]
+__all__ = ["Kind", "law_kinds", "code_key", "dispatch_source", "contact_loop", "compile_kernel", "cache_dir",
+           "with_threads"]
 
 #: the marker lines of the template's law block (:mod:`granular.engine.loop`)
 _START = "# ---- LAWS: "
@@ -202,8 +203,8 @@ def cache_dir() -> Path:
 
 def _sources() -> str:
     """The source texts the loops' machine code depends on besides the kernels (template, kernels, parallel)."""
-    from . import kernels, loop, parallel
-    return "".join(Path(m.__file__).read_text() for m in (loop, kernels, parallel))
+    here = Path(__file__).parent                    # (read, not imported: a serial run never imports parallel)
+    return "".join((here / name).read_text() for name in ("loop.py", "kernels.py", "parallel.py"))
 
 
 #: compiled kernels of this process: kind key -> numba dispatcher
@@ -316,7 +317,7 @@ def contact_loop(kinds, width: int):
     bound = [compile_kernel(k)[0] for k in kinds]
     path = cache_dir() / f"{name}.py"
     if not path.exists():
-        template = Path(sys.modules["granular.engine.loop"].__file__).read_text()
+        template = (Path(__file__).parent / "loop.py").read_text()
         a, b = template.index(_START), template.index(_END) + len(_END) + 1
         text = (template[:a] + dispatch_source(kinds, width) + template[b:]).replace(
             'r"""The template of the compiled contact loop',
@@ -341,3 +342,12 @@ def _sources_digest() -> str:
     if not _DIGEST:
         _DIGEST.append(hashlib.sha256(_sources().encode()).hexdigest())
     return _DIGEST[0]
+
+
+def with_threads(loop):
+    """``loop`` with its threaded functions ready: :mod:`granular.engine.parallel` bound to its name ``P``
+    (imported now: a process whose runs are all serial never imports it)."""
+    if loop.P is None:
+        from . import parallel
+        loop.P = parallel
+    return loop

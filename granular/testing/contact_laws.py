@@ -74,9 +74,9 @@ The checks
     a force jump (the excess shrinks with ``dt``; skip with a reason, ``skip=("binary_collision",)``)
     from a law that injects energy (see :func:`check_binary_collision`).
 ``scalar_kernel_compiles``
-    For a :class:`~granular.contact_laws.ScalarLaw` (other laws pass it trivially, and so does any
-    law where Numba is not installed): its kernel compiles as the compiled engine compiles it
-    (:func:`~granular.engine.compiled.compile_user_law`; if not, the message names the kernel, its
+    For a law with a kernel (a :class:`~granular.contact_laws.ScalarLaw`, a built-in law; other laws
+    pass it trivially, and so does any law where Numba is not installed): its kernel compiles as the
+    compiled engine compiles it (:func:`~granular.engine.loop_builder.compile_kernel`; if not, the message names the kernel, its
     file and line and gives Numba's whole message), and called one contact at a time on every
     sample and step, carrying its own memory, gives the vectorised NumPy evaluation's ``f_n``,
     ``f_n^diss``, ``f_t`` and memory (see :func:`check_scalar_kernel`).
@@ -757,49 +757,45 @@ def check_binary_collision(law, dt, rtol, max_overlap=MAX_OVERLAP):
 
 # ============================================================================================ the scalar kernel
 def _kernel_caller(law):
-    """The compiled kernel of ``law`` as the compiled engine calls it: ``call(contacts, dt) -> (5, n)``
-    (``fn, fn_diss, ft, h0_new, h1_new`` per contact, one C call per contact). Raises
+    """The compiled kernel of ``law`` as the compiled engine compiles it: ``call(contacts, dt) -> (5, n)``
+    (``fn, fn_diss, ft, h0_new, h1_new`` per contact, one call per contact). Raises
     :class:`~granular.errors.ConformanceError` if Numba cannot compile the kernel."""
-    import ctypes
-
-    from ..engine.compiled import compile_user_law
+    from ..engine.loop_builder import compile_kernel, law_kinds
     try:
-        cf, _ = compile_user_law(law)
+        disp, _ = compile_kernel(law_kinds([law])[0])
     except GranularError as err:
         raise ConformanceError(f"{type(law).__name__}: scalar_kernel_compiles: {err}") from err
-    call = cf.ctypes
-    out = (ctypes.c_double * 5)()
 
     def run(c: Contacts, dt: float) -> np.ndarray:
         inputs = law.kernel_inputs(c, dt)
-        p = list(inputs[-1]) + [0.0] * (7 - len(inputs[-1]))
+        p = tuple(inputs[-1])
         n = len(c)
         cols = [np.broadcast_to(np.asarray(a, np.float64), (n,)) for a in inputs[:5]]
         wall = np.broadcast_to(np.asarray(inputs[5], bool), (n,))
         rest = [np.broadcast_to(np.asarray(a, np.float64), (n,)) for a in inputs[6:10]]
         got = np.zeros((5, n))
         for k in range(n):
-            call(*(float(a[k]) for a in cols), bool(wall[k]), *(float(a[k]) for a in rest), *p, out)
-            got[:, k] = out[:]
+            got[:, k] = disp(*(float(a[k]) for a in cols), bool(wall[k]), *(float(a[k]) for a in rest), p)
+        got[3 + law.history_size:] = 0.0            # (the loop keeps no memory beyond the law's history_size)
         return got
     return run
 
 
 def check_scalar_kernel(law, dt: float = 1e-4, rtol: float = 1e-12, max_overlap: float = MAX_OVERLAP) -> int:
-    """The compiled kernel of a :class:`~granular.contact_laws.ScalarLaw` against its NumPy evaluation.
+    """The compiled kernel of a law (a :class:`~granular.contact_laws.ScalarLaw`, a built-in law) against its NumPy evaluation.
 
     The kernel is compiled as the compiled engine compiles it
-    (:func:`~granular.engine.compiled.compile_user_law`); if Numba cannot compile it, this raises
+    (:func:`~granular.engine.loop_builder.compile_kernel`); if Numba cannot compile it, this raises
     :class:`~granular.errors.ConformanceError` naming the kernel, its file and line, with Numba's
     whole message. Then every sample of :func:`contact_samples` (grain-grain, flat-wall and
     sphere-wall contacts over the whole overlap range up to ``max_overlap``, approaching, receding,
     sticking and sliding) is run through :data:`STEPS` steps twice over: the compiled kernel, one
     contact at a time (what the compiled engine's loop does), carries its own memory from step to
-    step, and at every step :meth:`ScalarLaw.evaluate <granular.contact_laws.ScalarLaw.evaluate>`
-    (NumPy, all contacts at once) is given the same contacts and memory. ``f_n``, ``f_n^diss``, ``f_t``
+    step, and at every step the law's :meth:`~granular.contact_laws.ContactLaw.evaluate` (NumPy, all
+    contacts at once: a ScalarLaw's kernel broadcast, a built-in law's own vectorised methods) is given the same contacts and memory. ``f_n``, ``f_n^diss``, ``f_t``
     and the new memory must agree within ``rtol`` of each contact's own size (at least 1e-9 of the
     largest). Returns the number of contact evaluations compared (0: nothing to check, because the
-    law is not a ScalarLaw or Numba is missing).
+    law has no kernel, :func:`~granular.contact_laws.base.kernel_of`, or Numba is missing).
 
     Example
     -------
@@ -807,9 +803,9 @@ def check_scalar_kernel(law, dt: float = 1e-4, rtol: float = 1e-12, max_overlap:
     >>> check_scalar_kernel(ScalarSpringDashpot()) in (0, 144 * 40)        # 0 without Numba
     True
     """
-    from ..contact_laws.scalar import ScalarLaw
+    from ..contact_laws.base import kernel_of
     from ..engine.base import numba_available
-    if not isinstance(law, ScalarLaw) or not numba_available()[0]:
+    if kernel_of(law) is None or not numba_available()[0]:
         return 0
     dt = check_positive("check_scalar_kernel", "dt", dt)
     ctx = _Ctx(law, dt, rtol, _check_max_overlap("check_scalar_kernel", max_overlap))
@@ -827,7 +823,9 @@ def check_scalar_kernel(law, dt: float = 1e-4, rtol: float = 1e-12, max_overlap:
             [np.asarray(f.history)[r] for r in range(law.history_size)]
         for r, w in enumerate(want):
             w = np.asarray(w, float)
-            k = _worst(got[r], w, _per_contact_scale(w, got[r]), rtol)
+            # (f_n^diss is f_n less its elastic part: held to the size of f_n, the difference's rounding)
+            scale = _per_contact_scale(w, got[r], f.normal) if r == 1 else _per_contact_scale(w, got[r])
+            k = _worst(got[r], w, scale, rtol)
             if k is not None:
                 ctx.fail("scalar_kernel_compiles", f"the compiled kernel's {labels[r]} is {got[r][k]:.17g}, the NumPy "
                          f"evaluation's {w[k]:.17g} (rtol {rtol:g}); the kernel must compute the same thing on one "
