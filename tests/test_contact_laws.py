@@ -47,7 +47,7 @@ def test_conformance(law):
 
 @pytest.mark.xfail(strict=True, reason="issue 23 finding: LinearSpringDashpot follows LAMMPS gran/hooke/history, "
                    "whose sliding rescale xi = -(f_t + gamma_t m v_t)/k_t charges the spring backwards when the "
-                   "tangential dashpot alone exceeds mu f_n; fix coulomb_spring and kernels._law together")
+                   "tangential dashpot alone exceeds mu f_n; fix coulomb_spring and LinearSpringDashpot.kernel together")
 def test_linear_spring_dashpot_charges_its_spring_beyond_the_cap():
     """One fresh contact sliding fast: the spring must not hold more than the Coulomb limit, nor gain more
     energy than the slip put in. Analytically: k = 1e4, gamma_t = 5, m* = 1, delta = 0.01, mu = 0.4, so

@@ -120,7 +120,26 @@ def test_ledger_balances_and_divergence_is_caught():
 
 
 class SofterLinear(LinearSpringDashpot):
-    """A user's law: a subclass of a built-in one (it may change the physics, so no kernel is assumed)."""
+    """A user's law: a subclass of a built-in one that changes the physics in NumPy and not in the kernel (so the
+    inherited kernel is not its physics: it runs on the numpy engine)."""
+
+    def normal_force(self, c):
+        return 0.5 * super().normal_force(c)
+
+
+class RenamedLinear(LinearSpringDashpot):
+    """A subclass that changes no physics (a name of its own): the inherited kernel is its physics."""
+
+    name = "renamed-linear"
+
+
+def test_a_subclass_that_changes_no_physics_runs_compiled_and_follows_numpy():
+    a = box("auto", RollingResistance(RenamedLinear(stiffness=1e4, damping=5.0), 0.1), "disk", n=6)
+    b = box("numpy", RollingResistance(RenamedLinear(stiffness=1e4, damping=5.0), 0.1), "disk", n=6)
+    a.run(steps=200)
+    b.run(steps=200)
+    assert a.engine_report()["engine"] == "compiled", a.engine_report()["engine_reason"]
+    assert np.max(np.abs(a.state.q - b.state.q)) < 1e-10
 
 
 def test_auto_falls_back_and_compiled_refuses_with_the_reason():

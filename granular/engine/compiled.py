@@ -340,8 +340,8 @@ class CompiledEngine(Engine):
         self.compile_seconds = 0.0
         #: neighbour-list builds so far
         self.builds = 0
-        #: the compiled loop of the scene's laws (a module made by :func:`~granular.engine.loop_builder.contact_loop`)
-        self.loop = None
+        #: the module name of the compiled loop of the scene's laws (:attr:`loop`; None before the first run)
+        self.loop_name = None
         #: the working order of the bodies and sites (:class:`~granular.engine.order.BodyOrder`; see _adopt_order)
         self.order = None
         #: times the engine (re)sorted the bodies and the order changed
@@ -349,6 +349,13 @@ class CompiledEngine(Engine):
         #: threads the last run (or force evaluation) used: 1 = the serial kernels (see :meth:`threads_for`)
         self.threads_ran = 1
         self._imported = -1          # the generation of sim.committed's memory the list was built with
+
+    @property
+    def loop(self):
+        """The compiled loop of the scene's laws: a module made by :func:`~granular.engine.loop_builder.contact_loop`
+        (its ``forces``, ``run_steps``, ``threaded_forces``, ``threaded_run_steps``, ``contact_rows``)."""
+        import sys
+        return sys.modules[self.loop_name]
 
     # ------------------------------------------------------------------ what it can run
     def unsupported(self, sim) -> list[str]:
@@ -498,7 +505,8 @@ class CompiledEngine(Engine):
         if self.tab is None:               # one law: the kernels never read the site materials
             self.smat = np.zeros(0, np.int64)
         from .loop_builder import contact_loop
-        self.loop, seconds = contact_loop(kinds, self.lp.shape[1])     # (roll None: the couple is compiled out)
+        loop, seconds = contact_loop(kinds, self.lp.shape[1])          # (roll None: the couple is compiled out)
+        self.loop_name = loop.__name__          # (a name, not the module: the engine copies and pickles)
         self.compile_seconds += seconds
         self.method = _integrator_code(sim.integrator)
 
