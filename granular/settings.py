@@ -16,6 +16,8 @@ variable                    what it sets                                        
 ``GRANULAR_MALLOC_TUNING``  ``1``: tune glibc's allocator at the first run;             unset
                             ``0``: never (:mod:`granular._malloc`)
 ``GRANULAR_FIGURES``        the folder :func:`granular.plotting.save_figure` writes to  ``figures``
+``GRANULAR_CACHE``          the folder of the compiled engine's generated loops         see below
+                            (:mod:`granular.engine.loop_builder`, :func:`cache_folder`)
 ==========================  ==========================================================  ===========
 
 The test suite and the tutorials read two more of their own (``GRANULAR_FULL``: physics checks at
@@ -34,14 +36,14 @@ Example
 >>> environment("GRANULAR_TREADS")
 Traceback (most recent call last):
 ...
-KeyError: 'GRANULAR_TREADS is not a variable granular reads; the variables are GRANULAR_ENGINE, GRANULAR_THREADS, GRANULAR_NO_NUMBA, GRANULAR_MALLOC_TUNING, GRANULAR_FIGURES'
+KeyError: 'GRANULAR_TREADS is not a variable granular reads; the variables are GRANULAR_ENGINE, GRANULAR_THREADS, GRANULAR_NO_NUMBA, GRANULAR_MALLOC_TUNING, GRANULAR_FIGURES, GRANULAR_CACHE'
 """
 
 from __future__ import annotations
 
 import os
 
-__all__ = ["ENVIRONMENT", "environment", "override", "available_cores"]
+__all__ = ["ENVIRONMENT", "environment", "override", "available_cores", "cache_folder"]
 
 #: every environment variable the library reads -> what it sets (the table above)
 ENVIRONMENT: dict[str, str] = {
@@ -50,6 +52,7 @@ ENVIRONMENT: dict[str, str] = {
     "GRANULAR_NO_NUMBA": "any non-empty value: act as if Numba were not installed",
     "GRANULAR_MALLOC_TUNING": "1: tune glibc's allocator at the first run; 0: never",
     "GRANULAR_FIGURES": "the folder save_figure writes figures to",
+    "GRANULAR_CACHE": "the folder of the compiled engine's generated loops",
 }
 
 
@@ -102,3 +105,17 @@ def available_cores() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):
         return max(1, os.cpu_count() or 1)
+
+
+def cache_folder() -> str:
+    """The folder of the compiled engine's generated loops: ``GRANULAR_CACHE`` if set, else
+    ``$XDG_CACHE_HOME/granular/loops`` (``XDG_CACHE_HOME`` defaults to ``~/.cache``, the XDG convention).
+
+    >>> cache_folder().endswith("loops") or bool(environment("GRANULAR_CACHE"))
+    True
+    """
+    own = environment("GRANULAR_CACHE")
+    if own:
+        return own
+    base = os.environ.get("XDG_CACHE_HOME", "").strip() or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "granular", "loops")

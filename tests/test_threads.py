@@ -100,7 +100,7 @@ def test_rebuilds_and_energy_ledger_match_bit_for_bit():
 @pytest.mark.parametrize("scene", ["disks", "moving-rolling", "materials-rolling", "scalar-law"])
 def test_ledger_off_fused_step_boundary_matches_bit_for_bit(scene):
     """With the energy ledger off, the threaded velocity-Verlet driver joins one step's accelerations to the
-    next step's kick, drift and site positions in one parallel region (``parallel._close_and_open``),
+    next step's kick, drift and site positions in one parallel region (``parallel.close_and_open``),
     except where a check, the ledger or the run's end looks at the state. Runs of uneven lengths (so that
     chunks end between checks), 2 threads = 1 thread bit for bit, with and without the space order."""
     factory = dict(engine_scenes(1))[scene]
@@ -237,7 +237,7 @@ def test_three_threads_in_a_pool_of_three_equal_one_thread():
 @pytest.mark.parametrize("scene", ["free-clusters", "materials-rolling"])
 @pytest.mark.parametrize("shuffle", [False, True])
 def test_threaded_forces_equal_serial_forces_with_sites_in_any_order(scene, shuffle):
-    """The threaded contact loop (``parallel.forces``) gives the serial loop's forces, torques and contact
+    """The threaded contact loop (``loop.threaded_forces``) gives the serial loop's forces, torques and contact
     memory bit for bit for 1, 2 and 3 chunks, with the sites grouped by body (each chunk zeroes its bodies
     as one run) and with the sites shuffled, so that a body's sites lie apart and the seam tables list
     each chunk's bodies instead (a case the engine's own order never produces)."""

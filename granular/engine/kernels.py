@@ -450,7 +450,7 @@ def accelerate_body(b, F, inv, grav, a, v, h, kick):
     """Body ``b``'s acceleration ``a = F / m + g`` (``inv`` holds 1/m, 1/m, 1/I; ``grav`` g, zero on a fixed body),
     then (``kick``) velocity Verlet's half kick ``v += a h``. Scalars, no inner loop over the components,
     so that the loops around it vectorise; the one copy of this arithmetic, inlined by :func:`_accelerate`
-    and by the threaded :func:`granular.engine.parallel._accelerate` and ``_close_and_open``."""
+    and by the threaded :func:`granular.engine.parallel.accelerate_all` and ``_close_and_open``."""
     a0 = F[b, 0] * inv[b, 0]
     a1 = F[b, 1] * inv[b, 1]
     a2 = F[b, 2] * inv[b, 2]
@@ -467,7 +467,7 @@ def accelerate_body(b, F, inv, grav, a, v, h, kick):
 
 @njit(cache=True)
 def _accelerate(F, inv, grav, a, v, h, kick):
-    """:func:`accelerate_body` for every body (:func:`granular.engine.parallel._accelerate` is the same loop on threads)."""
+    """:func:`accelerate_body` for every body (:func:`granular.engine.parallel.accelerate_all` is the same loop on threads)."""
     for b in range(F.shape[0]):
         accelerate_body(b, F, inv, grav, a, v, h, kick)
 

@@ -584,11 +584,11 @@ def threaded_run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q
         if (verlet and not a_valid) or (gear and not r_valid):          # the start-up evaluation
             if moving:
                 place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            P._place_sites(q, sb, off, rigid, x, z0, tables[0])
+            P.place_all_sites(q, sb, off, rigid, x, z0, tables[0])
             scr = np.zeros((k, J.shape[0]))         # (its memory is not kept: a scratch buffer)
             nc, worst = threaded_forces(q, v, x, sb, rad, mass, start, J, H, scr, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
                                smat, wmat, tab, roll, dt, ledger, cb, cbi, cbj, tables, scratch)
-            P._accelerate(F, inv, grav, a, v, 0.0, False, tables[1])
+            P.accelerate_all(F, inv, grav, a, v, 0.0, False, tables[1])
             if watch:
                 overlap_acc[0] = max(overlap_acc[0], worst)
             counters[1] += 1
@@ -597,18 +597,18 @@ def threaded_run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q
                 _gear_start(R, qf, vf, af, dt, c2)
                 r_valid = True
         if pending:                                   # the last step's end and this step's start: one region
-            dsite = math.sqrt(P._close_and_open(F, inv, grav, a, v, q, af, vf, qf, half, dt, bstart, sb, off, rigid, x,
+            dsite = math.sqrt(P.close_and_open(F, inv, grav, a, v, q, af, vf, qf, half, dt, bstart, sb, off, rigid, x,
                                               z0, tables[1]))
             pending = False
             t += dt
         else:
             if verlet:
-                P._kick_drift(qf, vf, af, half, dt, tables[1])
+                P.kick_drift_all(qf, vf, af, half, dt, tables[1])
                 t += dt
             elif gear:
-                P._gear_predict(R, RP, binom, qf, vf, dt)
+                P.gear_predict(R, RP, binom, qf, vf, dt)
                 t += dt
-            dsite = math.sqrt(P._place_sites(q, sb, off, rigid, x, z0, tables[0]))
+            dsite = math.sqrt(P.place_all_sites(q, sb, off, rigid, x, z0, tables[0]))
         dwall = 0.0
         if moving:
             place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
@@ -630,15 +630,15 @@ def threaded_run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q
         if verlet and grouped and not ledger and not last and kstep < n_steps - 1 and (step + 1) % check_every != 0:
             pending = True
         else:
-            P._accelerate(F, inv, grav, a, v, half, verlet, tables[1])               # (velocity Verlet: and the second half kick)
+            P.accelerate_all(F, inv, grav, a, v, half, verlet, tables[1])               # (velocity Verlet: and the second half kick)
         if gear:
-            P._gear_correct(RP, gc, af, c2, qf, vf, dt)
+            P.gear_correct(RP, gc, af, c2, qf, vf, dt)
             R, RP = RP, R
         elif method == INTEG_SYMPLECTIC_EULER:
-            P._kick_drift(qf, vf, af, dt, dt, tables[1])
+            P.kick_drift_all(qf, vf, af, dt, dt, tables[1])
             t += dt
         elif not verlet:
-            P._euler(qf, vf, af, dt)
+            P.euler_all(qf, vf, af, dt)
             t += dt
         if ledger:
             powers(v, weight, cb, cbi, cbj, start[ns], WK, roll, pw)

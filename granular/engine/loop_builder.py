@@ -27,8 +27,8 @@ A user's :class:`~granular.contact_laws.ScalarLaw` therefore runs at the speed o
 :class:`~granular.LinearSpringDashpot`, same bits, time ratio about 1.0). The price is a compilation
 of the loop (its drivers included) for every new *set* of laws on a machine, about as long as the
 first compilation of the engine (measured in *Concepts: Engines*); later processes load it from the
-cache. The cache folder is ``$XDG_CACHE_HOME/granular/loops`` (``~/.cache/granular/loops``), or a
-folder in the system's temporary directory if that cannot be written.
+cache. The cache folder is :func:`granular.settings.cache_folder` (``GRANULAR_CACHE``, else
+``~/.cache/granular/loops``), or a folder in the system's temporary directory if that cannot be written.
 
 A kernel that Numba cannot compile raises :class:`~granular.errors.KernelCompileError` naming the
 kernel, its file and line, with Numba's whole message (:func:`compile_kernel`), before any loop is
@@ -187,18 +187,19 @@ def dispatch_source(kinds, width: int) -> str:
 
 
 def cache_dir() -> Path:
-    """The folder of the generated loops: ``$XDG_CACHE_HOME/granular/loops`` (default ``~/.cache``), else a temporary one."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    for root in (Path(base) / "granular" / "loops", Path(tempfile.gettempdir()) / f"granular-loops-{os.getuid()}"
-                 if hasattr(os, "getuid") else Path(tempfile.gettempdir()) / "granular-loops"):
+    """The folder of the generated loops: :func:`granular.settings.cache_folder` (``GRANULAR_CACHE``, else
+    ``~/.cache/granular/loops``), else, if that cannot be written, one in the system's temporary directory."""
+    from ..settings import cache_folder
+    tmp = Path(tempfile.gettempdir()) / (f"granular-loops-{os.getuid()}" if hasattr(os, "getuid") else "granular-loops")
+    for root in (Path(cache_folder()), tmp):
         try:
             root.mkdir(parents=True, exist_ok=True)
             if os.access(root, os.W_OK):
                 return root
         except OSError:
             continue
-    raise OSError("granular: no writable folder for the compiled loops (tried ~/.cache/granular/loops and the "
-                  "temporary directory); set XDG_CACHE_HOME to a writable folder")
+    raise OSError(f"granular: no writable folder for the compiled loops (tried {cache_folder()} and {tmp}); set "
+                  "GRANULAR_CACHE to a writable folder")
 
 
 def _sources() -> str:

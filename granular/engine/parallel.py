@@ -1,14 +1,14 @@
 r"""Multi-threaded Numba kernels of the compiled engine (``Simulation(threads=N)``, N > 1).
 
 ``threads=1`` (the default) runs the serial kernels of :mod:`granular.engine.kernels` and never
-loads this module. With ``threads > 1`` the compiled engine runs :func:`run_steps` here instead:
-the same steps, the same arithmetic, spread over Numba's thread pool (``numba.prange``), and
-**bit-identical to the serial kernels for every thread count**. That is by construction, not by
-luck.
+loads this module. With ``threads > 1`` the compiled engine runs the threaded driver of its loop
+(:func:`granular.engine.loop.threaded_run_steps`), built on the kernels here, instead: the same
+steps, the same arithmetic, spread over Numba's thread pool (``numba.prange``), and **bit-identical
+to the serial kernels for every thread count**. That is by construction, not by luck.
 
 The contact loop: chunks of rows, destination rows and the seam
 ---------------------------------------------------------------
-The serial loop (:func:`granular.engine.kernels.forces`) zeroes ``F`` and visits the candidate rows
+The serial loop (:func:`granular.engine.loop.forces`) zeroes ``F`` and visits the candidate rows
 in ascending order (site by site; a site's partners as the neighbour build sorted them: sites,
 wall spheres, flat walls). Each touching row adds its force and torque into body *i* (``F += f``,
 ``T += a_i x f + tau``), then, if the partner is a site, the negatives into body *j*. Floating-point
@@ -24,11 +24,11 @@ a **seam body** is a body that a row of another chunk touches, as site *i* or, t
 partner *j*: in a pile cut in two, the few bodies along the cut. Every other body is touched by its
 owner's rows only. Each side of each row gets a *destination*, a row of the force buffer ``FX``
 (:func:`force_scratch`): the body's own row ``FX[b]`` for a non-seam body, and for a seam body a
-*slot*, a buffer row of its own after the bodies' rows (``DI``, ``DJ``). Then :func:`forces`:
+*slot*, a buffer row of its own after the bodies' rows (``DI``, ``DJ``). Then :func:`granular.engine.loop.threaded_forces`:
 
 1. ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns and its slots, and
    runs the serial loop over its own rows in ascending order (the same compiled function,
-   :func:`granular.engine.kernels._rows`, given the chunk's range of sites and the destinations),
+   :func:`granular.engine.loop._rows`, given the chunk's range of sites and the destinations),
    each row side adding into its destination with the serial loop's expressions. A non-seam body's
    row is added into by its owner alone, in ascending row order onto 0.0: the serial sequence. A
    slot is added into once, onto 0.0;
@@ -70,12 +70,12 @@ Everything else is element-wise (site positions, the integrator's kicks and drif
 and corrector) or a maximum (the skin check), which does not depend on the order; the sums that remain
 (the ledger's powers and kinetic energy) run serially, in the serial order. A velocity-Verlet step has
 four parallel regions (each costs a synchronisation, and on a shared machine a wait for a thread that
-lost its core): :func:`_kick_drift` (half kick and drift), :func:`_place_sites` (site positions and
-the skin check), :func:`forces`, and :func:`_accelerate` (accelerations and the second half kick).
+lost its core): :func:`kick_drift_all` (half kick and drift), :func:`place_all_sites` (site positions and
+the skin check), :func:`granular.engine.loop.threaded_forces`, and :func:`accelerate_all` (accelerations and the second half kick).
 Between two steps that nothing looks at (no ledger sum, no divergence check, not the end of a run:
 most steps with the ledger off) the driver does one step's accelerations and second half kick and the
-next step's half kick, drift and site positions in a single region (:func:`_close_and_open`), so
-such a step has two regions: that one and :func:`forces`. The streaming kernels run the serial ones
+next step's half kick, drift and site positions in a single region (:func:`close_and_open`), so
+such a step has two regions: that one and :func:`granular.engine.loop.threaded_forces`. The streaming kernels run the serial ones
 (:func:`granular.engine.kernels._accelerate`, ``kick_drift``, ``place_sites``) on blocks of
 :data:`_BLOCK` bodies or sites, passed as array views that start at 0: LLVM vectorises those loops,
 where a loop whose index starts at a variable keeps Numba's negative-index wraparound and does not
@@ -91,7 +91,7 @@ bit, checkpoints move between thread counts bit-identically, and the tests check
 liberties (:data:`granular.engine.kernels._FAST`: fused multiply-adds, no reassociation); only the
 index a sum goes into differs, so LLVM contracts the arithmetic the same way; the tests would catch
 a compiler that did not. The accelerations are compiled without those liberties, as in the serial
-driver, and in a parallel region of their own (see :func:`_accelerate`).
+driver, and in a parallel region of their own (see :func:`accelerate_all`).
 
 The arrays are those of :mod:`granular.engine.kernels` plus the seam tables (:func:`seam_tables`) and
 the force pass's scratch (:func:`force_scratch`).
@@ -128,13 +128,14 @@ import numpy as np
 from numba import njit, prange
 
 from . import kernels as _serial
+from .kernels import _accelerate as _accelerate_serial
 from .kernels import _closest, _grid, _isort, kick_drift, place_sites
 
 __all__ = ["build_lists", "configure_openmp", "force_scratch", "seam_tables"]
 
 #: chunks of the order-free reductions (the largest displacement): a fixed number, whatever the threads
 _CHUNKS = 64
-#: bodies per block of :func:`_close_and_open` (its arrays' share of a block, about 50 kB, stays in the core's cache)
+#: bodies per block of :func:`close_and_open` (its arrays' share of a block, about 50 kB, stays in the core's cache)
 _BLOCK = 512
 #: the cost of a candidate row that touches, against 1 for one that does not (:func:`seam_tables` balances
 #: the chunks with it): the ratio of the two rows' times in the contact loop, fitted on the settling
@@ -286,14 +287,14 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
     r"""The chunks of the force pass and their seam, for ``nch`` chunks of the candidate list ``(start, J)``.
 
     ``x, rad`` are the site centres and radii now, ``E, er, fA, fE`` the walls' spheres and segments
-    (:func:`granular.engine.kernels.forces`; for the balance only: any positions give correct tables). Returns ``(cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL, band)``:
+    (:func:`granular.engine.loop.forces`; for the balance only: any positions give correct tables). Returns ``(cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL, band)``:
 
     * ``cut`` (nch + 1,): chunk ``c`` is the sites ``cut[c] <= i < cut[c + 1]`` with all their rows
       (site pairs and walls); the cuts balance the work, a row costing :data:`TOUCH_COST` where it
       touches now and 1 where it does not (a touching row runs the law and the scatter);
     * ``bcut`` (nch + 1,): chunk ``c``'s bodies are ``bcut[c] <= b < bcut[c + 1]``, the bodies whose
       first site it holds (for sites grouped by body, as the engine's order keeps them; else an even
-      split), which the streaming kernels (:func:`_close_and_open` and the others) take: each thread
+      split), which the streaming kernels (:func:`close_and_open` and the others) take: each thread
       then moves the bodies whose rows it has just visited;
     * a body's *owner* is the chunk of its first site; a **seam body** is one that a row of another
       chunk touches (as its site *i* or, through ``sb``, as its partner *j*). Every other body is
@@ -301,7 +302,7 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
     * ``SF`` (n_sites,) int8: bit 0 set where site *i*'s body is a seam body, bit 1 where a partner
       of one of its rows is (the contact loop reads the destinations of those sites' rows only);
     * ``DI, DJ`` (capacity,) int64: each row's *destinations*, the rows of the force buffer that its
-      *i* and *j* sides are added into (see :func:`granular.engine.kernels._rows`): the body's own
+      *i* and *j* sides are added into (see :func:`granular.engine.loop._rows`): the body's own
       row for a non-seam body; for a seam body, a *slot*: a buffer row of that one row side alone,
       numbered from ``nb`` on in ascending row order (*i* side before *j* side). ``DJ`` of a wall row
       is 0 and unused;
@@ -475,23 +476,23 @@ def force_scratch(tables):
 
 
 @njit(cache=True, parallel=True)
-def _accelerate(F, inv, grav, a, v, h, kick, bcut):
+def accelerate_all(F, inv, grav, a, v, h, kick, bcut):
     """Every body's acceleration ``a = F / m + g`` (``inv`` holds 1/m, 1/m, 1/I), then (``kick``) velocity Verlet's
     half kick ``v += a h``: the serial :func:`granular.engine.kernels._accelerate` on each chunk's bodies
     (``bcut``, :func:`seam_tables`) in parallel, so the same bits.
 
-    A parallel region of its own: done inside :func:`forces`'s region (each chunk its own bodies once its
+    A parallel region of its own: done inside :func:`granular.engine.loop.threaded_forces`'s region (each chunk its own bodies once its
     rows are done), the step changed in the last bits (measured: LLVM fused the multiply and the add
     there, under the contact loop's liberties, although this is compiled without them).
     """
     for c in prange(bcut.shape[0] - 1):
         b0 = bcut[c]
         b1 = bcut[c + 1]
-        _serial._accelerate(F[b0:b1], inv[b0:b1], grav[b0:b1], a[b0:b1], v[b0:b1], h, kick)
+        _accelerate_serial(F[b0:b1], inv[b0:b1], grav[b0:b1], a[b0:b1], v[b0:b1], h, kick)
 
 
 @njit(cache=True, parallel=True)
-def _place_sites(q, sb, off, rigid, x, z0, cut):
+def place_all_sites(q, sb, off, rigid, x, z0, cut):
     """World site centres into ``x`` and the largest squared displacement since the last build (``z0``): the serial
     :func:`granular.engine.kernels.place_sites` on each chunk's sites (``cut``) in parallel (a ``max``
     reduction: exact in any order)."""
@@ -520,14 +521,14 @@ def body_sites(sb, nb):
 
 
 @njit(cache=True, parallel=True)
-def _close_and_open(F, inv, grav, a, v, q, af, vf, qf, h, dt, bstart, sb, off, rigid, x, z0, bcut):
+def close_and_open(F, inv, grav, a, v, q, af, vf, qf, h, dt, bstart, sb, off, rigid, x, z0, bcut):
     """Velocity Verlet across a step boundary in one parallel region: the last step's accelerations and
-    second half kick (:func:`_accelerate`), this step's half kick and drift (:func:`_kick_drift`), and
-    the site positions with the skin check (:func:`_place_sites`). ``af, vf, qf`` are the flat
+    second half kick (:func:`accelerate_all`), this step's half kick and drift (:func:`kick_drift_all`), and
+    the site positions with the skin check (:func:`place_all_sites`). ``af, vf, qf`` are the flat
     (3 n_bodies,) views of ``a, v, q``; the sites are grouped by body, body ``b``'s being
     ``bstart[b] <= s < bstart[b + 1]`` (:func:`body_sites`).
 
-    ``prange`` over the chunks of :func:`forces` (``bcut``: each thread its own bodies, whose
+    ``prange`` over the chunks of :func:`granular.engine.loop.threaded_forces` (``bcut``: each thread its own bodies, whose
     numbers its contact loop has just used and left in its core's cache); each chunk, block by block
     of :data:`_BLOCK` bodies, runs the serial kernels (:func:`granular.engine.kernels._accelerate`,
     ``kick_drift``, ``place_sites``) one after the other on the block's bodies and their sites,
@@ -546,7 +547,7 @@ def _close_and_open(F, inv, grav, a, v, q, af, vf, qf, h, dt, bstart, sb, off, r
             b1 = min(b0 + _BLOCK, bcut[c + 1])
             s0 = bstart[b0]
             s1 = bstart[b1]
-            _serial._accelerate(F[b0:b1], inv[b0:b1], grav[b0:b1], a[b0:b1], v[b0:b1], h, True)
+            _accelerate_serial(F[b0:b1], inv[b0:b1], grav[b0:b1], a[b0:b1], v[b0:b1], h, True)
             kick_drift(af[3 * b0:3 * b1], vf[3 * b0:3 * b1], qf[3 * b0:3 * b1], h, dt)
             m = max(m, place_sites(q, sb[s0:s1], off[s0:s1], rigid, x[s0:s1], z0[s0:s1]))
         worst = max(worst, m)
@@ -554,7 +555,7 @@ def _close_and_open(F, inv, grav, a, v, q, af, vf, qf, h, dt, bstart, sb, off, r
 
 
 @njit(cache=True, parallel=True)
-def _kick_drift(qf, vf, af, h, dt, bcut):
+def kick_drift_all(qf, vf, af, h, dt, bcut):
     """``v += a h`` then ``q += v dt`` on the flat (3 n_bodies,) views: the serial
     :func:`granular.engine.kernels.kick_drift` on each chunk's bodies (``bcut``) in parallel."""
     for c in prange(bcut.shape[0] - 1):
@@ -564,7 +565,7 @@ def _kick_drift(qf, vf, af, h, dt, bcut):
 
 
 @njit(cache=True, parallel=True)
-def _euler(qf, vf, af, dt):
+def euler_all(qf, vf, af, dt):
     """Explicit Euler on the flat views: ``q += v dt`` with the old ``v``, then ``v += a dt``."""
     for d in prange(qf.shape[0]):
         dq = vf[d] * dt
@@ -573,7 +574,7 @@ def _euler(qf, vf, af, dt):
 
 
 @njit(cache=True, parallel=True)
-def _gear_predict(R, RP, binom, qf, vf, dt):
+def gear_predict(R, RP, binom, qf, vf, dt):
     nk = R.shape[0]
     nd = R.shape[1]
     for d in prange(nd):
@@ -587,7 +588,7 @@ def _gear_predict(R, RP, binom, qf, vf, dt):
 
 
 @njit(cache=True, parallel=True)
-def _gear_correct(RP, gc, af, c2, qf, vf, dt):
+def gear_correct(RP, gc, af, c2, qf, vf, dt):
     nk = RP.shape[0]
     nd = RP.shape[1]
     for d in prange(nd):
