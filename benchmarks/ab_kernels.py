@@ -22,6 +22,13 @@ faster) and their median, with :func:`threads_compare.core_probe` before each pa
 pairs' median beside). Writes ``benchmarks/results/ab_kernels.json`` (``--out``)::
 
     python benchmarks/ab_kernels.py --base HEAD --sizes 64000 --threads 1,2 --repeats 9
+
+**Not runnable since the contact loop is generated** (issue 23, "one law, one place"): the engine
+now runs the loop and drivers that :mod:`granular.engine.loop_builder` builds from the template
+:mod:`granular.engine.loop` for the scene's laws, imported once, so swapping ``kernels`` and
+``parallel`` no longer swaps what is timed. :func:`main` says so and stops; :func:`load_revision`
+and :func:`partner_dtype` still work. Porting it means building the base revision's loop from its
+own template beside the working tree's (two loop modules, one per revision).
 """
 
 from __future__ import annotations
@@ -83,6 +90,11 @@ def use(pair, sim=None) -> None:
 
 
 def main(argv=None) -> dict:
+    if (HERE.parent / "granular" / "engine" / "loop_builder.py").exists():
+        raise SystemExit("ab_kernels.py: the compiled engine's loop is generated from granular/engine/loop.py for the "
+                         "scene's laws (granular.engine.loop_builder), so swapping kernels.py and parallel.py no longer "
+                         "swaps what runs; this benchmark needs porting (see its docstring). Compare two commits "
+                         "with bench_engines.py run in two worktrees, alternated, instead.")
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default="HEAD", help="git revision of the kernels to compare against (HEAD)")
     ap.add_argument("--sizes", default="64000")
