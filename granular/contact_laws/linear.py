@@ -158,6 +158,7 @@ class LinearSpringDashpot(ContactLaw):
         >>> round(float(ft), 6), round(float(xi), 9)    # -k_t xi' - gamma_t m* v_t = -2.857 - 5.0, within mu f_n
         (-7.857143, 0.001)
         """
+        # --8<-- [start:kernel]  (this block is shown in docs/how-to/write-a-contact-law.md)
         k_n, gamma_n, k_t, gamma_t, mu, limit_damping, tangential = p
         m_eff = m_i / (1.0 + m_i / m_j)                       # reduced mass; m_i at a wall (m_j = inf)
         fn = m_eff * vn * gamma_n + k_n * overlap
@@ -171,6 +172,7 @@ class LinearSpringDashpot(ContactLaw):
         trial = xi * -k_t - drag
         ft = np.copysign(np.minimum(np.abs(trial), np.maximum(fn, 0.0) * mu), trial)
         return fn, fd, ft, xi + (trial - ft) / k_t, 0.0 * h1
+        # --8<-- [end:kernel]
 
     def normal_force(self, c: Contacts) -> np.ndarray:
         fn = c.effective_mass * c.vn
