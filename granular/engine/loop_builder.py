@@ -40,7 +40,8 @@ Example
 >>> kinds = law_kinds([LinearSpringDashpot(), LinearSpringDashpot(stiffness=1e3), GallasSokolowski()])
 >>> [(k.name, k.n_parameters, k.history_size) for k in kinds]
 [('LinearSpringDashpot', 7, 1), ('GallasSokolowski', 6, 0)]
->>> print(dispatch_source(kinds, 7).split("def _law")[1].splitlines()[3])   # kind 0's call
+>>> print("\n".join(dispatch_source(kinds, 7).split("def _law")[1].splitlines()[3:5]))   # kind 0's call
+    if kind == 0:
         r = _k0(overlap, vn, vt, mi, mj, wall, r_eff, h0, h1, dt, (pt[0], pt[1], pt[2], pt[3], pt[4], pt[5], pt[6]))
 """
 
