@@ -1,4 +1,4 @@
-r"""The compiled engine: Numba kernels for the built-in pieces, many time steps per call.
+r"""The compiled engine: Numba kernels, a contact loop built from the scene's laws, many time steps per call.
 
 ``Simulation(engine="compiled")`` (or ``"auto"``, the default, when every piece of the scene
 has a kernel and Numba imports: ``pip install "granular[fast]"``) runs whole chunks of steps in
@@ -14,26 +14,31 @@ What has a kernel
 * grains: every grain (:class:`~granular.Disk`, :class:`~granular.Dimer`,
   :class:`~granular.RigidChain`, :class:`~granular.Cluster`, populations A-D): the engine sees sites
   with body-frame offsets;
-* laws: :class:`~granular.GallasSokolowski`, :class:`~granular.LinearSpringDashpot` and
-  :class:`~granular.HertzMindlin` (exactly these classes: a subclass may change the physics, so it
-  runs on the numpy engine), each optionally wrapped in :class:`~granular.RollingResistance`, and
-  a :class:`~granular.MaterialTable` of such laws (nested tables too) with or without a default;
+* laws: every law whose class gives its physics as a ``kernel`` of one contact
+  (:func:`~granular.contact_laws.base.kernel_of`): :class:`~granular.GallasSokolowski`,
+  :class:`~granular.LinearSpringDashpot`, :class:`~granular.HertzMindlin` and a user's
+  :class:`~granular.contact_laws.ScalarLaw` alike (a subclass that overrides a NumPy method without a
+  kernel of its own may have changed the physics, so it runs on the numpy engine), each optionally
+  wrapped in :class:`~granular.RollingResistance`, and a :class:`~granular.MaterialTable` of such laws
+  (nested tables too) with or without a default;
 * walls: :class:`~granular.FlatWall`, :class:`~granular.SphereWall` / :class:`~granular.RoughWall`,
   static or moving (:class:`~granular.Rotation`, :class:`~granular.Translation`), removed walls;
 * integrators: :class:`~granular.VelocityVerlet`, :class:`~granular.SymplecticEuler`,
   :class:`~granular.ExplicitEuler` and Gear's predictor-corrector of order 3, 4 and 5
   (:class:`~granular.GearPredictorCorrector`, :class:`~granular.Gear3`, ``Gear4``, ``Gear5``).
 
-Anything else (a user's law, wall, motion or integrator, a subclass of a built-in piece,
+Anything else (a law without a kernel, a user's wall, motion or integrator, a subclass of a built-in wall,
 :class:`~granular.RollingResistance` around a :class:`~granular.MaterialTable`, a material pair
 that touches but has no law in the table) runs on the numpy engine under ``engine="auto"``;
 ``engine="compiled"`` refuses it and names the piece. :meth:`granular.Simulation.engine_report`
 says which engine ran and why.
 
-A law becomes a *slot* of a small parameter table (``lc`` codes, ``lp`` parameters, see
-:mod:`granular.engine.kernels`): :func:`law_slot` turns one law (its rolling resistance
-unwrapped) into a slot, and :func:`law_table` a whole scene's law into the slots, the table of
-slots by material pair and the per-site and per-wall material indices.
+No law is named here: a law becomes a *slot* of a small table (``lc`` the kind of kernel, ``lp`` the
+parameters, ``roll`` the rolling couple, see :mod:`granular.engine.loop`): :func:`law_slot` turns one
+law (its rolling resistance unwrapped) into a slot, and :func:`law_table` a whole scene's law into the
+kernels (kinds), the slots, the table of slots by material pair and the per-site and per-wall
+material indices; :func:`granular.engine.loop_builder.contact_loop` builds the loop for those kernels
+(:attr:`CompiledEngine.loop`).
 
 It implements the :class:`~granular.engine.base.Engine` contract: :meth:`CompiledEngine.advance` is
 one compiled call of many steps (the driver, :meth:`granular.Simulation.run`, calls it up to its
