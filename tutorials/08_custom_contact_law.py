@@ -438,9 +438,10 @@ check_contact_law(fast)             # the same suite; for a ScalarLaw it also ch
 print("ScalarShell passes the suite, including scalar_kernel_compiles (the compiled kernel = the NumPy one)")
 
 # %% [markdown]
-# The two laws give the same heap, and the compiled engine runs the scalar one. The first compiled run in
-# a fresh installation compiles the engine's loop for user laws (tens of seconds, once: Numba keeps it in
-# its cache); the kernel itself compiles in well under a second in every new process.
+# The two laws give the same heap, and the compiled engine runs the scalar one, at the speed of a built-in
+# law: it builds its contact loop for the scene's kernels and Numba inlines `ScalarShell.kernel` into it,
+# as it does the built-in laws' own kernels. The first compiled run of a new law on a machine compiles that
+# loop (seconds, once: it is cached on disk, and later processes load it).
 
 # %%
 from granular.engine import numba_available
