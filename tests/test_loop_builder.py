@@ -155,3 +155,51 @@ def test_a_second_process_loads_the_loop_from_the_cache(tmp_path):
     loops = list(tmp_path.glob("granular_loop_*.py"))
     assert len(loops) == 1 and "_k0 = None" in loops[0].read_text()
     assert "Spring.kernel" in loops[0].read_text()
+
+
+class Remembering(ScalarLaw):
+    """No parameters at all and two memory values: a fixed spring that counts its contact's steps (h0) and
+    keeps the largest overlap it reached (h1), pushing harder by that largest overlap."""
+
+    name = "remembering"
+    has_tangential = False
+    history_size = 2
+
+    @staticmethod
+    def kernel(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1, dt, p):
+        peak = np.maximum(h1, overlap)
+        return 1e4 * overlap + 1e3 * peak * (overlap > 0.0), 0.0 * vn, 0.0 * vt, h0 + 1.0, peak
+
+    def normal_energy(self, c):
+        return 0.5e4 * c.overlap ** 2
+
+
+@needs_numba
+def test_a_table_of_kernels_with_no_parameters_and_two_memories_follows_numpy():
+    """Two kinds in one loop (a ScalarLaw with no parameters and two memory values, HertzMindlin with seven and
+    two) beside a third (GallasSokolowski, six and none): the compiled engine follows the numpy engine, the
+    memory included."""
+    from granular import Disk, FlatWall, Simulation
+
+    table = MaterialTable({(0, 0): Remembering(), (0, 1): HertzMindlin(stiffness=1e5, damping=5.0, friction=0.3),
+                           (1, 1): GallasSokolowski(young=1e4, dissipation=10.0, shear_dissipation=10.0)})
+    sims = []
+    for engine in ("compiled", "numpy"):
+        sim = Simulation(law=table, engine=engine, gravity=(0.0, -9.81), walls=[FlatWall((-6, 0), (6, 0))])
+        xs = np.arange(-4.0, 4.5, 1.02)
+        sim.add_grains(Disk(1.0, mass=1.0), np.column_stack([xs, np.full(xs.shape, 0.52)]))
+        sim.add_grains(Disk(1.0, mass=1.0), np.column_stack([xs[:-1] + 0.51, np.full(xs.shape[0] - 1, 1.4)]))
+        sim.state.site_material[::3] = 1
+        sim.run(steps=400)
+        sims.append(sim)
+    a, b = sims
+    assert a.engine_report()["engine"] == "compiled", a.engine_report()["engine_reason"]
+    assert np.max(np.abs(a.state.q - b.state.q)) < 1e-10
+    ma, mb = a.contact_memory(), b.contact_memory()
+    for name in mb:
+        keys_a, hist_a = ma[name]
+        keys_b, hist_b = mb[name]
+        assert np.array_equal(keys_a, keys_b)
+        assert np.allclose(hist_a, hist_b, rtol=1e-9, atol=1e-12)
+    counted = max(float(h[0].max()) for _, h in mb.values() if h.shape[1])
+    assert counted >= 20                         # a Remembering contact counted its steps: memory carried over many steps

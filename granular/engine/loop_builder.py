@@ -15,7 +15,7 @@ user's, in the same way:
    ``_params(lp, s)``, slot *s*'s row of the parameter table as a tuple;
 3. the copy is written once into a cache folder under a name that is a hash of everything the machine
    code depends on (the template's source, :mod:`granular.engine.kernels` and
-   :mod:`granular.engine.parallel`, Numba's and Python's versions, and each kernel's code: its
+   :mod:`granular.engine.parallel`, Numba's, NumPy's and Python's versions, and each kernel's code: its
    bytecode, constants, names, closure and the values of the numbers and functions it reads, see
    :func:`code_key`), imported, and each ``_k{k}`` bound to ``numba.njit(kernel)`` before the first
    compilation. Numba resolves the kernels at compile time and inlines them into the loop (not a
@@ -282,8 +282,9 @@ def _kernel_hash(kind: Kind) -> str:
     import platform
 
     import numba
+    import numpy
     return hashlib.sha256(f"{code_key(kind.kernel)}|{kind.n_parameters}|{kind.history_size}|{numba.__version__}|"
-                          f"{platform.python_version()}".encode()).hexdigest()[:32]
+                          f"{numpy.__version__}|{platform.python_version()}".encode()).hexdigest()[:32]
 
 
 def contact_loop(kinds, width: int):
