@@ -1,4 +1,4 @@
-r"""Numba kernels of the compiled engine: neighbour build, the fused contact loop, velocity Verlet.
+r"""Numba kernels of the compiled engine that no law changes: neighbour build, walls, integrators, ledger.
 
 Every function here is plain scalar code over the documented arrays of
 :mod:`granular.engine.compiled`, compiled once by Numba (``cache=True``: the machine code is
@@ -16,28 +16,12 @@ reference engine's, line by line:
 * the law gives :math:`f_n, f_t`; the force on *i* is :math:`-f_n\hat n + f_t\hat t`, on *j* its
   negative, both at :math:`\mathbf p` (torques :math:`\mathbf a\times\mathbf F`).
 
-The laws are a small table of *slots*: ``lc`` (n_slots,) int64 holds each slot's law code and
-``lp`` (n_slots, :data:`N_LAW_PARAMS`) float64 its parameters, ``lp[s, :7] = p0..p6`` of the law
-and ``lp[s, 7:10] = [rolling, mu_r, eta]`` (a :class:`~granular.RollingResistance` around it:
-``rolling`` 1.0 or 0.0, the coefficient :math:`\mu_r` and the viscosity :math:`\eta`):
+The contact loop itself (``forces``, ``run_steps`` and their threaded twins) is not here: it
+calls the laws of the scene, so :mod:`granular.engine.loop_builder` builds it for each set of laws from the
+template :mod:`granular.engine.loop`, which calls the helpers of this module (everything here is the same
+for every law, compiled once and cached once).
 
-* ``LAW_GALLAS_SOKOLOWSKI = 0``: ``p = [Y, gamma, gamma_s, mu, limit_damping, has_tangential, 0]``;
-* ``LAW_LINEAR = 1``: ``p = [k_n, gamma_n, k_t, gamma_t, mu, limit_damping, has_tangential]``;
-* ``LAW_HERTZ_MINDLIN = 2``: the same ``p`` as the linear law, with the Hertz-Mindlin forces
-  (memory: the tangential spring force and the contact size at the last step);
-* ``LAW_USER = 3``: a :class:`~granular.contact_laws.ScalarLaw`; ``p`` is its ``parameters()``
-  (padded with zeros) and the loop calls ``ulaw``, the law's kernel compiled as a C callback
-  (:data:`USER_LAW_SIGNATURE`; one user law class per scene). ``ulaw`` is None for scenes without
-  one, and Numba compiles that case without the call (the built-in loop is unchanged).
-
-With one law (``tab`` is None) every contact uses slot 0. With a :class:`~granular.MaterialTable`,
-``tab`` (n_materials, n_materials) int64 gives the slot of each pair of (dense) material indices,
-``smat`` (n_sites,) the material index of each site and ``wmat`` (n_walls,) that of each wall; Numba
-compiles the two cases separately (the ``tab is None`` branches are pruned), so the one-law loop
-keeps its loop-invariant parameters; in the same way the rolling couple is compiled in only when
-some slot has rolling resistance (``roll`` not None).
-
-The integrators of :func:`run_steps` (``method``): ``INTEG_VELOCITY_VERLET = 0``,
+The integrators of :func:`granular.engine.loop.run_steps` (``method``): ``INTEG_VELOCITY_VERLET = 0``,
 ``INTEG_SYMPLECTIC_EULER = 1``, ``INTEG_EXPLICIT_EULER = 2`` and ``INTEG_GEAR = 3`` (Gear's
 predictor-corrector of order ``K - 1`` on the scaled derivatives ``R`` (K, 3, n_bodies)), each the
 same arithmetic as its class in :mod:`granular.integrators`.
@@ -53,20 +37,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, types
+from numba import njit
 
-#: the C signature of a user law's compiled kernel: ``(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1,
-#: dt, p0, ..., p6, out)``, writing ``out[0:5] = fn, fn_diss, ft, h0_new, h1_new``
-USER_LAW_SIGNATURE = types.void(*([types.float64] * 5), types.boolean, *([types.float64] * 11),
-                                types.CPointer(types.float64))
-
-LAW_GALLAS_SOKOLOWSKI = 0
-LAW_LINEAR = 1
-LAW_HERTZ_MINDLIN = 2
-#: a user's :class:`~granular.contact_laws.ScalarLaw`: its kernel, compiled as a C callback ``ulaw``
-LAW_USER = 3
-#: columns of a law slot in ``lp``: the law's p0..p6, then rolling flag, mu_r, eta
-N_LAW_PARAMS = 10
 #: columns of the ledger's contact buffer ``cb``
 N_RECORD = 12
 
@@ -80,7 +52,7 @@ INTEG_GEAR = 3
 #: reassociation, and infinities (a wall's mass) keep their meaning
 _FAST = {"contract", "arcp", "nsz"}
 
-#: status codes returned by :func:`run_steps`
+#: status codes returned by :func:`granular.engine.loop.run_steps`
 DONE, NON_FINITE, OVERLAP, RUNAWAY = 0, 1, 2, 3
 
 
@@ -417,285 +389,6 @@ def wall_displacement(M, reach, t0, t1):
     return worst
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
-def _rstar(ri, rphys):
-    """The effective radius :math:`R^* = r_i r_j / (r_i + r_j)`, :math:`r_i` at a flat wall (``rphys`` infinite):
-    computed only where a law or the rolling couple needs it (a division the linear laws skip)."""
-    return ri if rphys == np.inf else ri * rphys / (ri + rphys)
-
-
-@njit(cache=True, inline="always", fastmath=_FAST)
-def _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, ri, rphys, h0, h1, dt):
-    """One contact's ``(f_n, f_n^diss, f_t, memory 0, memory 1)`` for the built-in laws; ``p0..p6`` is ``lp``.
-
-    ``ri, rphys`` are the two radii (``rphys`` infinite at a flat wall), of which Hertz takes the
-    effective radius :func:`_rstar`; ``h0, h1`` are the contact's memory. Scalars only (no
-    arrays), so that the call costs nothing once inlined.
-    """
-    if law == LAW_HERTZ_MINDLIN:
-        meff = mi if wall else mi * mj / (mi + mj)
-        sz = math.sqrt(_rstar(ri, rphys) * max(overlap, 0.0))   # contact size sqrt(R* delta)
-        fn = sz * (p0 * overlap + p1 * meff * vn)
-        if p5 != 0.0:
-            fn = max(fn, 0.0)
-        fd = fn - sz * p0 * overlap
-        if p6 == 0.0:
-            return fn, fd, 0.0, 0.0, 0.0
-        spring = h0
-        if h1 > 0.0 and sz < h1:                               # unloading: the spring shrinks with the contact
-            spring = spring * sz / h1
-        spring = spring - p2 * sz * vt * dt
-        damp = p3 * sz * meff * vt
-        ft = spring - damp
-        cap = p4 * max(fn, 0.0)
-        if abs(ft) > cap:
-            ft = np.sign(ft) * cap
-            spring = ft + damp
-        return fn, fd, ft, spring, sz
-    if law == LAW_GALLAS_SOKOLOWSKI:
-        m = mi if wall else 2.0 / (1.0 / mi + 1.0 / mj)        # pair_mass: harmonic mean, m_i at a wall
-        fn = m * (p0 * overlap + p1 * vn)
-        if p4 != 0.0:
-            fn = max(fn, 0.0)
-        fd = fn - m * p0 * overlap
-        ft = 0.0
-        if p5 != 0.0:
-            visc = p2 * m * abs(vt)
-            cap = p3 * abs(fn)
-            ft = -np.sign(vt) * min(visc, cap)
-        return fn, fd, ft, 0.0, 0.0
-    # linear spring-dashpot with a Coulomb-limited tangential spring (Cundall-Strack)
-    meff = mi if wall else mi * mj / (mi + mj)
-    fn = meff * vn * p1 + p0 * overlap
-    if p5 != 0.0:
-        fn = max(fn, 0.0)
-    fd = fn - p0 * overlap
-    ft = 0.0
-    xi = 0.0
-    if p6 != 0.0:
-        xi = h0 + vt * dt
-        drag = meff * vt * p3
-        ft = xi * -p2 - drag
-        cap = max(fn, 0.0) * p4
-        if abs(ft) > cap:
-            ft = math.copysign(cap, ft)
-            xi = -(ft + drag) / p2
-    return fn, fd, ft, xi, 0.0
-
-
-@njit(cache=True, inline="always")
-def _slot(tab, smat, wmat, i, j, ns, wall, wall_id):
-    """The law slot of the contact of site ``i`` with partner ``j`` (a site, or wall ``wall_id``): ``tab[m_i, m_j]``."""
-    mj = wmat[wall_id] if wall else smat[j]
-    return tab[smat[i], mj]
-
-
-@njit(cache=True, fastmath=_FAST)
-def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab,
-           roll, ulaw, dt, F, record, cb, cbi, cbj):
-    r"""All contact forces into ``F`` (n_bodies, 3), new memory into ``Hn``.
-
-    ``Hn`` may be ``H`` itself, and the drivers pass it so (the memory updated in place): a row
-    reads its memory ``H[:, row]`` before it writes ``Hn[:, row]``, and no other row reads it.
-
-    Rows are visited site by site, each site's partners in the order of :func:`build_lists`
-    (sites, wall spheres, flat walls), so the sums are in a fixed order whatever the candidate
-    list holds: results do not depend on when it was rebuilt. A wall is a pseudo-body of infinite
-    mass moving with the kinematics ``WK`` of :func:`place_walls`. The law of a contact is slot 0
-    of ``lc, lp`` when ``tab`` is None, else slot ``tab[smat[i], m_j]`` (``m_j = smat[j]`` for a
-    site, ``wmat[w]`` for wall ``w``; see the module docstring). A slot with rolling resistance
-    adds the couple
-
-    .. math:: \tau_i = -\operatorname{sign}(\omega_i-\omega_j)\,\min(\eta|\omega_i-\omega_j|,\ \mu_r R^*|f_n|),
-              \qquad \tau_j = -\tau_i
-
-    (:class:`~granular.RollingResistance`; :math:`\omega_j` a wall's spin, :math:`R^* = r_i` at a
-    flat wall). ``roll`` is None when no slot has rolling resistance (then Numba prunes the couple
-    from the loop, which stays exactly the one-law loop without it), else any array (``lp``). With ``record`` (the energy ledger is on), each touching contact is recorded in
-    the contact buffer ``cb`` (n, :data:`N_RECORD`): normal, both branch vectors, dashpot force,
-    friction force, contact point, normal force and rolling torque; ``cbj`` is the partner body, or
-    ``-1 - w`` for wall ``w``. Returns ``(n_contacts, largest overlap / smaller radius)``.
-
-    One loop body serves every kind of partner (its point, radius and body differ); it is
-    written with scalars only, so that no array changes hands inside the loop.
-    """
-    F[:] = 0.0
-    return _rows(0, sb.shape[0], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                 smat, wmat, tab, roll, ulaw, dt, F, record, cb, cbi, cbj, None, None, None, np.zeros(5))
-
-
-@njit(cache=True, fastmath=_FAST)
-def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat,
-          tab, roll, ulaw, dt, F, record, cb, cbi, cbj, SF, DI, DJ, uo):
-    r"""The contact loop of :func:`forces` over the sites ``i0 <= i < i1`` and their rows, in ascending order: adds into ``F``.
-
-    The arguments from ``q`` to ``cbj`` are those of :func:`forces`; ``uo`` (5,) takes a user law's
-    results. With ``DI`` None (the serial loop) a row's contributions go into its bodies' rows of
-    ``F``, ``bi = sb[i]`` and ``bj = sb[j]``, and the ledger's buffer is filled contact by contact.
-    The multi-threaded loop (:func:`granular.engine.parallel.forces`, one range of sites per thread)
-    passes *destination* rows instead: the row's *i* side goes into ``F[DI[row]]`` and its *j* side
-    into ``F[DJ[row]]``, which is the body's own row, or, for a body that another thread's rows also
-    touch, a slot of that row alone below the bodies (the seam pass sums the slots afterwards); the
-    ledger's buffer is then indexed by row (``cbi[row] = -1`` for a row that does not touch). The
-    arithmetic is the same in both cases, only the index differs (a site's byte ``SF[i]`` says
-    which sides of its rows have destinations). Numba compiles the two cases apart (``DI is None``
-    is pruned). Returns ``(n_contacts, largest overlap / smaller radius)``.
-    """
-    ns = sb.shape[0]
-    ne = E.shape[0]
-    k = H.shape[0]
-    law = lc[0]                                       # (one law: loop-invariant; a table: per contact)
-    p0, p1, p2, p3, p4, p5, p6 = lp[0, 0], lp[0, 1], lp[0, 2], lp[0, 3], lp[0, 4], lp[0, 5], lp[0, 6]
-    p7, p8, p9 = lp[0, 7], lp[0, 8], lp[0, 9]
-    nc = 0
-    worst = 0.0
-    for i in range(max(i0, 0), i1):
-        # (indices that cannot be negative, and say so with max(., 0): Numba then drops its negative-index
-        # wraparound from every array access that uses them; all the tables hold non-negative indices)
-        bi = max(sb[i], 0)
-        ri = rad[i]
-        xi = x[i, 0]
-        yi = x[i, 1]
-        sf = 0
-        if SF is not None:
-            sf = SF[i]
-        for row in range(max(start[i], 0), start[i + 1]):
-            # ---- the partner: another site, a wall sphere, or the closest point of a flat wall
-            j = max(J[row], 0)
-            nfx, nfy = 1.0, 0.0                      # normal for coincident centres
-            bj = -1
-            wall_id = 0
-            if j < ns:
-                pjx, pjy, rj, rphys = x[j, 0], x[j, 1], rad[j], rad[j]
-                bj = max(sb[j], 0)
-            elif j < ns + ne:
-                e = j - ns
-                pjx, pjy, rj, rphys = E[e, 0], E[e, 1], er[e], er[e]
-                wall_id = max(e_wall[e], 0)
-            else:
-                w = j - ns - ne
-                exx, eyy = fE[w, 0], fE[w, 1]
-                pjx, pjy = _closest(xi, yi, fA[w, 0], fA[w, 1], exx, eyy)
-                rj, rphys = 0.0, np.inf
-                L = math.sqrt(exx * exx + eyy * eyy)
-                nfx, nfy = eyy / L, -exx / L
-                wall_id = max(f_wall[w], 0)
-            dx = pjx - xi
-            dy = pjy - yi
-            rsum = ri + rj
-            d2 = dx * dx + dy * dy
-            touching = d2 < rsum * rsum               # (no square root for the rows that do not touch)
-            d = 0.0
-            if touching:
-                d = math.sqrt(d2)
-                touching = d < rsum
-            if not touching:                          # no memory for a row that does not touch
-                for r in range(k):
-                    Hn[r, row] = 0.0
-                if SF is not None and record:         # (the threaded loop's row-indexed buffer)
-                    cbi[row] = -1
-                continue
-            # ---- geometry and kinematics at the contact point
-            overlap = rsum - d
-            if d > 0.0:
-                inv = 1.0 / d
-                nx = dx * inv
-                ny = dy * inv
-            else:
-                nx = nfx
-                ny = nfy
-            li = ri - 0.5 * overlap
-            pcx = xi + li * nx
-            pcy = yi + li * ny
-            aix = pcx - q[bi, 0]
-            aiy = pcy - q[bi, 1]
-            oi = v[bi, 2]
-            wx = v[bi, 0] - oi * aiy
-            wy = v[bi, 1] + oi * aix
-            mi = mass[bi]
-            wall = bj < 0
-            if wall:                                  # the wall's material velocity at the contact point
-                ajx = pcx - WK[wall_id, 0]
-                ajy = pcy - WK[wall_id, 1]
-                om_j = WK[wall_id, 2]
-                wx -= WK[wall_id, 3] - om_j * ajy
-                wy -= WK[wall_id, 4] + om_j * ajx
-                mj = np.inf
-            else:
-                ajx = pcx - q[bj, 0]
-                ajy = pcy - q[bj, 1]
-                om_j = v[bj, 2]
-                wx -= v[bj, 0] - om_j * ajy
-                wy -= v[bj, 1] + om_j * ajx
-                mj = mass[bj]
-            vn = wx * nx + wy * ny
-            vt = -wx * ny + wy * nx
-            # ---- the law (a table: this pair's slot), and its memory
-            if tab is not None:
-                sl = _slot(tab, smat, wmat, i, j, ns, wall, wall_id)
-                law = lc[sl]
-                p0, p1, p2, p3, p4, p5, p6 = lp[sl, 0], lp[sl, 1], lp[sl, 2], lp[sl, 3], lp[sl, 4], lp[sl, 5], \
-                    lp[sl, 6]
-                p7, p8, p9 = lp[sl, 7], lp[sl, 8], lp[sl, 9]
-            h0 = H[0, row] if k > 0 else 0.0
-            h1 = H[1, row] if k > 1 else 0.0
-            if ulaw is not None and law == LAW_USER:     # a user's ScalarLaw: its compiled kernel
-                ulaw(overlap, vn, vt, mi, mj, wall, _rstar(ri, rphys), h0, h1, dt, p0, p1, p2, p3, p4, p5, p6,
-                     uo.ctypes)
-                fn, fd, ft, m0, m1 = uo[0], uo[1], uo[2], uo[3], uo[4]
-            else:
-                fn, fd, ft, m0, m1 = _law(law, p0, p1, p2, p3, p4, p5, p6, overlap, vn, vt, mi, mj, wall, ri, rphys,
-                                          h0, h1, dt)
-            if k > 0:
-                Hn[0, row] = m0
-            if k > 1:
-                Hn[1, row] = m1
-            tau = 0.0
-            if roll is not None:
-                if p7 != 0.0:                         # rolling resistance: a couple
-                    wr = oi - om_j
-                    tau = -np.sign(wr) * min(p9 * abs(wr), p8 * _rstar(ri, rphys) * abs(fn))
-            # ---- force -f_n n + f_t t on i at the contact point, its negative on j
-            fx = -fn * nx - ft * ny
-            fy = -fn * ny + ft * nx
-            di = bi                                   # (the threaded loop: the destination rows)
-            dj = bj
-            if SF is not None:
-                if (sf & 1) != 0:
-                    di = max(DI[row], 0)
-                if (sf & 2) != 0:
-                    dj = max(DJ[row], 0)
-            F[di, 0] += fx
-            F[di, 1] += fy
-            F[di, 2] += (aix * fy - aiy * fx) + tau
-            if not wall:
-                F[dj, 0] -= fx
-                F[dj, 1] -= fy
-                F[dj, 2] -= (ajx * fy - ajy * fx) + tau
-            if record:
-                c = nc if SF is None else row
-                cbi[c] = bi
-                cbj[c] = -1 - wall_id if wall else bj
-                cb[c, 0] = nx
-                cb[c, 1] = ny
-                cb[c, 2] = aix
-                cb[c, 3] = aiy
-                cb[c, 4] = ajx
-                cb[c, 5] = ajy
-                cb[c, 6] = fd
-                cb[c, 7] = ft
-                cb[c, 8] = pcx
-                cb[c, 9] = pcy
-                cb[c, 10] = fn
-                if roll is not None:
-                    cb[c, 11] = tau
-            nc += 1
-            rmin = min(ri, rphys)
-            if overlap > worst * rmin:                # (the division only for a new largest relative overlap)
-                worst = max(worst, overlap / rmin)
-    return nc, worst
-
-
 @njit(cache=True)
 def powers(v, weight, cb, cbi, cbj, nc, WK, roll, out):
     r"""Ledger powers at the end of a step into ``out`` (5,): gravity, walls, normal dashpot, friction, rolling.
@@ -757,7 +450,7 @@ def accelerate_body(b, F, inv, grav, a, v, h, kick):
     """Body ``b``'s acceleration ``a = F / m + g`` (``inv`` holds 1/m, 1/m, 1/I; ``grav`` g, zero on a fixed body),
     then (``kick``) velocity Verlet's half kick ``v += a h``. Scalars, no inner loop over the components,
     so that the loops around it vectorise; the one copy of this arithmetic, inlined by :func:`_accelerate`
-    and by the threaded :func:`granular.engine.parallel._accelerate` and ``_close_and_open``."""
+    and by the threaded :func:`granular.engine.parallel.accelerate_all` and ``_close_and_open``."""
     a0 = F[b, 0] * inv[b, 0]
     a1 = F[b, 1] * inv[b, 1]
     a2 = F[b, 2] * inv[b, 2]
@@ -774,7 +467,7 @@ def accelerate_body(b, F, inv, grav, a, v, h, kick):
 
 @njit(cache=True)
 def _accelerate(F, inv, grav, a, v, h, kick):
-    """:func:`accelerate_body` for every body (:func:`granular.engine.parallel._accelerate` is the same loop on threads)."""
+    """:func:`accelerate_body` for every body (:func:`granular.engine.parallel.accelerate_all` is the same loop on threads)."""
     for b in range(F.shape[0]):
         accelerate_body(b, F, inv, grav, a, v, h, kick)
 
@@ -879,166 +572,5 @@ def _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway):
     return DONE
 
 
-@njit(cache=True)
-def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3, a_valid, R3, r_valid, binom, gc,
-              inv, grav, weight, kin,
-              sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
-              start, J, H,
-              C0, e_wall, E, er, fS, fD, f_wall, fA, fE, M, reach, moving, WK, t_build,
-              lc, lp, smat, wmat, tab, roll, ulaw, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters):
-    r"""Advance ``n_steps`` time steps of the integrator ``method`` in place; stop early at a failed divergence check.
-
-    ``q3, v3, a3`` (3, n_bodies) are the simulation's body coordinates, velocities and the
-    acceleration (velocity Verlet's cache, valid if ``a_valid``; on return the last evaluated
-    acceleration); ``R3`` (K, 3, n_bodies) is Gear's history of scaled derivatives
-    :math:`r_k = \Delta t^k q^{(k)}/k!` (valid if ``r_valid``; ``K = 0`` for the other methods),
-    ``binom`` (K, K) the Pascal matrix ``binom[j, k] = C(k, j)`` and ``gc`` (K,) Gear's corrector
-    coefficients. They are copied into body-major ``(n_bodies, 3)`` arrays for the loop (one cache
-    line holds a body's x, y, theta: the contact loop gathers bodies in the order of its contacts)
-    and copied back at the end. One step of each method, with :math:`a(q, v, t)` one evaluation
-    of :func:`forces` (plus gravity) at the evaluation point:
-
-    * velocity Verlet: :math:`v \mathrel{+}= a\,\Delta t/2;\ q \mathrel{+}= v\,\Delta t;\ t \mathrel{+}= \Delta t;\
-      a = a(q, v, t);\ v \mathrel{+}= a\,\Delta t/2` (the first step evaluates :math:`a(q, v, t)` first);
-    * symplectic Euler: :math:`a = a(q, v, t);\ v \mathrel{+}= a\,\Delta t;\ q \mathrel{+}= v\,\Delta t`;
-    * explicit Euler: :math:`a = a(q, v, t);\ q \mathrel{+}= v_{old}\,\Delta t;\ v \mathrel{+}= a\,\Delta t`;
-    * Gear: predict :math:`r^p_j = \sum_{k\ge j} C(k, j)\,r_k`, evaluate
-      :math:`a = a(r^p_0, r^p_1/\Delta t, t + \Delta t)`, correct :math:`r_k = r^p_k + c_k(a\,\Delta t^2/2 - r^p_2)`,
-      :math:`q = r_0`, :math:`v = r_1/\Delta t` (a start sets :math:`r_0 = q`, :math:`r_1 = v\Delta t`,
-      :math:`r_2 = a(q, v, t)\Delta t^2/2`, the rest 0).
-
-    A start-up evaluation (Verlet's first, Gear's start) reads the committed contact memory and
-    its new memory is not kept, as in the numpy engine. ``inv`` (n_bodies, 3) holds 1/m,
-    1/m, 1/I (0 for fixed bodies); ``grav`` the gravity acceleration and ``weight`` the weight m g
-    of free bodies (n_bodies, 2); ``kin`` (n_bodies, 2) the masses and inertias of the free bodies
-    (for the kinetic energy); ``x, z0`` (n_sites, 2) the site centres now and at the last build.
-    ``lc, lp, smat, wmat, tab, roll`` are the law table of :func:`forces`.
-    ``integ`` and ``prev`` (5,) are the ledger's integrals and last powers (trapezoidal rule),
-    ``runaway = [start energy, energy added, factor]``; ``overlap_acc = [pending, peak]``;
-    ``counters = [neighbour builds, force evaluations]``. The walls (sphere centres ``C0`` and flat
-    segments ``fS + s fD`` in their own frames, motions ``M``) are placed at every evaluation time by
-    :func:`place_walls` when ``moving``; ``t_build`` (1,) is the time of the last neighbour build.
-
-    Returns ``(status, steps_done, t, start, J, H)`` (the candidate list of :func:`build_lists`); ``status`` is :data:`DONE`, or
-    :data:`NON_FINITE`, :data:`OVERLAP` or :data:`RUNAWAY` (a candidate: Python checks the
-    elastic energy too) at the step where a check failed, with that step complete.
-    """
-    q, v, a, R, RP = _enter(q3, v3, a3, R3)       # body-major working copies (see _enter)
-    nb = q.shape[0]
-    nk = R.shape[0]
-    nd = 3 * nb
-    delta = np.empty(nd if nk > 0 else 0)         # (Gear's error signal: nothing for the other methods)
-    qf = q.reshape(nd)                            # (views of q, v, a by dof)
-    vf = v.reshape(nd)
-    af = a.reshape(nd)
-    k = H.shape[0]
-    F = np.zeros((nb, 3))
-    width = N_RECORD if roll is not None else N_RECORD - 1      # the contact buffer: for the ledger
-    cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
-                                   J.shape[0] if ledger else 0)
-    pw = np.zeros(5)
-    half = 0.5 * dt
-    c2 = 0.5 * dt * dt
-    status = DONE
-    done = 0
-    ns = sb.shape[0]
-    verlet = method == INTEG_VELOCITY_VERLET
-    gear = method == INTEG_GEAR
-    for kstep in range(n_steps):
-        last = end_is_last and kstep == n_steps - 1
-        watch = (step + 1) % check_every == 0 or last
-        # ---- start-up evaluation at (q, v, t) (its memory is not kept)
-        if (verlet and not a_valid) or (gear and not r_valid):
-            if moving:
-                place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            site_positions(q, sb, off, rigid, x)
-            scr = np.zeros((k, J.shape[0]))         # (its memory goes to a scratch buffer, then is dropped)
-            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, scr, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                               smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj)
-            if watch:
-                overlap_acc[0] = max(overlap_acc[0], worst)
-            counters[1] += 1
-            _accelerate(F, inv, grav, a, v, 0.0, False)
-            a_valid = True
-            if gear:
-                _gear_start(R, qf, vf, af, dt, c2)
-                r_valid = True
-        # ---- to the evaluation point
-        if verlet:
-            kick_drift(af, vf, qf, half, dt)         # half kick, drift (on the flat views: vectorised)
-            t += dt
-        elif gear:
-            for jj in range(nk):                    # predict: the Pascal triangle, summed in order of k
-                for d in range(nd):
-                    RP[jj, d] = binom[jj, jj] * R[jj, d]
-                for kk in range(jj + 1, nk):
-                    cjk = binom[jj, kk]
-                    for d in range(nd):
-                        RP[jj, d] += cjk * R[kk, d]
-            for d in range(nd):
-                qf[d] = RP[0, d]
-                vf[d] = RP[1, d] / dt
-            t += dt
-        # ---- one evaluation at (q, v, t), after the walls and the list are brought up to date
-        dmax2 = place_sites(q, sb, off, rigid, x, z0)       # (and the largest squared move since the last build)
-        dwall = 0.0
-        if moving:
-            place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            dwall = wall_displacement(M, reach, t_build[0], t)
-        dsite = math.sqrt(dmax2)
-        if not (2.0 * dsite <= skin and dsite + dwall <= skin):   # (or with a moving wall, skin in all)
-            start, J, H = build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H)
-            z0[:, :] = x
-            t_build[0] = t
-            counters[0] += 1
-            cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
-        # (the memory is updated in place, H in and H out: a row reads its own memory, then writes it,
-        # and no other row reads it; one buffer instead of two halves the bytes the memory moves)
-        nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, H, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                           smat, wmat, tab, roll, ulaw, dt, F, ledger, cb, cbi, cbj)
-        counters[1] += 1
-        _accelerate(F, inv, grav, a, v, half, verlet)          # (velocity Verlet: and the second half kick)
-        # ---- from the evaluation to the end of the step
-        if gear:
-            for d in range(nd):                     # correct with the error signal a dt^2/2 - r_2^p
-                delta[d] = af[d] * c2 - RP[2, d]
-            for kk in range(nk):
-                ck = gc[kk]
-                for d in range(nd):
-                    RP[kk, d] += ck * delta[d]
-            for d in range(nd):
-                qf[d] = RP[0, d]
-                vf[d] = RP[1, d] / dt
-            R, RP = RP, R
-        elif method == INTEG_SYMPLECTIC_EULER:
-            for d in range(nd):                     # kick, then drift with the new velocity
-                vf[d] += af[d] * dt
-                qf[d] += vf[d] * dt
-            t += dt
-        elif not verlet:                            # explicit Euler: both from the old values
-            for d in range(nd):
-                dq = vf[d] * dt
-                vf[d] += af[d] * dt
-                qf[d] += dq
-            t += dt
-        if ledger:
-            powers(v, weight, cb, cbi, cbj, nc, WK, roll, pw)
-            _book(pw, prev, integ, half)
-        step += 1
-        done += 1
-        if watch:
-            overlap_acc[0] = max(overlap_acc[0], worst)
-        if step % check_every == 0 or last:
-            status = _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
-            if status != DONE:
-                break
-    _leave(q, v, a, R, q3, v3, a3, R3)
-    return status, done, t, start, J, H
-
-
-#: public name of :func:`_rows`, the serial contact loop over the sites ``i0 <= i < i1`` (the threaded
-#: kernel's chunks and ``benchmarks/chunk_costs.py`` call it on a range of sites; its arguments are those of
-#: :func:`forces` plus the range first and the destination tables last)
-contact_rows = _rows
 #: public name of :func:`_closest`, the closest point of the segment ``A + s E`` (``s`` in [0, 1]) to a point
 closest_point = _closest

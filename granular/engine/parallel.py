@@ -1,14 +1,14 @@
 r"""Multi-threaded Numba kernels of the compiled engine (``Simulation(threads=N)``, N > 1).
 
 ``threads=1`` (the default) runs the serial kernels of :mod:`granular.engine.kernels` and never
-loads this module. With ``threads > 1`` the compiled engine runs :func:`run_steps` here instead:
-the same steps, the same arithmetic, spread over Numba's thread pool (``numba.prange``), and
-**bit-identical to the serial kernels for every thread count**. That is by construction, not by
-luck.
+loads this module. With ``threads > 1`` the compiled engine runs the threaded driver of its loop
+(:func:`granular.engine.loop.threaded_run_steps`), built on the kernels here, instead: the same
+steps, the same arithmetic, spread over Numba's thread pool (``numba.prange``), and **bit-identical
+to the serial kernels for every thread count**. That is by construction, not by luck.
 
 The contact loop: chunks of rows, destination rows and the seam
 ---------------------------------------------------------------
-The serial loop (:func:`granular.engine.kernels.forces`) zeroes ``F`` and visits the candidate rows
+The serial loop (:func:`granular.engine.loop.forces`) zeroes ``F`` and visits the candidate rows
 in ascending order (site by site; a site's partners as the neighbour build sorted them: sites,
 wall spheres, flat walls). Each touching row adds its force and torque into body *i* (``F += f``,
 ``T += a_i x f + tau``), then, if the partner is a site, the negatives into body *j*. Floating-point
@@ -24,11 +24,11 @@ a **seam body** is a body that a row of another chunk touches, as site *i* or, t
 partner *j*: in a pile cut in two, the few bodies along the cut. Every other body is touched by its
 owner's rows only. Each side of each row gets a *destination*, a row of the force buffer ``FX``
 (:func:`force_scratch`): the body's own row ``FX[b]`` for a non-seam body, and for a seam body a
-*slot*, a buffer row of its own after the bodies' rows (``DI``, ``DJ``). Then :func:`forces`:
+*slot*, a buffer row of its own after the bodies' rows (``DI``, ``DJ``). Then :func:`granular.engine.loop.threaded_forces`:
 
 1. ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns and its slots, and
    runs the serial loop over its own rows in ascending order (the same compiled function,
-   :func:`granular.engine.kernels._rows`, given the chunk's range of sites and the destinations),
+   :func:`granular.engine.loop._rows`, given the chunk's range of sites and the destinations),
    each row side adding into its destination with the serial loop's expressions. A non-seam body's
    row is added into by its owner alone, in ascending row order onto 0.0: the serial sequence. A
    slot is added into once, onto 0.0;
@@ -70,12 +70,12 @@ Everything else is element-wise (site positions, the integrator's kicks and drif
 and corrector) or a maximum (the skin check), which does not depend on the order; the sums that remain
 (the ledger's powers and kinetic energy) run serially, in the serial order. A velocity-Verlet step has
 four parallel regions (each costs a synchronisation, and on a shared machine a wait for a thread that
-lost its core): :func:`_kick_drift` (half kick and drift), :func:`_place_sites` (site positions and
-the skin check), :func:`forces`, and :func:`_accelerate` (accelerations and the second half kick).
+lost its core): :func:`kick_drift_all` (half kick and drift), :func:`place_all_sites` (site positions and
+the skin check), :func:`granular.engine.loop.threaded_forces`, and :func:`accelerate_all` (accelerations and the second half kick).
 Between two steps that nothing looks at (no ledger sum, no divergence check, not the end of a run:
 most steps with the ledger off) the driver does one step's accelerations and second half kick and the
-next step's half kick, drift and site positions in a single region (:func:`_close_and_open`), so
-such a step has two regions: that one and :func:`forces`. The streaming kernels run the serial ones
+next step's half kick, drift and site positions in a single region (:func:`close_and_open`), so
+such a step has two regions: that one and :func:`granular.engine.loop.threaded_forces`. The streaming kernels run the serial ones
 (:func:`granular.engine.kernels._accelerate`, ``kick_drift``, ``place_sites``) on blocks of
 :data:`_BLOCK` bodies or sites, passed as array views that start at 0: LLVM vectorises those loops,
 where a loop whose index starts at a variable keeps Numba's negative-index wraparound and does not
@@ -91,7 +91,7 @@ bit, checkpoints move between thread counts bit-identically, and the tests check
 liberties (:data:`granular.engine.kernels._FAST`: fused multiply-adds, no reassociation); only the
 index a sum goes into differs, so LLVM contracts the arithmetic the same way; the tests would catch
 a compiler that did not. The accelerations are compiled without those liberties, as in the serial
-driver, and in a parallel region of their own (see :func:`_accelerate`).
+driver, and in a parallel region of their own (see :func:`accelerate_all`).
 
 The arrays are those of :mod:`granular.engine.kernels` plus the seam tables (:func:`seam_tables`) and
 the force pass's scratch (:func:`force_scratch`).
@@ -128,15 +128,14 @@ import numpy as np
 from numba import njit, prange
 
 from . import kernels as _serial
-from .kernels import (DONE, INTEG_GEAR, INTEG_SYMPLECTIC_EULER, INTEG_VELOCITY_VERLET, N_RECORD, _FAST, _book, _check,
-                      _closest, _enter, _gear_start, _grid, _isort, _leave, _ledger_buffers, _rows, kick_drift,
-                      place_sites, place_walls, powers, wall_displacement)
+from .kernels import _accelerate as _accelerate_serial
+from .kernels import _closest, _grid, _isort, kick_drift, place_sites
 
-__all__ = ["build_lists", "configure_openmp", "force_scratch", "forces", "run_steps", "seam_tables"]
+__all__ = ["build_lists", "configure_openmp", "force_scratch", "seam_tables"]
 
 #: chunks of the order-free reductions (the largest displacement): a fixed number, whatever the threads
 _CHUNKS = 64
-#: bodies per block of :func:`_close_and_open` (its arrays' share of a block, about 50 kB, stays in the core's cache)
+#: bodies per block of :func:`close_and_open` (its arrays' share of a block, about 50 kB, stays in the core's cache)
 _BLOCK = 512
 #: the cost of a candidate row that touches, against 1 for one that does not (:func:`seam_tables` balances
 #: the chunks with it): the ratio of the two rows' times in the contact loop, fitted on the settling
@@ -288,14 +287,14 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
     r"""The chunks of the force pass and their seam, for ``nch`` chunks of the candidate list ``(start, J)``.
 
     ``x, rad`` are the site centres and radii now, ``E, er, fA, fE`` the walls' spheres and segments
-    (:func:`granular.engine.kernels.forces`; for the balance only: any positions give correct tables). Returns ``(cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL, band)``:
+    (:func:`granular.engine.loop.forces`; for the balance only: any positions give correct tables). Returns ``(cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL, band)``:
 
     * ``cut`` (nch + 1,): chunk ``c`` is the sites ``cut[c] <= i < cut[c + 1]`` with all their rows
       (site pairs and walls); the cuts balance the work, a row costing :data:`TOUCH_COST` where it
       touches now and 1 where it does not (a touching row runs the law and the scatter);
     * ``bcut`` (nch + 1,): chunk ``c``'s bodies are ``bcut[c] <= b < bcut[c + 1]``, the bodies whose
       first site it holds (for sites grouped by body, as the engine's order keeps them; else an even
-      split), which the streaming kernels (:func:`_close_and_open` and the others) take: each thread
+      split), which the streaming kernels (:func:`close_and_open` and the others) take: each thread
       then moves the bodies whose rows it has just visited;
     * a body's *owner* is the chunk of its first site; a **seam body** is one that a row of another
       chunk touches (as its site *i* or, through ``sb``, as its partner *j*). Every other body is
@@ -303,7 +302,7 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
     * ``SF`` (n_sites,) int8: bit 0 set where site *i*'s body is a seam body, bit 1 where a partner
       of one of its rows is (the contact loop reads the destinations of those sites' rows only);
     * ``DI, DJ`` (capacity,) int64: each row's *destinations*, the rows of the force buffer that its
-      *i* and *j* sides are added into (see :func:`granular.engine.kernels._rows`): the body's own
+      *i* and *j* sides are added into (see :func:`granular.engine.loop._rows`): the body's own
       row for a non-seam body; for a seam body, a *slot*: a buffer row of that one row side alone,
       numbered from ``nb`` on in ascending row order (*i* side before *j* side). ``DJ`` of a wall row
       is 0 and unused;
@@ -465,114 +464,35 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE):
 
 @njit(cache=True)
 def force_scratch(tables):
-    """The force pass's buffers for ``tables`` (:func:`seam_tables`): ``(FX, cnt, wst, UO)``.
+    """The force pass's buffers for ``tables`` (:func:`seam_tables`): ``(FX, cnt, wst)``.
 
     ``FX`` (``zbase[nch]``, 3) the force buffer: the bodies' forces and torques in its first
     ``n_bodies`` rows (``FX[:n_bodies]`` is the ``F`` of the serial kernels), the seam's slots after
-    them; ``cnt`` and ``wst`` (chunks,) each chunk's contacts and largest relative overlap, ``UO``
-    (chunks, 5) each chunk's user-law outputs.
+    them; ``cnt`` and ``wst`` (chunks,) each chunk's contacts and largest relative overlap.
     """
     zbase = tables[5]
     nch = zbase.shape[0] - 1
-    return np.zeros((zbase[nch], 3)), np.zeros(nch, np.int64), np.zeros(nch), np.zeros((nch, 5))
-
-
-@njit(cache=True, parallel=True, fastmath=_FAST)
-def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab,
-           roll, ulaw, dt, record, cb, cbi, cbj, tables, scratch):
-    r"""All contact forces into the force buffer ``scratch[0]``, new memory into ``Hn``: chunks of rows on the threads, then the seam.
-
-    The arguments up to ``cbj`` are those of :func:`granular.engine.kernels.forces` but ``F`` (with
-    the ledger's buffer ``cb`` indexed by row, see the module docstring); ``tables`` those of
-    :func:`seam_tables`, ``scratch`` those of :func:`force_scratch`, whose buffer ``FX`` takes the
-    forces: ``FX[:n_bodies]`` is the serial kernels' ``F`` (n_bodies, 3).
-
-    ``prange`` over the chunks: each chunk zeroes the non-seam bodies it owns (one run of ``FX`` when
-    the sites are grouped by body, ``band[c, 2:4]``) and its slots, then runs the serial loop's body
-    over its rows in ascending order, each row side adding into its destination row (``DI``,
-    ``DJ``): a non-seam body's own row, or a seam body's slot. Outside the chunk's band of seam
-    sites (``band[c, 0:2]``) every destination is the body's own row, and the chunk runs the very
-    specialisation of :func:`granular.engine.kernels._rows` that the serial kernel runs (no
-    destinations, ``None``). It is given the run-time ``record`` flag, not a literal ``False``: a
-    literal makes Numba compile another specialisation, which LLVM contracted differently (other
-    bits, caught by ``tests/test_threads.py``). With the ledger on (``record``) the chunk runs
-    every row with destinations, since the ledger's buffer is indexed by row. Then each
-    seam body sums its slots in ascending row order from 0.0. Every body thus gets the serial loop's
-    additions in the serial order (a *j* side's slot holds ``0.0 - f``, and ``s + (0.0 - f)``
-    equals ``s - f`` in IEEE arithmetic; a row that does not touch leaves its slot at 0.0, and
-    adding 0.0 changes no sum that starts at 0.0): the same bits. Returns ``(n_contacts, largest
-    overlap / smaller radius)``.
-    """
-    cut, bcut, SF, DI, DJ, zbase, ostart, OB, sstart, SB, SL, band = tables
-    FX, cnt, wst, UO = scratch
-    nch = cut.shape[0] - 1
-    FXf = FX.reshape(3 * FX.shape[0])
-    for c in prange(nch):
-        FXf[3 * band[c, 2]:3 * band[c, 3]] = 0.0     # the bodies this chunk owns (sites grouped by body), or
-        for e in range(ostart[c], ostart[c + 1]):     # the non-seam bodies it owns; its slots; then its rows
-            b = OB[e]
-            FX[b, 0] = 0.0
-            FX[b, 1] = 0.0
-            FX[b, 2] = 0.0
-        for d in range(zbase[c], zbase[c + 1]):
-            FX[d, 0] = 0.0
-            FX[d, 1] = 0.0
-            FX[d, 2] = 0.0
-        if record:                                    # (the ledger's buffer by row: every row with destinations)
-            cnt[c], wst[c] = _rows(cut[c], cut[c + 1], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA,
-                                   fE, f_wall, WK, lc, lp, smat, wmat, tab, roll, ulaw, dt, FX, record, cb, cbi, cbj,
-                                   SF, DI, DJ, UO[c])
-        else:                                         # the serial loop before and after the band, destinations in it
-            lo = band[c, 0]
-            hi = band[c, 1]
-            n0, w0 = _rows(cut[c], lo, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK,
-                           lc, lp, smat, wmat, tab, roll, ulaw, dt, FX, record, cb, cbi, cbj, None, None, None, UO[c])
-            n1, w1 = _rows(lo, hi, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK,
-                           lc, lp, smat, wmat, tab, roll, ulaw, dt, FX, record, cb, cbi, cbj, SF, DI, DJ, UO[c])
-            n2, w2 = _rows(hi, cut[c + 1], q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall,
-                           WK, lc, lp, smat, wmat, tab, roll, ulaw, dt, FX, record, cb, cbi, cbj, None, None, None,
-                           UO[c])
-            cnt[c] = n0 + n1 + n2
-            wst[c] = max(w0, max(w1, w2))
-    for s in range(SB.shape[0]):                      # the seam: each seam body's slots, in ascending row order
-        f0 = 0.0
-        f1 = 0.0
-        f2 = 0.0
-        for e in range(sstart[s], sstart[s + 1]):
-            d = SL[e]
-            f0 += FX[d, 0]
-            f1 += FX[d, 1]
-            f2 += FX[d, 2]
-        b = SB[s]
-        FX[b, 0] = f0
-        FX[b, 1] = f1
-        FX[b, 2] = f2
-    nc = 0
-    worst = 0.0
-    for c in range(nch):
-        nc += cnt[c]
-        worst = max(worst, wst[c])
-    return nc, worst
+    return np.zeros((zbase[nch], 3)), np.zeros(nch, np.int64), np.zeros(nch)
 
 
 @njit(cache=True, parallel=True)
-def _accelerate(F, inv, grav, a, v, h, kick, bcut):
+def accelerate_all(F, inv, grav, a, v, h, kick, bcut):
     """Every body's acceleration ``a = F / m + g`` (``inv`` holds 1/m, 1/m, 1/I), then (``kick``) velocity Verlet's
     half kick ``v += a h``: the serial :func:`granular.engine.kernels._accelerate` on each chunk's bodies
     (``bcut``, :func:`seam_tables`) in parallel, so the same bits.
 
-    A parallel region of its own: done inside :func:`forces`'s region (each chunk its own bodies once its
+    A parallel region of its own: done inside :func:`granular.engine.loop.threaded_forces`'s region (each chunk its own bodies once its
     rows are done), the step changed in the last bits (measured: LLVM fused the multiply and the add
     there, under the contact loop's liberties, although this is compiled without them).
     """
     for c in prange(bcut.shape[0] - 1):
         b0 = bcut[c]
         b1 = bcut[c + 1]
-        _serial._accelerate(F[b0:b1], inv[b0:b1], grav[b0:b1], a[b0:b1], v[b0:b1], h, kick)
+        _accelerate_serial(F[b0:b1], inv[b0:b1], grav[b0:b1], a[b0:b1], v[b0:b1], h, kick)
 
 
 @njit(cache=True, parallel=True)
-def _place_sites(q, sb, off, rigid, x, z0, cut):
+def place_all_sites(q, sb, off, rigid, x, z0, cut):
     """World site centres into ``x`` and the largest squared displacement since the last build (``z0``): the serial
     :func:`granular.engine.kernels.place_sites` on each chunk's sites (``cut``) in parallel (a ``max``
     reduction: exact in any order)."""
@@ -601,14 +521,14 @@ def body_sites(sb, nb):
 
 
 @njit(cache=True, parallel=True)
-def _close_and_open(F, inv, grav, a, v, q, af, vf, qf, h, dt, bstart, sb, off, rigid, x, z0, bcut):
+def close_and_open(F, inv, grav, a, v, q, af, vf, qf, h, dt, bstart, sb, off, rigid, x, z0, bcut):
     """Velocity Verlet across a step boundary in one parallel region: the last step's accelerations and
-    second half kick (:func:`_accelerate`), this step's half kick and drift (:func:`_kick_drift`), and
-    the site positions with the skin check (:func:`_place_sites`). ``af, vf, qf`` are the flat
+    second half kick (:func:`accelerate_all`), this step's half kick and drift (:func:`kick_drift_all`), and
+    the site positions with the skin check (:func:`place_all_sites`). ``af, vf, qf`` are the flat
     (3 n_bodies,) views of ``a, v, q``; the sites are grouped by body, body ``b``'s being
     ``bstart[b] <= s < bstart[b + 1]`` (:func:`body_sites`).
 
-    ``prange`` over the chunks of :func:`forces` (``bcut``: each thread its own bodies, whose
+    ``prange`` over the chunks of :func:`granular.engine.loop.threaded_forces` (``bcut``: each thread its own bodies, whose
     numbers its contact loop has just used and left in its core's cache); each chunk, block by block
     of :data:`_BLOCK` bodies, runs the serial kernels (:func:`granular.engine.kernels._accelerate`,
     ``kick_drift``, ``place_sites``) one after the other on the block's bodies and their sites,
@@ -627,7 +547,7 @@ def _close_and_open(F, inv, grav, a, v, q, af, vf, qf, h, dt, bstart, sb, off, r
             b1 = min(b0 + _BLOCK, bcut[c + 1])
             s0 = bstart[b0]
             s1 = bstart[b1]
-            _serial._accelerate(F[b0:b1], inv[b0:b1], grav[b0:b1], a[b0:b1], v[b0:b1], h, True)
+            _accelerate_serial(F[b0:b1], inv[b0:b1], grav[b0:b1], a[b0:b1], v[b0:b1], h, True)
             kick_drift(af[3 * b0:3 * b1], vf[3 * b0:3 * b1], qf[3 * b0:3 * b1], h, dt)
             m = max(m, place_sites(q, sb[s0:s1], off[s0:s1], rigid, x[s0:s1], z0[s0:s1]))
         worst = max(worst, m)
@@ -635,7 +555,7 @@ def _close_and_open(F, inv, grav, a, v, q, af, vf, qf, h, dt, bstart, sb, off, r
 
 
 @njit(cache=True, parallel=True)
-def _kick_drift(qf, vf, af, h, dt, bcut):
+def kick_drift_all(qf, vf, af, h, dt, bcut):
     """``v += a h`` then ``q += v dt`` on the flat (3 n_bodies,) views: the serial
     :func:`granular.engine.kernels.kick_drift` on each chunk's bodies (``bcut``) in parallel."""
     for c in prange(bcut.shape[0] - 1):
@@ -645,7 +565,7 @@ def _kick_drift(qf, vf, af, h, dt, bcut):
 
 
 @njit(cache=True, parallel=True)
-def _euler(qf, vf, af, dt):
+def euler_all(qf, vf, af, dt):
     """Explicit Euler on the flat views: ``q += v dt`` with the old ``v``, then ``v += a dt``."""
     for d in prange(qf.shape[0]):
         dq = vf[d] * dt
@@ -654,7 +574,7 @@ def _euler(qf, vf, af, dt):
 
 
 @njit(cache=True, parallel=True)
-def _gear_predict(R, RP, binom, qf, vf, dt):
+def gear_predict(R, RP, binom, qf, vf, dt):
     nk = R.shape[0]
     nd = R.shape[1]
     for d in prange(nd):
@@ -668,7 +588,7 @@ def _gear_predict(R, RP, binom, qf, vf, dt):
 
 
 @njit(cache=True, parallel=True)
-def _gear_correct(RP, gc, af, c2, qf, vf, dt):
+def gear_correct(RP, gc, af, c2, qf, vf, dt):
     nk = RP.shape[0]
     nd = RP.shape[1]
     for d in prange(nd):
@@ -677,136 +597,3 @@ def _gear_correct(RP, gc, af, c2, qf, vf, dt):
             RP[kk, d] += gc[kk] * delta
         qf[d] = RP[0, d]
         vf[d] = RP[1, d] / dt
-
-
-# One driver for both kernels sets, parameterised by the functions it calls (a factory closing over them, or
-# the functions passed as arguments), would be the way to share the step loop with
-# :func:`granular.engine.kernels.run_steps`; but Numba 0.68 cannot cache either (the cache key holds the
-# closed-over or passed dispatchers' identities: measured, a new compilation in every process), and the
-# driver takes ~10 s to compile. So the two drivers keep their own step loop (about 70 lines each: the
-# order of the steps, calling different kernels) and share everything else as cached helpers of
-# :mod:`granular.engine.kernels`: the body-major copies in and out, Gear's start, the ledger's buffer and
-# trapezoidal rule, and the divergence check.
-@njit(cache=True)
-def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3, a_valid, R3, r_valid, binom, gc,
-              inv, grav, weight, kin,
-              sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
-              start, J, H,
-              C0, e_wall, E, er, fS, fD, f_wall, fA, fE, M, reach, moving, WK, t_build,
-              lc, lp, smat, wmat, tab, roll, ulaw, ledger, integ, prev, runaway, max_overlap, overlap_acc, counters,
-              threads, tables):
-    r"""The multi-threaded :func:`granular.engine.kernels.run_steps`: the same arguments, steps and results, bit for bit.
-
-    The driver loop is the serial one; the contact loop is :func:`forces` (one chunk of rows per
-    thread, then the seam; the chunks and the seam tables of :func:`seam_tables` are rebuilt with
-    the neighbour list), the site positions, the accelerations, the integrators' updates and the skin
-    check run on Numba's threads (as many as ``numba.get_num_threads()`` says: the caller sets it).
-    The neighbour list is searched in parallel (:func:`build_lists`); the energy ledger's sums stay
-    serial. Two arguments more than the serial driver: ``threads``, the number of chunks of the contact
-    loop (the caller's thread count; the results do not depend on it), passed rather than read with
-    ``numba.get_num_threads()`` here, since a jitted call to that reads the threading layer through a
-    run-time address, which Numba cannot cache; and ``tables``, the :func:`seam_tables` of ``start,
-    J`` for ``threads`` chunks (the caller keeps them from call to call while the list stays: one
-    serial pass over the rows less per call, 1.4 ms at 64 000 disks). Returns ``(status, steps_done,
-    t, start, J, H, tables)``, the tables those of the list returned.
-    """
-    q, v, a, R, RP = _enter(q3, v3, a3, R3)
-    nb = q.shape[0]
-    nd = 3 * nb
-    qf = q.reshape(nd)
-    vf = v.reshape(nd)
-    af = a.reshape(nd)
-    k = H.shape[0]
-    ns = sb.shape[0]
-    width = N_RECORD if roll is not None else N_RECORD - 1      # the contact buffer (by row): for the ledger
-    cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
-                                   J.shape[0] if ledger else 0)
-    nch = max(int(threads), 1)                    # one chunk of rows per thread
-    if tables[0].shape[0] != nch + 1 or tables[0][nch] != ns:       # (not this list's: made afresh)
-        tables = seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE)
-    scratch = force_scratch(tables)
-    F = scratch[0][:nb]                           # (the bodies' rows of the force buffer)
-    pw = np.zeros(5)
-    half = 0.5 * dt
-    c2 = 0.5 * dt * dt
-    status = DONE
-    done = 0
-    verlet = method == INTEG_VELOCITY_VERLET
-    gear = method == INTEG_GEAR
-    bstart, grouped = body_sites(sb, nb)
-    pending = False                               # accelerations not yet taken (see _close_and_open)
-    for kstep in range(n_steps):
-        last = end_is_last and kstep == n_steps - 1
-        watch = (step + 1) % check_every == 0 or last
-        if (verlet and not a_valid) or (gear and not r_valid):          # the start-up evaluation
-            if moving:
-                place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            _place_sites(q, sb, off, rigid, x, z0, tables[0])
-            scr = np.zeros((k, J.shape[0]))         # (its memory is not kept: a scratch buffer)
-            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, scr, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                               smat, wmat, tab, roll, ulaw, dt, ledger, cb, cbi, cbj, tables, scratch)
-            _accelerate(F, inv, grav, a, v, 0.0, False, tables[1])
-            if watch:
-                overlap_acc[0] = max(overlap_acc[0], worst)
-            counters[1] += 1
-            a_valid = True
-            if gear:
-                _gear_start(R, qf, vf, af, dt, c2)
-                r_valid = True
-        if pending:                                   # the last step's end and this step's start: one region
-            dsite = math.sqrt(_close_and_open(F, inv, grav, a, v, q, af, vf, qf, half, dt, bstart, sb, off, rigid, x,
-                                              z0, tables[1]))
-            pending = False
-            t += dt
-        else:
-            if verlet:
-                _kick_drift(qf, vf, af, half, dt, tables[1])
-                t += dt
-            elif gear:
-                _gear_predict(R, RP, binom, qf, vf, dt)
-                t += dt
-            dsite = math.sqrt(_place_sites(q, sb, off, rigid, x, z0, tables[0]))
-        dwall = 0.0
-        if moving:
-            place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            dwall = wall_displacement(M, reach, t_build[0], t)
-        if not (2.0 * dsite <= skin and dsite + dwall <= skin):
-            start, J, H = build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H)
-            z0[:, :] = x
-            t_build[0] = t
-            counters[0] += 1
-            cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
-            tables = seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE)
-            scratch = force_scratch(tables)
-            F = scratch[0][:nb]
-        nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, H, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                           smat, wmat, tab, roll, ulaw, dt, ledger, cb, cbi, cbj, tables, scratch)   # (in place)
-        counters[1] += 1
-        # velocity Verlet: the accelerations and second half kick wait for the next step's start
-        # (_close_and_open) unless the state is looked at in between: the ledger, a check, the end
-        if verlet and grouped and not ledger and not last and kstep < n_steps - 1 and (step + 1) % check_every != 0:
-            pending = True
-        else:
-            _accelerate(F, inv, grav, a, v, half, verlet, tables[1])               # (velocity Verlet: and the second half kick)
-        if gear:
-            _gear_correct(RP, gc, af, c2, qf, vf, dt)
-            R, RP = RP, R
-        elif method == INTEG_SYMPLECTIC_EULER:
-            _kick_drift(qf, vf, af, dt, dt, tables[1])
-            t += dt
-        elif not verlet:
-            _euler(qf, vf, af, dt)
-            t += dt
-        if ledger:
-            powers(v, weight, cb, cbi, cbj, start[ns], WK, roll, pw)
-            _book(pw, prev, integ, half)
-        step += 1
-        done += 1
-        if watch:
-            overlap_acc[0] = max(overlap_acc[0], worst)
-        if step % check_every == 0 or last:
-            status = _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
-            if status != DONE:
-                break
-    _leave(q, v, a, R, q3, v3, a3, R3)
-    return status, done, t, start, J, H, tables
