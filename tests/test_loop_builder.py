@@ -157,6 +157,33 @@ def test_a_second_process_loads_the_loop_from_the_cache(tmp_path):
     assert "Spring.kernel" in loops[0].read_text()
 
 
+@needs_numba
+def test_a_law_defined_in_exec_code_runs_compiled_in_every_process(tmp_path):
+    """A kernel whose globals belong to no importable module (a class defined by ``exec``, as the docs'
+    example runner and some notebook tools do) cannot be loaded from Numba's disk cache (its environment
+    is rebuilt by importing the module by name): the loop compiles in memory instead, and a second process
+    with the same cache folder runs as the first did (before the fix: ``ModuleNotFoundError``)."""
+    law_src = ("import numpy as np\nfrom granular.contact_laws import ScalarLaw\n"
+               "class Spring(ScalarLaw):\n    name = 'exec-spring'\n    has_tangential = False\n"
+               "    def parameters(self):\n        return (1e4,)\n    @staticmethod\n"
+               "    def kernel(overlap, vn, vt, m_i, m_j, wall, r_eff, h0, h1, dt, p):\n"
+               "        return p[0] * overlap, 0.0 * vn, 0.0 * vt, h0, h1\n"
+               "    def normal_energy(self, c):\n        return 0.5e4 * c.overlap ** 2\n")
+    code = ("import sys\nns = {'__name__': 'no_such_module'}\nexec(sys.argv[1], ns)\n"
+            "from granular import Simulation, Disk, FlatWall\n"
+            "sim = Simulation(law=ns['Spring'](), walls=[FlatWall((-3, 0), (3, 0))], engine='compiled')\n"
+            "sim.add_grains(Disk(1.0), [[0.0, 0.49], [1.0, 0.6]])\n"
+            "sim.run(steps=5)\n"
+            "print(repr(sim.state.q.tolist()))\n")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["GRANULAR_CACHE"] = str(tmp_path)
+    runs = [subprocess.run([sys.executable, "-c", code, law_src], capture_output=True, text=True,
+                           env=env, cwd=ROOT, timeout=600) for _ in range(2)]
+    for r in runs:
+        assert r.returncode == 0, r.stderr
+    assert runs[0].stdout.splitlines()[-1] == runs[1].stdout.splitlines()[-1]
+
+
 class Remembering(ScalarLaw):
     """No parameters at all and two memory values: a fixed spring that counts its contact's steps (h0) and
     keeps the largest overlap it reached (h1), pushing harder by that largest overlap."""

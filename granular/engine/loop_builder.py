@@ -334,8 +334,41 @@ def contact_loop(kinds, width: int):
     spec.loader.exec_module(mod)
     for i, disp in enumerate(bound):
         setattr(mod, f"_k{i}", disp)
+    if not all(_importable(k.kernel) for k in kinds):
+        _no_disk_cache(mod)
     _LOOPS[name] = mod
     return mod, time.perf_counter() - t0
+
+
+def _importable(func) -> bool:
+    """Whether another process can import the module whose globals ``func`` reads (Numba's cache needs it).
+
+    A loop loaded from Numba's disk cache rebuilds each inlined function's environment by importing
+    its module by name; a kernel defined in ``exec``'d code (a namespace with no module behind it) has
+    none, and loading such a loop from the cache would fail with ``ModuleNotFoundError``.
+
+    Example
+    -------
+    >>> _importable(_importable)                     # this module's function: importable
+    True
+    >>> ns = {"__name__": "not_a_module"}
+    >>> exec("def k(x): return x", ns)
+    >>> _importable(ns["k"])
+    False
+    """
+    name = getattr(func, "__globals__", {}).get("__name__")
+    mod = sys.modules.get(name) if isinstance(name, str) else None
+    return mod is not None and getattr(mod, "__dict__", None) is func.__globals__
+
+
+def _no_disk_cache(mod) -> None:
+    """Compile ``mod``'s Numba functions in memory only (no disk cache read or written): for a loop whose
+    kernel lives in no importable module (:func:`_importable`); it compiles once per process instead."""
+    from numba.core.caching import NullCache
+    from numba.core.registry import CPUDispatcher
+    for value in vars(mod).values():
+        if isinstance(value, CPUDispatcher):
+            value._cache = NullCache()
 
 
 _DIGEST: list = []
