@@ -450,7 +450,10 @@ def test_ctrl_c_without_a_checkpoint_says_how_to_turn_one_on(tmp_path):
 
 def test_ctrl_c_stops_a_sweep_and_its_workers_with_one_line(tmp_path):
     out = tmp_path / "sweep"
-    cmd = _granular("sweep", *LONG[:-1], "--max-time", "5", "--elongation", "0,0.6", "--seeds", "1",
+    # (--max-time 500: a run long enough that it cannot finish between the check for the checkpoints and the
+    # Ctrl-C, however long a loaded machine keeps this test waiting; at 5 s, four disks on the compiled engine
+    # finished in well under a second, and the sweep had exited 0 before the signal came, once in CI)
+    cmd = _granular("sweep", *LONG[:-1], "--max-time", "500", "--elongation", "0,0.6", "--seeds", "1",
                     "--workers", "2", "--checkpoint-every", "300", "--no-progress", "--out", str(out))
     status, stdout, err = _ctrl_c(cmd, lambda: len(list((out / "checkpoints").glob("*.npz"))) >= 2
                                   if (out / "checkpoints").is_dir() else False, tmp_path)
