@@ -747,16 +747,8 @@ class CompiledEngine(Engine):
                 add(name.lstrip("_"), value)
         return out
 
-    def forces(self, sim) -> np.ndarray:
-        """The kernel's contact forces and torques at ``sim``'s current state, ``(3, n_bodies)``; nothing advances.
-
-        What :meth:`granular.Simulation.forces` returns on this engine, so that
-        :func:`granular.testing.check_engine` compares the kernel itself with the reference.
-        The result is in your body order. With ``sim.sort`` on, a call before the first run fixes the
-        engine's space order (``sim.engine_order``) at the current positions; a run started later
-        keeps it until its next re-sort, so its last bits can differ from those of a run without the
-        call (set ``sim.engine_order = None`` to sort afresh).
-        """
+    def _at_state(self, sim) -> tuple[np.ndarray, np.ndarray]:
+        """Arrays, list and memory made current for ``sim``'s state, walls and sites placed; ``(q, v)`` (n_bodies, 3) in the engine's order."""
         from . import kernels as K
         st = sim.state
         if not self.prepared_for(sim):
@@ -769,6 +761,21 @@ class CompiledEngine(Engine):
         q, v = np.ascontiguousarray(self.order.bodies(st.q).T), np.ascontiguousarray(self.order.bodies(st.v).T)
         self._place(st.t)
         K.site_positions(q, self.sb, self.off, self.rigid, self.x)
+        return q, v
+
+    def forces(self, sim) -> np.ndarray:
+        """The kernel's contact forces and torques at ``sim``'s current state, ``(3, n_bodies)``; nothing advances.
+
+        What :meth:`granular.Simulation.forces` returns on this engine, so that
+        :func:`granular.testing.check_engine` compares the kernel itself with the reference.
+        The result is in your body order. With ``sim.sort`` on, a call before the first run fixes the
+        engine's space order (``sim.engine_order``) at the current positions; a run started later
+        keeps it until its next re-sort, so its last bits can differ from those of a run without the
+        call (set ``sim.engine_order = None`` to sort afresh).
+        """
+        from . import kernels as K
+        st = sim.state
+        q, v = self._at_state(sim)
         start, J, H = self.lists
         F = np.zeros((st.n_bodies, 3))
         threads = self.threads_for(sim)
@@ -937,10 +944,153 @@ class CompiledEngine(Engine):
         self._seen = self._fingerprint(sim)
 
     def contacts(self, sim) -> list:
-        """The touching contacts with their forces at ``sim``'s state, evaluated by the numpy engine with this engine's memory.
+        r"""The kernel's own touching contacts with their forces at ``sim``'s state, ``[(kind, Contacts, ContactForces)]``; nothing advances.
 
-        (The kernels sum the forces per body and keep no per-contact record beside the ledger's
-        buffer; the contact sets come from ``sim.numpy_engine``, which takes this engine's committed
-        memory in. :meth:`forces` is the kernel's own answer.)
+        One pass of the scene's compiled contact loop (the very loop of a run, its rows-indexed
+        record of :func:`granular.engine.loop.contact_rows`, as the multi-threaded loop with the
+        energy ledger uses it) over the candidate list with the committed memory: each touching row
+        records its normal :math:`\hat n`, branch vector :math:`\mathbf a_i`, contact point
+        :math:`\mathbf p`, forces :math:`f_n, f_t` (and rolling torque :math:`\tau`) in the ledger's
+        buffer ``cb`` (one row per candidate, ``cbi < 0`` where the pair does not touch), and its new
+        memory in a scratch copy of the list's memory. The sets are assembled from that record with
+        NumPy, in the structure the reference and numpy engines give:
+
+        * one set per kind, ``"site"`` (grain-grain) first, then each active wall in ``sim.walls``
+          order; kinds without touching contacts are left out (as the numpy engine does);
+        * in user ids: ``i < j`` for a site pair (a pair the engine's order has the other way round
+          is turned around: :math:`\hat n \to -\hat n`, the branch vectors, bodies, radii, masses,
+          spins and materials swapped, :math:`\tau \to -\tau`; :math:`f_n, f_t, v_n, v_t` and the
+          memory do not change), ``j`` the element of a rough wall (0 for a flat wall),
+          ``body_j = -1``, ``mass_j = inf``, ``radius_j`` the sphere's (``inf`` flat), and the wall's
+          branch vector zero (the reference's convention: the wall's velocity is taken at
+          :math:`\mathbf p`);
+        * sorted by the :data:`~granular.engine.ContactMemory` key, ``i * n_sites + j`` or
+          ``site * n_elements + element``;
+        * ``distance`` and ``overlap`` :math:`\delta = r_i + r_j - d` from the kernel's site positions
+          (flat walls: :math:`d` to the segment's closest point), :math:`v_n, v_t` from the bodies'
+          velocities at the recorded contact point, ``history`` the memory the kernel was given and
+          ``forces.history`` the memory it returned.
+
+        :meth:`granular.Engine.energies` reads these, so ``sim.energies()`` on this engine is its own too.
+
+        Example
+        -------
+        >>> from granular import Simulation, Disk, FlatWall, LinearSpringDashpot
+        >>> sim = Simulation(law=LinearSpringDashpot(stiffness=100.0), gravity=(0.0, 0.0), engine="compiled",
+        ...                  walls=[FlatWall((-5.0, -0.49), (5.0, -0.49), name="floor")])
+        >>> _ = sim.add_grains(Disk(1.0), [[0.99, 0.0], [0.0, 0.0]])
+        >>> [(cs.kind, cs.contacts.i.tolist(), cs.contacts.j.tolist()) for cs in sim.contacts()]
+        [('site', [0], [1]), ('floor', [0, 1], [0, 0])]
+        >>> cs = sim.contacts()[0]
+        >>> float(cs.contacts.nx[0]), round(float(cs.contacts.overlap[0]), 12), round(float(cs.forces.normal[0]), 9)
+        (-1.0, 0.01, 1.0)
         """
-        return sim.numpy_engine.contact_sets()
+        from ..contact_laws.base import ContactForces
+        from ..contacts import Contacts
+        from . import kernels as K
+        st = sim.state
+        q, v = self._at_state(sim)
+        start, J, H = self.lists
+        ns, nb, k = st.n_sites, st.n_bodies, H.shape[0]
+        cap = J.shape[0]
+        width = K.N_RECORD if self.roll is not None else K.N_RECORD - 1
+        cb = np.zeros((cap, width))
+        cbi = np.full(cap, -1, np.int64)
+        cbj = np.zeros(cap, np.int64)
+        Hn = np.zeros_like(H)
+        F = np.zeros((nb, 3))
+        # (site flags 0: every row's sides go to their bodies' own rows; the record is indexed by row)
+        self.loop.contact_rows(0, ns, q, v, self.x, self.sb, self.rad, self.mass, start, J, H, Hn, self.E, self.er,
+                               self.e_wall, self.fA, self.fE, self.f_wall, self.WK, self.lc, self.lp, self.smat,
+                               self.wmat, self.tab, self.roll, float(sim.dt), F, True, cb, cbi, cbj,
+                               np.zeros(ns, np.int8), np.zeros(cap, np.int64), np.zeros(cap, np.int64))
+        owner = np.repeat(np.arange(ns, dtype=np.int64), np.diff(start))          # the site of each row
+        walls = {w.name: w for w in sim.walls}
+        slot = {w.name: a for a, w in enumerate(self.spheres + self.flats)}
+        user_site, user_body = self.order.site, self.order.body
+        material = np.asarray(st.site_material, np.int64)
+        ne = self.E.shape[0]
+        found = {}
+        for name, rows, keys in self._tables(ns):
+            hit = cbi[rows] >= 0
+            rows, keys = rows[hit], keys[hit]
+            if rows.size == 0:
+                continue
+            by_key = np.argsort(keys, kind="stable")
+            r = rows[by_key]
+            m = r.shape[0]
+            si, jj = owner[r], np.asarray(J[r], np.int64)
+            bi = self.sb[si]
+            nx, ny = cb[r, 0].copy(), cb[r, 1].copy()
+            axi, ayi, pcx, pcy = cb[r, 2], cb[r, 3], cb[r, 8], cb[r, 9]
+            fn, ft = cb[r, 10].copy(), cb[r, 7].copy()
+            tau = None if self.roll is None else cb[r, 11].copy()
+            oi = v[bi, 2]
+            wx = v[bi, 0] - oi * ayi                  # (the material velocity of i at the contact point)
+            wy = v[bi, 1] + oi * axi
+            xi, yi, ri = self.x[si, 0], self.x[si, 1], self.rad[si]
+            if name == "site":
+                bj = self.sb[jj]
+                axj, ayj = cb[r, 4].copy(), cb[r, 5].copy()
+                oj = v[bj, 2]
+                wx -= v[bj, 0] - oj * ayj
+                wy -= v[bj, 1] + oj * axj
+                pjx, pjy, rj = self.x[jj, 0], self.x[jj, 1], self.rad[jj]
+                rad_j = rj.copy()
+                a_i, a_j = user_site[si], user_site[jj]
+                body_i, body_j = user_body[bi], user_body[bj]
+                mass_i, mass_j = self.mass[bi], self.mass[bj]
+                axi, ayi = axi.copy(), ayi.copy()
+            else:
+                w = slot[name]
+                uwx = self.WK[w, 3] - self.WK[w, 2] * (pcy - self.WK[w, 1])    # the wall's velocity at p
+                uwy = self.WK[w, 4] + self.WK[w, 2] * (pcx - self.WK[w, 0])
+                wx, wy = wx - uwx, wy - uwy
+                oj = np.full(m, self.WK[w, 2])
+                if w < len(self.spheres):
+                    e = jj - ns
+                    pjx, pjy, rj = self.E[e, 0], self.E[e, 1], self.er[e]
+                    a_j = e - self.el_off[w]
+                    rad_j = rj.copy()
+                else:
+                    f = jj - ns - ne
+                    ax_, ay_, ex_, ey_ = self.fA[f, 0], self.fA[f, 1], self.fE[f, 0], self.fE[f, 1]
+                    t_ = np.clip(((xi - ax_) * ex_ + (yi - ay_) * ey_) / (ex_ * ex_ + ey_ * ey_), 0.0, 1.0)
+                    pjx, pjy, rj = ax_ + t_ * ex_, ay_ + t_ * ey_, np.zeros(m)
+                    a_j = np.zeros(m, np.int64)
+                    rad_j = np.full(m, np.inf)                # (a flat wall: a disk of infinite radius)
+                a_i = user_site[si]
+                body_i, body_j = user_body[bi], np.full(m, -1, np.int64)
+                mass_i, mass_j = self.mass[bi], np.full(m, np.inf)
+                axi, ayi, axj, ayj = axi.copy(), ayi.copy(), np.zeros(m), np.zeros(m)
+            vn = wx * nx + wy * ny
+            vt = -wx * ny + wy * nx
+            dx, dy = pjx - xi, pjy - yi
+            d = np.sqrt(dx * dx + dy * dy)
+            overlap = ri + rj - d
+            rad_i = ri.copy()
+            om_i, om_j = oi.copy(), np.asarray(oj, np.float64).copy()
+            mat_i = material[a_i]
+            mat_j = material[a_j] if name == "site" else np.full(m, walls[name].material, np.int64)
+            if name == "site":                        # user ids i < j: turn the pairs the engine has the other way
+                sw = a_i > a_j
+                a_i, a_j = np.where(sw, a_j, a_i), np.where(sw, a_i, a_j)
+                body_i, body_j = np.where(sw, body_j, body_i), np.where(sw, body_i, body_j)
+                rad_i, rad_j = np.where(sw, rad_j, rad_i), np.where(sw, rad_i, rad_j)
+                mass_i, mass_j = np.where(sw, mass_j, mass_i), np.where(sw, mass_i, mass_j)
+                om_i, om_j = np.where(sw, om_j, om_i), np.where(sw, om_i, om_j)
+                mat_i, mat_j = np.where(sw, mat_j, mat_i), np.where(sw, mat_i, mat_j)
+                axi, axj = np.where(sw, axj, axi), np.where(sw, axi, axj)
+                ayi, ayj = np.where(sw, ayj, ayi), np.where(sw, ayi, ayj)
+                sign = np.where(sw, -1.0, 1.0)
+                nx, ny = nx * sign, ny * sign
+                if tau is not None:
+                    tau = tau * sign
+            c = Contacts(i=np.asarray(a_i, np.int64), j=np.asarray(a_j, np.int64),
+                         body_i=np.asarray(body_i, np.int64), body_j=np.asarray(body_j, np.int64), nx=nx, ny=ny,
+                         distance=d, overlap=overlap, radius_i=rad_i, radius_j=rad_j, mass_i=mass_i,
+                         mass_j=mass_j, axi=axi, ayi=ayi, axj=axj, ayj=ayj, vn=vn, vt=vt, omega_i=om_i,
+                         omega_j=om_j, material_i=mat_i, material_j=mat_j, history=H[:, r].copy())
+            found[name] = (name, c, ContactForces(fn, ft, tau, Hn[:, r].copy()))
+        kinds = ["site"] + [w.name for w in sim.walls if w.active]
+        return [found[kd] for kd in kinds if kd in found]
