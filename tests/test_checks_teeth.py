@@ -334,3 +334,42 @@ def test_check_engine_compiled_catches_a_kernel_that_differs_from_numpy():
     check_engine("compiled", law=KernelSticky(bug=False), seeds=(0,), steps=30, skip=("restart_bit_exact",))
     with pytest.raises(ConformanceError, match="reference: contact-sweep"):
         check_engine("compiled", law=KernelSticky(), seeds=(0,), steps=30, skip=("restart_bit_exact",))
+
+
+# ------------------------------------------------------------------------- check_engine: an engine's own contacts
+def _planted_contacts(bug):
+    """A :class:`CompiledEngine` whose :meth:`contacts` carries one planted bug; its kernel (forces, runs) is the real one."""
+    from granular.engine.compiled import CompiledEngine
+
+    class PlantedContacts(CompiledEngine):
+        def contacts(self, sim):
+            sets = super().contacts(sim)
+            for kind, c, f in sets:
+                if kind != "site":
+                    continue
+                if bug == "normal":           # the grain-grain normals turned around (the geometry a law is given)
+                    c.nx, c.ny = -c.nx, -c.ny
+                else:                         # the grain-grain friction's sign flipped
+                    f.tangential = -f.tangential
+            return sets
+    return PlantedContacts
+
+
+@needs_numba
+@pytest.mark.parametrize("bug, quantity", [("normal", "the nx of the 'site' contacts"),
+                                           ("friction", "tangential force of the 'site' contacts")])
+def test_check_engine_rejects_an_engine_whose_contacts_are_wrong_while_its_forces_are_right(monkeypatch, bug, quantity):
+    """Issue 23 §1: ``memory_matches_reference`` reads the engine's own ``sim.contacts()``, so a wrong contact set is
+    caught even when ``sim.forces()`` (here the real kernel's) agrees with the reference; the real engine passes."""
+    import granular.engine.compiled as compiled
+    from granular.testing import check_engine
+    kw = dict(seeds=(0,), steps=20)
+    real = check_engine("compiled", skip=("dissipation", "restart_bit_exact"), **kw)
+    assert real["max_geometry_error"] <= 1e-12 and real["max_memory_error"] <= 1e-12
+    monkeypatch.setattr(compiled, "CompiledEngine", _planted_contacts(bug))   # (what engine="compiled" makes)
+    forces_only = check_engine("compiled", skip=("memory_matches_reference", "dissipation", "restart_bit_exact"), **kw)
+    assert forces_only["max_force_error"] <= 1e-12                              # its forces are right
+    with pytest.raises(ConformanceError) as err:
+        check_engine("compiled", skip=("dissipation", "restart_bit_exact"), **kw)
+    msg = str(err.value)
+    assert msg.startswith("memory_matches_reference: disks[0]: ") and quantity in msg, msg

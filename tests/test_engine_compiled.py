@@ -512,3 +512,37 @@ def test_grains_added_between_compiled_runs_keep_the_memory_as_numpy_does():
         hb = b[name][1][:, np.searchsorted(b[name][0], keys)]
         assert np.abs(ha - hb).max(initial=0.0) <= 1e-8
     assert np.abs(sims["numpy"].state.q - sims["compiled"].state.q).max() <= 1e-8
+
+
+@pytest.mark.parametrize("law", ["linear", "hertz"])
+def test_compiled_contacts_are_the_kernels_own_and_match_the_reference_field_by_field(law, monkeypatch):
+    """``sim.contacts()`` on the compiled engine is its own record (the numpy engine is never asked), and every
+    field of every set agrees with the reference's (same kinds, keys, ids, bodies, masses, radii, materials; the
+    geometry, velocities, forces and memory to 1e-12 of their scales: the rounding of a site position moves an
+    overlap of 1e-2 by a part in 1e13 or so; a wrong sign, index or convention is off by O(1))."""
+    from dataclasses import fields
+
+    from granular.contacts import Contacts
+    from granular.engine.numpy import NumpyEngine
+    sim = box("compiled", LAWS[law](), "mixed", spin=0.5)
+    sim.run(steps=400)
+    ref = {kind: (c, f) for kind, c, f in ReferenceEngine().evaluate(sim).sets if len(c)}
+
+    def refuse(self):
+        raise AssertionError("the compiled engine's contacts must not come from the numpy engine")
+    monkeypatch.setattr(NumpyEngine, "contact_sets", refuse)
+    sets = sim.contacts()
+    assert [cs.kind for cs in sets] == [kind for kind in ["site"] + [w.name for w in sim.walls] if kind in ref]
+    exact = ("i", "j", "body_i", "body_j", "radius_i", "radius_j", "mass_i", "mass_j", "material_i", "material_j")
+    for cs in sets:
+        c, f = cs.contacts, cs.forces
+        rc, rf = ref[cs.kind]
+        for name in exact:
+            np.testing.assert_array_equal(getattr(c, name), getattr(rc, name), err_msg=f"{cs.kind}: {name}")
+        assert np.all(c.i < c.j) if cs.kind == "site" else np.all(c.body_j == -1)
+        for name in [fl.name for fl in fields(Contacts) if fl.name not in exact] + ["normal", "tangential", "fhistory"]:
+            a, b = ((f.history, rf.history) if name == "fhistory" else
+                    (getattr(f, name), getattr(rf, name)) if name in ("normal", "tangential") else
+                    (getattr(c, name), getattr(rc, name)))
+            scale = max(float(np.abs(b).max()), 1.0 if name in ("nx", "ny") else 1e-300)
+            assert np.abs(np.asarray(a) - b).max() <= 1e-12 * scale, (cs.kind, name)

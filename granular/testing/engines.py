@@ -24,10 +24,11 @@ The checks
 ``memory_matches_reference``
     The touching contacts are the same: per kind (``"site"`` or a wall's name) the sorted keys
     (``i * n_sites + j`` for site pairs, ``site * n_elements + element`` for walls) of
-    ``sim.contacts()`` equal those of the reference, and per contact the normal and tangential
-    force, the rolling torque, the memory the law was given and the new memory it returned agree
-    to ``rtol`` of their scales (forces with the same rounding allowance). See
-    :func:`compare_contact_sets`.
+    ``sim.contacts()`` (the engine's own contact sets: :meth:`~granular.engine.Engine.contacts`)
+    equal those of the reference, and per contact the normal and tangential force, the rolling
+    torque, the memory the law was given and the new memory it returned, and the geometry the law
+    was given (overlap, normal, :math:`v_n, v_t`) agree to ``rtol`` of their scales (with the same
+    rounding allowance). See :func:`compare_contact_sets`.
 ``newton_third_law``
     Contact forces are internal: the forces on all bodies plus the reactions on the walls
     (:math:`-\mathbf F_i` at each wall contact point) sum to zero, and so do their torques about
@@ -679,13 +680,18 @@ def _by_key(kind, c, f, n_sites: int, n_elements: dict, k: int) -> dict:
     return {"keys": keys[o], "normal": np.asarray(f.normal, np.float64)[o],
             "tangential": np.asarray(f.tangential, np.float64)[o], "torque": tau[o],
             "memory_in": np.asarray(c.history, np.float64).reshape(k, m)[:, o],
-            "memory_out": np.asarray(f.history, np.float64).reshape(k, m)[:, o]}
+            "memory_out": np.asarray(f.history, np.float64).reshape(k, m)[:, o],
+            **{g: np.asarray(getattr(c, g), np.float64)[o] for g in _GEOMETRY + ("distance", "omega_i", "omega_j")}}
+
+
+#: the contact geometry and kinematics :func:`compare_contact_sets` compares (with the forces and memory)
+_GEOMETRY = ("overlap", "nx", "ny", "vn", "vt")
 
 
 def compare_contact_sets(engine_sets, reference_sets, *, n_sites: int, n_elements: dict, history_size: int,
                          rtol: float = 1e-12, length: float = 1.0, floor: float = 0.0, memory_floor=None,
-                         scene: str = "") -> dict:
-    r"""Check that an engine found the reference's touching contacts, with the same forces and memory.
+                         shift: float = 0.0, scene: str = "") -> dict:
+    r"""Check that an engine found the reference's touching contacts, with the same geometry, forces and memory.
 
     For every kind (``"site"`` or a wall's name) the contacts are identified by their keys,
     ``i * n_sites + j`` (site pairs, ``i < j``) or ``site * n_elements + element`` (walls), and
@@ -693,7 +699,14 @@ def compare_contact_sets(engine_sets, reference_sets, *, n_sites: int, n_element
     must agree to ``rtol`` times the largest :math:`|f_n|, |f_t|` of the scene plus the rounding
     allowance ``floor`` (:func:`position_rounding`), rolling torques to ``length`` times that, and
     each row of memory (the memory the law was given and the memory it returned) to ``rtol``
-    times the largest magnitude of that row plus that row's ``memory_floor``.
+    times the largest magnitude of that row plus that row's ``memory_floor``. The geometry the
+    law was given must agree too (so that the sets an engine reports, which its energies are
+    computed from, are its own answer and right, not only its forces): the overlap
+    :math:`\delta` to ``rtol`` of the largest overlap plus the position rounding ``shift``
+    :math:`\Delta\delta`; the unit normal :math:`\hat n` to ``rtol`` plus the turn
+    :math:`\Delta\delta / d_{min}` that shift makes at the closest contact (:math:`d_{min}` the
+    smallest centre distance); :math:`v_n, v_t` to ``rtol`` of the largest relative speed
+    :math:`v_{max}` plus :math:`v_{max}\Delta\delta/d_{min} + \omega_{max}\Delta\delta`.
 
     Parameters
     ----------
@@ -710,12 +723,14 @@ def compare_contact_sets(engine_sets, reference_sets, *, n_sites: int, n_element
         As for :func:`compare_forces`.
     memory_floor : (history_size,) array_like, optional
         Rounding allowance of each memory row (default zeros).
+    shift : float
+        The rounding of the overlaps, :math:`\Delta\delta` of :func:`position_rounding` [length] (default 0).
 
     Returns
     -------
     dict
-        ``contacts`` (per kind, how many), ``contact_force_error`` and ``memory_error`` (the largest
-        deviations divided by their scales).
+        ``contacts`` (per kind, how many), ``contact_force_error``, ``memory_error`` and
+        ``geometry_error`` (the largest deviations divided by their scales).
     """
     def table(sets):
         out = {}
@@ -748,6 +763,22 @@ def compare_contact_sets(engine_sets, reference_sets, *, n_sites: int, n_element
                                      f"from the reference by {d:.3e}, {d / scales[q]:.3e} of the scale "
                                      f"{scales[q]:.3e} (allowed rtol {rtol:g} of it + rounding {allowed[q]:.3e})")
             f_err = max(f_err, d / scales[q])
+    g_err = 0.0
+    if kinds:
+        big = lambda *qs: max([_max_abs(ref[kd][q]) for kd in kinds for q in qs] + [1e-300])
+        d_min = min(float(np.min(ref[kd]["distance"])) for kd in kinds)
+        turn = float(shift) / d_min if d_min > 0 else math.inf
+        v_max, w_max = big("vn", "vt"), big("omega_i", "omega_j")
+        for q, scale, extra in (("overlap", big("overlap"), float(shift)), ("nx", 1.0, turn), ("ny", 1.0, turn),
+                                ("vn", v_max, v_max * turn + w_max * float(shift)),
+                                ("vt", v_max, v_max * turn + w_max * float(shift))):
+            for kd in kinds:
+                d = _max_abs(eng[kd][q] - ref[kd][q])
+                if not d <= rtol * scale + extra:
+                    raise ConformanceError(f"memory_matches_reference: {scene}: the {q} of the {kd!r} contacts differs "
+                                         f"from the reference by {d:.3e}, {d / scale:.3e} of the scale {scale:.3e} "
+                                         f"(allowed rtol {rtol:g} of it + rounding {extra:.3e})")
+                g_err = max(g_err, d / scale)
     mfloor = np.zeros(history_size) if memory_floor is None else np.asarray(memory_floor, np.float64)
     for q in ("memory_in", "memory_out"):
         for row in range(history_size):
@@ -762,7 +793,7 @@ def compare_contact_sets(engine_sets, reference_sets, *, n_sites: int, n_element
                                          f"scale {scale:.3e} (allowed rtol {rtol:g} of it + rounding {extra:.3e})")
                 m_err = max(m_err, d / scale)
     return {"contacts": {kd: int(ref[kd]["keys"].size) for kd in ref}, "contact_force_error": f_err,
-            "memory_error": m_err}
+            "memory_error": m_err, "geometry_error": g_err}
 
 
 # ============================================================================================ the checks
@@ -817,7 +848,8 @@ def check_memory_matches_reference(case: _Case) -> dict:
     return compare_contact_sets(sim.contacts(), step.sets, n_sites=sim.state.n_sites,
                                 n_elements={w.name: w.n_elements for w in sim.walls},
                                 history_size=sim.law.history_size, rtol=case.rtol, length=_length(sim),
-                                floor=rounding["force"], memory_floor=rounding["memory"], scene=case.label)
+                                floor=rounding["force"], memory_floor=rounding["memory"], shift=rounding["shift"],
+                                scene=case.label)
 
 
 def check_newton_third_law(case: _Case) -> dict:
@@ -956,7 +988,7 @@ def check_engine(engine: str = "numpy", *, seeds=(0, 1), rtol: float = 1e-12, st
         (``"name[seed]"`` -> bodies, contacts per kind and every number the checks measured),
         ``skipped`` (``"name[seed]"`` -> why the engine cannot run that scene: the compiled engine
         has kernels for the built-in pieces only) and the largest ``max_force_error``,
-        ``max_torque_error``, ``max_memory_error`` (relative to the scales) and ``max_energy_rise``
+        ``max_torque_error``, ``max_memory_error``, ``max_geometry_error`` (relative to the scales) and ``max_energy_rise``
         over all scenes.
 
     Raises
@@ -999,7 +1031,8 @@ def check_engine(engine: str = "numpy", *, seeds=(0, 1), rtol: float = 1e-12, st
         raise ConformanceError(f"check_engine: the {engine!r} engine can run none of the scenes, so nothing was "
                              f"checked: {report['skipped']}")
     for key, field_ in (("max_force_error", "force_error"), ("max_torque_error", "torque_error"),
-                        ("max_memory_error", "memory_error"), ("max_energy_rise", "energy_rise")):
+                        ("max_memory_error", "memory_error"), ("max_geometry_error", "geometry_error"),
+                        ("max_energy_rise", "energy_rise")):
         vals = [r[field_] for r in report["scenes"].values() if field_ in r]
         report[key] = max(vals) if vals else math.nan
     return report
