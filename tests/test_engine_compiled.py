@@ -68,8 +68,9 @@ def test_compiled_trajectory_matches_numpy(law, grain):
     assert np.array_equal(b.state.q, c.state.q) and np.array_equal(b.state.v, c.state.v)
     sets = {cs.kind: len(cs.contacts) for cs in b.contacts()}       # contacts were exercised
     assert sets.get("site", 0) > 0 and sets.get("floor", 0) > 0
-    for cs_a, cs_b in zip(a.contacts(), b.contacts()):             # and the same ones touch in both
-        assert cs_a.kind == cs_b.kind and len(cs_a.contacts) == len(cs_b.contacts)
+    # and as many touch in both, kind by kind (the order of the sets is each engine's: numpy's groups, the
+    # compiled engine's sim.walls order as the reference's)
+    assert {cs.kind: len(cs.contacts) for cs in a.contacts()} == sets
 
 
 @pytest.mark.parametrize("law", ["paper", "linear", "hertz"])
