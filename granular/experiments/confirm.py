@@ -561,6 +561,11 @@ def figure_aspect(rows: list[dict], path) -> bool:
             ax.errorbar(x, y, yerr=err, marker=mk, ls=ls, color=f"C{i}", capsize=2, ms=5,
                         label=f"N = {n}, e = {v:g} sigma")
     ax.set_xscale("log")
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
+    ax.xaxis.set_major_locator(FixedLocator([0.1, 0.2, 0.5, 1.0, 2.0, 5.0]))   # plain labels that do not collide
+    ax.xaxis.set_major_formatter(lambda v, _pos: f"{v:g}")
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("fill height / box width of the settled box (log scale)")
     ax.set_ylabel("angle of repose / deg (10-90 % fit)")
     ax.set_title("The box's aspect ratio at two sizes (preset, poured in layers of 30 sigma)", fontsize=9.5)
