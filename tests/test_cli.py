@@ -372,11 +372,18 @@ LONG = ["--grains", "4", "--box-width", "4", "--floor-length", "10", "--max-time
         "--rest-threshold", "1e-9", "--no-progress"]
 
 
+def _as_from_a_terminal():
+    """(In the child, before exec.) Ctrl-C at its default, as a shell in a terminal starts a command: a child
+    inherits an ignored SIGINT, and Python then installs no KeyboardInterrupt handler at all; in CI's full run
+    some test had left SIGINT ignored in the pytest worker, and the interrupted sweep ran to its end (exit 0)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _ctrl_c(cmd, ready, cwd, timeout=120):
     """Start ``cmd`` in its own session, wait until ``ready()`` is true, send SIGINT to the session (as a
     terminal's Ctrl-C does: to every process of it); return (exit status, stdout, stderr)."""
     proc = subprocess.Popen(cmd, cwd=cwd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=_as_from_a_terminal)
     deadline = time.monotonic() + timeout
     try:
         while not ready():
@@ -450,15 +457,13 @@ def test_ctrl_c_without_a_checkpoint_says_how_to_turn_one_on(tmp_path):
 
 def test_ctrl_c_stops_a_sweep_and_its_workers_with_one_line(tmp_path):
     out = tmp_path / "sweep"
-    # (--max-time 500: a run long enough that it cannot finish between the check for the checkpoints and the
-    # Ctrl-C, however long a loaded machine keeps this test waiting; at 5 s, four disks on the compiled engine
-    # finished in well under a second, and the sweep had exited 0 before the signal came, once in CI)
-    cmd = _granular("sweep", *LONG[:-1], "--max-time", "500", "--elongation", "0,0.6", "--seeds", "1",
+    cmd = _granular("sweep", *LONG[:-1], "--max-time", "5", "--elongation", "0,0.6", "--seeds", "1",
                     "--workers", "2", "--checkpoint-every", "300", "--no-progress", "--out", str(out))
     status, stdout, err = _ctrl_c(cmd, lambda: len(list((out / "checkpoints").glob("*.npz"))) >= 2
                                   if (out / "checkpoints").is_dir() else False, tmp_path)
     lines = err.strip().splitlines()
-    assert status == EXIT_INTERRUPTED and "Traceback" not in err, err
+    files = sorted(str(f.relative_to(out)) for f in out.rglob("*")) if out.is_dir() else []
+    assert status == EXIT_INTERRUPTED and "Traceback" not in err, f"exit {status}; stderr: {err}; stdout: {stdout}; {files}"
     assert lines[-1].startswith("granular sweep: interrupted") and "rerun the same command" in lines[-1], err
     assert len(lines) == 2 and lines[0].startswith("granular sweep: 2 elongations"), err   # (the start line)
 
