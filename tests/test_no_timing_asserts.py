@@ -185,13 +185,17 @@ def _benchmark_timers() -> frozenset[tuple[str, str]]:
     return timer_functions(sorted((ROOT / "benchmarks").glob("*.py")))
 
 
+#: what the scan says of the asserts it refuses
+REFUSAL = ("these asserts compare a measured time, rate or speed-up, which fails under load and says nothing "
+           "about the code: write the measurement to the benchmark's JSON record and test its structure here "
+           "(fields present, finite, the computation done):\n")
+
+
 def test_no_test_asserts_on_a_measured_time():
-    timers = _benchmark_timers()
-    assert ("threads_compare", "core_probe") in timers     # (the scan sees the benchmarks' timer functions)
-    bad = [f for path in sorted((ROOT / "tests").rglob("*.py")) for f in timing_asserts(path, ROOT, timers)]
-    assert not bad, ("these asserts compare a measured time, rate or speed-up, which fails under load and "
-                     "says nothing about the code: write the measurement to the benchmark's JSON record and "
-                     "test its structure here (fields present, finite, the computation done):\n" + "\n".join(bad))
+    clocked = _benchmark_timers()
+    assert ("threads_compare", "core_probe") in clocked     # (the scan sees the benchmarks' clocked functions)
+    bad = [f for path in sorted((ROOT / "tests").rglob("*.py")) for f in timing_asserts(path, ROOT, clocked)]
+    assert not bad, REFUSAL + "\n".join(bad)
 
 
 def test_the_scan_catches_planted_timing_asserts(tmp_path):
@@ -200,8 +204,8 @@ def test_the_scan_catches_planted_timing_asserts(tmp_path):
     bench = tmp_path / "benchmarks"
     bench.mkdir()
     shutil.copy(DATA / "planted_timer_benchmark.txt", bench / "probe.py")
-    timers = timer_functions([bench / "probe.py"])
-    assert timers == {("probe", "probe")}
+    clocked = timer_functions([bench / "probe.py"])
+    assert clocked == {("probe", "probe")}
     tests = tmp_path / "tests"
     tests.mkdir()
     planted = tests / "test_planted.py"
@@ -209,5 +213,5 @@ def test_the_scan_catches_planted_timing_asserts(tmp_path):
     planted.write_text(source)
     want = [ln.split("# refused")[0].strip() for ln in source.splitlines() if ln.rstrip().endswith("# refused")]
     assert len(want) == 6                       # (the planted module's six refused asserts)
-    codes = [f.split(": ", 1)[1] for f in timing_asserts(planted, tmp_path, timers)]
+    codes = [f.split(": ", 1)[1] for f in timing_asserts(planted, tmp_path, clocked)]
     assert codes == [ast.unparse(ast.parse(w)) for w in want], codes
