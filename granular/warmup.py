@@ -61,6 +61,15 @@ COMPILE_SECONDS_USER: float | None = None
 COMPILE_SECONDS_PARALLEL: float | None = None
 
 
+def _two_disks(law, rough: bool = False, threads: int | None = None) -> None:
+    """Two disks on a flat floor (and a rough left wall when ``rough``) run 2 steps on the compiled engine
+    with ``law``: the smallest scene that makes Numba compile (or load) the pieces that scene needs."""
+    walls = [FlatWall((-3, 0), (3, 0))] + ([RoughWall((-3, 0), (-3, 3), diameter=0.5)] if rough else [])
+    sim = Simulation(law=law, engine="compiled", walls=walls, threads=threads)
+    sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
+    sim.run(steps=2)
+
+
 def compile_kernels(material_tables: bool = False, user_laws: bool = False, parallel: bool = False) -> float:
     """Compile (or load from Numba's cache) the kernels now; returns the seconds it took.
 
@@ -91,36 +100,25 @@ def compile_kernels(material_tables: bool = False, user_laws: bool = False, para
     if COMPILE_SECONDS is None:
         t0 = time.perf_counter()
         COMPILE_SECONDS = 0.0                   # (the warm-up run below must not compile again)
-        sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=5.0), engine="compiled",
-                         walls=[FlatWall((-3, 0), (3, 0)), RoughWall((-3, 0), (-3, 3), diameter=0.5)])
-        sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
-        sim.run(steps=2)
+        _two_disks(LinearSpringDashpot(stiffness=1e4, damping=5.0), rough=True)
         COMPILE_SECONDS = spent = time.perf_counter() - t0
     if material_tables and COMPILE_SECONDS_TABLES is None:
         t0 = time.perf_counter()
         law = MaterialTable({(0, 0): LinearSpringDashpot(stiffness=1e4, damping=5.0)})
-        sim = Simulation(law=law, engine="compiled", walls=[FlatWall((-3, 0), (3, 0))])
-        sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
-        sim.run(steps=2)
+        _two_disks(law)
         COMPILE_SECONDS_TABLES = time.perf_counter() - t0
         spent += COMPILE_SECONDS_TABLES
     if user_laws and COMPILE_SECONDS_USER is None:
         t0 = time.perf_counter()
         COMPILE_SECONDS_USER = 0.0              # (the warm-up run below must not come here again)
-        sim = Simulation(law=_WarmUpLaw(), engine="compiled",
-                         walls=[FlatWall((-3, 0), (3, 0))])
-        sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
-        sim.run(steps=2)
+        _two_disks(_WarmUpLaw())
         COMPILE_SECONDS_USER = time.perf_counter() - t0
         spent += COMPILE_SECONDS_USER
     if parallel and COMPILE_SECONDS_PARALLEL is None:
         t0 = time.perf_counter()
         COMPILE_SECONDS_PARALLEL = 0.0          # (the warm-up run below must not come here again)
         if threads_that_run(2) > 1:
-            sim = Simulation(law=LinearSpringDashpot(stiffness=1e4, damping=5.0), engine="compiled", threads=2,
-                             walls=[FlatWall((-3, 0), (3, 0)), RoughWall((-3, 0), (-3, 3), diameter=0.5)])
-            sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
-            sim.run(steps=2)
+            _two_disks(LinearSpringDashpot(stiffness=1e4, damping=5.0), rough=True, threads=2)
         COMPILE_SECONDS_PARALLEL = time.perf_counter() - t0
         spent += COMPILE_SECONDS_PARALLEL
     return spent
