@@ -366,6 +366,12 @@ def _ms(v):
             "sem": float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else None, "n": int(v.size)}
 
 
+#: names shown in the figures' legends for readings whose directory name says less than it should: the reading
+#: "paper" of the pre-registered study (its name, frozen with the study files, is the exploration's baseline)
+#: is the 1e3 s^-1 damping reading, which a legend must say
+LEGEND_NAMES = {"paper": "damping-1e3 (reading 'paper')"}
+
+
 def figure_structure(tables: dict, path, keys=STRUCTURE_KEYS) -> bool:
     """The angle and the structure measures against the elongation, one panel each, one line per reading."""
     from ..plotting import pyplot as _plt
@@ -383,7 +389,7 @@ def figure_structure(tables: dict, path, keys=STRUCTURE_KEYS) -> bool:
                 continue
             x, m, s = np.array(pts).T
             ax.errorbar(x + 0.006 * (k - 1), m, yerr=s, marker="os^dv"[k % 5], ms=3.5, capsize=2, color=f"C{k}",
-                        label=f"{name} (n = {max(r[key]['n'] for r in tab)})")
+                        label=f"{LEGEND_NAMES.get(name, name)} (n = {max(r[key]['n'] for r in tab)})")
             ax.set_title(lab, fontsize=8.5)
             ax.grid(alpha=0.3)
             drawn = True
