@@ -156,3 +156,27 @@ def test_bench_engines_times_the_engines_asked_for_with_their_cpu_time(bench_pat
     assert len(r["numpy"]["seconds"]) == len(r["numpy"]["cpu_seconds"]) == 2
     assert all(c > 0 for c in r["numpy"]["cpu_seconds"])
     assert r["numpy"]["steps_per_second_cpu_best"] == r["steps"] / min(r["numpy"]["cpu_seconds"])
+
+
+def test_speed_table_puts_each_number_beside_its_target(bench_path, tmp_path):
+    """speed_table.py's table reads the benchmarks' JSON as they write it: a pour at 1.9x LAMMPS misses the
+    2.0x target, 2.1x meets it; 2 threads at 1.8x meet 1.7x; a user law at 1.2 misses 1.1; a missing step
+    is shown as missing, not as met."""
+    import speed_table
+    run = lambda n, med: {"n_sites": n, "ratio_granular_over_lammps": {"median": med, "best": med + 0.05}}
+    (tmp_path / "pour.json").write_text(json.dumps({"scenes": {"pour": {"runs": [run(16000, 1.9), run(64000, 2.1)]}}}))
+    (tmp_path / "threads_pour.json").write_text(json.dumps({"cases": {"pour/16000": {
+        "granular": {"speedup_median": 1.8}, "ratio_granular_2_threads_over_lammps_2_ranks": 1.4}}}))
+    (tmp_path / "user_law.json").write_text(json.dumps({"ratio_user_over_builtin_median": 1.2,
+                                                        "ratio_user_over_builtin_best": 1.15}))
+    md, doc = speed_table.table(tmp_path, "abc1234")
+    met = {r["measure"]: r["met"] for r in doc["rows"]}
+    assert met["pour, 16000 disks: granular / LAMMPS serial"] is False
+    assert met["pour, 64000 disks: granular / LAMMPS serial"] is True
+    assert met["pour/16000: 2 threads / 1 thread"] is True
+    assert met["pour/16000: granular 2 threads / LAMMPS 2 ranks"] is False
+    assert met["a user's ScalarLaw / the built-in law, time"] is False
+    missing = [r for r in doc["rows"] if r["value"] == "missing"]
+    assert {r["step"] for r in missing} >= {"pour_256k", "dense", "engines", "oversubscribe", "ab_box", "ab_disks"}
+    assert all(r["met"] is None for r in missing)
+    assert "| **no** |" in md and "| yes |" in md
