@@ -50,7 +50,7 @@ markdown_extensions:
       dedent_subsections: true
   # ```mermaid blocks are shown as their source, not drawn: mkdocs-material would load Mermaid from a CDN
   # (unpkg.com), and no request may leave the site (tests/test_site_browser.py). GitHub draws them in the
-  # .md files; the site has the same diagrams as figures (docs/concepts/reference-step.md)
+  # .md files; the site has the same diagrams as figures (docs/concepts/reference-step.md, engines.md)
   - pymdownx.superfences
 
 extra_javascript:
