@@ -21,24 +21,30 @@ What has a kernel
   kernel of its own may have changed the physics, so it runs on the numpy engine), each optionally
   wrapped in :class:`~granular.RollingResistance`, and a :class:`~granular.MaterialTable` of such laws
   (nested tables too) with or without a default;
-* walls: :class:`~granular.FlatWall`, :class:`~granular.SphereWall` / :class:`~granular.RoughWall`,
-  static or moving (:class:`~granular.Rotation`, :class:`~granular.Translation`), removed walls;
-* integrators: :class:`~granular.VelocityVerlet`, :class:`~granular.SymplecticEuler`,
-  :class:`~granular.ExplicitEuler` and Gear's predictor-corrector of order 3, 4 and 5
-  (:class:`~granular.GearPredictorCorrector`, :class:`~granular.Gear3`, ``Gear4``, ``Gear5``);
+* walls: every wall made of fixed spheres and flat segments, which it says in its
+  :meth:`~granular.walls.Wall.primitives` (:func:`~granular.walls.primitives_of`: the built-in flat, sphere and
+  rough walls, and a user's polygon, hopper or drum alike), on every motion that gives its
+  :meth:`~granular.walls.Motion.kernel_row` (a rate about a pivot and a velocity in a time window:
+  the built-in static, rotating and translating motions; :func:`~granular.walls.kernel_row_of`), and
+  removed walls;
+* integrators: every integrator whose :meth:`~granular.integrators.Integrator.kernel_scheme` names one of
+  the kernels' schemes (:data:`~granular.integrators.KERNEL_SCHEMES`: velocity Verlet, symplectic and
+  explicit Euler, Gear's predictor-corrector of any order with its corrector coefficients;
+  :func:`~granular.integrators.kernel_scheme_of`): the built-in ones;
 * boundaries: :class:`~granular.boundaries.Periodic` (serial and threaded) and
   :class:`~granular.boundaries.LeesEdwards` (sliding images: the serial kernels; a run asking for more
   threads runs one and ``engine_report()["threads_note"]`` says why). The box's numbers are read from
   ``sim.boundary`` at every run, event and advance: a box replaced between runs (a pressure control's
   ``box.continued(t, y=...)``) rebuilds the neighbour list under the new box, nothing more.
 
-Anything else (a law without a kernel, a user's wall, motion or integrator, a subclass of a built-in wall,
+Anything else (a law without a kernel, a wall, motion or integrator that does not say what it is in the
+kernels' terms, a subclass that changes its parent's geometry, motion or step without saying it anew,
 :class:`~granular.RollingResistance` around a :class:`~granular.MaterialTable`, a material pair
 that touches but has no law in the table) runs on the numpy engine under ``engine="auto"``;
-``engine="compiled"`` refuses it and names the piece. :meth:`granular.Simulation.engine_report`
+``engine="compiled"`` refuses it and names the piece, the rule and the fix. :meth:`granular.Simulation.engine_report`
 says which engine ran and why.
 
-No law is named here: a law becomes a *slot* of a small table (``lc`` the kind of kernel, ``lp`` the
+No law, wall, motion or integrator is named here: each is asked through its contract. A law becomes a *slot* of a small table (``lc`` the kind of kernel, ``lp`` the
 parameters, ``roll`` the rolling couple, see :mod:`granular.engine.loop`): :func:`law_slot` turns one
 law (its rolling resistance unwrapped) into a slot, and :func:`law_table` a whole scene's law into the
 kernels (kinds), the slots, the table of slots by material pair and the per-site and per-wall
@@ -50,11 +56,10 @@ one compiled call of many steps (the driver, :meth:`granular.Simulation.run`, ca
 next event and books its :class:`~granular.engine.base.AdvanceReport`). After every call the engine
 hands its state back: the contact memory as a function that builds a
 :data:`~granular.engine.ContactMemory` (committed to ``sim.committed`` by the driver, built only when
-someone reads it) and the integrator's history: velocity
-Verlet's cached acceleration (:meth:`~granular.VelocityVerlet.cached_acceleration` /
-:meth:`~granular.VelocityVerlet.adopt_acceleration`) and Gear's scaled derivatives
-(:meth:`~granular.GearPredictorCorrector.cached_history` /
-:meth:`~granular.GearPredictorCorrector.adopt_history`; the Euler methods keep none). So contacts,
+someone reads it) and the integrator's history, through the methods its scheme names
+(:data:`~granular.integrators.KERNEL_SCHEMES`): velocity Verlet's cached acceleration
+(``cached_acceleration`` / ``adopt_acceleration``) and Gear's scaled derivatives (``cached_history`` /
+``adopt_history``; the Euler methods keep none). So contacts,
 energies, checkpoints and the numpy engine all see what the kernels computed, and a checkpoint
 resumes bit-identically in the same engine and to rounding in the other.
 
@@ -183,7 +188,7 @@ def law_table(law, site_material, wall_material):
     site_material : (n_sites,) int
         Material label of each site.
     wall_material : (n_walls,) int
-        Material label of each wall slot of the engine (its rough walls, then its flat walls).
+        Material label of each wall slot of the engine (see :meth:`CompiledEngine._wall_arrays`).
 
     Returns
     -------
@@ -291,23 +296,49 @@ def kernel_problems(law) -> list[str]:
     return why
 
 
-def _integrator_code(integ):
-    """The kernels' code of a built-in integrator (exactly these classes), else ``None``."""
-    from ..integrators import ExplicitEuler, Gear3, Gear4, Gear5, GearPredictorCorrector, SymplecticEuler, VelocityVerlet
+def _scheme_code(method: str) -> int:
+    """The kernels' code (``INTEG_*`` of :mod:`granular.engine.kernels`) of one of :data:`~granular.integrators.KERNEL_SCHEMES`."""
     from . import kernels as K
-    return {VelocityVerlet: K.INTEG_VELOCITY_VERLET, SymplecticEuler: K.INTEG_SYMPLECTIC_EULER,
-            ExplicitEuler: K.INTEG_EXPLICIT_EULER, GearPredictorCorrector: K.INTEG_GEAR, Gear3: K.INTEG_GEAR,
-            Gear4: K.INTEG_GEAR, Gear5: K.INTEG_GEAR}.get(type(integ))
+    return {"velocity-verlet": K.INTEG_VELOCITY_VERLET, "symplectic-euler": K.INTEG_SYMPLECTIC_EULER,
+            "explicit-euler": K.INTEG_EXPLICIT_EULER, "gear": K.INTEG_GEAR}[method]
 
 
-def _motion_row(motion) -> np.ndarray:
-    """``[pivot_x, pivot_y, rate, v_x, v_y, start, stop]`` of a shipped motion (see ``kernels.place_walls``)."""
-    from ..walls import Rotation, Translation
-    if isinstance(motion, Rotation):
-        return np.array([motion.pivot[0], motion.pivot[1], motion.rate, 0.0, 0.0, motion.start, motion.stop])
-    if isinstance(motion, Translation):
-        return np.array([0.0, 0.0, 0.0, motion.velocity[0], motion.velocity[1], motion.start, motion.stop])
-    return np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, math.inf])       # static
+def _asked(answer, what: str):
+    """An answer of :func:`~granular.walls.primitives_of`, :func:`~granular.walls.kernel_row_of` or
+    :func:`~granular.integrators.kernel_scheme_of`; a str (the piece cannot run compiled) raises, naming ``what``."""
+    if isinstance(answer, str):
+        raise GranularError(f"the compiled engine cannot run {what}: {answer}; run engine='numpy'")
+    return answer
+
+
+def wall_problems(walls) -> list[str]:
+    """Why the active ``walls`` cannot run compiled (empty: they can): each wall's primitives and its motion's row.
+
+    Example
+    -------
+    >>> from granular.walls import FlatWall, Motion
+    >>> class Sway(Motion):                       # a motion of its own, with no kernel row
+    ...     def angle(self, t):
+    ...         return 0.0
+    >>> print(wall_problems([FlatWall((0, 0), (1, 0), name="floor"), FlatWall((0, 0), (0, 1), motion=Sway())])[0])
+    wall 'FlatWall' has a motion of type Sway with no compiled kernel: Sway writes no kernel_row() (a rate about a pivot and a velocity in a time window); give it one (docs/concepts/walls.md, 'Running a wall compiled'), or run engine='numpy'
+    """
+    from ..walls import kernel_row_of, primitives_of
+    why = []
+    for w in walls:
+        if not w.active:
+            continue
+        prims = primitives_of(w)
+        if isinstance(prims, str):
+            why.append(f"wall {w.name!r} ({type(w).__name__}) has no compiled kernel: {prims}; the compiled engine runs "
+                       "walls made of fixed spheres and flat segments (docs/concepts/walls.md, 'Running a wall "
+                       "compiled'), or run engine='numpy'")
+            continue
+        row = kernel_row_of(w.motion)
+        if isinstance(row, str):
+            why.append(f"wall {w.name!r} has a motion of type {type(w.motion).__name__} with no compiled kernel: {row}; "
+                       "give it one (docs/concepts/walls.md, 'Running a wall compiled'), or run engine='numpy'")
+    return why
 
 
 def _boundary(sim):
@@ -409,8 +440,7 @@ class CompiledEngine(Engine):
 
     # ------------------------------------------------------------------ what it can run
     def unsupported(self, sim) -> list[str]:
-        """Why this engine cannot run ``sim`` (empty list: it can)."""
-        from ..walls import FlatWall, Rotation, SphereWall, Static, Translation
+        """Why this engine cannot run ``sim`` (empty list: it can): each message names the piece, the rule and the fix."""
         why = []
         ok, version = numba_available()
         if not ok:
@@ -423,29 +453,25 @@ class CompiledEngine(Engine):
                        "Numba compiles into the loop (docs/how-to/write-a-contact-law.md, 'Make it run compiled')")
         elif ok:
             why += kernel_problems(sim.law)
-        if _integrator_code(sim.integrator) is None:
-            why.append(f"integrator {sim.integrator.name} ({type(sim.integrator).__name__}) has no compiled kernel "
-                       "(kernels: velocity-verlet, symplectic-euler, explicit-euler, gear3, gear4, gear5)")
+        from ..integrators import kernel_scheme_of
+        scheme = kernel_scheme_of(sim.integrator)
+        if isinstance(scheme, str):
+            why.append(f"integrator {sim.integrator.name} ({type(sim.integrator).__name__}) has no compiled kernel: "
+                       f"{scheme}; the kernels step velocity Verlet, symplectic and explicit Euler and Gear's "
+                       "predictor-corrector, and an integrator that steps as one of them says so in kernel_scheme() "
+                       "(docs/how-to/write-an-integrator.md, 'Run it compiled'), or run engine='numpy'")
         boundary = _boundary(sim)
         if boundary is not None:
             from ..boundaries import LeesEdwards, Periodic
             if type(boundary) not in (Periodic, LeesEdwards):
                 why.append(f"boundary {type(boundary).__name__} has no compiled kernel (the kernels run "
                            "granular.boundaries.Periodic and LeesEdwards)")
-        for w in sim.walls:
-            if not w.active:
-                continue
-            if type(w).geometry not in (FlatWall.geometry, SphereWall.geometry) or not isinstance(
-                    w, (FlatWall, SphereWall)):
-                why.append(f"wall {w.name!r} ({type(w).__name__}) has no compiled kernel")
-            elif type(w.motion) not in (Static, Rotation, Translation):
-                why.append(f"wall {w.name!r} has a motion of type {type(w.motion).__name__} with no compiled "
-                           "kernel (kernels: Static, Rotation, Translation)")
+        why += wall_problems(sim.walls)
         return why
 
     # ------------------------------------------------------------------ the static arrays
     def _prepare(self, sim) -> None:
-        from ..walls import FlatWall
+        """The static arrays of ``sim``'s scene: the sites in the engine's order and the walls (:meth:`_wall_arrays`)."""
         sim.committed.release(self)             # (a memory this engine holds is built before its arrays change)
         st = sim.state
         t = st.t
@@ -457,38 +483,51 @@ class CompiledEngine(Engine):
         self.off = (np.ascontiguousarray(order.sites(st.site_offset).T, dtype=np.float64) if self.rigid
                     else np.zeros((0, 2)))
         self.rad = np.ascontiguousarray(order.sites(st.site_radius), dtype=np.float64)
-        spheres, flats = [], []
-        for w in sim.walls:
-            if w.active:
-                (flats if isinstance(w, FlatWall) else spheres).append(w)
-        self.spheres, self.flats = spheres, flats
-        walls = spheres + flats                  # wall slots: the motions M[w], kinematics WK[w]
-        M = np.zeros((len(walls), 7))
-        reach = np.zeros(len(walls))
-        for w, wall in enumerate(walls):
-            M[w] = _motion_row(wall.motion)
-            reach[w] = wall.reach()
-        self.M, self.reach = M, reach
-        self.moving = any(not wall.motion.is_static for wall in walls)
-        self.WK = np.zeros((len(walls), 5))
-        self.t_build = np.zeros(1)
-        c0, er, ew, self.el_off = [], [], [], [0]
-        for w, wall in enumerate(spheres):
-            c0.append(wall.centers)
-            er.append(wall.radii)
-            ew.append(np.full(wall.n_elements, w, np.int64))
-            self.el_off.append(self.el_off[-1] + wall.n_elements)
-        self.C0 = np.ascontiguousarray(np.concatenate(c0)) if c0 else np.zeros((0, 2))   # wall frame, (n_el, 2)
-        self.er = np.ascontiguousarray(np.concatenate(er)) if er else np.zeros(0)
-        self.e_wall = np.ascontiguousarray(np.concatenate(ew)) if ew else np.zeros(0, np.int64)
-        self.E = self.C0.copy()                 # world positions at the last placement
-        self.fS = np.ascontiguousarray([w.start for w in flats], dtype=float).reshape(-1, 2)
-        self.fD = np.ascontiguousarray([w.end - w.start for w in flats], dtype=float).reshape(-1, 2)
-        self.f_wall = np.arange(len(spheres), len(walls), dtype=np.int64)
-        self.fA, self.fE = self.fS.copy(), self.fD.copy()
+        self._wall_arrays(sim)
         self._place(t)
         self.x = np.zeros((st.n_sites, 2))
         self._scene = sim.scene_version
+
+    def _wall_arrays(self, sim) -> None:
+        """The kernels' walls, from what each active wall is made of (:func:`~granular.walls.primitives_of`) and how it
+        moves (:func:`~granular.walls.kernel_row_of`).
+
+        Each wall is a *slot* ``a`` (``self.walls[a]``): its motion row ``M[a]``, its reach and, at every placement,
+        its kinematics ``WK[a]``; the walls made of spheres alone take the first slots, then the others, each in
+        ``sim.walls`` order. Its spheres join the sphere table (wall-frame centres ``C0``, radii ``er``, slot
+        ``e_wall``), its segments the segment table (starts ``fS``, directions ``fD``, slot ``f_wall``): all the
+        walls' spheres first, then all their segments, as the candidate list numbers its partners.
+        ``part_wall`` and ``part_elem`` give each sphere, then each segment, its slot and its element in its wall
+        (spheres first, then segments: the :class:`~granular.walls.WallPrimitives` numbering, the keys of the
+        contact memory).
+        """
+        from ..walls import kernel_row_of, primitives_of
+        parts = [(w, _asked(primitives_of(w), f"wall {w.name!r}")) for w in sim.walls if w.active]
+        parts = [x for x in parts if x[1].n_segments == 0] + [x for x in parts if x[1].n_segments > 0]
+        self.walls = [w for w, _ in parts]
+        n = len(parts)
+        self.M = np.zeros((n, 7))
+        self.reach = np.zeros(n)
+        for a, (w, _) in enumerate(parts):
+            self.M[a] = _asked(kernel_row_of(w.motion), f"the motion of wall {w.name!r}")
+            self.reach[a] = w.reach()
+        self.moving = any(not w.motion.is_static for w in self.walls)
+        self.WK = np.zeros((n, 5))
+        self.t_build = np.zeros(1)
+
+        def stack(arrays, shape, dtype=np.float64):
+            return np.ascontiguousarray(np.concatenate(arrays), dtype=dtype) if arrays else np.zeros(shape, dtype)
+        self.C0 = stack([p.centers for _, p in parts], (0, 2))             # wall frame, (n_spheres, 2)
+        self.er = stack([p.radii for _, p in parts], 0)
+        self.e_wall = stack([np.full(p.n_spheres, a) for a, (_, p) in enumerate(parts)], 0, np.int64)
+        self.E = self.C0.copy()                 # world positions at the last placement
+        self.fS = stack([p.starts for _, p in parts], (0, 2))              # wall frame, (n_segments, 2)
+        self.fD = stack([p.directions for _, p in parts], (0, 2))
+        self.f_wall = stack([np.full(p.n_segments, a) for a, (_, p) in enumerate(parts)], 0, np.int64)
+        self.fA, self.fE = self.fS.copy(), self.fD.copy()
+        self.part_wall = np.concatenate([self.e_wall, self.f_wall])
+        self.part_elem = stack([np.arange(p.n_spheres) for _, p in parts]
+                               + [p.n_spheres + np.arange(p.n_segments) for _, p in parts], 0, np.int64)
 
     def _adopt_order(self, sim) -> BodyOrder:
         """The working order: ``sim.engine_order`` if it fits the bodies, else a new cell sort (``sim.sort``
@@ -557,14 +596,16 @@ class CompiledEngine(Engine):
         self.fixed = np.ascontiguousarray(fixed, dtype=np.bool_)
         self.any_fixed = bool(fixed.any())
         kinds, self.lc, self.lp, self.roll, self.smat, self.wmat, self.tab = law_table(
-            sim.law, o.sites(st.site_material), [w.material for w in self.spheres + self.flats])
+            sim.law, o.sites(st.site_material), [w.material for w in self.walls])
         if self.tab is None:               # one law: the kernels never read the site materials
             self.smat = np.zeros(0, np.int64)
         from .loop_builder import contact_loop
         loop, seconds = contact_loop(kinds, self.lp.shape[1])          # (roll None: the couple is compiled out)
         self.loop_name = loop.__name__          # (a name, not the module: the engine copies and pickles)
         self.compile_seconds += seconds
-        self.method = _integrator_code(sim.integrator)
+        from ..integrators import kernel_scheme_of
+        self.scheme = _asked(kernel_scheme_of(sim.integrator), f"integrator {sim.integrator.name}")
+        self.method = _scheme_code(self.scheme.method)
         self._sync_boundary(sim)
 
     def _sync_boundary(self, sim) -> bool:
@@ -607,18 +648,17 @@ class CompiledEngine(Engine):
         start, J = self.lists[0], self.lists[1]
         n = int(start[-1])
         i = np.repeat(np.arange(ns, dtype=np.int64), np.diff(start))
-        j = J[:n]
-        ne = self.E.shape[0]
+        j = np.asarray(J[:n], np.int64)
         user = self.order.site
         rows = np.flatnonzero(j < ns)
         out = [("site", rows, self.order.site_keys(i[rows], j[rows], ns))]
-        for a, w in enumerate(self.spheres):
-            lo, hi = ns + self.el_off[a], ns + self.el_off[a + 1]
-            rows = np.flatnonzero((j >= lo) & (j < hi))
-            out.append((w.name, rows, user[i[rows]] * w.n_elements + (j[rows] - lo)))
-        for a, w in enumerate(self.flats):
-            rows = np.flatnonzero(j == ns + ne + a)
-            out.append((w.name, rows, user[i[rows]]))
+        on_wall = np.flatnonzero(j >= ns)                   # (rows with a wall's sphere or segment)
+        slot = self.part_wall[j[on_wall] - ns]
+        by_slot = np.argsort(slot, kind="stable")           # (each wall's rows, ascending)
+        cut = np.searchsorted(slot[by_slot], np.arange(len(self.walls) + 1))
+        for a, w in enumerate(self.walls):
+            rows = on_wall[by_slot[cut[a]:cut[a + 1]]]
+            out.append((w.name, rows, user[i[rows]] * w.n_elements + self.part_elem[j[rows] - ns]))
         return out
 
     def _import(self, sim, memory=None) -> None:
@@ -658,9 +698,9 @@ class CompiledEngine(Engine):
     def _integrator_in(self, sim) -> None:
         """The integrator's history for the next steps (at every run: the user may have reset it or changed dt).
 
-        Velocity Verlet: its cached acceleration (:meth:`~granular.VelocityVerlet.cached_acceleration`);
-        Gear: its scaled derivatives rescaled to ``sim.dt``
-        (:meth:`~granular.GearPredictorCorrector.cached_history`); the Euler methods keep nothing.
+        The scheme's hand-over methods (:data:`~granular.integrators.KERNEL_SCHEMES`): velocity Verlet's cached
+        acceleration (``cached_acceleration``); Gear's scaled derivatives rescaled to ``sim.dt``
+        (``cached_history``), with the scheme's predictor and corrector; the Euler methods keep nothing.
         """
         from . import kernels as K
         st, integ = sim.state, sim.integrator
@@ -673,9 +713,9 @@ class CompiledEngine(Engine):
             if cached is not None:
                 self.a, self.a_valid = self.order.bodies(np.asarray(cached, dtype=float)), True
         elif self.method == K.INTEG_GEAR:
-            size = integ.order + 1
-            self.binom = np.array([[math.comb(k, j) for k in range(size)] for j in range(size)], dtype=float)
-            self.gc = np.array(integ.corrector_coefficients, dtype=float)
+            size = self.scheme.order + 1
+            self.binom = np.ascontiguousarray(self.scheme.predictor, dtype=float)
+            self.gc = np.ascontiguousarray(self.scheme.corrector, dtype=float)
             cached = integ.cached_history(sim, float(sim.dt))
             self.R = np.zeros((size, 3, nb))
             if cached is not None:
@@ -978,36 +1018,57 @@ class CompiledEngine(Engine):
         if self._sync_boundary(sim):            # (the box replaced since prepare: the list anew, under the new box)
             self.resume(sim)
         threads = self.threads_ran = self._threads_now(sim)
-        drive = self.loop.run_steps
-        if threads > 1:                          # (the threaded driver also takes the thread count and the seam tables)
-            from .loop_builder import with_threads
-            drive = with_threads(self.loop).threaded_run_steps
-        dt = float(sim.dt)
-        led = sim.ledger if sim.energy_ledger and sim.ledger.started else None
-        if led is not None:
-            integ = np.array([led.integrals[c] for c in _CHANNELS])
-            prev = led.last_powers
-            prev = np.full(5, np.nan) if prev is None else np.array([prev[c] for c in _CHANNELS])
-            runaway = np.array([led.start_energy(), led.added, sim.runaway_factor])
-        else:
-            integ, prev, runaway = np.zeros(5), np.full(5, np.nan), np.zeros(3)
+        led, integ, prev, runaway = self._books_in(sim)
         acc = np.array([sim.pending_overlap, sim.peak_overlap])
         counters = np.zeros(2, np.int64)
         q, v = self.order.bodies(st.q), self.order.bodies(st.v)       # (the engine's order)
+        status, done, t = self._call(sim, n, final, threads, q, v, led, integ, prev, runaway, acc, counters)
+        if done:
+            self.a_valid = True
+            self.r_valid = self.method == K.INTEG_GEAR
+        self.builds += int(counters[0])
+        self.order.to_user(q, out=st.q)
+        self.order.to_user(v, out=st.v)
+        st.t = t                             # (q, v, t are the dynamics it integrates; the step count is the driver's)
+        self._export(sim, step=st.step + done)
+        return AdvanceReport(
+            steps=done, t=t, flagged=status != K.DONE, evaluations=int(counters[1]),
+            neighbour_builds=int(counters[0]), pending_overlap=float(acc[0]), peak_overlap=float(acc[1]),
+            integrals=None if led is None else {c: float(integ[a]) for a, c in enumerate(_CHANNELS)},
+            last_powers=None if led is None else {c: float(prev[a]) for a, c in enumerate(_CHANNELS)},
+            memory=functools.partial(self._memory, st.n_sites))
+
+    def _books_in(self, sim):
+        """The energy ledger's running books for the kernels: ``(ledger or None, integrals (5,), last powers (5,),
+        [start energy, energy added, runaway factor])`` (zeros and NaN without a started ledger)."""
+        led = sim.ledger if sim.energy_ledger and sim.ledger.started else None
+        if led is None:
+            return None, np.zeros(5), np.full(5, np.nan), np.zeros(3)
+        integ = np.array([led.integrals[c] for c in _CHANNELS])
+        prev = led.last_powers
+        prev = np.full(5, np.nan) if prev is None else np.array([prev[c] for c in _CHANNELS])
+        return led, integ, prev, np.array([led.start_energy(), led.added, sim.runaway_factor])
+
+    def _call(self, sim, n, final, threads, q, v, led, integ, prev, runaway, acc, counters) -> tuple:
+        """The one compiled call of :meth:`advance` on the engine-ordered ``q, v`` (in place); books its seconds
+        (compiling, or the contention guard's look) and keeps the list it returns. Returns ``(status, done, t)``."""
+        st = sim.state
+        drive = self.loop.run_steps
         extra = ()
-        if threads > 1:                          # the seam tables of this list for this many threads, kept
-            if self.seams is None or self.seams[0].shape[0] != threads + 1:
-                start, J = self.lists[0], self.lists[1]
+        if threads > 1:                          # (the threaded driver also takes the thread count and the seam tables)
+            from .loop_builder import with_threads
+            drive = with_threads(self.loop).threaded_run_steps
+            if self.seams is None or self.seams[0].shape[0] != threads + 1:      # (kept while the list stays)
                 from .parallel import seam_tables
-                self.seams = seam_tables(start, J, self.sb, st.n_bodies, threads, self.x, self.rad, self.E, self.er,
-                                         self.fA, self.fE, self.box)
+                self.seams = seam_tables(self.lists[0], self.lists[1], self.sb, st.n_bodies, threads, self.x,
+                                         self.rad, self.E, self.er, self.fA, self.fE, self.box)
             extra = (threads, self.seams)
         compiled_before = len(drive.overloads)
         c_call = time.process_time()
         t_call = time.perf_counter()
         with _numba_threads(threads):
             out = drive(
-                int(n), dt, float(st.t), int(st.step), int(sim.check_every), bool(final), self.method, q,
+                int(n), float(sim.dt), float(st.t), int(st.step), int(sim.check_every), bool(final), self.method, q,
                 v, self.a, self.a_valid, self.R, self.r_valid, self.binom, self.gc,
                 self.inv, self.grav, self.weight, self.kin, self.sb, self.off, self.rigid,
                 self.rad, self.fixed, self.any_fixed, float(sim.skin), self.x, self.z0, self.mass,
@@ -1017,8 +1078,18 @@ class CompiledEngine(Engine):
                 led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters, *extra, self.box,
                 *(self._shear_args() if threads == 1 else ()))
         wall, cpu = time.perf_counter() - t_call, time.process_time() - c_call
-        status, done, t = int(out[0]), int(out[1]), float(out[2])
-        if len(drive.overloads) > compiled_before:     # (this call compiled or loaded kernels)
+        self._book_call(sim, threads, wall, cpu, int(out[1]), compiled=len(drive.overloads) > compiled_before)
+        self.lists = list(out[3:6])
+        if threads > 1:
+            self.seams = out[6]
+        elif counters[0]:                    # (a serial run rebuilt the list: the kept tables are stale)
+            self.seams = None
+        return int(out[0]), int(out[1]), float(out[2])
+
+    def _book_call(self, sim, threads: int, wall: float, cpu: float, done: int, compiled: bool) -> None:
+        """A call's seconds: into :attr:`compile_seconds` if it compiled or loaded kernels, else shown to the
+        contention guard (which warns once when the threads kept too few cores busy)."""
+        if compiled:
             self.compile_seconds += wall
         elif getattr(sim, "adapt_threads", True) and self.guard.observe(threads=threads, steps=done, wall=wall,
                                                                         cpu=cpu) and not self._warned_contention:
@@ -1026,26 +1097,7 @@ class CompiledEngine(Engine):
             warnings.warn(f"the {threads} threads of this run kept only {cpu / wall:.2f} cores busy (other work "
                           f"shares the cores): running on one thread for the next {self.guard.backoff_seconds:g} s, "
                           "then trying the threads again (the results are the same bits either way; set "
-                          "sim.adapt_threads = False to keep the threads)", GranularWarning, stacklevel=3)
-        self.lists = list(out[3:6])
-        if threads > 1:
-            self.seams = out[6]
-        elif counters[0]:                    # (a serial run rebuilt the list: the kept tables are stale)
-            self.seams = None
-        self.order.to_user(q, out=st.q)
-        self.order.to_user(v, out=st.v)
-        if done:
-            self.a_valid = True
-            self.r_valid = self.method == K.INTEG_GEAR
-        self.builds += int(counters[0])
-        st.t = t                             # (q, v, t are the dynamics it integrates; the step count is the driver's)
-        self._export(sim, step=st.step + done)
-        return AdvanceReport(
-            steps=done, t=t, flagged=status != K.DONE, evaluations=int(counters[1]),
-            neighbour_builds=int(counters[0]), pending_overlap=float(acc[0]), peak_overlap=float(acc[1]),
-            integrals=None if led is None else {c: float(integ[a]) for a, c in enumerate(_CHANNELS)},
-            last_powers=None if led is None else {c: float(prev[a]) for a, c in enumerate(_CHANNELS)},
-            memory=functools.partial(self._memory, st.n_sites))
+                          "sim.adapt_threads = False to keep the threads)", GranularWarning, stacklevel=5)
 
     def memory(self, sim) -> dict:
         """The committed contact memory: this engine's own (its list's rows, by key) when it holds it, else ``sim.committed``'s."""
@@ -1105,11 +1157,41 @@ class CompiledEngine(Engine):
         """
         from ..contact_laws.base import ContactForces
         from ..contacts import Contacts
-        from . import kernels as K
         st = sim.state
         q, v = self._at_state(sim)
+        cb, cbi, Hn = self._contact_record(sim, q, v)
+        H = self.lists[2]
+        owner = np.repeat(np.arange(st.n_sites, dtype=np.int64), np.diff(self.lists[0]))   # the site of each row
+        material = np.asarray(st.site_material, np.int64)
+        found = {}
+        for name, rows, keys in self._tables(st.n_sites):
+            hit = cbi[rows] >= 0
+            rows, keys = rows[hit], keys[hit]
+            if rows.size == 0:
+                continue
+            r = rows[np.argsort(keys, kind="stable")]
+            c = self._side_i(r, owner, v, cb, material)
+            if name == "site":
+                self._site_side(sim, c, r, v, cb, material)
+            else:
+                self._wall_side(sim, c, r, name)
+            c = self._finish(sim, c, name == "site")
+            fields = {k: c[k] for k in ("nx", "ny", "distance", "overlap", "radius_i", "radius_j", "mass_i", "mass_j",
+                                        "axi", "ayi", "axj", "ayj", "vn", "vt", "omega_i", "omega_j", "material_i",
+                                        "material_j")}
+            contacts = Contacts(i=np.asarray(c["i"], np.int64), j=np.asarray(c["j"], np.int64),
+                                body_i=np.asarray(c["body_i"], np.int64), body_j=np.asarray(c["body_j"], np.int64),
+                                history=H[:, r].copy(), **fields)
+            found[name] = (name, contacts, ContactForces(c["fn"], c["ft"], c["tau"], Hn[:, r].copy()))
+        kinds = ["site"] + [w.name for w in sim.walls if w.active]
+        return [found[kd] for kd in kinds if kd in found]
+
+    def _contact_record(self, sim, q, v):
+        """One pass of the compiled contact loop's rows-indexed record over the list: ``(cb, cbi, Hn)``, the record of
+        each candidate row (``cbi < 0``: it does not touch) and the memory the law returned (see :meth:`contacts`)."""
+        from . import kernels as K
+        ns, nb = sim.state.n_sites, sim.state.n_bodies
         start, J, H = self.lists
-        ns, nb, k = st.n_sites, st.n_bodies, H.shape[0]
         cap = J.shape[0]
         width = K.N_RECORD if self.roll is not None else K.N_RECORD - 1
         if self.shear is not None:
@@ -1125,99 +1207,84 @@ class CompiledEngine(Engine):
                                self.wmat, self.tab, self.roll, float(sim.dt), F, True, cb, cbi, cbj,
                                np.zeros(ns, np.int8), np.zeros(cap, np.int64), np.zeros(cap, np.int64), self.box,
                                *self._shear_args())
-        owner = np.repeat(np.arange(ns, dtype=np.int64), np.diff(start))          # the site of each row
-        walls = {w.name: w for w in sim.walls}
-        slot = {w.name: a for a, w in enumerate(self.spheres + self.flats)}
-        user_site, user_body = self.order.site, self.order.body
-        material = np.asarray(st.site_material, np.int64)
-        ne = self.E.shape[0]
-        found = {}
-        for name, rows, keys in self._tables(ns):
-            hit = cbi[rows] >= 0
-            rows, keys = rows[hit], keys[hit]
-            if rows.size == 0:
-                continue
-            by_key = np.argsort(keys, kind="stable")
-            r = rows[by_key]
-            m = r.shape[0]
-            si, jj = owner[r], np.asarray(J[r], np.int64)
-            bi = self.sb[si]
-            nx, ny = cb[r, 0].copy(), cb[r, 1].copy()
-            axi, ayi, pcx, pcy = cb[r, 2], cb[r, 3], cb[r, 8], cb[r, 9]
-            fn, ft = cb[r, 10].copy(), cb[r, 7].copy()
-            tau = None if self.roll is None else cb[r, 11].copy()
-            oi = v[bi, 2]
-            wx = v[bi, 0] - oi * ayi                  # (the material velocity of i at the contact point)
-            wy = v[bi, 1] + oi * axi
-            xi, yi, ri = self.x[si, 0], self.x[si, 1], self.rad[si]
-            if name == "site":
-                bj = self.sb[jj]
-                axj, ayj = cb[r, 4].copy(), cb[r, 5].copy()
-                oj = v[bj, 2]
-                vjx = v[bj, 0]
-                if self.shear is not None:            # (j's image k_y rows away moves -k_y gamma Ly faster)
-                    vjx = vjx - cb[r, K.N_RECORD] * self.shear[1]
-                wx -= vjx - oj * ayj
-                wy -= v[bj, 1] + oj * axj
-                pjx, pjy, rj = self.x[jj, 0], self.x[jj, 1], self.rad[jj]
-                rad_j = rj.copy()
-                a_i, a_j = user_site[si], user_site[jj]
-                body_i, body_j = user_body[bi], user_body[bj]
-                mass_i, mass_j = self.mass[bi], self.mass[bj]
-                axi, ayi = axi.copy(), ayi.copy()
-            else:
-                w = slot[name]
-                uwx = self.WK[w, 3] - self.WK[w, 2] * (pcy - self.WK[w, 1])    # the wall's velocity at p
-                uwy = self.WK[w, 4] + self.WK[w, 2] * (pcx - self.WK[w, 0])
-                wx, wy = wx - uwx, wy - uwy
-                oj = np.full(m, self.WK[w, 2])
-                if w < len(self.spheres):
-                    e = jj - ns
-                    pjx, pjy, rj = self.E[e, 0], self.E[e, 1], self.er[e]
-                    a_j = e - self.el_off[w]
-                    rad_j = rj.copy()
-                else:
-                    f = jj - ns - ne
-                    ax_, ay_, ex_, ey_ = self.fA[f, 0], self.fA[f, 1], self.fE[f, 0], self.fE[f, 1]
-                    t_ = np.clip(((xi - ax_) * ex_ + (yi - ay_) * ey_) / (ex_ * ex_ + ey_ * ey_), 0.0, 1.0)
-                    pjx, pjy, rj = ax_ + t_ * ex_, ay_ + t_ * ey_, np.zeros(m)
-                    a_j = np.zeros(m, np.int64)
-                    rad_j = np.full(m, np.inf)                # (a flat wall: a disk of infinite radius)
-                a_i = user_site[si]
-                body_i, body_j = user_body[bi], np.full(m, -1, np.int64)
-                mass_i, mass_j = self.mass[bi], np.full(m, np.inf)
-                axi, ayi, axj, ayj = axi.copy(), ayi.copy(), np.zeros(m), np.zeros(m)
-            vn = wx * nx + wy * ny
-            vt = -wx * ny + wy * nx
-            dx, dy = pjx - xi, pjy - yi
-            if name == "site" and self.boundary is not None:    # (the kernel's minimum image, the same formula)
-                dx, dy = (self.boundary.image(dx, dy, st.t)[:2] if self.shear is not None else
-                          self.boundary.minimum_image(dx, dy))
-            d = np.sqrt(dx * dx + dy * dy)
-            overlap = ri + rj - d
-            rad_i = ri.copy()
-            om_i, om_j = oi.copy(), np.asarray(oj, np.float64).copy()
-            mat_i = material[a_i]
-            mat_j = material[a_j] if name == "site" else np.full(m, walls[name].material, np.int64)
-            if name == "site":                        # user ids i < j: turn the pairs the engine has the other way
-                sw = a_i > a_j
-                a_i, a_j = np.where(sw, a_j, a_i), np.where(sw, a_i, a_j)
-                body_i, body_j = np.where(sw, body_j, body_i), np.where(sw, body_i, body_j)
-                rad_i, rad_j = np.where(sw, rad_j, rad_i), np.where(sw, rad_i, rad_j)
-                mass_i, mass_j = np.where(sw, mass_j, mass_i), np.where(sw, mass_i, mass_j)
-                om_i, om_j = np.where(sw, om_j, om_i), np.where(sw, om_i, om_j)
-                mat_i, mat_j = np.where(sw, mat_j, mat_i), np.where(sw, mat_i, mat_j)
-                axi, axj = np.where(sw, axj, axi), np.where(sw, axi, axj)
-                ayi, ayj = np.where(sw, ayj, ayi), np.where(sw, ayi, ayj)
-                sign = np.where(sw, -1.0, 1.0)
-                nx, ny = nx * sign, ny * sign
-                if tau is not None:
-                    tau = tau * sign
-            c = Contacts(i=np.asarray(a_i, np.int64), j=np.asarray(a_j, np.int64),
-                         body_i=np.asarray(body_i, np.int64), body_j=np.asarray(body_j, np.int64), nx=nx, ny=ny,
-                         distance=d, overlap=overlap, radius_i=rad_i, radius_j=rad_j, mass_i=mass_i,
-                         mass_j=mass_j, axi=axi, ayi=ayi, axj=axj, ayj=ayj, vn=vn, vt=vt, omega_i=om_i,
-                         omega_j=om_j, material_i=mat_i, material_j=mat_j, history=H[:, r].copy())
-            found[name] = (name, c, ContactForces(fn, ft, tau, Hn[:, r].copy()))
-        kinds = ["site"] + [w.name for w in sim.walls if w.active]
-        return [found[kd] for kd in kinds if kd in found]
+        return cb, cbi, Hn
+
+    def _side_i(self, r, owner, v, cb, material) -> dict:
+        """Side *i* of the recorded rows ``r``: its site and body, the normal, branch vector, contact point, forces and
+        the material velocity of *i* at the contact point (``wx, wy``, from which :meth:`_site_side` and
+        :meth:`_wall_side` subtract the partner's)."""
+        si = owner[r]
+        bi = self.sb[si]
+        oi = v[bi, 2]
+        axi, ayi = cb[r, 2], cb[r, 3]
+        return {"si": si, "jj": np.asarray(self.lists[1][r], np.int64), "bi": bi, "m": r.shape[0],
+                "nx": cb[r, 0].copy(), "ny": cb[r, 1].copy(), "axi": axi.copy(), "ayi": ayi.copy(),
+                "pcx": cb[r, 8], "pcy": cb[r, 9], "fn": cb[r, 10].copy(), "ft": cb[r, 7].copy(),
+                "tau": None if self.roll is None else cb[r, 11].copy(), "omega_i": oi.copy(),
+                "wx": v[bi, 0] - oi * ayi, "wy": v[bi, 1] + oi * axi,
+                "xi": self.x[si, 0], "yi": self.x[si, 1], "radius_i": self.rad[si].copy(),
+                "i": self.order.site[si], "body_i": self.order.body[bi], "mass_i": self.mass[bi],
+                "material_i": material[self.order.site[si]]}
+
+    def _site_side(self, sim, c, r, v, cb, material) -> None:
+        """Side *j* of grain-grain rows: the other site, its body, velocity at the contact point (a sheared box: its
+        image's) and branch vector."""
+        from . import kernels as K
+        jj = c["jj"]
+        bj = self.sb[jj]
+        axj, ayj = cb[r, 4].copy(), cb[r, 5].copy()
+        oj = v[bj, 2]
+        vjx = v[bj, 0]
+        if self.shear is not None:            # (j's image k_y rows away moves -k_y gamma Ly faster)
+            vjx = vjx - cb[r, K.N_RECORD] * self.shear[1]
+        c["wx"] = c["wx"] - (vjx - oj * ayj)
+        c["wy"] = c["wy"] - (v[bj, 1] + oj * axj)
+        c.update(pjx=self.x[jj, 0], pjy=self.x[jj, 1], rj=self.rad[jj], radius_j=self.rad[jj].copy(),
+                 j=self.order.site[jj], body_j=self.order.body[bj], mass_j=self.mass[bj], axj=axj, ayj=ayj,
+                 omega_j=oj.copy(), material_j=material[self.order.site[jj]])
+
+    def _wall_side(self, sim, c, r, name) -> None:
+        """Side *j* of the rows of wall ``name``: its sphere (centre, radius) or its segment's closest point (a partner
+        of infinite radius), the element in the wall, and the wall's velocity at the contact point."""
+        ns, ne, m = self.x.shape[0], self.E.shape[0], c["m"]
+        w = next(a for a, wall in enumerate(self.walls) if wall.name == name)
+        WK = self.WK
+        uwx = WK[w, 3] - WK[w, 2] * (c["pcy"] - WK[w, 1])    # the wall's velocity at p
+        uwy = WK[w, 4] + WK[w, 2] * (c["pcx"] - WK[w, 0])
+        c["wx"], c["wy"] = c["wx"] - uwx, c["wy"] - uwy
+        part = c["jj"] - ns
+        sph = part < ne
+        pjx, pjy, rj, rad_j = np.zeros(m), np.zeros(m), np.zeros(m), np.full(m, np.inf)
+        e = part[sph]
+        pjx[sph], pjy[sph], rj[sph], rad_j[sph] = self.E[e, 0], self.E[e, 1], self.er[e], self.er[e]
+        f = part[~sph] - ne                                    # (segments: the closest point, as the kernel has it)
+        ax_, ay_, ex_, ey_ = self.fA[f, 0], self.fA[f, 1], self.fE[f, 0], self.fE[f, 1]
+        xi, yi = c["xi"][~sph], c["yi"][~sph]
+        t_ = np.clip(((xi - ax_) * ex_ + (yi - ay_) * ey_) / (ex_ * ex_ + ey_ * ey_), 0.0, 1.0)
+        pjx[~sph], pjy[~sph] = ax_ + t_ * ex_, ay_ + t_ * ey_
+        c.update(pjx=pjx, pjy=pjy, rj=rj, radius_j=rad_j, j=self.part_elem[part], body_j=np.full(m, -1, np.int64),
+                 mass_j=np.full(m, np.inf), axj=np.zeros(m), ayj=np.zeros(m), omega_j=np.full(m, float(WK[w, 2])),
+                 material_j=np.full(m, self.walls[w].material, np.int64))
+
+    def _finish(self, sim, c, sites: bool) -> dict:
+        """The relative velocity's components, the distance (a site pair's minimum image) and overlap; a site pair the
+        engine's order has the other way round turned to user ids ``i < j``."""
+        wx, wy, nx, ny = c["wx"], c["wy"], c["nx"], c["ny"]
+        c["vn"] = wx * nx + wy * ny
+        c["vt"] = -wx * ny + wy * nx
+        dx, dy = c["pjx"] - c["xi"], c["pjy"] - c["yi"]
+        if sites and self.boundary is not None:    # (the kernel's minimum image, the same formula)
+            dx, dy = (self.boundary.image(dx, dy, sim.state.t)[:2] if self.shear is not None else
+                      self.boundary.minimum_image(dx, dy))
+        d = np.sqrt(dx * dx + dy * dy)
+        c["distance"], c["overlap"] = d, c["radius_i"] + c["rj"] - d
+        if sites:                                  # user ids i < j: turn the pairs the engine has the other way
+            sw = c["i"] > c["j"]
+            for a, b in (("i", "j"), ("body_i", "body_j"), ("radius_i", "radius_j"), ("mass_i", "mass_j"),
+                         ("omega_i", "omega_j"), ("material_i", "material_j"), ("axi", "axj"), ("ayi", "ayj")):
+                c[a], c[b] = np.where(sw, c[b], c[a]), np.where(sw, c[a], c[b])
+            sign = np.where(sw, -1.0, 1.0)
+            c["nx"], c["ny"] = nx * sign, ny * sign
+            if c["tau"] is not None:
+                c["tau"] = c["tau"] * sign
+        return c

@@ -22,7 +22,7 @@ Example
 (1.0, 6.28)
 """
 
-from .base import Dynamics, Integrator
+from .base import KERNEL_SCHEMES, Dynamics, Integrator, KernelScheme, kernel_scheme_of
 from .explicit import ExplicitEuler, SymplecticEuler
 from .gear import GEAR_CORRECTOR_COEFFICIENTS, Gear3, Gear4, Gear5, GearPredictorCorrector
 from .registry import INTEGRATORS, get_integrator
@@ -31,6 +31,9 @@ from .verlet import VelocityVerlet
 __all__ = [
     "Dynamics",
     "Integrator",
+    "KernelScheme",
+    "KERNEL_SCHEMES",
+    "kernel_scheme_of",
     "ExplicitEuler",
     "SymplecticEuler",
     "VelocityVerlet",

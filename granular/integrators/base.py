@@ -19,6 +19,9 @@ Writing an integrator
    arrays), clear it in :meth:`Integrator.reset`; the simulation calls
    ``reset()`` whenever the state is changed from outside.
 4. Run :func:`granular.testing.check_integrator` on it.
+5. It runs on the numpy engine. It runs compiled only if it is one of the schemes the kernels have
+   (:data:`KERNEL_SCHEMES`) and says so in :meth:`Integrator.kernel_scheme`
+   (:func:`kernel_scheme_of` checks the claim); the built-in integrators do.
 
 Rules of the game (each is a check in :func:`granular.testing.check_integrator`):
 
@@ -55,7 +58,75 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Dynamics", "Integrator"]
+__all__ = ["Dynamics", "Integrator", "KernelScheme", "KERNEL_SCHEMES", "kernel_scheme_of"]
+
+#: the schemes the compiled kernels run (:func:`granular.engine.loop.run_steps`), each with the methods an
+#: integrator of that scheme hands its history across engines with (``(take, give back)``, or none)
+KERNEL_SCHEMES = {
+    "velocity-verlet": ("cached_acceleration", "adopt_acceleration"),
+    "symplectic-euler": (),
+    "explicit-euler": (),
+    "gear": ("cached_history", "adopt_history"),
+}
+
+
+class KernelScheme:
+    r"""What the compiled kernels run for an integrator: one of their schemes and its numbers.
+
+    Parameters
+    ----------
+    method : str
+        A key of :data:`KERNEL_SCHEMES`: ``"velocity-verlet"`` (kick, drift, evaluate, kick),
+        ``"symplectic-euler"`` (kick, drift), ``"explicit-euler"`` (drift with the old velocity, kick) or
+        ``"gear"`` (Gear's predictor-corrector on the scaled derivatives :math:`r_k`, see
+        :class:`~granular.integrators.GearPredictorCorrector`).
+    predictor : (K, K) array_like, optional
+        Gear only: the predictor matrix, :math:`r^p_j = \sum_k P_{jk} r_k` (the Pascal triangle
+        :math:`P_{jk} = \binom{k}{j}` for a Taylor step), ``K = order + 1``.
+    corrector : (K,) array_like, optional
+        Gear only: the corrector coefficients :math:`c_k`, :math:`r_k = r^p_k + c_k(a\,\Delta t^2/2 - r^p_2)`.
+
+    The integrator's history crosses engines through the methods :data:`KERNEL_SCHEMES` names for the
+    scheme (velocity Verlet: ``cached_acceleration`` / ``adopt_acceleration``; Gear:
+    ``cached_history`` / ``adopt_history``), which it must have.
+
+    Example
+    -------
+    >>> from granular.integrators import Gear3
+    >>> s = Gear3().kernel_scheme()
+    >>> s.method, s.order, s.corrector.tolist()
+    ('gear', 3, [0.16666666666666666, 0.8333333333333334, 1.0, 0.3333333333333333])
+    >>> s.predictor.tolist()[0]                      # r_0^p = r_0 + r_1 + r_2 + r_3
+    [1.0, 1.0, 1.0, 1.0]
+    """
+
+    __slots__ = ("method", "predictor", "corrector")
+
+    def __init__(self, method: str, predictor=None, corrector=None):
+        from ..errors import GranularError
+        if method not in KERNEL_SCHEMES:
+            raise GranularError(f"KernelScheme: method must be one of {sorted(KERNEL_SCHEMES)} (the compiled kernels' "
+                                f"schemes), got {method!r}; return None from kernel_scheme() for any other method")
+        gear = method == "gear"
+        if gear != (predictor is not None) or gear != (corrector is not None):
+            raise GranularError(f"KernelScheme: predictor and corrector are given for method 'gear' and only for it, "
+                                f"got method={method!r} with predictor {'set' if predictor is not None else 'None'} "
+                                f"and corrector {'set' if corrector is not None else 'None'}")
+        p = np.zeros((0, 0)) if predictor is None else np.array(predictor, dtype=np.float64)
+        c = np.zeros(0) if corrector is None else np.array(corrector, dtype=np.float64)
+        if gear and (c.ndim != 1 or c.shape[0] < 3 or p.shape != (c.shape[0], c.shape[0])
+                     or not (np.isfinite(p).all() and np.isfinite(c).all())):
+            raise GranularError(f"KernelScheme: Gear's corrector must be K >= 3 finite numbers and its predictor a "
+                                f"finite (K, K) matrix, got shapes {c.shape} and {p.shape}")
+        self.method, self.predictor, self.corrector = method, p, c
+
+    @property
+    def order(self) -> int:
+        """Gear's order (the highest derivative kept, ``K - 1``); 0 for the other schemes."""
+        return max(int(self.corrector.shape[0]) - 1, 0)
+
+    def __repr__(self) -> str:
+        return f"KernelScheme({self.method!r}" + (f", order={self.order})" if self.order else ")")
 
 
 @runtime_checkable
@@ -194,6 +265,20 @@ class Integrator(ABC):
         """
         yield self
 
+    def kernel_scheme(self) -> KernelScheme | None:
+        """The compiled kernels' scheme that steps exactly as :meth:`step` does, or None (the default).
+
+        None: the integrator runs on the numpy engine only (``engine="auto"`` picks it;
+        ``engine="compiled"`` refuses and says why). An integrator that is one of the kernels' schemes
+        (:data:`KERNEL_SCHEMES`) returns it with its numbers; a subclass that overrides :meth:`step`
+        must then write its own ``kernel_scheme`` too (:func:`kernel_scheme_of`).
+
+        >>> from granular.integrators import VelocityVerlet
+        >>> VelocityVerlet().kernel_scheme()
+        KernelScheme('velocity-verlet')
+        """
+        return None
+
     @abstractmethod
     def step(self, dynamics: Dynamics, dt: float) -> None:
         """Advance ``dynamics`` by one step ``dt`` in place.
@@ -205,3 +290,53 @@ class Integrator(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
+
+
+def kernel_scheme_of(integrator) -> KernelScheme | str:
+    """The integrator's :meth:`Integrator.kernel_scheme` if it describes its steps, else a str saying why not.
+
+    The compiled engine steps the bodies by this scheme and by nothing else. It describes the steps
+    when the class that writes ``kernel_scheme`` is the class (or a subclass of the class) that writes
+    :meth:`~Integrator.step` and the scheme's hand-over methods (:data:`KERNEL_SCHEMES`): a subclass
+    that overrides ``step`` without a scheme of its own may step differently, so it runs on the numpy
+    engine rather than as its parent's scheme.
+
+    Example
+    -------
+    >>> from granular.integrators import Gear5, VelocityVerlet
+    >>> kernel_scheme_of(Gear5())
+    KernelScheme('gear', order=5)
+    >>> class Damped(VelocityVerlet):
+    ...     def step(self, dynamics, dt):
+    ...         super().step(dynamics, dt)
+    ...         dynamics.v *= 0.999
+    >>> print(kernel_scheme_of(Damped()))
+    Damped overrides step but inherits kernel_scheme() from VelocityVerlet, which then need not describe its steps; write Damped.kernel_scheme() (a KernelScheme if it steps as one of the kernels' schemes, else None)
+    """
+    cls = type(integrator)
+    name = cls.__name__
+
+    def owner(attr):
+        for k in cls.__mro__:
+            if attr in vars(k):
+                return k
+        return None
+    home = owner("kernel_scheme")
+    if home is None or home is Integrator:
+        return (f"{name} writes no kernel_scheme() (the compiled kernels step {', '.join(sorted(KERNEL_SCHEMES))} "
+                "only)")
+    scheme = integrator.kernel_scheme()
+    if scheme is None:
+        return f"{name}.kernel_scheme() gives None (it steps as none of the compiled kernels' schemes)"
+    if not isinstance(scheme, KernelScheme):
+        return f"{name}.kernel_scheme() must return a KernelScheme or None, got {type(scheme).__name__}"
+    for method in ("step",) + KERNEL_SCHEMES[scheme.method]:
+        where = owner(method)
+        if where is None:
+            return (f"{name} has no {method}(), which the {scheme.method!r} scheme hands its history across "
+                    "engines with")
+        if where is not home and issubclass(where, home):
+            return (f"{where.__name__} overrides {method} but inherits kernel_scheme() from {home.__name__}, which then "
+                    f"need not describe its steps; write {where.__name__}.kernel_scheme() (a KernelScheme if it steps "
+                    "as one of the kernels' schemes, else None)")
+    return scheme

@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import GranularError
-from .base import Dynamics, Integrator
+from .base import Dynamics, Integrator, KernelScheme
 
 __all__ = ["ExplicitEuler", "SymplecticEuler"]
 
@@ -139,6 +139,10 @@ class ExplicitEuler(Integrator):
         self._dv: np.ndarray | None = None
         self._dq: np.ndarray | None = None
 
+    def kernel_scheme(self) -> KernelScheme:
+        """The kernels' ``"explicit-euler"`` (see :meth:`Integrator.kernel_scheme`)."""
+        return KernelScheme("explicit-euler")
+
     def step(self, dynamics: Dynamics, dt: float) -> None:
         """Advance ``dynamics`` by ``dt``: ``q += v dt`` (old ``v``), ``v += a(q_old, v_old, t) dt``."""
         q, v = dynamics.q, dynamics.v
@@ -226,6 +230,10 @@ class SymplecticEuler(Integrator):
 
     def __init__(self) -> None:
         self._tmp: np.ndarray | None = None
+
+    def kernel_scheme(self) -> KernelScheme:
+        """The kernels' ``"symplectic-euler"`` (see :meth:`Integrator.kernel_scheme`)."""
+        return KernelScheme("symplectic-euler")
 
     def step(self, dynamics: Dynamics, dt: float) -> None:
         """Advance ``dynamics`` by ``dt``: ``v += a(q, v, t) dt``, then ``q += v_new dt``."""

@@ -72,7 +72,7 @@ from numbers import Integral
 import numpy as np
 
 from ..errors import GranularError, check_array, check_positive
-from .base import Dynamics, Integrator
+from .base import Dynamics, Integrator, KernelScheme
 from .explicit import _check_flag
 
 __all__ = ["GEAR_CORRECTOR_COEFFICIENTS", "GearPredictorCorrector", "Gear3", "Gear4", "Gear5"]
@@ -271,6 +271,15 @@ class GearPredictorCorrector(Integrator):
     def corrector_coefficients(self) -> tuple[float, ...]:
         """Gear's corrector coefficients :math:`c_0 \\dots c_{order}` as floats."""
         return tuple(float(c) for c in self._c)
+
+    def kernel_scheme(self) -> KernelScheme:
+        r"""The kernels' ``"gear"`` with this order's Pascal predictor :math:`P_{jk} = \binom{k}{j}` and corrector
+        coefficients (see :meth:`Integrator.kernel_scheme`).
+
+        >>> GearPredictorCorrector(order=4).kernel_scheme().corrector.shape
+        (5,)
+        """
+        return KernelScheme("gear", predictor=self._pascal, corrector=self._c)
 
     @property
     def scaled_derivatives(self) -> np.ndarray | None:

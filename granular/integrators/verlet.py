@@ -19,7 +19,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from .base import Dynamics, Integrator
+from .base import Dynamics, Integrator, KernelScheme
 from .explicit import _check_flag, _workspace
 
 __all__ = ["VelocityVerlet"]
@@ -135,6 +135,10 @@ class VelocityVerlet(Integrator):
         self._tmp: np.ndarray | None = None
         self._exclusive = False                  # inside an exclusive() block (reset() keeps it)
         self.reset()
+
+    def kernel_scheme(self) -> KernelScheme:
+        """The kernels' ``"velocity-verlet"``: the same kick, drift, evaluation and kick (see :meth:`Integrator.kernel_scheme`)."""
+        return KernelScheme("velocity-verlet")
 
     def reset(self) -> None:
         """Forget the cached acceleration; the next step evaluates ``a(q, v, t)`` afresh."""

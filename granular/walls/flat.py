@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import GranularError, check_array
-from .base import Wall, WallGeometry, check_coordinates
+from .base import Wall, WallGeometry, WallPrimitives, check_coordinates
 
 __all__ = ["FlatWall"]
 
@@ -79,6 +79,14 @@ class FlatWall(Wall):
         px = xs + nx * (r - 0.5 * overlap)
         py = ys + ny * (r - 0.5 * overlap)
         return WallGeometry(nx, ny, d, overlap, np.full(site.shape, np.inf), px, py)
+
+    def primitives(self) -> WallPrimitives:
+        """One segment, from ``start`` along ``end - start`` (element 0): how the compiled engine runs the wall.
+
+        >>> FlatWall((1.0, 0.0), (4.0, 0.0)).primitives().directions.tolist()
+        [[3.0, 0.0]]
+        """
+        return WallPrimitives(starts=self.start[None, :], directions=(self.end - self.start)[None, :])
 
     def reach(self):
         p = self.motion.pivot

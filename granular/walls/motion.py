@@ -28,13 +28,32 @@ import numpy as np
 
 from ..errors import GranularError, check_array, check_finite
 
-__all__ = ["Motion", "Static", "Translation", "Rotation", "MOTION_LIMIT"]
+__all__ = ["Motion", "Static", "Translation", "Rotation", "MOTION_LIMIT", "MOTION_METHODS", "kernel_row_of"]
 
 
 class Motion:
-    """Base class: override :meth:`angle`, :meth:`omega`, :meth:`shift`, :meth:`shift_velocity`."""
+    """Base class: override :meth:`angle`, :meth:`omega`, :meth:`shift`, :meth:`shift_velocity`.
+
+    A motion the compiled kernels can follow (a constant rate about a pivot and a constant velocity,
+    both in a time window) also says so in :meth:`kernel_row`; any other runs on the numpy engine.
+    """
 
     pivot = np.zeros(2)
+
+    def kernel_row(self) -> np.ndarray | None:
+        r"""The motion as the compiled kernels' row ``[pivot_x, pivot_y, rate, v_x, v_y, start, stop]`` (7,), or None.
+
+        With :math:`\tau = \mathrm{clip}(t, start, stop) - start` the kernels turn the wall by
+        :math:`\phi = rate\,\tau` about the pivot and shift it by :math:`\mathbf u = \mathbf v\,\tau`
+        (:func:`granular.engine.kernels.place_walls`), moving at ``rate`` and ``v`` inside
+        ``[start, stop)`` and at rest outside. A motion whose :meth:`angle`, :meth:`omega`,
+        :meth:`shift` and :meth:`shift_velocity` are exactly these returns its row; None (the
+        default) means it is not of that form and runs on the numpy engine (:func:`kernel_row_of`).
+
+        >>> Motion().kernel_row() is None
+        True
+        """
+        return None
 
     def angle(self, t: float) -> float:
         """Rotation angle :math:`\\phi(t)` [rad]."""
@@ -96,6 +115,14 @@ class Static(Motion):
     @property
     def is_static(self) -> bool:
         return True
+
+    def kernel_row(self) -> np.ndarray:
+        """No turn, no shift: ``[0, 0, 0, 0, 0, 0, inf]`` (see :meth:`Motion.kernel_row`).
+
+        >>> Static().kernel_row().tolist()
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, inf]
+        """
+        return np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, math.inf])
 
     def __repr__(self):
         return "Static()"
@@ -159,6 +186,14 @@ class Translation(Motion):
     def shift_velocity(self, t):
         return self.velocity.copy() if self.start <= t < self.stop else np.zeros(2)
 
+    def kernel_row(self) -> np.ndarray:
+        """``[0, 0, 0, v_x, v_y, start, stop]`` (see :meth:`Motion.kernel_row`).
+
+        >>> Translation(velocity=(0.5, 0.0), stop=2.0).kernel_row().tolist()
+        [0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 2.0]
+        """
+        return np.array([0.0, 0.0, 0.0, self.velocity[0], self.velocity[1], self.start, self.stop])
+
     def __repr__(self):
         return f"Translation(velocity={self.velocity.tolist()}, start={self.start}, stop={self.stop})"
 
@@ -183,5 +218,64 @@ class Rotation(Motion):
     def omega(self, t):
         return self.rate if self.start <= t < self.stop else 0.0
 
+    def kernel_row(self) -> np.ndarray:
+        """``[pivot_x, pivot_y, rate, 0, 0, start, stop]`` (see :meth:`Motion.kernel_row`).
+
+        >>> Rotation(pivot=(1.0, 0.0), rate=-0.1).kernel_row().tolist()
+        [1.0, 0.0, -0.1, 0.0, 0.0, 0.0, inf]
+        """
+        return np.array([self.pivot[0], self.pivot[1], self.rate, 0.0, 0.0, self.start, self.stop])
+
     def __repr__(self):
         return f"Rotation(pivot={self.pivot.tolist()}, rate={self.rate}, start={self.start}, stop={self.stop})"
+
+
+#: what a motion computes: a class that overrides one of them below the class that writes its
+#: :meth:`Motion.kernel_row` may move differently from that row (see :func:`kernel_row_of`)
+MOTION_METHODS = ("angle", "omega", "shift", "shift_velocity", "is_static", "to_world", "to_wall", "velocity_at",
+                  "direction")
+
+
+def kernel_row_of(motion) -> np.ndarray | str:
+    """The motion's :meth:`Motion.kernel_row` if it describes the motion, else a str saying why not (the rule and the fix).
+
+    The compiled engine moves a wall by this row and by nothing else. The row describes the motion when
+    the class that writes ``kernel_row`` is the class (or a subclass of the class) that writes each of
+    :data:`MOTION_METHODS`: a subclass of :class:`Rotation` that changes :meth:`~Motion.angle` without a
+    row of its own does not run compiled as the rotation it no longer is.
+
+    Example
+    -------
+    >>> kernel_row_of(Translation(velocity=(1.0, 0.0))).tolist()
+    [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, inf]
+    >>> class Wobble(Rotation):
+    ...     def angle(self, t):
+    ...         return 0.1 * math.sin(t)
+    >>> print(kernel_row_of(Wobble(pivot=(0.0, 0.0), rate=0.1)))
+    Wobble overrides angle but inherits kernel_row() from Rotation, which then need not describe it; write Wobble.kernel_row() (the [pivot_x, pivot_y, rate, v_x, v_y, start, stop] it moves by, or None if it is not of that form)
+    """
+    cls = type(motion)
+    name = cls.__name__
+
+    def owner(attr):
+        for k in cls.__mro__:
+            if attr in vars(k):
+                return k
+        return None
+    home = owner("kernel_row")
+    if home is None or home is Motion:
+        return f"{name} writes no kernel_row() (a rate about a pivot and a velocity in a time window)"
+    for method in MOTION_METHODS:
+        where = owner(method)
+        if where is not None and where is not home and issubclass(where, home):
+            return (f"{where.__name__} overrides {method} but inherits kernel_row() from {home.__name__}, which then "
+                    f"need not describe it; write {where.__name__}.kernel_row() (the [pivot_x, pivot_y, rate, v_x, v_y, "
+                    "start, stop] it moves by, or None if it is not of that form)")
+    row = motion.kernel_row()
+    if row is None:
+        return f"{name}.kernel_row() gives None (it is not a rate about a pivot and a velocity in a time window)"
+    row = np.asarray(row, dtype=np.float64)
+    if row.shape != (7,) or np.isnan(row).any():
+        return (f"{name}.kernel_row() must give 7 numbers [pivot_x, pivot_y, rate, v_x, v_y, start, stop], got "
+                f"{row.tolist()!r:.80}")
+    return row

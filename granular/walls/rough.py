@@ -9,7 +9,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import GranularError, check_array, check_positive
 from ..grains.base import LENGTH_RANGE
-from .base import Wall, WallGeometry, check_coordinates
+from .base import Wall, WallGeometry, WallPrimitives, check_coordinates
 
 __all__ = ["SphereWall", "RoughWall", "MAX_ELEMENTS"]
 
@@ -97,6 +97,14 @@ class SphereWall(Wall):
         px = xs + nx * (r - 0.5 * overlap)
         py = ys + ny * (r - 0.5 * overlap)
         return WallGeometry(nx, ny, d, overlap, rj, px, py)
+
+    def primitives(self) -> WallPrimitives:
+        """The spheres, element ``k`` at ``centers[k]`` with radius ``radii[k]``: how the compiled engine runs the wall.
+
+        >>> SphereWall([[0.0, 0.0], [1.0, 0.0]], 0.5).primitives().radii.tolist()
+        [0.25, 0.25]
+        """
+        return WallPrimitives(centers=self.centers, radii=self.radii)
 
     def reach(self):
         p = self.motion.pivot
