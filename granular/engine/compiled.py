@@ -321,7 +321,7 @@ def wall_problems(walls) -> list[str]:
     ...     def angle(self, t):
     ...         return 0.0
     >>> print(wall_problems([FlatWall((0, 0), (1, 0), name="floor"), FlatWall((0, 0), (0, 1), motion=Sway())])[0])
-    wall 'FlatWall' has a motion of type Sway with no compiled kernel: Sway writes no kernel_row() (a rate about a pivot and a velocity in a time window); give it one (docs/concepts/walls.md, 'Running a wall compiled'), or run engine='numpy'
+    wall 'FlatWall' has a motion of type Sway with no compiled kernel: Sway writes no kernel_row() (a rate about a pivot and a velocity in a time window); the compiled engine moves walls by such rows (docs/concepts/walls.md, 'Running a wall compiled'), or run engine='numpy'
     """
     from ..walls import kernel_row_of, primitives_of
     why = []
@@ -337,7 +337,8 @@ def wall_problems(walls) -> list[str]:
         row = kernel_row_of(w.motion)
         if isinstance(row, str):
             why.append(f"wall {w.name!r} has a motion of type {type(w.motion).__name__} with no compiled kernel: {row}; "
-                       "give it one (docs/concepts/walls.md, 'Running a wall compiled'), or run engine='numpy'")
+                       "the compiled engine moves walls by such rows (docs/concepts/walls.md, 'Running a wall "
+                       "compiled'), or run engine='numpy'")
     return why
 
 

@@ -1029,6 +1029,8 @@ def check_restart_bit_exact(case: _Case) -> dict:
         classes = {"UserFlatWall": UserFlatWall, "ScalarSpringDashpot": ScalarSpringDashpot}
         if case.law_class is not None:
             classes[case.law_class.__name__] = case.law_class
+        for piece in [*first.walls, *(w.motion for w in first.walls), first.law, first.integrator]:
+            classes.setdefault(type(piece).__name__, type(piece))     # (a scene's own classes, by name)
         resumed = load_checkpoint(path, classes=classes)
     if getattr(resumed, "engine", case.engine) != case.engine:
         resumed.engine = case.engine                      # continue with the engine under test
@@ -1063,7 +1065,7 @@ ENGINE_CHECKS = {
 
 
 def check_engine(engine: str = "numpy", *, seeds=(0, 1), rtol: float = 1e-12, steps: int = 60,
-                 skip: tuple[str, ...] = (), law=None, max_overlap: float = 0.5) -> dict:
+                 skip: tuple[str, ...] = (), law=None, max_overlap: float = 0.5, scenes=None) -> dict:
     r"""Run every engine check on every scene of :func:`engine_scenes` for each seed.
 
     Parameters
@@ -1089,6 +1091,12 @@ def check_engine(engine: str = "numpy", *, seeds=(0, 1), rtol: float = 1e-12, st
         reference. Default: the shipped scenes of :func:`engine_scenes`, ``contact-sweep`` among them.
     max_overlap : float
         Deepest overlap of ``contact-sweep``, a fraction of the radius (default 0.5, the simulation's).
+    scenes : list of (str, callable), optional
+        Scenes of your own instead: ``(name, factory)`` pairs, ``factory(engine)`` a new
+        :class:`~granular.Simulation` on that engine (``seeds`` then only label the runs), e.g. a scene
+        with a wall of your own, so that ``check_engine("compiled", scenes=[("hopper", make)])`` compares
+        its compiled run with the reference. The classes of its walls, motions, law and integrator are
+        passed to :func:`~granular.checkpoint.load_checkpoint` by ``restart_bit_exact``.
 
     Returns
     -------
@@ -1123,9 +1131,13 @@ def check_engine(engine: str = "numpy", *, seeds=(0, 1), rtol: float = 1e-12, st
     report = {"engine": engine, "seeds": [int(s) for s in seeds], "steps": int(steps), "rtol": rtol,
               "checks": names, "scenes": {}, "skipped": {}}
     for seed in report["seeds"]:
-        scenes = engine_scenes(seed, max_overlap=max_overlap) if law is None else \
-            [("contact-sweep", contact_sweep(law, max_overlap=max_overlap, seed=seed))]
-        for scene, factory in scenes:
+        if scenes is not None:
+            chosen = list(scenes)
+        elif law is None:
+            chosen = engine_scenes(seed, max_overlap=max_overlap)
+        else:
+            chosen = [("contact-sweep", contact_sweep(law, max_overlap=max_overlap, seed=seed))]
+        for scene, factory in chosen:
             label = f"{scene}[{seed}]"
             why = _cannot_run(engine, factory)
             if why:
