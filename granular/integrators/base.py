@@ -81,8 +81,10 @@ class KernelScheme:
         ``"gear"`` (Gear's predictor-corrector on the scaled derivatives :math:`r_k`, see
         :class:`~granular.integrators.GearPredictorCorrector`).
     predictor : (K, K) array_like, optional
-        Gear only: the predictor matrix, :math:`r^p_j = \sum_k P_{jk} r_k` (the Pascal triangle
-        :math:`P_{jk} = \binom{k}{j}` for a Taylor step), ``K = order + 1``.
+        Gear only: the upper-triangular predictor matrix, :math:`r^p_j = \sum_{k \ge j} P_{jk} r_k` (the
+        Pascal triangle :math:`P_{jk} = \binom{k}{j}` for a Taylor step), ``K = order + 1``; the kernels start
+        the history as :meth:`GearPredictorCorrector.step <granular.integrators.GearPredictorCorrector.step>`
+        does (:math:`r_0 = q`, :math:`r_1 = v\Delta t`, :math:`r_2 = a\Delta t^2/2`, the rest zero).
     corrector : (K,) array_like, optional
         Gear only: the corrector coefficients :math:`c_k`, :math:`r_k = r^p_k + c_k(a\,\Delta t^2/2 - r^p_2)`.
 
@@ -118,6 +120,9 @@ class KernelScheme:
                      or not (np.isfinite(p).all() and np.isfinite(c).all())):
             raise GranularError(f"KernelScheme: Gear's corrector must be K >= 3 finite numbers and its predictor a "
                                 f"finite (K, K) matrix, got shapes {c.shape} and {p.shape}")
+        if gear and np.any(np.tril(p, -1) != 0.0):
+            raise GranularError("KernelScheme: Gear's predictor must be upper triangular (the kernels predict r_j from "
+                                f"the r_k with k >= j), got {p.tolist()!r:.80}; a Taylor step's Pascal triangle is")
         self.method, self.predictor, self.corrector = method, p, c
 
     @property
