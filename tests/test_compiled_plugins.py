@@ -439,3 +439,31 @@ def test_compiled_names_no_wall_motion_or_integrator_class():
         elif isinstance(node, ast.alias):
             used.add(node.asname or node.name.split(".")[-1])
     assert classes and not (used & classes), sorted(used & classes)
+
+
+# ================================================================ granular.testing.check_wall
+class Shifted(FlatWall):
+    """Writes its geometry and its primitives in one class (so primitives_of accepts it), but they disagree:
+    the geometry is that of the segment moved up by 0.1."""
+
+    def geometry(self, site, element, x, y, radius, t):
+        return super().geometry(site, element, x, y - 0.1, radius, t)
+
+    def primitives(self):
+        return FlatWall.primitives(self)
+
+
+def test_check_wall_passes_the_builtin_and_user_walls_and_catches_a_disagreement():
+    from granular.errors import ConformanceError
+    from granular.testing import check_wall
+    turning = Rotation(pivot=(0.5, -0.5), rate=0.4)
+    for wall in (FlatWall((-2.0, 0.0), (3.0, 1.0), motion=turning), RoughWall((0.0, 0.0), (6.0, 0.0), diameter=0.5,
+                                                                             motion=Translation(velocity=(0.2, 0.1))),
+                 VHopper(1.2, 4.0, 55.0, motion=turning), LippedHopper(1.2, 4.0, 55.0, lip=0.4, motion=turning),
+                 Drum(4.0, 60, 0.5, motion=turning)):
+        report = check_wall(wall)
+        assert report["runs_compiled"] and report["pairs"] > 50 and report["geometry_error"] < 1e-12, report
+    numpy_only = check_wall(Bumpy((0.0, 0.0), (4.0, 0.0)))
+    assert not numpy_only["runs_compiled"] and numpy_only["why"].startswith("Bumpy overrides geometry")
+    with pytest.raises(ConformanceError, match="from the wall and .* from its primitives"):
+        check_wall(Shifted((0.0, 0.0), (4.0, 0.0)))
