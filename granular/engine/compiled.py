@@ -29,7 +29,7 @@ What has a kernel
   removed walls;
 * integrators: every integrator whose :meth:`~granular.integrators.Integrator.kernel_scheme` names one of
   the kernels' schemes (:data:`~granular.integrators.KERNEL_SCHEMES`: velocity Verlet, symplectic and
-  explicit Euler, Gear's predictor-corrector of any order with its corrector coefficients;
+  explicit Euler, Gear's predictor-corrector with its predictor and corrector coefficients;
   :func:`~granular.integrators.kernel_scheme_of`): the built-in ones;
 * boundaries: :class:`~granular.boundaries.Periodic` (serial and threaded) and
   :class:`~granular.boundaries.LeesEdwards` (sliding images: the serial kernels; a run asking for more
@@ -41,15 +41,15 @@ Anything else (a law without a kernel, a wall, motion or integrator that does no
 kernels' terms, a subclass that changes its parent's geometry, motion or step without saying it anew,
 :class:`~granular.RollingResistance` around a :class:`~granular.MaterialTable`, a material pair
 that touches but has no law in the table) runs on the numpy engine under ``engine="auto"``;
-``engine="compiled"`` refuses it and names the piece, the rule and the fix. :meth:`granular.Simulation.engine_report`
-says which engine ran and why.
+``engine="compiled"`` refuses it and names the piece, the rule and the fix.
+:meth:`granular.Simulation.engine_report` says which engine ran and why.
 
-No law, wall, motion or integrator is named here: each is asked through its contract. A law becomes a *slot* of a small table (``lc`` the kind of kernel, ``lp`` the
-parameters, ``roll`` the rolling couple, see :mod:`granular.engine.loop`): :func:`law_slot` turns one
-law (its rolling resistance unwrapped) into a slot, and :func:`law_table` a whole scene's law into the
-kernels (kinds), the slots, the table of slots by material pair and the per-site and per-wall
-material indices; :func:`granular.engine.loop_builder.contact_loop` builds the loop for those kernels
-(:attr:`CompiledEngine.loop`).
+No law, wall, motion or integrator is named here: each is asked through its contract. A law becomes a
+*slot* of a small table (``lc`` the kind of kernel, ``lp`` the parameters, ``roll`` the rolling couple, see
+:mod:`granular.engine.loop`): :func:`law_slot` turns one law (its rolling resistance unwrapped) into a slot,
+and :func:`law_table` a whole scene's law into the kernels (kinds), the slots, the table of slots by
+material pair and the per-site and per-wall material indices; :func:`granular.engine.loop_builder.contact_loop`
+builds the loop for those kernels (:attr:`CompiledEngine.loop`).
 
 It implements the :class:`~granular.engine.base.Engine` contract: :meth:`CompiledEngine.advance` is
 one compiled call of many steps (the driver, :meth:`granular.Simulation.run`, calls it up to its
@@ -84,7 +84,6 @@ True
 from __future__ import annotations
 
 import functools
-import math
 import time
 import warnings
 
@@ -320,8 +319,9 @@ def wall_problems(walls) -> list[str]:
     >>> class Sway(Motion):                       # a motion of its own, with no kernel row
     ...     def angle(self, t):
     ...         return 0.0
-    >>> print(wall_problems([FlatWall((0, 0), (1, 0), name="floor"), FlatWall((0, 0), (0, 1), motion=Sway())])[0])
-    wall 'FlatWall' has a motion of type Sway with no compiled kernel: Sway writes no kernel_row() (a rate about a pivot and a velocity in a time window); the compiled engine moves walls by such rows (docs/concepts/walls.md, 'Running a wall compiled'), or run engine='numpy'
+    >>> print(wall_problems([FlatWall((0, 0), (1, 0), name="floor"), FlatWall((0, 0), (0, 1), motion=Sway(),
+    ...                                                                                  name="side")])[0])
+    wall 'side' has a motion of type Sway with no compiled kernel: Sway writes no kernel_row() (a rate about a pivot and a velocity in a time window); the compiled engine moves walls by such rows (docs/concepts/walls.md, 'Running a wall compiled'), or run engine='numpy'
     """
     from ..walls import kernel_row_of, primitives_of
     why = []
