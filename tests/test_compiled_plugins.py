@@ -467,3 +467,30 @@ def test_check_wall_passes_the_builtin_and_user_walls_and_catches_a_disagreement
     assert not numpy_only["runs_compiled"] and numpy_only["why"].startswith("Bumpy overrides geometry")
     with pytest.raises(ConformanceError, match="from the wall and .* from its primitives"):
         check_wall(Shifted((0.0, 0.0), (4.0, 0.0)))
+
+
+class KickDrift(Integrator):
+    """A user's symplectic Euler written from scratch, which says it is the kernels' ``"symplectic-euler"``."""
+
+    name, accuracy_order, symplectic, evaluations_per_step = "kick-drift", 1, True, 1
+
+    def step(self, dynamics, dt):
+        dynamics.v += dt * dynamics.acceleration(dynamics.q, dynamics.v, dynamics.t)
+        dynamics.q += dt * dynamics.v
+        dynamics.t += dt
+
+    def kernel_scheme(self):
+        return KernelScheme("symplectic-euler")
+
+
+@needs_numba
+def test_a_user_integrator_that_names_a_scheme_runs_compiled_as_that_scheme():
+    floor = lambda: FlatWall((-3.0, 0.0), (3.0, 0.0), name="floor")
+    mine = _floor_scene("compiled", floor(), integrator=KickDrift())
+    builtin = _floor_scene("compiled", floor(), integrator=SymplecticEuler())
+    on_numpy = _floor_scene("numpy", floor(), integrator=KickDrift())
+    for sim in (mine, builtin, on_numpy):
+        sim.run(steps=400)
+    assert mine.engine_report()["engine"] == "compiled"
+    assert np.array_equal(mine.state.q, builtin.state.q)          # the kernels' scheme, bit for bit
+    assert np.max(np.abs(mine.state.q - on_numpy.state.q)) < 1e-10   # and its own steps, to rounding
