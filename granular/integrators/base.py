@@ -52,6 +52,7 @@ A complete integrator (symplectic Euler) in a dozen lines:
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 from contextlib import contextmanager
 from typing import Protocol, runtime_checkable
@@ -297,6 +298,31 @@ class Integrator(ABC):
         return f"{type(self).__name__}()"
 
 
+@functools.lru_cache(maxsize=None)
+def _scheme_rule(cls, method: str) -> str:
+    """Why the class's schemes cannot describe its steps (the rule of :func:`kernel_scheme_of`) with the hand-over
+    methods of scheme ``method`` ("": only whether it writes one and ``step``), or ""; once a class and scheme."""
+    def owner(attr):
+        for k in cls.__mro__:
+            if attr in vars(k):
+                return k
+        return None
+    home = owner("kernel_scheme")
+    if home is None or home is Integrator:
+        return (f"{cls.__name__} writes no kernel_scheme() (the compiled kernels step "
+                f"{', '.join(sorted(KERNEL_SCHEMES))} only)")
+    for name in ("step",) + KERNEL_SCHEMES.get(method, ()):
+        where = owner(name)
+        if where is None:
+            return (f"{cls.__name__} has no {name}(), which the {method!r} scheme hands its history across "
+                    "engines with")
+        if where is not home and issubclass(where, home):
+            return (f"{where.__name__} overrides {name} but inherits kernel_scheme() from {home.__name__}, which then "
+                    f"need not describe its steps; write {where.__name__}.kernel_scheme() (a KernelScheme if it steps "
+                    "as one of the kernels' schemes, else None)")
+    return ""
+
+
 def kernel_scheme_of(integrator) -> KernelScheme | str:
     """The integrator's :meth:`Integrator.kernel_scheme` if it describes its steps, else a str saying why not.
 
@@ -318,30 +344,16 @@ def kernel_scheme_of(integrator) -> KernelScheme | str:
     >>> print(kernel_scheme_of(Damped()))
     Damped overrides step but inherits kernel_scheme() from VelocityVerlet, which then need not describe its steps; write Damped.kernel_scheme() (a KernelScheme if it steps as one of the kernels' schemes, else None)
     """
-    cls = type(integrator)
-    name = cls.__name__
-
-    def owner(attr):
-        for k in cls.__mro__:
-            if attr in vars(k):
-                return k
-        return None
-    home = owner("kernel_scheme")
-    if home is None or home is Integrator:
-        return (f"{name} writes no kernel_scheme() (the compiled kernels step {', '.join(sorted(KERNEL_SCHEMES))} "
-                "only)")
+    name = type(integrator).__name__
+    why = _scheme_rule(type(integrator), "")
+    if why:
+        return why
     scheme = integrator.kernel_scheme()
     if scheme is None:
         return f"{name}.kernel_scheme() gives None (it steps as none of the compiled kernels' schemes)"
     if not isinstance(scheme, KernelScheme):
         return f"{name}.kernel_scheme() must return a KernelScheme or None, got {type(scheme).__name__}"
-    for method in ("step",) + KERNEL_SCHEMES[scheme.method]:
-        where = owner(method)
-        if where is None:
-            return (f"{name} has no {method}(), which the {scheme.method!r} scheme hands its history across "
-                    "engines with")
-        if where is not home and issubclass(where, home):
-            return (f"{where.__name__} overrides {method} but inherits kernel_scheme() from {home.__name__}, which then "
-                    f"need not describe its steps; write {where.__name__}.kernel_scheme() (a KernelScheme if it steps "
-                    "as one of the kernels' schemes, else None)")
+    why = _scheme_rule(type(integrator), scheme.method)
+    if why:
+        return why
     return scheme

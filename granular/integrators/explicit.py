@@ -47,6 +47,9 @@ from .base import Dynamics, Integrator, KernelScheme
 __all__ = ["ExplicitEuler", "SymplecticEuler"]
 
 
+_EXPLICIT, _SYMPLECTIC = KernelScheme("explicit-euler"), KernelScheme("symplectic-euler")
+
+
 def _check_flag(owner: str, name: str, value) -> bool:
     """Return ``bool(value)`` for a bool, else raise :class:`GranularError`."""
     if not isinstance(value, (bool, np.bool_)):
@@ -141,7 +144,7 @@ class ExplicitEuler(Integrator):
 
     def kernel_scheme(self) -> KernelScheme:
         """The kernels' ``"explicit-euler"`` (see :meth:`Integrator.kernel_scheme`)."""
-        return KernelScheme("explicit-euler")
+        return _EXPLICIT
 
     def step(self, dynamics: Dynamics, dt: float) -> None:
         """Advance ``dynamics`` by ``dt``: ``q += v dt`` (old ``v``), ``v += a(q_old, v_old, t) dt``."""
@@ -233,7 +236,7 @@ class SymplecticEuler(Integrator):
 
     def kernel_scheme(self) -> KernelScheme:
         """The kernels' ``"symplectic-euler"`` (see :meth:`Integrator.kernel_scheme`)."""
-        return KernelScheme("symplectic-euler")
+        return _SYMPLECTIC
 
     def step(self, dynamics: Dynamics, dt: float) -> None:
         """Advance ``dynamics`` by ``dt``: ``v += a(q, v, t) dt``, then ``q += v_new dt``."""

@@ -279,7 +279,9 @@ class GearPredictorCorrector(Integrator):
         >>> GearPredictorCorrector(order=4).kernel_scheme().corrector.shape
         (5,)
         """
-        return KernelScheme("gear", predictor=self._pascal, corrector=self._c)
+        if getattr(self, "_scheme", None) is None:          # (made once: the order is fixed at construction)
+            self._scheme = KernelScheme("gear", predictor=self._pascal, corrector=self._c)
+        return self._scheme
 
     @property
     def scaled_derivatives(self) -> np.ndarray | None:

@@ -24,6 +24,8 @@ from .explicit import _check_flag, _workspace
 
 __all__ = ["VelocityVerlet"]
 
+_SCHEME = KernelScheme("velocity-verlet")
+
 
 class VelocityVerlet(Integrator):
     r"""Velocity Verlet (kick-drift-kick leapfrog) with a cached acceleration.
@@ -138,7 +140,7 @@ class VelocityVerlet(Integrator):
 
     def kernel_scheme(self) -> KernelScheme:
         """The kernels' ``"velocity-verlet"``: the same kick, drift, evaluation and kick (see :meth:`Integrator.kernel_scheme`)."""
-        return KernelScheme("velocity-verlet")
+        return _SCHEME
 
     def reset(self) -> None:
         """Forget the cached acceleration; the next step evaluates ``a(q, v, t)`` afresh."""

@@ -20,6 +20,7 @@ engine builds its kernels' walls from that, so the wall runs compiled as well
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 from numbers import Integral
 
@@ -257,6 +258,22 @@ class WallPrimitives:
 WALL_GEOMETRY_METHODS = ("candidates", "geometry", "n_elements")
 
 
+@functools.lru_cache(maxsize=None)
+def _wall_rule(cls) -> str:
+    """Why the class's primitives cannot describe its walls (the rule of :func:`primitives_of`), or ""; once a class."""
+    home = _owner_of(cls, "primitives")
+    if home is None or home is Wall:
+        return (f"{cls.__name__} writes no primitives() (the fixed spheres and flat segments it is made of, as a "
+                "WallPrimitives)")
+    for method in WALL_GEOMETRY_METHODS:
+        where = _owner_of(cls, method)
+        if where is not None and where is not home and issubclass(where, home):
+            return (f"{where.__name__} overrides {method} but inherits primitives() from {home.__name__}, which then "
+                    f"need not describe its shape; write {where.__name__}.primitives() (its spheres and segments as a "
+                    "WallPrimitives, or None if it has none)")
+    return ""
+
+
 def primitives_of(wall) -> "WallPrimitives | str":
     """The wall's :meth:`Wall.primitives` if they describe it, else a str saying why not (the rule and the fix).
 
@@ -278,18 +295,10 @@ def primitives_of(wall) -> "WallPrimitives | str":
     >>> print(primitives_of(Bumpy((0.0, 0.0), (2.0, 0.0))))
     Bumpy overrides geometry but inherits primitives() from FlatWall, which then need not describe its shape; write Bumpy.primitives() (its spheres and segments as a WallPrimitives, or None if it has none)
     """
-    cls = type(wall)
-    home = _owner_of(cls, "primitives")
-    name = cls.__name__
-    if home is None or home is Wall:
-        return (f"{name} writes no primitives() (the fixed spheres and flat segments it is made of, as a "
-                "WallPrimitives)")
-    for method in WALL_GEOMETRY_METHODS:
-        where = _owner_of(cls, method)
-        if where is not None and where is not home and issubclass(where, home):
-            return (f"{where.__name__} overrides {method} but inherits primitives() from {home.__name__}, which then "
-                    f"need not describe its shape; write {where.__name__}.primitives() (its spheres and segments as a "
-                    "WallPrimitives, or None if it has none)")
+    name = type(wall).__name__
+    why = _wall_rule(type(wall))
+    if why:
+        return why
     prims = wall.primitives()
     if prims is None:
         return f"{name}.primitives() gives None (its shape is not made of fixed spheres and flat segments)"

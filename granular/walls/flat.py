@@ -86,7 +86,9 @@ class FlatWall(Wall):
         >>> FlatWall((1.0, 0.0), (4.0, 0.0)).primitives().directions.tolist()
         [[3.0, 0.0]]
         """
-        return WallPrimitives(starts=self.start[None, :], directions=(self.end - self.start)[None, :])
+        if getattr(self, "_primitives", None) is None:      # (made once: the segment is fixed at construction)
+            self._primitives = WallPrimitives(starts=self.start[None, :], directions=(self.end - self.start)[None, :])
+        return self._primitives
 
     def reach(self):
         p = self.motion.pivot

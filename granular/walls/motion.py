@@ -21,6 +21,7 @@ Example
 
 from __future__ import annotations
 
+import functools
 import math
 from numbers import Real
 
@@ -236,6 +237,26 @@ MOTION_METHODS = ("angle", "omega", "shift", "shift_velocity", "is_static", "to_
                   "direction")
 
 
+@functools.lru_cache(maxsize=None)
+def _motion_rule(cls) -> str:
+    """Why the class's kernel rows cannot describe its motions (the rule of :func:`kernel_row_of`), or ""; once a class."""
+    def owner(attr):
+        for k in cls.__mro__:
+            if attr in vars(k):
+                return k
+        return None
+    home = owner("kernel_row")
+    if home is None or home is Motion:
+        return f"{cls.__name__} writes no kernel_row() (a rate about a pivot and a velocity in a time window)"
+    for method in MOTION_METHODS:
+        where = owner(method)
+        if where is not None and where is not home and issubclass(where, home):
+            return (f"{where.__name__} overrides {method} but inherits kernel_row() from {home.__name__}, which then "
+                    f"need not describe it; write {where.__name__}.kernel_row() (the [pivot_x, pivot_y, rate, v_x, v_y, "
+                    "start, stop] it moves by, or None if it is not of that form)")
+    return ""
+
+
 def kernel_row_of(motion) -> np.ndarray | str:
     """The motion's :meth:`Motion.kernel_row` if it describes the motion, else a str saying why not (the rule and the fix).
 
@@ -254,23 +275,10 @@ def kernel_row_of(motion) -> np.ndarray | str:
     >>> print(kernel_row_of(Wobble(pivot=(0.0, 0.0), rate=0.1)))
     Wobble overrides angle but inherits kernel_row() from Rotation, which then need not describe it; write Wobble.kernel_row() (the [pivot_x, pivot_y, rate, v_x, v_y, start, stop] it moves by, or None if it is not of that form)
     """
-    cls = type(motion)
-    name = cls.__name__
-
-    def owner(attr):
-        for k in cls.__mro__:
-            if attr in vars(k):
-                return k
-        return None
-    home = owner("kernel_row")
-    if home is None or home is Motion:
-        return f"{name} writes no kernel_row() (a rate about a pivot and a velocity in a time window)"
-    for method in MOTION_METHODS:
-        where = owner(method)
-        if where is not None and where is not home and issubclass(where, home):
-            return (f"{where.__name__} overrides {method} but inherits kernel_row() from {home.__name__}, which then "
-                    f"need not describe it; write {where.__name__}.kernel_row() (the [pivot_x, pivot_y, rate, v_x, v_y, "
-                    "start, stop] it moves by, or None if it is not of that form)")
+    name = type(motion).__name__
+    why = _motion_rule(type(motion))
+    if why:
+        return why
     row = motion.kernel_row()
     if row is None:
         return f"{name}.kernel_row() gives None (it is not a rate about a pivot and a velocity in a time window)"

@@ -104,7 +104,9 @@ class SphereWall(Wall):
         >>> SphereWall([[0.0, 0.0], [1.0, 0.0]], 0.5).primitives().radii.tolist()
         [0.25, 0.25]
         """
-        return WallPrimitives(centers=self.centers, radii=self.radii)
+        if getattr(self, "_primitives", None) is None:      # (made once: the spheres are fixed at construction)
+            self._primitives = WallPrimitives(centers=self.centers, radii=self.radii)
+        return self._primitives
 
     def reach(self):
         p = self.motion.pivot
