@@ -42,9 +42,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import GranularError
-from .base import Dynamics, Integrator
+from .base import Dynamics, Integrator, KernelScheme
 
 __all__ = ["ExplicitEuler", "SymplecticEuler"]
+
+
+_EXPLICIT, _SYMPLECTIC = KernelScheme("explicit-euler"), KernelScheme("symplectic-euler")
 
 
 def _check_flag(owner: str, name: str, value) -> bool:
@@ -139,6 +142,10 @@ class ExplicitEuler(Integrator):
         self._dv: np.ndarray | None = None
         self._dq: np.ndarray | None = None
 
+    def kernel_scheme(self) -> KernelScheme:
+        """The kernels' ``"explicit-euler"`` (see :meth:`Integrator.kernel_scheme`)."""
+        return _EXPLICIT
+
     def step(self, dynamics: Dynamics, dt: float) -> None:
         """Advance ``dynamics`` by ``dt``: ``q += v dt`` (old ``v``), ``v += a(q_old, v_old, t) dt``."""
         q, v = dynamics.q, dynamics.v
@@ -226,6 +233,10 @@ class SymplecticEuler(Integrator):
 
     def __init__(self) -> None:
         self._tmp: np.ndarray | None = None
+
+    def kernel_scheme(self) -> KernelScheme:
+        """The kernels' ``"symplectic-euler"`` (see :meth:`Integrator.kernel_scheme`)."""
+        return _SYMPLECTIC
 
     def step(self, dynamics: Dynamics, dt: float) -> None:
         """Advance ``dynamics`` by ``dt``: ``v += a(q, v, t) dt``, then ``q += v_new dt``."""
