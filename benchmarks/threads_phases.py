@@ -12,6 +12,8 @@ threaded engine's), with Numba's thread count set around each call:
   ``threads=1`` runs), :func:`granular.engine.parallel.build_lists` (2 threads), grid included;
 * ``seam``: :func:`granular.engine.parallel.seam_tables` for two chunks (only the threaded engine makes
   them; timed at 2 threads, and at 1 for reference);
+* ``build_parallel_1`` (beside the phases): :func:`granular.engine.parallel.build_lists` at one thread, to
+  compare with the serial build on the same state (the serial build shares its algorithm);
 * ``force``: the contact loop, ``loop.forces`` (1 thread) and ``loop.threaded_forces`` (2 threads);
 * ``integration``: a velocity-Verlet step boundary without forces: ``_accelerate`` (second half kick),
   ``kick_drift``, ``place_sites`` serially (1 thread), the fused :func:`granular.engine.parallel.close_and_open`
@@ -143,6 +145,9 @@ def phases(sim, calls: int, threads: int = 2) -> dict:
                 res["seam"] = {"median": 0.0, "min": 0.0}
                 res["seam_1"] = _timed(lambda: P.seam_tables(start, J, c.sb, nb, threads, x, c.rad, c.E, c.er, c.fA,
                                                              c.fE, box), calls)
+                res["build_parallel_1"] = _timed(lambda: P.build_lists(x, c.rad, c.sb, c.fixed, c.any_fixed, skin, c.E,
+                                                                       c.er, c.fA, c.fE, start, J, H, box,
+                                                                       *((1,) if parts else ())), calls)
             out[th] = res
     finally:
         numba.set_num_threads(old)
@@ -211,6 +216,8 @@ def main(argv=None) -> dict:
             print(f"N={n} step {sim.state.step}: {builds} builds in {seg} steps, probe {probe:.2f}; "
                   + "; ".join(f"{name} {p1[name]['median'] * 1e6:.0f} / {p2[name]['median'] * 1e6:.0f} us"
                               for name in PHASES), flush=True)
+            print(f"    build on 1 thread: kernels.build_lists {p1['build']['median'] * 1e6:.0f} us, "
+                  f"parallel.build_lists {p1['build_parallel_1']['median'] * 1e6:.0f} us (medians)", flush=True)
         model = {}
         for th in ("1", str(a.threads)):
             m = {name: 0.0 for name in PHASES}
