@@ -47,7 +47,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["box_axes", "grid_frame", "site_grid", "threaded_grid"]
+__all__ = ["box_axes", "grid_frame", "point_cell", "serial_grid", "site_grid", "span_of", "threaded_grid"]
 
 
 @njit(cache=True)
@@ -130,37 +130,100 @@ def grid_frame(x0, y0, x1, y1, cell, max_cells, box):
     return x0, y0, cx_, cy_, nx, ny
 
 
-@njit(cache=True, parallel=True)
-def threaded_grid(p, n, cell, max_cells, box, parts):
-    """The cell grid of the ``n`` points ``p`` (n, 2), binned on ``parts`` threads: ``(x0, y0, cell_x, cell_y, nx, ny,
-    start, items)``.
+@njit(cache=True, inline="always")
+def span_of(p, a0, a1):
+    """The bounds ``(x0, y0, x1, y1)`` of the points ``p[a0:a1]`` (``inf, inf, -inf, -inf`` for none): pass 1 of the
+    grid, on one slice (:func:`serial_grid` the whole array, :func:`threaded_grid` one part's slice)."""
+    x0 = np.inf
+    y0 = np.inf
+    x1 = -np.inf
+    y1 = -np.inf
+    for a in range(a0, a1):
+        x0 = min(x0, p[a, 0])
+        y0 = min(y0, p[a, 1])
+        x1 = max(x1, p[a, 0])
+        y1 = max(y1, p[a, 1])
+    return x0, y0, x1, y1
 
-    The grid of :func:`granular.engine.kernels._grid` (``box`` None; then ``cell_x == cell_y``) or of
-    :func:`granular.engine.kernels._pgrid` (a periodic ``box``), the same numbers and arrays element for
-    element: ``start`` (nx ny + 1,) int64, the cell ``c = cy nx + cx`` holding the points
-    ``items[start[c]:start[c + 1]]`` (int64) in ascending order. ``parts`` (at least 1; the thread count
-    of the caller) changes only who does the work (see the module's text for the passes).
+
+@njit(cache=True, inline="always")
+def point_cell(px_, py_, x0, y0, cx_, cy_, nx, ny, box, perx, pery):
+    r"""The cell ``cy nx + cx`` of the point ``(px_, py_)`` in the grid of frame ``(x0, y0, cx_, cy_, nx, ny)``.
+
+    Without a ``box`` (None): :math:`c_x = \mathrm{int}((p_x - x_0)/c)`, clipped to ``[0, nx)`` (and :math:`c_y`); with a
+    periodic ``box`` the floor, taken modulo ``nx`` along a periodic axis (``perx``, ``pery``: a site outside the
+    box falls in its image's cell), clipped along the others. The one copy of these expressions: the serial and
+    the threaded grid both call it, so the same cells to the bit.
+    """
+    if box is None:
+        cx = int((px_ - x0) / cx_)
+        cy = int((py_ - y0) / cy_)
+        cx = min(max(cx, 0), nx - 1)
+        cy = min(max(cy, 0), ny - 1)
+    else:
+        cx = int(math.floor((px_ - x0) / cx_))
+        cy = int(math.floor((py_ - y0) / cy_))
+        cx = cx % nx if perx else min(max(cx, 0), nx - 1)
+        cy = cy % ny if pery else min(max(cy, 0), ny - 1)
+    return cy * nx + cx
+
+
+@njit(cache=True, inline="always")
+def _periodic_flags(box):
+    """``(perx, pery)``: which axes of ``box`` are periodic (False, False without a box)."""
+    if box is None:
+        return False, False
+    return box[4] != 0.0, box[5] != 0.0
+
+
+@njit(cache=True)
+def serial_grid(p, n, cell, max_cells, box):
+    """The cell grid of the ``n`` points ``p`` (n, 2) on one thread: ``(x0, y0, cell_x, cell_y, nx, ny, start, items)``.
+
+    The passes of the module's text one after the other: the bounds (:func:`span_of`), the frame
+    (:func:`grid_frame`), each point's cell (:func:`point_cell`), then a counting sort: the counts per cell,
+    their prefix sum ``start`` (nx ny + 1,) and the scatter of the points in ascending order (``items``, int64).
+    :func:`granular.engine.kernels._grid` (no ``box``) and :func:`granular.engine.kernels._pgrid` (a periodic
+    ``box``) are this function; :func:`threaded_grid` the same passes on threads.
 
     >>> import numpy as np
     >>> p = np.array([[0.1, 0.1], [2.5, 0.2], [0.3, 0.4], [2.9, 2.9]])
-    >>> x0, y0, cx, cy, nx, ny, start, items = threaded_grid(p, 4, 1.0, 100, None, 2)
-    >>> (nx, ny), start[[0, 1, 3]].tolist(), items.tolist()    # cell 0 holds points 0 and 2, cell 2 point 1
+    >>> g = serial_grid(p, 4, 1.0, 100, None)
+    >>> g[4:6], g[6][[0, 1, 3]].tolist(), g[7].tolist()          # cell 0 holds points 0 and 2, cell 2 point 1
     ((3, 3), [0, 2, 3], [0, 2, 1, 3])
     """
-    parts = max(1, parts)
+    x0, y0, x1, y1 = span_of(p, 0, n)
+    if n == 0:
+        x0 = y0 = 0.0
+        x1 = y1 = 0.0
+    x0, y0, cx_, cy_, nx, ny = grid_frame(x0, y0, x1, y1, cell, max_cells, box)   # (the cells' rule, once)
+    perx, pery = _periodic_flags(box)
+    counts = np.zeros(nx * ny + 1, np.int64)
+    cid = np.empty(n, np.int32)            # (a cell index: below 16 n + 64 cells)
+    for a in range(n):
+        c = point_cell(p[a, 0], p[a, 1], x0, y0, cx_, cy_, nx, ny, box, perx, pery)
+        cid[a] = c
+        counts[c + 1] += 1
+    for c in range(nx * ny):
+        counts[c + 1] += counts[c]
+    fill = counts[:-1].copy()
+    items = np.empty(n, np.int64)
+    for a in range(n):                     # ascending point order within each cell
+        c = cid[a]
+        items[fill[c]] = a
+        fill[c] += 1
+    return x0, y0, cx_, cy_, nx, ny, counts, items
+
+
+@njit(cache=True, parallel=True)
+def _parts_span(p, n, parts):
+    """Pass 1 on threads: each of ``parts`` slices' bounds (:func:`span_of`), then their min / max, ``(x0, y0, x1, y1)``
+    (a min or a max is exact in any order; ``0, 0, 0, 0`` for no points)."""
     size = (n + parts - 1) // parts
-    lo = np.full((parts, 2), np.inf)                  # 1. the bounds, a part's slice each
+    lo = np.full((parts, 2), np.inf)
     hi = np.full((parts, 2), -np.inf)
     for t in prange(parts):
-        ax = np.inf
-        ay = np.inf
-        bx = -np.inf
-        by = -np.inf
-        for a in range(min(t * size, n), min((t + 1) * size, n)):
-            ax = min(ax, p[a, 0])
-            ay = min(ay, p[a, 1])
-            bx = max(bx, p[a, 0])
-            by = max(by, p[a, 1])
+        ax, ay, bx, by = span_of(p, min(t * size, n), min((t + 1) * size, n))
         lo[t, 0] = ax
         lo[t, 1] = ay
         hi[t, 0] = bx
@@ -177,28 +240,29 @@ def threaded_grid(p, n, cell, max_cells, box, parts):
     if n == 0:
         x0 = y0 = 0.0
         x1 = y1 = 0.0
-    x0, y0, cx_, cy_, nx, ny = grid_frame(x0, y0, x1, y1, cell, max_cells, box)   # 2. the frame
-    px = False
-    py = False
-    if box is not None:
-        px = box[4] != 0.0
-        py = box[5] != 0.0
-    nc = nx * ny
+    return x0, y0, x1, y1
+
+
+@njit(cache=True, parallel=True)
+def _parts_cells(p, n, x0, y0, cx_, cy_, nx, ny, box, parts):
+    """Pass 3 on threads: each point's cell (:func:`point_cell`), ``cid`` (n,) int32, a slice of points per part."""
+    size = (n + parts - 1) // parts
+    perx, pery = _periodic_flags(box)
     cid = np.empty(n, np.int32)
-    for t in prange(parts):                           # 3. each point's cell (the serial grids' expressions)
+    for t in prange(parts):
         for a in range(min(t * size, n), min((t + 1) * size, n)):
-            if box is None:
-                cx = int((p[a, 0] - x0) / cx_)
-                cy = int((p[a, 1] - y0) / cy_)
-                cx = min(max(cx, 0), nx - 1)
-                cy = min(max(cy, 0), ny - 1)
-            else:
-                cx = int(math.floor((p[a, 0] - x0) / cx_))
-                cy = int(math.floor((p[a, 1] - y0) / cy_))
-                cx = cx % nx if px else min(max(cx, 0), nx - 1)
-                cy = cy % ny if py else min(max(cy, 0), ny - 1)
-            cid[a] = cy * nx + cx
-    step = (nc + parts - 1) // parts                  # 4. part t owns the cells [t step, (t + 1) step)
+            cid[a] = point_cell(p[a, 0], p[a, 1], x0, y0, cx_, cy_, nx, ny, box, perx, pery)
+    return cid
+
+
+@njit(cache=True, parallel=True)
+def _runs_counted(cid, nc, parts):
+    """Pass 4 on threads: part ``t`` owns the cells ``[t step, (t + 1) step)`` and counts its points there, then takes its
+    run's prefix sum. Returns ``(counts, total, step)``: ``counts`` (nc + 1,) each run's running sums (``counts[c + 1]``
+    the points of the run's cells up to ``c``), ``total`` (parts + 1,) the runs' totals summed serially (``total[t]``:
+    the points in the runs before run ``t``). Integers: exact."""
+    n = cid.shape[0]
+    step = (nc + parts - 1) // parts
     counts = np.zeros(nc + 1, np.int64)
     total = np.zeros(parts + 1, np.int64)
     for t in prange(parts):
@@ -214,9 +278,17 @@ def threaded_grid(p, n, cell, max_cells, box, parts):
             total[t + 1] = counts[c1]
     for t in range(parts):                            # the runs before each run
         total[t + 1] += total[t]
+    return counts, total, step
+
+
+@njit(cache=True, parallel=True)
+def _runs_scattered(cid, nc, parts, counts, total, step):
+    """Pass 5 on threads: each part moves its run's ``counts`` up by the runs before it (``counts`` becomes the serial
+    ``start``) and scatters its run's points, read in ascending order (so ascending within a cell). Returns ``items``."""
+    n = cid.shape[0]
     fill = np.empty(max(nc, 1), np.int64)
     items = np.empty(n, np.int64)
-    for t in prange(parts):                           # 5. the offsets, then the scatter in ascending point order
+    for t in prange(parts):
         c0 = min(t * step, nc)
         c1 = min((t + 1) * step, nc)
         base = total[t]
@@ -231,6 +303,34 @@ def threaded_grid(p, n, cell, max_cells, box, parts):
             if c0 <= c < c1:
                 items[fill[c]] = a
                 fill[c] += 1
+    return items
+
+
+@njit(cache=True)
+def threaded_grid(p, n, cell, max_cells, box, parts):
+    """The cell grid of the ``n`` points ``p`` (n, 2), binned on ``parts`` threads: ``(x0, y0, cell_x, cell_y, nx, ny,
+    start, items)``.
+
+    The grid of :func:`serial_grid` (:func:`granular.engine.kernels._grid` with ``box`` None, then ``cell_x ==
+    cell_y``; :func:`granular.engine.kernels._pgrid` with a periodic ``box``), the same numbers and arrays element
+    for element: ``start`` (nx ny + 1,) int64, the cell ``c = cy nx + cx`` holding the points
+    ``items[start[c]:start[c + 1]]`` (int64) in ascending order. ``parts`` (at least 1; the thread count
+    of the caller) changes only who does the work. The passes of the module's text, one helper each:
+    :func:`_parts_span` (1), :func:`grid_frame` (2), :func:`_parts_cells` (3), :func:`_runs_counted` (4),
+    :func:`_runs_scattered` (5).
+
+    >>> import numpy as np
+    >>> p = np.array([[0.1, 0.1], [2.5, 0.2], [0.3, 0.4], [2.9, 2.9]])
+    >>> x0, y0, cx, cy, nx, ny, start, items = threaded_grid(p, 4, 1.0, 100, None, 2)
+    >>> (nx, ny), start[[0, 1, 3]].tolist(), items.tolist()    # cell 0 holds points 0 and 2, cell 2 point 1
+    ((3, 3), [0, 2, 3], [0, 2, 1, 3])
+    """
+    parts = max(1, parts)
+    x0, y0, x1, y1 = _parts_span(p, n, parts)
+    x0, y0, cx_, cy_, nx, ny = grid_frame(x0, y0, x1, y1, cell, max_cells, box)
+    cid = _parts_cells(p, n, x0, y0, cx_, cy_, nx, ny, box, parts)
+    counts, total, step = _runs_counted(cid, nx * ny, parts)
+    items = _runs_scattered(cid, nx * ny, parts, counts, total, step)
     return x0, y0, cx_, cy_, nx, ny, counts, items
 
 

@@ -77,7 +77,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .grid import grid_frame
+from .grid import box_axes, serial_grid
 from .numba_uids import distinct_uids
 
 distinct_uids()         # before anything compiles: ids that differ between processes (see granular.engine.numba_uids)
@@ -355,39 +355,13 @@ def place_sites(q, sb, off, rigid, x, z0, box=None, shear=None):
 
 @njit(cache=True)
 def _grid(p, n, cell, max_cells):
-    """A counting-sort cell grid of the ``n`` points ``p`` (n, 2): (x0, y0, cell, nx, ny, cell_start, items)."""
-    x0 = np.inf
-    y0 = np.inf
-    x1 = -np.inf
-    y1 = -np.inf
-    for a in range(n):
-        x0 = min(x0, p[a, 0])
-        y0 = min(y0, p[a, 1])
-        x1 = max(x1, p[a, 0])
-        y1 = max(y1, p[a, 1])
-    if n == 0:
-        x0 = y0 = 0.0
-        x1 = y1 = 0.0
-    x0, y0, cell, _, nx, ny = grid_frame(x0, y0, x1, y1, cell, max_cells, None)   # (the cells' rule, once)
-    counts = np.zeros(nx * ny + 1, np.int64)
-    cid = np.empty(n, np.int32)            # (a cell index: below 4 n + 64 cells)
-    for a in range(n):
-        cx = int((p[a, 0] - x0) / cell)
-        cy = int((p[a, 1] - y0) / cell)
-        cx = min(max(cx, 0), nx - 1)
-        cy = min(max(cy, 0), ny - 1)
-        c = cy * nx + cx
-        cid[a] = c
-        counts[c + 1] += 1
-    for c in range(nx * ny):
-        counts[c + 1] += counts[c]
-    fill = counts[:-1].copy()
-    items = np.empty(n, np.int64)
-    for a in range(n):                     # ascending point order within each cell
-        c = cid[a]
-        items[fill[c]] = a
-        fill[c] += 1
-    return x0, y0, cell, nx, ny, counts, items
+    """A counting-sort cell grid of the ``n`` points ``p`` (n, 2): (x0, y0, cell, nx, ny, cell_start, items).
+
+    :func:`granular.engine.grid.serial_grid` without a box (square cells from the points' corner), its
+    ``cell_y`` (equal to ``cell``) left out.
+    """
+    x0, y0, c, _, nx, ny, counts, items = serial_grid(p, n, cell, max_cells, None)
+    return x0, y0, c, nx, ny, counts, items
 
 
 @njit(cache=True)
@@ -403,41 +377,9 @@ def _pgrid(p, n, cell, max_cells, box):
     it ``16 n + 64`` cells at most (a box spans the box, not the grains: a dilute gas needs more cells
     per grain than a pile); a box larger still (grains filling less than about 3 % of it) gets cells
     doubled in size until they fit, which slows the search but does not change the list.
+    (:func:`granular.engine.grid.serial_grid` with the box.)
     """
-    x0 = np.inf
-    y0 = np.inf
-    x1 = -np.inf
-    y1 = -np.inf
-    for a in range(n):
-        x0 = min(x0, p[a, 0])
-        y0 = min(y0, p[a, 1])
-        x1 = max(x1, p[a, 0])
-        y1 = max(y1, p[a, 1])
-    if n == 0:
-        x0 = y0 = 0.0
-        x1 = y1 = 0.0
-    x0, y0, cx_, cy_, nx, ny = grid_frame(x0, y0, x1, y1, cell, max_cells, box)   # (the cells' rule, once)
-    px = box[4] != 0.0
-    py = box[5] != 0.0
-    counts = np.zeros(nx * ny + 1, np.int64)
-    cid = np.empty(n, np.int32)
-    for a in range(n):
-        cx = int(math.floor((p[a, 0] - x0) / cx_))
-        cy = int(math.floor((p[a, 1] - y0) / cy_))
-        cx = cx % nx if px else min(max(cx, 0), nx - 1)
-        cy = cy % ny if py else min(max(cy, 0), ny - 1)
-        c = cy * nx + cx
-        cid[a] = c
-        counts[c + 1] += 1
-    for c in range(nx * ny):
-        counts[c + 1] += counts[c]
-    fill = counts[:-1].copy()
-    items = np.empty(n, np.int64)
-    for a in range(n):
-        c = cid[a]
-        items[fill[c]] = a
-        fill[c] += 1
-    return x0, y0, cx_, cy_, nx, ny, counts, items
+    return serial_grid(p, n, cell, max_cells, box)
 
 
 @njit(cache=True, inline="always")
@@ -472,30 +414,6 @@ def _isort(buf, m):
         buf[b + 1] = val
 
 
-@njit(cache=True, inline="always")
-def _append(out_j, out_h, old_start, old_j, old_h, i, buf, m, pos):
-    """Append the sorted candidates ``buf[:m]`` of site ``i`` at ``pos``, carrying memory from the old list."""
-    k = out_h.shape[0]
-    if pos + m > out_j.shape[0]:               # grow (by half)
-        cap = max(out_j.shape[0] + out_j.shape[0] // 2, pos + m + 16)
-        nj = np.empty(cap, np.int32)
-        nj[:pos] = out_j[:pos]
-        nh = np.zeros((k, cap))
-        nh[:, :pos] = out_h[:, :pos]
-        out_j, out_h = nj, nh
-    o = old_start[i] if i < old_start.shape[0] - 1 else 0
-    oe = old_start[i + 1] if i < old_start.shape[0] - 1 else 0
-    for a in range(m):
-        j = buf[a]
-        out_j[pos + a] = j
-        while o < oe and old_j[o] < j:         # both sorted: a merge walk
-            o += 1
-        found = o < oe and old_j[o] == j
-        for r in range(k):
-            out_h[r, pos + a] = old_h[r, o] if found else 0.0
-    return out_j, out_h
-
-
 @njit(cache=True)
 def list_capacity(rows):
     """The capacity :func:`build_lists` gives a list that had ``rows`` rows: ``rows + rows // 8 + 64``.
@@ -504,6 +422,303 @@ def list_capacity(rows):
     964
     """
     return rows + rows // 8 + 64
+
+
+@njit(cache=True)
+def first_capacity(old_start, old_j, ns):
+    """The capacity a new list of ``ns`` sites starts with, before any growth (see :func:`build_lists`).
+
+    :func:`list_capacity` of the old list's rows, or the old capacity again while that is at most an eighth
+    above (the candidates change little between builds, and the same size again lets the allocator reuse the
+    block just freed instead of growing the heap); with no old rows the length of ``old_j`` if it has one (a
+    capacity hint: the engine passes its last list's ``J`` with an empty ``old_start`` after a re-sort), else
+    4 rows per site; at least 16.
+
+    >>> import numpy as np
+    >>> int(first_capacity(np.array([0, 500, 800]), np.zeros(970, np.int32), 2))   # 964 <= 970 <= 964 + 120
+    970
+    >>> int(first_capacity(np.zeros(0, np.int64), np.zeros(0, np.int32), 10))
+    40
+    """
+    n_old = old_start[ns] if old_start.shape[0] == ns + 1 else 0
+    if n_old > 0:
+        cap = list_capacity(n_old)
+        if cap <= old_j.shape[0] <= cap + cap // 8:
+            cap = old_j.shape[0]
+    elif old_j.shape[0] > 0:                  # no old rows but an old J: its length is the capacity to use
+        cap = old_j.shape[0]
+    else:
+        cap = 4 * ns
+    return max(cap, 16)
+
+
+@njit(cache=True)
+def list_start(m, cap):
+    r"""The CSR ``start`` (n_sites + 1,) of a list whose site ``i`` has ``m[i]`` rows, and its capacity.
+
+    :math:`\mathrm{start}[i + 1] = \mathrm{start}[i] + m_i` (int64), and the capacity ``cap`` (from
+    :func:`first_capacity`) grown by half, or to the rows so far plus 16 if that is more, at every site whose
+    rows would pass it: the capacity a list appended to site by site would have grown to. Returns
+    ``(start, cap)``.
+
+    >>> import numpy as np
+    >>> start, cap = list_start(np.array([10, 0, 9]), 16)
+    >>> start.tolist(), int(cap)            # 19 rows pass 16: 16 + 8 = 24
+    ([0, 10, 10, 19], 24)
+    """
+    ns = m.shape[0]
+    start = np.zeros(ns + 1, np.int64)
+    for i in range(ns):
+        if start[i] + m[i] > cap:
+            cap = max(cap + cap // 2, start[i] + m[i] + 16)
+        start[i + 1] = start[i] + m[i]
+    return start, cap
+
+
+@njit(cache=True, inline="always")
+def carry_rows(lo, hi, T, src, start, out_j, out_h, old_start, old_j, old_h):
+    """Copy the candidates of sites ``lo <= i < hi`` from the scratch ``T`` (from ``T[src]`` on, site after site) into the
+    list ``out_j`` at ``start[i]``, and carry each pair's contact memory from the old list into ``out_h``.
+
+    Both lists sort a site's partners, so the old rows of site ``i`` (``old_start[i] .. old_start[i + 1]``) are
+    walked once beside the new ones (a merge walk): a pair found there keeps its ``k`` memory values, a new pair
+    keeps the zeros ``out_h`` was made with. An ``old_start`` that does not cover site ``i`` carries nothing.
+    The serial build runs it on all sites, the threaded one on each chunk's (the same rows, the same values).
+    """
+    k = out_h.shape[0]
+    for i in range(lo, hi):
+        dst = start[i]
+        o = old_start[i] if i < old_start.shape[0] - 1 else 0
+        oe = old_start[i + 1] if i < old_start.shape[0] - 1 else 0
+        for a in range(start[i + 1] - start[i]):
+            j = T[src + a]
+            out_j[dst + a] = j
+            while o < oe and old_j[o] < j:        # both sorted: a merge walk
+                o += 1
+            if o < oe and old_j[o] == j:
+                for r in range(k):
+                    out_h[r, dst + a] = old_h[r, o]
+        src += start[i + 1] - start[i]
+
+
+@njit(cache=True)
+def largest(a):
+    """The largest entry of the 1-D ``a`` and 0.0 (0.0 for an empty array): the largest site or wall-sphere radius.
+
+    >>> import numpy as np
+    >>> float(largest(np.array([0.5, 2.0, 1.0]))), float(largest(np.zeros(0)))
+    (2.0, 0.0)
+    """
+    out = 0.0
+    for s in range(a.shape[0]):
+        out = max(out, a[s])
+    return out
+
+
+@njit(cache=True, inline="always")
+def sheared_place(xs, ys, box, delta):
+    r"""The sheared-wrapped place of a point in a Lees-Edwards box of offset ``delta``: :math:`k = \lfloor (y - lo_y)/L_y
+    \rfloor`, :math:`y - kL_y`, and :math:`x - k\delta` into the box along x (:func:`wrap_sheared`'s formula, on a site)."""
+    kk = np.floor((ys - box[1]) / box[3])
+    xw = xs - kk * delta
+    return xw - box[2] * np.floor((xw - box[0]) / box[2]), ys - box[3] * kk
+
+
+@njit(cache=True)
+def site_cells(x, cell, box, shear):
+    """The sites' cell grid of the serial build: ``(x0, y0, cell_x, cell_y, nx, ny, start, items)``.
+
+    :func:`_grid` of the sites ``x`` (at most ``4 n + 64`` cells) without a ``box``; :func:`_pgrid` (``16 n + 64``)
+    with one; with a ``shear`` too, the sites binned at their sheared-wrapped places (:func:`sheared_place`).
+    The threaded build takes the same grid from :func:`granular.engine.grid.site_grid`.
+    """
+    ns = x.shape[0]
+    if box is None:
+        x0, y0, c, nx, ny, cstart, items = _grid(x, ns, cell, 4 * ns + 64)
+        return x0, y0, c, c, nx, ny, cstart, items
+    if shear is None:
+        return _pgrid(x, ns, cell, 16 * ns + 64, box)
+    W = np.empty((ns, 2))
+    for s in range(ns):
+        W[s, 0], W[s, 1] = sheared_place(x[s, 0], x[s, 1], box, shear[2])
+    return _pgrid(W, ns, cell, 16 * ns + 64, box)
+
+
+@njit(cache=True)
+def wall_cells(E, cell):
+    """The grid of the rough walls' spheres ``E`` (n_elements, 2), as :func:`site_cells` gives the sites' (``cell_y`` the
+    same as ``cell_x``): :func:`_grid`, at most ``4 n + 64`` cells, never periodic (walls are where they are)."""
+    x0, y0, c, nx, ny, estart, eitems = _grid(E, E.shape[0], cell, 4 * E.shape[0] + 64)
+    return x0, y0, c, c, nx, ny, estart, eitems
+
+
+@njit(cache=True)
+def row_bound(g, eg, ns, ne, nf):
+    """The most candidates one site can have: 9 cells of the fullest cell of the sites' grid ``g`` and of the walls'
+    ``eg`` (no more than ``ns + ne``), and every flat wall, plus one (the scratch one site's search may need)."""
+    most = 0
+    cs = g[6]
+    for c in range(cs.shape[0] - 1):
+        most = max(most, cs[c + 1] - cs[c])
+    emost = 0
+    es = eg[6]
+    for c in range(es.shape[0] - 1):
+        emost = max(emost, es[c + 1] - es[c])
+    return min(9 * most + 9 * emost, ns + ne) + nf + 1
+
+
+@njit(cache=True, inline="always")
+def _cell_candidates(i, xi, yi, ri, bi, P, R, g, kx, ky, Lx, Ly, box, sites, shift, skin, sb, fixed, any_fixed,
+                     T, pos, end):
+    r"""The partners of site ``i`` among the points ``P`` (radii ``R``) of the grid ``g``, appended to ``T`` from ``pos``.
+
+    The 3 x 3 cells around the site's cell (:func:`cell_span`, :func:`cell_wrap`: modulo the grid along a
+    periodic axis ``kx``, ``ky``), each cell's points in ascending order; a point ``j`` is a candidate when its gap
+    is below the skin, :math:`|\mathbf r_j - \mathbf r_i| < r_i + r_j + \text{skin}` (minimum-image separations in
+    a ``box`` along ``kx``, ``ky``). With ``sites`` (the other sites) only ``j > i`` (each pair once), not of the
+    site's body ``bi``, not two fixed bodies; ``shift`` is added to the index (``n_sites`` for wall spheres).
+    Writes ``T[pos]`` only while ``pos < end`` and counts on: returns the new ``pos``, past ``end`` if ``T``
+    was too short. Unsorted (the caller sorts).
+    """
+    cx = int(math.floor((xi - g[0]) / g[2]))
+    cy = int(math.floor((yi - g[1]) / g[3]))
+    gnx = g[4]
+    gny = g[5]
+    gstart = g[6]
+    gitems = g[7]
+    if box is not None:
+        cx = cell_wrap(cx, gnx, kx)
+        cy = cell_wrap(cy, gny, ky)
+    ya, yb = cell_span(cy, gny, ky)
+    xa, xb = cell_span(cx, gnx, kx)
+    for gyr in range(ya, yb):
+        gy = cell_wrap(gyr, gny, ky)
+        for gxr in range(xa, xb):
+            c = gy * gnx + cell_wrap(gxr, gnx, kx)
+            for a in range(gstart[c], gstart[c + 1]):
+                j = gitems[a]
+                if sites:                             # each pair once, not within a body, not two fixed bodies
+                    if j <= i:
+                        continue
+                    bj = sb[j]
+                    if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
+                        continue
+                dx = P[j, 0] - xi
+                dy = P[j, 1] - yi
+                if box is not None:                   # (kx, ky False for the walls: the identity)
+                    dx = min_image(dx, Lx, kx)
+                    dy = min_image(dy, Ly, ky)
+                lim = ri + R[j] + skin
+                if dx * dx + dy * dy < lim * lim:
+                    if pos < end:
+                        T[pos] = j + shift
+                    pos += 1
+    return pos
+
+
+@njit(cache=True, inline="always")
+def _sheared_candidates(i, x, rad, sb, fixed, any_fixed, skin, g, box, delta, T, pos, end):
+    """The site partners ``j > i`` of site ``i`` in a Lees-Edwards box of offset ``delta`` (see :func:`build_lists`),
+    appended to ``T`` from ``pos`` as :func:`_cell_candidates` appends (written while ``pos < end``; returns the new
+    ``pos``). ``g`` is the grid of the sites at their sheared-wrapped places (:func:`site_cells`)."""
+    xi = x[i, 0]
+    yi = x[i, 1]
+    ri = rad[i]
+    bi = sb[i]
+    x0, y0, cx_, cy_, nx, ny = g[0], g[1], g[2], g[3], g[4], g[5]
+    cstart = g[6]
+    items = g[7]
+    Lx = box[2]
+    Ly = box[3]
+    wx, wy = sheared_place(xi, yi, box, delta)
+    cy = int(math.floor((wy - y0) / cy_)) % ny
+    if ny >= 3:
+        ya, yb = cy - 1, cy + 2
+    else:
+        ya, yb = 0, 1
+    for gyr in range(ya, yb):
+        gy = gyr % ny
+        px_ = wx                                      # the x place whose cells hold the partners of this row
+        if ny >= 3:
+            if gyr < 0:                               # the row below the box: its images sit at x - delta
+                px_ = wx + delta
+            elif gyr >= ny:                           # the row above: at x + delta
+                px_ = wx - delta
+        cx = int(math.floor((px_ - x0) / cx_))
+        if ny >= 3 and nx >= 3:
+            xa, xb = cx - 1, cx + 2
+        else:                                         # (one row, or one column: the whole row, each site once)
+            xa, xb = 0, nx
+        for gxr in range(xa, xb):
+            c = gy * nx + (gxr % nx)
+            for a in range(cstart[c], cstart[c + 1]):
+                j = items[a]
+                if j <= i:
+                    continue
+                bj = sb[j]
+                if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
+                    continue
+                dx, dy, _ = sheared_image(x[j, 0] - xi, x[j, 1] - yi, Lx, Ly, delta)
+                lim = ri + rad[j] + skin
+                if dx * dx + dy * dy < lim * lim:
+                    if pos < end:
+                        T[pos] = j
+                    pos += 1
+    return pos
+
+
+@njit(cache=True, inline="always")
+def _flat_candidates(xi, yi, ri, fA, fE, skin, base, T, pos, end):
+    """The flat walls ``w`` whose segment ``fA[w] + s fE[w]`` comes closer than ``r_i + skin`` to the site at ``(xi, yi)``
+    (the closest point, :func:`_closest`), appended to ``T`` from ``pos`` as ``base + w`` in ascending ``w`` (written
+    while ``pos < end``; returns the new ``pos``)."""
+    for w in range(fA.shape[0]):
+        qx, qy = _closest(xi, yi, fA[w, 0], fA[w, 1], fE[w, 0], fE[w, 1])
+        dx = qx - xi
+        dy = qy - yi
+        if math.sqrt(dx * dx + dy * dy) < ri + skin:
+            if pos < end:
+                T[pos] = base + w
+            pos += 1
+    return pos
+
+
+@njit(cache=True, inline="always")
+def site_candidates(i, x, rad, sb, fixed, any_fixed, skin, g, eg, E, er, fA, fE, box, axes, shear, T, pos, end):
+    """All candidates of site ``i``, in the list's order, appended to the scratch ``T`` from ``pos``: returns the new ``pos``.
+
+    First the other sites (:func:`_cell_candidates` over the sites' grid ``g``, or :func:`_sheared_candidates`
+    with a ``shear``), sorted (:func:`_isort`); then the rough walls' spheres (over their grid ``eg``, as
+    ``n_sites + element``), sorted; then the flat walls (:func:`_flat_candidates`, ``n_sites + n_elements +
+    wall``). ``axes`` are ``box``'s periodic axes (:func:`granular.engine.grid.box_axes`). Writes only below
+    ``end``; a returned ``pos`` past ``end`` says ``T`` was too short (the rows then are not valid). The one
+    search of both builds: the serial :func:`build_lists` runs it site after site, the threaded
+    :func:`granular.engine.parallel.build_lists` on each chunk's sites.
+    """
+    ns = x.shape[0]
+    ne = E.shape[0]
+    xi = x[i, 0]
+    yi = x[i, 1]
+    ri = rad[i]
+    bi = sb[i]
+    px, py, Lx, Ly = axes
+    m0 = pos
+    if shear is not None:                             # a sheared box: the site's rows, that across the y edge shifted
+        pos = _sheared_candidates(i, x, rad, sb, fixed, any_fixed, skin, g, box, shear[2], T, pos, end)
+    else:
+        pos = _cell_candidates(i, xi, yi, ri, bi, x, rad, g, px, py, Lx, Ly, box, True, 0, skin, sb, fixed,
+                               any_fixed, T, pos, end)
+    if pos > end:
+        return pos
+    _isort(T[m0:], pos - m0)
+    if ne > 0:
+        m0 = pos
+        pos = _cell_candidates(i, xi, yi, ri, bi, E, er, eg, False, False, Lx, Ly, box, False, ns, skin, sb, fixed,
+                               any_fixed, T, pos, end)
+        if pos > end:
+            return pos
+        _isort(T[m0:], pos - m0)
+    return _flat_candidates(xi, yi, ri, fA, fE, skin, ns + ne, T, pos, end)
 
 
 @njit(cache=True)
@@ -542,171 +757,39 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
     minimum image (:func:`sheared_image`), so the list holds the pairs of the contact loop.
     """
     ns = x.shape[0]
-    ne = E.shape[0]
-    nf = fA.shape[0]
-    k = old_h.shape[0]
-    rmax = 0.0
-    for s in range(ns):
-        rmax = max(rmax, rad[s])
-    ermax = 0.0
-    for e in range(ne):
-        ermax = max(ermax, er[e])
-    # a grid of the sites (side 2 r_max + skin) and one of the wall spheres (side r_max + er_max + skin)
-    px = False
-    py = False
-    Lx = 0.0
-    Ly = 0.0
-    if box is not None:
-        px = box[4] != 0.0
-        py = box[5] != 0.0
-        Lx = box[2]
-        Ly = box[3]
-        if shear is not None:                 # (a sheared box: the sites binned at their sheared-wrapped places)
-            W = np.empty((ns, 2))
-            delta = shear[2]
-            for s in range(ns):
-                kk = np.floor((x[s, 1] - box[1]) / Ly)
-                xs = x[s, 0] - kk * delta
-                W[s, 0] = xs - Lx * np.floor((xs - box[0]) / Lx)
-                W[s, 1] = x[s, 1] - Ly * kk
-            x0, y0, cell, celly, nx, ny, cstart, items = _pgrid(W, ns, 2.0 * rmax + skin, 16 * ns + 64, box)
-        else:
-            x0, y0, cell, celly, nx, ny, cstart, items = _pgrid(x, ns, 2.0 * rmax + skin, 16 * ns + 64, box)
-    else:
-        x0, y0, cell, nx, ny, cstart, items = _grid(x, ns, 2.0 * rmax + skin, 4 * ns + 64)
-        celly = cell
-    ex0, ey0, ecell, enx, eny, estart, eitems = _grid(E, ne, rmax + ermax + skin, 4 * ne + 64)
-    most = 0                                  # one site's candidates: at most 9 cells of each grid, the flat walls
-    for c in range(nx * ny):
-        most = max(most, cstart[c + 1] - cstart[c])
-    emost = 0
-    for c in range(enx * eny):
-        emost = max(emost, estart[c + 1] - estart[c])
-    buf = np.empty(min(9 * most + 9 * emost, ns + ne) + nf + 1, np.int64)
-    start = np.zeros(ns + 1, np.int64)
-    # capacity: the last list's length and an eighth (the candidates change little between builds), or the
-    # last capacity while that is at most an eighth above (the same size again: the allocator reuses the
-    # block just freed instead of growing the heap); 4 per site without a last list; grows by half when short
-    n_old = old_start[ns] if old_start.shape[0] == ns + 1 else 0
-    if n_old > 0:
-        cap = list_capacity(n_old)
-        if cap <= old_j.shape[0] <= cap + cap // 8:
-            cap = old_j.shape[0]
-    elif old_j.shape[0] > 0:                  # no old rows but an old J: its length is the capacity to use
-        cap = old_j.shape[0]
-    else:
-        cap = 4 * ns
-    out_j = np.empty(max(cap, 16), np.int32)     # (32-bit partners: 4 bytes a row less to stream)
-    out_h = np.zeros((k, out_j.shape[0]))
+    rmax = largest(rad)
+    g = site_cells(x, 2.0 * rmax + skin, box, shear)      # the sites' grid (side 2 r_max + skin)
+    eg = wall_cells(E, rmax + largest(er) + skin)          # the wall spheres' (side r_max + er_max + skin)
+    axes = box_axes(box)
+    bound = row_bound(g, eg, ns, E.shape[0], fA.shape[0])
+    cap = first_capacity(old_start, old_j, ns)
+    T = np.empty(cap + bound, np.int32)                    # the candidates, site after site
+    m = np.empty(ns, np.int64)
     pos = 0
     for i in range(ns):
-        xi = x[i, 0]
-        yi = x[i, 1]
-        ri = rad[i]
-        bi = sb[i]
-        m = 0
-        for kind in range(2):                         # 0: the other sites; 1: the wall spheres
-            if kind == 0:
-                P, R, gx0, gy0, gc, gcy, gnx, gny, gstart, gitems, off = (x, rad, x0, y0, cell, celly, nx, ny, cstart,
-                                                                          items, 0)
-                kx, ky = px, py                               # (the periodic axes: sites only)
-            else:
-                P, R, gx0, gy0, gc, gcy, gnx, gny, gstart, gitems, off = (E, er, ex0, ey0, ecell, ecell, enx, eny,
-                                                                          estart, eitems, ns)
-                kx, ky = False, False
-            if P.shape[0] == 0:
-                continue
-            m0 = m
-            if shear is not None and kind == 0:      # a sheared box: the site's rows, that across the y edge shifted
-                m = _sheared_candidates(i, W, x, rad, sb, fixed, any_fixed, skin, x0, y0, cell, celly, nx, ny, cstart,
-                                        items, Lx, Ly, shear[2], buf, m)
-                _isort(buf[m0:], m - m0)
-                continue
-            cx = int(math.floor((xi - gx0) / gc))
-            cy = int(math.floor((yi - gy0) / gcy))
-            if box is not None:
-                cx = cell_wrap(cx, gnx, kx)
-                cy = cell_wrap(cy, gny, ky)
-            ya, yb = cell_span(cy, gny, ky)
-            xa, xb = cell_span(cx, gnx, kx)
-            for gyr in range(ya, yb):
-                gy = cell_wrap(gyr, gny, ky)
-                for gxr in range(xa, xb):
-                    c = gy * gnx + cell_wrap(gxr, gnx, kx)
-                    for a in range(gstart[c], gstart[c + 1]):
-                        j = gitems[a]
-                        if kind == 0:                 # each pair once, not within a body, not two fixed bodies
-                            if j <= i:
-                                continue
-                            bj = sb[j]
-                            if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
-                                continue
-                        dx = P[j, 0] - xi
-                        dy = P[j, 1] - yi
-                        if box is not None:           # (kx, ky False for the walls: the identity)
-                            dx = min_image(dx, Lx, kx)
-                            dy = min_image(dy, Ly, ky)
-                        lim = ri + R[j] + skin
-                        if dx * dx + dy * dy < lim * lim:
-                            buf[m] = j + off
-                            m += 1
-            _isort(buf[m0:], m - m0)
-        for w in range(nf):                           # flat walls: the closest point of the segment
-            qx, qy = _closest(xi, yi, fA[w, 0], fA[w, 1], fE[w, 0], fE[w, 1])
-            dx = qx - xi
-            dy = qy - yi
-            if math.sqrt(dx * dx + dy * dy) < ri + skin:
-                buf[m] = ns + ne + w
-                m += 1
-        out_j, out_h = _append(out_j, out_h, old_start, old_j, old_h, i, buf, m, pos)
-        pos += m
-        start[i + 1] = pos
+        if pos + bound > T.shape[0]:                       # (room for the most one site can have: grow by half)
+            T = _grown(T, pos, pos + bound)
+        p0 = pos
+        pos = site_candidates(i, x, rad, sb, fixed, any_fixed, skin, g, eg, E, er, fA, fE, box, axes, shear, T, p0,
+                              T.shape[0])
+        while pos > T.shape[0]:                            # (more than the bound: a sheared box one row high)
+            T = _grown(T, p0, pos + bound)
+            pos = site_candidates(i, x, rad, sb, fixed, any_fixed, skin, g, eg, E, er, fA, fE, box, axes, shear, T,
+                                  p0, T.shape[0])
+        m[i] = pos - p0
+    start, cap = list_start(m, cap)
+    out_j = np.empty(cap, np.int32)                        # (32-bit partners: 4 bytes a row less to stream)
+    out_h = np.zeros((old_h.shape[0], cap))
+    carry_rows(0, ns, T, 0, start, out_j, out_h, old_start, old_j, old_h)
     return start, out_j, out_h
 
 
-@njit(cache=True, inline="always")
-def _sheared_candidates(i, W, x, rad, sb, fixed, any_fixed, skin, x0, y0, cx_, cy_, nx, ny, cstart, items, Lx, Ly,
-                        delta, buf, m):
-    """The site partners ``j > i`` of site ``i`` in a Lees-Edwards box (see :func:`build_lists`), appended to ``buf``
-    from ``m``; returns the new ``m``. ``W`` are the sheared-wrapped site places the grid was binned at."""
-    xi = x[i, 0]
-    yi = x[i, 1]
-    ri = rad[i]
-    bi = sb[i]
-    wx = W[i, 0]
-    cy = int(math.floor((W[i, 1] - y0) / cy_)) % ny
-    if ny >= 3:
-        ya, yb = cy - 1, cy + 2
-    else:
-        ya, yb = 0, 1
-    for gyr in range(ya, yb):
-        gy = gyr % ny
-        px_ = wx                                      # the x place whose cells hold the partners of this row
-        if ny >= 3:
-            if gyr < 0:                               # the row below the box: its images sit at x - delta
-                px_ = wx + delta
-            elif gyr >= ny:                           # the row above: at x + delta
-                px_ = wx - delta
-        cx = int(math.floor((px_ - x0) / cx_))
-        if ny >= 3 and nx >= 3:
-            xa, xb = cx - 1, cx + 2
-        else:                                         # (one row, or one column: the whole row, each site once)
-            xa, xb = 0, nx
-        for gxr in range(xa, xb):
-            c = gy * nx + (gxr % nx)
-            for a in range(cstart[c], cstart[c + 1]):
-                j = items[a]
-                if j <= i:
-                    continue
-                bj = sb[j]
-                if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
-                    continue
-                dx, dy, _ = sheared_image(x[j, 0] - xi, x[j, 1] - yi, Lx, Ly, delta)
-                lim = ri + rad[j] + skin
-                if dx * dx + dy * dy < lim * lim:
-                    buf[m] = j
-                    m += 1
-    return m
+@njit(cache=True)
+def _grown(T, pos, need):
+    """A copy of the scratch ``T`` with its first ``pos`` entries, at least ``need`` long (half as long again)."""
+    out = np.empty(max(T.shape[0] + T.shape[0] // 2, need), T.dtype)
+    out[:pos] = T[:pos]
+    return out
 
 
 @njit(cache=True, inline="always")

@@ -149,7 +149,8 @@ from numba import njit, prange
 from . import kernels as _serial
 from .grid import box_axes, site_grid
 from .kernels import _accelerate as _accelerate_serial
-from .kernels import _closest, _grid, _isort, cell_span, cell_wrap, kick_drift, min_image, place_sites, wrap_bodies
+from .kernels import (_closest, carry_rows, first_capacity, kick_drift, list_start, min_image, place_sites,
+                      site_candidates, wrap_bodies)
 
 __all__ = ["build_lists", "configure_openmp", "force_scratch", "seam_tables"]
 
@@ -175,32 +176,54 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
     ``(start, J, H)``, element for element (the capacity of ``J`` and ``H`` too; with a periodic ``box``
     the same grid of whole cells across the box and the same minimum images).
 
-    The sites are cut into a fixed number of chunks (:data:`_CHUNKS`); each chunk's sites are searched
-    in parallel, each site's candidates sorted as the serial build sorts them, into the chunk's part of
-    a scratch array (sized from the old list: twice its rows plus 16 per site). Then the CSR ``start``
-    is the prefix sum of the counts, ``J``'s capacity follows the serial build's rule
-    (:func:`granular.engine.kernels.list_capacity`, growth by half), and the chunks copy their
-    candidates and carry the contact memory (the same merge walk) in parallel. A chunk that overflows
+    The serial build's pieces, on threads: the sites are cut into a fixed number of chunks
+    (:data:`_CHUNKS`, :func:`_scratch_parts`); each chunk's sites are searched in parallel
+    (:func:`granular.engine.kernels.site_candidates`, the serial search) into the chunk's part of a scratch
+    array (sized from the old list: twice its rows plus 16 per site). Then the CSR ``start`` and the capacity
+    (:func:`granular.engine.kernels.list_start`, the serial rule), and the chunks copy their candidates and
+    carry the contact memory (:func:`granular.engine.kernels.carry_rows`) in parallel. A chunk that overflows
     its part (a sudden crowd of candidates) makes the whole build fall back to the serial one, which
     gives the same lists. The sites' cell grid is binned on ``parts`` threads
     (:func:`granular.engine.grid.site_grid`, the serial grid's arrays for any ``parts``; the threaded
     driver passes its thread count), the wall spheres' grid serially (a wall has few).
     """
     ns = x.shape[0]
-    ne = E.shape[0]
-    nf = fA.shape[0]
-    k = old_h.shape[0]
-    rmax = 0.0
-    for s in range(ns):
-        rmax = max(rmax, rad[s])
-    ermax = 0.0
-    for e in range(ne):
-        ermax = max(ermax, er[e])
-    px, py, Lx, Ly = box_axes(box)
-    x0, y0, cell, celly, nx, ny, cstart, items = site_grid(x, 2.0 * rmax + skin, box, parts)
-    ex0, ey0, ecell, enx, eny, estart, eitems = _grid(E, ne, rmax + ermax + skin, 4 * ne + 64)   # (walls: few)
+    rmax = _serial.largest(rad)
+    g = site_grid(x, 2.0 * rmax + skin, box, parts)
+    eg = _serial.wall_cells(E, rmax + _serial.largest(er) + skin)
+    axes = box_axes(box)
     nch = _CHUNKS
     size = (ns + nch - 1) // nch
+    off = _scratch_parts(old_start, ns, nch, size)
+    T = np.empty(off[nch], np.int32)
+    m = np.zeros(ns, np.int64)
+    fail = np.zeros(nch, np.int64)
+    for c in prange(nch):
+        pos = off[c]
+        for i in range(min(c * size, ns), min((c + 1) * size, ns)):
+            p0 = pos
+            pos = site_candidates(i, x, rad, sb, fixed, any_fixed, skin, g, eg, E, er, fA, fE, box, axes, None, T, p0,
+                                  off[c + 1])
+            if pos > off[c + 1]:
+                fail[c] = 1
+                break
+            m[i] = pos - p0
+    for c in range(nch):
+        if fail[c] != 0:
+            return _serial.build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, old_j, old_h, box)
+    start, cap = list_start(m, first_capacity(old_start, old_j, ns))
+    out_j = np.empty(cap, np.int32)
+    out_h = np.zeros((old_h.shape[0], cap))
+    for c in prange(nch):
+        carry_rows(min(c * size, ns), min((c + 1) * size, ns), T, off[c], start, out_j, out_h, old_start, old_j, old_h)
+    return start, out_j, out_h
+
+
+@njit(cache=True)
+def _scratch_parts(old_start, ns, nch, size):
+    """Where each chunk of ``size`` sites writes its candidates in the threaded build's scratch: ``off`` (nch + 1,), chunk
+    ``c`` owning ``off[c] <= r < off[c + 1]``, twice the old list's rows of its sites plus 16 per site plus 64 (the
+    old rows counted only if ``old_start`` covers the ``ns`` sites)."""
     have_old = old_start.shape[0] == ns + 1
     off = np.zeros(nch + 1, np.int64)
     for c in range(nch):
@@ -208,114 +231,7 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
         hi = min((c + 1) * size, ns)
         old = old_start[hi] - old_start[lo] if have_old else 0
         off[c + 1] = off[c] + 2 * old + 16 * (hi - lo) + 64
-    T = np.empty(off[nch], np.int64)
-    m = np.zeros(ns, np.int64)
-    fail = np.zeros(nch, np.int64)
-    for c in prange(nch):
-        pos = off[c]
-        end = off[c + 1]
-        for i in range(min(c * size, ns), min((c + 1) * size, ns)):
-            if fail[c] != 0:
-                break
-            xi = x[i, 0]
-            yi = x[i, 1]
-            ri = rad[i]
-            bi = sb[i]
-            p0 = pos
-            for kind in range(2):                         # 0: the other sites; 1: the wall spheres
-                if kind == 0:
-                    P, R, gx0, gy0, gc, gcy, gnx, gny, gstart, gitems, shift = (x, rad, x0, y0, cell, celly, nx, ny,
-                                                                                cstart, items, 0)
-                    kx, ky = px, py                           # (the periodic axes: sites only)
-                else:
-                    P, R, gx0, gy0, gc, gcy, gnx, gny, gstart, gitems, shift = (E, er, ex0, ey0, ecell, ecell, enx,
-                                                                                eny, estart, eitems, ns)
-                    kx, ky = False, False
-                if P.shape[0] == 0:
-                    continue
-                m0 = pos
-                cx = int(math.floor((xi - gx0) / gc))
-                cy = int(math.floor((yi - gy0) / gcy))
-                if box is not None:
-                    cx = cell_wrap(cx, gnx, kx)
-                    cy = cell_wrap(cy, gny, ky)
-                ya, yb = cell_span(cy, gny, ky)
-                xa, xb = cell_span(cx, gnx, kx)
-                for gyr in range(ya, yb):
-                    gy = cell_wrap(gyr, gny, ky)
-                    for gxr in range(xa, xb):
-                        cc = gy * gnx + cell_wrap(gxr, gnx, kx)
-                        for a in range(gstart[cc], gstart[cc + 1]):
-                            j = gitems[a]
-                            if kind == 0:
-                                if j <= i:
-                                    continue
-                                bj = sb[j]
-                                if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
-                                    continue
-                            dx = P[j, 0] - xi
-                            dy = P[j, 1] - yi
-                            if box is not None:
-                                dx = min_image(dx, Lx, kx)
-                                dy = min_image(dy, Ly, ky)
-                            lim = ri + R[j] + skin
-                            if dx * dx + dy * dy < lim * lim:
-                                if pos < end:
-                                    T[pos] = j + shift
-                                pos += 1
-                if pos > end:
-                    fail[c] = 1
-                    break
-                _isort(T[m0:], pos - m0)
-            for w in range(nf):
-                if fail[c] != 0:
-                    break
-                qx, qy = _closest(xi, yi, fA[w, 0], fA[w, 1], fE[w, 0], fE[w, 1])
-                dx = qx - xi
-                dy = qy - yi
-                if math.sqrt(dx * dx + dy * dy) < ri + skin:
-                    if pos < end:
-                        T[pos] = ns + ne + w
-                    else:
-                        fail[c] = 1
-                    pos += 1
-            m[i] = pos - p0
-    for c in range(nch):
-        if fail[c] != 0:
-            return _serial.build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, old_j, old_h, box)
-    start = np.zeros(ns + 1, np.int64)
-    n_old = old_start[ns] if old_start.shape[0] == ns + 1 else 0   # the serial build's capacity rule ...
-    if n_old > 0:
-        cap = _serial.list_capacity(n_old)
-        if cap <= old_j.shape[0] <= cap + cap // 8:
-            cap = old_j.shape[0]
-    elif old_j.shape[0] > 0:
-        cap = old_j.shape[0]
-    else:
-        cap = 4 * ns
-    cap = max(cap, 16)
-    for i in range(ns):                               # ... and its growth by half (kernels._append)
-        if start[i] + m[i] > cap:
-            cap = max(cap + cap // 2, start[i] + m[i] + 16)
-        start[i + 1] = start[i] + m[i]
-    out_j = np.empty(cap, np.int32)
-    out_h = np.zeros((k, cap))
-    for c in prange(nch):
-        src = off[c]
-        for i in range(min(c * size, ns), min((c + 1) * size, ns)):
-            dst = start[i]
-            o = old_start[i] if i < old_start.shape[0] - 1 else 0
-            oe = old_start[i + 1] if i < old_start.shape[0] - 1 else 0
-            for a in range(m[i]):
-                j = T[src + a]
-                out_j[dst + a] = j
-                while o < oe and old_j[o] < j:        # both sorted: a merge walk
-                    o += 1
-                if o < oe and old_j[o] == j:
-                    for r in range(k):
-                        out_h[r, dst + a] = old_h[r, o]
-            src += m[i]
-    return start, out_j, out_h
+    return off
 
 
 @njit(cache=True, parallel=True)

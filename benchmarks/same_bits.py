@@ -1,0 +1,113 @@
+"""Do two source trees of granular give the same bits? A few scenes run in each, the final states compared.
+
+Each tree runs the scenes in a subprocess of its own, started in that tree (its ``granular/`` imported first)
+with a compiled-loop folder of its own (``GRANULAR_CACHE``), on 1 and 2 threads; the parent compares the final
+positions, velocities and contact memory with ``np.array_equal``. The scenes: the paper's box (its rough
+walls and law) with a pour of dimers, the 16 000-disk pour of ``lammps_scenes``, and the conformance suite's
+periodic gas, sheared gas (Lees-Edwards: one thread whatever is asked) and pile of rigid clusters
+(``clusters-fixed``).
+
+    python benchmarks/same_bits.py --trees ../main,.           # (relative to the current folder)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+SCENES = ("paper-box-pour", "pour-16000", "periodic-gas", "sheared-gas", "clusters-fixed")
+
+
+def _paper_box_pour():
+    from granular.experiments.presets import PaperScene
+    from granular.protocols.pour import random_placement
+    scene = PaperScene(n_grains=120, box_width=12.0, floor_length=20.0, elongation=0.5)
+    rng = np.random.default_rng(3)
+    grains = scene.grains(rng)
+    sim = scene.simulation(grains, seed=3)
+    pos, ang = random_placement(grains, scene.pour_region(grains), rng)
+    sim.add_grains(grains, pos, angles=ang)
+    return sim, 3000
+
+
+def _pour_16000():
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from lammps_scenes import GranularRunner, make_scene
+    return GranularRunner(make_scene("pour", 16000, seed=0)).sim, 1500
+
+
+def _suite(name):
+    from granular.testing.engines import engine_scenes
+    return dict(engine_scenes(1))[name]("compiled"), 400
+
+
+def worker(out: str) -> None:
+    """Run every scene on 1 and 2 threads in this process's tree; save the final states into ``out`` (npz)."""
+    import granular
+    here = os.getcwd()
+    if not os.path.abspath(granular.__file__).startswith(os.path.abspath(here)):
+        raise RuntimeError(f"granular imported from {granular.__file__}, not from the tree {here}")
+    arrays = {}
+    for name in SCENES:
+        for threads in (1, 2):
+            if name == "paper-box-pour":
+                sim, steps = _paper_box_pour()
+            elif name == "pour-16000":
+                sim, steps = _pour_16000()
+            else:
+                sim, steps = _suite(name)
+            sim.engine = "compiled"
+            sim.threads = threads
+            sim.adapt_threads = False
+            sim.run(steps=steps)
+            key = f"{name}/{threads}"
+            arrays[key + "/q"] = sim.state.q.copy()
+            arrays[key + "/v"] = sim.state.v.copy()
+            for kind, (keys, hist) in sim.contact_memory().items():
+                arrays[f"{key}/memory/{kind}/keys"] = np.asarray(keys)
+                arrays[f"{key}/memory/{kind}/hist"] = np.asarray(hist)
+            arrays[key + "/builds"] = np.array(sim.engine_report()["neighbour_builds"])
+            print(key, "builds", int(arrays[key + "/builds"]), flush=True)
+    np.savez(out, **arrays)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trees", required=True, help="two source trees, comma-separated")
+    ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.worker:
+        sys.path.insert(0, os.getcwd())
+        worker(a.worker)
+        return 0
+    trees = [Path(t).resolve() for t in a.trees.split(",")]
+    tmp = Path(tempfile.mkdtemp(prefix="same_bits_"))
+    results = []
+    for k, tree in enumerate(trees):
+        env = dict(os.environ, GRANULAR_CACHE=str(tmp / f"loops{k}"), PYTHONPATH=str(tree))
+        out = tmp / f"tree{k}.npz"
+        subprocess.run([sys.executable, str(Path(__file__).resolve()), "--trees", a.trees, "--worker", str(out)],
+                       cwd=tree, env=env, check=True)
+        results.append(np.load(out))
+    a0, a1 = results
+    if sorted(a0.files) != sorted(a1.files):
+        print("different arrays:", sorted(set(a0.files) ^ set(a1.files)))
+        return 1
+    same = {f: bool(np.array_equal(a0[f], a1[f])) for f in a0.files}
+    by_scene = {}
+    for f, ok in same.items():
+        scene = "/".join(f.split("/")[:2])
+        by_scene[scene] = by_scene.get(scene, True) and ok
+    print(json.dumps({"same_bits": by_scene, "arrays_compared": len(same)}, indent=1))
+    return 0 if all(same.values()) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
