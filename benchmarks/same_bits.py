@@ -4,8 +4,8 @@ Each tree runs the scenes in a subprocess of its own, started in that tree (its 
 with a compiled-loop folder of its own (``GRANULAR_CACHE``), on 1 and 2 threads; the parent compares the final
 positions, velocities and contact memory with ``np.array_equal``. The scenes: the paper's box (its rough
 walls and law) with a pour of dimers, the 16 000-disk pour of ``lammps_scenes``, and the conformance suite's
-periodic gas, sheared gas (Lees-Edwards: one thread whatever is asked) and pile of rigid clusters
-(``clusters-fixed``).
+periodic gas and sheared gas (Lees-Edwards: one thread whatever is asked), and the settling pile of
+4 000 dimers of ``lammps_scenes``.
 
     python benchmarks/same_bits.py --trees ../main,.           # (relative to the current folder)
 """
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-SCENES = ("paper-box-pour", "pour-16000", "periodic-gas", "sheared-gas", "clusters-fixed")
+SCENES = ("paper-box-pour", "pour-16000", "periodic-gas", "sheared-gas", "dimer-pile")
 
 
 def _paper_box_pour():
@@ -37,15 +37,15 @@ def _paper_box_pour():
     return sim, 3000
 
 
-def _pour_16000():
+def _lammps(name, n, steps):
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from lammps_scenes import GranularRunner, make_scene
-    return GranularRunner(make_scene("pour", 16000, seed=0)).sim, 1500
+    return GranularRunner(make_scene(name, n, seed=0)).sim, steps
 
 
-def _suite(name):
+def _suite(name, steps):
     from granular.testing.engines import engine_scenes
-    return dict(engine_scenes(1))[name]("compiled"), 400
+    return dict(engine_scenes(1))[name]("compiled"), steps
 
 
 def worker(out: str) -> None:
@@ -60,9 +60,11 @@ def worker(out: str) -> None:
             if name == "paper-box-pour":
                 sim, steps = _paper_box_pour()
             elif name == "pour-16000":
-                sim, steps = _pour_16000()
+                sim, steps = _lammps("pour", 16000, 1500)
+            elif name == "dimer-pile":
+                sim, steps = _lammps("dimers", 4000, 1500)
             else:
-                sim, steps = _suite(name)
+                sim, steps = _suite(name, 3000 if name == "periodic-gas" else 400)
             sim.engine = "compiled"
             sim.threads = threads
             sim.adapt_threads = False

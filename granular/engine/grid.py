@@ -47,6 +47,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .numba_cache import key_caches
+
 __all__ = ["box_axes", "grid_frame", "point_cell", "serial_grid", "site_grid", "span_of", "threaded_grid"]
 
 
@@ -352,3 +354,8 @@ def site_grid(x, cell, box, parts):
     if box is not None:
         return threaded_grid(x, n, cell, 16 * n + 64, box, parts)
     return threaded_grid(x, n, cell, 4 * n + 64, None, parts)
+
+
+#: the disk cache of this module's compiled functions, keyed by the sources of the modules they call too
+#: (:mod:`granular.engine.numba_cache`: else an edit there would leave stale machine code here)
+_CACHE_KEYS = key_caches(globals())

@@ -79,6 +79,7 @@ from numba import njit
 
 from .grid import box_axes, serial_grid
 from .numba_uids import distinct_uids
+from .numba_cache import key_caches
 
 distinct_uids()         # before anything compiles: ids that differ between processes (see granular.engine.numba_uids)
 
@@ -854,6 +855,59 @@ def wall_displacement(M, reach, t0, t1):
     return worst
 
 
+@njit(cache=True, inline="always")
+def _gravity_power(v, weight):
+    r"""The power of gravity on the bodies, :math:`\sum_b \mathbf w_b\cdot\mathbf v_b` (``weight`` (n_bodies, 2) the
+    weights :math:`m_b\mathbf g`, zero on a fixed body), in body order."""
+    wg = 0.0
+    for b in range(v.shape[0]):
+        wg += weight[b, 0] * v[b, 0] + weight[b, 1] * v[b, 1]
+    return wg
+
+
+@njit(cache=True, inline="always")
+def _side_i_velocity(v, bi, cb, c):
+    r"""Contact ``c``'s side *i*: the velocity of body ``bi``'s material at the contact point, :math:`\mathbf v_i +
+    \omega_i\times\mathbf a_i` (``cb[c, 2:4]`` the branch vector :math:`\mathbf a_i`), and :math:`\omega_i`."""
+    oi = v[bi, 2]
+    return v[bi, 0] - oi * cb[c, 3], v[bi, 1] + oi * cb[c, 2], oi
+
+
+@njit(cache=True, inline="always")
+def _site_j_velocity(v, bj, cb, c, shear):
+    r"""Contact ``c``'s side *j*, a site of body ``bj``: its material velocity at the contact point (branch vector
+    ``cb[c, 4:6]``), :math:`\omega_j`, and the power of the sliding images (0.0 without a ``shear``).
+
+    In a Lees-Edwards box *j*'s image :math:`k_y` rows away (``cb[c, N_RECORD]``) moves :math:`-k_y\dot\gamma L_y`
+    faster along x; the images do the work :math:`F_x\,(-k_y\dot\gamma L_y)` through the force on side *i*
+    (:math:`F_x = -f_n n_x - f_t n_y`, ``cb[c, 10]`` and ``cb[c, 7]``).
+    """
+    oj = v[bj, 2]
+    vjx = v[bj, 0]
+    dpw = 0.0
+    if shear is not None:                       # (j's image k_y rows away: -k_y gamma Ly faster along x)
+        dvj = -cb[c, N_RECORD] * shear[1]
+        vjx = vjx + dvj
+        dpw = (-cb[c, 10] * cb[c, 0] - cb[c, 7] * cb[c, 1]) * dvj
+    return vjx - oj * cb[c, 5], v[bj, 1] + oj * cb[c, 4], oj, dpw
+
+
+@njit(cache=True, inline="always")
+def _wall_j_velocity(WK, w, cb, c):
+    r"""Contact ``c``'s side *j*, wall ``w``: the wall material's velocity at the contact point ``cb[c, 8:10]``,
+    :math:`\mathbf u' + \omega\times(\mathbf p - \mathbf P - \mathbf u)` (``WK[w]``, :func:`place_walls`), its
+    :math:`\omega`, and the wall's power :math:`\mathbf F\cdot\mathbf u_{wall}` through the force
+    :math:`\mathbf F = -f_n\hat n + f_t\hat t` on the grain."""
+    oj = WK[w, 2]
+    uwx = WK[w, 3] - oj * (cb[c, 9] - WK[w, 1])
+    uwy = WK[w, 4] + oj * (cb[c, 8] - WK[w, 0])
+    fn = cb[c, 10]
+    ft = cb[c, 7]
+    nx = cb[c, 0]
+    ny = cb[c, 1]
+    return uwx, uwy, oj, (-fn * nx - ft * ny) * uwx + (-fn * ny + ft * nx) * uwy
+
+
 @njit(cache=True)
 def powers(v, weight, cb, cbi, cbj, nc, WK, roll, out, shear=None):
     r"""Ledger powers at the end of a step into ``out`` (5,): gravity, walls, normal dashpot, friction, rolling.
@@ -872,10 +926,6 @@ def powers(v, weight, cb, cbi, cbj, nc, WK, roll, out, shear=None):
     the relative velocity, and the sliding images do the work :math:`F_x\,(-k_y\dot\gamma L_y)` through the
     force :math:`F_x` on side *i* (booked under the walls', as :func:`granular.ledger.set_powers` does).
     """
-    nb = v.shape[0]
-    wg = 0.0
-    for b in range(nb):
-        wg += weight[b, 0] * v[b, 0] + weight[b, 1] * v[b, 1]
     pn = 0.0
     pt = 0.0
     pw = 0.0
@@ -887,33 +937,21 @@ def powers(v, weight, cb, cbi, cbj, nc, WK, roll, out, shear=None):
         bj = cbj[c]
         nx = cb[c, 0]
         ny = cb[c, 1]
-        oi = v[bi, 2]
-        wx = v[bi, 0] - oi * cb[c, 3]
-        wy = v[bi, 1] + oi * cb[c, 2]
+        wx, wy, oi = _side_i_velocity(v, bi, cb, c)
         if bj >= 0:
-            oj = v[bj, 2]
-            vjx = v[bj, 0]
-            if shear is not None:                   # (j's image k_y rows away: -k_y gamma Ly faster along x)
-                dvj = -cb[c, N_RECORD] * shear[1]
-                vjx = vjx + dvj
-                pw += (-cb[c, 10] * nx - cb[c, 7] * ny) * dvj
-            wx -= vjx - oj * cb[c, 5]
-            wy -= v[bj, 1] + oj * cb[c, 4]
+            ujx, ujy, oj, dpw = _site_j_velocity(v, bj, cb, c, shear)
+            if shear is not None:
+                pw += dpw
         else:
-            w = -1 - bj
-            oj = WK[w, 2]
-            uwx = WK[w, 3] - oj * (cb[c, 9] - WK[w, 1])
-            uwy = WK[w, 4] + oj * (cb[c, 8] - WK[w, 0])
-            wx -= uwx
-            wy -= uwy
-            fn = cb[c, 10]
-            ft = cb[c, 7]
-            pw += (-fn * nx - ft * ny) * uwx + (-fn * ny + ft * nx) * uwy
+            ujx, ujy, oj, dpw = _wall_j_velocity(WK, -1 - bj, cb, c)
+            pw += dpw
+        wx -= ujx
+        wy -= ujy
         pn += cb[c, 6] * (wx * nx + wy * ny)
         pt += cb[c, 7] * (-wx * ny + wy * nx)
         if roll is not None:
             pr += cb[c, 11] * (oi - oj)
-    out[0] = wg
+    out[0] = _gravity_power(v, weight)
     out[1] = pw
     out[2] = pn
     out[3] = pt
@@ -1049,3 +1087,8 @@ def _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway):
 
 #: public name of :func:`_closest`, the closest point of the segment ``A + s E`` (``s`` in [0, 1]) to a point
 closest_point = _closest
+
+
+#: the disk cache of this module's compiled functions, keyed by the sources of the modules they call too
+#: (:mod:`granular.engine.numba_cache`: else an edit there would leave stale machine code here)
+_CACHE_KEYS = key_caches(globals())

@@ -118,7 +118,6 @@ the force pass's scratch (:func:`force_scratch`).
 
 from __future__ import annotations
 
-import math
 import os
 
 #: OpenMP workers (Numba's ``omp`` threading layer) that wait for the next parallel region spin this
@@ -148,6 +147,7 @@ from numba import njit, prange
 
 from . import kernels as _serial
 from .grid import box_axes, site_grid
+from .numba_cache import key_caches
 from .kernels import _accelerate as _accelerate_serial
 from .kernels import (_closest, carry_rows, first_capacity, kick_drift, list_start, min_image, place_sites,
                       site_candidates, wrap_bodies)
@@ -234,7 +234,7 @@ def _scratch_parts(old_start, ns, nch, size):
     return off
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box=None):
     r"""The chunks of the force pass and their seam, for ``nch`` chunks of the candidate list ``(start, J)``.
 
@@ -281,11 +281,28 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box=None):
       sums), else ``0, 0``. In a pile cut in two the seam sites form one band around the cut
       (sites 7003-8005 of the 16 000-disk pile of ``benchmarks/threads_compare.py``).
     """
-    ns = sb.shape[0]
+    bstart, grouped = body_sites(sb, nb)
+    cut = _chunk_cuts(start, J, x, rad, E, er, fA, fE, sb.shape[0], nch, box)
+    owner = _owners(cut, sb, nb, grouped)
+    seam, sidx, SB = _seam_bodies(start, J, sb, nb, cut, grouped, bstart, owner)
+    DI, DJ, SF, band, zbase = _destinations(start, J, sb, nb, cut, seam)
+    counts, SL = _seam_slots(start, J, sb, nb, seam, sidx, SB.shape[0], band, zbase, DI, DJ)
+    ostart, OB = _owned_bodies(seam, owner, nch, grouped)
+    bcut = _body_cuts(bstart, grouped, nb, sb.shape[0], cut, band)
+    return cut, bcut, SF, DI, DJ, zbase, ostart, OB, counts, SB, SL, band
+
+
+@njit(cache=True, parallel=True)
+def _chunk_cuts(start, J, x, rad, E, er, fA, fE, ns, nch, box):
+    """The chunks' cuts ``cut`` (nch + 1,): chunk ``c`` is the sites ``cut[c] <= i < cut[c + 1]``, balanced by work.
+
+    A site's work is :func:`_site_work` (``ns`` sites). The sites are cut into :data:`_CHUNKS` blocks (fewer if there are fewer
+    sites): each block's running sum ``Wl`` in parallel, the blocks' totals ``btot`` summed serially; then
+    ``cut[c]`` is the first site whose work before it reaches ``c / nch`` of the total (:func:`_first_at_least`).
+    Integer sums: the same cuts for any thread count.
+    """
     ne = E.shape[0]
     px, py, Lx, Ly = box_axes(box)
-    bstart, grouped = body_sites(sb, nb)
-    # 1. the work of each block of sites: its running sum Wl (in parallel) and the blocks' totals (serially)
     nblk = min(_CHUNKS, max(ns, 1))
     bs = (ns + nblk - 1) // nblk
     Wl = np.empty(ns + 1, np.int64)                   # Wl[i + 1]: the work of site i's block up to site i
@@ -304,15 +321,33 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box=None):
     for c in range(1, nch):
         cut[c] = _first_at_least(Wl, btot, bs, ns, (total * c) // nch)
     cut[nch] = ns
-    # 2. each body's owner, the chunk of its first site (grouped sites: the chunk holding bstart[b])
+    return cut
+
+
+@njit(cache=True)
+def _owners(cut, sb, nb, grouped):
+    """Each body's owner, the chunk of its first site (``owner`` (nb,), -1 for a body without sites); empty when the
+    sites are ``grouped`` by body (then chunk ``c`` owns the bodies whose first site it holds, :func:`_owns`)."""
+    nch = cut.shape[0] - 1
     owner = np.full(0 if grouped else nb, -1, np.int64)
     if not grouped:
         for c in range(nch):
             for s in range(cut[c], cut[c + 1]):
                 if owner[sb[s]] < 0:
                     owner[sb[s]] = c
-    # 3. the bodies each chunk's rows touch that it does not own (its own row of marks, in parallel); a seam
-    # body is one that some chunk marked
+    return owner
+
+
+@njit(cache=True, parallel=True)
+def _seam_bodies(start, J, sb, nb, cut, grouped, bstart, owner):
+    """The seam bodies: those that a row of a chunk other than their owner's touches (as site *i* or partner *j*).
+
+    Each chunk marks, in its own row of marks and in parallel, the bodies its rows touch that it does not own;
+    then serially ``seam`` (nb,) bool is any chunk's mark, ``sidx`` (nb,) a seam body's number (-1 for the
+    others, in ascending body order) and ``SB`` (n_seam,) the seam bodies. Returns ``(seam, sidx, SB)``.
+    """
+    nch = cut.shape[0] - 1
+    ns = sb.shape[0]
     mark = np.zeros((nch, nb), np.bool_)
     for c in prange(nch):
         for i in range(cut[c], cut[c + 1]):
@@ -337,8 +372,23 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box=None):
     for b in range(nb):
         if seam[b]:
             SB[sidx[b]] = b
-    # 4. the destinations, in parallel: each chunk numbers its slots from nb in ascending row order (i side
-    # first), counts them, and notes its band (the sites with a seam side)
+    return seam, sidx, SB
+
+
+@njit(cache=True, parallel=True)
+def _destinations(start, J, sb, nb, cut, seam):
+    """Each row's destinations ``DI, DJ`` (capacity,), the sites' flags ``SF``, the chunks' ``band`` and slot bases ``zbase``.
+
+    In parallel, chunk by chunk, rows in ascending order: a side whose body is not a seam body adds into that
+    body's row (``DI[row] = b``); a seam body's side gets the chunk's next slot, numbered from ``nb`` (the *i*
+    side before the *j* side; a wall row's ``DJ`` is 0). ``SF[i]`` has bit 0 where site *i*'s body is a seam
+    body and bit 1 where a partner of its rows is; ``band[c, 0:2]`` the run of the chunk's sites with ``SF != 0``
+    (``cut[c], cut[c]`` for none; ``band[c, 2:4]`` is filled by :func:`_body_cuts`). Then serially
+    ``zbase`` (nch + 1,): chunk ``c``'s slots start at ``zbase[c]`` (``nb`` plus the slots of the chunks before);
+    the slots in ``DI, DJ`` are still numbered from ``nb`` in each chunk (:func:`_seam_slots` moves them up).
+    """
+    nch = cut.shape[0] - 1
+    ns = sb.shape[0]
     cap = J.shape[0]
     DI = np.empty(cap, np.int64)
     DJ = np.empty(cap, np.int64)
@@ -384,8 +434,19 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box=None):
     zbase[0] = nb
     for c in range(nch):
         zbase[c + 1] = zbase[c] + nslot[c]
-    # 5. serially, over the bands only (a site outside its chunk's band has no seam side): each slot moved up by
-    # its chunk's zbase - nb, each seam body's slots counted, then listed in ascending row order (CSR sstart, SL)
+    return DI, DJ, SF, band, zbase
+
+
+@njit(cache=True)
+def _seam_slots(start, J, sb, nb, seam, sidx, nseam, band, zbase, DI, DJ):
+    """The seam's slots, serially over the chunks' bands only (a site outside its band has no seam side).
+
+    Each slot in ``DI, DJ`` is moved up by its chunk's ``zbase[c] - nb`` (in place); each seam body's slots are
+    counted, then listed in ascending row order: the CSR ``(sstart, SL)``, ``sstart`` (n_seam + 1,) and ``SL``
+    the buffer rows. Returns ``(sstart, SL)``.
+    """
+    nch = band.shape[0]
+    ns = sb.shape[0]
     counts = np.zeros(nseam + 1, np.int64)
     for c in range(nch):
         shift = zbase[c] - nb
@@ -414,8 +475,16 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box=None):
                 if j < ns and seam[sb[j]]:
                     SL[fill[sidx[sb[j]]]] = DJ[row]
                     fill[sidx[sb[j]]] += 1
-    ostart = np.zeros(nch + 1, np.int64)              # the non-seam bodies by owner; sites grouped by
-    OB = np.empty(0, np.int64)                        # body need no list (band[c, 2:4] is a run)
+    return counts, SL
+
+
+@njit(cache=True)
+def _owned_bodies(seam, owner, nch, grouped):
+    """The non-seam bodies by owner, CSR ``(ostart, OB)`` (bodies without sites go with chunk 0): the bodies each chunk
+    zeroes. Empty (``ostart`` all 0) when the sites are ``grouped`` by body: ``band[c, 2:4]`` is then a run."""
+    nb = seam.shape[0]
+    ostart = np.zeros(nch + 1, np.int64)
+    OB = np.empty(0, np.int64)
     if not grouped:
         for b in range(nb):
             if not seam[b]:
@@ -429,21 +498,30 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box=None):
                 c = max(owner[b], 0)
                 OB[ofill[c]] = b
                 ofill[c] += 1
-    bcut = np.empty(nch + 1, np.int64)              # the streaming kernels' bodies: equal work (element-wise)
+    return ostart, OB
+
+
+@njit(cache=True)
+def _body_cuts(bstart, grouped, nb, ns, cut, band):
+    """The streaming kernels' shares of the bodies, ``bcut`` (nch + 1,): equal work (bodies plus sites) for sites grouped
+    by body (:func:`_first_body_at_least`), else equal numbers of bodies. For grouped sites it also writes
+    ``band[c, 2:4]``, the run of bodies chunk ``c`` owns and zeroes (those whose first site it holds)."""
+    nch = cut.shape[0] - 1
+    bcut = np.empty(nch + 1, np.int64)
     for c in range(nch + 1):
         if grouped:                                   # (a body and its sites: the first b with b + bstart[b] >= the share)
             bcut[c] = _first_body_at_least(bstart, nb, ((nb + ns) * c) // nch)
         else:
             bcut[c] = (nb * c) // nch
     bcut[nch] = nb
-    if grouped:                                       # the bodies each chunk owns, and zeroes: those of its sites
+    if grouped:
         for c in range(nch + 1):
             own = np.searchsorted(bstart[:nb], cut[c]) if c < nch else nb
             if c < nch:
                 band[c, 2] = own
             if c > 0:
                 band[c - 1, 3] = own
-    return cut, bcut, SF, DI, DJ, zbase, ostart, OB, counts, SB, SL, band
+    return bcut
 
 
 @njit(cache=True)
@@ -661,3 +739,8 @@ def gear_correct(RP, gc, af, c2, qf, vf, dt):
             RP[kk, d] += gc[kk] * delta
         qf[d] = RP[0, d]
         vf[d] = RP[1, d] / dt
+
+
+#: the disk cache of this module's compiled functions, keyed by the sources of the modules they call too
+#: (:mod:`granular.engine.numba_cache`: else an edit there would leave stale machine code here)
+_CACHE_KEYS = key_caches(globals())
