@@ -463,9 +463,11 @@ def list_start(m, cap):
     ``(start, cap)``.
 
     >>> import numpy as np
-    >>> start, cap = list_start(np.array([10, 0, 9]), 16)
-    >>> start.tolist(), int(cap)            # 19 rows pass 16: 16 + 8 = 24
-    ([0, 10, 10, 19], 24)
+    >>> start, cap = list_start(np.array([10, 10, 10, 10, 10]), 45)
+    >>> start.tolist(), int(cap)            # 50 rows pass 45: 45 + 22 = 67 (more than 50 + 16)
+    ([0, 10, 20, 30, 40, 50], 67)
+    >>> int(list_start(np.array([10, 0, 9]), 16)[1])    # 19 pass 16: 16 + 8 = 24, less than 19 + 16 = 35
+    35
     """
     ns = m.shape[0]
     start = np.zeros(ns + 1, np.int64)
