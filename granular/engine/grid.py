@@ -9,10 +9,11 @@ rough walls) into square cells of side at least ``cell`` (two largest radii and 
           \mathrm{items}[\mathrm{start}[c] \ldots \mathrm{start}[c + 1]) = \{a : c(a) = c\}
           \text{ in ascending } a,
 
-so a site's candidates are the points of its cell and the 8 around it. Serially
-(:func:`granular.engine.kernels._grid`, :func:`granular.engine.kernels._pgrid` in a periodic box)
-that is one pass for the bounds, one for the cells, a prefix sum over the cells and one scatter.
-:func:`threaded_grid` does the same passes on ``parts`` threads and returns the **same arrays**:
+so a site's candidates are the points of its cell and the 8 around it. Serially (:func:`serial_grid`,
+which :func:`granular.engine.kernels._grid` and, in a periodic box, :func:`granular.engine.kernels._pgrid`
+are) that is one pass for the bounds, one for the cells, a prefix sum over the cells and one scatter.
+:func:`threaded_grid` does the same passes on ``parts`` threads, one helper each, and returns the **same
+arrays** (both take the bounds of a slice from :func:`span_of` and a point's cell from :func:`point_cell`):
 
 1. the bounds: each part the min / max of its slice of points, then the min / max of the parts (a
    min or a max is exact in any order);
@@ -56,10 +57,9 @@ __all__ = ["box_axes", "grid_frame", "point_cell", "serial_grid", "site_grid", "
 def box_axes(box):
     """The periodic axes of ``box`` (:func:`granular.engine.kernels.box_array`, or None): ``(px, py, Lx, Ly)``.
 
-    ``px, py`` whether x, y are periodic; ``Lx, Ly`` the box's lengths (0.0 without a box). The setup that
-    :func:`granular.engine.kernels.build_lists` writes out in place (a copy of it: that module is not
-    changed here), shared by :func:`granular.engine.parallel.build_lists` and
-    :func:`granular.engine.parallel.seam_tables`.
+    ``px, py`` whether x, y are periodic; ``Lx, Ly`` the box's lengths (0.0 without a box). Shared by both
+    neighbour builds (:func:`granular.engine.kernels.build_lists`, :func:`granular.engine.parallel.build_lists`)
+    and :func:`granular.engine.parallel.seam_tables`.
 
     >>> import numpy as np
     >>> box_axes(np.array([0.0, 0.0, 10.0, 5.0, 1.0, 0.0]))

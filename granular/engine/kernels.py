@@ -736,13 +736,28 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
     (a partner index is below ``n_sites + n_elements + n_flat_walls``, far below :math:`2^{31}` for
     any scene that fits in memory; 4 bytes a row less for the contact loop to stream), ``H`` float64.
 
-    Memory: ``J`` and ``H`` are allocated with :func:`list_capacity` of the old list's length (its
-    length plus an eighth plus 64 rows), or the old capacity again while that is at most an eighth
-    above (equal sizes let the allocator reuse the freed block); with no old rows, the length of
-    ``old_j`` if it has one (a capacity hint: the engine passes its last list's ``J`` with an empty
-    ``old_start`` after a re-sort), else 4 rows per site; they grow by half when short. So they hold ``start[-1]`` rows and
-    some spare (the rows past ``start[-1]`` are never read); the scratch ``buf`` of one site's
-    candidates holds at most 9 cells of each grid.
+    Four steps, one helper each, which the threaded :func:`granular.engine.parallel.build_lists` shares:
+
+    1. the grids: the sites' (:func:`site_cells`, side :math:`2 r_{max}` + skin) and the wall spheres'
+       (:func:`wall_cells`, side :math:`r_{max} + r^{wall}_{max}` + skin);
+    2. the search, site after site (:func:`site_candidates`): each site's partners, sorted, appended to
+       one scratch array ``T`` (int32), which grows by half when it has less room than one site can need
+       (:func:`row_bound`); ``m[i]`` the count of site ``i``;
+    3. the CSR ``start`` and the capacity (:func:`list_start`);
+    4. the rows copied into ``J`` and the memory carried from the old list into ``H``
+       (:func:`carry_rows`: a merge walk of the two sorted rows of each site).
+
+    Memory: ``J`` and ``H`` have the capacity :func:`first_capacity` (:func:`list_capacity` of the old
+    list's length: its length plus an eighth plus 64 rows, or the old capacity again while that is at
+    most an eighth above, so equal sizes let the allocator reuse the freed block; with no old rows, the
+    length of ``old_j`` if it has one, a capacity hint: the engine passes its last list's ``J`` with an
+    empty ``old_start`` after a re-sort; else 4 rows per site), grown by half where the rows pass it
+    (:func:`list_start`: the capacity an append site by site would reach). So they hold ``start[-1]``
+    rows and some spare (the rows past ``start[-1]`` are never read). The scratch ``T`` (4 bytes a row,
+    freed on return) is the price of appending nothing per site: an earlier version appended each
+    site's rows to ``J`` and ``H`` as it went, a function returning the two arrays per site, and took
+    3.6 ms a build where this takes 2.0 ms (16 000 disks of the pour, one thread,
+    ``benchmarks/threads_phases.py``).
 
     With a ``box`` (:func:`box_array`) the sites' grid is :func:`_pgrid`'s (whole cells across each
     periodic axis, neighbour cells modulo the grid) and a site pair's gap is taken from the minimum image

@@ -98,11 +98,18 @@ bands, which are short): the tables of the serial version it replaced, array for
 (``tests/test_threaded_grid.py`` keeps that version as its oracle), but for ``bcut``, the streaming
 kernels' share of the bodies, which is now equal work (bodies plus sites) rather than the contact loop's
 cut: late in the pour a quarter of the sites holds half the contact work, and the cut gave one thread
-three quarters of the bodies to move (element-wise kernels: the same bits on any share). The setup of a periodic box
-(:func:`granular.engine.grid.box_axes`) and the choice of the sites' grid
-(:func:`granular.engine.grid.site_grid`) are one helper each here; they mirror the copy written out in
-:func:`granular.engine.kernels.build_lists`. ``benchmarks/threads_phases.py`` times each phase of a
-step (grid, build, seam tables, force pass, integration) on 1 and 2 threads.
+three quarters of the bodies to move (element-wise kernels: the same bits on any share).
+
+The threaded build is the serial build's algorithm with its loops cut into chunks, and it calls the
+serial pieces rather than copies of them: the site search (:func:`granular.engine.kernels.site_candidates`,
+one site's sorted partners into a scratch array), the CSR start and capacity
+(:func:`granular.engine.kernels.list_start`) and the copy with the carried memory
+(:func:`granular.engine.kernels.carry_rows`); only the grid of the sites
+(:func:`granular.engine.grid.site_grid`, the serial grid's arrays) and the chunks' parts of the scratch
+(:func:`_scratch_parts`) are its own. :func:`seam_tables` is one helper per table (:func:`_chunk_cuts`,
+:func:`_owners`, :func:`_seam_bodies`, :func:`_destinations`, :func:`_seam_slots`, :func:`_owned_bodies`,
+:func:`_body_cuts`). ``benchmarks/threads_phases.py`` times each phase of a step (grid, build, seam
+tables, force pass, integration) on 1 and 2 threads, and both builds on one thread.
 
 So a run with ``threads=2`` equals the same run with ``threads=1`` (and ``threads=8``) to the last
 bit, checkpoints move between thread counts bit-identically, and the tests check it
