@@ -53,7 +53,7 @@ from .numba_cache import key_caches
 __all__ = ["box_axes", "grid_frame", "point_cell", "serial_grid", "site_grid", "span_of", "threaded_grid"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def box_axes(box):
     """The periodic axes of ``box`` (:func:`granular.engine.kernels.box_array`, or None): ``(px, py, Lx, Ly)``.
 

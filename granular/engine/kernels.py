@@ -404,12 +404,12 @@ def cell_wrap(g, n, periodic):
 
 
 @njit(cache=True, inline="always")
-def _isort(buf, m):
-    """Insertion sort of ``buf[:m]`` (the few candidates of one site)."""
-    for a in range(1, m):
+def _isort(buf, m, a0=0):
+    """Insertion sort of ``buf[a0:a0 + m]`` (the few candidates of one site), in place."""
+    for a in range(a0 + 1, a0 + m):
         val = buf[a]
         b = a - 1
-        while b >= 0 and buf[b] > val:
+        while b >= a0 and buf[b] > val:
             buf[b + 1] = buf[b]
             b -= 1
         buf[b + 1] = val
@@ -571,8 +571,8 @@ def row_bound(g, eg, ns, ne, nf):
 
 
 @njit(cache=True, inline="always")
-def _cell_candidates(i, xi, yi, ri, bi, P, R, g, kx, ky, Lx, Ly, box, sites, shift, skin, sb, fixed, any_fixed,
-                     T, pos, end):
+def _cell_candidates(i, xi, yi, ri, bi, P, R, gf, gstart, gitems, kx, ky, Lx, Ly, box, sites, shift, skin, sb, fixed,
+                     any_fixed, T, pos, end):
     r"""The partners of site ``i`` among the points ``P`` (radii ``R``) of the grid ``g``, appended to ``T`` from ``pos``.
 
     The 3 x 3 cells around the site's cell (:func:`cell_span`, :func:`cell_wrap`: modulo the grid along a
@@ -583,12 +583,10 @@ def _cell_candidates(i, xi, yi, ri, bi, P, R, g, kx, ky, Lx, Ly, box, sites, shi
     Writes ``T[pos]`` only while ``pos < end`` and counts on: returns the new ``pos``, past ``end`` if ``T``
     was too short. Unsorted (the caller sorts).
     """
-    cx = int(math.floor((xi - g[0]) / g[2]))
-    cy = int(math.floor((yi - g[1]) / g[3]))
-    gnx = g[4]
-    gny = g[5]
-    gstart = g[6]
-    gitems = g[7]
+    cx = int(math.floor((xi - gf[0]) / gf[2]))
+    cy = int(math.floor((yi - gf[1]) / gf[3]))
+    gnx = gf[4]
+    gny = gf[5]
     if box is not None:
         cx = cell_wrap(cx, gnx, kx)
         cy = cell_wrap(cy, gny, ky)
@@ -620,17 +618,15 @@ def _cell_candidates(i, xi, yi, ri, bi, P, R, g, kx, ky, Lx, Ly, box, sites, shi
 
 
 @njit(cache=True, inline="always")
-def _sheared_candidates(i, x, rad, sb, fixed, any_fixed, skin, g, box, delta, T, pos, end):
+def _sheared_candidates(i, x, rad, sb, fixed, any_fixed, skin, gf, cstart, items, box, delta, T, pos, end):
     """The site partners ``j > i`` of site ``i`` in a Lees-Edwards box of offset ``delta`` (see :func:`build_lists`),
     appended to ``T`` from ``pos`` as :func:`_cell_candidates` appends (written while ``pos < end``; returns the new
-    ``pos``). ``g`` is the grid of the sites at their sheared-wrapped places (:func:`site_cells`)."""
+    ``pos``). ``gf, cstart, items`` are the grid of the sites at their sheared-wrapped places (:func:`site_cells`)."""
     xi = x[i, 0]
     yi = x[i, 1]
     ri = rad[i]
     bi = sb[i]
-    x0, y0, cx_, cy_, nx, ny = g[0], g[1], g[2], g[3], g[4], g[5]
-    cstart = g[6]
-    items = g[7]
+    x0, y0, cx_, cy_, nx, ny = gf
     Lx = box[2]
     Ly = box[3]
     wx, wy = sheared_place(xi, yi, box, delta)
@@ -687,12 +683,14 @@ def _flat_candidates(xi, yi, ri, fA, fE, skin, base, T, pos, end):
 
 
 @njit(cache=True, inline="always")
-def site_candidates(i, x, rad, sb, fixed, any_fixed, skin, g, eg, E, er, fA, fE, box, axes, shear, T, pos, end):
+def site_candidates(i, x, rad, sb, fixed, any_fixed, skin, gf, gstart, gitems, ef, estart, eitems, E, er, fA, fE, box,
+                    axes, shear, T, pos, end):
     """All candidates of site ``i``, in the list's order, appended to the scratch ``T`` from ``pos``: returns the new ``pos``.
 
-    First the other sites (:func:`_cell_candidates` over the sites' grid ``g``, or :func:`_sheared_candidates`
-    with a ``shear``), sorted (:func:`_isort`); then the rough walls' spheres (over their grid ``eg``, as
-    ``n_sites + element``), sorted; then the flat walls (:func:`_flat_candidates`, ``n_sites + n_elements +
+    First the other sites (:func:`_cell_candidates` over the sites' grid: its frame ``gf = (x0, y0, cell_x,
+    cell_y, nx, ny)`` and its arrays ``gstart, gitems``, see :func:`site_cells`; or :func:`_sheared_candidates`
+    with a ``shear``), sorted (:func:`_isort`); then the rough walls' spheres (over their grid ``ef, estart,
+    eitems``, as ``n_sites + element``), sorted; then the flat walls (:func:`_flat_candidates`, ``n_sites + n_elements +
     wall``). ``axes`` are ``box``'s periodic axes (:func:`granular.engine.grid.box_axes`). Writes only below
     ``end``; a returned ``pos`` past ``end`` says ``T`` was too short (the rows then are not valid). The one
     search of both builds: the serial :func:`build_lists` runs it site after site, the threaded
@@ -707,20 +705,21 @@ def site_candidates(i, x, rad, sb, fixed, any_fixed, skin, g, eg, E, er, fA, fE,
     px, py, Lx, Ly = axes
     m0 = pos
     if shear is not None:                             # a sheared box: the site's rows, that across the y edge shifted
-        pos = _sheared_candidates(i, x, rad, sb, fixed, any_fixed, skin, g, box, shear[2], T, pos, end)
+        pos = _sheared_candidates(i, x, rad, sb, fixed, any_fixed, skin, gf, gstart, gitems, box, shear[2], T, pos,
+                                  end)
     else:
-        pos = _cell_candidates(i, xi, yi, ri, bi, x, rad, g, px, py, Lx, Ly, box, True, 0, skin, sb, fixed,
-                               any_fixed, T, pos, end)
+        pos = _cell_candidates(i, xi, yi, ri, bi, x, rad, gf, gstart, gitems, px, py, Lx, Ly, box, True, 0, skin, sb,
+                               fixed, any_fixed, T, pos, end)
     if pos > end:
         return pos
-    _isort(T[m0:], pos - m0)
+    _isort(T, pos - m0, m0)
     if ne > 0:
         m0 = pos
-        pos = _cell_candidates(i, xi, yi, ri, bi, E, er, eg, False, False, Lx, Ly, box, False, ns, skin, sb, fixed,
-                               any_fixed, T, pos, end)
+        pos = _cell_candidates(i, xi, yi, ri, bi, E, er, ef, estart, eitems, False, False, Lx, Ly, box, False, ns,
+                               skin, sb, fixed, any_fixed, T, pos, end)
         if pos > end:
             return pos
-        _isort(T[m0:], pos - m0)
+        _isort(T, pos - m0, m0)
     return _flat_candidates(xi, yi, ri, fA, fE, skin, ns + ne, T, pos, end)
 
 
@@ -778,23 +777,17 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
     rmax = largest(rad)
     g = site_cells(x, 2.0 * rmax + skin, box, shear)      # the sites' grid (side 2 r_max + skin)
     eg = wall_cells(E, rmax + largest(er) + skin)          # the wall spheres' (side r_max + er_max + skin)
-    axes = box_axes(box)
     bound = row_bound(g, eg, ns, E.shape[0], fA.shape[0])
     cap = first_capacity(old_start, old_j, ns)
     T = np.empty(cap + bound, np.int32)                    # the candidates, site after site
     m = np.empty(ns, np.int64)
     pos = 0
-    for i in range(ns):
-        if pos + bound > T.shape[0]:                       # (room for the most one site can have: grow by half)
-            T = _grown(T, pos, pos + bound)
-        p0 = pos
-        pos = site_candidates(i, x, rad, sb, fixed, any_fixed, skin, g, eg, E, er, fA, fE, box, axes, shear, T, p0,
-                              T.shape[0])
-        while pos > T.shape[0]:                            # (more than the bound: a sheared box one row high)
-            T = _grown(T, p0, pos + bound)
-            pos = site_candidates(i, x, rad, sb, fixed, any_fixed, skin, g, eg, E, er, fA, fE, box, axes, shear, T,
-                                  p0, T.shape[0])
-        m[i] = pos - p0
+    i = 0
+    while i < ns:                                          # (runs of sites while T has room for the most one can have)
+        pos, i = _search_run(i, x, rad, sb, fixed, any_fixed, skin, g[:6], g[6], g[7], eg[:6], eg[6], eg[7], E, er, fA,
+                             fE, box, shear, T, pos, bound, m)
+        if i < ns:
+            T = _grown(T, pos, pos + 2 * bound)
     start, cap = list_start(m, cap)
     out_j = np.empty(cap, np.int32)                        # (32-bit partners: 4 bytes a row less to stream)
     out_h = np.zeros((old_h.shape[0], cap))
@@ -808,6 +801,33 @@ def _grown(T, pos, need):
     out = np.empty(max(T.shape[0] + T.shape[0] // 2, need), T.dtype)
     out[:pos] = T[:pos]
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def _search_run(i0, x, rad, sb, fixed, any_fixed, skin, gf, gstart, gitems, ef, estart, eitems, E, er, fA, fE, box,
+                shear, T, pos, bound, m):
+    """:func:`site_candidates` of the sites from ``i0`` on, into ``T`` from ``pos`` (``m[i]`` each site's count), while
+    ``T`` has room for ``bound`` more; returns ``(pos, i)``, ``i`` the first site not searched (``n_sites`` when all
+    were). A site with more than ``bound`` (a sheared box one row high) is searched again once ``T`` has grown.
+
+    Compiled with NumPy's error model, as Numba compiles the threaded build's chunks (``prange`` bodies): a
+    division or modulo by zero is not checked (the cells' sides and counts are positive), which keeps the
+    checks and their exception paths out of the search loop; the search took 3.9 ms of a 16 000-disk pour
+    with Python's model, 2.5 ms with NumPy's (the same candidates: the model changes only what a zero divisor
+    does)."""
+    ns = x.shape[0]
+    end = T.shape[0]
+    axes = box_axes(box)                                   # (inlined: constants without a box, branches folded)
+    for i in range(i0, ns):
+        if pos + bound > end:
+            return pos, i
+        p0 = pos
+        pos = site_candidates(i, x, rad, sb, fixed, any_fixed, skin, gf, gstart, gitems, ef, estart, eitems, E, er, fA,
+                              fE, box, axes, shear, T, p0, end)
+        if pos > end:                                      # (more than the bound: grow, search it again)
+            return p0, i
+        m[i] = pos - p0
+    return pos, ns
 
 
 @njit(cache=True, inline="always")

@@ -198,7 +198,8 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
     rmax = _serial.largest(rad)
     g = site_grid(x, 2.0 * rmax + skin, box, parts)
     eg = _serial.wall_cells(E, rmax + _serial.largest(er) + skin)
-    axes = box_axes(box)
+    gf, gstart, gitems = g[:6], g[6], g[7]              # (frames and arrays apart: no tuple reads in the loop)
+    ef, estart, eitems = eg[:6], eg[6], eg[7]
     nch = _CHUNKS
     size = (ns + nch - 1) // nch
     off = _scratch_parts(old_start, ns, nch, size)
@@ -207,10 +208,11 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
     fail = np.zeros(nch, np.int64)
     for c in prange(nch):
         pos = off[c]
+        axes = box_axes(box)                          # (inlined: constants without a box, branches folded)
         for i in range(min(c * size, ns), min((c + 1) * size, ns)):
             p0 = pos
-            pos = site_candidates(i, x, rad, sb, fixed, any_fixed, skin, g, eg, E, er, fA, fE, box, axes, None, T, p0,
-                                  off[c + 1])
+            pos = site_candidates(i, x, rad, sb, fixed, any_fixed, skin, gf, gstart, gitems, ef, estart, eitems, E, er,
+                                  fA, fE, box, axes, None, T, p0, off[c + 1])
             if pos > off[c + 1]:
                 fail[c] = 1
                 break
