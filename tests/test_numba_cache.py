@@ -79,7 +79,8 @@ def _hits_and_misses(pkg: Path, env: dict) -> tuple[int, int]:
              "K._grid(np.zeros((3, 2)), 3, 1.0, 100)\n"
              "s = K._grid.stats\n"
              "print(sum(s.cache_hits.values()), sum(s.cache_misses.values()))\n")
-    out = subprocess.run([sys.executable, "-c", probe], cwd=pkg, env=env, capture_output=True, text=True, timeout=600)
+    out = subprocess.run([sys.executable, "-c", probe], cwd=pkg, env=env, capture_output=True, text=True, timeout=600,
+                         check=False)
     assert out.returncode == 0, out.stderr[-3000:]
     hits, misses = out.stdout.split()[-2:]
     return int(hits), int(misses)

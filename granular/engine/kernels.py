@@ -78,8 +78,8 @@ import numpy as np
 from numba import njit
 
 from .grid import box_axes, serial_grid
-from .numba_uids import distinct_uids
 from .numba_cache import key_caches
+from .numba_uids import distinct_uids
 
 distinct_uids()         # before anything compiles: ids that differ between processes (see granular.engine.numba_uids)
 

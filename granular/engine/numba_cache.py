@@ -118,7 +118,7 @@ def key_caches(namespace: dict) -> dict:
     Returns ``{function name: "keyed" | "uncached"}`` for the functions it touched (empty when the module
     depends on no other module of ``granular``): "keyed" when the stamp now holds the dependencies' digest,
     "uncached" when Numba's internals were not where expected and the function's disk cache was switched
-    off instead.
+    off instead, "unkeyed" if even that was not possible (Numba's own stamp left).
     """
     names = cache_dependencies(namespace)
     if not names:
@@ -144,6 +144,6 @@ def key_caches(namespace: dict) -> dict:
                 from numba.core.caching import NullCache
                 obj._cache = NullCache()
                 done[key] = "uncached"
-            except Exception:                           # (nothing safer left to do: keep Numba's own)
-                pass
+            except (ImportError, AttributeError, TypeError):   # (nothing safer left to do: Numba's own stamp)
+                done[key] = "unkeyed"
     return done

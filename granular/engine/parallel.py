@@ -154,10 +154,10 @@ from numba import njit, prange
 
 from . import kernels as _serial
 from .grid import box_axes, site_grid
-from .numba_cache import key_caches
 from .kernels import _accelerate as _accelerate_serial
 from .kernels import (_closest, carry_rows, first_capacity, kick_drift, list_start, min_image, place_sites,
                       site_candidates, wrap_bodies)
+from .numba_cache import key_caches
 
 __all__ = ["build_lists", "configure_openmp", "force_scratch", "seam_tables"]
 
