@@ -11,7 +11,8 @@ compiled or loaded from the cache there), then ``--segments`` segments of ``--st
 **CPU time** of the process (``time.process_time``: on a shared machine the time the process waited
 for a core is left out) and the best kept. Scenes: ``box``, the paper's box as ``granular repose``
 runs it (300 dimers, the paper's law, rough walls, ledger on; ``bench_engine.dimer_box``), and
-``disks``, 4 000 disks settling (linear spring-dashpot with friction; ``bench_engine.disk_box``).
+``disks``, 4 000 disks settling (linear spring-dashpot with friction; ``bench_engine.disk_box``), and
+``pour``, the 16 000-disk pour of ``lammps_scenes`` (a neighbour build every ~50 steps), all on one thread.
 
 Prints and writes (``--out``) each round's steps per CPU second, the per-round ratios new / base,
 their median and the ratio of the best rounds.
@@ -34,8 +35,13 @@ root, scene, settle, steps, segments = sys.argv[1], sys.argv[2], int(sys.argv[3]
 sys.path.insert(0, root + "/benchmarks"); sys.path.insert(0, root)
 from bench_engine import dimer_box, disk_box
 import granular
-sim = dimer_box(n=300) if scene == "box" else disk_box(n=4000)
+if scene == "pour":
+    from lammps_scenes import GranularRunner, make_scene
+    sim = GranularRunner(make_scene("pour", 16000, seed=0)).sim
+else:
+    sim = dimer_box(n=300) if scene == "box" else disk_box(n=4000)
 sim.engine = "compiled"
+sim.threads = 1
 sim.run(steps=settle)
 best = float("inf")
 for _ in range(segments):
@@ -60,7 +66,7 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("base", type=Path)
     ap.add_argument("new", type=Path)
-    ap.add_argument("--scene", default="box", choices=("box", "disks"))
+    ap.add_argument("--scene", default="box", choices=("box", "disks", "pour"))
     ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--settle", type=int, default=1000)
     ap.add_argument("--steps", type=int, default=None, help="steps per timed segment (box 2000, disks 500)")
