@@ -34,6 +34,10 @@ ALLOWED: dict[tuple[str, str], str] = {
     ("benchmarks/threads_phases.py", "K._grid"): _PHASES,
     ("benchmarks/threads_phases.py", "K._pgrid"): _PHASES,
     ("benchmarks/threads_phases.py", "K._accelerate"): _PHASES,
+    ("granular/engine/numba_cache.py", "cache._cache_file"): (
+        "Numba has no public way to key a function's disk cache by other files than its own; the one internal "
+        "it reads (a dispatcher cache's IndexDataCacheFile) is named in the module's text, and if it moves the "
+        "function's disk cache is switched off (tests/test_numba_cache.py)"),
 }
 
 ATTR_FUNCTIONS = {"getattr", "hasattr", "setattr", "delattr"}
