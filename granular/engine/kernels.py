@@ -755,8 +755,12 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
     rows and some spare (the rows past ``start[-1]`` are never read). The scratch ``T`` (4 bytes a row,
     freed on return) is the price of appending nothing per site: an earlier version appended each
     site's rows to ``J`` and ``H`` as it went, a function returning the two arrays per site, and took
-    3.6 ms a build where this takes 2.0 ms (16 000 disks of the pour, one thread,
-    ``benchmarks/threads_phases.py``).
+    3.6-4.0 ms a build where this takes 2.0-2.4 ms (the 16 000-disk pour after 1 000 steps, one thread,
+    a busy machine; ``benchmarks/threads_phases.py``). The threaded build run on one thread takes
+    1.0-1.4 ms there: the same search compiled inside a ``prange`` body runs faster than in a plain
+    function (measured: the same :func:`_search_run` called from a one-chunk ``prange`` took 1.5-1.8 ms,
+    called from a serial kernel 3.2 ms; NumPy's error model, which the chunks have, was most of the
+    difference, and :func:`_search_run` now has it too).
 
     With a ``box`` (:func:`box_array`) the sites' grid is :func:`_pgrid`'s (whole cells across each
     periodic axis, neighbour cells modulo the grid) and a site pair's gap is taken from the minimum image
