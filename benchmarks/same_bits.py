@@ -2,7 +2,8 @@
 
 Each tree runs the scenes in a subprocess of its own, started in that tree (its ``granular/`` imported first)
 with a compiled-loop folder of its own (``GRANULAR_CACHE``), on 1 and 2 threads; the parent compares the final
-positions, velocities and contact memory with ``np.array_equal``. The scenes: the paper's box (its rough
+positions, velocities, contact memory and (where the scene keeps it) the energy ledger's integrals with
+``np.array_equal``. The scenes: the paper's box (its rough
 walls and law) with a pour of dimers, the 16 000-disk pour of ``lammps_scenes``, and the conformance suite's
 periodic gas and sheared gas (Lees-Edwards: one thread whatever is asked), and the settling pile of
 4 000 dimers of ``lammps_scenes``.
@@ -75,6 +76,9 @@ def worker(out: str) -> None:
             for kind, (keys, hist) in sim.contact_memory().items():
                 arrays[f"{key}/memory/{kind}/keys"] = np.asarray(keys)
                 arrays[f"{key}/memory/{kind}/hist"] = np.asarray(hist)
+            led = getattr(sim, "ledger", None)
+            if led is not None and getattr(led, "integrals", None):     # (the energy ledger's integrals: powers)
+                arrays[key + "/ledger"] = np.array([led.integrals[c] for c in sorted(led.integrals)])
             arrays[key + "/builds"] = np.array(sim.engine_report()["neighbour_builds"])
             print(key, "builds", int(arrays[key + "/builds"]), flush=True)
     np.savez(out, **arrays)
