@@ -1,18 +1,22 @@
-"""Same bits in two source trees: a scene of built-in plug-ins run compiled in each, final arrays compared exactly.
+"""Do two source trees of granular give the same bits? A few scenes run in each, the final states compared.
 
-The scene: a rough floor turning about its middle, a flat pusher translating for a while, a flat right
-wall, 20 disks and 15 dimers, the paper's law; integrated with gear5, velocity Verlet and symplectic Euler,
-on 1 and 2 threads (``adapt_threads = False``), 1500 steps each. Each tree runs in its own process
-(``cwd`` and ``PYTHONPATH`` the tree, its own ``GRANULAR_CACHE`` and ``NUMBA_CACHE_DIR``) and saves the
-final ``q``, ``v``, the committed contact memory (keys and values) and the contact sets' normal forces
-and elements; the two files must agree with ``np.array_equal``, array for array.
+Each tree runs the scenes in a subprocess of its own, started in that tree (its ``granular/`` imported first)
+with a compiled-loop folder of its own (``GRANULAR_CACHE``), on 1 and 2 threads; the parent compares the final
+positions, velocities, contact memory and (where the scene keeps it) the energy ledger's integrals with
+``np.array_equal``. The scenes: the paper's box (its rough
+walls and law) with a pour of dimers, the 16 000-disk pour of ``lammps_scenes``, and the conformance suite's
+periodic gas and sheared gas (Lees-Edwards: one thread whatever is asked), the settling pile of
+4 000 dimers of ``lammps_scenes``, and moving walls of built-in plug-ins (a rough floor turning about its
+middle, a flat pusher translating for a while, a flat right wall, 20 disks and 15 dimers, the paper's law)
+integrated with gear5, velocity Verlet and symplectic Euler, whose contact forces are compared too.
 
-Usage: ``python benchmarks/same_bits.py TREE_A TREE_B`` (e.g. a worktree and the main checkout); prints
-the arrays compared and those that differ, exits 1 if any does.
+    python benchmarks/same_bits.py --trees ../main,.           # (relative to the current folder)
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
 import subprocess
 import sys
@@ -21,9 +25,30 @@ from pathlib import Path
 
 import numpy as np
 
+SCENES = ("paper-box-pour", "pour-16000", "periodic-gas", "sheared-gas", "dimer-pile", "walls-gear5",
+          "walls-velocity-verlet", "walls-symplectic-euler")
 
-def scene(integrator: str, threads: int):
-    """The scene described above, on the compiled engine."""
+
+def _paper_box_pour():
+    from granular.experiments.presets import PaperScene
+    from granular.protocols.pour import random_placement
+    scene = PaperScene(n_grains=120, box_width=12.0, floor_length=20.0, elongation=0.5)
+    rng = np.random.default_rng(3)
+    grains = scene.grains(rng)
+    sim = scene.simulation(grains, seed=3)
+    pos, ang = random_placement(grains, scene.pour_region(grains), rng)
+    sim.add_grains(grains, pos, angles=ang)
+    return sim, 3000
+
+
+def _lammps(name, n, steps):
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from lammps_scenes import GranularRunner, make_scene
+    return GranularRunner(make_scene(name, n, seed=0)).sim, steps
+
+
+def _moving_walls(integrator: str):
+    """The moving-walls scene of the module docstring, integrated by ``integrator``, for 1500 steps."""
     from granular import Dimer, Disk, FlatWall, GallasSokolowski, RoughWall, Simulation
     from granular.walls import Rotation, Translation
     floor = RoughWall((-1.0, 0.0), (9.0, 0.0), diameter=0.5, spacing=0.5, name="floor",
@@ -31,58 +56,93 @@ def scene(integrator: str, threads: int):
     pusher = FlatWall((-0.5, 0.0), (-0.5, 10.0), name="pusher", motion=Translation(velocity=(0.2, 0.0), stop=0.5))
     right = FlatWall((8.5, 0.0), (8.5, 10.0), name="right")
     sim = Simulation(law=GallasSokolowski(), walls=[floor, pusher, right], integrator=integrator, engine="compiled")
-    sim.threads = threads
-    sim.adapt_threads = False
     rng = np.random.default_rng(3)
     pos = np.array([[0.6 + 1.1 * (k % 7), 1.0 + 1.1 * (k // 7)] for k in range(20)]
                    + [[0.8 + 1.9 * (k % 4), 5.5 + 1.9 * (k // 4)] for k in range(15)])
     pos += rng.uniform(-0.05, 0.05, pos.shape)
     sim.add_grains(Disk(1.0), pos[:20])
     sim.add_grains(Dimer(0.5), pos[20:], angles=rng.uniform(0, np.pi, 15))
-    return sim
+    return sim, 1500
 
 
-def record(path: str) -> None:
-    """Run every integrator and thread count; save the final arrays to ``path`` (.npz)."""
-    out = {}
-    for integ in ("gear5", "velocity-verlet", "symplectic-euler"):
+def _suite(name, steps):
+    from granular.testing.engines import engine_scenes
+    return dict(engine_scenes(1))[name]("compiled"), steps
+
+
+def worker(out: str) -> None:
+    """Run every scene on 1 and 2 threads in this process's tree; save the final states into ``out`` (npz)."""
+    import granular
+    here = os.getcwd()
+    if not os.path.abspath(granular.__file__).startswith(os.path.abspath(here)):
+        raise RuntimeError(f"granular imported from {granular.__file__}, not from the tree {here}")
+    arrays = {}
+    for name in SCENES:
         for threads in (1, 2):
-            sim = scene(integ, threads)
-            sim.run(steps=1500)
-            if sim.engine_report()["engine"] != "compiled":
-                raise SystemExit(f"not compiled: {sim.engine_report()['engine_reason']}")
-            tag = f"{integ}-{threads}"
-            out[f"{tag}-q"], out[f"{tag}-v"] = sim.state.q.copy(), sim.state.v.copy()
-            for kind, (keys, h) in sim.committed.memory().items():
-                out[f"{tag}-memory-{kind}-keys"], out[f"{tag}-memory-{kind}"] = keys, h
-            for cs in sim.contacts():
-                out[f"{tag}-contacts-{cs.kind}-fn"], out[f"{tag}-contacts-{cs.kind}-j"] = cs.forces.normal, cs.contacts.j
-    np.savez(path, **out)
+            if name == "paper-box-pour":
+                sim, steps = _paper_box_pour()
+            elif name == "pour-16000":
+                sim, steps = _lammps("pour", 16000, 1500)
+            elif name == "dimer-pile":
+                sim, steps = _lammps("dimers", 4000, 1500)
+            elif name.startswith("walls-"):
+                sim, steps = _moving_walls(name[len("walls-"):])
+            else:
+                sim, steps = _suite(name, 3000 if name == "periodic-gas" else 400)
+            sim.engine = "compiled"
+            sim.threads = threads
+            sim.adapt_threads = False
+            sim.run(steps=steps)
+            key = f"{name}/{threads}"
+            arrays[key + "/q"] = sim.state.q.copy()
+            arrays[key + "/v"] = sim.state.v.copy()
+            for kind, (keys, hist) in sim.contact_memory().items():
+                arrays[f"{key}/memory/{kind}/keys"] = np.asarray(keys)
+                arrays[f"{key}/memory/{kind}/hist"] = np.asarray(hist)
+            led = getattr(sim, "ledger", None)
+            if led is not None and getattr(led, "integrals", None):     # (the energy ledger's integrals: powers)
+                arrays[key + "/ledger"] = np.array([led.integrals[c] for c in sorted(led.integrals)])
+            if name.startswith("walls-"):                 # (and the contact forces of the moving walls)
+                if sim.engine_report()["engine"] != "compiled":
+                    raise SystemExit(f"{key}: not compiled: {sim.engine_report()['engine_reason']}")
+                for cs in sim.contacts():
+                    arrays[f"{key}/contacts/{cs.kind}/fn"] = cs.forces.normal
+                    arrays[f"{key}/contacts/{cs.kind}/j"] = cs.contacts.j
+            arrays[key + "/builds"] = np.array(sim.engine_report()["neighbour_builds"])
+            print(key, "builds", int(arrays[key + "/builds"]), flush=True)
+    np.savez(out, **arrays)
 
 
-def main(argv) -> int:
-    if len(argv) == 3 and argv[1] == "--record":
-        record(argv[2])
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trees", required=True, help="two source trees, comma-separated")
+    ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.worker:
+        sys.path.insert(0, os.getcwd())
+        worker(a.worker)
         return 0
-    if len(argv) != 3:
-        print(__doc__)
-        return 2
-    trees = [Path(a).resolve() for a in argv[1:]]
-    with tempfile.TemporaryDirectory() as tmp:
-        procs, files = [], []
-        for k, tree in enumerate(trees):
-            env = dict(os.environ, PYTHONPATH=str(tree), GRANULAR_CACHE=f"{tmp}/cache{k}", NUMBA_CACHE_DIR=f"{tmp}/numba{k}")
-            files.append(f"{tmp}/run{k}.npz")
-            procs.append(subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--record", files[-1]],
-                                          cwd=tree, env=env))
-        if any(p.wait() for p in procs):
-            return 1
-        a, b = np.load(files[0]), np.load(files[1])
-        differ = sorted(set(a.files) ^ set(b.files)) + [k for k in a.files if k in b.files
-                                                         and not np.array_equal(a[k], b[k])]
-        print(f"{len(a.files)} arrays compared; differ: {differ}")
-        return 1 if differ else 0
+    trees = [Path(t).resolve() for t in a.trees.split(",")]
+    tmp = Path(tempfile.mkdtemp(prefix="same_bits_"))
+    results = []
+    for k, tree in enumerate(trees):
+        env = dict(os.environ, GRANULAR_CACHE=str(tmp / f"loops{k}"), PYTHONPATH=str(tree))
+        out = tmp / f"tree{k}.npz"
+        subprocess.run([sys.executable, str(Path(__file__).resolve()), "--trees", a.trees, "--worker", str(out)],
+                       cwd=tree, env=env, check=True)
+        results.append(np.load(out))
+    a0, a1 = results
+    if sorted(a0.files) != sorted(a1.files):
+        print("different arrays:", sorted(set(a0.files) ^ set(a1.files)))
+        return 1
+    same = {f: bool(np.array_equal(a0[f], a1[f])) for f in a0.files}
+    by_scene = {}
+    for f, ok in same.items():
+        scene = "/".join(f.split("/")[:2])
+        by_scene[scene] = by_scene.get(scene, True) and ok
+    print(json.dumps({"same_bits": by_scene, "arrays_compared": len(same)}, indent=1))
+    return 0 if all(same.values()) else 1
 
 
 if __name__ == "__main__":
-    raise SystemExit(main(sys.argv))
+    sys.exit(main())

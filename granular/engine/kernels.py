@@ -77,7 +77,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .grid import grid_frame
+from .grid import box_axes, serial_grid
+from .numba_cache import key_caches
 from .numba_uids import distinct_uids
 
 distinct_uids()         # before anything compiles: ids that differ between processes (see granular.engine.numba_uids)
@@ -355,39 +356,13 @@ def place_sites(q, sb, off, rigid, x, z0, box=None, shear=None):
 
 @njit(cache=True)
 def _grid(p, n, cell, max_cells):
-    """A counting-sort cell grid of the ``n`` points ``p`` (n, 2): (x0, y0, cell, nx, ny, cell_start, items)."""
-    x0 = np.inf
-    y0 = np.inf
-    x1 = -np.inf
-    y1 = -np.inf
-    for a in range(n):
-        x0 = min(x0, p[a, 0])
-        y0 = min(y0, p[a, 1])
-        x1 = max(x1, p[a, 0])
-        y1 = max(y1, p[a, 1])
-    if n == 0:
-        x0 = y0 = 0.0
-        x1 = y1 = 0.0
-    x0, y0, cell, _, nx, ny = grid_frame(x0, y0, x1, y1, cell, max_cells, None)   # (the cells' rule, once)
-    counts = np.zeros(nx * ny + 1, np.int64)
-    cid = np.empty(n, np.int32)            # (a cell index: below 4 n + 64 cells)
-    for a in range(n):
-        cx = int((p[a, 0] - x0) / cell)
-        cy = int((p[a, 1] - y0) / cell)
-        cx = min(max(cx, 0), nx - 1)
-        cy = min(max(cy, 0), ny - 1)
-        c = cy * nx + cx
-        cid[a] = c
-        counts[c + 1] += 1
-    for c in range(nx * ny):
-        counts[c + 1] += counts[c]
-    fill = counts[:-1].copy()
-    items = np.empty(n, np.int64)
-    for a in range(n):                     # ascending point order within each cell
-        c = cid[a]
-        items[fill[c]] = a
-        fill[c] += 1
-    return x0, y0, cell, nx, ny, counts, items
+    """A counting-sort cell grid of the ``n`` points ``p`` (n, 2): (x0, y0, cell, nx, ny, cell_start, items).
+
+    :func:`granular.engine.grid.serial_grid` without a box (square cells from the points' corner), its
+    ``cell_y`` (equal to ``cell``) left out.
+    """
+    x0, y0, c, _, nx, ny, counts, items = serial_grid(p, n, cell, max_cells, None)
+    return x0, y0, c, nx, ny, counts, items
 
 
 @njit(cache=True)
@@ -403,41 +378,9 @@ def _pgrid(p, n, cell, max_cells, box):
     it ``16 n + 64`` cells at most (a box spans the box, not the grains: a dilute gas needs more cells
     per grain than a pile); a box larger still (grains filling less than about 3 % of it) gets cells
     doubled in size until they fit, which slows the search but does not change the list.
+    (:func:`granular.engine.grid.serial_grid` with the box.)
     """
-    x0 = np.inf
-    y0 = np.inf
-    x1 = -np.inf
-    y1 = -np.inf
-    for a in range(n):
-        x0 = min(x0, p[a, 0])
-        y0 = min(y0, p[a, 1])
-        x1 = max(x1, p[a, 0])
-        y1 = max(y1, p[a, 1])
-    if n == 0:
-        x0 = y0 = 0.0
-        x1 = y1 = 0.0
-    x0, y0, cx_, cy_, nx, ny = grid_frame(x0, y0, x1, y1, cell, max_cells, box)   # (the cells' rule, once)
-    px = box[4] != 0.0
-    py = box[5] != 0.0
-    counts = np.zeros(nx * ny + 1, np.int64)
-    cid = np.empty(n, np.int32)
-    for a in range(n):
-        cx = int(math.floor((p[a, 0] - x0) / cx_))
-        cy = int(math.floor((p[a, 1] - y0) / cy_))
-        cx = cx % nx if px else min(max(cx, 0), nx - 1)
-        cy = cy % ny if py else min(max(cy, 0), ny - 1)
-        c = cy * nx + cx
-        cid[a] = c
-        counts[c + 1] += 1
-    for c in range(nx * ny):
-        counts[c + 1] += counts[c]
-    fill = counts[:-1].copy()
-    items = np.empty(n, np.int64)
-    for a in range(n):
-        c = cid[a]
-        items[fill[c]] = a
-        fill[c] += 1
-    return x0, y0, cx_, cy_, nx, ny, counts, items
+    return serial_grid(p, n, cell, max_cells, box)
 
 
 @njit(cache=True, inline="always")
@@ -461,39 +404,15 @@ def cell_wrap(g, n, periodic):
 
 
 @njit(cache=True, inline="always")
-def _isort(buf, m):
-    """Insertion sort of ``buf[:m]`` (the few candidates of one site)."""
-    for a in range(1, m):
+def _isort(buf, m, a0=0):
+    """Insertion sort of ``buf[a0:a0 + m]`` (the few candidates of one site), in place."""
+    for a in range(a0 + 1, a0 + m):
         val = buf[a]
         b = a - 1
-        while b >= 0 and buf[b] > val:
+        while b >= a0 and buf[b] > val:
             buf[b + 1] = buf[b]
             b -= 1
         buf[b + 1] = val
-
-
-@njit(cache=True, inline="always")
-def _append(out_j, out_h, old_start, old_j, old_h, i, buf, m, pos):
-    """Append the sorted candidates ``buf[:m]`` of site ``i`` at ``pos``, carrying memory from the old list."""
-    k = out_h.shape[0]
-    if pos + m > out_j.shape[0]:               # grow (by half)
-        cap = max(out_j.shape[0] + out_j.shape[0] // 2, pos + m + 16)
-        nj = np.empty(cap, np.int32)
-        nj[:pos] = out_j[:pos]
-        nh = np.zeros((k, cap))
-        nh[:, :pos] = out_h[:, :pos]
-        out_j, out_h = nj, nh
-    o = old_start[i] if i < old_start.shape[0] - 1 else 0
-    oe = old_start[i + 1] if i < old_start.shape[0] - 1 else 0
-    for a in range(m):
-        j = buf[a]
-        out_j[pos + a] = j
-        while o < oe and old_j[o] < j:         # both sorted: a merge walk
-            o += 1
-        found = o < oe and old_j[o] == j
-        for r in range(k):
-            out_h[r, pos + a] = old_h[r, o] if found else 0.0
-    return out_j, out_h
 
 
 @njit(cache=True)
@@ -507,86 +426,21 @@ def list_capacity(rows):
 
 
 @njit(cache=True)
-def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, old_j, old_h, box=None, shear=None):
-    r"""Rebuild the candidate list (gap below ``skin``), memory carried over by pair.
+def first_capacity(old_start, old_j, ns):
+    """The capacity a new list of ``ns`` sites starts with, before any growth (see :func:`build_lists`).
 
-    One CSR table by site: ``start`` (n_sites + 1), partners ``J`` and memory ``H`` (k, capacity).
-    A partner index ``j`` is a site (``j < n_sites``, and then ``j > i``), a rough-wall sphere
-    (``n_sites + element``) or a flat wall (``n_sites + n_elements + wall``); each site's partners
-    are sorted, so sites come first, then spheres, then flat walls. Site pairs of one body and
-    pairs of two fixed bodies are left out. Returns ``(start, J, H)``: ``start`` int64, ``J`` int32
-    (a partner index is below ``n_sites + n_elements + n_flat_walls``, far below :math:`2^{31}` for
-    any scene that fits in memory; 4 bytes a row less for the contact loop to stream), ``H`` float64.
+    :func:`list_capacity` of the old list's rows, or the old capacity again while that is at most an eighth
+    above (the candidates change little between builds, and the same size again lets the allocator reuse the
+    block just freed instead of growing the heap); with no old rows the length of ``old_j`` if it has one (a
+    capacity hint: the engine passes its last list's ``J`` with an empty ``old_start`` after a re-sort), else
+    4 rows per site; at least 16.
 
-    Memory: ``J`` and ``H`` are allocated with :func:`list_capacity` of the old list's length (its
-    length plus an eighth plus 64 rows), or the old capacity again while that is at most an eighth
-    above (equal sizes let the allocator reuse the freed block); with no old rows, the length of
-    ``old_j`` if it has one (a capacity hint: the engine passes its last list's ``J`` with an empty
-    ``old_start`` after a re-sort), else 4 rows per site; they grow by half when short. So they hold ``start[-1]`` rows and
-    some spare (the rows past ``start[-1]`` are never read); the scratch ``buf`` of one site's
-    candidates holds at most 9 cells of each grid.
-
-    With a ``box`` (:func:`box_array`) the sites' grid is :func:`_pgrid`'s (whole cells across each
-    periodic axis, neighbour cells modulo the grid) and a site pair's gap is taken from the minimum image
-    of its separation; the wall spheres' grid and the flat walls are searched where the site is (walls
-    are not periodic). The list is the same set of pairs, sorted the same way, whatever the grid: the
-    contact loop's sums do not depend on it.
-
-    With a ``shear`` too (a Lees-Edwards box, :func:`shear_array`, its offset :math:`\delta` = ``shear[2]``
-    the current one) the sites are binned at their sheared-wrapped places (:func:`wrap_sheared`'s formula on
-    the site: :math:`y - kL_y`, :math:`x - k\delta` into the box), and a site's three rows of cells are searched
-    around its place, except a row across the y edge: the images in the row above sit :math:`+\delta` along x,
-    those below :math:`-\delta`, so the three cells of that row are those around :math:`x \mp \delta` (one
-    extra shift, no extra cell: the cells are taken around the shifted place, not shifted by whole cells). A
-    box fewer than three cells high (one row) is searched whole along x. A pair's gap is that of its sheared
-    minimum image (:func:`sheared_image`), so the list holds the pairs of the contact loop.
+    >>> import numpy as np
+    >>> int(first_capacity(np.array([0, 500, 800]), np.zeros(970, np.int32), 2))   # 964 <= 970 <= 964 + 120
+    970
+    >>> int(first_capacity(np.zeros(0, np.int64), np.zeros(0, np.int32), 10))
+    40
     """
-    ns = x.shape[0]
-    ne = E.shape[0]
-    nf = fA.shape[0]
-    k = old_h.shape[0]
-    rmax = 0.0
-    for s in range(ns):
-        rmax = max(rmax, rad[s])
-    ermax = 0.0
-    for e in range(ne):
-        ermax = max(ermax, er[e])
-    # a grid of the sites (side 2 r_max + skin) and one of the wall spheres (side r_max + er_max + skin)
-    px = False
-    py = False
-    Lx = 0.0
-    Ly = 0.0
-    if box is not None:
-        px = box[4] != 0.0
-        py = box[5] != 0.0
-        Lx = box[2]
-        Ly = box[3]
-        if shear is not None:                 # (a sheared box: the sites binned at their sheared-wrapped places)
-            W = np.empty((ns, 2))
-            delta = shear[2]
-            for s in range(ns):
-                kk = np.floor((x[s, 1] - box[1]) / Ly)
-                xs = x[s, 0] - kk * delta
-                W[s, 0] = xs - Lx * np.floor((xs - box[0]) / Lx)
-                W[s, 1] = x[s, 1] - Ly * kk
-            x0, y0, cell, celly, nx, ny, cstart, items = _pgrid(W, ns, 2.0 * rmax + skin, 16 * ns + 64, box)
-        else:
-            x0, y0, cell, celly, nx, ny, cstart, items = _pgrid(x, ns, 2.0 * rmax + skin, 16 * ns + 64, box)
-    else:
-        x0, y0, cell, nx, ny, cstart, items = _grid(x, ns, 2.0 * rmax + skin, 4 * ns + 64)
-        celly = cell
-    ex0, ey0, ecell, enx, eny, estart, eitems = _grid(E, ne, rmax + ermax + skin, 4 * ne + 64)
-    most = 0                                  # one site's candidates: at most 9 cells of each grid, the flat walls
-    for c in range(nx * ny):
-        most = max(most, cstart[c + 1] - cstart[c])
-    emost = 0
-    for c in range(enx * eny):
-        emost = max(emost, estart[c + 1] - estart[c])
-    buf = np.empty(min(9 * most + 9 * emost, ns + ne) + nf + 1, np.int64)
-    start = np.zeros(ns + 1, np.int64)
-    # capacity: the last list's length and an eighth (the candidates change little between builds), or the
-    # last capacity while that is at most an eighth above (the same size again: the allocator reuses the
-    # block just freed instead of growing the heap); 4 per site without a last list; grows by half when short
     n_old = old_start[ns] if old_start.shape[0] == ns + 1 else 0
     if n_old > 0:
         cap = list_capacity(n_old)
@@ -596,85 +450,187 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
         cap = old_j.shape[0]
     else:
         cap = 4 * ns
-    out_j = np.empty(max(cap, 16), np.int32)     # (32-bit partners: 4 bytes a row less to stream)
-    out_h = np.zeros((k, out_j.shape[0]))
-    pos = 0
+    return max(cap, 16)
+
+
+@njit(cache=True)
+def list_start(m, cap):
+    r"""The CSR ``start`` (n_sites + 1,) of a list whose site ``i`` has ``m[i]`` rows, and its capacity.
+
+    :math:`\mathrm{start}[i + 1] = \mathrm{start}[i] + m_i` (int64), and the capacity ``cap`` (from
+    :func:`first_capacity`) grown by half, or to the rows so far plus 16 if that is more, at every site whose
+    rows would pass it: the capacity a list appended to site by site would have grown to. Returns
+    ``(start, cap)``.
+
+    >>> import numpy as np
+    >>> start, cap = list_start(np.array([10, 10, 10, 10, 10]), 45)
+    >>> start.tolist(), int(cap)            # 50 rows pass 45: 45 + 22 = 67 (more than 50 + 16)
+    ([0, 10, 20, 30, 40, 50], 67)
+    >>> int(list_start(np.array([10, 0, 9]), 16)[1])    # 19 pass 16: 16 + 8 = 24, less than 19 + 16 = 35
+    35
+    """
+    ns = m.shape[0]
+    start = np.zeros(ns + 1, np.int64)
     for i in range(ns):
-        xi = x[i, 0]
-        yi = x[i, 1]
-        ri = rad[i]
-        bi = sb[i]
-        m = 0
-        for kind in range(2):                         # 0: the other sites; 1: the wall spheres
-            if kind == 0:
-                P, R, gx0, gy0, gc, gcy, gnx, gny, gstart, gitems, off = (x, rad, x0, y0, cell, celly, nx, ny, cstart,
-                                                                          items, 0)
-                kx, ky = px, py                               # (the periodic axes: sites only)
-            else:
-                P, R, gx0, gy0, gc, gcy, gnx, gny, gstart, gitems, off = (E, er, ex0, ey0, ecell, ecell, enx, eny,
-                                                                          estart, eitems, ns)
-                kx, ky = False, False
-            if P.shape[0] == 0:
-                continue
-            m0 = m
-            if shear is not None and kind == 0:      # a sheared box: the site's rows, that across the y edge shifted
-                m = _sheared_candidates(i, W, x, rad, sb, fixed, any_fixed, skin, x0, y0, cell, celly, nx, ny, cstart,
-                                        items, Lx, Ly, shear[2], buf, m)
-                _isort(buf[m0:], m - m0)
-                continue
-            cx = int(math.floor((xi - gx0) / gc))
-            cy = int(math.floor((yi - gy0) / gcy))
-            if box is not None:
-                cx = cell_wrap(cx, gnx, kx)
-                cy = cell_wrap(cy, gny, ky)
-            ya, yb = cell_span(cy, gny, ky)
-            xa, xb = cell_span(cx, gnx, kx)
-            for gyr in range(ya, yb):
-                gy = cell_wrap(gyr, gny, ky)
-                for gxr in range(xa, xb):
-                    c = gy * gnx + cell_wrap(gxr, gnx, kx)
-                    for a in range(gstart[c], gstart[c + 1]):
-                        j = gitems[a]
-                        if kind == 0:                 # each pair once, not within a body, not two fixed bodies
-                            if j <= i:
-                                continue
-                            bj = sb[j]
-                            if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
-                                continue
-                        dx = P[j, 0] - xi
-                        dy = P[j, 1] - yi
-                        if box is not None:           # (kx, ky False for the walls: the identity)
-                            dx = min_image(dx, Lx, kx)
-                            dy = min_image(dy, Ly, ky)
-                        lim = ri + R[j] + skin
-                        if dx * dx + dy * dy < lim * lim:
-                            buf[m] = j + off
-                            m += 1
-            _isort(buf[m0:], m - m0)
-        for w in range(nf):                           # flat walls: the closest point of the segment
-            qx, qy = _closest(xi, yi, fA[w, 0], fA[w, 1], fE[w, 0], fE[w, 1])
-            dx = qx - xi
-            dy = qy - yi
-            if math.sqrt(dx * dx + dy * dy) < ri + skin:
-                buf[m] = ns + ne + w
-                m += 1
-        out_j, out_h = _append(out_j, out_h, old_start, old_j, old_h, i, buf, m, pos)
-        pos += m
-        start[i + 1] = pos
-    return start, out_j, out_h
+        if start[i] + m[i] > cap:
+            cap = max(cap + cap // 2, start[i] + m[i] + 16)
+        start[i + 1] = start[i] + m[i]
+    return start, cap
 
 
 @njit(cache=True, inline="always")
-def _sheared_candidates(i, W, x, rad, sb, fixed, any_fixed, skin, x0, y0, cx_, cy_, nx, ny, cstart, items, Lx, Ly,
-                        delta, buf, m):
-    """The site partners ``j > i`` of site ``i`` in a Lees-Edwards box (see :func:`build_lists`), appended to ``buf``
-    from ``m``; returns the new ``m``. ``W`` are the sheared-wrapped site places the grid was binned at."""
+def carry_rows(lo, hi, T, src, start, out_j, out_h, old_start, old_j, old_h):
+    """Copy the candidates of sites ``lo <= i < hi`` from the scratch ``T`` (from ``T[src]`` on, site after site) into the
+    list ``out_j`` at ``start[i]``, and carry each pair's contact memory from the old list into ``out_h``.
+
+    Both lists sort a site's partners, so the old rows of site ``i`` (``old_start[i] .. old_start[i + 1]``) are
+    walked once beside the new ones (a merge walk): a pair found there keeps its ``k`` memory values, a new pair
+    keeps the zeros ``out_h`` was made with. An ``old_start`` that does not cover site ``i`` carries nothing.
+    The serial build runs it on all sites, the threaded one on each chunk's (the same rows, the same values).
+    """
+    k = out_h.shape[0]
+    for i in range(lo, hi):
+        dst = start[i]
+        o = old_start[i] if i < old_start.shape[0] - 1 else 0
+        oe = old_start[i + 1] if i < old_start.shape[0] - 1 else 0
+        for a in range(start[i + 1] - start[i]):
+            j = T[src + a]
+            out_j[dst + a] = j
+            while o < oe and old_j[o] < j:        # both sorted: a merge walk
+                o += 1
+            if o < oe and old_j[o] == j:
+                for r in range(k):
+                    out_h[r, dst + a] = old_h[r, o]
+        src += start[i + 1] - start[i]
+
+
+@njit(cache=True)
+def largest(a):
+    """The largest entry of the 1-D ``a`` and 0.0 (0.0 for an empty array): the largest site or wall-sphere radius.
+
+    >>> import numpy as np
+    >>> float(largest(np.array([0.5, 2.0, 1.0]))), float(largest(np.zeros(0)))
+    (2.0, 0.0)
+    """
+    out = 0.0
+    for s in range(a.shape[0]):
+        out = max(out, a[s])
+    return out
+
+
+@njit(cache=True, inline="always")
+def sheared_place(xs, ys, box, delta):
+    r"""The sheared-wrapped place of a point in a Lees-Edwards box of offset ``delta``: :math:`k = \lfloor (y - lo_y)/L_y
+    \rfloor`, :math:`y - kL_y`, and :math:`x - k\delta` into the box along x (:func:`wrap_sheared`'s formula, on a site)."""
+    kk = np.floor((ys - box[1]) / box[3])
+    xw = xs - kk * delta
+    return xw - box[2] * np.floor((xw - box[0]) / box[2]), ys - box[3] * kk
+
+
+@njit(cache=True)
+def site_cells(x, cell, box, shear):
+    """The sites' cell grid of the serial build: ``(x0, y0, cell_x, cell_y, nx, ny, start, items)``.
+
+    :func:`_grid` of the sites ``x`` (at most ``4 n + 64`` cells) without a ``box``; :func:`_pgrid` (``16 n + 64``)
+    with one; with a ``shear`` too, the sites binned at their sheared-wrapped places (:func:`sheared_place`).
+    The threaded build takes the same grid from :func:`granular.engine.grid.site_grid`.
+    """
+    ns = x.shape[0]
+    if box is None:
+        x0, y0, c, nx, ny, cstart, items = _grid(x, ns, cell, 4 * ns + 64)
+        return x0, y0, c, c, nx, ny, cstart, items
+    if shear is None:
+        return _pgrid(x, ns, cell, 16 * ns + 64, box)
+    W = np.empty((ns, 2))
+    for s in range(ns):
+        W[s, 0], W[s, 1] = sheared_place(x[s, 0], x[s, 1], box, shear[2])
+    return _pgrid(W, ns, cell, 16 * ns + 64, box)
+
+
+@njit(cache=True)
+def wall_cells(E, cell):
+    """The grid of the rough walls' spheres ``E`` (n_elements, 2), as :func:`site_cells` gives the sites' (``cell_y`` the
+    same as ``cell_x``): :func:`_grid`, at most ``4 n + 64`` cells, never periodic (walls are where they are)."""
+    x0, y0, c, nx, ny, estart, eitems = _grid(E, E.shape[0], cell, 4 * E.shape[0] + 64)
+    return x0, y0, c, c, nx, ny, estart, eitems
+
+
+@njit(cache=True)
+def row_bound(g, eg, ns, ne, nf):
+    """The most candidates one site can have: 9 cells of the fullest cell of the sites' grid ``g`` and of the walls'
+    ``eg`` (no more than ``ns + ne``), and every flat wall, plus one (the scratch one site's search may need)."""
+    most = 0
+    cs = g[6]
+    for c in range(cs.shape[0] - 1):
+        most = max(most, cs[c + 1] - cs[c])
+    emost = 0
+    es = eg[6]
+    for c in range(es.shape[0] - 1):
+        emost = max(emost, es[c + 1] - es[c])
+    return min(9 * most + 9 * emost, ns + ne) + nf + 1
+
+
+@njit(cache=True, inline="always")
+def _cell_candidates(i, xi, yi, ri, bi, P, R, gf, gstart, gitems, kx, ky, Lx, Ly, box, sites, shift, skin, sb, fixed,
+                     any_fixed, T, pos, end):
+    r"""The partners of site ``i`` among the points ``P`` (radii ``R``) of the grid ``g``, appended to ``T`` from ``pos``.
+
+    The 3 x 3 cells around the site's cell (:func:`cell_span`, :func:`cell_wrap`: modulo the grid along a
+    periodic axis ``kx``, ``ky``), each cell's points in ascending order; a point ``j`` is a candidate when its gap
+    is below the skin, :math:`|\mathbf r_j - \mathbf r_i| < r_i + r_j + \text{skin}` (minimum-image separations in
+    a ``box`` along ``kx``, ``ky``). With ``sites`` (the other sites) only ``j > i`` (each pair once), not of the
+    site's body ``bi``, not two fixed bodies; ``shift`` is added to the index (``n_sites`` for wall spheres).
+    Writes ``T[pos]`` only while ``pos < end`` and counts on: returns the new ``pos``, past ``end`` if ``T``
+    was too short. Unsorted (the caller sorts).
+    """
+    cx = int(math.floor((xi - gf[0]) / gf[2]))
+    cy = int(math.floor((yi - gf[1]) / gf[3]))
+    gnx = gf[4]
+    gny = gf[5]
+    if box is not None:
+        cx = cell_wrap(cx, gnx, kx)
+        cy = cell_wrap(cy, gny, ky)
+    ya, yb = cell_span(cy, gny, ky)
+    xa, xb = cell_span(cx, gnx, kx)
+    for gyr in range(ya, yb):
+        gy = cell_wrap(gyr, gny, ky)
+        for gxr in range(xa, xb):
+            c = gy * gnx + cell_wrap(gxr, gnx, kx)
+            for a in range(gstart[c], gstart[c + 1]):
+                j = gitems[a]
+                if sites:                             # each pair once, not within a body, not two fixed bodies
+                    if j <= i:
+                        continue
+                    bj = sb[j]
+                    if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
+                        continue
+                dx = P[j, 0] - xi
+                dy = P[j, 1] - yi
+                if box is not None:                   # (kx, ky False for the walls: the identity)
+                    dx = min_image(dx, Lx, kx)
+                    dy = min_image(dy, Ly, ky)
+                lim = ri + R[j] + skin
+                if dx * dx + dy * dy < lim * lim:
+                    if pos < end:
+                        T[pos] = j + shift
+                    pos += 1
+    return pos
+
+
+@njit(cache=True, inline="always")
+def _sheared_candidates(i, x, rad, sb, fixed, any_fixed, skin, gf, cstart, items, box, delta, T, pos, end):
+    """The site partners ``j > i`` of site ``i`` in a Lees-Edwards box of offset ``delta`` (see :func:`build_lists`),
+    appended to ``T`` from ``pos`` as :func:`_cell_candidates` appends (written while ``pos < end``; returns the new
+    ``pos``). ``gf, cstart, items`` are the grid of the sites at their sheared-wrapped places (:func:`site_cells`)."""
     xi = x[i, 0]
     yi = x[i, 1]
     ri = rad[i]
     bi = sb[i]
-    wx = W[i, 0]
-    cy = int(math.floor((W[i, 1] - y0) / cy_)) % ny
+    x0, y0, cx_, cy_, nx, ny = gf
+    Lx = box[2]
+    Ly = box[3]
+    wx, wy = sheared_place(xi, yi, box, delta)
+    cy = int(math.floor((wy - y0) / cy_)) % ny
     if ny >= 3:
         ya, yb = cy - 1, cy + 2
     else:
@@ -704,9 +660,178 @@ def _sheared_candidates(i, W, x, rad, sb, fixed, any_fixed, skin, x0, y0, cx_, c
                 dx, dy, _ = sheared_image(x[j, 0] - xi, x[j, 1] - yi, Lx, Ly, delta)
                 lim = ri + rad[j] + skin
                 if dx * dx + dy * dy < lim * lim:
-                    buf[m] = j
-                    m += 1
-    return m
+                    if pos < end:
+                        T[pos] = j
+                    pos += 1
+    return pos
+
+
+@njit(cache=True, inline="always")
+def _flat_candidates(xi, yi, ri, fA, fE, skin, base, T, pos, end):
+    """The flat walls ``w`` whose segment ``fA[w] + s fE[w]`` comes closer than ``r_i + skin`` to the site at ``(xi, yi)``
+    (the closest point, :func:`_closest`), appended to ``T`` from ``pos`` as ``base + w`` in ascending ``w`` (written
+    while ``pos < end``; returns the new ``pos``)."""
+    for w in range(fA.shape[0]):
+        qx, qy = _closest(xi, yi, fA[w, 0], fA[w, 1], fE[w, 0], fE[w, 1])
+        dx = qx - xi
+        dy = qy - yi
+        if math.sqrt(dx * dx + dy * dy) < ri + skin:
+            if pos < end:
+                T[pos] = base + w
+            pos += 1
+    return pos
+
+
+@njit(cache=True, inline="always")
+def site_candidates(i, x, rad, sb, fixed, any_fixed, skin, gf, gstart, gitems, ef, estart, eitems, E, er, fA, fE, box,
+                    axes, shear, T, pos, end):
+    """All candidates of site ``i``, in the list's order, appended to the scratch ``T`` from ``pos``: returns the new ``pos``.
+
+    First the other sites (:func:`_cell_candidates` over the sites' grid: its frame ``gf = (x0, y0, cell_x,
+    cell_y, nx, ny)`` and its arrays ``gstart, gitems``, see :func:`site_cells`; or :func:`_sheared_candidates`
+    with a ``shear``), sorted (:func:`_isort`); then the rough walls' spheres (over their grid ``ef, estart,
+    eitems``, as ``n_sites + element``), sorted; then the flat walls (:func:`_flat_candidates`, ``n_sites + n_elements +
+    wall``). ``axes`` are ``box``'s periodic axes (:func:`granular.engine.grid.box_axes`). Writes only below
+    ``end``; a returned ``pos`` past ``end`` says ``T`` was too short (the rows then are not valid). The one
+    search of both builds: the serial :func:`build_lists` runs it site after site, the threaded
+    :func:`granular.engine.parallel.build_lists` on each chunk's sites.
+    """
+    ns = x.shape[0]
+    ne = E.shape[0]
+    xi = x[i, 0]
+    yi = x[i, 1]
+    ri = rad[i]
+    bi = sb[i]
+    px, py, Lx, Ly = axes
+    m0 = pos
+    if shear is not None:                             # a sheared box: the site's rows, that across the y edge shifted
+        pos = _sheared_candidates(i, x, rad, sb, fixed, any_fixed, skin, gf, gstart, gitems, box, shear[2], T, pos,
+                                  end)
+    else:
+        pos = _cell_candidates(i, xi, yi, ri, bi, x, rad, gf, gstart, gitems, px, py, Lx, Ly, box, True, 0, skin, sb,
+                               fixed, any_fixed, T, pos, end)
+    if pos > end:
+        return pos
+    _isort(T, pos - m0, m0)
+    if ne > 0:
+        m0 = pos
+        pos = _cell_candidates(i, xi, yi, ri, bi, E, er, ef, estart, eitems, False, False, Lx, Ly, box, False, ns,
+                               skin, sb, fixed, any_fixed, T, pos, end)
+        if pos > end:
+            return pos
+        _isort(T, pos - m0, m0)
+    return _flat_candidates(xi, yi, ri, fA, fE, skin, ns + ne, T, pos, end)
+
+
+@njit(cache=True)
+def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, old_j, old_h, box=None, shear=None):
+    r"""Rebuild the candidate list (gap below ``skin``), memory carried over by pair.
+
+    One CSR table by site: ``start`` (n_sites + 1), partners ``J`` and memory ``H`` (k, capacity).
+    A partner index ``j`` is a site (``j < n_sites``, and then ``j > i``), a rough-wall sphere
+    (``n_sites + element``) or a flat wall (``n_sites + n_elements + wall``); each site's partners
+    are sorted, so sites come first, then spheres, then flat walls. Site pairs of one body and
+    pairs of two fixed bodies are left out. Returns ``(start, J, H)``: ``start`` int64, ``J`` int32
+    (a partner index is below ``n_sites + n_elements + n_flat_walls``, far below :math:`2^{31}` for
+    any scene that fits in memory; 4 bytes a row less for the contact loop to stream), ``H`` float64.
+
+    Four steps, one helper each, which the threaded :func:`granular.engine.parallel.build_lists` shares:
+
+    1. the grids: the sites' (:func:`site_cells`, side :math:`2 r_{max}` + skin) and the wall spheres'
+       (:func:`wall_cells`, side :math:`r_{max} + r^{wall}_{max}` + skin);
+    2. the search, site after site (:func:`site_candidates`): each site's partners, sorted, appended to
+       one scratch array ``T`` (int32), which grows by half when it has less room than one site can need
+       (:func:`row_bound`); ``m[i]`` the count of site ``i``;
+    3. the CSR ``start`` and the capacity (:func:`list_start`);
+    4. the rows copied into ``J`` and the memory carried from the old list into ``H``
+       (:func:`carry_rows`: a merge walk of the two sorted rows of each site).
+
+    Memory: ``J`` and ``H`` have the capacity :func:`first_capacity` (:func:`list_capacity` of the old
+    list's length: its length plus an eighth plus 64 rows, or the old capacity again while that is at
+    most an eighth above, so equal sizes let the allocator reuse the freed block; with no old rows, the
+    length of ``old_j`` if it has one, a capacity hint: the engine passes its last list's ``J`` with an
+    empty ``old_start`` after a re-sort; else 4 rows per site), grown by half where the rows pass it
+    (:func:`list_start`: the capacity an append site by site would reach). So they hold ``start[-1]``
+    rows and some spare (the rows past ``start[-1]`` are never read). The scratch ``T`` (4 bytes a row,
+    freed on return) is the price of appending nothing per site: an earlier version appended each
+    site's rows to ``J`` and ``H`` as it went, a function returning the two arrays per site, and took
+    3.6-4.0 ms a build where this takes 2.0-2.4 ms (the 16 000-disk pour after 1 000 steps, one thread,
+    a busy machine; ``benchmarks/threads_phases.py``). The threaded build run on one thread takes
+    1.0-1.4 ms there: the same search compiled inside a ``prange`` body runs faster than in a plain
+    function (measured: the same :func:`_search_run` called from a one-chunk ``prange`` took 1.5-1.8 ms,
+    called from a serial kernel 3.2 ms; NumPy's error model, which the chunks have, was most of the
+    difference, and :func:`_search_run` now has it too).
+
+    With a ``box`` (:func:`box_array`) the sites' grid is :func:`_pgrid`'s (whole cells across each
+    periodic axis, neighbour cells modulo the grid) and a site pair's gap is taken from the minimum image
+    of its separation; the wall spheres' grid and the flat walls are searched where the site is (walls
+    are not periodic). The list is the same set of pairs, sorted the same way, whatever the grid: the
+    contact loop's sums do not depend on it.
+
+    With a ``shear`` too (a Lees-Edwards box, :func:`shear_array`, its offset :math:`\delta` = ``shear[2]``
+    the current one) the sites are binned at their sheared-wrapped places (:func:`wrap_sheared`'s formula on
+    the site: :math:`y - kL_y`, :math:`x - k\delta` into the box), and a site's three rows of cells are searched
+    around its place, except a row across the y edge: the images in the row above sit :math:`+\delta` along x,
+    those below :math:`-\delta`, so the three cells of that row are those around :math:`x \mp \delta` (one
+    extra shift, no extra cell: the cells are taken around the shifted place, not shifted by whole cells). A
+    box fewer than three cells high (one row) is searched whole along x. A pair's gap is that of its sheared
+    minimum image (:func:`sheared_image`), so the list holds the pairs of the contact loop.
+    """
+    ns = x.shape[0]
+    rmax = largest(rad)
+    g = site_cells(x, 2.0 * rmax + skin, box, shear)      # the sites' grid (side 2 r_max + skin)
+    eg = wall_cells(E, rmax + largest(er) + skin)          # the wall spheres' (side r_max + er_max + skin)
+    bound = row_bound(g, eg, ns, E.shape[0], fA.shape[0])
+    cap = first_capacity(old_start, old_j, ns)
+    T = np.empty(cap + bound, np.int32)                    # the candidates, site after site
+    m = np.empty(ns, np.int64)
+    pos = 0
+    i = 0
+    while i < ns:                                          # (runs of sites while T has room for the most one can have)
+        pos, i = _search_run(i, x, rad, sb, fixed, any_fixed, skin, g[:6], g[6], g[7], eg[:6], eg[6], eg[7], E, er, fA,
+                             fE, box, shear, T, pos, bound, m)
+        if i < ns:
+            T = _grown(T, pos, pos + 2 * bound)
+    start, cap = list_start(m, cap)
+    out_j = np.empty(cap, np.int32)                        # (32-bit partners: 4 bytes a row less to stream)
+    out_h = np.zeros((old_h.shape[0], cap))
+    carry_rows(0, ns, T, 0, start, out_j, out_h, old_start, old_j, old_h)
+    return start, out_j, out_h
+
+
+@njit(cache=True)
+def _grown(T, pos, need):
+    """A copy of the scratch ``T`` with its first ``pos`` entries, at least ``need`` long (half as long again)."""
+    out = np.empty(max(T.shape[0] + T.shape[0] // 2, need), T.dtype)
+    out[:pos] = T[:pos]
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _search_run(i0, x, rad, sb, fixed, any_fixed, skin, gf, gstart, gitems, ef, estart, eitems, E, er, fA, fE, box,
+                shear, T, pos, bound, m):
+    """:func:`site_candidates` of the sites from ``i0`` on, into ``T`` from ``pos`` (``m[i]`` each site's count), while
+    ``T`` has room for ``bound`` more; returns ``(pos, i)``, ``i`` the first site not searched (``n_sites`` when all
+    were). A site with more than ``bound`` (a sheared box one row high) is searched again once ``T`` has grown.
+
+    Compiled with NumPy's error model, as Numba compiles the threaded build's chunks (``prange`` bodies): a
+    division or modulo by zero is not checked (the cells' sides and counts are positive), which keeps the
+    checks and their exception paths out of the search loop; the search took 3.9 ms of a 16 000-disk pour
+    with Python's model, 2.5 ms with NumPy's (the same candidates: the model changes only what a zero divisor
+    does)."""
+    ns = x.shape[0]
+    end = T.shape[0]
+    axes = box_axes(box)                                   # (inlined: constants without a box, branches folded)
+    for i in range(i0, ns):
+        if pos + bound > end:
+            return pos, i
+        p0 = pos
+        pos = site_candidates(i, x, rad, sb, fixed, any_fixed, skin, gf, gstart, gitems, ef, estart, eitems, E, er, fA,
+                              fE, box, axes, shear, T, p0, end)
+        if pos > end:                                      # (more than the bound: grow, search it again)
+            return p0, i
+        m[i] = pos - p0
+    return pos, ns
 
 
 @njit(cache=True, inline="always")
@@ -771,6 +896,59 @@ def wall_displacement(M, reach, t0, t1):
     return worst
 
 
+@njit(cache=True, inline="always")
+def _gravity_power(v, weight):
+    r"""The power of gravity on the bodies, :math:`\sum_b \mathbf w_b\cdot\mathbf v_b` (``weight`` (n_bodies, 2) the
+    weights :math:`m_b\mathbf g`, zero on a fixed body), in body order."""
+    wg = 0.0
+    for b in range(v.shape[0]):
+        wg += weight[b, 0] * v[b, 0] + weight[b, 1] * v[b, 1]
+    return wg
+
+
+@njit(cache=True, inline="always")
+def _side_i_velocity(v, bi, cb, c):
+    r"""Contact ``c``'s side *i*: the velocity of body ``bi``'s material at the contact point, :math:`\mathbf v_i +
+    \omega_i\times\mathbf a_i` (``cb[c, 2:4]`` the branch vector :math:`\mathbf a_i`), and :math:`\omega_i`."""
+    oi = v[bi, 2]
+    return v[bi, 0] - oi * cb[c, 3], v[bi, 1] + oi * cb[c, 2], oi
+
+
+@njit(cache=True, inline="always")
+def _site_j_velocity(v, bj, cb, c, shear):
+    r"""Contact ``c``'s side *j*, a site of body ``bj``: its material velocity at the contact point (branch vector
+    ``cb[c, 4:6]``), :math:`\omega_j`, and the power of the sliding images (0.0 without a ``shear``).
+
+    In a Lees-Edwards box *j*'s image :math:`k_y` rows away (``cb[c, N_RECORD]``) moves :math:`-k_y\dot\gamma L_y`
+    faster along x; the images do the work :math:`F_x\,(-k_y\dot\gamma L_y)` through the force on side *i*
+    (:math:`F_x = -f_n n_x - f_t n_y`, ``cb[c, 10]`` and ``cb[c, 7]``).
+    """
+    oj = v[bj, 2]
+    vjx = v[bj, 0]
+    dpw = 0.0
+    if shear is not None:                       # (j's image k_y rows away: -k_y gamma Ly faster along x)
+        dvj = -cb[c, N_RECORD] * shear[1]
+        vjx = vjx + dvj
+        dpw = (-cb[c, 10] * cb[c, 0] - cb[c, 7] * cb[c, 1]) * dvj
+    return vjx - oj * cb[c, 5], v[bj, 1] + oj * cb[c, 4], oj, dpw
+
+
+@njit(cache=True, inline="always")
+def _wall_j_velocity(WK, w, cb, c):
+    r"""Contact ``c``'s side *j*, wall ``w``: the wall material's velocity at the contact point ``cb[c, 8:10]``,
+    :math:`\mathbf u' + \omega\times(\mathbf p - \mathbf P - \mathbf u)` (``WK[w]``, :func:`place_walls`), its
+    :math:`\omega`, and the wall's power :math:`\mathbf F\cdot\mathbf u_{wall}` through the force
+    :math:`\mathbf F = -f_n\hat n + f_t\hat t` on the grain."""
+    oj = WK[w, 2]
+    uwx = WK[w, 3] - oj * (cb[c, 9] - WK[w, 1])
+    uwy = WK[w, 4] + oj * (cb[c, 8] - WK[w, 0])
+    fn = cb[c, 10]
+    ft = cb[c, 7]
+    nx = cb[c, 0]
+    ny = cb[c, 1]
+    return uwx, uwy, oj, (-fn * nx - ft * ny) * uwx + (-fn * ny + ft * nx) * uwy
+
+
 @njit(cache=True)
 def powers(v, weight, cb, cbi, cbj, nc, WK, roll, out, shear=None):
     r"""Ledger powers at the end of a step into ``out`` (5,): gravity, walls, normal dashpot, friction, rolling.
@@ -789,10 +967,6 @@ def powers(v, weight, cb, cbi, cbj, nc, WK, roll, out, shear=None):
     the relative velocity, and the sliding images do the work :math:`F_x\,(-k_y\dot\gamma L_y)` through the
     force :math:`F_x` on side *i* (booked under the walls', as :func:`granular.ledger.set_powers` does).
     """
-    nb = v.shape[0]
-    wg = 0.0
-    for b in range(nb):
-        wg += weight[b, 0] * v[b, 0] + weight[b, 1] * v[b, 1]
     pn = 0.0
     pt = 0.0
     pw = 0.0
@@ -804,33 +978,21 @@ def powers(v, weight, cb, cbi, cbj, nc, WK, roll, out, shear=None):
         bj = cbj[c]
         nx = cb[c, 0]
         ny = cb[c, 1]
-        oi = v[bi, 2]
-        wx = v[bi, 0] - oi * cb[c, 3]
-        wy = v[bi, 1] + oi * cb[c, 2]
+        wx, wy, oi = _side_i_velocity(v, bi, cb, c)
         if bj >= 0:
-            oj = v[bj, 2]
-            vjx = v[bj, 0]
-            if shear is not None:                   # (j's image k_y rows away: -k_y gamma Ly faster along x)
-                dvj = -cb[c, N_RECORD] * shear[1]
-                vjx = vjx + dvj
-                pw += (-cb[c, 10] * nx - cb[c, 7] * ny) * dvj
-            wx -= vjx - oj * cb[c, 5]
-            wy -= v[bj, 1] + oj * cb[c, 4]
+            ujx, ujy, oj, dpw = _site_j_velocity(v, bj, cb, c, shear)
+            if shear is not None:
+                pw += dpw
         else:
-            w = -1 - bj
-            oj = WK[w, 2]
-            uwx = WK[w, 3] - oj * (cb[c, 9] - WK[w, 1])
-            uwy = WK[w, 4] + oj * (cb[c, 8] - WK[w, 0])
-            wx -= uwx
-            wy -= uwy
-            fn = cb[c, 10]
-            ft = cb[c, 7]
-            pw += (-fn * nx - ft * ny) * uwx + (-fn * ny + ft * nx) * uwy
+            ujx, ujy, oj, dpw = _wall_j_velocity(WK, -1 - bj, cb, c)
+            pw += dpw
+        wx -= ujx
+        wy -= ujy
         pn += cb[c, 6] * (wx * nx + wy * ny)
         pt += cb[c, 7] * (-wx * ny + wy * nx)
         if roll is not None:
             pr += cb[c, 11] * (oi - oj)
-    out[0] = wg
+    out[0] = _gravity_power(v, weight)
     out[1] = pw
     out[2] = pn
     out[3] = pt
@@ -966,3 +1128,8 @@ def _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway):
 
 #: public name of :func:`_closest`, the closest point of the segment ``A + s E`` (``s`` in [0, 1]) to a point
 closest_point = _closest
+
+
+#: the disk cache of this module's compiled functions, keyed by the sources of the modules they call too
+#: (:mod:`granular.engine.numba_cache`: else an edit there would leave stale machine code here)
+_CACHE_KEYS = key_caches(globals())

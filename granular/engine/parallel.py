@@ -98,11 +98,18 @@ bands, which are short): the tables of the serial version it replaced, array for
 (``tests/test_threaded_grid.py`` keeps that version as its oracle), but for ``bcut``, the streaming
 kernels' share of the bodies, which is now equal work (bodies plus sites) rather than the contact loop's
 cut: late in the pour a quarter of the sites holds half the contact work, and the cut gave one thread
-three quarters of the bodies to move (element-wise kernels: the same bits on any share). The setup of a periodic box
-(:func:`granular.engine.grid.box_axes`) and the choice of the sites' grid
-(:func:`granular.engine.grid.site_grid`) are one helper each here; they mirror the copy written out in
-:func:`granular.engine.kernels.build_lists`. ``benchmarks/threads_phases.py`` times each phase of a
-step (grid, build, seam tables, force pass, integration) on 1 and 2 threads.
+three quarters of the bodies to move (element-wise kernels: the same bits on any share).
+
+The threaded build is the serial build's algorithm with its loops cut into chunks, and it calls the
+serial pieces rather than copies of them: the site search (:func:`granular.engine.kernels.site_candidates`,
+one site's sorted partners into a scratch array), the CSR start and capacity
+(:func:`granular.engine.kernels.list_start`) and the copy with the carried memory
+(:func:`granular.engine.kernels.carry_rows`); only the grid of the sites
+(:func:`granular.engine.grid.site_grid`, the serial grid's arrays) and the chunks' parts of the scratch
+(:func:`_scratch_parts`) are its own. :func:`seam_tables` is one helper per table (:func:`_chunk_cuts`,
+:func:`_owners`, :func:`_seam_bodies`, :func:`_destinations`, :func:`_seam_slots`, :func:`_owned_bodies`,
+:func:`_body_cuts`). ``benchmarks/threads_phases.py`` times each phase of a step (grid, build, seam
+tables, force pass, integration) on 1 and 2 threads, and both builds on one thread.
 
 So a run with ``threads=2`` equals the same run with ``threads=1`` (and ``threads=8``) to the last
 bit, checkpoints move between thread counts bit-identically, and the tests check it
@@ -118,7 +125,6 @@ the force pass's scratch (:func:`force_scratch`).
 
 from __future__ import annotations
 
-import math
 import os
 
 #: OpenMP workers (Numba's ``omp`` threading layer) that wait for the next parallel region spin this
@@ -149,7 +155,9 @@ from numba import njit, prange
 from . import kernels as _serial
 from .grid import box_axes, site_grid
 from .kernels import _accelerate as _accelerate_serial
-from .kernels import _closest, _grid, _isort, cell_span, cell_wrap, kick_drift, min_image, place_sites, wrap_bodies
+from .kernels import (_closest, carry_rows, first_capacity, kick_drift, list_start, min_image, place_sites,
+                      site_candidates, wrap_bodies)
+from .numba_cache import key_caches
 
 __all__ = ["build_lists", "configure_openmp", "force_scratch", "seam_tables"]
 
@@ -175,32 +183,56 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
     ``(start, J, H)``, element for element (the capacity of ``J`` and ``H`` too; with a periodic ``box``
     the same grid of whole cells across the box and the same minimum images).
 
-    The sites are cut into a fixed number of chunks (:data:`_CHUNKS`); each chunk's sites are searched
-    in parallel, each site's candidates sorted as the serial build sorts them, into the chunk's part of
-    a scratch array (sized from the old list: twice its rows plus 16 per site). Then the CSR ``start``
-    is the prefix sum of the counts, ``J``'s capacity follows the serial build's rule
-    (:func:`granular.engine.kernels.list_capacity`, growth by half), and the chunks copy their
-    candidates and carry the contact memory (the same merge walk) in parallel. A chunk that overflows
+    The serial build's pieces, on threads: the sites are cut into a fixed number of chunks
+    (:data:`_CHUNKS`, :func:`_scratch_parts`); each chunk's sites are searched in parallel
+    (:func:`granular.engine.kernels.site_candidates`, the serial search) into the chunk's part of a scratch
+    array (sized from the old list: twice its rows plus 16 per site). Then the CSR ``start`` and the capacity
+    (:func:`granular.engine.kernels.list_start`, the serial rule), and the chunks copy their candidates and
+    carry the contact memory (:func:`granular.engine.kernels.carry_rows`) in parallel. A chunk that overflows
     its part (a sudden crowd of candidates) makes the whole build fall back to the serial one, which
     gives the same lists. The sites' cell grid is binned on ``parts`` threads
     (:func:`granular.engine.grid.site_grid`, the serial grid's arrays for any ``parts``; the threaded
     driver passes its thread count), the wall spheres' grid serially (a wall has few).
     """
     ns = x.shape[0]
-    ne = E.shape[0]
-    nf = fA.shape[0]
-    k = old_h.shape[0]
-    rmax = 0.0
-    for s in range(ns):
-        rmax = max(rmax, rad[s])
-    ermax = 0.0
-    for e in range(ne):
-        ermax = max(ermax, er[e])
-    px, py, Lx, Ly = box_axes(box)
-    x0, y0, cell, celly, nx, ny, cstart, items = site_grid(x, 2.0 * rmax + skin, box, parts)
-    ex0, ey0, ecell, enx, eny, estart, eitems = _grid(E, ne, rmax + ermax + skin, 4 * ne + 64)   # (walls: few)
+    rmax = _serial.largest(rad)
+    g = site_grid(x, 2.0 * rmax + skin, box, parts)
+    eg = _serial.wall_cells(E, rmax + _serial.largest(er) + skin)
+    gf, gstart, gitems = g[:6], g[6], g[7]              # (frames and arrays apart: no tuple reads in the loop)
+    ef, estart, eitems = eg[:6], eg[6], eg[7]
     nch = _CHUNKS
     size = (ns + nch - 1) // nch
+    off = _scratch_parts(old_start, ns, nch, size)
+    T = np.empty(off[nch], np.int32)
+    m = np.zeros(ns, np.int64)
+    fail = np.zeros(nch, np.int64)
+    for c in prange(nch):
+        pos = off[c]
+        axes = box_axes(box)                          # (inlined: constants without a box, branches folded)
+        for i in range(min(c * size, ns), min((c + 1) * size, ns)):
+            p0 = pos
+            pos = site_candidates(i, x, rad, sb, fixed, any_fixed, skin, gf, gstart, gitems, ef, estart, eitems, E, er,
+                                  fA, fE, box, axes, None, T, p0, off[c + 1])
+            if pos > off[c + 1]:
+                fail[c] = 1
+                break
+            m[i] = pos - p0
+    for c in range(nch):
+        if fail[c] != 0:
+            return _serial.build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, old_j, old_h, box)
+    start, cap = list_start(m, first_capacity(old_start, old_j, ns))
+    out_j = np.empty(cap, np.int32)
+    out_h = np.zeros((old_h.shape[0], cap))
+    for c in prange(nch):
+        carry_rows(min(c * size, ns), min((c + 1) * size, ns), T, off[c], start, out_j, out_h, old_start, old_j, old_h)
+    return start, out_j, out_h
+
+
+@njit(cache=True)
+def _scratch_parts(old_start, ns, nch, size):
+    """Where each chunk of ``size`` sites writes its candidates in the threaded build's scratch: ``off`` (nch + 1,), chunk
+    ``c`` owning ``off[c] <= r < off[c + 1]``, twice the old list's rows of its sites plus 16 per site plus 64 (the
+    old rows counted only if ``old_start`` covers the ``ns`` sites)."""
     have_old = old_start.shape[0] == ns + 1
     off = np.zeros(nch + 1, np.int64)
     for c in range(nch):
@@ -208,117 +240,10 @@ def build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, ol
         hi = min((c + 1) * size, ns)
         old = old_start[hi] - old_start[lo] if have_old else 0
         off[c + 1] = off[c] + 2 * old + 16 * (hi - lo) + 64
-    T = np.empty(off[nch], np.int64)
-    m = np.zeros(ns, np.int64)
-    fail = np.zeros(nch, np.int64)
-    for c in prange(nch):
-        pos = off[c]
-        end = off[c + 1]
-        for i in range(min(c * size, ns), min((c + 1) * size, ns)):
-            if fail[c] != 0:
-                break
-            xi = x[i, 0]
-            yi = x[i, 1]
-            ri = rad[i]
-            bi = sb[i]
-            p0 = pos
-            for kind in range(2):                         # 0: the other sites; 1: the wall spheres
-                if kind == 0:
-                    P, R, gx0, gy0, gc, gcy, gnx, gny, gstart, gitems, shift = (x, rad, x0, y0, cell, celly, nx, ny,
-                                                                                cstart, items, 0)
-                    kx, ky = px, py                           # (the periodic axes: sites only)
-                else:
-                    P, R, gx0, gy0, gc, gcy, gnx, gny, gstart, gitems, shift = (E, er, ex0, ey0, ecell, ecell, enx,
-                                                                                eny, estart, eitems, ns)
-                    kx, ky = False, False
-                if P.shape[0] == 0:
-                    continue
-                m0 = pos
-                cx = int(math.floor((xi - gx0) / gc))
-                cy = int(math.floor((yi - gy0) / gcy))
-                if box is not None:
-                    cx = cell_wrap(cx, gnx, kx)
-                    cy = cell_wrap(cy, gny, ky)
-                ya, yb = cell_span(cy, gny, ky)
-                xa, xb = cell_span(cx, gnx, kx)
-                for gyr in range(ya, yb):
-                    gy = cell_wrap(gyr, gny, ky)
-                    for gxr in range(xa, xb):
-                        cc = gy * gnx + cell_wrap(gxr, gnx, kx)
-                        for a in range(gstart[cc], gstart[cc + 1]):
-                            j = gitems[a]
-                            if kind == 0:
-                                if j <= i:
-                                    continue
-                                bj = sb[j]
-                                if bj == bi or (any_fixed and fixed[bi] and fixed[bj]):
-                                    continue
-                            dx = P[j, 0] - xi
-                            dy = P[j, 1] - yi
-                            if box is not None:
-                                dx = min_image(dx, Lx, kx)
-                                dy = min_image(dy, Ly, ky)
-                            lim = ri + R[j] + skin
-                            if dx * dx + dy * dy < lim * lim:
-                                if pos < end:
-                                    T[pos] = j + shift
-                                pos += 1
-                if pos > end:
-                    fail[c] = 1
-                    break
-                _isort(T[m0:], pos - m0)
-            for w in range(nf):
-                if fail[c] != 0:
-                    break
-                qx, qy = _closest(xi, yi, fA[w, 0], fA[w, 1], fE[w, 0], fE[w, 1])
-                dx = qx - xi
-                dy = qy - yi
-                if math.sqrt(dx * dx + dy * dy) < ri + skin:
-                    if pos < end:
-                        T[pos] = ns + ne + w
-                    else:
-                        fail[c] = 1
-                    pos += 1
-            m[i] = pos - p0
-    for c in range(nch):
-        if fail[c] != 0:
-            return _serial.build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, old_start, old_j, old_h, box)
-    start = np.zeros(ns + 1, np.int64)
-    n_old = old_start[ns] if old_start.shape[0] == ns + 1 else 0   # the serial build's capacity rule ...
-    if n_old > 0:
-        cap = _serial.list_capacity(n_old)
-        if cap <= old_j.shape[0] <= cap + cap // 8:
-            cap = old_j.shape[0]
-    elif old_j.shape[0] > 0:
-        cap = old_j.shape[0]
-    else:
-        cap = 4 * ns
-    cap = max(cap, 16)
-    for i in range(ns):                               # ... and its growth by half (kernels._append)
-        if start[i] + m[i] > cap:
-            cap = max(cap + cap // 2, start[i] + m[i] + 16)
-        start[i + 1] = start[i] + m[i]
-    out_j = np.empty(cap, np.int32)
-    out_h = np.zeros((k, cap))
-    for c in prange(nch):
-        src = off[c]
-        for i in range(min(c * size, ns), min((c + 1) * size, ns)):
-            dst = start[i]
-            o = old_start[i] if i < old_start.shape[0] - 1 else 0
-            oe = old_start[i + 1] if i < old_start.shape[0] - 1 else 0
-            for a in range(m[i]):
-                j = T[src + a]
-                out_j[dst + a] = j
-                while o < oe and old_j[o] < j:        # both sorted: a merge walk
-                    o += 1
-                if o < oe and old_j[o] == j:
-                    for r in range(k):
-                        out_h[r, dst + a] = old_h[r, o]
-            src += m[i]
-    return start, out_j, out_h
+    return off
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box=None):
     r"""The chunks of the force pass and their seam, for ``nch`` chunks of the candidate list ``(start, J)``.
 
@@ -365,11 +290,28 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box=None):
       sums), else ``0, 0``. In a pile cut in two the seam sites form one band around the cut
       (sites 7003-8005 of the 16 000-disk pile of ``benchmarks/threads_compare.py``).
     """
-    ns = sb.shape[0]
+    bstart, grouped = body_sites(sb, nb)
+    cut = _chunk_cuts(start, J, x, rad, E, er, fA, fE, sb.shape[0], nch, box)
+    owner = _owners(cut, sb, nb, grouped)
+    seam, sidx, SB = _seam_bodies(start, J, sb, nb, cut, grouped, bstart, owner)
+    DI, DJ, SF, band, zbase = _destinations(start, J, sb, nb, cut, seam)
+    counts, SL = _seam_slots(start, J, sb, nb, seam, sidx, SB.shape[0], band, zbase, DI, DJ)
+    ostart, OB = _owned_bodies(seam, owner, nch, grouped)
+    bcut = _body_cuts(bstart, grouped, nb, sb.shape[0], cut, band)
+    return cut, bcut, SF, DI, DJ, zbase, ostart, OB, counts, SB, SL, band
+
+
+@njit(cache=True, parallel=True)
+def _chunk_cuts(start, J, x, rad, E, er, fA, fE, ns, nch, box):
+    """The chunks' cuts ``cut`` (nch + 1,): chunk ``c`` is the sites ``cut[c] <= i < cut[c + 1]``, balanced by work.
+
+    A site's work is :func:`_site_work` (``ns`` sites). The sites are cut into :data:`_CHUNKS` blocks (fewer if there are fewer
+    sites): each block's running sum ``Wl`` in parallel, the blocks' totals ``btot`` summed serially; then
+    ``cut[c]`` is the first site whose work before it reaches ``c / nch`` of the total (:func:`_first_at_least`).
+    Integer sums: the same cuts for any thread count.
+    """
     ne = E.shape[0]
     px, py, Lx, Ly = box_axes(box)
-    bstart, grouped = body_sites(sb, nb)
-    # 1. the work of each block of sites: its running sum Wl (in parallel) and the blocks' totals (serially)
     nblk = min(_CHUNKS, max(ns, 1))
     bs = (ns + nblk - 1) // nblk
     Wl = np.empty(ns + 1, np.int64)                   # Wl[i + 1]: the work of site i's block up to site i
@@ -388,15 +330,33 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box=None):
     for c in range(1, nch):
         cut[c] = _first_at_least(Wl, btot, bs, ns, (total * c) // nch)
     cut[nch] = ns
-    # 2. each body's owner, the chunk of its first site (grouped sites: the chunk holding bstart[b])
+    return cut
+
+
+@njit(cache=True)
+def _owners(cut, sb, nb, grouped):
+    """Each body's owner, the chunk of its first site (``owner`` (nb,), -1 for a body without sites); empty when the
+    sites are ``grouped`` by body (then chunk ``c`` owns the bodies whose first site it holds, :func:`_owns`)."""
+    nch = cut.shape[0] - 1
     owner = np.full(0 if grouped else nb, -1, np.int64)
     if not grouped:
         for c in range(nch):
             for s in range(cut[c], cut[c + 1]):
                 if owner[sb[s]] < 0:
                     owner[sb[s]] = c
-    # 3. the bodies each chunk's rows touch that it does not own (its own row of marks, in parallel); a seam
-    # body is one that some chunk marked
+    return owner
+
+
+@njit(cache=True, parallel=True)
+def _seam_bodies(start, J, sb, nb, cut, grouped, bstart, owner):
+    """The seam bodies: those that a row of a chunk other than their owner's touches (as site *i* or partner *j*).
+
+    Each chunk marks, in its own row of marks and in parallel, the bodies its rows touch that it does not own;
+    then serially ``seam`` (nb,) bool is any chunk's mark, ``sidx`` (nb,) a seam body's number (-1 for the
+    others, in ascending body order) and ``SB`` (n_seam,) the seam bodies. Returns ``(seam, sidx, SB)``.
+    """
+    nch = cut.shape[0] - 1
+    ns = sb.shape[0]
     mark = np.zeros((nch, nb), np.bool_)
     for c in prange(nch):
         for i in range(cut[c], cut[c + 1]):
@@ -421,8 +381,23 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box=None):
     for b in range(nb):
         if seam[b]:
             SB[sidx[b]] = b
-    # 4. the destinations, in parallel: each chunk numbers its slots from nb in ascending row order (i side
-    # first), counts them, and notes its band (the sites with a seam side)
+    return seam, sidx, SB
+
+
+@njit(cache=True, parallel=True)
+def _destinations(start, J, sb, nb, cut, seam):
+    """Each row's destinations ``DI, DJ`` (capacity,), the sites' flags ``SF``, the chunks' ``band`` and slot bases ``zbase``.
+
+    In parallel, chunk by chunk, rows in ascending order: a side whose body is not a seam body adds into that
+    body's row (``DI[row] = b``); a seam body's side gets the chunk's next slot, numbered from ``nb`` (the *i*
+    side before the *j* side; a wall row's ``DJ`` is 0). ``SF[i]`` has bit 0 where site *i*'s body is a seam
+    body and bit 1 where a partner of its rows is; ``band[c, 0:2]`` the run of the chunk's sites with ``SF != 0``
+    (``cut[c], cut[c]`` for none; ``band[c, 2:4]`` is filled by :func:`_body_cuts`). Then serially
+    ``zbase`` (nch + 1,): chunk ``c``'s slots start at ``zbase[c]`` (``nb`` plus the slots of the chunks before);
+    the slots in ``DI, DJ`` are still numbered from ``nb`` in each chunk (:func:`_seam_slots` moves them up).
+    """
+    nch = cut.shape[0] - 1
+    ns = sb.shape[0]
     cap = J.shape[0]
     DI = np.empty(cap, np.int64)
     DJ = np.empty(cap, np.int64)
@@ -468,8 +443,19 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box=None):
     zbase[0] = nb
     for c in range(nch):
         zbase[c + 1] = zbase[c] + nslot[c]
-    # 5. serially, over the bands only (a site outside its chunk's band has no seam side): each slot moved up by
-    # its chunk's zbase - nb, each seam body's slots counted, then listed in ascending row order (CSR sstart, SL)
+    return DI, DJ, SF, band, zbase
+
+
+@njit(cache=True)
+def _seam_slots(start, J, sb, nb, seam, sidx, nseam, band, zbase, DI, DJ):
+    """The seam's slots, serially over the chunks' bands only (a site outside its band has no seam side).
+
+    Each slot in ``DI, DJ`` is moved up by its chunk's ``zbase[c] - nb`` (in place); each seam body's slots are
+    counted, then listed in ascending row order: the CSR ``(sstart, SL)``, ``sstart`` (n_seam + 1,) and ``SL``
+    the buffer rows. Returns ``(sstart, SL)``.
+    """
+    nch = band.shape[0]
+    ns = sb.shape[0]
     counts = np.zeros(nseam + 1, np.int64)
     for c in range(nch):
         shift = zbase[c] - nb
@@ -498,8 +484,16 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box=None):
                 if j < ns and seam[sb[j]]:
                     SL[fill[sidx[sb[j]]]] = DJ[row]
                     fill[sidx[sb[j]]] += 1
-    ostart = np.zeros(nch + 1, np.int64)              # the non-seam bodies by owner; sites grouped by
-    OB = np.empty(0, np.int64)                        # body need no list (band[c, 2:4] is a run)
+    return counts, SL
+
+
+@njit(cache=True)
+def _owned_bodies(seam, owner, nch, grouped):
+    """The non-seam bodies by owner, CSR ``(ostart, OB)`` (bodies without sites go with chunk 0): the bodies each chunk
+    zeroes. Empty (``ostart`` all 0) when the sites are ``grouped`` by body: ``band[c, 2:4]`` is then a run."""
+    nb = seam.shape[0]
+    ostart = np.zeros(nch + 1, np.int64)
+    OB = np.empty(0, np.int64)
     if not grouped:
         for b in range(nb):
             if not seam[b]:
@@ -513,21 +507,30 @@ def seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box=None):
                 c = max(owner[b], 0)
                 OB[ofill[c]] = b
                 ofill[c] += 1
-    bcut = np.empty(nch + 1, np.int64)              # the streaming kernels' bodies: equal work (element-wise)
+    return ostart, OB
+
+
+@njit(cache=True)
+def _body_cuts(bstart, grouped, nb, ns, cut, band):
+    """The streaming kernels' shares of the bodies, ``bcut`` (nch + 1,): equal work (bodies plus sites) for sites grouped
+    by body (:func:`_first_body_at_least`), else equal numbers of bodies. For grouped sites it also writes
+    ``band[c, 2:4]``, the run of bodies chunk ``c`` owns and zeroes (those whose first site it holds)."""
+    nch = cut.shape[0] - 1
+    bcut = np.empty(nch + 1, np.int64)
     for c in range(nch + 1):
         if grouped:                                   # (a body and its sites: the first b with b + bstart[b] >= the share)
             bcut[c] = _first_body_at_least(bstart, nb, ((nb + ns) * c) // nch)
         else:
             bcut[c] = (nb * c) // nch
     bcut[nch] = nb
-    if grouped:                                       # the bodies each chunk owns, and zeroes: those of its sites
+    if grouped:
         for c in range(nch + 1):
             own = np.searchsorted(bstart[:nb], cut[c]) if c < nch else nb
             if c < nch:
                 band[c, 2] = own
             if c > 0:
                 band[c - 1, 3] = own
-    return cut, bcut, SF, DI, DJ, zbase, ostart, OB, counts, SB, SL, band
+    return bcut
 
 
 @njit(cache=True)
@@ -745,3 +748,8 @@ def gear_correct(RP, gc, af, c2, qf, vf, dt):
             RP[kk, d] += gc[kk] * delta
         qf[d] = RP[0, d]
         vf[d] = RP[1, d] / dt
+
+
+#: the disk cache of this module's compiled functions, keyed by the sources of the modules they call too
+#: (:mod:`granular.engine.numba_cache`: else an edit there would leave stale machine code here)
+_CACHE_KEYS = key_caches(globals())
