@@ -136,6 +136,239 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
                  smat, wmat, tab, roll, dt, F, record, cb, cbi, cbj, None, None, None, box, shear)
 
 
+# ---- the contact loop's pieces, one concern each (inlined into _rows by Numba: the arithmetic is _rows' own)
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _slot_law(lc, lp, roll, s):
+    """Slot ``s`` of the law table: ``(kind, parameters, rolling, mu_r, eta)`` (the last three 0.0 without ``roll``).
+
+    ``kind = lc[s]`` picks the kernel in :func:`_law`, the parameters are the tuple :func:`_params` reads from row
+    ``s`` of ``lp``, and ``roll[s] = [rolling, mu_r, eta]`` describes the slot's rolling couple."""
+    r_on, r_mu, r_eta = 0.0, 0.0, 0.0
+    if roll is not None:
+        r_on, r_mu, r_eta = roll[s, 0], roll[s, 1], roll[s, 2]
+    return lc[s], _params(lp, s), r_on, r_mu, r_eta
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _frame(box, shear):
+    r"""The periodic frame, read once per call: ``(periodic_x, periodic_y, L_x, L_y, delta, v_jump)``.
+
+    From :func:`granular.engine.kernels.box_array` (the flags and lengths; False, 0.0 without a box) and
+    :func:`granular.engine.kernels.shear_array` (a Lees-Edwards box's offset :math:`\delta` and the images'
+    velocity :math:`\dot\gamma L_y`; 0.0 without one)."""
+    bpx, bpy, bLx, bLy = False, False, 0.0, 0.0
+    if box is not None:
+        bpx, bpy, bLx, bLy = box[4] != 0.0, box[5] != 0.0, box[2], box[3]
+    sdelta, svj = 0.0, 0.0
+    if shear is not None:
+        sdelta, svj = shear[2], shear[1]
+    return bpx, bpy, bLx, bLy, sdelta, svj
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _partner(j, ns, ne, xi, yi, x, rad, sb, E, er, e_wall, fA, fE, f_wall):
+    r"""Row partner ``j`` of the site at ``(x_i, y_i)``: ``(p_x, p_y, r_j, r_phys, b_j, wall_id, nf_x, nf_y)``.
+
+    A candidate index counts the sites first (``j < ns``: site *j* at ``x[j]``, radius ``rad[j]``, body
+    ``b_j = sb[j]``), then the ``ne`` wall spheres (``E``, radii ``er``, of wall ``e_wall``), then the flat
+    walls: segment *w* from ``fA[w]`` along ``fE[w]``, whose partner point is the segment's point closest to
+    the site (:func:`granular.engine.kernels._closest`), of radius 0 and physical radius :math:`\infty` (a
+    flat wall's :math:`R^* = r_i`). A wall's body is ``b_j = -1``. ``(nf_x, nf_y)`` is the normal to take if
+    the site's centre lies on the partner's: :math:`(1, 0)`, or a flat wall's :math:`(e_y, -e_x)/|e|`.
+    """
+    nfx, nfy = 1.0, 0.0
+    bj = -1
+    wall_id = 0
+    if j < ns:
+        pjx, pjy, rj, rphys = x[j, 0], x[j, 1], rad[j], rad[j]
+        bj = max(sb[j], 0)
+    elif j < ns + ne:
+        e = j - ns
+        pjx, pjy, rj, rphys = E[e, 0], E[e, 1], er[e], er[e]
+        wall_id = max(e_wall[e], 0)
+    else:
+        w = j - ns - ne
+        exx, eyy = fE[w, 0], fE[w, 1]
+        pjx, pjy = _closest(xi, yi, fA[w, 0], fA[w, 1], exx, eyy)
+        rj, rphys = 0.0, np.inf
+        L = math.sqrt(exx * exx + eyy * eyy)
+        nfx, nfy = eyy / L, -exx / L
+        wall_id = max(f_wall[w], 0)
+    return pjx, pjy, rj, rphys, bj, wall_id, nfx, nfy
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _image(dx, dy, site, bpx, bpy, bLx, bLy, sdelta, box, shear):
+    r"""The separation :math:`\mathbf r_j - \mathbf r_i` of a site pair taken to *j*'s image next to *i*: ``(dx, dy, s_x, s_y, k_y)``.
+
+    In a periodic box (``box``) the minimum image along each periodic axis
+    (:func:`granular.engine.kernels.min_image`, :math:`\Delta - L\,\mathrm{rint}(\Delta/L)`); in a Lees-Edwards
+    box (``shear``) the sheared minimum image at the offset ``sdelta``, :math:`k_y` rows of images apart
+    (:func:`granular.engine.kernels.sheared_image`). :math:`\mathbf s` is the shift from *j* to its image (body
+    *j*'s centre moves with it). A wall (``site`` False) is taken where it is: no shift, :math:`k_y = 0`.
+    """
+    sx = 0.0
+    sy = 0.0
+    ky = 0.0
+    if shear is not None:                     # (a site pair across a sliding edge: its sheared image)
+        if site:
+            mx, my, ky = sheared_image(dx, dy, bLx, bLy, sdelta)
+            sx = mx - dx
+            sy = my - dy
+            dx = mx
+            dy = my
+    elif box is not None:                     # (a site pair across a periodic boundary: its nearest image)
+        if site:
+            mx = min_image(dx, bLx, bpx)
+            my = min_image(dy, bLy, bpy)
+            sx = mx - dx
+            sy = my - dy
+            dx = mx
+            dy = my
+    return dx, dy, sx, sy, ky
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _touch(dx, dy, rsum):
+    """``(touching, d)``: whether the centres ``(dx, dy)`` apart are closer than ``rsum`` and their distance
+    ``d`` (0.0 when they do not touch: the square root only for the rows that touch)."""
+    d2 = dx * dx + dy * dy
+    touching = d2 < rsum * rsum
+    d = 0.0
+    if touching:
+        d = math.sqrt(d2)
+        touching = d < rsum
+    return touching, d
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _contact_point(dx, dy, d, rsum, nfx, nfy, xi, yi, ri):
+    r"""The contact's geometry: ``(overlap, n_x, n_y, p_x, p_y)``.
+
+    Overlap :math:`\xi = r_i + r_j - d`, normal :math:`\mathbf n = (\mathbf r_j - \mathbf r_i)/d` from *i* to
+    *j* (the fallback ``(nf_x, nf_y)`` of :func:`_partner` at :math:`d = 0`) and contact point
+    :math:`\mathbf p = \mathbf r_i + (r_i - \xi/2)\,\mathbf n`, the middle of the overlap."""
+    overlap = rsum - d
+    if d > 0.0:
+        inv = 1.0 / d
+        nx = dx * inv
+        ny = dy * inv
+    else:
+        nx = nfx
+        ny = nfy
+    li = ri - 0.5 * overlap
+    return overlap, nx, ny, xi + li * nx, yi + li * ny
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _kinematics(pcx, pcy, nx, ny, bi, bj, wall_id, sx, sy, ky, svj, q, v, mass, WK, box, shear):
+    r"""Branch vectors and relative velocity at the contact point: ``(a_ix, a_iy, a_jx, a_jy, w_i, w_j, m_j, v_n, v_t)``.
+
+    :math:`\mathbf a_i = \mathbf p - \mathbf X_i`, and the velocity of body *i*'s material there
+    :math:`\mathbf V_i + \omega_i \hat z\times\mathbf a_i`; the partner's likewise: body *j* at its image
+    (centre :math:`\mathbf X_j + \mathbf s` of :func:`_image`; in a Lees-Edwards box an image :math:`k_y`
+    rows away moves :math:`-k_y\dot\gamma L_y` faster along x, ``svj`` :math:`= \dot\gamma L_y`), or a wall
+    (``b_j < 0``), a pseudo-body of infinite mass ``m_j`` moving with the kinematics ``WK[wall_id] =
+    [X, Y, omega, V_x, V_y]`` of :func:`granular.engine.kernels.place_walls`. With :math:`\mathbf w` the
+    velocity of *i*'s material less *j*'s, :math:`v_n = \mathbf w\cdot\mathbf n` and
+    :math:`v_t = \mathbf w\cdot\mathbf t`, :math:`\mathbf t = (-n_y, n_x)`."""
+    aix = pcx - q[bi, 0]
+    aiy = pcy - q[bi, 1]
+    oi = v[bi, 2]
+    wx = v[bi, 0] - oi * aiy
+    wy = v[bi, 1] + oi * aix
+    if bj < 0:                                # the wall's material velocity at the contact point
+        ajx = pcx - WK[wall_id, 0]
+        ajy = pcy - WK[wall_id, 1]
+        om_j = WK[wall_id, 2]
+        wx -= WK[wall_id, 3] - om_j * ajy
+        wy -= WK[wall_id, 4] + om_j * ajx
+        mj = np.inf
+    else:
+        ajx = pcx - q[bj, 0]
+        ajy = pcy - q[bj, 1]
+        if box is not None:                   # (body j's centre at its image next to site i, shifted as j)
+            ajx = pcx - (q[bj, 0] + sx)
+            ajy = pcy - (q[bj, 1] + sy)
+        om_j = v[bj, 2]
+        vjx = v[bj, 0]
+        if shear is not None:                 # (j's image k_y rows away moves -k_y gamma Ly faster)
+            vjx = vjx - ky * svj
+        wx -= vjx - om_j * ajy
+        wy -= v[bj, 1] + om_j * ajx
+        mj = mass[bj]
+    return aix, aiy, ajx, ajy, oi, om_j, mj, wx * nx + wy * ny, -wx * ny + wy * nx
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _couple(roll, r_on, r_mu, r_eta, oi, om_j, ri, rphys, fn):
+    r"""The rolling couple on *i* (0.0 without rolling resistance):
+    :math:`\tau_i = -\operatorname{sign}(\omega_i-\omega_j)\min(\eta|\omega_i-\omega_j|,\ \mu_r R^*|f_n|)`."""
+    tau = 0.0
+    if roll is not None:
+        if r_on != 0.0:
+            wr = oi - om_j
+            tau = -np.sign(wr) * min(r_eta * abs(wr), r_mu * _rstar(ri, rphys) * abs(fn))
+    return tau
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _destinations(bi, bj, sf, row, SF, DI, DJ):
+    """The rows of ``F`` that take row ``row``'s two sides: the bodies ``(b_i, b_j)`` (the serial loop, ``SF``
+    None), or the threaded loop's ``DI[row]`` / ``DJ[row]`` for the sides flagged in the site's byte ``sf``
+    (bit 1: side *i*, bit 2: side *j*; see :func:`threaded_forces`)."""
+    di = bi
+    dj = bj
+    if SF is not None:
+        if (sf & 1) != 0:
+            di = max(DI[row], 0)
+        if (sf & 2) != 0:
+            dj = max(DJ[row], 0)
+    return di, dj
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _add_force(F, di, dj, fn, ft, nx, ny, aix, aiy, ajx, ajy, tau, wall):
+    r"""Add the contact force :math:`\mathbf f = -f_n\mathbf n + f_t\mathbf t` and its torque
+    :math:`\mathbf a_i\times\mathbf f + \tau` into row ``di`` of ``F`` (n, 3), their negatives (torque
+    :math:`-(\mathbf a_j\times\mathbf f + \tau)`) into row ``dj`` unless the partner is a ``wall``."""
+    fx = -fn * nx - ft * ny
+    fy = -fn * ny + ft * nx
+    F[di, 0] += fx
+    F[di, 1] += fy
+    F[di, 2] += (aix * fy - aiy * fx) + tau
+    if not wall:
+        F[dj, 0] -= fx
+        F[dj, 1] -= fy
+        F[dj, 2] -= (ajx * fy - ajy * fx) + tau
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _record(cb, cbi, cbj, c, bi, bj, wall_id, nx, ny, aix, aiy, ajx, ajy, fd, ft, pcx, pcy, fn, tau, ky, roll, shear):
+    """Row ``c`` of the ledger's contact buffer: ``cbi[c] = b_i``, ``cbj[c] = b_j`` (``-1 - w`` for wall *w*) and
+    ``cb[c]`` = normal, both branch vectors, dashpot force, friction force, contact point, normal force, then
+    the rolling torque (with ``roll``) and :math:`k_y` (a sheared box, column :data:`N_RECORD`)."""
+    cbi[c] = bi
+    cbj[c] = -1 - wall_id if bj < 0 else bj
+    cb[c, 0] = nx
+    cb[c, 1] = ny
+    cb[c, 2] = aix
+    cb[c, 3] = aiy
+    cb[c, 4] = ajx
+    cb[c, 5] = ajy
+    cb[c, 6] = fd
+    cb[c, 7] = ft
+    cb[c, 8] = pcx
+    cb[c, 9] = pcy
+    cb[c, 10] = fn
+    if roll is not None:
+        cb[c, 11] = tau
+    if shear is not None:
+        cb[c, N_RECORD] = ky
+
+
 @njit(cache=True, fastmath=_FAST)
 def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat,
           tab, roll, dt, F, record, cb, cbi, cbj, SF, DI, DJ, box=None, shear=None):
@@ -152,29 +385,20 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
     which sides of its rows have destinations). Numba compiles the two cases apart (``DI is None``
     is pruned). ``box`` and ``shear`` are :func:`forces`'s (None: compiled out). Returns ``(n_contacts, largest
     overlap / smaller radius)``.
+
+    A row is: its partner (:func:`_partner`), the separation to the partner's image (:func:`_image`), the
+    touch test (:func:`_touch`), the contact point (:func:`_contact_point`), the branch vectors and relative
+    velocity (:func:`_kinematics`), the law (:func:`_law`, with a table on the pair's slot) and its memory,
+    the rolling couple (:func:`_couple`), the force into the destination rows (:func:`_destinations`,
+    :func:`_add_force`) and the ledger's record (:func:`_record`). The pieces are inlined (``inline="always"``:
+    one function for LLVM, the arithmetic of a single loop body); they pass scalars only, so that no array
+    changes hands inside the loop.
     """
     ns = sb.shape[0]
     ne = E.shape[0]
     k = H.shape[0]
-    kind = lc[0]                                      # (one law: loop-invariant; a table: per contact)
-    pt = _params(lp, 0)
-    r_on, r_mu, r_eta = 0.0, 0.0, 0.0
-    if roll is not None:
-        r_on, r_mu, r_eta = roll[0, 0], roll[0, 1], roll[0, 2]
-    bpx = False                                       # (the periodic box, loop-invariant: read once)
-    bpy = False
-    bLx = 0.0
-    bLy = 0.0
-    if box is not None:
-        bpx = box[4] != 0.0
-        bpy = box[5] != 0.0
-        bLx = box[2]
-        bLy = box[3]
-    sdelta = 0.0                                      # (a sheared box: the offset and the images' velocity)
-    svj = 0.0
-    if shear is not None:
-        sdelta = shear[2]
-        svj = shear[1]
+    kind, pt, r_on, r_mu, r_eta = _slot_law(lc, lp, roll, 0)     # (one law: loop-invariant; a table: per contact)
+    bpx, bpy, bLx, bLy, sdelta, svj = _frame(box, shear)          # (the periodic box, loop-invariant: read once)
     nc = 0
     worst = 0.0
     for i in range(max(i0, 0), i1):
@@ -188,160 +412,203 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
         if SF is not None:
             sf = SF[i]
         for row in range(max(start[i], 0), start[i + 1]):
-            # ---- the partner: another site, a wall sphere, or the closest point of a flat wall
             j = max(J[row], 0)
-            nfx, nfy = 1.0, 0.0                      # normal for coincident centres
-            bj = -1
-            wall_id = 0
-            if j < ns:
-                pjx, pjy, rj, rphys = x[j, 0], x[j, 1], rad[j], rad[j]
-                bj = max(sb[j], 0)
-            elif j < ns + ne:
-                e = j - ns
-                pjx, pjy, rj, rphys = E[e, 0], E[e, 1], er[e], er[e]
-                wall_id = max(e_wall[e], 0)
-            else:
-                w = j - ns - ne
-                exx, eyy = fE[w, 0], fE[w, 1]
-                pjx, pjy = _closest(xi, yi, fA[w, 0], fA[w, 1], exx, eyy)
-                rj, rphys = 0.0, np.inf
-                L = math.sqrt(exx * exx + eyy * eyy)
-                nfx, nfy = eyy / L, -exx / L
-                wall_id = max(f_wall[w], 0)
-            dx = pjx - xi
-            dy = pjy - yi
-            sx = 0.0                                  # (the shift from j to its image next to i)
-            sy = 0.0
-            ky = 0.0                                  # (a sheared box: the rows of images between i and j's image)
-            if shear is not None:                     # (a site pair across a sliding edge: its sheared image)
-                if j < ns:
-                    mx, my, ky = sheared_image(dx, dy, bLx, bLy, sdelta)
-                    sx = mx - dx
-                    sy = my - dy
-                    dx = mx
-                    dy = my
-            elif box is not None:                     # (a site pair across a periodic boundary: its nearest image)
-                if j < ns:
-                    mx = min_image(dx, bLx, bpx)
-                    my = min_image(dy, bLy, bpy)
-                    sx = mx - dx
-                    sy = my - dy
-                    dx = mx
-                    dy = my
+            pjx, pjy, rj, rphys, bj, wall_id, nfx, nfy = _partner(j, ns, ne, xi, yi, x, rad, sb, E, er, e_wall, fA,
+                                                                  fE, f_wall)
+            dx, dy, sx, sy, ky = _image(pjx - xi, pjy - yi, j < ns, bpx, bpy, bLx, bLy, sdelta, box, shear)
             rsum = ri + rj
-            d2 = dx * dx + dy * dy
-            touching = d2 < rsum * rsum               # (no square root for the rows that do not touch)
-            d = 0.0
-            if touching:
-                d = math.sqrt(d2)
-                touching = d < rsum
+            touching, d = _touch(dx, dy, rsum)
             if not touching:                          # no memory for a row that does not touch
                 for r in range(k):
                     Hn[r, row] = 0.0
                 if SF is not None and record:         # (the threaded loop's row-indexed buffer)
                     cbi[row] = -1
                 continue
-            # ---- geometry and kinematics at the contact point
-            overlap = rsum - d
-            if d > 0.0:
-                inv = 1.0 / d
-                nx = dx * inv
-                ny = dy * inv
-            else:
-                nx = nfx
-                ny = nfy
-            li = ri - 0.5 * overlap
-            pcx = xi + li * nx
-            pcy = yi + li * ny
-            aix = pcx - q[bi, 0]
-            aiy = pcy - q[bi, 1]
-            oi = v[bi, 2]
-            wx = v[bi, 0] - oi * aiy
-            wy = v[bi, 1] + oi * aix
-            mi = mass[bi]
+            overlap, nx, ny, pcx, pcy = _contact_point(dx, dy, d, rsum, nfx, nfy, xi, yi, ri)
+            aix, aiy, ajx, ajy, oi, om_j, mj, vn, vt = _kinematics(pcx, pcy, nx, ny, bi, bj, wall_id, sx, sy, ky, svj,
+                                                                   q, v, mass, WK, box, shear)
             wall = bj < 0
-            if wall:                                  # the wall's material velocity at the contact point
-                ajx = pcx - WK[wall_id, 0]
-                ajy = pcy - WK[wall_id, 1]
-                om_j = WK[wall_id, 2]
-                wx -= WK[wall_id, 3] - om_j * ajy
-                wy -= WK[wall_id, 4] + om_j * ajx
-                mj = np.inf
-            else:
-                ajx = pcx - q[bj, 0]
-                ajy = pcy - q[bj, 1]
-                if box is not None:                   # (body j's centre at its image next to site i, shifted as j)
-                    ajx = pcx - (q[bj, 0] + sx)
-                    ajy = pcy - (q[bj, 1] + sy)
-                om_j = v[bj, 2]
-                vjx = v[bj, 0]
-                if shear is not None:                 # (j's image k_y rows away moves -k_y gamma Ly faster)
-                    vjx = vjx - ky * svj
-                wx -= vjx - om_j * ajy
-                wy -= v[bj, 1] + om_j * ajx
-                mj = mass[bj]
-            vn = wx * nx + wy * ny
-            vt = -wx * ny + wy * nx
-            # ---- the law (a table: this pair's slot), and its memory
-            if tab is not None:
-                sl = _slot(tab, smat, wmat, i, j, ns, wall, wall_id)
-                kind = lc[sl]
-                pt = _params(lp, sl)
-                if roll is not None:
-                    r_on, r_mu, r_eta = roll[sl, 0], roll[sl, 1], roll[sl, 2]
-            h0 = H[0, row] if k > 0 else 0.0
+            if tab is not None:                       # (a table: this pair's slot)
+                kind, pt, r_on, r_mu, r_eta = _slot_law(lc, lp, roll, _slot(tab, smat, wmat, i, j, ns, wall, wall_id))
+            h0 = H[0, row] if k > 0 else 0.0          # the law, and its memory
             h1 = H[1, row] if k > 1 else 0.0
-            fn, fd, ft, m0, m1 = _law(kind, pt, overlap, vn, vt, mi, mj, wall, ri, rphys, h0, h1, dt)
+            fn, fd, ft, m0, m1 = _law(kind, pt, overlap, vn, vt, mass[bi], mj, wall, ri, rphys, h0, h1, dt)
             if k > 0:
                 Hn[0, row] = m0
             if k > 1:
                 Hn[1, row] = m1
-            tau = 0.0
-            if roll is not None:
-                if r_on != 0.0:                       # rolling resistance: a couple
-                    wr = oi - om_j
-                    tau = -np.sign(wr) * min(r_eta * abs(wr), r_mu * _rstar(ri, rphys) * abs(fn))
-            # ---- force -f_n n + f_t t on i at the contact point, its negative on j
-            fx = -fn * nx - ft * ny
-            fy = -fn * ny + ft * nx
-            di = bi                                   # (the threaded loop: the destination rows)
-            dj = bj
-            if SF is not None:
-                if (sf & 1) != 0:
-                    di = max(DI[row], 0)
-                if (sf & 2) != 0:
-                    dj = max(DJ[row], 0)
-            F[di, 0] += fx
-            F[di, 1] += fy
-            F[di, 2] += (aix * fy - aiy * fx) + tau
-            if not wall:
-                F[dj, 0] -= fx
-                F[dj, 1] -= fy
-                F[dj, 2] -= (ajx * fy - ajy * fx) + tau
+            tau = _couple(roll, r_on, r_mu, r_eta, oi, om_j, ri, rphys, fn)
+            di, dj = _destinations(bi, bj, sf, row, SF, DI, DJ)
+            _add_force(F, di, dj, fn, ft, nx, ny, aix, aiy, ajx, ajy, tau, wall)
             if record:
-                c = nc if SF is None else row
-                cbi[c] = bi
-                cbj[c] = -1 - wall_id if wall else bj
-                cb[c, 0] = nx
-                cb[c, 1] = ny
-                cb[c, 2] = aix
-                cb[c, 3] = aiy
-                cb[c, 4] = ajx
-                cb[c, 5] = ajy
-                cb[c, 6] = fd
-                cb[c, 7] = ft
-                cb[c, 8] = pcx
-                cb[c, 9] = pcy
-                cb[c, 10] = fn
-                if roll is not None:
-                    cb[c, 11] = tau
-                if shear is not None:
-                    cb[c, N_RECORD] = ky
+                _record(cb, cbi, cbj, nc if SF is None else row, bi, bj, wall_id, nx, ny, aix, aiy, ajx, ajy, fd, ft,
+                        pcx, pcy, fn, tau, ky, roll, shear)
             nc += 1
             rmin = min(ri, rphys)
             if overlap > worst * rmin:                # (the division only for a new largest relative overlap)
                 worst = max(worst, overlap / rmin)
     return nc, worst
+
+
+# ---- the drivers' pieces: the serial updates and the bookkeeping both drivers share (no fastmath, as the drivers)
+
+
+@njit(cache=True)
+def _record_width(roll, shear):
+    """Columns of the ledger's contact buffer: :data:`N_RECORD`, less the rolling torque's without ``roll``, plus
+    the sheared box's :math:`k_y` with ``shear``."""
+    width = N_RECORD if roll is not None else N_RECORD - 1
+    if shear is not None:
+        width = N_RECORD + 1
+    return width
+
+
+@njit(cache=True)
+def _gear_predict(R, RP, binom, qf, vf, dt):
+    r"""Gear's predictor :math:`r^p_j = \sum_{k\ge j} C(k, j)\,r_k` (the Pascal triangle ``binom``, summed in
+    order of *k*) into ``RP``, then the evaluation point :math:`q = r^p_0`, :math:`v = r^p_1/\Delta t` (by dof)."""
+    nk = R.shape[0]
+    nd = qf.shape[0]
+    for jj in range(nk):
+        for d in range(nd):
+            RP[jj, d] = binom[jj, jj] * R[jj, d]
+        for kk in range(jj + 1, nk):
+            cjk = binom[jj, kk]
+            for d in range(nd):
+                RP[jj, d] += cjk * R[kk, d]
+    for d in range(nd):
+        qf[d] = RP[0, d]
+        vf[d] = RP[1, d] / dt
+
+
+@njit(cache=True)
+def _gear_correct(RP, gc, af, c2, qf, vf, dt, delta):
+    r"""Gear's corrector :math:`r_k = r^p_k + c_k\,(a\,\Delta t^2/2 - r^p_2)` (``c2`` :math:`= \Delta t^2/2`; the error
+    signal into ``delta``), then :math:`q = r_0`, :math:`v = r_1/\Delta t` (by dof)."""
+    nd = qf.shape[0]
+    for d in range(nd):
+        delta[d] = af[d] * c2 - RP[2, d]
+    for kk in range(RP.shape[0]):
+        ck = gc[kk]
+        for d in range(nd):
+            RP[kk, d] += ck * delta[d]
+    for d in range(nd):
+        qf[d] = RP[0, d]
+        vf[d] = RP[1, d] / dt
+
+
+@njit(cache=True)
+def _explicit_euler(qf, vf, af, dt):
+    r"""Explicit Euler by dof: :math:`q \mathrel{+}= v_{old}\,\Delta t`, :math:`v \mathrel{+}= a\,\Delta t`."""
+    for d in range(qf.shape[0]):
+        dq = vf[d] * dt
+        vf[d] += af[d] * dt
+        qf[d] += dq
+
+
+@njit(cache=True)
+def _wrap(q, v, box, shear, t, jumps):
+    """The wrap rule before an evaluation: the body centres into the box (:func:`granular.engine.kernels.wrap_bodies`),
+    or a sheared box's :func:`granular.engine.kernels.wrap_sheared` at ``t`` (positions, x velocities, the offset);
+    returns the number of sliding-edge crossings (0 without ``shear``; nothing at all without a box)."""
+    crossed = 0
+    if shear is not None:
+        crossed = wrap_sheared(q, v, box, shear, t, jumps)
+    elif box is not None:
+        wrap_bodies(q, box)
+    return crossed
+
+
+@njit(cache=True)
+def _wrap_drifted(q, v, box, shear, t, jumps, gear, RP, qf, vf, dt, t_build):
+    r"""The wrap rule after the drift (:func:`_wrap`), Gear's prediction following it: ``(crossings, slide)``.
+
+    Gear's predicted :math:`r^p_0` takes the wrapped centres (the corrector corrects them), and in a sheared box
+    :math:`r^p_1 \mathrel{+}= (v - r^p_1/\Delta t)\,\Delta t` takes the velocity jumps (the numpy Gear's update).
+    ``slide`` :math:`= 3|\dot\gamma L_y|(t - t_{build})`, how far the sheared images slid since the build (the
+    skin check's share; 0.0 without ``shear``)."""
+    crossed = _wrap(q, v, box, shear, t, jumps)
+    slide = 0.0
+    if shear is not None:
+        if gear:
+            for d in range(qf.shape[0]):
+                RP[0, d] = qf[d]
+                RP[1, d] += (vf[d] - RP[1, d] / dt) * dt
+        slide = 3.0 * abs(shear[1]) * (t - t_build[0])
+    elif box is not None:
+        if gear:
+            for d in range(qf.shape[0]):
+                RP[0, d] = qf[d]
+    return crossed, slide
+
+
+@njit(cache=True)
+def _walls_and_skin(moving, t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK, reach, t_build, dsite, slide, skin):
+    r"""Place moving walls at ``t`` (:func:`granular.engine.kernels.place_walls`); whether the list is stale.
+
+    The candidate list of the last build (:math:`t_{build}`) holds every pair that can touch while
+    :math:`2 d_{site} + \text{slide} \le \text{skin}` and :math:`d_{site} + d_{wall} \le \text{skin}`,
+    :math:`d_{site}` the largest move of a site since the build, :math:`d_{wall}` the walls' bound
+    (:func:`granular.engine.kernels.wall_displacement`) and ``slide`` that of :func:`_wrap_drifted`."""
+    dwall = 0.0
+    if moving:
+        place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
+        dwall = wall_displacement(M, reach, t_build[0], t)
+    return not (2.0 * dsite + slide <= skin and dsite + dwall <= skin)
+
+
+@njit(cache=True)
+def _built(x, z0, t, t_build, counters, cb, cbi, cbj, rows):
+    """After a neighbour build at ``t``: the sites' reference centres ``z0``, the build's time and count, and the
+    ledger's buffer with room for ``rows`` contacts (returned)."""
+    z0[:, :] = x
+    t_build[0] = t
+    counters[0] += 1
+    return _ledger_buffers(cb, cbi, cbj, rows)
+
+
+@njit(cache=True)
+def _started(gear, R, qf, vf, af, dt, c2, watch, worst, overlap_acc, counters):
+    """After a start-up evaluation: its count and overlap (on a watched step), and Gear's start from it
+    (:func:`granular.engine.kernels._gear_start`)."""
+    if watch:
+        overlap_acc[0] = max(overlap_acc[0], worst)
+    counters[1] += 1
+    if gear:
+        _gear_start(R, qf, vf, af, dt, c2)
+
+
+@njit(cache=True)
+def _book_step(ledger, v, weight, cb, cbi, cbj, n, WK, roll, pw, prev, integ, half, shear):
+    """The ledger's step (with ``ledger``): the powers of the step's last evaluation, its ``n`` recorded contacts
+    (:func:`granular.engine.kernels.powers`), booked by the trapezoidal rule (:func:`granular.engine.kernels._book`)."""
+    if ledger:
+        powers(v, weight, cb, cbi, cbj, n, WK, roll, pw, shear)
+        _book(pw, prev, integ, half)
+
+
+@njit(cache=True)
+def _end_step(step, watch, worst, last, check_every, q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway):
+    """The step's end: ``(step + 1, status)``, the overlap of a watched step folded in, and on a check step (or the
+    ``last``) the divergence check :func:`granular.engine.kernels._check` (else ``status`` is :data:`DONE`)."""
+    step += 1
+    if watch:
+        overlap_acc[0] = max(overlap_acc[0], worst)
+    status = DONE
+    if step % check_every == 0 or last:
+        status = _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
+    return step, status
+
+
+@njit(cache=True)
+def _book_jumps(v, kin, jumps, vj, ledger, integ):
+    r"""A sheared box's step with wraps: the kinetic energy the x-velocity jumps gave (:func:`granular.engine.kernels.jump_work`,
+    ``vj`` :math:`= \dot\gamma L_y`) booked as the boundary's work after the step's trapezoid (with ``ledger``); clears
+    ``jumps``."""
+    w_jump = jump_work(v, kin, jumps, vj) if ledger else 0.0
+    jumps[:] = 0.0
+    if ledger:
+        integ[1] += w_jump
 
 
 @njit(cache=True)
@@ -411,94 +678,53 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     """
     q, v, a, R, RP = _enter(q3, v3, a3, R3)       # body-major working copies (see _enter)
     nb = q.shape[0]
-    nk = R.shape[0]
     nd = 3 * nb
-    delta = np.empty(nd if nk > 0 else 0)         # (Gear's error signal: nothing for the other methods)
+    delta = np.empty(nd if R.shape[0] > 0 else 0)   # (Gear's error signal: nothing for the other methods)
     qf = q.reshape(nd)                            # (views of q, v, a by dof)
     vf = v.reshape(nd)
     af = a.reshape(nd)
-    k = H.shape[0]
     F = np.zeros((nb, 3))
-    width = N_RECORD if roll is not None else N_RECORD - 1      # the contact buffer: for the ledger
-    if shear is not None:
-        width = N_RECORD + 1                                    # (and a sheared box's k_y of each contact)
-    cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
-                                   J.shape[0] if ledger else 0)
+    cb, cbi, cbj = _ledger_buffers(np.empty((0, _record_width(roll, shear))), np.empty(0, np.int64),
+                                   np.empty(0, np.int64), J.shape[0] if ledger else 0)   # (the ledger's contacts)
     jumps = np.zeros(nb if shear is not None else 0)            # (a sheared box: the rows each body crossed)
     crossed = 0
-    slide = 0.0
     pw = np.zeros(5)
     half = 0.5 * dt
     c2 = 0.5 * dt * dt
     status = DONE
     done = 0
-    ns = sb.shape[0]
     verlet = method == INTEG_VELOCITY_VERLET
     gear = method == INTEG_GEAR
     for kstep in range(n_steps):
         last = end_is_last and kstep == n_steps - 1
         watch = (step + 1) % check_every == 0 or last
-        # ---- start-up evaluation at (q, v, t) (its memory is not kept)
-        if (verlet and not a_valid) or (gear and not r_valid):
+        if (verlet and not a_valid) or (gear and not r_valid):   # ---- start-up evaluation at (q, v, t)
             if moving:
                 place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            if shear is not None:                    # (a sheared box: positions and x velocities, at t)
-                crossed += wrap_sheared(q, v, box, shear, t, jumps)
-            elif box is not None:
-                wrap_bodies(q, box)                  # (the wrap rule: before every evaluation on the state's q)
+            crossed += _wrap(q, v, box, shear, t, jumps)
             site_positions(q, sb, off, rigid, x)
-            scr = np.zeros((k, J.shape[0]))         # (its memory goes to a scratch buffer, then is dropped)
-            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, scr, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                               smat, wmat, tab, roll, dt, F, ledger, cb, cbi, cbj, box, shear)
-            if watch:
-                overlap_acc[0] = max(overlap_acc[0], worst)
-            counters[1] += 1
+            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, np.zeros((H.shape[0], J.shape[0])), E, er,
+                               e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab, roll, dt, F, ledger, cb, cbi,
+                               cbj, box, shear)      # (its memory goes to a scratch buffer, then is dropped)
             _accelerate(F, inv, grav, a, v, 0.0, False)
+            _started(gear, R, qf, vf, af, dt, c2, watch, worst, overlap_acc, counters)
             a_valid = True
-            if gear:
-                _gear_start(R, qf, vf, af, dt, c2)
-                r_valid = True
-        # ---- to the evaluation point
+            r_valid = r_valid or gear
+        # ---- to the evaluation point, the bodies wrapped (Verlet, Gear: right after the drift; Euler: the last one's)
         if verlet:
             kick_drift(af, vf, qf, half, dt)         # half kick, drift (on the flat views: vectorised)
             t += dt
         elif gear:
-            for jj in range(nk):                    # predict: the Pascal triangle, summed in order of k
-                for d in range(nd):
-                    RP[jj, d] = binom[jj, jj] * R[jj, d]
-                for kk in range(jj + 1, nk):
-                    cjk = binom[jj, kk]
-                    for d in range(nd):
-                        RP[jj, d] += cjk * R[kk, d]
-            for d in range(nd):
-                qf[d] = RP[0, d]
-                vf[d] = RP[1, d] / dt
+            _gear_predict(R, RP, binom, qf, vf, dt)
             t += dt
-        if shear is not None:                        # the wrap rule of a sheared box (and its offset at t)
-            crossed += wrap_sheared(q, v, box, shear, t, jumps)
-            if gear:
-                for d in range(nd):                  # (Gear's r_0, and r_1 with the jumps: the numpy Gear's update)
-                    RP[0, d] = qf[d]
-                    RP[1, d] += (vf[d] - RP[1, d] / dt) * dt
-            slide = 3.0 * abs(shear[1]) * (t - t_build[0])       # (the images slid since the build: the skin check)
-        elif box is not None:                        # the wrap rule: the centres into the box before the evaluation
-            wrap_bodies(q, box)                      # (Verlet, Gear: right after the drift; Euler: the last one's)
-            if gear:
-                for d in range(nd):                  # (Gear's predicted r_0 with them, which the corrector corrects)
-                    RP[0, d] = qf[d]
+        n_cross, slide = _wrap_drifted(q, v, box, shear, t, jumps, gear, RP, qf, vf, dt, t_build)
+        crossed += n_cross
         # ---- one evaluation at (q, v, t), after the walls and the list are brought up to date
-        dmax2 = place_sites(q, sb, off, rigid, x, z0, box, shear)  # (and the largest squared move since the build)
-        dwall = 0.0
-        if moving:
-            place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            dwall = wall_displacement(M, reach, t_build[0], t)
-        dsite = math.sqrt(dmax2)
-        if not (2.0 * dsite + slide <= skin and dsite + dwall <= skin):   # (or with a moving wall, skin in all)
+        dsite = math.sqrt(place_sites(q, sb, off, rigid, x, z0, box, shear))   # (the largest move since the build)
+        if _walls_and_skin(moving, t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK, reach, t_build, dsite, slide,
+                           skin):
             start, J, H = build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H, box, shear)
-            z0[:, :] = x
-            t_build[0] = t
-            counters[0] += 1
-            cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
+            cb, cbi, cbj = _built(x, z0, t, t_build, counters, cb, cbi, cbj, J.shape[0] if ledger else 0)
         # (the memory is updated in place, H in and H out: a row reads its own memory, then writes it,
         # and no other row reads it; one buffer instead of two halves the bytes the memory moves)
         nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, H, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
@@ -507,44 +733,23 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
         _accelerate(F, inv, grav, a, v, half, verlet)          # (velocity Verlet: and the second half kick)
         # ---- from the evaluation to the end of the step
         if gear:
-            for d in range(nd):                     # correct with the error signal a dt^2/2 - r_2^p
-                delta[d] = af[d] * c2 - RP[2, d]
-            for kk in range(nk):
-                ck = gc[kk]
-                for d in range(nd):
-                    RP[kk, d] += ck * delta[d]
-            for d in range(nd):
-                qf[d] = RP[0, d]
-                vf[d] = RP[1, d] / dt
+            _gear_correct(RP, gc, af, c2, qf, vf, dt, delta)
             R, RP = RP, R
         elif method == INTEG_SYMPLECTIC_EULER:
-            for d in range(nd):                     # kick, then drift with the new velocity
-                vf[d] += af[d] * dt
-                qf[d] += vf[d] * dt
+            kick_drift(af, vf, qf, dt, dt)          # kick, then drift with the new velocity
             t += dt
-        elif not verlet:                            # explicit Euler: both from the old values
-            for d in range(nd):
-                dq = vf[d] * dt
-                vf[d] += af[d] * dt
-                qf[d] += dq
+        elif not verlet:
+            _explicit_euler(qf, vf, af, dt)
             t += dt
-        if ledger:
-            powers(v, weight, cb, cbi, cbj, nc, WK, roll, pw, shear)
-            _book(pw, prev, integ, half)
+        _book_step(ledger, v, weight, cb, cbi, cbj, nc, WK, roll, pw, prev, integ, half, shear)
         if shear is not None and crossed:            # (the x-velocity jumps of this step's wraps: the boundary's work)
-            w_jump = jump_work(v, kin, jumps, shear[1]) if ledger else 0.0
-            jumps[:] = 0.0
+            _book_jumps(v, kin, jumps, shear[1], ledger, integ)
             crossed = 0
-            if ledger:
-                integ[1] += w_jump
-        step += 1
+        step, status = _end_step(step, watch, worst, last, check_every, q, v, overlap_acc, max_overlap, ledger, kin,
+                                 integ, runaway)
         done += 1
-        if watch:
-            overlap_acc[0] = max(overlap_acc[0], worst)
-        if step % check_every == 0 or last:
-            status = _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
-            if status != DONE:
-                break
+        if status != DONE:
+            break
     _leave(q, v, a, R, q3, v3, a3, R3)
     return status, done, t, start, J, H
 
@@ -665,11 +870,9 @@ def threaded_run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q
     qf = q.reshape(nd)
     vf = v.reshape(nd)
     af = a.reshape(nd)
-    k = H.shape[0]
     ns = sb.shape[0]
-    width = N_RECORD if roll is not None else N_RECORD - 1      # the contact buffer (by row): for the ledger
-    cb, cbi, cbj = _ledger_buffers(np.empty((0, width)), np.empty(0, np.int64), np.empty(0, np.int64),
-                                   J.shape[0] if ledger else 0)
+    cb, cbi, cbj = _ledger_buffers(np.empty((0, _record_width(roll, None))), np.empty(0, np.int64),
+                                   np.empty(0, np.int64), J.shape[0] if ledger else 0)   # (by row: for the ledger)
     nch = max(int(threads), 1)                    # one chunk of rows per thread
     if tables[0].shape[0] != nch + 1 or tables[0][nch] != ns:       # (not this list's: made afresh)
         tables = P.seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box)
@@ -683,7 +886,7 @@ def threaded_run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q
     verlet = method == INTEG_VELOCITY_VERLET
     gear = method == INTEG_GEAR
     bstart, grouped = P.body_sites(sb, nb)
-    pending = False                               # accelerations not yet taken (see _close_and_open)
+    pending = False                               # accelerations not yet taken (see close_and_open)
     for kstep in range(n_steps):
         last = end_is_last and kstep == n_steps - 1
         watch = (step + 1) % check_every == 0 or last
@@ -693,17 +896,13 @@ def threaded_run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q
             if box is not None:
                 P.wrap_all(q, box, tables[1])
             P.place_all_sites(q, sb, off, rigid, x, z0, tables[0], box)
-            scr = np.zeros((k, J.shape[0]))         # (its memory is not kept: a scratch buffer)
-            nc, worst = threaded_forces(q, v, x, sb, rad, mass, start, J, H, scr, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                               smat, wmat, tab, roll, dt, ledger, cb, cbi, cbj, tables, scratch, box)
+            nc, worst = threaded_forces(q, v, x, sb, rad, mass, start, J, H, np.zeros((H.shape[0], J.shape[0])), E,
+                                        er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab, roll, dt, ledger, cb,
+                                        cbi, cbj, tables, scratch, box)     # (its memory is not kept)
             P.accelerate_all(F, inv, grav, a, v, 0.0, False, tables[1])
-            if watch:
-                overlap_acc[0] = max(overlap_acc[0], worst)
-            counters[1] += 1
+            _started(gear, R, qf, vf, af, dt, c2, watch, worst, overlap_acc, counters)
             a_valid = True
-            if gear:
-                _gear_start(R, qf, vf, af, dt, c2)
-                r_valid = True
+            r_valid = r_valid or gear
         if pending:                                   # the last step's end and this step's start: one region
             dsite = math.sqrt(P.close_and_open(F, inv, grav, a, v, q, af, vf, qf, half, dt, bstart, sb, off, rigid, x,
                                               z0, tables[1], box))
@@ -721,28 +920,21 @@ def threaded_run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q
                 if gear:
                     RP[0, :] = qf
             dsite = math.sqrt(P.place_all_sites(q, sb, off, rigid, x, z0, tables[0], box))
-        dwall = 0.0
-        if moving:
-            place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            dwall = wall_displacement(M, reach, t_build[0], t)
-        if not (2.0 * dsite <= skin and dsite + dwall <= skin):
+        if _walls_and_skin(moving, t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK, reach, t_build, dsite, 0.0, skin):
             start, J, H = P.build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H, box, nch)
-            z0[:, :] = x
-            t_build[0] = t
-            counters[0] += 1
-            cb, cbi, cbj = _ledger_buffers(cb, cbi, cbj, J.shape[0] if ledger else 0)
+            cb, cbi, cbj = _built(x, z0, t, t_build, counters, cb, cbi, cbj, J.shape[0] if ledger else 0)
             tables = P.seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box)
             scratch = P.force_scratch(tables)
             F = scratch[0][:nb]
         nc, worst = threaded_forces(q, v, x, sb, rad, mass, start, J, H, H, E, er, e_wall, fA, fE, f_wall, WK, lc, lp,
-                           smat, wmat, tab, roll, dt, ledger, cb, cbi, cbj, tables, scratch, box)   # (in place)
+                                    smat, wmat, tab, roll, dt, ledger, cb, cbi, cbj, tables, scratch, box)  # (in place)
         counters[1] += 1
         # velocity Verlet: the accelerations and second half kick wait for the next step's start
-        # (_close_and_open) unless the state is looked at in between: the ledger, a check, the end
+        # (close_and_open) unless the state is looked at in between: the ledger, a check, the end
         if verlet and grouped and not ledger and not last and kstep < n_steps - 1 and (step + 1) % check_every != 0:
             pending = True
         else:
-            P.accelerate_all(F, inv, grav, a, v, half, verlet, tables[1])               # (velocity Verlet: and the second half kick)
+            P.accelerate_all(F, inv, grav, a, v, half, verlet, tables[1])   # (velocity Verlet: and the second half kick)
         if gear:
             P.gear_correct(RP, gc, af, c2, qf, vf, dt)
             R, RP = RP, R
@@ -752,17 +944,12 @@ def threaded_run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q
         elif not verlet:
             P.euler_all(qf, vf, af, dt)
             t += dt
-        if ledger:
-            powers(v, weight, cb, cbi, cbj, start[ns], WK, roll, pw)
-            _book(pw, prev, integ, half)
-        step += 1
+        _book_step(ledger, v, weight, cb, cbi, cbj, start[ns], WK, roll, pw, prev, integ, half, None)  # (by row)
+        step, status = _end_step(step, watch, worst, last, check_every, q, v, overlap_acc, max_overlap, ledger, kin,
+                                 integ, runaway)
         done += 1
-        if watch:
-            overlap_acc[0] = max(overlap_acc[0], worst)
-        if step % check_every == 0 or last:
-            status = _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
-            if status != DONE:
-                break
+        if status != DONE:
+            break
     _leave(q, v, a, R, q3, v3, a3, R3)
     return status, done, t, start, J, H, tables
 
