@@ -612,6 +612,22 @@ def _book_jumps(v, kin, jumps, vj, ledger, integ):
 
 
 @njit(cache=True)
+def _start_up(t, q, v, a, F, x, sb, off, rigid, rad, mass, inv, grav, start, J, H, moving, M, C0, e_wall, E, er, fS,
+              fD, f_wall, fA, fE, WK, lc, lp, smat, wmat, tab, roll, dt, ledger, cb, cbi, cbj, box, shear, jumps):
+    """The serial start-up evaluation at ``(q, v, t)`` (velocity Verlet's first, Gear's start): walls, wrap, sites,
+    :func:`forces` and the accelerations ``a``; its new memory goes to a scratch buffer and is dropped, as in the
+    numpy engine. Returns ``(crossings of the wrap, largest relative overlap)``."""
+    if moving:
+        place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
+    crossed = _wrap(q, v, box, shear, t, jumps)
+    site_positions(q, sb, off, rigid, x)
+    nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, np.zeros((H.shape[0], J.shape[0])), E, er, e_wall, fA,
+                       fE, f_wall, WK, lc, lp, smat, wmat, tab, roll, dt, F, ledger, cb, cbi, cbj, box, shear)
+    _accelerate(F, inv, grav, a, v, 0.0, False)
+    return crossed, worst
+
+
+@njit(cache=True)
 def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3, a_valid, R3, r_valid, binom, gc,
               inv, grav, weight, kin,
               sb, off, rigid, rad, fixed, any_fixed, skin, x, z0, mass,
@@ -680,36 +696,26 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
     nb = q.shape[0]
     nd = 3 * nb
     delta = np.empty(nd if R.shape[0] > 0 else 0)   # (Gear's error signal: nothing for the other methods)
-    qf = q.reshape(nd)                            # (views of q, v, a by dof)
-    vf = v.reshape(nd)
-    af = a.reshape(nd)
+    qf, vf, af = q.reshape(nd), v.reshape(nd), a.reshape(nd)     # (views of q, v, a by dof)
     F = np.zeros((nb, 3))
     cb, cbi, cbj = _ledger_buffers(np.empty((0, _record_width(roll, shear))), np.empty(0, np.int64),
                                    np.empty(0, np.int64), J.shape[0] if ledger else 0)   # (the ledger's contacts)
     jumps = np.zeros(nb if shear is not None else 0)            # (a sheared box: the rows each body crossed)
     crossed = 0
     pw = np.zeros(5)
-    half = 0.5 * dt
-    c2 = 0.5 * dt * dt
-    status = DONE
-    done = 0
-    verlet = method == INTEG_VELOCITY_VERLET
-    gear = method == INTEG_GEAR
+    half, c2 = 0.5 * dt, 0.5 * dt * dt
+    status, done = DONE, 0
+    verlet, gear = method == INTEG_VELOCITY_VERLET, method == INTEG_GEAR
     for kstep in range(n_steps):
         last = end_is_last and kstep == n_steps - 1
         watch = (step + 1) % check_every == 0 or last
         if (verlet and not a_valid) or (gear and not r_valid):   # ---- start-up evaluation at (q, v, t)
-            if moving:
-                place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            crossed += _wrap(q, v, box, shear, t, jumps)
-            site_positions(q, sb, off, rigid, x)
-            nc, worst = forces(q, v, x, sb, rad, mass, start, J, H, np.zeros((H.shape[0], J.shape[0])), E, er,
-                               e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab, roll, dt, F, ledger, cb, cbi,
-                               cbj, box, shear)      # (its memory goes to a scratch buffer, then is dropped)
-            _accelerate(F, inv, grav, a, v, 0.0, False)
+            n_cross, worst = _start_up(t, q, v, a, F, x, sb, off, rigid, rad, mass, inv, grav, start, J, H, moving, M,
+                                       C0, e_wall, E, er, fS, fD, f_wall, fA, fE, WK, lc, lp, smat, wmat, tab, roll,
+                                       dt, ledger, cb, cbi, cbj, box, shear, jumps)
+            crossed += n_cross
             _started(gear, R, qf, vf, af, dt, c2, watch, worst, overlap_acc, counters)
-            a_valid = True
-            r_valid = r_valid or gear
+            a_valid, r_valid = True, r_valid or gear
         # ---- to the evaluation point, the bodies wrapped (Verlet, Gear: right after the drift; Euler: the last one's)
         if verlet:
             kick_drift(af, vf, qf, half, dt)         # half kick, drift (on the flat views: vectorised)
@@ -831,14 +837,55 @@ def threaded_forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, 
     return nc, worst
 
 
+@njit(cache=True)
+def _threaded_start_up(t, q, v, a, F, x, z0, sb, off, rigid, rad, mass, inv, grav, start, J, H, moving, M, C0,
+                       e_wall, E, er, fS, fD, f_wall, fA, fE, WK, lc, lp, smat, wmat, tab, roll, dt, ledger, cb, cbi,
+                       cbj, tables, scratch, box):
+    """:func:`_start_up` on the threads (:func:`threaded_forces`, the parallel kernels ``P``): returns the largest
+    relative overlap."""
+    if moving:
+        place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
+    if box is not None:
+        P.wrap_all(q, box, tables[1])
+    P.place_all_sites(q, sb, off, rigid, x, z0, tables[0], box)
+    nc, worst = threaded_forces(q, v, x, sb, rad, mass, start, J, H, np.zeros((H.shape[0], J.shape[0])), E, er, e_wall,
+                                fA, fE, f_wall, WK, lc, lp, smat, wmat, tab, roll, dt, ledger, cb, cbi, cbj, tables,
+                                scratch, box)
+    P.accelerate_all(F, inv, grav, a, v, 0.0, False, tables[1])
+    return worst
+
+
+@njit(cache=True)
+def _threaded_drift(pending, verlet, gear, q, v, a, R, RP, qf, vf, af, F, inv, grav, binom, half, dt, bstart, sb, off,
+                    rigid, x, z0, tables, box):
+    """The threaded driver's way to the evaluation point: Verlet's drift or Gear's prediction, the wrap and the sites
+    (:func:`granular.engine.parallel.close_and_open` when the last step's second half kick is ``pending``: one
+    parallel region for both). Returns ``(largest move of a site since the build, whether t advances)``."""
+    if pending:
+        return math.sqrt(P.close_and_open(F, inv, grav, a, v, q, af, vf, qf, half, dt, bstart, sb, off, rigid, x, z0,
+                                          tables[1], box)), True
+    if verlet:
+        P.kick_drift_all(qf, vf, af, half, dt, tables[1])
+    elif gear:
+        P.gear_predict(R, RP, binom, qf, vf, dt)
+    if box is not None:                          # (the wrap rule, as in run_steps)
+        P.wrap_all(q, box, tables[1])
+        if gear:
+            RP[0, :] = qf
+    return math.sqrt(P.place_all_sites(q, sb, off, rigid, x, z0, tables[0], box)), verlet or gear
+
+
 # One driver for both kernels sets, parameterised by the functions it calls (a factory closing over them, or
 # the functions passed as arguments), would be the way to share the step loop with
 # :func:`run_steps`; but Numba 0.68 cannot cache either (the cache key holds the
 # closed-over or passed dispatchers' identities: measured, a new compilation in every process), and the
-# driver takes ~10 s to compile. So the two drivers keep their own step loop (about 70 lines each: the
-# order of the steps, calling different kernels) and share everything else as cached helpers of
-# :mod:`granular.engine.kernels`: the body-major copies in and out, Gear's start, the ledger's buffer and
-# trapezoidal rule, and the divergence check.
+# driver takes ~10 s to compile. So the two drivers keep their own step loop (about 60 lines each: the
+# order of the steps, calling different kernels) and share the rest as cached helpers: of this module, the
+# ledger's record width, the wall placement and skin decision (_walls_and_skin), the bookkeeping of a build
+# (_built) and of a start-up evaluation (_started), the ledger's step (_book_step) and the step's end with
+# the divergence check (_end_step); of :mod:`granular.engine.kernels`, the body-major copies in and out,
+# Gear's start and the ledger's buffer. The threaded driver's own pieces (_threaded_start_up, _threaded_drift)
+# are the serial ones' (_start_up, the drift and _wrap_drifted) on the threads.
 @njit(cache=True)
 def threaded_run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3, a_valid, R3, r_valid, binom, gc,
               inv, grav, weight, kin,
@@ -867,9 +914,7 @@ def threaded_run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q
     q, v, a, R, RP = _enter(q3, v3, a3, R3)
     nb = q.shape[0]
     nd = 3 * nb
-    qf = q.reshape(nd)
-    vf = v.reshape(nd)
-    af = a.reshape(nd)
+    qf, vf, af = q.reshape(nd), v.reshape(nd), a.reshape(nd)     # (views of q, v, a by dof)
     ns = sb.shape[0]
     cb, cbi, cbj = _ledger_buffers(np.empty((0, _record_width(roll, None))), np.empty(0, np.int64),
                                    np.empty(0, np.int64), J.shape[0] if ledger else 0)   # (by row: for the ledger)
@@ -879,47 +924,25 @@ def threaded_run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q
     scratch = P.force_scratch(tables)
     F = scratch[0][:nb]                           # (the bodies' rows of the force buffer)
     pw = np.zeros(5)
-    half = 0.5 * dt
-    c2 = 0.5 * dt * dt
-    status = DONE
-    done = 0
-    verlet = method == INTEG_VELOCITY_VERLET
-    gear = method == INTEG_GEAR
+    half, c2 = 0.5 * dt, 0.5 * dt * dt
+    status, done = DONE, 0
+    verlet, gear = method == INTEG_VELOCITY_VERLET, method == INTEG_GEAR
     bstart, grouped = P.body_sites(sb, nb)
     pending = False                               # accelerations not yet taken (see close_and_open)
     for kstep in range(n_steps):
         last = end_is_last and kstep == n_steps - 1
         watch = (step + 1) % check_every == 0 or last
         if (verlet and not a_valid) or (gear and not r_valid):          # the start-up evaluation
-            if moving:
-                place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-            if box is not None:
-                P.wrap_all(q, box, tables[1])
-            P.place_all_sites(q, sb, off, rigid, x, z0, tables[0], box)
-            nc, worst = threaded_forces(q, v, x, sb, rad, mass, start, J, H, np.zeros((H.shape[0], J.shape[0])), E,
-                                        er, e_wall, fA, fE, f_wall, WK, lc, lp, smat, wmat, tab, roll, dt, ledger, cb,
-                                        cbi, cbj, tables, scratch, box)     # (its memory is not kept)
-            P.accelerate_all(F, inv, grav, a, v, 0.0, False, tables[1])
+            worst = _threaded_start_up(t, q, v, a, F, x, z0, sb, off, rigid, rad, mass, inv, grav, start, J, H, moving, M,
+                                       C0, e_wall, E, er, fS, fD, f_wall, fA, fE, WK, lc, lp, smat, wmat, tab, roll,
+                                       dt, ledger, cb, cbi, cbj, tables, scratch, box)
             _started(gear, R, qf, vf, af, dt, c2, watch, worst, overlap_acc, counters)
-            a_valid = True
-            r_valid = r_valid or gear
-        if pending:                                   # the last step's end and this step's start: one region
-            dsite = math.sqrt(P.close_and_open(F, inv, grav, a, v, q, af, vf, qf, half, dt, bstart, sb, off, rigid, x,
-                                              z0, tables[1], box))
-            pending = False
+            a_valid, r_valid = True, r_valid or gear
+        dsite, advance = _threaded_drift(pending, verlet, gear, q, v, a, R, RP, qf, vf, af, F, inv, grav, binom, half,
+                                         dt, bstart, sb, off, rigid, x, z0, tables, box)   # (to the evaluation point)
+        pending = False
+        if advance:
             t += dt
-        else:
-            if verlet:
-                P.kick_drift_all(qf, vf, af, half, dt, tables[1])
-                t += dt
-            elif gear:
-                P.gear_predict(R, RP, binom, qf, vf, dt)
-                t += dt
-            if box is not None:                      # (the wrap rule, as in run_steps)
-                P.wrap_all(q, box, tables[1])
-                if gear:
-                    RP[0, :] = qf
-            dsite = math.sqrt(P.place_all_sites(q, sb, off, rigid, x, z0, tables[0], box))
         if _walls_and_skin(moving, t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK, reach, t_build, dsite, 0.0, skin):
             start, J, H = P.build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H, box, nch)
             cb, cbi, cbj = _built(x, z0, t, t_build, counters, cb, cbi, cbj, J.shape[0] if ledger else 0)
