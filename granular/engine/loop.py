@@ -8,6 +8,18 @@ same for every law but one block, the *law dispatch* between the two ``LAWS`` ma
 scene, and imports the copy (Numba compiles and caches it; see that module). Here, as a module of its
 own, the block holds no law at all (every contact gets zero force): it is a template, never run.
 
+The contact loop :func:`_rows` is the order of one candidate row, each step a small function with one
+concern, inlined into it by Numba (``inline="always"``: one loop body for LLVM, the arithmetic of a
+single function): the partner (:func:`_partner`: a site, a wall sphere or a flat wall's closest point),
+its image across a periodic or Lees-Edwards edge (:func:`_image`), the touch test and contact point
+(:func:`_touch`, :func:`_contact_point`), the branch vectors and relative velocity (:func:`_kinematics`),
+the law and its memory, the rolling couple (:func:`_couple`), the force into the destination rows
+(:func:`_destinations`, :func:`_add_force`) and the ledger's record (:func:`_record`). The drivers
+:func:`run_steps` and :func:`threaded_run_steps` are the order of a step; they share the bookkeeping
+(:func:`_walls_and_skin`, :func:`_built`, :func:`_started`, :func:`_book_step`, :func:`_end_step`) and the
+serial driver's updates are named too (:func:`_gear_predict`, :func:`_gear_correct`,
+:func:`_explicit_euler`, :func:`_wrap_drifted`, :func:`_start_up`).
+
 The laws are a small table of *slots*, one per law of the scene (one, or one per law of a
 :class:`~granular.MaterialTable`):
 
@@ -450,10 +462,11 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
     return nc, worst
 
 
-# ---- the drivers' pieces: the serial updates and the bookkeeping both drivers share (no fastmath, as the drivers)
+# ---- the drivers' pieces: the serial updates and the bookkeeping both drivers share (no fastmath, as the drivers;
+# inlined by Numba, so each driver compiles to the code of the single function it was)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _record_width(roll, shear):
     """Columns of the ledger's contact buffer: :data:`N_RECORD`, less the rolling torque's without ``roll``, plus
     the sheared box's :math:`k_y` with ``shear``."""
@@ -463,7 +476,7 @@ def _record_width(roll, shear):
     return width
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _gear_predict(R, RP, binom, qf, vf, dt):
     r"""Gear's predictor :math:`r^p_j = \sum_{k\ge j} C(k, j)\,r_k` (the Pascal triangle ``binom``, summed in
     order of *k*) into ``RP``, then the evaluation point :math:`q = r^p_0`, :math:`v = r^p_1/\Delta t` (by dof)."""
@@ -481,7 +494,7 @@ def _gear_predict(R, RP, binom, qf, vf, dt):
         vf[d] = RP[1, d] / dt
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _gear_correct(RP, gc, af, c2, qf, vf, dt, delta):
     r"""Gear's corrector :math:`r_k = r^p_k + c_k\,(a\,\Delta t^2/2 - r^p_2)` (``c2`` :math:`= \Delta t^2/2`; the error
     signal into ``delta``), then :math:`q = r_0`, :math:`v = r_1/\Delta t` (by dof)."""
@@ -497,7 +510,7 @@ def _gear_correct(RP, gc, af, c2, qf, vf, dt, delta):
         vf[d] = RP[1, d] / dt
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _explicit_euler(qf, vf, af, dt):
     r"""Explicit Euler by dof: :math:`q \mathrel{+}= v_{old}\,\Delta t`, :math:`v \mathrel{+}= a\,\Delta t`."""
     for d in range(qf.shape[0]):
@@ -506,7 +519,7 @@ def _explicit_euler(qf, vf, af, dt):
         qf[d] += dq
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _wrap(q, v, box, shear, t, jumps):
     """The wrap rule before an evaluation: the body centres into the box (:func:`granular.engine.kernels.wrap_bodies`),
     or a sheared box's :func:`granular.engine.kernels.wrap_sheared` at ``t`` (positions, x velocities, the offset);
@@ -519,7 +532,7 @@ def _wrap(q, v, box, shear, t, jumps):
     return crossed
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _wrap_drifted(q, v, box, shear, t, jumps, gear, RP, qf, vf, dt, t_build):
     r"""The wrap rule after the drift (:func:`_wrap`), Gear's prediction following it: ``(crossings, slide)``.
 
@@ -542,7 +555,7 @@ def _wrap_drifted(q, v, box, shear, t, jumps, gear, RP, qf, vf, dt, t_build):
     return crossed, slide
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _walls_and_skin(moving, t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK, reach, t_build, dsite, slide, skin):
     r"""Place moving walls at ``t`` (:func:`granular.engine.kernels.place_walls`); whether the list is stale.
 
@@ -557,7 +570,7 @@ def _walls_and_skin(moving, t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK, rea
     return not (2.0 * dsite + slide <= skin and dsite + dwall <= skin)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _built(x, z0, t, t_build, counters, cb, cbi, cbj, rows):
     """After a neighbour build at ``t``: the sites' reference centres ``z0``, the build's time and count, and the
     ledger's buffer with room for ``rows`` contacts (returned)."""
@@ -567,7 +580,7 @@ def _built(x, z0, t, t_build, counters, cb, cbi, cbj, rows):
     return _ledger_buffers(cb, cbi, cbj, rows)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _started(gear, R, qf, vf, af, dt, c2, watch, worst, overlap_acc, counters):
     """After a start-up evaluation: its count and overlap (on a watched step), and Gear's start from it
     (:func:`granular.engine.kernels._gear_start`)."""
@@ -578,7 +591,7 @@ def _started(gear, R, qf, vf, af, dt, c2, watch, worst, overlap_acc, counters):
         _gear_start(R, qf, vf, af, dt, c2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _book_step(ledger, v, weight, cb, cbi, cbj, n, WK, roll, pw, prev, integ, half, shear):
     """The ledger's step (with ``ledger``): the powers of the step's last evaluation, its ``n`` recorded contacts
     (:func:`granular.engine.kernels.powers`), booked by the trapezoidal rule (:func:`granular.engine.kernels._book`)."""
@@ -587,7 +600,7 @@ def _book_step(ledger, v, weight, cb, cbi, cbj, n, WK, roll, pw, prev, integ, ha
         _book(pw, prev, integ, half)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _end_step(step, watch, worst, last, check_every, q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway):
     """The step's end: ``(step + 1, status)``, the overlap of a watched step folded in, and on a check step (or the
     ``last``) the divergence check :func:`granular.engine.kernels._check` (else ``status`` is :data:`DONE`)."""
@@ -600,7 +613,7 @@ def _end_step(step, watch, worst, last, check_every, q, v, overlap_acc, max_over
     return step, status
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _book_jumps(v, kin, jumps, vj, ledger, integ):
     r"""A sheared box's step with wraps: the kinetic energy the x-velocity jumps gave (:func:`granular.engine.kernels.jump_work`,
     ``vj`` :math:`= \dot\gamma L_y`) booked as the boundary's work after the step's trapezoid (with ``ledger``); clears
@@ -855,7 +868,7 @@ def _threaded_start_up(t, q, v, a, F, x, z0, sb, off, rigid, rad, mass, inv, gra
     return worst
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _threaded_drift(pending, verlet, gear, q, v, a, R, RP, qf, vf, af, F, inv, grav, binom, half, dt, bstart, sb, off,
                     rigid, x, z0, tables, box):
     """The threaded driver's way to the evaluation point: Verlet's drift or Gear's prediction, the wrap and the sites
