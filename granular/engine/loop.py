@@ -16,7 +16,7 @@ its image across a periodic or Lees-Edwards edge (:func:`_image`), the touch tes
 the law and its memory, the rolling couple (:func:`_couple`), the force into the destination rows
 (:func:`_destinations`, :func:`_add_force`) and the ledger's record (:func:`_record`). The drivers
 :func:`run_steps` and :func:`threaded_run_steps` are the order of a step; they share the bookkeeping
-(:func:`_walls_and_skin`, :func:`_built`, :func:`_started`, :func:`_book_step`, :func:`_end_step`) and the
+(:func:`_walls_moved`, :func:`_stale`, :func:`_built`, :func:`_started`, :func:`_book_step`, :func:`_checked`) and the
 serial driver's updates are named too (:func:`_gear_predict`, :func:`_gear_correct`,
 :func:`_explicit_euler`, :func:`_wrap_drifted`, :func:`_start_up`).
 
@@ -556,17 +556,19 @@ def _wrap_drifted(q, v, box, shear, t, jumps, gear, RP, qf, vf, dt, t_build):
 
 
 @njit(cache=True, inline="always")
-def _walls_and_skin(moving, t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK, reach, t_build, dsite, slide, skin):
-    r"""Place moving walls at ``t`` (:func:`granular.engine.kernels.place_walls`); whether the list is stale.
+def _walls_moved(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK, reach, t_build):
+    """Moving walls placed at ``t`` (:func:`granular.engine.kernels.place_walls`); returns how far a wall point can
+    have moved since the last build at ``t_build[0]`` (:func:`granular.engine.kernels.wall_displacement`)."""
+    place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
+    return wall_displacement(M, reach, t_build[0], t)
 
-    The candidate list of the last build (:math:`t_{build}`) holds every pair that can touch while
-    :math:`2 d_{site} + \text{slide} \le \text{skin}` and :math:`d_{site} + d_{wall} \le \text{skin}`,
-    :math:`d_{site}` the largest move of a site since the build, :math:`d_{wall}` the walls' bound
-    (:func:`granular.engine.kernels.wall_displacement`) and ``slide`` that of :func:`_wrap_drifted`."""
-    dwall = 0.0
-    if moving:
-        place_walls(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK)
-        dwall = wall_displacement(M, reach, t_build[0], t)
+
+@njit(cache=True, inline="always")
+def _stale(dsite, slide, dwall, skin):
+    r"""Whether the candidate list must be rebuilt: it holds every pair that can touch while
+    :math:`2 d_{site} + \text{slide} \le \text{skin}` and :math:`d_{site} + d_{wall} \le \text{skin}`, with
+    :math:`d_{site}` the largest move of a site since the build, :math:`d_{wall}` the walls' (:func:`_walls_moved`)
+    and ``slide`` the sheared images' (:func:`_wrap_drifted`). A NaN move rebuilds."""
     return not (2.0 * dsite + slide <= skin and dsite + dwall <= skin)
 
 
@@ -592,25 +594,19 @@ def _started(gear, R, qf, vf, af, dt, c2, watch, worst, overlap_acc, counters):
 
 
 @njit(cache=True, inline="always")
-def _book_step(ledger, v, weight, cb, cbi, cbj, n, WK, roll, pw, prev, integ, half, shear):
-    """The ledger's step (with ``ledger``): the powers of the step's last evaluation, its ``n`` recorded contacts
+def _book_step(v, weight, cb, cbi, cbj, n, WK, roll, pw, prev, integ, half, shear):
+    """The ledger's step: the powers of the step's last evaluation, its ``n`` recorded contacts
     (:func:`granular.engine.kernels.powers`), booked by the trapezoidal rule (:func:`granular.engine.kernels._book`)."""
-    if ledger:
-        powers(v, weight, cb, cbi, cbj, n, WK, roll, pw, shear)
-        _book(pw, prev, integ, half)
+    powers(v, weight, cb, cbi, cbj, n, WK, roll, pw, shear)
+    _book(pw, prev, integ, half)
 
 
 @njit(cache=True, inline="always")
-def _end_step(step, watch, worst, last, check_every, q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway):
-    """The step's end: ``(step + 1, status)``, the overlap of a watched step folded in, and on a check step (or the
-    ``last``) the divergence check :func:`granular.engine.kernels._check` (else ``status`` is :data:`DONE`)."""
-    step += 1
-    if watch:
-        overlap_acc[0] = max(overlap_acc[0], worst)
-    status = DONE
-    if step % check_every == 0 or last:
-        status = _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
-    return step, status
+def _checked(worst, q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway):
+    """The end of a watched step (a check step, or the last): its overlap folded into the pending peak, then the
+    divergence check :func:`granular.engine.kernels._check` (its status: :data:`DONE` or the failure)."""
+    overlap_acc[0] = max(overlap_acc[0], worst)
+    return _check(q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
 
 
 @njit(cache=True, inline="always")
@@ -715,6 +711,7 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
                                    np.empty(0, np.int64), J.shape[0] if ledger else 0)   # (the ledger's contacts)
     jumps = np.zeros(nb if shear is not None else 0)            # (a sheared box: the rows each body crossed)
     crossed = 0
+    slide = 0.0                                   # (a sheared box: how far the images slid since the build)
     pw = np.zeros(5)
     half, c2 = 0.5 * dt, 0.5 * dt * dt
     status, done = DONE, 0
@@ -736,12 +733,13 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
         elif gear:
             _gear_predict(R, RP, binom, qf, vf, dt)
             t += dt
-        n_cross, slide = _wrap_drifted(q, v, box, shear, t, jumps, gear, RP, qf, vf, dt, t_build)
-        crossed += n_cross
+        if box is not None:
+            n_cross, slide = _wrap_drifted(q, v, box, shear, t, jumps, gear, RP, qf, vf, dt, t_build)
+            crossed += n_cross
         # ---- one evaluation at (q, v, t), after the walls and the list are brought up to date
         dsite = math.sqrt(place_sites(q, sb, off, rigid, x, z0, box, shear))   # (the largest move since the build)
-        if _walls_and_skin(moving, t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK, reach, t_build, dsite, slide,
-                           skin):
+        dwall = _walls_moved(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK, reach, t_build) if moving else 0.0
+        if _stale(dsite, slide, dwall, skin):
             start, J, H = build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H, box, shear)
             cb, cbi, cbj = _built(x, z0, t, t_build, counters, cb, cbi, cbj, J.shape[0] if ledger else 0)
         # (the memory is updated in place, H in and H out: a row reads its own memory, then writes it,
@@ -760,15 +758,17 @@ def run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q3, v3, a3
         elif not verlet:
             _explicit_euler(qf, vf, af, dt)
             t += dt
-        _book_step(ledger, v, weight, cb, cbi, cbj, nc, WK, roll, pw, prev, integ, half, shear)
+        if ledger:
+            _book_step(v, weight, cb, cbi, cbj, nc, WK, roll, pw, prev, integ, half, shear)
         if shear is not None and crossed:            # (the x-velocity jumps of this step's wraps: the boundary's work)
             _book_jumps(v, kin, jumps, shear[1], ledger, integ)
             crossed = 0
-        step, status = _end_step(step, watch, worst, last, check_every, q, v, overlap_acc, max_overlap, ledger, kin,
-                                 integ, runaway)
+        step += 1
         done += 1
-        if status != DONE:
-            break
+        if watch:                                    # (a check step, or the last)
+            status = _checked(worst, q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
+            if status != DONE:
+                break
     _leave(q, v, a, R, q3, v3, a3, R3)
     return status, done, t, start, J, H
 
@@ -892,11 +892,13 @@ def _threaded_drift(pending, verlet, gear, q, v, a, R, RP, qf, vf, af, F, inv, g
 # the functions passed as arguments), would be the way to share the step loop with
 # :func:`run_steps`; but Numba 0.68 cannot cache either (the cache key holds the
 # closed-over or passed dispatchers' identities: measured, a new compilation in every process), and the
-# driver takes ~10 s to compile. So the two drivers keep their own step loop (about 60 lines each: the
-# order of the steps, calling different kernels) and share the rest as cached helpers: of this module, the
-# ledger's record width, the wall placement and skin decision (_walls_and_skin), the bookkeeping of a build
-# (_built) and of a start-up evaluation (_started), the ledger's step (_book_step) and the step's end with
-# the divergence check (_end_step); of :mod:`granular.engine.kernels`, the body-major copies in and out,
+# driver takes ~10 s to compile. So the two drivers keep their own step loop (about 65 lines each: the
+# order of the steps, calling different kernels) and share the rest as helpers: of this module (inlined by
+# Numba; a helper is called only where its work is done, e.g. `if ledger:`, since an inlined helper's array
+# arguments cost reference counts even when its body is pruned: measured, 1.5 % on the paper's box), the
+# ledger's record width, the moving walls and the skin decision (_walls_moved, _stale), the bookkeeping of a
+# build (_built) and of a start-up evaluation (_started), the ledger's step (_book_step) and a watched step's
+# end with the divergence check (_checked); of :mod:`granular.engine.kernels`, the body-major copies in and out,
 # Gear's start and the ledger's buffer. The threaded driver's own pieces (_threaded_start_up, _threaded_drift)
 # are the serial ones' (_start_up, the drift and _wrap_drifted) on the threads.
 @njit(cache=True)
@@ -956,7 +958,8 @@ def threaded_run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q
         pending = False
         if advance:
             t += dt
-        if _walls_and_skin(moving, t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK, reach, t_build, dsite, 0.0, skin):
+        dwall = _walls_moved(t, M, C0, e_wall, E, fS, fD, f_wall, fA, fE, WK, reach, t_build) if moving else 0.0
+        if _stale(dsite, 0.0, dwall, skin):
             start, J, H = P.build_lists(x, rad, sb, fixed, any_fixed, skin, E, er, fA, fE, start, J, H, box, nch)
             cb, cbi, cbj = _built(x, z0, t, t_build, counters, cb, cbi, cbj, J.shape[0] if ledger else 0)
             tables = P.seam_tables(start, J, sb, nb, nch, x, rad, E, er, fA, fE, box)
@@ -980,12 +983,14 @@ def threaded_run_steps(n_steps, dt, t, step, check_every, end_is_last, method, q
         elif not verlet:
             P.euler_all(qf, vf, af, dt)
             t += dt
-        _book_step(ledger, v, weight, cb, cbi, cbj, start[ns], WK, roll, pw, prev, integ, half, None)  # (by row)
-        step, status = _end_step(step, watch, worst, last, check_every, q, v, overlap_acc, max_overlap, ledger, kin,
-                                 integ, runaway)
+        if ledger:
+            _book_step(v, weight, cb, cbi, cbj, start[ns], WK, roll, pw, prev, integ, half, None)   # (by row)
+        step += 1
         done += 1
-        if status != DONE:
-            break
+        if watch:                                    # (a check step, or the last)
+            status = _checked(worst, q, v, overlap_acc, max_overlap, ledger, kin, integ, runaway)
+            if status != DONE:
+                break
     _leave(q, v, a, R, q3, v3, a3, R3)
     return status, done, t, start, J, H, tables
 
