@@ -9,8 +9,8 @@ scene, and imports the copy (Numba compiles and caches it; see that module). Her
 own, the block holds no law at all (every contact gets zero force): it is a template, never run.
 
 The contact loop :func:`_rows` is the order of one candidate row, each step a small function with one
-concern, inlined into it by Numba (``inline="always"``: one loop body for LLVM, the arithmetic of a
-single function): the partner (:func:`_partner`: a site, a wall sphere or a flat wall's closest point),
+concern, which LLVM inlines into it (one loop body again, the arithmetic and machine code of the
+single function it was): the partner (:func:`_partner`: a site, a wall sphere or a flat wall's closest point),
 its image across a periodic or Lees-Edwards edge (:func:`_image`), the touch test and contact point
 (:func:`_touch`, :func:`_contact_point`), the branch vectors and relative velocity (:func:`_kinematics`),
 the law and its memory, the rolling couple (:func:`_couple`), the force into the destination rows
@@ -148,10 +148,13 @@ def forces(q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE, f_wal
                  smat, wmat, tab, roll, dt, F, record, cb, cbi, cbj, None, None, None, box, shear)
 
 
-# ---- the contact loop's pieces, one concern each (inlined into _rows by Numba: the arithmetic is _rows' own)
+# ---- the contact loop's pieces, one concern each. Plain njit functions, which LLVM inlines into _rows (measured:
+# the compiled forces of 4000 disks are 3103 instructions, 3098 as one function, no call left); with
+# inline="always" (Numba's IR inlining) the code was the same but the loop's cold compilation 10 % (serial) to
+# 18 % (threaded) longer
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST)
 def _slot_law(lc, lp, roll, s):
     """Slot ``s`` of the law table: ``(kind, parameters, rolling, mu_r, eta)`` (the last three 0.0 without ``roll``).
 
@@ -163,7 +166,7 @@ def _slot_law(lc, lp, roll, s):
     return lc[s], _params(lp, s), r_on, r_mu, r_eta
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST)
 def _frame(box, shear):
     r"""The periodic frame, read once per call: ``(periodic_x, periodic_y, L_x, L_y, delta, v_jump)``.
 
@@ -179,7 +182,7 @@ def _frame(box, shear):
     return bpx, bpy, bLx, bLy, sdelta, svj
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST)
 def _partner(j, ns, ne, xi, yi, x, rad, sb, E, er, e_wall, fA, fE, f_wall):
     r"""Row partner ``j`` of the site at ``(x_i, y_i)``: ``(p_x, p_y, r_j, r_phys, b_j, wall_id, nf_x, nf_y)``.
 
@@ -211,7 +214,7 @@ def _partner(j, ns, ne, xi, yi, x, rad, sb, E, er, e_wall, fA, fE, f_wall):
     return pjx, pjy, rj, rphys, bj, wall_id, nfx, nfy
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST)
 def _image(dx, dy, site, bpx, bpy, bLx, bLy, sdelta, box, shear):
     r"""The separation :math:`\mathbf r_j - \mathbf r_i` of a site pair taken to *j*'s image next to *i*: ``(dx, dy, s_x, s_y, k_y)``.
 
@@ -242,7 +245,7 @@ def _image(dx, dy, site, bpx, bpy, bLx, bLy, sdelta, box, shear):
     return dx, dy, sx, sy, ky
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST)
 def _touch(dx, dy, rsum):
     """``(touching, d)``: whether the centres ``(dx, dy)`` apart are closer than ``rsum`` and their distance
     ``d`` (0.0 when they do not touch: the square root only for the rows that touch)."""
@@ -255,7 +258,7 @@ def _touch(dx, dy, rsum):
     return touching, d
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST)
 def _contact_point(dx, dy, d, rsum, nfx, nfy, xi, yi, ri):
     r"""The contact's geometry: ``(overlap, n_x, n_y, p_x, p_y)``.
 
@@ -274,7 +277,7 @@ def _contact_point(dx, dy, d, rsum, nfx, nfy, xi, yi, ri):
     return overlap, nx, ny, xi + li * nx, yi + li * ny
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST)
 def _kinematics(pcx, pcy, nx, ny, bi, bj, wall_id, sx, sy, ky, svj, q, v, mass, WK, box, shear):
     r"""Branch vectors and relative velocity at the contact point: ``(a_ix, a_iy, a_jx, a_jy, w_i, w_j, m_j, v_n, v_t)``.
 
@@ -314,7 +317,7 @@ def _kinematics(pcx, pcy, nx, ny, bi, bj, wall_id, sx, sy, ky, svj, q, v, mass, 
     return aix, aiy, ajx, ajy, oi, om_j, mj, wx * nx + wy * ny, -wx * ny + wy * nx
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST)
 def _couple(roll, r_on, r_mu, r_eta, oi, om_j, ri, rphys, fn):
     r"""The rolling couple on *i* (0.0 without rolling resistance):
     :math:`\tau_i = -\operatorname{sign}(\omega_i-\omega_j)\min(\eta|\omega_i-\omega_j|,\ \mu_r R^*|f_n|)`."""
@@ -326,7 +329,7 @@ def _couple(roll, r_on, r_mu, r_eta, oi, om_j, ri, rphys, fn):
     return tau
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST)
 def _destinations(bi, bj, sf, row, SF, DI, DJ):
     """The rows of ``F`` that take row ``row``'s two sides: the bodies ``(b_i, b_j)`` (the serial loop, ``SF``
     None), or the threaded loop's ``DI[row]`` / ``DJ[row]`` for the sides flagged in the site's byte ``sf``
@@ -341,7 +344,7 @@ def _destinations(bi, bj, sf, row, SF, DI, DJ):
     return di, dj
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST)
 def _add_force(F, di, dj, fn, ft, nx, ny, aix, aiy, ajx, ajy, tau, wall):
     r"""Add the contact force :math:`\mathbf f = -f_n\mathbf n + f_t\mathbf t` and its torque
     :math:`\mathbf a_i\times\mathbf f + \tau` into row ``di`` of ``F`` (n, 3), their negatives (torque
@@ -357,7 +360,7 @@ def _add_force(F, di, dj, fn, ft, nx, ny, aix, aiy, ajx, ajy, tau, wall):
         F[dj, 2] -= (ajx * fy - ajy * fx) + tau
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST)
 def _record(cb, cbi, cbj, c, bi, bj, wall_id, nx, ny, aix, aiy, ajx, ajy, fd, ft, pcx, pcy, fn, tau, ky, roll, shear):
     """Row ``c`` of the ledger's contact buffer: ``cbi[c] = b_i``, ``cbj[c] = b_j`` (``-1 - w`` for wall *w*) and
     ``cb[c]`` = normal, both branch vectors, dashpot force, friction force, contact point, normal force, then
@@ -402,9 +405,9 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
     touch test (:func:`_touch`), the contact point (:func:`_contact_point`), the branch vectors and relative
     velocity (:func:`_kinematics`), the law (:func:`_law`, with a table on the pair's slot) and its memory,
     the rolling couple (:func:`_couple`), the force into the destination rows (:func:`_destinations`,
-    :func:`_add_force`) and the ledger's record (:func:`_record`). The pieces are inlined (``inline="always"``:
-    one function for LLVM, the arithmetic of a single loop body); they pass scalars only, so that no array
-    changes hands inside the loop.
+    :func:`_add_force`) and the ledger's record (:func:`_record`). The pieces are inlined by LLVM (the arithmetic
+    and machine code of a single loop body); they pass scalars only, so that no array changes hands inside
+    the loop.
     """
     ns = sb.shape[0]
     ne = E.shape[0]
