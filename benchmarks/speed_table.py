@@ -52,18 +52,20 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 #: step name -> (command arguments after ``python``, quick variant's arguments); ``{out}`` is the step's JSON
-#: path, ``{base}`` the base tree (the ab steps only)
+#: path, ``{fig}`` a figure beside it (lammps_compare would otherwise redraw the committed
+#: ``benchmarks/figures/lammps_speed.png`` from this run alone), ``{base}`` the base tree (the ab steps only)
 STEPS = {
     "pour": (["benchmarks/lammps_compare.py", "--scenes", "pour", "--sizes", "16000,64000", "--repeats", "3",
-              "--out", "{out}"],
-             ["benchmarks/lammps_compare.py", "--quick", "--scenes", "pour", "--out", "{out}"]),
+              "--out", "{out}", "--figure", "{fig}"],
+             ["benchmarks/lammps_compare.py", "--quick", "--scenes", "pour", "--out", "{out}", "--figure", "{fig}"]),
     "pour_256k": (["benchmarks/lammps_compare.py", "--scenes", "pour", "--sizes", "256000", "--repeats", "2",
-                   "--out", "{out}"],
+                   "--out", "{out}", "--figure", "{fig}"],
                   ["benchmarks/lammps_compare.py", "--quick", "--scenes", "pour", "--sizes", "2000", "--out",
-                   "{out}"]),
+                   "{out}", "--figure", "{fig}"]),
     "dense": (["benchmarks/lammps_compare.py", "--scenes", "disks,dimers", "--sizes", "16000,64000", "--repeats",
-               "2", "--out", "{out}"],
-              ["benchmarks/lammps_compare.py", "--quick", "--scenes", "disks,dimers", "--out", "{out}"]),
+               "2", "--out", "{out}", "--figure", "{fig}"],
+              ["benchmarks/lammps_compare.py", "--quick", "--scenes", "disks,dimers", "--out", "{out}", "--figure",
+               "{fig}"]),
     "threads_pour": (["benchmarks/threads_compare.py", "--scenes", "pour", "--sizes", "16000,64000", "--repeats",
                       "3", "--ranks", "1,2", "--no-adapt-threads", "--out", "{out}"],
                      ["benchmarks/threads_compare.py", "--scenes", "pour", "--sizes", "2000", "--repeats", "1",
@@ -109,13 +111,16 @@ def run_step(name: str, out: Path, quick: bool, base: str | None) -> dict:
         base_path = str(_base_tree(base))
     else:
         base_path = ""
-    cmd = [sys.executable] + [a.replace("{out}", str(target)).replace("{base}", base_path) for a in args]
+    fig = target.with_suffix(".png")              # (lammps_compare's figure beside its JSON, not over the committed one)
+    cmd = [sys.executable] + [a.replace("{out}", str(target)).replace("{fig}", str(fig)).replace("{base}", base_path)
+                              for a in args]
     load0 = os.getloadavg()
     t0 = time.perf_counter()
     print(f"[speed_table] {name}: {' '.join(cmd[1:])}", flush=True)
     proc = subprocess.run(cmd, cwd=ROOT, check=False)
     shown = [a.replace(str(out), "<out>").replace(base_path or "\0", "<base>") for a in cmd[1:]]
     return {"step": name, "command": "python " + " ".join(shown), "returncode": proc.returncode,
+            "commit": _git("rev-parse", "--short", "HEAD"), "granular_tree": _git("rev-parse", "--short", "HEAD:granular"),
             "wall_seconds": time.perf_counter() - t0, "load_average_before": list(load0),
             "load_average_after": list(os.getloadavg())}
 
@@ -202,11 +207,14 @@ def table(out: Path, base: str | None) -> tuple[str, dict]:
         cmd = runs.get(r["step"], {}).get("command", "")
         lines.append(f"| {r['measure']} | {r['value']} | {r['target']} | {met} | `{r['step']}`: `{cmd}` |")
     meta = runs.get("_meta", {})
+    trees = sorted({r.get("granular_tree") for k, r in runs.items() if k != "_meta" and r.get("granular_tree")})
+    same = (f" Every step ran the same `granular/` (tree `{trees[0]}`)." if len(trees) == 1 else
+            f" The steps ran different `granular/` trees ({', '.join(trees)}): see `runs.json`." if trees else "")
     head = (f"# Issue 23's speed table at one commit\n\nCommit `{meta.get('commit', '?')}`"
             f"{' (tree not clean)' if meta.get('dirty') else ''}, base of the A/B `{base or meta.get('base')}`; "
             f"written by `python benchmarks/speed_table.py --out {meta.get('out', '<out>')}`. Each step's JSON is "
             "beside this file; `runs.json` has each step's command, wall time and the load average before and "
-            "after it.\n\n")
+            "after it." + same + "\n\n")
     return head + "\n".join(lines) + "\n", {"rows": rows, "runs": runs}
 
 
@@ -228,7 +236,8 @@ def main(argv=None) -> int:
     runs_file = out / "runs.json"
     runs = json.loads(runs_file.read_text()) if runs_file.exists() else {}
     rel = os.path.relpath(out.resolve(), ROOT)
-    runs["_meta"] = {"commit": _git("rev-parse", "--short", "HEAD"), "dirty": bool(_git("status", "--porcelain",
+    runs["_meta"] = {"commit": _git("rev-parse", "--short", "HEAD"),
+                     "granular_tree": _git("rev-parse", "--short", "HEAD:granular"), "dirty": bool(_git("status", "--porcelain",
                      "--", "granular", "benchmarks/*.py")), "base": a.base, "out": rel, "quick": a.quick}
     if not a.table_only:
         for name in only:
