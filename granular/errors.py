@@ -38,6 +38,7 @@ __all__ = [
     "check_array",
     "check_choice",
     "check_flag",
+    "override_below",
 ]
 
 
@@ -202,3 +203,45 @@ def check_choice(owner: str, name: str, value, choices) -> str:
             f"{owner}: unknown {name} {_short_repr(value)}; choose one of {sorted(choices)}"
         )
     return value
+
+
+def override_below(cls: type, description: str, methods, required: bool = False):
+    """Where a plug-in class may compute differently from what it describes: the rule the compiled engine uses.
+
+    A plug-in describes itself to the compiled kernels by one method (``description``: a wall's
+    ``primitives``, a motion's ``kernel_row``, an integrator's ``kernel_scheme``) and computes with others
+    (``methods``). The description holds only if the class that writes ``description`` (its *home*, the first
+    class of ``cls.__mro__`` whose own namespace holds it) is the class, or a subclass of the class, that
+    writes each method: a subclass that overrides a method below the home may compute what the inherited
+    description no longer says. Returns ``(home, where, method)``: ``home`` (None: no class writes it),
+    and the first ``method`` written by a class ``where`` below the home, or ``(home, None, method)`` for a
+    ``required`` method no class writes, or ``(home, None, None)`` when the description holds.
+
+    >>> class A:
+    ...     def describe(self): ...
+    ...     def compute(self): ...
+    >>> class B(A):
+    ...     def compute(self): ...
+    >>> home, where, method = override_below(B, "describe", ("compute",))
+    >>> home.__name__, where.__name__, method
+    ('A', 'B', 'compute')
+    >>> override_below(A, "describe", ("compute",)) == (A, None, None)
+    True
+    """
+    def owner(name):
+        for k in cls.__mro__:
+            if name in vars(k):
+                return k
+        return None
+    home = owner(description)
+    if home is None:
+        return None, None, None
+    for method in methods:
+        where = owner(method)
+        if where is None:
+            if required:
+                return home, None, method
+            continue
+        if where is not home and issubclass(where, home):
+            return home, where, method
+    return home, None, None

@@ -59,6 +59,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ..errors import override_below
+
 __all__ = ["Dynamics", "Integrator", "KernelScheme", "KERNEL_SCHEMES", "kernel_scheme_of"]
 
 #: the schemes the compiled kernels run (:func:`granular.engine.loop.run_steps`), each with the methods an
@@ -302,24 +304,18 @@ class Integrator(ABC):
 def _scheme_rule(cls, method: str) -> str:
     """Why the class's schemes cannot describe its steps (the rule of :func:`kernel_scheme_of`) with the hand-over
     methods of scheme ``method`` ("": only whether it writes one and ``step``), or ""; once a class and scheme."""
-    def owner(attr):
-        for k in cls.__mro__:
-            if attr in vars(k):
-                return k
-        return None
-    home = owner("kernel_scheme")
+    home, where, name = override_below(cls, "kernel_scheme", ("step",) + KERNEL_SCHEMES.get(method, ()),
+                                       required=True)
     if home is None or home is Integrator:
         return (f"{cls.__name__} writes no kernel_scheme() (the compiled kernels step "
                 f"{', '.join(sorted(KERNEL_SCHEMES))} only)")
-    for name in ("step",) + KERNEL_SCHEMES.get(method, ()):
-        where = owner(name)
-        if where is None:
-            return (f"{cls.__name__} has no {name}(), which the {method!r} scheme hands its history across "
-                    "engines with")
-        if where is not home and issubclass(where, home):
-            return (f"{where.__name__} overrides {name} but inherits kernel_scheme() from {home.__name__}, which then "
-                    f"need not describe its steps; write {where.__name__}.kernel_scheme() (a KernelScheme if it steps "
-                    "as one of the kernels' schemes, else None)")
+    if name is not None and where is None:
+        return (f"{cls.__name__} has no {name}(), which the {method!r} scheme hands its history across "
+                "engines with")
+    if where is not None:
+        return (f"{where.__name__} overrides {name} but inherits kernel_scheme() from {home.__name__}, which then "
+                f"need not describe its steps; write {where.__name__}.kernel_scheme() (a KernelScheme if it steps "
+                "as one of the kernels' schemes, else None)")
     return ""
 
 

@@ -26,7 +26,7 @@ from numbers import Integral
 
 import numpy as np
 
-from ..errors import GranularError, check_array
+from ..errors import GranularError, check_array, override_below
 from .motion import Motion, Static
 
 __all__ = ["Wall", "WallGeometry", "WallPrimitives", "primitives_of", "COORDINATE_LIMIT", "check_coordinates"]
@@ -66,14 +66,6 @@ class WallGeometry:
 
     def subset(self, idx) -> "WallGeometry":
         return WallGeometry(*(getattr(self, k)[idx] for k in self.__slots__))
-
-
-def _owner_of(cls, name: str):
-    """The class in ``cls``'s MRO that defines ``name`` itself (None: none does)."""
-    for k in cls.__mro__:
-        if name in vars(k):
-            return k
-    return None
 
 
 class WallPrimitives:
@@ -261,16 +253,14 @@ WALL_GEOMETRY_METHODS = ("candidates", "geometry", "n_elements")
 @functools.lru_cache(maxsize=None)
 def _wall_rule(cls) -> str:
     """Why the class's primitives cannot describe its walls (the rule of :func:`primitives_of`), or ""; once a class."""
-    home = _owner_of(cls, "primitives")
+    home, where, method = override_below(cls, "primitives", WALL_GEOMETRY_METHODS)
     if home is None or home is Wall:
         return (f"{cls.__name__} writes no primitives() (the fixed spheres and flat segments it is made of, as a "
                 "WallPrimitives)")
-    for method in WALL_GEOMETRY_METHODS:
-        where = _owner_of(cls, method)
-        if where is not None and where is not home and issubclass(where, home):
-            return (f"{where.__name__} overrides {method} but inherits primitives() from {home.__name__}, which then "
-                    f"need not describe its shape; write {where.__name__}.primitives() (its spheres and segments as a "
-                    "WallPrimitives, or None if it has none)")
+    if where is not None:
+        return (f"{where.__name__} overrides {method} but inherits primitives() from {home.__name__}, which then "
+                f"need not describe its shape; write {where.__name__}.primitives() (its spheres and segments as a "
+                "WallPrimitives, or None if it has none)")
     return ""
 
 

@@ -27,7 +27,7 @@ from numbers import Real
 
 import numpy as np
 
-from ..errors import GranularError, check_array, check_finite
+from ..errors import GranularError, check_array, check_finite, override_below
 
 __all__ = ["Motion", "Static", "Translation", "Rotation", "MOTION_LIMIT", "MOTION_METHODS", "kernel_row_of"]
 
@@ -240,20 +240,13 @@ MOTION_METHODS = ("angle", "omega", "shift", "shift_velocity", "is_static", "to_
 @functools.lru_cache(maxsize=None)
 def _motion_rule(cls) -> str:
     """Why the class's kernel rows cannot describe its motions (the rule of :func:`kernel_row_of`), or ""; once a class."""
-    def owner(attr):
-        for k in cls.__mro__:
-            if attr in vars(k):
-                return k
-        return None
-    home = owner("kernel_row")
+    home, where, method = override_below(cls, "kernel_row", MOTION_METHODS)
     if home is None or home is Motion:
         return f"{cls.__name__} writes no kernel_row() (a rate about a pivot and a velocity in a time window)"
-    for method in MOTION_METHODS:
-        where = owner(method)
-        if where is not None and where is not home and issubclass(where, home):
-            return (f"{where.__name__} overrides {method} but inherits kernel_row() from {home.__name__}, which then "
-                    f"need not describe it; write {where.__name__}.kernel_row() (the [pivot_x, pivot_y, rate, v_x, v_y, "
-                    "start, stop] it moves by, or None if it is not of that form)")
+    if where is not None:
+        return (f"{where.__name__} overrides {method} but inherits kernel_row() from {home.__name__}, which then "
+                f"need not describe it; write {where.__name__}.kernel_row() (the [pivot_x, pivot_y, rate, v_x, v_y, "
+                "start, stop] it moves by, or None if it is not of that form)")
     return ""
 
 
