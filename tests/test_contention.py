@@ -31,14 +31,28 @@ def test_rule_is_the_cores_kept_busy_against_one_plus_share_times_extra_threads(
 
 def test_back_off_ends_and_horizon_follows_the_pace():
     now = [0.0]
-    g = ContentionGuard(clock=lambda: now[0], backoff_seconds=30.0, probe_seconds=1.0)
-    assert g.horizon(1) is None and g.horizon(2) == 200
+    g = ContentionGuard(clock=lambda: now[0], backoff_seconds=30.0, probe_seconds=1.0, first_look_seconds=0.1)
+    assert g.horizon(1) is None and g.horizon(2) == 50
     g.observe(threads=2, steps=500, wall=0.5, cpu=0.5)          # 1 ms a step, one core's worth
-    assert g.threads(2) == 1 and g.horizon(2) == 1000           # about a second of steps
+    assert g.threads(2) == 1 and g.horizon(2) == 100            # the first look after a back-off: 0.1 s of steps
     now[0] = 29.9
     assert g.threads(2) == 1
     now[0] = 30.0
     assert g.threads(2) == 2
+
+
+def test_looks_start_short_and_double_while_the_threads_keep_their_cores():
+    g = ContentionGuard(clock=lambda: 0.0, probe_seconds=1.0, first_look_seconds=0.1)
+    looks = []
+    for _ in range(6):                                          # 0.5 ms a step, 1.8 cores busy: not contended
+        n = g.horizon(2)
+        looks.append(n)
+        assert g.observe(threads=2, steps=n, wall=n * 5e-4, cpu=n * 9e-4) is False
+    # 50 steps before the pace is known (25 ms: too short to judge, the wait stays 0.1 s), then 0.1 s of
+    # steps, doubling after each judged chunk, up to probe_seconds (1 s = 2000 steps)
+    assert looks == [50, 200, 400, 800, 1600, 2000]
+    assert g.observe(threads=2, steps=1000, wall=1.0, cpu=1.0) is True
+    assert g.look_seconds == 0.1                                # after a back-off the looks start short again
 
 
 def _scene():

@@ -18,9 +18,16 @@ the pour, spin-waits included), about 1 when they share one. A chunk with
 .. math:: c / w < 1 + s\,(T - 1), \qquad s = 0.4 \text{ (} \texttt{share} \text{)},
 
 and at least ``min_seconds`` of wall time is *contended*: the next ``backoff_seconds`` run on one
-thread; then the threads are tried again. While threaded, the engine returns to the driver about
-every ``probe_seconds`` (:meth:`ContentionGuard.horizon`) so that the rule sees chunks; a return
-costs a few milliseconds (``threads_compare.py``'s ``call_cost``), under 1 % of a second.
+thread; then the threads are tried again. While threaded, the engine returns to the driver at the
+guard's next *look* (:meth:`ContentionGuard.horizon`) so that the rule sees chunks. The first look
+comes after ``first_look_seconds`` (0.1 s, twice ``min_seconds``: the first chunk that can be judged),
+and each chunk that kept its cores doubles the wait up to ``probe_seconds`` (1 s): a run that starts
+beside other work leaves its threads within about 0.1 s, and a run that has its cores returns to the
+driver about once a second, after a handful of shorter looks. A return costs a few milliseconds
+(``threads_compare.py``'s ``call_cost``), under 2 % of the first look and less of every later one.
+When a back-off ends the looks start short again. With a fixed 1 s wait a short oversubscribed run
+was over before its first verdict: two 2-thread runs of 5 000 steps at once took 1.57x as long as
+two 1-thread runs (``benchmarks/results/speed_table_s18``).
 
 Turn it off for one simulation with ``sim.adapt_threads = False`` (the test suite does, so that
 its threaded tests run threaded on a busy machine); :meth:`granular.Simulation.engine_report` shows
@@ -53,7 +60,10 @@ class ContentionGuard:
     Parameters
     ----------
     probe_seconds : float, default 1.0
-        Wall time of a threaded chunk between two looks [s] (:meth:`horizon`).
+        The longest wall time of a threaded chunk between two looks [s] (:meth:`horizon`).
+    first_look_seconds : float, default 0.1
+        The wall time of the first judged chunk [s]; the wait doubles after each chunk that kept its
+        cores, up to ``probe_seconds``, and starts again from here after a back-off.
     backoff_seconds : float, default 30.0
         How long a contended run stays on one thread before it tries its threads again [s].
     min_seconds : float, default 0.05
@@ -69,12 +79,16 @@ class ContentionGuard:
     contended_chunks : int
         Chunks judged contended so far.
     step_seconds : float or None
-        Wall seconds per step of the last judged chunk.
+        Wall seconds per step of the last timed chunk.
+    look_seconds : float
+        The wall time the next threaded chunk is given before the guard looks [s].
     """
 
     def __init__(self, *, probe_seconds: float = 1.0, backoff_seconds: float = 30.0, min_seconds: float = 0.05,
-                 share: float = 0.4, clock=time.monotonic):
+                 share: float = 0.4, first_look_seconds: float = 0.1, clock=time.monotonic):
         self.probe_seconds = float(probe_seconds)
+        self.first_look_seconds = min(float(first_look_seconds), self.probe_seconds)
+        self.look_seconds = self.first_look_seconds
         self.backoff_seconds = float(backoff_seconds)
         self.min_seconds = float(min_seconds)
         self.share = float(share)
@@ -96,17 +110,21 @@ class ContentionGuard:
     def horizon(self, wanted: int) -> int | None:
         """Steps until the engine should return to the driver so the guard can look (None: no need, one thread).
 
-        About ``probe_seconds`` of steps at the last chunk's pace (200 steps before any chunk was timed).
+        :attr:`look_seconds` of steps at the last chunk's pace (at least 20; 50 before any chunk was timed).
 
         >>> g = ContentionGuard()
         >>> g.horizon(1) is None, g.horizon(2)
-        (True, 200)
+        (True, 50)
+        >>> g.observe(threads=2, steps=50, wall=0.01, cpu=0.019)   # 0.2 ms a step (too short to judge)
+        False
+        >>> g.horizon(2)                                          # the first look: 0.1 s of steps
+        500
         """
         if wanted <= 1:
             return None
         if not self.step_seconds:
-            return 200
-        return max(20, int(self.probe_seconds / self.step_seconds))
+            return 50
+        return max(20, int(self.look_seconds / self.step_seconds))
 
     def observe(self, *, threads: int, steps: int, wall: float, cpu: float) -> bool:
         r"""Judge one chunk: ``threads`` it ran on, its ``steps``, its ``wall`` and the process's ``cpu`` seconds.
@@ -127,5 +145,7 @@ class ContentionGuard:
         if cpu / wall < 1.0 + self.share * (threads - 1):
             self.contended_chunks += 1
             self.backoff_until = self.clock() + self.backoff_seconds
+            self.look_seconds = self.first_look_seconds          # (the threads' next try is looked at soon)
             return True
+        self.look_seconds = min(2.0 * self.look_seconds, self.probe_seconds)
         return False
