@@ -416,17 +416,24 @@ def _rows(i0, i1, q, v, x, sb, rad, mass, start, J, H, Hn, E, er, e_wall, fA, fE
     bpx, bpy, bLx, bLy, sdelta, svj = _frame(box, shear)          # (the periodic box, loop-invariant: read once)
     nc = 0
     worst = 0.0
-    for i in range(max(i0, 0), i1):
+    lo = max(i0, 0)
+    hi = max(i1, lo)
+    sb_i, rad_i, x_i, start_i = sb[lo:hi], rad[lo:hi], x[lo:hi], start[lo:hi + 1]    # (the range's own sites,
+    for s in range(hi - lo):                                                         # from 0: see below)
         # (indices that cannot be negative, and say so with max(., 0): Numba then drops its negative-index
-        # wraparound from every array access that uses them; all the tables hold non-negative indices)
-        bi = max(sb[i], 0)
-        ri = rad[i]
-        xi = x[i, 0]
-        yi = x[i, 1]
+        # wraparound from every array access that uses them; all the tables hold non-negative indices. The
+        # range's sites are read through views that start at its first site, so that the loop over them
+        # starts at a literal 0, as it does over all the sites in the serial kernel: with a start only
+        # known at run time LLVM compiled the loop about 20 % slower, measured on the 16 000-disk pour)
+        i = lo + s
+        bi = max(sb_i[s], 0)
+        ri = rad_i[s]
+        xi = x_i[s, 0]
+        yi = x_i[s, 1]
         sf = 0
         if SF is not None:
             sf = SF[i]
-        for row in range(max(start[i], 0), start[i + 1]):
+        for row in range(max(start_i[s], 0), start_i[s + 1]):
             j = max(J[row], 0)
             pjx, pjy, rj, rphys, bj, wall_id, nfx, nfy = _partner(j, ns, ne, xi, yi, x, rad, sb, E, er, e_wall, fA,
                                                                   fE, f_wall)
