@@ -9,6 +9,11 @@ periodic gas and sheared gas (Lees-Edwards: one thread whatever is asked), the s
 4 000 dimers of ``lammps_scenes``, and moving walls of built-in plug-ins (a rough floor turning about its
 middle, a flat pusher translating for a while, a flat right wall, 20 disks and 15 dimers, the paper's law)
 integrated with gear5, velocity Verlet and symplectic Euler, whose contact forces are compared too.
+The scenes named ``numpy-...`` run on the numpy engine (once: it has one thread): the paper's box, both
+gases, the moving walls (gear5, velocity Verlet), and a 2 000-dimer pile and a 4 000-disk layer settling
+for 1200 steps, cut into blocks of 2048 rows (:attr:`~granular.engine.numpy.NumpyEngine.block_rows`),
+which evaluate the rows block by block; their contact forces are compared too. ``--scenes`` runs only
+the scenes whose names contain one of its comma-separated words (e.g. ``--scenes numpy``).
 
     python benchmarks/same_bits.py --trees ../main,.           # (relative to the current folder)
 """
@@ -26,7 +31,9 @@ from pathlib import Path
 import numpy as np
 
 SCENES = ("paper-box-pour", "pour-16000", "periodic-gas", "sheared-gas", "dimer-pile", "walls-gear5",
-          "walls-velocity-verlet", "walls-symplectic-euler")
+          "walls-velocity-verlet", "walls-symplectic-euler",
+          "numpy-paper-box-pour", "numpy-periodic-gas", "numpy-sheared-gas", "numpy-walls-gear5",
+          "numpy-walls-velocity-verlet", "numpy-dimer-blocks", "numpy-disk-blocks")
 
 
 def _paper_box_pour():
@@ -70,26 +77,42 @@ def _suite(name, steps):
     return dict(engine_scenes(1))[name]("compiled"), steps
 
 
-def worker(out: str) -> None:
-    """Run every scene on 1 and 2 threads in this process's tree; save the final states into ``out`` (npz)."""
+def _scene(name: str):
+    """``(sim, steps)`` of the scene ``name`` (without its ``numpy-`` prefix: the engine is set by the caller)."""
+    if name == "paper-box-pour":
+        return _paper_box_pour()
+    if name == "pour-16000":
+        return _lammps("pour", 16000, 1500)
+    if name == "dimer-pile":
+        return _lammps("dimers", 4000, 1500)
+    if name == "dimer-blocks":
+        return _lammps("dimers", 2000, 1200)
+    if name == "disk-blocks":
+        return _lammps("disks", 4000, 1200)
+    if name.startswith("walls-"):
+        return _moving_walls(name[len("walls-"):])
+    return _suite(name, 3000 if name == "periodic-gas" else 400)
+
+
+def worker(out: str, only: str = "") -> None:
+    """Run every scene (those ``only`` names, if given) on 1 and 2 threads (numpy scenes: once) in this process's
+    tree; save the final states into ``out`` (npz)."""
     import granular
     here = os.getcwd()
     if not os.path.abspath(granular.__file__).startswith(os.path.abspath(here)):
         raise RuntimeError(f"granular imported from {granular.__file__}, not from the tree {here}")
     arrays = {}
+    words = [w for w in only.split(",") if w]
     for name in SCENES:
-        for threads in (1, 2):
-            if name == "paper-box-pour":
-                sim, steps = _paper_box_pour()
-            elif name == "pour-16000":
-                sim, steps = _lammps("pour", 16000, 1500)
-            elif name == "dimer-pile":
-                sim, steps = _lammps("dimers", 4000, 1500)
-            elif name.startswith("walls-"):
-                sim, steps = _moving_walls(name[len("walls-"):])
-            else:
-                sim, steps = _suite(name, 3000 if name == "periodic-gas" else 400)
-            sim.engine = "compiled"
+        if words and not any(w in name for w in words):
+            continue
+        engine = "numpy" if name.startswith("numpy-") else "compiled"
+        base = name[len("numpy-"):] if engine == "numpy" else name
+        for threads in ((1,) if engine == "numpy" else (1, 2)):
+            sim, steps = _scene(base)
+            sim.engine = engine
+            if engine == "numpy" and base.endswith("-blocks"):
+                sim.block_rows = 2048
             sim.threads = threads
             sim.adapt_threads = False
             sim.run(steps=steps)
@@ -102,13 +125,16 @@ def worker(out: str) -> None:
             led = getattr(sim, "ledger", None)
             if led is not None and getattr(led, "integrals", None):     # (the energy ledger's integrals: powers)
                 arrays[key + "/ledger"] = np.array([led.integrals[c] for c in sorted(led.integrals)])
-            if name.startswith("walls-"):                 # (and the contact forces of the moving walls)
-                if sim.engine_report()["engine"] != "compiled":
-                    raise SystemExit(f"{key}: not compiled: {sim.engine_report()['engine_reason']}")
+            report = sim.engine_report()
+            if (engine == "numpy" or base.startswith("walls-")) and report["engine"] != engine:
+                raise SystemExit(f"{key}: not {engine}: {report.get('engine_reason')}")
+            if base.startswith("walls-") or engine == "numpy":     # (and the contact forces: moving walls, numpy)
                 for cs in sim.contacts():
                     arrays[f"{key}/contacts/{cs.kind}/fn"] = cs.forces.normal
                     arrays[f"{key}/contacts/{cs.kind}/j"] = cs.contacts.j
-            arrays[key + "/builds"] = np.array(sim.engine_report()["neighbour_builds"])
+            if engine == "numpy" and base.endswith("-blocks"):
+                arrays[key + "/blocks"] = np.array(report["blocks"])
+            arrays[key + "/builds"] = np.array(report["neighbour_builds"])
             print(key, "builds", int(arrays[key + "/builds"]), flush=True)
     np.savez(out, **arrays)
 
@@ -116,11 +142,12 @@ def worker(out: str) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trees", required=True, help="two source trees, comma-separated")
+    ap.add_argument("--scenes", default="", help="only the scenes whose names contain one of these words (a,b)")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.worker:
         sys.path.insert(0, os.getcwd())
-        worker(a.worker)
+        worker(a.worker, a.scenes)
         return 0
     trees = [Path(t).resolve() for t in a.trees.split(",")]
     tmp = Path(tempfile.mkdtemp(prefix="same_bits_"))
@@ -128,7 +155,8 @@ def main(argv=None) -> int:
     for k, tree in enumerate(trees):
         env = dict(os.environ, GRANULAR_CACHE=str(tmp / f"loops{k}"), PYTHONPATH=str(tree))
         out = tmp / f"tree{k}.npz"
-        subprocess.run([sys.executable, str(Path(__file__).resolve()), "--trees", a.trees, "--worker", str(out)],
+        subprocess.run([sys.executable, str(Path(__file__).resolve()), "--trees", a.trees, "--scenes", a.scenes,
+                        "--worker", str(out)],
                        cwd=tree, env=env, check=True)
         results.append(np.load(out))
     a0, a1 = results

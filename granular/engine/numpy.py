@@ -148,6 +148,69 @@ def _contact_velocities(ui, omi, uj, omj, bI, bJ, n, li, lj, ai, aj, du=None):
     return w.real, (lambda: w.imag), oi, oj
 
 
+def _normals(rows, dzt, d, touch):
+    r"""Unit normals :math:`\hat n = \Delta z/|\Delta z|` (complex ``(m,)``) of the touching rows ``touch`` ``(m,)``
+    with separations ``dzt`` and distances ``d`` ``(m,)``; coincident centres (``d = 0``) take
+    :math:`\hat n = 1`, or against a flat wall its face normal :math:`-i E/|E|`.
+    """
+    if d.all():
+        return dzt * (1.0 / d)                     # (complex * real is cheaper than complex / real)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = dzt / d
+    ng = rows.n_gather
+    bad = np.flatnonzero(d == 0)
+    fallback = np.ones(bad.shape[0], np.complex128)
+    isflat = touch[bad] >= ng
+    if isflat.any():
+        E = rows.fE[touch[bad][isflat] - ng]
+        fallback[isflat] = -1j * E / np.abs(E)
+    n[bad] = fallback
+    return n
+
+
+def _scatter(F, blk, single, f, n, li, lj, ai, aj, bI, bJ, tangential: bool) -> None:
+    r"""Scatter one block's contact forces ``f`` (``m`` contacts) into ``F`` ``(3, NB)`` with ``np.bincount``.
+
+    Force on side *i* :math:`F_c = (-f_n + i f_t)\,\hat n`, :math:`-F_c` on side *j*; torques
+    :math:`\mathrm{Im}(\bar a_i F_c)` and :math:`-\mathrm{Im}(\bar a_j F_c)` (disks: :math:`l_i f_t`,
+    :math:`l_j f_t`), plus the law's rolling torque. One block (``single``) writes ``F`` (zero
+    before); several add into the windows ``blk = (a, b, lo_i, n_i, lo_j, n_j)`` of body indices.
+    """
+    m = n.shape[0]
+    Fc = np.empty(m, np.complex128)                  # force on i: (-f_n + i f_t) n = -f_n n + f_t (i n)
+    np.negative(f.normal, out=Fc.real)
+    Fc.imag = f.tangential
+    Fc *= n
+    if ai is None and not tangential and f.torque is None:
+        Ti = Tj = None                                # frictionless disks: no torques at all
+    elif ai is None:
+        Ti = li * f.tangential
+        Tj = lj * f.tangential
+    else:
+        Ti = (ai.conj() * Fc).imag
+        Tj = -(aj.conj() * Fc).imag
+    if f.torque is not None and Ti is not None:
+        Ti = Ti + f.torque
+        Tj = Tj - f.torque
+    Fx, Fy = np.ascontiguousarray(Fc.real), np.ascontiguousarray(Fc.imag)
+    if single:                                        # F is zero: write it
+        NB = F.shape[1]
+        np.subtract(np.bincount(bI, Fx, NB), np.bincount(bJ, Fx, NB), out=F[0])
+        np.subtract(np.bincount(bI, Fy, NB), np.bincount(bJ, Fy, NB), out=F[1])
+        if Ti is not None:
+            np.add(np.bincount(bI, Ti, NB), np.bincount(bJ, Tj, NB), out=F[2])
+        return
+    _, _, lo_i, n_i, lo_j, n_j = blk                  # add into the windows
+    Fi, Fj = F[:, lo_i:lo_i + n_i], F[:, lo_j:lo_j + n_j]
+    Fi[0] += np.bincount(bI, Fx, n_i)
+    Fi[1] += np.bincount(bI, Fy, n_i)
+    Fj[0] -= np.bincount(bJ, Fx, n_j)
+    Fj[1] -= np.bincount(bJ, Fy, n_j)
+    if Ti is not None:
+        Fi[2] += np.bincount(bI, Ti, n_i)
+        Fj[2] += np.bincount(bJ, Tj, n_j)
+
+
 def _minimum_image_z(dz: np.ndarray, box, t: float = 0.0):
     r"""Replace complex separations ``dz`` (``(m,)``, ``x + iy``) by their minimum image, in place.
 
@@ -533,19 +596,30 @@ class NumpyEngine(Engine):
     def rebuild(self, z, t) -> None:
         """Neighbour search: the candidate rows (site-site, then sphere walls, then flat walls) and their constants.
 
-        Everything that does not change between rebuilds is computed here once per
-        row: sum of radii, reduced mass, owning bodies, the smaller radius, the
-        wall's segment. Contact memory is carried over from the old rows by pair key.
+        ``z`` ``(n_sites,)`` complex site positions at time ``t``. Everything that does not change
+        between rebuilds is computed here once per row: sum of radii, reduced mass, owning bodies, the
+        smaller radius, the wall's segment. Contact memory is carried over from the old rows by pair
+        key. The pieces: the site-site pairs (:meth:`_build_pairs`), each wall's candidates
+        (:meth:`_wall_candidates`), the per-row constants (:meth:`_row_constants`), the walls' tables
+        and the row groups (:meth:`_wall_tables`) and the blocks (:meth:`_set_blocks`).
         """
-        from ..walls.flat import FlatWall
-        from ..walls.rough import SphereWall
-
         self._sync_links()
+        x, y = np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag)
+        self._build_pairs(x, y, t)
+        sphere, flat = self._wall_candidates(x, y, t)
+        rows = self._row_constants(sphere, flat)
+        self._wall_tables(rows, sphere, flat, t)
+        self._set_blocks(rows, rows.n_ss, self.sim.state.n_bodies + len(self._fast_links))
+        self._rows = rows
+        self._z0 = z.copy()
+        self._wall_t0 = t
+        self._point_views(rows.H)
+
+    def _build_pairs(self, x, y, t) -> None:
+        """Rebuild the site-site :class:`~granular.neighbors.NeighborList` from site centres ``x, y`` ``(n_sites,)``
+        at time ``t``, carrying the committed memory ``(k, n_pairs)`` over by pair key."""
         st = self.sim.state
         skin = self.sim.skin
-        ns, nb = st.n_sites, st.n_bodies
-        x, y = np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag)
-        k = self.sim.law.history_size
         if self._nl is None:
             self._nl = NeighborList(skin)
         self._sync_history()
@@ -554,8 +628,16 @@ class NumpyEngine(Engine):
         self._nl.build(x, y, st.site_radius, st.site_body, st.fixed if self._any_fixed else None,
                        boundary=self.sim.boundary, t=t)
         self._pair_hist = remap_history(old_keys, old_hist, self._nl.keys)
-        r, sb, mat = st.site_radius, st.site_body, st.site_material
-        # ---- wall candidates
+
+    def _wall_candidates(self, x, y, t) -> tuple[list, list]:
+        """Each active wall's candidate pairs ``(site, element)`` ``(m,)`` and their memory ``(k, m)`` (by key);
+        returns the links fused into the rows, ``(sphere, flat)``, and sets :attr:`fast_links`,
+        :attr:`generic_links` and :attr:`moving_walls`."""
+        from ..walls.flat import FlatWall
+        from ..walls.rough import SphereWall
+
+        r = self.sim.state.site_radius
+        k = self.sim.law.history_size
         sphere, flat, generic = [], [], []
         for link in self._links:
             w = link.wall
@@ -563,7 +645,7 @@ class NumpyEngine(Engine):
                 link.site = link.elem = link.keys = np.zeros(0, np.int64)
                 link.hist = np.zeros((k, 0))
                 continue
-            s, e = w.candidates(x, y, r, skin, t)
+            s, e = w.candidates(x, y, r, self.sim.skin, t)
             keys = s * np.int64(w.n_elements) + e
             link.hist = remap_history(link.keys, link.hist, keys)
             link.site, link.elem, link.keys = s, e, keys
@@ -573,10 +655,17 @@ class NumpyEngine(Engine):
                 flat.append(link)
             else:
                 generic.append(link)
-        fast = sphere + flat
-        self._fast_links, self._generic_links = fast, generic
+        self._fast_links, self._generic_links = sphere + flat, generic
         self._moving_walls = any(not l.wall.motion.is_static for l in self._links if l.wall.active)
-        # ---- rows
+        return sphere, flat
+
+    def _row_constants(self, sphere, flat) -> _Rows:
+        """The rows' partners and constants, each ``(n_rows,)``: site-site pairs, then the ``sphere`` links' rows,
+        then the ``flat`` links' rows (``I``, ``Jz``, ``BI``, ``BJ``, radii, masses, materials; see :attr:`rows`)."""
+        st = self.sim.state
+        ns, nb = st.n_sites, st.n_bodies
+        r, sb, mat = st.site_radius, st.site_body, st.site_material
+        fast = sphere + flat
         i, j = self._nl.i, self._nl.j
         nel = [l.wall.n_elements for l in sphere]
         el_off = np.concatenate([[0], np.cumsum(nel)]).astype(np.int64) if sphere else np.zeros(1, np.int64)
@@ -587,6 +676,7 @@ class NumpyEngine(Engine):
         RJphys = RJ[:1 + len(sphere)] + [np.full(l.site.shape[0], np.inf) for l in flat]
         MATJ = [mat[j]] + [np.full(l.site.shape[0], l.wall.material, np.int64) for l in fast]
         rows = _Rows()
+        rows.el_off = el_off
         rows.n_ss = n_ss = i.shape[0]
         rows.I = np.concatenate(I).astype(np.int64)
         rows.Jz = np.concatenate(Jz).astype(np.int64)
@@ -605,13 +695,21 @@ class NumpyEngine(Engine):
         with np.errstate(invalid="ignore"):
             rows.meff = np.where(np.isinf(mj), mi, mi * mj / (mi + mj))
         rows.mat_i, rows.mat_j = mat[rows.I], np.concatenate(MATJ).astype(np.int64)
+        return rows
+
+    def _wall_tables(self, rows, sphere, flat, t) -> None:
+        """The walls' parts of ``rows`` at time ``t``: the sphere table ``zext`` ``(n_sites + n_spheres,)``, the row
+        groups, the flat rows' segments ``fA, fE, fEc`` ``(n_flat_rows,)``, the velocity buffers ``u, om``
+        ``(n_bodies + n_fast,)``, each row's group ``kind`` and the committed memory ``H`` ``(k, n_rows)``."""
+        st = self.sim.state
+        ns, nb = st.n_sites, st.n_bodies
+        fast = sphere + flat
+        n_ss, el_off = rows.n_ss, rows.el_off
         # element table of the sphere walls (world positions, refreshed per step if they move)
-        n_el = int(el_off[-1])
-        rows.zext = np.empty(ns + n_el, np.complex128)
+        rows.zext = np.empty(ns + int(el_off[-1]), np.complex128)
         for a, l in enumerate(sphere):
             ex, ey = l.wall.motion.to_world(l.wall.centers[:, 0], l.wall.centers[:, 1], t)
             rows.zext[ns + el_off[a]: ns + el_off[a + 1]] = ex + 1j * ey
-        rows.el_off = el_off
         # groups: (link or None, start, stop) in row order; flat rows come last
         starts = np.concatenate([[0], np.cumsum([n_ss] + [l.site.shape[0] for l in fast])]).astype(np.int64)
         rows.groups = [(None, int(starts[0]), int(starts[1]))] + [
@@ -629,13 +727,9 @@ class NumpyEngine(Engine):
         self._set_flat_segments(rows, t)
         rows.kind = np.concatenate([np.full(b - a, g, np.int64) for g, (_, a, b) in enumerate(rows.groups)]) \
             if rows.I.shape[0] else np.zeros(0, np.int64)
+        k = self.sim.law.history_size
         rows.H = np.concatenate([self._pair_hist] + [l.hist for l in fast], axis=1) if k else \
             np.zeros((0, rows.I.shape[0]))
-        self._set_blocks(rows, n_ss, nb + len(fast))
-        self._rows = rows
-        self._z0 = z.copy()
-        self._wall_t0 = t
-        self._point_views(rows.H)
 
     def _set_blocks(self, rows, n_ss: int, NB: int) -> None:
         """Cut the rows into blocks of at most :attr:`block_rows` site-site rows (wall rows: one block).
@@ -769,25 +863,36 @@ class NumpyEngine(Engine):
     def evaluate(self, q, v, t, z) -> np.ndarray:
         """All contact forces at ``(q, v, t)``: returns ``(3, n_bodies + n_fast_walls)`` (fx, fy, torque).
 
-        One batch holds every candidate row: site-site pairs, sites against the
-        spheres of rough walls, and sites against flat walls (whose partner point is
-        the closest point of the segment). The rows that overlap become one
-        :class:`~granular.contacts.Contacts` batch and one call of the law; the
-        forces on both sides are scattered with ``np.bincount``. Walls are
-        pseudo-bodies ``n_bodies + k`` of infinite mass, so the forces on them (and
-        the power they deliver when they move) come out of the same scatter.
+        ``q, v`` ``(3, n_bodies)``, ``z`` ``(n_sites,)`` the complex site positions. One batch holds every
+        candidate row: site-site pairs, sites against the spheres of rough walls, and sites against flat
+        walls (whose partner point is the closest point of the segment). The rows that overlap become
+        one :class:`~granular.contacts.Contacts` batch and one call of the law per block
+        (:meth:`_evaluate_rows`); the forces on both sides are scattered with ``np.bincount``. Walls are
+        pseudo-bodies ``n_bodies + k`` of infinite mass, so the forces on them (and the power they
+        deliver when they move) come out of the same scatter. Walls of other kinds follow, one batch
+        each (:meth:`_evaluate_generic`). The record of the evaluation waits for :meth:`commit`.
         """
         self.maybe_rebuild(z, t)
         self._t_eval = t                             # (a sheared box's image offset depends on it)
-        st = self.sim.state
         rows = self._rows
-        law = self.sim.law
-        dt = self.sim.dt
-        nb = st.n_bodies
-        nw = len(self._fast_links)
-        NB = nb + nw
-        moving = self._moving_walls
-        if moving:
+        zext = self._place_walls(rows, z, t)
+        R = rows.I.shape[0]
+        new_H = np.zeros((self.sim.law.history_size, R))
+        NB = self.sim.state.n_bodies + len(self._fast_links)
+        F = np.zeros((3, NB))
+        out = {"blocks": [], "generic": [], "t": t, "NB": NB, "new_H": new_H}
+        if R:
+            self._evaluate_rows(q, v, t, z, zext, F, new_H, out["blocks"])
+        self._evaluate_generic(q, v, t, z, F, out["generic"])
+        out["F"] = F
+        self._pending = self._last_eval = out
+        return F
+
+    def _place_walls(self, rows, z, t) -> np.ndarray:
+        """Move the fused walls' segments and spheres to time ``t`` (when they move); return the partner table
+        ``zext``: the sites ``z`` ``(n_sites,)``, then the rough walls' spheres (``z`` itself without any)."""
+        st = self.sim.state
+        if self._moving_walls:
             self._set_flat_segments(rows, t)
             for a, l in enumerate(self._fast_links[:len(rows.el_off) - 1]):
                 w = l.wall
@@ -797,29 +902,37 @@ class NumpyEngine(Engine):
         if rows.zext.shape[0] > st.n_sites:          # rough-wall spheres follow the sites in zext
             zext = rows.zext
             zext[:st.n_sites] = z
-        else:
-            zext = z
-        # ---- the candidate rows, block by block (one block unless there are many rows: see block_rows)
-        k = law.history_size
-        R = rows.I.shape[0]
-        new_H = np.zeros((k, R))
-        F = np.zeros((3, NB))
-        out = {"blocks": [], "generic": [], "t": t, "NB": NB, "new_H": new_H}
-        if R:
-            u, om = rows.u, rows.om                   # body velocities; walls (zero unless moving) after them
-            motion = self._body_velocities(v, t, u, om)
-            zc = None                                 # body centres, when branch vectors are needed
-            if not (self._disks_only and not moving):
-                zc = np.empty(NB, np.complex128)
-                zc.real[:nb] = q[0]
-                zc.imag[:nb] = q[1]
-                zc[nb:] = 0.0 if motion is None else motion[0]   # wall centres (static: any point)
-            single = len(rows.blocks) == 1
-            for blk in rows.blocks:
-                rec = self._evaluate_block(blk, single, z, zext, u, om, zc, F, new_H, dt)
-                if rec is not None:
-                    out["blocks"].append(rec)
-        # ---- walls of other kinds: their own geometry, one batch each
+            return zext
+        return z
+
+    def _evaluate_rows(self, q, v, t, z, zext, F, new_H, records) -> None:
+        """The candidate rows, block by block (one block unless there are many rows: see :attr:`block_rows`):
+        forces into ``F`` ``(3, NB)``, new memory into ``new_H`` ``(k, n_rows)``, each block's record into
+        ``records``. Body velocities go into the buffers ``rows.u``, ``rows.om`` ``(NB,)`` (walls after the
+        bodies, zero unless they move); body centres ``zc`` ``(NB,)`` only when branch vectors are needed."""
+        rows = self._rows
+        nb = self.sim.state.n_bodies
+        u, om = rows.u, rows.om
+        motion = self._body_velocities(v, t, u, om)
+        zc = None
+        if not (self._disks_only and not self._moving_walls):
+            zc = np.empty(F.shape[1], np.complex128)
+            zc.real[:nb] = q[0]
+            zc.imag[:nb] = q[1]
+            zc[nb:] = 0.0 if motion is None else motion[0]   # wall centres (static: any point)
+        single = len(rows.blocks) == 1
+        dt = self.sim.dt
+        for blk in rows.blocks:
+            rec = self._evaluate_block(blk, single, z, zext, u, om, zc, F, new_H, dt)
+            if rec is not None:
+                records.append(rec)
+
+    def _evaluate_generic(self, q, v, t, z, F, records) -> None:
+        """Walls of other kinds, through their own geometry (:meth:`Wall.geometry <granular.walls.Wall.geometry>`),
+        one batch and one law call each: forces on the bodies into ``F[:, :n_bodies]``, the memory into each
+        link's ``pending`` ``(k, m)``, ``(name, Contacts, ContactForces)`` into ``records``."""
+        st = self.sim.state
+        law, dt, nb = self.sim.law, self.sim.dt, st.n_bodies
         x = y = None
         for link in self._generic_links:
             w = link.wall
@@ -854,12 +967,9 @@ class NumpyEngine(Engine):
             F[0, :nb] += np.bincount(b, Fx, nb)
             F[1, :nb] += np.bincount(b, Fy, nb)
             F[2, :nb] += np.bincount(b, Ti, nb)
-            out["generic"].append((w.name, c, f))
+            records.append((w.name, c, f))
             self._record_overlap(float(np.max(
                 g.overlap / np.minimum(c.radius_i, g.radius_j))))
-        out["F"] = F
-        self._pending = self._last_eval = out
-        return F
 
     def _evaluate_block(self, blk, single, z, zext, u, om, zc, F, new_H, dt):
         """Forces of the candidate rows ``[a, b)`` of one block, scattered into ``F``; its record or None.
@@ -868,81 +978,32 @@ class NumpyEngine(Engine):
         ``[lo, lo + n)`` their two sides touch (``rows.BIl``/``rows.BJl`` hold the row's body
         relative to its block's window). Gathers and scatters then work on a window of the body
         arrays; with blocks of ``block_rows`` rows every temporary of the block stays in the
-        processor's cache, which is what keeps the cost per contact flat as N grows.
+        processor's cache, which is what keeps the cost per contact flat as N grows. The pieces: the
+        partners (:meth:`_partners`), the periodic images (:meth:`_images`), the normals
+        (:func:`_normals`), the branch vectors (:meth:`_branches`), one law call, the scatter
+        (:func:`_scatter`) and the overlap watch (:meth:`_watch`).
         """
         a, b, lo_i, n_i, lo_j, n_j = blk
         rows = self._rows
         law = self.sim.law
-        ng = rows.n_gather
         whole = a == 0 and b == rows.I.shape[0]
-        I = rows.I if whole else rows.I[a:b]
-        zI = z[I]
-        if b <= ng:
-            zJ = zext.take(rows.Jz if whole else rows.Jz[a:b], mode="clip")
-        else:
-            zJ = np.empty_like(zI)
-            g = max(ng - a, 0)                        # rows of this block that gather their partner
-            if g:
-                np.take(zext, rows.Jz[a:ng], out=zJ[:g], mode="clip")   # mode="raise" would buffer the output
-            f0 = max(a, ng) - ng
-            f1 = b - ng
-            p = zI[g:]
-            A, E = rows.fA[f0:f1], rows.fE[f0:f1]
-            rel = p - A
-            rel *= rows.fEc[f0:f1]
-            sp = rel.real                                 # projection Re((p - A) conj(E)) / |E|^2 on the segment,
-            np.maximum(sp, 0.0, out=sp)                   # clipped to [0, 1]
-            np.minimum(sp, 1.0, out=sp)
-            np.multiply(sp, E, out=zJ[g:])
-            zJ[g:] += A
+        zI, zJ = self._partners(a, b, whole, z, zext)
         dz = zJ - zI
-        shift = du = None                              # periodic: the image shift of the site-site rows
-        box = self.sim.boundary
-        if box is not None and a < rows.n_ss:
-            e = min(b, rows.n_ss) - a
-            raw = dz[:e].copy()
-            ky = _minimum_image_z(dz[:e], box, self._t_eval)   # (wall rows are not periodic)
-            if zc is not None:
-                shift = np.zeros_like(dz)
-                np.subtract(dz[:e], raw, out=shift[:e])
-            if ky is not None:                         # a sheared box: j's image moves -k_y gamma Ly faster
-                du = np.zeros(dz.shape[0])
-                np.multiply(ky, box.velocity_jump, out=du[:e])
+        shift, du = self._images(dz, a, b, zc is not None)
         dist = np.abs(dz)                              # |z_j - z_i| (one pass; faster than re^2 + im^2 on views)
         loc = (dist < (rows.rsum if whole else rows.rsum[a:b])).nonzero()[0]
         m = loc.shape[0]
         if not m:
             return None
         touch = loc + a if a else loc
-        dzt = dz[loc]
         d = dist[loc]
-        if d.all():
-            n = dzt * (1.0 / d)                          # (complex * real is cheaper than complex / real)
-        else:                                         # coincident centres: pick a normal
-            with np.errstate(invalid="ignore", divide="ignore"):
-                n = dzt / d
-            bad = np.flatnonzero(d == 0)
-            fallback = np.ones(bad.shape[0], np.complex128)
-            isflat = touch[bad] >= ng
-            if isflat.any():
-                E = rows.fE[touch[bad][isflat] - ng]
-                fallback[isflat] = -1j * E / np.abs(E)
-            n[bad] = fallback
+        n = _normals(rows, dz[loc], d, touch)
         overlap = rows.rsum[touch] - d
         bI, bJ = rows.BIl[touch], rows.BJl[touch]     # bodies, relative to the block's windows
         li = rows.ri[touch] - 0.5 * overlap           # centre of i to the contact point
         ui, omi = (u, om) if single else (u[lo_i:lo_i + n_i], om[lo_i:lo_i + n_i])
         uj, omj = (u, om) if single else (u[lo_j:lo_j + n_j], om[lo_j:lo_j + n_j])
-        if zc is None:
-            lj = d - li                                   # l_i + l_j = d
-            ai = aj = None
-        else:
-            pc = zI[loc] + li * n                         # contact point
-            ai = pc - (zc if single else zc[lo_i:lo_i + n_i])[bI]
-            aj = pc - (zc if single else zc[lo_j:lo_j + n_j])[bJ]
-            if shift is not None:                     # to the image of body j next to site i
-                aj -= shift[loc]
-            lj = None
+        ai, aj, lj = self._branches(blk, single, zI, zc, loc, li, n, d, bI, bJ, shift)
         if du is not None:
             du = du[loc]
         vn, vt, oi, oj = _contact_velocities(ui, omi, uj, omj, bI, bJ, n, li, lj, ai, aj, du)
@@ -953,45 +1014,80 @@ class NumpyEngine(Engine):
         f = law.evaluate(c, dt)
         for r in range(new_H.shape[0]):                   # row by row: 1-D scatters are faster than 2-D
             new_H[r][touch] = f.history[r]
-        Fc = np.empty(m, np.complex128)                  # force on i: (-f_n + i f_t) n = -f_n n + f_t (i n)
-        np.negative(f.normal, out=Fc.real)
-        Fc.imag = f.tangential
-        Fc *= n
-        if ai is None and not law.has_tangential and f.torque is None:
-            Ti = Tj = None                                # frictionless disks: no torques at all
-        elif ai is None:
-            Ti = li * f.tangential
-            Tj = lj * f.tangential
-        else:
-            Ti = (ai.conj() * Fc).imag
-            Tj = -(aj.conj() * Fc).imag
-        if f.torque is not None and Ti is not None:
-            Ti = Ti + f.torque
-            Tj = Tj - f.torque
-        Fx, Fy = np.ascontiguousarray(Fc.real), np.ascontiguousarray(Fc.imag)
-        if single:                                        # F is zero: write it
-            NB = F.shape[1]
-            np.subtract(np.bincount(bI, Fx, NB), np.bincount(bJ, Fx, NB), out=F[0])
-            np.subtract(np.bincount(bI, Fy, NB), np.bincount(bJ, Fy, NB), out=F[1])
-            if Ti is not None:
-                np.add(np.bincount(bI, Ti, NB), np.bincount(bJ, Tj, NB), out=F[2])
-        else:                                             # add into the windows
-            Fi, Fj = F[:, lo_i:lo_i + n_i], F[:, lo_j:lo_j + n_j]
-            Fi[0] += np.bincount(bI, Fx, n_i)
-            Fi[1] += np.bincount(bI, Fy, n_i)
-            Fj[0] -= np.bincount(bJ, Fx, n_j)
-            Fj[1] -= np.bincount(bJ, Fy, n_j)
-            if Ti is not None:
-                Fi[2] += np.bincount(bI, Ti, n_i)
-                Fj[2] += np.bincount(bJ, Tj, n_j)
-        # largest overlap / smaller radius: a one-pass upper bound, the exact value only when it matters
+        _scatter(F, blk, single, f, n, li, lj, ai, aj, bI, bJ, law.has_tangential)
+        self._watch(overlap, touch)
+        return {"touch": touch, "contacts": c, "forces": f,
+                "geom": (bI, bJ, n, li, lj if ai is None else None, ai, aj, lo_i, n_i, lo_j, n_j, du)}
+
+    def _partners(self, a, b, whole, z, zext):
+        """Both partners of the rows ``[a, b)``, complex ``(b - a,)`` each: the sites ``zI`` and ``zJ``, gathered
+        from ``zext`` (a site or a sphere) or, for a flat wall's row, the closest point of its segment
+        :math:`A + s E`, :math:`s = \\mathrm{clip}(\\mathrm{Re}((z_I - A)\\bar E)/|E|^2, 0, 1)`."""
+        rows = self._rows
+        ng = rows.n_gather
+        I = rows.I if whole else rows.I[a:b]
+        zI = z[I]
+        if b <= ng:
+            return zI, zext.take(rows.Jz if whole else rows.Jz[a:b], mode="clip")
+        zJ = np.empty_like(zI)
+        g = max(ng - a, 0)                        # rows of this block that gather their partner
+        if g:
+            np.take(zext, rows.Jz[a:ng], out=zJ[:g], mode="clip")   # mode="raise" would buffer the output
+        f0 = max(a, ng) - ng
+        f1 = b - ng
+        p = zI[g:]
+        A, E = rows.fA[f0:f1], rows.fE[f0:f1]
+        rel = p - A
+        rel *= rows.fEc[f0:f1]
+        sp = rel.real                                 # projection Re((p - A) conj(E)) / |E|^2 on the segment,
+        np.maximum(sp, 0.0, out=sp)                   # clipped to [0, 1]
+        np.minimum(sp, 1.0, out=sp)
+        np.multiply(sp, E, out=zJ[g:])
+        zJ[g:] += A
+        return zI, zJ
+
+    def _images(self, dz, a, b, branches: bool):
+        """In a periodic box, replace the site-site separations of ``dz`` ``(b - a,)`` by their minimum image,
+        in place; return ``(shift, du)``: the image shift ``(b - a,)`` (when ``branches`` are needed) and what
+        a sheared box adds to :math:`u_i - u_j` ``(b - a,)``, each None when not needed."""
+        shift = du = None
+        box = self.sim.boundary
+        if box is None or a >= self._rows.n_ss:
+            return shift, du
+        e = min(b, self._rows.n_ss) - a
+        raw = dz[:e].copy()
+        ky = _minimum_image_z(dz[:e], box, self._t_eval)   # (wall rows are not periodic)
+        if branches:
+            shift = np.zeros_like(dz)
+            np.subtract(dz[:e], raw, out=shift[:e])
+        if ky is not None:                         # a sheared box: j's image moves -k_y gamma Ly faster
+            du = np.zeros(dz.shape[0])
+            np.multiply(ky, box.velocity_jump, out=du[:e])
+        return shift, du
+
+    def _branches(self, blk, single, zI, zc, loc, li, n, d, bI, bJ, shift):
+        """Branch vectors of the touching rows, ``(ai, aj, lj)``: the contact point :math:`z_I + l_i\\hat n` minus
+        each side's centre (complex ``(m,)``, side *j* to the image next to site *i*), or for disks without
+        moving walls (``zc is None``) ``ai = aj = None`` and :math:`l_j = d - l_i` ``(m,)``."""
+        if zc is None:
+            return None, None, d - li                 # l_i + l_j = d
+        a, b, lo_i, n_i, lo_j, n_j = blk
+        pc = zI[loc] + li * n                         # contact point
+        ai = pc - (zc if single else zc[lo_i:lo_i + n_i])[bI]
+        aj = pc - (zc if single else zc[lo_j:lo_j + n_j])[bJ]
+        if shift is not None:                     # to the image of body j next to site i
+            aj -= shift[loc]
+        return ai, aj, None
+
+    def _watch(self, overlap, touch) -> None:
+        """Record the largest overlap / smaller radius of the touching rows ``touch`` ``(m,)``: a one-pass upper
+        bound, the exact value only when it matters (watched steps, or a bound above ``max_overlap``)."""
+        rows = self._rows
         bound = float(overlap.max()) * rows.inv_rmin_max
         if self.watch_overlap or bound > self.sim.max_overlap:
             if not rows.uniform_rmin:
                 bound = float(np.max(overlap * rows.inv_rmin[touch]))
             self._record_overlap(bound)
-        return {"touch": touch, "contacts": c, "forces": f,
-                "geom": (bI, bJ, n, li, lj if ai is None else None, ai, aj, lo_i, n_i, lo_j, n_j, du)}
 
 
     def _sets(self, out) -> list[tuple[str, Contacts, ContactForces]]:
