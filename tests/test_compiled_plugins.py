@@ -190,7 +190,9 @@ def test_a_lipped_hopper_touches_lips_and_sides_with_their_own_keys():
     assert sorted(mine.contacts.j.tolist()) == [0, 1, 2, 3]             # lips (spheres) and sides (segments)
     key = lambda c: (c.contacts.i * 4 + c.contacts.j).tolist()
     assert key(mine) == key(theirs) == [0, 2, 5, 7]
-    assert np.allclose(mine.forces.normal, theirs.forces.normal, rtol=1e-12, atol=0.0)
+    # (the numpy engine fuses the wall into its rows: overlaps r_i + r_j - d of 0.005 agree to an ulp of d, 1e-16,
+    # which the stiffness makes 1e-12 of force)
+    assert np.allclose(mine.forces.normal, theirs.forces.normal, rtol=1e-12, atol=LAW.stiffness * 1e-15)
     assert np.allclose(mine.forces.history, theirs.forces.history, rtol=1e-12, atol=1e-15)
 
 

@@ -19,12 +19,14 @@ One evaluation
 2. **Neighbour search, only when needed** (:meth:`NumpyEngine.maybe_rebuild`): when a site moved
    more than half the skin (or a wall moved enough) since the last build, rebuild the site-site
    candidate list (:mod:`granular.neighbors`) and each wall's candidates, and compute once per row
-   what does not change between rebuilds (sum of radii, reduced mass, bodies, materials, the flat
-   walls' segments). The rows are site-site pairs, then sites against rough-wall spheres, then
-   sites against flat walls; walls are pseudo-bodies ``n_bodies + k`` of infinite mass. Contact
-   memory is carried over by pair key (:func:`~granular.neighbors.remap_history`).
+   what does not change between rebuilds (sum of radii, reduced mass, bodies, materials, the walls'
+   segments). The rows are site-site pairs, then sites against the walls' spheres, then sites
+   against the walls' segments, for every wall its primitives describe
+   (:func:`~granular.walls.primitives_of`: a wall of spheres and segments has rows of both kinds);
+   walls are pseudo-bodies ``n_bodies + k`` of infinite mass. Contact memory is carried over by
+   pair key (:func:`~granular.neighbors.remap_history`).
 3. **Rows to contacts** (:meth:`NumpyEngine.evaluate`): gather both partners of every row (a flat
-   wall's partner is the closest point of its segment), keep the rows with
+   segment's partner is the closest point of the segment), keep the rows with
    :math:`|z_j - z_i| < r_i + r_j`, and make them one lazy :class:`~granular.contacts.Contacts`
    batch (fields the law does not read are never computed).
 4. **Law and scatter**: one ``law.evaluate`` call; :math:`F_i = (-f_n + i f_t)\,\hat n` on side *i*,
@@ -34,8 +36,10 @@ One evaluation
 5. **Commit** (:meth:`NumpyEngine.commit`): the memory the law returned becomes the committed
    memory (one assignment; the per-kind views are re-pointed on demand).
 
-Walls of other kinds (a user's :class:`~granular.walls.Wall` with its own geometry) are evaluated
-through their public contract, one batch each, after the rows.
+Walls whose primitives do not describe them (a user's :class:`~granular.walls.Wall` with its own
+geometry and no :meth:`~granular.walls.Wall.primitives`, or a subclass that changes the geometry
+without new ones) are evaluated through their :meth:`~granular.walls.Wall.geometry`, one batch
+each, after the rows.
 
 Example
 -------
@@ -151,7 +155,7 @@ def _contact_velocities(ui, omi, uj, omj, bI, bJ, n, li, lj, ai, aj, du=None):
 def _normals(rows, dzt, d, touch):
     r"""Unit normals :math:`\hat n = \Delta z/|\Delta z|` (complex ``(m,)``) of the touching rows ``touch`` ``(m,)``
     with separations ``dzt`` and distances ``d`` ``(m,)``; coincident centres (``d = 0``) take
-    :math:`\hat n = 1`, or against a flat wall its face normal :math:`-i E/|E|`.
+    :math:`\hat n = 1`, or against a segment its face normal :math:`-i E/|E|`.
     """
     if d.all():
         return dzt * (1.0 / d)                     # (complex * real is cheaper than complex / real)
@@ -238,12 +242,12 @@ def _minimum_image_z(dz: np.ndarray, box, t: float = 0.0):
 class _Rows:
     """The candidate contact rows of the last neighbour search and their per-row constants.
 
-    Rows are site-site pairs, then sites against rough-wall spheres, then sites
-    against flat walls. Per row: ``I`` (site), ``Jz`` (partner point in ``zext``),
+    Rows are site-site pairs, then sites against the fused walls' spheres, then sites
+    against their segments. Per row: ``I`` (site), ``Jz`` (partner point in ``zext``),
     ``BI``/``BJ`` (bodies; walls are pseudo-bodies ``n_bodies + k``), ``rsum``,
-    ``ri``, ``rj`` (``inf`` for flat walls), ``meff``, ``mi``, ``mj``,
+    ``ri``, ``rj`` (``inf`` for segments), ``meff``, ``mi``, ``mj``,
     ``inv_rmin``, ``mat_i``, ``mat_j``, ``kind`` (group index), ``H`` (memory,
-    ``(k, n_rows)``) and, for flat rows, the segment ``fA + s fE`` with ``fEc`` = conj(fE)/|fE|^2.
+    ``(k, n_rows)``) and, for segment rows, the segment ``fA + s fE`` with ``fEc`` = conj(fE)/|fE|^2.
     """
 
 
@@ -304,7 +308,7 @@ class _RowBatch(LazyContacts):
         for g, (link, a, b) in enumerate(rows.groups):
             if link is not None:
                 sel = kind == g
-                out[sel] = link.elem[touch[sel] - a]
+                out[sel] = rows.group_elem[g][touch[sel] - a]
         return out
 
     def _f_body_i(self):
@@ -405,13 +409,14 @@ class NumpyEngine(Engine):
     def rows(self):
         """The candidate rows of the last neighbour search and their per-row constants (None before the first).
 
-        Per row: ``I`` (site), ``Jz`` (partner in ``zext``: a site, or a rough-wall sphere after the
+        Per row: ``I`` (site), ``Jz`` (partner in ``zext``: a site, or a wall's sphere after the
         sites), ``BI``/``BJ`` (bodies; fused walls are pseudo-bodies ``n_bodies + k``), ``rsum``,
-        ``ri``, ``rj`` (``inf`` for flat walls), ``meff``, ``mi``, ``mj``, ``inv_rmin``, ``mat_i``,
+        ``ri``, ``rj`` (``inf`` for segments), ``meff``, ``mi``, ``mj``, ``inv_rmin``, ``mat_i``,
         ``mat_j``, ``kind`` (group index), ``H`` (committed memory, ``(k, n_rows)``); ``groups``
-        ``[(link or None, start, stop)]`` in row order, ``blocks``
-        ``[(start, stop, lo_i, n_i, lo_j, n_j)]``, and for the flat rows (the last ones) the
-        segment ``fA + s fE``.
+        ``[(link or None, start, stop)]`` in row order (a wall of spheres and segments has two), with
+        ``group_pick`` (which of the link's candidates: None for all) and ``group_elem`` (their
+        elements), ``blocks`` ``[(start, stop, lo_i, n_i, lo_j, n_j)]``, and for the segment rows
+        (the last ones, from ``n_gather``) the segment ``fA + s fE``.
         """
         return self._rows
 
@@ -428,12 +433,15 @@ class NumpyEngine(Engine):
 
     @property
     def fast_links(self) -> list[WallLink]:
-        """The walls fused into the rows (rough-wall spheres, then flat walls) at the last neighbour search."""
+        """The walls fused into the rows at the last neighbour search: those whose primitives describe them
+        (:func:`~granular.walls.primitives_of`), the walls with spheres first; wall ``a`` is pseudo-body
+        ``n_bodies + a``."""
         return self._fast_links
 
     @property
     def generic_links(self) -> list[WallLink]:
-        """The walls evaluated through their own geometry, one batch each, at the last neighbour search."""
+        """The walls evaluated through their own geometry (no primitives describe them), one batch each, at the
+        last neighbour search."""
         return self._generic_links
 
     @property
@@ -594,7 +602,7 @@ class NumpyEngine(Engine):
                 self.rebuild(z, t)
 
     def rebuild(self, z, t) -> None:
-        """Neighbour search: the candidate rows (site-site, then sphere walls, then flat walls) and their constants.
+        """Neighbour search: the candidate rows (site-site, then walls' spheres, then their segments) and constants.
 
         ``z`` ``(n_sites,)`` complex site positions at time ``t``. Everything that does not change
         between rebuilds is computed here once per row: sum of radii, reduced mass, owning bodies, the
@@ -606,9 +614,9 @@ class NumpyEngine(Engine):
         self._sync_links()
         x, y = np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag)
         self._build_pairs(x, y, t)
-        sphere, flat = self._wall_candidates(x, y, t)
-        rows = self._row_constants(sphere, flat)
-        self._wall_tables(rows, sphere, flat, t)
+        spheres, segments = self._wall_candidates(x, y, t)
+        rows = self._row_constants(spheres, segments)
+        self._wall_tables(rows, spheres, segments, t)
         self._set_blocks(rows, rows.n_ss, self.sim.state.n_bodies + len(self._fast_links))
         self._rows = rows
         self._z0 = z.copy()
@@ -631,14 +639,20 @@ class NumpyEngine(Engine):
 
     def _wall_candidates(self, x, y, t) -> tuple[list, list]:
         """Each active wall's candidate pairs ``(site, element)`` ``(m,)`` and their memory ``(k, m)`` (by key);
-        returns the links fused into the rows, ``(sphere, flat)``, and sets :attr:`fast_links`,
-        :attr:`generic_links` and :attr:`moving_walls`."""
-        from ..walls.flat import FlatWall
-        from ..walls.rough import SphereWall
+        returns the parts of the walls fused into the rows, ``(spheres, segments)``, and sets
+        :attr:`fast_links`, :attr:`generic_links` and :attr:`moving_walls`.
+
+        A wall is fused when its primitives describe it (:func:`~granular.walls.primitives_of`); the
+        others take the generic path (:meth:`_evaluate_generic`). The fused walls are the ones with
+        spheres first, then the others (each a pseudo-body ``n_bodies + a`` in that order). A part is
+        ``(a, link, prims, pick)``: the wall's sphere candidates (elements ``< n_spheres``) or its
+        segment candidates, ``pick`` their indices among the wall's candidates, or None for all of them.
+        """
+        from ..walls import primitives_of
 
         r = self.sim.state.site_radius
         k = self.sim.law.history_size
-        sphere, flat, generic = [], [], []
+        fast, generic = [], []
         for link in self._links:
             w = link.wall
             if not w.active:
@@ -649,34 +663,47 @@ class NumpyEngine(Engine):
             keys = s * np.int64(w.n_elements) + e
             link.hist = remap_history(link.keys, link.hist, keys)
             link.site, link.elem, link.keys = s, e, keys
-            if type(w).geometry is SphereWall.geometry and isinstance(w, SphereWall):
-                sphere.append(link)
-            elif type(w).geometry is FlatWall.geometry and isinstance(w, FlatWall):
-                flat.append(link)
-            else:
+            prims = primitives_of(w)
+            if isinstance(prims, str):
                 generic.append(link)
-        self._fast_links, self._generic_links = sphere + flat, generic
+            else:
+                fast.append((link, prims))
+        fast = [f for f in fast if f[1].n_spheres] + [f for f in fast if not f[1].n_spheres]
+        self._fast_links, self._generic_links = [l for l, _ in fast], generic
         self._moving_walls = any(not l.wall.motion.is_static for l in self._links if l.wall.active)
-        return sphere, flat
+        spheres, segments = [], []
+        for a, (link, prims) in enumerate(fast):
+            mixed = prims.n_spheres and prims.n_segments
+            is_sphere = link.elem < prims.n_spheres
+            if prims.n_spheres:
+                spheres.append((a, link, prims, np.flatnonzero(is_sphere) if mixed else None))
+            if prims.n_segments:
+                segments.append((a, link, prims, np.flatnonzero(~is_sphere) if mixed else None))
+        return spheres, segments
 
-    def _row_constants(self, sphere, flat) -> _Rows:
-        """The rows' partners and constants, each ``(n_rows,)``: site-site pairs, then the ``sphere`` links' rows,
-        then the ``flat`` links' rows (``I``, ``Jz``, ``BI``, ``BJ``, radii, masses, materials; see :attr:`rows`)."""
+    def _row_constants(self, spheres, segments) -> _Rows:
+        """The rows' partners and constants, each ``(n_rows,)``: site-site pairs, then the sphere parts' rows,
+        then the segment parts' rows (``I``, ``Jz``, ``BI``, ``BJ``, radii, masses, materials; see
+        :attr:`rows`); ``group_elem``: each group's elements (None for the site-site group)."""
         st = self.sim.state
         ns, nb = st.n_sites, st.n_bodies
         r, sb, mat = st.site_radius, st.site_body, st.site_material
-        fast = sphere + flat
+        parts = spheres + segments
         i, j = self._nl.i, self._nl.j
-        nel = [l.wall.n_elements for l in sphere]
-        el_off = np.concatenate([[0], np.cumsum(nel)]).astype(np.int64) if sphere else np.zeros(1, np.int64)
-        I = [i] + [l.site for l in fast]
-        Jz = [j] + [ns + el_off[a] + l.elem for a, l in enumerate(sphere)]
-        BJ = [sb[j]] + [np.full(l.site.shape[0], nb + a, np.int64) for a, l in enumerate(fast)]
-        RJ = [r[j]] + [l.wall.radii[l.elem] for l in sphere] + [np.zeros(l.site.shape[0]) for l in flat]
-        RJphys = RJ[:1 + len(sphere)] + [np.full(l.site.shape[0], np.inf) for l in flat]
-        MATJ = [mat[j]] + [np.full(l.site.shape[0], l.wall.material, np.int64) for l in fast]
+        nel = [p.n_spheres for _, _, p, _ in spheres]
+        el_off = np.concatenate([[0], np.cumsum(nel)]).astype(np.int64) if spheres else np.zeros(1, np.int64)
+        site = [l.site if pick is None else l.site[pick] for _, l, _, pick in parts]
+        elem = [l.elem if pick is None else l.elem[pick] for _, l, _, pick in parts]
+        ns_ = len(spheres)
+        I = [i] + site
+        Jz = [j] + [ns + el_off[q] + elem[q] for q in range(ns_)]
+        BJ = [sb[j]] + [np.full(s.shape[0], nb + a, np.int64) for s, (a, _, _, _) in zip(site, parts)]
+        RJ = [r[j]] + [spheres[q][2].radii[elem[q]] for q in range(ns_)] + [np.zeros(s.shape[0]) for s in site[ns_:]]
+        RJphys = RJ[:1 + ns_] + [np.full(s.shape[0], np.inf) for s in site[ns_:]]
+        MATJ = [mat[j]] + [np.full(s.shape[0], l.wall.material, np.int64) for s, (_, l, _, _) in zip(site, parts)]
         rows = _Rows()
         rows.el_off = el_off
+        rows.group_elem = [None] + elem
         rows.n_ss = n_ss = i.shape[0]
         rows.I = np.concatenate(I).astype(np.int64)
         rows.Jz = np.concatenate(Jz).astype(np.int64)
@@ -697,38 +724,43 @@ class NumpyEngine(Engine):
         rows.mat_i, rows.mat_j = mat[rows.I], np.concatenate(MATJ).astype(np.int64)
         return rows
 
-    def _wall_tables(self, rows, sphere, flat, t) -> None:
+    def _wall_tables(self, rows, spheres, segments, t) -> None:
         """The walls' parts of ``rows`` at time ``t``: the sphere table ``zext`` ``(n_sites + n_spheres,)``, the row
-        groups, the flat rows' segments ``fA, fE, fEc`` ``(n_flat_rows,)``, the velocity buffers ``u, om``
+        groups, the segment rows' segments ``fA, fE, fEc`` ``(n_segment_rows,)``, the velocity buffers ``u, om``
         ``(n_bodies + n_fast,)``, each row's group ``kind`` and the committed memory ``H`` ``(k, n_rows)``."""
         st = self.sim.state
         ns, nb = st.n_sites, st.n_bodies
-        fast = sphere + flat
+        parts = spheres + segments
+        nfast = len(self._fast_links)
         n_ss, el_off = rows.n_ss, rows.el_off
         # element table of the sphere walls (world positions, refreshed per step if they move)
         rows.zext = np.empty(ns + int(el_off[-1]), np.complex128)
-        for a, l in enumerate(sphere):
-            ex, ey = l.wall.motion.to_world(l.wall.centers[:, 0], l.wall.centers[:, 1], t)
-            rows.zext[ns + el_off[a]: ns + el_off[a + 1]] = ex + 1j * ey
-        # groups: (link or None, start, stop) in row order; flat rows come last
-        starts = np.concatenate([[0], np.cumsum([n_ss] + [l.site.shape[0] for l in fast])]).astype(np.int64)
+        rows.spheres = [(q, l, p) for q, (_, l, p, _) in enumerate(spheres)]
+        for q, l, p in rows.spheres:
+            ex, ey = l.wall.motion.to_world(p.centers[:, 0], p.centers[:, 1], t)
+            rows.zext[ns + el_off[q]: ns + el_off[q + 1]] = ex + 1j * ey
+        # groups: (link or None, start, stop) in row order, and which of the link's candidates (None: all)
+        sizes = [e.shape[0] for e in rows.group_elem[1:]]
+        starts = np.concatenate([[0], np.cumsum([n_ss] + sizes)]).astype(np.int64)
         rows.groups = [(None, int(starts[0]), int(starts[1]))] + [
-            (l, int(starts[a + 1]), int(starts[a + 2])) for a, l in enumerate(fast)]
-        nflat0 = int(starts[1 + len(sphere)])
+            (l, int(starts[q + 1]), int(starts[q + 2])) for q, (_, l, _, _) in enumerate(parts)]
+        rows.group_pick = [None] + [pick for _, _, _, pick in parts]
+        nflat0 = int(starts[1 + len(spheres)])
         rows.n_gather = nflat0
-        rows.flat = [(l, int(starts[1 + len(sphere) + a]) - nflat0, int(starts[2 + len(sphere) + a]) - nflat0)
-                     for a, l in enumerate(flat)]
+        rows.flat = [(l, p, int(starts[1 + len(spheres) + q]) - nflat0, int(starts[2 + len(spheres) + q]) - nflat0,
+                      rows.group_elem[1 + len(spheres) + q] - p.n_spheres) for q, (_, l, p, _) in enumerate(segments)]
         nf = rows.I.shape[0] - nflat0
         rows.fA = np.empty(nf, np.complex128)
         rows.fE = np.empty(nf, np.complex128)
         rows.fEc = np.empty(nf, np.complex128)
-        rows.u = np.zeros(nb + len(fast), np.complex128)   # per-step buffers of the body (+ wall) velocities
-        rows.om = np.zeros(nb + len(fast))
+        rows.u = np.zeros(nb + nfast, np.complex128)   # per-step buffers of the body (+ wall) velocities
+        rows.om = np.zeros(nb + nfast)
         self._set_flat_segments(rows, t)
         rows.kind = np.concatenate([np.full(b - a, g, np.int64) for g, (_, a, b) in enumerate(rows.groups)]) \
             if rows.I.shape[0] else np.zeros(0, np.int64)
         k = self.sim.law.history_size
-        rows.H = np.concatenate([self._pair_hist] + [l.hist for l in fast], axis=1) if k else \
+        rows.H = np.concatenate([self._pair_hist] + [l.hist if pick is None else l.hist[:, pick]
+                                                     for _, l, _, pick in parts], axis=1) if k else \
             np.zeros((0, rows.I.shape[0]))
 
     def _set_blocks(self, rows, n_ss: int, NB: int) -> None:
@@ -759,13 +791,23 @@ class NumpyEngine(Engine):
         rows.blocks, rows.BIl, rows.BJl = blocks, BIl, BJl
 
     def _set_flat_segments(self, rows, t) -> None:
-        for l, a, b in rows.flat:
-            w = l.wall
-            sx, sy = w.motion.to_world(np.array([w.start[0]]), np.array([w.start[1]]), t)
-            ex, ey = w.motion.direction(w.end[0] - w.start[0], w.end[1] - w.start[1], t)
-            rows.fA[a:b] = complex(sx[0], sy[0])
-            rows.fE[a:b] = complex(ex, ey)
-            rows.fEc[a:b] = complex(ex, -ey) / (ex * ex + ey * ey)    # conj(E) / |E|^2
+        """Each segment row's segment at time ``t``: start ``fA``, vector ``fE`` and ``fEc`` = conj(fE)/|fE|^2, complex
+        ``(n_segment_rows,)``, from its wall's primitives (world frame: the wall's motion)."""
+        for l, p, a, b, seg in rows.flat:
+            m = l.wall.motion
+            if p.n_segments == 1:                       # (a FlatWall: one segment, scalars)
+                sx, sy = m.to_world(p.starts[:1, 0], p.starts[:1, 1], t)
+                ex, ey = m.direction(p.directions[0, 0], p.directions[0, 1], t)
+                rows.fA[a:b] = complex(sx[0], sy[0])
+                rows.fE[a:b] = complex(ex, ey)
+                rows.fEc[a:b] = complex(ex, -ey) / (ex * ex + ey * ey)    # conj(E) / |E|^2
+                continue
+            sx, sy = m.to_world(p.starts[:, 0], p.starts[:, 1], t)
+            ex, ey = m.direction(p.directions[:, 0], p.directions[:, 1], t)
+            A = np.array([complex(sx[s], sy[s]) for s in range(p.n_segments)])     # (the wall's few segments)
+            E = np.array([complex(ex[s], ey[s]) for s in range(p.n_segments)])
+            Ec = np.array([complex(ex[s], -ey[s]) / (ex[s] * ex[s] + ey[s] * ey[s]) for s in range(p.n_segments)])
+            rows.fA[a:b], rows.fE[a:b], rows.fEc[a:b] = A[seg], E[seg], Ec[seg]
 
     @property
     def block_rows(self) -> int:
@@ -821,13 +863,20 @@ class NumpyEngine(Engine):
                 self._point_views(self._rows.H)
 
     def _point_views(self, H) -> None:
-        """Let ``_pair_hist`` and each wall's ``hist`` view their rows of the committed memory ``H``."""
+        """Let ``_pair_hist`` and each wall's ``hist`` view their rows of the committed memory ``H`` ``(k, n_rows)``
+        (a wall of spheres and segments, whose rows lie in two groups: a copy in its candidates' order)."""
         rows = self._rows
-        for link, a, b in rows.groups:
+        split = set()
+        for (link, a, b), pick in zip(rows.groups, rows.group_pick):
             if link is None:
                 self._pair_hist = H[:, a:b]
-            else:
+            elif pick is None:
                 link.hist = H[:, a:b]
+            else:
+                if id(link) not in split:         # (its first group: a new array, filled by both groups)
+                    split.add(id(link))
+                    link.hist = np.zeros((H.shape[0], link.site.shape[0]))
+                link._hist[:, pick] = H[:, a:b]
 
     def _body_velocities(self, v, t, u, om):
         """Fill ``u`` (complex ``vx + i vy``) and ``om`` for the bodies, then the walls after them.
@@ -864,12 +913,12 @@ class NumpyEngine(Engine):
         """All contact forces at ``(q, v, t)``: returns ``(3, n_bodies + n_fast_walls)`` (fx, fy, torque).
 
         ``q, v`` ``(3, n_bodies)``, ``z`` ``(n_sites,)`` the complex site positions. One batch holds every
-        candidate row: site-site pairs, sites against the spheres of rough walls, and sites against flat
-        walls (whose partner point is the closest point of the segment). The rows that overlap become
+        candidate row: site-site pairs, sites against the fused walls' spheres, and sites against their
+        segments (whose partner point is the closest point of the segment). The rows that overlap become
         one :class:`~granular.contacts.Contacts` batch and one call of the law per block
         (:meth:`_evaluate_rows`); the forces on both sides are scattered with ``np.bincount``. Walls are
         pseudo-bodies ``n_bodies + k`` of infinite mass, so the forces on them (and the power they
-        deliver when they move) come out of the same scatter. Walls of other kinds follow, one batch
+        deliver when they move) come out of the same scatter. The other walls follow, one batch
         each (:meth:`_evaluate_generic`). The record of the evaluation waits for :meth:`commit`.
         """
         self.maybe_rebuild(z, t)
@@ -883,7 +932,8 @@ class NumpyEngine(Engine):
         out = {"blocks": [], "generic": [], "t": t, "NB": NB, "new_H": new_H}
         if R:
             self._evaluate_rows(q, v, t, z, zext, F, new_H, out["blocks"])
-        self._evaluate_generic(q, v, t, z, F, out["generic"])
+        if self._generic_links:
+            self._evaluate_generic(q, v, t, z, F, out["generic"])
         out["F"] = F
         self._pending = self._last_eval = out
         return F
@@ -894,12 +944,12 @@ class NumpyEngine(Engine):
         st = self.sim.state
         if self._moving_walls:
             self._set_flat_segments(rows, t)
-            for a, l in enumerate(self._fast_links[:len(rows.el_off) - 1]):
-                w = l.wall
-                if not w.motion.is_static:
-                    ex, ey = w.motion.to_world(w.centers[:, 0], w.centers[:, 1], t)
-                    rows.zext[st.n_sites + rows.el_off[a]: st.n_sites + rows.el_off[a + 1]] = ex + 1j * ey
-        if rows.zext.shape[0] > st.n_sites:          # rough-wall spheres follow the sites in zext
+            for q, l, p in rows.spheres:
+                m = l.wall.motion
+                if not m.is_static:
+                    ex, ey = m.to_world(p.centers[:, 0], p.centers[:, 1], t)
+                    rows.zext[st.n_sites + rows.el_off[q]: st.n_sites + rows.el_off[q + 1]] = ex + 1j * ey
+        if rows.zext.shape[0] > st.n_sites:          # the walls' spheres follow the sites in zext
             zext = rows.zext
             zext[:st.n_sites] = z
             return zext
@@ -989,7 +1039,9 @@ class NumpyEngine(Engine):
         whole = a == 0 and b == rows.I.shape[0]
         zI, zJ = self._partners(a, b, whole, z, zext)
         dz = zJ - zI
-        shift, du = self._images(dz, a, b, zc is not None)
+        shift = du = None                              # periodic: the image shift of the site-site rows
+        if self.sim.boundary is not None and a < rows.n_ss:
+            shift, du = self._images(dz, a, b, zc is not None)
         dist = np.abs(dz)                              # |z_j - z_i| (one pass; faster than re^2 + im^2 on views)
         loc = (dist < (rows.rsum if whole else rows.rsum[a:b])).nonzero()[0]
         m = loc.shape[0]
@@ -997,13 +1049,19 @@ class NumpyEngine(Engine):
             return None
         touch = loc + a if a else loc
         d = dist[loc]
-        n = _normals(rows, dz[loc], d, touch)
+        dzt = dz[loc]
+        n = dzt * (1.0 / d) if d.all() else _normals(rows, dzt, d, touch)   # (complex * real: cheaper than / real)
         overlap = rows.rsum[touch] - d
         bI, bJ = rows.BIl[touch], rows.BJl[touch]     # bodies, relative to the block's windows
         li = rows.ri[touch] - 0.5 * overlap           # centre of i to the contact point
         ui, omi = (u, om) if single else (u[lo_i:lo_i + n_i], om[lo_i:lo_i + n_i])
         uj, omj = (u, om) if single else (u[lo_j:lo_j + n_j], om[lo_j:lo_j + n_j])
-        ai, aj, lj = self._branches(blk, single, zI, zc, loc, li, n, d, bI, bJ, shift)
+        if zc is None:
+            ai = aj = None
+            lj = d - li                                   # l_i + l_j = d
+        else:
+            ai, aj = self._branches(blk, single, zI, zc, loc, li, n, bI, bJ, shift)
+            lj = None
         if du is not None:
             du = du[loc]
         vn, vt, oi, oj = _contact_velocities(ui, omi, uj, omj, bI, bJ, n, li, lj, ai, aj, du)
@@ -1021,7 +1079,7 @@ class NumpyEngine(Engine):
 
     def _partners(self, a, b, whole, z, zext):
         """Both partners of the rows ``[a, b)``, complex ``(b - a,)`` each: the sites ``zI`` and ``zJ``, gathered
-        from ``zext`` (a site or a sphere) or, for a flat wall's row, the closest point of its segment
+        from ``zext`` (a site or a sphere) or, for a segment's row, the closest point of its segment
         :math:`A + s E`, :math:`s = \\mathrm{clip}(\\mathrm{Re}((z_I - A)\\bar E)/|E|^2, 0, 1)`."""
         rows = self._rows
         ng = rows.n_gather
@@ -1047,13 +1105,12 @@ class NumpyEngine(Engine):
         return zI, zJ
 
     def _images(self, dz, a, b, branches: bool):
-        """In a periodic box, replace the site-site separations of ``dz`` ``(b - a,)`` by their minimum image,
-        in place; return ``(shift, du)``: the image shift ``(b - a,)`` (when ``branches`` are needed) and what
-        a sheared box adds to :math:`u_i - u_j` ``(b - a,)``, each None when not needed."""
+        """In a periodic box, replace the site-site separations of ``dz`` ``(b - a,)`` (rows ``a`` from the first
+        site-site rows on) by their minimum image, in place; return ``(shift, du)``: the image shift ``(b - a,)``
+        (when ``branches`` are needed) and what a sheared box adds to :math:`u_i - u_j` ``(b - a,)``, each None
+        when not needed."""
         shift = du = None
         box = self.sim.boundary
-        if box is None or a >= self._rows.n_ss:
-            return shift, du
         e = min(b, self._rows.n_ss) - a
         raw = dz[:e].copy()
         ky = _minimum_image_z(dz[:e], box, self._t_eval)   # (wall rows are not periodic)
@@ -1065,19 +1122,17 @@ class NumpyEngine(Engine):
             np.multiply(ky, box.velocity_jump, out=du[:e])
         return shift, du
 
-    def _branches(self, blk, single, zI, zc, loc, li, n, d, bI, bJ, shift):
-        """Branch vectors of the touching rows, ``(ai, aj, lj)``: the contact point :math:`z_I + l_i\\hat n` minus
-        each side's centre (complex ``(m,)``, side *j* to the image next to site *i*), or for disks without
-        moving walls (``zc is None``) ``ai = aj = None`` and :math:`l_j = d - l_i` ``(m,)``."""
-        if zc is None:
-            return None, None, d - li                 # l_i + l_j = d
+    def _branches(self, blk, single, zI, zc, loc, li, n, bI, bJ, shift):
+        """Branch vectors of the touching rows ``loc`` of the block, ``(ai, aj)``: the contact point
+        :math:`z_I + l_i\\hat n` minus each side's centre ``zc`` ``(NB,)`` (complex ``(m,)``, side *j* to the image
+        next to site *i*; disks without moving walls need none: :math:`l_j = d - l_i`)."""
         a, b, lo_i, n_i, lo_j, n_j = blk
         pc = zI[loc] + li * n                         # contact point
         ai = pc - (zc if single else zc[lo_i:lo_i + n_i])[bI]
         aj = pc - (zc if single else zc[lo_j:lo_j + n_j])[bJ]
         if shift is not None:                     # to the image of body j next to site i
             aj -= shift[loc]
-        return ai, aj, None
+        return ai, aj
 
     def _watch(self, overlap, touch) -> None:
         """Record the largest overlap / smaller radius of the touching rows ``touch`` ``(m,)``: a one-pass upper
@@ -1091,31 +1146,38 @@ class NumpyEngine(Engine):
 
 
     def _sets(self, out) -> list[tuple[str, Contacts, ContactForces]]:
-        """Split one evaluation's batches into per-kind sets (``"site"`` or a wall's name)."""
+        """Split one evaluation's batches into per-kind sets (``"site"`` or a wall's name), in row order (a wall of
+        spheres and segments, whose rows lie in two groups: one set, in the order of its candidates)."""
         rows = self._rows
+        slot = {id(l): a + 1 for a, l in enumerate(self._fast_links)}      # set 0: the sites, then each fused wall
         parts: dict[int, list] = {}
         for rec in out["blocks"]:
             c, f = rec["contacts"], rec["forces"]
             kind = rows.kind[rec["touch"]]
-            for g in range(len(rows.groups)):
+            for g, ((link, a, _), pick) in enumerate(zip(rows.groups, rows.group_pick)):
                 sel = np.flatnonzero(kind == g)
                 if sel.size:
-                    parts.setdefault(g, []).append((c.subset(sel), ContactForces(
+                    pos = None if pick is None else pick[rec["touch"][sel] - a]   # (its place among the candidates)
+                    parts.setdefault(0 if link is None else slot[id(link)], []).append((c.subset(sel), ContactForces(
                         f.normal[sel], f.tangential[sel], None if f.torque is None else f.torque[sel],
-                        f.history[:, sel])))
+                        f.history[:, sel]), pos))
         sets = []
-        for g in sorted(parts):
-            link = rows.groups[g][0]
-            cs, fs = zip(*parts[g])
+        for key in sorted(parts):
+            cs, fs, pos = zip(*parts[key])
             if len(cs) == 1:
                 c, f = cs[0], fs[0]
-            else:                                   # several blocks: one set, in row order
+            else:                                   # several blocks or groups: one set, in row order
                 c = Contacts(**{fl.name: np.concatenate([getattr(x, fl.name) for x in cs], axis=-1)
                                 for fl in fields(Contacts)})
                 f = ContactForces(np.concatenate([x.normal for x in fs]), np.concatenate([x.tangential for x in fs]),
                                   None if fs[0].torque is None else np.concatenate([x.torque for x in fs]),
                                   np.concatenate([x.history for x in fs], axis=1))
-            sets.append(("site" if link is None else link.wall.name, c, f))
+                if pos[0] is not None:              # (a split wall: in its candidates' order)
+                    o = np.argsort(np.concatenate(pos), kind="stable")
+                    c = c.subset(o)
+                    f = ContactForces(f.normal[o], f.tangential[o], None if f.torque is None else f.torque[o],
+                                      f.history[:, o])
+            sets.append(("site" if key == 0 else self._fast_links[key - 1].wall.name, c, f))
         return sets + out["generic"]
 
     def _elastic_parts(self, out) -> tuple[float, float]:
