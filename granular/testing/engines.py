@@ -158,28 +158,78 @@ class ScalarSpringDashpot(ScalarLaw):
 
 
 class _Held(Motion):
-    """A wall motion frozen at its pose at time ``t``: same place, zero velocity (for ``dissipation``)."""
+    """Any wall motion frozen at its pose at time ``t``: every later pose is the one ``motion`` gives at ``t``
+    (its :meth:`~granular.walls.Motion.to_world`, :meth:`~granular.walls.Motion.to_wall`,
+    :meth:`~granular.walls.Motion.direction`, angle and shift at ``t``), the velocity zero (for ``dissipation``)."""
 
     def __init__(self, motion: Motion, t: float):
+        self.motion, self.t = motion, float(t)
         self.pivot = np.array(motion.pivot, dtype=float)
-        self._angle = float(motion.angle(t))
-        self._shift = np.array(motion.shift(t), dtype=float)
 
     def angle(self, t):
-        return self._angle
+        return self.motion.angle(self.t)
 
     def shift(self, t):
-        return self._shift.copy()
+        return np.array(self.motion.shift(self.t), dtype=float)
+
+    def to_world(self, x, y, t):
+        return self.motion.to_world(x, y, self.t)
+
+    def to_wall(self, x, y, t):
+        return self.motion.to_wall(x, y, self.t)
+
+    def direction(self, vx, vy, t):
+        return self.motion.direction(vx, vy, self.t)
+
+    def __repr__(self):
+        return f"held({self.motion!r}, t={self.t})"
+
+
+class _RowMotion(Motion):
+    r"""The motion a kernel row ``[pivot_x, pivot_y, rate, v_x, v_y, start, stop]`` describes (see
+    :meth:`Motion.kernel_row <granular.walls.Motion.kernel_row>`): with :math:`\tau = \mathrm{clip}(t, start,
+    stop) - start`, turned by :math:`rate\,\tau` about the pivot and shifted by :math:`\mathbf v\,\tau`, with
+    the arithmetic of :class:`~granular.walls.Rotation` and :class:`~granular.walls.Translation`."""
+
+    def __init__(self, row):
+        self.row = np.array(row, dtype=np.float64)
+        self.pivot = self.row[:2].copy()
+        self.rate, self.velocity = float(self.row[2]), self.row[3:5].copy()
+        self.start, self.stop = float(self.row[5]), float(self.row[6])
+
+    def kernel_row(self):
+        return self.row.copy()
+
+    def _tau(self, t):
+        return min(max(t, self.start), self.stop) - self.start
+
+    def angle(self, t):
+        return self.rate * self._tau(t)
+
+    def omega(self, t):
+        return self.rate if self.start <= t < self.stop else 0.0
+
+    def shift(self, t):
+        return self.velocity * self._tau(t)
+
+    def shift_velocity(self, t):
+        return self.velocity.copy() if self.start <= t < self.stop else np.zeros(2)
+
+    def __repr__(self):
+        return f"_RowMotion({self.row.tolist()})"
 
 
 def hold(motion: Motion, t: float) -> Motion:
     r"""A motion that puts the wall where ``motion`` has it at time ``t`` and keeps it there, at rest.
 
-    A shipped :class:`~granular.walls.Rotation` or :class:`~granular.walls.Translation` is held by
-    the same class with its window ending at ``t`` (``stop = min(t, stop)``: the pose at any later
-    time is the one at ``t``, the velocity zero), or :class:`~granular.walls.Static` if it has not
-    started by ``t``, so that an engine with kernels for those motions still runs the scene; any
-    other motion is frozen by a small :class:`~granular.walls.Motion` of its own.
+    Through the motion's contract: a motion whose kernel row describes it
+    (:func:`~granular.walls.kernel_row_of` gives ``[pivot_x, pivot_y, rate, v_x, v_y, start, stop]``) is held
+    by the motion of the same row with its window ending at ``t`` (``stop = min(t, stop)``: the pose at any
+    later time is the one at ``t``, the velocity zero): a :class:`~granular.walls.Rotation` when the row has no
+    velocity, a :class:`~granular.walls.Translation` when it has no turn and its pivot at the origin, else a
+    motion of that row; :class:`~granular.walls.Static` if it has not started by ``t``. So an engine with
+    kernels for the motion still runs the scene. Any other motion is frozen by a wrapper that answers every
+    question with the motion's pose at ``t`` and a zero velocity; a static motion is its own hold.
 
     Example
     -------
@@ -188,15 +238,21 @@ def hold(motion: Motion, t: float) -> Motion:
     >>> held, float(held.angle(7.0)), float(held.omega(7.0))
     (Rotation(pivot=[0.0, 0.0], rate=0.5, start=0.0, stop=2.0), 1.0, 0.0)
     """
-    from ..walls import Rotation, Static, Translation
-    if type(motion) in (Rotation, Translation):
-        if not t > motion.start:
-            return Static()
-        window = dict(start=motion.start, stop=min(float(t), motion.stop))
-        if type(motion) is Rotation:
-            return Rotation(pivot=motion.pivot, rate=motion.rate, **window)
-        return Translation(velocity=motion.velocity, **window)
-    return _Held(motion, t)
+    from ..walls import Rotation, Static, Translation, kernel_row_of
+    if motion.is_static:
+        return motion
+    row = kernel_row_of(motion)
+    if isinstance(row, str):
+        return _Held(motion, t)
+    px, py, rate, vx, vy, start, stop = (float(a) for a in row)
+    if not t > start:
+        return Static()
+    window = dict(start=start, stop=min(float(t), stop))
+    if vx == 0.0 and vy == 0.0:
+        return Rotation(pivot=(px, py), rate=rate, **window)
+    if rate == 0.0 and px == 0.0 and py == 0.0:
+        return Translation(velocity=(vx, vy), **window)
+    return _RowMotion([px, py, rate, vx, vy, window["start"], window["stop"]])
 
 
 #: how deep [fraction of the smaller radius] grains are pressed into what they land on when a scene is built
