@@ -1,7 +1,8 @@
 """Two source trees of granular side by side: the compiled engine's speed on one scene, alternated in fresh processes.
 
-When a change moves code between modules (so ``ab_kernels.py`` cannot swap it in one process), compare
-two checkouts instead: ``git worktree add --detach ../base REV``, then::
+A change is compared by running two checkouts (the compiled engine's contact loop is generated from the
+scene's laws, so no script swaps two commits' kernels in one process): ``git worktree add --detach ../base
+REV``, then::
 
     python benchmarks/ab_worktrees.py ../base . --scene box --rounds 6
 

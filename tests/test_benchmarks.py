@@ -128,22 +128,6 @@ def test_chunk_costs_counts_the_rows_the_kernel_finds_touching(bench_path, tmp_p
     assert min(loop.values()) > 0 and case["contact_loop_scaling"] == loop["serial"] / loop["two_threads"]
 
 
-def test_ab_kernels_loads_a_revision_beside_the_working_tree(bench_path, tmp_path):
-    """ab_kernels.py imports the kernels of a git revision as a package of their own (not the working
-    tree's modules), and tells the partner dtype each one builds."""
-    _need_compiled()
-    import numpy as np
-    if subprocess.run(["git", "rev-parse", "HEAD"], cwd=BENCH.parent, capture_output=True).returncode != 0:
-        pytest.skip("not a git checkout")
-    import ab_kernels
-
-    import granular.engine.kernels as K
-    base_k, base_p = ab_kernels.load_revision("HEAD", tmp_path)
-    assert base_k is not K and base_k.__name__ == "granular_ab_base.kernels"
-    assert base_p._serial is base_k                    # its parallel module uses its own serial kernels
-    assert ab_kernels.partner_dtype(K) == np.int32
-
-
 def test_bench_engines_times_the_engines_asked_for_with_their_cpu_time(bench_path, tmp_path):
     """``--engines numpy`` times numpy alone (no ratio without compiled), and every segment has its CPU time
     beside its wall time (the side-by-side comparisons of commits on a shared machine read both)."""
