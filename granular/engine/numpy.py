@@ -19,12 +19,14 @@ One evaluation
 2. **Neighbour search, only when needed** (:meth:`NumpyEngine.maybe_rebuild`): when a site moved
    more than half the skin (or a wall moved enough) since the last build, rebuild the site-site
    candidate list (:mod:`granular.neighbors`) and each wall's candidates, and compute once per row
-   what does not change between rebuilds (sum of radii, reduced mass, bodies, materials, the flat
-   walls' segments). The rows are site-site pairs, then sites against rough-wall spheres, then
-   sites against flat walls; walls are pseudo-bodies ``n_bodies + k`` of infinite mass. Contact
-   memory is carried over by pair key (:func:`~granular.neighbors.remap_history`).
+   what does not change between rebuilds (sum of radii, reduced mass, bodies, materials, the walls'
+   segments). The rows are site-site pairs, then sites against the walls' spheres, then sites
+   against the walls' segments, for every wall its primitives describe
+   (:func:`~granular.walls.primitives_of`: a wall of spheres and segments has rows of both kinds);
+   walls are pseudo-bodies ``n_bodies + k`` of infinite mass. Contact memory is carried over by
+   pair key (:func:`~granular.neighbors.remap_history`).
 3. **Rows to contacts** (:meth:`NumpyEngine.evaluate`): gather both partners of every row (a flat
-   wall's partner is the closest point of its segment), keep the rows with
+   segment's partner is the closest point of the segment), keep the rows with
    :math:`|z_j - z_i| < r_i + r_j`, and make them one lazy :class:`~granular.contacts.Contacts`
    batch (fields the law does not read are never computed).
 4. **Law and scatter**: one ``law.evaluate`` call; :math:`F_i = (-f_n + i f_t)\,\hat n` on side *i*,
@@ -34,8 +36,10 @@ One evaluation
 5. **Commit** (:meth:`NumpyEngine.commit`): the memory the law returned becomes the committed
    memory (one assignment; the per-kind views are re-pointed on demand).
 
-Walls of other kinds (a user's :class:`~granular.walls.Wall` with its own geometry) are evaluated
-through their public contract, one batch each, after the rows.
+Walls whose primitives do not describe them (a user's :class:`~granular.walls.Wall` with its own
+geometry and no :meth:`~granular.walls.Wall.primitives`, or a subclass that changes the geometry
+without new ones) are evaluated through their :meth:`~granular.walls.Wall.geometry`, one batch
+each, after the rows.
 
 Example
 -------
@@ -148,6 +152,69 @@ def _contact_velocities(ui, omi, uj, omj, bI, bJ, n, li, lj, ai, aj, du=None):
     return w.real, (lambda: w.imag), oi, oj
 
 
+def _normals(rows, dzt, d, touch):
+    r"""Unit normals :math:`\hat n = \Delta z/|\Delta z|` (complex ``(m,)``) of the touching rows ``touch`` ``(m,)``
+    with separations ``dzt`` and distances ``d`` ``(m,)``; coincident centres (``d = 0``) take
+    :math:`\hat n = 1`, or against a segment its face normal :math:`-i E/|E|`.
+    """
+    if d.all():
+        return dzt * (1.0 / d)                     # (complex * real is cheaper than complex / real)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = dzt / d
+    ng = rows.n_gather
+    bad = np.flatnonzero(d == 0)
+    fallback = np.ones(bad.shape[0], np.complex128)
+    isflat = touch[bad] >= ng
+    if isflat.any():
+        E = rows.fE[touch[bad][isflat] - ng]
+        fallback[isflat] = -1j * E / np.abs(E)
+    n[bad] = fallback
+    return n
+
+
+def _scatter(F, blk, single, f, n, li, lj, ai, aj, bI, bJ, tangential: bool) -> None:
+    r"""Scatter one block's contact forces ``f`` (``m`` contacts) into ``F`` ``(3, NB)`` with ``np.bincount``.
+
+    Force on side *i* :math:`F_c = (-f_n + i f_t)\,\hat n`, :math:`-F_c` on side *j*; torques
+    :math:`\mathrm{Im}(\bar a_i F_c)` and :math:`-\mathrm{Im}(\bar a_j F_c)` (disks: :math:`l_i f_t`,
+    :math:`l_j f_t`), plus the law's rolling torque. One block (``single``) writes ``F`` (zero
+    before); several add into the windows ``blk = (a, b, lo_i, n_i, lo_j, n_j)`` of body indices.
+    """
+    m = n.shape[0]
+    Fc = np.empty(m, np.complex128)                  # force on i: (-f_n + i f_t) n = -f_n n + f_t (i n)
+    np.negative(f.normal, out=Fc.real)
+    Fc.imag = f.tangential
+    Fc *= n
+    if ai is None and not tangential and f.torque is None:
+        Ti = Tj = None                                # frictionless disks: no torques at all
+    elif ai is None:
+        Ti = li * f.tangential
+        Tj = lj * f.tangential
+    else:
+        Ti = (ai.conj() * Fc).imag
+        Tj = -(aj.conj() * Fc).imag
+    if f.torque is not None and Ti is not None:
+        Ti = Ti + f.torque
+        Tj = Tj - f.torque
+    Fx, Fy = np.ascontiguousarray(Fc.real), np.ascontiguousarray(Fc.imag)
+    if single:                                        # F is zero: write it
+        NB = F.shape[1]
+        np.subtract(np.bincount(bI, Fx, NB), np.bincount(bJ, Fx, NB), out=F[0])
+        np.subtract(np.bincount(bI, Fy, NB), np.bincount(bJ, Fy, NB), out=F[1])
+        if Ti is not None:
+            np.add(np.bincount(bI, Ti, NB), np.bincount(bJ, Tj, NB), out=F[2])
+        return
+    _, _, lo_i, n_i, lo_j, n_j = blk                  # add into the windows
+    Fi, Fj = F[:, lo_i:lo_i + n_i], F[:, lo_j:lo_j + n_j]
+    Fi[0] += np.bincount(bI, Fx, n_i)
+    Fi[1] += np.bincount(bI, Fy, n_i)
+    Fj[0] -= np.bincount(bJ, Fx, n_j)
+    Fj[1] -= np.bincount(bJ, Fy, n_j)
+    if Ti is not None:
+        Fi[2] += np.bincount(bI, Ti, n_i)
+        Fj[2] += np.bincount(bJ, Tj, n_j)
+
+
 def _minimum_image_z(dz: np.ndarray, box, t: float = 0.0):
     r"""Replace complex separations ``dz`` (``(m,)``, ``x + iy``) by their minimum image, in place.
 
@@ -175,12 +242,12 @@ def _minimum_image_z(dz: np.ndarray, box, t: float = 0.0):
 class _Rows:
     """The candidate contact rows of the last neighbour search and their per-row constants.
 
-    Rows are site-site pairs, then sites against rough-wall spheres, then sites
-    against flat walls. Per row: ``I`` (site), ``Jz`` (partner point in ``zext``),
+    Rows are site-site pairs, then sites against the fused walls' spheres, then sites
+    against their segments. Per row: ``I`` (site), ``Jz`` (partner point in ``zext``),
     ``BI``/``BJ`` (bodies; walls are pseudo-bodies ``n_bodies + k``), ``rsum``,
-    ``ri``, ``rj`` (``inf`` for flat walls), ``meff``, ``mi``, ``mj``,
+    ``ri``, ``rj`` (``inf`` for segments), ``meff``, ``mi``, ``mj``,
     ``inv_rmin``, ``mat_i``, ``mat_j``, ``kind`` (group index), ``H`` (memory,
-    ``(k, n_rows)``) and, for flat rows, the segment ``fA + s fE`` with ``fEc`` = conj(fE)/|fE|^2.
+    ``(k, n_rows)``) and, for segment rows, the segment ``fA + s fE`` with ``fEc`` = conj(fE)/|fE|^2.
     """
 
 
@@ -241,7 +308,7 @@ class _RowBatch(LazyContacts):
         for g, (link, a, b) in enumerate(rows.groups):
             if link is not None:
                 sel = kind == g
-                out[sel] = link.elem[touch[sel] - a]
+                out[sel] = rows.group_elem[g][touch[sel] - a]
         return out
 
     def _f_body_i(self):
@@ -342,13 +409,14 @@ class NumpyEngine(Engine):
     def rows(self):
         """The candidate rows of the last neighbour search and their per-row constants (None before the first).
 
-        Per row: ``I`` (site), ``Jz`` (partner in ``zext``: a site, or a rough-wall sphere after the
+        Per row: ``I`` (site), ``Jz`` (partner in ``zext``: a site, or a wall's sphere after the
         sites), ``BI``/``BJ`` (bodies; fused walls are pseudo-bodies ``n_bodies + k``), ``rsum``,
-        ``ri``, ``rj`` (``inf`` for flat walls), ``meff``, ``mi``, ``mj``, ``inv_rmin``, ``mat_i``,
+        ``ri``, ``rj`` (``inf`` for segments), ``meff``, ``mi``, ``mj``, ``inv_rmin``, ``mat_i``,
         ``mat_j``, ``kind`` (group index), ``H`` (committed memory, ``(k, n_rows)``); ``groups``
-        ``[(link or None, start, stop)]`` in row order, ``blocks``
-        ``[(start, stop, lo_i, n_i, lo_j, n_j)]``, and for the flat rows (the last ones) the
-        segment ``fA + s fE``.
+        ``[(link or None, start, stop)]`` in row order (a wall of spheres and segments has two), with
+        ``group_pick`` (which of the link's candidates: None for all) and ``group_elem`` (their
+        elements), ``blocks`` ``[(start, stop, lo_i, n_i, lo_j, n_j)]``, and for the segment rows
+        (the last ones, from ``n_gather``) the segment ``fA + s fE``.
         """
         return self._rows
 
@@ -365,12 +433,15 @@ class NumpyEngine(Engine):
 
     @property
     def fast_links(self) -> list[WallLink]:
-        """The walls fused into the rows (rough-wall spheres, then flat walls) at the last neighbour search."""
+        """The walls fused into the rows at the last neighbour search: those whose primitives describe them
+        (:func:`~granular.walls.primitives_of`), the walls with spheres first; wall ``a`` is pseudo-body
+        ``n_bodies + a``."""
         return self._fast_links
 
     @property
     def generic_links(self) -> list[WallLink]:
-        """The walls evaluated through their own geometry, one batch each, at the last neighbour search."""
+        """The walls evaluated through their own geometry (no primitives describe them), one batch each, at the
+        last neighbour search."""
         return self._generic_links
 
     @property
@@ -531,21 +602,32 @@ class NumpyEngine(Engine):
                 self.rebuild(z, t)
 
     def rebuild(self, z, t) -> None:
-        """Neighbour search: the candidate rows (site-site, then sphere walls, then flat walls) and their constants.
+        """Neighbour search: the candidate rows (site-site, then walls' spheres, then their segments) and constants.
 
-        Everything that does not change between rebuilds is computed here once per
-        row: sum of radii, reduced mass, owning bodies, the smaller radius, the
-        wall's segment. Contact memory is carried over from the old rows by pair key.
+        ``z`` ``(n_sites,)`` complex site positions at time ``t``. Everything that does not change
+        between rebuilds is computed here once per row: sum of radii, reduced mass, owning bodies, the
+        smaller radius, the wall's segment. Contact memory is carried over from the old rows by pair
+        key. The pieces: the site-site pairs (:meth:`_build_pairs`), each wall's candidates
+        (:meth:`_wall_candidates`), the per-row constants (:meth:`_row_constants`), the walls' tables
+        and the row groups (:meth:`_wall_tables`) and the blocks (:meth:`_set_blocks`).
         """
-        from ..walls.flat import FlatWall
-        from ..walls.rough import SphereWall
-
         self._sync_links()
+        x, y = np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag)
+        self._build_pairs(x, y, t)
+        spheres, segments = self._wall_candidates(x, y, t)
+        rows = self._row_constants(spheres, segments)
+        self._wall_tables(rows, spheres, segments, t)
+        self._set_blocks(rows, rows.n_ss, self.sim.state.n_bodies + len(self._fast_links))
+        self._rows = rows
+        self._z0 = z.copy()
+        self._wall_t0 = t
+        self._point_views(rows.H)
+
+    def _build_pairs(self, x, y, t) -> None:
+        """Rebuild the site-site :class:`~granular.neighbors.NeighborList` from site centres ``x, y`` ``(n_sites,)``
+        at time ``t``, carrying the committed memory ``(k, n_pairs)`` over by pair key."""
         st = self.sim.state
         skin = self.sim.skin
-        ns, nb = st.n_sites, st.n_bodies
-        x, y = np.ascontiguousarray(z.real), np.ascontiguousarray(z.imag)
-        k = self.sim.law.history_size
         if self._nl is None:
             self._nl = NeighborList(skin)
         self._sync_history()
@@ -554,39 +636,74 @@ class NumpyEngine(Engine):
         self._nl.build(x, y, st.site_radius, st.site_body, st.fixed if self._any_fixed else None,
                        boundary=self.sim.boundary, t=t)
         self._pair_hist = remap_history(old_keys, old_hist, self._nl.keys)
-        r, sb, mat = st.site_radius, st.site_body, st.site_material
-        # ---- wall candidates
-        sphere, flat, generic = [], [], []
+
+    def _wall_candidates(self, x, y, t) -> tuple[list, list]:
+        """Each active wall's candidate pairs ``(site, element)`` ``(m,)`` and their memory ``(k, m)`` (by key);
+        returns the parts of the walls fused into the rows, ``(spheres, segments)``, and sets
+        :attr:`fast_links`, :attr:`generic_links` and :attr:`moving_walls`.
+
+        A wall is fused when its primitives describe it (:func:`~granular.walls.primitives_of`); the
+        others take the generic path (:meth:`_evaluate_generic`). The fused walls are the ones with
+        spheres first, then the others (each a pseudo-body ``n_bodies + a`` in that order). A part is
+        ``(a, link, prims, pick)``: the wall's sphere candidates (elements ``< n_spheres``) or its
+        segment candidates, ``pick`` their indices among the wall's candidates, or None for all of them.
+        """
+        from ..walls import primitives_of
+
+        r = self.sim.state.site_radius
+        k = self.sim.law.history_size
+        fast, generic = [], []
         for link in self._links:
             w = link.wall
             if not w.active:
                 link.site = link.elem = link.keys = np.zeros(0, np.int64)
                 link.hist = np.zeros((k, 0))
                 continue
-            s, e = w.candidates(x, y, r, skin, t)
+            s, e = w.candidates(x, y, r, self.sim.skin, t)
             keys = s * np.int64(w.n_elements) + e
             link.hist = remap_history(link.keys, link.hist, keys)
             link.site, link.elem, link.keys = s, e, keys
-            if type(w).geometry is SphereWall.geometry and isinstance(w, SphereWall):
-                sphere.append(link)
-            elif type(w).geometry is FlatWall.geometry and isinstance(w, FlatWall):
-                flat.append(link)
-            else:
+            prims = primitives_of(w)
+            if isinstance(prims, str):
                 generic.append(link)
-        fast = sphere + flat
-        self._fast_links, self._generic_links = fast, generic
+            else:
+                fast.append((link, prims))
+        fast = [f for f in fast if f[1].n_spheres] + [f for f in fast if not f[1].n_spheres]
+        self._fast_links, self._generic_links = [l for l, _ in fast], generic
         self._moving_walls = any(not l.wall.motion.is_static for l in self._links if l.wall.active)
-        # ---- rows
+        spheres, segments = [], []
+        for a, (link, prims) in enumerate(fast):
+            mixed = prims.n_spheres and prims.n_segments
+            is_sphere = link.elem < prims.n_spheres
+            if prims.n_spheres:
+                spheres.append((a, link, prims, np.flatnonzero(is_sphere) if mixed else None))
+            if prims.n_segments:
+                segments.append((a, link, prims, np.flatnonzero(~is_sphere) if mixed else None))
+        return spheres, segments
+
+    def _row_constants(self, spheres, segments) -> _Rows:
+        """The rows' partners and constants, each ``(n_rows,)``: site-site pairs, then the sphere parts' rows,
+        then the segment parts' rows (``I``, ``Jz``, ``BI``, ``BJ``, radii, masses, materials; see
+        :attr:`rows`); ``group_elem``: each group's elements (None for the site-site group)."""
+        st = self.sim.state
+        ns, nb = st.n_sites, st.n_bodies
+        r, sb, mat = st.site_radius, st.site_body, st.site_material
+        parts = spheres + segments
         i, j = self._nl.i, self._nl.j
-        nel = [l.wall.n_elements for l in sphere]
-        el_off = np.concatenate([[0], np.cumsum(nel)]).astype(np.int64) if sphere else np.zeros(1, np.int64)
-        I = [i] + [l.site for l in fast]
-        Jz = [j] + [ns + el_off[a] + l.elem for a, l in enumerate(sphere)]
-        BJ = [sb[j]] + [np.full(l.site.shape[0], nb + a, np.int64) for a, l in enumerate(fast)]
-        RJ = [r[j]] + [l.wall.radii[l.elem] for l in sphere] + [np.zeros(l.site.shape[0]) for l in flat]
-        RJphys = RJ[:1 + len(sphere)] + [np.full(l.site.shape[0], np.inf) for l in flat]
-        MATJ = [mat[j]] + [np.full(l.site.shape[0], l.wall.material, np.int64) for l in fast]
+        nel = [p.n_spheres for _, _, p, _ in spheres]
+        el_off = np.concatenate([[0], np.cumsum(nel)]).astype(np.int64) if spheres else np.zeros(1, np.int64)
+        site = [l.site if pick is None else l.site[pick] for _, l, _, pick in parts]
+        elem = [l.elem if pick is None else l.elem[pick] for _, l, _, pick in parts]
+        ns_ = len(spheres)
+        I = [i] + site
+        Jz = [j] + [ns + el_off[q] + elem[q] for q in range(ns_)]
+        BJ = [sb[j]] + [np.full(s.shape[0], nb + a, np.int64) for s, (a, _, _, _) in zip(site, parts)]
+        RJ = [r[j]] + [spheres[q][2].radii[elem[q]] for q in range(ns_)] + [np.zeros(s.shape[0]) for s in site[ns_:]]
+        RJphys = RJ[:1 + ns_] + [np.full(s.shape[0], np.inf) for s in site[ns_:]]
+        MATJ = [mat[j]] + [np.full(s.shape[0], l.wall.material, np.int64) for s, (_, l, _, _) in zip(site, parts)]
         rows = _Rows()
+        rows.el_off = el_off
+        rows.group_elem = [None] + elem
         rows.n_ss = n_ss = i.shape[0]
         rows.I = np.concatenate(I).astype(np.int64)
         rows.Jz = np.concatenate(Jz).astype(np.int64)
@@ -605,37 +722,46 @@ class NumpyEngine(Engine):
         with np.errstate(invalid="ignore"):
             rows.meff = np.where(np.isinf(mj), mi, mi * mj / (mi + mj))
         rows.mat_i, rows.mat_j = mat[rows.I], np.concatenate(MATJ).astype(np.int64)
+        return rows
+
+    def _wall_tables(self, rows, spheres, segments, t) -> None:
+        """The walls' parts of ``rows`` at time ``t``: the sphere table ``zext`` ``(n_sites + n_spheres,)``, the row
+        groups, the segment rows' segments ``fA, fE, fEc`` ``(n_segment_rows,)``, the velocity buffers ``u, om``
+        ``(n_bodies + n_fast,)``, each row's group ``kind`` and the committed memory ``H`` ``(k, n_rows)``."""
+        st = self.sim.state
+        ns, nb = st.n_sites, st.n_bodies
+        parts = spheres + segments
+        nfast = len(self._fast_links)
+        n_ss, el_off = rows.n_ss, rows.el_off
         # element table of the sphere walls (world positions, refreshed per step if they move)
-        n_el = int(el_off[-1])
-        rows.zext = np.empty(ns + n_el, np.complex128)
-        for a, l in enumerate(sphere):
-            ex, ey = l.wall.motion.to_world(l.wall.centers[:, 0], l.wall.centers[:, 1], t)
-            rows.zext[ns + el_off[a]: ns + el_off[a + 1]] = ex + 1j * ey
-        rows.el_off = el_off
-        # groups: (link or None, start, stop) in row order; flat rows come last
-        starts = np.concatenate([[0], np.cumsum([n_ss] + [l.site.shape[0] for l in fast])]).astype(np.int64)
+        rows.zext = np.empty(ns + int(el_off[-1]), np.complex128)
+        rows.spheres = [(q, l, p) for q, (_, l, p, _) in enumerate(spheres)]
+        for q, l, p in rows.spheres:
+            ex, ey = l.wall.motion.to_world(p.centers[:, 0], p.centers[:, 1], t)
+            rows.zext[ns + el_off[q]: ns + el_off[q + 1]] = ex + 1j * ey
+        # groups: (link or None, start, stop) in row order, and which of the link's candidates (None: all)
+        sizes = [e.shape[0] for e in rows.group_elem[1:]]
+        starts = np.concatenate([[0], np.cumsum([n_ss] + sizes)]).astype(np.int64)
         rows.groups = [(None, int(starts[0]), int(starts[1]))] + [
-            (l, int(starts[a + 1]), int(starts[a + 2])) for a, l in enumerate(fast)]
-        nflat0 = int(starts[1 + len(sphere)])
+            (l, int(starts[q + 1]), int(starts[q + 2])) for q, (_, l, _, _) in enumerate(parts)]
+        rows.group_pick = [None] + [pick for _, _, _, pick in parts]
+        nflat0 = int(starts[1 + len(spheres)])
         rows.n_gather = nflat0
-        rows.flat = [(l, int(starts[1 + len(sphere) + a]) - nflat0, int(starts[2 + len(sphere) + a]) - nflat0)
-                     for a, l in enumerate(flat)]
+        rows.flat = [(l, p, int(starts[1 + len(spheres) + q]) - nflat0, int(starts[2 + len(spheres) + q]) - nflat0,
+                      rows.group_elem[1 + len(spheres) + q] - p.n_spheres) for q, (_, l, p, _) in enumerate(segments)]
         nf = rows.I.shape[0] - nflat0
         rows.fA = np.empty(nf, np.complex128)
         rows.fE = np.empty(nf, np.complex128)
         rows.fEc = np.empty(nf, np.complex128)
-        rows.u = np.zeros(nb + len(fast), np.complex128)   # per-step buffers of the body (+ wall) velocities
-        rows.om = np.zeros(nb + len(fast))
+        rows.u = np.zeros(nb + nfast, np.complex128)   # per-step buffers of the body (+ wall) velocities
+        rows.om = np.zeros(nb + nfast)
         self._set_flat_segments(rows, t)
         rows.kind = np.concatenate([np.full(b - a, g, np.int64) for g, (_, a, b) in enumerate(rows.groups)]) \
             if rows.I.shape[0] else np.zeros(0, np.int64)
-        rows.H = np.concatenate([self._pair_hist] + [l.hist for l in fast], axis=1) if k else \
+        k = self.sim.law.history_size
+        rows.H = np.concatenate([self._pair_hist] + [l.hist if pick is None else l.hist[:, pick]
+                                                     for _, l, _, pick in parts], axis=1) if k else \
             np.zeros((0, rows.I.shape[0]))
-        self._set_blocks(rows, n_ss, nb + len(fast))
-        self._rows = rows
-        self._z0 = z.copy()
-        self._wall_t0 = t
-        self._point_views(rows.H)
 
     def _set_blocks(self, rows, n_ss: int, NB: int) -> None:
         """Cut the rows into blocks of at most :attr:`block_rows` site-site rows (wall rows: one block).
@@ -665,13 +791,23 @@ class NumpyEngine(Engine):
         rows.blocks, rows.BIl, rows.BJl = blocks, BIl, BJl
 
     def _set_flat_segments(self, rows, t) -> None:
-        for l, a, b in rows.flat:
-            w = l.wall
-            sx, sy = w.motion.to_world(np.array([w.start[0]]), np.array([w.start[1]]), t)
-            ex, ey = w.motion.direction(w.end[0] - w.start[0], w.end[1] - w.start[1], t)
-            rows.fA[a:b] = complex(sx[0], sy[0])
-            rows.fE[a:b] = complex(ex, ey)
-            rows.fEc[a:b] = complex(ex, -ey) / (ex * ex + ey * ey)    # conj(E) / |E|^2
+        """Each segment row's segment at time ``t``: start ``fA``, vector ``fE`` and ``fEc`` = conj(fE)/|fE|^2, complex
+        ``(n_segment_rows,)``, from its wall's primitives (world frame: the wall's motion)."""
+        for l, p, a, b, seg in rows.flat:
+            m = l.wall.motion
+            if p.n_segments == 1:                       # (a FlatWall: one segment, scalars)
+                sx, sy = m.to_world(p.starts[:1, 0], p.starts[:1, 1], t)
+                ex, ey = m.direction(p.directions[0, 0], p.directions[0, 1], t)
+                rows.fA[a:b] = complex(sx[0], sy[0])
+                rows.fE[a:b] = complex(ex, ey)
+                rows.fEc[a:b] = complex(ex, -ey) / (ex * ex + ey * ey)    # conj(E) / |E|^2
+                continue
+            sx, sy = m.to_world(p.starts[:, 0], p.starts[:, 1], t)
+            ex, ey = m.direction(p.directions[:, 0], p.directions[:, 1], t)
+            A = np.array([complex(sx[s], sy[s]) for s in range(p.n_segments)])     # (the wall's few segments)
+            E = np.array([complex(ex[s], ey[s]) for s in range(p.n_segments)])
+            Ec = np.array([complex(ex[s], -ey[s]) / (ex[s] * ex[s] + ey[s] * ey[s]) for s in range(p.n_segments)])
+            rows.fA[a:b], rows.fE[a:b], rows.fEc[a:b] = A[seg], E[seg], Ec[seg]
 
     @property
     def block_rows(self) -> int:
@@ -727,13 +863,20 @@ class NumpyEngine(Engine):
                 self._point_views(self._rows.H)
 
     def _point_views(self, H) -> None:
-        """Let ``_pair_hist`` and each wall's ``hist`` view their rows of the committed memory ``H``."""
+        """Let ``_pair_hist`` and each wall's ``hist`` view their rows of the committed memory ``H`` ``(k, n_rows)``
+        (a wall of spheres and segments, whose rows lie in two groups: a copy in its candidates' order)."""
         rows = self._rows
-        for link, a, b in rows.groups:
+        split = set()
+        for (link, a, b), pick in zip(rows.groups, rows.group_pick):
             if link is None:
                 self._pair_hist = H[:, a:b]
-            else:
+            elif pick is None:
                 link.hist = H[:, a:b]
+            else:
+                if id(link) not in split:         # (its first group: a new array, filled by both groups)
+                    split.add(id(link))
+                    link.hist = np.zeros((H.shape[0], link.site.shape[0]))
+                link._hist[:, pick] = H[:, a:b]
 
     def _body_velocities(self, v, t, u, om):
         """Fill ``u`` (complex ``vx + i vy``) and ``om`` for the bodies, then the walls after them.
@@ -769,57 +912,77 @@ class NumpyEngine(Engine):
     def evaluate(self, q, v, t, z) -> np.ndarray:
         """All contact forces at ``(q, v, t)``: returns ``(3, n_bodies + n_fast_walls)`` (fx, fy, torque).
 
-        One batch holds every candidate row: site-site pairs, sites against the
-        spheres of rough walls, and sites against flat walls (whose partner point is
-        the closest point of the segment). The rows that overlap become one
-        :class:`~granular.contacts.Contacts` batch and one call of the law; the
-        forces on both sides are scattered with ``np.bincount``. Walls are
-        pseudo-bodies ``n_bodies + k`` of infinite mass, so the forces on them (and
-        the power they deliver when they move) come out of the same scatter.
+        ``q, v`` ``(3, n_bodies)``, ``z`` ``(n_sites,)`` the complex site positions. One batch holds every
+        candidate row: site-site pairs, sites against the fused walls' spheres, and sites against their
+        segments (whose partner point is the closest point of the segment). The rows that overlap become
+        one :class:`~granular.contacts.Contacts` batch and one call of the law per block
+        (:meth:`_evaluate_rows`); the forces on both sides are scattered with ``np.bincount``. Walls are
+        pseudo-bodies ``n_bodies + k`` of infinite mass, so the forces on them (and the power they
+        deliver when they move) come out of the same scatter. The other walls follow, one batch
+        each (:meth:`_evaluate_generic`). The record of the evaluation waits for :meth:`commit`.
         """
         self.maybe_rebuild(z, t)
         self._t_eval = t                             # (a sheared box's image offset depends on it)
-        st = self.sim.state
         rows = self._rows
-        law = self.sim.law
-        dt = self.sim.dt
-        nb = st.n_bodies
-        nw = len(self._fast_links)
-        NB = nb + nw
-        moving = self._moving_walls
-        if moving:
-            self._set_flat_segments(rows, t)
-            for a, l in enumerate(self._fast_links[:len(rows.el_off) - 1]):
-                w = l.wall
-                if not w.motion.is_static:
-                    ex, ey = w.motion.to_world(w.centers[:, 0], w.centers[:, 1], t)
-                    rows.zext[st.n_sites + rows.el_off[a]: st.n_sites + rows.el_off[a + 1]] = ex + 1j * ey
-        if rows.zext.shape[0] > st.n_sites:          # rough-wall spheres follow the sites in zext
-            zext = rows.zext
-            zext[:st.n_sites] = z
-        else:
-            zext = z
-        # ---- the candidate rows, block by block (one block unless there are many rows: see block_rows)
-        k = law.history_size
+        zext = self._place_walls(rows, z, t)
         R = rows.I.shape[0]
-        new_H = np.zeros((k, R))
+        new_H = np.zeros((self.sim.law.history_size, R))
+        NB = self.sim.state.n_bodies + len(self._fast_links)
         F = np.zeros((3, NB))
         out = {"blocks": [], "generic": [], "t": t, "NB": NB, "new_H": new_H}
         if R:
-            u, om = rows.u, rows.om                   # body velocities; walls (zero unless moving) after them
-            motion = self._body_velocities(v, t, u, om)
-            zc = None                                 # body centres, when branch vectors are needed
-            if not (self._disks_only and not moving):
-                zc = np.empty(NB, np.complex128)
-                zc.real[:nb] = q[0]
-                zc.imag[:nb] = q[1]
-                zc[nb:] = 0.0 if motion is None else motion[0]   # wall centres (static: any point)
-            single = len(rows.blocks) == 1
-            for blk in rows.blocks:
-                rec = self._evaluate_block(blk, single, z, zext, u, om, zc, F, new_H, dt)
-                if rec is not None:
-                    out["blocks"].append(rec)
-        # ---- walls of other kinds: their own geometry, one batch each
+            self._evaluate_rows(q, v, t, z, zext, F, new_H, out["blocks"])
+        if self._generic_links:
+            self._evaluate_generic(q, v, t, z, F, out["generic"])
+        out["F"] = F
+        self._pending = self._last_eval = out
+        return F
+
+    def _place_walls(self, rows, z, t) -> np.ndarray:
+        """Move the fused walls' segments and spheres to time ``t`` (when they move); return the partner table
+        ``zext``: the sites ``z`` ``(n_sites,)``, then the rough walls' spheres (``z`` itself without any)."""
+        st = self.sim.state
+        if self._moving_walls:
+            self._set_flat_segments(rows, t)
+            for q, l, p in rows.spheres:
+                m = l.wall.motion
+                if not m.is_static:
+                    ex, ey = m.to_world(p.centers[:, 0], p.centers[:, 1], t)
+                    rows.zext[st.n_sites + rows.el_off[q]: st.n_sites + rows.el_off[q + 1]] = ex + 1j * ey
+        if rows.zext.shape[0] > st.n_sites:          # the walls' spheres follow the sites in zext
+            zext = rows.zext
+            zext[:st.n_sites] = z
+            return zext
+        return z
+
+    def _evaluate_rows(self, q, v, t, z, zext, F, new_H, records) -> None:
+        """The candidate rows, block by block (one block unless there are many rows: see :attr:`block_rows`):
+        forces into ``F`` ``(3, NB)``, new memory into ``new_H`` ``(k, n_rows)``, each block's record into
+        ``records``. Body velocities go into the buffers ``rows.u``, ``rows.om`` ``(NB,)`` (walls after the
+        bodies, zero unless they move); body centres ``zc`` ``(NB,)`` only when branch vectors are needed."""
+        rows = self._rows
+        nb = self.sim.state.n_bodies
+        u, om = rows.u, rows.om
+        motion = self._body_velocities(v, t, u, om)
+        zc = None
+        if not (self._disks_only and not self._moving_walls):
+            zc = np.empty(F.shape[1], np.complex128)
+            zc.real[:nb] = q[0]
+            zc.imag[:nb] = q[1]
+            zc[nb:] = 0.0 if motion is None else motion[0]   # wall centres (static: any point)
+        single = len(rows.blocks) == 1
+        dt = self.sim.dt
+        for blk in rows.blocks:
+            rec = self._evaluate_block(blk, single, z, zext, u, om, zc, F, new_H, dt)
+            if rec is not None:
+                records.append(rec)
+
+    def _evaluate_generic(self, q, v, t, z, F, records) -> None:
+        """Walls of other kinds, through their own geometry (:meth:`Wall.geometry <granular.walls.Wall.geometry>`),
+        one batch and one law call each: forces on the bodies into ``F[:, :n_bodies]``, the memory into each
+        link's ``pending`` ``(k, m)``, ``(name, Contacts, ContactForces)`` into ``records``."""
+        st = self.sim.state
+        law, dt, nb = self.sim.law, self.sim.dt, st.n_bodies
         x = y = None
         for link in self._generic_links:
             w = link.wall
@@ -854,12 +1017,9 @@ class NumpyEngine(Engine):
             F[0, :nb] += np.bincount(b, Fx, nb)
             F[1, :nb] += np.bincount(b, Fy, nb)
             F[2, :nb] += np.bincount(b, Ti, nb)
-            out["generic"].append((w.name, c, f))
+            records.append((w.name, c, f))
             self._record_overlap(float(np.max(
                 g.overlap / np.minimum(c.radius_i, g.radius_j))))
-        out["F"] = F
-        self._pending = self._last_eval = out
-        return F
 
     def _evaluate_block(self, blk, single, z, zext, u, om, zc, F, new_H, dt):
         """Forces of the candidate rows ``[a, b)`` of one block, scattered into ``F``; its record or None.
@@ -868,80 +1028,39 @@ class NumpyEngine(Engine):
         ``[lo, lo + n)`` their two sides touch (``rows.BIl``/``rows.BJl`` hold the row's body
         relative to its block's window). Gathers and scatters then work on a window of the body
         arrays; with blocks of ``block_rows`` rows every temporary of the block stays in the
-        processor's cache, which is what keeps the cost per contact flat as N grows.
+        processor's cache, which is what keeps the cost per contact flat as N grows. The pieces: the
+        partners (:meth:`_partners`), the periodic images (:meth:`_images`), the normals
+        (:func:`_normals`), the branch vectors (:meth:`_branches`), one law call, the scatter
+        (:func:`_scatter`) and the overlap watch (:meth:`_watch`).
         """
         a, b, lo_i, n_i, lo_j, n_j = blk
         rows = self._rows
         law = self.sim.law
-        ng = rows.n_gather
         whole = a == 0 and b == rows.I.shape[0]
-        I = rows.I if whole else rows.I[a:b]
-        zI = z[I]
-        if b <= ng:
-            zJ = zext.take(rows.Jz if whole else rows.Jz[a:b], mode="clip")
-        else:
-            zJ = np.empty_like(zI)
-            g = max(ng - a, 0)                        # rows of this block that gather their partner
-            if g:
-                np.take(zext, rows.Jz[a:ng], out=zJ[:g], mode="clip")   # mode="raise" would buffer the output
-            f0 = max(a, ng) - ng
-            f1 = b - ng
-            p = zI[g:]
-            A, E = rows.fA[f0:f1], rows.fE[f0:f1]
-            rel = p - A
-            rel *= rows.fEc[f0:f1]
-            sp = rel.real                                 # projection Re((p - A) conj(E)) / |E|^2 on the segment,
-            np.maximum(sp, 0.0, out=sp)                   # clipped to [0, 1]
-            np.minimum(sp, 1.0, out=sp)
-            np.multiply(sp, E, out=zJ[g:])
-            zJ[g:] += A
+        zI, zJ = self._partners(a, b, whole, z, zext)
         dz = zJ - zI
         shift = du = None                              # periodic: the image shift of the site-site rows
-        box = self.sim.boundary
-        if box is not None and a < rows.n_ss:
-            e = min(b, rows.n_ss) - a
-            raw = dz[:e].copy()
-            ky = _minimum_image_z(dz[:e], box, self._t_eval)   # (wall rows are not periodic)
-            if zc is not None:
-                shift = np.zeros_like(dz)
-                np.subtract(dz[:e], raw, out=shift[:e])
-            if ky is not None:                         # a sheared box: j's image moves -k_y gamma Ly faster
-                du = np.zeros(dz.shape[0])
-                np.multiply(ky, box.velocity_jump, out=du[:e])
+        if self.sim.boundary is not None and a < rows.n_ss:
+            shift, du = self._images(dz, a, b, zc is not None)
         dist = np.abs(dz)                              # |z_j - z_i| (one pass; faster than re^2 + im^2 on views)
         loc = (dist < (rows.rsum if whole else rows.rsum[a:b])).nonzero()[0]
         m = loc.shape[0]
         if not m:
             return None
         touch = loc + a if a else loc
-        dzt = dz[loc]
         d = dist[loc]
-        if d.all():
-            n = dzt * (1.0 / d)                          # (complex * real is cheaper than complex / real)
-        else:                                         # coincident centres: pick a normal
-            with np.errstate(invalid="ignore", divide="ignore"):
-                n = dzt / d
-            bad = np.flatnonzero(d == 0)
-            fallback = np.ones(bad.shape[0], np.complex128)
-            isflat = touch[bad] >= ng
-            if isflat.any():
-                E = rows.fE[touch[bad][isflat] - ng]
-                fallback[isflat] = -1j * E / np.abs(E)
-            n[bad] = fallback
+        dzt = dz[loc]
+        n = dzt * (1.0 / d) if d.all() else _normals(rows, dzt, d, touch)   # (complex * real: cheaper than / real)
         overlap = rows.rsum[touch] - d
         bI, bJ = rows.BIl[touch], rows.BJl[touch]     # bodies, relative to the block's windows
         li = rows.ri[touch] - 0.5 * overlap           # centre of i to the contact point
         ui, omi = (u, om) if single else (u[lo_i:lo_i + n_i], om[lo_i:lo_i + n_i])
         uj, omj = (u, om) if single else (u[lo_j:lo_j + n_j], om[lo_j:lo_j + n_j])
         if zc is None:
-            lj = d - li                                   # l_i + l_j = d
             ai = aj = None
+            lj = d - li                                   # l_i + l_j = d
         else:
-            pc = zI[loc] + li * n                         # contact point
-            ai = pc - (zc if single else zc[lo_i:lo_i + n_i])[bI]
-            aj = pc - (zc if single else zc[lo_j:lo_j + n_j])[bJ]
-            if shift is not None:                     # to the image of body j next to site i
-                aj -= shift[loc]
+            ai, aj = self._branches(blk, single, zI, zc, loc, li, n, bI, bJ, shift)
             lj = None
         if du is not None:
             du = du[loc]
@@ -953,73 +1072,112 @@ class NumpyEngine(Engine):
         f = law.evaluate(c, dt)
         for r in range(new_H.shape[0]):                   # row by row: 1-D scatters are faster than 2-D
             new_H[r][touch] = f.history[r]
-        Fc = np.empty(m, np.complex128)                  # force on i: (-f_n + i f_t) n = -f_n n + f_t (i n)
-        np.negative(f.normal, out=Fc.real)
-        Fc.imag = f.tangential
-        Fc *= n
-        if ai is None and not law.has_tangential and f.torque is None:
-            Ti = Tj = None                                # frictionless disks: no torques at all
-        elif ai is None:
-            Ti = li * f.tangential
-            Tj = lj * f.tangential
-        else:
-            Ti = (ai.conj() * Fc).imag
-            Tj = -(aj.conj() * Fc).imag
-        if f.torque is not None and Ti is not None:
-            Ti = Ti + f.torque
-            Tj = Tj - f.torque
-        Fx, Fy = np.ascontiguousarray(Fc.real), np.ascontiguousarray(Fc.imag)
-        if single:                                        # F is zero: write it
-            NB = F.shape[1]
-            np.subtract(np.bincount(bI, Fx, NB), np.bincount(bJ, Fx, NB), out=F[0])
-            np.subtract(np.bincount(bI, Fy, NB), np.bincount(bJ, Fy, NB), out=F[1])
-            if Ti is not None:
-                np.add(np.bincount(bI, Ti, NB), np.bincount(bJ, Tj, NB), out=F[2])
-        else:                                             # add into the windows
-            Fi, Fj = F[:, lo_i:lo_i + n_i], F[:, lo_j:lo_j + n_j]
-            Fi[0] += np.bincount(bI, Fx, n_i)
-            Fi[1] += np.bincount(bI, Fy, n_i)
-            Fj[0] -= np.bincount(bJ, Fx, n_j)
-            Fj[1] -= np.bincount(bJ, Fy, n_j)
-            if Ti is not None:
-                Fi[2] += np.bincount(bI, Ti, n_i)
-                Fj[2] += np.bincount(bJ, Tj, n_j)
-        # largest overlap / smaller radius: a one-pass upper bound, the exact value only when it matters
+        _scatter(F, blk, single, f, n, li, lj, ai, aj, bI, bJ, law.has_tangential)
+        self._watch(overlap, touch)
+        return {"touch": touch, "contacts": c, "forces": f,
+                "geom": (bI, bJ, n, li, lj if ai is None else None, ai, aj, lo_i, n_i, lo_j, n_j, du)}
+
+    def _partners(self, a, b, whole, z, zext):
+        """Both partners of the rows ``[a, b)``, complex ``(b - a,)`` each: the sites ``zI`` and ``zJ``, gathered
+        from ``zext`` (a site or a sphere) or, for a segment's row, the closest point of its segment
+        :math:`A + s E`, :math:`s = \\mathrm{clip}(\\mathrm{Re}((z_I - A)\\bar E)/|E|^2, 0, 1)`."""
+        rows = self._rows
+        ng = rows.n_gather
+        I = rows.I if whole else rows.I[a:b]
+        zI = z[I]
+        if b <= ng:
+            return zI, zext.take(rows.Jz if whole else rows.Jz[a:b], mode="clip")
+        zJ = np.empty_like(zI)
+        g = max(ng - a, 0)                        # rows of this block that gather their partner
+        if g:
+            np.take(zext, rows.Jz[a:ng], out=zJ[:g], mode="clip")   # mode="raise" would buffer the output
+        f0 = max(a, ng) - ng
+        f1 = b - ng
+        p = zI[g:]
+        A, E = rows.fA[f0:f1], rows.fE[f0:f1]
+        rel = p - A
+        rel *= rows.fEc[f0:f1]
+        sp = rel.real                                 # projection Re((p - A) conj(E)) / |E|^2 on the segment,
+        np.maximum(sp, 0.0, out=sp)                   # clipped to [0, 1]
+        np.minimum(sp, 1.0, out=sp)
+        np.multiply(sp, E, out=zJ[g:])
+        zJ[g:] += A
+        return zI, zJ
+
+    def _images(self, dz, a, b, branches: bool):
+        """In a periodic box, replace the site-site separations of ``dz`` ``(b - a,)`` (rows ``a`` from the first
+        site-site rows on) by their minimum image, in place; return ``(shift, du)``: the image shift ``(b - a,)``
+        (when ``branches`` are needed) and what a sheared box adds to :math:`u_i - u_j` ``(b - a,)``, each None
+        when not needed."""
+        shift = du = None
+        box = self.sim.boundary
+        e = min(b, self._rows.n_ss) - a
+        raw = dz[:e].copy()
+        ky = _minimum_image_z(dz[:e], box, self._t_eval)   # (wall rows are not periodic)
+        if branches:
+            shift = np.zeros_like(dz)
+            np.subtract(dz[:e], raw, out=shift[:e])
+        if ky is not None:                         # a sheared box: j's image moves -k_y gamma Ly faster
+            du = np.zeros(dz.shape[0])
+            np.multiply(ky, box.velocity_jump, out=du[:e])
+        return shift, du
+
+    def _branches(self, blk, single, zI, zc, loc, li, n, bI, bJ, shift):
+        """Branch vectors of the touching rows ``loc`` of the block, ``(ai, aj)``: the contact point
+        :math:`z_I + l_i\\hat n` minus each side's centre ``zc`` ``(NB,)`` (complex ``(m,)``, side *j* to the image
+        next to site *i*; disks without moving walls need none: :math:`l_j = d - l_i`)."""
+        a, b, lo_i, n_i, lo_j, n_j = blk
+        pc = zI[loc] + li * n                         # contact point
+        ai = pc - (zc if single else zc[lo_i:lo_i + n_i])[bI]
+        aj = pc - (zc if single else zc[lo_j:lo_j + n_j])[bJ]
+        if shift is not None:                     # to the image of body j next to site i
+            aj -= shift[loc]
+        return ai, aj
+
+    def _watch(self, overlap, touch) -> None:
+        """Record the largest overlap / smaller radius of the touching rows ``touch`` ``(m,)``: a one-pass upper
+        bound, the exact value only when it matters (watched steps, or a bound above ``max_overlap``)."""
+        rows = self._rows
         bound = float(overlap.max()) * rows.inv_rmin_max
         if self.watch_overlap or bound > self.sim.max_overlap:
             if not rows.uniform_rmin:
                 bound = float(np.max(overlap * rows.inv_rmin[touch]))
             self._record_overlap(bound)
-        return {"touch": touch, "contacts": c, "forces": f,
-                "geom": (bI, bJ, n, li, lj if ai is None else None, ai, aj, lo_i, n_i, lo_j, n_j, du)}
 
 
     def _sets(self, out) -> list[tuple[str, Contacts, ContactForces]]:
-        """Split one evaluation's batches into per-kind sets (``"site"`` or a wall's name)."""
+        """Split one evaluation's batches into per-kind sets (``"site"`` or a wall's name), in row order (a wall of
+        spheres and segments, whose rows lie in two groups: one set, in the order of its candidates)."""
         rows = self._rows
+        slot = {id(l): a + 1 for a, l in enumerate(self._fast_links)}      # set 0: the sites, then each fused wall
         parts: dict[int, list] = {}
         for rec in out["blocks"]:
             c, f = rec["contacts"], rec["forces"]
             kind = rows.kind[rec["touch"]]
-            for g in range(len(rows.groups)):
+            for g, ((link, a, _), pick) in enumerate(zip(rows.groups, rows.group_pick)):
                 sel = np.flatnonzero(kind == g)
                 if sel.size:
-                    parts.setdefault(g, []).append((c.subset(sel), ContactForces(
+                    pos = None if pick is None else pick[rec["touch"][sel] - a]   # (its place among the candidates)
+                    parts.setdefault(0 if link is None else slot[id(link)], []).append((c.subset(sel), ContactForces(
                         f.normal[sel], f.tangential[sel], None if f.torque is None else f.torque[sel],
-                        f.history[:, sel])))
+                        f.history[:, sel]), pos))
         sets = []
-        for g in sorted(parts):
-            link = rows.groups[g][0]
-            cs, fs = zip(*parts[g])
+        for key in sorted(parts):
+            cs, fs, pos = zip(*parts[key])
             if len(cs) == 1:
                 c, f = cs[0], fs[0]
-            else:                                   # several blocks: one set, in row order
+            else:                                   # several blocks or groups: one set, in row order
                 c = Contacts(**{fl.name: np.concatenate([getattr(x, fl.name) for x in cs], axis=-1)
                                 for fl in fields(Contacts)})
                 f = ContactForces(np.concatenate([x.normal for x in fs]), np.concatenate([x.tangential for x in fs]),
                                   None if fs[0].torque is None else np.concatenate([x.torque for x in fs]),
                                   np.concatenate([x.history for x in fs], axis=1))
-            sets.append(("site" if link is None else link.wall.name, c, f))
+                if pos[0] is not None:              # (a split wall: in its candidates' order)
+                    o = np.argsort(np.concatenate(pos), kind="stable")
+                    c = c.subset(o)
+                    f = ContactForces(f.normal[o], f.tangential[o], None if f.torque is None else f.torque[o],
+                                      f.history[:, o])
+            sets.append(("site" if key == 0 else self._fast_links[key - 1].wall.name, c, f))
         return sets + out["generic"]
 
     def _elastic_parts(self, out) -> tuple[float, float]:
