@@ -210,12 +210,14 @@ def test_bad_thread_counts_from_the_environment_and_later_assignment(monkeypatch
 
 def test_one_thread_never_loads_the_parallel_kernels():
     """threads=1 (the default) runs the serial kernels only: granular.engine.parallel is not even imported, so
-    existing users compile nothing new; threads=2 imports it."""
+    existing users compile nothing new; threads=2 imports it (the contention guard off: with it, a run starts
+    on one thread until it has looked at the machine's free cores, longer than these 3 steps)."""
     code = ("import sys\nfrom granular import Simulation, Disk, FlatWall, LinearSpringDashpot\n"
             "def run(th):\n"
             "    s = Simulation(law=LinearSpringDashpot(stiffness=1e4), walls=[FlatWall((-3, 0), (3, 0))], "
             "engine='compiled', threads=th)\n"
             "    s.add_grains(Disk(1.0), [[0.0, 0.6], [1.0, 0.6]])\n"
+            "    s.adapt_threads = False\n"
             "    s.run(steps=3)\n"
             "run(1)\nprint('parallel' in sys.modules['granular.engine'].__dict__, "
             "'granular.engine.parallel' in sys.modules)\n"
@@ -234,7 +236,7 @@ def test_three_threads_in_a_pool_of_three_equal_one_thread():
     threads=3 gives the serial run's bits: a count with uneven chunks of sites and bodies."""
     code = ("import sys, numpy as np\nfrom granular.testing.engines import engine_scenes\n"
             "f = dict(engine_scenes(1))['free-clusters']\nout = []\n"
-            "for th in (1, 3):\n    s = f('compiled'); s.threads = th; s.run(steps=120)\n"
+            "for th in (1, 3):\n    s = f('compiled'); s.threads = th; s.adapt_threads = False; s.run(steps=120)\n"
             "    out.append((s.state.q.copy(), s.state.v.copy(), s.engine_report()['threads']))\n"
             "print(np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1]), out[1][2])\n")
     env = {k: v for k, v in os.environ.items() if k != "GRANULAR_THREADS"}

@@ -982,7 +982,8 @@ class CompiledEngine(Engine):
             self._import(sim)
 
     def _threads_now(self, sim) -> int:
-        """The threads of the next chunk: :attr:`threads_wanted`, or 1 while the guard backs off (``sim.adapt_threads``)."""
+        """The threads of the next chunk: :attr:`threads_wanted`, or 1 while the contention guard keeps the run on one
+        (before its first look at the machine's free cores, and while other work holds them; ``sim.adapt_threads``)."""
         if not getattr(sim, "adapt_threads", True):
             return self.threads_wanted
         return self.guard.threads(self.threads_wanted)
@@ -1065,6 +1066,8 @@ class CompiledEngine(Engine):
                                          self.rad, self.E, self.er, self.fA, self.fE, self.box)
             extra = (threads, self.seams)
         compiled_before = len(drive.overloads)
+        look = self.threads_wanted > 1 and getattr(sim, "adapt_threads", True)
+        idle0 = self.guard.idle() if look else None
         c_call = time.process_time()
         t_call = time.perf_counter()
         with _numba_threads(threads):
@@ -1079,7 +1082,9 @@ class CompiledEngine(Engine):
                 led is not None, integ, prev, runaway, float(sim.max_overlap), acc, counters, *extra, self.box,
                 *(self._shear_args() if threads == 1 else ()))
         wall, cpu = time.perf_counter() - t_call, time.process_time() - c_call
-        self._book_call(sim, threads, wall, cpu, int(out[1]), compiled=len(drive.overloads) > compiled_before)
+        idle = None if idle0 is None else self.guard.idle() - idle0
+        self._book_call(sim, threads, wall, cpu, int(out[1]), compiled=len(drive.overloads) > compiled_before,
+                        idle=idle)
         self.lists = list(out[3:6])
         if threads > 1:
             self.seams = out[6]
@@ -1087,18 +1092,28 @@ class CompiledEngine(Engine):
             self.seams = None
         return int(out[0]), int(out[1]), float(out[2])
 
-    def _book_call(self, sim, threads: int, wall: float, cpu: float, done: int, compiled: bool) -> None:
+    def _book_call(self, sim, threads: int, wall: float, cpu: float, done: int, compiled: bool,
+                   idle: float | None = None) -> None:
         """A call's seconds: into :attr:`compile_seconds` if it compiled or loaded kernels, else shown to the
-        contention guard (which warns once when the threads kept too few cores busy)."""
+        contention guard with the machine's ``idle`` core-seconds meanwhile (the guard warns once, when it
+        first keeps the run on one thread)."""
         if compiled:
             self.compile_seconds += wall
-        elif getattr(sim, "adapt_threads", True) and self.guard.observe(threads=threads, steps=done, wall=wall,
-                                                                        cpu=cpu) and not self._warned_contention:
+        elif getattr(sim, "adapt_threads", True) and self.guard.observe(
+                threads=threads, steps=done, wall=wall, cpu=cpu, idle=idle,
+                wanted=self.threads_wanted) and not self._warned_contention:
             self._warned_contention = True
-            warnings.warn(f"the {threads} threads of this run kept only {cpu / wall:.2f} cores busy (other work "
-                          f"shares the cores): running on one thread for the next {self.guard.backoff_seconds:g} s, "
-                          "then trying the threads again (the results are the same bits either way; set "
-                          "sim.adapt_threads = False to keep the threads)", GranularWarning, stacklevel=5)
+            want = self.threads_wanted
+            if threads > 1:
+                why = (f"the {threads} threads of this run kept only {cpu / wall:.2f} cores busy (other work shares "
+                       f"the cores): running on one thread for the next {self.guard.backoff_seconds:g} s, then "
+                       "looking again")
+            else:
+                why = (f"other work holds the cores: {idle / wall:.2f} were idle while this run stepped, and "
+                       f"{want} threads need {want - 1} more: running on one thread, looking again every "
+                       f"{self.guard.probe_seconds:g} s or sooner")
+            warnings.warn(why + " (the results are the same bits either way; set sim.adapt_threads = False to keep "
+                          "the threads)", GranularWarning, stacklevel=5)
 
     def memory(self, sim) -> dict:
         """The committed contact memory: this engine's own (its list's rows, by key) when it holds it, else ``sim.committed``'s."""
