@@ -489,7 +489,9 @@ def plot(res: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (a0, a1, a2) = plt.subplots(1, 3, figsize=(16, 4.8))
-    colours = {"disks": "tab:blue", "dimers": "tab:orange"}
+    colours = {"disks": "tab:blue", "dimers": "tab:orange", "pour": "tab:green"}
+    sizes = sorted({r["n_sites"] for b in res["scenes"].values() for r in b["runs"] if "error" not in r})
+    ref_n = 4000 if 4000 in sizes else (sizes[0] if sizes else 4000)     # (the scaling panel's reference size)
     for scene, block in res["scenes"].items():
         runs = [r for r in block["runs"] if "error" not in r]
         if not runs:
@@ -502,8 +504,8 @@ def plot(res: dict, path: Path) -> None:
             l_ = np.array([r["lammps"]["best_site_steps_per_second"] for r in runs])
             a0.loglog(n, l_, "s--", color=c, mfc="none", label=f"LAMMPS, {scene}")
             a1.semilogx(n, g / l_, "o-", color=c, label=scene)
-        ref = n == 4000
-        if ref.any():
+        ref = n == ref_n
+        if ref.any() and len(n) > 1:
             a2.semilogx(n, g[ref][0] / g, "o-", color=c, label=f"granular, {scene}")
             if all(r.get("lammps") for r in runs):
                 a2.semilogx(n, l_[ref][0] / l_, "s--", color=c, mfc="none", label=f"LAMMPS, {scene}")
@@ -516,18 +518,29 @@ def plot(res: dict, path: Path) -> None:
         a1.set(xlabel="N (sites)", ylabel="granular / LAMMPS", title="ratio (target: >= 2 at every N)",
                ylim=(0, None))
         a2.axhline(1.2, color="k", lw=0.8, ls=":")
-        a2.set(xlabel="N (sites)", ylabel="cost per site-step / cost at N = 4 000", title="scaling (target <= 1.2)")
+        a2.set(xlabel="N (sites)", ylabel=f"cost per site-step / cost at N = {ref_n:,}".replace(",", " "),
+               title="scaling (target <= 1.2 against N = 4 000)")
     else:
         a1.axhline(0.5, color="k", lw=0.8, ls=":")
         a1.set(xlabel="N (sites)", ylabel="granular / LAMMPS", title="ratio (targets: disks >= 0.5, >= 1 from "
                "16 000;\n dimers >= 1)", ylim=(0, None))
         a2.axhline(1.25, color="k", lw=0.8, ls=":")
-        a2.set(xlabel="N (sites)", ylabel="cost per site-step / cost at N = 4 000", title="scaling (target <= 1.25)")
+        a2.set(xlabel="N (sites)", ylabel=f"cost per site-step / cost at N = {ref_n:,}".replace(",", " "),
+               title="scaling (target <= 1.25 against N = 4 000)")
+    if len(sizes) < 2:                       # (no scaling from one size: say so rather than draw an empty frame)
+        for line in a2.get_lines():
+            line.remove()
+        a2.set(yticks=[], xticks=[])
+        a2.text(0.5, 0.5, "one size only: no scaling to draw\n(pass two or more --sizes, 4000 among them)",
+                transform=a2.transAxes, ha="center", va="center")
     for ax in (a0, a1, a2):
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+    what = {"pour": "disks poured into a box", "disks": "dense 2-D pile", "dimers": "dense 2-D pile"}
+    scenes = ", ".join(dict.fromkeys(what.get(sc, sc) for sc in res["scenes"]))
     fig.suptitle(f"granular {res['versions'].get('granular')} ({res.get('git_commit')}) vs LAMMPS "
-                 f"{res['versions'].get('lammps')}: dense 2-D pile, gran/hooke/history, same dt "
+                 f"{res['versions'].get('lammps')}: {scenes}, gran/hooke/history, same dt "
                  f"({res['time'][:10]}, {res['machine'].get('cpu')})", fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
