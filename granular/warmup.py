@@ -66,6 +66,7 @@ def _two_disks(law, rough: bool = False, threads: int | None = None) -> None:
     with ``law``: the smallest scene that makes Numba compile (or load) the pieces that scene needs."""
     walls = [FlatWall((-3, 0), (3, 0))] + ([RoughWall((-3, 0), (-3, 3), diameter=0.5)] if rough else [])
     sim = Simulation(law=law, engine="compiled", walls=walls, threads=threads)
+    sim.adapt_threads = False                 # (the threads at once: no look at the machine's free cores first)
     sim.add_grains(Disk(1.0), [[0.0, 0.6], [1.2, 0.6]])
     sim.run(steps=2)
 

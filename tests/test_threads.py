@@ -296,3 +296,27 @@ def test_threaded_forces_equal_serial_forces_with_sites_in_any_order(scene, shuf
             assert np.array_equal(Hn2[:, :start[-1]], Hn[:, :start[-1]]), f"{scene}, {nch} chunks: memory differs"
     finally:
         numba.set_num_threads(before)
+
+
+def test_a_cached_parallel_kernel_is_called_with_the_thread_pool_started():
+    """A multi-threaded kernel loaded from Numba's disk cache jumps to address 0 when it runs in a process whose
+    thread pool has not started (the pool's start gives the threading layer's functions their addresses), so the
+    engine starts the pool before it calls one from Python. Seen in CI: the seam tables cached by one process,
+    then a run of threads=1 and one of threads=2 in another crashed (SIGSEGV) at the seam tables' first call.
+    Here one process caches them, and a second runs 1 thread then 2 (scene and signature as in the crash)."""
+    scene = ("from granular import Simulation, Disk, FlatWall, LinearSpringDashpot\n"
+             "def run(th):\n"
+             "    s = Simulation(law=LinearSpringDashpot(stiffness=1e4), walls=[FlatWall((-3, 0), (3, 0))], "
+             "engine='compiled', threads=th)\n"
+             "    s.add_grains(Disk(1.0), [[0.0, 0.6], [1.0, 0.6]])\n"
+             "    s.adapt_threads = False\n"
+             "    s.run(steps=3)\n"
+             "    return s\n")
+    env = {k: v for k, v in os.environ.items() if k != "GRANULAR_THREADS"}
+    first = subprocess.run([sys.executable, "-c", scene + "run(2)\n"], capture_output=True, text=True, env=env,
+                           timeout=300)
+    assert first.returncode == 0, first.stderr
+    second = subprocess.run([sys.executable, "-c", scene + "run(1)\ns = run(2)\nprint(s.engine_report()['threads'])\n"],
+                            capture_output=True, text=True, env=env, timeout=300)
+    assert second.returncode == 0, (second.returncode, second.stderr[-2000:])
+    assert second.stdout.split()[-1] == str(threads_that_run(2))

@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import subprocess
@@ -237,11 +238,14 @@ def test_experiment_kill_and_resume(tmp_path):
             raise KeyboardInterrupt
 
     kw = dict(checkpoint=ck, checkpoint_every=1000, trajectory=path, trajectory_every=200)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt) as killed:
         run_repose(scene, 1, progress=kill, **kw)
     before = read_trajectory(path).steps
-    res = run_repose(scene, 1, **kw)
+    res = run_repose(scene, 1, **kw)           # (the killed run's traceback, and its writer, still alive)
     steps = read_trajectory(path).steps
+    del killed                                 # the killed run's writer closed its file when it was killed,
+    gc.collect()                               # not when it is collected: nothing reaches the file now
+    np.testing.assert_array_equal(read_trajectory(path).steps, steps)
     assert res["checkpoint"]["resumed_at_step"] > 0
     assert np.all(np.diff(steps[:-1]) == 200) and steps[-2] == res["steps"] // 200 * 200
     assert steps[-1] == res["steps"]                                 # the last frame: the final pile

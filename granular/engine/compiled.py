@@ -368,7 +368,14 @@ def _sort_positions(sim) -> np.ndarray:
 
 
 class _numba_threads:
-    """``with _numba_threads(n):`` Numba's thread count is ``n`` inside, the previous count after (1: nothing set)."""
+    """``with _numba_threads(n):`` Numba's thread count is ``n`` inside, the previous count after (1: nothing set).
+
+    Every call of a multi-threaded kernel from Python goes inside one: setting the count starts Numba's thread
+    pool, and the pool's start is what gives the threading layer's functions (``numba_parallel_for``,
+    ``get_num_threads``, ...) their addresses. A parallel kernel that is *loaded* from Numba's disk cache in a
+    process whose pool has not started jumps to address 0 (a segmentation fault; compiling it starts the pool,
+    so only a cache hit shows it: seen in CI, where ``threads=1`` had run first and another process had cached
+    :func:`granular.engine.parallel.seam_tables`)."""
 
     def __init__(self, n: int):
         self.n = int(n)
@@ -1062,8 +1069,9 @@ class CompiledEngine(Engine):
             drive = with_threads(self.loop).threaded_run_steps
             if self.seams is None or self.seams[0].shape[0] != threads + 1:      # (kept while the list stays)
                 from .parallel import seam_tables
-                self.seams = seam_tables(self.lists[0], self.lists[1], self.sb, st.n_bodies, threads, self.x,
-                                         self.rad, self.E, self.er, self.fA, self.fE, self.box)
+                with _numba_threads(threads):    # (Numba's pool started first: see _numba_threads)
+                    self.seams = seam_tables(self.lists[0], self.lists[1], self.sb, st.n_bodies, threads, self.x,
+                                             self.rad, self.E, self.er, self.fA, self.fE, self.box)
             extra = (threads, self.seams)
         compiled_before = len(drive.overloads)
         look = self.threads_wanted > 1 and getattr(sim, "adapt_threads", True)

@@ -173,6 +173,16 @@ class _Run:
         if self.on_start is not None:
             self.on_start(sim)
 
+    def abandon(self) -> None:
+        """Close the trajectory file of a run that failed or was interrupted: its buffered frames reach the disk now.
+
+        Without this the writer was closed when Python collected it (``TrajectoryWriter.__del__``), which can be
+        after a resumed run has opened the same file to continue it: two writers on one file, and a corrupt
+        file (seen in CI: ``tests/test_trajectory.py::test_experiment_kill_and_resume``). The resumed run then
+        drops the frames past its checkpoint, as it always does."""
+        if self.writer is not None:
+            self.writer.close()
+
     def stop(self, sim) -> None:
         """Detach the autosave observer (the returned simulation must not overwrite the checkpoint) and the writer."""
         sim.observers[:] = [(o, e) for o, e in sim.observers if o is not self.autosave]
@@ -291,7 +301,11 @@ def run_repose(scene: PaperScene, seed: int, *, both_walls: bool = False,
     identity = {"experiment": "repose", "seed": int(seed), "parameters": scene.to_dict(), "both_walls": both_walls,
                 "keep_snapshots": keep_snapshots}
     run = _Run(identity, checkpoint, checkpoint_every, trajectory, trajectory_every, on_start)
-    res = _repose(scene, seed, both_walls, progress, keep_snapshots, run)
+    try:
+        res = _repose(scene, seed, both_walls, progress, keep_snapshots, run)
+    except BaseException:                   # (a failed or interrupted run: its trajectory file closed now)
+        run.abandon()
+        raise
     run.stop(res["_sim"])
     res["trajectory"] = run.trajectory_info()
     return res
@@ -408,7 +422,11 @@ def run_tilt(scene: PaperScene, seed: int, *, rate: float = 0.05, mode: str = "g
     identity = {"experiment": "tilt", "seed": int(seed), "parameters": scene.to_dict(), "rate": rate, "mode": mode,
                 "avalanche_threshold": avalanche_threshold, "keep_snapshots": keep_snapshots}
     run = _Run(identity, checkpoint, checkpoint_every, trajectory, trajectory_every, on_start)
-    res = _repose(scene, seed, False, progress, keep_snapshots, run)
+    try:
+        res = _repose(scene, seed, False, progress, keep_snapshots, run)
+    except BaseException:                   # (a failed or interrupted run: its trajectory file closed now)
+        run.abandon()
+        raise
     sim = res.pop("_sim")
     if "repose" not in run.P:       # the repose part is done: from here on a resume starts at the tilt
         run.P["repose"] = res
@@ -422,7 +440,11 @@ def run_tilt(scene: PaperScene, seed: int, *, rate: float = 0.05, mode: str = "g
         if name == tilt.name:
             surface.append([s.t, _angle_now(s, scene, False)])
 
-    report = tilt.execute(sim, progress=watch)
+    try:
+        report = tilt.execute(sim, progress=watch)
+    except BaseException:
+        run.abandon()
+        raise
     run.stop(sim)
     res = dict(res)
     res["experiment"] = "tilt"
