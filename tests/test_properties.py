@@ -3,7 +3,7 @@
 import math
 
 import numpy as np
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from granular import (Dimer, Disk, GallasSokolowski, HertzMindlin, LinearSpringDashpot, RollingResistance,
@@ -86,16 +86,24 @@ def test_isolated_system_conserves_momentum(seed, n, elongation, law, integrator
 
 @given(seed=st.integers(0, 10_000), elongation=st.sampled_from([0.0, 0.5, 0.9]),
        law=st.sampled_from(sorted(LAWS)))
+@example(seed=213, elongation=0.9, law="hertz")      # (a 51 % overlap on a wall sphere, see below)
 def test_dissipative_undriven_box_never_gains_energy(seed, elongation, law):
     """Static rough walls and gravity: total energy (kinetic + potential + elastic) does not increase.
 
     Tolerance: velocity Verlet's energy error at dt = t_c/100 is a small fraction of the energy
     exchanged in contacts; we allow 0.5 % of the initial kinetic energy plus 1e-9 of |E|.
+
+    The overlap guard is raised to 90 % of the smaller radius: the property is about energy, and the
+    Hertz law's contacts with the walls' small spheres (radius 0.25, so a small effective radius and a
+    soft contact) reach 51 % in rare configurations (seed 213, e = 0.9, found by Hypothesis in CI), where
+    the default guard (50 %) stopped the run although the total energy fell all through it (measured:
+    from 946 to 859 over the 1 000 steps around the deepest overlap, never rising).
     """
     walls = [RoughWall((0, 0), (14, 0), diameter=0.5, spacing=0.5, name="floor"),
              RoughWall((0, 0), (0, 20), diameter=0.5, spacing=0.5, name="left"),
              RoughWall((14, 0), (14, 20), diameter=0.5, spacing=0.5, name="right")]
     sim = cloud(seed, 12, elongation, LAWS[law](), gravity=(0.0, -9.81), walls=walls)
+    sim.max_overlap = 0.9
     sim.dt = sim.recommended_dt(0.01)
     while sim.contact_count == 0 and sim.state.step < 5000:     # from the first contacts on
         sim.run(steps=40)
