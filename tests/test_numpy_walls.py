@@ -13,36 +13,20 @@ import pytest
 
 from granular import Dimer, Disk, FlatWall, LinearSpringDashpot, Simulation
 from granular.testing.engines import check_engine
-from granular.walls import Rotation, Wall, WallGeometry, WallPrimitives, primitives_of
+from granular.walls import Rotation, WallGeometry, WallPrimitives, primitives_of
+from test_compiled_plugins import PrimitiveWall   # (a wall that answers everything from its primitives)
 
 LAW = LinearSpringDashpot(stiffness=1e4, damping=60.0, friction=0.5)
 BUMPS = (-3.0, 0.0, 3.0)                     # x of the floor's spheres (radius 0.2, centred on the floor)
 
 
-class BumpyFloor(Wall):
+class BumpyFloor(PrimitiveWall):
     """A floor segment from (-6, 0) to (6, 0) with a sphere of radius 0.2 at each of :data:`BUMPS`: elements
     0, 1, 2 the spheres, 3 the segment (a student's wall that answers everything from its primitives)."""
 
     def primitives(self):
         return WallPrimitives(centers=[[x, 0.0] for x in BUMPS], radii=0.2, starts=[[-6.0, 0.0]],
                               directions=[[12.0, 0.0]])
-
-    def candidates(self, x, y, radius, skin, t):
-        return self.primitives().candidates(self.motion, x, y, radius, skin, t)
-
-    def geometry(self, site, element, x, y, radius, t):
-        return self.primitives().geometry(self.motion, site, element, x, y, radius, t)
-
-    def reach(self):
-        return self.primitives().reach(self.motion.pivot)
-
-    def element_positions(self, t):
-        px, py = self.primitives().points()
-        return np.vstack(self.motion.to_world(px, py, t))
-
-    @property
-    def n_elements(self):
-        return 4
 
 
 class RaisedFloor(FlatWall):

@@ -208,18 +208,22 @@ def test_bad_thread_counts_from_the_environment_and_later_assignment(monkeypatch
         sim.run(steps=1)
 
 
+#: a subprocess's scene: two disks on a floor, run(th) steps them 3 times on th threads (guard off) and returns them
+TWO_DISKS = ("from granular import Simulation, Disk, FlatWall, LinearSpringDashpot\n"
+             "def run(th):\n"
+             "    s = Simulation(law=LinearSpringDashpot(stiffness=1e4), walls=[FlatWall((-3, 0), (3, 0))], "
+             "engine='compiled', threads=th)\n"
+             "    s.add_grains(Disk(1.0), [[0.0, 0.6], [1.0, 0.6]])\n"
+             "    s.adapt_threads = False\n"
+             "    s.run(steps=3)\n"
+             "    return s\n")
+
+
 def test_one_thread_never_loads_the_parallel_kernels():
     """threads=1 (the default) runs the serial kernels only: granular.engine.parallel is not even imported, so
     existing users compile nothing new; threads=2 imports it (the contention guard off: with it, a run starts
     on one thread until it has looked at the machine's free cores, longer than these 3 steps)."""
-    code = ("import sys\nfrom granular import Simulation, Disk, FlatWall, LinearSpringDashpot\n"
-            "def run(th):\n"
-            "    s = Simulation(law=LinearSpringDashpot(stiffness=1e4), walls=[FlatWall((-3, 0), (3, 0))], "
-            "engine='compiled', threads=th)\n"
-            "    s.add_grains(Disk(1.0), [[0.0, 0.6], [1.0, 0.6]])\n"
-            "    s.adapt_threads = False\n"
-            "    s.run(steps=3)\n"
-            "run(1)\nprint('parallel' in sys.modules['granular.engine'].__dict__, "
+    code = ("import sys\n" + TWO_DISKS + "run(1)\nprint('parallel' in sys.modules['granular.engine'].__dict__, "
             "'granular.engine.parallel' in sys.modules)\n"
             "run(2)\nprint('granular.engine.parallel' in sys.modules)\n")
     env = {k: v for k, v in os.environ.items() if k != "GRANULAR_THREADS"}
@@ -304,14 +308,7 @@ def test_a_cached_parallel_kernel_is_called_with_the_thread_pool_started():
     engine starts the pool before it calls one from Python. Seen in CI: the seam tables cached by one process,
     then a run of threads=1 and one of threads=2 in another crashed (SIGSEGV) at the seam tables' first call.
     Here one process caches them, and a second runs 1 thread then 2 (scene and signature as in the crash)."""
-    scene = ("from granular import Simulation, Disk, FlatWall, LinearSpringDashpot\n"
-             "def run(th):\n"
-             "    s = Simulation(law=LinearSpringDashpot(stiffness=1e4), walls=[FlatWall((-3, 0), (3, 0))], "
-             "engine='compiled', threads=th)\n"
-             "    s.add_grains(Disk(1.0), [[0.0, 0.6], [1.0, 0.6]])\n"
-             "    s.adapt_threads = False\n"
-             "    s.run(steps=3)\n"
-             "    return s\n")
+    scene = TWO_DISKS
     env = {k: v for k, v in os.environ.items() if k != "GRANULAR_THREADS"}
     first = subprocess.run([sys.executable, "-c", scene + "run(2)\n"], capture_output=True, text=True, env=env,
                            timeout=300)
